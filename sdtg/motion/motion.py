@@ -1,0 +1,222 @@
+"""Skeleton and Motion: the in-memory form of a motion capture take.
+
+A :class:`Motion` stores, for every frame, each joint's *local* rotation (as a unit
+quaternion in scipy's scalar-last ``(x, y, z, w)`` order) and each joint's *local*
+translation relative to its parent (the BVH OFFSET, or the joint's position channels
+where it has them).  World joint positions come from forward kinematics.
+
+Rotations are kept as quaternions, not Euler angles, so that nothing ever averages or
+interpolates raw angles (DESIGN section 3).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+
+
+@dataclass
+class Skeleton:
+    """A joint hierarchy.
+
+    Parameters
+    ----------
+    names : list of str
+        Joint names, parents before children (depth-first order as in a BVH file).
+    parents : ndarray of int, shape (J,)
+        Index of each joint's parent; ``-1`` for the root.
+    offsets : ndarray, shape (J, 3)
+        Rest offset of each joint from its parent, in the file's unit.
+    channels : list of tuple of str
+        Channel names of each joint in file order (e.g. ``("Zrotation", "Xrotation",
+        "Yrotation")``); position channels, where present, replace the offset.
+    end_sites : dict of int to ndarray, shape (3,)
+        End Site offsets, keyed by the index of the joint that carries them.
+    """
+
+    names: list[str]
+    parents: np.ndarray
+    offsets: np.ndarray
+    channels: list[tuple[str, ...]]
+    end_sites: dict[int, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.names = list(self.names)
+        self.parents = np.asarray(self.parents, dtype=int)
+        self.offsets = np.asarray(self.offsets, dtype=float).reshape(-1, 3)
+        self.channels = [tuple(c) for c in self.channels]
+        n = len(self.names)
+        if not (len(self.parents) == len(self.offsets) == len(self.channels) == n):
+            raise ValueError(
+                f"skeleton arrays disagree: {n} names, {len(self.parents)} parents, "
+                f"{len(self.offsets)} offsets, {len(self.channels)} channel lists"
+            )
+        for j, p in enumerate(self.parents):
+            if not (-1 <= p < j):
+                raise ValueError(
+                    f"joint {self.names[j]!r} has parent index {p}; parents must come "
+                    "before children (expected -1 <= parent < joint index)"
+                )
+        if n and self.parents[0] != -1:
+            raise ValueError("the first joint must be the root (parent -1)")
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name`` (KeyError listing the joints if absent)."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no joint {name!r}; joints are {self.names}") from None
+
+    def children(self, j: int) -> list[int]:
+        return [int(c) for c in np.flatnonzero(self.parents == j)]
+
+    def rotation_order(self, j: int) -> str:
+        """Intrinsic Euler order of joint ``j`` for scipy (e.g. ``'ZXY'``), '' if none."""
+        return "".join(c[0] for c in self.channels[j] if c in ROTATION_CHANNELS)
+
+    def has_position_channels(self, j: int) -> bool:
+        return any(c in POSITION_CHANNELS for c in self.channels[j])
+
+    def copy(self) -> "Skeleton":
+        return Skeleton(
+            list(self.names),
+            self.parents.copy(),
+            self.offsets.copy(),
+            list(self.channels),
+            {k: v.copy() for k, v in self.end_sites.items()},
+        )
+
+
+@dataclass
+class Motion:
+    """A motion: a skeleton plus per-frame local rotations and translations.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    frame_time : float
+        Seconds per frame.
+    rotations : ndarray, shape (T, J, 4)
+        Local joint rotations as unit quaternions, scipy order ``(x, y, z, w)``.
+    translations : ndarray, shape (T, J, 3)
+        Local joint translations relative to the parent joint's frame. For the root
+        this is the root position in world coordinates.
+    unit : str
+        Length unit of offsets and translations: ``"cm"``, ``"m"`` or ``"in"``.
+    """
+
+    skeleton: Skeleton
+    frame_time: float
+    rotations: np.ndarray
+    translations: np.ndarray
+    unit: str = "cm"
+
+    def __post_init__(self):
+        self.rotations = np.asarray(self.rotations, dtype=float)
+        self.translations = np.asarray(self.translations, dtype=float)
+        J = self.skeleton.n_joints
+        if self.rotations.ndim != 3 or self.rotations.shape[1:] != (J, 4):
+            raise ValueError(f"rotations must have shape (T, {J}, 4); got {self.rotations.shape}")
+        if self.translations.shape != self.rotations.shape[:2] + (3,):
+            raise ValueError(
+                f"translations must have shape {self.rotations.shape[:2] + (3,)}; "
+                f"got {self.translations.shape}"
+            )
+        if not (np.isfinite(self.frame_time) and self.frame_time > 0):
+            raise ValueError(f"frame_time must be a positive number of seconds; got {self.frame_time}")
+        if self.unit not in UNIT_TO_METRES:
+            raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {self.unit!r}")
+
+    # -- basic properties -------------------------------------------------
+    @property
+    def joint_names(self) -> list[str]:
+        return self.skeleton.names
+
+    @property
+    def n_frames(self) -> int:
+        return self.rotations.shape[0]
+
+    @property
+    def n_joints(self) -> int:
+        return self.skeleton.n_joints
+
+    @property
+    def fps(self) -> float:
+        return 1.0 / self.frame_time
+
+    @property
+    def root_translation(self) -> np.ndarray:
+        """Root position per frame, shape (T, 3)."""
+        return self.translations[:, 0]
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    # -- kinematics --------------------------------------------------------
+    def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
+        """World rotation matrices (T, J, 3, 3) and positions (T, J, 3) of every joint."""
+        T, J = self.rotations.shape[:2]
+        local = Rotation.from_quat(self.rotations.reshape(-1, 4)).as_matrix().reshape(T, J, 3, 3)
+        world_R = np.empty_like(local)
+        world_p = np.empty((T, J, 3))
+        for j, p in enumerate(self.skeleton.parents):
+            if p < 0:
+                world_R[:, j] = local[:, j]
+                world_p[:, j] = self.translations[:, j]
+            else:
+                world_R[:, j] = world_R[:, p] @ local[:, j]
+                world_p[:, j] = world_p[:, p] + np.einsum("tab,tb->ta", world_R[:, p], self.translations[:, j])
+        return world_R, world_p
+
+    def world_positions(self) -> np.ndarray:
+        """World joint positions by forward kinematics, shape (T, J, 3), in ``self.unit``."""
+        return self.global_transforms()[1]
+
+    def end_site_positions(self) -> dict[int, np.ndarray]:
+        """World positions (T, 3) of each End Site, keyed by its joint index."""
+        R, p = self.global_transforms()
+        return {j: p[:, j] + R[:, j] @ off for j, off in self.skeleton.end_sites.items()}
+
+    # -- conversions -------------------------------------------------------
+    def euler_degrees(self, j: int, order: str | None = None) -> np.ndarray:
+        """Joint ``j``'s local rotation as intrinsic Euler angles in degrees (T, 3)."""
+        order = order or self.skeleton.rotation_order(j) or "ZXY"
+        return Rotation.from_quat(self.rotations[:, j]).as_euler(order, degrees=True)
+
+    def to_unit(self, unit: str) -> "Motion":
+        """The same motion with lengths expressed in ``unit`` (``"cm"``, ``"m"``, ``"in"``)."""
+        if unit not in UNIT_TO_METRES:
+            raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}")
+        s = UNIT_TO_METRES[self.unit] / UNIT_TO_METRES[unit]
+        sk = self.skeleton.copy()
+        sk.offsets = sk.offsets * s
+        sk.end_sites = {k: v * s for k, v in sk.end_sites.items()}
+        return Motion(sk, self.frame_time, self.rotations.copy(), self.translations * s, unit)
+
+    def slice(self, start: int | None = None, stop: int | None = None) -> "Motion":
+        """Frames ``start:stop`` as a new Motion."""
+        sl = slice(start, stop)
+        return Motion(self.skeleton.copy(), self.frame_time, self.rotations[sl].copy(),
+                      self.translations[sl].copy(), self.unit)
+
+
+UNIT_TO_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+
+def canonical_quaternions(q: np.ndarray) -> np.ndarray:
+    """Flip quaternion signs along axis 0 so consecutive frames lie in one hemisphere."""
+    q = np.array(q, dtype=float)
+    if len(q) < 2:
+        return q
+    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
+    q[1:] *= flips[..., None]
+    return q

@@ -1,0 +1,168 @@
+"""Covariance structure learners: from a weighted scatter matrix to a StructuredGaussian.
+
+A learner is configured once (structure name, vertex blocks, variance floor, ...) and then
+fitted many times -- once per mixture component per EM iteration -- on that component's
+scatter matrix of style residuals (DESIGN section 1, the M-step for Sigma_jm).
+
+Vertices.  ``block="dim"`` makes every scalar dimension a vertex of the graph;
+``block="joint"`` takes vertex groups (e.g. a joint's 3-D exponential map) from the
+caller, so a clique over three vertices covers up to nine dimensions.
+
+Variance floor.  Blocks of the graph structures (diag, tree, dtg: cliques of at most three
+vertices) are floored: while a clique's smallest eigenvalue is below ``variance_floor``,
+``variance_floor - lambda_min`` is added to the diagonal of the scatter at that clique's
+dimensions.  The addition is made to the shared scatter matrix, so clique and separator
+marginals stay consistent and the junction-tree formulas stay exact.  Each floored clique
+is counted in ``floor_uses_``.  ``full`` and the PCA subspace are never floored: their
+singularity is the result the experiments measure.  ``regularization`` (default 0) adds
+``regularization * I`` to every scatter before fitting, for every structure, explicitly.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sdtg.structure.gaussian import DEFAULT_MAX_CONDITION, StructuredGaussian
+
+DEFAULT_VARIANCE_FLOOR = 1e-6
+
+
+class CovarianceLearner:
+    """Base class: learns a junction tree over vertex groups and fits it to a scatter.
+
+    Parameters
+    ----------
+    variance_floor : float
+        Floor on the eigenvalues of small (<= 3 vertex) cliques, in squared feature units.
+    regularization : float
+        Ridge added to every scatter matrix before fitting (default 0: none).
+    max_condition : float
+        Largest condition number accepted for any inverted block.
+    groups : list of array of int or None
+        Vertex groups (``block="joint"``); None makes each dimension its own vertex.
+
+    Attributes
+    ----------
+    floor_uses_ : int
+        Number of cliques floored so far (accumulates over fits).
+    n_fits_ : int
+        Number of fits so far.
+    """
+
+    name = "base"
+    floored = True  # graph structures floor their small cliques
+
+    def __init__(self, variance_floor: float = DEFAULT_VARIANCE_FLOOR, regularization: float = 0.0,
+                 max_condition: float = DEFAULT_MAX_CONDITION, groups=None):
+        if variance_floor < 0 or not np.isfinite(variance_floor):
+            raise ValueError(f"variance_floor must be a finite number >= 0; got {variance_floor}")
+        if regularization < 0 or not np.isfinite(regularization):
+            raise ValueError(f"regularization must be a finite number >= 0; got {regularization}")
+        self.variance_floor = float(variance_floor)
+        self.regularization = float(regularization)
+        self.max_condition = float(max_condition)
+        self.groups = None if groups is None else [np.asarray(g, dtype=int) for g in groups]
+        self.floor_uses_ = 0
+        self.n_fits_ = 0
+
+    # -- hooks for subclasses ---------------------------------------------
+    def prepare(self, X: np.ndarray) -> None:
+        """See all training frames once before EM (PCA computes its subspace here)."""
+        if self.groups is not None:
+            dims = np.sort(np.concatenate(self.groups))
+            if not np.array_equal(dims, np.arange(X.shape[1])):
+                raise ValueError(
+                    f"groups must partition the {X.shape[1]} feature dimensions exactly once; "
+                    f"they cover {len(dims)} entries")
+
+    def learn_tree(self, S: np.ndarray, vertices: list[np.ndarray]):
+        """Return (cliques, separators) as lists of vertex-index tuples."""
+        raise NotImplementedError
+
+    # -- the fit -----------------------------------------------------------
+    def vertices(self, D: int) -> list[np.ndarray]:
+        return self.groups if self.groups is not None else [np.array([d]) for d in range(D)]
+
+    def fit(self, S: np.ndarray, n_samples: float | None = None) -> StructuredGaussian:
+        """Maximum-likelihood structured Gaussian for scatter ``S`` (D, D).
+
+        Parameters
+        ----------
+        S : ndarray (D, D)
+            Weighted scatter of residuals, sum gamma (x - Z Omega)(x - Z Omega)^T / sum gamma.
+        n_samples : float, optional
+            Effective sample count (sum of weights); informative only.
+        """
+        S = self._check_scatter(S)
+        if self.regularization:
+            S = S + self.regularization * np.eye(len(S))
+        vertices = self.vertices(len(S))
+        self.n_fits_ += 1
+        return self._fit(S, vertices)
+
+    def _fit(self, S, vertices) -> StructuredGaussian:
+        S_learn = S + self.variance_floor * np.eye(len(S)) if self.floored else S
+        cl_v, sep_v = self.learn_tree(S_learn, vertices)
+        cliques = [np.concatenate([vertices[v] for v in c]) for c in cl_v]
+        separators = [np.concatenate([vertices[v] for v in s]) for s in sep_v]
+        if self.floored:
+            S = self.apply_floor(S, cliques)
+        return StructuredGaussian(
+            self.name, len(S), cliques, separators,
+            [S[np.ix_(c, c)] for c in cliques], [S[np.ix_(s, s)] for s in separators],
+            None, self.max_condition)
+
+    def apply_floor(self, S: np.ndarray, cliques: list[np.ndarray]) -> np.ndarray:
+        """Raise small-clique eigenvalues to the floor by adding to the shared diagonal."""
+        if self.variance_floor == 0:
+            return S
+        S = S.copy()
+        floored = np.zeros(len(cliques), dtype=bool)
+        for _ in range(10):
+            low = []
+            for k in {len(c) for c in cliques}:
+                pos = [i for i, c in enumerate(cliques) if len(c) == k]
+                idx = np.stack([cliques[i] for i in pos])
+                wmin = np.linalg.eigvalsh(S[idx[:, :, None], idx[:, None, :]])[:, 0]
+                for p, w in zip(pos, wmin):
+                    if w < self.variance_floor * (1 - 1e-9):
+                        low.append((p, w))
+            if not low:
+                break
+            for p, w in low:
+                d = cliques[p]
+                S[d, d] += self.variance_floor - w
+                floored[p] = True
+        self.floor_uses_ += int(floored.sum())
+        return S
+
+    def _check_scatter(self, S) -> np.ndarray:
+        S = np.asarray(S, dtype=float)
+        if S.ndim != 2 or S.shape[0] != S.shape[1]:
+            raise ValueError(f"scatter must be a square (D, D) matrix; got shape {S.shape}")
+        if not np.isfinite(S).all():
+            raise ValueError("scatter matrix contains NaN or inf")
+        return 0.5 * (S + S.T)
+
+    def get_params(self) -> dict:
+        """Constructor arguments (for saving alongside a model)."""
+        return {"variance_floor": self.variance_floor, "regularization": self.regularization,
+                "max_condition": self.max_condition}
+
+
+class FullCovariance(CovarianceLearner):
+    """One clique over all dimensions: the ordinary Gaussian. Never floored."""
+
+    name = "full"
+    floored = False
+
+    def learn_tree(self, S, vertices):
+        return [tuple(range(len(vertices)))], []
+
+
+class DiagonalCovariance(CovarianceLearner):
+    """Each vertex its own clique, no separators: ignores all correlation between vertices."""
+
+    name = "diag"
+
+    def learn_tree(self, S, vertices):
+        return [(v,) for v in range(len(vertices))], []

@@ -1,0 +1,230 @@
+"""A zero-mean Gaussian whose precision factors over a junction tree (DESIGN section 2).
+
+Every covariance structure of the project -- full, diagonal, Chow-Liu tree, DTG and the
+PCA baseline -- is one :class:`StructuredGaussian`: cliques and separators (with
+multiplicity) over the dimensions, a covariance for each, and optionally an orthonormal
+basis in which the junction tree lives (PCA).  For a decomposable graph with consistent
+clique marginals,
+
+    K          = sum_C pad(Sigma_C^-1) - sum_S pad(Sigma_S^-1)
+    log det    = sum_C log det Sigma_C - sum_S log det Sigma_S
+
+so only clique-sized blocks are ever inverted.  Every block inversion checks positive
+definiteness and the condition number and raises :class:`SingularCovarianceError`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sdtg.exceptions import SingularCovarianceError
+
+LOG_2PI = float(np.log(2.0 * np.pi))
+DEFAULT_MAX_CONDITION = 1e12
+
+
+def gather_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Group ``blocks`` by size: size -> (positions in ``blocks``, stacked sub-matrices (n, k, k))."""
+    by_size: dict[int, list[int]] = {}
+    for i, b in enumerate(blocks):
+        by_size.setdefault(len(b), []).append(i)
+    out = {}
+    for k, pos in by_size.items():
+        idx = np.stack([blocks[i] for i in pos])
+        out[k] = (np.asarray(pos), S[idx[:, :, None], idx[:, None, :]])
+    return out
+
+
+def invert_blocks(covs: list[np.ndarray], blocks: list[np.ndarray], structure: str,
+                  max_condition: float = DEFAULT_MAX_CONDITION, kind: str = "clique"):
+    """Inverse and log-determinant of each block, checking positive definiteness.
+
+    Parameters
+    ----------
+    covs : list of ndarray (k, k)
+        Block covariances.
+    blocks : list of ndarray of int
+        The dimensions each block covers (for the error message).
+    structure : str
+        Structure name, for the error message.
+    max_condition : float
+        Largest acceptable ratio of largest to smallest eigenvalue.
+
+    Returns
+    -------
+    inverses : list of ndarray (k, k)
+    logdets : ndarray (n_blocks,)
+
+    Raises
+    ------
+    SingularCovarianceError
+        For the first block whose smallest eigenvalue is <= 0 or whose condition number
+        exceeds ``max_condition``.
+    """
+    n = len(covs)
+    inverses: list[np.ndarray | None] = [None] * n
+    logdets = np.zeros(n)
+    by_size: dict[int, list[int]] = {}
+    for i, c in enumerate(covs):
+        by_size.setdefault(c.shape[0], []).append(i)
+    for k, pos in by_size.items():
+        stack = np.stack([covs[i] for i in pos])
+        w, V = np.linalg.eigh(stack)
+        wmin, wmax = w[:, 0], w[:, -1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cond = np.where(wmin > 0, wmax / wmin, np.inf)
+        bad = ~(np.isfinite(w).all(axis=1)) | (wmin <= 0) | (cond > max_condition)
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            raise SingularCovarianceError(structure, blocks[pos[j]], wmin[j], cond[j], context=kind)
+        inv = np.einsum("nij,nj,nkj->nik", V, 1.0 / w, V)
+        ld = np.log(w).sum(axis=1)
+        for j, i in enumerate(pos):
+            inverses[i] = inv[j]
+            logdets[i] = ld[j]
+    return inverses, logdets
+
+
+@dataclass
+class StructuredGaussian:
+    """Zero-mean Gaussian with a junction-tree precision, optionally in a rotated basis.
+
+    Parameters
+    ----------
+    structure : str
+        Name of the structure that produced it.
+    dim : int
+        Dimension D.
+    cliques, separators : list of ndarray of int
+        Junction tree over the (rotated) dimensions; separators repeated by multiplicity.
+    clique_covs, separator_covs : list of ndarray
+        Covariance of each clique / separator; separator covariances must equal the
+        corresponding sub-blocks of the clique covariances (consistency).
+    basis : ndarray (D, D) or None
+        Orthonormal basis U: the tree is over ``U.T @ x``. None means the identity.
+    max_condition : float
+        Condition-number threshold used when inverting blocks.
+    """
+
+    structure: str
+    dim: int
+    cliques: list
+    separators: list
+    clique_covs: list
+    separator_covs: list
+    basis: np.ndarray | None = None
+    max_condition: float = DEFAULT_MAX_CONDITION
+
+    def __post_init__(self):
+        self.cliques = [np.asarray(c, dtype=int) for c in self.cliques]
+        self.separators = [np.asarray(s, dtype=int) for s in self.separators]
+        self.clique_covs = [np.atleast_2d(np.asarray(c, dtype=float)) for c in self.clique_covs]
+        self.separator_covs = [np.atleast_2d(np.asarray(c, dtype=float)) for c in self.separator_covs]
+        inv_c, ld_c = invert_blocks(self.clique_covs, self.cliques, self.structure, self.max_condition, "clique")
+        if self.separators:
+            inv_s, ld_s = invert_blocks(self.separator_covs, self.separators, self.structure,
+                                        self.max_condition, "separator")
+        else:
+            inv_s, ld_s = [], np.zeros(0)
+        K = np.zeros((self.dim, self.dim))
+        for idx, inv in zip(self.cliques, inv_c):
+            K[np.ix_(idx, idx)] += inv
+        for idx, inv in zip(self.separators, inv_s):
+            K[np.ix_(idx, idx)] -= inv
+        if self.basis is not None:
+            K = self.basis @ K @ self.basis.T
+        self.precision_ = 0.5 * (K + K.T)
+        self.logdet_ = float(ld_c.sum() - ld_s.sum())
+
+    # -- constructors ------------------------------------------------------
+    @classmethod
+    def from_dense(cls, covariance: np.ndarray, structure: str = "full",
+                   max_condition: float = DEFAULT_MAX_CONDITION) -> "StructuredGaussian":
+        """A full-covariance Gaussian (one clique over all dimensions)."""
+        C = np.asarray(covariance, dtype=float)
+        if C.ndim != 2 or C.shape[0] != C.shape[1]:
+            raise ValueError(f"covariance must be a square matrix; got shape {C.shape}")
+        if not np.allclose(C, C.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(C).max())):
+            raise ValueError("covariance must be symmetric")
+        D = C.shape[0]
+        return cls(structure, D, [np.arange(D)], [], [C], [], None, max_condition)
+
+    # -- evaluation --------------------------------------------------------
+    def logpdf(self, residuals: np.ndarray) -> np.ndarray:
+        """log N(r; 0, Sigma) for each row r of ``residuals`` (n, D) -> (n,).
+
+        Equals sum_C log N(r_C) - sum_S log N(r_S) (DESIGN section 2).
+        """
+        R = np.asarray(residuals, dtype=float)
+        quad = np.einsum("ni,ij,nj->n", R, self.precision_, R, optimize=True)
+        return -0.5 * (self.dim * LOG_2PI + self.logdet_ + quad)
+
+    def covariance(self) -> np.ndarray:
+        """Dense covariance Sigma = K^-1 (D, D)."""
+        return np.linalg.inv(self.precision_)
+
+    def sample(self, n: int, random_state=None) -> np.ndarray:
+        """``n`` draws of the zero-mean residual (n, D)."""
+        rng = np.random.default_rng(random_state)
+        L = np.linalg.cholesky(self.precision_)
+        z = rng.standard_normal((n, self.dim))
+        # If K = L L^T then x = L^-T z has covariance K^-1.
+        return np.linalg.solve(L.T, z.T).T
+
+    def conditional_mean(self, residual: np.ndarray, observed: np.ndarray) -> np.ndarray:
+        """E[r_u | r_o] for the unobserved dims u given observed dims ``observed``.
+
+        With precision K: E[r_u | r_o] = -K_uu^-1 K_uo r_o.  ``residual`` holds the
+        observed values at positions ``observed`` (shape (..., len(observed))).
+        """
+        observed = np.asarray(observed, dtype=int)
+        un = np.setdiff1d(np.arange(self.dim), observed)
+        K = self.precision_
+        r_o = np.asarray(residual, dtype=float)
+        return -np.linalg.solve(K[np.ix_(un, un)], K[np.ix_(un, observed)] @ r_o.T).T
+
+    @property
+    def n_edges(self) -> int:
+        """Number of off-diagonal precision entries allowed by the graph (upper triangle)."""
+        pairs = set()
+        for c in self.cliques:
+            for a in range(len(c)):
+                for b in range(a + 1, len(c)):
+                    pairs.add((min(c[a], c[b]), max(c[a], c[b])))
+        return len(pairs)
+
+    # -- persistence (npz-friendly arrays, no pickle) ---------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Flat arrays that :meth:`from_arrays` turns back into the same Gaussian."""
+        def pack(blocks, covs):
+            sizes = np.array([len(b) for b in blocks], dtype=int)
+            idx = np.concatenate(blocks) if blocks else np.zeros(0, dtype=int)
+            vals = np.concatenate([c.ravel() for c in covs]) if covs else np.zeros(0)
+            return sizes, idx, vals
+
+        cs, ci, cv = pack(self.cliques, self.clique_covs)
+        ss, si, sv = pack(self.separators, self.separator_covs)
+        out = {"dim": np.array(self.dim), "clique_sizes": cs, "clique_index": ci, "clique_values": cv,
+               "sep_sizes": ss, "sep_index": si, "sep_values": sv,
+               "max_condition": np.array(self.max_condition)}
+        if self.basis is not None:
+            out["basis"] = self.basis
+        return out
+
+    @classmethod
+    def from_arrays(cls, structure: str, arrays: dict) -> "StructuredGaussian":
+        def unpack(sizes, idx, vals):
+            blocks, covs, i, v = [], [], 0, 0
+            for k in np.asarray(sizes, dtype=int):
+                blocks.append(np.asarray(idx[i:i + k], dtype=int))
+                covs.append(np.asarray(vals[v:v + k * k]).reshape(k, k))
+                i += k
+                v += k * k
+            return blocks, covs
+
+        cl, cc = unpack(arrays["clique_sizes"], arrays["clique_index"], arrays["clique_values"])
+        sp, sc = unpack(arrays["sep_sizes"], arrays["sep_index"], arrays["sep_values"])
+        basis = arrays.get("basis")
+        return cls(structure, int(arrays["dim"]), cl, sp, cc, sc,
+                   None if basis is None else np.asarray(basis), float(arrays["max_condition"]))

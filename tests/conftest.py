@@ -1,0 +1,33 @@
+"""Shared fixtures: locating the shared motion capture without copying it."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def find_mocap_dir() -> Path | None:
+    """The shared mocap folder: $SDTG_MOCAP_DIR, else ../shared/data/mocap beside the repo."""
+    env = os.environ.get("SDTG_MOCAP_DIR")
+    candidates = [Path(env)] if env else []
+    candidates.append(REPO_ROOT.parent / "shared" / "data" / "mocap")
+    for c in candidates:
+        if (c / "bandai_dataset1_walk").is_dir():
+            return c
+    return None
+
+
+@pytest.fixture(scope="session")
+def mocap_dir() -> Path:
+    d = find_mocap_dir()
+    if d is None:
+        pytest.skip("shared mocap not found: set SDTG_MOCAP_DIR or place it at ../shared/data/mocap")
+    return d
+
+
+@pytest.fixture(scope="session")
+def bandai_files(mocap_dir) -> list[Path]:
+    return sorted((mocap_dir / "bandai_dataset1_walk").glob("*.bvh"))
