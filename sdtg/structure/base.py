@@ -21,9 +21,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from sdtg.structure.gaussian import DEFAULT_MAX_CONDITION, StructuredGaussian
+from sdtg.structure.gaussian import DEFAULT_MAX_CONDITION, StructuredGaussian, gather_blocks
 
 DEFAULT_VARIANCE_FLOOR = 1e-6
+
+
+def sub_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> list[np.ndarray]:
+    """[S[b, b] for b in blocks], gathered one block size at a time."""
+    out: list[np.ndarray | None] = [None] * len(blocks)
+    for pos, stack in gather_blocks(S, blocks).values():
+        for p, m in zip(pos, stack):
+            out[p] = m
+    return out
 
 
 class CovarianceLearner:
@@ -107,8 +116,7 @@ class CovarianceLearner:
         if self.floored:
             S = self.apply_floor(S, cliques)
         return StructuredGaussian(
-            self.name, len(S), cliques, separators,
-            [S[np.ix_(c, c)] for c in cliques], [S[np.ix_(s, s)] for s in separators],
+            self.name, len(S), cliques, separators, sub_blocks(S, cliques), sub_blocks(S, separators),
             None, self.max_condition)
 
     def apply_floor(self, S: np.ndarray, cliques: list[np.ndarray]) -> np.ndarray:

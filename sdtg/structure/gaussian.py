@@ -78,12 +78,31 @@ def invert_blocks(covs: list[np.ndarray], blocks: list[np.ndarray], structure: s
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
             raise SingularCovarianceError(structure, blocks[pos[j]], wmin[j], cond[j], context=kind)
-        inv = np.einsum("nij,nj,nkj->nik", V, 1.0 / w, V)
+        # V diag(1/w) V^T as a batched matmul (BLAS), not einsum's unblocked loops.
+        inv = (V / w[:, None, :]) @ np.swapaxes(V, 1, 2)
         ld = np.log(w).sum(axis=1)
         for j, i in enumerate(pos):
             inverses[i] = inv[j]
             logdets[i] = ld[j]
     return inverses, logdets
+
+
+def add_blocks(dim: int, blocks: list[np.ndarray], mats: list[np.ndarray]) -> np.ndarray:
+    """sum_i pad(mats[i]) at ``blocks[i]`` as a dense (dim, dim) matrix.
+
+    One ``bincount`` per block size instead of one fancy-indexed update per block; entries
+    no block covers stay exactly 0.0.
+    """
+    out = np.zeros(dim * dim)
+    by_size: dict[int, list[int]] = {}
+    for i, b in enumerate(blocks):
+        by_size.setdefault(len(b), []).append(i)
+    for pos in by_size.values():
+        idx = np.stack([blocks[i] for i in pos])
+        flat = (idx[:, :, None] * dim + idx[:, None, :]).ravel()
+        vals = np.stack([mats[i] for i in pos]).ravel()
+        out += np.bincount(flat, weights=vals, minlength=dim * dim)
+    return out.reshape(dim, dim)
 
 
 @dataclass
@@ -127,11 +146,7 @@ class StructuredGaussian:
                                         self.max_condition, "separator")
         else:
             inv_s, ld_s = [], np.zeros(0)
-        K = np.zeros((self.dim, self.dim))
-        for idx, inv in zip(self.cliques, inv_c):
-            K[np.ix_(idx, idx)] += inv
-        for idx, inv in zip(self.separators, inv_s):
-            K[np.ix_(idx, idx)] -= inv
+        K = add_blocks(self.dim, self.cliques, inv_c) - add_blocks(self.dim, self.separators, inv_s)
         if self.basis is not None:
             K = self.basis @ K @ self.basis.T
         self.precision_ = 0.5 * (K + K.T)
