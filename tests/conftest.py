@@ -5,6 +5,7 @@ import os
 from pathlib import Path
 
 import pytest
+from threadpoolctl import threadpool_limits
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,3 +32,11 @@ def mocap_dir() -> Path:
 @pytest.fixture(scope="session")
 def bandai_files(mocap_dir) -> list[Path]:
     return sorted((mocap_dir / "bandai_dataset1_walk").glob("*.bvh"))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _single_threaded_blas():
+    """Every matrix in the tests is small: BLAS threads only add contention (on a loaded
+    2-core machine OpenBLAS threading made the model tests 100x slower)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield

@@ -206,7 +206,7 @@ def test_foot_skate_rejects_bad_input():
 
 @pytest.fixture(scope="module")
 def walker():
-    mod = pytest.importorskip("sdtg.motion.walker", reason="procedural walker not available")
+    import sdtg.motion.walker as mod
     return mod
 
 
@@ -301,7 +301,6 @@ def _standing_pose(names):
 
 
 def test_default_capsules_forearm_through_thigh():
-    pytest.importorskip("sdtg.motion.presets")
     names = ["Hips", "Spine", "Chest", "Neck", "Head",
              "Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L",
              "Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R",
@@ -330,7 +329,7 @@ def test_walker_arms_clear_legs_and_torso(walker):
 
 @pytest.mark.shared_data
 def test_captured_normal_walk_has_no_penetration(mocap_dir):
-    bvh = pytest.importorskip("sdtg.motion.bvh")
+    import sdtg.motion.bvh as bvh
     m = bvh.read_bvh(mocap_dir / "bandai_dataset1_walk" / "dataset-1_walk_normal_001.bvh")
     r = motion_penetration(m)
     assert r["penetration_ratio"] == 0.0

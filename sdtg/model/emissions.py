@@ -1,0 +1,169 @@
+"""Stylized mixture emissions: b_j(x | theta) = sum_m w_jm N(x; Z_jm Omega, Sigma_jm) (DESIGN section 1).
+
+Shapes used throughout (N states, M components, D features, P style dimensions, T frames):
+
+- ``omega``  (T, P+1): Omega = [theta; 1] for every frame (a sequence's style, repeated);
+- ``weights`` (N, M): mixture weights w_jm, rows sum to 1;
+- ``means``  (N, M, D, P+1): Z_jm = [W_jm, mu_jm];
+- ``covariances``: N lists of M :class:`~sdtg.structure.gaussian.StructuredGaussian`;
+- ``resp``   (T, N, M): gamma_t(j, m), the component responsibilities of the E-step.
+
+The M-step pieces here are the regression for Z_jm and the residual scatter S_jm whose
+structured fit is Sigma_jm; the HMM parts (pi, A) live in :mod:`sdtg.model.hmm`.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import logsumexp
+
+#: A component's style Gram matrix (in standardised style units) whose reciprocal
+#: condition number is below this is degenerate: it saw fewer than P+1 affinely
+#: independent styles with weight, and Z_jm is not identified without a ridge.
+GRAM_RCOND = 1e-10
+
+
+def style_design(styles: np.ndarray) -> np.ndarray:
+    """Omega = [theta; 1] for each row of ``styles`` (K, P) -> (K, P+1)."""
+    styles = np.asarray(styles, dtype=float)
+    return np.concatenate([styles, np.ones((len(styles), 1))], axis=1)
+
+
+def component_means(means: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Z_jm Omega for one style: ``means`` (N, M, D, P+1), ``omega`` (P+1,) -> (N, M, D)."""
+    return means @ np.asarray(omega, dtype=float)
+
+
+def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarray:
+    """log w_jm + log N(x_t; Z_jm Omega_t, Sigma_jm) for every frame, state and component.
+
+    Parameters
+    ----------
+    X : ndarray (T, D)
+    omega : ndarray (T, P+1)
+        Omega of each frame's sequence.
+    weights : ndarray (N, M)
+    means : ndarray (N, M, D, P+1)
+    covariances : list of list of StructuredGaussian
+
+    Returns
+    -------
+    ndarray (T, N, M)
+        ``-inf`` where a weight is exactly zero.
+    """
+    N, M = weights.shape
+    out = np.empty((len(X), N, M))
+    with np.errstate(divide="ignore"):
+        log_w = np.log(weights)
+    # One (T, D) residual block per component: vectorised over frames, and the memory
+    # stays O(T D) however many components there are.
+    for j in range(N):
+        for m in range(M):
+            out[:, j, m] = log_w[j, m] + covariances[j][m].logpdf(X - omega @ means[j, m].T)
+    return out
+
+
+def mixture_log_likelihoods(log_comp: np.ndarray) -> np.ndarray:
+    """log b_j(x_t) = logsumexp_m of the component terms: (T, N, M) -> (T, N)."""
+    return logsumexp(log_comp, axis=2)
+
+
+def component_responsibilities(gamma: np.ndarray, log_comp: np.ndarray,
+                               log_emission: np.ndarray) -> np.ndarray:
+    """gamma_t(j, m) = gamma_t(j) w_jm N_jm(x_t) / b_j(x_t)  (paper eq. 8).
+
+    Parameters
+    ----------
+    gamma : ndarray (T, N)
+    log_comp : ndarray (T, N, M)
+    log_emission : ndarray (T, N)
+
+    Returns
+    -------
+    ndarray (T, N, M)
+    """
+    # log_emission is finite wherever log_comp has a finite entry, so no inf - inf here.
+    with np.errstate(invalid="ignore"):
+        within = np.exp(log_comp - log_emission[:, :, None])
+    within[~np.isfinite(within)] = 0.0
+    return gamma[:, :, None] * within
+
+
+def regress_means(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, ridge: float,
+                  style_scale: np.ndarray | None = None):
+    """Weighted least squares for every Z_jm: [sum gamma x Omega^T][sum gamma Omega Omega^T]^-1.
+
+    Figure 4's update for Z_jm.  The Gram matrix of a component is degenerate when the
+    component has seen fewer than P+1 affinely independent styles with weight (e.g. both
+    of its sequences' frames come from one training style).  Such a Gram matrix, judged by
+    its reciprocal condition number in standardised style units (below
+    :data:`GRAM_RCOND`), gets a ridge ``ridge * lambda_max`` on the style-slope entries
+    only: the minimiser then sets the unidentified slopes to zero and leaves the fitted
+    mean at the styles actually seen unchanged.  Every such use is returned to the caller
+    to count and report.
+
+    Parameters
+    ----------
+    resp : ndarray (T, N, M)
+        Component responsibilities.
+    X : ndarray (T, D)
+    omega : ndarray (T, P+1)
+    ridge : float
+        Relative ridge (> 0) used only for degenerate components.
+    style_scale : ndarray (P,), optional
+        Typical size of each style dimension (e.g. its spread over the training
+        sequences); makes the degeneracy test independent of style units.  Default 1.
+
+    Returns
+    -------
+    Z : ndarray (N, M, D, P+1)
+    degenerate : ndarray of bool (N, M)
+        Components whose Gram matrix needed the ridge.
+    """
+    P1 = omega.shape[1]
+    scale = np.ones(P1)
+    if style_scale is not None:
+        scale[:-1] = np.where(np.asarray(style_scale) > 0, style_scale, 1.0)
+    om = omega / scale                                   # standardised Omega'
+    # A' = sum_t gamma x Omega'^T, G' = sum_t gamma Omega' Omega'^T, for all (j, m) at once.
+    A = np.einsum("tnm,td,tp->nmdp", resp, X, om, optimize=True)
+    G = np.einsum("tnm,tp,tq->nmpq", resp, om, om, optimize=True)
+    G = 0.5 * (G + np.swapaxes(G, -1, -2))
+    w = np.linalg.eigvalsh(G)                            # (N, M, P+1), ascending
+    wmax = w[..., -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rcond = np.where(wmax > 0, w[..., 0] / wmax, 0.0)
+    degenerate = rcond < GRAM_RCOND
+    if degenerate.any():
+        slope = np.ones(P1)
+        slope[-1] = 0.0                                  # never shrink the intercept mu_jm
+        G = G + (degenerate * ridge * np.maximum(wmax, np.finfo(float).tiny))[..., None, None] \
+            * np.diag(slope)
+    # Z' = A' G'^-1  <=>  G' Z'^T = A'^T  (G' symmetric); then undo the standardisation.
+    Zs = np.swapaxes(np.linalg.solve(G, np.swapaxes(A, -1, -2)), -1, -2)
+    return Zs / scale, degenerate
+
+
+def residual_scatters(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, Z: np.ndarray):
+    """S_jm = sum gamma (x - Z_jm Omega)(x - Z_jm Omega)^T / sum gamma  (Figure 4, Sigma_jm).
+
+    Computed from the residuals themselves rather than from expanded moments: pose
+    features such as the root position have means far larger than their spread, and
+    sum(gamma x x^T) - mean mean^T would cancel away the digits that decide whether a
+    covariance is singular.
+
+    Returns
+    -------
+    S : ndarray (N, M, D, D)
+    totals : ndarray (N, M)
+        sum_t gamma_t(j, m), the effective frame count of each component.
+    """
+    _, N, M = resp.shape
+    D = X.shape[1]
+    totals = resp.sum(axis=0)
+    S = np.empty((N, M, D, D))
+    for j in range(N):
+        for m in range(M):
+            R = X - omega @ Z[j, m].T
+            Sjm = (R * resp[:, j, m, None]).T @ R / totals[j, m]
+            S[j, m] = 0.5 * (Sjm + Sjm.T)
+    return S, totals
