@@ -1,0 +1,305 @@
+"""Synthesis at any style value: the paper's two steps (section II.D, DESIGN section 4).
+
+1. A state path that maximises the product of transition probabilities -- a shortest path
+   on ``-log a_ij`` -- from a start state to an end state, or the best cycle from the start
+   state back to itself (a gait cycle), repeated ``n_cycles`` times.  Each state is held
+   for its expected duration ``1 / (1 - a_jj)`` frames, or for the mean duration seen in
+   training (Viterbi segments), as an option.
+2. At the requested style theta, each state's mean ``Z_j Omega`` is a key pose.  Its static
+   dimensions (position, rotations) are control points and its dynamic dimensions
+   (velocities) are the derivatives there: a cubic Hermite curve through them, sampled
+   evenly in time at the training frame rate.
+
+Besides this deterministic synthesis, :func:`sample_motion` draws from the model.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
+from scipy.sparse.csgraph import shortest_path
+
+from sdtg.motion.motion import Motion
+
+
+class ExtrapolationWarning(UserWarning):
+    """A style value outside the range seen in training: the result is an extrapolation."""
+
+
+@dataclass
+class SynthesisResult:
+    """Output of :func:`synthesize`.
+
+    Attributes
+    ----------
+    poses : ndarray (T, D)
+        Synthesised pose vectors in the encoder's feature layout.
+    motion : Motion
+        ``poses`` decoded through the encoder (``.world_positions()`` works).
+    state_path : ndarray of int
+        The states visited, in order, one entry per key pose.
+    key_times : ndarray
+        Time (s) of each key pose.
+    durations : ndarray
+        Frames each state on the path is held for.
+    frame_time : float
+        Seconds per output frame.
+    style : ndarray (P,)
+    """
+
+    poses: np.ndarray
+    motion: Motion
+    state_path: np.ndarray
+    key_times: np.ndarray
+    durations: np.ndarray
+    frame_time: float
+    style: np.ndarray
+    key_poses: np.ndarray = field(repr=False, default=None)
+
+
+# -- step 1: the state path ---------------------------------------------------
+def best_path(transmat: np.ndarray, start: int, end: int | None = None) -> list[int]:
+    """States of the most probable path from ``start`` to ``end`` (self-loops excluded).
+
+    With ``end=None`` the path is the most probable cycle from ``start`` back to itself;
+    the returned list then starts at ``start`` and ends just before returning to it.
+
+    Raises
+    ------
+    ValueError
+        When ``end`` (or, for a cycle, ``start`` itself) cannot be reached.
+    """
+    A = np.asarray(transmat, dtype=float)
+    N = len(A)
+    for name, s in (("start", start), ("end", end)):
+        if s is not None and not (0 <= s < N):
+            raise ValueError(f"{name} state must be in 0..{N - 1}; got {s}")
+    with np.errstate(divide="ignore"):
+        cost = -np.log(A)
+    np.fill_diagonal(cost, np.inf)
+    # csgraph takes 0 as "no edge": shift costs by a constant per edge is wrong for
+    # shortest paths, so give exact-probability-1 edges a tiny positive cost instead.
+    graph = np.where(np.isfinite(cost), np.maximum(cost, 1e-300), 0.0)
+    dist, pred = shortest_path(graph, method="D", directed=True, return_predecessors=True)
+
+    def walk(a, b):
+        path = [b]
+        while path[-1] != a:
+            p = pred[a, path[-1]]
+            if p < 0:
+                return None
+            path.append(int(p))
+        return path[::-1]
+
+    if end is not None:
+        if start == end:
+            return [start]
+        if not np.isfinite(dist[start, end]):
+            raise ValueError(f"end state {end} is unreachable from start state {start} "
+                             "(no path of non-zero transition probabilities)")
+        return walk(start, end)
+    # Best cycle: start -> k (shortest path) then k -> start (one transition).
+    back = cost[:, start]
+    total = dist[start] + back
+    total[start] = np.inf
+    if not np.isfinite(total).any():
+        if np.isfinite(-np.log(A[start, start])) and A[start, start] > 0:
+            return [start]
+        raise ValueError(f"no cycle returns to start state {start}")
+    k = int(np.argmin(total))
+    return walk(start, k)
+
+
+def expected_durations(transmat: np.ndarray, frame_cap: float = 1e4) -> np.ndarray:
+    """Expected frames spent in each state per visit, 1 / (1 - a_jj) (geometric duration)."""
+    a = np.clip(np.diag(np.asarray(transmat, dtype=float)), 0.0, 1.0)
+    with np.errstate(divide="ignore"):
+        d = 1.0 / (1.0 - a)
+    return np.minimum(d, frame_cap)
+
+
+def viterbi_durations(model, sequences, styles) -> np.ndarray:
+    """Mean length (frames) of each state's runs in the Viterbi paths of the training data.
+
+    States never visited get their expected duration from the self-transition.
+    """
+    styles = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
+    runs: list[list[int]] = [[] for _ in range(model.n_states)]
+    for X, th in zip(sequences, styles):
+        path = np.asarray(model.predict(X, th))
+        change = np.flatnonzero(np.diff(path)) + 1
+        bounds = np.concatenate([[0], change, [len(path)]])
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            runs[path[a]].append(b - a)
+    fallback = expected_durations(model.transmat_)
+    return np.array([np.mean(r) if r else fallback[j] for j, r in enumerate(runs)])
+
+
+# -- step 2: key poses and the spline ----------------------------------------
+def key_poses(model, style: np.ndarray, mode: str = "dominant") -> np.ndarray:
+    """Each state's mean pose at ``style``: (N, D).
+
+    ``mode="dominant"`` takes the heaviest component's mean Z_jm Omega; ``"weighted"``
+    the weight-averaged mean sum_m w_jm Z_jm Omega.  For the PCA structure the means are
+    reconstructed through the principal subspace, as a PCA-first pipeline would.
+    """
+    if mode not in ("dominant", "weighted"):
+        raise ValueError(f"mode must be 'dominant' or 'weighted'; got {mode!r}")
+    omega = np.append(np.asarray(style, dtype=float), 1.0)
+    comp = model.means_ @ omega  # (N, M, D)
+    if mode == "dominant":
+        keys = comp[np.arange(len(comp)), np.argmax(model.weights_, axis=1)]
+    else:
+        keys = np.einsum("nm,nmd->nd", model.weights_, comp)
+    project = getattr(getattr(model, "learner_", None), "project", None)
+    if project is not None:
+        keys = project(keys)
+    return keys
+
+
+def check_style(model, style) -> np.ndarray:
+    """Validate ``style`` against the model: right dimension, finite; warn if extrapolating."""
+    P = model.n_style_
+    theta = np.atleast_1d(np.asarray(style, dtype=float)).ravel()
+    if theta.shape != (P,):
+        raise ValueError(f"style must have {P} value(s) (the model's style dimension); got {theta.shape[0]}")
+    if not np.isfinite(theta).all():
+        raise ValueError(f"style must be finite; got {theta.tolist()}")
+    lo, hi = getattr(model, "style_min_", None), getattr(model, "style_max_", None)
+    if lo is not None and hi is not None:
+        tol = 1e-9 * np.maximum(1.0, np.abs(hi - lo))
+        if np.any(theta < lo - tol) or np.any(theta > hi + tol):
+            warnings.warn(
+                f"style {theta.tolist()} lies outside the training range "
+                f"[{np.asarray(lo).tolist()}, {np.asarray(hi).tolist()}]: extrapolating",
+                ExtrapolationWarning, stacklevel=3)
+    return theta
+
+
+def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndarray,
+                   static_idx: np.ndarray, velocity_idx: np.ndarray, periodic: bool = False) -> np.ndarray:
+    """Frames through the key poses: cubic Hermite on static dims, derivatives from velocities.
+
+    Static dimension ``static_idx[i]`` passes through its key values with slope equal to the
+    key value of ``velocity_idx[i]`` (per second); that velocity dimension is then the
+    spline's derivative, so the output is self-consistent.  Every other dimension is
+    interpolated through its key values: monotonically (PCHIP), or by a periodic cubic
+    spline when ``periodic`` (the last key repeats the first), so a looped motion is smooth.
+    """
+    out = np.empty((len(frame_times), keys.shape[1]))
+    if len(key_times) == 1:
+        out[:] = keys[0]
+        return out
+    spline = CubicHermiteSpline(key_times, keys[:, static_idx], keys[:, velocity_idx], axis=0)
+    out[:, static_idx] = spline(frame_times)
+    out[:, velocity_idx] = spline.derivative()(frame_times)
+    rest = np.setdiff1d(np.arange(keys.shape[1]), np.concatenate([static_idx, velocity_idx]))
+    if len(rest):
+        if periodic and len(key_times) > 2:
+            interp = CubicSpline(key_times, keys[:, rest], axis=0, bc_type="periodic")
+        else:
+            interp = PchipInterpolator(key_times, keys[:, rest], axis=0)
+        out[:, rest] = interp(frame_times)
+    return out
+
+
+def synthesize(model, style, encoder, *, start: int | None = None, end: int | None = None,
+               n_cycles: int = 2, durations: str | np.ndarray = "expected", training=None,
+               mode: str = "dominant", frame_time: float | None = None,
+               cyclic: bool = True) -> SynthesisResult:
+    """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted model (``transmat_``, ``startprob_``, ``means_``, ``weights_``).
+    style : array-like (P,)
+        The style vector theta.  Outside the training range an
+        :class:`ExtrapolationWarning` is issued.
+    encoder : PoseEncoder
+        The fitted encoder of the training features: gives the static/velocity pairing
+        and decodes the poses into a :class:`~sdtg.motion.motion.Motion`.
+    start, end : int, optional
+        Start state (default: the most probable first state) and end state.  Without
+        ``end`` the path is the best cycle from ``start`` back to itself, repeated
+        ``n_cycles`` times.
+    n_cycles : int
+        Repetitions of the cycle (ignored when ``end`` is given).
+    durations : {"expected", "training"} or ndarray (N,)
+        Frames per state: ``1 / (1 - a_jj)``, the mean Viterbi run length on
+        ``training=(sequences, styles)``, or given explicitly.
+    mode : {"dominant", "weighted"}
+        How a state's mixture gives its key pose (see :func:`key_poses`).
+    frame_time : float, optional
+        Output frame time; default the encoder's (the training frame rate).
+    cyclic : bool
+        For a cycle, close the curve on the first key pose again, so the motion loops.
+
+    Returns
+    -------
+    SynthesisResult
+    """
+    theta = check_style(model, style)
+    N = model.n_states
+    if start is None:
+        start = int(np.argmax(model.startprob_))
+    if n_cycles < 1:
+        raise ValueError(f"n_cycles must be >= 1; got {n_cycles}")
+    one = best_path(model.transmat_, start, end)
+    is_cycle = end is None
+    path = one * n_cycles if is_cycle else one
+    if is_cycle and cyclic:
+        path = path + [path[0]]
+
+    if isinstance(durations, str):
+        if durations == "expected":
+            dur = expected_durations(model.transmat_)
+        elif durations == "training":
+            if training is None:
+                raise ValueError("durations='training' needs training=(sequences, styles)")
+            dur = viterbi_durations(model, *training)
+        else:
+            raise ValueError(f"durations must be 'expected', 'training' or an array; got {durations!r}")
+    else:
+        dur = np.asarray(durations, dtype=float)
+        if dur.shape != (N,) or np.any(dur <= 0):
+            raise ValueError(f"durations must be {N} positive frame counts; got {dur}")
+
+    dt = float(frame_time or encoder.frame_time_)
+    keys_all = key_poses(model, theta, mode)
+    keys = keys_all[path]
+    held = dur[path]
+    # Key pose j sits at the middle of its hold; holds follow each other.
+    centres = np.concatenate([[0.0], np.cumsum(0.5 * (held[:-1] + held[1:]))]) * dt
+    if is_cycle:
+        # Stretch time slightly so one cycle lasts a whole number of frames: every cycle
+        # is then sampled at the same phases, and a looped motion has no seam.
+        cycle_frames = float(dur[one].sum())
+        centres *= max(1, round(cycle_frames)) / cycle_frames
+    n_frames = int(np.floor(centres[-1] / dt + 1e-9)) + 1
+    frame_times = np.arange(n_frames) * dt
+    static_idx, velocity_idx = encoder.velocity_pairs()
+    poses = hermite_frames(keys, centres, frame_times, np.asarray(static_idx), np.asarray(velocity_idx),
+                           periodic=is_cycle and cyclic)
+    if is_cycle and cyclic and len(poses) > 1:
+        poses = poses[:-1]  # the last frame repeats the first: a seamless loop
+    if not np.isfinite(poses).all():
+        raise ValueError("synthesis produced non-finite poses (check the model parameters)")
+    motion = encoder.inverse_transform(poses)
+    return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
+
+
+def sample_motion(model, style, encoder, n_frames: int, random_state=None) -> SynthesisResult:
+    """Stochastic synthesis: draw ``n_frames`` poses from the model at ``style`` and decode.
+
+    For comparison with :func:`synthesize`: frames are independent draws given the
+    states, so the motion jitters; that is the point of the comparison.
+    """
+    theta = check_style(model, style)
+    X, states = model.sample(n_frames, theta, random_state=random_state)
+    motion = encoder.inverse_transform(X)
+    dt = float(encoder.frame_time_)
+    return SynthesisResult(X, motion, np.asarray(states), np.arange(n_frames) * dt,
+                           np.ones(n_frames), dt, theta)

@@ -1,0 +1,205 @@
+"""Synthesis and style estimation, checked against the procedural walker's ground truth."""
+from __future__ import annotations
+
+import itertools
+import warnings
+
+import numpy as np
+import pytest
+
+from sdtg.model import StyleHMM
+from sdtg.motion import read_bvh, write_bvh
+from sdtg.motion.features import PoseEncoder
+from sdtg.motion.styles import hand_height, measure_styles
+from sdtg.motion.walker import generate_walk
+from sdtg.synthesis import (ExtrapolationWarning, best_path, expected_durations, key_poses,
+                            sample_motion, synthesize)
+
+FPS = 1000 / 30  # the paper's 33.3 fps
+
+
+@pytest.fixture(scope="module")
+def walker_fit():
+    """A paper-sized model (N=4, M=2, DTG) on two walker walks with arm_raise 0 and 1."""
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    X = enc.transform(walks)
+    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=15, random_state=0).fit(X, [0.0, 1.0])
+    return model, enc, walks
+
+
+# -- step 1: the path --------------------------------------------------------
+def brute_force_path(A, start, end):
+    """Most probable simple path start -> end by enumerating every ordering of states."""
+    N = len(A)
+    best, best_p = None, -1.0
+    others = [s for s in range(N) if s not in (start, end)]
+    for r in range(len(others) + 1):
+        for mid in itertools.permutations(others, r):
+            path = [start, *mid, end]
+            p = np.prod([A[a, b] for a, b in zip(path[:-1], path[1:])])
+            if p > best_p:
+                best, best_p = path, p
+    return best, best_p
+
+
+def test_best_path_matches_brute_force_on_random_chains():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        A = rng.random((5, 5)) * (rng.random((5, 5)) < 0.6)
+        A += np.eye(5) * 0.5
+        A /= A.sum(axis=1, keepdims=True)
+        start, end = rng.choice(5, size=2, replace=False)
+        expected, p = brute_force_path(A, start, end)
+        if p == 0:
+            with pytest.raises(ValueError, match="unreachable"):
+                best_path(A, start, end)
+            continue
+        got = best_path(A, start, end)
+        p_got = np.prod([A[a, b] for a, b in zip(got[:-1], got[1:])])
+        assert got[0] == start and got[-1] == end
+        assert p_got == pytest.approx(p, rel=1e-12)
+
+
+def test_best_cycle_of_a_left_to_right_loop():
+    # 0 -> 1 -> 2 -> 0 is the only cycle; a weak shortcut 0 -> 2 has probability .05 * .6 < .45 * .5 * .6.
+    A = np.array([[0.5, 0.45, 0.05],
+                  [0.0, 0.5, 0.5],
+                  [0.4, 0.0, 0.6]])
+    assert best_path(A, 0) == [0, 1, 2]
+
+
+def test_unreachable_end_state_is_an_error():
+    A = np.array([[0.5, 0.5, 0.0], [0.5, 0.5, 0.0], [0.0, 0.0, 1.0]])
+    with pytest.raises(ValueError, match="end state 2 is unreachable"):
+        best_path(A, 0, 2)
+
+
+def test_expected_durations_closed_form():
+    A = np.array([[0.9, 0.1], [0.25, 0.75]])
+    np.testing.assert_allclose(expected_durations(A), [10.0, 4.0])
+
+
+# -- step 2: the poses ---------------------------------------------------------
+def test_end_styles_reproduce_training_style_measures(walker_fit):
+    model, enc, walks = walker_fit
+    for theta, walk in zip([0.0, 1.0], walks):
+        truth = measure_styles(walk)
+        got = measure_styles(synthesize(model, [theta], enc, n_cycles=3).motion)
+        # Hand height is the styled quantity: within 3 cm; speed within 3 %.
+        assert got["hand_height_right"] == pytest.approx(truth["hand_height_right"], abs=0.03)
+        assert got["speed"] == pytest.approx(truth["speed"], rel=0.03)
+
+
+def test_right_hand_height_interpolates_between_training_styles(walker_fit):
+    model, enc, walks = walker_fit
+    thetas = [0.0, 0.25, 0.5, 0.75, 1.0]
+    got = [hand_height(synthesize(model, [t], enc).motion, "right") for t in thetas]
+    assert np.all(np.diff(got) > 0), got
+    # Ground truth: the walker at the same knob (its arm raise is linear in the knob).
+    truth = [hand_height(generate_walk({"arm_raise": t}, n_frames=120, fps=FPS), "right") for t in thetas]
+    np.testing.assert_allclose(got, truth, atol=0.04)
+
+
+def test_synthesised_motion_is_continuous_and_cyclic(walker_fit):
+    model, enc, _ = walker_fit
+    res = synthesize(model, [0.5], enc, n_cycles=2, cyclic=True)
+    P = res.motion.world_positions()
+    step = np.linalg.norm(np.diff(P, axis=0), axis=2) / 100.0 / res.frame_time  # m/s per joint
+    assert step.max() < 10.0, "a joint moved faster than 10 m/s between frames"
+    # Cyclic: every cycle is sampled at the same phases, so the second cycle repeats the
+    # first frame for frame, and looping the motion continues it without a seam.
+    n = len(res.poses) // 2
+    assert len(res.poses) == 2 * n
+    np.testing.assert_allclose(res.poses[n:], res.poses[:n], atol=1e-9)
+    assert len(res.state_path) == 2 * (len(res.state_path) // 2) + 1
+    assert res.state_path[0] == res.state_path[-1]
+
+
+def test_velocity_dims_are_the_derivative_of_the_static_dims(walker_fit):
+    model, enc, _ = walker_fit
+    res = synthesize(model, [0.3], enc)
+    static, velocity = enc.velocity_pairs()
+    fd = np.gradient(res.poses[:, static], res.frame_time, axis=0)
+    # Central differences of a cubic agree with its derivative to O(dt^2).
+    err = np.abs(fd[2:-2] - res.poses[2:-2, velocity])
+    scale = np.abs(res.poses[:, velocity]).max(axis=0) + 1e-9
+    assert np.median(err / scale) < 0.02
+
+
+def test_mixture_modes_and_bvh_export(walker_fit, tmp_path):
+    model, enc, _ = walker_fit
+    dom = key_poses(model, [0.5], "dominant")
+    wtd = key_poses(model, [0.5], "weighted")
+    np.testing.assert_allclose(wtd, np.einsum("nm,nmd->nd", model.weights_, model.means_ @ [0.5, 1.0]))
+    assert dom.shape == wtd.shape == (model.n_states, enc.n_features_out_)
+    res = synthesize(model, [0.5], enc, mode="weighted")
+    path = tmp_path / "synth.bvh"
+    write_bvh(res.motion, path)
+    np.testing.assert_allclose(read_bvh(path).world_positions(), res.motion.world_positions(), atol=1e-6)
+
+
+def run_lengths(path, state):
+    """Lengths of the maximal runs of ``state`` in ``path``."""
+    inside = np.r_[0, (np.asarray(path) == state).astype(int), 0]
+    edges = np.flatnonzero(np.diff(inside))
+    return edges[1::2] - edges[::2]
+
+
+def test_training_durations_option(walker_fit):
+    model, enc, walks = walker_fit
+    X = enc.transform(walks)
+    res = synthesize(model, [0.0], enc, durations="training", training=(X, [0.0, 1.0]))
+    paths = [model.predict(x, [s]) for x, s in zip(X, [0.0, 1.0])]
+    for state, held in zip(res.state_path, res.durations):
+        runs = np.concatenate([run_lengths(p, state) for p in paths])
+        assert held == pytest.approx(runs.mean())
+
+
+def test_bad_style_values(walker_fit):
+    model, enc, _ = walker_fit
+    with pytest.raises(ValueError, match="style must have 1 value"):
+        synthesize(model, [0.5, 0.5], enc)
+    with pytest.raises(ValueError, match="finite"):
+        synthesize(model, [np.nan], enc)
+    with pytest.warns(ExtrapolationWarning, match="outside the training range"):
+        synthesize(model, [1.5], enc)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ExtrapolationWarning)
+        synthesize(model, [1.0], enc)  # the edge of the range is not an extrapolation
+
+
+def test_stochastic_synthesis(walker_fit):
+    model, enc, _ = walker_fit
+    res = sample_motion(model, [0.5], enc, n_frames=50, random_state=0)
+    again = sample_motion(model, [0.5], enc, n_frames=50, random_state=0)
+    assert res.poses.shape == (50, enc.n_features_out_) and res.motion.n_frames == 50
+    np.testing.assert_array_equal(res.poses, again.poses)
+
+
+def test_pca_key_poses_lie_in_the_principal_subspace():
+    walks = [generate_walk({"arm_raise": a}, n_frames=120, fps=FPS, seed=s) for a, s in [(0.0, 0), (1.0, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    model = StyleHMM(n_states=3, n_mix=1, structure="pca", structure_options={"n_components": 5},
+                     n_iter=5, random_state=0).fit(enc.transform(walks), [0.0, 1.0])
+    keys = key_poses(model, [0.5])
+    learner = model.learner_
+    np.testing.assert_allclose(learner.project(keys), keys, atol=1e-8)
+    # ... and differ from the unprojected means (the detail PCA throws away).
+    raw = (model.means_ @ [0.5, 1.0])[np.arange(3), np.argmax(model.weights_, axis=1)]
+    assert np.abs(raw - keys).max() > 1e-3
+    res = synthesize(model, [0.5], enc)
+    assert np.isfinite(res.motion.world_positions()).all()
+
+
+# -- style estimation -------------------------------------------------------------
+@pytest.mark.parametrize("knob", [0.0, 0.3, 0.7, 1.0])
+def test_estimate_style_recovers_the_walker_knob(walker_fit, knob):
+    model, enc, _ = walker_fit
+    X = enc.transform(generate_walk({"arm_raise": knob}, n_frames=120, fps=FPS, seed=11, noise=0.3))
+    theta, ll = model.estimate_style(X)
+    assert theta[0] == pytest.approx(knob, abs=0.05)
+    # The returned log-likelihood is the model's score at that theta, and no grid value beats it.
+    assert ll == pytest.approx(model.score(X, theta), rel=1e-10)
+    assert ll >= max(model.score(X, [t]) for t in np.linspace(-0.25, 1.25, 13)) - 1e-6 * abs(ll)
