@@ -261,7 +261,7 @@ def test_save_load_scores_identically(structure, synthetic, tmp_path):
     assert [h["log_likelihood"] for h in loaded.history_] == [h["log_likelihood"] for h in model.history_]
     assert loaded.n_style_ == 1 and loaded.n_features_in_ == 6
     if structure == "pca":
-        np.testing.assert_array_equal(loaded._learner.basis_, model._learner.basis_)
+        np.testing.assert_array_equal(loaded.learner_.basis_, model.learner_.basis_)
 
 
 def test_load_rejects_damaged_or_foreign_files(synthetic, tmp_path):
