@@ -331,8 +331,13 @@ def test_chow_liu_tree_weight_equals_scipy_minimum_spanning_tree():
 
 
 @pytest.mark.parametrize("V", [1, 2, 3, 4, 7, 25])
-def test_dtg_search_evaluates_exactly_v_minus_2_squared_conditional_entropies(V, monkeypatch):
-    """(V-2) + 2 sum_{f=0}^{V-3} f = (V-2)^2 for V >= 3, counted independently by a wrapper."""
+@pytest.mark.parametrize("grouped", [False, True])
+def test_dtg_search_evaluates_exactly_v_minus_2_squared_conditional_entropies(V, grouped, monkeypatch):
+    """(V-2) + 2 sum_{f=0}^{V-3} f = (V-2)^2 for V >= 3, counted independently by a wrapper.
+
+    Scalar vertices take the variance fast path; 1-D groups take the batched path through
+    conditional_entropies, whose calls the wrapper counts.  The counts must agree.
+    """
     calls = []
     real = dtg_module.conditional_entropies
 
@@ -343,12 +348,44 @@ def test_dtg_search_evaluates_exactly_v_minus_2_squared_conditional_entropies(V,
 
     monkeypatch.setattr(dtg_module, "conditional_entropies", counting)
     _, S = gaussian_data(V, 10 * V + 10, np.random.default_rng(V))
-    learner, _ = fit("dtg", S)
+    learner = make_covariance("dtg", groups=[[v] for v in range(V)] if grouped else None)
+    learner.fit(S)
     expected = (V - 2) ** 2 if V >= 3 else 0
-    assert sum(calls) == expected
     assert learner.n_entropy_evals_ == expected == dtg_entropy_evaluations(V)
-    # One batch against the first pair, then one (the two new edges) per attachment but the last.
-    assert len(calls) == max(V - 2, 0)
+    if grouped:
+        assert sum(calls) == expected
+        # One batch against the first pair, then one (the two new edges) per attachment but the last.
+        assert len(calls) == max(V - 2, 0)
+
+
+def test_scalar_fast_path_and_grouped_search_find_the_same_graph():
+    _, S = gaussian_data(30, 400, np.random.default_rng(5))
+    a = make_covariance("dtg")
+    b = make_covariance("dtg", groups=[[v] for v in range(30)])
+    ga, gb = a.fit(S), b.fit(S)
+    assert a.greedy_entropy_ == pytest.approx(b.greedy_entropy_, rel=1e-12)
+    np.testing.assert_allclose(ga.precision_, gb.precision_, rtol=1e-9, atol=1e-12)
+
+
+def test_dtg_never_fits_worse_than_the_chow_liu_tree():
+    """The tree-embedded DTG bounds the search: h(A | p, q) <= h(A | p) for every vertex."""
+    rng = np.random.default_rng(11)
+    origins = set()
+    for _ in range(60):
+        D = 10
+        A = rng.standard_normal((D, D)) * (rng.random((D, D)) < 0.3)
+        X = rng.multivariate_normal(np.zeros(D), A @ A.T + 0.1 * np.eye(D), size=200)
+        X -= X.mean(axis=0)
+        S = X.T @ X / len(X)
+        dtg = make_covariance("dtg", variance_floor=0.0)
+        tree = make_covariance("tree", variance_floor=0.0)
+        ll_dtg, ll_tree = dtg.fit(S).logpdf(X).mean(), tree.fit(S).logpdf(X).mean()
+        assert ll_dtg >= ll_tree - 1e-9
+        assert dtg.total_entropy_ == min(dtg.greedy_entropy_, dtg.tree_entropy_)
+        # Maximum likelihood is minimum entropy: the mean log-likelihood is -total entropy.
+        assert ll_dtg == pytest.approx(-dtg.total_entropy_, rel=1e-9)
+        origins.add(dtg.origin_)
+    assert origins == {"greedy", "tree"}  # both candidates win somewhere on such data
 
 
 # --------------------------------------------------------------------------- singularity

@@ -27,13 +27,27 @@ every (vertex, edge) pair at every step.
 
 As a junction tree: cliques are the triangles, each triangle after the first has the edge
 it attached to as separator.
+
+Never worse than the Chow-Liu tree.  The greedy search alone can end with a larger total
+entropy than the Chow-Liu tree (seen on walker data and in about 5% of random
+covariances), which would break the ordering full >= DTG >= tree >= diag of DESIGN
+section 2.  Any spanning tree embeds in a DTG: walk the tree from one end of its
+strongest edge and attach every vertex A to the edge (parent(A), parent(parent(A)));
+since conditioning never raises entropy, h(A | p, q) <= h(A | p), so that DTG's total
+entropy is at most the tree's.  The search computes this tree-embedded DTG as well
+(O(V^2) pairwise mutual informations, which the pair search already has, plus V - 2
+conditional entropies) and keeps whichever has the lower total entropy, recording which
+in ``origin_``.  Maximum likelihood equals minimum entropy, so the DTG then fits at
+least as well as the tree on the data it is learned from.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from sdtg.structure.base import CovarianceLearner
-from sdtg.structure.entropy import conditional_entropies, entropy, pair_logdets, size_classes
+from sdtg.structure.entropy import (LOG_2PI_E, block_logdets, conditional_entropies, entropy,
+                                    pair_logdets, size_classes)
+from sdtg.structure.tree import maximum_spanning_tree, mutual_information
 
 
 def dtg_entropy_evaluations(n_vertices: int) -> int:
@@ -55,8 +69,12 @@ class DTGCovariance(CovarianceLearner):
         Conditional entropies h(A | B, C) evaluated in the last fit (equals
         :func:`dtg_entropy_evaluations`).
     total_entropy_ : float
-        h(B0, C0) + sum_i h(A_i | B_i, C_i) of the last search (nats), on the scatter the
-        graph was learned from (the scatter plus ``variance_floor * I``).
+        h(B0, C0) + sum_i h(A_i | B_i, C_i) of the graph kept by the last search (nats), on
+        the scatter it was learned from (the scatter plus ``variance_floor * I``).
+    greedy_entropy_, tree_entropy_ : float
+        Total entropy of the greedy DTG and of the tree-embedded DTG of the last search.
+    origin_ : {"greedy", "tree"}
+        Which of the two the last search kept.
     """
 
     name = "dtg"
@@ -67,32 +85,45 @@ class DTGCovariance(CovarianceLearner):
         self.n_entropy_evals_ = 0
         self.triangles_ = np.zeros((0, 3), dtype=int)
         if V < 3:
-            self.total_entropy_ = np.nan
+            self.total_entropy_ = self.greedy_entropy_ = self.tree_entropy_ = np.nan
+            self.origin_ = "greedy"
             return [tuple(range(V))], []
-        classes = size_classes(vertices)
         sizes = np.array([len(v) for v in vertices])
-
-        # Step 1: the pair of lowest joint entropy.
         pair_ld = pair_logdets(S, vertices)
         h_pair = entropy(pair_ld, sizes[:, None] + sizes[None, :])
         h_pair = np.where(np.isnan(h_pair), np.inf, h_pair)
         np.fill_diagonal(h_pair, np.inf)
+
+        if self.groups is None:
+            greedy, g_total = self._greedy_scalar(S[np.ix_(*(2 * [np.concatenate(vertices)]))], h_pair)
+        else:
+            greedy, g_total = self._greedy(S, vertices, sizes, pair_ld, h_pair)
+        tree, t_total = self._tree_embedding(S, vertices, sizes, h_pair)
+        self.greedy_entropy_, self.tree_entropy_ = g_total, t_total
+        self.origin_ = "greedy" if not (t_total < g_total) else "tree"
+        triangles, total = (greedy, g_total) if self.origin_ == "greedy" else (tree, t_total)
+        self.triangles_ = np.array(triangles, dtype=int)
+        self.total_entropy_ = total
+        return [tuple(t) for t in triangles], [(b, c) for _, b, c in triangles[1:]]
+
+    def _greedy(self, S, vertices, sizes, pair_ld, h_pair):
+        """The greedy search of Song et al.: triangles (A, B, C) in order and total entropy."""
+        V = len(vertices)
+        classes = size_classes(vertices)
+        # Step 1: the pair of lowest joint entropy.
         b, c = np.unravel_index(int(np.argmin(h_pair)), h_pair.shape)
         total = float(h_pair[b, c])
-
         free = np.ones(V, dtype=bool)
         free[[b, c]] = False
         best_edge = np.tile([b, c], (V, 1))
         best_h = self._score(S, vertices, classes, free, [(b, c)], pair_ld)[0]
 
-        triangles, separators = [], []
+        triangles = []
         while free.any():
             candidates = np.flatnonzero(free)
             a = int(candidates[np.argmin(best_h[candidates])])
             b, c = (int(v) for v in best_edge[a])
             total += float(best_h[a])
-            if triangles:
-                separators.append((b, c))
             triangles.append((a, b, c))
             free[a] = False
             if not free.any():
@@ -106,10 +137,109 @@ class DTGCovariance(CovarianceLearner):
             best_h[better] = h_new[better]
             best_edge[better, 0] = a
             best_edge[better, 1] = np.where(pick == 0, b, c)[better]
+        return triangles, total
 
-        self.triangles_ = np.array(triangles, dtype=int)
-        self.total_entropy_ = total
-        return triangles, separators
+    def _greedy_scalar(self, S, h_pair):
+        """:meth:`_greedy` for scalar vertices (``S`` indexed by vertex), on variances.
+
+        h(A | u, v) = 0.5 (log(2 pi e) + log var(A | u, v)) is monotone in the conditional
+        variance, so the search compares variances and takes logarithms only of the chosen
+        ones.  With var(A | u) precomputed for every pair, an edge (a, b) gives
+
+            var(A | a, b) = var(A | a) - cov(A, b | a)^2 / var(b | a),
+            cov(A, b | a) = S_Ab - S_Aa S_ab / S_aa,
+
+        a few length-V vector operations per new edge.
+        """
+        V = len(S)
+        d = np.diagonal(S).copy()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            var1 = d[None, :] - S * S / d[:, None]          # var1[u, A] = var(A | u)
+            ratio = S / d[:, None]                          # ratio[u, A] = S_uA / S_uu
+
+        def cond_var(a, b):
+            vb = var1[a, b]
+            if not (vb > 0 and d[a] > 0):
+                return np.full(V, np.inf)
+            cov = S[b] - ratio[a] * S[a, b]
+            return var1[a] - cov * cov / vb
+
+        b, c = np.unravel_index(int(np.argmin(h_pair)), h_pair.shape)
+        b, c = int(b), int(c)
+        total = float(h_pair[b, c])
+        best_var = cond_var(b, c)
+        best_edge = np.tile([b, c], (V, 1))
+        placed = np.zeros(V, dtype=bool)
+        placed[[b, c]] = True
+        best_var[placed] = np.inf
+        self.n_entropy_evals_ += V - 2
+        triangles = []
+        for step in range(V - 2):
+            a = int(np.argmin(best_var))
+            b, c = int(best_edge[a, 0]), int(best_edge[a, 1])
+            var_a = best_var[a]
+            total += 0.5 * (LOG_2PI_E + np.log(var_a)) if var_a > 0 else -np.inf
+            triangles.append((a, b, c))
+            best_var[a] = np.inf
+            placed[a] = True
+            n_free = V - 3 - step
+            if n_free == 0:
+                break
+            self.n_entropy_evals_ += 2 * n_free
+            vb, vc = cond_var(a, b), cond_var(a, c)
+            # Ties keep the older edge, then AB over AC.
+            use_c = vc < vb
+            new = np.where(use_c, vc, vb)
+            new[placed] = np.inf
+            better = new < best_var
+            best_var = np.where(better, new, best_var)
+            best_edge[better, 0] = a
+            best_edge[better, 1] = np.where(use_c, c, b)[better]
+        return triangles, total
+
+    def _tree_embedding(self, S, vertices, sizes, h_pair):
+        """The DTG containing the Chow-Liu tree: triangles in order and total entropy."""
+        V = len(vertices)
+        # The same tree the Chow-Liu learner builds from this scatter.
+        mi = mutual_information(S, vertices)
+        edges = maximum_spanning_tree(mi)
+        adjacency = [[] for _ in range(V)]
+        for u, v in edges:
+            adjacency[u].append(int(v))
+            adjacency[v].append(int(u))
+        # Start from the strongest edge (r, s); breadth-first from r.
+        strongest = edges[np.argmax(mi[edges[:, 0], edges[:, 1]])]
+        r, s0 = int(strongest[0]), int(strongest[1])
+        parent = np.full(V, -1)
+        order, queue, seen = [], [r], {r}
+        while queue:
+            u = queue.pop(0)
+            order.append(u)
+            for w in adjacency[u]:
+                if w not in seen:
+                    seen.add(w)
+                    parent[w] = u
+                    queue.append(w)
+        triangles = []
+        for v in order:
+            if v in (r, s0):
+                continue
+            p = int(parent[v])
+            q = int(parent[p]) if p != r else s0
+            triangles.append((v, p, q))
+        tri = np.array(triangles, dtype=int)
+        if (sizes == 1).all():
+            dims = np.array([v[0] for v in vertices])[tri]
+        else:
+            dims = [np.concatenate([vertices[a], vertices[b], vertices[c]]) for a, b, c in tri]
+        joint = np.empty(len(tri))
+        for k in {len(d) for d in dims}:
+            pos = [i for i, d in enumerate(dims) if len(d) == k]
+            joint[pos] = block_logdets(S, np.stack([dims[i] for i in pos]))
+        with np.errstate(invalid="ignore"):
+            h_cond = entropy(joint, sizes[tri].sum(axis=1)) - h_pair[tri[:, 1], tri[:, 2]]
+        h_cond = np.where(np.isnan(h_cond), np.inf, h_cond)
+        return triangles, float(h_pair[r, s0] + h_cond.sum())
 
     def _score(self, S, vertices, classes, free, edges, pair_ld):
         """h(A | u, v) for every free A and each edge (u, v) -> (len(edges), V); counted."""
@@ -120,3 +250,4 @@ class DTGCovariance(CovarianceLearner):
             return conditional_entropies(S, classes, free, np.stack(given), logdets)
         return np.concatenate([conditional_entropies(S, classes, free, g, ld)
                                for g, ld in zip(given, logdets)])
+
