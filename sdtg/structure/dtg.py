@@ -178,7 +178,10 @@ class DTGCovariance(CovarianceLearner):
             a = int(np.argmin(best_var))
             b, c = int(best_edge[a, 0]), int(best_edge[a, 1])
             var_a = best_var[a]
-            total += 0.5 * (LOG_2PI_E + np.log(var_a)) if var_a > 0 else -np.inf
+            # A degenerate block (var <= 0) is perfect dependence: entropy -inf; the fit
+            # that follows floors it or reports it as singular.
+            with np.errstate(invalid="ignore"):
+                total += 0.5 * (LOG_2PI_E + np.log(var_a)) if var_a > 0 else -np.inf
             triangles.append((a, b, c))
             best_var[a] = np.inf
             placed[a] = True
