@@ -1,0 +1,19 @@
+# A folder of BVH files with one style value per file, given or measured.
+# Default: the paper's setting on the shared Bandai walks -- two takes labelled 0 and 1, chosen
+# by a *measured* style value (right-hand height above the root), not by their labels: the
+# anchor normal_001 and the take farthest from it on that axis (docs/experiments.md lists
+# every take's measured values).
+kind: bvh
+folder: ${sdtg.mocap:}/bandai_dataset1_walk   # $SDTG_MOCAP_DIR or <project root>/../shared/data/mocap
+files: null                  # list of file names in folder; null = every *.bvh there
+styles: null                 # null = measured by style_measure; else one number per file (list, files order)
+                             #   or a mapping {file name: value}
+style_measure: hand_height_right   # a key of sdtg.motion.styles.STYLE_MEASURES
+scale: unit                  # unit: training values min..max -> 0..1 (theta grid 0..1 spans them); raw: as measured
+select: farthest             # all | extremes (lowest + highest value) | farthest (anchor + the take farthest from it)
+anchor: dataset-1_walk_normal_001.bvh   # for select=farthest
+min_frames: 60               # takes shorter than this are skipped (normal_002 has 31 frames)
+min_style_gap: 0.05          # training values must span at least this (measure units) when scale=unit
+label_pattern: '^dataset-1_walk_(?P<label>.+)_\d+\.bvh$'   # how a style label is read from a file name
+holdout: null                # a style label: its takes leave training and become the held-out set
+heldout_files: []            # extra takes scored as held-out (log-likelihood, DTW error) at their measured style

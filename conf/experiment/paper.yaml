@@ -1,0 +1,18 @@
+# @package _global_
+# The paper's setting (Wang, Liu & Zhou, section III): two walks labelled 0 and 1, N = 4 states,
+# M = 2 mixture components, DTG covariances, the 19 major joints as 120-D pose vectors at 33.3 fps,
+# synthesis at theta = 0.25, 0.5, 0.75 (plus the training values 0 and 1).
+#   python -m experiments.run experiment=paper             # procedural walker (embedded, default)
+#   python -m experiments.run experiment=paper data=bvh    # two shared Bandai takes, chosen by measured
+#                                                          # right-hand height (conf/data/bvh.yaml)
+defaults:
+  - override /structure: dtg
+  - override /features: paper19
+
+hmm:
+  n_states: 4
+  n_mix: 2
+synthesis:
+  thetas: [0.0, 0.25, 0.5, 0.75, 1.0]
+tracking:
+  experiment: paper

@@ -1,0 +1,5 @@
+# Pose vectors (sdtg.motion.features.PoseEncoder): the paper's 19 major joints, root position +
+# velocity + exp maps + angular velocities = 120 dims, resampled to 33.3 fps.
+joints: paper19
+root: global                 # global (paper-literal) | heading (height + heading-frame velocity)
+fps: 33.3

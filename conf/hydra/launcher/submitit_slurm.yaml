@@ -1,0 +1,17 @@
+# @package hydra.launcher
+# hydra-submitit-launcher on Slurm (pip install -e '.[slurm]'; docs/scaling.md): one Slurm array task per job.
+#   python -m experiments.run -m hydra/launcher=submitit_slurm tracking=server \
+#       hydra.launcher.partition=cpu hydra.launcher.timeout_min=120 hydra.launcher.cpus_per_task=4 ...
+# sbatch exports the submitting shell's environment, so SDTG_TRACKING_URI reaches the jobs.
+# Hydra validates this file against the plugin's schema of the same name (every other field of
+# hydra-submitit-launcher's SlurmQueueConf keeps its default: qos, account, gres, setup, ...).
+_target_: hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher
+submitit_folder: ${hydra.sweep.dir}/.submitit/%j   # on a file system the compute nodes share
+partition: ${oc.env:SDTG_SLURM_PARTITION,null}      # null: the cluster's default partition
+timeout_min: 60                                     # Slurm --time, minutes per job
+cpus_per_task: 2                                    # EM is numpy/BLAS: 2 threads per job
+mem_gb: 4
+nodes: 1
+tasks_per_node: 1
+array_parallelism: 64                               # jobs of the array running at once
+max_num_timeout: 0                                  # a job that hits the time limit is not resubmitted

@@ -1,0 +1,5 @@
+# Metric settings (sdtg.metrics), physical units.
+contact_height_cm: 5.0       # foot-contact height above the estimated floor
+skate_speed_m_s: 0.5         # skating threshold (GMD/MDM definition)
+dtw_band: null               # Sakoe-Chiba band (frames) for DTW errors; null = unconstrained
+style_measure: ${data.style_measure}   # measure compared against the linear interpolation target

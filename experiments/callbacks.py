@@ -1,0 +1,175 @@
+"""The Hydra callback that owns a sweep: validation, the tracking store, the parent run, the summary.
+
+``on_multirun_start`` runs once in the launching process, before the sweeper or any job:
+
+1. it expands the sweep (sweeper params of a preset + command-line overrides) exactly as
+   Hydra's basic sweeper will, and validates the configuration of every distinct value of
+   every swept key, so a bad value stops the sweep with one line before any work;
+2. it creates the tracking store (database tables) and the experiment, so parallel jobs
+   never race on their creation;
+3. it reaps parents of earlier sweeps on this host whose process is gone (KILLED), then
+   opens this sweep's parent run, tagged with the sweep directory.  Jobs, in whatever
+   process or machine, find their parent by that tag (:meth:`Store.find_parent`).
+
+``on_multirun_end`` closes the parent: children still RUNNING (their worker died) become
+KILLED, the summary table (one row per configuration, reused runs included) is printed and
+logged as ``summary.csv`` / ``summary.txt``, and the process exits with status 1 if any job
+crashed or died (fit failures are results, not crashes, and do not count).
+
+When the launcher itself raises (joblib stops a sweep whose worker process died), Hydra never
+calls ``on_multirun_end``; an ``atexit`` hook then closes the parent FAILED (tag
+``sdtg.abandoned``) and its unfinished children KILLED.  A sweep whose main process is killed
+outright is closed by the next sweep on the same host (:meth:`Store.reap_stale_sweeps`).
+"""
+from __future__ import annotations
+
+import atexit
+import logging
+import sys
+import time
+from pathlib import Path
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+
+def sweep_dir_of(hydra_cfg) -> str:
+    """The sweep directory (``hydra.sweep.dir``) as an absolute path: the key jobs find their parent by.
+
+    ``hydra_cfg`` is the ``hydra`` node: ``config.hydra`` in a callback, ``HydraConfig.get()`` in a job.
+    """
+    return str(Path(str(hydra_cfg.sweep.dir)).expanduser().resolve())
+
+
+def expand_sweep(config: DictConfig) -> list[list[str]]:
+    """The job override lists the basic sweeper will launch (``[]`` for another sweeper)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    target = str(config.hydra.sweeper.get("_target_", ""))
+    if not target.endswith("BasicSweeper"):
+        return []
+    params = config.hydra.sweeper.get("params") or {}
+    args = [f"{k}={v}" for k, v in params.items()]
+    args += list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))
+    overrides = OverridesParser.create().parse_overrides(args)
+    batches = BasicSweeper.split_arguments(overrides, None)
+    return batches[0] if batches else [[]]
+
+
+def variant_overrides(jobs: list[list[str]]) -> list[list[str]]:
+    """The first job, plus one variant per other value of each swept key (one key changed)."""
+    if not jobs:
+        return []
+    base = list(jobs[0])
+    keys = [o.split("=", 1)[0] for o in base]
+    variants, seen = [base], set()
+    for job in jobs[1:]:
+        for i, o in enumerate(job):
+            if o != base[i] and (keys[i], o) not in seen:
+                seen.add((keys[i], o))
+                variants.append(base[:i] + [o] + base[i + 1:])
+    return variants
+
+
+def validate_sweep(config: DictConfig, jobs: list[list[str]]) -> None:
+    """Validate the configuration of every distinct swept value; exit with one line on the first bad one."""
+    from hydra import compose
+
+    from experiments.errors import ConfigError
+    from experiments.validate import exit_config_error, validate_config
+
+    name = config.hydra.job.config_name
+    for overrides in variant_overrides(jobs) or [[]]:
+        try:
+            cfg = compose(config_name=name, overrides=list(overrides))
+            validate_config(OmegaConf.to_container(cfg, resolve=True), check_data=False)
+        except ConfigError as e:
+            exit_config_error(e)
+
+
+class SweepTracking(Callback):
+    """Parent MLflow run per sweep; see the module docstring."""
+
+    def __init__(self):
+        self.store = None
+        self.sweep_id = None
+        self.t0 = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        from experiments.paths import PROJECT_ROOT
+        from experiments.tracking import Store, git_commit
+
+        jobs = expand_sweep(config)
+        validate_sweep(config, jobs)
+        tracking = OmegaConf.to_container(config.tracking, resolve=True)
+        self.store = Store.from_config(tracking)
+        self.store.ensure_experiment()
+        reaped = self.store.reap_stale_sweeps()
+        if reaped:
+            log.info("marked %d stale sweep(s) of dead processes KILLED: %s", len(reaped), ", ".join(reaped))
+        overrides = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
+        overrides += list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))
+        name = "sweep-" + time.strftime("%Y%m%d-%H%M%S")
+        self.sweep_id = self.store.start_sweep(sweep_dir_of(config.hydra), overrides, len(jobs),
+                                               git_commit(PROJECT_ROOT), name)
+        self.store.client.log_text(self.sweep_id, OmegaConf.to_yaml(config, resolve=False), "multirun.yaml")
+        self.t0 = time.perf_counter()
+        atexit.register(self._abandon)
+        log.info("sweep %s: %d job(s), tracking %s, experiment %r", self.sweep_id, len(jobs),
+                 tracking["uri"], tracking["experiment"])
+
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        from experiments.tracking import ERROR_OUTCOME, TAG_OUTCOME, format_summary, summary_frame
+
+        if self.store is None or self.sweep_id is None:
+            return
+        atexit.unregister(self._abandon)
+        store, sid = self.store, self.sweep_id
+        killed = store.kill_unfinished(sid)
+        children = store.sweep_children(sid)
+        reused = store.reused_runs(sid)
+        reused_runs = [store.client.get_run(rid) for rid in dict.fromkeys(reused.values())]
+        df = summary_frame(children + reused_runs, reused_ids=[r.info.run_id for r in reused_runs])
+        text = format_summary(df)
+        elapsed = time.perf_counter() - self.t0
+        header = (f"sweep {sid}: {len(children)} run(s) + {len(reused_runs)} reused, "
+                  f"{elapsed:.1f} s wall time")
+        print(f"\n{header}\n{text}\n", flush=True)
+        store.client.log_text(sid, df.to_csv(index=False), "summary.csv")
+        store.client.log_text(sid, f"{header}\n{text}\n", "summary.txt")
+        store.client.log_batch(sid, metrics=[_metric("sweep_seconds", elapsed), _metric("n_runs", len(children)),
+                                             _metric("n_reused", len(reused_runs))])
+        crashed = [r.info.run_name for r in children if r.data.tags.get(TAG_OUTCOME) == ERROR_OUTCOME]
+        dead = [r.info.run_name for r in children if r.info.run_id in killed]
+        store.client.set_terminated(sid, "FINISHED")
+        if crashed or dead:
+            print(f"sweep {sid}: {len(crashed)} job(s) crashed ({', '.join(crashed) or '-'}), "
+                  f"{len(dead)} died unfinished ({', '.join(dead) or '-'}); rerun the same command to "
+                  "complete them", file=sys.stderr, flush=True)
+            raise SystemExit(1)
+
+
+    def _abandon(self) -> None:
+        """At interpreter exit without ``on_multirun_end`` (the launcher raised, e.g. a worker died):
+        close the parent FAILED and its unfinished children KILLED, so a rerun completes them."""
+        if self.store is None or self.sweep_id is None:
+            return
+        try:
+            killed = self.store.kill_unfinished(self.sweep_id)
+            from experiments.tracking import TAG_ABANDONED
+
+            self.store.client.set_tag(self.sweep_id, TAG_ABANDONED, "the launcher stopped before the sweep ended")
+            self.store.client.set_terminated(self.sweep_id, "FAILED")
+            print(f"sweep {self.sweep_id} stopped early: parent FAILED, {len(killed)} unfinished job run(s) "
+                  "marked KILLED; rerun the same command to complete what is missing", file=sys.stderr, flush=True)
+        except Exception as e:    # exiting anyway: say so, never mask the original error
+            print(f"sweep {self.sweep_id}: could not close its runs at exit ({e})", file=sys.stderr)
+
+
+def _metric(key: str, value: float):
+    from mlflow.entities import Metric
+
+    return Metric(key, float(value), int(time.time() * 1000), 0)

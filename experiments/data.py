@@ -1,0 +1,351 @@
+"""The ``data`` config group turned into training and held-out takes with style values.
+
+Two kinds:
+
+- ``walker``: the procedural walker (:func:`sdtg.motion.walker.generate_walk`), one walk per
+  entry of ``data.train`` / ``data.heldout``; theta is the walk's values of ``data.style_keys``,
+  exactly known.
+- ``bvh``: a folder of BVH files with one style value per file, given (``data.styles``) or
+  measured by a named measure of :data:`sdtg.motion.styles.STYLE_MEASURES`
+  (``data.style_measure``), optionally rescaled so the training values span 0..1.  Which
+  takes train is decided by measured value (``data.select``), not by file label.
+
+Every inconsistency raises :class:`~experiments.errors.ConfigError` naming the key.
+"""
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from experiments.errors import ConfigError
+
+DATA_KINDS = ("walker", "bvh")
+SELECT_MODES = ("all", "extremes", "farthest")
+SCALE_MODES = ("unit", "raw")
+
+
+@dataclass
+class Take:
+    """One motion with its style.
+
+    Attributes
+    ----------
+    name : str
+        File name, or ``walker[<i>]`` / ``walker-heldout[<i>]``.
+    motion : sdtg.motion.Motion
+    theta : ndarray, shape (P,)
+        The style vector the model sees.
+    measured : float
+        ``style_measure`` of the motion itself (measure units, e.g. metres).
+    label : str or None
+        Style label read from the file name (bvh) or None.
+    knobs : dict or None
+        The walker's full knob set (walker only), for the exact-truth comparison.
+    """
+
+    name: str
+    motion: object
+    theta: np.ndarray
+    measured: float
+    label: str | None = None
+    knobs: dict | None = None
+
+
+@dataclass
+class Dataset:
+    """Training and held-out takes plus what is needed to read their style values.
+
+    Attributes
+    ----------
+    kind : str
+    train, heldout : list of Take
+    style_keys : list of str
+        Names of the theta dimensions.
+    style_measure : str
+        The measure compared against the linear-interpolation target.
+    scale : tuple (lo, hi) or None
+        bvh with ``scale=unit``: theta = (measured - lo) / (hi - lo).
+    walker : dict or None
+        Walker settings (``base_style``, ``n_frames``, ``fps``) for generating the truth at a theta.
+    """
+
+    kind: str
+    train: list
+    heldout: list
+    style_keys: list
+    style_measure: str
+    scale: tuple | None = None
+    walker: dict | None = None
+    skipped: list = field(default_factory=list)   #: takes dropped as shorter than data.min_frames
+
+    @property
+    def n_styles(self) -> int:
+        return len(self.style_keys)
+
+    def walker_truth(self, theta) -> object:
+        """The noise-free walker at ``theta`` (walker data only): the exact interpolation truth."""
+        from sdtg.motion.walker import generate_walk
+
+        w = self.walker
+        style = {**w["base_style"], **dict(zip(self.style_keys, map(float, np.atleast_1d(theta))))}
+        return generate_walk(style, n_frames=w["n_frames"], fps=w["fps"], seed=0, noise=0.0)
+
+
+# -- measuring ----------------------------------------------------------------------------------
+
+_BVH_CACHE: dict = {}
+
+
+def _read_measured(path: Path):
+    """(Motion, measures dict) of a BVH file, cached per path and modification time."""
+    from sdtg.motion import read_bvh
+    from sdtg.motion.styles import measure_styles
+
+    key = (str(path), path.stat().st_mtime_ns)
+    if key not in _BVH_CACHE:
+        motion = read_bvh(path)
+        _BVH_CACHE[key] = (motion, measure_styles(motion))
+    return _BVH_CACHE[key]
+
+
+def style_measure_names() -> list[str]:
+    from sdtg.motion.styles import STYLE_MEASURES
+
+    return sorted(STYLE_MEASURES)
+
+
+def _check_measure(key: str, name) -> str:
+    names = style_measure_names()
+    if name not in names:
+        raise ConfigError(key, name, f"not a style measure; allowed: {', '.join(names)}")
+    return str(name)
+
+
+def _shown(names, n: int = 4) -> str:
+    """A list of names for a one-line message: the first ``n``, then how many more."""
+    names = list(names)
+    more = f", ... ({len(names)} in all)" if len(names) > n else ""
+    return ", ".join(map(str, names[:n])) + more
+
+
+def _number(key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise ConfigError(key, value, "expected a finite number")
+    return float(value)
+
+
+# -- walker -------------------------------------------------------------------------------------
+
+def _walker_style(key: str, entry, base: dict) -> dict:
+    from sdtg.motion.walker import WalkStyle
+
+    if not isinstance(entry, Mapping):
+        raise ConfigError(key, entry, "expected a mapping of walker knobs, e.g. {arm_raise: 0.5}")
+    style = {**base, **dict(entry)}
+    for knob, value in style.items():
+        if knob not in WalkStyle.knobs():
+            raise ConfigError(f"{key}.{knob}", value, f"unknown walker knob; allowed: {', '.join(WalkStyle.knobs())}")
+        lo, hi = WalkStyle.RANGES[knob]
+        v = _number(f"{key}.{knob}", value)
+        if not lo <= v <= hi:
+            raise ConfigError(f"{key}.{knob}", value, f"outside the knob's range [{lo}, {hi}]")
+        style[knob] = v
+    return style
+
+
+def load_walker(cfg: Mapping, measure: bool = True) -> Dataset:
+    """Training/held-out walks of a ``data=walker`` config (``measure=False``: validate only)."""
+    from sdtg.motion.styles import STYLE_MEASURES
+    from sdtg.motion.walker import WalkStyle, generate_walk
+
+    keys = list(cfg["style_keys"])
+    if not keys:
+        raise ConfigError("data.style_keys", keys, "at least one walker knob forms theta")
+    for k in keys:
+        if k not in WalkStyle.knobs():
+            raise ConfigError("data.style_keys", k, f"unknown walker knob; allowed: {', '.join(WalkStyle.knobs())}")
+    base = dict(cfg.get("base_style") or {})
+    base = _walker_style("data.base_style", base, {}) if base else {}
+    n_frames, fps, noise, seed = cfg["n_frames"], cfg["fps"], cfg["noise"], cfg["seed"]
+    if isinstance(n_frames, bool) or not isinstance(n_frames, int) or n_frames < 2:
+        raise ConfigError("data.n_frames", n_frames, "expected an integer >= 2")
+    if _number("data.fps", fps) <= 0:
+        raise ConfigError("data.fps", fps, "expected a positive frame rate")
+    if _number("data.noise", noise) < 0:
+        raise ConfigError("data.noise", noise, "expected a non-negative number of degrees")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError("data.seed", seed, "expected an integer")
+    measure_name = _check_measure("data.style_measure", cfg["style_measure"])
+    train_cfg = list(cfg["train"] or [])
+    if not train_cfg:
+        raise ConfigError("data.train", train_cfg, "at least one training walk")
+
+    def takes(entries, section, seed0):
+        out = []
+        for i, entry in enumerate(entries):
+            style = _walker_style(f"data.{section}[{i}]", entry, base)
+            theta = np.array([style.get(k, getattr(WalkStyle(), k)) for k in keys], dtype=float)
+            motion, value = None, float("nan")
+            if measure:
+                motion = generate_walk(style, n_frames=int(n_frames), fps=float(fps), seed=seed0 + i,
+                                       noise=float(noise))
+                value = float(STYLE_MEASURES[measure_name](motion))
+            knobs = WalkStyle.coerce(style).as_dict()
+            out.append(Take(f"walker-{section}[{i}]", motion, theta, value, knobs=knobs))
+        return out
+
+    train = takes(train_cfg, "train", seed)
+    heldout = takes(list(cfg.get("heldout") or []), "heldout", seed + 100)
+    return Dataset("walker", train, heldout, keys, measure_name,
+                   walker={"base_style": base, "n_frames": int(n_frames), "fps": float(fps)})
+
+
+# -- bvh ----------------------------------------------------------------------------------------
+
+def _label(pattern: re.Pattern, name: str) -> str | None:
+    m = pattern.match(name)
+    if m is None:
+        return None
+    return m.groupdict().get("label", m.group(0))
+
+
+def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
+    folder = Path(str(cfg["folder"])).expanduser()
+    if not folder.is_dir():
+        raise ConfigError("data.folder", str(folder),
+                          "folder does not exist; expected a folder of .bvh files (set data.folder, "
+                          "or $SDTG_MOCAP_DIR for the shared mocap)")
+    present = sorted(p.name for p in folder.glob("*.bvh"))
+    files = cfg.get("files")
+    if files is None:
+        if not present:
+            raise ConfigError("data.folder", str(folder), "holds no .bvh files; expected at least one")
+        return folder, present
+    if isinstance(files, str) or not isinstance(files, Sequence) or not files:
+        raise ConfigError("data.files", files, "expected a non-empty list of file names, or null for every .bvh")
+    for f in files:
+        if f not in present:
+            raise ConfigError("data.files", f, f"no such .bvh file in {folder}; files there: {_shown(present) or 'none'}")
+    if len(set(files)) != len(files):
+        raise ConfigError("data.files", list(files), "lists a file twice")
+    return folder, [str(f) for f in files]
+
+
+def _given_styles(cfg: Mapping, files: list[str]) -> dict | None:
+    styles = cfg.get("styles")
+    if styles is None:
+        return None
+    if isinstance(styles, Mapping):
+        unknown = sorted(set(styles) - set(files))
+        if unknown:
+            raise ConfigError("data.styles", unknown[0],
+                              f"names a file that is not among the data files ({_shown(files)})")
+        missing = [f for f in files if f not in styles]
+        if missing:
+            raise ConfigError("data.styles", dict(styles),
+                              f"has no value for {missing[0]}; expected one value per file")
+        return {f: _number(f"data.styles.{f}", styles[f]) for f in files}
+    if isinstance(styles, str) or not isinstance(styles, Sequence):
+        raise ConfigError("data.styles", styles, "expected null (measure), a list (one value per file) or a mapping")
+    if len(styles) != len(files):
+        raise ConfigError("data.styles", list(styles),
+                          f"has {len(styles)} values for {len(files)} files ({_shown(files)}); "
+                          "expected one value per file")
+    return {f: _number(f"data.styles[{i}]", v) for i, (f, v) in enumerate(zip(files, styles))}
+
+
+def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
+    """Training/held-out takes of a ``data=bvh`` config.
+
+    The files are always read (their lengths and measured values decide the selection), so
+    ``measure`` is accepted for symmetry with :func:`load_walker` only.
+    """
+    folder, files = _bvh_files(cfg)
+    measure_name = _check_measure("data.style_measure", cfg["style_measure"])
+    for key, allowed in (("scale", SCALE_MODES), ("select", SELECT_MODES)):
+        if cfg[key] not in allowed:
+            raise ConfigError(f"data.{key}", cfg[key], f"allowed: {', '.join(allowed)}")
+    try:
+        pattern = re.compile(str(cfg["label_pattern"]))
+    except re.error as e:
+        raise ConfigError("data.label_pattern", cfg["label_pattern"], f"not a regular expression ({e})") from None
+    given = _given_styles(cfg, files)
+    heldout_names = list(cfg.get("heldout_files") or [])
+    for f in heldout_names:
+        if not (folder / f).is_file():
+            raise ConfigError("data.heldout_files", f, f"no such file in {folder}")
+    min_frames = cfg["min_frames"]
+
+    def take(name: str) -> Take:
+        motion, measures = _read_measured(folder / name)
+        value = float(measures[measure_name])
+        theta = given[name] if given and name in given else value
+        return Take(name, motion, np.array([theta]), value, _label(pattern, name))
+
+    pool = [take(f) for f in files]
+    explicit = cfg.get("files") is not None
+    short = [t for t in pool if t.motion.n_frames < min_frames]
+    if short and explicit:
+        t = short[0]
+        raise ConfigError("data.files", t.name,
+                          f"has {t.motion.n_frames} frames, fewer than data.min_frames = {min_frames}")
+    pool = [t for t in pool if t.motion.n_frames >= min_frames]
+
+    holdout = cfg.get("holdout")
+    heldout = [take(f) for f in heldout_names if f not in [t.name for t in pool]]
+    if holdout is not None:
+        labels = sorted({t.label for t in pool if t.label is not None})
+        if str(holdout) not in labels:
+            raise ConfigError("data.holdout", holdout,
+                              f"no take has this style label; labels (from data.label_pattern): {', '.join(labels)}")
+        heldout = [t for t in pool if t.label == str(holdout)] + heldout
+        pool = [t for t in pool if t.label != str(holdout)]
+
+    select = cfg["select"]
+    if select == "extremes" and len(pool) > 2:
+        values = np.array([t.theta[0] for t in pool])
+        pool = [pool[int(np.argmin(values))], pool[int(np.argmax(values))]]
+    elif select == "farthest":
+        anchor = cfg.get("anchor")
+        names = [t.name for t in pool]
+        if anchor not in names:
+            raise ConfigError("data.anchor", anchor,
+                              f"must be one of the training candidates for select=farthest ({_shown(names)})")
+        a = pool[names.index(anchor)]
+        others = [t for t in pool if t is not a]
+        if not others:
+            raise ConfigError("data.files", files, "select=farthest needs the anchor and at least one other take")
+        far = max(others, key=lambda t: abs(t.theta[0] - a.theta[0]))
+        pool = [a, far]
+    if not pool:
+        raise ConfigError("data.files", files, "no training take left after data.min_frames and data.holdout")
+
+    scale = None
+    if given is None and cfg["scale"] == "unit":
+        values = np.array([t.theta[0] for t in pool])
+        lo, hi = float(values.min()), float(values.max())
+        if hi - lo < float(cfg["min_style_gap"]):
+            raise ConfigError(
+                "data.files", [t.name for t in pool],
+                f"their measured {measure_name} spans {hi - lo:.3g}, less than data.min_style_gap = "
+                f"{cfg['min_style_gap']}: not distinct on this style axis; choose takes by measured value "
+                "(docs/experiments.md lists them) or lower data.min_style_gap")
+        scale = (lo, hi)
+        for t in pool + heldout:
+            t.theta = (t.theta - lo) / (hi - lo)
+    return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
+                   skipped=[t.name for t in short])
+
+
+def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:
+    """The :class:`Dataset` of a resolved ``data`` config (a plain dict or DictConfig)."""
+    kind = cfg.get("kind")
+    if kind == "walker":
+        return load_walker(cfg, measure=measure)
+    if kind == "bvh":
+        return load_bvh(cfg, measure=measure)
+    raise ConfigError("data.kind", kind, f"allowed: {', '.join(DATA_KINDS)}")

@@ -1,0 +1,45 @@
+"""Where things are: the project root (beside ``conf/``), the shared mocap, OmegaConf resolvers.
+
+Nothing here hard-codes a machine path: the project root is the folder that holds this
+package and ``conf/``, found from this file at runtime.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+#: The project root: the folder holding ``conf/`` and the ``experiments`` package.
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+#: The Hydra config tree.
+CONF_DIR = PROJECT_ROOT / "conf"
+#: Environment variable that points at the shared mocap folder (else ``<root>/../shared/data/mocap``).
+MOCAP_ENV = "SDTG_MOCAP_DIR"
+
+
+def project_root() -> str:
+    """Absolute path of the project root, as a string (for ``${sdtg.root:}``)."""
+    return str(PROJECT_ROOT)
+
+
+def mocap_dir() -> str:
+    """The shared mocap folder: ``$SDTG_MOCAP_DIR`` if set, else ``<root>/../shared/data/mocap``.
+
+    The path is returned whether or not it exists; :mod:`experiments.validate` reports a
+    missing folder with the config key that named it.
+    """
+    env = os.environ.get(MOCAP_ENV)
+    path = Path(env) if env else PROJECT_ROOT.parent / "shared" / "data" / "mocap"
+    return str(path.expanduser().resolve())
+
+
+def register_resolvers() -> None:
+    """Register ``${sdtg.root:}`` and ``${sdtg.mocap:}`` (idempotent: safe in every worker).
+
+    The values are cached in the config that resolves them, so a job config that Hydra builds
+    from the launching process's config (``load_sweep_config`` copies the cache) keeps the
+    launching machine's paths -- its sweep directory is how the job finds its parent run.
+    """
+    OmegaConf.register_new_resolver("sdtg.root", project_root, replace=True, use_cache=True)
+    OmegaConf.register_new_resolver("sdtg.mocap", mocap_dir, replace=True, use_cache=True)

@@ -1,0 +1,337 @@
+"""One run: load data -> encode -> fit -> synthesise at the theta grid -> metrics -> artifacts.
+
+Only library calls and bookkeeping; no tracking here (:mod:`experiments.tracking` logs the
+returned :class:`RunResult`).  Metric names are the stable ones listed in
+``docs/experiments.md`` (module constant :data:`FINAL_METRICS`).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import re
+import time
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from experiments.data import Dataset, load_dataset
+
+log = logging.getLogger(__name__)
+
+#: Final metrics a run may log (absent when they cannot exist, e.g. after a failed fit).
+FINAL_METRICS = (
+    # fit outcome (sdtg.metrics.FitOutcome.as_metrics) and cost
+    "outcome_code", "fit_failed", "min_eigenvalue", "condition_number", "failure_iteration",
+    "n_empty_reseeds", "ridge_uses", "floor_uses", "n_iter", "converged", "fit_seconds",
+    "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
+    # density
+    "train_loglik_per_frame", "heldout_loglik_per_frame",
+    # motion quality of the synthesised motion (mean over the theta grid) and of the training motion
+    "skate_ratio_synth", "slide_speed_cm_s_synth", "skate_ratio_train", "slide_speed_cm_s_train",
+    "penetration_max_cm", "penetration_mean_cm", "penetration_ratio",
+    "penetration_max_cm_train", "penetration_ratio_train", "synth_frames",
+    # interpolation (a): style measure of synthesised motion against the linear target
+    "interp_mae", "interp_max_error", "interp_relative_error", "interp_r2", "interp_monotone",
+    "interp_spearman",
+    # interpolation (c): walker only, against the walker generated at the same knob
+    "walker_mpjpe_cm", "walker_style_mae",
+    # interpolation (b): held-out takes
+    "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
+)
+#: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units).
+PER_THETA_PREFIXES = ("synth_measure/", "synth_target/")
+
+
+@dataclass
+class RunResult:
+    """What one run produced.
+
+    Attributes
+    ----------
+    metrics : dict of str to float
+    tags : dict of str to str
+        ``outcome`` and ``outcome_detail`` (the tracking module prefixes them).
+    outcome : sdtg.metrics.FitOutcome
+    history : list of dict
+        ``StyleHMM.history_``.
+    artifact_dir : Path
+        Folder of files to log as the run's artifacts.
+    """
+
+    metrics: dict
+    tags: dict
+    outcome: object
+    history: list
+    artifact_dir: Path
+
+
+# -- peak memory --------------------------------------------------------------------------------------
+
+def _reset_peak_rss() -> bool:
+    """Reset the kernel's peak-RSS mark (VmHWM) of this process; False where not possible."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+        return True
+    except OSError:
+        return False
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory (MiB): VmHWM since the last reset, else the process lifetime peak."""
+    try:
+        m = re.search(r"VmHWM:\s+(\d+)\s+kB", Path("/proc/self/status").read_text())
+        if m:
+            return int(m.group(1)) / 1024.0
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+# -- helpers ---------------------------------------------------------------------------------------------
+
+def _theta_label(theta) -> str:
+    values = np.atleast_1d(np.asarray(theta, dtype=float))
+    return ",".join(f"{v:g}" for v in values)
+
+
+def _measure(name: str, motion) -> float:
+    """A style measure that may not exist for a degenerate motion (NaN then)."""
+    from sdtg.motion.styles import STYLE_MEASURES
+
+    try:
+        return float(STYLE_MEASURES[name](motion))
+    except (ValueError, FloatingPointError, IndexError):
+        return math.nan
+
+
+def _mean(values) -> float:
+    a = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+    return float(a.mean()) if a.size else math.nan
+
+
+def _structure_options(s: Mapping) -> dict:
+    opts = {"variance_floor": float(s["variance_floor"]), "regularization": float(s["regularization"])}
+    if s["name"] == "pca":
+        opts["n_components"] = s["n_components"]
+    return opts
+
+
+def _thetas(grid, n_style: int) -> list[np.ndarray]:
+    return [np.atleast_1d(np.asarray(t, dtype=float)).reshape(n_style) for t in grid]
+
+
+# -- the run ---------------------------------------------------------------------------------------------
+
+def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
+        dataset: Dataset | None = None) -> RunResult:
+    """Execute one configured run; fit failures are results, other errors propagate.
+
+    Parameters
+    ----------
+    cfg : mapping
+        The resolved configuration as plain containers (``OmegaConf.to_container(resolve=True)``).
+    workdir : Path
+        Empty folder; artifacts are written under it.
+    on_iteration : callable, optional
+        ``on_iteration(record, n_frames)`` after every EM history record.
+    dataset : Dataset, optional
+        Already loaded data (else loaded from ``cfg["data"]``).
+
+    Returns
+    -------
+    RunResult
+    """
+    from sdtg.exceptions import FitFailure
+    from sdtg.metrics import classify_fit
+    from sdtg.model import StyleHMM
+    from sdtg.motion.features import PoseEncoder
+
+    workdir = Path(workdir)
+    art = workdir / "artifacts"
+    art.mkdir(parents=True, exist_ok=True)
+    data = dataset if dataset is not None else load_dataset(cfg["data"])
+    f, s, h = cfg["features"], cfg["structure"], cfg["hmm"]
+
+    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"]).fit([t.motion for t in data.train])
+    X = encoder.transform([t.motion for t in data.train])
+    thetas = np.stack([t.theta for t in data.train])
+    X_held = encoder.transform([t.motion for t in data.heldout]) if data.heldout else []
+    n_frames = int(sum(len(x) for x in X))
+    metrics = {"n_train_frames": n_frames, "n_features": int(X[0].shape[1]), "n_style": int(thetas.shape[1])}
+
+    def callback(model, record):
+        if on_iteration is not None:
+            on_iteration(record, n_frames)
+
+    model = StyleHMM(
+        n_states=int(h["n_states"]), n_mix=int(h["n_mix"]), structure=s["name"], n_iter=int(h["n_iter"]),
+        tol=float(h["tol"]), random_state=int(h["seed"]), init=h["init"],
+        structure_options=_structure_options(s),
+        groups=encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback)
+
+    _reset_peak_rss()
+    failure = None
+    t0 = time.perf_counter()
+    try:
+        model.fit(X, thetas)
+    except FitFailure as exc:
+        failure = exc
+    metrics["fit_seconds"] = time.perf_counter() - t0
+    history = list(getattr(model, "history_", []))
+    outcome = classify_fit(failure, [r["log_likelihood"] for r in history],
+                           int(getattr(model, "n_empty_reseeds_", 0)))
+    metrics.update(outcome.as_metrics())
+    iter_seconds = [r["seconds"] for r in history[1:]]
+    metrics.update({
+        "n_iter": int(getattr(model, "n_iter_", max(len(history) - 1, 0))),
+        "converged": float(bool(getattr(model, "converged_", False))),
+        "seconds_per_iter": _mean(iter_seconds),
+        "ridge_uses": int(getattr(model, "ridge_uses_", 0)),
+        "floor_uses": int(getattr(model, "floor_uses_", 0)),
+    })
+    tags = {"outcome": outcome.status, "outcome_detail": outcome.detail or outcome.status}
+    (art / "outcome.json").write_text(json.dumps(outcome.as_dict(), indent=2, default=str))
+
+    # The training motion's own quality, on the same skeleton and frame rate as the synthesis.
+    q = _quality(encoder.inverse_transform(X), cfg["metrics"])
+    metrics.update({"skate_ratio_train": q["skate_ratio"], "slide_speed_cm_s_train": q["slide_speed_cm_s"],
+                    "penetration_max_cm_train": q["penetration_max_cm"],
+                    "penetration_ratio_train": q["penetration_ratio"]})
+
+    synth_motions, labels = [], []
+    if not outcome.failed:
+        metrics["train_loglik_per_frame"] = model.score(X, thetas) / n_frames
+        if data.heldout:
+            held_thetas = np.stack([t.theta for t in data.heldout])
+            metrics["heldout_loglik_per_frame"] = (model.score(X_held, held_thetas)
+                                                   / sum(len(x) for x in X_held))
+        synth_metrics, synth_motions, labels = _synthesis_metrics(model, encoder, data, cfg, art, X_held)
+        metrics.update(synth_metrics)
+        if cfg["artifacts"]["model"]:
+            (art / "model").mkdir(exist_ok=True)
+            model.save(art / "model" / "model")
+    metrics["peak_memory_mb"] = _peak_rss_mb()
+
+    if cfg["artifacts"]["plots"]:
+        title = f"{s['name']} N={h['n_states']} M={h['n_mix']} seed={h['seed']}"
+        if history:
+            from experiments.plots import learning_curve
+
+            learning_curve(history, n_frames, art / "learning_curve.png", title=title,
+                           failure="" if not outcome.failed else f"{outcome.status}: {outcome.detail[:120]}")
+        if synth_motions:
+            from experiments.plots import stick_figures
+
+            stick_figures(synth_motions, labels, art / "stick_figures.png", title=title)
+    return RunResult(metrics, tags, outcome, history, art)
+
+
+def _quality(motions, mcfg: Mapping) -> dict:
+    """Foot skate and penetration of motions (sdtg.metrics): means over motions, max of max depths."""
+    from sdtg.metrics import motion_foot_skate, motion_penetration
+
+    skate = [motion_foot_skate(m, contact_height=mcfg["contact_height_cm"] / 100.0,
+                               speed_threshold=mcfg["skate_speed_m_s"]) for m in motions]
+    pen = [motion_penetration(m) for m in motions]
+    return {"skate_ratio": _mean([k["skate_ratio"] for k in skate]),
+            "slide_speed_cm_s": _mean([k["slide_speed_cm_s"] for k in skate]),
+            "penetration_max_cm": float(np.max([p["max_depth_cm"] for p in pen])),
+            "penetration_mean_cm": _mean([p["mean_depth_cm"] for p in pen]),
+            "penetration_ratio": _mean([p["penetration_ratio"] for p in pen])}
+
+
+def _synthesize(model, theta, encoder, scfg: Mapping):
+    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``."""
+    from sdtg.synthesis import ExtrapolationWarning, expected_durations, synthesize
+
+    durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
+        return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
+                          mode=scfg["mixture"])
+
+
+def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X_held):
+    """Synthesis at the theta grid and at held-out styles, and the metrics on it."""
+    from sdtg.metrics import dtw_mpjpe, interpolation_accuracy
+    from sdtg.motion import write_bvh
+
+    scfg, mcfg = cfg["synthesis"], cfg["metrics"]
+    measure = mcfg["style_measure"]
+    band = mcfg["dtw_band"]
+    grid = _thetas(scfg["thetas"], data.n_styles)
+    results = [_synthesize(model, th, encoder, scfg) for th in grid]
+    motions = [r.motion for r in results]
+    labels = [f"theta = {_theta_label(th)}" for th in grid]
+    q = _quality(motions, mcfg)
+    out = {"skate_ratio_synth": q["skate_ratio"], "slide_speed_cm_s_synth": q["slide_speed_cm_s"],
+           "penetration_max_cm": q["penetration_max_cm"], "penetration_mean_cm": q["penetration_mean_cm"],
+           "penetration_ratio": q["penetration_ratio"]}
+    out["synth_frames"] = _mean([m.n_frames for m in motions])
+    if cfg["artifacts"]["bvh"]:
+        (art / "synth").mkdir(exist_ok=True)
+        for th, m in zip(grid, motions):
+            write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
+
+    record = {"thetas": [th.tolist() for th in grid], "measure": measure,
+              "synth_measure": [_measure(measure, m) for m in motions]}
+    for th, v in zip(grid, record["synth_measure"]):
+        out[f"synth_measure/{_theta_label(th)}"] = v
+
+    # (a) the paper's test: the measure against the linear interpolation of the training takes.
+    train_theta = np.array([t.theta[0] for t in data.train]) if data.n_styles == 1 else None
+    if train_theta is not None and np.ptp(train_theta) > 0:
+        lo, hi = train_theta.min(), train_theta.max()
+        m_train = [_measure(measure, t.motion) for t in data.train]
+        m0 = _mean([v for v, th in zip(m_train, train_theta) if th == lo])
+        m1 = _mean([v for v, th in zip(m_train, train_theta) if th == hi])
+        y = np.array(record["synth_measure"])
+        th1 = np.array([th[0] for th in grid])
+        if np.isfinite(y).all() and np.isfinite([m0, m1]).all():
+            acc = interpolation_accuracy(th1, y, (lo, hi), (m0, m1))
+            out.update({"interp_mae": acc["mean_abs_error"], "interp_max_error": acc["max_abs_error"],
+                        "interp_relative_error": acc["relative_error"], "interp_r2": acc["r2"],
+                        "interp_monotone": float(acc["monotone"]), "interp_spearman": acc["spearman_rho"]})
+            for th, v in zip(grid, acc["target"]):
+                out[f"synth_target/{_theta_label(th)}"] = float(v)
+            record.update(target=[float(v) for v in acc["target"]], train_theta=[float(lo), float(hi)],
+                          train_measure=[m0, m1])
+
+    # (c) walker: exact truth at every grid theta.
+    if data.kind == "walker":
+        from sdtg.metrics import walker_style_error
+
+        truths = [encoder.inverse_transform(encoder.transform(data.walker_truth(th))) for th in grid]
+        out["walker_mpjpe_cm"] = _mean([dtw_mpjpe(m.world_positions(), t.world_positions(), m.unit, band=band)
+                                        for m, t in zip(motions, truths)])
+        truth_measure = [_measure(measure, t) for t in truths]
+        if np.isfinite(truth_measure).all() and np.isfinite(record["synth_measure"]).all():
+            err = walker_style_error(np.array(record["synth_measure"])[:, None], np.array(truth_measure)[:, None])
+            out["walker_style_mae"] = float(err["mean_abs_error"][0])
+        record["walker_truth_measure"] = truth_measure
+
+    # (b) held-out takes: synthesise at their style, compare after DTW and by style measure.
+    if data.heldout:
+        held_dec = encoder.inverse_transform(list(X_held))
+        errs, style_errs, est_errs = [], [], []
+        for take, truth in zip(data.heldout, held_dec):
+            m = _synthesize(model, take.theta, encoder, scfg).motion
+            errs.append(dtw_mpjpe(m.world_positions(), truth.world_positions(), m.unit, band=band))
+            style_errs.append(abs(_measure(measure, m) - _measure(measure, take.motion)))
+        out["heldout_dtw_mpjpe_cm"] = _mean(errs)
+        out["heldout_style_error"] = _mean(style_errs)
+        for take, x in zip(data.heldout, X_held):
+            theta_hat, _ = model.estimate_style(x)          # the model places the capture on the axis
+            est_errs.append(float(np.abs(np.atleast_1d(theta_hat) - take.theta).mean()))
+        out["heldout_style_estimate_error"] = _mean(est_errs)
+        record["heldout"] = [{"name": t.name, "theta": t.theta.tolist(), "dtw_mpjpe_cm": e, "style_error": se,
+                              "style_estimate_error": ee}
+                             for t, e, se, ee in zip(data.heldout, errs, style_errs, est_errs)]
+    (art / "synthesis.json").write_text(json.dumps(record, indent=2, default=float))
+    return out, motions, labels

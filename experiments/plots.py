@@ -1,0 +1,97 @@
+"""Figures logged with every run (matplotlib, Agg backend: no display needed).
+
+- :func:`stick_figures`: a filmstrip of stick figures, one row per synthesised style value
+  (the paper's Figure 7c layout), seen from the side (Z forward, Y up).
+- :func:`learning_curve`: log-likelihood per frame against EM iteration, and seconds per
+  iteration.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def stick_figures(motions, labels, path: Path, n_poses: int = 6, title: str = "") -> Path:
+    """Save a filmstrip: ``len(motions)`` rows of ``n_poses`` evenly spaced frames.
+
+    Parameters
+    ----------
+    motions : list of sdtg.motion.Motion
+    labels : list of str
+        Row labels (e.g. ``"theta = 0.25"``).
+    path : Path
+        PNG destination.
+    n_poses : int
+        Frames drawn per row, evenly spaced over the motion.
+    title : str
+    """
+    from matplotlib.collections import LineCollection
+
+    rows = max(len(motions), 1)
+    fig, axes = plt.subplots(rows, 1, figsize=(2.0 * n_poses, 2.4 * rows), squeeze=False)
+    for ax, motion, label in zip(axes[:, 0], motions, labels):
+        pos = motion.world_positions()
+        parents = motion.skeleton.parents
+        child = np.flatnonzero(parents >= 0)
+        frames = np.linspace(0, len(pos) - 1, n_poses).round().astype(int)
+        # Poses side by side, each centred on its own root, spaced by the body's height.
+        height = float(np.ptp(pos[..., 1])) or 1.0
+        p = pos[frames]                                              # (n_poses, J, 3)
+        x = p[:, :, 2] - p[:, :1, 2] + (np.arange(n_poses) * 0.9 * height)[:, None]
+        y = p[:, :, 1]
+        segs = np.stack([np.stack([x[:, parents[child]], y[:, parents[child]]], -1),
+                         np.stack([x[:, child], y[:, child]], -1)], axis=2).reshape(-1, 2, 2)
+        ax.add_collection(LineCollection(segs, colors="tab:blue", linewidths=1.5))
+        ax.plot(x.ravel(), y.ravel(), ".", color="k", ms=2)
+        ax.set_xlim(x.min() - 0.3 * height, x.max() + 0.3 * height)
+        ax.set_ylim(min(0.0, y.min()) - 5, y.max() + 5)
+        ax.set_aspect("equal")
+        ax.axhline(float(pos[..., 1].min()), color="0.7", lw=0.8)
+        # No ticks: tick labels cost most of the drawing time, and the poses carry no scale.
+        ax.axis("off")
+        ax.text(0.0, 1.0, label, transform=ax.transAxes, fontsize=9, va="top")
+    if title:
+        fig.suptitle(title)
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.03, top=0.92 if title else 0.97, hspace=0.35)
+    fig.savefig(path, dpi=60)
+    plt.close(fig)
+    return path
+
+
+def learning_curve(history, n_frames: int, path: Path, title: str = "", failure: str = "") -> Path:
+    """Save the EM learning curve from ``StyleHMM.history_`` records.
+
+    Parameters
+    ----------
+    history : list of dict
+        Records with ``iter``, ``log_likelihood``, ``seconds``.
+    n_frames : int
+        Training frames (the curve is per frame, comparable across data sizes).
+    path : Path
+    title : str
+    failure : str
+        Outcome to print on the figure when the fit failed.
+    """
+    it = np.array([h["iter"] for h in history], dtype=float)
+    ll = np.array([h["log_likelihood"] for h in history], dtype=float) / max(n_frames, 1)
+    sec = np.array([h["seconds"] for h in history], dtype=float)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.2))
+    a1.plot(it, ll, "o-", ms=3)
+    a1.set_xlabel("EM iteration")
+    a1.set_ylabel("log-likelihood per frame")
+    a2.plot(it, sec, "s-", ms=3, color="tab:gray")
+    a2.set_xlabel("EM iteration")
+    a2.set_ylabel("seconds")
+    if failure:
+        a1.text(0.02, 0.05, failure, transform=a1.transAxes, color="tab:red", fontsize=8, wrap=True)
+    if title:
+        fig.suptitle(title)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.16, top=0.86 if title else 0.95, wspace=0.3)
+    fig.savefig(path, dpi=72)
+    plt.close(fig)
+    return path

@@ -1,0 +1,439 @@
+"""Everything that talks to MLflow: the store, sweep parents, job runs, resume, summaries.
+
+Names other tools rely on (``reports/``, the scale-out tests) are module constants here and
+are documented in ``docs/experiments.md``; change them only together with their readers.
+
+Runs are written through :class:`mlflow.tracking.MlflowClient` with explicit run ids, never
+through the fluent ``mlflow.start_run`` API: a joblib or Ray worker runs many jobs in one
+process, and the fluent API's global "active run" would leak between them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import socket
+import subprocess
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+# -- stable names ---------------------------------------------------------------------------------
+TAG_ROLE = "sdtg.role"                  #: "sweep" (a parent), "job" (a sweep's child) or "single"
+TAG_SWEEP_ID = "sdtg.sweep_id"          #: run id of the sweep's parent (on the parent and every child)
+TAG_SWEEP_DIR = "sdtg.sweep_dir"        #: the Hydra sweep directory (how a job finds its parent)
+TAG_CONFIG_HASH = "sdtg.config_hash"    #: :func:`config_hash` of the resolved config
+TAG_GIT_COMMIT = "sdtg.git_commit"      #: commit of the project tree ("+dirty" if modified; "unknown")
+TAG_OUTCOME = "sdtg.outcome"            #: FitOutcome.status (ok, empty-component, singular, ...) or "error"
+TAG_OUTCOME_DETAIL = "sdtg.outcome_detail"  #: the reason, human-readable
+TAG_ERROR = "sdtg.error"                #: a crashed job's exception (type: message)
+TAG_HOST = "sdtg.host"                  #: host of the process that owns the run
+TAG_PID = "sdtg.pid"                    #: pid of that process (stale RUNNING parents are reaped by it)
+TAG_OVERRIDES = "sdtg.overrides"        #: the job's (or sweep's) command-line overrides
+TAG_REUSED_PREFIX = "sdtg.reused."      #: on a parent: sdtg.reused.<config hash> = run id reused from earlier
+TAG_N_JOBS = "sdtg.n_jobs"              #: on a parent: number of jobs the sweep launched
+TAG_ABANDONED = "sdtg.abandoned"        #: on a parent closed at exit because the launcher stopped early
+TAG_PARENT = "mlflow.parentRunId"       #: MLflow's own nesting tag (the UI draws the tree from it)
+
+#: Metric logged once per EM iteration (step = iteration number).
+HISTORY_METRICS = ("em.log_likelihood", "em.log_likelihood_per_frame", "em.delta", "em.seconds")
+
+#: Statuses of a job whose result is known and reproducible: a rerun skips it (unless force).
+#: FAILED counts only when the failure is a recorded fit outcome (singular, nan, ...), never
+#: for a crash (``sdtg.outcome = error``) or a run with no outcome (killed mid-job).
+ERROR_OUTCOME = "error"
+
+#: Top-level config keys that change where or how a run is recorded, not its result.
+NON_RESULT_KEYS = ("tracking", "force", "artifacts", "hydra")
+
+_MAX_TAG = 5000
+_MAX_PARAM = 6000
+
+
+# -- configuration fingerprints ----------------------------------------------------------------------
+
+def flatten(tree, prefix: str = "") -> dict[str, str]:
+    """``{"hmm.n_states": "4", ...}``: nested mappings joined with dots, leaves as strings.
+
+    Lists are kept whole (JSON), so ``synthesis.thetas`` is one parameter.
+    """
+    out = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value:
+            out.update(flatten(value, name + "."))
+        elif isinstance(value, (list, tuple, Mapping)):
+            out[name] = json.dumps(value, sort_keys=True, default=str)
+        else:
+            out[name] = "null" if value is None else str(value)
+    return out
+
+
+def result_config(cfg: Mapping) -> dict:
+    """The part of a resolved config that determines a run's result."""
+    return {k: v for k, v in cfg.items() if k not in NON_RESULT_KEYS}
+
+
+def config_hash(cfg: Mapping) -> str:
+    """16 hex digits of SHA-256 over the canonical JSON of :func:`result_config`.
+
+    Same data, features, structure, hmm (seed included), synthesis and metrics settings give
+    the same hash, wherever the run is tracked; ``force``, ``artifacts`` and ``tracking`` do
+    not enter it.
+    """
+    blob = json.dumps(result_config(cfg), sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def git_commit(root: Path) -> str:
+    """Commit of the project tree, ``+dirty`` when it has uncommitted changes; ``unknown`` outside git."""
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10)
+        if commit.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10)
+        return commit.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_name(cfg: Mapping) -> str:
+    """``dtg-N4-M2-s0``; PCA carries its k (``pca20-N4-M2-s0``), a hold-out its style (``...-out-sad``)."""
+    s = cfg["structure"]
+    label = s["name"] + (str(s["n_components"]) if s["name"] == "pca" else "")
+    if s.get("block", "dim") != "dim":
+        label += f"[{s['block']}]"
+    h = cfg["hmm"]
+    name = f"{label}-N{h['n_states']}-M{h['n_mix']}-s{h['seed']}"
+    holdout = cfg.get("data", {}).get("holdout")
+    if holdout is not None:
+        name += f"-out-{holdout}"
+    return name
+
+
+def _clip(text: str, n: int = _MAX_TAG) -> str:
+    text = str(text)
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# -- the store -----------------------------------------------------------------------------------------
+
+class Store:
+    """One tracking URI + experiment, through :class:`~mlflow.tracking.MlflowClient`.
+
+    Parameters
+    ----------
+    uri : str
+        Tracking URI (``sqlite:////abs/path/mlflow.db``, ``http://host:port``, ...).
+    experiment : str
+        Experiment name.
+    artifact_location : str or None
+        Where the experiment's artifacts go, used only when this call creates it (a local
+        path becomes a ``file://`` URI); None lets the server decide.
+    """
+
+    def __init__(self, uri: str, experiment: str, artifact_location: str | None = None):
+        from mlflow.tracking import MlflowClient
+
+        self.uri = uri
+        self.experiment = experiment
+        self.artifact_location = artifact_location
+        self.client = MlflowClient(tracking_uri=uri)
+        self._experiment_id = None
+
+    @classmethod
+    def from_config(cls, tracking: Mapping) -> "Store":
+        return cls(str(tracking["uri"]), str(tracking["experiment"]), tracking.get("artifact_location"))
+
+    # experiment ---------------------------------------------------------------------------------------
+    @property
+    def experiment_id(self) -> str:
+        """The experiment's id, creating the store tables and the experiment on first use."""
+        if self._experiment_id is None:
+            self._experiment_id = self.ensure_experiment()
+        return self._experiment_id
+
+    def ensure_experiment(self) -> str:
+        """Create the experiment if missing (tolerating a concurrent creator) and return its id."""
+        from mlflow.exceptions import MlflowException
+
+        exp = self.client.get_experiment_by_name(self.experiment)
+        if exp is not None:
+            if exp.lifecycle_stage == "deleted":
+                self.client.restore_experiment(exp.experiment_id)
+            return exp.experiment_id
+        location = self.artifact_location
+        if location and "://" not in str(location):
+            location = Path(str(location)).expanduser().resolve().as_uri()
+        try:
+            return self.client.create_experiment(self.experiment, artifact_location=location or None)
+        except MlflowException:
+            exp = self.client.get_experiment_by_name(self.experiment)
+            if exp is None:
+                raise
+            return exp.experiment_id
+
+    # searching ------------------------------------------------------------------------------------------
+    def search(self, filter_string: str, max_results: int | None = None, order_by=None) -> list:
+        """Every run of the experiment matching ``filter_string`` (paginated)."""
+        runs, token = [], None
+        while True:
+            page = self.client.search_runs([self.experiment_id], filter_string=filter_string,
+                                           max_results=1000, order_by=order_by, page_token=token)
+            runs.extend(page)
+            token = page.token
+            if not token or (max_results is not None and len(runs) >= max_results):
+                return runs if max_results is None else runs[:max_results]
+
+    def completed_run(self, chash: str):
+        """The newest run with config hash ``chash`` whose result is known, or None.
+
+        Known means FINISHED, or FAILED with a recorded fit outcome (a singular covariance
+        is a result: same config and seed fail the same way).  Crashes (outcome ``error``),
+        killed runs and runs still RUNNING do not count, so a rerun completes them.
+        """
+        runs = self.search(f"tags.`{TAG_CONFIG_HASH}` = '{chash}'",
+                           order_by=["attributes.start_time DESC"])
+        for run in runs:
+            status = run.info.status
+            outcome = run.data.tags.get(TAG_OUTCOME)
+            if run.data.tags.get(TAG_ROLE) == "sweep":
+                continue
+            if status == "FINISHED" or (status == "FAILED" and outcome not in (None, ERROR_OUTCOME)):
+                return run
+        return None
+
+    def find_parent(self, sweep_dir: str, wait_seconds: float = 0.0):
+        """Run id of the RUNNING sweep parent recorded for ``sweep_dir`` (newest), or None."""
+        deadline = time.monotonic() + wait_seconds
+        while True:
+            runs = self.search(
+                f"tags.`{TAG_ROLE}` = 'sweep' AND tags.`{TAG_SWEEP_DIR}` = '{_quote(sweep_dir)}' "
+                "AND attributes.status = 'RUNNING'",
+                order_by=["attributes.start_time DESC"], max_results=1)
+            if runs or time.monotonic() >= deadline:
+                return runs[0].info.run_id if runs else None
+            time.sleep(0.5)
+
+    def sweep_children(self, sweep_id: str) -> list:
+        return self.search(f"tags.`{TAG_SWEEP_ID}` = '{sweep_id}' AND tags.`{TAG_ROLE}` = 'job'",
+                           order_by=["attributes.start_time ASC"])
+
+    # sweep parents ------------------------------------------------------------------------------------------
+    def start_sweep(self, sweep_dir: str, overrides: list[str], n_jobs: int, commit: str, name: str) -> str:
+        """Create the sweep's parent run (RUNNING) and return its id, which is the sweep id."""
+        from mlflow.entities import Param, RunTag
+
+        run = self.client.create_run(self.experiment_id, run_name=name, tags={
+            TAG_ROLE: "sweep", TAG_SWEEP_DIR: sweep_dir, TAG_GIT_COMMIT: commit,
+            TAG_HOST: socket.gethostname(), TAG_PID: str(os.getpid()),
+            TAG_OVERRIDES: _clip(" ".join(overrides)), TAG_N_JOBS: str(n_jobs),
+        })
+        rid = run.info.run_id
+        self.client.log_batch(rid, tags=[RunTag(TAG_SWEEP_ID, rid)],
+                              params=[Param("sweep.n_jobs", str(n_jobs)),
+                                      Param("sweep.overrides", _clip(" ".join(overrides), _MAX_PARAM))])
+        return rid
+
+    def reap_stale_sweeps(self) -> list[str]:
+        """Mark KILLED the RUNNING sweep parents of this host whose process is gone, and their
+        RUNNING children: a sweep killed with its main process never closes its runs."""
+        host = socket.gethostname()
+        reaped = []
+        for run in self.search(f"tags.`{TAG_ROLE}` = 'sweep' AND attributes.status = 'RUNNING'"):
+            tags = run.data.tags
+            pid = tags.get(TAG_PID, "")
+            if tags.get(TAG_HOST) != host or not pid.isdigit() or _pid_alive(int(pid)):
+                continue
+            for child in self.sweep_children(run.info.run_id):
+                if child.info.status == "RUNNING":
+                    self.client.set_terminated(child.info.run_id, "KILLED")
+            self.client.set_terminated(run.info.run_id, "KILLED")
+            reaped.append(run.info.run_id)
+        return reaped
+
+    def kill_unfinished(self, sweep_id: str) -> list[str]:
+        """Mark KILLED the sweep's children still RUNNING (their worker died); returns their ids."""
+        killed = []
+        for child in self.sweep_children(sweep_id):
+            if child.info.status == "RUNNING":
+                self.client.set_terminated(child.info.run_id, "KILLED")
+                killed.append(child.info.run_id)
+        return killed
+
+    def reused_runs(self, sweep_id: str) -> dict[str, str]:
+        """``{config hash: run id}`` of the earlier runs a resumed sweep reused."""
+        tags = self.client.get_run(sweep_id).data.tags
+        return {k[len(TAG_REUSED_PREFIX):]: v for k, v in tags.items() if k.startswith(TAG_REUSED_PREFIX)}
+
+    # job runs -------------------------------------------------------------------------------------------------
+    def start_job(self, name: str, params: Mapping[str, str], tags: Mapping[str, str],
+                  parent_id: str | None) -> "JobRun":
+        """Create a job's run with its parameters and tags; returns a :class:`JobRun` logger."""
+        from mlflow.entities import Param, RunTag
+
+        tags = dict(tags)
+        tags.update({TAG_ROLE: "job" if parent_id else "single", TAG_HOST: socket.gethostname(),
+                     TAG_PID: str(os.getpid())})
+        if parent_id:
+            tags[TAG_PARENT] = parent_id
+            tags[TAG_SWEEP_ID] = parent_id
+        run = self.client.create_run(self.experiment_id, run_name=name, tags=tags)
+        rid = run.info.run_id
+        items = [Param(k, _clip(v, _MAX_PARAM)) for k, v in sorted(params.items())]
+        for i in range(0, len(items), 100):          # log_batch takes at most 100 params per call
+            self.client.log_batch(rid, params=items[i: i + 100])
+        return JobRun(self.client, rid)
+
+
+def _quote(text: str) -> str:
+    return str(text).replace("'", "\\'")
+
+
+class JobRun:
+    """Logger of one job's run: buffered EM history, final metrics, tags, artifacts, status.
+
+    Parameters
+    ----------
+    client : MlflowClient
+    run_id : str
+    flush_seconds : float
+        EM-iteration metrics are buffered and written at most this often (and at the end),
+        so a long fit shows live curves without one database write per iteration.
+    """
+
+    def __init__(self, client, run_id: str, flush_seconds: float = 2.0):
+        self.client = client
+        self.run_id = run_id
+        self.flush_seconds = flush_seconds
+        self._buffer = []
+        self._last_flush = time.monotonic()
+
+    def log_iteration(self, record: Mapping, n_frames: int) -> None:
+        """Buffer one EM iteration's history record (``iter``, ``log_likelihood``, ``delta``, ``seconds``)."""
+        from mlflow.entities import Metric
+
+        step = int(record["iter"])
+        now = int(time.time() * 1000)
+        ll = float(record["log_likelihood"])
+        values = {"em.log_likelihood": ll, "em.log_likelihood_per_frame": ll / max(n_frames, 1),
+                  "em.delta": float(record.get("delta", math.nan)), "em.seconds": float(record.get("seconds", math.nan))}
+        for key, value in values.items():
+            if math.isfinite(value):
+                self._buffer.append(Metric(key, value, now, step))
+        if time.monotonic() - self._last_flush >= self.flush_seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        while self._buffer:
+            chunk, self._buffer = self._buffer[:1000], self._buffer[1000:]
+            self.client.log_batch(self.run_id, metrics=chunk)
+        self._last_flush = time.monotonic()
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int = 0) -> None:
+        """Log final metrics; non-finite values are skipped (a metric that does not exist)."""
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        items = [Metric(k, float(v), now, step) for k, v in sorted(metrics.items())
+                 if v is not None and math.isfinite(float(v))]
+        for i in range(0, len(items), 1000):
+            self.client.log_batch(self.run_id, metrics=items[i: i + 1000])
+
+    def set_tags(self, tags: Mapping[str, str]) -> None:
+        from mlflow.entities import RunTag
+
+        self.client.log_batch(self.run_id, tags=[RunTag(k, _clip(v)) for k, v in tags.items()])
+
+    def log_artifacts(self, folder: Path) -> None:
+        if any(Path(folder).iterdir()):
+            self.client.log_artifacts(self.run_id, str(folder))
+
+    def log_text(self, text: str, name: str) -> None:
+        self.client.log_text(self.run_id, text, name)
+
+    def end(self, status: str) -> None:
+        self.flush()
+        self.client.set_terminated(self.run_id, status)
+
+
+# -- summaries --------------------------------------------------------------------------------------------
+
+#: Columns of the end-of-sweep summary: (header, source) with source "param:..", "metric:..", "tag:..".
+SUMMARY_COLUMNS = (
+    ("run", "attr:run_name"),
+    ("status", "attr:status"),
+    ("outcome", f"tag:{TAG_OUTCOME}"),
+    ("structure", "param:structure.name"),
+    ("k", "param:structure.n_components"),
+    ("N", "param:hmm.n_states"),
+    ("M", "param:hmm.n_mix"),
+    ("seed", "param:hmm.seed"),
+    ("iters", "metric:n_iter"),
+    ("ll_train", "metric:train_loglik_per_frame"),
+    ("ll_heldout", "metric:heldout_loglik_per_frame"),
+    ("skate_synth", "metric:skate_ratio_synth"),
+    ("skate_train", "metric:skate_ratio_train"),
+    ("interp_mae", "metric:interp_mae"),
+    ("interp_r2", "metric:interp_r2"),
+    ("penetration_cm", "metric:penetration_max_cm"),
+    ("fit_s", "metric:fit_seconds"),
+    ("reused", "attr:reused"),
+    ("run_id", "attr:run_id"),
+)
+
+
+def summary_frame(runs, reused_ids=()) -> "pandas.DataFrame":
+    """One row per configuration of a sweep (its job runs plus the runs it reused)."""
+    import pandas as pd
+
+    rows = []
+    reused_ids = set(reused_ids)
+    for run in runs:
+        row = {}
+        for header, source in SUMMARY_COLUMNS:
+            kind, key = source.split(":", 1)
+            if kind == "attr":
+                value = {"run_name": run.info.run_name, "status": run.info.status, "run_id": run.info.run_id,
+                         "reused": run.info.run_id in reused_ids}[key]
+            elif kind == "param":
+                value = run.data.params.get(key)
+            elif kind == "tag":
+                value = run.data.tags.get(key)
+            else:
+                value = run.data.metrics.get(key)
+            row[header] = value
+        rows.append(row)
+    df = pd.DataFrame(rows, columns=[h for h, _ in SUMMARY_COLUMNS])
+    if not df.empty:
+        numeric = ["N", "M", "seed", "k"] + [h for h, src in SUMMARY_COLUMNS if src.startswith("metric:")]
+        for col in numeric:
+            df[col] = pd.to_numeric(df[col], errors="coerce")
+        df.loc[df["structure"] != "pca", "k"] = None
+        df = df.sort_values(["structure", "k", "N", "M", "seed"], na_position="first", kind="stable")
+        df = df.reset_index(drop=True)
+    return df
+
+
+def format_summary(df) -> str:
+    """The summary as a fixed-width text table (floats to 4 significant digits)."""
+    import pandas as pd
+
+    if df.empty:
+        return "(no runs)"
+    shown = df.drop(columns=["run_id"]).copy()
+    with pd.option_context("display.max_rows", None, "display.max_columns", None, "display.width", 250):
+        return shown.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
