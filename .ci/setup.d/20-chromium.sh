@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Headless Chromium for tests/test_reports.py (the report opened in a browser: console errors,
+# images loaded, screenshot). Debian's package; idempotent: does nothing when chromium is present.
+set -euo pipefail
+
+if command -v chromium >/dev/null 2>&1 || [ -x /usr/bin/chromium ]; then
+  echo "chromium present: $( (chromium --version || /usr/bin/chromium --version) 2>/dev/null | tail -n 1)"
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then
+  if command -v sudo >/dev/null 2>&1; then
+    SUDO="sudo"
+  else
+    echo "chromium is not installed and this user cannot run apt-get (no root, no sudo);" \
+         "the browser test will be skipped" >&2
+    exit 0
+  fi
+fi
+
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core
+chromium --version

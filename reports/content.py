@@ -1,0 +1,489 @@
+"""The report's sections, built from a collected sweep (:class:`reports.collect.SweepData`).
+
+Every number shown comes from the tracked runs (or, for claim 5 only, from a computation on
+their model artifacts at build time, said so where it appears); tables are built from the
+sorted run table, so the same runs always give the same report.
+"""
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from reports import figures
+from reports.claims import PAPER_CONFIG, all_claims, representative
+from reports.collect import SweepData, metric, param, tag, thetas_of
+from reports.document import Bullets, Cell, Figure, Heading, Paragraph, Report, Section, Table, est, num, text
+from reports.precision import MPMATH_DPS, N_FRAMES, PrecisionCheck, check_model
+from reports.stats import LEVEL, format_number, seed_estimate
+
+#: Packages whose versions the setup section lists.
+PACKAGES = ("sdtg", "numpy", "scipy", "pandas", "mpmath", "matplotlib", "mlflow", "hydra-core", "pillow")
+#: Characters of a failure reason shown in the reasons table (the full text is the cell's data-value).
+DETAIL_LIMIT = 240
+#: Metrics of the all-runs appendix table.
+APPENDIX_METRICS = ("n_iter", "fit_seconds", "train_loglik_per_frame", "heldout_loglik_per_frame",
+                    "skate_ratio_synth", "skate_ratio_train", "penetration_max_cm", "interp_mae", "interp_r2",
+                    "heldout_dtw_mpjpe_cm", "heldout_style_error")
+
+
+# -- helpers ---------------------------------------------------------------------------------------
+
+def _groups(runs: pd.DataFrame, keys: list[str]):
+    """Groups of ``runs`` by ``keys`` in the run table's (sorted) order."""
+    seen = {}
+    for _, row in runs.iterrows():
+        k = tuple(row[c] for c in keys)
+        seen.setdefault(k, []).append(row.name)
+    return [(k, runs.loc[idx]) for k, idx in seen.items()]
+
+
+def _has(runs: pd.DataFrame, column: str) -> bool:
+    return column in runs and pd.to_numeric(runs[column], errors="coerce").notna().any()
+
+
+def _run_cell(row, column: str, digits: int = 4) -> Cell:
+    """One run's tracked value; a metric the run did not log shows as ``-``, without a value."""
+    value = row.get(column)
+    if column.startswith("metrics."):
+        v = pd.to_numeric(pd.Series([value]), errors="coerce").iloc[0]
+        return num(None if pd.isna(v) else float(v), digits, run_id=row["run_id"], key=column)
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return Cell("-", None, run_id=row["run_id"], key=column)
+    return text(value, run_id=row["run_id"], key=column)
+
+
+def _summary_table(runs: pd.DataFrame, tid: str, caption: str, columns: list, by=("label",),
+                   ok_only: bool = True) -> Table:
+    """Rows: groups of runs by ``by``; columns: mean [interval] over seeds of a metric column.
+
+    ``columns`` holds ``(header, column)`` pairs, over the usable fits (``ok_only``) or every
+    run that did not crash; ``(header, column, "all")`` takes every run that did not crash
+    for that column (e.g. the training motion's own skate, logged whatever the fit did).
+    A ``holdout`` grouping key is dropped when no run holds a style out.
+    """
+    by = [k for k in by if k != "holdout" or (runs["holdout"] != "").any()]
+    done = runs[~runs["crashed"]]
+    header = [{"label": "structure", "N": "N", "M": "M", "holdout": "held out"}[k] for k in by]
+    header += ["usable / runs"] + [c[0] for c in columns]
+    rows = []
+    for key, g in _groups(done, list(by)):
+        usable = g[g["ok"]] if ok_only else g
+        row = [text(v if not isinstance(v, float) else f"{v:g}") for v in key]
+        row.append(Cell(f"{int(g['ok'].sum())} / {len(g)}", float(g["ok"].sum())))
+        for spec in columns:
+            col, pool = spec[1], (g if len(spec) > 2 and spec[2] == "all" else usable)
+            row.append(est(seed_estimate(pool, col)) if col in pool else text("-"))
+        rows.append(row)
+    which = "usable fits" if ok_only else "every run that did not crash"
+    note = (f"Mean over seeds of per-seed means [{int(LEVEL * 100)}% t-interval over seeds], over {which}"
+            + ("; training-motion columns over every run that did not crash." if any(len(c) > 2 for c in columns)
+               else "."))
+    return Table(tid, caption, header, rows, note)
+
+
+def seed_identical(runs: pd.DataFrame) -> tuple[int, int]:
+    """(configurations with two or more seeds, those whose seeds all gave the same result).
+
+    Same result: same outcome, EM iteration count and training log-likelihood per frame.
+    Where seeds do not change the fit, an interval over seeds has zero width and says
+    nothing about certainty; the report points this out.
+    """
+    n_cfg = n_same = 0
+    for _, g in _groups(runs[~runs["crashed"]], ["label", "N", "M", "holdout"]):
+        if g["seed"].nunique() < 2:
+            continue
+        n_cfg += 1
+        sig = {(r["outcome"], repr(r.get(metric("n_iter"))), repr(r.get(metric("train_loglik_per_frame"))))
+               for _, r in g.iterrows()}
+        n_same += len(sig) == 1
+    return n_cfg, n_same
+
+
+def _env_versions() -> list:
+    rows = [[text("python"), text(platform.python_version())]]
+    for name in PACKAGES:
+        try:
+            v = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            v = "not installed"
+        rows.append([text(name), text(v)])
+    return rows
+
+
+# -- sections --------------------------------------------------------------------------------------
+
+class ReportBuilder:
+    """Builds the :class:`~reports.document.Report` of one sweep.
+
+    Parameters
+    ----------
+    data : SweepData
+    precision_checks : list of PrecisionCheck, optional
+        Claim 5's build-time comparison; computed from the representative models when None.
+    generated : str
+        The timestamp line (the only part of the report that changes between builds).
+    """
+
+    def __init__(self, data: SweepData, generated: str, precision_checks=None):
+        self.data = data
+        self.runs = data.runs
+        self.generated = generated
+        self.rep = representative(data)
+        self._models = {}
+        self.checks = precision_checks if precision_checks is not None else self._precision()
+        self.claims = all_claims(data, self.checks)
+
+    # artifacts -------------------------------------------------------------------------------
+    def model(self, run_id: str):
+        if run_id not in self._models:
+            from sdtg.model import StyleHMM
+
+            path = self.data.artifact(run_id, "model")
+            self._models[run_id] = None
+            if path is not None and (path / "model.npz").is_file():
+                self._models[run_id] = StyleHMM.load(path / "model")
+        return self._models[run_id]
+
+    def synthesised(self, run_id: str):
+        """(thetas, motions) of a run's ``synth/theta_<value>.bvh`` artifacts, sorted by theta."""
+        from sdtg.motion import read_bvh
+
+        folder = self.data.artifact(run_id, "synth")
+        if folder is None:
+            return [], []
+        found = []
+        for path in Path(folder).glob("theta_*.bvh"):
+            try:
+                found.append((float(path.stem[len("theta_"):]), path))
+            except ValueError:
+                continue       # a multi-dimensional style label: not on the 1-D grid
+        found.sort()
+        return [t for t, _ in found], [read_bvh(p) for _, p in found]
+
+    def _precision(self) -> list[PrecisionCheck]:
+        checks = []
+        for rid in self.rep["run_id"]:
+            model = self.model(rid)
+            if model is not None:
+                checks.append(check_model(model, rid))
+        return checks
+
+    # the report -----------------------------------------------------------------------------
+    def build(self) -> Report:
+        d = self.data
+        where = f"sweep {d.sweep_id}" if d.sweep_id else f"every run of experiment {d.experiment_name!r}"
+        report = Report("sdtg ablation report: the paper's claims, checked",
+                        f"Wang, Liu & Zhou, HMM/Mix-SDTG: {where}", self.generated)
+        report.sections = [self.claims_section(), self.setup_section(), self.singularity_section(),
+                           self.skate_section(), self.interpolation_section(), self.density_section(),
+                           self.penetration_section(), self.cost_section(), self.learning_section(),
+                           self.paper_figures_section(), self.runs_section()]
+        return report
+
+    def claims_section(self) -> Section:
+        s = Section("claims", "Claims")
+        s.add(Paragraph(
+            "Each claim of the paper reduces to one number per seed; the verdict compares its "
+            f"{int(LEVEL * 100)}% t-interval over seeds with a fixed threshold: supported when the whole "
+            "interval lies on the claim's side, refuted when it lies on the other side, inconclusive when it "
+            "straddles the threshold or there is no interval (fewer than two seeds) or no run tests the claim. "
+            "The rules are those of reports/claims.py, quoted in each row."))
+        n_cfg, n_same = seed_identical(self.runs)
+        if n_same:
+            s.add(Paragraph(f"Caution: in {n_same} of {n_cfg} configurations run with several seeds, every seed gave "
+                            "the same fit (same outcome, iterations and log-likelihood), so intervals over seeds "
+                            "have zero width there: they show no seed variation, not certainty.", css="note"))
+        rows = []
+        for c in self.claims:
+            rows.append([Cell(str(c.number), c.number), text(c.statement),
+                         Cell(c.verdict, c.verdict, css=f"verdict {c.verdict}"),
+                         est(c.estimate) if c.estimate is not None else text("-"),
+                         text(c.reason), text(c.rule), text(c.source)])
+        s.add(Table("claims-table", "The five claims", ["#", "claim", "verdict", "deciding number, mean [interval]",
+                                                          "why", "rule", "numbers from"], rows))
+        for c in self.claims:
+            s.add(Heading(f"Claim {c.number}: {c.statement}", f"claim-{c.number}"))
+            if c.source != "tracked runs":
+                s.add(Paragraph(f"These numbers are {c.source} from the runs' model artifacts "
+                                f"(reports/precision.py: {N_FRAMES} frames drawn from each model at theta = 0.5, "
+                                f"mpmath at {MPMATH_DPS} digits); they are not read from a run.", css="note"))
+            rows = [[text(name), text(value)] for name, value in c.evidence]
+            if c.estimate is not None and c.estimate.n:
+                rows.insert(0, [text("per-seed values of the deciding number"),
+                                text(", ".join(format_number(v, 6) for v in c.estimate.values))])
+            s.add(Table(f"claim-{c.number}-evidence", f"Claim {c.number}: {c.verdict}", ["quantity", "value"], rows))
+        return s
+
+    def setup_section(self) -> Section:
+        d, runs = self.data, self.runs
+        s = Section("setup", "Setup")
+        counts = {"runs": len(runs), "usable": int(runs["ok"].sum()), "fit failures": int(runs["failed"].sum()),
+                  "crashed": int(runs["crashed"].sum()), "reused from earlier sweeps": int(runs["reused"].sum()),
+                  "still running or killed (not counted)": len(d.incomplete),
+                  "older duplicates replaced": d.n_duplicates}
+        items = [f"Tracking store: {d.tracking_uri}; experiment {d.experiment_name!r} (id {d.experiment_id}).",
+                 f"Sweep: {d.sweep_id} ({d.parent.get(tag('mlflow.runName'), '')}, {d.parent.get('status')})"
+                 if d.parent is not None else "Sweep: none (every job and single run of the experiment).",
+                 "Runs: " + "; ".join(f"{v} {k}" for k, v in counts.items()) + "."]
+        n_cfg, n_same = seed_identical(runs)
+        items.append(f"Seeds: {n_same} of {n_cfg} configurations with several seeds gave identical fits on "
+                     "every seed.")
+        if d.parent is not None and isinstance(d.parent.get(param("sweep.overrides")), str):
+            items.append(f"Sweep command-line overrides: {d.parent[param('sweep.overrides')]}")
+        s.add(Bullets(items))
+        params = sorted(c for c in runs.columns if c.startswith("params."))
+        fixed, grid = [], []
+        for c in params:
+            values = sorted({str(v) for v in runs[c] if isinstance(v, str)})
+            (fixed if len(values) == 1 else grid).append((c, values))
+        s.add(Heading("Configuration grid", "grid"))
+        s.add(Table("grid-table", "Parameters that vary across the runs",
+                    ["parameter", "values"], [[text(c[len("params."):]), text(", ".join(_sort_values(v)))]
+                                              for c, v in grid] or [[text("-"), text("(one configuration)")]]))
+        s.add(Heading("Data and fixed settings", "fixed"))
+        s.add(Table("fixed-table", "Parameters shared by every run (data, features, structure, EM, synthesis, "
+                    "metrics)", ["parameter", "value"], [[text(c[len("params."):]), text(v[0])] for c, v in fixed]))
+        s.add(Heading("Environment", "environment"))
+        commits = sorted({str(v) for v in runs.get(tag("sdtg.git_commit"), pd.Series(dtype=object)).dropna()})
+        hosts = sorted({str(v) for v in runs.get(tag("sdtg.host"), pd.Series(dtype=object)).dropna()})
+        rows = [[text("git commit of the runs"), text(", ".join(commits) or "-")],
+                [text("hosts of the runs"), text(", ".join(hosts) or "-")],
+                [text("report built on"), text(f"{platform.system()} {platform.release()} {platform.machine()}, "
+                                                f"{os.cpu_count()} CPUs, Python {sys.version.split()[0]}")]]
+        rows += [[text(f"version at build: {r[0].text}"), r[1]] for r in _env_versions()]
+        s.add(Table("environment-table", "Code and machine", ["item", "value"], rows,
+                    "Versions are those of the environment that built the report."))
+        s.add(Paragraph("Aggregation: a group's value is the mean over seeds of the per-seed means over the "
+                        f"group's configurations; intervals are two-sided {int(LEVEL * 100)}% Student-t intervals over "
+                        "seeds (reports/stats.py)."))
+        return s
+
+    def singularity_section(self) -> Section:
+        runs = self.runs
+        s = Section("singularity", "Singularity failures")
+        s.add(Paragraph("A fit fails when a covariance block is not positive definite or too ill-conditioned "
+                        "('singular'), its log-likelihood turns NaN/inf ('nan') or falls ('non-monotone'). "
+                        "Cells: failed / runs over all seeds."))
+        s.add(Figure("singularity-heatmaps", "Fit-failure rate per structure x n_states x n_mix",
+                     figures.singularity_heatmaps(runs), alt="heatmaps of the fit-failure rate"))
+        outcomes = sorted(set(runs["outcome"]))
+        header = ["structure", "runs"] + outcomes + ["failure rate over seeds"]
+        rows = []
+        for (lab,), g in _groups(runs, ["label"]):
+            g = g.copy()
+            g["failed_f"] = g["failed"].astype(float)
+            rows.append([text(lab), Cell(str(len(g)), len(g))]
+                        + [Cell(str(int((g["outcome"] == o).sum())), int((g["outcome"] == o).sum())) for o in outcomes]
+                        + [est(seed_estimate(g[~g["crashed"]], "failed_f"))])
+        s.add(Table("singularity-table", "Outcomes per structure", header, rows))
+        failed = runs[runs["failed"] | runs["crashed"]]
+        rows = []
+        for _, r in failed.iterrows():
+            detail = r["detail"] if len(r["detail"]) <= DETAIL_LIMIT else r["detail"][:DETAIL_LIMIT - 3] + "..."
+            rows.append([_run_cell(r, "run_name"), _run_cell(r, tag("sdtg.outcome")),
+                         _run_cell(r, metric("failure_iteration")), _run_cell(r, metric("min_eigenvalue")),
+                         _run_cell(r, metric("condition_number")), Cell(detail, r["detail"])])
+        s.add(Table("failure-reasons", "Failed runs and their reasons",
+                    ["run", "outcome", "EM iteration", "min eigenvalue", "condition number", "reason"],
+                    rows or [[text("-")] * 6]))
+        return s
+
+    def skate_section(self) -> Section:
+        s = Section("skate", "Foot skate")
+        s.add(Paragraph("Feet in contact (within the configured height of the floor, estimated from the data) that "
+                        "still slide: the skating-frame ratio (contact in two consecutive frames and horizontal "
+                        "speed above the threshold) and the mean sliding speed in contact, of the motion "
+                        "synthesised over the theta grid, beside the same figures for the training motion itself "
+                        "(decoded through the same features)."))
+        s.add(Figure("skate", "Foot skate per structure and against PCA k, beside the training motion's own",
+                     figures.skate(self.runs), alt="foot skate bars"))
+        s.add(_summary_table(self.runs, "skate-table", "Foot skate per structure", [
+            ("skate ratio (synthesised)", metric("skate_ratio_synth")),
+            ("sliding speed cm/s (synthesised)", metric("slide_speed_cm_s_synth")),
+            ("skate ratio (training)", metric("skate_ratio_train"), "all"),
+            ("sliding speed cm/s (training)", metric("slide_speed_cm_s_train"), "all")]))
+        pca = self.runs[self.runs["structure"] == "pca"]
+        if not pca.empty:
+            s.add(_summary_table(pca, "skate-pca-table", "Foot skate against PCA k", [
+                ("skate ratio (synthesised)", metric("skate_ratio_synth")),
+                ("sliding speed cm/s (synthesised)", metric("slide_speed_cm_s_synth")),
+                ("max penetration cm", metric("penetration_max_cm"))]))
+        return s
+
+    def interpolation_section(self) -> Section:
+        runs = self.runs
+        s = Section("interpolation", "Interpolation accuracy")
+        measure = _single(runs, param("metrics.style_measure")) or "style measure"
+        s.add(Paragraph(f"The paper's test (Figure 7c): the style measure ({measure}) of motion synthesised at each "
+                        "theta of the grid against the linear interpolation of the training values (dashed)."))
+        s.add(Figure("style-vs-theta", "Style measure against theta per structure, beside the linear target",
+                     figures.style_vs_theta(runs, measure), alt="style measure against theta"))
+        cols = [("mean |error|", metric("interp_mae")), ("max |error|", metric("interp_max_error")),
+                ("relative error", metric("interp_relative_error")), ("R^2", metric("interp_r2"))]
+        if _has(runs, metric("walker_style_mae")):
+            cols += [("walker: style error vs truth", metric("walker_style_mae")),
+                     ("walker: DTW MPJPE cm vs truth", metric("walker_mpjpe_cm"))]
+        s.add(_summary_table(runs, "interp-table", "Interpolation against the linear target", cols))
+        grid = thetas_of(runs, "synth_measure/")
+        if grid:
+            header = ["structure"] + [f"theta = {t:g}" for t, _ in grid]
+            rows = []
+            targets = dict(thetas_of(runs, "synth_target/"))
+            ok = runs[runs["ok"]]
+            if targets:
+                rows.append([text("linear target")] + [est(seed_estimate(ok, targets[t])) if t in targets
+                                                       else text("-") for t, _ in grid])
+            for (lab,), g in _groups(ok, ["label"]):
+                rows.append([text(lab)] + [est(seed_estimate(g, c)) for _, c in grid])
+            s.add(Table("measure-by-theta", f"{measure} of the synthesised motion at each theta", header, rows))
+        s.add(Heading("Held-out styles", "heldout"))
+        if _has(runs, metric("heldout_dtw_mpjpe_cm")):
+            s.add(Paragraph("Training without a style, then synthesising at its measured theta: mean per-joint "
+                            "position error after dynamic time warping (cm), and the style-measure error."))
+            s.add(_summary_table(runs, "heldout-dtw-table", "Held-out DTW error", [
+                ("DTW MPJPE cm", metric("heldout_dtw_mpjpe_cm")),
+                ("style-measure error", metric("heldout_style_error"))], by=("label", "holdout", "N", "M")))
+        else:
+            s.add(Paragraph("No run has held-out takes (metric heldout_dtw_mpjpe_cm absent)."))
+        s.add(Heading("Style estimation error", "style-estimation"))
+        if _has(runs, metric("heldout_style_estimate_error")):
+            s.add(_summary_table(runs, "style-estimation-table", "Style estimated from a held-out take "
+                                 "(|theta_hat - theta|)", [("estimation error", metric("heldout_style_estimate_error"))]))
+        else:
+            s.add(Paragraph("Not tracked: no run logged heldout_style_estimate_error (the experiment logs it only "
+                            "when the model offers style estimation). The closest tracked number is the "
+                            "style-measure error of motion synthesised at the held-out style, in the table above."))
+        return s
+
+    def density_section(self) -> Section:
+        runs = self.runs
+        s = Section("density", "Held-out log-likelihood")
+        s.add(Paragraph("Log-likelihood per frame of the training and held-out takes (the fair density comparison "
+                        "across structures: every structure's likelihood is over all D dimensions)."))
+        s.add(Figure("loglik", "Log-likelihood per frame per structure (dots: runs; bars: mean over seeds)",
+                     figures.strip(runs, [metric("train_loglik_per_frame"), metric("heldout_loglik_per_frame")],
+                                   ["training", "held-out"], "log-likelihood per frame"), alt="log-likelihood"))
+        s.add(_summary_table(runs, "loglik-table", "Log-likelihood per frame", [
+            ("training", metric("train_loglik_per_frame")), ("held-out", metric("heldout_loglik_per_frame"))],
+            by=("label", "N", "M")))
+        return s
+
+    def penetration_section(self) -> Section:
+        s = Section("penetration", "Penetration")
+        s.add(Paragraph("Limb segments as capsules; depth max(0, r_u + r_v - distance) for arm-leg pairs, of the "
+                        "synthesised motion and of the training motion."))
+        s.add(Figure("penetration", "Penetration per structure, beside the training motion's",
+                     figures.penetration(self.runs), alt="penetration bars"))
+        s.add(_summary_table(self.runs, "penetration-table", "Penetration per structure", [
+            ("max depth cm", metric("penetration_max_cm")), ("mean depth cm", metric("penetration_mean_cm")),
+            ("frames penetrating", metric("penetration_ratio")),
+            ("max depth cm (training)", metric("penetration_max_cm_train"), "all")]))
+        return s
+
+    def cost_section(self) -> Section:
+        runs = self.runs
+        s = Section("cost", "Cost")
+        D = sorted(set(pd.to_numeric(runs.get(metric("n_features")), errors="coerce").dropna().astype(int)))
+        T = sorted(set(pd.to_numeric(runs.get(metric("n_train_frames")), errors="coerce").dropna().astype(int)))
+        s.add(Paragraph(f"Seconds per EM iteration and per fit, and peak memory. D in this sweep: "
+                        f"{', '.join(map(str, D)) or '-'}; T (training frames): {', '.join(map(str, T)) or '-'}"
+                        + (" (the figure plots against D and T only where the sweep varies them)."
+                           if len(D) < 2 or len(T) < 2 else ".")))
+        s.add(Figure("cost", "Seconds per EM iteration against N (and D, T where they vary)", figures.cost(runs),
+                     alt="cost scatter"))
+        s.add(_summary_table(runs, "cost-table", "Cost per structure and configuration", [
+            ("s / iteration", metric("seconds_per_iter")), ("s / fit", metric("fit_seconds")),
+            ("EM iterations", metric("n_iter")), ("peak memory MiB", metric("peak_memory_mb"))],
+            by=("label", "N", "M"), ok_only=False))
+        return s
+
+    def learning_section(self) -> Section:
+        s = Section("learning", "Learning curves")
+        s.add(Paragraph("Training log-likelihood per frame after each EM iteration (iteration 0: the "
+                        "initialisation), from the tracked metric history em.log_likelihood_per_frame. "
+                        "A red cross ends a failed fit."))
+        s.add(Figure("learning-curves", "EM learning curves per structure", figures.learning_curves(
+            self.runs, self.data.histories), alt="learning curves"))
+        return s
+
+    def paper_figures_section(self) -> Section:
+        s = Section("paper-figures", "The paper's figures, regenerated")
+        if self.rep.empty:
+            return s.add(Paragraph("No usable run: nothing to draw."))
+        row = self.rep.iloc[0]
+        paper = (int(row["N"]), int(row["M"])) == PAPER_CONFIG and row["structure"] == "dtg"
+        s.add(Paragraph(f"From run {row['run_name']} ({row['run_id']})"
+                        + (", the paper's setting (DTG, N = 4, M = 2)." if paper else
+                           f": the paper's setting (DTG, N = 4, M = 2) is not in this sweep; this is the closest "
+                           f"usable configuration ({row['label']}, N = {int(row['N'])}, M = {int(row['M'])}).")
+                        + " Drawn from its artifacts: the saved model (npz + json) and the synthesised BVH files."))
+        model = self.model(row["run_id"])
+        if model is not None:
+            s.add(Figure("fig7b-state-densities",
+                         "Figure 7b: each state's output density on its two principal (standardised) dimensions; "
+                         "1- and 2-sigma contours of each component at theta = 0 and 1, the path of each component "
+                         "mean between them, and draws from the model", figures.state_densities(model),
+                         alt="state output densities"))
+        else:
+            s.add(Paragraph("The run has no model artifact: Figure 7b cannot be drawn."))
+        thetas, motions = self.synthesised(row["run_id"])
+        if motions:
+            labels = [f"theta = {t:g}" for t in thetas]
+            s.add(Figure("fig7c-filmstrips", "Figure 7c: stick figures synthesised at each theta of the grid (side "
+                         "view, right arm in red)", figures.filmstrips(motions, labels), alt="filmstrips"))
+            s.add(Figure("walk-animation", "Synthesised walks, animated (GIF)",
+                         figures.walk_animation(motions, labels), mime="image/gif", alt="animated walks"))
+        else:
+            s.add(Paragraph("The run has no synthesised BVH artifacts: Figure 7c cannot be drawn."))
+        return s
+
+    def runs_section(self) -> Section:
+        runs = self.runs
+        s = Section("runs", "All runs")
+        s.add(Paragraph("Every run the report is built from, with its tracked values (exact values in the HTML's "
+                        "data-value attributes)."))
+        cols = [c for c in APPENDIX_METRICS if metric(c) in runs]
+        header = ["run", "run id", "status", "outcome", "structure", "N", "M", "seed"] + cols
+        rows = []
+        for _, r in runs.iterrows():
+            rows.append([_run_cell(r, "run_name"), text(r["run_id"]), _run_cell(r, "status"),
+                         _run_cell(r, tag("sdtg.outcome")), text(r["label"]),
+                         _run_cell(r, param("hmm.n_states")), _run_cell(r, param("hmm.n_mix")),
+                         _run_cell(r, param("hmm.seed"))] + [_run_cell(r, metric(c)) for c in cols])
+        s.add(Table("runs-table", "Runs", header, rows))
+        if not self.data.incomplete.empty:
+            inc = self.data.incomplete
+            s.add(Table("incomplete-table", "Runs not finished (not counted)", ["run", "run id", "status"],
+                        [[text(r.get("run_name")), text(r["run_id"]), text(r["status"])] for _, r in inc.iterrows()]))
+        return s
+
+
+def _single(runs: pd.DataFrame, column: str):
+    if column not in runs:
+        return None
+    values = sorted({str(v) for v in runs[column].dropna()})
+    return values[0] if len(values) == 1 else None
+
+
+def _sort_values(values: list[str]) -> list[str]:
+    """Numbers numerically, the rest alphabetically after them."""
+    def key(v):
+        try:
+            return (0, float(v), v)
+        except ValueError:
+            return (1, 0.0, v)
+    return sorted(values, key=key)
+
+
+def build_report(data: SweepData, generated: str, precision_checks=None) -> tuple[Report, list]:
+    """The :class:`Report` of ``data`` and its claims."""
+    builder = ReportBuilder(data, generated, precision_checks)
+    return builder.build(), builder.claims
+
+

@@ -1,0 +1,458 @@
+"""The ablation report built from a real (tiny) sweep of the experiment app.
+
+One module-scoped sweep: ``python -m experiments.run -m`` over full, dtg, pca5 and pca40 with
+two seeds on short walker data, tracked in a temporary SQLite store; then
+``python -m reports.build``.  The tests read the store back with ``MlflowClient`` (not through
+the report's own code) and check the report against it; the browser test opens the HTML in
+headless Chromium over the DevTools protocol (no console errors, every image decoded) and
+saves a full-page screenshot under the pytest tmp dir.
+"""
+from __future__ import annotations
+
+import base64
+import io
+import json
+import os
+import re
+import shutil
+import socket
+import struct
+import subprocess
+import sys
+import time
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import urlparse
+
+import numpy as np
+import pytest
+from scipy import stats
+
+REPO = Path(__file__).resolve().parents[1]
+SECTIONS = ["claims", "setup", "singularity", "skate", "interpolation", "density", "penetration", "cost",
+            "learning", "paper-figures", "runs"]
+STRUCTURES = "full,dtg,pca5,pca40"
+SEEDS = (0, 1)
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
+
+
+# -- fixtures ---------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    """A real sweep of the experiment app in a temp store: (tracking uri, sweep id, folder)."""
+    tmp = tmp_path_factory.mktemp("report-sweep")
+    uri = f"sqlite:///{tmp / 'mlflow.db'}"
+    cmd = [sys.executable, "-m", "experiments.run", "-m", f"structure={STRUCTURES}", "hmm.n_states=2",
+           "hmm.n_mix=1", "hmm.seed=" + ",".join(map(str, SEEDS)), "hmm.n_iter=3", "data.n_frames=60",
+           f"tracking.uri={uri}", f"tracking.artifact_location={tmp / 'artifacts'}",
+           f"hydra.sweep.dir={tmp / 'multirun'}"]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("sdtg")
+    parents = client.search_runs([exp.experiment_id], "tags.`sdtg.role` = 'sweep'")
+    assert len(parents) == 1
+    return uri, parents[0].info.run_id, tmp
+
+
+@pytest.fixture(scope="module")
+def built(sweep):
+    """``python -m reports.build`` on the sweep (in-process ``main``): the output folder."""
+    from reports.build import main
+
+    uri, sweep_id, tmp = sweep
+    out = tmp / "report"
+    assert main(["--tracking-uri", uri, "--sweep-id", sweep_id, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def client(sweep):
+    from mlflow.tracking import MlflowClient
+
+    return MlflowClient(tracking_uri=sweep[0])
+
+
+@pytest.fixture(scope="module")
+def tracked(sweep, client):
+    """The sweep's job runs straight from MlflowClient: {run_id: Run}."""
+    exp = client.get_experiment_by_name("sdtg")
+    runs = client.search_runs([exp.experiment_id], f"tags.`sdtg.sweep_id` = '{sweep[1]}' AND "
+                                                   "tags.`sdtg.role` = 'job'")
+    assert len(runs) == len(STRUCTURES.split(",")) * len(SEEDS)
+    return {r.info.run_id: r for r in runs}
+
+
+class _Doc(HTMLParser):
+    """Sections, images and table cells of the report's HTML."""
+
+    def __init__(self):
+        super().__init__()
+        self.sections, self.h2, self.images, self.cells, self.tables = [], [], [], [], {}
+        self._table, self._row, self._cell, self._h2 = None, None, None, False
+
+    def handle_starttag(self, t, attrs):
+        a = dict(attrs)
+        if t == "section":
+            self.sections.append(a.get("id"))
+        elif t == "h2":
+            self._h2 = True
+            self.h2.append("")
+        elif t == "img":
+            self.images.append(a)
+        elif t == "table":
+            self._table = a.get("id")
+            self.tables[self._table] = []
+        elif t == "tr" and self._table:
+            self._row = []
+        elif t == "td" and self._row is not None:
+            self._cell = {**a, "text": ""}
+
+    def handle_endtag(self, t):
+        if t == "h2":
+            self._h2 = False
+        elif t == "td" and self._cell is not None:
+            self._row.append(self._cell)
+            self.cells.append(self._cell)
+            self._cell = None
+        elif t == "tr" and self._row is not None:
+            if self._row:
+                self.tables[self._table].append(self._row)
+            self._row = None
+        elif t == "table":
+            self._table = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell["text"] += data
+        if self._h2:
+            self.h2[-1] += data
+
+
+@pytest.fixture(scope="module")
+def doc(built):
+    d = _Doc()
+    d.feed((built / "report.html").read_text(encoding="utf-8"))
+    return d
+
+
+def _label(run) -> str:
+    p = run.data.params
+    return p["structure.name"] + (p["structure.n_components"] if p["structure.name"] == "pca" else "")
+
+
+def _usable(run) -> bool:
+    return run.data.metrics.get("fit_failed") == 0.0
+
+
+# -- content ---------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_sections_present(doc, built):
+    assert doc.sections == SECTIONS
+    assert doc.h2[0] == "Claims" and "Setup" in doc.h2 and "All runs" in doc.h2
+    md = (built / "report.md").read_text(encoding="utf-8")
+    assert [line[3:] for line in md.splitlines() if line.startswith("## ")] == doc.h2
+
+
+@pytest.mark.slow
+def test_run_cells_equal_mlflow_values(doc, tracked):
+    checked = 0
+    for cell in doc.cells:
+        rid, key = cell.get("data-run-id"), cell.get("data-key")
+        if not rid or not key:
+            continue
+        run = tracked[rid]
+        if key.startswith("metrics."):
+            want = run.data.metrics.get(key[len("metrics."):])
+            if want is None:
+                assert "data-value" not in cell and cell["text"] == "-"
+            else:
+                assert float(cell["data-value"]) == want, (rid, key)
+        elif key.startswith(("params.", "tags.")):
+            kind, name = key.split(".", 1)
+            want = (run.data.params if kind == "params" else run.data.tags).get(name)
+            assert cell.get("data-value") == want, (rid, key)
+        elif key == "run_name":
+            assert cell["data-value"] == run.info.run_name
+        elif key == "status":
+            assert cell["data-value"] == run.info.status
+        else:
+            pytest.fail(f"unexpected data-key {key}")
+        checked += 1
+    # the all-runs table alone holds 8 runs x (8 + metric) columns
+    assert checked >= len(tracked) * 12
+
+
+@pytest.mark.slow
+def test_aggregate_tables_equal_recomputed_from_mlflow(doc, tracked):
+    """Skate and log-likelihood tables: mean over seeds of per-seed means, recomputed here."""
+    def expected(label, key, usable_only=True):
+        per_seed = {}
+        for r in tracked.values():
+            if _label(r) != label or (usable_only and not _usable(r)) or key not in r.data.metrics:
+                continue
+            per_seed.setdefault(r.data.params["hmm.seed"], []).append(r.data.metrics[key])
+        return np.mean([np.mean(v) for _, v in sorted(per_seed.items())]) if per_seed else None
+
+    table = doc.tables["skate-table"]
+    assert [row[0]["text"] for row in table] == ["full", "dtg", "pca5", "pca40"]
+    for row in table:
+        label = row[0]["text"]
+        for cell, key, usable in ((row[2], "skate_ratio_synth", True), (row[4], "skate_ratio_train", False)):
+            want = expected(label, key, usable)
+            if want is None:
+                assert cell["text"] == "-"
+            else:
+                assert float(cell["data-value"]) == pytest.approx(want, rel=1e-12, abs=1e-15)
+        n_ok = sum(_usable(r) for r in tracked.values() if _label(r) == label)
+        assert row[1]["text"] == f"{n_ok} / {len(SEEDS)}"
+    for row in doc.tables["loglik-table"]:
+        want = expected(row[0]["text"], "heldout_loglik_per_frame")
+        if want is not None:
+            assert float(row[5]["data-value"]) == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_claims_follow_their_rules(doc, tracked):
+    from reports.claims import SINGULAR_RATE, VERDICTS
+
+    rows = doc.tables["claims-table"]
+    assert [r[0]["text"] for r in rows] == ["1", "2", "3", "4", "5"]
+    assert all(r[2]["data-value"] in VERDICTS for r in rows)
+    # claim 1, recomputed: full runs with fewer frames per component than dims, singular rate per seed
+    rate = {}
+    for r in tracked.values():
+        m, p = r.data.metrics, r.data.params
+        if p["structure.name"] == "full" and \
+                m["n_train_frames"] / (int(p["hmm.n_states"]) * int(p["hmm.n_mix"])) < m["n_features"]:
+            rate.setdefault(p["hmm.seed"], []).append(float(r.data.tags["sdtg.outcome"] == "singular"))
+    values = np.array([np.mean(v) for _, v in sorted(rate.items())])
+    assert float(rows[0][3]["data-value"]) == pytest.approx(values.mean())
+    lo = values.mean() - stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / np.sqrt(len(values))
+    hi = 2 * values.mean() - lo
+    verdict = "supported" if lo >= SINGULAR_RATE else "refuted" if hi < SINGULAR_RATE else "inconclusive"
+    assert rows[0][2]["data-value"] == verdict
+    # claim 5 is computed at build time and says so
+    assert rows[4][6]["text"] == "computed at build time"
+    assert float(rows[4][3]["data-value"]) < 1e-10
+
+
+@pytest.mark.slow
+def test_images_decode(doc):
+    from PIL import Image
+
+    assert len(doc.images) >= 10
+    kinds = set()
+    for img in doc.images:
+        m = re.fullmatch(r"data:(image/(png|gif));base64,([A-Za-z0-9+/=]+)", img["src"])
+        assert m, img["src"][:60]
+        im = Image.open(io.BytesIO(base64.b64decode(m.group(3), validate=True)))
+        im.load()
+        assert im.width > 100 and im.height > 50
+        assert im.format.lower() == m.group(2)
+        kinds.add(im.format)
+        if im.format == "GIF":
+            assert im.n_frames > 10            # animated
+    assert kinds == {"PNG", "GIF"}
+
+
+@pytest.mark.slow
+def test_markdown_figures_and_logged_artifacts(built, doc, client, sweep):
+    from PIL import Image
+
+    md = (built / "report.md").read_text(encoding="utf-8")
+    refs = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", md)
+    assert len(refs) == len(doc.images)
+    for ref in refs:
+        Image.open(built / ref).load()
+    for verdict_cell in doc.tables["claims-table"]:
+        assert f"| {verdict_cell[2]['text']} |" in md
+    logged = {f.path for f in client.list_artifacts(sweep[1], "report")}
+    assert {"report/report.html", "report/report.md", "report/figures"} <= logged
+    assert len(client.list_artifacts(sweep[1], "report/figures")) == len(refs)
+
+
+def _strip_timestamp(text: str) -> str:
+    return re.sub(r"Generated \d{4}-\d\d-\d\d \d\d:\d\d:\d\d UTC", "Generated <time>", text)
+
+
+@pytest.mark.slow
+def test_same_runs_same_report(sweep, built):
+    from reports.build import main
+
+    uri, sweep_id, tmp = sweep
+    again = tmp / "report-again"
+    assert main(["--tracking-uri", uri, "--sweep-id", sweep_id, "--out", str(again), "--no-log"]) == 0
+    for name in ("report.html", "report.md"):
+        a = (built / name).read_text(encoding="utf-8")
+        b = (again / name).read_text(encoding="utf-8")
+        assert a.count("Generated ") == 1
+        assert _strip_timestamp(a) == _strip_timestamp(b), name
+    assert sorted(p.name for p in (again / "figures").iterdir()) == sorted(p.name for p in (built / "figures").iterdir())
+
+
+@pytest.mark.slow
+def test_cli_reports_a_missing_experiment_in_one_line(sweep, tmp_path, capsys):
+    from reports.build import EXIT_NOTHING_TO_REPORT, main
+
+    code = main(["--tracking-uri", sweep[0], "--experiment", "nope", "--out", str(tmp_path / "out")])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("reports.build:")]
+    assert code == EXIT_NOTHING_TO_REPORT == 2
+    assert len(err) == 1 and err[0] == "reports.build: experiment 'nope' not found in the tracking store; " \
+                                      "experiments there: Default, sdtg"
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_refuses_a_missing_store_without_creating_it(tmp_path, capsys):
+    from reports.build import main
+
+    db = tmp_path / "nowhere" / "mlflow.db"
+    assert main(["--tracking-uri", f"sqlite:///{db}"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("reports.build:")]
+    assert err == [f"reports.build: tracking store {db} does not exist; run a sweep first "
+                   "(python -m experiments.run -m ...) or pass --tracking-uri"]
+    assert not db.exists() and not db.parent.exists()
+
+
+# -- headless Chromium over the DevTools protocol ------------------------------------------------------
+
+class DevTools:
+    """A minimal DevTools-protocol client over a stdlib WebSocket (text frames only)."""
+
+    def __init__(self, ws_url: str, timeout: float = 60.0):
+        u = urlparse(ws_url)
+        self.sock = socket.create_connection((u.hostname, u.port), timeout=timeout)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall((f"GET {u.path} HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\nUpgrade: websocket\r\n"
+                           f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n")
+                          .encode())
+        head = b""
+        while b"\r\n\r\n" not in head:
+            head += self.sock.recv(1)
+        assert head.startswith(b"HTTP/1.1 101"), head
+        self.next_id, self.events = 0, []
+
+    def _recv_exact(self, n: int) -> bytes:
+        buf = b""
+        while len(buf) < n:
+            chunk = self.sock.recv(n - len(buf))
+            if not chunk:
+                raise ConnectionError("DevTools socket closed")
+            buf += chunk
+        return buf
+
+    def _send_frame(self, payload: bytes, opcode: int = 1) -> None:
+        mask = os.urandom(4)
+        n = len(payload)
+        head = bytes([0x80 | opcode])
+        head += bytes([0x80 | n]) if n < 126 else (bytes([0x80 | 126]) + struct.pack(">H", n) if n < 65536
+                                                    else bytes([0x80 | 127]) + struct.pack(">Q", n))
+        self.sock.sendall(head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
+
+    def _recv_message(self) -> dict:
+        data = b""
+        while True:
+            b0, b1 = self._recv_exact(2)
+            n = b1 & 0x7F
+            if n == 126:
+                n = struct.unpack(">H", self._recv_exact(2))[0]
+            elif n == 127:
+                n = struct.unpack(">Q", self._recv_exact(8))[0]
+            payload = self._recv_exact(n)
+            opcode = b0 & 0x0F
+            if opcode == 9:                       # ping
+                self._send_frame(payload, 10)
+                continue
+            if opcode == 8:
+                raise ConnectionError("DevTools closed the connection")
+            data += payload
+            if b0 & 0x80:
+                return json.loads(data)
+
+    def call(self, method: str, params: dict | None = None, session: str | None = None) -> dict:
+        self.next_id += 1
+        msg = {"id": self.next_id, "method": method, "params": params or {}}
+        if session:
+            msg["sessionId"] = session
+        self._send_frame(json.dumps(msg).encode())
+        while True:
+            m = self._recv_message()
+            if m.get("id") == self.next_id:
+                if "error" in m:
+                    raise RuntimeError(f"{method}: {m['error']}")
+                return m.get("result", {})
+            self.events.append(m)
+
+    def wait_event(self, method: str, timeout: float = 60.0) -> dict:
+        deadline = time.monotonic() + timeout
+        for e in self.events:
+            if e.get("method") == method:
+                return e
+        while time.monotonic() < deadline:
+            m = self._recv_message()
+            self.events.append(m)
+            if m.get("method") == method:
+                return m
+        raise TimeoutError(method)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (CI installs it: .ci/setup.d/20-chromium.sh)")
+def test_html_in_headless_chromium(built, tmp_path_factory):
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    shots = tmp_path_factory.mktemp("report-screenshot")
+    log = shots / "chromium-stderr.txt"     # a file, not a pipe: a chatty browser can never block on it
+    with open(log, "w") as err:
+        proc = subprocess.Popen([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                                 "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                                 "--disable-sync", "--disable-extensions", f"--user-data-dir={profile}",
+                                 "--remote-debugging-port=0", "about:blank"],
+                                stdout=subprocess.DEVNULL, stderr=err)
+    try:
+        ws_url, deadline = None, time.monotonic() + 60
+        while ws_url is None and time.monotonic() < deadline and proc.poll() is None:
+            m = re.search(r"DevTools listening on (ws://\S+)", log.read_text(errors="replace"))
+            ws_url = m.group(1) if m else time.sleep(0.1)
+        assert ws_url, "chromium did not start its DevTools endpoint: " + log.read_text(errors="replace")[-2000:]
+        cdp = DevTools(ws_url)
+        target = cdp.call("Target.createTarget", {"url": "about:blank"})["targetId"]
+        sid = cdp.call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+        for domain in ("Runtime.enable", "Log.enable", "Page.enable"):
+            cdp.call(domain, session=sid)
+        cdp.call("Emulation.setDeviceMetricsOverride",
+                 {"width": 1400, "height": 1000, "deviceScaleFactor": 1, "mobile": False}, session=sid)
+        cdp.call("Page.navigate", {"url": (built / "report.html").as_uri()}, session=sid)
+        cdp.wait_event("Page.loadEventFired")
+        status = cdp.call("Runtime.evaluate", {
+            "expression": "Promise.all(Array.from(document.images).map(i => i.decode().then(() => "
+                          "[i.naturalWidth, i.naturalHeight, i.closest('figure').id], "
+                          "e => [0, 0, i.closest('figure').id + ': ' + e])))",
+            "awaitPromise": True, "returnByValue": True}, session=sid)["result"]["value"]
+        metrics = cdp.call("Page.getLayoutMetrics", session=sid)["cssContentSize"]
+        shot = cdp.call("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True, "clip": {
+            "x": 0, "y": 0, "width": 1400, "height": min(metrics["height"], 16000), "scale": 1}}, session=sid)
+        path = shots / "report.png"
+        path.write_bytes(base64.b64decode(shot["data"]))
+        print(f"report screenshot: {path}")
+        errors = [e for e in cdp.events if e.get("sessionId") == sid and (
+            e.get("method") == "Runtime.exceptionThrown"
+            or (e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] in ("error", "assert"))
+            or (e.get("method") == "Log.entryAdded" and e["params"]["entry"]["level"] == "error"))]
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    assert errors == []
+    assert len(status) >= 10
+    assert all(w > 0 and h > 0 for w, h, _ in status), status
+    from PIL import Image
+
+    im = Image.open(path)
+    assert im.width == 1400 and im.height > 3000

@@ -1,0 +1,216 @@
+"""Unit tests of the report's statistics, verdict rules and build-time precision check.
+
+References: scipy.stats (t-intervals, multivariate normal densities), hand computation on
+small tables, and closed forms for the underflow/overflow of the unscaled forward pass.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+from scipy.special import logsumexp
+
+from reports.claims import (DTG_SUCCESS_RATE, INCONCLUSIVE, REFUTED, SINGULAR_RATE, SUPPORTED, claim_dtg_learns,
+                            claim_full_singular, claim_linear_interpolation, claim_pca_tradeoff, combine,
+                            interior_relative_error, representative, threshold_verdict)
+from reports.collect import SweepData, derive
+from reports.precision import check_model
+from reports.stats import Estimate, format_estimate, paired_difference, per_seed, seed_estimate, t_interval
+
+
+# -- intervals -------------------------------------------------------------------------------------
+
+def test_t_interval_matches_scipy():
+    x = np.array([0.31, 0.47, 0.12, 0.55, 0.29])
+    e = t_interval(x)
+    lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
+    assert e.n == 5 and e.mean == pytest.approx(x.mean(), rel=1e-15)
+    assert e.lo == pytest.approx(lo, rel=1e-12) and e.hi == pytest.approx(hi, rel=1e-12)
+    e90 = t_interval(x, level=0.9)
+    lo90, hi90 = stats.t.interval(0.9, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
+    assert (e90.lo, e90.hi) == pytest.approx((lo90, hi90), rel=1e-12)
+
+
+def test_t_interval_drops_nan_and_needs_two_values():
+    e = t_interval([1.0, np.nan, 3.0])
+    assert e.n == 2 and e.mean == 2.0
+    # two values: half-width t_{.975,1} * s / sqrt(2) with s = sqrt(2)
+    assert e.hi - e.mean == pytest.approx(stats.t.ppf(0.975, 1) * math.sqrt(2) / math.sqrt(2), rel=1e-12)
+    one = t_interval([4.0])
+    assert one.n == 1 and one.mean == 4.0 and math.isnan(one.lo) and not one.has_interval
+    assert t_interval([]).n == 0
+    assert format_estimate(one) == "4 (1 seed)"
+    with pytest.raises(ValueError, match="level"):
+        t_interval([1, 2], level=1.5)
+
+
+def test_per_seed_aggregation_is_mean_of_seed_means():
+    df = pd.DataFrame({"seed": [0, 0, 1, 2, 2, 2], "v": [1.0, 3.0, 10.0, 0.0, 3.0, np.nan]})
+    s = per_seed(df, "v")
+    assert s.to_dict() == {0: 2.0, 1: 10.0, 2: 1.5}
+    e = seed_estimate(df, "v")
+    assert e.mean == pytest.approx((2.0 + 10.0 + 1.5) / 3) and e.n == 3
+    d = paired_difference(pd.Series({0: 5.0, 1: 7.0, 3: 1.0}), pd.Series({0: 1.0, 1: 2.0, 2: 9.0}))
+    assert d.values == (4.0, 5.0) and d.mean == 4.5
+
+
+# -- verdict rules -------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("lo,hi,side,threshold,expected", [
+    (0.6, 0.9, ">=", 0.5, SUPPORTED), (0.5, 0.9, ">=", 0.5, SUPPORTED), (0.1, 0.4, ">=", 0.5, REFUTED),
+    (0.3, 0.7, ">=", 0.5, INCONCLUSIVE),
+    (0.0, 0.0, ">", 0.0, REFUTED), (0.01, 0.2, ">", 0.0, SUPPORTED), (-0.1, 0.2, ">", 0.0, INCONCLUSIVE),
+    (0.01, 0.09, "<=", 0.1, SUPPORTED), (0.11, 0.3, "<=", 0.1, REFUTED), (0.05, 0.2, "<=", 0.1, INCONCLUSIVE),
+])
+def test_threshold_verdict(lo, hi, side, threshold, expected):
+    verdict, reason = threshold_verdict(Estimate((lo + hi) / 2, lo, hi, 3), threshold, side)
+    assert verdict == expected
+    assert "3 seeds" in reason
+
+
+def test_threshold_verdict_without_interval_is_inconclusive():
+    assert threshold_verdict(Estimate(1.0, math.nan, math.nan, 1), 0.5, ">=")[0] == INCONCLUSIVE
+    assert threshold_verdict(None, 0.5, ">=")[0] == INCONCLUSIVE
+    assert combine([SUPPORTED, SUPPORTED]) == SUPPORTED
+    assert combine([SUPPORTED, INCONCLUSIVE]) == INCONCLUSIVE
+    assert combine([INCONCLUSIVE, REFUTED]) == REFUTED
+
+
+# -- claims on a hand-made run table --------------------------------------------------------------
+
+def _run(i, structure, N, M, seed, outcome, k=None, **metrics):
+    failed = outcome not in ("ok", "empty-component")
+    row = {"run_id": f"r{i:03d}", "status": "FAILED" if failed else "FINISHED",
+           "start_time": pd.Timestamp("2026-01-01", tz="UTC") + pd.Timedelta(seconds=i),
+           "params.structure.name": structure, "params.hmm.n_states": str(N), "params.hmm.n_mix": str(M),
+           "params.hmm.seed": str(seed), "params.data.holdout": "null", "params.structure.block": "dim",
+           "params.structure.n_components": str(k) if k is not None else None,
+           "tags.sdtg.outcome": outcome, "tags.sdtg.config_hash": f"h{i:03d}",
+           "tags.mlflow.runName": f"{structure}{k or ''}-N{N}-M{M}-s{seed}",
+           "metrics.fit_failed": float(failed), "metrics.n_features": 120.0, "metrics.n_train_frames": 400.0}
+    row.update({f"metrics.{key}": v for key, v in metrics.items()})
+    return row
+
+
+def _data(rows) -> SweepData:
+    df = derive(pd.DataFrame(rows))
+    return SweepData("sqlite://", "1", "test", None, df, df.iloc[0:0], pd.DataFrame(
+        columns=["run_id", "key", "step", "value"]))
+
+
+def test_claim_full_singular_counts_only_the_few_frame_regime():
+    rows, i = [], 0
+    # few frames (400 / (4*2) = 50 < 120): singular in 3 of 4 per seed pattern below
+    pattern = {0: ["singular", "singular"], 1: ["singular", "ok"], 2: ["singular", "singular"]}
+    for seed, outs in pattern.items():
+        for M, out in zip((1, 2), outs):
+            rows.append(_run(i, "full", 4, M, seed, out)); i += 1
+        # enough frames (400 / 1 >= 120): never singular, must not count
+        rows.append(_run(i, "full", 1, 1, seed, "ok")); i += 1
+    rows.append(_run(i, "dtg", 4, 2, 0, "ok"))
+    c = claim_full_singular(_data(rows))
+    # per-seed rates among N=4 runs: 1, 0.5, 1 (N=4, M=1: 100 frames/component; M=2: 50)
+    ref = np.array([1.0, 0.5, 1.0])
+    lo, hi = stats.t.interval(0.95, 2, loc=ref.mean(), scale=stats.sem(ref))
+    assert c.estimate.mean == pytest.approx(ref.mean())
+    assert (c.estimate.lo, c.estimate.hi) == pytest.approx((lo, hi), rel=1e-12)
+    expected = SUPPORTED if lo >= SINGULAR_RATE else (REFUTED if hi < SINGULAR_RATE else INCONCLUSIVE)
+    assert c.verdict == expected == INCONCLUSIVE       # lo < 0.5 < hi with this spread
+    assert len(c.runs) == 6
+
+
+def test_claim_dtg_uses_configs_where_full_failed():
+    rows, i = [], 0
+    for seed in (0, 1, 2):
+        rows.append(_run(i, "full", 4, 2, seed, "singular")); i += 1
+        rows.append(_run(i, "dtg", 4, 2, seed, "ok")); i += 1
+        rows.append(_run(i, "dtg", 1, 1, seed, "singular")); i += 1     # a config where full did not fail
+    c = claim_dtg_learns(_data(rows))
+    assert c.estimate.values == (1.0, 1.0, 1.0)          # the N=1 failures are out of scope
+    assert c.verdict == SUPPORTED and DTG_SUCCESS_RATE <= 1.0
+
+
+def test_claim_pca_tradeoff_paired_over_seeds():
+    rows, i = [], 0
+    skate_small = {0: 0.5, 1: 0.6, 2: 0.55}
+    for seed in (0, 1, 2):
+        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=5, skate_ratio_synth=skate_small[seed],
+                         penetration_max_cm=0.0, skate_ratio_train=0.0)); i += 1
+        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=20, skate_ratio_synth=0.1,
+                         penetration_max_cm=0.0, skate_ratio_train=0.0)); i += 1
+        rows.append(_run(i, "pca", 2, 2, seed, "singular", k=20, skate_ratio_train=0.0)); i += 1
+    c = claim_pca_tradeoff(_data(rows))
+    # (a) skate at k=5 minus at k=20 per seed: .4, .5, .45 -> interval above 0
+    assert c.estimate.values == pytest.approx((0.4, 0.5, 0.45))
+    # (b) singular rate at k=20 (1 of 2 per seed) minus at k=5 (0): 0.5 every seed -> [0.5, 0.5] > 0
+    assert c.verdict == SUPPORTED
+    assert "(b) singular rate: supported" in c.reason
+
+
+def test_interior_relative_error_by_hand():
+    cols = {f"metrics.synth_measure/{t:g}": [m] for t, m in zip((0, .25, .5, .75, 1), (0.0, 0.3, 0.5, 0.7, 1.0))}
+    cols.update({f"metrics.synth_target/{t:g}": [t * 2.0] for t in (0, .25, .5, .75, 1)})
+    df = pd.DataFrame(cols)
+    # targets 0, .5, 1, 1.5, 2 (span 2); interior errors |.3-.5|, |.5-1|, |.7-1.5| = .2, .5, .8
+    assert interior_relative_error(df).iloc[0] == pytest.approx((0.2 + 0.5 + 0.8) / 3 / 2.0)
+    rows = []
+    for seed in (0, 1):
+        r = _run(seed, "dtg", 4, 2, seed, "ok")
+        r.update({k: v[0] for k, v in cols.items()})
+        rows.append(r)
+    c = claim_linear_interpolation(_data(rows))
+    assert c.estimate.mean == pytest.approx(0.25) and c.verdict == REFUTED     # [0.25, 0.25] > 0.1
+
+
+def test_representative_prefers_the_papers_dtg_config():
+    rows = [_run(0, "dtg", 2, 1, 0, "ok"), _run(1, "dtg", 4, 2, 1, "ok"), _run(2, "dtg", 4, 2, 0, "ok"),
+            _run(3, "tree", 4, 2, 0, "ok"), _run(4, "dtg", 4, 2, 2, "singular")]
+    rep = representative(_data(rows))
+    assert list(rep["run_id"]) == ["r002", "r001"]        # DTG N=4 M=2, usable, by seed
+
+
+# -- claim 5's build-time computation -----------------------------------------------------------
+
+def _mixture_model(scale: float):
+    """N=1 state, M=2 components, D=3, P=1, diagonal covariances scale**2 * diag(1, 2, 3)."""
+    from sdtg.model import StyleHMM
+
+    means = np.zeros((1, 2, 3, 2))
+    means[0, 0, :, 0], means[0, 0, :, 1] = [1.0, -1.0, 0.5], [0.0, 0.0, 0.0]
+    means[0, 1, :, 0], means[0, 1, :, 1] = [-0.5, 0.0, 1.0], [2.0, 1.0, -1.0]
+    var = scale ** 2 * np.array([[[1.0, 2.0, 3.0], [3.0, 1.0, 2.0]]])
+    return StyleHMM.from_params([1.0], [[1.0]], [[0.3, 0.7]], means, var, structure="diag"), means, var
+
+
+def _reference_loglik(X, theta, means, var, weights=(0.3, 0.7)):
+    om = np.array([theta, 1.0])
+    comp = [np.log(w) + stats.multivariate_normal(means[0, m] @ om, np.diag(var[0, m])).logpdf(X)
+            for m, w in enumerate(weights)]
+    return float(np.sum(logsumexp(np.stack(comp), axis=0)))
+
+
+def test_precision_check_against_scipy_and_underflow():
+    model, means, var = _mixture_model(1.0)
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(1500, 3))
+    c = check_model(model, "r", style=0.4, X=X)
+    ref = _reference_loglik(X, 0.4, means, var)
+    assert ref < -745 * 1.5                      # exp(ref) is far below the smallest float64
+    assert c.loglik_float64 == pytest.approx(ref, rel=1e-12)
+    assert c.loglik_mpmath == pytest.approx(ref, rel=1e-12)
+    assert c.rel_error < 1e-12 and c.abs_error == abs(c.loglik_float64 - c.loglik_mpmath)
+    assert c.naive_likelihood == 0.0 and c.naive_failure == "underflow"
+
+
+def test_precision_check_overflow_with_sharp_densities():
+    model, means, var = _mixture_model(1e-3)     # densities ~ 1e8 per frame
+    X, _ = model.sample(300, [0.0], random_state=1)
+    c = check_model(model, "r", style=0.0, X=X)
+    ref = _reference_loglik(X, 0.0, means, var)
+    assert ref > 710                              # exp(ref) overflows float64
+    assert c.loglik_mpmath == pytest.approx(ref, rel=1e-12)
+    assert c.naive_failure == "overflow"
+    assert c.n_frames == 300 and c.style == 0.0
