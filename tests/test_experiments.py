@@ -35,7 +35,6 @@ from experiments.paths import CONF_DIR, PROJECT_ROOT
 from experiments.validate import check_group_overrides, validate_config
 
 # MLflow's own SQLAlchemy deprecation, not ours.
-pytestmark = pytest.mark.filterwarnings("ignore:The ``noload`` loader strategy:DeprecationWarning")
 
 TINY = ["data.n_frames=60", "hmm.n_iter=2", "hmm.n_mix=1"]
 SWEEP = ["structure=full,dtg", "hmm.n_states=1,2"]

@@ -11,5 +11,6 @@ base_style: {}               # knobs shared by every walk (the rest: sdtg.motion
 n_frames: 200                # frames per walk
 fps: 33.3                    # the paper's capture rate
 noise: 1.0                   # degrees of smooth joint-angle noise on the upper body (0: exactly periodic)
-seed: 0                      # noise seed of the first walk; walk k of train uses seed + k, held-out seed + 100 + k
+seed: ${hmm.seed}              # noise seed of the first walk (follows hmm.seed, so seeds vary the data too);
+                             # walk k of train uses seed + k, held-out seed + 100 + k
 style_measure: hand_height_right   # sdtg.motion.styles measure that follows the first knob
