@@ -13,6 +13,15 @@ keep one job each:
 
 The library ``sdtg`` knows nothing of Hydra or MLflow; only this package does.
 """
-from experiments.paths import register_resolvers
+import os
+
+# One BLAS thread per job unless the user says otherwise: the matrices are small (D ~ 120),
+# sweeps run jobs in parallel, and on a 2-core machine threaded OpenBLAS made EM iterations
+# slower, not faster (0.20 s vs 0.32 s per DTG iteration of the paper preset).  This must
+# run before numpy is first imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from experiments.paths import register_resolvers  # noqa: E402
 
 register_resolvers()

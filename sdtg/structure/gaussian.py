@@ -172,8 +172,18 @@ class StructuredGaussian:
         Equals sum_C log N(r_C) - sum_S log N(r_S) (DESIGN section 2).
         """
         R = np.asarray(residuals, dtype=float)
-        quad = np.einsum("ni,ij,nj->n", R, self.precision_, R, optimize=True)
+        if self.is_diagonal:
+            # No edges: the quadratic form needs only the precision's diagonal (O(nD), not O(nD^2)).
+            quad = np.square(R) @ np.diagonal(self.precision_)
+        else:
+            quad = np.einsum("ni,ij,nj->n", R, self.precision_, R, optimize=True)
         return -0.5 * (self.dim * LOG_2PI + self.logdet_ + quad)
+
+    @property
+    def is_diagonal(self) -> bool:
+        """True when the precision is diagonal: singleton cliques, no separators, no basis."""
+        return (self.basis is None and not self.separators
+                and all(len(c) == 1 for c in self.cliques))
 
     def covariance(self) -> np.ndarray:
         """Dense covariance Sigma = K^-1 (D, D)."""
