@@ -277,9 +277,14 @@ def main(argv=None):
     ours_full, peer_full = rw[("sdtg", "full")]["sec_per_iter"], rw[("hmmlearn", "full")]["sec_per_iter"]
     ours_diag, peer_diag = rw[("sdtg", "diag")]["sec_per_iter"], rw[("hmmlearn", "diag")]["sec_per_iter"]
     dtg = rw[("sdtg", "dtg")]["sec_per_iter"]
-    print(f"\nfull: hmmlearn / sdtg = {peer_full / ours_full:.1f}x   (target >= 5x)")
-    print(f"diag: hmmlearn / sdtg = {peer_diag / ours_diag:.1f}x")
-    print(f"dtg / full (sdtg)     = {dtg / ours_full:.2f}x   (target <= 3x)")
+    ratios = [f"full: hmmlearn / sdtg = {peer_full / ours_full:.1f}x (target >= 5x)",
+              f"diag: hmmlearn / sdtg = {peer_diag / ours_diag:.1f}x",
+              f"dtg / full (sdtg) = {dtg / ours_full:.2f}x (target <= 3x)"]
+    print("\n" + "\n".join(ratios))
+    # The ratios head the README table (benchmarks/update_readme.py reads NAME.meta.txt).
+    (RESULTS / "hmm.meta.txt").write_text(
+        "Seconds per EM iteration, same data and machine, BLAS threads = "
+        f"{args.threads}, 1-min load average {max(load0, load1):.1f}: " + "; ".join(ratios) + ".\n")
 
     if not args.skip_scaling:
         print("\nScaling (random-walk data, one knob at a time from T=409, D=120, N=4, M=2)")

@@ -66,8 +66,8 @@ class DTGCovariance(CovarianceLearner):
         Triangles of the last fit in attachment order, each as ``(A, B, C)``: vertex A
         attached to edge (B, C); the first row is the first triangle.  Empty for V < 3.
     n_entropy_evals_ : int
-        Conditional entropies h(A | B, C) evaluated in the last fit (equals
-        :func:`dtg_entropy_evaluations`).
+        Conditional entropies h(A | B, C) evaluated by the greedy search in the last fit
+        (equals :func:`dtg_entropy_evaluations`); the tree embedding adds V - 2 more.
     total_entropy_ : float
         h(B0, C0) + sum_i h(A_i | B_i, C_i) of the graph kept by the last search (nats), on
         the scatter it was learned from (the scatter plus ``variance_floor * I``).
