@@ -64,8 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         except TimeoutError as err:
             print(err, file=sys.stderr)
             return 1
-        json.dump(record, sys.stdout)
-        print()
+        print(json.dumps(record), flush=True)     # one line, at once: a caller may act on it
     return 0
 
 

@@ -1,8 +1,9 @@
 # @package hydra.launcher
 # hydra-ray-launcher against an existing Ray cluster (pip install -e '.[ray]'; docs/scaling.md):
 #   python -m experiments.run -m hydra/launcher=ray tracking=server structure=diag,dtg hmm.n_states=2,3
-# Each job is one Ray task. Hydra validates this file against the plugin's schema of the same
-# name (it prints a deprecation notice about that matching; harmless in hydra-core 1.3).
+# Each job is one Ray task. Inspect with `... --cfg all --resolve -p hydra.launcher`.
+# Hydra validates this file against the plugin's schema of the same name (it prints a
+# deprecation notice about that matching; harmless in hydra-core 1.3).
 _target_: hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher
 ray:
   init:                        # keyword arguments of ray.init(), in the driver
@@ -20,6 +21,7 @@ ray:
   remote:                      # keyword arguments of ray.remote() for each job
     num_cpus: 1
     # A job whose worker dies (killed, out of memory, node lost) is not re-run by Ray: its MLflow
-    # run stays unfinished, the sweep fails naming it, and running the same sweep again completes
-    # only the configurations that have no finished run. Set 3 to let Ray retry on preemptible nodes.
+    # run is left unfinished, the sweep fails with Ray's WorkerCrashedError, and running the same
+    # sweep again completes only the configurations without a finished run. Set 3 to let Ray
+    # retry on preemptible nodes instead.
     max_retries: 0
