@@ -11,6 +11,7 @@ In a sweep a crashing job is recorded and the sweep goes on; the sweep then exit
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -49,6 +50,23 @@ class Progress:
         log.info("[%s] EM iter %3d  log-likelihood/frame %.6g%s  %.2f s", self.name, record["iter"], ll, gain,
                  record.get("seconds", float("nan")))
         self.job_run.log_iteration(record, n_frames)
+
+
+PAUSE_ENV = "SDTG_PAUSE_JOB"
+
+
+def pause_for_fault_injection(name: str) -> None:
+    """Sleep once the run is open when ``$SDTG_PAUSE_JOB`` is ``<run name>:<seconds>``.
+
+    For failure tests only (tests/test_scaling.py kills a worker while it sleeps here), so
+    that "killed mid-job" does not depend on how fast the job happens to be; unset, it does
+    nothing.
+    """
+    spec = os.environ.get(PAUSE_ENV, "")
+    target, _, seconds = spec.rpartition(":")
+    if spec and target == name:
+        log.warning("[%s] pausing %s s ($%s, fault injection)", name, seconds, PAUSE_ENV)
+        time.sleep(float(seconds))
 
 
 def run_job(cfg: DictConfig) -> dict:
@@ -94,6 +112,7 @@ def run_job(cfg: DictConfig) -> dict:
     job = store.start_job(name, flatten(result_config(container)), tags, parent)
     job.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
     log.info("[%s] run %s (config %s)%s", name, job.run_id, chash, f", sweep {parent}" if parent else "")
+    pause_for_fault_injection(name)
 
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))
     t0 = time.perf_counter()

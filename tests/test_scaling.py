@@ -172,12 +172,12 @@ def test_killed_worker_then_resume(cluster, tmp_path):
     the same sweep again runs only that configuration and reuses the two that finished."""
     st = cluster
     exp = "scale-resume"
-    # The last job (dtg-N4) runs alone once the first two are done; 500 frames, up to 30 EM
-    # iterations and its plots keep it busy for seconds after its run opens.
-    cmd = _sweep_cmd(st, exp, "sweep-b", "structure=dtg", "hmm.n_states=2,3,4", "hmm.n_iter=30",
-                     "hmm.tol=1e-9", "data.n_frames=500")
+    # The victim pauses once its run is open (fault injection through $SDTG_PAUSE_JOB), so it
+    # is killed mid-job however fast the machine is.
+    cmd = _sweep_cmd(st, exp, "sweep-b", "structure=dtg", "hmm.n_states=2,3,4", *TINY)
     victim_name = "dtg-N4-M2-s0"
     env = stack_mod.driver_env(st)
+    env["SDTG_PAUSE_JOB"] = f"{victim_name}:600"
     driver_log = tmp_path / "driver.log"         # a file, not a pipe nobody reads while we wait
     with open(driver_log, "w") as sink:
         driver = subprocess.Popen([*netns_mod.exec_prefix(st.netns), *cmd], cwd=ROOT, env=env,
