@@ -2,7 +2,7 @@
 
 For a one-machine trial of ``hydra/launcher=ray tracking=server`` and for
 ``tests/test_scaling.py``; on a real cluster the same three commands run on their own hosts
-(``docs/scaling.md``).  One job per module:
+(``README "Scaling out"``).  One job per module:
 
 - :mod:`experiments.cluster.procs`: start a service in its own process group, stop it by PID;
 - :mod:`experiments.cluster.netns`: a loopback-only network namespace;

@@ -4,7 +4,7 @@
 :func:`down` stops them by the PIDs recorded in ``stack.json``, Ray first, PostgreSQL last.
 :func:`driver_env` is the environment a sweep's driver needs (``RAY_ADDRESS``,
 ``RAY_AUTH_TOKEN_PATH``, ``SDTG_TRACKING_URI``).  The command line is
-``python -m experiments.cluster up|down|env`` (see ``docs/scaling.md``).
+``python -m experiments.cluster up|down|env`` (see ``README "Scaling out"``).
 """
 from __future__ import annotations
 

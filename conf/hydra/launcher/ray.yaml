@@ -1,5 +1,5 @@
 # @package hydra.launcher
-# hydra-ray-launcher against an existing Ray cluster (pip install -e '.[ray]'; docs/scaling.md):
+# hydra-ray-launcher against an existing Ray cluster (pip install -e '.[ray]'; README "Scaling out"):
 #   python -m experiments.run -m hydra/launcher=ray tracking=server structure=diag,dtg hmm.n_states=2,3
 # Each job is one Ray task. Inspect with `... --cfg all --resolve -p hydra.launcher`.
 # Hydra validates this file against the plugin's schema of the same name (it prints a

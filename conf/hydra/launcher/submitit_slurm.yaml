@@ -1,5 +1,5 @@
 # @package hydra.launcher
-# hydra-submitit-launcher on Slurm (pip install -e '.[slurm]'; docs/scaling.md): one Slurm array task per job.
+# hydra-submitit-launcher on Slurm (pip install -e '.[slurm]'; README "Scaling out"): one Slurm array task per job.
 #   python -m experiments.run -m hydra/launcher=submitit_slurm tracking=server \
 #       hydra.launcher.partition=cpu hydra.launcher.timeout_min=120 hydra.launcher.cpus_per_task=4 ...
 # sbatch exports the submitting shell's environment, so SDTG_TRACKING_URI reaches the jobs.
