@@ -88,14 +88,17 @@ def _summary_table(runs: pd.DataFrame, tid: str, caption: str, columns: list, by
 
 
 def seed_identical(runs: pd.DataFrame) -> tuple[int, int]:
-    """(configurations with two or more seeds, those whose seeds all gave the same result).
+    """(configurations with two or more usable seeds, those whose usable seeds all gave the same fit).
 
-    Same result: same outcome, EM iteration count and training log-likelihood per frame.
-    Where seeds do not change the fit, an interval over seeds has zero width and says
-    nothing about certainty; the report points this out.
+    Only usable fits count: a configuration whose seeds all fail the same deterministic way
+    (e.g. a full covariance singular at iteration 0 whatever the seed) shows nothing about
+    seed variation, and its failure rate is an exact result.  Same fit: same outcome, EM
+    iteration count and training log-likelihood per frame.  Where seeds do not change the
+    fit, an interval over seeds has zero width and says nothing about certainty; the report
+    points this out.
     """
     n_cfg = n_same = 0
-    for _, g in _groups(runs[~runs["crashed"]], ["label", "N", "M", "holdout"]):
+    for _, g in _groups(runs[runs["ok"]], ["label", "N", "M", "holdout"]):
         if g["seed"].nunique() < 2:
             continue
         n_cfg += 1
@@ -166,6 +169,14 @@ class ReportBuilder:
         found.sort()
         return [t for t, _ in found], [read_bvh(p) for _, p in found]
 
+    def training_features(self, run_id: str):
+        """The run's ``features/train.npz`` (:func:`experiments.pipeline.read_features`), or None
+        for runs logged before the pipeline saved it."""
+        from experiments.pipeline import FEATURES_ARTIFACT, read_features
+
+        path = self.data.artifact(run_id, FEATURES_ARTIFACT)
+        return read_features(path) if path is not None and path.is_file() else None
+
     def _precision(self) -> list[PrecisionCheck]:
         checks = []
         for rid in self.rep["run_id"]:
@@ -196,9 +207,11 @@ class ReportBuilder:
             "The rules are those of reports/claims.py, quoted in each row."))
         n_cfg, n_same = seed_identical(self.runs)
         if n_same:
-            s.add(Paragraph(f"Caution: in {n_same} of {n_cfg} configurations run with several seeds, every seed gave "
-                            "the same fit (same outcome, iterations and log-likelihood), so intervals over seeds "
-                            "have zero width there: they show no seed variation, not certainty.", css="note"))
+            s.add(Paragraph(f"Caution: in {n_same} of {n_cfg} configurations with usable fits on several seeds, "
+                            "every seed gave the same fit (same outcome, iterations and log-likelihood), so "
+                            "intervals over seeds have zero width there: they show no seed variation, not "
+                            "certainty. (Fits that fail the same way on every seed are not counted: a "
+                            "deterministic failure is an exact result.)", css="note"))
         rows = []
         for c in self.claims:
             rows.append([Cell(str(c.number), c.number), text(c.statement),
@@ -232,8 +245,8 @@ class ReportBuilder:
                  if d.parent is not None else "Sweep: none (every job and single run of the experiment).",
                  "Runs: " + "; ".join(f"{v} {k}" for k, v in counts.items()) + "."]
         n_cfg, n_same = seed_identical(runs)
-        items.append(f"Seeds: {n_same} of {n_cfg} configurations with several seeds gave identical fits on "
-                     "every seed.")
+        items.append(f"Seeds: {n_same} of {n_cfg} configurations with usable fits on several seeds gave "
+                     "identical fits on every seed.")
         if d.parent is not None and isinstance(d.parent.get(param("sweep.overrides")), str):
             items.append(f"Sweep command-line overrides: {d.parent[param('sweep.overrides')]}")
         s.add(Bullets(items))
@@ -422,13 +435,21 @@ class ReportBuilder:
                         + (", the paper's setting (DTG, N = 4, M = 2)." if paper else
                            f": the paper's setting (DTG, N = 4, M = 2) is not in this sweep; this is the closest "
                            f"usable configuration ({row['label']}, N = {int(row['N'])}, M = {int(row['M'])}).")
-                        + " Drawn from its artifacts: the saved model (npz + json) and the synthesised BVH files."))
+                        + " Drawn from its artifacts: the saved model (npz + json), the training features "
+                          "(features/train.npz, where the run has them) and the synthesised BVH files."))
         model = self.model(row["run_id"])
         if model is not None:
+            frames = self.training_features(row["run_id"])
+            if frames is not None:
+                dots = (f"the run's {len(frames.X)} training frames (artifact features/train.npz), each in "
+                        "the panel of its Viterbi state, coloured by its style theta on the contours' scale")
+            else:
+                dots = ("draws from the model at theta = 0 and 1 (the run predates the training-features "
+                        "artifact features/train.npz)")
             s.add(Figure("fig7b-state-densities",
                          "Figure 7b: each state's output density on its two principal (standardised) dimensions; "
                          "1- and 2-sigma contours of each component at theta = 0 and 1, the path of each component "
-                         "mean between them, and draws from the model", figures.state_densities(model),
+                         f"mean between them, and {dots}", figures.state_densities(model, frames=frames),
                          alt="state output densities"))
         else:
             s.add(Paragraph("The run has no model artifact: Figure 7b cannot be drawn."))

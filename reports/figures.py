@@ -362,28 +362,59 @@ def _projection(model, thetas):
     return out
 
 
-def state_densities(model, thetas=(0.0, 1.0), n_samples: int = 300, seed: int = 0) -> bytes:
-    """Figure 7b: each state's output density on its two principal (standardised) dimensions.
+def viterbi_frames(model, frames) -> list:
+    """The training frames of each state: Viterbi-decode every sequence at its own style.
 
-    Per state: 1- and 2-sigma contours of every mixture component at each style value in
-    ``thetas`` (colour), the path of each component mean as theta runs between them (the
-    axis of W_jm), and draws from the model at those styles (dots, seeded).
+    Parameters
+    ----------
+    model : StyleHMM
+    frames : experiments.pipeline.TrainingFeatures
+
+    Returns
+    -------
+    list of (ndarray (T_j, D), ndarray (T_j, P))
+        Per state j, the frames whose Viterbi state is j and their sequences' style vectors.
+    """
+    seqs = frames.sequences()
+    paths = [model.predict(x, th) for x, th in zip(seqs, frames.theta)]
+    path = np.concatenate(paths)
+    theta = np.repeat(np.asarray(frames.theta, dtype=float).reshape(len(seqs), -1), frames.lengths, axis=0)
+    return [(frames.X[path == j], theta[path == j]) for j in range(model.n_states)]
+
+
+def state_density_figure(model, thetas=(0.0, 1.0), frames=None, n_samples: int = 300, seed: int = 0):
+    """Figure 7b as a matplotlib figure (see :func:`state_densities`).
+
+    With ``frames``, panel j's training frames are its only scatter collection
+    (``fig.axes[j].collections``), so callers can check which frames were drawn where.
     """
     N, M = model.weights_.shape
     proj = _projection(model, thetas)
     colors = plt.get_cmap("coolwarm")(np.linspace(0.05, 0.95, len(thetas)))
-    samples = []
-    for i, th in enumerate(thetas):
-        X, states = model.sample(n_samples * N, np.atleast_1d(th), random_state=seed + i)
-        samples.append((X, states))
+    lo, hi = float(np.min(thetas)), float(np.max(thetas))
+    if frames is not None:
+        # Each frame coloured by its style on the same colour scale as the contours.
+        points = []
+        for Xj, thj in viterbi_frames(model, frames):
+            u = (thj[:, 0] - lo) / (hi - lo) if hi > lo else np.full(len(thj), 0.5)
+            points.append([(Xj, plt.get_cmap("coolwarm")(0.05 + 0.9 * np.clip(u, 0.0, 1.0)))])
+    else:
+        points = [[] for _ in range(N)]
+        for i, th in enumerate(thetas):
+            X, states = model.sample(n_samples * N, np.atleast_1d(th), random_state=seed + i)
+            for j in range(N):
+                points[j].append((X[states == j], colors[i]))
     ls = ["-", "--", ":", "-."]
     with plt.rc_context(_STYLE):
         fig, axes = _grid(N, 4, size=(3.0, 2.8))
         for j, ax in enumerate(axes):
             centre, scale, U, covs, frac = proj[j]
-            for i, (X, states) in enumerate(samples):
-                Z = ((X[states == j] - centre) / scale) @ U
-                ax.plot(Z[:, 0], Z[:, 1], ".", ms=1.5, color=colors[i], alpha=0.35)
+            for Xj, color in points[j]:
+                Z = ((Xj - centre) / scale) @ U
+                if frames is not None:
+                    ax.scatter(Z[:, 0], Z[:, 1], s=6, c=color, alpha=0.6, linewidths=0)
+                else:
+                    ax.plot(Z[:, 0], Z[:, 1], ".", ms=1.5, color=color, alpha=0.35)
             for m in range(M):
                 path = []
                 for i, th in enumerate(thetas):
@@ -399,7 +430,10 @@ def state_densities(model, thetas=(0.0, 1.0), n_samples: int = 300, seed: int = 
                 path = np.array(path)
                 ax.plot(path[:, 0], path[:, 1], "-", color="k", lw=0.8)
                 ax.plot(path[-1, 0], path[-1, 1], ">", color="k", ms=3)
-            ax.set_title(f"state {j + 1}: w = " + ", ".join(f"{w:.2f}" for w in model.weights_[j]))
+            title = f"state {j + 1}: w = " + ", ".join(f"{w:.2f}" for w in model.weights_[j])
+            if frames is not None:
+                title += f"; {sum(len(X) for X, _ in points[j])} frames"
+            ax.set_title(title)
             ax.set_xlabel(f"principal axis 1 ({100 * frac[0]:.0f}%)")
             ax.set_ylabel(f"principal axis 2 ({100 * frac[1]:.0f}%)")
             ax.autoscale_view()
@@ -407,9 +441,25 @@ def state_densities(model, thetas=(0.0, 1.0), n_samples: int = 300, seed: int = 
 
         handles = [Line2D([], [], color=colors[i], label=f"theta = {th:g}") for i, th in enumerate(thetas)]
         handles += [Line2D([], [], color="0.3", ls=ls[m % 4], label=f"component {m + 1}") for m in range(M)]
+        handles.append(Line2D([], [], ls="", marker=".", color="0.4",
+                              label="training frames" if frames is not None else "model draws"))
         axes[0].legend(handles=handles, loc="best", fontsize=7)
         fig.tight_layout()
-        return png(fig)
+        return fig
+
+
+def state_densities(model, thetas=(0.0, 1.0), frames=None, n_samples: int = 300, seed: int = 0) -> bytes:
+    """Figure 7b: each state's output density on its two principal (standardised) dimensions.
+
+    Per state: 1- and 2-sigma contours of every mixture component at each style value in
+    ``thetas`` (colour), the path of each component mean as theta runs between them (the
+    axis of W_jm), and dots: with ``frames`` (the run's training features,
+    :class:`experiments.pipeline.TrainingFeatures`) the training frames whose Viterbi state
+    is that state, coloured by their style on the contours' colour scale -- the paper's
+    figure; without them (runs older than the artifact) ``n_samples`` draws from the model
+    per state at each style (seeded).
+    """
+    return png(state_density_figure(model, thetas, frames, n_samples, seed))
 
 
 def _side_view(motion):

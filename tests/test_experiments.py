@@ -333,6 +333,42 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
 
 
 @pytest.mark.slow
+def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_path):
+    from experiments.pipeline import FEATURES_ARTIFACT, read_features
+    from sdtg.model import StyleHMM
+    from sdtg.motion.features import PoseEncoder
+
+    store = sweep["store"]
+    runs = {r.info.run_name: r for r in store.search(f"tags.`{tracking.TAG_ROLE}` = 'job'")}
+    assert "`features/train.npz`" in (PROJECT_ROOT / "docs" / "experiments.md").read_text()
+    loaded = {}
+    for name in ("dtg-N2-M1-s0", "full-N2-M1-s0"):          # a usable fit and a singular one
+        run = runs[name]
+        (tmp_path / name).mkdir()
+        path = Path(store.client.download_artifacts(run.info.run_id, FEATURES_ARTIFACT, str(tmp_path / name)))
+        with np.load(path, allow_pickle=False) as z:         # plain arrays, nothing pickled
+            assert sorted(z.files) == ["X", "labels", "lengths", "names", "style_keys", "theta"]
+        f = read_features(path)
+        # Independent re-encoding of the configured data gives the same arrays, bit for bit.
+        cfg = OmegaConf.to_container(OmegaConf.load(
+            store.client.download_artifacts(run.info.run_id, "config.yaml", str(tmp_path / name))))
+        data = load_dataset(cfg["data"])
+        enc = PoseEncoder(joints="paper19", root="global", fps=33.3).fit([t.motion for t in data.train])
+        X = enc.transform([t.motion for t in data.train])
+        assert f.X.shape == (run.data.metrics["n_train_frames"], run.data.metrics["n_features"]) == (120, 120)
+        assert f.X.dtype == np.float64 and list(f.lengths) == [len(x) for x in X] == [60, 60]
+        assert all(np.array_equal(a, b) for a, b in zip(f.sequences(), X))
+        assert f.theta.tolist() == [[0.0], [1.0]] and list(f.style_keys) == ["arm_raise"]
+        assert list(f.names) == [t.name for t in data.train]
+        loaded[name] = f
+    # The logged model scores the reloaded features at the logged training log-likelihood.
+    dtg = runs["dtg-N2-M1-s0"]
+    model = StyleHMM.load(Path(store.client.download_artifacts(dtg.info.run_id, "model", str(tmp_path))) / "model")
+    f = loaded["dtg-N2-M1-s0"]
+    assert model.score(f.sequences(), f.theta) / len(f.X) == dtg.data.metrics["train_loglik_per_frame"]
+
+
+@pytest.mark.slow
 def test_same_config_and_seed_give_identical_metrics(sweep, tmp_path):
     from experiments import pipeline
 

@@ -243,6 +243,30 @@ def test_claims_follow_their_rules(doc, tracked):
 
 
 @pytest.mark.slow
+def test_figure_7b_overlays_the_training_frames_when_the_run_saved_them(built, tracked, client, sweep, monkeypatch):
+    html = (built / "report.html").read_text(encoding="utf-8")
+    rid = re.search(r"From run [\w\[\]-]+ \((\w+)\)", html).group(1)
+    caption = re.search(r'<figure id="fig7b-state-densities">.*?<figcaption>(.*?)</figcaption>', html, re.S).group(1)
+    frames = int(tracked[rid].data.metrics["n_train_frames"])
+    assert f"the run&#x27;s {frames} training frames (artifact features/train.npz)" in caption
+    assert "draws from the model" not in caption
+    assert "features/train.npz" in {f.path for f in client.list_artifacts(rid, "features")}
+    # A run logged before the artifact existed: the figure falls back to draws from the model.
+    from experiments.pipeline import FEATURES_ARTIFACT
+    from reports.collect import SweepData, collect
+    from reports.content import ReportBuilder
+
+    real = SweepData.artifact
+    monkeypatch.setattr(SweepData, "artifact",
+                        lambda self, run_id, path: None if path == FEATURES_ARTIFACT else real(self, run_id, path))
+    with collect(sweep[0], "sdtg", sweep[1]) as data:
+        builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
+        assert builder.training_features(rid) is None
+        (fig,) = [b for b in builder.paper_figures_section().blocks if getattr(b, "id", "") == "fig7b-state-densities"]
+    assert "draws from the model at theta = 0 and 1" in fig.caption and "training frames" not in fig.caption
+
+
+@pytest.mark.slow
 def test_images_decode(doc):
     from PIL import Image
 

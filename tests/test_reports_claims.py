@@ -1,7 +1,9 @@
-"""Unit tests of the report's statistics, verdict rules and build-time precision check.
+"""Unit tests of the report's statistics, verdict rules, seed caution, build-time precision
+check and Figure 7b's training-frame overlay.
 
 References: scipy.stats (t-intervals, multivariate normal densities), hand computation on
-small tables, and closed forms for the underflow/overflow of the unscaled forward pass.
+small tables, closed forms for the underflow/overflow of the unscaled forward pass, and the
+known state path of frames drawn from well-separated states.
 """
 from __future__ import annotations
 
@@ -214,3 +216,80 @@ def test_precision_check_overflow_with_sharp_densities():
     assert c.loglik_mpmath == pytest.approx(ref, rel=1e-12)
     assert c.naive_failure == "overflow"
     assert c.n_frames == 300 and c.style == 0.0
+
+
+# -- the seed-variation caution ------------------------------------------------------------------
+
+def test_seed_identical_counts_only_configurations_with_usable_fits():
+    from reports.content import seed_identical
+
+    rows = [
+        # full N=4 M=2: singular on both seeds, the same deterministic way -- not a seed question
+        _run(0, "full", 4, 2, 0, "singular", n_iter=0.0), _run(1, "full", 4, 2, 1, "singular", n_iter=0.0),
+        # dtg N=4 M=2: both seeds converge to the same fit -> counted, identical
+        _run(2, "dtg", 4, 2, 0, "ok", n_iter=7.0, train_loglik_per_frame=12.5),
+        _run(3, "dtg", 4, 2, 1, "ok", n_iter=7.0, train_loglik_per_frame=12.5),
+        # dtg N=2 M=1: different fits -> counted, not identical
+        _run(4, "dtg", 2, 1, 0, "ok", n_iter=5.0, train_loglik_per_frame=11.0),
+        _run(5, "dtg", 2, 1, 1, "ok", n_iter=6.0, train_loglik_per_frame=11.2),
+        # diag N=2 M=1: one usable seed only -> not a configuration with several usable seeds
+        _run(6, "diag", 2, 1, 0, "ok", n_iter=4.0, train_loglik_per_frame=9.0),
+        _run(7, "diag", 2, 1, 1, "singular", n_iter=2.0),
+    ]
+    data = _data(rows)
+    assert seed_identical(data.runs) == (2, 1)      # counting failures too would give (4, 2)
+    from reports.content import ReportBuilder
+
+    builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
+    notes = [b.text for b in builder.claims_section().blocks if getattr(b, "css", None) == "note"]
+    assert any(n.startswith("Caution: in 1 of 2 configurations with usable fits on several seeds") for n in notes)
+
+
+# -- Figure 7b ---------------------------------------------------------------------------------------
+
+def _two_state_frames():
+    """N=2 states 20 standard deviations apart in D=3, P=1; two sequences at theta 0 and 1 whose
+    true state path is known (state 0 then 1, sticky chain)."""
+    from experiments.pipeline import TrainingFeatures
+    from sdtg.model import StyleHMM
+
+    means = np.zeros((2, 1, 3, 2))
+    means[1, 0, :, 1] = [20.0, -20.0, 10.0]            # state 2's offset
+    means[:, 0, 0, 0] = 1.0                            # both states move along dim 0 with theta
+    var = np.full((2, 1, 3), 1.0)
+    model = StyleHMM.from_params([0.5, 0.5], [[0.9, 0.1], [0.1, 0.9]], [[1.0], [1.0]], means, var,
+                                 structure="diag")
+    rng = np.random.default_rng(0)
+    truth, seqs = [], []
+    for theta, (n0, n1) in ((0.0, (30, 20)), (1.0, (15, 35))):
+        path = np.r_[np.zeros(n0, int), np.ones(n1, int)]
+        seqs.append(means[path, 0] @ np.array([theta, 1.0]) + rng.normal(size=(len(path), 3)))
+        truth.append(path)
+    frames = TrainingFeatures(np.concatenate(seqs), np.array([50, 50]), np.array([[0.0], [1.0]]),
+                              np.array(["a", "b"]), np.array(["", ""]), np.array(["knob"]))
+    return model, frames, np.concatenate(truth)
+
+
+def test_figure_7b_draws_each_training_frame_in_its_viterbi_state():
+    import matplotlib.pyplot as plt
+
+    from reports.figures import state_density_figure, state_densities
+
+    model, frames, truth = _two_state_frames()
+    fig = state_density_figure(model, frames=frames)
+    coolwarm = plt.get_cmap("coolwarm")
+    theta = np.repeat([0.0, 1.0], 50)
+    for j, ax in enumerate(fig.axes[:2]):
+        (dots,) = ax.collections                          # the training frames, nothing else
+        assert len(dots.get_offsets()) == int((truth == j).sum())       # 30+15 and 20+35
+        want = coolwarm(0.05 + 0.9 * theta[truth == j])                  # coloured by their theta
+        assert np.allclose(dots.get_facecolors()[:, :3], want[:, :3])
+        assert ax.get_title().endswith(f"{int((truth == j).sum())} frames")
+    plt.close(fig)
+    # Without training features (older runs): model draws, n_samples per state and theta.
+    fig = state_density_figure(model, frames=None, n_samples=50)
+    drawn = sum(len(line.get_xdata()) for ax in fig.axes[:2] for line in ax.get_lines()
+                if line.get_marker() == "." and line.get_linestyle() == "None")
+    assert drawn == 50 * 2 * 2 and all(not ax.collections for ax in fig.axes[:2])
+    plt.close(fig)
+    assert state_densities(model, frames=frames) == state_densities(model, frames=frames)   # deterministic
