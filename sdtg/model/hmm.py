@@ -35,6 +35,7 @@ from sdtg.exceptions import (FitFailure, LikelihoodDecreaseError, NonFiniteLikel
 from sdtg.model import emissions as em
 from sdtg.model.forward_backward import forward, forward_backward, viterbi
 from sdtg.structure import STRUCTURES, StructuredGaussian, make_covariance
+from sdtg.structure.base import sub_blocks
 
 #: A component whose total responsibility (effective frame count) falls below this is
 #: empty and is re-seeded before the M-step (counted in ``n_empty_reseeds_``).
@@ -783,9 +784,9 @@ def _refit_graph(learner, S: np.ndarray, like: StructuredGaussian) -> Structured
         before = learner.floor_uses_
         S = learner.apply_floor(S, like.cliques)
         learner.floor_uses_ = before
+    # One gather per block size, not one np.ix_ per block (the same sub-matrices).
     return StructuredGaussian(like.structure, len(S), like.cliques, like.separators,
-                              [S[np.ix_(c, c)] for c in like.cliques],
-                              [S[np.ix_(c, c)] for c in like.separators], None,
+                              sub_blocks(S, like.cliques), sub_blocks(S, like.separators), None,
                               learner.max_condition)
 
 

@@ -111,8 +111,13 @@ class CovarianceLearner:
     def _fit(self, S, vertices) -> StructuredGaussian:
         S_learn = S + self.variance_floor * np.eye(len(S)) if self.floored else S
         cl_v, sep_v = self.learn_tree(S_learn, vertices)
-        cliques = [np.concatenate([vertices[v] for v in c]) for c in cl_v]
-        separators = [np.concatenate([vertices[v] for v in s]) for s in sep_v]
+        if self.groups is None:
+            # One vertex per dimension (vertex v is dimension v): no concatenations.
+            cliques = [np.array(c, dtype=int) for c in cl_v]
+            separators = [np.array(s, dtype=int) for s in sep_v]
+        else:
+            cliques = [np.concatenate([vertices[v] for v in c]) for c in cl_v]
+            separators = [np.concatenate([vertices[v] for v in s]) for s in sep_v]
         if self.floored:
             S = self.apply_floor(S, cliques)
         return StructuredGaussian(

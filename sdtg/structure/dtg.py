@@ -42,6 +42,8 @@ least as well as the tree on the data it is learned from.
 """
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from sdtg.structure.base import CovarianceLearner
@@ -149,55 +151,88 @@ class DTGCovariance(CovarianceLearner):
             var(A | a, b) = var(A | a) - cov(A, b | a)^2 / var(b | a),
             cov(A, b | a) = S_Ab - S_Aa S_ab / S_aa,
 
-        a few length-V vector operations per new edge.
+        a few length-V vector operations per new edge.  The loop is the greedy recursion
+        itself (each attachment depends on the last).  At V ~ 100 numpy's per-call
+        overhead, not arithmetic, is its cost, so the body works in preallocated buffers
+        with scalar indexing and records only the attachment step that last improved each
+        vertex; which of that step's two edges it was is recomputed for the chosen vertex
+        alone, with the same floating-point operations (so the same ties).
         """
         V = len(S)
         d = np.diagonal(S).copy()
         with np.errstate(divide="ignore", invalid="ignore"):
             var1 = d[None, :] - S * S / d[:, None]          # var1[u, A] = var(A | u)
             ratio = S / d[:, None]                          # ratio[u, A] = S_uA / S_uu
+            # Edge (a, b) conditions properly only if var(b | a) > 0 and S_aa > 0.
+            usable = (var1 > 0) & (d[:, None] > 0)
 
-        def cond_var(a, b):
-            vb = var1[a, b]
-            if not (vb > 0 and d[a] > 0):
-                return np.full(V, np.inf)
-            cov = S[b] - ratio[a] * S[a, b]
-            return var1[a] - cov * cov / vb
+        def edge_variances(a, b, out):
+            """var(A | a, b) for every A into ``out`` (inf for an unusable edge)."""
+            if not usable[a, b]:
+                out.fill(np.inf)
+                return out
+            np.multiply(ratio[a], S[a, b], out=out)
+            np.subtract(S[b], out, out=out)
+            np.multiply(out, out, out=out)
+            np.divide(out, var1[a, b], out=out)
+            return np.subtract(var1[a], out, out=out)
+
+        def edge_variance(a, b, A):
+            """One entry of :func:`edge_variances`, by the same operations on scalars."""
+            if not usable[a, b]:
+                return np.inf
+            cov = S[b, A] - ratio[a, A] * S[a, b]
+            return var1[a, A] - cov * cov / var1[a, b]
 
         b, c = np.unravel_index(int(np.argmin(h_pair)), h_pair.shape)
-        b, c = int(b), int(c)
-        total = float(h_pair[b, c])
-        best_var = cond_var(b, c)
-        best_edge = np.tile([b, c], (V, 1))
-        placed = np.zeros(V, dtype=bool)
-        placed[[b, c]] = True
-        best_var[placed] = np.inf
+        first = (int(b), int(c))
+        total = float(h_pair[first])
+        best_var = edge_variances(*first, np.empty(V))
+        # The attachment step that last improved each free vertex (-1: the first pair).
+        best_step = np.full(V, -1, dtype=np.intp)
+        # 0 at free vertices, inf at placed ones: added to new variances so that a placed
+        # vertex is never improved (its best_var stays inf, so argmin skips it).
+        placed = np.zeros(V)
+        placed[list(first)] = np.inf
+        best_var[list(first)] = np.inf
         self.n_entropy_evals_ += V - 2
+        vb, vc = np.empty(V), np.empty(V)
+        better = np.empty(V, dtype=bool)
         triangles = []
+        chosen = np.empty(V - 2)
         for step in range(V - 2):
-            a = int(np.argmin(best_var))
-            b, c = int(best_edge[a, 0]), int(best_edge[a, 1])
-            var_a = best_var[a]
-            # A degenerate block (var <= 0) is perfect dependence: entropy -inf; the fit
-            # that follows floors it or reports it as singular.
-            with np.errstate(invalid="ignore"):
-                total += 0.5 * (LOG_2PI_E + np.log(var_a)) if var_a > 0 else -np.inf
-            triangles.append((a, b, c))
-            best_var[a] = np.inf
-            placed[a] = True
+            A = int(best_var.argmin())
+            chosen[step] = best_var[A]
+            k = int(best_step[A])
+            if k < 0:
+                b, c = first
+            else:
+                # Step k offered edges (a, p) and (a, q); ties keep AB over AC.
+                a, p, q = triangles[k]
+                b, c = (a, q) if edge_variance(a, q, A) < edge_variance(a, p, A) else (a, p)
+            triangles.append((A, b, c))
+            best_var[A] = np.inf
+            placed[A] = np.inf
             n_free = V - 3 - step
             if n_free == 0:
                 break
             self.n_entropy_evals_ += 2 * n_free
-            vb, vc = cond_var(a, b), cond_var(a, c)
-            # Ties keep the older edge, then AB over AC.
-            use_c = vc < vb
-            new = np.where(use_c, vc, vb)
-            new[placed] = np.inf
-            better = new < best_var
-            best_var = np.where(better, new, best_var)
-            best_edge[better, 0] = a
-            best_edge[better, 1] = np.where(use_c, c, b)[better]
+            # Only the two new edges (A, b), (A, c) can improve a free vertex's best edge;
+            # ties keep the older edge.
+            edge_variances(A, b, vb)
+            edge_variances(A, c, vc)
+            np.minimum(vb, vc, out=vb)
+            np.add(vb, placed, out=vb)
+            np.less(vb, best_var, out=better)
+            np.minimum(best_var, vb, out=best_var)
+            np.copyto(best_step, step, where=better)
+        # A degenerate block (var <= 0) is perfect dependence: entropy -inf; the fit
+        # that follows floors it or reports it as singular.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = 0.5 * (LOG_2PI_E + np.log(chosen))
+        h[~(chosen > 0)] = -np.inf
+        for value in h.tolist():
+            total += value
         return triangles, total
 
     def _tree_embedding(self, S, vertices, sizes, h_pair):
@@ -207,16 +242,16 @@ class DTGCovariance(CovarianceLearner):
         mi = mutual_information(S, vertices)
         edges = maximum_spanning_tree(mi)
         adjacency = [[] for _ in range(V)]
-        for u, v in edges:
-            adjacency[u].append(int(v))
-            adjacency[v].append(int(u))
+        for u, v in edges.tolist():
+            adjacency[u].append(v)
+            adjacency[v].append(u)
         # Start from the strongest edge (r, s); breadth-first from r.
         strongest = edges[np.argmax(mi[edges[:, 0], edges[:, 1]])]
         r, s0 = int(strongest[0]), int(strongest[1])
-        parent = np.full(V, -1)
-        order, queue, seen = [], [r], {r}
+        parent = [-1] * V
+        order, queue, seen = [], deque([r]), {r}
         while queue:
-            u = queue.pop(0)
+            u = queue.popleft()
             order.append(u)
             for w in adjacency[u]:
                 if w not in seen:
@@ -225,20 +260,23 @@ class DTGCovariance(CovarianceLearner):
                     queue.append(w)
         triangles = []
         for v in order:
-            if v in (r, s0):
+            if v == r or v == s0:
                 continue
-            p = int(parent[v])
-            q = int(parent[p]) if p != r else s0
+            p = parent[v]
+            q = parent[p] if p != r else s0
             triangles.append((v, p, q))
         tri = np.array(triangles, dtype=int)
         if (sizes == 1).all():
             dims = np.array([v[0] for v in vertices])[tri]
         else:
             dims = [np.concatenate([vertices[a], vertices[b], vertices[c]]) for a, b, c in tri]
-        joint = np.empty(len(tri))
-        for k in {len(d) for d in dims}:
-            pos = [i for i, d in enumerate(dims) if len(d) == k]
-            joint[pos] = block_logdets(S, np.stack([dims[i] for i in pos]))
+        if isinstance(dims, np.ndarray):  # scalar vertices: one (V - 2, 3) batch
+            joint = block_logdets(S, dims)
+        else:
+            joint = np.empty(len(tri))
+            for k in {len(d) for d in dims}:
+                pos = [i for i, d in enumerate(dims) if len(d) == k]
+                joint[pos] = block_logdets(S, np.stack([dims[i] for i in pos]))
         with np.errstate(invalid="ignore"):
             h_cond = entropy(joint, sizes[tri].sum(axis=1)) - h_pair[tri[:, 1], tri[:, 2]]
         h_cond = np.where(np.isnan(h_cond), np.inf, h_cond)
@@ -253,4 +291,5 @@ class DTGCovariance(CovarianceLearner):
             return conditional_entropies(S, classes, free, np.stack(given), logdets)
         return np.concatenate([conditional_entropies(S, classes, free, g, ld)
                                for g, ld in zip(given, logdets)])
+
 

@@ -87,6 +87,17 @@ def vertex_logdets(S: np.ndarray, vertices: list[np.ndarray]) -> np.ndarray:
 def pair_logdets(S: np.ndarray, vertices: list[np.ndarray]) -> np.ndarray:
     """log det S_{AB,AB} of every vertex pair -> (V, V), symmetric, diagonal NaN."""
     V = len(vertices)
+    if all(len(v) == 1 for v in vertices):
+        # Scalar vertices: S_ii S_jj - S_ij S_ji for all pairs as whole-matrix operations,
+        # the same floating-point operations per pair as the gathered form below.
+        d = np.array([v[0] for v in vertices], dtype=int)
+        C = S[np.ix_(d, d)]
+        var = np.diagonal(C)
+        det = var[:, None] * var[None, :] - C * C.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = np.where(det > 0, np.log(np.where(det > 0, det, 1.0)), -np.inf)
+        np.fill_diagonal(out, np.nan)
+        return out
     out = np.full((V, V), np.nan)
     classes = size_classes(vertices)
     for a, ca in enumerate(classes):

@@ -23,6 +23,11 @@ from sdtg.exceptions import SingularCovarianceError
 LOG_2PI = float(np.log(2.0 * np.pi))
 DEFAULT_MAX_CONDITION = 1e12
 
+#: Small blocks are inverted by cofactors only when their condition number is certified
+#: below this; worse-conditioned ones go through ``eigh`` as before, so that where the
+#: inverse's round-off (about cond * eps) matters, the numbers are those of the eigenbasis.
+COFACTOR_MAX_CONDITION = 1e6
+
 
 def gather_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Group ``blocks`` by size: size -> (positions in ``blocks``, stacked sub-matrices (n, k, k))."""
@@ -70,21 +75,88 @@ def invert_blocks(covs: list[np.ndarray], blocks: list[np.ndarray], structure: s
         by_size.setdefault(c.shape[0], []).append(i)
     for k, pos in by_size.items():
         stack = np.stack([covs[i] for i in pos])
-        w, V = np.linalg.eigh(stack)
-        wmin, wmax = w[:, 0], w[:, -1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cond = np.where(wmin > 0, wmax / wmin, np.inf)
-        bad = ~(np.isfinite(w).all(axis=1)) | (wmin <= 0) | (cond > max_condition)
-        if bad.any():
-            j = int(np.flatnonzero(bad)[0])
-            raise SingularCovarianceError(structure, blocks[pos[j]], wmin[j], cond[j], context=kind)
-        # V diag(1/w) V^T as a batched matmul (BLAS), not einsum's unblocked loops.
-        inv = (V / w[:, None, :]) @ np.swapaxes(V, 1, 2)
-        ld = np.log(w).sum(axis=1)
+        if k <= 3:
+            inv, ld = _invert_small(stack, [blocks[i] for i in pos], structure, max_condition, kind)
+        else:
+            inv, ld = _invert_eigh(stack, [blocks[i] for i in pos], structure, max_condition, kind)
         for j, i in enumerate(pos):
             inverses[i] = inv[j]
             logdets[i] = ld[j]
     return inverses, logdets
+
+
+def _eig_check(w, blocks, structure, max_condition, kind):
+    """Raise for the first block whose eigenvalues ``w`` (n, k) fail the checks."""
+    wmin, wmax = w[:, 0], w[:, -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(wmin > 0, wmax / wmin, np.inf)
+    bad = ~(np.isfinite(w).all(axis=1)) | (wmin <= 0) | (cond > max_condition)
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise SingularCovarianceError(structure, blocks[j], wmin[j], cond[j], context=kind)
+
+
+def _invert_eigh(stack, blocks, structure, max_condition, kind):
+    """Inverse and log-determinant of (n, k, k) blocks through their eigendecomposition."""
+    w, V = np.linalg.eigh(stack)
+    _eig_check(w, blocks, structure, max_condition, kind)
+    # V diag(1/w) V^T as a batched matmul (BLAS), not einsum's unblocked loops.
+    return (V / w[:, None, :]) @ np.swapaxes(V, 1, 2), np.log(w).sum(axis=1)
+
+
+def _invert_small(stack, blocks, structure, max_condition, kind):
+    """:func:`_invert_eigh` for k <= 3 by cofactors: no eigendecomposition when it is not needed.
+
+    Like ``eigh`` this reads the lower triangle.  A block is accepted without eigenvalues
+    when its leading minors are positive (Sylvester: positive definite) and a bound on its
+    condition number is at most half of ``max_condition`` (and at most
+    :data:`COFACTOR_MAX_CONDITION`): for eigenvalues
+    l1 <= ... <= lk with trace t and determinant det, lk <= t and l1 >= det / (t/2)^2
+    (k = 3) or det / t (k = 2), so cond <= t^3 / (4 det) resp. t^2 / det.  The other blocks
+    -- the only ones that can fail -- get their eigenvalues and the exact checks of
+    :func:`_invert_eigh`, so the same blocks raise, with the same numbers.
+    """
+    n, k, _ = stack.shape
+    if k == 1:
+        a = stack[:, 0, 0]
+        _eig_check(a[:, None], blocks, structure, max_condition, kind)
+        return (1.0 / a)[:, None, None], np.log(a)
+    a, b, d = stack[:, 0, 0], stack[:, 1, 0], stack[:, 1, 1]
+    if k == 2:
+        m2 = a * d - b * b
+        det = m2
+        trace = a + d
+        cof = np.empty_like(stack)
+        cof[:, 0, 0], cof[:, 1, 1] = d, a
+        cof[:, 0, 1] = cof[:, 1, 0] = -b
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            bound = trace * trace / det
+    else:
+        c, e, f = stack[:, 2, 0], stack[:, 2, 1], stack[:, 2, 2]
+        m2 = a * d - b * b
+        cof = np.empty_like(stack)
+        cof[:, 0, 0] = d * f - e * e
+        cof[:, 0, 1] = cof[:, 1, 0] = c * e - b * f
+        cof[:, 0, 2] = cof[:, 2, 0] = b * e - c * d
+        cof[:, 1, 1] = a * f - c * c
+        cof[:, 1, 2] = cof[:, 2, 1] = b * c - a * e
+        cof[:, 2, 2] = m2
+        det = a * cof[:, 0, 0] + b * cof[:, 0, 1] + c * cof[:, 0, 2]
+        trace = a + d + f
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            bound = trace * trace * trace / (4.0 * det)
+    with np.errstate(invalid="ignore"):
+        safe = (a > 0) & (m2 > 0) & (det > 0) & (bound <= min(0.5 * max_condition, COFACTOR_MAX_CONDITION))
+    if safe.all():
+        return cof / det[:, None, None], np.log(det)
+    # Blocks the bound cannot clear: exact eigenvalue checks and inverses, as before.
+    idx = np.flatnonzero(~safe)
+    inv_u, ld_u = _invert_eigh(stack[idx], [blocks[i] for i in idx], structure, max_condition, kind)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = cof / det[:, None, None]
+        ld = np.log(det)
+    inv[idx], ld[idx] = inv_u, ld_u
+    return inv, ld
 
 
 def add_blocks(dim: int, blocks: list[np.ndarray], mats: list[np.ndarray]) -> np.ndarray:
@@ -103,6 +175,20 @@ def add_blocks(dim: int, blocks: list[np.ndarray], mats: list[np.ndarray]) -> np
         vals = np.stack([mats[i] for i in pos]).ravel()
         out += np.bincount(flat, weights=vals, minlength=dim * dim)
     return out.reshape(dim, dim)
+
+
+def _as_index(b) -> np.ndarray:
+    """``np.asarray(b, dtype=int)``, returning an int array as it is (a few hundred per fit)."""
+    if type(b) is np.ndarray and b.dtype == np.int_:
+        return b
+    return np.asarray(b, dtype=int)
+
+
+def _as_matrix(c) -> np.ndarray:
+    """``np.atleast_2d(np.asarray(c, dtype=float))``, returning a 2-D float array as it is."""
+    if type(c) is np.ndarray and c.dtype == np.float64 and c.ndim == 2:
+        return c
+    return np.atleast_2d(np.asarray(c, dtype=float))
 
 
 @dataclass
@@ -136,21 +222,38 @@ class StructuredGaussian:
     max_condition: float = DEFAULT_MAX_CONDITION
 
     def __post_init__(self):
-        self.cliques = [np.asarray(c, dtype=int) for c in self.cliques]
-        self.separators = [np.asarray(s, dtype=int) for s in self.separators]
-        self.clique_covs = [np.atleast_2d(np.asarray(c, dtype=float)) for c in self.clique_covs]
-        self.separator_covs = [np.atleast_2d(np.asarray(c, dtype=float)) for c in self.separator_covs]
-        inv_c, ld_c = invert_blocks(self.clique_covs, self.cliques, self.structure, self.max_condition, "clique")
-        if self.separators:
-            inv_s, ld_s = invert_blocks(self.separator_covs, self.separators, self.structure,
-                                        self.max_condition, "separator")
-        else:
-            inv_s, ld_s = [], np.zeros(0)
-        K = add_blocks(self.dim, self.cliques, inv_c) - add_blocks(self.dim, self.separators, inv_s)
+        self.cliques = [_as_index(c) for c in self.cliques]
+        self.separators = [_as_index(s) for s in self.separators]
+        self.clique_covs = [_as_matrix(c) for c in self.clique_covs]
+        self.separator_covs = [_as_matrix(c) for c in self.separator_covs]
+        # invert_blocks + add_blocks, without unstacking the batched inverses into lists
+        # and stacking them again (the same numbers, in the same order).
+        K_c, ld_c = self._padded_inverses(self.cliques, self.clique_covs, "clique")
+        K_s, ld_s = self._padded_inverses(self.separators, self.separator_covs, "separator")
+        K = (K_c - K_s).reshape(self.dim, self.dim)
         if self.basis is not None:
             K = self.basis @ K @ self.basis.T
         self.precision_ = 0.5 * (K + K.T)
         self.logdet_ = float(ld_c.sum() - ld_s.sum())
+
+    def _padded_inverses(self, blocks, covs, kind):
+        """sum_i pad(covs[i]^-1) flattened (dim * dim,) and the log-determinants (n,)."""
+        dim = self.dim
+        out = np.zeros(dim * dim)
+        logdets = np.zeros(len(blocks))
+        by_size: dict[int, list[int]] = {}
+        for i, c in enumerate(covs):
+            by_size.setdefault(c.shape[0], []).append(i)
+        for k, pos in by_size.items():
+            members = [blocks[i] for i in pos]
+            stack = np.stack([covs[i] for i in pos])
+            invert = _invert_small if k <= 3 else _invert_eigh
+            inv, ld = invert(stack, members, self.structure, self.max_condition, kind)
+            logdets[pos] = ld
+            idx = np.stack(members)
+            flat = (idx[:, :, None] * dim + idx[:, None, :]).ravel()
+            out += np.bincount(flat, weights=inv.ravel(), minlength=dim * dim)
+        return out, logdets
 
     # -- constructors ------------------------------------------------------
     @classmethod

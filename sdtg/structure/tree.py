@@ -67,9 +67,36 @@ def maximum_spanning_tree(weights: np.ndarray) -> np.ndarray:
     V = len(weights)
     if V < 2:
         return np.zeros((0, 2), dtype=int)
+    weights = np.asarray(weights, dtype=float)
+    if not np.isfinite(weights).all():
+        return _prim_masked(weights)
+    # Finite weights: a tree vertex's ``best`` is set to -inf and every later row gets
+    # ``closed`` (0 / -inf) added, so ``best.argmax()`` never returns a tree vertex and no
+    # masked copies are made; the loop body is a handful of in-place calls.
+    best = weights[0].copy()          # strongest link of each vertex into the tree
+    closed = np.zeros(V)
+    best[0] = closed[0] = -np.inf
+    parent = np.zeros(V, dtype=np.intp)
+    row = np.empty(V)
+    closer = np.empty(V, dtype=bool)
+    edges = np.empty((V - 1, 2), dtype=int)
+    for i in range(V - 1):
+        v = int(best.argmax())
+        edges[i] = parent[v], v
+        best[v] = closed[v] = -np.inf
+        np.add(weights[v], closed, out=row)
+        np.greater(row, best, out=closer)
+        np.copyto(best, row, where=closer)
+        np.copyto(parent, v, where=closer)
+    return _sorted_edges(edges)
+
+
+def _prim_masked(weights: np.ndarray) -> np.ndarray:
+    """Dense Prim with explicit masks, for weights that contain inf or NaN."""
+    V = len(weights)
     in_tree = np.zeros(V, dtype=bool)
     in_tree[0] = True
-    best = weights[0].astype(float).copy()  # strongest link of each vertex into the tree
+    best = weights[0].astype(float).copy()
     parent = np.zeros(V, dtype=int)
     edges = np.empty((V - 1, 2), dtype=int)
     for i in range(V - 1):
@@ -79,6 +106,10 @@ def maximum_spanning_tree(weights: np.ndarray) -> np.ndarray:
         closer = ~in_tree & (weights[v] > best)
         best[closer] = weights[v, closer]
         parent[closer] = v
+    return _sorted_edges(edges)
+
+
+def _sorted_edges(edges: np.ndarray) -> np.ndarray:
     edges.sort(axis=1)
     return edges[np.lexsort((edges[:, 1], edges[:, 0]))]
 
