@@ -34,6 +34,16 @@ def bandai_files(mocap_dir) -> list[Path]:
     return sorted((mocap_dir / "bandai_dataset1_walk").glob("*.bvh"))
 
 
+@pytest.fixture(scope="session")
+def bandai(bandai_files):
+    """Every shared Bandai take, read once per test session: file name -> Motion."""
+    from sdtg.motion import read_bvh
+
+    if not bandai_files:
+        pytest.skip("no BVH files in the shared mocap folder")
+    return {p.name: read_bvh(p) for p in bandai_files}
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _single_threaded_blas():
     """Every matrix in the tests is small: BLAS threads only add contention (on a loaded

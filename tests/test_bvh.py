@@ -290,13 +290,6 @@ def test_written_file_matches_pybvh_and_ours(tmp_path):
 # ---------------------------------------------------------------------------
 # the shared Bandai takes
 # ---------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def bandai(bandai_files):
-    if not bandai_files:
-        pytest.skip("no BVH files in the shared mocap folder")
-    return {p.name: read_bvh(p) for p in bandai_files}
-
-
 @pytest.mark.shared_data
 def test_every_bandai_take_loads_and_matches_its_manifest(bandai, mocap_dir):
     manifest = pd.read_csv(mocap_dir / "manifest.csv").set_index("file")

@@ -35,13 +35,6 @@ def random_motion(rng, n_joints=10, n_frames=25):
     return Motion(sk, 1 / 30, q, tr)
 
 
-@pytest.fixture(scope="module")
-def bandai(bandai_files):
-    if not bandai_files:
-        pytest.skip("no BVH files in the shared mocap folder")
-    return {p.name: read_bvh(p) for p in bandai_files}
-
-
 # ---------------------------------------------------------------------------
 # select_joints
 # ---------------------------------------------------------------------------
