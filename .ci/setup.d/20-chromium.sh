@@ -20,6 +20,14 @@ if [ "$(id -u)" -ne 0 ]; then
 fi
 
 export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core
+# Retry the package index a few times (a transient mirror hiccup should not sink CI); if
+# Chromium still cannot be installed, the browser test skips with its reason in the summary.
+for attempt in 1 2 3; do
+  $SUDO apt-get update -qq && break
+  sleep 10
+done
+if ! $SUDO apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core; then
+  echo "could not install chromium: tests/test_reports.py's browser test will be skipped" >&2
+  exit 0
+fi
 chromium --version

@@ -12,7 +12,10 @@ command -v ip >/dev/null 2>&1 || missing+=(iproute2)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "apt-get install ${missing[*]}"
   export DEBIAN_FRONTEND=noninteractive
-  apt-get update -qq
+  for attempt in 1 2 3; do        # a transient mirror hiccup should not sink CI
+    apt-get update -qq && break
+    sleep 10
+  done
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
