@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from sdtg.motion.motion import UNIT_TO_METRES
+from sdtg.motion.motion import metres_per_unit  # noqa: F401  (re-exported by sdtg.metrics)
 
 UP_AXIS = 1
 HORIZONTAL_AXES = (0, 2)
@@ -30,20 +30,6 @@ GMD_CONTACT_HEIGHT_M = 0.05
 GMD_SPEED_THRESHOLD_M_S = 0.5
 GMD_WINDOW_FRAMES = 5
 GMD_FPS = 20.0
-
-
-def metres_per_unit(unit: str) -> float:
-    """Metres in one ``unit`` (``"m"``, ``"cm"``, ``"mm"``, ``"in"``).
-
-    Raises
-    ------
-    ValueError
-        If the unit is unknown.
-    """
-    try:
-        return float(UNIT_TO_METRES[unit])
-    except (KeyError, TypeError):
-        raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}") from None
 
 
 def as_positions(positions, name: str = "positions", min_frames: int = 1) -> np.ndarray:

@@ -211,6 +211,20 @@ class Motion:
 UNIT_TO_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
 
+def metres_per_unit(unit: str) -> float:
+    """Metres in one ``unit`` (a key of :data:`UNIT_TO_METRES`).
+
+    Raises
+    ------
+    ValueError
+        If the unit is unknown.
+    """
+    try:
+        return float(UNIT_TO_METRES[unit])
+    except (KeyError, TypeError):
+        raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}") from None
+
+
 def canonical_quaternions(q: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along axis 0 so consecutive frames lie in one hemisphere."""
     q = np.array(q, dtype=float)

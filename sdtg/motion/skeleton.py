@@ -17,6 +17,7 @@ from sdtg.motion.motion import (
     UNIT_TO_METRES,
     Motion,
     Skeleton,
+    metres_per_unit,
 )
 
 __all__ = [
@@ -387,6 +388,4 @@ def to_metres(positions, unit: str) -> np.ndarray:
     ValueError
         ``unit`` is not one of :data:`UNIT_TO_METRES`.
     """
-    if unit not in UNIT_TO_METRES:
-        raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}")
-    return np.asarray(positions, dtype=float) * UNIT_TO_METRES[unit]
+    return np.asarray(positions, dtype=float) * metres_per_unit(unit)
