@@ -149,7 +149,7 @@ def test_constant_rate_spin_closed_form_beyond_180_degrees():
     q[:, 1] = (B * Rotation.from_rotvec(phi[:, None] * a)).as_quat()    # body-frame spin
     q[:, 2] = Rotation.from_rotvec([0.2, 0.1, -0.4]).as_quat()           # constant (parent spins)
     m = motion_from(sk, q, np.zeros((T, 3)))
-    enc = PoseEncoder(joints=None).fit(m)
+    enc = PoseEncoder(joints=None, chart="absolute").fit(m)   # the closed form is of log R itself
     X = enc.transform(m)
     rot = X[:, 6:15].reshape(T, 3, 3)
     ang = X[:, 15:24].reshape(T, 3, 3)
@@ -236,13 +236,22 @@ def test_velocity_pairs_and_blocks(walk):
     assert err_exact < 0.1 * err_w and err_exact < 1e-2
 
 
-def test_rotations_and_angular_velocities_match_scipy():
+@pytest.mark.parametrize("chart", ["mean", "absolute"])
+def test_rotations_and_angular_velocities_match_scipy(chart):
     m = random_motion(11, 30, 5, "random")
-    X = PoseEncoder(joints=None).fit_transform(m)
+    enc = PoseEncoder(joints=None, chart=chart).fit(m)
+    X = enc.transform(m)
     T = m.n_frames
     R = Rotation.from_quat(m.rotations.reshape(-1, 4))
     rot = X[:, 6:21].reshape(-1, 3)
-    assert (Rotation.from_rotvec(rot) * R.inv()).magnitude().max() < 1e-12
+    # mean chart: the exp map is of ref_j^-1 R (scipy's mean rotation of the joint's frames)
+    ref = Rotation.from_quat(np.tile(enc.reference_rotations_, (T, 1))) if chart == "mean" \
+        else Rotation.identity(T * 5)
+    if chart == "mean":
+        for j in range(5):
+            scipy_mean = Rotation.from_quat(m.rotations[:, j]).mean()
+            assert (scipy_mean * Rotation.from_quat(enc.reference_rotations_[j]).inv()).magnitude() < 1e-9
+    assert (ref * Rotation.from_rotvec(rot) * R.inv()).magnitude().max() < 1e-12
     q = m.rotations
     ref = (Rotation.from_quat(q[:-1].reshape(-1, 4)).inv() * Rotation.from_quat(q[1:].reshape(-1, 4)))
     np.testing.assert_allclose(X[:-1, 21:36], ref.as_rotvec().reshape(T - 1, 15) * m.fps, atol=1e-9)
@@ -314,7 +323,7 @@ def test_heading_circle_closed_form():
 
 def test_walker_heading_ground_truth(walk):
     """The walker's pelvis is R_y(yaw) R_z(roll) facing +Z: heading = yaw, rest = roll."""
-    enc = PoseEncoder(root="heading").fit(walk)
+    enc = PoseEncoder(root="heading", chart="absolute").fit(walk)   # closed form of log R itself
     np.testing.assert_allclose(enc.forward_, [0.0, 0.0, 1.0], atol=1e-12)  # "auto": left x up
     X = enc.transform(walk)
     t = np.arange(walk.n_frames) * walk.frame_time
@@ -348,7 +357,8 @@ def test_fps_resamples_before_encoding():
 
 def test_get_set_params_roundtrip():
     enc = PoseEncoder(joints=None, root="heading", fps=20.0)
-    assert enc.get_params() == {"joints": None, "root": "heading", "fps": 20.0, "forward": "auto"}
+    assert enc.get_params() == {"joints": None, "root": "heading", "fps": 20.0, "forward": "auto",
+                                "chart": "mean"}
     assert enc.set_params(root="global").root == "global"
     with pytest.raises(ValueError, match="invalid parameter 'depth'"):
         enc.set_params(depth=3)
@@ -425,3 +435,94 @@ def test_bandai_heading_exact_and_forward_speed(bandai, mocap_dir):
         # a straight walk: forward (z) heading-frame speed ~ the manifest's net hip speed
         assert np.mean(X[:-1, 3]) == pytest.approx(speed[name], rel=0.05)
         assert abs(np.mean(X[:-1, 1])) < 0.1 * speed[name]  # facing ~ walking direction
+
+
+# -- one chart for all takes (DESIGN section 3: no +pi/-pi representative flips) -------------------
+def _angle(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Geodesic angle between unit quaternions (..., 4)."""
+    return 2.0 * np.arccos(np.clip(np.abs(np.sum(qa * qb, axis=-1)), 0.0, 1.0))
+
+
+@pytest.fixture(scope="module")
+def all_takes(request):
+    """Every shared Bandai take with at least 60 frames, at the paper's 33.3 fps, name -> Motion."""
+    takes = request.getfixturevalue("bandai")  # conftest's session-wide dict of every take
+    return {k: resample(m, 1000 / 30) for k, m in takes.items() if m.n_frames >= 60}
+
+
+@pytest.fixture(scope="module")
+def bandai(bandai_files):  # noqa: F811 -- the two-take list above is shadowed for this section
+    from sdtg.motion.bvh import read_bvh
+
+    return {p.name: read_bvh(p) for p in bandai_files}
+
+
+def _per_take_mean_rotvec(enc, X):
+    return X[:, enc._dims("rot")].mean(axis=0).reshape(-1, 3)
+
+
+def _chart_excess(enc, motions, rotvec_of=None):
+    """Per pair of takes and joint: distance of their mean exp maps minus the geodesic angle
+    between their mean rotations.  ~0 when the chart is consistent; a +pi/-pi flip of one take
+    makes it about 2*pi minus twice the rotation angle (> 2 rad near pi)."""
+    from sdtg.motion.features import mean_rotations
+
+    quats = [enc._local_quaternions(enc._prepare(m)) for m in motions]
+    if rotvec_of is None:
+        means = np.stack([_per_take_mean_rotvec(enc, X) for X in enc.transform(motions)])
+    else:
+        means = np.stack([rotvec_of(q).mean(axis=0) for q in quats])
+    rot_means = np.stack([mean_rotations(q) for q in quats])
+    chart = np.linalg.norm(means[:, None] - means[None], axis=-1)             # (K, K, J)
+    geodesic = _angle(rot_means[:, None], rot_means[None])
+    return chart - geodesic, chart, geodesic
+
+
+@pytest.mark.shared_data
+def test_encoded_rotations_agree_across_every_pair_of_shared_takes(all_takes):
+    """Per joint, the distance between two takes' mean exp maps is the geodesic angle between
+    their mean rotations (no representative flip adds ~2*pi), for one encoder fitted on all takes
+    and for encoders fitted on a pair alone; where the takes' mean rotations are within pi/2 of
+    each other, so are their mean exp maps.  The old per-take principal exp map fails the same
+    check on the same takes, so the check can fail."""
+    names = sorted(all_takes)
+    motions = [all_takes[n] for n in names]
+    enc = PoseEncoder(root="heading").fit(motions)
+    excess, chart, geodesic = _chart_excess(enc, motions)
+    worst = np.unravel_index(np.argmax(excess), excess.shape)
+    # the exp map is not an isometry far from its centre (0.23 rad of excess at 2.5 rad apart
+    # on these takes); a flip adds more than 2 rad
+    assert excess.max() < 0.5, (names[worst[0]], names[worst[1]], enc.joints_[worst[2]], excess.max())
+    near = geodesic < np.pi / 2
+    assert near.mean() > 0.9 and chart[near].max() < np.pi / 2
+    rng = np.random.default_rng(0)
+    pairs = [("dataset-1_walk_normal_001.bvh", "dataset-1_walk_musical_002.bvh")]
+    pairs += [tuple(names[i] for i in rng.choice(len(names), 2, replace=False)) for _ in range(12)]
+    for a, b in pairs:
+        pair = [all_takes[a], all_takes[b]]
+        assert _chart_excess(PoseEncoder(root="heading").fit(pair), pair)[0].max() < 0.5, (a, b)
+    # the per-take principal exp map (the old encoding) flips on some pair of the same takes
+    def principal(q):
+        T, J = q.shape[:2]
+        return unwrap_rotvec(Rotation.from_quat(q.reshape(-1, 4)).as_rotvec().reshape(T, J, 3))
+
+    assert _chart_excess(enc, motions, principal)[0].max() > 2.0
+
+
+@pytest.mark.shared_data
+def test_decoded_average_of_two_takes_lies_between_them(all_takes):
+    """Averaging two takes' mean poses in the encoder's space (what a state mean fed by both
+    takes, or theta strictly between them, does) decodes, per joint, to a rotation no farther
+    from either take than the two takes are from each other."""
+    names = sorted(all_takes)
+    rng = np.random.default_rng(1)
+    pairs = [("dataset-1_walk_normal_001.bvh", "dataset-1_walk_musical_002.bvh")]
+    pairs += [tuple(names[i] for i in rng.choice(len(names), 2, replace=False)) for _ in range(15)]
+    for a, b in pairs:
+        enc = PoseEncoder(root="heading").fit([all_takes[a], all_takes[b]])
+        Xa, Xb = enc.transform([all_takes[a], all_takes[b]])
+        mean_a, mean_b = Xa.mean(axis=0), Xb.mean(axis=0)
+        qa, qb, qm = (enc.inverse_transform(x[None]).rotations[0] for x in (mean_a, mean_b, 0.5 * (mean_a + mean_b)))
+        between = _angle(qa, qb)
+        assert np.all(_angle(qm, qa) <= between + 1e-6), (a, b)
+        assert np.all(_angle(qm, qb) <= between + 1e-6), (a, b)

@@ -30,6 +30,8 @@ __all__ = [
     "NotFittedError",
     "PoseEncoder",
     "exp_map_rate",
+    "mean_rotations",
+    "nearest_representative",
     "unwrap_rotvec",
 ]
 
@@ -45,6 +47,7 @@ FeatureDim = namedtuple("FeatureDim", ["joint", "quantity", "axis"])
 VELOCITY_OF = {"vel": "pos", "angvel": "rot"}
 
 _ROOT_MODES = ("global", "heading")
+_CHARTS = ("mean", "absolute")
 _MIN_HEADING_NORM = 1e-6  # |horizontal part of the forward axis| below which yaw is undefined
 _BONE_TOLERANCE = 1e-6    # (motion unit) variation of a bone vector that the pose vector drops
 
@@ -111,6 +114,54 @@ def unwrap_rotvec(rotvec: np.ndarray) -> np.ndarray:
         k = np.round((cos_step[t - 1] * phi[t - 1] - theta[t]) / TWO_PI)
         phi[t] = theta[t] + TWO_PI * k
     return axis * phi[..., None]
+
+
+def nearest_representative(rotvec: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """The exp map of the same rotation as ``rotvec`` nearest (Euclidean) ``reference``.
+
+    ``u * (theta + 2*pi*k)`` are all the exp maps of one rotation; ``|u phi - p|^2`` is a
+    parabola in ``phi`` with vertex ``u . p``, so ``k = round((u . p - theta) / (2*pi))``
+    (the rule :func:`unwrap_rotvec` applies frame to frame).  Identity rotations stay zero.
+
+    Parameters
+    ----------
+    rotvec, reference : ndarray, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
+    r = np.asarray(rotvec, dtype=float)
+    p = np.broadcast_to(np.asarray(reference, dtype=float), r.shape)
+    theta = np.linalg.norm(r, axis=-1)
+    u = np.where(theta[..., None] > 0, r / np.where(theta > 0, theta, 1.0)[..., None], 0.0)
+    k = np.round((np.sum(u * p, axis=-1) - theta) / TWO_PI)
+    return u * (theta + TWO_PI * k)[..., None]
+
+
+def mean_rotations(quaternions: np.ndarray) -> np.ndarray:
+    """Chordal L2 mean rotation of each column of unit quaternions (sign-invariant).
+
+    The mean of ``q_1..q_T`` is the unit eigenvector of the largest eigenvalue of
+    ``sum_t q_t q_t^T`` (Markley et al. 2007; ``scipy.spatial.transform.Rotation.mean``),
+    so ``q`` and ``-q`` count as the same rotation.
+
+    Parameters
+    ----------
+    quaternions : ndarray, shape (T, J, 4)
+        Scalar-last unit quaternions, frames along axis 0.
+
+    Returns
+    -------
+    ndarray, shape (J, 4)
+        One unit quaternion per column, scalar part >= 0.
+    """
+    q = np.asarray(quaternions, dtype=float)
+    if q.ndim != 3 or q.shape[-1] != 4 or len(q) == 0:
+        raise ValueError(f"quaternions must have shape (T, J, 4) with T >= 1; got {q.shape}")
+    _, vecs = np.linalg.eigh(np.einsum("tja,tjb->jab", q, q))
+    mean = vecs[..., -1]
+    return np.where(mean[:, 3:] < 0, -mean, mean)
 
 
 def exp_map_rate(rotvec: np.ndarray, angvel: np.ndarray) -> np.ndarray:
@@ -319,14 +370,15 @@ class PoseEncoder:
     >>> m = enc.inverse_transform(X)             # Motion on enc.skeleton_ # doctest: +SKIP
     """
 
-    def __init__(self, joints="paper19", root="global", fps=None, forward="auto"):
+    def __init__(self, joints="paper19", root="global", fps=None, forward="auto", chart="mean"):
         self.joints = joints
         self.root = root
         self.fps = fps
         self.forward = forward
+        self.chart = chart
 
     # -- scikit-learn plumbing ----------------------------------------------------------
-    _PARAMS = ("joints", "root", "fps", "forward")
+    _PARAMS = ("joints", "root", "fps", "forward", "chart")
 
     def get_params(self, deep: bool = True) -> dict:
         """Constructor parameters as a dict (scikit-learn protocol)."""
@@ -409,6 +461,10 @@ class PoseEncoder:
                 stacklevel=2,
             )
         self.forward_ = self._fit_forward(selected) if self.root == "heading" else None
+        # One reference rotation per joint for the whole training set, so that every take
+        # (training or held-out) is charted alike (DESIGN section 3: no +pi/-pi flips).
+        self.reference_rotations_ = mean_rotations(np.concatenate(
+            [self._local_quaternions(m) for m in selected], axis=0))
         self.feature_spec_ = self._build_spec()
         self.feature_names_ = [f"{d.joint}.{d.quantity}.{d.axis}" for d in self.feature_spec_]
         self.n_features_out_ = len(self.feature_spec_)
@@ -417,6 +473,8 @@ class PoseEncoder:
     def _validate_params(self):
         if self.root not in _ROOT_MODES:
             raise ValueError(f"root must be one of {_ROOT_MODES}; got {self.root!r}")
+        if self.chart not in _CHARTS:
+            raise ValueError(f"chart must be one of {_CHARTS}; got {self.chart!r}")
         if self.fps is not None and not (np.isfinite(self.fps) and self.fps > 0):
             raise ValueError(f"fps must be a positive number or None; got {self.fps!r}")
         j = self.joints
@@ -604,17 +662,43 @@ class PoseEncoder:
             )
         return np.arctan2(f[:, 0], f[:, 2])
 
+    def _local_quaternions(self, m: Motion, heading: np.ndarray | None = None) -> np.ndarray:
+        """Unit local quaternions (T, J, 4) as the pose vector sees them (heading mode: the
+        root's relative to its heading)."""
+        q = m.rotations.copy()
+        if self.root == "heading":
+            root_rot = Rotation.from_quat(q[:, 0])
+            h = self._heading(root_rot) if heading is None else heading
+            q[:, 0] = (_yaw_rotation(h).inv() * root_rot).as_quat()
+        return _normalise(q)
+
+    def _chart_quaternions(self, q: np.ndarray) -> np.ndarray:
+        """The rotations the exp maps encode: relative to the reference (chart="mean")."""
+        if self.chart == "mean":
+            return _quat_mul(_quat_conj(self.reference_rotations_), q)
+        return q
+
+    def _rotation_vectors(self, q: np.ndarray) -> np.ndarray:
+        """Continuous exp maps (T, J, 3) of unit quaternions in this encoder's chart.
+
+        chart="mean": the principal log of ``ref^-1 R``, nearest the reference.  chart="absolute":
+        the representative of ``log R`` nearest the reference's own exp map on the first frame.
+        Both then unwrap along time, so a take's frames never jump by 2*pi.
+        """
+        r = _quat_to_rotvec(self._chart_quaternions(q))
+        if self.chart == "absolute" and len(r):
+            r[0] = nearest_representative(r[0], _quat_to_rotvec(self.reference_rotations_))
+        return unwrap_rotvec(r)
+
     def _encode(self, m: Motion) -> np.ndarray:
         T, J, dt = m.n_frames, m.n_joints, self.frame_time_
-        q = m.rotations.copy()
         pos = m.translations[:, 0]
         if self.root == "global":
+            q = self._local_quaternions(m)
             root_feats = [pos, _forward_difference(pos, dt)]
         else:
-            root_rot = Rotation.from_quat(q[:, 0])
-            h = self._heading(root_rot)
-            H = _yaw_rotation(h)
-            q[:, 0] = (H.inv() * root_rot).as_quat()
+            h = self._heading(Rotation.from_quat(m.rotations[:, 0]))
+            q = self._local_quaternions(m, heading=h)
             hvel = np.zeros((T, 3))
             dh = np.zeros(T)
             if T > 1:  # forward differences, the last frame repeating the previous value
@@ -623,9 +707,8 @@ class PoseEncoder:
                 dh[:-1] = np.angle(np.exp(1j * (h[1:] - h[:-1])))  # wrap to (-pi, pi]
                 dh[-1] = dh[-2]
             root_feats = [pos[:, 1:2], hvel, (dh / dt)[:, None]]
-        q = _normalise(q)
-        rotvec = unwrap_rotvec(_quat_to_rotvec(q))
-        angvel = _angular_velocity(q, dt)
+        rotvec = self._rotation_vectors(q)
+        angvel = _angular_velocity(q, dt)  # body frame: unchanged by the chart's left factor
         return np.concatenate(root_feats + [rotvec.reshape(T, -1), angvel.reshape(T, -1)], axis=1)
 
     def transform(self, motions):
@@ -713,6 +796,8 @@ class PoseEncoder:
         T, J, dt = X.shape[0], self.n_joints_, self.frame_time_
         rot = Rotation.from_rotvec(X[:, self._dims("rot")].reshape(-1, 3))
         q = rot.as_quat().reshape(T, J, 4)
+        if self.chart == "mean":
+            q = _quat_mul(self.reference_rotations_, q)
         trans = np.broadcast_to(self.bone_offsets_, (T, J, 3)).copy()
         if self.root == "global":
             trans[:, 0] = X[:, self._dims("pos")]
