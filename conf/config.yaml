@@ -5,7 +5,7 @@
 #   python -m experiments.run -m structure=full,tree,dtg,pca hmm.n_states=2,4,8 hmm.n_mix=1,2
 defaults:
   - data: walker
-  - features: paper19
+  - features: heading        # heading-relative root; paper19 is the paper-literal global root
   - structure: dtg
   - hmm: default
   - synthesis: default

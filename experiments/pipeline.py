@@ -13,7 +13,7 @@ import re
 import time
 import warnings
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,8 @@ log = logging.getLogger(__name__)
 FINAL_METRICS = (
     # fit outcome (sdtg.metrics.FitOutcome.as_metrics) and cost
     "outcome_code", "fit_failed", "min_eigenvalue", "condition_number", "failure_iteration",
-    "n_empty_reseeds", "ridge_uses", "floor_uses", "n_iter", "converged", "fit_seconds",
+    "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
+    "n_iter", "converged", "fit_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
     # density
     "train_loglik_per_frame", "heldout_loglik_per_frame",
@@ -37,13 +38,18 @@ FINAL_METRICS = (
     # interpolation (a): style measure of synthesised motion against the linear target
     "interp_mae", "interp_max_error", "interp_relative_error", "interp_r2", "interp_monotone",
     "interp_spearman",
+    # forward speed of the synthesised walk against the linear interpolation of the training takes
+    "speed_relative_error",
+    # theta = training values against their own takes; plausibility of the synthesis
+    "reproduce_style_error", "reproduce_dtw_mpjpe_cm", "implausible_thetas", "rotation_out_of_range_max",
     # interpolation (c): walker only, against the walker generated at the same knob
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
 )
-#: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units).
-PER_THETA_PREFIXES = ("synth_measure/", "synth_target/")
+#: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
+#: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
+PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
 #: Artifact path of the encoded training features (:func:`write_features`, :func:`read_features`).
 FEATURES_ARTIFACT = "features/train.npz"
 
@@ -56,12 +62,16 @@ class RunResult:
     ----------
     metrics : dict of str to float
     tags : dict of str to str
-        ``outcome`` and ``outcome_detail`` (the tracking module prefixes them).
+        ``outcome`` and ``outcome_detail`` (the tracking module prefixes them); ``failed_step``
+        when a step after the fit crashed (its metrics up to then are kept).
     outcome : sdtg.metrics.FitOutcome
     history : list of dict
         ``StyleHMM.history_``.
     artifact_dir : Path
         Folder of files to log as the run's artifacts.
+    params : dict
+        Run parameters that are not in the config: the training and held-out takes, their
+        labels and theta (``Dataset.run_params``).
     """
 
     metrics: dict
@@ -69,6 +79,7 @@ class RunResult:
     outcome: object
     history: list
     artifact_dir: Path
+    params: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -230,7 +241,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     data = dataset if dataset is not None else load_dataset(cfg["data"])
     f, s, h = cfg["features"], cfg["structure"], cfg["hmm"]
 
-    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"]).fit([t.motion for t in data.train])
+    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"],
+                          chart=f.get("chart", "mean")).fit([t.motion for t in data.train])
     X = encoder.transform([t.motion for t in data.train])
     thetas = np.stack([t.theta for t in data.train])
     X_held = encoder.transform([t.motion for t in data.heldout]) if data.heldout else []
@@ -245,7 +257,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         n_states=int(h["n_states"]), n_mix=int(h["n_mix"]), structure=s["name"], n_iter=int(h["n_iter"]),
         tol=float(h["tol"]), random_state=int(h["seed"]), init=h["init"],
         structure_options=_structure_options(s),
-        groups=encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback)
+        groups=encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
+        covariance_tying=h.get("covariance_tying", "none"))
 
     _reset_peak_rss()
     failure = None
@@ -266,7 +279,11 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         "seconds_per_iter": _mean(iter_seconds),
         "ridge_uses": int(getattr(model, "ridge_uses_", 0)),
         "floor_uses": int(getattr(model, "floor_uses_", 0)),
+        "covariance_keeps": int(getattr(model, "n_covariance_keeps_", 0)),
     })
+    if hasattr(model, "unidentified_components_"):
+        metrics["unidentified_components"] = int(model.unidentified_components_)
+        _log_unidentified(model, data)
     tags = {"outcome": outcome.status, "outcome_detail": outcome.detail or outcome.status}
     if cfg["artifacts"]["model"]:
         # The data the model was fit to (also after a failed fit: what made it singular).
@@ -281,16 +298,28 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
 
     synth_motions, labels = [], []
     if not outcome.failed:
-        metrics["train_loglik_per_frame"] = model.score(X, thetas) / n_frames
-        if data.heldout:
-            held_thetas = np.stack([t.theta for t in data.heldout])
-            metrics["heldout_loglik_per_frame"] = (model.score(X_held, held_thetas)
-                                                   / sum(len(x) for x in X_held))
-        synth_metrics, synth_motions, labels = _synthesis_metrics(model, encoder, data, cfg, art, X_held)
-        metrics.update(synth_metrics)
-        if cfg["artifacts"]["model"]:
-            (art / "model").mkdir(exist_ok=True)
-            model.save(art / "model" / "model")
+        # Every step after the fit may crash on real data; a crash never discards what the fit
+        # measured: the run keeps its metrics and names the failed step in a tag.
+        step = "model.save"
+        try:
+            if cfg["artifacts"]["model"]:
+                (art / "model").mkdir(exist_ok=True)
+                model.save(art / "model" / "model")
+            step = "score"
+            metrics["train_loglik_per_frame"] = model.score(X, thetas) / n_frames
+            if data.heldout:
+                held_thetas = np.stack([t.theta for t in data.heldout])
+                metrics["heldout_loglik_per_frame"] = (model.score(X_held, held_thetas)
+                                                       / sum(len(x) for x in X_held))
+            step = "synthesis"
+            synth_metrics, synth_motions, labels = _synthesis_metrics(model, encoder, data, cfg, art, X_held,
+                                                                      metrics)
+        except Exception as exc:  # noqa: BLE001 -- recorded, and the fit's metrics survive
+            import traceback
+
+            log.exception("step %s failed after a successful fit", step)
+            tags["failed_step"] = f"{step}: {type(exc).__name__}: {str(exc)[:200]}"
+            (art / "failed_step.txt").write_text(traceback.format_exc())
     metrics["peak_memory_mb"] = _peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:
@@ -301,10 +330,27 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             learning_curve(history, n_frames, art / "learning_curve.png", title=title,
                            failure="" if not outcome.failed else f"{outcome.status}: {outcome.detail[:120]}")
         if synth_motions:
-            from experiments.plots import stick_figures
+            from experiments.plots import root_top_view, stick_figures
 
             stick_figures(synth_motions, labels, art / "stick_figures.png", title=title)
-    return RunResult(metrics, tags, outcome, history, art)
+            # the training takes as the model saw them (kept joints, its root), starting at the origin
+            root_top_view(synth_motions, labels, art / "root_top_view.png", title=title,
+                          training=encoder.inverse_transform(X), training_labels=[t.name for t in data.train])
+    params = data.run_params() if hasattr(data, "run_params") else {}
+    return RunResult(metrics, tags, outcome, history, art, params)
+
+
+def _log_unidentified(model, data: Dataset) -> None:
+    """Log the components fed by one training style only (their style slope is unidentified)."""
+    from sdtg.model.hmm import UNIDENTIFIED_SHARE
+
+    shares = model.component_style_shares_
+    for j, m in zip(*np.nonzero(shares.max(axis=-1) > UNIDENTIFIED_SHARE)):
+        if model.weights_[j, m] > 0:
+            s = int(np.argmax(shares[j, m]))
+            log.warning("state %d component %d takes %.0f%% of its weight from style %s only: its style "
+                        "slope is unidentified", j, m, 100 * shares[j, m, s],
+                        _theta_label(model.style_values_[s]))
 
 
 def _quality(motions, mcfg: Mapping) -> dict:
@@ -332,8 +378,11 @@ def _synthesize(model, theta, encoder, scfg: Mapping):
                           mode=scfg["mixture"])
 
 
-def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X_held):
-    """Synthesis at the theta grid and at held-out styles, and the metrics on it."""
+def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X_held, into: dict):
+    """Synthesis at the theta grid and at held-out styles, and the metrics on it.
+
+    Metrics go into ``into`` as soon as each is known (a later crash keeps them).
+    """
     from sdtg.metrics import dtw_mpjpe, interpolation_accuracy
     from sdtg.motion import write_bvh
 
@@ -345,9 +394,10 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
     motions = [r.motion for r in results]
     labels = [f"theta = {_theta_label(th)}" for th in grid]
     q = _quality(motions, mcfg)
-    out = {"skate_ratio_synth": q["skate_ratio"], "slide_speed_cm_s_synth": q["slide_speed_cm_s"],
-           "penetration_max_cm": q["penetration_max_cm"], "penetration_mean_cm": q["penetration_mean_cm"],
-           "penetration_ratio": q["penetration_ratio"]}
+    out = into
+    out.update({"skate_ratio_synth": q["skate_ratio"], "slide_speed_cm_s_synth": q["slide_speed_cm_s"],
+                "penetration_max_cm": q["penetration_max_cm"], "penetration_mean_cm": q["penetration_mean_cm"],
+                "penetration_ratio": q["penetration_ratio"]})
     out["synth_frames"] = _mean([m.n_frames for m in motions])
     if cfg["artifacts"]["bvh"]:
         (art / "synth").mkdir(exist_ok=True)
@@ -378,6 +428,9 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
             record.update(target=[float(v) for v in acc["target"]], train_theta=[float(lo), float(hi)],
                           train_measure=[m0, m1])
 
+    out.update(_speed_and_reproduction(grid, motions, encoder, data, band, measure, record))
+    out.update(_plausibility(motions, encoder, data, record))
+
     # (c) walker: exact truth at every grid theta.
     if data.kind == "walker":
         from sdtg.metrics import walker_style_error
@@ -401,8 +454,14 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
             style_errs.append(abs(_measure(measure, m) - _measure(measure, take.motion)))
         out["heldout_dtw_mpjpe_cm"] = _mean(errs)
         out["heldout_style_error"] = _mean(style_errs)
+        from sdtg.model.style_estimation import StyleEstimationWarning
+
         for take, x in zip(data.heldout, X_held):
-            theta_hat, _ = model.estimate_style(x)          # the model places the capture on the axis
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", StyleEstimationWarning)
+                theta_hat, _ = model.estimate_style(x)      # the model places the capture on the axis
+            for w in caught:
+                log.warning("estimate_style on %s: %s", take.name, w.message)
             est_errs.append(float(np.abs(np.atleast_1d(theta_hat) - take.theta).mean()))
         out["heldout_style_estimate_error"] = _mean(est_errs)
         record["heldout"] = [{"name": t.name, "theta": t.theta.tolist(), "dtw_mpjpe_cm": e, "style_error": se,
@@ -410,3 +469,62 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
                              for t, e, se, ee in zip(data.heldout, errs, style_errs, est_errs)]
     (art / "synthesis.json").write_text(json.dumps(record, indent=2, default=float))
     return out, motions, labels
+
+
+def _speed_and_reproduction(grid, motions, encoder, data: Dataset, band, measure: str, record: dict) -> dict:
+    """Forward speed at each theta against the training takes' linear target, and theta = the
+    training values against their own takes (style measure, DTW per-joint error)."""
+    from sdtg.metrics import dtw_mpjpe
+
+    out = {}
+    speeds = [_measure("speed", m) for m in motions]
+    record["synth_speed"] = speeds
+    for th, v in zip(grid, speeds):
+        out[f"synth_speed/{_theta_label(th)}"] = v
+    if data.n_styles != 1:
+        return out
+    train_theta = np.array([t.theta[0] for t in data.train])
+    if np.ptp(train_theta) <= 0:
+        return out
+    lo, hi = train_theta.min(), train_theta.max()
+    v_train = np.array([_measure("speed", t.motion) for t in data.train])
+    v0, v1 = _mean(v_train[train_theta == lo]), _mean(v_train[train_theta == hi])
+    th1 = np.array([th[0] for th in grid])
+    target = v0 + (th1 - lo) / (hi - lo) * (v1 - v0)
+    for th, v in zip(grid, target):
+        out[f"synth_speed_target/{_theta_label(th)}"] = float(v)
+    rel = np.abs(np.array(speeds) - target) / np.maximum(np.abs(target), 1e-9)
+    if np.isfinite(rel).all():
+        out["speed_relative_error"] = float(rel.max())
+    record["synth_speed_target"] = target.tolist()
+    # theta = lo / hi reproduce their takes
+    m_train = np.array([_measure(measure, t.motion) for t in data.train])
+    span = abs(_mean(m_train[train_theta == hi]) - _mean(m_train[train_theta == lo]))
+    style_errs, dtw_errs = [], []
+    for end in (lo, hi):
+        i = int(np.argmin(np.abs(th1 - end)))
+        if not np.isclose(th1[i], end):
+            continue
+        takes = [t for t, th in zip(data.train, train_theta) if th == end]
+        truth = [encoder.inverse_transform(encoder.transform(t.motion)) for t in takes]
+        style_errs.append(abs(_measure(measure, motions[i]) - _mean([_measure(measure, t) for t in truth]))
+                          / max(span, 1e-12))
+        dtw_errs.append(_mean([dtw_mpjpe(motions[i].world_positions(), t.world_positions(), t.unit, band=band)
+                               for t in truth]))
+    if style_errs:
+        out["reproduce_style_error"] = float(max(style_errs))
+        out["reproduce_dtw_mpjpe_cm"] = _mean(dtw_errs)
+    return out
+
+
+def _plausibility(motions, encoder, data: Dataset, record: dict) -> dict:
+    """Plausibility of the synthesised motions against the training takes (sdtg.metrics)."""
+    try:
+        from sdtg.metrics.plausibility import fit_plausibility, plausibility
+    except ImportError:  # pragma: no cover -- the module ships with the library
+        return {}
+    reference = fit_plausibility(encoder.inverse_transform(encoder.transform([t.motion for t in data.train])))
+    checks = [plausibility(m, reference) for m in motions]
+    record["plausibility"] = [{k: v for k, v in c.items() if np.isscalar(v)} for c in checks]
+    return {"implausible_thetas": float(sum(not c["plausible"] for c in checks)),
+            "rotation_out_of_range_max": float(max(c["rotation_out_of_range_ratio"] for c in checks))}

@@ -95,3 +95,41 @@ def learning_curve(history, n_frames: int, path: Path, title: str = "", failure:
     fig.savefig(path, dpi=72)
     plt.close(fig)
     return path
+
+
+def root_top_view(motions, labels, path: Path, title: str = "", training=None, training_labels=None) -> Path:
+    """Save the root's path on the floor (top view, X across, Z forward), one line per motion.
+
+    Synthesised motions are solid, training takes dashed; each path starts at the origin so
+    their lengths compare (a walk that shuttles in place shows as a short scribble).  The
+    legend gives each motion's net forward speed (m/s).
+    """
+    fig, ax = plt.subplots(figsize=(6.0, 5.0))
+    groups = [(motions, labels, "-")]
+    if training:
+        groups.append((training, training_labels or [f"training {i}" for i in range(len(training))], "--"))
+    for items, names, style in groups:
+        for motion, label in zip(items, names):
+            p = motion.world_positions()[:, 0] * _metres(motion)
+            xz = p[:, [0, 2]] - p[0, [0, 2]]
+            duration = max((len(p) - 1) * motion.frame_time, 1e-12)
+            speed = float(np.hypot(*(xz[-1] - xz[0])) / duration)
+            ax.plot(xz[:, 0], xz[:, 1], style, lw=1.4, label=f"{label} ({speed:.2f} m/s)")
+            ax.plot(xz[-1, 0], xz[-1, 1], "o", ms=3, color=ax.lines[-1].get_color())
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, lw=0.4, alpha=0.5)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or "root path, top view")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _metres(motion) -> float:
+    from sdtg.motion.motion import metres_per_unit
+
+    return float(metres_per_unit(motion.unit))

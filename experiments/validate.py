@@ -124,13 +124,14 @@ def _check_structure(s: Mapping) -> None:
 
 
 def _check_hmm(h: Mapping) -> None:
-    from sdtg.model.hmm import INIT_METHODS
+    from sdtg.model.hmm import COVARIANCE_TYINGS, INIT_METHODS
 
     _int("hmm.n_states", h.get("n_states"), 1)
     _int("hmm.n_mix", h.get("n_mix"), 1)
     _int("hmm.n_iter", h.get("n_iter"), 0)
     _real("hmm.tol", h.get("tol"))
     _choice("hmm.init", h.get("init"), INIT_METHODS)
+    _choice("hmm.covariance_tying", h.get("covariance_tying", "none"), COVARIANCE_TYINGS)
     _int("hmm.seed", h.get("seed"), 0)
 
 
@@ -140,6 +141,7 @@ def _check_features(f: Mapping) -> None:
                                             and joints and all(isinstance(j, str) for j in joints))):
         raise ConfigError("features.joints", joints, "expected paper19, null (all joints) or a list of joint names")
     _choice("features.root", f.get("root"), ("global", "heading"))
+    _choice("features.chart", f.get("chart", "mean"), ("mean", "absolute"))
     if f.get("fps") is not None:
         _real("features.fps", f.get("fps"), 0.0, strict=True)
 

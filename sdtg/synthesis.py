@@ -8,7 +8,9 @@
 2. At the requested style theta, each state's mean ``Z_j Omega`` is a key pose.  Its static
    dimensions (position, rotations) are control points and its dynamic dimensions
    (velocities) are the derivatives there: a cubic Hermite curve through them, sampled
-   evenly in time at the training frame rate.
+   evenly in time at the training frame rate.  A position that drifts over a walk (the
+   paper-literal global root on the floor, ``encoder.drifting_pairs()``) is integrated from
+   its velocity curve instead, so the synthesised walk advances.
 
 Besides this deterministic synthesis, :func:`sample_motion` draws from the model.
 """
@@ -280,15 +282,29 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         centres *= max(1, round(cycle_frames)) / cycle_frames
     n_frames = int(np.floor(centres[-1] / dt + 1e-9)) + 1
     frame_times = np.arange(n_frames) * dt
-    static_idx, velocity_idx = encoder.velocity_pairs()
-    poses = hermite_frames(keys, centres, frame_times, np.asarray(static_idx), np.asarray(velocity_idx),
+    static_idx, velocity_idx = (np.asarray(a) for a in encoder.velocity_pairs())
+    drift_static, drift_velocity = _drifting_pairs(encoder)
+    keep = ~np.isin(static_idx, drift_static)
+    poses = hermite_frames(keys, centres, frame_times, static_idx[keep], velocity_idx[keep],
                            periodic=is_cycle and cyclic)
+    if len(drift_static):
+        # A drifting position (global root on the floor) follows its velocity, not its means.
+        poses[:, drift_static] = keys[0, drift_static] + np.concatenate(
+            [np.zeros((1, len(drift_static))), np.cumsum(poses[:-1, drift_velocity] * dt, axis=0)])
     if is_cycle and cyclic and len(poses) > 1:
         poses = poses[:-1]  # the last frame repeats the first: a seamless loop
     if not np.isfinite(poses).all():
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     motion = encoder.inverse_transform(poses)
     return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
+
+
+def _drifting_pairs(encoder) -> tuple[np.ndarray, np.ndarray]:
+    """``encoder.drifting_pairs()``, or none for encoders that have no such notion."""
+    pairs = getattr(encoder, "drifting_pairs", None)
+    if pairs is None:
+        return np.array([], dtype=int), np.array([], dtype=int)
+    return tuple(np.asarray(a, dtype=int) for a in pairs())
 
 
 def sample_motion(model, style, encoder, n_frames: int, random_state=None) -> SynthesisResult:

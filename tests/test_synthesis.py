@@ -203,3 +203,99 @@ def test_estimate_style_recovers_the_walker_knob(walker_fit, knob):
     # The returned log-likelihood is the model's score at that theta, and no grid value beats it.
     assert ll == pytest.approx(model.score(X, theta), rel=1e-10)
     assert ll >= max(model.score(X, [t]) for t in np.linspace(-0.25, 1.25, 13)) - 1e-6 * abs(ll)
+
+
+def test_estimate_style_is_bounded_and_warns_at_the_bound():
+    """Trained on arm_raise 0 and 0.25 labelled theta 0 and 1, a walk with arm_raise 1 (theta 4
+    on that scale) is answered on the box edge theta = 2 (one span beyond the range) with a
+    warning, not with a runaway value; a wider box lets it go further."""
+    from sdtg.model.style_estimation import StyleEstimationWarning, style_box
+
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 150, 0), (0.25, 140, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    model = StyleHMM(4, 1, "diag", n_iter=10, random_state=0).fit(enc.transform(walks), [0.0, 1.0])
+    assert [a.tolist() for a in style_box(model, 1.0)] == [[-1.0], [2.0]]
+    X = enc.transform(generate_walk({"arm_raise": 1.0}, n_frames=120, fps=FPS, seed=5, noise=0.3))
+    with pytest.warns(StyleEstimationWarning, match="search bound"):
+        theta, ll = model.estimate_style(X)
+    assert theta[0] == pytest.approx(2.0, abs=1e-9)
+    assert ll == pytest.approx(model.score(X, theta), rel=1e-10)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StyleEstimationWarning)
+        theta_wide, _ = model.estimate_style(X, bound=6.0)
+    assert 2.5 < theta_wide[0] < 7.0
+    for bad in ({"n_iter": -1}, {"bound": -1.0}, {"bound": np.nan}, {"tol": np.inf}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            model.estimate_style(X, **bad)
+
+
+def test_estimate_style_warns_when_the_likelihood_is_flat_in_theta(walker_fit):
+    """With every style slope W = 0 the likelihood does not depend on theta: a warning says so."""
+    from sdtg.model.style_estimation import StyleEstimationWarning
+
+    model, enc, walks = walker_fit
+    flat = StyleHMM.from_params(model.startprob_, model.transmat_, model.weights_,
+                                np.concatenate([0 * model.means_[..., :1], model.means_[..., 1:]], axis=-1),
+                                model.covariances_, structure="dtg")
+    flat.style_min_, flat.style_max_ = model.style_min_, model.style_max_
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", StyleEstimationWarning)
+        flat.estimate_style(enc.transform(walks[0]))
+    assert any("flat" in str(w.message) for w in caught)
+
+
+def test_global_root_synthesis_advances_at_the_training_speed():
+    """Paper-literal global root: the synthesised hips integrate the velocity means, so the walk
+    advances at the walker's known speed instead of shuttling around the mean position."""
+    from sdtg.motion import walker
+    from sdtg.motion.styles import walking_speed
+
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
+    enc = PoseEncoder(joints="paper19", root="global").fit(walks)
+    model = StyleHMM(n_states=4, n_mix=2, structure="diag", n_iter=10, random_state=0).fit(
+        enc.transform(walks), [0.0, 1.0])
+    truth = walker.WalkStyle().speed        # m/s, the same for both training walks
+    for theta in (0.0, 0.5, 1.0):
+        motion = synthesize(model, [theta], enc, n_cycles=3).motion
+        assert walking_speed(motion) == pytest.approx(truth, rel=0.15)
+        hips = motion.world_positions()[:, 0, 2]
+        assert np.all(np.diff(hips) > 0)    # forward every frame: no shuttling
+
+
+# -- learning style across takes ----------------------------------------------------
+def _variance_split_data():
+    """Two takes with the same mean and very different spread: an untied mixture gives each
+    take its own component (the style slope of both is then unidentified)."""
+    rng = np.random.default_rng(0)
+    return [rng.normal(size=(300, 4)), 10 * rng.normal(size=(300, 4)) + [1.0, 0, 0, 0]]
+
+
+@pytest.mark.parametrize("init", ["kmeans", "phase"])
+def test_untied_components_specialise_on_takes_and_tying_prevents_it(init):
+    takes = _variance_split_data()
+    untied = StyleHMM(1, 2, "diag", random_state=0, init=init).fit(takes, [0.0, 1.0])
+    assert untied.unidentified_components_ == 2
+    np.testing.assert_allclose(np.sort(untied.component_style_shares_[0, :, 0]), [0.0, 1.0], atol=0.03)
+    tied = StyleHMM(1, 2, "diag", random_state=0, init=init, covariance_tying="state").fit(takes, [0.0, 1.0])
+    assert tied.unidentified_components_ == 0
+    assert tied.covariances_[0][0] is tied.covariances_[0][1]
+    np.testing.assert_allclose(tied.component_style_shares_[0, :, 0], 0.5, atol=0.05)
+    # the slope is identified again: the mean difference of the takes (1 on dim 0)
+    slope = np.einsum("m,md->d", tied.weights_[0], tied.means_[0, :, :, 0])
+    np.testing.assert_allclose(slope, [1.0, 0, 0, 0], atol=1.0)   # sampling noise of the wide take
+    assert slope[0] > 0.3
+
+
+def test_phase_initialisation_aligns_states_across_takes():
+    """Two walker walks of different arm style and length: after the phase initialisation every
+    state holds frames of both takes in about their share of the data (each take spans whole gait
+    cycles), where states by k-means on frames could take one walk each."""
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 120, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    model = StyleHMM(4, 2, "diag", n_iter=0, init="phase", random_state=0).fit(enc.transform(walks), [0.0, 1.0])
+    state_share = model.component_style_shares_.mean(axis=1)[:, 0]      # share of take 0 per state
+    np.testing.assert_allclose(state_share, 180 / 300, atol=0.15)
+    assert model.unidentified_components_ == 0

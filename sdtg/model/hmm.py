@@ -41,10 +41,15 @@ from sdtg.structure.base import sub_blocks
 #: empty and is re-seeded before the M-step (counted in ``n_empty_reseeds_``).
 EMPTY_COMPONENT_WEIGHT = 1e-3
 
+#: A component that takes more than this share of its responsibility from one training style
+#: value has an unidentified style slope W_jm (counted in ``unidentified_components_``).
+UNIDENTIFIED_SHARE = 0.95
+
 #: Lloyd iterations of the k-means initialisation.
 KMEANS_ITERATIONS = 25
 
-INIT_METHODS = ("kmeans", "uniform")
+INIT_METHODS = ("kmeans", "uniform", "phase")
+COVARIANCE_TYINGS = ("none", "state")
 
 
 class StyleHMM:
@@ -71,6 +76,10 @@ class StyleHMM:
         ``"kmeans"``: states by k-means over all (standardised) frames, components by
         k-means within each state.  ``"uniform"``: each sequence cut into ``n_states``
         equal consecutive segments (a left-to-right walk), components by k-means within.
+        ``"phase"``: states by the phase angle of each frame on the first two principal
+        axes of the pooled style residuals (a gait cycle is a loop there), cut into
+        ``n_states`` equal arcs, so every state starts with the same phase of every take;
+        components by k-means within.
         Start and transition probabilities start from the label counts plus one
         (so no transition starts at an exact zero, which EM could never leave).
     structure_options : dict, optional
@@ -78,6 +87,13 @@ class StyleHMM:
         ``regularization``, ``max_condition``, ``n_components`` for ``"pca"``).
     groups : list of array of int, optional
         Vertex groups of the structure graph (``block="joint"``); None: one vertex per dim.
+    covariance_tying : {"none", "state"}, default "none"
+        ``"none"``: every component has its own Sigma_jm (the paper).  ``"state"``: the M
+        components of a state share one structured covariance, fitted to their pooled
+        residual scatter (exact M-step of the tied model).  With takes of different
+        variability, untied components prefer to specialise on one take each -- their
+        style slope is then unidentified (``unidentified_components_``); tying removes
+        what they gain from it.
     ridge : float, default 1e-6
         Relative ridge on the style slopes of a component whose style Gram matrix is
         degenerate (fewer than P+1 affinely independent styles seen with weight).  Used
@@ -128,6 +144,15 @@ class StyleHMM:
         Variance-floor uses of the structure learner over the fit.
     failure_ : FitFailure or None
         The exception that stopped the last fit, if any.
+    style_values_ : ndarray (S, P)
+        The distinct training style vectors.
+    component_style_shares_ : ndarray (N, M, S)
+        Share of each component's final responsibility that comes from frames of each
+        training style value (rows sum to 1 for a used component).
+    unidentified_components_ : int
+        Components (with at least one frame of weight) that take more than
+        :data:`UNIDENTIFIED_SHARE` of their responsibility from one style value: their style
+        slope W_jm is not identified by the data (0 when training has a single style value).
 
     Notes
     -----
@@ -150,7 +175,7 @@ class StyleHMM:
 
     def __init__(self, n_states=4, n_mix=2, structure="dtg", n_iter=50, tol=1e-4, random_state=None,
                  init="kmeans", structure_options=None, groups=None, ridge=1e-6,
-                 monotone_tolerance=1e-8, verbose=False, callback=None):
+                 monotone_tolerance=1e-8, verbose=False, callback=None, covariance_tying="none"):
         self.n_states = n_states
         self.n_mix = n_mix
         self.structure = structure
@@ -164,11 +189,12 @@ class StyleHMM:
         self.monotone_tolerance = monotone_tolerance
         self.verbose = verbose
         self.callback = callback
+        self.covariance_tying = covariance_tying
 
     # ------------------------------------------------------------------ params
     _PARAM_NAMES = ("n_states", "n_mix", "structure", "n_iter", "tol", "random_state", "init",
                     "structure_options", "groups", "ridge", "monotone_tolerance", "verbose",
-                    "callback")
+                    "callback", "covariance_tying")
 
     def get_params(self, deep: bool = True) -> dict:
         """Constructor arguments (scikit-learn convention)."""
@@ -199,6 +225,9 @@ class StyleHMM:
             raise ValueError(f"structure must be one of {sorted(STRUCTURES)}; got {self.structure!r}")
         if self.init not in INIT_METHODS:
             raise ValueError(f"init must be one of {list(INIT_METHODS)}; got {self.init!r}")
+        if self.covariance_tying not in COVARIANCE_TYINGS:
+            raise ValueError(f"covariance_tying must be one of {list(COVARIANCE_TYINGS)}; got "
+                             f"{self.covariance_tying!r}")
         if not isinstance(self.tol, numbers.Real) or np.isnan(self.tol) or self.tol == np.inf:
             raise ValueError(f"tol must be a number < inf (negative: never stop early); got {self.tol!r}")
         v = self.monotone_tolerance
@@ -374,7 +403,24 @@ class StyleHMM:
             self.floor_uses_ = learner.floor_uses_
             raise
         self.floor_uses_ = learner.floor_uses_
+        self._diagnose_style(stats[0], styles, lengths)
         return self
+
+    def _diagnose_style(self, resp, styles, lengths):
+        """Which training style values feed each component (see ``component_style_shares_``)."""
+        values, which = np.unique(styles, axis=0, return_inverse=True)
+        frame_style = np.repeat(np.asarray(which).ravel(), lengths)
+        shares = np.stack([resp[frame_style == s].sum(axis=0) for s in range(len(values))], axis=-1)
+        totals = shares.sum(axis=-1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            shares = np.where(totals > 0, shares / totals, 0.0)
+        self.component_style_shares_ = shares
+        self.style_values_ = values
+        used = totals[..., 0] >= 1.0                      # at least one frame's worth of weight
+        if len(values) < 2:
+            self.unidentified_components_ = 0
+        else:
+            self.unidentified_components_ = int(np.sum(used & (shares.max(axis=-1) > UNIDENTIFIED_SHARE)))
 
     def _record(self, it, ll, delta, seconds, counts):
         floor_total = self.learner_.floor_uses_
@@ -412,6 +458,8 @@ class StyleHMM:
         Xs = np.where(moving, Xs / np.where(moving, scale, 1.0), 0.0)
         if self.init == "kmeans":
             states = _kmeans(Xs, N, rng, min_size=M)
+        elif self.init == "phase":
+            states = _phase_states(Xs, N, min_size=M)
         else:
             states = np.concatenate([np.arange(T) * N // T for T in lengths])
             present = np.bincount(states, minlength=N)
@@ -420,9 +468,15 @@ class StyleHMM:
                 raise ValueError(f"init='uniform' gives state {j} only {present[j]} frame(s) "
                                  f"(sequences too short for n_states={N}); it needs n_mix={M}")
         comps = np.zeros(len(X), dtype=int)
+        if self.init == "phase":
+            # components: the M sub-arcs of each state's arc, so they too start with every take
+            arcs = _phase_states(Xs, N * M, min_size=1)
         for j in range(N):
             idx = np.flatnonzero(states == j)
-            comps[idx] = _kmeans(Xs[idx], M, rng, min_size=1)
+            if self.init == "phase":
+                comps[idx] = _subarcs(arcs[idx], M)
+            else:
+                comps[idx] = _kmeans(Xs[idx], M, rng, min_size=1)
         resp = np.zeros((len(X), N, M))
         resp[np.arange(len(X)), states, comps] = 1.0
         first = np.ones(N)
@@ -483,6 +537,16 @@ class StyleHMM:
         previous = getattr(self, "covariances_", None)
         covs, keeps = [], 0
         for j in range(N):
+            if self.covariance_tying == "state":
+                # one covariance per state, on the components' pooled residual scatter
+                share = totals[j] / max(float(totals[j].sum()), np.finfo(float).tiny)
+                Sj = np.tensordot(share, S[j], axes=1)
+                g = self._fit_component(Sj, totals[j].sum(), j, 0, iteration)
+                if previous is not None:
+                    g, kept = self._safeguard(previous[j][0], g, Sj)
+                    keeps += kept
+                covs.append([g] * M)
+                continue
             row = []
             for m in range(M):
                 g = self._fit_component(S[j, m], totals[j, m], j, m, iteration)
@@ -651,8 +715,9 @@ class StyleHMM:
             return np.einsum("nm,nmd->nd", self.weights_, mu)
         raise ValueError(f"mode must be 'dominant' or 'weighted'; got {mode!r}")
 
-    def estimate_style(self, X, init=None, n_iter: int = 100, tol: float = 1e-8):
-        """The style theta that maximises the likelihood of ``X`` (EM over theta).
+    def estimate_style(self, X, init=None, n_iter: int = 100, tol: float = 1e-8, bound: float = 1.0):
+        """The style theta that maximises the likelihood of ``X`` (EM over theta), within
+        ``bound`` training spans of the training range.
 
         See :func:`sdtg.model.style_estimation.estimate_style`.
 
@@ -662,7 +727,7 @@ class StyleHMM:
         log_likelihood : float
         """
         from sdtg.model.style_estimation import estimate_style
-        return estimate_style(self, X, init=init, n_iter=n_iter, tol=tol)
+        return estimate_style(self, X, init=init, n_iter=n_iter, tol=tol, bound=bound)
 
     def sample(self, n: int, style=None, random_state=None):
         """Draw a sequence from the model at style theta.
@@ -819,6 +884,46 @@ def _covariances_from(covariances, structure, N, M, D):
                  for m in range(M)] for j in range(N)]
     raise ValueError(f"dense covariances are accepted for structure 'full' or 'diag'; for "
                      f"{structure!r} pass N lists of M StructuredGaussian")
+
+
+def _phase_states(Xs, n_states, min_size=1) -> np.ndarray:
+    """States from the phase angle of each frame on the first two principal axes of ``Xs``.
+
+    A periodic motion (a gait cycle) traces a loop in its top principal plane; cutting the
+    angle into ``n_states`` equal arcs gives every take's frames of one phase the same state,
+    because the axes are those of all takes pooled.  Arcs are rotated so that the emptiest
+    arc is as full as possible, then under-filled arcs take their nearest frames.
+    """
+    centred = Xs - Xs.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    pc = centred @ vt[:2].T if vt.shape[0] >= 2 else np.column_stack([centred @ vt[0], np.zeros(len(Xs))])
+    phase = np.mod(np.arctan2(pc[:, 1], pc[:, 0]), 2 * np.pi)
+    best, best_min = None, -1
+    for shift in np.linspace(0.0, 2 * np.pi / n_states, 8, endpoint=False):
+        states = (np.mod(phase + shift, 2 * np.pi) * n_states / (2 * np.pi)).astype(int) % n_states
+        smallest = np.bincount(states, minlength=n_states).min()
+        if smallest > best_min:
+            best, best_min = states, smallest
+    if best_min < min_size:
+        centre = np.array([np.angle(np.exp(1j * phase[best == j]).mean()) if np.any(best == j) else
+                           2 * np.pi * (j + 0.5) / n_states for j in range(n_states)])
+        dist = np.abs(np.angle(np.exp(1j * (phase[:, None] - centre[None]))))
+        best = _enforce_min_size(best, dist, n_states, min_size)
+    return best
+
+
+def _subarcs(arcs: np.ndarray, n: int) -> np.ndarray:
+    """Relabel the fine arcs that fall in one state as ``n`` components (0..n-1), in arc order;
+    every component gets at least one frame."""
+    present = np.unique(arcs)
+    comp_of = {a: min(i * n // max(len(present), 1), n - 1) for i, a in enumerate(present)}
+    comps = np.array([comp_of[a] for a in arcs], dtype=int)
+    for c in range(n):          # a state spanning fewer fine arcs than components
+        if not np.any(comps == c):
+            biggest = np.argmax(np.bincount(comps, minlength=n))
+            idx = np.flatnonzero(comps == biggest)
+            comps[idx[len(idx) // 2:]] = c
+    return comps
 
 
 def _kmeans(X, k, rng, min_size=1, n_iter=KMEANS_ITERATIONS) -> np.ndarray:

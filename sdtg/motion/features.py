@@ -582,6 +582,25 @@ class PoseEncoder:
         vel.append(self._dims("angvel"))
         return np.concatenate(static), np.concatenate(vel)
 
+    def drifting_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Static dimensions that drift over a take, and their velocity dimensions.
+
+        Returns
+        -------
+        static_idx, velocity_idx : ndarray of int
+            Global mode: ``root.pos.x``, ``root.pos.z`` and ``root.vel.x``, ``root.vel.z``.
+            A walk's absolute floor position does not return to a mean, so a state mean of
+            it is an average over the whole walk (a position the hips pass once): synthesis
+            integrates the velocity instead (the paper's "global velocity constrains the
+            derivatives").  Heading mode: empty (the planar position is not in the vector).
+        """
+        self._check_fitted()
+        if self.root != "global":
+            return np.array([], dtype=int), np.array([], dtype=int)
+        pos = [i for i, d in enumerate(self.feature_spec_) if d.quantity == "pos" and d.axis in "xz"]
+        vel = [i for i, d in enumerate(self.feature_spec_) if d.quantity == "vel" and d.axis in "xz"]
+        return np.array(pos, dtype=int), np.array(vel, dtype=int)
+
     def joint_blocks(self) -> list[np.ndarray]:
         """Groups of dimensions that describe one physical 3-vector (one graph vertex each).
 
