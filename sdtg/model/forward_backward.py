@@ -1,24 +1,45 @@
-"""Log-space forward-backward and Viterbi for one sequence (DESIGN section 1, E-step).
+"""Exact log-space forward-backward and Viterbi, compiled (DESIGN section 1, E-step).
 
 Pure functions on log arrays: ``log_startprob`` (N,), ``log_transmat`` (N, N) with rows
 indexed by the *from* state, and ``log_emission`` (T, N) = log b_j(x_t).  Zero
 probabilities are ``-inf`` and stay exact: no NaN and no floating-point warnings arise
 from them (an all-``-inf`` column simply propagates ``-inf``).
 
-Why not ``scipy.special.logsumexp`` inside the time loop: each recursion step is a
-log-sum-exp over N terms, and in SciPy >= 1.15 one ``logsumexp`` call costs ~170 us of
-dispatch overhead (array-API layer), which would make the Python loop over time the
-dominant cost of an EM iteration.  The step below is the same operation written out --
-shift by the maximum, exponentiate, matrix-vector product with the *linear* transition
-matrix, log, shift back -- so it has exactly logsumexp's accuracy (every term is scaled
-into [0, 1] before summing) at ~5 us per step.  ``scipy.special.logsumexp`` is used for
-the reductions outside the loop (likelihood, time-summed xi), and
-:mod:`sdtg.model.reference` checks the whole recursion against mpmath at 50 digits.
+Every recursion step is an exact per-column log-sum-exp (Rabiner's alpha/beta recursions,
+paper eq. 8's E-step, in log space):
+
+    log alpha_t(j) = logsumexp_i(log alpha_{t-1}(i) + log a_ij) + log b_t(j),
+    log beta_t(i)  = logsumexp_j(log a_ij + log b_{t+1}(j) + log beta_{t+1}(j)),
+
+each column shifted by its *own* largest term.  (Shifting a whole step by the single
+largest log alpha, then ``exp`` and a matrix product, loses a state reachable only from a
+state more than ~745 nats behind the leader: its terms underflow to 0.)  The recursions
+run in numba-compiled loops (:mod:`sdtg.model._fb_kernels`, cached on disk after the first
+compilation); :func:`forward_backward_batch` runs all sequences of a fit in one call.
+:mod:`sdtg.model.reference` is the 50-digit mpmath referee the tests compare against.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import logsumexp
+
+_kernels = None
+
+
+def _k():
+    """The compiled kernels, imported on first use (numba's import is not free)."""
+    global _kernels
+    if _kernels is None:
+        from sdtg.model import _fb_kernels
+        _kernels = _fb_kernels
+    return _kernels
+
+
+def _as_log_array(a, name):
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if np.isnan(a).any() or (a == np.inf).any():
+        raise ValueError(f"{name} contains NaN or +inf (log-probabilities must be <= 0 or -inf "
+                         f"for probabilities, finite or -inf for densities)")
+    return a
 
 
 def _check(log_startprob, log_transmat, log_emission):
@@ -36,19 +57,9 @@ def _check(log_startprob, log_transmat, log_emission):
         log_startprob = np.asarray(log_startprob, dtype=float)
         if log_startprob.shape != (N,):
             raise ValueError(f"log_startprob must have shape ({N},); got {log_startprob.shape}")
-    for name, a in (("log_startprob", log_startprob), ("log_transmat", log_transmat),
-                    ("log_emission", log_emission)):
-        if a is not None and (np.isnan(a).any() or (a == np.inf).any()):
-            raise ValueError(f"{name} contains NaN or +inf (log-probabilities must be <= 0 or -inf "
-                             f"for probabilities, finite or -inf for densities)")
-    return log_startprob, log_transmat, log_emission
-
-
-def _finite_max(a: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Maximum along ``axis`` with -inf maxima replaced by 0 (so a - max never gives NaN)."""
-    m = a.max(axis=axis, keepdims=True)
-    m[~np.isfinite(m)] = 0.0
-    return m
+        log_startprob = _as_log_array(log_startprob, "log_startprob")
+    return (log_startprob, _as_log_array(log_transmat, "log_transmat"),
+            _as_log_array(log_emission, "log_emission"))
 
 
 def forward(log_startprob, log_transmat, log_emission):
@@ -67,25 +78,12 @@ def forward(log_startprob, log_transmat, log_emission):
     -------
     log_alpha : ndarray (T, N)
     log_likelihood : float
-        log P(x_1..x_T) = logsumexp_j log alpha_T(j).
+        log P(x_1..x_T) = logsumexp_j log alpha_T(j) (``-inf`` for an impossible sequence).
     """
     log_startprob, log_transmat, log_emission = _check(log_startprob, log_transmat, log_emission)
-    T, N = log_emission.shape
-    transmat = np.exp(log_transmat)
-    log_alpha = np.empty((T, N))
-    log_alpha[0] = log_startprob + log_emission[0]
-    prev = log_alpha[0]
-    with np.errstate(divide="ignore"):  # log(0) = -inf is the intended value for impossible states
-        for t in range(1, T):
-            c = prev.max()
-            if c == -np.inf:  # every state impossible: keep -inf, never -inf - -inf = NaN
-                c = 0.0
-            row = log_alpha[t]
-            np.log(np.dot(np.exp(prev - c), transmat), out=row)
-            row += log_emission[t]
-            row += c
-            prev = row
-    return log_alpha, float(logsumexp(log_alpha[-1]))
+    log_alpha = np.empty(log_emission.shape)
+    ll = _k().forward_into(log_startprob, log_transmat, log_emission, log_alpha)
+    return log_alpha, float(ll)
 
 
 def backward(log_transmat, log_emission):
@@ -101,19 +99,8 @@ def backward(log_transmat, log_emission):
     log_beta : ndarray (T, N)
     """
     _, log_transmat, log_emission = _check(None, log_transmat, log_emission)
-    T, N = log_emission.shape
-    transmat = np.exp(log_transmat)
-    log_beta = np.empty((T, N))
-    log_beta[-1] = 0.0
-    with np.errstate(divide="ignore"):
-        for t in range(T - 2, -1, -1):
-            nxt = log_emission[t + 1] + log_beta[t + 1]
-            c = nxt.max()
-            if c == -np.inf:
-                c = 0.0
-            row = log_beta[t]
-            np.log(np.dot(transmat, np.exp(nxt - c)), out=row)
-            row += c
+    log_beta = np.empty(log_emission.shape)
+    _k().backward_into(log_transmat, log_emission, log_beta)
     return log_beta
 
 
@@ -122,6 +109,11 @@ def posteriors(log_alpha, log_beta, log_transmat, log_emission, log_likelihood=N
 
     gamma_t(j) = alpha_t(j) beta_t(j) / P(X);
     xi(i, j)   = sum_{t<T} alpha_t(i) a_ij b_j(x_{t+1}) beta_{t+1}(j) / P(X).
+
+    Each term is exponentiated from log space after dividing by P(X), so it lies in [0, 1]:
+    nothing overflows and only terms below ~1e-308 (negligible counts) flush to zero.  Each
+    gamma_t and each xi_t is re-normalised to sum to 1 (as it does exactly), which removes
+    the rounding common to all its terms (|log alpha| ~ 1e4 carries ~1e-12 of it).
 
     Parameters
     ----------
@@ -139,25 +131,21 @@ def posteriors(log_alpha, log_beta, log_transmat, log_emission, log_likelihood=N
     xi_sum : ndarray (N, N)
         Expected transition counts; sums to T - 1.
     """
-    log_alpha = np.asarray(log_alpha, dtype=float)
-    log_beta = np.asarray(log_beta, dtype=float)
     _, log_transmat, log_emission = _check(None, log_transmat, log_emission)
+    log_alpha = _as_log_array(log_alpha, "log_alpha")
+    log_beta = _as_log_array(log_beta, "log_beta")
+    if log_alpha.shape != log_emission.shape or log_beta.shape != log_emission.shape:
+        raise ValueError(f"log_alpha {log_alpha.shape} and log_beta {log_beta.shape} must have the "
+                         f"shape of log_emission {log_emission.shape}")
     if log_likelihood is None:
-        log_likelihood = float(logsumexp(log_alpha[-1]))
+        log_likelihood = _k().logsumexp_row(log_alpha, log_alpha.shape[0] - 1)
+    log_likelihood = float(log_likelihood)
     if not np.isfinite(log_likelihood):
         raise ValueError(f"log_likelihood is {log_likelihood}; posteriors are undefined")
-    gamma = np.exp(log_alpha + log_beta - log_likelihood)
-    # Re-normalise each row: removes the O(T eps) drift between the forward and backward sums.
-    gamma /= gamma.sum(axis=1, keepdims=True)
-    T, N = log_emission.shape
-    if T < 2:
-        return gamma, np.zeros((N, N))
-    # log xi_t(i, j) without forming (T-1, N, N) logs of zero transitions through NaN:
-    # -inf + finite = -inf, and the sums below only ever add -inf to finite numbers.
-    right = log_emission[1:] + log_beta[1:]                      # (T-1, N)
-    log_xi = log_alpha[:-1, :, None] + log_transmat[None] + right[:, None, :] - log_likelihood
-    with np.errstate(divide="ignore"):
-        xi_sum = np.exp(logsumexp(log_xi, axis=0))
+    N = log_emission.shape[1]
+    gamma = np.empty(log_emission.shape)
+    xi_sum = np.zeros((N, N))
+    _k().posteriors_into(log_alpha, log_beta, log_transmat, log_emission, log_likelihood, gamma, xi_sum)
     return gamma, xi_sum
 
 
@@ -168,15 +156,60 @@ def forward_backward(log_startprob, log_transmat, log_emission):
     -------
     log_likelihood : float
     gamma : ndarray (T, N)
+        NaN if the sequence is impossible (``log_likelihood == -inf``).
     xi_sum : ndarray (N, N)
+        NaN if the sequence is impossible.
     """
-    log_alpha, ll = forward(log_startprob, log_transmat, log_emission)
-    if not np.isfinite(ll):
-        T, N = np.shape(log_emission)
-        return ll, np.full((T, N), np.nan), np.full((N, N), np.nan)
-    log_beta = backward(log_transmat, log_emission)
-    gamma, xi_sum = posteriors(log_alpha, log_beta, log_transmat, log_emission, ll)
-    return ll, gamma, xi_sum
+    log_startprob, log_transmat, log_emission = _check(log_startprob, log_transmat, log_emission)
+    T = len(log_emission)
+    ll, gamma, first, xi_sum = _batch(log_startprob, log_transmat, log_emission, np.array([0, T]))
+    return float(ll[0]), gamma, xi_sum
+
+
+def forward_backward_batch(log_startprob, log_transmat, log_emission, bounds):
+    """Forward-backward over all sequences of a fit at once (one compiled call).
+
+    Parameters
+    ----------
+    log_startprob : ndarray (N,)
+    log_transmat : ndarray (N, N)
+    log_emission : ndarray (T, N)
+        The sequences' log b_j(x_t) concatenated in time.
+    bounds : array of int (K + 1,)
+        Sequence k is rows ``bounds[k]:bounds[k + 1]``; ``bounds[0] = 0``, ``bounds[-1] = T``,
+        strictly increasing (every sequence has at least one frame).
+
+    Returns
+    -------
+    log_likelihood : ndarray (K,)
+        log P(X_k) per sequence.
+    gamma : ndarray (T, N)
+        State posteriors; rows sum to 1 (NaN on the rows of an impossible sequence).
+    first : ndarray (N,)
+        sum_k gamma_k[0], the M-step's start counts.
+    xi_sum : ndarray (N, N)
+        Expected transition counts summed over time and sequences (sums to T - K).
+        ``first`` and ``xi_sum`` are NaN if any sequence is impossible.
+    """
+    log_startprob, log_transmat, log_emission = _check(log_startprob, log_transmat, log_emission)
+    bounds = np.asarray(bounds)
+    if (bounds.ndim != 1 or len(bounds) < 2 or not np.issubdtype(bounds.dtype, np.integer)
+            or bounds[0] != 0 or bounds[-1] != len(log_emission) or (np.diff(bounds) < 1).any()):
+        raise ValueError(f"bounds must be strictly increasing integer offsets from 0 to "
+                         f"{len(log_emission)} (the frames of log_emission); got {bounds!r}")
+    return _batch(log_startprob, log_transmat, log_emission, bounds)
+
+
+def _batch(log_startprob, log_transmat, log_emission, bounds):
+    T, N = log_emission.shape
+    bounds = np.ascontiguousarray(bounds, dtype=np.int64)
+    loglik = np.empty(len(bounds) - 1)
+    gamma = np.empty((T, N))
+    first = np.zeros(N)
+    xi_sum = np.zeros((N, N))
+    _k().forward_backward_batch_into(log_startprob, log_transmat, log_emission, bounds,
+                                     loglik, gamma, first, xi_sum)
+    return loglik, gamma, first, xi_sum
 
 
 def viterbi(log_startprob, log_transmat, log_emission):
@@ -196,16 +229,6 @@ def viterbi(log_startprob, log_transmat, log_emission):
         log P(path, X).
     """
     log_startprob, log_transmat, log_emission = _check(log_startprob, log_transmat, log_emission)
-    T, N = log_emission.shape
-    delta = log_startprob + log_emission[0]
-    back = np.empty((T, N), dtype=np.intp)
-    back[0] = 0
-    for t in range(1, T):
-        scores = delta[:, None] + log_transmat          # (from, to); -inf stays -inf
-        back[t] = scores.argmax(axis=0)
-        delta = scores[back[t], np.arange(N)] + log_emission[t]
-    path = np.empty(T, dtype=np.intp)
-    path[-1] = int(delta.argmax())
-    for t in range(T - 1, 0, -1):
-        path[t - 1] = back[t, path[t]]
-    return path, float(delta[path[-1]])
+    path = np.empty(len(log_emission), dtype=np.int64)
+    log_prob = _k().viterbi_into(log_startprob, log_transmat, log_emission, path)
+    return path.astype(np.intp, copy=False), float(log_prob)

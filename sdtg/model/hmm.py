@@ -33,7 +33,7 @@ import numpy as np
 from sdtg.exceptions import (FitFailure, LikelihoodDecreaseError, NonFiniteLikelihoodError,
                              SingularCovarianceError)
 from sdtg.model import emissions as em
-from sdtg.model.forward_backward import forward, forward_backward, viterbi
+from sdtg.model.forward_backward import forward, forward_backward, forward_backward_batch, viterbi
 from sdtg.structure import STRUCTURES, StructuredGaussian, make_covariance
 from sdtg.structure.base import sub_blocks
 
@@ -541,21 +541,13 @@ class StyleHMM:
             return float(np.nan if np.isnan(log_b).any() else np.inf), None
         with np.errstate(divide="ignore"):
             log_pi, log_A = np.log(self.startprob_), np.log(self.transmat_)
-        N = len(log_pi)
-        gamma = np.empty((len(X), N))
-        first = np.zeros(N)
-        trans = np.zeros((N, N))
-        total = 0.0
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            ll, g, xi = forward_backward(log_pi, log_A, log_b[a:b])
-            if not np.isfinite(ll):
-                return ll, None
-            total += ll
-            gamma[a:b] = g
-            first += g[0]
-            trans += xi
+        # One compiled call over all sequences (the per-sequence Python loop cost ~0.2 s per iteration).
+        lls, gamma, first, trans = forward_backward_batch(log_pi, log_A, log_b, bounds)
+        bad = ~np.isfinite(lls)
+        if bad.any():
+            return float(lls[np.argmax(bad)]), None   # the first impossible sequence, as before
         resp = em.component_responsibilities(gamma, log_comp, log_b)
-        return total, (resp, first, trans, log_comp)
+        return float(lls.sum()), (resp, first, trans, log_comp)
 
     # ------------------------------------------------------------------ inference
     def _log_emission(self, X, omega) -> np.ndarray:
