@@ -44,21 +44,15 @@ def forward_into(log_pi, log_A, log_b, log_alpha):
             for i in range(N):
                 s += math.exp(log_alpha[t - 1, i] + log_A[i, j] - m)
             log_alpha[t, j] = m + math.log(s) + log_b[t, j]
-    return logsumexp_row(log_alpha, T - 1)
-
-
-@numba.jit(**_JIT)
-def logsumexp_row(a, t):
-    N = a.shape[1]
-    m = NEG_INF
+    m = NEG_INF                         # log P(X) = logsumexp_j log alpha_T(j)
     for j in range(N):
-        if a[t, j] > m:
-            m = a[t, j]
+        if log_alpha[T - 1, j] > m:
+            m = log_alpha[T - 1, j]
     if m == NEG_INF:
         return NEG_INF
     s = 0.0
     for j in range(N):
-        s += math.exp(a[t, j] - m)
+        s += math.exp(log_alpha[T - 1, j] - m)
     return m + math.log(s)
 
 

@@ -21,6 +21,7 @@ compilation); :func:`forward_backward_batch` runs all sequences of a fit in one 
 from __future__ import annotations
 
 import numpy as np
+from scipy.special import logsumexp
 
 _kernels = None
 
@@ -138,7 +139,8 @@ def posteriors(log_alpha, log_beta, log_transmat, log_emission, log_likelihood=N
         raise ValueError(f"log_alpha {log_alpha.shape} and log_beta {log_beta.shape} must have the "
                          f"shape of log_emission {log_emission.shape}")
     if log_likelihood is None:
-        log_likelihood = _k().logsumexp_row(log_alpha, log_alpha.shape[0] - 1)
+        with np.errstate(divide="ignore"):   # an all -inf row is rejected just below
+            log_likelihood = logsumexp(log_alpha[-1])
     log_likelihood = float(log_likelihood)
     if not np.isfinite(log_likelihood):
         raise ValueError(f"log_likelihood is {log_likelihood}; posteriors are undefined")
