@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sdtg.model.forward_backward import (backward, forward, forward_backward, forward_backward_batch,
-                                         posteriors, viterbi)
+                                         posteriors, viterbi, viterbi_batch)
 from sdtg.model.reference import forward_backward_mpmath, forward_loglik_mpmath, viterbi_mpmath
 
 
@@ -388,3 +388,23 @@ def test_batch_with_an_impossible_sequence_reports_it_and_poisons_the_sums():
 def test_batch_rejects_bounds_that_do_not_tile_the_frames(bounds):
     with pytest.raises(ValueError, match="bounds must be strictly increasing integer offsets from 0 to 5"):
         forward_backward_batch(np.log(UMBRELLA_PI), np.log(UMBRELLA_A), np.zeros((5, 2)), bounds)
+
+
+def test_viterbi_batch_equals_each_sequence_alone_and_mpmath():
+    rng = np.random.default_rng(22)
+    pi, A = left_to_right_chain(rng, 4)
+    lengths = [1, 12, 25]
+    bounds = np.concatenate([[0], np.cumsum(lengths)])
+    le = gapped_emissions(rng, bounds[-1], 4, 900.0)
+    lp, lA, _ = logs(pi, A, np.ones(1))
+    paths, log_probs = viterbi_batch(lp, lA, le, bounds)
+    assert paths.shape == (38,) and log_probs.shape == (3,)
+    for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        ref_path, ref_lp = viterbi_mpmath(pi, A, le[a:b])
+        np.testing.assert_array_equal(paths[a:b], ref_path)
+        assert log_probs[k] == pytest.approx(float(ref_lp), rel=1e-13)
+        path_k, lp_k = viterbi(lp, lA, le[a:b])
+        np.testing.assert_array_equal(path_k, paths[a:b])
+        assert lp_k == log_probs[k]
+    with pytest.raises(ValueError, match="bounds must be strictly increasing"):
+        viterbi_batch(lp, lA, le, [0, 20])

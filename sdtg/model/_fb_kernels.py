@@ -191,3 +191,11 @@ def viterbi_into(log_pi, log_A, log_b, path):
     for t in range(T - 1, 0, -1):
         path[t - 1] = back[t, path[t]]
     return delta[last]
+
+
+@numba.jit(**_JIT)
+def viterbi_batch_into(log_pi, log_A, log_b, bounds, paths, log_probs):
+    """:func:`viterbi_into` for every sequence ``bounds[k]:bounds[k+1]`` of ``log_b``."""
+    for k in range(bounds.shape[0] - 1):
+        a, b = bounds[k], bounds[k + 1]
+        log_probs[k] = viterbi_into(log_pi, log_A, log_b[a:b], paths[a:b])

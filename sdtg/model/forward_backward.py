@@ -6,7 +6,7 @@ probabilities are ``-inf`` and stay exact: no NaN and no floating-point warnings
 from them (an all-``-inf`` column simply propagates ``-inf``).
 
 Every recursion step is an exact per-column log-sum-exp (Rabiner's alpha/beta recursions,
-paper eq. 8's E-step, in log space):
+the E-step of the paper's Figure 4, in log space):
 
     log alpha_t(j) = logsumexp_i(log alpha_{t-1}(i) + log a_ij) + log b_t(j),
     log beta_t(i)  = logsumexp_j(log a_ij + log b_{t+1}(j) + log beta_{t+1}(j)),
@@ -15,7 +15,7 @@ each column shifted by its *own* largest term.  (Shifting a whole step by the si
 largest log alpha, then ``exp`` and a matrix product, loses a state reachable only from a
 state more than ~745 nats behind the leader: its terms underflow to 0.)  The recursions
 run in numba-compiled loops (:mod:`sdtg.model._fb_kernels`, cached on disk after the first
-compilation); :func:`forward_backward_batch` runs all sequences of a fit in one call.
+compilation); :func:`forward_backward_batch` and :func:`viterbi_batch` run all sequences of a fit in one call.
 :mod:`sdtg.model.reference` is the 50-digit mpmath referee the tests compare against.
 """
 from __future__ import annotations
@@ -194,12 +194,16 @@ def forward_backward_batch(log_startprob, log_transmat, log_emission, bounds):
         ``first`` and ``xi_sum`` are NaN if any sequence is impossible.
     """
     log_startprob, log_transmat, log_emission = _check(log_startprob, log_transmat, log_emission)
+    return _batch(log_startprob, log_transmat, log_emission, _check_bounds(bounds, len(log_emission)))
+
+
+def _check_bounds(bounds, T):
     bounds = np.asarray(bounds)
     if (bounds.ndim != 1 or len(bounds) < 2 or not np.issubdtype(bounds.dtype, np.integer)
-            or bounds[0] != 0 or bounds[-1] != len(log_emission) or (np.diff(bounds) < 1).any()):
+            or bounds[0] != 0 or bounds[-1] != T or (np.diff(bounds) < 1).any()):
         raise ValueError(f"bounds must be strictly increasing integer offsets from 0 to "
-                         f"{len(log_emission)} (the frames of log_emission); got {bounds!r}")
-    return _batch(log_startprob, log_transmat, log_emission, bounds)
+                         f"{T} (the frames of log_emission); got {bounds!r}")
+    return np.ascontiguousarray(bounds, dtype=np.int64)
 
 
 def _batch(log_startprob, log_transmat, log_emission, bounds):
@@ -234,3 +238,30 @@ def viterbi(log_startprob, log_transmat, log_emission):
     path = np.empty(len(log_emission), dtype=np.int64)
     log_prob = _k().viterbi_into(log_startprob, log_transmat, log_emission, path)
     return path.astype(np.intp, copy=False), float(log_prob)
+
+
+def viterbi_batch(log_startprob, log_transmat, log_emission, bounds):
+    """:func:`viterbi` for all sequences of a fit at once (one compiled call).
+
+    Parameters
+    ----------
+    log_startprob : ndarray (N,)
+    log_transmat : ndarray (N, N)
+    log_emission : ndarray (T, N)
+        The sequences' log b_j(x_t) concatenated in time.
+    bounds : array of int (K + 1,)
+        As in :func:`forward_backward_batch`.
+
+    Returns
+    -------
+    paths : ndarray of int (T,)
+        Rows ``bounds[k]:bounds[k + 1]`` hold sequence k's most probable path.
+    log_prob : ndarray (K,)
+        log P(path_k, X_k).
+    """
+    log_startprob, log_transmat, log_emission = _check(log_startprob, log_transmat, log_emission)
+    bounds = _check_bounds(bounds, len(log_emission))
+    paths = np.empty(len(log_emission), dtype=np.int64)
+    log_prob = np.empty(len(bounds) - 1)
+    _k().viterbi_batch_into(log_startprob, log_transmat, log_emission, bounds, paths, log_prob)
+    return paths.astype(np.intp, copy=False), log_prob
