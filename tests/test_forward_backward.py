@@ -172,6 +172,14 @@ def test_random_long_chain_with_sparse_transitions_matches_enumeration():
     assert np.all(xi[A == 0] == 0.0)
 
 
+@pytest.mark.parametrize("func", [forward, forward_backward, viterbi])
+@pytest.mark.parametrize("shape", [(0, 2), (3, 0)])
+def test_no_frames_or_no_states_is_a_clear_error(func, shape):
+    N = shape[1]
+    with pytest.raises(ValueError, match="at least one frame and one state"):
+        func(np.zeros(N), np.zeros((N, N)), np.zeros(shape))
+
+
 def test_shape_mismatch_is_a_clear_error():
     with pytest.raises(ValueError, match="log_transmat must have shape"):
         forward(np.log([0.5, 0.5]), np.log(np.full((3, 3), 1 / 3)), np.zeros((4, 2)))
@@ -408,3 +416,14 @@ def test_viterbi_batch_equals_each_sequence_alone_and_mpmath():
         assert lp_k == log_probs[k]
     with pytest.raises(ValueError, match="bounds must be strictly increasing"):
         viterbi_batch(lp, lA, le, [0, 20])
+
+
+def test_importing_the_model_does_not_import_numba():
+    """numba's import costs ~1 s; only the first forward-backward call should pay it."""
+    import subprocess
+    import sys
+    code = ("import sys, numpy as np, sdtg.model\n"
+            "assert 'numba' not in sys.modules, 'imported at import time'\n"
+            "sdtg.model.forward(np.zeros(2), np.log(np.full((2, 2), 0.5)), np.zeros((3, 2)))\n"
+            "assert 'numba' in sys.modules, 'kernels did not load'\n")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -48,8 +48,9 @@ def _check(log_startprob, log_transmat, log_emission):
     if log_emission.ndim != 2:
         raise ValueError(f"log_emission must be a (T, N) array; got shape {log_emission.shape}")
     T, N = log_emission.shape
-    if T < 1:
-        raise ValueError("log_emission must have at least one frame (T >= 1)")
+    if T < 1 or N < 1:  # the kernels index frame 0 and state 0 unchecked
+        raise ValueError(f"log_emission must have at least one frame and one state (T, N >= 1); "
+                         f"got shape {log_emission.shape}")
     log_transmat = np.asarray(log_transmat, dtype=float)
     if log_transmat.shape != (N, N):
         raise ValueError(f"log_transmat must have shape ({N}, {N}) to match log_emission; "
