@@ -48,8 +48,8 @@ PAIRS = [  # (theta = 0, theta = 1): low and high right hand, spanning styles an
     ("feminine_001", "childish_002"),
     ("masculinity_002", "not-confident_001"),
 ]
-HELDOUT = ["active_001", "angry_002", "giant_001", "old_002", "chimpira_002", "happy_001",
-           "musical_001", "childish_001", "not-confident_002", "proud_001"]
+HELDOUT = ["tired_002", "normal_002", "chimpira_002", "happy_001", "childish_002", "musical_001"]
+# (held-out right-hand heights -0.096 .. 0.313 m: they span the training pairs' range)
 GRID = [0.0, 0.25, 0.5, 0.75, 1.0]
 FPS = 1000 / 30
 
@@ -151,6 +151,15 @@ def run_one(pair, seed, structure, root, options, method, held_cache):
     return row
 
 
+def markdown_table(df: pd.DataFrame) -> str:
+    """A GitHub table of ``df`` (numbers to 3 significant digits)."""
+    def cell(v):
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -181,7 +190,7 @@ def main(argv=None):
     cols = [c for c in ("pair", "seed", "structure", "status", "unidentified", "hand_interior_err",
                         "hand_end_err", "speed_rel_err_max", "dtw_mpjpe_cm_ends", "implausible_thetas",
                         "estimate_spearman", "estimate_abs_max") if c in df]
-    print(df[cols].to_markdown(index=False, floatfmt=".3g"))
+    print(markdown_table(df[cols]))
     print(f"saved {out}")
 
 

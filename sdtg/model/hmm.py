@@ -78,8 +78,8 @@ class StyleHMM:
         equal consecutive segments (a left-to-right walk), components by k-means within.
         ``"phase"``: states by the phase angle of each frame on the first two principal
         axes of the pooled style residuals (a gait cycle is a loop there), cut into
-        ``n_states`` equal arcs, so every state starts with the same phase of every take;
-        components by k-means within.
+        ``n_states`` equal arcs (where they start is the seed's choice), so every state starts
+        with the same phase of every take; components are the sub-arcs of each state's arc.
         Start and transition probabilities start from the label counts plus one
         (so no transition starts at an exact zero, which EM could never leave).
     structure_options : dict, optional
@@ -459,7 +459,8 @@ class StyleHMM:
         if self.init == "kmeans":
             states = _kmeans(Xs, N, rng, min_size=M)
         elif self.init == "phase":
-            states = _phase_states(Xs, N, min_size=M)
+            offset = rng.uniform()
+            states = _phase_states(Xs, N, min_size=M, offset=offset)
         else:
             states = np.concatenate([np.arange(T) * N // T for T in lengths])
             present = np.bincount(states, minlength=N)
@@ -470,7 +471,7 @@ class StyleHMM:
         comps = np.zeros(len(X), dtype=int)
         if self.init == "phase":
             # components: the M sub-arcs of each state's arc, so they too start with every take
-            arcs = _phase_states(Xs, N * M, min_size=1)
+            arcs = _phase_states(Xs, N * M, min_size=1, offset=offset * M)
         for j in range(N):
             idx = np.flatnonzero(states == j)
             if self.init == "phase":
@@ -878,24 +879,21 @@ def _covariances_from(covariances, structure, N, M, D):
                      f"{structure!r} pass N lists of M StructuredGaussian")
 
 
-def _phase_states(Xs, n_states, min_size=1) -> np.ndarray:
+def _phase_states(Xs, n_states, min_size=1, offset=0.0) -> np.ndarray:
     """States from the phase angle of each frame on the first two principal axes of ``Xs``.
 
     A periodic motion (a gait cycle) traces a loop in its top principal plane; cutting the
     angle into ``n_states`` equal arcs gives every take's frames of one phase the same state,
-    because the axes are those of all takes pooled.  Arcs are rotated so that the emptiest
-    arc is as full as possible, then under-filled arcs take their nearest frames.
+    because the axes are those of all takes pooled.  ``offset`` (a fraction of one arc, the
+    seed's choice) rotates where the arcs start; under-filled arcs then take their nearest frames.
     """
     centred = Xs - Xs.mean(axis=0)
     _, _, vt = np.linalg.svd(centred, full_matrices=False)
     pc = centred @ vt[:2].T if vt.shape[0] >= 2 else np.column_stack([centred @ vt[0], np.zeros(len(Xs))])
     phase = np.mod(np.arctan2(pc[:, 1], pc[:, 0]), 2 * np.pi)
-    best, best_min = None, -1
-    for shift in np.linspace(0.0, 2 * np.pi / n_states, 8, endpoint=False):
-        states = (np.mod(phase + shift, 2 * np.pi) * n_states / (2 * np.pi)).astype(int) % n_states
-        smallest = np.bincount(states, minlength=n_states).min()
-        if smallest > best_min:
-            best, best_min = states, smallest
+    shift = 2 * np.pi * float(offset) / n_states
+    best = (np.mod(phase + shift, 2 * np.pi) * n_states / (2 * np.pi)).astype(int) % n_states
+    best_min = np.bincount(best, minlength=n_states).min()
     if best_min < min_size:
         centre = np.array([np.angle(np.exp(1j * phase[best == j]).mean()) if np.any(best == j) else
                            2 * np.pi * (j + 0.5) / n_states for j in range(n_states)])

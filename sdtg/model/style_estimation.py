@@ -27,7 +27,7 @@ from sdtg.model import emissions as em
 from sdtg.model.forward_backward import forward_backward
 
 #: Grid points per style dimension of the coarse search that picks EM's starting point.
-GRID_POINTS = {1: 41, 2: 11, 3: 6}
+GRID_POINTS = {1: 21, 2: 9, 3: 5}
 
 
 class StyleEstimationWarning(UserWarning):
