@@ -26,9 +26,9 @@ from scipy.spatial.transform import Rotation
 from sdtg.motion.motion import (
     POSITION_CHANNELS,
     ROTATION_CHANNELS,
-    UNIT_TO_METRES,
     Motion,
     Skeleton,
+    metres_per_unit,
 )
 
 __all__ = ["BVHError", "read_bvh", "write_bvh"]
@@ -397,17 +397,17 @@ def _parse_frames(path, data, first_line, joints, n_frames, frames_line, last_li
     return values
 
 
-def read_bvh(path, *, unit: str = "cm") -> Motion:
+def read_bvh(path, *, unit: str | float = "cm") -> Motion:
     """Read a BVH file into a :class:`~sdtg.motion.motion.Motion`.
 
     Parameters
     ----------
     path : str or os.PathLike
         The BVH file.
-    unit : str, default "cm"
+    unit : str or float, default "cm"
         Length unit of the file's OFFSETs and position channels (BVH does not record it):
-        one of ``"m"``, ``"cm"``, ``"mm"``, ``"in"``. :func:`sdtg.motion.skeleton.guess_unit`
-        can infer it from the body height.
+        one of ``"m"``, ``"cm"``, ``"mm"``, ``"in"``, or metres per file unit (a number).
+        :func:`sdtg.motion.skeleton.guess_unit` can infer it from the skeleton's size.
 
     Returns
     -------
@@ -428,8 +428,7 @@ def read_bvh(path, *, unit: str = "cm") -> Motion:
     ValueError
         ``unit`` is not a known unit.
     """
-    if unit not in UNIT_TO_METRES:
-        raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}")
+    metres_per_unit(unit)           # a known name or a positive number, else ValueError
     with open(path, encoding="utf-8", errors="replace", newline=None) as f:
         text = f.read()  # universal newlines: CRLF and CR become '\n'
     lines = text.split("\n")

@@ -10,6 +10,8 @@ interpolates raw angles (DESIGN section 3).
 """
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,15 +111,18 @@ class Motion:
     translations : ndarray, shape (T, J, 3)
         Local joint translations relative to the parent joint's frame. For the root
         this is the root position in world coordinates.
-    unit : str
-        Length unit of offsets and translations: ``"cm"``, ``"m"`` or ``"in"``.
+    unit : str or float
+        Length unit of offsets and translations: a name of :data:`UNIT_TO_METRES`
+        (``"m"``, ``"cm"``, ``"mm"``, ``"in"``) or a positive number of metres per file unit
+        (e.g. 0.0564 for the common CMU conversions); :func:`sdtg.motion.skeleton.guess_unit`
+        guesses it from the skeleton.
     """
 
     skeleton: Skeleton
     frame_time: float
     rotations: np.ndarray
     translations: np.ndarray
-    unit: str = "cm"
+    unit: str | float = "cm"
 
     def __post_init__(self):
         self.rotations = np.asarray(self.rotations, dtype=float)
@@ -132,8 +137,9 @@ class Motion:
             )
         if not (np.isfinite(self.frame_time) and self.frame_time > 0):
             raise ValueError(f"frame_time must be a positive number of seconds; got {self.frame_time}")
-        if self.unit not in UNIT_TO_METRES:
-            raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {self.unit!r}")
+        metres_per_unit(self.unit)           # a known name or a positive number, else ValueError
+        if not isinstance(self.unit, str):
+            self.unit = float(self.unit)
 
     # -- basic properties -------------------------------------------------
     @property
@@ -191,11 +197,9 @@ class Motion:
         order = order or self.skeleton.rotation_order(j) or "ZXY"
         return Rotation.from_quat(self.rotations[:, j]).as_euler(order, degrees=True)
 
-    def to_unit(self, unit: str) -> "Motion":
-        """The same motion with lengths expressed in ``unit`` (``"cm"``, ``"m"``, ``"in"``)."""
-        if unit not in UNIT_TO_METRES:
-            raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}")
-        s = UNIT_TO_METRES[self.unit] / UNIT_TO_METRES[unit]
+    def to_unit(self, unit: str | float) -> "Motion":
+        """The same motion with lengths expressed in ``unit`` (a name or metres per unit)."""
+        s = metres_per_unit(self.unit) / metres_per_unit(unit)
         sk = self.skeleton.copy()
         sk.offsets = sk.offsets * s
         sk.end_sites = {k: v * s for k, v in sk.end_sites.items()}
@@ -211,18 +215,27 @@ class Motion:
 UNIT_TO_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
 
-def metres_per_unit(unit: str) -> float:
-    """Metres in one ``unit`` (a key of :data:`UNIT_TO_METRES`).
+def metres_per_unit(unit: str | float) -> float:
+    """Metres in one ``unit``: a key of :data:`UNIT_TO_METRES`, or itself a number of metres.
+
+    Parameters
+    ----------
+    unit : str or float
+        ``"m"``, ``"cm"``, ``"mm"``, ``"in"``, or a positive finite number of metres per file
+        unit (a skeleton in an arbitrary scale, e.g. 0.0564 for CMU conversions).
 
     Raises
     ------
     ValueError
-        If the unit is unknown.
+        If the unit is an unknown name or not a positive finite number.
     """
-    try:
-        return float(UNIT_TO_METRES[unit])
-    except (KeyError, TypeError):
-        raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}") from None
+    if isinstance(unit, str):
+        if unit in UNIT_TO_METRES:
+            return float(UNIT_TO_METRES[unit])
+    elif isinstance(unit, numbers.Real) and not isinstance(unit, bool) and math.isfinite(unit) and unit > 0:
+        return float(unit)
+    raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)} or a positive number of metres per unit; "
+                     f"got {unit!r}")
 
 
 def canonical_quaternions(q: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ __all__ = [
     "quat_slerp",
     "estimate_floor_height",
     "body_height",
+    "standing_height",
     "guess_unit",
     "to_metres",
 ]
@@ -357,35 +358,107 @@ def body_height(motion: Motion, percentile: float = 95) -> float:
     return float(np.percentile(y.max(axis=1) - y.min(axis=1), percentile))
 
 
-def guess_unit(motion: Motion) -> str:
-    """Guess the length unit of a motion from its body height.
+#: Reference length of :func:`standing_height` for an adult, in metres: the head joint above
+#: the ankles along the skeleton, about 0.83 of a 1.7 m stature. The two skeletons of the project
+#: span it: the shared Bandai takes 1.345 m (actors ~1.6 m), the procedural walker 1.503 m.
+REFERENCE_STANDING_HEIGHT_M = 1.42
+#: Reference of :func:`body_height` (the motion's vertical extent) when the skeleton's joint
+#: roles are unknown: about 0.9 of the stature.
+REFERENCE_BODY_HEIGHT_M = 1.5
+#: A guessed scale within this factor of a named unit is reported as that name: human stature
+#: varies by about +-15% around the reference, far less than the factor 2.54 between cm and in.
+NAMED_UNIT_FACTOR = 1.5
 
-    A standing human is 1.4-2.1 m tall, so the vertical extent of the joints
-    (:func:`body_height`, about 0.9 of the stature) is near 1.5 m. The guess is the unit
-    of :data:`UNIT_TO_METRES` (``m``, ``cm``, ``mm``, ``in``) that makes that extent closest
-    to 1.5 m on a log scale. The decision boundaries, as an extent in file units, are
-    the geometric means of neighbouring candidates: about 9.4 (m below, in above), 94
-    (in below, cm above) and 474 (cm below, mm above). An adult in any of these units
-    is classified correctly; a child whose joints span less than 0.94 m, recorded in cm,
-    would be taken for inches.
+
+def _chain_length(bones: np.ndarray, parents, a: int, b: int) -> float:
+    """Length of the skeleton path between joints ``a`` and ``b`` (sum of bone lengths)."""
+    def up(j):
+        path = [j]
+        while parents[path[-1]] >= 0:
+            path.append(int(parents[path[-1]]))
+        return path
+
+    pa, pb = up(a), up(b)
+    common = next(j for j in pa if j in set(pb))
+    # a joint's bone is its vector from its parent, so the path's bones are those of every
+    # joint on it except the common ancestor
+    on_path = pa[:pa.index(common)] + pb[:pb.index(common)]
+    return float(sum(bones[j] for j in on_path))
+
+
+def standing_height(motion: Motion) -> float | None:
+    """Length of the skeleton from the head joint down to the ankles, in ``motion.unit``.
+
+    The sum of the bone lengths on the path head -> hips -> foot joint (the mean of the two
+    legs), i.e. the head joint's height above the ankles when standing straight. It depends on
+    the skeleton only, not on the pose: neither raised arms nor a stooped walk change it, and a
+    rest pose with legs flipped (Bandai's thighs) does not matter. Bone lengths are the median
+    over frames of each joint's translation (position channels replace OFFSETs).
 
     Returns
     -------
-    str
-        ``"m"``, ``"cm"``, ``"mm"`` or ``"in"``.
+    float or None
+        None when the skeleton is not one of :mod:`sdtg.motion.presets` (no known head, hips
+        and feet).
     """
-    h = body_height(motion)
-    if not h > 0:
-        raise ValueError("the motion has no vertical extent; cannot guess its unit")
-    return min(UNIT_TO_METRES, key=lambda u: abs(np.log(h * UNIT_TO_METRES[u] / 1.5)))
+    try:
+        roles = presets.role_map(motion.joint_names)
+    except KeyError:
+        return None
+    if not all(r in roles for r in ("head", "hips", "l_foot", "r_foot")) or motion.n_frames == 0:
+        return None
+    bones = np.linalg.norm(np.median(motion.translations, axis=0), axis=-1)
+    idx = {r: motion.skeleton.index(roles[r]) for r in ("head", "hips", "l_foot", "r_foot")}
+    parents = motion.skeleton.parents
+    torso = _chain_length(bones, parents, idx["head"], idx["hips"])
+    legs = [_chain_length(bones, parents, idx["hips"], idx[f]) for f in ("l_foot", "r_foot")]
+    return torso + float(np.mean(legs))
 
 
-def to_metres(positions, unit: str) -> np.ndarray:
-    """Lengths ``positions`` (any shape) in ``unit`` converted to metres.
+def guess_unit(motion: Motion) -> str | float:
+    """Guess the length unit of a motion: metres per file unit, from the body's size.
+
+    The scale is ``REFERENCE_STANDING_HEIGHT_M / standing_height(motion)`` (an adult's head
+    joint stands about 1.42 m above the ankles); for a skeleton without known joint roles,
+    ``REFERENCE_BODY_HEIGHT_M / body_height(motion)`` (the vertical extent of the joints in the
+    upright frames). Any scale comes out -- e.g. about 0.056 m per unit for the common CMU
+    conversions, whose body is about 24 units tall; it is only as exact as the actor is of
+    reference size (human stature varies by about 15%, and so does the guess). When the
+    guess is within a factor :data:`NAMED_UNIT_FACTOR` of a unit of :data:`UNIT_TO_METRES`
+    (``m``, ``cm``, ``mm``, ``in``), that unit is returned instead: an adult in any of them is
+    named exactly (a child of 1.1 m in cm is still ``cm``). Override it when the actor is
+    not an adult (``read_bvh(path, unit=...)``, ``data.unit``).
+
+    Returns
+    -------
+    str or float
+        A unit name, or the guessed metres per file unit.
 
     Raises
     ------
     ValueError
-        ``unit`` is not one of :data:`UNIT_TO_METRES`.
+        The motion has no extent to measure.
+    """
+    h = standing_height(motion)
+    if h is not None and h > 0:
+        scale = REFERENCE_STANDING_HEIGHT_M / h
+    else:
+        extent = body_height(motion)
+        if not extent > 0:
+            raise ValueError("the motion has no vertical extent; cannot guess its unit")
+        scale = REFERENCE_BODY_HEIGHT_M / extent
+    name = min(UNIT_TO_METRES, key=lambda u: abs(np.log(scale / UNIT_TO_METRES[u])))
+    if abs(np.log(scale / UNIT_TO_METRES[name])) <= np.log(NAMED_UNIT_FACTOR):
+        return name
+    return float(scale)
+
+
+def to_metres(positions, unit: str | float) -> np.ndarray:
+    """Lengths ``positions`` (any shape) in ``unit`` (a name or metres per unit) converted to metres.
+
+    Raises
+    ------
+    ValueError
+        ``unit`` is neither a name of :data:`UNIT_TO_METRES` nor a positive number.
     """
     return np.asarray(positions, dtype=float) * metres_per_unit(unit)

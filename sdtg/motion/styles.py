@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sdtg.motion import presets
-from sdtg.motion.motion import UNIT_TO_METRES, Motion
+from sdtg.motion.motion import Motion, metres_per_unit
 
 __all__ = [
     "Footfalls",
@@ -67,7 +67,7 @@ class _Body:
         self.roles = presets.role_map(motion.joint_names)
         self.frame_time = float(motion.frame_time)
         self.n_frames = motion.n_frames
-        self.positions = motion.world_positions() * UNIT_TO_METRES[motion.unit]
+        self.positions = motion.world_positions() * metres_per_unit(motion.unit)
         self._index = {n: i for i, n in enumerate(motion.joint_names)}
 
     def joint(self, role: str) -> np.ndarray:
