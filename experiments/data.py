@@ -8,12 +8,17 @@ Two kinds:
 - ``bvh``: a folder of BVH files with one style value per file, given (``data.styles``) or
   measured by a named measure of :data:`sdtg.motion.styles.STYLE_MEASURES`
   (``data.style_measure``), optionally rescaled so the training values span 0..1.  Which
-  takes train is decided by measured value (``data.select``), not by file label.
+  takes train is decided by measured value (``data.select``), not by file label.  The folder
+  is ``data.folder``, or the folder of a registered data set (``data.dataset``, fetched on first
+  use by :func:`sdtg.datasets.fetch` and verified on every use, offline once cached).  Lengths
+  are in ``data.unit`` (a name or metres per file unit), else guessed per file from the skeleton
+  (:func:`sdtg.motion.skeleton.guess_unit`).
 
 Every inconsistency raises :class:`~experiments.errors.ConfigError` naming the key.
 """
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -86,6 +91,41 @@ class Dataset:
     def n_styles(self) -> int:
         return len(self.style_keys)
 
+    def run_params(self) -> dict:
+        """Flat run params of what the data turned out to be (for tracking).
+
+        ``data.train.<i>.name`` / ``.label`` / ``.theta`` / ``.measured`` for every training take
+        and ``data.heldout.<i>.name`` / ``.theta`` for every held-out one (``theta`` a number for
+        one style dimension, else comma-separated), ``data.n_train`` / ``data.n_heldout``, and
+        ``data.metres_per_unit`` (per take, ``data.train.<i>.metres_per_unit``, when the takes
+        differ). Values are str, int or float. None of the keys is a config key.
+        """
+        from sdtg.motion.motion import metres_per_unit
+
+        def theta(t):
+            v = np.atleast_1d(t.theta).astype(float)
+            return float(v[0]) if v.size == 1 else ",".join(f"{x:.6g}" for x in v)
+
+        out: dict = {"data.n_train": len(self.train), "data.n_heldout": len(self.heldout)}
+        for section, takes in (("train", self.train), ("heldout", self.heldout)):
+            for i, t in enumerate(takes):
+                key = f"data.{section}.{i}"
+                out[f"{key}.name"] = t.name
+                out[f"{key}.theta"] = theta(t)
+                if section == "train":
+                    if t.label is not None:
+                        out[f"{key}.label"] = t.label
+                    if np.isfinite(t.measured):
+                        out[f"{key}.measured"] = float(t.measured)
+        scales = [metres_per_unit(t.motion.unit) for t in self.train + self.heldout if t.motion is not None]
+        if scales and max(scales) == min(scales):
+            out["data.metres_per_unit"] = scales[0]
+        else:
+            for i, t in enumerate(self.train):
+                if t.motion is not None:
+                    out[f"data.train.{i}.metres_per_unit"] = metres_per_unit(t.motion.unit)
+        return out
+
     def walker_truth(self, theta) -> object:
         """The noise-free walker at ``theta`` (walker data only): the exact interpolation truth."""
         from sdtg.motion.walker import generate_walk
@@ -100,16 +140,35 @@ class Dataset:
 _BVH_CACHE: dict = {}
 
 
-def _read_measured(path: Path):
-    """(Motion, measures dict) of a BVH file, cached per path and modification time."""
+def _read_measured(path: Path, unit=None):
+    """(Motion, measures dict) of a BVH file in ``unit`` (None: guessed from its skeleton),
+    cached per path, modification time and unit."""
     from sdtg.motion import read_bvh
+    from sdtg.motion.skeleton import guess_unit
     from sdtg.motion.styles import measure_styles
 
-    key = (str(path), path.stat().st_mtime_ns)
+    key = (str(path), path.stat().st_mtime_ns, unit)
     if key not in _BVH_CACHE:
-        motion = read_bvh(path)
+        motion = read_bvh(path)                    # numbers as in the file; the unit only labels them
+        motion = dataclasses.replace(motion, unit=guess_unit(motion) if unit is None else unit)
         _BVH_CACHE[key] = (motion, measure_styles(motion))
     return _BVH_CACHE[key]
+
+
+def _unit(cfg: Mapping):
+    """``data.unit``: None (guess per file), a unit name or a positive number of metres per unit."""
+    from sdtg.motion.motion import UNIT_TO_METRES, metres_per_unit
+
+    unit = cfg.get("unit")
+    if unit is None:
+        return None
+    try:
+        metres_per_unit(unit)
+    except ValueError:
+        raise ConfigError("data.unit", unit, f"expected null (guess from the skeleton), one of "
+                                             f"{', '.join(UNIT_TO_METRES)} or metres per file unit (a "
+                                             "positive number, e.g. 0.0564)") from None
+    return unit if isinstance(unit, str) else float(unit)
 
 
 def style_measure_names() -> list[str]:
@@ -213,8 +272,29 @@ def _label(pattern: re.Pattern, name: str) -> str | None:
     return m.groupdict().get("label", m.group(0))
 
 
+def _dataset_folder(name) -> Path:
+    """The verified folder of registered data set ``name``: a copy already in the data cache or
+    the shared mocap (:func:`experiments.paths.dataset_search_roots`), else fetched now."""
+    from experiments.paths import dataset_search_roots
+    from sdtg.datasets import DatasetError, fetch
+
+    if not isinstance(name, str) or not name:
+        raise ConfigError("data.dataset", name, "expected the name of a registered data set "
+                                                "(python -m sdtg.datasets list)")
+    try:
+        return fetch(name, search=dataset_search_roots())
+    except DatasetError as e:
+        raise ConfigError("data.dataset", name, f"{e}; or set data.folder to a folder of .bvh files") from None
+
+
 def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
-    folder = Path(str(cfg["folder"])).expanduser()
+    if cfg.get("folder") is None and cfg.get("dataset") is not None:
+        folder = _dataset_folder(cfg["dataset"])
+    elif cfg.get("folder") is None:
+        raise ConfigError("data.folder", None, "expected a folder of .bvh files, or data.dataset naming a "
+                                               "registered data set (python -m sdtg.datasets list)")
+    else:
+        folder = Path(str(cfg["folder"])).expanduser()
     if not folder.is_dir():
         raise ConfigError("data.folder", str(folder),
                           "folder does not exist; expected a folder of .bvh files (set data.folder, "
@@ -235,12 +315,13 @@ def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
     return folder, [str(f) for f in files]
 
 
-def _given_styles(cfg: Mapping, files: list[str]) -> dict | None:
+def _given_styles(cfg: Mapping, files: list[str], heldout: Sequence[str] = ()) -> dict | None:
+    """Given style values: one per training file; a mapping also gives the held-out files'."""
     styles = cfg.get("styles")
     if styles is None:
         return None
     if isinstance(styles, Mapping):
-        unknown = sorted(set(styles) - set(files))
+        unknown = sorted(set(styles) - set(files) - set(heldout))
         if unknown:
             raise ConfigError("data.styles", unknown[0],
                               f"names a file that is not among the data files ({_shown(files)})")
@@ -248,9 +329,17 @@ def _given_styles(cfg: Mapping, files: list[str]) -> dict | None:
         if missing:
             raise ConfigError("data.styles", dict(styles),
                               f"has no value for {missing[0]}; expected one value per file")
-        return {f: _number(f"data.styles.{f}", styles[f]) for f in files}
+        missing = [f for f in heldout if f not in styles]
+        if missing:
+            raise ConfigError("data.styles", dict(styles),
+                              f"has no value for the held-out file {missing[0]}; with given styles every "
+                              "data.heldout_files entry needs one")
+        return {f: _number(f"data.styles.{f}", styles[f]) for f in [*files, *heldout]}
     if isinstance(styles, str) or not isinstance(styles, Sequence):
         raise ConfigError("data.styles", styles, "expected null (measure), a list (one value per file) or a mapping")
+    if heldout:
+        raise ConfigError("data.styles", list(styles), "a list gives the training files' values only; with "
+                                                      "data.heldout_files give a mapping {file: value}")
     if len(styles) != len(files):
         raise ConfigError("data.styles", list(styles),
                           f"has {len(styles)} values for {len(files)} files ({_shown(files)}); "
@@ -273,15 +362,25 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         pattern = re.compile(str(cfg["label_pattern"]))
     except re.error as e:
         raise ConfigError("data.label_pattern", cfg["label_pattern"], f"not a regular expression ({e})") from None
-    given = _given_styles(cfg, files)
-    heldout_names = list(cfg.get("heldout_files") or [])
+    unit = _unit(cfg)
+    heldout_names = cfg.get("heldout_files") or []
+    if isinstance(heldout_names, str) or not isinstance(heldout_names, Sequence):
+        raise ConfigError("data.heldout_files", heldout_names, "expected a list of file names")
+    heldout_names = [str(f) for f in heldout_names]
     for f in heldout_names:
         if not (folder / f).is_file():
             raise ConfigError("data.heldout_files", f, f"no such file in {folder}")
+        if cfg.get("files") is not None and f in files:
+            raise ConfigError("data.heldout_files", f, "is also in data.files; a take either trains or is held out")
+    # held-out takes never train: with files null they leave the training candidates
+    files = [f for f in files if f not in heldout_names]
+    if not files:
+        raise ConfigError("data.heldout_files", heldout_names, "leaves no file to train on")
+    given = _given_styles(cfg, files, heldout_names)
     min_frames = cfg["min_frames"]
 
     def take(name: str) -> Take:
-        motion, measures = _read_measured(folder / name)
+        motion, measures = _read_measured(folder / name, unit)
         value = float(measures[measure_name])
         theta = given[name] if given and name in given else value
         return Take(name, motion, np.array([theta]), value, _label(pattern, name))
@@ -296,7 +395,7 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
     pool = [t for t in pool if t.motion.n_frames >= min_frames]
 
     holdout = cfg.get("holdout")
-    heldout = [take(f) for f in heldout_names if f not in [t.name for t in pool]]
+    heldout = [take(f) for f in heldout_names]
     if holdout is not None:
         labels = sorted({t.label for t in pool if t.label is not None})
         if str(holdout) not in labels:

@@ -1,5 +1,10 @@
 """Where things are: the project root (beside ``conf/``), the shared mocap, OmegaConf resolvers.
 
+Real data has one layout wherever it is: a *data root* holding ``<data set name>/<file>``. The
+download cache of :mod:`sdtg.datasets` (``$SDTG_DATA_DIR``, else the user cache dir), the shared
+folder (``$SDTG_MOCAP_DIR``, else ``<root>/../shared/data/mocap``) and anything
+``python -m sdtg.datasets fetch NAME --dest DIR`` wrote are all data roots.
+
 Nothing here hard-codes a machine path: the project root is the folder that holds this
 package and ``conf/``, found from this file at runtime.
 """
@@ -32,6 +37,14 @@ def mocap_dir() -> str:
     env = os.environ.get(MOCAP_ENV)
     path = Path(env) if env else PROJECT_ROOT.parent / "shared" / "data" / "mocap"
     return str(path.expanduser().resolve())
+
+
+def dataset_search_roots() -> list[str]:
+    """Data roots where a registered data set (``data.dataset``) is used as it is, when a verified
+    copy is there, before anything is downloaded into the cache: the shared mocap folder
+    (:func:`mocap_dir`), which is laid out like the cache (``<root>/<data set name>/<file>``).
+    """
+    return [mocap_dir()]
 
 
 def register_resolvers() -> None:

@@ -1,4 +1,11 @@
-"""Shared fixtures: locating the shared motion capture without copying it."""
+"""Shared fixtures: locating the shared motion capture without copying it.
+
+Real data is found the one way :mod:`sdtg.datasets` lays it out: a *data root* holding
+``<data set name>/<file>``, verified against the registry's checksums. The roots tried, in
+order: ``$SDTG_MOCAP_DIR``, ``../shared/data/mocap`` beside the repository, and the download
+cache (``$SDTG_DATA_DIR`` or the user cache dir, filled by ``python -m sdtg.datasets fetch
+bandai1``). No network is used here.
+"""
 from __future__ import annotations
 
 import os
@@ -10,28 +17,42 @@ from threadpoolctl import threadpool_limits
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
-def find_mocap_dir() -> Path | None:
-    """The shared mocap folder: $SDTG_MOCAP_DIR, else ../shared/data/mocap beside the repo."""
+#: The registered data set the shared-data tests use.
+BANDAI = "bandai_dataset1_walk"
+
+
+def mocap_roots() -> list[Path]:
+    """Data roots that may hold the Bandai takes, in the order they are tried."""
+    from sdtg.datasets import data_dir
+
     env = os.environ.get("SDTG_MOCAP_DIR")
-    candidates = [Path(env)] if env else []
-    candidates.append(REPO_ROOT.parent / "shared" / "data" / "mocap")
-    for c in candidates:
-        if (c / "bandai_dataset1_walk").is_dir():
-            return c
-    return None
+    return [*([Path(env)] if env else []), REPO_ROOT.parent / "shared" / "data" / "mocap", data_dir()]
+
+
+def find_mocap_dir() -> Path | None:
+    """The first data root holding every Bandai take with its registered checksum."""
+    from sdtg.datasets import locate
+
+    folder = locate(BANDAI, mocap_roots())
+    return None if folder is None else folder.parent
 
 
 @pytest.fixture(scope="session")
 def mocap_dir() -> Path:
     d = find_mocap_dir()
     if d is None:
-        pytest.skip("shared mocap not found: set SDTG_MOCAP_DIR or place it at ../shared/data/mocap")
+        shown = ", ".join(map(str, mocap_roots()))
+        pytest.skip(f"Bandai takes not found verified in {shown}: set SDTG_MOCAP_DIR, or run "
+                    "`python -m sdtg.datasets fetch bandai1` (8.6 MB)")
     return d
 
 
 @pytest.fixture(scope="session")
 def bandai_files(mocap_dir) -> list[Path]:
-    return sorted((mocap_dir / "bandai_dataset1_walk").glob("*.bvh"))
+    """The registered Bandai takes (30 files), in the data root found."""
+    from sdtg.datasets import get_spec
+
+    return sorted(mocap_dir / BANDAI / name for name in get_spec(BANDAI).files)
 
 
 @pytest.fixture(scope="session")
@@ -50,3 +71,12 @@ def _single_threaded_blas():
     2-core machine OpenBLAS threading made the model tests 100x slower)."""
     with threadpool_limits(limits=1, user_api="blas"):
         yield
+
+
+@pytest.fixture(scope="session")
+def mocap_manifest(mocap_dir) -> Path:
+    """``manifest.csv`` of the shared folder (measured per-take values); a fetched cache has none."""
+    path = mocap_dir / "manifest.csv"
+    if not path.is_file():
+        pytest.skip(f"{path} not found: the measured manifest comes with the shared folder only")
+    return path

@@ -207,3 +207,96 @@ def test_bad_registry_entries_name_the_file(tmp_path, monkeypatch):
     monkeypatch.delenv("SDTG_DATASETS")
     with pytest.raises(DatasetError, match="no data set named 'bandai3'; registered: bandai_dataset1_walk"):
         get_spec("bandai3")
+
+
+# -- the data configs: data=bandai1 / bandai2, data.unit, data.heldout_files, run params --------------
+
+def _data_cfg(overrides):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    import experiments  # noqa: F401  (resolvers)
+    from experiments.paths import CONF_DIR
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=paper", *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)["data"]
+
+
+@pytest.fixture
+def empty_machine(tmp_path, monkeypatch):
+    """No shared folder and an empty cache: what a fresh machine sees."""
+    monkeypatch.setenv("SDTG_MOCAP_DIR", str(tmp_path / "no-shared"))
+    monkeypatch.setenv("SDTG_DATA_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def test_data_bandai1_fetches_on_first_use_then_runs_offline(server, empty_machine, monkeypatch):
+    from experiments.data import load_dataset
+
+    monkeypatch.setenv("SDTG_DATA_MIRROR", server.url)
+    cfg = _data_cfg(["data=bandai1"])
+    data = load_dataset(cfg)
+    assert len(server.requests) == 30 and (empty_machine / NAME / LICENSE_FILE).is_file()
+    # the pair the shared-folder config chooses (docs/experiments.md): anchor and farthest in hand height
+    assert [t.name for t in data.train] == ["dataset-1_walk_normal_001.bvh", "dataset-1_walk_musical_002.bvh"]
+    server.requests.clear()
+    monkeypatch.setenv("SDTG_DATA_MIRROR", "http://127.0.0.1:9/")      # offline now
+    assert [t.name for t in load_dataset(cfg).train] == [t.name for t in data.train]
+    assert server.requests == []
+
+
+def test_data_bandai2_offline_is_refused_in_one_line(empty_machine, monkeypatch):
+    from experiments.data import load_dataset
+    from experiments.errors import ConfigError
+
+    monkeypatch.setenv("SDTG_DATA_MIRROR", "http://127.0.0.1:9/")
+    with pytest.raises(ConfigError) as err:
+        load_dataset(_data_cfg(["data=bandai2"]))
+    msg = str(err.value)
+    assert err.value.key == "data.dataset" and "\n" not in msg
+    assert msg.startswith("data.dataset = bandai_dataset2_walk: cannot fetch data set bandai_dataset2_walk: "
+                          "127.0.0.1:9 is unreachable")
+    assert "14 of 14 files not in" in msg and "data.folder" in msg
+
+
+def test_heldout_files_work_with_files_null_and_never_train(mocap_dir):
+    from experiments.data import load_dataset
+
+    held = ["dataset-1_walk_musical_002.bvh", "dataset-1_walk_sad_001.bvh"]
+    cfg = _data_cfg(["data=bvh", f"data.folder={mocap_dir / NAME}", f"data.heldout_files=[{','.join(held)}]"])
+    data = load_dataset(cfg)
+    assert [t.name for t in data.heldout] == held
+    # musical_002 was the farthest partner; held out, the next farthest in hand height trains
+    # (musical_001, 31.3 cm against musical_002's 33.1 cm in the docs' table)
+    assert [t.name for t in data.train] == ["dataset-1_walk_normal_001.bvh", "dataset-1_walk_musical_001.bvh"]
+    lo, hi = data.scale
+    for t in data.heldout:
+        assert t.theta[0] == pytest.approx((t.measured - lo) / (hi - lo))
+    p = data.run_params()
+    assert p["data.train.1.name"] == "dataset-1_walk_musical_001.bvh" and p["data.train.1.label"] == "musical"
+    assert p["data.train.0.theta"] == 0.0 and p["data.train.1.theta"] == 1.0
+    assert p["data.train.1.measured"] == pytest.approx(hi)
+    assert [p[f"data.heldout.{i}.name"] for i in range(2)] == held
+    assert p["data.heldout.0.theta"] == pytest.approx(data.heldout[0].theta[0])
+    assert p["data.n_train"] == 2 and p["data.n_heldout"] == 2 and p["data.metres_per_unit"] == 0.01
+    assert all(isinstance(v, (str, int, float)) for v in p.values())
+
+
+def test_data_unit_overrides_the_guess_as_a_name_or_a_number(mocap_dir):
+    from experiments.data import load_dataset
+    from experiments.errors import ConfigError
+
+    base = ["data=bvh", f"data.folder={mocap_dir / NAME}"]
+    cm = load_dataset(_data_cfg(base))
+    assert cm.train[0].motion.unit == "cm"                       # guessed
+    # the same numbers read as inches: every length, hence the measured hand height, x 2.54
+    inch = load_dataset(_data_cfg([*base, "data.unit=in", "data.scale=raw"]))
+    raw = load_dataset(_data_cfg([*base, "data.scale=raw"]))
+    assert inch.train[0].measured == pytest.approx(raw.train[0].measured * 2.54, rel=1e-9)
+    num = load_dataset(_data_cfg([*base, "data.unit=0.0254", "data.scale=raw"]))
+    assert num.train[0].motion.unit == 0.0254 and num.train[0].measured == pytest.approx(inch.train[0].measured)
+    with pytest.raises(ConfigError, match=r"^data\.unit = furlong: expected null .* or metres per file unit"):
+        load_dataset(_data_cfg([*base, "data.unit=furlong"]))

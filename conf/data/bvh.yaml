@@ -5,6 +5,7 @@
 # every take's measured values).
 kind: bvh
 folder: ${sdtg.mocap:}/bandai_dataset1_walk   # $SDTG_MOCAP_DIR or <project root>/../shared/data/mocap
+dataset: null                # or a registered data set (python -m sdtg.datasets list), used when folder is null
 files: null                  # list of file names in folder; null = every *.bvh there
 styles: null                 # null = measured by style_measure; else one number per file (list, files order)
                              #   or a mapping {file name: value}
@@ -16,4 +17,7 @@ min_frames: 60               # takes shorter than this are skipped (normal_002 h
 min_style_gap: 0.05          # training values must span at least this (measure units) when scale=unit
 label_pattern: '^dataset-1_walk_(?P<label>.+)_\d+\.bvh$'   # how a style label is read from a file name
 holdout: null                # a style label: its takes leave training and become the held-out set
-heldout_files: []            # extra takes scored as held-out (log-likelihood, DTW error) at their measured style
+heldout_files: []            # takes scored as held-out (log-likelihood, DTW error) at their measured style;
+                             #   they never train (with files: null they leave the candidates)
+unit: null                   # length unit: null = guessed per file from the skeleton's standing height;
+                             #   a name (m, cm, mm, in) or metres per file unit (e.g. 0.0564)
