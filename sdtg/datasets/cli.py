@@ -6,7 +6,7 @@ import sys
 
 from sdtg.datasets.errors import DatasetError
 from sdtg.datasets.fetch import DATA_DIR_ENV, MIRROR_ENV, data_dir, fetch, locate
-from sdtg.datasets.catalog import REGISTRY_ENV, registry
+from sdtg.datasets.catalog import REGISTRY_ENV, get_spec, registry
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -41,10 +41,12 @@ def main(argv=None) -> int:
                 if spec.title:
                     print(f"    {spec.title}")
             return 0
-        folder = fetch(args.name, dest=args.dest, base_url=args.base_url, retries=args.retries,
-                       extra=args.registry, quiet=False)
-        spec = specs.get(args.name) or next(s for s in specs.values() if args.name in s.aliases)
-        print(spec.license.text(), file=sys.stderr)
+        spec = get_spec(args.name, args.registry)
+        cached = locate(spec, [args.dest if args.dest is not None else data_dir()])
+        folder = fetch(spec, dest=args.dest, base_url=args.base_url, retries=args.retries, quiet=False)
+        if cached is not None:           # a download prints the licence itself
+            print(f"{spec.name}: {len(spec.files)} files verified in {folder}", file=sys.stderr)
+            print(spec.license.text(), file=sys.stderr)
         print(folder)
         return 0
     except DatasetError as e:
