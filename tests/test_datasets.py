@@ -300,3 +300,24 @@ def test_data_unit_overrides_the_guess_as_a_name_or_a_number(mocap_dir):
     assert num.train[0].motion.unit == 0.0254 and num.train[0].measured == pytest.approx(inch.train[0].measured)
     with pytest.raises(ConfigError, match=r"^data\.unit = furlong: expected null .* or metres per file unit"):
         load_dataset(_data_cfg([*base, "data.unit=furlong"]))
+
+
+def test_command_line_list_and_a_verified_fetch(server, tmp_path, monkeypatch, capsys):
+    from sdtg.datasets.cli import main
+
+    monkeypatch.setenv("SDTG_DATA_DIR", str(tmp_path))
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"data root: {tmp_path}"
+    assert "bandai_dataset1_walk (alias bandai1): 30 files, CC BY-NC 4.0, not cached" in out
+    assert "bandai_dataset2_walk (alias bandai2): 14 files, CC BY-NC 4.0, not cached" in out
+    assert main(["fetch", "bandai1", "--base-url", server.url]) == 0
+    assert capsys.readouterr().out.strip() == str(tmp_path / NAME)
+    server.requests.clear()
+    assert main(["fetch", "bandai1"]) == 0                       # cached: verified, no request
+    err = capsys.readouterr().err
+    assert f"30 files verified in {tmp_path / NAME}" in err and "License: CC BY-NC 4.0" in err
+    assert server.requests == []
+    main(["list"])
+    assert f"bandai_dataset1_walk (alias bandai1): 30 files, CC BY-NC 4.0, cached in {tmp_path / NAME}" in \
+        capsys.readouterr().out
