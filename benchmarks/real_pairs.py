@@ -160,6 +160,28 @@ def markdown_table(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def floor_table() -> pd.DataFrame:
+    """Hand-height interior error of the straight line between each pair's two mean poses.
+
+    No model: the two takes' mean pose vectors, mixed linearly at the theta grid and decoded, are
+    what a model linear in theta would give if it learned each take's mean exactly.  Their hand
+    height still misses the linear target, because hand height is a nonlinear (forward
+    kinematics) function of the rotations: a floor for models of the paper's form.
+    """
+    hand = STYLE_MEASURES["hand_height_right"]
+    rows = []
+    for a, b in PAIRS:
+        takes = [load(a), load(b)]
+        enc = PoseEncoder(joints="paper19", root="heading", fps=FPS).fit(takes)
+        ma, mb = (x.mean(axis=0) for x in enc.transform(takes))
+        hs = np.array([hand(enc.inverse_transform(np.tile((1 - t) * ma + t * mb, (40, 1)))) for t in GRID])
+        target = hs[0] + np.array(GRID) * (hs[-1] - hs[0])
+        rows.append({"pair": f"{a}/{b}",
+                     "linear-pose hand interior error / span": float(np.abs(hs - target)[1:-1].max()
+                                                                     / abs(hs[-1] - hs[0]))})
+    return pd.DataFrame(rows)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -170,7 +192,15 @@ def main(argv=None):
     ap.add_argument("--option", action="append", default=[], help="StyleHMM keyword, key=value")
     ap.add_argument("--tag", default="")
     ap.add_argument("--pairs", type=int, default=len(PAIRS), help="use the first n pairs")
+    ap.add_argument("--floor", action="store_true", help="only the no-model floor of the hand-height error")
     args = ap.parse_args(argv)
+    if args.floor:
+        df = floor_table()
+        out = ROOT / "benchmarks" / "results" / "real_pairs_floor.csv"
+        df.to_csv(out, index=False)
+        print(markdown_table(df))
+        print(f"saved {out}")
+        return
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     pairs = PAIRS[:1] if args.quick else PAIRS[:args.pairs]
     seeds = args.seeds[:1] if args.quick else args.seeds

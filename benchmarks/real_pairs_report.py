@@ -1,5 +1,6 @@
 """Summarise ``benchmarks/results/real_pairs_<tag>.csv`` into the tables of docs/real_data.md.
 
+    python benchmarks/real_pairs.py --floor          # the no-model floor (real_pairs_floor.csv)
     python benchmarks/real_pairs_report.py kmeans phase phase_tied
 
 Replaces the block between ``<!-- real_pairs:summary -->`` and ``<!-- /real_pairs:summary -->``
@@ -77,6 +78,9 @@ def main(argv=None):
     text = DOC.read_text()
     text = replace_block(text, "real_pairs:summary", markdown_table(summary(df)))
     text = replace_block(text, "real_pairs:detail", markdown_table(detail(df)))
+    floor = ROOT / "benchmarks" / "results" / "real_pairs_floor.csv"
+    if floor.exists():
+        text = replace_block(text, "real_pairs:floor", markdown_table(pd.read_csv(floor)))
     DOC.write_text(text)
     print(markdown_table(summary(df)))
 

@@ -422,9 +422,9 @@ def test_bandai_paper19_is_120_dims_and_exact(bandai):
         np.testing.assert_allclose(enc.transform(back), X, rtol=0, atol=1e-9)
 
 
-def test_bandai_heading_exact_and_forward_speed(bandai, mocap_dir):
+def test_bandai_heading_exact_and_forward_speed(bandai, mocap_manifest):
     enc = PoseEncoder(root="heading").fit(bandai)
-    with open(mocap_dir / "manifest.csv", newline="") as f:
+    with open(mocap_manifest, newline="") as f:
         speed = {r["file"].split("/")[-1]: float(r["root_speed_units_per_s"]) for r in csv.DictReader(f)}
     names = ["dataset-1_walk_feminine_001.bvh", "dataset-1_walk_normal_001.bvh"]
     for m, name in zip(bandai, names):
