@@ -18,9 +18,11 @@ from sdtg.metrics.penetration import (
 from sdtg.metrics.skate import (
     estimate_floor,
     foot_contact,
+    foot_joint_names,
     foot_skate,
     metres_per_unit,
     motion_foot_skate,
+    root_jumps,
     window_frames,
 )
 
@@ -31,4 +33,5 @@ __all__ = [
     "DEFAULT_RADII_CM", "CapsuleModel", "default_capsules", "motion_penetration", "penetration",
     "segment_distance",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
+    "foot_joint_names", "root_jumps",
 ]

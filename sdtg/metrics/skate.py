@@ -12,6 +12,12 @@ floor at height 0.  Here the speeds are scaled by the data's own frame rate, the
 average spans the same 0.25 s at any frame rate, and the floor is estimated from the data
 (or given), so the same physical motion gets the same figures at 30 or 120 fps.
 
+Contacts: :func:`foot_skate` on its own uses GMD's height-only contact (reproducible against
+GMD); :func:`motion_foot_skate` uses the calibrated detector of :mod:`sdtg.motion.contact`
+(height above each foot's own floor *and* speed, docs/contacts.md), under which the shared
+real walks score near their true slide (GMD's 5 cm height-only contact called 0.43-0.60 of
+their frames skating), and leaves out frame pairs where the root jumps (:func:`root_jumps`).
+
 The array-level helpers :func:`metres_per_unit` and :func:`as_positions` are shared by the
 other metric modules.
 """
@@ -20,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from sdtg.motion.contact import foot_contacts, foot_joint_names  # noqa: F401  (re-exported)
 from sdtg.motion.motion import metres_per_unit  # noqa: F401  (re-exported by sdtg.metrics)
 
 UP_AXIS = 1
@@ -30,6 +37,11 @@ GMD_CONTACT_HEIGHT_M = 0.05
 GMD_SPEED_THRESHOLD_M_S = 0.5
 GMD_WINDOW_FRAMES = 5
 GMD_FPS = 20.0
+
+# Root-jump exclusion: no walking or running human moves its pelvis faster than this.
+MAX_ROOT_SPEED_M_S = 5.0
+ROOT_JUMP_FACTOR = 10.0          # ... nor 10x its median speed (floored at ROOT_JUMP_MIN_M_S)
+ROOT_JUMP_MIN_M_S = 0.1
 
 
 def as_positions(positions, name: str = "positions", min_frames: int = 1) -> np.ndarray:
@@ -148,7 +160,7 @@ def foot_contact(foot_heights, floor, contact_height: float) -> np.ndarray:
 
 def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GMD_CONTACT_HEIGHT_M,
                speed_threshold=GMD_SPEED_THRESHOLD_M_S, window=GMD_WINDOW_FRAMES,
-               reference_fps=GMD_FPS, floor_percentile=5.0) -> dict:
+               reference_fps=GMD_FPS, floor_percentile=5.0, contact=None, exclude=None) -> dict:
     """Mean sliding speed in contact and GMD's skating ratio.
 
     Definitions (frame pair ``t`` = frames ``t, t+1``; Y up; horizontal = X and Z):
@@ -169,6 +181,16 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
     duration, and the floor is per foot (see :func:`estimate_floor`).  Because of the
     zero padding, a foot that slides at a constant speed from the first frame is only
     counted once the padded average passes the threshold, as in GMD.
+
+    Two extensions (both off by default, so the default is GMD's figure):
+
+    * ``contact``: a per-frame contact mask from any detector (e.g.
+      :func:`sdtg.motion.contact.detect_contacts`); a pair is in contact when both of its
+      frames are (GMD's "two consecutive frames");
+    * ``exclude``: frame pairs left out of every figure (e.g. :func:`root_jumps`).  The
+      moving average then averages the kept pairs only: ``S(v * keep) / S(keep) * S(1)``
+      with ``S`` the zero-padded uniform filter, which is GMD's ``S(v)`` when nothing is
+      excluded.
 
     Parameters
     ----------
@@ -194,19 +216,27 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
         ``window`` frames literally.
     floor_percentile : float
         Percentile used when the floor is estimated.
+    contact : None or array_like of bool, shape (T, F)
+        Per-frame contact of each foot; None: GMD's height test (``floor``,
+        ``contact_height``).
+    exclude : None or array_like of bool, shape (T - 1,)
+        Frame pairs to leave out.
 
     Returns
     -------
     dict
         ``slide_speed_cm_s`` (float): mean horizontal speed over all feet's contact frame
         pairs, cm/s (NaN when no foot is ever in contact);
+        ``median_contact_speed_cm_s`` (float): their median, cm/s (NaN likewise);
+        ``n_excluded_frames`` (int): frame pairs left out;
         ``skate_ratio`` (float): GMD skating ratio in [0, 1];
         ``contact_ratio`` (float): fraction of (frame pair, foot) entries in contact;
         ``slide_speed_cm_s_per_foot``, ``skate_ratio_per_foot``, ``contact_ratio_per_foot``
         (ndarray (F,)): the same per foot;
         ``contact`` (bool ndarray (T-1, F)), ``skating`` (bool ndarray (T-1,)),
         ``speed_m_s`` (ndarray (T-1, F)), ``floor`` (ndarray (F,), in ``unit``),
-        ``window_frames`` (int).
+        ``window_frames`` (int), ``excluded`` (bool ndarray (T-1,)).  Ratios are over the
+        kept pairs; ``contact`` and ``skating`` are False on excluded pairs.
     """
     p = as_positions(positions, min_frames=2)
     fps = as_fps(fps)
@@ -227,66 +257,143 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
         if f.size not in (1, idx.size) or not np.all(np.isfinite(f)):
             raise ValueError(f"floor must be one finite height or one per foot ({idx.size}); got {floor!r}")
         floor_m = np.broadcast_to(f.ravel() * s, (idx.size,)).copy()
-    contact = foot_contact(heights, floor_m, contact_height)  # (T-1, F)
+    if contact is None:
+        contact = foot_contact(heights, floor_m, contact_height)  # (T-1, F)
+    else:
+        c = np.asarray(contact, dtype=bool)
+        if c.shape != heights.shape:
+            raise ValueError(f"contact must have shape (T, F) = {heights.shape}; got {c.shape}")
+        contact = c[:-1] & c[1:]
+    if exclude is None:
+        keep = np.ones(p.shape[0] - 1, dtype=bool)
+    else:
+        keep = ~np.asarray(exclude, dtype=bool)
+        if keep.shape != (p.shape[0] - 1,):
+            raise ValueError(f"exclude must have shape (T - 1,) = ({p.shape[0] - 1},); got {keep.shape}")
+    contact = contact & keep[:, None]
 
     step = np.diff(feet[..., list(HORIZONTAL_AXES)], axis=0)
     speed = np.linalg.norm(step, axis=-1) * fps              # (T-1, F) m/s
     w = window_frames(window, fps, reference_fps)
-    speed_avg = uniform_filter1d(speed, size=w, axis=0, mode="constant", origin=0)
+    if keep.all():
+        speed_avg = uniform_filter1d(speed, size=w, axis=0, mode="constant", origin=0)
+    else:
+        k = keep.astype(float)[:, None]
+        smooth = lambda x: uniform_filter1d(x, size=w, axis=0, mode="constant", origin=0)  # noqa: E731
+        with np.errstate(invalid="ignore", divide="ignore"):
+            speed_avg = np.nan_to_num(smooth(speed * k) / smooth(k) * smooth(np.ones_like(k)))
     skating_foot = contact & (speed > speed_threshold) & (speed_avg > speed_threshold)
     skating = skating_foot.any(axis=1)
 
+    n_keep = max(int(keep.sum()), 1)
     n_contact = contact.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         per_foot = np.where(n_contact > 0, (speed * contact).sum(axis=0) / n_contact, np.nan) * 100.0
-    overall = float(speed[contact].mean() * 100.0) if contact.any() else float("nan")
+    in_contact = speed[contact]
     return {
-        "slide_speed_cm_s": overall,
-        "skate_ratio": float(skating.mean()),
-        "contact_ratio": float(contact.mean()),
+        "slide_speed_cm_s": float(in_contact.mean() * 100.0) if in_contact.size else float("nan"),
+        "median_contact_speed_cm_s": float(np.median(in_contact) * 100.0) if in_contact.size else float("nan"),
+        "skate_ratio": float(skating.sum() / n_keep),
+        "contact_ratio": float(contact.sum() / (n_keep * idx.size)),
+        "n_excluded_frames": int((~keep).sum()),
         "slide_speed_cm_s_per_foot": per_foot,
-        "skate_ratio_per_foot": skating_foot.mean(axis=0),
-        "contact_ratio_per_foot": contact.mean(axis=0),
+        "skate_ratio_per_foot": skating_foot.sum(axis=0) / n_keep,
+        "contact_ratio_per_foot": n_contact / n_keep,
         "contact": contact,
         "skating": skating,
         "speed_m_s": speed,
         "floor": floor_m / s,
         "window_frames": w,
+        "excluded": ~keep,
     }
 
 
-def foot_joint_names(joint_names, use_toes: bool = True) -> list[str]:
-    """The joints that play the roles l_foot, r_foot (and l_toe, r_toe where present)."""
-    from sdtg.motion.presets import role_map  # lazy: keep the metrics importable on their own
+def root_jumps(root_positions, fps, unit, max_speed=MAX_ROOT_SPEED_M_S, jump_factor=ROOT_JUMP_FACTOR,
+               min_jump_speed=ROOT_JUMP_MIN_M_S) -> np.ndarray:
+    """Frame pairs where the root jumps rather than moves.
 
-    roles = role_map(joint_names)
-    wanted = ("l_foot", "r_foot") + (("l_toe", "r_toe") if use_toes else ())
-    missing = [r for r in ("l_foot", "r_foot") if r not in roles]
-    if missing:
-        raise KeyError(f"skeleton has no joint for roles {missing}; roles present: {sorted(roles)}")
-    return [roles[r] for r in wanted if r in roles]
+    A pair ``t`` (frames ``t, t+1``) is a jump when the root's horizontal speed ``v_t``
+    exceeds ``max_speed`` (no walking or running pelvis goes faster) or
+    ``jump_factor * max(median(v), min_jump_speed)`` (a step far beyond the motion's own):
+    a synthesised root that snaps back to the start of its cycle, or a concatenation seam.
+    The feet jump with it, and counting that as foot slide would blame the feet.
+
+    Parameters
+    ----------
+    root_positions : array_like, shape (T, 3)
+        World root (pelvis) positions in ``unit``, Y up; T >= 2.
+    fps : float
+        Frame rate (frames/s).
+    unit : str
+    max_speed : float
+        m/s.
+    jump_factor : float
+    min_jump_speed : float
+        m/s; floors the median so a motion standing still does not call every shuffle a jump.
+
+    Returns
+    -------
+    ndarray of bool, shape (T - 1,)
+    """
+    r = np.asarray(root_positions, dtype=float)
+    if r.ndim != 2 or r.shape[1] != 3 or r.shape[0] < 2:
+        raise ValueError(f"root_positions must have shape (T, 3) with T >= 2; got {r.shape}")
+    v = np.linalg.norm(np.diff(r[:, list(HORIZONTAL_AXES)], axis=0), axis=1) * as_fps(fps) * metres_per_unit(unit)
+    return (v > max_speed) | (v > jump_factor * max(float(np.median(v)), min_jump_speed))
 
 
-def motion_foot_skate(motion, use_toes: bool = True, **kwargs) -> dict:
-    """:func:`foot_skate` of a :class:`~sdtg.motion.motion.Motion`, feet found by role.
+def motion_foot_skate(motion, use_toes: bool = True, contacts=None, contact_height=None,
+                      contact_speed=None, exclude_root_jumps: bool = True, **kwargs) -> dict:
+    """Foot skate of a :class:`~sdtg.motion.motion.Motion`: calibrated contacts, root jumps left out.
+
+    Contacts come from :func:`sdtg.motion.contact.foot_contacts` (height above each foot's
+    own floor and speed, calibrated on real walks: docs/contacts.md) unless given; frame
+    pairs where the root (the ``hips`` role, else joint 0) jumps (:func:`root_jumps`) are
+    left out.  Skating is then GMD's test (:func:`foot_skate`) on those contacts.
 
     Parameters
     ----------
     motion : Motion
-        Any motion whose skeleton :func:`sdtg.motion.presets.role_map` recognises.
+        Any motion whose foot joints :func:`sdtg.motion.contact.foot_joint_names` finds.
     use_toes : bool
         Also treat the toe joints as feet where the skeleton has them (Bandai, CMU), so a
         sliding toe counts as well as a sliding heel/ankle.
+    contacts : dict, optional
+        Foot joint name -> bool (T,), e.g. from :func:`~sdtg.motion.contact.foot_contacts`
+        computed on another motion; its keys are then the feet.
+    contact_height : float, optional
+        Metres above the foot's own floor (default: the detector's calibrated value).
+    contact_speed : float, optional
+        m/s, the detector's speed bound (default: its calibrated value).
+    exclude_root_jumps : bool
+        Leave out frame pairs where the root jumps.
     **kwargs
-        Passed to :func:`foot_skate` (``floor`` in ``motion.unit``).
+        Passed to :func:`foot_skate` (``speed_threshold``, ``window``, ...).
 
     Returns
     -------
     dict
         :func:`foot_skate`'s result plus ``feet``: the joint names, in the per-foot order.
     """
-    names = foot_joint_names(motion.joint_names, use_toes)
-    idx = [motion.joint_names.index(n) for n in names]
-    out = foot_skate(motion.world_positions(), motion.fps, motion.unit, idx, **kwargs)
+    from sdtg.motion import contact as ct
+    from sdtg.motion.presets import role_map
+
+    if contacts is None:
+        names = foot_joint_names(motion.joint_names, use_toes)
+        detector = {"height_threshold": ct.HEIGHT_THRESHOLD_M if contact_height is None else contact_height,
+                    "speed_threshold": ct.SPEED_THRESHOLD_M_S if contact_speed is None else contact_speed}
+        contacts = foot_contacts(motion, feet=names, **detector)
+    names = list(contacts)
+    idx = [motion.skeleton.index(n) for n in names]
+    mask = np.column_stack([np.asarray(contacts[n], dtype=bool) for n in names])
+    P = motion.world_positions()
+    exclude = None
+    if exclude_root_jumps:
+        try:
+            root = motion.skeleton.index(role_map(motion.joint_names)["hips"])
+        except KeyError:
+            root = 0
+        exclude = root_jumps(P[:, root], motion.fps, motion.unit)
+    out = foot_skate(P, motion.fps, motion.unit, idx, contact=mask, exclude=exclude, **kwargs)
     out["feet"] = names
     return out

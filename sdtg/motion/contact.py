@@ -1,0 +1,261 @@
+"""Foot contacts: when a foot joint is planted on the floor (DESIGN section 5, docs/contacts.md).
+
+A foot joint is in contact in a frame when it is
+
+* **low**: less than ``height_threshold`` above *its own* floor, the ``floor_percentile``-th
+  percentile of its height over the take (an ankle rests ~12 cm up, a toe ~4 cm; one global
+  floor would never see the ankle down), and
+* **slow**: its 3-D speed (central differences) is below ``speed_threshold``.
+
+Runs of such frames shorter than ``min_duration`` are dropped (a swing foot that skims the
+floor), and every remaining run loses ``trim`` seconds at each end that does not touch the
+clip's edge (the touch-down and lift-off frames, where a foot rolls on heel or toe).
+
+Height alone cannot separate stance from swing on real walks: a swing toe passes 1-3 cm
+above its floor at 2-4 m/s.  The speed bound is deliberately loose (1.5 m/s): it rejects
+the swing but keeps a foot that *slides* in contact at up to about that speed, so the skate
+metric still sees synthesised feet that glide.  The defaults were calibrated on the 30
+shared Bandai walks and the procedural walker by ``benchmarks/calibrate_contacts.py``; the
+table is in docs/contacts.md.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from sdtg.motion.motion import metres_per_unit
+
+UP_AXIS = 1
+
+#: Calibrated defaults (docs/contacts.md).
+HEIGHT_THRESHOLD_M = 0.03
+SPEED_THRESHOLD_M_S = 1.5
+MIN_DURATION_S = 0.1
+TRIM_S = 1.0 / 30.0
+FLOOR_PERCENTILE = 5.0
+
+_FOOT_ROLES = ("l_foot", "r_foot")
+_TOE_ROLES = ("l_toe", "r_toe")
+
+
+def _seconds_to_frames(seconds: float, fps: float, name: str) -> int:
+    if not (np.isfinite(seconds) and seconds >= 0):
+        raise ValueError(f"{name} must be a non-negative number of seconds; got {seconds!r}")
+    return int(np.floor(seconds * fps + 0.5))
+
+
+def contact_runs(mask) -> tuple[np.ndarray, np.ndarray]:
+    """Maximal runs of True in a 1-D boolean array.
+
+    Returns
+    -------
+    starts, stops : ndarray of int
+        Run ``k`` covers frames ``starts[k] .. stops[k] - 1``.
+    """
+    m = np.asarray(mask, dtype=bool)
+    if m.ndim != 1:
+        raise ValueError(f"mask must be 1-D; got shape {m.shape}")
+    edges = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
+def _clean_runs(raw: np.ndarray, min_frames: int, trim_frames: int) -> np.ndarray:
+    """Drop runs shorter than ``min_frames``; trim ``trim_frames`` off interior run ends."""
+    T = raw.shape[0]
+    out = np.zeros_like(raw)
+    for f in range(raw.shape[1]):
+        for a, b in zip(*contact_runs(raw[:, f])):
+            if b - a < min_frames:
+                continue
+            a2 = a if a == 0 else a + trim_frames          # a clip edge is not a touch-down
+            b2 = b if b == T else b - trim_frames
+            if b2 > a2:
+                out[a2:b2, f] = True
+    return out
+
+
+def detect_contacts(foot_positions, fps, unit, *, height_threshold=HEIGHT_THRESHOLD_M,
+                    speed_threshold=SPEED_THRESHOLD_M_S, min_duration=MIN_DURATION_S, trim=TRIM_S,
+                    floor_percentile=FLOOR_PERCENTILE, floor=None) -> np.ndarray:
+    """Contact mask of F foot joints from their world positions.
+
+    Parameters
+    ----------
+    foot_positions : array_like, shape (T, F, 3)
+        World positions of the foot joints in ``unit``, Y up; T >= 2.
+    fps : float
+        Frame rate (frames/s).
+    unit : str
+        Length unit of ``foot_positions`` (a key of ``UNIT_TO_METRES``).
+    height_threshold : float
+        Metres above the foot's own floor under which it may be in contact.
+    speed_threshold : float
+        3-D speed (m/s) under which it may be in contact.
+    min_duration : float
+        Seconds: shorter runs of low-and-slow frames are not contacts.
+    trim : float
+        Seconds removed from both ends of each run (except at the clip's edges).
+    floor_percentile : float
+        Percentile (0-100) of each foot's height taken as its floor.
+    floor : None or array_like, shape (F,) or ()
+        Floor height per foot in ``unit``; None estimates it (see above).
+
+    Returns
+    -------
+    ndarray of bool, shape (T, F)
+    """
+    p = np.asarray(foot_positions, dtype=float)
+    if p.ndim != 3 or p.shape[2] != 3 or p.shape[0] < 2:
+        raise ValueError(f"foot_positions must have shape (T, F, 3) with T >= 2; got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError("foot_positions has non-finite values")
+    fps = float(fps)
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive number of frames per second; got {fps!r}")
+    for name, value in (("height_threshold", height_threshold), ("speed_threshold", speed_threshold)):
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a non-negative number (m, m/s); got {value!r}")
+    if not 0 <= floor_percentile <= 100:
+        raise ValueError(f"floor_percentile must be in [0, 100]; got {floor_percentile!r}")
+    p = p * metres_per_unit(unit)
+    h = p[..., UP_AXIS]
+    if floor is None:
+        floor_m = np.percentile(h, floor_percentile, axis=0)
+    else:
+        f = np.asarray(floor, dtype=float).ravel()
+        if f.size not in (1, p.shape[1]) or not np.all(np.isfinite(f)):
+            raise ValueError(f"floor must be one finite height or one per foot ({p.shape[1]}); got {floor!r}")
+        floor_m = np.broadcast_to(f * metres_per_unit(unit), (p.shape[1],))
+    speed = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * fps
+    raw = ((h - floor_m) < height_threshold) & (speed < speed_threshold)
+    return _clean_runs(raw, max(1, _seconds_to_frames(min_duration, fps, "min_duration")),
+                       _seconds_to_frames(trim, fps, "trim"))
+
+
+# -- which joints are feet ---------------------------------------------------------------
+
+def _side(name: str) -> str | None:
+    """'l', 'r' or None from a joint name's left/right marker (LeftFoot, Foot_L, l_ankle)."""
+    tokens = [t.lower() for t in re.findall(r"[A-Z]?[a-z]+|[A-Z]+(?![a-z])|\d+", name)]
+    for side, words in (("l", ("l", "left", "lt")), ("r", ("r", "right", "rt"))):
+        if any(t in words for t in tokens):
+            return side
+    return None
+
+
+def _guess_feet(joint_names, use_toes: bool) -> list[str]:
+    """Foot/ankle (and toe) joints by name, for skeletons without a preset."""
+    out = []
+    kinds = [("foot", r"foot|ankle")] + ([("toe", r"toe")] if use_toes else [])
+    for kind, pattern in kinds:
+        for side in ("l", "r"):
+            hits = [n for n in joint_names if re.search(pattern, n, re.I) and _side(n) == side
+                    and not (kind == "foot" and re.search("toe", n, re.I))]
+            if hits:
+                out.append(hits[0])
+            elif kind == "foot":
+                raise KeyError(f"no {'left' if side == 'l' else 'right'} foot/ankle joint among "
+                               f"{list(joint_names)}; pass the foot joints explicitly")
+    return out
+
+
+def foot_joint_names(joint_names, use_toes: bool = True) -> list[str]:
+    """The joints that play the roles l_foot, r_foot (and l_toe, r_toe where present).
+
+    Known skeletons (Bandai, CMU, the walker) use :func:`sdtg.motion.presets.role_map`;
+    others fall back to names containing ``Foot``/``Ankle`` (``Toe``) with a left/right
+    marker (``Left``/``Right``, ``_L``/``_R``, ``L_``/``R_``).
+    """
+    from sdtg.motion.presets import role_map
+
+    try:
+        roles = role_map(joint_names)
+    except KeyError:
+        return _guess_feet(joint_names, use_toes)
+    missing = [r for r in _FOOT_ROLES if r not in roles]
+    if missing:
+        raise KeyError(f"skeleton has no joint for roles {missing}; roles present: {sorted(roles)}")
+    wanted = _FOOT_ROLES + (_TOE_ROLES if use_toes else ())
+    return [roles[r] for r in wanted if r in roles]
+
+
+def foot_contacts(motion, *, feet=None, use_toes: bool = True, height_threshold=HEIGHT_THRESHOLD_M,
+                  speed_threshold=SPEED_THRESHOLD_M_S, min_duration=MIN_DURATION_S, trim=TRIM_S,
+                  floor_percentile=FLOOR_PERCENTILE) -> dict[str, np.ndarray]:
+    """Contact mask of each foot joint of a Motion (see :func:`detect_contacts`).
+
+    Parameters
+    ----------
+    motion : Motion
+        Y up, at least 2 frames.
+    feet : list of str, optional
+        Foot joints; default :func:`foot_joint_names` (ankles, plus toes if ``use_toes``).
+    use_toes : bool
+        Include the toe joints where the skeleton has them.
+    height_threshold, speed_threshold, min_duration, trim, floor_percentile
+        As in :func:`detect_contacts` (metres, m/s, seconds, percent).
+
+    Returns
+    -------
+    dict
+        Foot joint name -> bool ndarray (T,), in :func:`foot_joint_names` order.
+    """
+    names = list(feet) if feet is not None else foot_joint_names(motion.joint_names, use_toes)
+    idx = [motion.skeleton.index(n) for n in names]
+    mask = detect_contacts(motion.world_positions()[:, idx], motion.fps, motion.unit,
+                           height_threshold=height_threshold, speed_threshold=speed_threshold,
+                           min_duration=min_duration, trim=trim, floor_percentile=floor_percentile)
+    return {n: mask[:, k] for k, n in enumerate(names)}
+
+
+# -- contacts per HMM state ----------------------------------------------------------------
+
+def state_contact_probabilities(state_paths, contacts, n_states: int) -> np.ndarray:
+    """Probability that each foot is in contact while the HMM is in each state.
+
+    ``P[s, f] = #{frames with state s and foot f in contact} / #{frames with state s}``
+    pooled over the training motions (the empirical estimate from their Viterbi paths).
+
+    Parameters
+    ----------
+    state_paths : sequence of array_like of int, each shape (T_i,)
+        Viterbi state path of each training motion, values in ``0 .. n_states - 1``.
+    contacts : sequence of array_like of bool, each shape (T_i,) or (T_i, F)
+        Contact mask of each motion at the same frames (e.g. :func:`foot_contacts`' values
+        stacked as columns), same F for every motion.
+    n_states : int
+
+    Returns
+    -------
+    ndarray, shape (n_states, F)
+        NaN for a state no frame visits.
+    """
+    if isinstance(state_paths, np.ndarray) and state_paths.ndim == 1:
+        state_paths, contacts = [state_paths], [contacts]
+    state_paths, contacts = list(state_paths), list(contacts)
+    if len(state_paths) != len(contacts) or not state_paths:
+        raise ValueError(f"need one contact mask per state path; got {len(state_paths)} paths, {len(contacts)} masks")
+    if int(n_states) != n_states or n_states < 1:
+        raise ValueError(f"n_states must be a positive integer; got {n_states!r}")
+    n_states = int(n_states)
+    counts = np.zeros(n_states)
+    hits = None
+    for i, (path, c) in enumerate(zip(state_paths, contacts)):
+        s = np.asarray(path)
+        c = np.asarray(c, dtype=bool)
+        c = c[:, None] if c.ndim == 1 else c
+        if s.ndim != 1 or c.ndim != 2 or c.shape[0] != s.shape[0]:
+            raise ValueError(f"motion {i}: state path shape {s.shape} and contact mask shape {np.shape(contacts[i])} "
+                             "must be (T,) and (T,) or (T, F) with the same T")
+        if s.size and (not np.issubdtype(s.dtype, np.integer) or s.min() < 0 or s.max() >= n_states):
+            raise ValueError(f"motion {i}: states must be integers in [0, {n_states - 1}]; got range "
+                             f"[{s.min()}, {s.max()}] of dtype {s.dtype}")
+        if hits is None:
+            hits = np.zeros((n_states, c.shape[1]))
+        elif c.shape[1] != hits.shape[1]:
+            raise ValueError(f"motion {i} has {c.shape[1]} feet; motion 0 has {hits.shape[1]}")
+        counts += np.bincount(s, minlength=n_states)
+        np.add.at(hits, s, c.astype(float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counts[:, None] > 0, hits / counts[:, None], np.nan)
