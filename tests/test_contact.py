@@ -34,17 +34,46 @@ def _step_track(fps, v=4.0, move=(29, 44), T=75, floor_m=0.12, lift_m=0.0):
 
 def test_detect_contacts_closed_form():
     """Still at frames 0..29 and 44..74, 4 m/s between.  Central-difference speed is 2 m/s at
-    frames 29 and 44 (> 1.5), so raw contact is 0..28 and 45..74; trimming one frame (1/30 s)
-    at the two interior ends leaves 0..27 and 46..74 (clip edges are not trimmed)."""
+    frames 29 and 44 (> 1.5 m/s), so contact is 0..28 and 45..74; trimming one frame (1/30 s)
+    leaves 0..27 and 46..74 (the clip's edges are not trimmed)."""
     P = _step_track(30.0)
     c = detect_contacts(P, 30.0, "m")[:, 0]
     expected = np.zeros(75, bool)
-    expected[:28] = True
-    expected[46:] = True
+    expected[:29] = True
+    expected[45:] = True
     np.testing.assert_array_equal(c, expected)
-    untrimmed = detect_contacts(P, 30.0, "m", trim=0.0)[:, 0]
-    expected[28] = expected[45] = True
-    np.testing.assert_array_equal(untrimmed, expected)
+    trimmed = detect_contacts(P, 30.0, "m", trim=1 / 30)[:, 0]
+    expected[28] = expected[45] = False
+    np.testing.assert_array_equal(trimmed, expected)
+
+
+def _lift_off(first_steps, then=0.1, T=40, still=20):
+    x = np.zeros(T)
+    x[still:still + len(first_steps)] = np.cumsum(first_steps)
+    k = still + len(first_steps)
+    x[k:] = x[k - 1] + then * np.arange(1, T - k + 1)
+    P = np.zeros((T, 1, 3))
+    P[:, 0, 0] = x
+    return P
+
+
+def test_lift_off_frames_are_peeled_but_a_glide_is_kept():
+    """Lift-off: x = 0 up to frame 19, then 0.002, 0.006, 0.016, 0.046 m and +0.1 m per frame
+    (3 m/s).  Speeds 15 (x[t+1] - x[t-1]) at frames 19..23: 0.03, 0.09, 0.21, 0.6, 1.95 m/s, so
+    frames 0..22 are slow (< 1.5); the run's median speed is 0, the end bound max(0.2, 3 x 0) =
+    0.2 m/s peels frames 22 and 21.  A foot gliding at 1 m/s through its whole run keeps its
+    ends (bound 3 x 1 m/s)."""
+    P = _lift_off([0.002, 0.004, 0.010, 0.030])
+    c = detect_contacts(P, 30.0, "m")[:, 0]
+    assert np.flatnonzero(c).tolist() == list(range(21))
+    kept = detect_contacts(P, 30.0, "m", edge_speed_factor=np.inf)[:, 0]
+    assert np.flatnonzero(kept).tolist() == list(range(23))
+    T = 40
+    glide = np.zeros((T, 1, 3))
+    glide[:30, 0, 0] = np.arange(30) / 30.0                 # 1 m/s for frames 0..29
+    glide[30:, 0, 0] = glide[29, 0, 0] + 0.1 * np.arange(1, T - 29)   # then 3 m/s
+    c = detect_contacts(glide, 30.0, "m")[:, 0]
+    assert np.flatnonzero(c).tolist() == list(range(29))    # frame 29: 15 (0.1 + 1/30) = 2 m/s
 
 
 def test_fast_skimming_foot_and_short_stops_are_not_contacts():
@@ -74,9 +103,9 @@ def test_height_is_relative_to_each_foots_own_floor():
     P = np.concatenate([ankle, toe], axis=1)
     c = detect_contacts(P, 30.0, "m")
     np.testing.assert_array_equal(c[:, 0], c[:, 1])
-    assert c[:, 0].sum() == 28 + 29
+    assert c[:, 0].sum() == 29 + 30
     shared = detect_contacts(P, 30.0, "m", floor=0.04)
-    assert not shared[:, 0].any() and shared[:, 1].sum() == 28 + 29
+    assert not shared[:, 0].any() and shared[:, 1].sum() == 29 + 30
 
 
 def test_lifted_still_foot_is_not_in_contact():
@@ -155,14 +184,14 @@ def real_skate(bandai):
 def test_real_captures_score_near_their_true_slide(real_skate, bandai):
     """Calibration bound (docs/contacts.md): real walks barely slide.  GMD's 5 cm height-only
     contact called 0.25-0.60 of their frames skating; the calibrated detector keeps the median
-    take under 0.05 and the median contact-foot speed under 5 cm/s."""
+    take under 0.01, the worst under 0.05 and the median contact-foot speed under 3 cm/s."""
     assert len(real_skate) == 30
     ratios = np.array([r["skate_ratio"] for r in real_skate.values()])
     med_speed = np.array([r["median_contact_speed_cm_s"] for r in real_skate.values()])
     contact = np.array([r["contact_ratio"] for r in real_skate.values()])
-    assert np.median(ratios) < 0.05 and ratios.max() < 0.15
-    assert np.median(med_speed) < 5.0
-    assert np.all((contact > 0.3) & (contact < 0.8))
+    assert np.median(ratios) < 0.01 and ratios.max() < 0.05
+    assert np.median(med_speed) < 3.0
+    assert np.all((contact > 0.25) & (contact < 0.8))
     name = sorted(bandai)[0]
     m = bandai[name]
     feet = [m.skeleton.index(n) for n in real_skate[name]["feet"]]

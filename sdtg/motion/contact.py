@@ -8,8 +8,12 @@ A foot joint is in contact in a frame when it is
 * **slow**: its 3-D speed (central differences) is below ``speed_threshold``.
 
 Runs of such frames shorter than ``min_duration`` are dropped (a swing foot that skims the
-floor), and every remaining run loses ``trim`` seconds at each end that does not touch the
-clip's edge (the touch-down and lift-off frames, where a foot rolls on heel or toe).
+floor).  At each end of a remaining run that does not touch the clip's edge, the touch-down
+and lift-off frames (a foot rolling onto or off its heel or toe while already or still low)
+are peeled off: frames faster than ``max(edge_speed_floor, edge_speed_factor * median speed
+of the run)``, a stricter speed bound at the ends only (a hysteresis).  Relative to the run's
+own median, so a foot that glides through the whole run at, say, 1 m/s keeps its ends and
+is still scored as sliding; ``trim`` seconds more can be cut off each interior end.
 
 Height alone cannot separate stance from swing on real walks: a swing toe passes 1-3 cm
 above its floor at 2-4 m/s.  The speed bound is deliberately loose (1.5 m/s): it rejects
@@ -32,7 +36,9 @@ UP_AXIS = 1
 HEIGHT_THRESHOLD_M = 0.03
 SPEED_THRESHOLD_M_S = 1.5
 MIN_DURATION_S = 0.1
-TRIM_S = 1.0 / 30.0
+EDGE_SPEED_FACTOR = 3.0
+EDGE_SPEED_FLOOR_M_S = 0.2
+TRIM_S = 0.0
 FLOOR_PERCENTILE = 5.0
 
 _FOOT_ROLES = ("l_foot", "r_foot")
@@ -60,15 +66,21 @@ def contact_runs(mask) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
 
 
-def _clean_runs(raw: np.ndarray, min_frames: int, trim_frames: int) -> np.ndarray:
-    """Drop runs shorter than ``min_frames``; trim ``trim_frames`` off interior run ends."""
+def _clean_runs(raw: np.ndarray, speed: np.ndarray, min_frames: int, edge_factor: float, edge_floor: float,
+                trim_frames: int) -> np.ndarray:
+    """Drop runs shorter than ``min_frames``; peel fast frames and ``trim_frames`` off interior run ends."""
     T = raw.shape[0]
     out = np.zeros_like(raw)
     for f in range(raw.shape[1]):
         for a, b in zip(*contact_runs(raw[:, f])):
             if b - a < min_frames:
                 continue
-            a2 = a if a == 0 else a + trim_frames          # a clip edge is not a touch-down
+            limit = np.inf if np.isinf(edge_factor) else max(edge_floor, edge_factor * float(np.median(speed[a:b, f])))
+            while 0 < a < b and speed[a, f] > limit:       # a clip edge is not a touch-down
+                a += 1
+            while a < b < T and speed[b - 1, f] > limit:
+                b -= 1
+            a2 = a if a == 0 else a + trim_frames
             b2 = b if b == T else b - trim_frames
             if b2 > a2:
                 out[a2:b2, f] = True
@@ -76,7 +88,8 @@ def _clean_runs(raw: np.ndarray, min_frames: int, trim_frames: int) -> np.ndarra
 
 
 def detect_contacts(foot_positions, fps, unit, *, height_threshold=HEIGHT_THRESHOLD_M,
-                    speed_threshold=SPEED_THRESHOLD_M_S, min_duration=MIN_DURATION_S, trim=TRIM_S,
+                    speed_threshold=SPEED_THRESHOLD_M_S, min_duration=MIN_DURATION_S,
+                    edge_speed_factor=EDGE_SPEED_FACTOR, edge_speed_floor=EDGE_SPEED_FLOOR_M_S, trim=TRIM_S,
                     floor_percentile=FLOOR_PERCENTILE, floor=None) -> np.ndarray:
     """Contact mask of F foot joints from their world positions.
 
@@ -94,6 +107,10 @@ def detect_contacts(foot_positions, fps, unit, *, height_threshold=HEIGHT_THRESH
         3-D speed (m/s) under which it may be in contact.
     min_duration : float
         Seconds: shorter runs of low-and-slow frames are not contacts.
+    edge_speed_factor, edge_speed_floor : float
+        At interior run ends, frames faster than ``max(edge_speed_floor, edge_speed_factor *
+        median speed of the run)`` (m/s) are not contacts.  ``edge_speed_factor=inf``
+        turns the peeling off.
     trim : float
         Seconds removed from both ends of each run (except at the clip's edges).
     floor_percentile : float
@@ -113,9 +130,12 @@ def detect_contacts(foot_positions, fps, unit, *, height_threshold=HEIGHT_THRESH
     fps = float(fps)
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be a positive number of frames per second; got {fps!r}")
-    for name, value in (("height_threshold", height_threshold), ("speed_threshold", speed_threshold)):
+    for name, value in (("height_threshold", height_threshold), ("speed_threshold", speed_threshold),
+                        ("edge_speed_floor", edge_speed_floor)):
         if not (np.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be a non-negative number (m, m/s); got {value!r}")
+    if not edge_speed_factor > 0:
+        raise ValueError(f"edge_speed_factor must be positive (inf: no peeling); got {edge_speed_factor!r}")
     if not 0 <= floor_percentile <= 100:
         raise ValueError(f"floor_percentile must be in [0, 100]; got {floor_percentile!r}")
     p = p * metres_per_unit(unit)
@@ -129,8 +149,8 @@ def detect_contacts(foot_positions, fps, unit, *, height_threshold=HEIGHT_THRESH
         floor_m = np.broadcast_to(f * metres_per_unit(unit), (p.shape[1],))
     speed = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * fps
     raw = ((h - floor_m) < height_threshold) & (speed < speed_threshold)
-    return _clean_runs(raw, max(1, _seconds_to_frames(min_duration, fps, "min_duration")),
-                       _seconds_to_frames(trim, fps, "trim"))
+    return _clean_runs(raw, speed, max(1, _seconds_to_frames(min_duration, fps, "min_duration")),
+                       float(edge_speed_factor), float(edge_speed_floor), _seconds_to_frames(trim, fps, "trim"))
 
 
 # -- which joints are feet ---------------------------------------------------------------
@@ -181,7 +201,8 @@ def foot_joint_names(joint_names, use_toes: bool = True) -> list[str]:
 
 
 def foot_contacts(motion, *, feet=None, use_toes: bool = True, height_threshold=HEIGHT_THRESHOLD_M,
-                  speed_threshold=SPEED_THRESHOLD_M_S, min_duration=MIN_DURATION_S, trim=TRIM_S,
+                  speed_threshold=SPEED_THRESHOLD_M_S, min_duration=MIN_DURATION_S,
+                  edge_speed_factor=EDGE_SPEED_FACTOR, edge_speed_floor=EDGE_SPEED_FLOOR_M_S, trim=TRIM_S,
                   floor_percentile=FLOOR_PERCENTILE) -> dict[str, np.ndarray]:
     """Contact mask of each foot joint of a Motion (see :func:`detect_contacts`).
 
@@ -193,8 +214,8 @@ def foot_contacts(motion, *, feet=None, use_toes: bool = True, height_threshold=
         Foot joints; default :func:`foot_joint_names` (ankles, plus toes if ``use_toes``).
     use_toes : bool
         Include the toe joints where the skeleton has them.
-    height_threshold, speed_threshold, min_duration, trim, floor_percentile
-        As in :func:`detect_contacts` (metres, m/s, seconds, percent).
+    height_threshold, speed_threshold, min_duration, edge_speed_factor, edge_speed_floor, trim, floor_percentile
+        As in :func:`detect_contacts` (metres, m/s, seconds, m/s, seconds, percent).
 
     Returns
     -------
@@ -205,7 +226,8 @@ def foot_contacts(motion, *, feet=None, use_toes: bool = True, height_threshold=
     idx = [motion.skeleton.index(n) for n in names]
     mask = detect_contacts(motion.world_positions()[:, idx], motion.fps, motion.unit,
                            height_threshold=height_threshold, speed_threshold=speed_threshold,
-                           min_duration=min_duration, trim=trim, floor_percentile=floor_percentile)
+                           min_duration=min_duration, edge_speed_factor=edge_speed_factor,
+                           edge_speed_floor=edge_speed_floor, trim=trim, floor_percentile=floor_percentile)
     return {n: mask[:, k] for k, n in enumerate(names)}
 
 

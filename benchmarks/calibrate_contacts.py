@@ -1,0 +1,241 @@
+"""Calibrate foot-contact detection on the shared real walks and on the walker.
+
+For each detector setting (height above each foot's own floor, speed bound, trim) and for
+GMD's 5 cm height-only test, on every shared Bandai take (ankles and toes) and on the
+procedural walker (whose planted feet never slide: true skate 0):
+
+* contact fraction, GMD skate ratio and median contact-foot speed of the capture itself
+  (a real walk barely slides: its figure should be near 0);
+* sensitivity: the same take with its whole body gliding forward at an extra 50 / 100 cm/s
+  (planted feet then slide at that speed): the median contact-foot speed the metric reads
+  (should be the glide) and the skate ratio at 100 cm/s (should be high).
+
+Then the per-take table at the library defaults (sdtg.motion.contact) and one plot of foot
+height, speed and contact over time for a real take.
+
+Run (from the repository root):
+
+    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python benchmarks/calibrate_contacts.py [--quick] [--docs]
+
+``--quick``: 6 takes and 4 settings.  ``--docs``: rewrite the tables in docs/contacts.md.
+Writes benchmarks/results/contacts_grid.csv, contacts_takes.csv, contacts_normal_001.png.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from plot_contacts import plot_foot_contacts  # noqa: E402
+
+from sdtg.metrics import foot_skate, root_jumps  # noqa: E402
+from sdtg.motion import read_bvh  # noqa: E402
+from sdtg.motion import contact as ct  # noqa: E402
+from sdtg.motion.walker import generate_walk  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+DOCS = ROOT / "docs" / "contacts.md"
+PLOT_TAKE = "dataset-1_walk_normal_001.bvh"
+GLIDES_CM_S = (50.0, 100.0)
+WALKER_STYLES = {"walker default": {}, "walker slow": {"speed": 0.8, "stride_length": 0.9},
+                 "walker fast": {"speed": 1.6, "stride_length": 1.5}}
+
+# a setting: (height m, speed m/s, trim s, edge speed factor); inf = no peeling of fast run ends
+INF = float("inf")
+ENDS = ((0.0, INF), (1 / 30, INF), (0.0, ct.EDGE_SPEED_FACTOR))
+FULL_GRID = [(h, v, trim, k) for h in (0.02, 0.03, 0.05) for v in (0.75, 1.0, 1.5, 2.0) for trim, k in ENDS]
+QUICK_GRID = [(0.03, 1.0, 0.0, INF), (0.03, 1.5, 0.0, INF), (0.03, 1.5, 1 / 30, INF), (0.03, 1.5, 0.0, 3.0)]
+DEFAULT = (ct.HEIGHT_THRESHOLD_M, ct.SPEED_THRESHOLD_M_S, ct.TRIM_S, ct.EDGE_SPEED_FACTOR)
+
+
+def find_mocap() -> Path:
+    env = os.environ.get("SDTG_MOCAP_DIR")
+    for c in ([Path(env)] if env else []) + [ROOT.parent / "shared" / "data" / "mocap", Path("/work/shared/data/mocap")]:
+        if (c / "bandai_dataset1_walk").is_dir():
+            return c / "bandai_dataset1_walk"
+    sys.exit("shared mocap not found: set SDTG_MOCAP_DIR")
+
+
+class Take:
+    """World positions of one motion's feet and hips, cached once."""
+
+    def __init__(self, name, motion):
+        self.name = name
+        self.fps = motion.fps
+        self.unit = motion.unit
+        self.n_frames = motion.n_frames
+        self.feet = ct.foot_joint_names(motion.joint_names)
+        P = motion.world_positions()
+        hips = motion.skeleton.index("Hips")
+        self.P = P[:, [motion.skeleton.index(n) for n in self.feet] + [hips]]    # feet ..., hips
+
+    def glide(self, speed_cm_s):
+        """Positions with the whole body gliding forward at an extra ``speed_cm_s`` (a root glide)."""
+        hips = self.P[:, -1]
+        fwd = hips[-1, [0, 2]] - hips[0, [0, 2]]
+        fwd = fwd / max(np.linalg.norm(fwd), 1e-12)
+        shift = speed_cm_s / 100.0 / ct.metres_per_unit(self.unit) * np.arange(self.n_frames) / self.fps
+        Q = self.P.copy()
+        Q[..., 0] += (fwd[0] * shift)[:, None]
+        Q[..., 2] += (fwd[1] * shift)[:, None]
+        return Q
+
+
+def skate(take, setting, P=None):
+    """Skate figures of a take (optionally re-positioned) under a setting; None = GMD height-only."""
+    P = take.P if P is None else P
+    F = len(take.feet)
+    ex = root_jumps(P[:, -1], take.fps, take.unit)
+    idx = list(range(F))
+    if setting is None:
+        return foot_skate(P, take.fps, take.unit, idx, exclude=ex)
+    h, v, trim, k = setting
+    mask = ct.detect_contacts(P[:, :F], take.fps, take.unit, height_threshold=h, speed_threshold=v, trim=trim,
+                              edge_speed_factor=k)
+    return foot_skate(P, take.fps, take.unit, idx, contact=mask, exclude=ex)
+
+
+def label(setting):
+    if setting is None:
+        return "GMD: height < 5 cm only"
+    h, v, trim, k = setting
+    ends = (f"ends peeled above {k:g}x run median (>= {ct.EDGE_SPEED_FLOOR_M_S:g} m/s)" if np.isfinite(k)
+            else f"ends trimmed {round(trim * 30):d}/30 s" if trim else "ends kept")
+    return f"h < {100 * h:g} cm, v < {v:g} m/s, {ends}"
+
+
+def grid_rows(takes, walkers, grid):
+    rows = []
+    for setting in [None] + grid:
+        real = [skate(t, setting) for t in takes]
+        glides = {g: [skate(t, setting, t.glide(g)) for t in takes] for g in GLIDES_CM_S}
+        walk = [skate(w, setting) for w in walkers]
+        rows.append({
+            "setting": label(setting) + (" (default)" if setting == DEFAULT else ""),
+            "contact": np.mean([r["contact_ratio"] for r in real]),
+            "skate_median": np.median([r["skate_ratio"] for r in real]),
+            "skate_max": np.max([r["skate_ratio"] for r in real]),
+            "speed_median": np.nanmedian([r["median_contact_speed_cm_s"] for r in real]),
+            "walker_skate_max": np.max([r["skate_ratio"] for r in walk]),
+            "glide50_speed": np.nanmedian([r["median_contact_speed_cm_s"] for r in glides[50.0]]),
+            "glide100_speed": np.nanmedian([r["median_contact_speed_cm_s"] for r in glides[100.0]]),
+            "glide100_skate": np.median([r["skate_ratio"] for r in glides[100.0]]),
+            "glide100_contact": np.mean([r["contact_ratio"] for r in glides[100.0]]),
+        })
+    return rows
+
+
+GRID_COLUMNS = [("setting", "setting", "{}"), ("contact", "contact fraction", "{:.2f}"),
+                ("skate_median", "skate ratio (median take)", "{:.3f}"), ("skate_max", "skate ratio (worst take)", "{:.3f}"),
+                ("speed_median", "median contact-foot speed (cm/s)", "{:.1f}"),
+                ("walker_skate_max", "walker skate ratio (worst of 3)", "{:.3f}"),
+                ("glide50_speed", "+50 cm/s glide: median contact speed (cm/s)", "{:.1f}"),
+                ("glide100_speed", "+100 cm/s glide: median contact speed (cm/s)", "{:.1f}"),
+                ("glide100_skate", "+100 cm/s glide: skate ratio", "{:.2f}"),
+                ("glide100_contact", "+100 cm/s glide: contact fraction", "{:.2f}")]
+
+TAKE_COLUMNS = [("take", "take", "{}"), ("frames", "frames", "{:d}"), ("contact", "contact fraction", "{:.2f}"),
+                ("skate", "skate ratio", "{:.3f}"), ("median_speed", "median contact-foot speed (cm/s)", "{:.1f}"),
+                ("mean_speed", "mean slide speed (cm/s)", "{:.1f}"), ("excluded", "root-jump pairs left out", "{:d}"),
+                ("gmd_skate", "GMD 5 cm height-only skate ratio", "{:.3f}")]
+
+
+def take_rows(takes, walkers):
+    rows = []
+    for t in list(takes) + list(walkers):
+        r, g = skate(t, DEFAULT), skate(t, None)
+        rows.append({"take": t.name.replace("dataset-1_walk_", "").replace(".bvh", ""), "frames": t.n_frames,
+                     "contact": r["contact_ratio"], "skate": r["skate_ratio"],
+                     "median_speed": r["median_contact_speed_cm_s"], "mean_speed": r["slide_speed_cm_s"],
+                     "excluded": r["n_excluded_frames"], "gmd_skate": g["skate_ratio"]})
+    return rows
+
+
+def markdown(rows, columns):
+    head = "| " + " | ".join(c[1] for c in columns) + " |"
+    sep = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(columns))) + "|"
+    body = ["| " + " | ".join(fmt.format(r[k]) for k, _, fmt in columns) + " |" for r in rows]
+    return "\n".join([head, sep] + body)
+
+
+def write_csv(rows, columns, path):
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([c[0] for c in columns])
+        for r in rows:
+            w.writerow([r[k] for k, _, _ in columns])
+
+
+def replace_block(text, tag, content):
+    start, end = f"<!-- {tag}:start -->", f"<!-- {tag}:end -->"
+    if start not in text or end not in text:
+        raise SystemExit(f"{DOCS}: markers {start} / {end} not found")
+    a, b = text.index(start) + len(start), text.index(end)
+    return text[:a] + "\n" + content + "\n" + text[b:]
+
+
+def plot(take_motion, path):
+    t = Take(PLOT_TAKE, take_motion)
+    F = len(t.feet)
+    s = ct.metres_per_unit(t.unit) * 100.0
+    h = (t.P[:, :F, 1] - np.percentile(t.P[:, :F, 1], ct.FLOOR_PERCENTILE, axis=0)) * s
+    v = np.linalg.norm(np.gradient(t.P[:, :F], axis=0), axis=-1) * t.fps * s
+    mask = ct.detect_contacts(t.P[:, :F], t.fps, t.unit)
+    r = skate(t, DEFAULT)
+    assert np.array_equal(r["contact"], mask[:-1] & mask[1:])   # the plot shows what the metric used
+    skating = np.r_[r["skating"], False]
+    plot_foot_contacts(np.arange(t.n_frames) / t.fps, h, v, mask, t.feet, path,
+                       title=f"{PLOT_TAKE}: height above each foot's own floor, speed, contact (shaded); "
+                             f"skate ratio {r['skate_ratio']:.3f}",
+                       height_threshold_cm=ct.HEIGHT_THRESHOLD_M * 100, speed_threshold_cm_s=ct.SPEED_THRESHOLD_M_S * 100,
+                       skating=skating)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="6 takes, 4 settings")
+    ap.add_argument("--docs", action="store_true", help="rewrite the tables in docs/contacts.md")
+    ap.add_argument("--mocap", type=Path, default=None, help="folder of the Bandai walk BVH files")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    folder = args.mocap or find_mocap()
+    files = sorted(folder.glob("*.bvh"))
+    if args.quick:
+        files = files[:: max(1, len(files) // 6)][:6]
+    motions = {p.name: read_bvh(p) for p in files}
+    takes = [Take(n, m) for n, m in motions.items()]
+    walkers = [Take(n, generate_walk(s, n_frames=300)) for n, s in WALKER_STYLES.items()]
+    grid = QUICK_GRID if args.quick else FULL_GRID
+    print(f"{len(takes)} takes, {len(walkers)} walkers, {len(grid)} settings", flush=True)
+
+    gr = grid_rows(takes, walkers, grid)
+    tr = take_rows(takes, walkers)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+    write_csv(gr, GRID_COLUMNS, RESULTS / f"contacts_grid{suffix}.csv")
+    write_csv(tr, TAKE_COLUMNS, RESULTS / f"contacts_takes{suffix}.csv")
+    g_md, t_md = markdown(gr, GRID_COLUMNS), markdown(tr, TAKE_COLUMNS)
+    print(g_md, "\n", t_md, sep="\n")
+    if PLOT_TAKE in motions:
+        plot(motions[PLOT_TAKE], RESULTS / "contacts_normal_001.png")
+    if args.docs:
+        text = DOCS.read_text()
+        text = replace_block(text, "contacts-grid", g_md)
+        text = replace_block(text, "contacts-takes", t_md)
+        DOCS.write_text(text)
+        print(f"rewrote the tables in {DOCS}")
+    print(f"{time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
