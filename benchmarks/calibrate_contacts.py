@@ -10,15 +10,17 @@ procedural walker (whose planted feet never slide: true skate 0):
   (planted feet then slide at that speed): the median contact-foot speed the metric reads
   (should be the glide) and the skate ratio at 100 cm/s (should be high).
 
-Then the per-take table at the library defaults (sdtg.motion.contact) and one plot of foot
-height, speed and contact over time for a real take.
+Then the per-take table at the library defaults (sdtg.motion.contact), foot_lock on every
+take made to glide at +30 cm/s (and on the capture itself), and one plot of foot height,
+speed and contact over time for a real take.
 
 Run (from the repository root):
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python benchmarks/calibrate_contacts.py [--quick] [--docs]
 
 ``--quick``: 6 takes and 4 settings.  ``--docs``: rewrite the tables in docs/contacts.md.
-Writes benchmarks/results/contacts_grid.csv, contacts_takes.csv, contacts_normal_001.png.
+Writes benchmarks/results/contacts_grid.csv, contacts_takes.csv, contacts_footlock.csv,
+contacts_normal_001.png (``_quick`` before ``.csv`` in quick mode).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +42,8 @@ from plot_contacts import plot_foot_contacts  # noqa: E402
 from sdtg.metrics import foot_skate, root_jumps  # noqa: E402
 from sdtg.motion import read_bvh  # noqa: E402
 from sdtg.motion import contact as ct  # noqa: E402
+from sdtg.motion.footlock import foot_lock  # noqa: E402
+from sdtg.metrics import motion_foot_skate  # noqa: E402
 from sdtg.motion.walker import generate_walk  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -159,10 +164,59 @@ def take_rows(takes, walkers):
     return rows
 
 
+LOCK_GLIDE_CM_S = 30.0
+LOCK_COLUMNS = [("take", "take", "{}"), ("before", "median ankle contact speed, glided (cm/s)", "{:.1f}"),
+                ("after", "after foot_lock (cm/s)", "{:.2g}"), ("capture", "capture itself (cm/s)", "{:.1f}"),
+                ("capture_locked", "capture after foot_lock (cm/s)", "{:.2g}"),
+                ("drop", "max root drop, glided (cm)", "{:.1f}"),
+                ("shift", "capture: max ankle shift by foot_lock (cm)", "{:.1f}"),
+                ("bone", "max bone-length change (cm)", "{:.1e}")]
+
+
+def glided_motion(m, speed_cm_s):
+    """The motion with its whole body gliding forward at an extra ``speed_cm_s``: planted feet slide."""
+    out = m.slice()
+    P = m.world_positions()
+    hips = m.skeleton.index("Hips")
+    fwd = P[-1, hips, [0, 2]] - P[0, hips, [0, 2]]
+    fwd = fwd / max(np.linalg.norm(fwd), 1e-12)
+    shift = speed_cm_s / 100.0 / ct.metres_per_unit(m.unit) * np.arange(m.n_frames) / m.fps
+    out.translations[:, 0, 0] += fwd[0] * shift
+    out.translations[:, 0, 2] += fwd[1] * shift
+    return out
+
+
+def _bones(m):
+    P = m.world_positions()
+    par = m.skeleton.parents
+    return np.linalg.norm(P[:, 1:] - P[:, par[1:]], axis=-1)
+
+
+def lock_rows(motions):
+    """foot_lock on each take glided by LOCK_GLIDE_CM_S, and on the capture itself (ankles)."""
+    rows = []
+    for name, m in motions.items():
+        contacts = ct.foot_contacts(m, use_toes=False)
+        g = glided_motion(m, LOCK_GLIDE_CM_S)
+        locked = foot_lock(g, contacts)
+        cap_locked = foot_lock(m, contacts)
+        fig = {k: motion_foot_skate(x, contacts=contacts)["median_contact_speed_cm_s"]
+               for k, x in (("before", g), ("after", locked), ("capture", m), ("capture_locked", cap_locked))}
+        ankles = [m.skeleton.index(n) for n in contacts]
+        shift = np.linalg.norm(cap_locked.world_positions()[:, ankles] - m.world_positions()[:, ankles], axis=-1)
+        rows.append({"take": name.replace("dataset-1_walk_", "").replace(".bvh", ""), **fig, "shift": float(shift.max()),
+                     "drop": float(np.max(g.translations[:, 0, 1] - locked.translations[:, 0, 1])),
+                     "bone": float(np.max(np.abs(_bones(locked) - _bones(g))))})
+    return rows
+
+
 def markdown(rows, columns):
     head = "| " + " | ".join(c[1] for c in columns) + " |"
     sep = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(columns))) + "|"
-    body = ["| " + " | ".join(fmt.format(r[k]) for k, _, fmt in columns) + " |" for r in rows]
+    def cell(value, fmt):
+        return "no contact" if isinstance(value, float) and np.isnan(value) else fmt.format(value)
+
+    body = ["| " + " | ".join(cell(r[k], fmt) for k, _, fmt in columns) + " |" for r in rows]
     return "\n".join([head, sep] + body)
 
 
@@ -207,6 +261,7 @@ def main(argv=None):
     ap.add_argument("--docs", action="store_true", help="rewrite the tables in docs/contacts.md")
     ap.add_argument("--mocap", type=Path, default=None, help="folder of the Bandai walk BVH files")
     args = ap.parse_args(argv)
+    warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)   # settings with no contact at all
     t0 = time.perf_counter()
     folder = args.mocap or find_mocap()
     files = sorted(folder.glob("*.bvh"))
@@ -224,14 +279,17 @@ def main(argv=None):
     suffix = "_quick" if args.quick else ""
     write_csv(gr, GRID_COLUMNS, RESULTS / f"contacts_grid{suffix}.csv")
     write_csv(tr, TAKE_COLUMNS, RESULTS / f"contacts_takes{suffix}.csv")
-    g_md, t_md = markdown(gr, GRID_COLUMNS), markdown(tr, TAKE_COLUMNS)
-    print(g_md, "\n", t_md, sep="\n")
+    lr = lock_rows(motions)
+    write_csv(lr, LOCK_COLUMNS, RESULTS / f"contacts_footlock{suffix}.csv")
+    g_md, t_md, l_md = markdown(gr, GRID_COLUMNS), markdown(tr, TAKE_COLUMNS), markdown(lr, LOCK_COLUMNS)
+    print(g_md, t_md, l_md, sep="\n\n")
     if PLOT_TAKE in motions:
         plot(motions[PLOT_TAKE], RESULTS / "contacts_normal_001.png")
     if args.docs:
         text = DOCS.read_text()
         text = replace_block(text, "contacts-grid", g_md)
         text = replace_block(text, "contacts-takes", t_md)
+        text = replace_block(text, "contacts-footlock", l_md)
         DOCS.write_text(text)
         print(f"rewrote the tables in {DOCS}")
     print(f"{time.perf_counter() - t0:.1f} s")

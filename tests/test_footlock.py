@@ -195,6 +195,16 @@ def test_foot_lock_lowers_the_root_only_as_far_as_needed(slid_take):
     assert stretched.all()
 
 
+def test_root_drop_cap_is_honoured(slid_take):
+    slid, contacts = slid_take
+    free = foot_lock(slid, contacts)
+    capped = foot_lock(slid, contacts, max_root_drop=2.0)
+    drop_free = slid.translations[:, 0, 1] - free.translations[:, 0, 1]
+    drop = slid.translations[:, 0, 1] - capped.translations[:, 0, 1]
+    assert drop_free.max() > 2.0
+    np.testing.assert_allclose(drop, np.minimum(drop_free, 2.0), atol=1e-12)
+
+
 def test_foot_locked_motion_round_trips_through_bvh(slid_take, tmp_path):
     slid, contacts = slid_take
     locked = foot_lock(slid, contacts)
@@ -211,3 +221,5 @@ def test_foot_lock_rejects_bad_input(slid_take):
         foot_lock(slid, {"Hand_L": np.ones(slid.n_frames, bool)})
     with pytest.raises(ValueError, match="blend_frames"):
         foot_lock(slid, contacts, blend_frames=-1)
+    with pytest.raises(ValueError, match="max_root_drop"):
+        foot_lock(slid, contacts, max_root_drop=-1.0)

@@ -141,7 +141,7 @@ def _legs(motion: Motion, contacts):
 
 
 def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension: float = 0.999,
-              pin_height: bool = False) -> Motion:
+              pin_height: bool = False, max_root_drop: float | None = None) -> Motion:
     """Pin planted feet by two-bone IK of the legs; lower the root only where it must.
 
     Parameters
@@ -163,6 +163,9 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
         the input, so the settling and the first lift of a contact (a foot still within the
         contact height) stay as they were; skate is horizontal slide.  True: pin all three
         coordinates.
+    max_root_drop : float, optional
+        Cap on the root's lowering, in ``motion.unit``; beyond it a target is approached, not
+        reached.  None: as far as needed.
 
     Returns
     -------
@@ -175,6 +178,8 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
         raise ValueError(f"blend_frames must be a non-negative integer; got {blend_frames!r}")
     if not 0 < max_extension <= 1:
         raise ValueError(f"max_extension must be in (0, 1]; got {max_extension!r}")
+    if max_root_drop is not None and not (np.isfinite(max_root_drop) and max_root_drop >= 0):
+        raise ValueError(f"max_root_drop must be None or a non-negative length in {motion.unit}; got {max_root_drop!r}")
     T = motion.n_frames
     for name, m in contacts.items():
         if np.shape(m) != (T,):
@@ -200,6 +205,8 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
         q = np.sqrt(np.maximum(reach ** 2 - r_h2, 0.0))
         need = np.where((r_h2 < reach ** 2) & active, np.maximum(-rel[:, 1] - q, 0.0), 0.0)
         drop = np.maximum(drop, need)
+    if max_root_drop is not None:
+        drop = np.minimum(drop, max_root_drop)
     shift = -drop[:, None] * UP
 
     rotations = motion.rotations.copy()
