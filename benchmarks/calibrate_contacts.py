@@ -18,9 +18,13 @@ Run (from the repository root):
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python benchmarks/calibrate_contacts.py [--quick] [--docs]
 
-``--quick``: 6 takes and 4 settings.  ``--docs``: rewrite the tables in docs/contacts.md.
+Last, synthesised walks (paper setting, three pairs of takes) beside their captures: skate
+raw and after foot_lock with either anchor, and a before/after plot.
+
+``--quick``: 6 takes, 4 settings, one pair.  ``--no-synth``: skip the model fits.
+``--docs``: rewrite the tables in docs/contacts.md.
 Writes benchmarks/results/contacts_grid.csv, contacts_takes.csv, contacts_footlock.csv,
-contacts_normal_001.png (``_quick`` before ``.csv`` in quick mode).
+contacts_synth.csv, contacts_normal_001.png, contacts_footlock_synth.png (``_quick`` before ``.csv`` in quick mode).
 """
 from __future__ import annotations
 
@@ -37,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from plot_contacts import plot_foot_contacts  # noqa: E402
+from plot_contacts import plot_foot_contacts, plot_foot_lock  # noqa: E402
 
 from sdtg.metrics import foot_skate, root_jumps  # noqa: E402
 from sdtg.motion import read_bvh  # noqa: E402
@@ -210,6 +214,64 @@ def lock_rows(motions):
     return rows
 
 
+SYNTH_PAIRS = [("normal_001", "musical_002"), ("proud_001", "tired_001"), ("angry_002", "sad_001")]
+SYNTH_COLUMNS = [("pair", "pair (theta 0 / 1)", "{}"), ("motion", "motion", "{}"), ("skate", "skate ratio", "{:.3f}"),
+                 ("median", "median contact-foot speed (cm/s)", "{:.1f}"), ("contact", "contact fraction", "{:.2f}"),
+                 ("lock_start", "after foot_lock, anchor start: median (cm/s) / root drop (cm)", "{}"),
+                 ("lock_mean", "after foot_lock, anchor mean: median (cm/s) / root drop (cm)", "{}")]
+
+
+def synth_rows(folder, pairs, plot_path=None):
+    """Synthesised walks (paper setting: 33.3 fps, N = 4, M = 2; diag covariances, heading root)
+    beside their training captures, on the paper's 19 joints: skate raw and after foot_lock."""
+    from sdtg.model import StyleHMM
+    from sdtg.motion import resample, select_joints
+    from sdtg.motion.features import PoseEncoder
+    from sdtg.synthesis import synthesize
+
+    rows = []
+    for a, b in pairs:
+        walks = [resample(read_bvh(folder / f"dataset-1_walk_{n}.bvh"), 1000 / 30) for n in (a, b)]
+        enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+        model = StyleHMM(n_states=4, n_mix=2, structure="diag", random_state=0).fit(enc.transform(walks), [0.0, 1.0])
+        items = [(f"capture {n}", select_joints(w)) for n, w in zip((a, b), walks)]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            items += [(f"synthesised theta={th:g}", synthesize(model, [th], enc, n_cycles=3).motion) for th in (0.0, 0.5, 1.0)]
+        for label_, m in items:
+            r = motion_foot_skate(m)
+            c = ct.foot_contacts(m, use_toes=False)
+            lock = {}
+            for anchor in ("start", "mean"):
+                L = foot_lock(m, c, anchor=anchor)
+                lr = motion_foot_skate(L, contacts=c)
+                drop = float(np.max(m.translations[:, 0, 1] - L.translations[:, 0, 1]))
+                lock[anchor] = f"{lr['median_contact_speed_cm_s']:.2g} / {drop:.1f}"
+                if plot_path is not None and anchor == "mean" and label_ == "synthesised theta=0.5" and not rows_plotted(rows):
+                    _plot_lock(m, L, c, plot_path, f"{a} / {b}, {label_}: foot_lock (anchor mean)")
+            rows.append({"pair": f"{a} / {b}", "motion": label_, "skate": r["skate_ratio"],
+                         "median": r["median_contact_speed_cm_s"], "contact": r["contact_ratio"],
+                         "lock_start": lock["start"], "lock_mean": lock["mean"]})
+    return rows
+
+
+def rows_plotted(rows):
+    return any(r["motion"] == "synthesised theta=0.5" for r in rows)
+
+
+def _plot_lock(m, L, contacts, path, title):
+    names = list(contacts)
+    idx = [m.skeleton.index(n) for n in names]
+    P, Q = m.world_positions(), L.world_positions()
+    hips = m.skeleton.index("Hips")
+    fwd = P[-1, hips, [0, 2]] - P[0, hips, [0, 2]]
+    fwd = fwd / max(np.linalg.norm(fwd), 1e-12)
+    s = ct.metres_per_unit(m.unit) * 100.0
+    along = lambda X: (X[:, idx][..., [0, 2]] @ fwd) * s   # noqa: E731
+    plot_foot_lock(np.arange(m.n_frames) / m.fps, along(P), along(Q), np.column_stack([contacts[n] for n in names]),
+                   names, P[:, hips, 1] * s, Q[:, hips, 1] * s, path, title=title)
+
+
 def markdown(rows, columns):
     head = "| " + " | ".join(c[1] for c in columns) + " |"
     sep = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(columns))) + "|"
@@ -260,6 +322,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="6 takes, 4 settings")
     ap.add_argument("--docs", action="store_true", help="rewrite the tables in docs/contacts.md")
     ap.add_argument("--mocap", type=Path, default=None, help="folder of the Bandai walk BVH files")
+    ap.add_argument("--no-synth", action="store_true", help="skip the synthesised walks (model fits)")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)   # settings with no contact at all
     t0 = time.perf_counter()
@@ -283,6 +346,13 @@ def main(argv=None):
     write_csv(lr, LOCK_COLUMNS, RESULTS / f"contacts_footlock{suffix}.csv")
     g_md, t_md, l_md = markdown(gr, GRID_COLUMNS), markdown(tr, TAKE_COLUMNS), markdown(lr, LOCK_COLUMNS)
     print(g_md, t_md, l_md, sep="\n\n")
+    s_md = None
+    if not args.no_synth:
+        sr = synth_rows(folder, SYNTH_PAIRS[:1] if args.quick else SYNTH_PAIRS,
+                        plot_path=RESULTS / "contacts_footlock_synth.png")
+        write_csv(sr, SYNTH_COLUMNS, RESULTS / f"contacts_synth{suffix}.csv")
+        s_md = markdown(sr, SYNTH_COLUMNS)
+        print("", s_md, sep="\n")
     if PLOT_TAKE in motions:
         plot(motions[PLOT_TAKE], RESULTS / "contacts_normal_001.png")
     if args.docs:
@@ -290,6 +360,8 @@ def main(argv=None):
         text = replace_block(text, "contacts-grid", g_md)
         text = replace_block(text, "contacts-takes", t_md)
         text = replace_block(text, "contacts-footlock", l_md)
+        if s_md is not None:
+            text = replace_block(text, "contacts-synth", s_md)
         DOCS.write_text(text)
         print(f"rewrote the tables in {DOCS}")
     print(f"{time.perf_counter() - t0:.1f} s")

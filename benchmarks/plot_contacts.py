@@ -74,3 +74,55 @@ def plot_foot_contacts(time_s, heights_cm, speeds_cm_s, contacts, names, path, *
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def plot_foot_lock(time_s, forward_raw_cm, forward_locked_cm, contacts, names, root_height_raw_cm,
+                   root_height_locked_cm, path, *, title=""):
+    """Before/after a foot lock: each ankle's position along the walking direction (contacts
+    shaded: a planted foot is a flat line), and the root's height (how far it was lowered).
+
+    Parameters
+    ----------
+    time_s : array_like, shape (T,)
+    forward_raw_cm, forward_locked_cm : array_like, shape (T, F)
+        Ankle positions along the walking direction, cm, before and after.
+    contacts : array_like of bool, shape (T, F)
+    names : sequence of str, length F
+    root_height_raw_cm, root_height_locked_cm : array_like, shape (T,)
+    path : str or Path
+        PNG to write.
+    title : str
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(time_s, float)
+    raw, locked = np.asarray(forward_raw_cm, float), np.asarray(forward_locked_cm, float)
+    c = np.asarray(contacts, bool)
+    F = raw.shape[1]
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = plt.subplots(F + 1, 1, figsize=(12, 2.3 * F + 2.2), sharex=True)
+    for f in range(F):
+        ax = axes[f]
+        col = colours[f % len(colours)]
+        ax.fill_between(t, 0, 1, where=c[:, f], transform=ax.get_xaxis_transform(), color=col, alpha=0.15,
+                        step="mid", lw=0, label="contact")
+        ax.plot(t, raw[:, f], color="0.55", lw=1.2, ls="--", label="before")
+        ax.plot(t, locked[:, f], color=col, lw=1.6, label="after foot_lock")
+        ax.set_ylabel(f"{names[f]}\nforward (cm)", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=9)
+    ax = axes[-1]
+    ax.plot(t, root_height_raw_cm, color="0.55", ls="--", lw=1.2, label="before")
+    ax.plot(t, root_height_locked_cm, color="k", lw=1.4, label="after foot_lock")
+    ax.set_ylabel("root height (cm)", fontsize=10)
+    ax.set_xlabel("time (s)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=12)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

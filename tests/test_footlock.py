@@ -174,10 +174,12 @@ def test_foot_lock_changes_only_pinned_and_blended_frames(slid_take):
 
 
 def test_foot_lock_lowers_the_root_only_as_far_as_needed(slid_take):
-    """Where the root was lowered, some pinned leg is at exactly its allowed extension."""
+    """Without blending (blend_frames=0, so no smoothing of the drop either), wherever the root
+    was lowered some pinned leg is at exactly its allowed extension.  With blending, the drop is
+    the smoothed envelope: never below the unsmoothed need of the same targets."""
     slid, contacts = slid_take
     ext = 0.999
-    locked = foot_lock(slid, contacts, max_extension=ext)
+    locked = foot_lock(slid, contacts, max_extension=ext, blend_frames=0)
     drop = slid.translations[:, 0, 1] - locked.translations[:, 0, 1]
     lowered = np.flatnonzero(drop > 1e-9)
     assert lowered.size > 0                                 # this glide needs it
@@ -193,6 +195,15 @@ def test_foot_lock_lowers_the_root_only_as_far_as_needed(slid_take):
         reach = np.linalg.norm(P[lowered, a] - P[lowered, h], axis=1)
         stretched |= np.abs(reach - ext * full) < 1e-6
     assert stretched.all()
+    # smoothing: with blend_frames=1 the targets inside the runs are the same as with 0, so there
+    # the smoothed drop is at least the minimal one
+    smooth = foot_lock(slid, contacts, max_extension=ext, blend_frames=1)
+    drop1 = slid.translations[:, 0, 1] - smooth.translations[:, 0, 1]
+    inside = np.zeros(slid.n_frames, bool)
+    for mask in contacts.values():
+        inside |= mask
+    assert np.all(drop1[inside] >= drop[inside] - 1e-9)
+    assert np.abs(np.diff(drop1, 2)).max() < np.abs(np.diff(drop, 2)).max()
 
 
 def test_root_drop_cap_is_honoured(slid_take):

@@ -8,12 +8,13 @@ position at the run's first frame (horizontally, by default: the input keeps its
 Each leg reaches its target by analytic two-bone IK (:func:`two_bone_ik`: hip, knee,
 ankle), keeping the plane of the input leg as far as the target allows; the foot keeps its
 world orientation.  Where a target is beyond the leg's reach, the whole body is lowered by
-the least amount that brings it within reach.  Only rotations change (plus the root's
+the least amount that brings it within reach (smoothed in time, never below that amount).  Only rotations change (plus the root's
 height where lowering was needed), so bone lengths are exact and the result writes to BVH.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.spatial.transform import Rotation
 
 from sdtg.motion.motion import Motion
@@ -97,7 +98,10 @@ def _smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-def _pin_targets(ankle, mask, blend_frames, pin_height):
+ANCHORS = ("start", "mean")
+
+
+def _pin_targets(ankle, mask, blend_frames, pin_height, anchor):
     """Correction (T, 3) added to the ankle and its weight (T,) in [0, 1]."""
     T = len(ankle)
     corr = np.zeros((T, 3))
@@ -106,7 +110,8 @@ def _pin_targets(ankle, mask, blend_frames, pin_height):
 
     starts, stops = contact_runs(mask)
     for a, b in zip(starts, stops):                          # pinned frames first ...
-        corr[a:b] = ankle[a] - ankle[a:b]
+        pin = ankle[a] if anchor == "start" else ankle[a:b].mean(axis=0)
+        corr[a:b] = pin - ankle[a:b]
         weight[a:b] = 1.0
     if not pin_height:
         corr[:, 1] = 0.0                                     # the input's own heel rise and settle
@@ -141,7 +146,7 @@ def _legs(motion: Motion, contacts):
 
 
 def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension: float = 0.999,
-              pin_height: bool = False, max_root_drop: float | None = None) -> Motion:
+              pin_height: bool = False, max_root_drop: float | None = None, anchor: str = "start") -> Motion:
     """Pin planted feet by two-bone IK of the legs; lower the root only where it must.
 
     Parameters
@@ -157,7 +162,9 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
     max_extension : float
         Fraction of the leg's full length (thigh + shin) a pinned leg may reach; beyond
         it the root is lowered (vertically) by the least amount that brings every pinned
-        ankle within reach.  A target too far horizontally is approached, not reached.
+        ankle within reach, smoothed over ``2 * blend_frames + 1`` frames (a moving maximum,
+        then a moving mean: the smooth drop is never less than the need).  A target too far
+        horizontally is approached, not reached.
     pin_height : bool
         False (default): pin the ankle's horizontal position only and keep its height from
         the input, so the settling and the first lift of a contact (a foot still within the
@@ -166,6 +173,10 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
     max_root_drop : float, optional
         Cap on the root's lowering, in ``motion.unit``; beyond it a target is approached, not
         reached.  None: as far as needed.
+    anchor : {"start", "mean"}
+        Where a run is pinned: the ankle's position at the run's first frame (no fade-in
+        needed), or its mean position over the run (half the largest correction of a steady
+        slide, so less reach and less root drop; the correction then fades in too).
 
     Returns
     -------
@@ -178,6 +189,8 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
         raise ValueError(f"blend_frames must be a non-negative integer; got {blend_frames!r}")
     if not 0 < max_extension <= 1:
         raise ValueError(f"max_extension must be in (0, 1]; got {max_extension!r}")
+    if anchor not in ANCHORS:
+        raise ValueError(f"anchor must be one of {ANCHORS}; got {anchor!r}")
     if max_root_drop is not None and not (np.isfinite(max_root_drop) and max_root_drop >= 0):
         raise ValueError(f"max_root_drop must be None or a non-negative length in {motion.unit}; got {max_root_drop!r}")
     T = motion.n_frames
@@ -191,7 +204,7 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
     targets = {}
     for name, hip, knee, ankle in legs:
         corr, w = _pin_targets(p[:, ankle], np.asarray(contacts[name], dtype=bool), int(blend_frames),
-                               pin_height)
+                               pin_height, anchor)
         targets[name] = (p[:, ankle] + corr, w > 0)
 
     # lower the root where a pinned ankle is out of reach: |rel + dy * UP| <= L for the least dy >= 0
@@ -205,6 +218,10 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
         q = np.sqrt(np.maximum(reach ** 2 - r_h2, 0.0))
         need = np.where((r_h2 < reach ** 2) & active, np.maximum(-rel[:, 1] - q, 0.0), 0.0)
         drop = np.maximum(drop, need)
+    if blend_frames > 0 and drop.any():
+        # a moving max then a moving mean over the same window: smooth, and never below the need
+        w = 2 * int(blend_frames) + 1
+        drop = uniform_filter1d(maximum_filter1d(drop, size=w, mode="nearest"), size=w, mode="nearest")
     if max_root_drop is not None:
         drop = np.minimum(drop, max_root_drop)
     shift = -drop[:, None] * UP
