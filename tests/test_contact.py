@@ -156,7 +156,8 @@ def test_foot_joint_names_on_known_and_unknown_skeletons():
 
 def test_walker_contacts_are_exactly_still():
     """The walker's ground truth: a foot within 5 cm of the floor never moves horizontally.  Every
-    detected contact pair has zero horizontal displacement, and the contact fraction is near the walker's duty factor 0.52."""
+    detected contact pair has zero horizontal displacement, and the contact fraction is near the
+    walker's duty factor 0.52."""
     from sdtg.motion.walker import DUTY_FACTOR, generate_walk
 
     w = generate_walk(n_frames=300)
@@ -295,3 +296,35 @@ def test_state_contact_probabilities_rejects_bad_input():
         state_contact_probabilities([np.array([0, 2])], [np.zeros(2, bool)], 2)
     with pytest.raises(ValueError, match="one contact mask per state path"):
         state_contact_probabilities([np.zeros(5, int)], [], 2)
+
+
+def test_motion_skate_leaves_out_a_root_that_snaps_back():
+    """The walker with its root (and so the whole body) snapped back 1 m from frame 100 on, as a
+    cyclic synthesis does at a seam: exactly that pair is left out, and nothing skates."""
+    from sdtg.motion.walker import generate_walk
+
+    w = generate_walk(n_frames=200)
+    w.translations[100:, 0, 2] -= 100.0
+    r = motion_foot_skate(w)
+    assert r["n_excluded_frames"] == 1 and np.flatnonzero(r["excluded"]).tolist() == [99]
+    assert r["skate_ratio"] == 0.0
+    raw = motion_foot_skate(w, exclude_root_jumps=False)
+    assert raw["n_excluded_frames"] == 0
+
+
+def test_contacts_on_a_skeleton_without_preset_match_the_named_one():
+    """The walker with its joints renamed (no preset knows them): feet are found by name and the
+    contacts and skate figures are the walker's own."""
+    from sdtg.motion.walker import generate_walk
+
+    w = generate_walk(n_frames=150)
+    renamed = w.slice()
+    renamed.skeleton.names = [n.replace("Foot_L", "l_ankle").replace("Foot_R", "r_ankle").replace("Hips", "pelvis")
+                              for n in w.skeleton.names]
+    a, b = foot_contacts(w), foot_contacts(renamed)
+    assert list(b) == ["l_ankle", "r_ankle"]
+    np.testing.assert_array_equal(a["Foot_L"], b["l_ankle"])
+    np.testing.assert_array_equal(a["Foot_R"], b["r_ankle"])
+    ra, rb = motion_foot_skate(w), motion_foot_skate(renamed)
+    for key in ("skate_ratio", "contact_ratio", "median_contact_speed_cm_s"):
+        assert ra[key] == rb[key]

@@ -141,6 +141,26 @@ def test_foot_lock_stops_injected_slide_on_a_real_take(slid_take):
                                        atol=1e-9)
 
 
+def test_mean_anchor_pins_each_run_at_its_mean_and_leaves_the_walker(slid_take):
+    from sdtg.motion.contact import contact_runs
+    from sdtg.motion.walker import generate_walk
+
+    w = generate_walk(n_frames=200)
+    np.testing.assert_allclose(foot_lock(w, foot_contacts(w), anchor="mean").world_positions(),
+                               w.world_positions(), atol=1e-9)
+    slid, contacts = slid_take
+    locked = foot_lock(slid, contacts, anchor="mean")
+    P0, P = slid.world_positions(), locked.world_positions()
+    for name, mask in contacts.items():
+        j = slid.skeleton.index(name)
+        for a, b in zip(*contact_runs(mask)):
+            pin = P0[a:b, j][:, [0, 2]].mean(axis=0)
+            np.testing.assert_allclose(P[a:b, j][:, [0, 2]], np.broadcast_to(pin, (b - a, 2)), atol=1e-9)
+    drop_mean = np.max(slid.translations[:, 0, 1] - locked.translations[:, 0, 1])
+    drop_start = np.max(slid.translations[:, 0, 1] - foot_lock(slid, contacts).translations[:, 0, 1])
+    assert drop_mean < drop_start                            # half the lag of a steady glide
+
+
 def test_foot_lock_changes_only_pinned_and_blended_frames(slid_take):
     slid, contacts = slid_take
     blend = 4
@@ -191,7 +211,8 @@ def test_foot_lock_lowers_the_root_only_as_far_as_needed(slid_take):
         a = sk.index(name)
         k = sk.parents[a]
         h = sk.parents[k]
-        full = np.linalg.norm(P0[lowered, k] - P0[lowered, h], axis=1) + np.linalg.norm(P0[lowered, a] - P0[lowered, k], axis=1)
+        full = (np.linalg.norm(P0[lowered, k] - P0[lowered, h], axis=1)
+                + np.linalg.norm(P0[lowered, a] - P0[lowered, k], axis=1))
         reach = np.linalg.norm(P[lowered, a] - P[lowered, h], axis=1)
         stretched |= np.abs(reach - ext * full) < 1e-6
     assert stretched.all()
@@ -232,5 +253,7 @@ def test_foot_lock_rejects_bad_input(slid_take):
         foot_lock(slid, {"Hand_L": np.ones(slid.n_frames, bool)})
     with pytest.raises(ValueError, match="blend_frames"):
         foot_lock(slid, contacts, blend_frames=-1)
+    with pytest.raises(ValueError, match="anchor"):
+        foot_lock(slid, contacts, anchor="middle")
     with pytest.raises(ValueError, match="max_root_drop"):
         foot_lock(slid, contacts, max_root_drop=-1.0)

@@ -1,15 +1,17 @@
 """Foot lock: planted feet pinned where they touched down, by two-bone IK of the legs.
 
 A synthesis cleanup (issue 12, item 2; ``synthesis.foot_lock``).  For every contact run of
-an ankle (:func:`sdtg.motion.contact.foot_contacts`), the ankle is pinned to its world
-position at the run's first frame (horizontally, by default: the input keeps its heights); after the run the correction fades out over
-``blend_frames`` frames (smoothstep); before the run it is zero by construction (the pin
-*is* the first frame's position), so a foot that does not slide is left exactly as it was.
-Each leg reaches its target by analytic two-bone IK (:func:`two_bone_ik`: hip, knee,
-ankle), keeping the plane of the input leg as far as the target allows; the foot keeps its
-world orientation.  Where a target is beyond the leg's reach, the whole body is lowered by
-the least amount that brings it within reach (smoothed in time, never below that amount).  Only rotations change (plus the root's
-height where lowering was needed), so bone lengths are exact and the result writes to BVH.
+an ankle (:func:`sdtg.motion.contact.foot_contacts`), the ankle is pinned (horizontally, by
+default: the input keeps its heights) to its world position at the run's first frame, or to
+its mean position over the run.  The correction fades out over ``blend_frames`` frames after
+the run (smoothstep) and in before it; pinned at the first frame it is zero there by
+construction, so a foot that does not slide is left exactly as it was.  Each leg reaches its
+target by analytic two-bone IK (:func:`two_bone_ik`: hip, knee, ankle), keeping the plane of
+the input leg as far as the target allows; the foot keeps its world orientation.  Where a
+target is beyond the leg's reach, the whole body is lowered by the least amount that brings
+it within reach (smoothed in time, never below that amount).  Only rotations change (plus
+the root's height where lowering was needed), so bone lengths are exact and the result
+writes to BVH.
 """
 from __future__ import annotations
 
