@@ -217,13 +217,24 @@ def lock_rows(motions):
 SYNTH_PAIRS = [("normal_001", "musical_002"), ("proud_001", "tired_001"), ("angry_002", "sad_001")]
 SYNTH_COLUMNS = [("pair", "pair (theta 0 / 1)", "{}"), ("motion", "motion", "{}"), ("skate", "skate ratio", "{:.3f}"),
                  ("median", "median contact-foot speed (cm/s)", "{:.1f}"), ("contact", "contact fraction", "{:.2f}"),
-                 ("lock_start", "after foot_lock, anchor start: median (cm/s) / root drop (cm)", "{}"),
-                 ("lock_mean", "after foot_lock, anchor mean: median (cm/s) / root drop (cm)", "{}")]
+                 ("lock_start", "lock on detected contacts, anchor start: median (cm/s) / root drop (cm)", "{}"),
+                 ("lock_mean", "... anchor mean: median / root drop", "{}"),
+                 ("lock_mean_redetected", "... anchor mean, re-detected: skate / median", "{}"),
+                 ("state_contact", "state contacts (p >= 0.5): fraction", "{:.2f}"),
+                 ("lock_state", "lock on state contacts, anchor mean, re-detected: skate / median / root drop", "{}")]
+
+
+def _frame_states(result):
+    """The state of each synthesised frame: that of the nearest key pose."""
+    t = np.arange(result.motion.n_frames) * result.frame_time
+    return result.state_path[np.argmin(np.abs(t[:, None] - result.key_times[None]), axis=1)]
 
 
 def synth_rows(folder, pairs, plot_path=None):
     """Synthesised walks (paper setting: 33.3 fps, N = 4, M = 2; diag covariances, heading root)
-    beside their training captures, on the paper's 19 joints: skate raw and after foot_lock."""
+    beside their training captures, on the paper's 19 joints: skate raw and after foot_lock, with
+    contacts detected on the motion itself or taken from the HMM states (contact probability per
+    state from the training takes' Viterbi paths, sdtg.motion.contact.state_contact_probabilities)."""
     from sdtg.model import StyleHMM
     from sdtg.motion import resample, select_joints
     from sdtg.motion.features import PoseEncoder
@@ -233,25 +244,43 @@ def synth_rows(folder, pairs, plot_path=None):
     for a, b in pairs:
         walks = [resample(read_bvh(folder / f"dataset-1_walk_{n}.bvh"), 1000 / 30) for n in (a, b)]
         enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
-        model = StyleHMM(n_states=4, n_mix=2, structure="diag", random_state=0).fit(enc.transform(walks), [0.0, 1.0])
-        items = [(f"capture {n}", select_joints(w)) for n, w in zip((a, b), walks)]
+        X = enc.transform(walks)
+        model = StyleHMM(n_states=4, n_mix=2, structure="diag", random_state=0).fit(X, [0.0, 1.0])
+        captures = [select_joints(w) for w in walks]
+        paths = [model.predict(x, [th]) for x, th in zip(X, (0.0, 1.0))]
+        masks = [np.column_stack(list(ct.foot_contacts(m, use_toes=False).values())) for m in captures]
+        feet = list(ct.foot_contacts(captures[0], use_toes=False))
+        if any(len(p) != len(c) for p, c in zip(paths, masks)):
+            raise SystemExit(f"{a}/{b}: Viterbi paths and contact masks differ in length")
+        probs = ct.state_contact_probabilities(paths, masks, model.n_states)
+        items = [(f"capture {n}", m, p) for n, m, p in zip((a, b), captures, paths)]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            items += [(f"synthesised theta={th:g}", synthesize(model, [th], enc, n_cycles=3).motion) for th in (0.0, 0.5, 1.0)]
-        for label_, m in items:
+            for th in (0.0, 0.5, 1.0):
+                res = synthesize(model, [th], enc, n_cycles=3)
+                items.append((f"synthesised theta={th:g}", res.motion, _frame_states(res)))
+        for label_, m, states in items:
             r = motion_foot_skate(m)
             c = ct.foot_contacts(m, use_toes=False)
-            lock = {}
+            row = {"pair": f"{a} / {b}", "motion": label_, "skate": r["skate_ratio"],
+                   "median": r["median_contact_speed_cm_s"], "contact": r["contact_ratio"]}
             for anchor in ("start", "mean"):
                 L = foot_lock(m, c, anchor=anchor)
                 lr = motion_foot_skate(L, contacts=c)
                 drop = float(np.max(m.translations[:, 0, 1] - L.translations[:, 0, 1]))
-                lock[anchor] = f"{lr['median_contact_speed_cm_s']:.2g} / {drop:.1f}"
+                row[f"lock_{anchor}"] = f"{lr['median_contact_speed_cm_s']:.2g} / {drop:.1f}"
+                if anchor == "mean":
+                    rd = motion_foot_skate(L)
+                    row["lock_mean_redetected"] = f"{rd['skate_ratio']:.3f} / {rd['median_contact_speed_cm_s']:.1f}"
                 if plot_path is not None and anchor == "mean" and label_ == "synthesised theta=0.5" and not rows_plotted(rows):
                     _plot_lock(m, L, c, plot_path, f"{a} / {b}, {label_}: foot_lock (anchor mean)")
-            rows.append({"pair": f"{a} / {b}", "motion": label_, "skate": r["skate_ratio"],
-                         "median": r["median_contact_speed_cm_s"], "contact": r["contact_ratio"],
-                         "lock_start": lock["start"], "lock_mean": lock["mean"]})
+            cs = ct.contacts_from_states(states, probs, feet)
+            row["state_contact"] = float(np.mean([v.mean() for v in cs.values()]))
+            Ls = foot_lock(m, cs, anchor="mean")
+            rs = motion_foot_skate(Ls)
+            drop = float(np.max(m.translations[:, 0, 1] - Ls.translations[:, 0, 1]))
+            row["lock_state"] = f"{rs['skate_ratio']:.3f} / {rs['median_contact_speed_cm_s']:.1f} / {drop:.1f}"
+            rows.append(row)
     return rows
 
 

@@ -328,3 +328,16 @@ def test_contacts_on_a_skeleton_without_preset_match_the_named_one():
     ra, rb = motion_foot_skate(w), motion_foot_skate(renamed)
     for key in ("skate_ratio", "contact_ratio", "median_contact_speed_cm_s"):
         assert ra[key] == rb[key]
+
+
+def test_contacts_from_states_closed_form():
+    from sdtg.motion.contact import contacts_from_states
+
+    probs = np.array([[0.9, 0.1], [0.5, 0.49], [np.nan, np.nan]])
+    c = contacts_from_states(np.array([0, 1, 2, 1, 0]), probs, ["Foot_L", "Foot_R"])
+    np.testing.assert_array_equal(c["Foot_L"], [True, True, False, True, True])
+    np.testing.assert_array_equal(c["Foot_R"], [False, False, False, False, False])
+    with pytest.raises(ValueError, match="shape"):
+        contacts_from_states(np.array([0]), probs, ["Foot_L"])
+    with pytest.raises(ValueError, match="integers"):
+        contacts_from_states(np.array([3]), probs, ["Foot_L", "Foot_R"])

@@ -281,3 +281,39 @@ def state_contact_probabilities(state_paths, contacts, n_states: int) -> np.ndar
         np.add.at(hits, s, c.astype(float))
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(counts[:, None] > 0, hits / counts[:, None], np.nan)
+
+
+def contacts_from_states(frame_states, probabilities, feet, threshold: float = 0.5) -> dict[str, np.ndarray]:
+    """Contact masks of a synthesised motion from its per-frame HMM states.
+
+    Foot ``f`` is in contact at frame ``t`` when ``probabilities[frame_states[t], f] >=
+    threshold`` (:func:`state_contact_probabilities`; a never-visited state, NaN, is no
+    contact).  The masks feed :func:`sdtg.motion.footlock.foot_lock`.
+
+    Parameters
+    ----------
+    frame_states : array_like of int, shape (T,)
+        The state each output frame belongs to.
+    probabilities : array_like, shape (n_states, F)
+    feet : sequence of str, length F
+        Foot joint names, in the columns' order.
+    threshold : float
+        In [0, 1].
+
+    Returns
+    -------
+    dict
+        Foot joint name -> bool ndarray (T,).
+    """
+    s = np.asarray(frame_states)
+    p = np.asarray(probabilities, dtype=float)
+    feet = list(feet)
+    if p.ndim != 2 or p.shape[1] != len(feet):
+        raise ValueError(f"probabilities must have shape (n_states, {len(feet)}) for feet {feet}; got {p.shape}")
+    if s.ndim != 1 or (s.size and (not np.issubdtype(s.dtype, np.integer) or s.min() < 0 or s.max() >= p.shape[0])):
+        raise ValueError(f"frame_states must be a 1-D array of integers in [0, {p.shape[0] - 1}]")
+    if not 0 <= threshold <= 1:
+        raise ValueError(f"threshold must be in [0, 1]; got {threshold!r}")
+    with np.errstate(invalid="ignore"):
+        mask = p[s] >= threshold                                 # NaN compares False
+    return {name: mask[:, k] for k, name in enumerate(feet)}
