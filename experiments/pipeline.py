@@ -33,6 +33,8 @@ FINAL_METRICS = (
     "train_loglik_per_frame", "heldout_loglik_per_frame",
     # motion quality of the synthesised motion (mean over the theta grid) and of the training motion
     "skate_ratio_synth", "slide_speed_cm_s_synth", "skate_ratio_train", "slide_speed_cm_s_train",
+    "median_contact_speed_cm_s_synth", "median_contact_speed_cm_s_train",
+    "skate_ratio_synth_locked", "median_contact_speed_cm_s_synth_locked",
     "penetration_max_cm", "penetration_mean_cm", "penetration_ratio",
     "penetration_max_cm_train", "penetration_ratio_train", "synth_frames",
     # interpolation (a): style measure of synthesised motion against the linear target
@@ -293,6 +295,7 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     # The training motion's own quality, on the same skeleton and frame rate as the synthesis.
     q = _quality(encoder.inverse_transform(X), cfg["metrics"])
     metrics.update({"skate_ratio_train": q["skate_ratio"], "slide_speed_cm_s_train": q["slide_speed_cm_s"],
+                    "median_contact_speed_cm_s_train": q["median_contact_speed_cm_s"],
                     "penetration_max_cm_train": q["penetration_max_cm"],
                     "penetration_ratio_train": q["penetration_ratio"]})
 
@@ -358,13 +361,23 @@ def _quality(motions, mcfg: Mapping) -> dict:
     from sdtg.metrics import motion_foot_skate, motion_penetration
 
     skate = [motion_foot_skate(m, contact_height=mcfg["contact_height_cm"] / 100.0,
+                               contact_speed=mcfg.get("contact_speed_m_s", 1.5),
                                speed_threshold=mcfg["skate_speed_m_s"]) for m in motions]
     pen = [motion_penetration(m) for m in motions]
     return {"skate_ratio": _mean([k["skate_ratio"] for k in skate]),
             "slide_speed_cm_s": _mean([k["slide_speed_cm_s"] for k in skate]),
+            "median_contact_speed_cm_s": _mean([k.get("median_contact_speed_cm_s") for k in skate]),
             "penetration_max_cm": float(np.max([p["max_depth_cm"] for p in pen])),
             "penetration_mean_cm": _mean([p["mean_depth_cm"] for p in pen]),
             "penetration_ratio": _mean([p["penetration_ratio"] for p in pen])}
+
+
+def _foot_locked(motion):
+    """``motion`` with its planted feet pinned (sdtg.motion.footlock, contacts detected on it)."""
+    from sdtg.motion.contact import foot_contacts
+    from sdtg.motion.footlock import foot_lock
+
+    return foot_lock(motion, foot_contacts(motion, use_toes=False), anchor="mean")
 
 
 def _synthesize(model, theta, encoder, scfg: Mapping):
@@ -396,9 +409,16 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
     q = _quality(motions, mcfg)
     out = into
     out.update({"skate_ratio_synth": q["skate_ratio"], "slide_speed_cm_s_synth": q["slide_speed_cm_s"],
+                "median_contact_speed_cm_s_synth": q["median_contact_speed_cm_s"],
                 "penetration_max_cm": q["penetration_max_cm"], "penetration_mean_cm": q["penetration_mean_cm"],
                 "penetration_ratio": q["penetration_ratio"]})
     out["synth_frames"] = _mean([m.n_frames for m in motions])
+    if scfg.get("foot_lock", False):
+        # cleanup measured beside the raw synthesis, which stays the reported default
+        locked = [_foot_locked(m) for m in motions]
+        ql = _quality(locked, mcfg)
+        out.update({"skate_ratio_synth_locked": ql["skate_ratio"],
+                    "median_contact_speed_cm_s_synth_locked": ql["median_contact_speed_cm_s"]})
     if cfg["artifacts"]["bvh"]:
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):

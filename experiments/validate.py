@@ -160,6 +160,7 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
     _choice("synthesis.mixture", sy.get("mixture"), ("dominant", "weighted"))
     _real("synthesis.max_state_frames", sy.get("max_state_frames"), 1.0)
+    _choice("synthesis.foot_lock", sy.get("foot_lock", False), (True, False))
 
 
 def _check_metrics(m: Mapping) -> None:
@@ -167,6 +168,7 @@ def _check_metrics(m: Mapping) -> None:
 
     _real("metrics.contact_height_cm", m.get("contact_height_cm"), 0.0, strict=True)
     _real("metrics.skate_speed_m_s", m.get("skate_speed_m_s"), 0.0, strict=True)
+    _real("metrics.contact_speed_m_s", m.get("contact_speed_m_s", 1.5), 0.0, strict=True)
     if m.get("dtw_band") is not None:
         _real("metrics.dtw_band", m.get("dtw_band"), 0.5)
     _choice("metrics.style_measure", m.get("style_measure"), style_measure_names())
