@@ -305,18 +305,23 @@ def test_default_capsules_forearm_through_thigh():
              "Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L",
              "Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R",
              "UpperLeg_L", "LowerLeg_L", "Foot_L", "UpperLeg_R", "LowerLeg_R", "Foot_R"]
-    caps = default_capsules(names)
-    assert len(caps.pairs) == 4 * 4 + 2 * 2                 # arms x legs, forearms x torso parts
-    assert "l_upperarm-lower_torso" not in caps.pair_names()
     X = np.concatenate([_standing_pose(names)] * 2)
-    r0 = penetration(X[:1], caps.segments, caps.radii, caps.pairs, "cm")
+    caps = default_capsules(names, X[:1], "cm")             # radii from the standing pose's bones
+    # arms x legs (16), forearms and upper-arm distal halves x torso parts (8), leg-leg (3),
+    # thigh distal halves and shins x torso parts (8)
+    assert len(caps.pairs) == 16 + 8 + 3 + 8
+    assert "l_upperarm-lower_torso" not in caps.pair_names()
+    assert "l_shin-r_shin" not in caps.pair_names()
+    r0 = penetration(X[:1], caps.segments, caps.radii, caps.pairs, "cm", caps.spans)
     assert r0["max_depth_cm"] == 0.0
     # Frame 1: the left forearm crosses the left thigh's axis at right angles, 1 cm off it.
     X[1, names.index("LowerArm_L")] = (9 - 10, 70, 1)
     X[1, names.index("Hand_L")] = (9 + 10, 70, 1)
-    r = penetration(X, caps.segments, caps.radii, caps.pairs, "cm")
+    r = penetration(X, caps.segments, caps.radii, caps.pairs, "cm", caps.spans)
     k = caps.pair_names().index("l_forearm-l_thigh")
-    assert r["depth_cm"][1, k] == pytest.approx(3.0 + 5.0 - 1.0)
+    forearm = np.hypot(26 - 24, 95 - 118)                   # the standing pose's bones, cm
+    thigh = np.hypot(9 - 9, 92 - 50)
+    assert r["depth_cm"][1, k] == pytest.approx(0.06 * forearm + 0.06 * thigh - 1.0)
     assert r["penetration_ratio"] == 0.5
 
 

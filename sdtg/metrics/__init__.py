@@ -8,8 +8,9 @@ from sdtg.metrics.dtw import band_mask, dtw, dtw_mpjpe, root_relative
 from sdtg.metrics.interpolation import interpolation_accuracy, walker_style_error
 from sdtg.metrics.outcome import OUTCOME_CODES, FitOutcome, check_history, classify_fit
 from sdtg.metrics.penetration import (
-    DEFAULT_RADII_CM,
+    DEFAULT_RADIUS_RATIOS,
     CapsuleModel,
+    bone_lengths,
     default_capsules,
     motion_penetration,
     penetration,
@@ -28,7 +29,7 @@ __all__ = [
     "band_mask", "dtw", "dtw_mpjpe", "root_relative",
     "interpolation_accuracy", "walker_style_error",
     "OUTCOME_CODES", "FitOutcome", "check_history", "classify_fit",
-    "DEFAULT_RADII_CM", "CapsuleModel", "default_capsules", "motion_penetration", "penetration",
+    "DEFAULT_RADIUS_RATIOS", "CapsuleModel", "bone_lengths", "default_capsules", "motion_penetration", "penetration",
     "segment_distance",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
 ]
