@@ -16,6 +16,7 @@ from sdtg.metrics.penetration import (
     penetration,
     segment_distance,
 )
+from sdtg.metrics.plausibility import PlausibilityReference, fit_plausibility, plausibility
 from sdtg.metrics.skate import (
     estimate_floor,
     foot_contact,
@@ -31,5 +32,6 @@ __all__ = [
     "OUTCOME_CODES", "FitOutcome", "check_history", "classify_fit",
     "DEFAULT_RADIUS_RATIOS", "CapsuleModel", "bone_lengths", "default_capsules", "motion_penetration", "penetration",
     "segment_distance",
+    "PlausibilityReference", "fit_plausibility", "plausibility",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
 ]
