@@ -124,15 +124,46 @@ def test_claim_full_singular_counts_only_the_few_frame_regime():
     assert len(c.runs) == 6
 
 
-def test_claim_dtg_uses_configs_where_full_failed():
+def _dtg_rows(dtg_outcomes):
+    """Per seed: a singular full run and dtg runs with the given outcomes at N=4, M=2, plus a
+    failed dtg run at N=1, M=1, where full did not fail (out of the claim's scope)."""
     rows, i = [], 0
-    for seed in (0, 1, 2):
+    for seed, outs in dtg_outcomes.items():
         rows.append(_run(i, "full", 4, 2, seed, "singular")); i += 1
-        rows.append(_run(i, "dtg", 4, 2, seed, "ok")); i += 1
-        rows.append(_run(i, "dtg", 1, 1, seed, "singular")); i += 1     # a config where full did not fail
-    c = claim_dtg_learns(_data(rows))
-    assert c.estimate.values == (1.0, 1.0, 1.0)          # the N=1 failures are out of scope
-    assert c.verdict == SUPPORTED and DTG_SUCCESS_RATE <= 1.0
+        rows.append(_run(i, "full", 1, 1, seed, "ok")); i += 1
+        for out in outs:
+            rows.append(_run(i, "dtg", 4, 2, seed, out)); i += 1
+        rows.append(_run(i, "dtg", 1, 1, seed, "singular")); i += 1
+    return rows
+
+
+@pytest.mark.parametrize("outcomes, rates", [
+    ({0: ["ok", "ok"], 1: ["ok", "ok"], 2: ["ok", "ok"]}, [1.0, 1.0, 1.0]),
+    ({0: ["ok", "ok"], 1: ["ok", "singular"], 2: ["ok", "ok"]}, [1.0, 0.5, 1.0]),
+    ({0: ["singular", "nan"], 1: ["singular", "singular"], 2: ["ok", "singular"]}, [0.0, 0.0, 0.5]),
+    ({0: ["empty-component", "ok"], 1: ["ok", "ok"], 2: ["ok", "empty-component"]}, [1.0, 1.0, 1.0]),
+])
+def test_claim_dtg_uses_configs_where_full_failed(outcomes, rates):
+    c = claim_dtg_learns(_data(_dtg_rows(outcomes)))
+    assert c.estimate.values == tuple(rates)              # the N=1 failures are out of scope
+    v = np.array(rates)
+    if v.std() == 0:
+        lo = hi = v.mean()
+    else:
+        lo, hi = stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
+        assert (c.estimate.lo, c.estimate.hi) == pytest.approx((lo, hi), rel=1e-12)
+    expected = SUPPORTED if lo >= DTG_SUCCESS_RATE else REFUTED if hi < DTG_SUCCESS_RATE else INCONCLUSIVE
+    assert c.verdict == expected
+    assert len(c.runs) == 2 * len(outcomes)
+
+
+def test_claim_dtg_verdicts_span_the_rule():
+    # the cases above give each verdict at least once: the threshold really separates them
+    verdicts = {claim_dtg_learns(_data(_dtg_rows(o))).verdict for o in (
+        {0: ["ok"], 1: ["ok"], 2: ["ok"]},
+        {0: ["ok", "ok"], 1: ["ok", "singular"], 2: ["ok", "ok"]},
+        {0: ["singular"], 1: ["singular"], 2: ["singular"]})}
+    assert verdicts == {SUPPORTED, INCONCLUSIVE, REFUTED}
 
 
 def test_claim_pca_tradeoff_paired_over_seeds():
@@ -150,6 +181,26 @@ def test_claim_pca_tradeoff_paired_over_seeds():
     # (b) singular rate at k=20 (1 of 2 per seed) minus at k=5 (0): 0.5 every seed -> [0.5, 0.5] > 0
     assert c.verdict == SUPPORTED
     assert "(b) singular rate: supported" in c.reason
+
+
+def test_claim_pca_tradeoff_penetration_alone_supports_a():
+    rows, i = [], 0
+    pen_small = {0: 3.0, 1: 2.5, 2: 3.5}                  # cm, at k=5; 0 at k=20
+    for seed in (0, 1, 2):
+        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=5, skate_ratio_synth=0.2,
+                         penetration_max_cm=pen_small[seed], skate_ratio_train=0.0)); i += 1
+        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=20, skate_ratio_synth=0.2,
+                         penetration_max_cm=0.0, skate_ratio_train=0.0)); i += 1
+        rows.append(_run(i, "pca", 2, 2, seed, "singular", k=20, skate_ratio_train=0.0)); i += 1
+    c = claim_pca_tradeoff(_data(rows))
+    assert "(a) skate ratio: refuted" in c.reason            # equal skate: the difference is [0, 0]
+    assert "(a) max penetration (cm): supported" in c.reason  # 3, 2.5, 3.5 cm: t-interval above 0
+    v = np.array([3.0, 2.5, 3.5])
+    assert stats.t.interval(0.95, 2, loc=v.mean(), scale=stats.sem(v))[0] > 0
+    assert c.verdict == SUPPORTED
+    # without the singular runs at k=20, (b) is refuted ([0, 0]) and so is the claim
+    c = claim_pca_tradeoff(_data([r for r in rows if r["tags.sdtg.outcome"] == "ok"]))
+    assert "(b) singular rate: refuted" in c.reason and c.verdict == REFUTED
 
 
 def test_interior_relative_error_by_hand():
@@ -292,4 +343,8 @@ def test_figure_7b_draws_each_training_frame_in_its_viterbi_state():
                 if line.get_marker() == "." and line.get_linestyle() == "None")
     assert drawn == 50 * 2 * 2 and all(not ax.collections for ax in fig.axes[:2])
     plt.close(fig)
-    assert state_densities(model, frames=frames) == state_densities(model, frames=frames)   # deterministic
+    # The seed draws only the fallback samples: with training frames it changes nothing, without
+    # them it changes the dots.
+    assert state_densities(model, frames=frames, seed=0) == state_densities(model, frames=frames, seed=5)
+    assert state_densities(model, frames=None, n_samples=50, seed=0) != \
+        state_densities(model, frames=None, n_samples=50, seed=5)
