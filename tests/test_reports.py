@@ -31,6 +31,8 @@ from scipy import stats
 REPO = Path(__file__).resolve().parents[1]
 SECTIONS = ["claims", "setup", "singularity", "skate", "interpolation", "density", "penetration", "cost",
             "learning", "paper-figures", "runs"]
+TITLES = ["Claims", "Setup", "Singularity failures", "Foot skate", "Interpolation accuracy", "Held-out log-likelihood",
+          "Penetration", "Cost", "Learning curves", "The paper's figures, regenerated", "All runs"]
 STRUCTURES = "full,dtg,pca5,pca40"
 SEEDS = (0, 1)
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
@@ -154,7 +156,7 @@ def _usable(run) -> bool:
 @pytest.mark.slow
 def test_sections_present(doc, built):
     assert doc.sections == SECTIONS
-    assert doc.h2[0] == "Claims" and "Setup" in doc.h2 and "All runs" in doc.h2
+    assert doc.h2 == TITLES
     md = (built / "report.md").read_text(encoding="utf-8")
     assert [line[3:] for line in md.splitlines() if line.startswith("## ")] == doc.h2
 
@@ -217,33 +219,146 @@ def test_aggregate_tables_equal_recomputed_from_mlflow(doc, tracked):
             assert float(row[5]["data-value"]) == pytest.approx(want, rel=1e-12)
 
 
+def _seed_interval(per_seed: dict):
+    """Mean and 95% t-interval over seeds of {seed: value} (NaN bounds with fewer than 2)."""
+    v = np.array([x for _, x in sorted(per_seed.items())], dtype=float)
+    if len(v) < 2:
+        return (v.mean() if len(v) else np.nan), np.nan, np.nan
+    half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
+    return v.mean(), v.mean() - half, v.mean() + half
+
+
+def _verdict(lo, hi, threshold, side):
+    """The report's verdict rule, restated: the whole interval on one side of the threshold."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "inconclusive"
+    if side == ">=":
+        return "supported" if lo >= threshold else "refuted" if hi < threshold else "inconclusive"
+    if side == ">":
+        return "supported" if lo > threshold else "refuted" if hi <= threshold else "inconclusive"
+    return "supported" if hi <= threshold else "refuted" if lo > threshold else "inconclusive"
+
+
+def _seed_means(runs, value) -> dict:
+    by_seed = {}
+    for r in runs:
+        by_seed.setdefault(r.data.params["hmm.seed"], []).append(value(r))
+    return {s: float(np.mean(v)) for s, v in by_seed.items()}
+
+
+def _config(run) -> tuple:
+    p = run.data.params
+    return p["hmm.n_states"], p["hmm.n_mix"], p.get("data.holdout", "null")
+
+
+def _crashed(run) -> bool:
+    return run.data.tags.get("sdtg.outcome") == "error"
+
+
+def _deciding(row):
+    return float(row[3]["data-value"]) if "data-value" in row[3] else None
+
+
 @pytest.mark.slow
 def test_claims_follow_their_rules(doc, tracked):
-    from reports.claims import SINGULAR_RATE, VERDICTS
+    from reports.claims import DTG_SUCCESS_RATE, INTERP_RELATIVE_ERROR, SINGULAR_RATE
 
     rows = doc.tables["claims-table"]
     assert [r[0]["text"] for r in rows] == ["1", "2", "3", "4", "5"]
-    assert all(r[2]["data-value"] in VERDICTS for r in rows)
-    # claim 1, recomputed: full runs with fewer frames per component than dims, singular rate per seed
-    rate = {}
-    for r in tracked.values():
-        m, p = r.data.metrics, r.data.params
-        if p["structure.name"] == "full" and \
-                m["n_train_frames"] / (int(p["hmm.n_states"]) * int(p["hmm.n_mix"])) < m["n_features"]:
-            rate.setdefault(p["hmm.seed"], []).append(float(r.data.tags["sdtg.outcome"] == "singular"))
-    values = np.array([np.mean(v) for _, v in sorted(rate.items())])
-    assert float(rows[0][3]["data-value"]) == pytest.approx(values.mean())
-    lo = values.mean() - stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / np.sqrt(len(values))
-    hi = 2 * values.mean() - lo
-    verdict = "supported" if lo >= SINGULAR_RATE else "refuted" if hi < SINGULAR_RATE else "inconclusive"
-    assert rows[0][2]["data-value"] == verdict
+    runs = [r for r in tracked.values() if not _crashed(r)]
+    structure = lambda r: r.data.params["structure.name"]  # noqa: E731
+    singular = lambda r: float(r.data.tags["sdtg.outcome"] == "singular")  # noqa: E731
+
+    # claim 1: full runs with fewer frames per component than dims, singular rate per seed
+    few = [r for r in runs if structure(r) == "full" and r.data.metrics["n_train_frames"]
+           / (int(r.data.params["hmm.n_states"]) * int(r.data.params["hmm.n_mix"])) < r.data.metrics["n_features"]]
+    mean, lo, hi = _seed_interval(_seed_means(few, singular))
+    assert _deciding(rows[0]) == pytest.approx(mean)
+    assert rows[0][2]["data-value"] == _verdict(lo, hi, SINGULAR_RATE, ">=")
+
+    # claim 2: dtg runs in the configurations where a full run turned singular; usable-fit rate
+    bad = {_config(r) for r in runs if structure(r) == "full" and singular(r)}
+    dtg = [r for r in runs if structure(r) == "dtg" and (not bad or _config(r) in bad)]
+    mean, lo, hi = _seed_interval(_seed_means(dtg, lambda r: float(_usable(r))))
+    assert _deciding(rows[1]) == pytest.approx(mean)
+    assert rows[1][2]["data-value"] == _verdict(lo, hi, DTG_SUCCESS_RATE, ">=")
+
+    # claim 3: pca5 vs pca40, paired over seeds: (a) skate or penetration higher at the smallest
+    # k than at the largest that fits, (b) singular rate higher at the largest k
+    pca = [r for r in runs if structure(r) == "pca"]
+    k_of = lambda r: int(r.data.params["structure.n_components"])  # noqa: E731
+    ks = sorted({k_of(r) for r in pca})
+    assert ks == [5, 40]
+    fitted = [k for k in ks if any(_usable(r) for r in pca if k_of(r) == k)]
+    parts = []
+    if fitted and fitted[-1] != ks[0]:
+        sub = []
+        for key in ("skate_ratio_synth", "penetration_max_cm"):
+            a, b = ({s: v for s, v in _seed_means([r for r in pca if k_of(r) == k and _usable(r)],
+                                                    lambda r: r.data.metrics[key]).items()} for k in (ks[0], fitted[-1]))
+            mean_k, lo_k, hi_k = _seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})
+            sub.append(_verdict(lo_k, hi_k, 0.0, ">"))
+            if key == "skate_ratio_synth":
+                assert _deciding(rows[2]) == pytest.approx(mean_k)
+        parts.append("supported" if "supported" in sub else "refuted" if set(sub) == {"refuted"} else "inconclusive")
+    else:
+        parts.append("inconclusive")
+        assert _deciding(rows[2]) is None
+    a, b = (_seed_means([r for r in pca if k_of(r) == k], singular) for k in (ks[-1], ks[0]))
+    parts.append(_verdict(*_seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})[1:], 0.0, ">"))
+    want = "refuted" if "refuted" in parts else "supported" if set(parts) == {"supported"} else "inconclusive"
+    assert rows[2][2]["data-value"] == want
+
+    # claim 4: usable dtg runs; mean over the interior thetas of |measure - target| / target span
+    usable_dtg = [r for r in runs if structure(r) == "dtg" and _usable(r)]
+    assert usable_dtg, "the sweep's dtg runs should fit"
+
+    def interior_error(r):
+        m = r.data.metrics
+        grid = sorted(float(k.split("/", 1)[1]) for k in m if k.startswith("synth_measure/")
+                      if f"synth_target/{k.split('/', 1)[1]}" in m)
+        assert len(grid) >= 3, sorted(m)
+        key = lambda t: f"{t:g}"  # noqa: E731
+        span = abs(m[f"synth_target/{key(grid[-1])}"] - m[f"synth_target/{key(grid[0])}"])
+        return np.mean([abs(m[f"synth_measure/{key(t)}"] - m[f"synth_target/{key(t)}"]) for t in grid[1:-1]]) / span
+
+    mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
+    assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
+    assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+
     # claim 5 is computed at build time and says so
     assert rows[4][6]["text"] == "computed at build time"
     assert float(rows[4][3]["data-value"]) < 1e-10
 
 
+@pytest.fixture(scope="module")
+def sweep_without_features(tmp_path_factory):
+    """A real one-job sweep whose run has no training-features artifact, as a run logged before
+    the artifact existed: the job runs as usual, then its ``features/train.npz`` is deleted from
+    the artifact store.  (tracking uri, sweep id, run id)."""
+    tmp = tmp_path_factory.mktemp("report-old-run")
+    uri = f"sqlite:///{tmp / 'mlflow.db'}"
+    cmd = [sys.executable, "-m", "experiments.run", "-m", "structure=dtg", "hmm.n_states=2", "hmm.n_mix=1",
+           "hmm.seed=0", "hmm.n_iter=3", "data.n_frames=60", f"tracking.uri={uri}",
+           f"tracking.artifact_location={tmp / 'artifacts'}", f"hydra.sweep.dir={tmp / 'multirun'}"]
+    proc = subprocess.run(cmd, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("sdtg")
+    (parent,) = client.search_runs([exp.experiment_id], "tags.`sdtg.role` = 'sweep'")
+    (job,) = client.search_runs([exp.experiment_id], "tags.`sdtg.role` = 'job'")
+    saved = list((tmp / "artifacts").rglob("features/train.npz"))
+    assert len(saved) == 1 and job.info.run_id in str(saved[0])
+    saved[0].unlink()
+    assert "features/train.npz" not in {f.path for f in client.list_artifacts(job.info.run_id, "features")}
+    return uri, parent.info.run_id, job.info.run_id
+
+
 @pytest.mark.slow
-def test_figure_7b_overlays_the_training_frames_when_the_run_saved_them(built, tracked, client, sweep, monkeypatch):
+def test_figure_7b_overlays_the_training_frames_when_the_run_saved_them(built, tracked, client):
     html = (built / "report.html").read_text(encoding="utf-8")
     rid = re.search(r"From run [\w\[\]-]+ \((\w+)\)", html).group(1)
     caption = re.search(r'<figure id="fig7b-state-densities">.*?<figcaption>(.*?)</figcaption>', html, re.S).group(1)
@@ -251,15 +366,15 @@ def test_figure_7b_overlays_the_training_frames_when_the_run_saved_them(built, t
     assert f"the run&#x27;s {frames} training frames (artifact features/train.npz)" in caption
     assert "draws from the model" not in caption
     assert "features/train.npz" in {f.path for f in client.list_artifacts(rid, "features")}
-    # A run logged before the artifact existed: the figure falls back to draws from the model.
-    from experiments.pipeline import FEATURES_ARTIFACT
-    from reports.collect import SweepData, collect
+
+
+@pytest.mark.slow
+def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(sweep_without_features):
+    from reports.collect import collect
     from reports.content import ReportBuilder
 
-    real = SweepData.artifact
-    monkeypatch.setattr(SweepData, "artifact",
-                        lambda self, run_id, path: None if path == FEATURES_ARTIFACT else real(self, run_id, path))
-    with collect(sweep[0], "sdtg", sweep[1]) as data:
+    uri, sweep_id, rid = sweep_without_features
+    with collect(uri, "sdtg", sweep_id) as data:
         builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
         assert builder.training_features(rid) is None
         (fig,) = [b for b in builder.paper_figures_section().blocks if getattr(b, "id", "") == "fig7b-state-densities"]

@@ -235,13 +235,26 @@ def test_floor_of_constructed_walk():
 
 @pytest.mark.shared_data
 def test_floor_of_bandai(bandai):
-    floors = {name: estimate_floor_height(m) for name, m in bandai.items()}
-    # the lowest tracked points are the toe joints, a few cm above the capture floor at 0
-    assert all(0.5 < f < 5.0 for f in floors.values()), floors
-    assert 4.0 < np.median(list(floors.values())) < 4.4
-    m = bandai["dataset-1_walk_normal_001.bvh"]
-    toes = m.world_positions()[:, [m.skeleton.index("Toes_L"), m.skeleton.index("Toes_R")], 1].min(axis=1)
-    assert floors["dataset-1_walk_normal_001.bvh"] == pytest.approx(np.percentile(toes, 5), abs=1e-12)
+    """The floor estimate (a low percentile of the lowest foot point) against a different
+    estimator: the median height of the toe joints in frames where they are planted (moving
+    horizontally under 5 cm/s).  The two agree to 0.17 cm on every take with enough planted
+    frames (40); normal_002, whose toes are planted in only 16 frames, is left out by that count."""
+    agree = 0
+    for name, m in bandai.items():
+        X = m.world_positions()
+        planted = []
+        for toe in ("Toes_L", "Toes_R"):
+            x = X[:, m.skeleton.index(toe)]
+            speed = np.linalg.norm(np.diff(x[:, [0, 2]], axis=0), axis=1) / m.frame_time
+            planted.append(x[1:, 1][speed < 5.0])
+        planted = np.concatenate(planted)
+        if len(planted) < 40:
+            continue
+        assert estimate_floor_height(m) == pytest.approx(np.median(planted), abs=0.25), name
+        agree += 1
+    assert agree == len(bandai) - 1
+    # the lowest tracked points are the toe joints, about 4.25 cm above the capture floor at 0
+    assert np.median([estimate_floor_height(m) for m in bandai.values()]) == pytest.approx(4.25, abs=0.1)
 
 
 @pytest.mark.shared_data

@@ -11,7 +11,6 @@ from sdtg.motion.bvh import read_bvh
 from sdtg.motion.motion import Motion
 from sdtg.motion.skeleton import resample, select_joints
 from sdtg.motion.styles import (
-    STYLE_MEASURES,
     arm_swing,
     cadence,
     footfalls,
@@ -156,8 +155,22 @@ def test_measures_recover_the_walker_knobs(style):
     assert got["speed"] == pytest.approx(w.speed, rel=1e-3)
     assert got["stride_length"] == pytest.approx(w.stride_length, rel=1e-3)
     assert got["cadence"] == pytest.approx(w.cadence, rel=0.01)
-    for name, fn in STYLE_MEASURES.items():
-        assert fn(m) == pytest.approx(got[name], rel=1e-12), name
+    # hand height and arm swing, from the documented definitions on the world positions (m)
+    X = m.world_positions() / 100.0
+    hips = X[:, m.joint_names.index("Hips")]
+    travel = (hips[-1] - hips[0]) * [1.0, 0.0, 1.0]         # net horizontal hip travel: the heading
+    heading = travel / np.linalg.norm(travel)
+    assert heading[2] > 0.999                               # the walker walks along +Z
+    for side, joint in (("right", "Hand_R"), ("left", "Hand_L")):
+        rel = X[:, m.joint_names.index(joint)] - hips
+        assert got[f"hand_height_{side}"] == pytest.approx(rel[:, 1].mean(), rel=1e-9)
+        lo, hi = np.percentile(rel @ heading, [5, 95])
+        assert got[f"arm_swing_{side}"] == pytest.approx((hi - lo) / 2, rel=1e-6)
+    # the raised right arm: the walker lifts it only with arm_raise > 0
+    if w.arm_raise > 0:
+        assert got["hand_height_right"] - got["hand_height_left"] > 0.2
+    else:
+        assert got["hand_height_right"] == pytest.approx(got["hand_height_left"], abs=0.02)
 
 
 def test_measures_are_invariant_to_units_and_to_turning_the_world():
@@ -211,9 +224,11 @@ def test_bandai_stride_cadence_and_speed_agree(bandai):
         vs_manifest.append(s["cadence"] / float(row["approx_steps_per_min"]) - 1)
     identity, vs_manifest = np.abs(identity), np.abs(vs_manifest)
     assert len(identity) >= 25
-    assert np.median(identity) < 0.03 and identity.max() < 0.10
+    # measured: median 1.4%, 90th percentile 3.1%, worst 7.8% (a take that slows at its ends)
+    assert np.median(identity) < 0.02 and np.percentile(identity, 90) < 0.035 and identity.max() < 0.085
     # the manifest's cadence is labelled approximate: ours agrees closely on most takes
-    assert np.median(vs_manifest) < 0.01 and vs_manifest.max() < 0.10
+    # (measured: median 0.7%, worst 6.7%)
+    assert np.median(vs_manifest) < 0.01 and vs_manifest.max() < 0.075
 
 
 @pytest.mark.shared_data

@@ -194,8 +194,29 @@ def test_arm_swing_is_monotone_in_the_knob():
     for side in ("left", "right"):
         amp = [arm_swing(generate_walk({"arm_swing": a}, n_frames=120), side) for a in grid]
         assert np.all(np.diff(amp) > 0.02), (side, amp)
-    # a hand 55 cm below the shoulder swinging +-20 degrees moves about 55 sin(20) ~ 19 cm
-    assert arm_swing(generate_walk(n_frames=120)) == pytest.approx(0.55 * np.sin(np.radians(20)), rel=0.2)
+
+
+@pytest.mark.parametrize("amplitude", [10.0, 20.0, 30.0, 45.0])
+def test_arm_swing_matches_the_arm_chain_in_closed_form(amplitude):
+    """The hand's fore-aft half-range from the walker's arm chain alone: upper arm (30 cm)
+    turned by s = A cos(phase) about the lateral axis, forearm (25 cm) bent a further
+    ELBOW_BASE + ELBOW_SWING (A - s) degrees; plus the shoulder's own fore-aft swing, which
+    the pelvis and thorax yaw (a few degrees at 17 cm from the spine) add in phase."""
+    from sdtg.motion.walker import ELBOW_BASE, ELBOW_SWING
+
+    m = generate_walk({"arm_swing": amplitude}, n_frames=120)
+    s = np.radians(amplitude * np.cos(np.linspace(0.0, 2 * np.pi, 4001)))
+    elbow = np.radians(ELBOW_BASE + ELBOW_SWING * (amplitude - np.degrees(s)))
+    x = np.zeros_like(s)
+    forearm = Rotation.from_rotvec(np.c_[-elbow, x, x]).apply([0.0, -25.0, 0.0])
+    hand = Rotation.from_rotvec(np.c_[s, x, x]).apply(forearm + [0.0, -30.0, 0.0])
+    half_range = lambda z: (np.percentile(z, 95) - np.percentile(z, 5)) / 2 / 100  # noqa: E731  m
+    chain = half_range(hand[:, 2])
+    X = m.world_positions()
+    for side in ("right", "left"):
+        shoulder = half_range(X[:, m.skeleton.index(f"UpperArm_{side[0].upper()}"), 2] - X[:, 0, 2])
+        assert 0.005 < shoulder < 0.015
+        assert arm_swing(m, side) == pytest.approx(chain + shoulder, abs=0.004), side
 
 
 # -- determinism and noise ---------------------------------------------------------------------
