@@ -321,7 +321,7 @@ def test_default_capsules_forearm_through_thigh():
     k = caps.pair_names().index("l_forearm-l_thigh")
     forearm = np.hypot(26 - 24, 95 - 118)                   # the standing pose's bones, cm
     thigh = np.hypot(9 - 9, 92 - 50)
-    assert r["depth_cm"][1, k] == pytest.approx(0.06 * forearm + 0.06 * thigh - 1.0)
+    assert r["depth_cm"][1, k] == pytest.approx(0.05 * forearm + 0.05 * thigh - 1.0)
     assert r["penetration_ratio"] == 0.5
 
 

@@ -5,7 +5,7 @@ the walker) so that its bone points *through* a chosen point of the body: the up
 through the chest joint (which ends both torso capsules), the left thigh through the
 midpoint of the right thigh.  The bone's centre line then passes exactly through the other
 capsule's centre line, so the closest distance is 0 and the depth is, in closed form, the
-sum of the two radii -- and the radii are, in closed form, 0.06 (limbs) or 0.15 (torso)
+sum of the two radii -- and the radii are, in closed form, 0.05 (limbs) or 0.15 (torso)
 times bone lengths read independently from the skeleton's rest offsets.
 """
 from __future__ import annotations

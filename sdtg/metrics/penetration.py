@@ -110,18 +110,22 @@ class CapsuleModel:
 
 #: Capsule radius as a fraction of its own bone's length (the torso: of the hips-chest-neck
 #: path).  These are *core* capsules, a bone and a thin sleeve rather than the flesh (a
-#: 39 cm thigh gets 2.3 cm, a 41 cm spine 6.2 cm), so a positive depth means one limb's core
+#: 39 cm thigh gets 2.0 cm, a 41 cm spine 6.2 cm), so a positive depth means one limb's core
 #: passes through another's, not that two surfaces brush.  Proportions, not centimetres,
 #: so a child, a giant or a skeleton in another unit gets the same body.  What the clean
-#: captures leave (closest approach over the 30 shared Bandai walks, in cm): thighs 5.5
-#: apart against 2 x 2.3; a thigh and the other shin 5.5 against 2.3 + 2.5; a forearm
-#: 5.2 from a thigh against 1.3 + 2.3; a forearm 8.6 from the lower torso (hands held on
-#: the belly) against 1.3 + 6.2; the distal half of an upper arm 10.2 from the torso.
+#: captures leave (closest approach of the centre lines over the 30 shared Bandai walks,
+#: cm, against the sum of the radii): a thigh and the other shin 5.5 against 2.0 + 2.1 (the
+#: crossover walks, "feminine" and "musical"); the thighs 5.5 against 2 x 2.0; a forearm 5.2
+#: from a thigh against 1.1 + 2.0; a forearm 8.6 from the lower torso (hands held on the
+#: belly) against 1.1 + 6.2; the distal half of an upper arm 10.2 from the torso against
+#: 1.2 + 6.2.  All 30 read 0; the thinnest margins left (gap minus radii) are 1.3 cm, an
+#: elbow held against the belly ("not-confident"), and 1.5 cm, a thigh and the other shin
+#: in the crossover walks (benchmarks/real_takes_checks.py prints them per take).
 DEFAULT_RADIUS_RATIOS = {
-    "upperarm": 0.06,
-    "forearm": 0.06,
-    "thigh": 0.06,
-    "shin": 0.06,
+    "upperarm": 0.05,
+    "forearm": 0.05,
+    "thigh": 0.05,
+    "shin": 0.05,
     "torso": 0.15,
 }
 
@@ -159,12 +163,12 @@ def default_capsules(joint_names, positions, unit: str, radius_ratios: dict | No
     ================= ================================== ==================================
     capsule           from -> to (part of the bone)      radius
     ================= ================================== ==================================
-    upper arm         upperarm -> forearm (elbow)        0.06 x its length
+    upper arm         upperarm -> forearm (elbow)        0.05 x its length
     upper arm distal  the elbow half of it               same as the upper arm
-    forearm           forearm (elbow) -> hand (wrist)    0.06 x its length
-    thigh             upleg (hip) -> leg (knee)          0.06 x its length
+    forearm           forearm (elbow) -> hand (wrist)    0.05 x its length
+    thigh             upleg (hip) -> leg (knee)          0.05 x its length
     thigh distal      the knee half of it                same as the thigh
-    shin              leg (knee) -> foot (ankle)         0.06 x its length
+    shin              leg (knee) -> foot (ankle)         0.05 x its length
     torso             hips -> chest, chest -> neck       0.15 x hips-chest + chest-neck
     ================= ================================== ==================================
 
