@@ -204,3 +204,13 @@ def test_bad_input_is_named(walk, walk_reference):
     short = PlausibilityReference(**{**walk_reference.__dict__, "roles": walk_reference.roles[:-1]})
     with pytest.raises(ValueError, match="roles"):
         plausibility(walk, short)
+
+
+def test_reference_survives_json(walk, walk_reference):
+    import json
+
+    back = PlausibilityReference.from_dict(json.loads(json.dumps(walk_reference.to_dict())))
+    arm = generate_walk({"arm_raise": 1.0}, n_frames=100)
+    assert plausibility(arm, back) == plausibility(arm, walk_reference)
+    with pytest.raises(KeyError, match="max_angle_deg"):
+        PlausibilityReference.from_dict({k: v for k, v in walk_reference.to_dict().items() if k != "max_angle_deg"})

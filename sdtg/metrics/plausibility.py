@@ -88,6 +88,33 @@ class PlausibilityReference:
         """Per role, the angle from the mean rotation beyond which a frame is out of range."""
         return self.max_angle_deg + self.angle_margin_deg
 
+    def to_dict(self) -> dict:
+        """Plain JSON-serialisable form (lists and floats), for a run's artifacts."""
+        return {"roles": list(self.roles), "mean_rotations": np.asarray(self.mean_rotations).tolist(),
+                "max_angle_deg": np.asarray(self.max_angle_deg).tolist(),
+                "angle_margin_deg": self.angle_margin_deg, "root_height_ratio": list(self.root_height_ratio),
+                "height_margin": self.height_margin, "feet_above_knees_ratio": self.feet_above_knees_ratio,
+                "foot_above_hip_ratio": self.foot_above_hip_ratio, "n_frames": self.n_frames,
+                "max_fraction": self.max_fraction}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PlausibilityReference":
+        """Inverse of :meth:`to_dict`; a clear error for a missing or malformed key."""
+        keys = ("roles", "mean_rotations", "max_angle_deg", "angle_margin_deg", "root_height_ratio",
+                "height_margin", "feet_above_knees_ratio", "foot_above_hip_ratio", "n_frames", "max_fraction")
+        missing = [k for k in keys if k not in d]
+        if missing:
+            raise KeyError(f"plausibility reference lacks {missing}; expected the keys of to_dict(): {list(keys)}")
+        roles = list(d["roles"])
+        means = np.asarray(d["mean_rotations"], dtype=float)
+        angles = np.asarray(d["max_angle_deg"], dtype=float)
+        if means.shape != (len(roles), 4) or angles.shape != (len(roles),):
+            raise ValueError(f"plausibility reference: mean_rotations {means.shape} and max_angle_deg "
+                             f"{angles.shape} must be ({len(roles)}, 4) and ({len(roles)},) for {len(roles)} roles")
+        return cls(roles, means, angles, float(d["angle_margin_deg"]), tuple(map(float, d["root_height_ratio"])),
+                   float(d["height_margin"]), float(d["feet_above_knees_ratio"]), float(d["foot_above_hip_ratio"]),
+                   int(d["n_frames"]), float(d["max_fraction"]))
+
 
 def _role_joints(motion):
     """Roles of ``motion`` (presets order) and, per role, its joint and its role parent."""
@@ -111,10 +138,10 @@ def _role_joints(motion):
     return roles, joints, role_parents
 
 
-def _relative_rotations(motion) -> tuple[list, Rotation]:
-    """Per role, rotations relative to the role parent (root: heading removed), (T, R)."""
+def _relative_rotations(motion, R) -> tuple[list, np.ndarray]:
+    """Per role, rotations relative to the role parent (root: heading removed), quaternions
+    (T, R, 4), from the world rotations ``R`` (T, J, 3, 3) of ``motion``."""
     roles, joints, role_parents = _role_joints(motion)
-    R, _ = motion.global_transforms()
     T = motion.n_frames
     rel = np.empty((T, len(roles), 3, 3))
     for k, (j, a) in enumerate(zip(joints, role_parents)):
@@ -144,8 +171,8 @@ def _tilt(q: np.ndarray) -> np.ndarray:
     return swing.inv().as_quat()
 
 
-def _leg_geometry(motion):
-    """Heights (T,) and the leg length of a motion, Y up, in its own unit."""
+def _leg_geometry(motion, X):
+    """Per-frame leg checks of a motion from its world positions ``X`` (T, J, 3), Y up."""
     from sdtg.motion.presets import role_map
 
     names = list(motion.joint_names)
@@ -154,7 +181,6 @@ def _leg_geometry(motion):
     missing = [r for r in need if r not in rmap]
     if missing:
         raise KeyError(f"skeleton has no joint for roles {missing}; roles present: {sorted(rmap)}")
-    X = motion.world_positions()
     y = {r: X[:, names.index(rmap[r]), 1] for r in need}
     length = np.mean([np.median(np.linalg.norm(X[:, names.index(rmap[a])] - X[:, names.index(rmap[b])], axis=-1))
                       for leg in _LEGS.values() for a, b in (leg[:2], leg[1:])]) * 2.0
@@ -215,13 +241,14 @@ def fit_plausibility(training_motions, angle_margin_deg: float = DEFAULT_ANGLE_M
 
     roles, quats, geo = None, [], []
     for i, m in enumerate(motions):
-        r, q = _relative_rotations(m)
+        R, X = m.global_transforms()
+        r, q = _relative_rotations(m, R)
         if roles is None:
             roles = r
         elif r != roles:
             raise ValueError(f"training_motions[{i}] has roles {r}; training_motions[0] has {roles}")
         quats.append(q)
-        geo.append(_leg_geometry(m))
+        geo.append(_leg_geometry(m, X))
     q = np.concatenate(quats)                                            # (T, R, 4)
     means = np.stack([Rotation.from_quat(q[:, k]).mean().as_quat() for k in range(len(roles))])
     angles = _angles_deg(q, means)
@@ -283,12 +310,13 @@ def plausibility(motion, reference: PlausibilityReference) -> dict:
     _check_motion(motion, "motion")
     if not isinstance(reference, PlausibilityReference):
         raise TypeError(f"reference must be a PlausibilityReference (fit_plausibility); got {type(reference).__name__}")
-    roles, q = _relative_rotations(motion)
+    R, X = motion.global_transforms()
+    roles, q = _relative_rotations(motion, R)
     if roles != reference.roles:
         raise ValueError(f"motion has roles {roles}; the reference was fitted on {reference.roles}")
     excess = _angles_deg(q, reference.mean_rotations) - reference.angle_limit_deg   # (T, R)
     out = excess > 0
-    geo = _leg_geometry(motion)
+    geo = _leg_geometry(motion, X)
     lo, hi = reference.root_height_ratio
     h = geo["root_height_ratio"]
     result = {
