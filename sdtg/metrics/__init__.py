@@ -8,13 +8,15 @@ from sdtg.metrics.dtw import band_mask, dtw, dtw_mpjpe, root_relative
 from sdtg.metrics.interpolation import interpolation_accuracy, walker_style_error
 from sdtg.metrics.outcome import OUTCOME_CODES, FitOutcome, check_history, classify_fit
 from sdtg.metrics.penetration import (
-    DEFAULT_RADII_CM,
+    DEFAULT_RADIUS_RATIOS,
     CapsuleModel,
+    bone_lengths,
     default_capsules,
     motion_penetration,
     penetration,
     segment_distance,
 )
+from sdtg.metrics.plausibility import PlausibilityReference, fit_plausibility, plausibility
 from sdtg.metrics.skate import (
     estimate_floor,
     foot_contact,
@@ -30,8 +32,9 @@ __all__ = [
     "band_mask", "dtw", "dtw_mpjpe", "root_relative",
     "interpolation_accuracy", "walker_style_error",
     "OUTCOME_CODES", "FitOutcome", "check_history", "classify_fit",
-    "DEFAULT_RADII_CM", "CapsuleModel", "default_capsules", "motion_penetration", "penetration",
+    "DEFAULT_RADIUS_RATIOS", "CapsuleModel", "bone_lengths", "default_capsules", "motion_penetration", "penetration",
     "segment_distance",
+    "PlausibilityReference", "fit_plausibility", "plausibility",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
     "foot_joint_names", "root_jumps",
 ]
