@@ -193,10 +193,10 @@ def test_measures_are_invariant_to_units_and_to_turning_the_world():
 # -- real data: the Bandai manifest ----------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def bandai(mocap_dir, bandai_files):
+def bandai(mocap_dir, mocap_manifest, bandai_files):
     if not bandai_files:
         pytest.skip(f"no Bandai BVH files under {mocap_dir}")
-    with open(mocap_dir / "manifest.csv", newline="") as f:
+    with open(mocap_manifest, newline="") as f:
         manifest = {row["file"].split("/")[-1]: row for row in csv.DictReader(f)}
     return [(p.name, read_bvh(p), manifest[p.name]) for p in bandai_files]
 
