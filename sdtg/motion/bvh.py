@@ -31,13 +31,29 @@ from sdtg.motion.motion import (
     Skeleton,
 )
 
-__all__ = ["BVHError", "read_bvh", "write_bvh"]
+__all__ = ["BVHError", "FRAME_TIME_RANGE", "MAX_LENGTH", "read_bvh", "write_bvh"]
 
 #: Channel names accepted in any letter case, mapped to their canonical spelling.
 _CANONICAL_CHANNEL = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _FRAMES_RE = re.compile(r"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*frame\s+time\s*:\s*(\S*)\s*$", re.IGNORECASE)
+
+#: Largest magnitude accepted for a length (OFFSET, End Site, position channel). Far beyond
+#: any physical length in any unit, and small enough that world positions (a sum over at
+#: most a few million bones), their squares and their frame differences stay finite.
+MAX_LENGTH = 1e100
+#: Accepted ``Frame Time`` range in seconds: 1 ns to ~32 years per frame, so that the frame
+#: rate, durations and velocities are finite numbers.
+FRAME_TIME_RANGE = (1e-9, 1e9)
+#: A :class:`Motion` stores 7 float64 per joint and frame (quaternion + translation).
+_BYTES_PER_JOINT_FRAME = 56
+#: Default memory cap of a read motion's arrays: this many bytes per byte of the file,
+#: but never below ``_MEMORY_FLOOR`` (joints without channels cost memory per frame with
+#: no data behind them; see :func:`read_bvh`'s ``max_bytes``).
+_MEMORY_PER_FILE_BYTE = 32
+_MEMORY_FLOOR = 64 * 2**20
+_BOM = b"\xef\xbb\xbf"
 
 
 class BVHError(ValueError):
@@ -82,12 +98,13 @@ class BVHError(ValueError):
 class _Joint:
     """A joint while the hierarchy is being parsed."""
 
-    __slots__ = ("name", "parent", "line", "offset", "channels", "end_site", "closed")
+    __slots__ = ("name", "parent", "line", "index", "offset", "channels", "end_site", "closed")
 
     def __init__(self, name, parent, line):
         self.name = name
         self.parent = parent
         self.line = line
+        self.index = -1  # position in file order, set when its block opens
         self.offset = None
         self.channels = None
         self.end_site = None
@@ -107,6 +124,7 @@ class _HierarchyParser:
         self.path = path
         self.lines = lines
         self.joints: list[_Joint] = []
+        self.names: set[str] = set()  # for the unique-name check in O(1) (a scan made parsing quadratic)
         # open blocks, innermost last: ("joint", joint) or ("end", owning joint)
         self.stack: list[tuple[str, _Joint]] = []
         # a ROOT/JOINT/End Site line seen, its '{' not yet: (kind, joint, line)
@@ -226,7 +244,7 @@ class _HierarchyParser:
                 joint.closed = True
                 self.stack.pop()
             elif key == "JOINT":
-                parent = self.joints.index(joint)
+                parent = joint.index
                 self.pending = ("joint", _Joint(self._name(ln, raw, toks), parent, ln), ln)
                 if toks[-1] == "{" and len(toks) > 2:
                     self._open()
@@ -250,8 +268,10 @@ class _HierarchyParser:
             self.end_offset_seen = False
             self.stack.append(("end", joint))
             return
-        if joint.name in (j.name for j in self.joints):
+        if joint.name in self.names:
             raise self.error(joint.line, f"found a second joint named {joint.name!r}", "unique joint names")
+        self.names.add(joint.name)
+        joint.index = len(self.joints)
         self.joints.append(joint)
         self.stack.append(("joint", joint))
 
@@ -262,6 +282,9 @@ class _HierarchyParser:
             values = None
         if values is None or len(values) != 3 or not all(math.isfinite(v) for v in values):
             raise self.error(ln, f"found {_show(raw)}", "'OFFSET x y z' with three finite numbers")
+        if max(abs(v) for v in values) > MAX_LENGTH:
+            raise self.error(ln, f"found {_show(raw)}",
+                             f"'OFFSET x y z' with three finite numbers of magnitude at most {MAX_LENGTH:g}")
         return np.array(values)
 
     def _channels(self, ln, toks):
@@ -319,6 +342,10 @@ def _parse_header(path, lines, start, last_line):
         frame_time = float("nan")
     if not (math.isfinite(frame_time) and frame_time > 0):
         raise BVHError(path, time_line, f"found frame time {time_text!r}", "a positive number of seconds")
+    lo, hi = FRAME_TIME_RANGE
+    if not lo <= frame_time <= hi:
+        raise BVHError(path, time_line, f"found frame time {time_text!r}",
+                       f"a positive number of seconds between {lo:g} and {hi:g}")
     return n_frames, frame_time, frames_line, i
 
 
@@ -358,17 +385,39 @@ def _nonblank_line_numbers(data, first_line):
     return [first_line + k for k, raw in enumerate(data) if raw.strip()]
 
 
+def _blank_frames(path, data, first_line, n_frames, frames_line):
+    """Frames of a skeleton without channels: one blank line per frame (as :func:`write_bvh`
+    writes them), counted against ``Frames:`` like any other frame lines."""
+    # the newline that ends the last line starts no line of its own
+    n = len(data) - (1 if data and data[-1] == "" else 0)
+    bad = next((k for k in range(n) if data[k].strip()), None)
+    if bad is not None:
+        raise BVHError(path, first_line + bad, f"found {_show(data[bad])} on frame line {bad + 1} of a "
+                       "skeleton without channels", "a blank line per frame (there are no values)")
+    if n > n_frames:
+        raise BVHError(path, first_line + n_frames, f"found frame line {n_frames + 1} but 'Frames:' on line "
+                       f"{frames_line} declares {n_frames} frames",
+                       f"{n_frames} frame lines (blank: the skeleton has no channels)")
+    if n < n_frames:
+        raise BVHError(path, first_line + n - 1, f"found the end of the file after {n} frame lines",
+                       f"{n_frames} frame lines, as 'Frames:' on line {frames_line} declares "
+                       "(blank: the skeleton has no channels)")
+    return np.zeros((n, 0))
+
+
 def _parse_frames(path, data, first_line, joints, n_frames, frames_line, last_line):
     """The frame lines as an array (n_frames, n_channels), validated.
 
     numpy parses the whole block in one call; only if that fails (or gives the wrong
-    width) does :func:`_diagnose_rows` walk the lines to name the bad one.
+    width) does :func:`_diagnose_rows` walk the lines to name the bad one. Nothing is
+    allocated from ``Frames:`` itself: the array holds what the file holds, and the
+    declared count is checked against it.
     """
     col_joint = [j for j, joint in enumerate(joints) for _ in joint.channels]
     col_channel = [c for joint in joints for c in joint.channels]
     n_cols = len(col_channel)
     if n_cols == 0:
-        return np.zeros((n_frames, 0))
+        return _blank_frames(path, data, first_line, n_frames, frames_line)
     values = None
     if any(raw.strip() for raw in data):
         try:
@@ -387,6 +436,16 @@ def _parse_frames(path, data, first_line, joints, n_frames, frames_line, last_li
         ln = _nonblank_line_numbers(data, first_line)[row]
         raise BVHError(path, ln, f"found {float(values[row, col])!r} for joint "
                        f"{joints[col_joint[col]].name!r} channel {col_channel[col]}", "a finite number")
+    pos_cols = [k for k, c in enumerate(col_channel) if c in POSITION_CHANNELS]
+    if pos_cols:
+        big = np.abs(values[:, pos_cols]) > MAX_LENGTH
+        if big.any():
+            row, k = np.argwhere(big)[0]
+            col = pos_cols[k]
+            ln = _nonblank_line_numbers(data, first_line)[row]
+            raise BVHError(path, ln, f"found {float(values[row, col])!r} for joint "
+                           f"{joints[col_joint[col]].name!r} channel {col_channel[col]}",
+                           f"a length of magnitude at most {MAX_LENGTH:g}")
     if len(values) > n_frames:
         ln = _nonblank_line_numbers(data, first_line)[n_frames]
         raise BVHError(path, ln, f"found frame line {n_frames + 1} but 'Frames:' on line "
@@ -397,7 +456,37 @@ def _parse_frames(path, data, first_line, joints, n_frames, frames_line, last_li
     return values
 
 
-def read_bvh(path, *, unit: str = "cm") -> Motion:
+def _read_text(path) -> tuple[str, int]:
+    """The file as text with '\n' line ends, and its size in bytes.
+
+    UTF-8 strictly (a byte-order mark is skipped): a name with bytes that are not UTF-8
+    is an error at its line, not a name silently changed. CRLF and CR become '\n', as
+    universal newlines would make them.
+    """
+    with open(path, "rb") as f:
+        raw = f.read()
+    size = len(raw)
+    if raw.startswith(_BOM):
+        raw = raw[len(_BOM):]
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        prefix = raw[: err.start].decode("utf-8")
+        line = prefix.count("\n") + prefix.count("\r") - prefix.count("\r\n") + 1
+        raise BVHError(path, line, f"found bytes {raw[err.start:err.start + 4]!r} that are not UTF-8 "
+                       f"({err.reason})", "UTF-8 text") from None
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text, size
+
+
+def _memory_limit(max_bytes, file_size: int) -> int:
+    if max_bytes is None:
+        return max(_MEMORY_FLOOR, _MEMORY_PER_FILE_BYTE * file_size)
+    return max_bytes
+
+
+def read_bvh(path, *, unit: str = "cm", max_bytes: int | None = None) -> Motion:
     """Read a BVH file into a :class:`~sdtg.motion.motion.Motion`.
 
     Parameters
@@ -408,6 +497,12 @@ def read_bvh(path, *, unit: str = "cm") -> Motion:
         Length unit of the file's OFFSETs and position channels (BVH does not record it):
         one of ``"m"``, ``"cm"``, ``"mm"``, ``"in"``. :func:`sdtg.motion.skeleton.guess_unit`
         can infer it from the body height.
+    max_bytes : int, optional
+        Cap on the memory of the returned motion's arrays (56 bytes per joint and frame).
+        By default 32 bytes per byte of the file, and at least 64 MiB: a file whose
+        joints all have channels always fits (each joint and frame needs at least 6
+        bytes of text), but joints without channels cost memory in every frame with no
+        data behind them, so a small hostile file could otherwise ask for gigabytes.
 
     Returns
     -------
@@ -421,17 +516,29 @@ def read_bvh(path, *, unit: str = "cm") -> Motion:
     Raises
     ------
     BVHError
-        The file is empty, truncated or malformed: the error names the file, the 1-based
-        line and what was found and expected there. A too-short MOTION block (fewer
-        frame lines than ``Frames:`` declares) is reported at the file's last non-blank
-        line; a surplus at the first frame line beyond the declared count.
+        The file is empty, truncated, malformed or not UTF-8: the error names the file,
+        the 1-based line and what was found and expected there. A too-short MOTION block
+        (fewer frame lines than ``Frames:`` declares) is reported at the file's last
+        non-blank line; a surplus at the first frame line beyond the declared count. A
+        skeleton without any channels has one blank line per frame, counted the same way.
+        Lengths (OFFSET, End Site, position channels) must be finite and of magnitude at
+        most :data:`MAX_LENGTH`, angles finite, ``Frame Time`` within
+        :data:`FRAME_TIME_RANGE`, and the motion within ``max_bytes`` (reported at the
+        ``Frames:`` line).
     ValueError
-        ``unit`` is not a known unit.
+        ``unit`` is not a known unit, or ``max_bytes`` is not a non-negative integer.
+
+    Notes
+    -----
+    A UTF-8 byte-order mark at the start is skipped. Parsing is linear in the size of
+    the file (the joint count included).
     """
     if unit not in UNIT_TO_METRES:
         raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}")
-    with open(path, encoding="utf-8", errors="replace", newline=None) as f:
-        text = f.read()  # universal newlines: CRLF and CR become '\n'
+    if max_bytes is not None and (isinstance(max_bytes, bool) or not isinstance(max_bytes, (int, np.integer))
+                                  or max_bytes < 0):
+        raise ValueError(f"max_bytes must be None or a non-negative integer; got {max_bytes!r}")
+    text, file_size = _read_text(path)
     lines = text.split("\n")
 
     parser = _HierarchyParser(path, lines)
@@ -440,6 +547,14 @@ def read_bvh(path, *, unit: str = "cm") -> Motion:
     n_frames, frame_time, frames_line, data_start = _parse_header(path, lines, motion_index + 1, last_line)
 
     values = _parse_frames(path, lines[data_start:], data_start + 1, joints, n_frames, frames_line, last_line)
+    need = _BYTES_PER_JOINT_FRAME * len(values) * len(joints)
+    limit = _memory_limit(max_bytes, file_size)
+    if need > limit:
+        raise BVHError(path, frames_line, f"found {len(values)} frames of {len(joints)} joints, which need "
+                       f"{need / 2**20:.1f} MiB in memory",
+                       f"at most {limit / 2**20:.1f} MiB (by default {_MEMORY_PER_FILE_BYTE} bytes per byte "
+                       f"of the file, at least {_MEMORY_FLOOR // 2**20} MiB; read_bvh(..., max_bytes=) "
+                       "allows more)")
     skeleton = Skeleton(
         names=[j.name for j in joints],
         parents=[j.parent for j in joints],
