@@ -575,11 +575,79 @@ def _channel_columns(channels_per_joint):
     return cols
 
 
+def _half_angle_cos_sin(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``cos(a / 2)`` and ``sin(a / 2)`` of angles ``a`` in degrees, from one tangent.
+
+    numpy's float64 ``tan`` is vectorised and its ``sin`` and ``cos`` are not (here
+    ``tan`` costs about a tenth of ``sin`` plus ``cos``), so both come from ``u = tan(a/4)``:
+    ``cos(a/2) = (1 - u^2) / (1 + u^2)`` and ``sin(a/2) = 2u / (1 + u^2)``, exact identities
+    whose rounding stays at a few 1e-16 absolute, also where ``u`` is huge (``a`` near
+    +-360). Angles beyond +-720 degrees are first reduced exactly (``fmod``; the half
+    angle's period is 720), which keeps their rotation exact where converting a large
+    angle to radians would not.
+    """
+    a = angles_deg
+    if a.size and (a.max() > 720.0 or a.min() < -720.0):
+        a = np.fmod(a, 720.0)
+    u = np.tan(a * (np.pi / 720.0))
+    r = u * u
+    r += 1.0
+    np.divide(2.0, r, out=r)  # 2 / (1 + u^2)
+    u *= r  # sin = 2u / (1 + u^2)
+    r -= 1.0  # cos = (1 - u^2) / (1 + u^2) = 2 / (1 + u^2) - 1
+    return r, u
+
+
+def _mul(x, y):
+    """Product where ``None`` stands for an exact zero (skips work on the zero terms)."""
+    return None if x is None or y is None else x * y
+
+
+def _add(x, y, sign=1.0):
+    if y is None:
+        return x
+    if x is None:
+        return y if sign > 0 else -y
+    return x + y if sign > 0 else x - y
+
+
+def _euler_components(order: str, half_cos_sin: list) -> list:
+    """Quaternion components ``[x, y, z, w]`` of intrinsic Euler angles.
+
+    ``half_cos_sin[k]`` is ``(cos, sin)`` of half the angles about axis ``order[k]``
+    (:func:`_half_angle_cos_sin`). ``q = q_1 q_2 q_3``, each factor ``(s e_a, c)`` a
+    rotation about one coordinate axis; terms known to be zero (``None``) are skipped,
+    so three axes cost 16 products rather than 48.
+    """
+    v: list = [None, None, None]
+    w = None  # None here: the identity's w = 1, handled on the first axis
+    for k, axis in enumerate(order):
+        a = _AXIS[axis]
+        c, s = half_cos_sin[k]
+        if w is None:
+            w, v = c, [None, None, None]
+            v[a] = s
+            continue
+        b, d = (a + 1) % 3, (a + 2) % 3
+        # (w, v) * (c, s e_a) = (w c - s v_a, c v + s w e_a + s v x e_a),
+        # with v x e_a = v_d e_b - v_b e_d for the cyclic successors b, d of a
+        new_w = _add(w * c, _mul(s, v[a]), -1.0)
+        new_v = [None, None, None]
+        new_v[a] = _add(_mul(v[a], c), s * w)
+        new_v[b] = _add(_mul(v[b], c), _mul(s, v[d]))
+        new_v[d] = _add(_mul(v[d], c), _mul(s, v[b]), -1.0)
+        v, w = new_v, new_w
+    if w is None:
+        return [None, None, None, None]
+    return v + [w]
+
+
 def euler_to_quat(order: str, angles_deg: np.ndarray) -> np.ndarray:
     """Intrinsic Euler angles (degrees) to scalar-last quaternions.
 
     Same rotations as ``Rotation.from_euler(order, angles_deg, degrees=True)`` for an
-    upper-case ``order``, several times faster than scipy 1.17 on large batches, which
+    upper-case ``order`` (exactly so for angles beyond +-720 degrees, which are reduced
+    before any rounding), several times faster than scipy 1.17 on large batches, which
     keeps :func:`read_bvh` fast: ``q = q_1 q_2 q_3``, each factor a rotation about one
     coordinate axis, multiplied in on contiguous component arrays.
 
@@ -594,23 +662,14 @@ def euler_to_quat(order: str, angles_deg: np.ndarray) -> np.ndarray:
     ndarray, shape (..., 4)
     """
     angles = np.asarray(angles_deg, dtype=float)
-    half = np.radians(np.moveaxis(angles, -1, 0)) / 2  # (len(order), ...)
-    shape = angles.shape[:-1]
-    v = [np.zeros(shape), np.zeros(shape), np.zeros(shape)]
-    w = np.ones(shape)
-    for k, axis in enumerate(order):
-        a = _AXIS[axis]
-        c, s = np.cos(half[k]), np.sin(half[k])
-        b, d = (a + 1) % 3, (a + 2) % 3
-        # (w, v) * (c, s e_a) = (w c - s v_a, c v + s w e_a + s v x e_a),
-        # with v x e_a = v_d e_b - v_b e_d for the cyclic successors b, d of a
-        new_w = w * c - s * v[a]
-        new_v = [None, None, None]
-        new_v[a] = v[a] * c + s * w
-        new_v[b] = v[b] * c + s * v[d]
-        new_v[d] = v[d] * c - s * v[b]
-        v, w = new_v, new_w
-    return np.stack(v + [w], axis=-1)
+    out = np.zeros(angles.shape[:-1] + (4,))
+    comps = _euler_components(order, [_half_angle_cos_sin(angles[..., k]) for k in range(len(order))])
+    for k, comp in enumerate(comps):
+        if comp is not None:
+            out[..., k] = comp
+    if comps[3] is None:
+        out[..., 3] = 1.0
+    return out
 
 
 def quat_to_euler(order: str, q: np.ndarray) -> np.ndarray:
@@ -656,6 +715,19 @@ def quat_to_euler(order: str, q: np.ndarray) -> np.ndarray:
     return np.degrees(np.stack([a, b, c], axis=-1) * sign)
 
 
+#: Frames x joints per block of the Euler conversion: a block's arrays stay in cache.
+_BLOCK_ELEMENTS = 2**16
+
+
+def _column_selector(columns: list[int]):
+    """A slice when the columns are evenly spaced (a view, no gather), else the list."""
+    if len(columns) > 1:
+        step = columns[1] - columns[0]
+        if step > 0 and all(b - a == step for a, b in zip(columns, columns[1:])):
+            return slice(columns[0], columns[-1] + 1, step)
+    return columns
+
+
 def _channels_to_local(skeleton: Skeleton, values: np.ndarray):
     """Frame values (T, C) -> local quaternions (T, J, 4) and translations (T, J, 3)."""
     T, J = values.shape[0], skeleton.n_joints
@@ -673,17 +745,29 @@ def _channels_to_local(skeleton: Skeleton, values: np.ndarray):
         translations[:, pos_joint, pos_axis] = values[:, pos_col]
 
     rotations = np.zeros((T, J, 4))
-    rotations[..., 3] = 1.0
     by_order: dict[str, list[int]] = {}
     for j in range(J):
         order = skeleton.rotation_order(j)
         if order:
             by_order.setdefault(order, []).append(j)
+    rotations[:, [j for j in range(J) if not skeleton.rotation_order(j)], 3] = 1.0
+    groups = []
     for order, js in by_order.items():
-        # columns of each joint's rotation channels, in the joint's own channel order
-        idx = np.array([[cols[j][a + "rotation"] for a in order] for j in js])
-        angles = values[:, idx]  # (T, len(js), 3)
-        rotations[:, js] = euler_to_quat(order, angles)
+        where = slice(None) if len(js) == J else _column_selector(js)
+        # each axis's angle columns of these joints, in the joints' order
+        groups.append((order, where, [_column_selector([cols[j][a + "rotation"] for j in js]) for a in order]))
+    if not groups:
+        return rotations, translations
+    # in blocks of frames that stay in cache; each axis's half-angle cosines and sines
+    # come out contiguous, on which the products run fastest
+    block = max(1, _BLOCK_ELEMENTS // max(J, 1))
+    for t0 in range(0, T, block):
+        t1 = min(T, t0 + block)
+        v = values[t0:t1]
+        for order, where, selectors in groups:
+            halves = [_half_angle_cos_sin(v[:, sel]) for sel in selectors]
+            for k, comp in enumerate(_euler_components(order, halves)):
+                rotations[t0:t1, where, k] = comp
     return rotations, translations
 
 

@@ -163,27 +163,20 @@ class Motion:
     # -- kinematics --------------------------------------------------------
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """World rotation matrices (T, J, 3, 3) and positions (T, J, 3) of every joint."""
-        T, J = self.rotations.shape[:2]
-        local = Rotation.from_quat(self.rotations.reshape(-1, 4)).as_matrix().reshape(T, J, 3, 3)
-        world_R = np.empty_like(local)
-        world_p = np.empty((T, J, 3))
-        for j, p in enumerate(self.skeleton.parents):
-            if p < 0:
-                world_R[:, j] = local[:, j]
-                world_p[:, j] = self.translations[:, j]
-            else:
-                world_R[:, j] = world_R[:, p] @ local[:, j]
-                world_p[:, j] = world_p[:, p] + np.einsum("tab,tb->ta", world_R[:, p], self.translations[:, j])
-        return world_R, world_p
+        p, R = forward_kinematics(self.skeleton.parents, self.rotations, self.translations,
+                                  rotations_of=np.arange(self.n_joints))
+        return R, p
 
     def world_positions(self) -> np.ndarray:
         """World joint positions by forward kinematics, shape (T, J, 3), in ``self.unit``."""
-        return self.global_transforms()[1]
+        return forward_kinematics(self.skeleton.parents, self.rotations, self.translations)[0]
 
     def end_site_positions(self) -> dict[int, np.ndarray]:
         """World positions (T, 3) of each End Site, keyed by its joint index."""
-        R, p = self.global_transforms()
-        return {j: p[:, j] + R[:, j] @ off for j, off in self.skeleton.end_sites.items()}
+        js = sorted(self.skeleton.end_sites)
+        p, R = forward_kinematics(self.skeleton.parents, self.rotations, self.translations,
+                                  rotations_of=np.array(js, dtype=int))
+        return {j: p[:, j] + R[:, k] @ self.skeleton.end_sites[j] for k, j in enumerate(js)}
 
     # -- conversions -------------------------------------------------------
     def euler_degrees(self, j: int, order: str | None = None) -> np.ndarray:
@@ -223,6 +216,116 @@ def metres_per_unit(unit: str) -> float:
         return float(UNIT_TO_METRES[unit])
     except (KeyError, TypeError):
         raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)}; got {unit!r}") from None
+
+
+#: Frames per block of forward kinematics: a block's per-joint component vectors stay in
+#: cache, and its working memory (~250 bytes per joint and frame) is bounded.
+_FK_BLOCK_ELEMENTS = 2**16
+
+
+def _local_matrices(q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation matrices of quaternions ``q`` (m, 4, n), scalar last, into ``out`` (m, 3, 3, n).
+
+    Component-wise on contiguous length-n vectors (``R = I + 2 / |q|^2 (w [v]_x + [v]_x^2)``,
+    scipy's ``as_matrix`` for any non-zero norm), some 40 vector operations in all.
+    """
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    norm2 = x * x + y * y + z * z + w * w
+    if (norm2 == 0).any():
+        raise ValueError("rotations contain a zero quaternion; expected non-zero (x, y, z, w)")
+    s = 2.0 / norm2
+    xs, ys, zs = x * s, y * s, z * s
+    xx, yy, zz = x * xs, y * ys, z * zs
+    xy, xz, yz = x * ys, x * zs, y * zs
+    wx, wy, wz = w * xs, w * ys, w * zs
+    np.subtract(1.0, yy + zz, out=out[:, 0, 0])
+    np.subtract(xy, wz, out=out[:, 0, 1])
+    np.add(xz, wy, out=out[:, 0, 2])
+    np.add(xy, wz, out=out[:, 1, 0])
+    np.subtract(1.0, xx + zz, out=out[:, 1, 1])
+    np.subtract(yz, wx, out=out[:, 1, 2])
+    np.subtract(xz, wy, out=out[:, 2, 0])
+    np.add(yz, wx, out=out[:, 2, 1])
+    np.subtract(1.0, xx + yy, out=out[:, 2, 2])
+
+
+def forward_kinematics(parents, rotations, translations, rotations_of=None):
+    """World joint positions, and world rotations of chosen joints, by forward kinematics.
+
+    ``R_j = R_parent @ L_j`` and ``p_j = p_parent + R_parent @ t_j`` down the tree (a root's
+    ``R`` and ``p`` are its own ``L`` and ``t``). The products run as vector operations on
+    contiguous per-joint component vectors over a block of frames (27 multiply-adds of
+    length-n vectors per joint rather than a batched (n, 3, 3) @ (n, 3, 3) matmul, which
+    numpy runs about twice as slowly), and only the joints that have children (or whose
+    rotation is asked for) get a world rotation at all.
+
+    Parameters
+    ----------
+    parents : array-like of int, shape (J,)
+        Parent of each joint, ``-1`` for a root; parents come before children.
+    rotations : ndarray, shape (T, J, 4)
+        Local rotations as quaternions ``(x, y, z, w)`` (any non-zero norm).
+    translations : ndarray, shape (T, J, 3)
+        Local translations (a root's is its world position).
+    rotations_of : array-like of int, optional
+        Joints whose world rotation matrices to return.
+
+    Returns
+    -------
+    positions : ndarray, shape (T, J, 3)
+    world_rotations : ndarray, shape (T, len(rotations_of), 3, 3), or None
+        ``None`` when ``rotations_of`` is not given.
+
+    Raises
+    ------
+    ValueError
+        A quaternion is zero.
+    """
+    parents = np.asarray(parents, dtype=int)
+    rotations = np.asarray(rotations, dtype=float)
+    translations = np.asarray(translations, dtype=float)
+    T, J = rotations.shape[:2]
+    need = np.zeros(J, dtype=bool)  # joints whose world rotation is needed
+    need[parents[parents >= 0]] = True
+    wanted = None
+    if rotations_of is not None:
+        wanted = np.asarray(rotations_of, dtype=int).reshape(-1)
+        need[wanted] = True
+    idx = np.flatnonzero(need)
+    slot = np.full(J, -1)
+    slot[idx] = np.arange(len(idx))
+
+    positions = np.empty((T, J, 3))
+    world = None if wanted is None else np.empty((T, len(wanted), 3, 3))
+    block = max(1, min(T, _FK_BLOCK_ELEMENTS // max(J, 1)))
+    for t0 in range(0, T, block):
+        t1 = min(T, t0 + block)
+        # component-major copies: every (joint, component) a contiguous vector of frames
+        t = np.ascontiguousarray(translations[t0:t1].transpose(1, 2, 0))  # (J, 3, n)
+        R = np.empty((len(idx), 3, 3, t1 - t0))
+        if len(idx):
+            _local_matrices(np.ascontiguousarray(rotations[t0:t1, idx].transpose(1, 2, 0)), R)
+        p = np.empty_like(t)
+        for j in range(J):
+            pj = parents[j]
+            if pj < 0:
+                p[j] = t[j]
+                continue
+            Rp, tj, out = R[slot[pj]], t[j], p[j]
+            np.multiply(Rp[:, 0], tj[0], out=out)
+            out += Rp[:, 1] * tj[1]
+            out += Rp[:, 2] * tj[2]
+            out += p[pj]
+            if need[j]:
+                L = R[slot[j]]
+                acc = Rp[:, 0, None] * L[None, 0]
+                acc += Rp[:, 1, None] * L[None, 1]
+                acc += Rp[:, 2, None] * L[None, 2]
+                R[slot[j]] = acc
+        positions[t0:t1] = p.transpose(2, 0, 1)
+        if world is not None:
+            world[t0:t1] = R[slot[wanted]].transpose(3, 0, 1, 2)
+    return positions, world
 
 
 def canonical_quaternions(q: np.ndarray) -> np.ndarray:
