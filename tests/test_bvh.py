@@ -568,3 +568,294 @@ def test_round_trip_property(tmp_path, case):
     ends = back.end_site_positions()
     for j, pos in motion.end_site_positions().items():
         assert np.abs(ends[idx[j]] - pos).max() <= 10.0 ** -precision
+
+
+# ---------------------------------------------------------------------------
+# bounded input: nothing is allocated from what the file only declares
+# ---------------------------------------------------------------------------
+def zero_channel_text(frames, body="", n_children=0):
+    kids = "".join(f"JOINT c{k}\n{{\nOFFSET {k + 1} 0 0\nCHANNELS 0\n}}\n" for k in range(n_children))
+    return (f"HIERARCHY\nROOT a\n{{\nOFFSET 1 2 3\nCHANNELS 0\n{kids}}}\nMOTION\nFrames: {frames}\n"
+            f"Frame Time: 0.01\n{body}")
+
+
+def peak_bytes(fn):
+    """Peak memory numpy and Python allocate while ``fn`` runs (tracemalloc sees both)."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        try:
+            fn()
+        except BVHError:
+            pass
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.parametrize("frames", ["100000000", "100000000000000000000"])
+def test_zero_channel_frames_count_checked_before_any_allocation(tmp_path, frames):
+    # 85 bytes that used to ask for 4.3 GB (1e8 frames) or escape as a bare ValueError (1e20)
+    path = write_text(tmp_path, zero_channel_text(frames))
+    assert path.stat().st_size < 100
+    with pytest.raises(BVHError) as info:
+        read_bvh(path)
+    assert info.value.line == 9  # the last line: the Frame Time line, no frame line follows
+    assert f"{frames} frame lines" in info.value.expected
+    assert "0 frame lines" in info.value.found
+    assert peak_bytes(lambda: read_bvh(path)) < 2**20
+
+
+def test_frame_count_in_float_notation_is_a_bvh_error(tmp_path):
+    with pytest.raises(BVHError) as info:
+        read_bvh(write_text(tmp_path, zero_channel_text("1e20")))
+    assert info.value.line == 8 and "non-negative integer" in info.value.expected
+
+
+def test_zero_channel_file_has_one_blank_line_per_frame(tmp_path):
+    m = read_bvh(write_text(tmp_path, zero_channel_text(3, "\n\n\n", n_children=1)))
+    assert m.n_frames == 3 and m.n_joints == 2
+    # no channels: the pose is the rest pose in every frame
+    np.testing.assert_array_equal(m.world_positions(), [[[1, 2, 3], [2, 2, 3]]] * 3)
+    with pytest.raises(BVHError) as info:  # a fourth blank line is a fourth frame
+        read_bvh(write_text(tmp_path, zero_channel_text(3, "\n\n\n\n", n_children=1)))
+    assert info.value.line == 18 and "3 frame lines" in info.value.expected  # frames on 15-17
+    with pytest.raises(BVHError) as info:  # too few
+        read_bvh(write_text(tmp_path, zero_channel_text(3, "\n\n", n_children=1)))
+    assert info.value.line == 16 and "3 frame lines" in info.value.expected
+
+
+def test_zero_channel_garbage_frame_line_is_refused(tmp_path):
+    with pytest.raises(BVHError) as info:
+        read_bvh(write_text(tmp_path, zero_channel_text(3, "\n1 2 3\n\n")))
+    assert info.value.line == 11
+    assert "'1 2 3'" in info.value.found and "blank line" in info.value.expected
+
+
+def test_zero_channel_motion_round_trips(tmp_path):
+    sk = Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, 5, 0]], [(), ()], {1: np.array([1.0, 0, 0])})
+    m = Motion(sk, 0.04, np.tile([0.0, 0, 0, 1], (4, 2, 1)), np.tile(sk.offsets, (4, 1, 1)))
+    write_bvh(m, tmp_path / "z.bvh")
+    back = read_bvh(tmp_path / "z.bvh")
+    assert back.n_frames == 4
+    np.testing.assert_array_equal(back.world_positions(), m.world_positions())
+
+
+def test_joints_without_channels_cannot_ask_for_gigabytes(tmp_path):
+    # 250 channel-less joints x 5000 blank frame lines: ~12 kB of file, 70 MB of motion
+    path = write_text(tmp_path, zero_channel_text(5000, "\n" * 5000, n_children=249))
+    need = 56 * 250 * 5000
+    assert need > 64 * 2**20 > 32 * path.stat().st_size
+    with pytest.raises(BVHError) as info:
+        read_bvh(path)
+    assert info.value.line == 8 + 5 * 249  # the Frames: line
+    assert "max_bytes" in info.value.expected and f"{need / 2**20:.1f} MiB" in info.value.found
+    m = read_bvh(path, max_bytes=need)  # the cap is documented and can be raised
+    assert m.n_frames == 5000 and m.n_joints == 250
+    with pytest.raises(ValueError, match="max_bytes"):
+        read_bvh(path, max_bytes=-1)
+
+
+# ---------------------------------------------------------------------------
+# parsing is linear in the joint count
+# ---------------------------------------------------------------------------
+def chain_bvh(n_joints, angle, n_frames=2):
+    """A chain of ``n_joints`` joints, each offset (0, 1, 0) from its parent and turned by
+    ``angle`` degrees about Z in every frame; the root moves to (t, 0, 0) in frame t."""
+    ls = ["HIERARCHY"]
+    for j in range(n_joints):
+        ls += [("ROOT" if j == 0 else "JOINT") + f" j{j}", "{", "OFFSET 0 1 0",
+               f"CHANNELS 6 {POS} {rot('ZXY')}" if j == 0 else f"CHANNELS 3 {rot('ZXY')}"]
+    ls += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * n_joints
+    ls += ["MOTION", f"Frames: {n_frames}", "Frame Time: 0.01"]
+    tail = " ".join([f"{angle} 0 0"] * n_joints)
+    ls += [f"{t} 0 0 {tail}" for t in range(n_frames)]
+    return "\n".join(ls) + "\n"
+
+
+def star_bvh(n_joints):
+    ls = ["HIERARCHY", "ROOT r", "{", "OFFSET 0 0 0", f"CHANNELS 6 {POS} {rot('ZXY')}"]
+    for j in range(1, n_joints):
+        ls += [f"JOINT j{j}", "{", f"OFFSET {j} 0 0", f"CHANNELS 3 {rot('ZXY')}", "}"]
+    ls += ["}", "MOTION", "Frames: 1", "Frame Time: 0.01", " ".join(["0"] * (3 * n_joints + 3))]
+    return "\n".join(ls) + "\n"
+
+
+def test_16000_joint_chain_parses_with_exact_forward_kinematics(tmp_path):
+    n, alpha = 16_000, 0.01
+    m = read_bvh(write_text(tmp_path, chain_bvh(n, alpha)))
+    assert m.n_joints == n and m.joint_names[-1] == f"j{n - 1}"
+    np.testing.assert_array_equal(m.skeleton.parents, np.arange(n) - 1)
+    # joint k's world rotation is Rz((k + 1) alpha); joint j sits at
+    # sum_{k=1..j} Rz(k alpha) (0, 1, 0) = sum (-sin k alpha, cos k alpha, 0) from the root
+    phi = np.radians(alpha) * np.arange(1, n)
+    expected = np.zeros((n, 3))
+    expected[1:, 0] = np.cumsum(-np.sin(phi))
+    expected[1:, 1] = np.cumsum(np.cos(phi))
+    p = m.world_positions()
+    # 16,000 chained rotations each round at ~1e-16: positions of up to 16,000 agree to 1e-7
+    np.testing.assert_allclose(p[0], expected, atol=1e-7, rtol=0)
+    np.testing.assert_allclose(p[1], expected + [1, 0, 0], atol=1e-7, rtol=0)
+    tip = expected[-1] + [-np.sin(n * np.radians(alpha)), np.cos(n * np.radians(alpha)), 0]
+    np.testing.assert_allclose(m.end_site_positions()[n - 1][0], tip, atol=1e-7, rtol=0)
+
+
+def test_16000_joint_star_parses(tmp_path):
+    n = 16_000
+    m = read_bvh(write_text(tmp_path, star_bvh(n)))
+    assert m.n_joints == n
+    assert m.skeleton.parents[0] == -1 and (m.skeleton.parents[1:] == 0).all()
+    np.testing.assert_array_equal(m.world_positions()[0, :, 0], np.arange(n))
+
+
+def python_calls(fn):
+    """Python function calls (generator steps included) made while ``fn`` runs."""
+    import sys
+
+    count = [0]
+
+    def prof(frame, event, arg):
+        if event == "call":
+            count[0] += 1
+
+    sys.setprofile(prof)
+    try:
+        fn()
+    finally:
+        sys.setprofile(None)
+    return count[0]
+
+
+@pytest.mark.parametrize("make", [lambda n: chain_bvh(n, 1.0), star_bvh], ids=["chain", "star"])
+def test_parse_work_is_linear_in_the_joint_count(tmp_path, make):
+    # the name check scanned every earlier joint: quadratic (16,000 joints took 22 s)
+    small, large = write_text(tmp_path, make(1000), "s.bvh"), write_text(tmp_path, make(4000), "l.bvh")
+    calls_small = python_calls(lambda: read_bvh(small))
+    calls_large = python_calls(lambda: read_bvh(large))
+    assert 3.8 < calls_large / calls_small < 4.2
+
+
+# ---------------------------------------------------------------------------
+# accepted files stay usable: finite numbers, real frame rates, exact text
+# ---------------------------------------------------------------------------
+HUGE_CASES = {
+    "position channel near 1e308": (edit(replace={20: "1e308 0 0 90 0 0 20 0 0"}), 20, "at most 1e+100"),
+    "position channel just above the cap": (edit(replace={21: "2 0 -1.1e100 90 0 0 30 0 0"}), 21, "at most 1e+100"),
+    "OFFSET near 1e308": (edit(replace={8: "\t\tOFFSET 0 1e308 0"}), 8, "at most 1e+100"),
+    "End Site OFFSET 1e200": (edit(replace={12: "\t\t\tOFFSET 0 -1e200 0"}), 12, "at most 1e+100"),
+    "frame time 5e-324": (edit(replace={18: "Frame Time: 5e-324"}), 18, "between 1e-09 and 1e+09"),
+    "negative frame time": (edit(replace={18: "Frame Time: -0.033"}), 18, "positive"),
+    "frame time 1e300": (edit(replace={18: "Frame Time: 1e300"}), 18, "between 1e-09 and 1e+09"),
+}
+
+
+@pytest.mark.parametrize("case", list(HUGE_CASES))
+def test_values_that_would_break_later_are_refused_at_their_line(tmp_path, case):
+    text, line, expected = HUGE_CASES[case]
+    path = write_text(tmp_path, text)
+    with pytest.raises(BVHError) as info:
+        read_bvh(path)
+    assert info.value.line == line and str(info.value).startswith(f"{path}:{line}: ")
+    assert expected in info.value.expected
+
+
+def test_largest_lengths_and_shortest_frame_time_accepted_stay_finite(tmp_path):
+    text = edit(replace={8: "\t\tOFFSET 0 1e100 0", 18: "Frame Time: 1e-9", 20: "-1e100 0 0 90 0 0 20 0 0"})
+    m = read_bvh(write_text(tmp_path, text))
+    p = m.world_positions()
+    assert np.isfinite(p).all() and np.isfinite(m.fps) and m.fps == pytest.approx(1e9)
+    # Rz(90) turns Spine's (0, 1e100, 0) to (-1e100, 0, 0); the root is at -1e100 in frame 1
+    np.testing.assert_allclose(p[1, 1], [-2e100, 0, 0], rtol=1e-15)
+    assert np.isfinite(np.diff(p, axis=0) / m.frame_time).all()
+
+
+def test_huge_angles_are_exact_rotations(tmp_path):
+    import mpmath
+
+    # 1e308 degrees is an exact binary number; its rotation is that number mod 360
+    text = edit(replace={20: "1 0 0 1e308 0 0 20 0 0", 21: "2 0 0 -3.0000000000000004e17 0 0 30 0 0"})
+    m = read_bvh(write_text(tmp_path, text))
+    spine = m.world_positions()[:, 1] - m.world_positions()[:, 0]
+    with mpmath.workdps(400):
+        for t, a in ((1, 1e308), (2, -3.0000000000000004e17)):
+            r = mpmath.radians(mpmath.fmod(mpmath.mpf(a), 360))
+            # Rz(r) (0, 10, 0) = (-10 sin r, 10 cos r, 0)
+            want = [float(-10 * mpmath.sin(r)), float(10 * mpmath.cos(r)), 0.0]
+            np.testing.assert_allclose(spine[t], want, atol=1e-13)
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_utf8_byte_order_mark_is_accepted(tmp_path, newline):
+    plain = read_bvh(write_text(tmp_path, BASE, "plain.bvh"))
+    path = tmp_path / "bom.bvh"
+    path.write_bytes(b"\xef\xbb\xbf" + BASE.replace("\n", newline).encode())
+    m = read_bvh(path)
+    assert m.joint_names == plain.joint_names
+    np.testing.assert_array_equal(m.world_positions(), plain.world_positions())
+    # and line numbers are not shifted by it
+    path.write_bytes(b"\xef\xbb\xbf" + BAD_CASES["nan"][0].replace("\n", newline).encode())
+    with pytest.raises(BVHError) as info:
+        read_bvh(path)
+    assert info.value.line == 20
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n", "\r"])
+@pytest.mark.parametrize("line,old,new", [(6, b"Spine", b"Sp\xffine"), (2, b"Hips", b"H\xc3ips"),
+                                          (20, b"1 0 0", b"1 \xe9 0")])
+def test_invalid_utf8_is_refused_at_its_line(tmp_path, newline, line, old, new):
+    data = bytearray(BASE.replace("\n", newline).encode())
+    lines_b = bytes(data).split(newline.encode())
+    lines_b[line - 1] = lines_b[line - 1].replace(old, new, 1)
+    path = tmp_path / "bad.bvh"
+    path.write_bytes(newline.encode().join(lines_b))
+    with pytest.raises(BVHError) as info:
+        read_bvh(path)
+    assert info.value.line == line
+    assert "not UTF-8" in info.value.found and "UTF-8" in info.value.expected
+
+
+def test_non_ascii_names_read_and_round_trip(tmp_path):
+    m = read_bvh(write_text(tmp_path, BASE.replace("Spine", "Wirbelsäule_脊椎")))
+    assert m.joint_names == ["Hips", "Wirbelsäule_脊椎"]
+    write_bvh(m, tmp_path / "out.bvh")
+    assert read_bvh(tmp_path / "out.bvh").joint_names == m.joint_names
+
+
+def test_write_refuses_what_read_would_refuse(tmp_path):
+    m = read_bvh(write_text(tmp_path, BASE))
+    fast = Motion(m.skeleton, 1e-12, m.rotations, m.translations, m.unit)
+    with pytest.raises(ValueError, match="frame_time"):
+        write_bvh(fast, tmp_path / "x.bvh")
+    far = Motion(m.skeleton, m.frame_time, m.rotations, m.translations * 1e100, m.unit)
+    with pytest.raises(ValueError, match="at most 1e\\+100"):
+        write_bvh(far, tmp_path / "x.bvh")
+    sk = m.skeleton.copy()
+    sk.names[1] = "bad\udcff"
+    with pytest.raises(ValueError, match="UTF-8"):
+        write_bvh(Motion(sk, m.frame_time, m.rotations, m.translations, m.unit), tmp_path / "x.bvh")
+
+
+def test_forward_kinematics_matches_scipy_matrix_products_and_handles_unnormalised_quaternions():
+    from sdtg.motion.motion import forward_kinematics
+
+    rng = np.random.default_rng(7)
+    T, J = 300, 9
+    parents = np.array([-1, 0, 1, 1, 0, 4, -1, 6, 2])  # two roots, branching
+    q = Rotation.random(T * J, rng=8).as_quat().reshape(T, J, 4) * rng.uniform(0.2, 5, (T, J, 1))
+    t = rng.normal(0, 10, (T, J, 3))
+    local = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(T, J, 3, 3)
+    R, p = np.empty_like(local), np.empty((T, J, 3))
+    for j, par in enumerate(parents):  # the textbook recursion, with scipy's matrices
+        if par < 0:
+            R[:, j], p[:, j] = local[:, j], t[:, j]
+        else:
+            R[:, j] = R[:, par] @ local[:, j]
+            p[:, j] = p[:, par] + np.einsum("tab,tb->ta", R[:, par], t[:, j])
+    pos, world = forward_kinematics(parents, q, t, rotations_of=[8, 0, 3])
+    np.testing.assert_allclose(pos, p, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(world, R[:, [8, 0, 3]], atol=1e-14, rtol=0)
+    assert forward_kinematics(parents, q, t)[1] is None
+    q[5, 1] = 0  # joint 1 has a child, so its rotation is used
+    with pytest.raises(ValueError, match="zero quaternion"):
+        forward_kinematics(parents, q, t)

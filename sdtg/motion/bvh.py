@@ -857,7 +857,9 @@ def write_bvh(motion: Motion, path, *, order: str | None = None, precision: int 
         has a non-identity rotation; a joint without position channels has a
         translation that departs from its OFFSET by more than ``10**-precision``
         (writing would lose it: give that joint position channels); the skeleton has
-        more than one root.
+        more than one root; anything :func:`read_bvh` would refuse: a frame time outside
+        :data:`FRAME_TIME_RANGE`, a length beyond :data:`MAX_LENGTH`, a name UTF-8
+        cannot encode.
 
     Notes
     -----
@@ -890,12 +892,27 @@ def write_bvh(motion: Motion, path, *, order: str | None = None, precision: int 
         if not name or " ".join(name.split()) != name or name.endswith("{"):
             raise ValueError(f"joint name {name!r} cannot be written to BVH: expected a non-empty "
                              "name without leading, trailing or repeated whitespace")
+        try:
+            name.encode("utf-8")
+        except UnicodeEncodeError:
+            raise ValueError(f"joint name {name!r} cannot be written to BVH: expected text that "
+                             "UTF-8 can encode") from None
         chans = tuple(sk.channels[j])
         _check_layout(name, chans)
         if order is not None:
             pos = POSITION_CHANNELS if any(c in POSITION_CHANNELS for c in chans) else ()
             chans = pos + tuple(a + "rotation" for a in order)
         layout.append(chans)
+
+    lo, hi = FRAME_TIME_RANGE
+    if not lo <= float(motion.frame_time) <= hi:
+        raise ValueError(f"frame_time {motion.frame_time!r} cannot be written to BVH: expected "
+                         f"between {lo:g} and {hi:g} seconds (what read_bvh accepts)")
+    for what, arr in (("offsets", sk.offsets), ("translations", motion.translations),
+                      ("End Site offsets", np.array(list(sk.end_sites.values())).reshape(-1, 3))):
+        if arr.size and not np.abs(arr).max() <= MAX_LENGTH:
+            raise ValueError(f"{what} reach {np.abs(arr).max():g} {motion.unit}: expected finite lengths of "
+                             f"magnitude at most {MAX_LENGTH:g} (what read_bvh accepts)")
 
     tol = 10.0 ** -precision
     for j, chans in enumerate(layout):
