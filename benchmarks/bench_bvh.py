@@ -15,10 +15,21 @@ together for ours; ``pybvh.read_bvh_file``, ``pybvh.frames_to_node_positions`` (
 and both for pybvh; plus ``write_bvh`` of the motion. It also reports the largest
 difference between the two libraries' joint positions on the shared file.
 
+The floor peer is ``np.loadtxt`` of the same numbers (the MOTION block alone, as a plain
+text table in its own file): reading a BVH file and running forward kinematics cannot
+cost less than parsing its numbers. Ours and it run interleaved in the same loop, and
+the meta line gives the ratio of their medians (target: read + FK <= 1.5x np.loadtxt).
+
+A second table (``bvh_joints.csv``) times ``read_bvh`` and ``world_positions`` on
+generated deep (a chain) and wide (a star) hierarchies of 1,000 to 16,000 joints, two
+frames each: parsing is linear in the joint count, so the time per joint stays flat.
+
 BLAS threads are pinned to 1 (``--threads``): the target is one core.
 
-Run:  .venv/bin/python benchmarks/bench_bvh.py [--frames 10000] [--runs 5]
-Writes benchmarks/results/bvh.csv (+ bvh.meta.txt) and prints the table.
+Run:  .venv/bin/python benchmarks/bench_bvh.py [--frames 10000] [--runs 5] [--quick]
+Writes benchmarks/results/bvh.csv and bvh_joints.csv (+ .meta.txt) and prints the tables.
+``--quick`` (2,000 frames, 3 runs, hierarchies up to 4,000 joints) checks the script in
+well under a minute; its results go to ``bvh_quick*.csv`` so the full ones stay.
 """
 from __future__ import annotations
 
@@ -33,6 +44,7 @@ from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bvh.csv"
 FPS = 120
+TARGET_RATIO = 1.5  # read + FK over np.loadtxt of the same numbers (issue 15)
 
 # CMU-like 31-joint skeleton: (name, parent, offset in cm)
 JOINTS = [
@@ -151,6 +163,75 @@ def timed(fn, runs):
     return float(np.median(wall)), float(np.min(wall)), float(np.median(cpu)), result
 
 
+def timed_interleaved(fns: dict, runs: int) -> dict:
+    """Like :func:`timed` for several functions, run in turn within each repeat, so that
+    a shared machine's load changes hit all of them alike (their ratio is the number)."""
+    import numpy as np
+
+    wall = {k: [] for k in fns}
+    cpu = {k: [] for k in fns}
+    result = {}
+    for _ in range(runs):
+        for k, fn in fns.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            result[k] = fn()
+            wall[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    return {k: (float(np.median(wall[k])), float(np.min(wall[k])), float(np.median(cpu[k])), result[k])
+            for k in fns}
+
+
+def numbers_only(bvh: Path, out: Path) -> None:
+    """The MOTION block of ``bvh`` (its frame lines, nothing else) as a plain text file."""
+    text = bvh.read_text()
+    head, _, rest = text.partition("Frame Time:")
+    out.write_text(rest.partition("\n")[2])
+
+
+def hierarchy_text(n_joints: int, shape: str, n_frames: int = 2) -> str:
+    """A generated hierarchy: ``chain`` (each joint the child of the previous) or ``star``
+    (every joint a child of the root); 3 rotation channels per joint, 6 on the root."""
+    import numpy as np
+
+    rot = "Zrotation Xrotation Yrotation"
+    lines = ["HIERARCHY"]
+    if shape == "chain":
+        for j in range(n_joints):
+            lines += [("ROOT" if j == 0 else "JOINT") + f" j{j}", "{", "OFFSET 0 1 0",
+                      f"CHANNELS 6 Xposition Yposition Zposition {rot}" if j == 0 else f"CHANNELS 3 {rot}"]
+        lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * n_joints
+    else:
+        lines += ["ROOT r", "{", "OFFSET 0 0 0", f"CHANNELS 6 Xposition Yposition Zposition {rot}"]
+        for j in range(1, n_joints):
+            lines += [f"JOINT j{j}", "{", "OFFSET 1 0 0", f"CHANNELS 3 {rot}", "}"]
+        lines += ["}"]
+    lines += ["MOTION", f"Frames: {n_frames}", "Frame Time: 0.01"]
+    rng = np.random.default_rng(n_joints)
+    for _ in range(n_frames):
+        lines.append(" ".join(f"{v:.4f}" for v in rng.uniform(-5, 5, 3 * n_joints + 3)))
+    return "\n".join(lines) + "\n"
+
+
+def run_hierarchies(joint_counts, runs: int):
+    import pandas as pd
+
+    from sdtg.motion import read_bvh
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for shape in ("chain", "star"):
+            for n in joint_counts:
+                path = Path(tmp) / f"{shape}{n}.bvh"
+                path.write_text(hierarchy_text(n, shape))
+                m = read_bvh(path)
+                for operation, fn in (("read_bvh", lambda: read_bvh(path)), ("world_positions", m.world_positions)):
+                    med, best, cpu, _ = timed(fn, runs)
+                    rows.append({"tool": "sdtg", "operation": operation, "hierarchy": shape, "joints": n,
+                                 "frames": 2, "median_s": med, "min_s": best, "cpu_median_s": cpu,
+                                 "cpu_ms_per_1000_joints": 1e6 * cpu / n, "runs": runs})
+    return pd.DataFrame(rows)
+
+
 def run(n_frames: int, runs: int):
     import numpy as np
     import pandas as pd
@@ -170,6 +251,7 @@ def run(n_frames: int, runs: int):
             warnings.simplefilter("ignore")
             return pybvh.read_bvh_file(path, world_up="+y")
 
+    ratios = []
     with tempfile.TemporaryDirectory() as tmp:
         peer = Path(tmp) / "peer.bvh"
         mixed = Path(tmp) / "mixed.bvh"
@@ -180,10 +262,19 @@ def run(n_frames: int, runs: int):
         for layout, path in (("root-only positions", peer), ("mixed channels", mixed)):
             m = read_bvh(path)
             n_ch = sum(len(c) for c in m.skeleton.channels)
+            numbers = Path(tmp) / f"{path.stem}_numbers.txt"
+            numbers_only(path, numbers)
+            both = timed_interleaved({"ours": lambda: read_bvh(path).world_positions(),
+                                      "loadtxt": lambda: np.loadtxt(numbers)}, runs)
+            if both["loadtxt"][3].shape != (n_frames, n_ch):
+                raise RuntimeError(f"np.loadtxt read {both['loadtxt'][3].shape}; expected {(n_frames, n_ch)}")
+            add(f"numpy {np.__version__}", "np.loadtxt (same numbers)", layout, n_ch, *both["loadtxt"][:3])
             add("sdtg", "read_bvh", layout, n_ch, *timed(lambda: read_bvh(path), runs)[:3])
             add("sdtg", "world_positions", layout, n_ch, *timed(m.world_positions, runs)[:3])
-            med, best, cpu, ours = timed(lambda: read_bvh(path).world_positions(), runs)
+            med, best, cpu, ours = both["ours"]
             add("sdtg", "read + FK", layout, n_ch, med, best, cpu)
+            ratios.append(f"{layout}: read + FK = {med / both['loadtxt'][0]:.2f}x np.loadtxt of the same numbers "
+                          f"(median wall; {cpu / both['loadtxt'][2]:.2f}x median CPU)")
             if layout == "root-only positions":
                 add("pybvh 0.9.0", "read_bvh_file", layout, n_ch, *timed(lambda: quiet_pybvh_read(path), runs)[:3])
                 b = quiet_pybvh_read(path)
@@ -197,7 +288,8 @@ def run(n_frames: int, runs: int):
 
     df = pd.DataFrame(rows)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    meta = (f"{n_frames} frames x {len(JOINTS)} joints at {FPS} fps, {size_mb:.1f} MB per file; "
+    meta = (f"{'; '.join(ratios)}; target <= {TARGET_RATIO}x. "
+            f"{n_frames} frames x {len(JOINTS)} joints at {FPS} fps, {size_mb:.1f} MB per file; "
             f"max |sdtg - pybvh| joint position on the shared file: {agreement:.2e} cm; "
             f"python {platform.python_version()}, numpy {np.__version__}, "
             f"{platform.machine()}, {os.cpu_count()} CPUs visible, 1 BLAS thread, "
@@ -210,8 +302,14 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=10_000)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--out", type=Path, default=None,
+                    help="results CSV (default benchmarks/results/bvh.csv, bvh_quick.csv with --quick)")
+    ap.add_argument("--quick", action="store_true", help="2,000 frames, 3 runs, hierarchies up to 4,000 joints")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.frames, args.runs = min(args.frames, 2000), min(args.runs, 3)
+    if args.out is None:
+        args.out = RESULTS.with_name("bvh_quick.csv") if args.quick else RESULTS
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(args.threads)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -226,6 +324,17 @@ def main(argv=None) -> int:
     df.to_csv(args.out, index=False, float_format="%.4f")
     args.out.with_suffix(".meta.txt").write_text(meta + "\n")
     print(f"wrote {args.out}")
+
+    counts = (1000, 4000) if args.quick else (1000, 4000, 16000)
+    joints = run_hierarchies(counts, args.runs)
+    with pd.option_context("display.float_format", "{:.4f}".format, "display.width", 200):
+        print(joints.to_string(index=False))
+    out = args.out.with_name(args.out.stem + "_joints.csv")
+    joints.to_csv(out, index=False, float_format="%.4f")
+    out.with_suffix(".meta.txt").write_text(
+        f"read_bvh and world_positions of generated hierarchies ({', '.join(map(str, counts))} joints, 2 frames); "
+        f"flat CPU ms per 1000 joints = linear; python {platform.python_version()}, 1 BLAS thread\n")
+    print(f"wrote {out}")
     return 0
 
 

@@ -230,23 +230,34 @@ def _local_matrices(q: np.ndarray, out: np.ndarray) -> None:
     scipy's ``as_matrix`` for any non-zero norm), some 40 vector operations in all.
     """
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    norm2 = x * x + y * y + z * z + w * w
-    if (norm2 == 0).any():
+    s = x * x
+    s += y * y
+    s += z * z
+    s += w * w
+    if (s == 0).any():
         raise ValueError("rotations contain a zero quaternion; expected non-zero (x, y, z, w)")
-    s = 2.0 / norm2
+    np.divide(2.0, s, out=s)
     xs, ys, zs = x * s, y * s, z * s
+    a, b = np.empty_like(s), np.empty_like(s)  # two scratch vectors, reused: few live temporaries
+    # diagonal: 1 - 2(y^2 + z^2) / |q|^2 and its cyclic shifts
     xx, yy, zz = x * xs, y * ys, z * zs
-    xy, xz, yz = x * ys, x * zs, y * zs
-    wx, wy, wz = w * xs, w * ys, w * zs
-    np.subtract(1.0, yy + zz, out=out[:, 0, 0])
-    np.subtract(xy, wz, out=out[:, 0, 1])
-    np.add(xz, wy, out=out[:, 0, 2])
-    np.add(xy, wz, out=out[:, 1, 0])
-    np.subtract(1.0, xx + zz, out=out[:, 1, 1])
-    np.subtract(yz, wx, out=out[:, 1, 2])
-    np.subtract(xz, wy, out=out[:, 2, 0])
-    np.add(yz, wx, out=out[:, 2, 1])
-    np.subtract(1.0, xx + yy, out=out[:, 2, 2])
+    np.add(yy, zz, out=a)
+    np.subtract(1.0, a, out=out[:, 0, 0])
+    np.add(xx, zz, out=a)
+    np.subtract(1.0, a, out=out[:, 1, 1])
+    np.add(xx, yy, out=a)
+    np.subtract(1.0, a, out=out[:, 2, 2])
+    for (r, c), u, v, wu in (((0, 1), x, ys, zs), ((0, 2), x, zs, ys), ((1, 2), y, zs, xs)):
+        # off-diagonal pair: (uv -+ w * third) for (r, c) and (c, r)
+        np.multiply(u, v, out=a)
+        np.multiply(w, wu, out=b)
+        sign = 1.0 if (r, c) == (0, 2) else -1.0
+        if sign < 0:
+            np.subtract(a, b, out=out[:, r, c])
+            np.add(a, b, out=out[:, c, r])
+        else:
+            np.add(a, b, out=out[:, r, c])
+            np.subtract(a, b, out=out[:, c, r])
 
 
 def forward_kinematics(parents, rotations, translations, rotations_of=None):
