@@ -18,7 +18,13 @@ from sdtg.motion.bvh import euler_to_quat, quat_to_euler
 from sdtg.motion.motion import POSITION_CHANNELS
 from sdtg.motion.skeleton import select_joints
 
-pybvh = pytest.importorskip("pybvh")
+
+
+@pytest.fixture(scope="module")
+def pybvh():
+    """The peer library; only the tests that compare with it need it (the rest never skip)."""
+    return pytest.importorskip("pybvh")
+
 
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 POS = "Xposition Yposition Zposition"
@@ -38,7 +44,7 @@ def by_name(motion, names):
     return [motion.skeleton.index(n) for n in names]
 
 
-def read_pybvh(path):
+def read_pybvh(pybvh, path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # its world-up and left/right inference warnings
         return pybvh.read_bvh_file(path, world_up="+y")
@@ -262,11 +268,11 @@ def random_rotation_only_bvh(rng, n_joints=12, n_frames=40, root_rot_first=False
 
 
 @pytest.mark.parametrize("root_rot_first", [False, True])
-def test_world_positions_match_pybvh_on_random_skeletons(tmp_path, root_rot_first):
+def test_world_positions_match_pybvh_on_random_skeletons(tmp_path, root_rot_first, pybvh):
     rng = np.random.default_rng(11 + root_rot_first)
     path = write_text(tmp_path, random_rotation_only_bvh(rng, root_rot_first=root_rot_first))
     ours = read_bvh(path)
-    ref = read_pybvh(path)
+    ref = read_pybvh(pybvh, path)
     assert ref.joint_names == ours.joint_names
     np.testing.assert_allclose(ours.world_positions(), ref.joint_positions(), atol=1e-9, rtol=0)
     nodes = ref.node_positions()
@@ -274,7 +280,7 @@ def test_world_positions_match_pybvh_on_random_skeletons(tmp_path, root_rot_firs
         np.testing.assert_allclose(pos, nodes[:, ref.joint_tips[ours.joint_names[j]]], atol=1e-9, rtol=0)
 
 
-def test_written_file_matches_pybvh_and_ours(tmp_path):
+def test_written_file_matches_pybvh_and_ours(tmp_path, pybvh):
     # our writer (random rotations, forced order) read by pybvh equals our original FK
     rng = np.random.default_rng(5)
     path = write_text(tmp_path, random_rotation_only_bvh(rng, n_joints=9, n_frames=15))
@@ -282,7 +288,7 @@ def test_written_file_matches_pybvh_and_ours(tmp_path):
     m.rotations[:] = Rotation.random(m.n_frames * m.n_joints, rng=6).as_quat().reshape(m.rotations.shape)
     out = tmp_path / "out.bvh"
     write_bvh(m, out, order="YXZ")
-    ref = read_pybvh(out)
+    ref = read_pybvh(pybvh, out)
     assert ref.euler_orders == ["YXZ"] * m.n_joints
     np.testing.assert_allclose(ref.joint_positions(), m.world_positions(), atol=1e-6, rtol=0)
 
@@ -342,7 +348,7 @@ def test_bandai_forced_order_round_trip(bandai, tmp_path):
 
 
 @pytest.mark.shared_data
-def test_bandai_paper19_through_pybvh(bandai, tmp_path):
+def test_bandai_paper19_through_pybvh(bandai, tmp_path, pybvh):
     # select_joints leaves a 6-channel root and 3-channel joints, which pybvh reads
     for name in ("dataset-1_walk_normal_001.bvh", "dataset-1_walk_proud_002.bvh"):
         m = bandai[name]
@@ -350,7 +356,7 @@ def test_bandai_paper19_through_pybvh(bandai, tmp_path):
         assert [len(c) for c in small.skeleton.channels] == [6] + [3] * 18
         out = tmp_path / f"p19_{name}"
         write_bvh(small, out)
-        ref = read_pybvh(out)
+        ref = read_pybvh(pybvh, out)
         assert ref.joint_names == small.joint_names
         original = m.world_positions()[:, by_name(m, small.joint_names)]
         assert np.abs(ref.joint_positions() - original).max() < 1e-6
