@@ -226,6 +226,7 @@ def _hostile() -> list[bytes]:
 # ---------------------------------------------------------------------------
 # the tests
 # ---------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.shared_data
 def test_mutated_real_takes_raise_only_bvh_error(tmp_path, bandai_files):
     rng = np.random.default_rng(SEED)
@@ -246,6 +247,7 @@ def test_hostile_files_raise_only_bvh_error_within_limits(tmp_path):
     assert _fuzz(tmp_path, cases, "hostile") == len(cases)
 
 
+@pytest.mark.slow
 def test_mutated_synthetic_files_raise_only_bvh_error(tmp_path):
     rng = np.random.default_rng(SEED + 1)
     seeds = [SMALL, SMALL.replace(b"\n", b"\r\n"), b"\xef\xbb\xbf" + SMALL] + _hostile()[4:6]
