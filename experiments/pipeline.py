@@ -43,7 +43,7 @@ FINAL_METRICS = (
     # forward speed of the synthesised walk against the linear interpolation of the training takes
     "speed_relative_error",
     # theta = training values against their own takes; plausibility of the synthesis
-    "reproduce_style_error", "reproduce_dtw_mpjpe_cm", "implausible_thetas", "rotation_out_of_range_max",
+    "reproduce_style_error", "reproduce_dtw_mpjpe_cm", "reproduce_dtw_ratio", "implausible_thetas", "rotation_out_of_range_max",
     # interpolation (c): walker only, against the walker generated at the same knob
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
@@ -520,20 +520,23 @@ def _speed_and_reproduction(grid, motions, encoder, data: Dataset, band, measure
     # theta = lo / hi reproduce their takes
     m_train = np.array([_measure(measure, t.motion) for t in data.train])
     span = abs(_mean(m_train[train_theta == hi]) - _mean(m_train[train_theta == lo]))
-    style_errs, dtw_errs = [], []
-    for end in (lo, hi):
+    decoded = {end: [encoder.inverse_transform(encoder.transform(t.motion))
+                     for t, th in zip(data.train, train_theta) if th == end] for end in (lo, hi)}
+    style_errs, dtw_own, dtw_other = [], [], []
+    for end, other in ((lo, hi), (hi, lo)):
         i = int(np.argmin(np.abs(th1 - end)))
         if not np.isclose(th1[i], end):
             continue
-        takes = [t for t, th in zip(data.train, train_theta) if th == end]
-        truth = [encoder.inverse_transform(encoder.transform(t.motion)) for t in takes]
-        style_errs.append(abs(_measure(measure, motions[i]) - _mean([_measure(measure, t) for t in truth]))
+        style_errs.append(abs(_measure(measure, motions[i]) - _mean([_measure(measure, t) for t in decoded[end]]))
                           / max(span, 1e-12))
-        dtw_errs.append(_mean([dtw_mpjpe(motions[i].world_positions(), t.world_positions(), t.unit, band=band)
-                               for t in truth]))
+        synth = motions[i].world_positions()
+        dtw_own.append(_mean([dtw_mpjpe(synth, t.world_positions(), t.unit, band=band) for t in decoded[end]]))
+        dtw_other.append(_mean([dtw_mpjpe(synth, t.world_positions(), t.unit, band=band) for t in decoded[other]]))
     if style_errs:
         out["reproduce_style_error"] = float(max(style_errs))
-        out["reproduce_dtw_mpjpe_cm"] = _mean(dtw_errs)
+        out["reproduce_dtw_mpjpe_cm"] = _mean(dtw_own)
+        # < 1: the motion at a training theta is closer to its own take than to the other end's
+        out["reproduce_dtw_ratio"] = float(max(a / b for a, b in zip(dtw_own, dtw_other)))
     return out
 
 

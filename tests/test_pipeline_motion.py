@@ -1,0 +1,94 @@
+"""One run of the pipeline judged on its motion: walking speed, reproduction of the training takes,
+plausibility, style learned across takes, and a crash after the fit that keeps the fit's metrics.
+
+The walker gives exact ground truth (its speed knob); the shared Bandai pair of
+``experiment=paper data=bvh`` checks the same on real motion capture.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+import experiments  # noqa: F401  (resolvers)
+from experiments.paths import CONF_DIR
+from experiments.pipeline import run
+
+
+def config(overrides) -> dict:
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=list(overrides))
+    out = OmegaConf.to_container(cfg, resolve=True)
+    out["artifacts"] = {"model": False, "bvh": False, "plots": False}
+    return out
+
+
+@pytest.fixture(scope="module")
+def walker_run(tmp_path_factory):
+    cfg = config(["experiment=paper", "structure=diag", "hmm.n_iter=8"])
+    return run(cfg, tmp_path_factory.mktemp("walker"))
+
+
+def test_walker_run_walks_at_the_knob_speed(walker_run):
+    """Both training walks have the walker's default speed: the linear speed target is that
+    speed at every theta, and the synthesised walk keeps it within 15 %."""
+    from sdtg.motion.walker import WalkStyle
+
+    m = walker_run.metrics
+    truth = WalkStyle().speed
+    for theta in ("0", "0.25", "0.5", "0.75", "1"):
+        assert m[f"synth_speed_target/{theta}"] == pytest.approx(truth, rel=0.02)
+        assert m[f"synth_speed/{theta}"] == pytest.approx(truth, rel=0.15)
+    assert m["speed_relative_error"] < 0.15
+    assert m["unidentified_components"] == 0
+    assert m["implausible_thetas"] == 0
+    assert "failed_step" not in walker_run.tags
+
+
+def test_walker_run_reproduces_its_training_walks(walker_run):
+    """theta = 0 and 1 give their own walk's hand height, and their poses are closer (DTW
+    per-joint error) to their own walk than to the other training walk."""
+    m = walker_run.metrics
+    assert m["reproduce_style_error"] < 0.1            # fraction of the hand-height span
+    assert m["reproduce_dtw_ratio"] < 1.0
+
+
+def test_a_crash_after_the_fit_keeps_the_fit_metrics(tmp_path, monkeypatch):
+    """A failure in synthesis (here injected into the plausibility step) names the step in a tag
+    and keeps everything measured before it: the fit, the densities, the skate of the training."""
+    import experiments.pipeline as pipeline
+
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("SVD did not converge")
+
+    monkeypatch.setattr(pipeline, "_plausibility", broken)
+    res = run(config(["experiment=paper", "structure=diag", "hmm.n_iter=3"]), tmp_path)
+    assert res.tags["failed_step"].startswith("synthesis: LinAlgError: SVD did not converge")
+    assert res.outcome.status == "ok"
+    for key in ("fit_seconds", "n_iter", "train_loglik_per_frame", "skate_ratio_train", "skate_ratio_synth",
+                "synth_speed/0.5"):
+        assert np.isfinite(res.metrics[key]), key
+    assert (res.artifact_dir / "failed_step.txt").read_text().strip().endswith("SVD did not converge")
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_real_pair_walks_reproduces_and_stays_plausible(mocap_dir, tmp_path):
+    """The paper's setting on the shared pair (normal_001 vs musical_002): no component fed by one
+    take, plausible motion at every theta, speed within 15 % of its linear target, theta = 0 and 1
+    reproduce their takes' hand height within 10 % of the span (docs/real_data.md)."""
+    cfg = config(["experiment=paper", "data=bvh", f"data.folder={mocap_dir}/bandai_dataset1_walk",
+                  "hmm.seed=0"])
+    res = run(cfg, tmp_path)
+    m = res.metrics
+    assert "failed_step" not in res.tags
+    assert m["unidentified_components"] == 0
+    assert m["implausible_thetas"] == 0
+    assert m["speed_relative_error"] < 0.15
+    assert m["reproduce_style_error"] < 0.1
+    assert m["reproduce_dtw_ratio"] < 1.0
+    assert m["interp_relative_error"] < 0.2
+    assert res.params["data.train.0.name"] != res.params["data.train.1.name"]
