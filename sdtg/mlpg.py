@@ -1,0 +1,512 @@
+"""Maximum-likelihood parameter generation: the trajectory a StyleHMM finds most likely.
+
+Given the frame-level state sequence q_1..q_T (and component sequence, or EM over it),
+find the pose trajectory that maximises (Tokuda et al. 2000, eq. 6; Brand & Hertzmann's
+style machines, section 5)
+
+    L(x) = sum_t log N(y_t; mu_q(t)(theta), Sigma_q(t)),        y = W x,
+
+where x holds every *non-velocity* dimension of every frame (static dimensions with a
+velocity partner and unpaired dimensions such as the heading root's ``hvel.x/z`` and
+``yawrate``), and W fills in each velocity dimension as the encoder defines it: the forward
+difference ``(x_{t+1} - x_t) / dt`` of its static partner, the last frame repeating the one
+before (DESIGN section 4).  Setting the gradient to zero gives the normal equations
+
+    (W' P W) x = W' P mu,
+
+with P block-diagonal in time, frame t's block the precision of its component.  Each
+precision is built from the structure's junction tree, sum_C pad(S_C^-1) - sum_S pad(S_S^-1),
+as a ``scipy.sparse`` matrix (a DTG's is nonzero only on its triangles' edges); PCA's rotated
+basis makes it dense.  W couples only frames t and t+1, so W' P W is block-tridiagonal:
+solving costs O(T) (``solver="sparse"``: SuperLU on the sparse matrix; ``"banded"``: LAPACK's
+banded Cholesky on the band of half-width 2 n_free).
+
+Mixtures (Tokuda et al. 2000, section 3.2): ``"dominant"`` takes each state's heaviest
+component; ``"em"`` alternates the component posteriors gamma_t(m) given y = W x with the
+solve of sum_t sum_m gamma_t(m) (y_t - mu_m)' P_m (y_t - mu_m), which never lowers the
+mixture log-likelihood sum_t log sum_m w_m N(y_t; mu_m, Sigma_m).
+
+``free_static`` dimensions are marginalised out of every frame's Gaussian (their own mean is
+ignored, their velocity partner still constrains them) and pinned at frame 0 by an anchor:
+a global root position then integrates its velocity instead of being pulled to the
+absolute position means.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.special import logsumexp
+
+from sdtg.structure.gaussian import LOG_2PI, StructuredGaussian, invert_blocks
+
+MIXTURE_MODES = ("dominant", "em")
+SOLVERS = ("banded", "sparse")
+
+
+# -- precisions ------------------------------------------------------------------------------
+def structured_precision(g: StructuredGaussian) -> sp.csr_matrix:
+    """The precision K = Sigma^-1 of a structured Gaussian as a sparse (D, D) matrix.
+
+    K = sum_C pad(Sigma_C^-1) - sum_S pad(Sigma_S^-1) over the junction tree's cliques and
+    separators (DESIGN section 2), so only clique-sized blocks are inverted and the sparsity
+    is the graph's.  With a rotated basis U (PCA), K = U K_rot U', which is dense.
+    Equals ``g.precision_`` up to round-off.
+    """
+    rows, cols, vals = [], [], []
+    for blocks, covs, sign in ((g.cliques, g.clique_covs, 1.0), (g.separators, g.separator_covs, -1.0)):
+        if not blocks:
+            continue
+        inverses, _ = invert_blocks(covs, blocks, g.structure, g.max_condition)
+        by_size: dict[int, list[int]] = {}
+        for i, b in enumerate(blocks):
+            by_size.setdefault(len(b), []).append(i)
+        for pos in by_size.values():          # one stacked scatter per block size
+            idx = np.stack([blocks[i] for i in pos])                    # (n, k)
+            k = idx.shape[1]
+            rows.append(np.repeat(idx, k, axis=1).ravel())
+            cols.append(np.tile(idx, (1, k)).ravel())
+            vals.append(sign * np.stack([inverses[i] for i in pos]).ravel())
+    K = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(g.dim, g.dim)).tocsr()
+    K.sum_duplicates()
+    if g.basis is not None:
+        U = np.asarray(g.basis)
+        K = sp.csr_matrix(U @ (K @ U.T))
+    return 0.5 * (K + K.T).tocsr()
+
+
+def marginal_precision(K: sp.spmatrix, dropped) -> tuple[sp.csr_matrix, float]:
+    """Precision of the marginal over all dims but ``dropped``, padded with zeros, and its log-det term.
+
+    The marginal of a Gaussian with precision K over the kept dims o has precision
+    K_oo - K_od K_dd^-1 K_do (Schur complement); it is returned in the full (D, D) layout
+    with zero rows and columns at ``dropped``.  The second value is log det K_dd, so that
+    log det Sigma_oo = log det Sigma + log det K_dd.
+    """
+    d = np.asarray(dropped, dtype=int)
+    K = sp.csr_matrix(K)
+    if d.size == 0:
+        return K, 0.0
+    D = K.shape[0]
+    keep = np.setdiff1d(np.arange(D), d)
+    Kdd = K[d][:, d].toarray()
+    Kkd = K[keep][:, d]                    # sparse: only the dropped dims' graph neighbours
+    sign, logdet_dd = np.linalg.slogdet(Kdd)
+    if sign <= 0:
+        raise ValueError(f"free_static dims {d.tolist()}: their precision block is not positive definite")
+    # The Schur complement fills in only among those neighbours.
+    schur = Kkd @ sp.csr_matrix(np.linalg.solve(Kdd, Kkd.T.toarray()))
+    Koo = (K[keep][:, keep] - schur).tocoo()
+    P = sp.csr_matrix((Koo.data, (keep[Koo.row], keep[Koo.col])), shape=(D, D))
+    return 0.5 * (P + P.T).tocsr(), float(logdet_dd)
+
+
+# -- durations and state sequences -----------------------------------------------------------
+def state_sequence(path, durations) -> np.ndarray:
+    """Frame-level state sequence: ``path[k]`` held for ``durations[k]`` frames (floats).
+
+    Boundaries are the cumulative durations rounded to whole frames (the rounding error
+    carries over instead of accumulating); every state on the path gets at least one frame,
+    so no transition of the path is skipped.
+
+    Parameters
+    ----------
+    path : sequence of int (K,)
+        States in visiting order (e.g. :func:`sdtg.synthesis.best_path`, repeated per cycle).
+    durations : array (K,)
+        Frames per path entry; for per-state durations ``dur`` (N,) pass ``dur[path]``.
+
+    Returns
+    -------
+    ndarray of int (T,), T = about ``sum(durations)``.
+    """
+    path = np.asarray(path, dtype=int).ravel()
+    dur = np.asarray(durations, dtype=float).ravel()
+    if path.size == 0:
+        raise ValueError("path must contain at least one state")
+    if dur.shape != path.shape:
+        raise ValueError(f"durations must have one entry per path entry ({path.size}); got {dur.size}")
+    if not np.isfinite(dur).all() or np.any(dur <= 0):
+        raise ValueError(f"durations must be finite and > 0; got {dur.tolist()}")
+    ends = np.round(np.cumsum(dur)).astype(int)
+    # At least one frame each: ends[k] >= ends[k-1] + 1, i.e. ends - k non-decreasing (>= 1).
+    k = np.arange(path.size)
+    ends = np.maximum.accumulate(np.maximum(ends - k, 1)) + k
+    counts = np.diff(np.concatenate([[0], ends]))
+    return np.repeat(path, counts)
+
+
+def sample_durations(transmat, path, rng=None, max_frames: int = 10_000) -> np.ndarray:
+    """Random holds for the states of ``path``: geometric with stay probability a_jj.
+
+    P(d) = a_jj^(d-1) (1 - a_jj), d >= 1 (the HMM's own duration law), capped at
+    ``max_frames`` (a state with a_jj = 1 would otherwise never leave).
+
+    Returns
+    -------
+    ndarray of float (len(path),)
+    """
+    A = np.asarray(transmat, dtype=float)
+    path = np.asarray(path, dtype=int).ravel()
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"transmat must be square (N, N); got shape {A.shape}")
+    if path.size and (path.min() < 0 or path.max() >= len(A)):
+        raise ValueError(f"path states must lie in 0..{len(A) - 1}; got {path.tolist()}")
+    rng = np.random.default_rng(rng)
+    leave = np.clip(1.0 - np.diag(A)[path], 1.0 / max_frames, 1.0)
+    return np.minimum(rng.geometric(leave), max_frames).astype(float)
+
+
+# -- the problem ---------------------------------------------------------------------------
+class _Layout:
+    """Which dims are unknowns, and the per-frame operators y_t = Ba x_p + Bb x_{p+1}."""
+
+    def __init__(self, D, static_idx, velocity_idx, frame_time, free_static):
+        s = np.asarray(static_idx, dtype=int).ravel()
+        v = np.asarray(velocity_idx, dtype=int).ravel()
+        if s.shape != v.shape:
+            raise ValueError(f"static_idx and velocity_idx must have equal length; got {s.size} and {v.size}")
+        both = np.concatenate([s, v])
+        if both.size and (both.min() < 0 or both.max() >= D):
+            raise ValueError(f"static/velocity indices must lie in 0..{D - 1}")
+        if np.unique(both).size != both.size:
+            raise ValueError("static_idx and velocity_idx must be distinct dimensions, each used once")
+        if not (np.isfinite(frame_time) and frame_time > 0):
+            raise ValueError(f"frame_time must be a positive number of seconds; got {frame_time!r}")
+        self.D, self.dt = D, float(frame_time)
+        self.free = np.setdiff1d(np.arange(D), v)          # the unknowns of each frame
+        self.nF = self.free.size
+        pos = {d: i for i, d in enumerate(self.free)}
+        self.s_pos = np.array([pos[d] for d in s], dtype=int)
+        self.static_idx, self.velocity_idx = s, v
+        fs = np.asarray(free_static, dtype=int).ravel()
+        bad = [int(d) for d in fs if d not in set(s.tolist())]
+        if bad:
+            raise ValueError(f"free_static dims {bad} have no velocity partner in static_idx: "
+                             f"nothing would constrain them after frame 0")
+        self.free_static = fs
+        self.fs_pos = np.array([pos[d] for d in fs], dtype=int)
+        nF, dt = self.nF, self.dt
+        E = sp.csr_matrix((np.ones(nF), (self.free, np.arange(nF))), shape=(D, nF))
+        G = sp.csr_matrix((np.ones(s.size), (v, self.s_pos)), shape=(D, nF))
+        # Frames t < T-1: v_t = (x_{t+1} - x_t)/dt.  Last frame: v = (x_{T-1} - x_{T-2})/dt.
+        self.op = sp.hstack([E - G / dt, G / dt]).tocsr()          # on [x_t, x_{t+1}]
+        self.op_last = sp.hstack([-G / dt, E + G / dt]).tocsr()    # on [x_{T-2}, x_{T-1}]
+
+    def expand(self, x: np.ndarray) -> np.ndarray:
+        """Full pose vectors (T, D) from the unknowns (T, nF): velocities as the encoder's differences."""
+        T = len(x)
+        Y = np.zeros((T, self.D))
+        Y[:, self.free] = x
+        st = x[:, self.s_pos]
+        vel = np.zeros_like(st)
+        if T > 1:
+            vel[:-1] = np.diff(st, axis=0) / self.dt
+            vel[-1] = vel[-2]
+        Y[:, self.velocity_idx] = vel
+        return Y
+
+
+def _check_inputs(model, theta, states, components):
+    if not hasattr(model, "covariances_"):
+        raise ValueError("model is not fitted: it has no covariances_")
+    N, M, D, P1 = model.means_.shape
+    theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+    if theta.shape != (P1 - 1,):
+        raise ValueError(f"theta must have {P1 - 1} value(s) (the model's style dimension); got {theta.size}")
+    if not np.isfinite(theta).all():
+        raise ValueError(f"theta must be finite; got {theta.tolist()}")
+    q = np.asarray(states)
+    if q.ndim != 1 or q.size < 2 or not np.issubdtype(q.dtype, np.integer):
+        raise ValueError(f"states must be a 1-D integer sequence of at least 2 frames; got shape "
+                         f"{q.shape}, dtype {q.dtype}")
+    if q.min() < 0 or q.max() >= N:
+        raise ValueError(f"states must lie in 0..{N - 1}; got values {q.min()}..{q.max()}")
+    if components is not None:
+        c = np.asarray(components)
+        if c.shape != q.shape or not np.issubdtype(c.dtype, np.integer) or c.min() < 0 or c.max() >= M:
+            raise ValueError(f"components must be {q.size} integers in 0..{M - 1}, one per frame")
+        components = c.astype(int)
+    return theta, q.astype(int), components
+
+
+class _Component:
+    """One mixture component's pieces: marginal precision, mean, and the per-frame blocks."""
+
+    def __init__(self, g, mu, layout):
+        K = structured_precision(g)
+        self.K, logdet_dd = marginal_precision(K, layout.free_static)
+        self.logdet = g.logdet_ + logdet_dd        # log det of the (marginal) covariance
+        self.n_obs = layout.D - layout.free_static.size
+        self.mu = mu
+        self.Q = (layout.op.T @ self.K @ layout.op).tocsr()            # (2nF, 2nF)
+        self.h = layout.op.T @ (self.K @ mu)                           # (2nF,)
+        self.Q_last = (layout.op_last.T @ self.K @ layout.op_last).tocsr()
+        self.h_last = layout.op_last.T @ (self.K @ mu)
+
+    def logpdf(self, Y):
+        R = Y - self.mu
+        quad = np.einsum("nd,nd->n", R, (self.K @ R.T).T)
+        return -0.5 * (self.n_obs * LOG_2PI + self.logdet + quad)
+
+
+def _frame_pairs(T):
+    """Block position p_t of frame t's pair [x_p, x_{p+1}]: t, and T-2 for the last frame."""
+    p = np.arange(T)
+    p[-1] = T - 2
+    return p
+
+
+def _assemble_sparse(comps, resp_cols, T, nF):
+    """W' P W (sparse CSC) and W' P mu from per-frame weights ``resp_cols[c]`` (T,) of component c."""
+    p = _frame_pairs(T)
+    rows, cols, vals = [], [], []
+    b = np.zeros((T, nF))
+    for c, w in resp_cols.items():
+        comp = comps[c]
+        for Q, h, frames in ((comp.Q, comp.h, np.flatnonzero(w[:-1])),
+                             (comp.Q_last, comp.h_last, np.flatnonzero(w[-1:]) + T - 1)):
+            if frames.size == 0:
+                continue
+            Qc = Q.tocoo()
+            off = p[frames] * nF
+            rows.append((Qc.row[None, :] + off[:, None]).ravel())
+            cols.append((Qc.col[None, :] + off[:, None]).ravel())
+            vals.append((w[frames][:, None] * Qc.data[None, :]).ravel())
+            contrib = w[frames][:, None] * h[None, :]
+            np.add.at(b, p[frames], contrib[:, :nF])
+            np.add.at(b, p[frames] + 1, contrib[:, nF:])
+    A = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(T * nF, T * nF)).tocsc()
+    A.sum_duplicates()
+    return A, b.ravel()
+
+
+def _skew(Mx, nF):
+    """LAPACK lower band of one block column: out[i, j] = Mx[i + j, j] (rows past Mx are 0)."""
+    i = np.arange(2 * nF)[:, None]
+    j = np.arange(nF)[None, :]
+    r = i + j
+    full = np.zeros((2 * nF, nF))
+    full[:Mx.shape[0]] = Mx
+    return np.where(r < 2 * nF, full[np.minimum(r, 2 * nF - 1), j], 0.0)
+
+
+def _assemble_banded(comps, resp_cols, T, nF):
+    """W' P W in LAPACK lower banded storage (2 nF, T nF) and W' P mu."""
+    p = _frame_pairs(T)
+    ab = np.zeros((2 * nF, T, nF))
+    b = np.zeros((T, nF))
+    for c, w in resp_cols.items():
+        comp = comps[c]
+        for Q, h, frames in ((comp.Q, comp.h, np.flatnonzero(w[:-1])),
+                             (comp.Q_last, comp.h_last, np.flatnonzero(w[-1:]) + T - 1)):
+            if frames.size == 0:
+                continue
+            Qd = Q.toarray()
+            left, right = _skew(Qd[:, :nF], nF), _skew(Qd[nF:, nF:], nF)
+            ww = w[frames]
+            # Frames are distinct within one call, so p[frames] has no repeats (plain +=).
+            ab[:, p[frames], :] += ww[None, :, None] * left[:, None, :]
+            ab[:, p[frames] + 1, :] += ww[None, :, None] * right[:, None, :]
+            contrib = ww[:, None] * h[None, :]
+            b[p[frames]] += contrib[:, :nF]
+            b[p[frames] + 1] += contrib[:, nF:]
+    return ab.reshape(2 * nF, T * nF), b.ravel()
+
+
+def _solve_sparse(A, b, fixed, values):
+    n = A.shape[0]
+    keep = np.setdiff1d(np.arange(n), fixed)
+    x = np.zeros(n)
+    x[fixed] = values
+    rhs = b[keep] - (A[keep][:, fixed] @ values if fixed.size else 0.0)
+    Akk = A[keep][:, keep].tocsc()
+    # Time-major order already is the band; fill-reducing orderings measured more fill.
+    try:
+        lu = spla.splu(Akk, permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError as e:  # "Factor is exactly singular"
+        raise ValueError(f"the MLPG system is singular ({e}): some unknown is unconstrained "
+                         "(e.g. a free_static dim without anchor, or zero precision)") from None
+    x[keep] = lu.solve(rhs)
+    return x
+
+
+def _solve_banded(ab, b, fixed, values):
+    u = ab.shape[0] - 1
+    n = ab.shape[1]
+    b = b.copy()
+    if fixed.size:
+        # Column j of the symmetric matrix: rows r >= j in ab[r - j, j], rows r < j in ab[j - r, r].
+        cols = np.zeros((n, fixed.size))
+        for k, j in enumerate(fixed):
+            lo = np.arange(max(0, j - u), j)
+            cols[lo, k] = ab[j - lo, lo]
+            hi = np.arange(j, min(n, j + u + 1))
+            cols[hi, k] = ab[hi - j, j]
+        b -= cols @ values
+        for j in fixed:
+            lo = np.arange(max(0, j - u), j)
+            ab[j - lo, lo] = 0.0
+            ab[:, j] = 0.0
+            ab[0, j] = 1.0
+        b[fixed] = values
+    try:
+        return scipy.linalg.solveh_banded(ab, b, lower=True, overwrite_ab=True, check_finite=False)
+    except np.linalg.LinAlgError as e:
+        raise ValueError(f"the MLPG system is not positive definite ({e}): some unknown is "
+                         "unconstrained (e.g. a free_static dim without anchor, or zero precision)") from None
+
+
+# -- the public function -------------------------------------------------------------------
+def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, *, components=None,
+                    mixture: str = "dominant", free_static=(), anchor=None, n_em_iter: int = 10,
+                    tol: float = 1e-6, solver: str = "banded", return_info: bool = False):
+    """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
+
+    Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
+    velocity dims being the forward differences of their static partners (Tokuda et al.
+    2000, eqs. 6-11; DESIGN section 4): solves (W' P W) x = W' P mu.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted (``means_`` (N, M, D, P+1), ``weights_``, ``covariances_``).
+    theta : array-like (P,)
+        Style.
+    states : array of int (T,), T >= 2
+        Frame-level state sequence (e.g. :func:`state_sequence`).
+    static_idx, velocity_idx : array of int
+        ``X[:, velocity_idx[i]]`` is d/dt of ``X[:, static_idx[i]]`` per second
+        (:meth:`~sdtg.motion.features.PoseEncoder.velocity_pairs`).
+    frame_time : float
+        Seconds per frame.
+    components : array of int (T,), optional
+        Component per frame; overrides ``mixture``.
+    mixture : {"dominant", "em"}
+        Heaviest component per state, or EM over the component sequence (started from the
+        dominant solution).
+    free_static : array of int
+        Static dims whose own mean is ignored (marginalised out of each frame's Gaussian);
+        only their velocity partner constrains them, plus ``anchor`` at frame 0.
+    anchor : array (len(free_static),), optional
+        Values of ``free_static`` at frame 0; default the frame-0 component mean.
+    n_em_iter : int
+        Maximum EM iterations (``mixture="em"``).
+    tol : float
+        EM stops when the log-likelihood gains less than ``tol * T`` nats.
+    solver : {"banded", "sparse"}
+        LAPACK's banded Cholesky (``solveh_banded``) on the band of half-width 2 n_free, or
+        SuperLU on the ``scipy.sparse`` matrix in the same (time-major) order.  Both are
+        O(T); the band fills in during factorisation even for a DTG (its blocks are ~8%
+        dense, the factor's band is full), so the dense band is the faster
+        (benchmarks/bench_mlpg.py).
+    return_info : bool
+        Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
+        log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
+        component.
+
+    Returns
+    -------
+    Y : ndarray (T, D)
+        Full pose vectors, velocity dims recomputed from the solution (self-consistent).
+    info : dict (only with ``return_info``)
+    """
+    theta, q, components = _check_inputs(model, theta, states, components)
+    if mixture not in MIXTURE_MODES:
+        raise ValueError(f"mixture must be one of {list(MIXTURE_MODES)}; got {mixture!r}")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {list(SOLVERS)}; got {solver!r}")
+    N, M, D, _ = model.means_.shape
+    layout = _Layout(D, static_idx, velocity_idx, frame_time, free_static)
+    T, nF = q.size, layout.nF
+    mu = model.means_ @ np.append(theta, 1.0)          # (N, M, D)
+    used = np.unique(q)
+    comps = {(j, m): _Component(model.covariances_[j][m], mu[j, m], layout) for j in used for m in range(M)}
+
+    if components is None:
+        components = np.argmax(model.weights_, axis=1)[q]
+    if anchor is None:
+        anchor = mu[q[0], components[0]][layout.free_static]
+    anchor = np.asarray(anchor, dtype=float).ravel()
+    if anchor.shape != layout.free_static.shape:
+        raise ValueError(f"anchor must have one value per free_static dim ({layout.free_static.size}); "
+                         f"got {anchor.size}")
+    fixed = layout.fs_pos.astype(int)          # frame 0's unknowns are the first nF
+
+    def solve(resp):                            # resp (T, M): weights of the state's components
+        cols = {}
+        for (j, m) in comps:
+            w = np.where(q == j, resp[:, m], 0.0)
+            if w.any():
+                cols[(j, m)] = w
+        if solver == "sparse":
+            A, b = _assemble_sparse(comps, cols, T, nF)
+            x = _solve_sparse(A, b, fixed, anchor)
+        else:
+            ab, b = _assemble_banded(comps, cols, T, nF)
+            x = _solve_banded(ab, b, fixed, anchor)
+        return layout.expand(x.reshape(T, nF))
+
+    def log_comp(Y):                            # (T, M): log w_m + log N(y_t; mu_m, Sigma_m) of q_t
+        out = np.full((T, M), -np.inf)
+        with np.errstate(divide="ignore"):
+            logw = np.log(model.weights_)
+        for (j, m), comp in comps.items():
+            idx = np.flatnonzero(q == j)
+            out[idx, m] = logw[j, m] + comp.logpdf(Y[idx])
+        return out
+
+    resp = np.zeros((T, M))
+    resp[np.arange(T), components] = 1.0
+    Y = solve(resp)
+    lc = log_comp(Y)
+    history = [float(logsumexp(lc, axis=1).sum())]
+    if mixture == "em" and M > 1:
+        for _ in range(n_em_iter):
+            resp = np.exp(lc - logsumexp(lc, axis=1, keepdims=True))
+            Y_new = solve(resp)
+            lc_new = log_comp(Y_new)
+            ll = float(logsumexp(lc_new, axis=1).sum())
+            if ll < history[-1]:   # round-off only (EM is monotone); keep the better one
+                break
+            Y, lc = Y_new, lc_new
+            history.append(ll)
+            if ll - history[-2] < tol * T:
+                break
+    if not np.isfinite(Y).all():
+        raise ValueError("MLPG produced non-finite poses (check the model's covariances)")
+    if not return_info:
+        return Y
+    return Y, {"log_likelihood": history[-1], "history": history, "solver": solver,
+               "components": np.argmax(lc, axis=1)}
+
+
+def trajectory_log_likelihood(model, theta, states, Y, free_static=()) -> float:
+    """sum_t log sum_m w_jm N(y_t; Z_jm Omega, Sigma_jm), j = q_t (``free_static`` marginalised).
+
+    The quantity :func:`mlpg_trajectory` maximises with ``mixture="em"``; for comparing
+    trajectories (MLPG, keypose splines, captures) under the model along one state sequence.
+    """
+    theta, q, _ = _check_inputs(model, theta, states, None)
+    Y = np.asarray(Y, dtype=float)
+    N, M, D, _ = model.means_.shape
+    if Y.shape != (q.size, D):
+        raise ValueError(f"Y must have shape {(q.size, D)}; got {Y.shape}")
+    mu = model.means_ @ np.append(theta, 1.0)
+    fs = np.asarray(free_static, dtype=int).ravel()
+    out = np.full((q.size, M), -np.inf)
+    with np.errstate(divide="ignore"):
+        logw = np.log(model.weights_)
+    for j in np.unique(q):
+        idx = np.flatnonzero(q == j)
+        for m in range(M):
+            g = model.covariances_[j][m]
+            K, ld = marginal_precision(structured_precision(g), fs)
+            R = Y[idx] - mu[j, m]
+            quad = np.einsum("nd,nd->n", R, (K @ R.T).T)
+            out[idx, m] = logw[j, m] - 0.5 * ((D - fs.size) * LOG_2PI + g.logdet_ + ld + quad)
+    return float(logsumexp(out, axis=1).sum())
