@@ -18,8 +18,8 @@ with P block-diagonal in time, frame t's block the precision of its component.  
 precision is built from the structure's junction tree, sum_C pad(S_C^-1) - sum_S pad(S_S^-1),
 as a ``scipy.sparse`` matrix (a DTG's is nonzero only on its triangles' edges); PCA's rotated
 basis makes it dense.  W couples only frames t and t+1, so W' P W is block-tridiagonal:
-solving costs O(T) (``solver="sparse"``: SuperLU on the sparse matrix; ``"banded"``: LAPACK's
-banded Cholesky on the band of half-width 2 n_free).
+solving costs O(T): LAPACK's banded Cholesky on the band of half-width 2 n_free, or SuperLU
+on the sparse matrix where nothing fills in (diagonal precisions).
 
 Mixtures (Tokuda et al. 2000, section 3.2): ``"dominant"`` takes each state's heaviest
 component; ``"em"`` alternates the component posteriors gamma_t(m) given y = W x with the
@@ -42,7 +42,7 @@ from scipy.special import logsumexp
 from sdtg.structure.gaussian import LOG_2PI, StructuredGaussian, invert_blocks
 
 MIXTURE_MODES = ("dominant", "em")
-SOLVERS = ("banded", "sparse")
+SOLVERS = ("auto", "banded", "sparse")
 
 
 # -- precisions ------------------------------------------------------------------------------
@@ -364,7 +364,7 @@ def _solve_banded(ab, b, fixed, values):
 # -- the public function -------------------------------------------------------------------
 def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, *, components=None,
                     mixture: str = "dominant", free_static=(), anchor=None, n_em_iter: int = 10,
-                    tol: float = 1e-6, solver: str = "banded", return_info: bool = False):
+                    tol: float = 1e-6, solver: str = "auto", return_info: bool = False):
     """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
 
     Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
@@ -398,12 +398,13 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         Maximum EM iterations (``mixture="em"``).
     tol : float
         EM stops when the log-likelihood gains less than ``tol * T`` nats.
-    solver : {"banded", "sparse"}
-        LAPACK's banded Cholesky (``solveh_banded``) on the band of half-width 2 n_free, or
-        SuperLU on the ``scipy.sparse`` matrix in the same (time-major) order.  Both are
-        O(T); the band fills in during factorisation even for a DTG (its blocks are ~8%
-        dense, the factor's band is full), so the dense band is the faster
-        (benchmarks/bench_mlpg.py).
+    solver : {"auto", "banded", "sparse"}
+        ``"banded"``: LAPACK's banded Cholesky (``solveh_banded``) on the band of half-width
+        2 n_free; ``"sparse"``: SuperLU on the ``scipy.sparse`` matrix in the same
+        (time-major) order.  Both are O(T).  Unless every precision is diagonal, the band
+        fills in during the factorisation (a DTG's blocks are ~8% dense, its factor's band
+        is full) and the dense band is the faster; with diagonal precisions nothing fills
+        and SuperLU is.  ``"auto"`` picks accordingly (benchmarks/bench_mlpg.py).
     return_info : bool
         Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
         log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
@@ -427,6 +428,9 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     used = np.unique(q)
     comps = {(j, m): _Component(model.covariances_[j][m], mu[j, m], layout) for j in used for m in range(M)}
 
+    if solver == "auto":
+        diagonal = all(model.covariances_[j][m].is_diagonal for (j, m) in comps)
+        solver = "sparse" if diagonal else "banded"
     if components is None:
         components = np.argmax(model.weights_, axis=1)[q]
     if anchor is None:
