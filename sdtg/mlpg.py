@@ -103,6 +103,34 @@ def marginal_precision(K: sp.spmatrix, dropped) -> tuple[sp.csr_matrix, float]:
     return 0.5 * (P + P.T).tocsr(), float(logdet_dd)
 
 
+def difference_velocities(X, static_idx, velocity_idx, frame_time) -> np.ndarray:
+    """``X`` with each velocity dim replaced by the forward difference of its static partner.
+
+    The relation MLPG imposes (the last frame repeating the one before, as the encoder's
+    differences).  For the heading root's ``hvel.y`` it is what the encoder stores already;
+    for a joint's ``angvel`` (body-frame angular velocity) it is not: ``angvel`` equals
+    d rot/dt only for a fixed rotation axis.  Features re-encoded with this function make the
+    model learn exactly the velocities MLPG generates.
+
+    Parameters
+    ----------
+    X : ndarray (T, D), or a list of them
+    static_idx, velocity_idx : array of int
+    frame_time : float
+
+    Returns
+    -------
+    ndarray (T, D) (or a list), a copy.
+    """
+    if isinstance(X, (list, tuple)):
+        return [difference_velocities(x, static_idx, velocity_idx, frame_time) for x in X]
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2:
+        raise ValueError(f"X must be a (T, D) array; got shape {X.shape}")
+    layout = _Layout(X.shape[1], static_idx, velocity_idx, frame_time, ())
+    return layout.expand(X[:, layout.free])
+
+
 # -- durations and state sequences -----------------------------------------------------------
 def state_sequence(path, durations) -> np.ndarray:
     """Frame-level state sequence: ``path[k]`` held for ``durations[k]`` frames (floats).

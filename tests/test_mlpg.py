@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdtg.mlpg import (marginal_precision, mlpg_trajectory, sample_durations, state_sequence,
+from sdtg.mlpg import (difference_velocities, marginal_precision, mlpg_trajectory, sample_durations, state_sequence,
                        structured_precision, trajectory_log_likelihood)
 from sdtg.model import StyleHMM
 from sdtg.motion.features import _forward_difference
@@ -260,3 +260,13 @@ def test_sample_durations_are_geometric_with_the_self_transition():
     assert d[::2].mean() == pytest.approx(1 / (1 - 0.9), abs=0.3)     # SE ~0.07
     assert d[1::2].mean() == pytest.approx(2.0, abs=0.05)              # SE ~0.01
     assert d.min() >= 1 and np.all(d == np.round(d))
+
+
+def test_difference_velocities_is_the_encoders_forward_difference():
+    X = np.random.default_rng(2).normal(size=(T, D))
+    Z = difference_velocities(X, STATIC, VELOCITY, DT)
+    np.testing.assert_array_equal(Z[:, FREE], X[:, FREE])
+    np.testing.assert_allclose(Z[:, VELOCITY], _forward_difference(X[:, STATIC], DT), rtol=1e-14)
+    # MLPG's output already satisfies the relation: a fixed point
+    Y = mlpg(random_model("dtg", seed=3), [0.2], states_of())
+    np.testing.assert_allclose(difference_velocities(Y, STATIC, VELOCITY, DT), Y, rtol=1e-13, atol=1e-12)

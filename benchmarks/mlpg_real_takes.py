@@ -1,0 +1,157 @@
+"""MLPG against the paper's keypose synthesis on pairs of the shared Bandai walks.
+
+For each pair (the first take at theta = 0, the second at theta = 1): PoseEncoder(joints=
+"paper19", root="heading", fps=33.3), StyleHMM(n_states=4, n_mix=2, structure="dtg"), then at
+theta = 0, 0.5, 1
+
+* ``keypose``: :func:`sdtg.synthesis.synthesize` (best cycle x 2, expected durations capped at
+  100 frames, Hermite through the state means) -- the paper's method;
+* ``mlpg-dominant`` / ``mlpg-em``: :func:`sdtg.mlpg.mlpg_trajectory` along the same state path
+  and durations (:func:`sdtg.mlpg.state_sequence`);
+* at theta = 0 also ``mlpg-viterbi``: MLPG along the Viterbi path of the theta = 0 take;
+
+and the training takes themselves (decoded from their features).  Each pair twice: on the
+encoder's features, and with the joints' angular velocities replaced by the forward
+differences of their exp maps (the relation MLPG imposes; the decoder reads only the exp maps,
+so the captures decode the same).  Columns: median
+contact-foot horizontal speed (cm/s; per frame the lowest of the ankle/toe joints, in contact
+when within 5 cm of that joint's own minimum height), the fraction of frames in contact,
+the RMS acceleration of all joints (cm/s^2, smoothness), the model's log-likelihood per frame
+of the trajectory along its state sequence (mixture, :func:`sdtg.mlpg.trajectory_log_likelihood`),
+and the forward speed of the root (cm/s).  Stick figures: benchmarks/results/mlpg_real_<pair>.png.
+
+Run:  .venv/bin/python benchmarks/mlpg_real_takes.py [--mocap DIR]
+Writes benchmarks/results/mlpg_real.csv and prints the table.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+PAIRS = [("dataset-1_walk_normal_001.bvh", "dataset-1_walk_active_001.bvh"),
+         ("dataset-1_walk_normal_001.bvh", "dataset-1_walk_feminine_001.bvh")]
+THETAS = (0.0, 0.5, 1.0)
+#: "angvel": the encoder's features (joint velocity = body-frame angular velocity);
+#: "rotdiff": the joint velocity dims replaced by the forward differences of the exp maps,
+#: the relation MLPG imposes (sdtg.mlpg.difference_velocities).
+VELOCITIES = ("angvel", "rotdiff")
+CONTACT_CM = 5.0
+
+
+def foot_stats(motion) -> dict:
+    """Median horizontal speed of the lowest foot joint while in contact, and friends."""
+    from sdtg.metrics.skate import foot_joint_names
+    from sdtg.motion.motion import metres_per_unit
+
+    pos = motion.world_positions() * metres_per_unit(motion.unit) * 100.0      # cm
+    feet = [motion.joint_names.index(n) for n in foot_joint_names(motion.joint_names, use_toes=True)]
+    h = pos[:, feet, 1]
+    lowest = np.argmin(h, axis=1)
+    t = np.arange(len(pos) - 1)
+    contact = (h[t, lowest[t]] - h.min(axis=0)[lowest[t]]) < CONTACT_CM
+    step = pos[t + 1][np.arange(len(t)), np.array(feet)[lowest[t]]] - pos[t][np.arange(len(t)), np.array(feet)[lowest[t]]]
+    speed = np.hypot(step[:, 0], step[:, 2]) * motion.fps
+    acc = np.diff(pos, n=2, axis=0) * motion.fps ** 2
+    root = pos[:, 0]
+    fwd = np.hypot(*(root[-1, [0, 2]] - root[0, [0, 2]])) / ((len(pos) - 1) / motion.fps)
+    return {"contact_speed_cm_s": float(np.median(speed[contact])) if contact.any() else np.nan,
+            "contact_fraction": float(contact.mean()),
+            "rms_acc_cm_s2": float(np.sqrt(np.mean(np.sum(acc ** 2, axis=-1)))),
+            "root_speed_cm_s": float(fwd)}
+
+
+def run(mocap: Path, out_dir: Path):
+    import warnings
+
+    import pandas as pd
+
+    from experiments.plots import stick_figures
+    from sdtg.mlpg import difference_velocities, mlpg_trajectory, state_sequence, trajectory_log_likelihood
+    from sdtg.model import StyleHMM
+    from sdtg.motion import read_bvh
+    from sdtg.motion.features import PoseEncoder
+    from sdtg.synthesis import ExtrapolationWarning, best_path, expected_durations, synthesize
+
+    rows = []
+    for (a, b), velocity in [(p, vel) for p in PAIRS for vel in VELOCITIES]:
+        pair = f"{a.split('_')[2]}{a[-7:-4]}-{b.split('_')[2]}{b[-7:-4]}"
+        takes = [read_bvh(mocap / a), read_bvh(mocap / b)]
+        enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30).fit(takes)
+        s, v = enc.velocity_pairs()
+        dt = enc.frame_time_
+        X = enc.transform(takes)
+        if velocity == "rotdiff":   # angvel dims := forward differences of the exp maps
+            X = difference_velocities(X, s, v, dt)
+        model = StyleHMM(n_states=4, n_mix=2, structure="dtg", random_state=0).fit(X, [0.0, 1.0])
+        dur = np.minimum(expected_durations(model.transmat_), 100.0)
+        start = int(np.argmax(model.startprob_))
+        one = best_path(model.transmat_, start)
+        path = one * 2 + [one[0]]
+        q_path = state_sequence(path, dur[path])
+        motions, labels = [], []
+
+        def record(method, theta, Y, q, motion):
+            st = foot_stats(motion)
+            ll = trajectory_log_likelihood(model, [theta], q, Y) / len(Y) if q is not None else np.nan
+            rows.append({"pair": pair, "velocity": velocity, "method": method, "theta": theta, "T": len(Y),
+                         **st, "loglik_per_frame": ll})
+            print(f"{pair} {velocity} {method:14s} theta={theta:.2f} T={len(Y):4d} contact speed "
+                  f"{st['contact_speed_cm_s']:6.1f} cm/s  LL/frame {ll:9.1f}", file=sys.stderr, flush=True)
+
+        for k, (take, x) in enumerate(zip(takes, X)):
+            q = model.predict(x, [float(k)])
+            record("capture", float(k), x, q, enc.inverse_transform(x))
+        for theta in THETAS:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ExtrapolationWarning)
+                kp = synthesize(model, [theta], enc, n_cycles=2, durations=dur)
+            # keypose drops the closing frame of its loop; its LL along the same frames of q_path
+            record("keypose", theta, kp.poses, q_path[:len(kp.poses)] if len(kp.poses) <= len(q_path) else None,
+                   kp.motion)
+            for mix in ("dominant", "em"):
+                Y = mlpg_trajectory(model, [theta], q_path, s, v, dt, mixture=mix)
+                m = enc.inverse_transform(Y)
+                record(f"mlpg-{mix}", theta, Y, q_path, m)
+                if mix == "em":
+                    motions.append(m)
+                    labels.append(f"mlpg-em theta={theta}")
+            if theta == 0.5:
+                motions.append(kp.motion)
+                labels.append("keypose theta=0.5")
+        q0 = model.predict(X[0], [0.0])
+        Y = mlpg_trajectory(model, [0.0], q0, s, v, dt, mixture="em")
+        record("mlpg-viterbi", 0.0, Y, q0, enc.inverse_transform(Y))
+        motions.append(enc.inverse_transform(X[0]))
+        labels.append("capture theta=0")
+        stick_figures(motions, labels, out_dir / f"mlpg_real_{pair}_{velocity}.png",
+                      title=f"DTG N=4 M=2, {a} / {b}, velocity features: {velocity}")
+    return pd.DataFrame(rows)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mocap", type=Path,
+                        default=Path(os.environ.get("SDTG_MOCAP_DIR", Path(__file__).resolve().parents[2]
+                                                    / "shared" / "data" / "mocap")) / "bandai_dataset1_walk")
+    args = parser.parse_args()
+    import pandas as pd
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    df = run(args.mocap, RESULTS)
+    out = RESULTS / "mlpg_real.csv"
+    df.to_csv(out, index=False)
+    with pd.option_context("display.width", 200, "display.max_columns", 20):
+        print(df.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    print(f"\nsaved {out}")
+
+
+if __name__ == "__main__":
+    main()
