@@ -1,7 +1,7 @@
 """MLPG against the paper's keypose synthesis on pairs of the shared Bandai walks.
 
 For each pair (the first take at theta = 0, the second at theta = 1): PoseEncoder(joints=
-"paper19", root="heading", fps=33.3), StyleHMM(n_states=4, n_mix=2, structure="dtg"), then at
+"paper19", root="heading", fps=33.3), StyleHMM(n_states=4 (--n-states), n_mix=2, structure="dtg"), then at
 theta = 0, 0.5, 1
 
 * ``keypose``: :func:`sdtg.synthesis.synthesize` (best cycle x 2, expected durations capped at
@@ -18,10 +18,11 @@ contact-foot horizontal speed (cm/s; per frame the lowest of the ankle/toe joint
 when within 5 cm of that joint's own minimum height), the fraction of frames in contact,
 the RMS acceleration of all joints (cm/s^2, smoothness), the model's log-likelihood per frame
 of the trajectory along its state sequence (mixture, :func:`sdtg.mlpg.trajectory_log_likelihood`),
-and the forward speed of the root (cm/s).  Stick figures: benchmarks/results/mlpg_real_<pair>.png.
+and the forward speed of the root (cm/s).  Stick figures:
+benchmarks/results/mlpg_real_N<n>_<pair>_<velocity>.png.
 
-Run:  .venv/bin/python benchmarks/mlpg_real_takes.py [--mocap DIR]
-Writes benchmarks/results/mlpg_real.csv and prints the table.
+Run:  .venv/bin/python benchmarks/mlpg_real_takes.py [--n-states 4] [--mocap DIR]
+Writes benchmarks/results/mlpg_real_N<n>.csv and prints the table.
 """
 from __future__ import annotations
 
@@ -68,7 +69,7 @@ def foot_stats(motion) -> dict:
             "root_speed_cm_s": float(fwd)}
 
 
-def run(mocap: Path, out_dir: Path):
+def run(mocap: Path, out_dir: Path, n_states: int = 4):
     import warnings
 
     import pandas as pd
@@ -90,7 +91,7 @@ def run(mocap: Path, out_dir: Path):
         X = enc.transform(takes)
         if velocity == "rotdiff":   # angvel dims := forward differences of the exp maps
             X = difference_velocities(X, s, v, dt)
-        model = StyleHMM(n_states=4, n_mix=2, structure="dtg", random_state=0).fit(X, [0.0, 1.0])
+        model = StyleHMM(n_states=n_states, n_mix=2, structure="dtg", random_state=0).fit(X, [0.0, 1.0])
         dur = np.minimum(expected_durations(model.transmat_), 100.0)
         start = int(np.argmax(model.startprob_))
         one = best_path(model.transmat_, start)
@@ -101,7 +102,7 @@ def run(mocap: Path, out_dir: Path):
         def record(method, theta, Y, q, motion):
             st = foot_stats(motion)
             ll = trajectory_log_likelihood(model, [theta], q, Y) / len(Y) if q is not None else np.nan
-            rows.append({"pair": pair, "velocity": velocity, "method": method, "theta": theta, "T": len(Y),
+            rows.append({"pair": pair, "n_states": n_states, "velocity": velocity, "method": method, "theta": theta, "T": len(Y),
                          **st, "loglik_per_frame": ll})
             print(f"{pair} {velocity} {method:14s} theta={theta:.2f} T={len(Y):4d} contact speed "
                   f"{st['contact_speed_cm_s']:6.1f} cm/s  LL/frame {ll:9.1f}", file=sys.stderr, flush=True)
@@ -131,8 +132,8 @@ def run(mocap: Path, out_dir: Path):
         record("mlpg-viterbi", 0.0, Y, q0, enc.inverse_transform(Y))
         motions.append(enc.inverse_transform(X[0]))
         labels.append("capture theta=0")
-        stick_figures(motions, labels, out_dir / f"mlpg_real_{pair}_{velocity}.png",
-                      title=f"DTG N=4 M=2, {a} / {b}, velocity features: {velocity}")
+        stick_figures(motions, labels, out_dir / f"mlpg_real_N{n_states}_{pair}_{velocity}.png",
+                      title=f"DTG N={n_states} M=2, {a} / {b}, velocity features: {velocity}")
     return pd.DataFrame(rows)
 
 
@@ -141,12 +142,13 @@ def main():
     parser.add_argument("--mocap", type=Path,
                         default=Path(os.environ.get("SDTG_MOCAP_DIR", Path(__file__).resolve().parents[2]
                                                     / "shared" / "data" / "mocap")) / "bandai_dataset1_walk")
+    parser.add_argument("--n-states", type=int, default=4, help="HMM states N (the paper: 4)")
     args = parser.parse_args()
     import pandas as pd
 
     RESULTS.mkdir(parents=True, exist_ok=True)
-    df = run(args.mocap, RESULTS)
-    out = RESULTS / "mlpg_real.csv"
+    df = run(args.mocap, RESULTS, args.n_states)
+    out = RESULTS / f"mlpg_real_N{args.n_states}.csv"
     df.to_csv(out, index=False)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(df.to_string(index=False, float_format=lambda v: f"{v:.2f}"))

@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.spatial.transform import Rotation
 from scipy.special import logsumexp
 
 from sdtg.structure.gaussian import LOG_2PI, StructuredGaussian, invert_blocks
@@ -131,6 +132,22 @@ def difference_velocities(X, static_idx, velocity_idx, frame_time) -> np.ndarray
     return layout.expand(X[:, layout.free])
 
 
+def encoder_exp_maps(encoder) -> np.ndarray:
+    """The (n_joints, 3) feature dims of each joint's exp map (``<j>.rot.x/y/z``) of a fitted
+    :class:`~sdtg.motion.features.PoseEncoder`: the ``exp_maps`` of :func:`mlpg_trajectory`."""
+    spec = getattr(encoder, "feature_spec_", None)
+    if spec is None:
+        raise ValueError("encoder is not fitted: it has no feature_spec_")
+    by_joint: dict[str, dict[str, int]] = {}
+    for i, d in enumerate(spec):
+        if d.quantity == "rot":
+            by_joint.setdefault(d.joint, {})[d.axis] = i
+    try:
+        return np.array([[axes[a] for a in "xyz"] for axes in by_joint.values()], dtype=int).reshape(-1, 3)
+    except KeyError as e:
+        raise ValueError(f"a joint's exp map lacks axis {e.args[0]!r} in the encoder's feature spec") from None
+
+
 # -- durations and state sequences -----------------------------------------------------------
 def state_sequence(path, durations) -> np.ndarray:
     """Frame-level state sequence: ``path[k]`` held for ``durations[k]`` frames (floats).
@@ -191,7 +208,7 @@ def sample_durations(transmat, path, rng=None, max_frames: int = 10_000) -> np.n
 class _Layout:
     """Which dims are unknowns, and the per-frame operators y_t = Ba x_p + Bb x_{p+1}."""
 
-    def __init__(self, D, static_idx, velocity_idx, frame_time, free_static):
+    def __init__(self, D, static_idx, velocity_idx, frame_time, free_static, exp_maps=None):
         s = np.asarray(static_idx, dtype=int).ravel()
         v = np.asarray(velocity_idx, dtype=int).ravel()
         if s.shape != v.shape:
@@ -216,6 +233,17 @@ class _Layout:
                              f"nothing would constrain them after frame 0")
         self.free_static = fs
         self.fs_pos = np.array([pos[d] for d in fs], dtype=int)
+        pair_of = {int(d): i for i, d in enumerate(s)}
+        em = np.zeros((0, 3), dtype=int) if exp_maps is None else np.asarray(exp_maps, dtype=int)
+        if em.size and (em.ndim != 2 or em.shape[1] != 3):
+            raise ValueError(f"exp_maps must be an (n_joints, 3) array of static dims; got shape {em.shape}")
+        em = em.reshape(-1, 3)
+        bad = [int(d) for d in em.ravel() if int(d) not in pair_of]
+        if bad:
+            raise ValueError(f"exp_maps dims {bad} are not in static_idx: an exp map's velocity partner "
+                             f"must hold its angular velocity")
+        self.triples = np.array([[pair_of[int(d)] for d in row] for row in em], dtype=int).reshape(-1, 3)
+        self.plain_pairs = np.setdiff1d(np.arange(s.size), self.triples.ravel())
         nF, dt = self.nF, self.dt
         E = sp.csr_matrix((np.ones(nF), (self.free, np.arange(nF))), shape=(D, nF))
         G = sp.csr_matrix((np.ones(s.size), (v, self.s_pos)), shape=(D, nF))
@@ -234,7 +262,20 @@ class _Layout:
             vel[:-1] = np.diff(st, axis=0) / self.dt
             vel[-1] = vel[-2]
         Y[:, self.velocity_idx] = vel
+        if self.triples.size and T > 1:
+            # Exp-map joints: the encoder's body-frame angular velocity rotvec(R_t^-1 R_{t+1}) / dt.
+            r = x[:, self.s_pos[self.triples]]                       # (T, nJ, 3)
+            R0 = Rotation.from_rotvec(r[:-1].reshape(-1, 3))
+            R1 = Rotation.from_rotvec(r[1:].reshape(-1, 3))
+            w = (R0.inv() * R1).as_rotvec().reshape(T - 1, -1, 3) / self.dt
+            w = np.concatenate([w, w[-1:]])
+            Y[:, self.velocity_idx[self.triples]] = w
         return Y
+
+    def jacobians(self, x: np.ndarray) -> np.ndarray:
+        """J_r at the midpoint of each step of each exp-map joint, (T-1, nJ, 3, 3)."""
+        r = x[:, self.s_pos[self.triples]]
+        return right_jacobian(0.5 * (r[1:] + r[:-1]))
 
 
 def _check_inputs(model, theta, states, components):
@@ -285,6 +326,91 @@ def _frame_pairs(T):
     p = np.arange(T)
     p[-1] = T - 2
     return p
+
+
+def _hat(r):
+    """Cross-product matrices [r]x, (..., 3) -> (..., 3, 3)."""
+    Z = np.zeros(r.shape + (3,))
+    Z[..., 0, 1], Z[..., 0, 2] = -r[..., 2], r[..., 1]
+    Z[..., 1, 0], Z[..., 1, 2] = r[..., 2], -r[..., 0]
+    Z[..., 2, 0], Z[..., 2, 1] = -r[..., 1], r[..., 0]
+    return Z
+
+
+def right_jacobian(rotvec: np.ndarray) -> np.ndarray:
+    """Right Jacobian of SO(3) at exponential maps ``rotvec`` (..., 3) -> (..., 3, 3).
+
+    exp(r + d) = exp(r) exp(J_r(r) d) + O(|d|^2), so the body-frame angular velocity is
+    w = J_r(r) dr/dt (the inverse of :func:`sdtg.motion.features.exp_map_rate`):
+    J_r = I - (1 - cos t)/t^2 [r]x + (t - sin t)/t^3 [r]x^2, t = |r|.
+    """
+    r = np.asarray(rotvec, dtype=float)
+    t = np.linalg.norm(r, axis=-1)[..., None, None]
+    small = t < 1e-4
+    ts = np.where(small, 1.0, t)
+    a = np.where(small, 0.5 - t ** 2 / 24.0, (1.0 - np.cos(ts)) / ts ** 2)
+    b = np.where(small, 1.0 / 6.0 - t ** 2 / 120.0, (ts - np.sin(ts)) / ts ** 3)
+    H = _hat(r)
+    return np.eye(3) - a * H + b * (H @ H)
+
+
+def _global_system(layout, q, resp, comps, jac):
+    """W' P W (sparse CSC) and W' P mu with per-frame velocity operators.
+
+    Frame t's velocity dims are G_t (x_{t'+1} - x_{t'}) / dt, t' = min(t, T-2) (the last frame
+    repeats), where G_t is the identity on plain pairs and ``jac[t']`` (nJ, 3, 3) on the
+    exp-map triples (body-frame angular velocity w = J_r dr/dt).
+    """
+    T, D, nF, dt = q.size, layout.D, layout.nF, layout.dt
+    tt = np.arange(T)
+    tp = np.minimum(tt, T - 2)
+    rows = [tt[:, None] * D + layout.free[None, :]]
+    cols = [tt[:, None] * nF + np.arange(nF)[None, :]]
+    vals = [np.ones((T, nF))]
+    plain = layout.plain_pairs
+    if plain.size:
+        r = tt[:, None] * D + layout.velocity_idx[plain][None, :]
+        for shift, sign in ((1, 1.0), (0, -1.0)):
+            rows.append(r)
+            cols.append((tp[:, None] + shift) * nF + layout.s_pos[plain][None, :])
+            vals.append(np.full(r.shape, sign / dt))
+    if layout.triples.size:
+        tv = layout.velocity_idx[layout.triples]            # (nJ, 3) velocity dims
+        ts = layout.s_pos[layout.triples]                   # (nJ, 3) unknown positions
+        Jt = jac[tp]                                        # (T, nJ, 3, 3)
+        r = np.broadcast_to(tt[:, None, None, None] * D + tv[None, :, :, None], Jt.shape)
+        for shift, sign in ((1, 1.0), (0, -1.0)):
+            rows.append(r)
+            cols.append(np.broadcast_to((tp[:, None, None, None] + shift) * nF + ts[None, :, None, :], Jt.shape))
+            vals.append(sign * Jt / dt)
+    W = sp.csr_matrix((np.concatenate([v.ravel() for v in vals]),
+                       (np.concatenate([v.ravel() for v in rows]), np.concatenate([v.ravel() for v in cols]))),
+                      shape=(T * D, T * nF))
+    prow, pcol, pval = [], [], []
+    kmu = np.zeros((T, D))
+    for (j, m), comp in comps.items():
+        frames = np.flatnonzero((q == j) & (resp[:, m] != 0))
+        if frames.size == 0:
+            continue
+        Kc = comp.K.tocoo()
+        w = resp[frames, m]
+        prow.append((Kc.row[None, :] + frames[:, None] * D).ravel())
+        pcol.append((Kc.col[None, :] + frames[:, None] * D).ravel())
+        pval.append((w[:, None] * Kc.data[None, :]).ravel())
+        kmu[frames] += w[:, None] * (comp.K @ comp.mu)[None, :]
+    P = sp.csr_matrix((np.concatenate(pval), (np.concatenate(prow), np.concatenate(pcol))),
+                      shape=(T * D, T * D))
+    A = (W.T @ P @ W).tocsc()
+    return A, W.T @ kmu.ravel()
+
+
+def _sparse_to_banded(A, u):
+    """Lower banded storage (u + 1, n) of a symmetric sparse matrix of half-bandwidth u."""
+    n = A.shape[0]
+    ab = np.zeros((u + 1, n))
+    for i in range(u + 1):
+        ab[i, :n - i] = A.diagonal(-i)
+    return ab
 
 
 def _assemble_sparse(comps, resp_cols, T, nF):
@@ -392,7 +518,8 @@ def _solve_banded(ab, b, fixed, values):
 # -- the public function -------------------------------------------------------------------
 def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, *, components=None,
                     mixture: str = "dominant", free_static=(), anchor=None, n_em_iter: int = 10,
-                    tol: float = 1e-6, solver: str = "auto", return_info: bool = False):
+                    tol: float = 1e-6, solver: str = "auto", exp_maps=None, n_exp_iter: int = 20,
+                    return_info: bool = False):
     """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
 
     Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
@@ -413,7 +540,7 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     frame_time : float
         Seconds per frame.
     components : array of int (T,), optional
-        Component per frame; overrides ``mixture``.
+        Component per frame, held fixed (``mixture`` is then ignored).
     mixture : {"dominant", "em"}
         Heaviest component per state, or EM over the component sequence (started from the
         dominant solution).
@@ -433,6 +560,16 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         fills in during the factorisation (a DTG's blocks are ~8% dense, its factor's band
         is full) and the dense band is the faster; with diagonal precisions nothing fills
         and SuperLU is.  ``"auto"`` picks accordingly (benchmarks/bench_mlpg.py).
+    exp_maps : array of int (n_joints, 3), optional
+        Static dims that are exponential maps whose velocity partners hold the encoder's
+        body-frame angular velocity w = rotvec(R_t^-1 R_{t+1}) / dt (``<j>.rot`` /
+        ``<j>.angvel``), which is d rot/dt only for a fixed axis.  For these the velocity is
+        modelled as w_t = J_r(m_t) (r_{t+1} - r_t) / dt, J_r the right Jacobian of SO(3) at
+        the step's midpoint m_t, frozen at the previous solution and iterated to a fixed
+        point (at most ``n_exp_iter`` solves); the output's angvel dims are the exact
+        encoder formula.  None: every pair is a plain forward difference.
+    n_exp_iter : int
+        Maximum fixed-point solves for ``exp_maps``.
     return_info : bool
         Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
         log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
@@ -450,7 +587,7 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {list(SOLVERS)}; got {solver!r}")
     N, M, D, _ = model.means_.shape
-    layout = _Layout(D, static_idx, velocity_idx, frame_time, free_static)
+    layout = _Layout(D, static_idx, velocity_idx, frame_time, free_static, exp_maps)
     T, nF = q.size, layout.nF
     mu = model.means_ @ np.append(theta, 1.0)          # (N, M, D)
     used = np.unique(q)
@@ -459,7 +596,8 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     if solver == "auto":
         diagonal = all(model.covariances_[j][m].is_diagonal for (j, m) in comps)
         solver = "sparse" if diagonal else "banded"
-    if components is None:
+    given = components is not None
+    if not given:
         components = np.argmax(model.weights_, axis=1)[q]
     if anchor is None:
         anchor = mu[q[0], components[0]][layout.free_static]
@@ -469,7 +607,12 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
                          f"got {anchor.size}")
     fixed = layout.fs_pos.astype(int)          # frame 0's unknowns are the first nF
 
+    # Exp-map joints: the Jacobians of the velocity relation, updated after every solve.
+    jac = [np.broadcast_to(np.eye(3), (T - 1, len(layout.triples), 3, 3)).copy()] if layout.triples.size else None
+
     def solve(resp):                            # resp (T, M): weights of the state's components
+        if jac is not None:
+            return solve_exp_maps(resp)
         cols = {}
         for (j, m) in comps:
             w = np.where(q == j, resp[:, m], 0.0)
@@ -482,6 +625,21 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
             ab, b = _assemble_banded(comps, cols, T, nF)
             x = _solve_banded(ab, b, fixed, anchor)
         return layout.expand(x.reshape(T, nF))
+
+    def solve_exp_maps(resp):
+        x_prev = None
+        for _ in range(max(1, n_exp_iter)):
+            A, b = _global_system(layout, q, resp, comps, jac[0])
+            if solver == "sparse":
+                x = _solve_sparse(A, b, fixed, anchor)
+            else:
+                x = _solve_banded(_sparse_to_banded(A, 2 * nF - 1), b, fixed, anchor)
+            x = x.reshape(T, nF)
+            jac[0] = layout.jacobians(x)
+            if x_prev is not None and np.abs(x - x_prev).max() <= 1e-10 * (1.0 + np.abs(x).max()):
+                break
+            x_prev = x
+        return layout.expand(x)
 
     def log_comp(Y):                            # (T, M): log w_m + log N(y_t; mu_m, Sigma_m) of q_t
         out = np.full((T, M), -np.inf)
@@ -497,7 +655,7 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     Y = solve(resp)
     lc = log_comp(Y)
     history = [float(logsumexp(lc, axis=1).sum())]
-    if mixture == "em" and M > 1:
+    if mixture == "em" and M > 1 and not given:
         for _ in range(n_em_iter):
             resp = np.exp(lc - logsumexp(lc, axis=1, keepdims=True))
             Y_new = solve(resp)

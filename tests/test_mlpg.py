@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdtg.mlpg import (difference_velocities, marginal_precision, mlpg_trajectory, sample_durations, state_sequence,
+from sdtg.mlpg import (difference_velocities, encoder_exp_maps, marginal_precision, right_jacobian, mlpg_trajectory, sample_durations, state_sequence,
                        structured_precision, trajectory_log_likelihood)
 from sdtg.model import StyleHMM
 from sdtg.motion.features import _forward_difference
@@ -270,3 +270,95 @@ def test_difference_velocities_is_the_encoders_forward_difference():
     # MLPG's output already satisfies the relation: a fixed point
     Y = mlpg(random_model("dtg", seed=3), [0.2], states_of())
     np.testing.assert_allclose(difference_velocities(Y, STATIC, VELOCITY, DT), Y, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.shared_data
+@pytest.mark.slow
+def test_real_takes_mlpg_beats_the_capture_on_its_own_objective(bandai):
+    """Two Bandai walks, heading root (unpaired hvel.x/z, yawrate), DTG N=4 M=2: along the
+    capture's Viterbi states and most responsible components, no trajectory with velocities
+    = differences scores higher than MLPG's -- in particular not the capture itself with its
+    velocities replaced by differences.  Both solvers agree at D = 119."""
+    from sdtg.motion.features import PoseEncoder
+
+    takes = [bandai["dataset-1_walk_normal_001.bvh"], bandai["dataset-1_walk_active_001.bvh"]]
+    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30).fit(takes)
+    s, v = enc.velocity_pairs()
+    dt = enc.frame_time_
+    X = difference_velocities(enc.transform(takes), s, v, dt)
+    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=10, random_state=0).fit(X, [0.0, 1.0])
+    x = X[0]
+    q = model.predict(x, [0.0])
+    mu = model.component_means([0.0])
+    comps = np.array([np.argmax([model.covariances_[j][m].logpdf((x[t] - mu[j, m])[None])[0]
+                                 + np.log(model.weights_[j, m]) for m in range(2)])
+                      for t, j in enumerate(q)])
+
+    def objective(Y):
+        return sum(model.covariances_[j][c].logpdf((Y[t] - mu[j, c])[None])[0]
+                   for t, (j, c) in enumerate(zip(q, comps)))
+
+    Y = mlpg_trajectory(model, [0.0], q, s, v, dt, components=comps)
+    Y_sparse = mlpg_trajectory(model, [0.0], q, s, v, dt, components=comps, solver="sparse")
+    np.testing.assert_allclose(Y_sparse, Y, rtol=1e-7, atol=1e-7 * np.abs(Y).max())
+    best = objective(Y)
+    assert best >= objective(x)
+    rng = np.random.default_rng(0)
+    for _ in range(3):     # nearby feasible trajectories score lower
+        Z = Y.copy()
+        free = np.setdiff1d(np.arange(x.shape[1]), v)
+        Z[:, free] += 1e-3 * rng.normal(size=(len(Z), len(free)))
+        assert objective(difference_velocities(Z, s, v, dt)) < best
+
+
+def test_exp_map_velocities_reproduce_a_rotation_path():
+    """One state per frame, means = an exact rotation path and its body-frame angular
+    velocity rotvec(R_t^-1 R_{t+1}) / dt (large rotations: |w - dr/dt| up to 5 rad/s), tight
+    variances: with ``exp_maps`` MLPG recovers the path; as plain differences it cannot."""
+    from scipy.spatial.transform import Rotation
+
+    t = np.arange(T)
+    r = np.stack([1.5 * np.sin(0.2 * t), np.cos(0.15 * t), 0.8 * np.sin(0.25 * t + 1)], axis=1)
+    R = Rotation.from_rotvec(r)
+    w = (R[:-1].inv() * R[1:]).as_rotvec() / DT
+    w = np.vstack([w, w[-1:]])
+    Yt = np.zeros((T, D))
+    Yt[:, :3], Yt[:, 3:6] = r, w
+    Yt[:, 6:] = np.random.default_rng(0).normal(size=(T, 2))
+    means = np.zeros((T, 1, D, 2))
+    means[:, 0, :, 1] = Yt
+    model = StyleHMM.from_params(np.full(T, 1 / T), np.full((T, T), 1 / T), np.ones((T, 1)), means,
+                                 np.full((T, 1, D), 1e-4), structure="diag")
+    Y_plain = mlpg(model, [0.0], t)
+    Y = mlpg(model, [0.0], t, exp_maps=[[0, 1, 2]])
+    assert np.abs(Y_plain[:, :3] - r).max() > 0.5
+    assert np.abs(Y[:, :3] - r).max() < 5e-3
+    np.testing.assert_allclose(Y[:, 6:], Yt[:, 6:], atol=1e-12)
+    # the output's angular velocities are the encoder's formula applied to the solution
+    Rs = Rotation.from_rotvec(Y[:, :3])
+    np.testing.assert_allclose(Y[:-1, 3:6], (Rs[:-1].inv() * Rs[1:]).as_rotvec() / DT, atol=1e-10)
+
+
+def test_exp_maps_with_identity_jacobians_is_the_plain_solve():
+    """Rotations near zero (J_r ~ I): the exp-map path agrees with the plain-difference solve
+    to the order of the rotation size, and both solvers agree exactly."""
+    model = random_model("dtg", seed=9)
+    model.means_[:, :, :3] *= 1e-4
+    model.means_[:, :, 3:6] *= 1e-4
+    q = states_of()
+    Y_plain = mlpg(model, [0.3], q)
+    Y = mlpg(model, [0.3], q, exp_maps=[[0, 1, 2]])
+    Y_sparse = mlpg(model, [0.3], q, exp_maps=[[0, 1, 2]], solver="sparse")
+    np.testing.assert_allclose(Y_sparse, Y, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(Y, Y_plain, atol=1e-6 * np.abs(Y_plain).max())
+
+
+def test_right_jacobian_maps_small_steps_to_body_angular_velocity():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(1)
+    r = rng.normal(size=(50, 3))
+    d = 1e-6 * rng.normal(size=(50, 3))
+    w = (Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(r + d)).as_rotvec()
+    np.testing.assert_allclose(np.einsum("nab,nb->na", right_jacobian(r), d), w, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(right_jacobian(np.zeros((1, 3)))[0], np.eye(3), atol=1e-15)
