@@ -9,6 +9,8 @@ theta = 0, 0.5, 1
 * ``mlpg-dominant`` / ``mlpg-em``: :func:`sdtg.mlpg.mlpg_trajectory` along the same state path
   and durations (:func:`sdtg.mlpg.state_sequence`);
 * at theta = 0 also ``mlpg-viterbi``: MLPG along the Viterbi path of the theta = 0 take;
+* on the encoder's features also ``mlpg-expmap-*``: the same with ``exp_maps`` (the joints'
+  angvel modelled as J_r dr/dt, :func:`sdtg.mlpg.encoder_exp_maps`);
 
 and the training takes themselves (decoded from their features).  Each pair twice: on the
 encoder's features, and with the joints' angular velocities replaced by the forward
@@ -75,7 +77,8 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
     import pandas as pd
 
     from experiments.plots import stick_figures
-    from sdtg.mlpg import difference_velocities, mlpg_trajectory, state_sequence, trajectory_log_likelihood
+    from sdtg.mlpg import (difference_velocities, encoder_exp_maps, mlpg_trajectory, state_sequence,
+                           trajectory_log_likelihood)
     from sdtg.model import StyleHMM
     from sdtg.motion import read_bvh
     from sdtg.motion.features import PoseEncoder
@@ -91,6 +94,8 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
         X = enc.transform(takes)
         if velocity == "rotdiff":   # angvel dims := forward differences of the exp maps
             X = difference_velocities(X, s, v, dt)
+        # On the encoder's angvel, MLPG as plain differences and with the exp-map relation.
+        variants = [("", None)] + ([("-expmap", encoder_exp_maps(enc))] if velocity == "angvel" else [])
         model = StyleHMM(n_states=n_states, n_mix=2, structure="dtg", random_state=0).fit(X, [0.0, 1.0])
         dur = np.minimum(expected_durations(model.transmat_), 100.0)
         start = int(np.argmax(model.startprob_))
@@ -117,19 +122,21 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
             # keypose drops the closing frame of its loop; its LL along the same frames of q_path
             record("keypose", theta, kp.poses, q_path[:len(kp.poses)] if len(kp.poses) <= len(q_path) else None,
                    kp.motion)
-            for mix in ("dominant", "em"):
-                Y = mlpg_trajectory(model, [theta], q_path, s, v, dt, mixture=mix)
-                m = enc.inverse_transform(Y)
-                record(f"mlpg-{mix}", theta, Y, q_path, m)
-                if mix == "em":
-                    motions.append(m)
-                    labels.append(f"mlpg-em theta={theta}")
+            for tag, em in variants:
+                for mix in ("dominant", "em"):
+                    Y = mlpg_trajectory(model, [theta], q_path, s, v, dt, mixture=mix, exp_maps=em)
+                    m = enc.inverse_transform(Y)
+                    record(f"mlpg{tag}-{mix}", theta, Y, q_path, m)
+                    if mix == "em" and tag == variants[-1][0]:
+                        motions.append(m)
+                        labels.append(f"mlpg{tag}-em theta={theta}")
             if theta == 0.5:
                 motions.append(kp.motion)
                 labels.append("keypose theta=0.5")
         q0 = model.predict(X[0], [0.0])
-        Y = mlpg_trajectory(model, [0.0], q0, s, v, dt, mixture="em")
-        record("mlpg-viterbi", 0.0, Y, q0, enc.inverse_transform(Y))
+        for tag, em in variants:
+            Y = mlpg_trajectory(model, [0.0], q0, s, v, dt, mixture="em", exp_maps=em)
+            record(f"mlpg{tag}-viterbi", 0.0, Y, q0, enc.inverse_transform(Y))
         motions.append(enc.inverse_transform(X[0]))
         labels.append("capture theta=0")
         stick_figures(motions, labels, out_dir / f"mlpg_real_N{n_states}_{pair}_{velocity}.png",

@@ -1,8 +1,9 @@
 """Maximum-likelihood parameter generation: the trajectory a StyleHMM finds most likely.
 
 Given the frame-level state sequence q_1..q_T (and component sequence, or EM over it),
-find the pose trajectory that maximises (Tokuda et al. 2000, eq. 6; Brand & Hertzmann's
-style machines, section 5)
+find the pose trajectory that maximises (Tokuda et al., "Speech parameter generation
+algorithms for HMM-based speech synthesis", ICASSP 2000; Brand & Hertzmann, "Style
+machines", SIGGRAPH 2000)
 
     L(x) = sum_t log N(y_t; mu_q(t)(theta), Sigma_q(t)),        y = W x,
 
@@ -21,7 +22,7 @@ basis makes it dense.  W couples only frames t and t+1, so W' P W is block-tridi
 solving costs O(T): LAPACK's banded Cholesky on the band of half-width 2 n_free, or SuperLU
 on the sparse matrix where nothing fills in (diagonal precisions).
 
-Mixtures (Tokuda et al. 2000, section 3.2): ``"dominant"`` takes each state's heaviest
+Mixtures (Tokuda et al.'s EM over the hidden component sequence): ``"dominant"`` takes each state's heaviest
 component; ``"em"`` alternates the component posteriors gamma_t(m) given y = W x with the
 solve of sum_t sum_m gamma_t(m) (y_t - mu_m)' P_m (y_t - mu_m), which never lowers the
 mixture log-likelihood sum_t log sum_m w_m N(y_t; mu_m, Sigma_m).
@@ -30,6 +31,13 @@ mixture log-likelihood sum_t log sum_m w_m N(y_t; mu_m, Sigma_m).
 ignored, their velocity partner still constrains them) and pinned at frame 0 by an anchor:
 a global root position then integrates its velocity instead of being pulled to the
 absolute position means.
+
+``exp_maps``: the encoder's joint velocity is the body-frame angular velocity
+w = rotvec(R_t^-1 R_{t+1}) / dt, which is d rot/dt only for a fixed rotation axis (on the shared
+Bandai walks the two differ by 1.2 rad/s RMS, 66% of the RMS |w|).  For the listed exp-map triples the
+relation is w_t = J_r(m_t) (r_{t+1} - r_t) / dt, J_r the right Jacobian of SO(3) at the step's
+midpoint (0.002 rad/s RMS from the encoder's w there), frozen at the previous solution and
+iterated to a fixed point; each iteration is the same kind of banded solve.
 """
 from __future__ import annotations
 
@@ -523,8 +531,8 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
 
     Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
-    velocity dims being the forward differences of their static partners (Tokuda et al.
-    2000, eqs. 6-11; DESIGN section 4): solves (W' P W) x = W' P mu.
+    velocity dims being the forward differences of their static partners (Tokuda et al.'s
+    parameter generation; DESIGN section 4): solves (W' P W) x = W' P mu.
 
     Parameters
     ----------
