@@ -23,8 +23,8 @@ of the trajectory along its state sequence (mixture, :func:`sdtg.mlpg.trajectory
 and the forward speed of the root (cm/s).  Stick figures:
 benchmarks/results/mlpg_real_N<n>_<pair>_<velocity>.png.
 
-Run:  .venv/bin/python benchmarks/mlpg_real_takes.py [--n-states 4] [--mocap DIR]
-Writes benchmarks/results/mlpg_real_N<n>.csv and prints the table.
+Run:  .venv/bin/python benchmarks/mlpg_real_takes.py [--n-states 4] [--root heading|global] [--mocap DIR]
+Writes benchmarks/results/mlpg_real_N<n>[_global].csv and prints the table.
 """
 from __future__ import annotations
 
@@ -60,7 +60,8 @@ def foot_stats(motion) -> dict:
     lowest = np.argmin(h, axis=1)
     t = np.arange(len(pos) - 1)
     contact = (h[t, lowest[t]] - h.min(axis=0)[lowest[t]]) < CONTACT_CM
-    step = pos[t + 1][np.arange(len(t)), np.array(feet)[lowest[t]]] - pos[t][np.arange(len(t)), np.array(feet)[lowest[t]]]
+    joint = np.array(feet)[lowest[t]]
+    step = pos[t + 1, joint] - pos[t, joint]
     speed = np.hypot(step[:, 0], step[:, 2]) * motion.fps
     acc = np.diff(pos, n=2, axis=0) * motion.fps ** 2
     root = pos[:, 0]
@@ -71,7 +72,7 @@ def foot_stats(motion) -> dict:
             "root_speed_cm_s": float(fwd)}
 
 
-def run(mocap: Path, out_dir: Path, n_states: int = 4):
+def run(mocap: Path, out_dir: Path, n_states: int = 4, root: str = "heading"):
     import warnings
 
     import pandas as pd
@@ -88,7 +89,10 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
     for (a, b), velocity in [(p, vel) for p in PAIRS for vel in VELOCITIES]:
         pair = f"{a.split('_')[2]}{a[-7:-4]}-{b.split('_')[2]}{b[-7:-4]}"
         takes = [read_bvh(mocap / a), read_bvh(mocap / b)]
-        enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30).fit(takes)
+        enc = PoseEncoder(joints="paper19", root=root, fps=1000 / 30).fit(takes)
+        names = list(enc.get_feature_names_out())
+        # Global root: the planar position integrates its velocity (no pull to absolute means).
+        free = [names.index(f"{names[0].split('.')[0]}.pos.{a}") for a in "xz"] if root == "global" else []
         s, v = enc.velocity_pairs()
         dt = enc.frame_time_
         X = enc.transform(takes)
@@ -107,8 +111,8 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
         def record(method, theta, Y, q, motion):
             st = foot_stats(motion)
             ll = trajectory_log_likelihood(model, [theta], q, Y) / len(Y) if q is not None else np.nan
-            rows.append({"pair": pair, "n_states": n_states, "velocity": velocity, "method": method, "theta": theta, "T": len(Y),
-                         **st, "loglik_per_frame": ll})
+            rows.append({"pair": pair, "n_states": n_states, "velocity": velocity, "method": method,
+                         "theta": theta, "T": len(Y), **st, "loglik_per_frame": ll})
             print(f"{pair} {velocity} {method:14s} theta={theta:.2f} T={len(Y):4d} contact speed "
                   f"{st['contact_speed_cm_s']:6.1f} cm/s  LL/frame {ll:9.1f}", file=sys.stderr, flush=True)
 
@@ -124,7 +128,8 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
                    kp.motion)
             for tag, em in variants:
                 for mix in ("dominant", "em"):
-                    Y = mlpg_trajectory(model, [theta], q_path, s, v, dt, mixture=mix, exp_maps=em)
+                    Y = mlpg_trajectory(model, [theta], q_path, s, v, dt, mixture=mix, exp_maps=em,
+                                        free_static=free)
                     m = enc.inverse_transform(Y)
                     record(f"mlpg{tag}-{mix}", theta, Y, q_path, m)
                     if mix == "em" and tag == variants[-1][0]:
@@ -135,11 +140,12 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4):
                 labels.append("keypose theta=0.5")
         q0 = model.predict(X[0], [0.0])
         for tag, em in variants:
-            Y = mlpg_trajectory(model, [0.0], q0, s, v, dt, mixture="em", exp_maps=em)
+            Y = mlpg_trajectory(model, [0.0], q0, s, v, dt, mixture="em", exp_maps=em, free_static=free)
             record(f"mlpg{tag}-viterbi", 0.0, Y, q0, enc.inverse_transform(Y))
         motions.append(enc.inverse_transform(X[0]))
         labels.append("capture theta=0")
-        stick_figures(motions, labels, out_dir / f"mlpg_real_N{n_states}_{pair}_{velocity}.png",
+        suffix = "" if root == "heading" else f"_{root}"
+        stick_figures(motions, labels, out_dir / f"mlpg_real_N{n_states}{suffix}_{pair}_{velocity}.png",
                       title=f"DTG N={n_states} M=2, {a} / {b}, velocity features: {velocity}")
     return pd.DataFrame(rows)
 
@@ -150,12 +156,14 @@ def main():
                         default=Path(os.environ.get("SDTG_MOCAP_DIR", Path(__file__).resolve().parents[2]
                                                     / "shared" / "data" / "mocap")) / "bandai_dataset1_walk")
     parser.add_argument("--n-states", type=int, default=4, help="HMM states N (the paper: 4)")
+    parser.add_argument("--root", choices=("heading", "global"), default="heading",
+                        help="encoder root; global: MLPG with the planar root position as free_static")
     args = parser.parse_args()
     import pandas as pd
 
     RESULTS.mkdir(parents=True, exist_ok=True)
-    df = run(args.mocap, RESULTS, args.n_states)
-    out = RESULTS / f"mlpg_real_N{args.n_states}.csv"
+    df = run(args.mocap, RESULTS, args.n_states, args.root)
+    out = RESULTS / f"mlpg_real_N{args.n_states}{'' if args.root == 'heading' else '_' + args.root}.csv"
     df.to_csv(out, index=False)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(df.to_string(index=False, float_format=lambda v: f"{v:.2f}"))

@@ -414,10 +414,10 @@ def _global_system(layout, q, resp, comps, jac):
 
 def _sparse_to_banded(A, u):
     """Lower banded storage (u + 1, n) of a symmetric sparse matrix of half-bandwidth u."""
-    n = A.shape[0]
-    ab = np.zeros((u + 1, n))
-    for i in range(u + 1):
-        ab[i, :n - i] = A.diagonal(-i)
+    C = A.tocoo()          # a matrix product: no duplicate entries
+    low = (C.row >= C.col) & (C.row - C.col <= u)
+    ab = np.zeros((u + 1, A.shape[0]))
+    ab[C.row[low] - C.col[low], C.col[low]] = C.data[low]
     return ab
 
 
@@ -581,7 +581,7 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     return_info : bool
         Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
         log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
-        component.
+        component, ``n_exp_solves`` (solves spent on the ``exp_maps`` fixed point).
 
     Returns
     -------
@@ -634,9 +634,12 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
             x = _solve_banded(ab, b, fixed, anchor)
         return layout.expand(x.reshape(T, nF))
 
+    n_solves = [0]
+
     def solve_exp_maps(resp):
         x_prev = None
         for _ in range(max(1, n_exp_iter)):
+            n_solves[0] += 1
             A, b = _global_system(layout, q, resp, comps, jac[0])
             if solver == "sparse":
                 x = _solve_sparse(A, b, fixed, anchor)
@@ -644,7 +647,8 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
                 x = _solve_banded(_sparse_to_banded(A, 2 * nF - 1), b, fixed, anchor)
             x = x.reshape(T, nF)
             jac[0] = layout.jacobians(x)
-            if x_prev is not None and np.abs(x - x_prev).max() <= 1e-10 * (1.0 + np.abs(x).max()):
+            # Linear convergence; 1e-7 of the pose scale is far below the linearisation's error.
+            if x_prev is not None and np.abs(x - x_prev).max() <= 1e-7 * (1.0 + np.abs(x).max()):
                 break
             x_prev = x
         return layout.expand(x)
@@ -680,7 +684,7 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     if not return_info:
         return Y
     return Y, {"log_likelihood": history[-1], "history": history, "solver": solver,
-               "components": np.argmax(lc, axis=1)}
+               "components": np.argmax(lc, axis=1), "n_exp_solves": n_solves[0]}
 
 
 def trajectory_log_likelihood(model, theta, states, Y, free_static=()) -> float:

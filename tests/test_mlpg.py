@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdtg.mlpg import (difference_velocities, encoder_exp_maps, marginal_precision, right_jacobian, mlpg_trajectory, sample_durations, state_sequence,
+from sdtg.mlpg import (difference_velocities, encoder_exp_maps, marginal_precision, mlpg_trajectory,
+                       right_jacobian, sample_durations, state_sequence,
                        structured_precision, trajectory_log_likelihood)
 from sdtg.model import StyleHMM
 from sdtg.motion.features import _forward_difference
@@ -362,3 +363,19 @@ def test_right_jacobian_maps_small_steps_to_body_angular_velocity():
     w = (Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(r + d)).as_rotvec()
     np.testing.assert_allclose(np.einsum("nab,nb->na", right_jacobian(r), d), w, rtol=0, atol=1e-11)
     np.testing.assert_allclose(right_jacobian(np.zeros((1, 3)))[0], np.eye(3), atol=1e-15)
+
+
+def test_encoder_exp_maps_are_each_joints_rot_xyz_paired_with_angvel():
+    from sdtg.motion.features import PoseEncoder
+    from sdtg.motion.walker import generate_walk
+
+    enc = PoseEncoder(joints="paper19", root="heading").fit([generate_walk({}, n_frames=10, fps=1000 / 30)])
+    names = enc.get_feature_names_out()
+    em = encoder_exp_maps(enc)
+    assert em.shape == (enc.n_joints_, 3)
+    static, velocity = enc.velocity_pairs()
+    partner = dict(zip(static.tolist(), velocity.tolist()))
+    for row in em:
+        joint = names[row[0]].split(".rot.")[0]
+        assert [names[i] for i in row] == [f"{joint}.rot.{a}" for a in "xyz"]
+        assert [names[partner[i]] for i in row] == [f"{joint}.angvel.{a}" for a in "xyz"]
