@@ -6,7 +6,8 @@ maps -- each with a velocity partner), N = 4 states, M = 2 components, a cyclic 
 positive-definite scatter (as in bench_structure.py), one per component.  For every structure
 (diag, dtg, full, pca with k = 20) and T, the median wall time of ``mlpg_trajectory`` (dominant
 components; the banded LAPACK solver, and SuperLU on the scipy.sparse system), and its
-seconds per frame: constant in T means linear cost.  ``band_MB`` is the banded matrix's
+seconds per frame: constant in T means linear cost.  For dtg also ``banded+exp_maps``: the
+19 joints' exp maps with body-frame angular velocities (the fixed point of several solves).  ``band_MB`` is the banded matrix's
 storage, 2 n_free * T * n_free doubles (the factor needs the same).
 
 Run:  .venv/bin/python benchmarks/bench_mlpg.py [--quick] [--repeats 3] [--threads 1]
@@ -26,6 +27,9 @@ STRUCTURES = ("diag", "dtg", "full", "pca")
 T_FULL = (100, 300, 1000, 3000, 10_000)
 T_QUICK = (100, 300, 1000)
 SPARSE_MAX_T = 3000       # SuperLU is the slower of the two; spare the shared machine
+EXP_MAX_T = 3000          # the exp-map fixed point: several solves, each assembled per frame
+#: static dims 3..59 as 19 joints' exp maps (0..2 are the root position)
+EXP_MAPS = [[3 + 3 * j, 4 + 3 * j, 5 + 3 * j] for j in range(19)]
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -75,12 +79,15 @@ def run(t_values, repeats):
         model = make_model(structure, np.random.default_rng(0))
         for T in t_values:
             q = np.tile(np.repeat(np.arange(N), HOLD), T // (N * HOLD) + 1)[:T]
-            for solver in ("banded", "sparse"):
+            for solver in ("banded", "sparse", "banded+exp_maps"):
                 if solver == "sparse" and T > SPARSE_MAX_T:
                     continue
+                if solver == "banded+exp_maps" and (structure != "dtg" or T > EXP_MAX_T):
+                    continue
                 reps = repeats if T <= 1000 else 1
-                med, mn = timings(lambda: mlpg_trajectory(model, [0.5], q, static, velocity, 1 / 30,
-                                                          solver=solver), reps)
+                kw = ({"solver": "banded", "exp_maps": EXP_MAPS} if solver == "banded+exp_maps"
+                      else {"solver": solver})
+                med, mn = timings(lambda: mlpg_trajectory(model, [0.5], q, static, velocity, 1 / 30, **kw), reps)
                 rows.append({"structure": structure, "solver": solver, "T": T, "D": D, "n_free": n_free,
                              "seconds": med, "seconds_min": mn, "ms_per_frame": 1e3 * med / T,
                              "band_MB": 2 * n_free * T * n_free * 8 / 1e6, "repeats": reps})
