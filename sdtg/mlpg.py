@@ -615,8 +615,9 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
                          f"got {anchor.size}")
     fixed = layout.fs_pos.astype(int)          # frame 0's unknowns are the first nF
 
-    # Exp-map joints: the Jacobians of the velocity relation, updated after every solve.
-    jac = [np.broadcast_to(np.eye(3), (T - 1, len(layout.triples), 3, 3)).copy()] if layout.triples.size else None
+    # Exp-map joints: the Jacobians of the velocity relation, updated after every solve;
+    # started at the frames' component means (closer to the solution than the identity).
+    jac = ([layout.jacobians(mu[q, components][:, layout.free])] if layout.triples.size else None)
 
     def solve(resp):                            # resp (T, M): weights of the state's components
         if jac is not None:
