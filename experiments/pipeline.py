@@ -388,7 +388,7 @@ def _synthesize(model, theta, encoder, scfg: Mapping):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
-                          mode=scfg["mixture"])
+                          mode=scfg["mixture"], method=scfg.get("method", "keypose"))
 
 
 def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X_held, into: dict):

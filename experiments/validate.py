@@ -158,7 +158,9 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
         for v in values:
             _real(f"synthesis.thetas[{i}]", v, lo=float("-inf"))
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
-    _choice("synthesis.mixture", sy.get("mixture"), ("dominant", "weighted"))
+    method = _choice("synthesis.method", sy.get("method", "keypose"), ("keypose", "mlpg"))
+    _choice("synthesis.mixture", sy.get("mixture"),
+            ("dominant", "weighted") if method == "keypose" else ("dominant", "em"))
     _real("synthesis.max_state_frames", sy.get("max_state_frames"), 1.0)
     _choice("synthesis.foot_lock", sy.get("foot_lock", False), (True, False))
 

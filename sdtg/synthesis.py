@@ -207,10 +207,14 @@ def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndar
     return out
 
 
+#: Synthesis methods: the paper's key poses + Hermite curve, or maximum-likelihood trajectories.
+METHODS = ("keypose", "mlpg")
+
+
 def synthesize(model, style, encoder, *, start: int | None = None, end: int | None = None,
                n_cycles: int = 2, durations: str | np.ndarray = "expected", training=None,
                mode: str = "dominant", frame_time: float | None = None,
-               cyclic: bool = True) -> SynthesisResult:
+               cyclic: bool = True, method: str = "keypose", random_state=None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -229,11 +233,18 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         ``n_cycles`` times.
     n_cycles : int
         Repetitions of the cycle (ignored when ``end`` is given).
-    durations : {"expected", "training"} or ndarray (N,)
+    durations : {"expected", "training", "sampled"} or ndarray (N,)
         Frames per state: ``1 / (1 - a_jj)``, the mean Viterbi run length on
-        ``training=(sequences, styles)``, or given explicitly.
-    mode : {"dominant", "weighted"}
-        How a state's mixture gives its key pose (see :func:`key_poses`).
+        ``training=(sequences, styles)``, drawn per visit from the geometric duration of
+        each state (``random_state``), or given explicitly.
+    mode : {"dominant", "weighted"} (keypose) or {"dominant", "em"} (mlpg)
+        keypose: how a state's mixture gives its key pose (see :func:`key_poses`).
+        mlpg: the heaviest component per state, or EM over the component sequence.
+    method : {"keypose", "mlpg"}
+        ``"keypose"`` (default, the paper): a Hermite curve through the state means.
+        ``"mlpg"``: the maximum-likelihood trajectory of the static dims given the state
+        sequence, using each component's structured precision and the velocity dims as
+        derivatives (:func:`sdtg.mlpg.mlpg_trajectory`; DESIGN section 4).
     frame_time : float, optional
         Output frame time; default the encoder's (the training frame rate).
     cyclic : bool
@@ -245,6 +256,8 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     """
     theta = check_style(model, style)
     N = model.n_states
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
     if start is None:
         start = int(np.argmax(model.startprob_))
     if n_cycles < 1:
@@ -255,21 +268,26 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     if is_cycle and cyclic:
         path = path + [path[0]]
 
+    sampled = isinstance(durations, str) and durations == "sampled"
     if isinstance(durations, str):
-        if durations == "expected":
+        if durations in ("expected", "sampled"):
             dur = expected_durations(model.transmat_)
         elif durations == "training":
             if training is None:
                 raise ValueError("durations='training' needs training=(sequences, styles)")
             dur = viterbi_durations(model, *training)
         else:
-            raise ValueError(f"durations must be 'expected', 'training' or an array; got {durations!r}")
+            raise ValueError(f"durations must be 'expected', 'training', 'sampled' or an array; "
+                             f"got {durations!r}")
     else:
         dur = np.asarray(durations, dtype=float)
         if dur.shape != (N,) or np.any(dur <= 0):
             raise ValueError(f"durations must be {N} positive frame counts; got {dur}")
 
     dt = float(frame_time or encoder.frame_time_)
+    if method == "mlpg":
+        return _synthesize_mlpg(model, theta, encoder, one * n_cycles if is_cycle else one, dur, dt,
+                                mode, sampled, random_state)
     keys_all = key_poses(model, theta, mode)
     keys = keys_all[path]
     held = dur[path]
@@ -297,6 +315,30 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     motion = encoder.inverse_transform(poses)
     return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
+
+
+def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random_state) -> SynthesisResult:
+    """``synthesize(method="mlpg")``: the state path expanded to frames, then the ML trajectory."""
+    from sdtg.mlpg import encoder_exp_maps, mlpg_trajectory, sample_durations, state_sequence
+
+    if mode not in ("dominant", "em"):
+        raise ValueError(f"mode must be 'dominant' or 'em' for method='mlpg'; got {mode!r}")
+    if sampled:
+        held = sample_durations(model.transmat_, path, np.random.default_rng(random_state))
+    else:
+        held = dur[np.asarray(path)]
+    states = state_sequence(path, held)
+    static_idx, velocity_idx = (np.asarray(a) for a in encoder.velocity_pairs())
+    drift_static, _ = _drifting_pairs(encoder)
+    poses = mlpg_trajectory(model, theta, states, static_idx, velocity_idx, dt, mixture=mode,
+                            free_static=tuple(int(i) for i in drift_static),
+                            exp_maps=encoder_exp_maps(encoder))
+    if not np.isfinite(poses).all():
+        raise ValueError("synthesis produced non-finite poses (check the model parameters)")
+    starts = np.concatenate([[0], np.cumsum(np.asarray(held, dtype=float))[:-1]])
+    key_times = (starts + 0.5 * np.asarray(held, dtype=float)) * dt
+    return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), key_times,
+                           np.asarray(held, dtype=float), dt, theta, key_poses(model, theta, "dominant")[path])
 
 
 def _drifting_pairs(encoder) -> tuple[np.ndarray, np.ndarray]:

@@ -299,3 +299,25 @@ def test_phase_initialisation_aligns_states_across_takes():
     state_share = model.component_style_shares_.mean(axis=1)[:, 0]      # share of take 0 per state
     np.testing.assert_allclose(state_share, 180 / 300, atol=0.15)
     assert model.unidentified_components_ == 0
+
+
+def test_mlpg_method_follows_the_state_sequence_and_uses_the_velocities(walker_fit):
+    """synthesize(method="mlpg"): one frame per held frame of the path, the velocity dims are the
+    finite differences of the static dims (the constraint the ML solve imposes), and the walk
+    keeps the training speed (walker ground truth)."""
+    from sdtg.mlpg import state_sequence
+    from sdtg.motion import walker
+    from sdtg.motion.styles import walking_speed
+
+    model, enc, _ = walker_fit
+    res = synthesize(model, [0.5], enc, n_cycles=3, method="mlpg")
+    assert len(res.poses) == len(state_sequence(res.state_path, res.durations))
+    s, v = enc.velocity_pairs()
+    height = s[0], v[0]                          # root height <-> vertical velocity: exact pair
+    np.testing.assert_allclose(np.diff(res.poses[:, height[0]]) / res.frame_time,
+                               res.poses[:-1, height[1]], rtol=1e-6, atol=1e-6)
+    assert walking_speed(res.motion) == pytest.approx(walker.WalkStyle().speed, rel=0.15)
+    with pytest.raises(ValueError, match="method must be one of"):
+        synthesize(model, [0.5], enc, method="spline")
+    with pytest.raises(ValueError, match="'dominant' or 'em'"):
+        synthesize(model, [0.5], enc, method="mlpg", mode="weighted")
