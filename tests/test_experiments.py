@@ -78,7 +78,12 @@ def test_paper_preset_is_the_papers_setting():
     assert [t.theta[0] for t in data.train] == [0.0, 1.0]
     from sdtg.motion.features import PoseEncoder
     enc = PoseEncoder(**{k: cfg["features"][k] for k in ("joints", "root", "fps")}).fit(data.train[0].motion)
-    assert enc.n_features_out_ == 120 and enc.n_joints_ == 19 and abs(1 / enc.frame_time_ - 33.3) < 1e-9
+    # the heading-relative root (5 root dims); features=paper19 is the paper-literal 120-D global root
+    assert cfg["features"]["root"] == "heading"
+    assert enc.n_features_out_ == 119 and enc.n_joints_ == 19 and abs(1 / enc.frame_time_ - 33.3) < 1e-9
+    literal = container(["experiment=paper", "features=paper19"])["features"]
+    enc = PoseEncoder(**{k: literal[k] for k in ("joints", "root", "fps")}).fit(data.train[0].motion)
+    assert enc.n_features_out_ == 120
 
 
 def test_ablation_preset_expands_to_the_grid():
