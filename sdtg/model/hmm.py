@@ -774,16 +774,16 @@ def _refit_graph(learner, S: np.ndarray, like: StructuredGaussian) -> Structured
     """Fit scatter ``S`` on the junction tree of ``like`` (no structure search).
 
     Mirrors :meth:`CovarianceLearner.fit` for a fixed graph: the learner's
-    ``regularization`` ridge, then its variance floor on the cliques.  Floor uses made
-    here are not added to ``learner.floor_uses_`` (that counts the learner's own fits).
+    ``regularization`` ridge, then its variance floor on the cliques.  Every floor applied
+    here is counted in ``learner.floor_uses_`` like those of the learner's own fits (a
+    floor moves the fit whichever candidate the safeguard keeps), and so reaches
+    ``StyleHMM.floor_uses_`` and ``history_[i]["floor_uses"]``.
     """
     S = 0.5 * (S + S.T)
     if learner.regularization:
         S = S + learner.regularization * np.eye(len(S))
     if learner.floored:
-        before = learner.floor_uses_
         S = learner.apply_floor(S, like.cliques)
-        learner.floor_uses_ = before
     # One gather per block size, not one np.ix_ per block (the same sub-matrices).
     return StructuredGaussian(like.structure, len(S), like.cliques, like.separators,
                               sub_blocks(S, like.cliques), sub_blocks(S, like.separators), None,

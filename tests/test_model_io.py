@@ -1,0 +1,215 @@
+"""Model files that cannot lie: both files checksummed, every array validated on load.
+
+Each tampering below is one an editor or an attacker can make; the ones that keep the
+digests consistent (rewritten by hand with :func:`_rehash`) must be caught by the content
+checks themselves, with a :class:`ModelFileError` naming the file and the field.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from sdtg.model import StyleHMM
+from sdtg.model.hmm import _refit_graph
+from sdtg.model.io import FORMAT_VERSION, ModelFileError, _meta_digest
+from sdtg.structure import StructuredGaussian, make_covariance
+
+
+def _training(seed=3, D=5, T=150):
+    """Two-state data with correlated features and a style offset."""
+    rng = np.random.default_rng(seed)
+    L = rng.normal(size=(D, D)) / np.sqrt(D)
+    seqs, styles = [], [0.0, 0.5, 1.0]
+    for s in styles:
+        states = (np.arange(T) // 25) % 2
+        seqs.append(4.0 * states[:, None] + s + rng.normal(size=(T, D)) @ L.T)
+    return seqs, styles
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    seqs, styles = _training()
+    model = StyleHMM(n_states=2, n_mix=2, structure="dtg", n_iter=6, tol=-np.inf, random_state=0,
+                     structure_options={"variance_floor": 0.05}).fit(seqs, styles)
+    return model, seqs
+
+
+@pytest.fixture
+def saved(fitted, tmp_path):
+    model, _ = fitted
+    npz, js = model.save(tmp_path / "m")
+    return npz, js
+
+
+def _arrays(npz):
+    with np.load(npz, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _rehash(npz, js, arrays=None, meta=None):
+    """Write ``arrays``/``meta`` back with BOTH digests recomputed (a careful forger)."""
+    if arrays is not None:
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        npz.write_bytes(buf.getvalue())
+    meta = json.loads(js.read_text()) if meta is None else meta
+    meta["npz_sha256"] = hashlib.sha256(npz.read_bytes()).hexdigest()
+    meta["sha256"] = _meta_digest(meta)
+    js.write_text(json.dumps(meta))
+
+
+def _refused(path, field, match):
+    with pytest.raises(ModelFileError, match=match) as info:
+        StyleHMM.load(path)
+    return info.value
+
+
+def test_round_trip_is_exact(fitted, saved):
+    model, seqs = fitted
+    npz, js = saved
+    loaded = StyleHMM.load(npz)
+    for name in ("startprob_", "transmat_", "weights_", "means_"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(model, name))
+    for j in range(2):
+        for m in range(2):
+            a, b = model.covariances_[j][m], loaded.covariances_[j][m]
+            np.testing.assert_array_equal(a.precision_, b.precision_)
+            assert a.logdet_ == b.logdet_
+    X = seqs[1][:60]
+    assert loaded.score(X, 0.5) == model.score(X, 0.5)
+    for name in ("n_iter_", "ridge_uses_", "n_empty_reseeds_", "floor_uses_", "n_covariance_keeps_"):
+        assert getattr(loaded, name) == getattr(model, name), name
+    assert loaded.learner_.floor_uses_ == model.learner_.floor_uses_
+    assert loaded.learner_.n_fits_ == model.learner_.n_fits_
+    # The counters are really exercised by this fit (else the check above proves little).
+    assert model.floor_uses_ > 0 and model.n_covariance_keeps_ > 0
+    assert [h["covariance_keeps"] for h in loaded.history_] == \
+        [h["covariance_keeps"] for h in model.history_]
+    assert sum(h["covariance_keeps"] for h in model.history_) == model.n_covariance_keeps_
+
+
+def test_edited_json_n_states_is_refused(saved):
+    npz, js = saved
+    meta = json.loads(js.read_text())
+    assert meta["hyperparameters"]["n_states"] == 2
+    meta["hyperparameters"]["n_states"] = 7                      # the issue's edit, digest stale
+    js.write_text(json.dumps(meta))
+    err = _refused(js, "hyperparameters.n_states", r"m\.json: hyperparameters\.n_states = 7 disagrees "
+                                                  r"with shapes\.n_states = 2")
+    assert err.path == js and err.field == "hyperparameters.n_states"
+    # Both n_states entries edited and the digests recomputed: the arrays still say 2.
+    meta["shapes"]["n_states"] = 7
+    _rehash(npz, js, meta=meta)
+    err = _refused(js, "startprob", r"m\.npz: array 'startprob' has shape \(2,\), expected \(7,\)")
+    assert err.path == npz and err.field == "startprob"
+
+
+def test_any_other_json_edit_breaks_its_digest(saved):
+    npz, js = saved
+    meta = json.loads(js.read_text())
+    meta["fitted"]["floor_uses"] += 1
+    js.write_text(json.dumps(meta, indent=4))
+    err = _refused(js, "sha256", r"m\.json: sha256: contents were changed after saving")
+    assert err.field == "sha256"
+    # Re-indenting alone is not an edit.
+    meta["fitted"]["floor_uses"] -= 1
+    js.write_text(json.dumps(meta, indent=7))
+    StyleHMM.load(js)
+
+
+def test_nan_means_are_refused(saved):
+    npz, js = saved
+    arrays = _arrays(npz)
+    arrays["means"] = arrays["means"].copy()
+    arrays["means"][1, 0, 3, 1] = np.nan
+    _rehash(npz, js, arrays)
+    err = _refused(npz, "means", r"m\.npz: array 'means' contains NaN or inf \(first at \(1, 0, 3, 1\)\)")
+    assert err.field == "means"
+
+
+def test_negated_precision_with_updated_hash_is_refused(fitted, saved):
+    model, seqs = fitted
+    npz, js = saved
+    arrays = _arrays(npz)
+    arrays["cov_0_1__precision"] = -arrays["cov_0_1__precision"]
+    _rehash(npz, js, arrays)
+    err = _refused(npz, "cov_0_1__precision", r"m\.npz: cov_0_1__precision: covariance of state 0, "
+                                              r"component 1: precision is not positive definite")
+    assert err.field == "cov_0_1__precision"
+
+
+def test_precision_that_is_not_the_inverse_is_refused(saved):
+    npz, js = saved
+    arrays = _arrays(npz)
+    arrays["cov_1_0__precision"] = 2.0 * arrays["cov_1_0__precision"]       # still SPD
+    _rehash(npz, js, arrays)
+    _refused(npz, "cov_1_0__precision", r"cov_1_0__precision.*differs from the inverse of its "
+                                        r"covariance blocks")
+    arrays["cov_1_0__precision"] = 0.5 * arrays["cov_1_0__precision"]       # restored
+    arrays["cov_1_0__logdet"] = arrays["cov_1_0__logdet"] + 1.0
+    _rehash(npz, js, arrays)
+    _refused(npz, "cov_1_0__logdet", r"cov_1_0__logdet.*stored log-determinant")
+
+
+def test_covariance_blocks_must_be_symmetric_positive_definite(saved):
+    npz, js = saved
+    arrays = _arrays(npz)
+    good = arrays["cov_0_0__clique_values"].copy()
+    arrays["cov_0_0__clique_values"] = -good
+    _rehash(npz, js, arrays)
+    _refused(npz, "cov_0_0__clique_values", r"cov_0_0__clique_values.*not positive definite")
+    asym = good.copy()
+    asym[1] += 0.3                                    # entry (0, 1) of the first 3x3 clique
+    arrays["cov_0_0__clique_values"] = asym
+    _rehash(npz, js, arrays)
+    _refused(npz, "cov_0_0__clique_values", r"cov_0_0__clique_values.*clique 0 covariance is not "
+                                            r"symmetric")
+
+
+@pytest.mark.parametrize("name, edit, match", [
+    ("startprob", lambda a: a * 0.9, r"array 'startprob' sums to 0\.9, expected 1"),
+    ("transmat", lambda a: a + np.array([[0.0, 0.0], [0.2, 0.0]]), r"array 'transmat' row 1 sums to 1\.2"),
+    ("weights", lambda a: a[:, ::-1] * np.array([[1.0, 1.0], [-1.0, 3.0]]),
+     r"array 'weights' has a negative probability"),
+    ("transmat", lambda a: np.full_like(a, np.inf), r"array 'transmat' contains NaN or inf"),
+])
+def test_probabilities_must_be_finite_and_sum_to_one(saved, name, edit, match):
+    npz, js = saved
+    arrays = _arrays(npz)
+    arrays[name] = edit(arrays[name])
+    _rehash(npz, js, arrays)
+    err = _refused(npz, name, r"m\.npz: " + match)
+    assert err.field == name
+
+
+def test_format_version_1_has_no_json_digest_and_is_refused(saved):
+    npz, js = saved
+    meta = json.loads(js.read_text())
+    assert meta["format_version"] == FORMAT_VERSION == 2
+    meta["format_version"] = 1
+    meta.pop("sha256")
+    js.write_text(json.dumps(meta))
+    _refused(js, "format_version", r"m\.json: format_version 1 has no checksum")
+
+
+def test_refit_graph_counts_its_floors():
+    """Floors applied while refitting a fixed graph are counted (issue 11 item 2).
+
+    Ground truth by hand: dimension 2 has variance 1e-6 < floor 0.01 and lies in both
+    cliques, so both are floored once (first pass); the result is the floored scatter's
+    blocks: S_22 = 1e-6 + 2 * (0.01 - 1e-6).
+    """
+    learner = make_covariance("dtg", variance_floor=0.01)
+    S = np.diag([1.0, 2.0, 1e-6, 3.0])
+    like = StructuredGaussian("dtg", 4, [np.array([0, 1, 2]), np.array([3, 1, 2])],
+                              [np.array([1, 2])],
+                              [np.diag([1.0, 2.0, 1.0]), np.diag([3.0, 2.0, 1.0])], [np.diag([2.0, 1.0])])
+    assert learner.floor_uses_ == 0
+    g = _refit_graph(learner, S, like)
+    assert learner.floor_uses_ == 2
+    assert g.clique_covs[0][2, 2] == pytest.approx(1e-6 + 2 * (0.01 - 1e-6), rel=1e-12)
+    assert g.separator_covs[0][1, 1] == g.clique_covs[1][2, 2]
