@@ -14,6 +14,7 @@ structured fit is Sigma_jm; the HMM parts (pi, A) live in :mod:`sdtg.model.hmm`.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import blas
 from scipy.special import logsumexp
 
 #: A component's style Gram matrix (in standardised style units) whose reciprocal
@@ -51,14 +52,34 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
         ``-inf`` where a weight is exactly zero.
     """
     N, M = weights.shape
+    X = np.asarray(X, dtype=float)
+    omega = np.asarray(omega, dtype=float)
     out = np.empty((len(X), N, M))
     with np.errstate(divide="ignore"):
         log_w = np.log(weights)
-    # One (T, D) residual block per component: vectorised over frames, and the memory
-    # stays O(T D) however many components there are.
+    # One (T, D) residual buffer reused by every component: vectorised over frames, the
+    # memory stays O(T D) however many components there are, and no fresh pages are
+    # faulted in per component.  Gaussians in a rotated basis (PCA: one basis U shared
+    # by all components) get (X - Omega Z^T) U = X U - Omega (U^T Z)^T, so X is rotated
+    # once, not once per component.
+    buf = np.empty(X.shape)
+    rotated = []                     # (basis, X @ basis) for each distinct basis
     for j in range(N):
         for m in range(M):
-            out[:, j, m] = log_w[j, m] + covariances[j][m].logpdf(X - omega @ means[j, m].T)
+            g = covariances[j][m]
+            if g.basis is None:
+                np.matmul(omega, means[j, m].T, out=buf)
+                np.subtract(X, buf, out=buf)
+            else:
+                for U, XU in rotated:
+                    if U is g.basis or np.array_equal(U, g.basis):
+                        break
+                else:
+                    U, XU = g.basis, X @ g.basis
+                    rotated.append((U, XU))
+                np.matmul(omega, (U.T @ means[j, m]).T, out=buf)
+                np.subtract(XU, buf, out=buf)
+            out[:, j, m] = log_w[j, m] + g.logpdf_rotated(buf, overwrite=True)
     return out
 
 
@@ -143,13 +164,29 @@ def regress_means(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, ridge: flo
     return Zs / scale, degenerate
 
 
-def residual_scatters(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, Z: np.ndarray):
+def residual_scatters(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, Z: np.ndarray,
+                      diagonal: bool = False):
     """S_jm = sum gamma (x - Z_jm Omega)(x - Z_jm Omega)^T / sum gamma  (Figure 4, Sigma_jm).
 
     Computed from the residuals themselves rather than from expanded moments: pose
     features such as the root position have means far larger than their spread, and
     sum(gamma x x^T) - mean mean^T would cancel away the digits that decide whether a
     covariance is singular.
+
+    Each scatter is one rank-T update ``A^T A`` with ``A = sqrt(gamma) R`` (BLAS ``syrk``:
+    half the multiplications of a general product, and exactly symmetric); frames of zero
+    responsibility are dropped first.  With ``diagonal=True`` (the diagonal structure,
+    which reads nothing else) only the weighted squares are formed -- O(T D) instead of
+    O(T D^2) -- and the off-diagonal entries are exactly 0.
+
+    Parameters
+    ----------
+    resp : ndarray (T, N, M)
+    X : ndarray (T, D)
+    omega : ndarray (T, P+1)
+    Z : ndarray (N, M, D, P+1)
+    diagonal : bool
+        Compute only the diagonal of each scatter.
 
     Returns
     -------
@@ -160,10 +197,48 @@ def residual_scatters(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, Z: np.
     _, N, M = resp.shape
     D = X.shape[1]
     totals = resp.sum(axis=0)
-    S = np.empty((N, M, D, D))
+    S = np.zeros((N, M, D, D))
+    buf = np.empty(X.shape)          # one residual buffer for all components
     for j in range(N):
         for m in range(M):
-            R = X - omega @ Z[j, m].T
-            Sjm = (R * resp[:, j, m, None]).T @ R / totals[j, m]
-            S[j, m] = 0.5 * (Sjm + Sjm.T)
+            w = resp[:, j, m]
+            used = np.flatnonzero(w > 0)
+            n = len(used)
+            R = buf[:n]
+            if n == len(w):
+                np.matmul(omega, Z[j, m].T, out=R)
+                np.subtract(X, R, out=R)
+            else:
+                # Frames a component does not see add exactly 0: leave them out.
+                w = w[used]
+                np.matmul(omega[used], Z[j, m].T, out=R)
+                np.subtract(X[used], R, out=R)
+            if diagonal:
+                np.square(R, out=R)
+                np.einsum("ii->i", S[j, m])[:] = (w @ R) / totals[j, m]
+            else:
+                S[j, m] = weighted_gram(R, w, overwrite=True) / totals[j, m]
     return S, totals
+
+
+def weighted_gram(R: np.ndarray, w: np.ndarray, overwrite: bool = False) -> np.ndarray:
+    """sum_t w_t r_t r_t^T = (sqrt(w) R)^T (sqrt(w) R) by one ``syrk``, symmetrised exactly.
+
+    Parameters
+    ----------
+    R : ndarray (T, D), C-contiguous
+    w : ndarray (T,), non-negative
+    overwrite : bool
+        Allow ``R`` to be scaled in place (scratch space).
+
+    Returns
+    -------
+    ndarray (D, D)
+    """
+    D = R.shape[1]
+    if len(R) == 0:
+        return np.zeros((D, D))
+    A = np.multiply(R, np.sqrt(w)[:, None], out=R if overwrite else None)
+    # A (T, D) in C order is A^T (D, T) in Fortran order: syrk(A^T) = A^T A, no copy.
+    upper = blas.dsyrk(1.0, A.T, trans=0, lower=0)
+    return np.triu(upper) + np.triu(upper, 1).T

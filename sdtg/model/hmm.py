@@ -479,7 +479,8 @@ class StyleHMM:
         with np.errstate(invalid="ignore", divide="ignore"):
             weights = np.where(state_totals > 0, totals / state_totals, prev_w)
         Z, degenerate = em.regress_means(resp, X, omega, float(self.ridge), self._style_scale)
-        S, totals = em.residual_scatters(resp, X, omega, Z)
+        # The diagonal structure reads only the scatters' diagonals: squares, not D x D products.
+        S, totals = em.residual_scatters(resp, X, omega, Z, diagonal=self.structure == "diag")
         previous = getattr(self, "covariances_", None)
         covs, keeps = [], 0
         for j in range(N):

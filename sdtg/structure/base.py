@@ -130,21 +130,30 @@ class CovarianceLearner:
             return S
         S = S.copy()
         floored = np.zeros(len(cliques), dtype=bool)
+        # Cliques by size, gathered once: (positions, index matrix, diagonal flat indices).
+        D = len(S)
+        groups = []
+        for k in sorted({len(c) for c in cliques}):
+            pos = np.array([i for i, c in enumerate(cliques) if len(c) == k])
+            idx = np.stack([cliques[i] for i in pos])
+            groups.append((pos, idx, (idx * (D + 1)).ravel()))
+        flat = S.reshape(-1)
         for _ in range(10):
-            low = []
-            for k in {len(c) for c in cliques}:
-                pos = [i for i, c in enumerate(cliques) if len(c) == k]
-                idx = np.stack([cliques[i] for i in pos])
+            pos_low, add = [], []
+            for pos, idx, diag in groups:
                 wmin = np.linalg.eigvalsh(S[idx[:, :, None], idx[:, None, :]])[:, 0]
-                for p, w in zip(pos, wmin):
-                    if w < self.variance_floor * (1 - 1e-9):
-                        low.append((p, w))
-            if not low:
+                low = wmin < self.variance_floor * (1 - 1e-9)
+                if low.any():
+                    pos_low.append(pos[low])
+                    add.append((diag.reshape(idx.shape)[low], self.variance_floor - wmin[low]))
+            if not pos_low:
                 break
-            for p, w in low:
-                d = cliques[p]
-                S[d, d] += self.variance_floor - w
-                floored[p] = True
+            # Size by size, clique by clique, as the one-clique-at-a-time loop added them
+            # (np.add.at is unbuffered and sequential: the same sums in the same order).
+            where = np.concatenate([d.ravel() for d, _ in add])
+            amount = np.concatenate([np.repeat(a, d.shape[1]) for d, a in add])
+            np.add.at(flat, where, amount)
+            floored[np.concatenate(pos_low)] = True
         self.floor_uses_ += int(floored.sum())
         return S
 

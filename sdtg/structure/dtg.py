@@ -46,6 +46,7 @@ from collections import deque
 
 import numpy as np
 
+from sdtg.structure import kernels
 from sdtg.structure.base import CovarianceLearner
 from sdtg.structure.entropy import (LOG_2PI_E, block_logdets, conditional_entropies, entropy,
                                     pair_logdets, size_classes)
@@ -151,12 +152,13 @@ class DTGCovariance(CovarianceLearner):
             var(A | a, b) = var(A | a) - cov(A, b | a)^2 / var(b | a),
             cov(A, b | a) = S_Ab - S_Aa S_ab / S_aa,
 
-        a few length-V vector operations per new edge.  The loop is the greedy recursion
-        itself (each attachment depends on the last).  At V ~ 100 numpy's per-call
-        overhead, not arithmetic, is its cost, so the body works in preallocated buffers
-        with scalar indexing and records only the attachment step that last improved each
-        vertex; which of that step's two edges it was is recomputed for the chosen vertex
-        alone, with the same floating-point operations (so the same ties).
+        a few operations per vertex and new edge.  The loop is the greedy recursion itself
+        (each attachment depends on the last), so it is compiled
+        (:func:`sdtg.structure.kernels.greedy_scalar`: O(V^2) scalar operations, no numpy
+        calls per step); it records only the attachment step that last improved each
+        vertex, and which of that step's two edges it was is recomputed for the chosen
+        vertex alone, with the same floating-point operations (so the same ties).  The
+        numpy loop it replaced is kept in the tests as the reference it must equal.
         """
         V = len(S)
         d = np.diagonal(S).copy()
@@ -166,66 +168,13 @@ class DTGCovariance(CovarianceLearner):
             # Edge (a, b) conditions properly only if var(b | a) > 0 and S_aa > 0.
             usable = (var1 > 0) & (d[:, None] > 0)
 
-        def edge_variances(a, b, out):
-            """var(A | a, b) for every A into ``out`` (inf for an unusable edge)."""
-            if not usable[a, b]:
-                out.fill(np.inf)
-                return out
-            np.multiply(ratio[a], S[a, b], out=out)
-            np.subtract(S[b], out, out=out)
-            np.multiply(out, out, out=out)
-            np.divide(out, var1[a, b], out=out)
-            return np.subtract(var1[a], out, out=out)
-
-        def edge_variance(a, b, A):
-            """One entry of :func:`edge_variances`, by the same operations on scalars."""
-            if not usable[a, b]:
-                return np.inf
-            cov = S[b, A] - ratio[a, A] * S[a, b]
-            return var1[a, A] - cov * cov / var1[a, b]
-
         b, c = np.unravel_index(int(np.argmin(h_pair)), h_pair.shape)
         first = (int(b), int(c))
         total = float(h_pair[first])
-        best_var = edge_variances(*first, np.empty(V))
-        # The attachment step that last improved each free vertex (-1: the first pair).
-        best_step = np.full(V, -1, dtype=np.intp)
-        # 0 at free vertices, inf at placed ones: added to new variances so that a placed
-        # vertex is never improved (its best_var stays inf, so argmin skips it).
-        placed = np.zeros(V)
-        placed[list(first)] = np.inf
-        best_var[list(first)] = np.inf
-        self.n_entropy_evals_ += V - 2
-        vb, vc = np.empty(V), np.empty(V)
-        better = np.empty(V, dtype=bool)
-        triangles = []
-        chosen = np.empty(V - 2)
-        for step in range(V - 2):
-            A = int(best_var.argmin())
-            chosen[step] = best_var[A]
-            k = int(best_step[A])
-            if k < 0:
-                b, c = first
-            else:
-                # Step k offered edges (a, p) and (a, q); ties keep AB over AC.
-                a, p, q = triangles[k]
-                b, c = (a, q) if edge_variance(a, q, A) < edge_variance(a, p, A) else (a, p)
-            triangles.append((A, b, c))
-            best_var[A] = np.inf
-            placed[A] = np.inf
-            n_free = V - 3 - step
-            if n_free == 0:
-                break
-            self.n_entropy_evals_ += 2 * n_free
-            # Only the two new edges (A, b), (A, c) can improve a free vertex's best edge;
-            # ties keep the older edge.
-            edge_variances(A, b, vb)
-            edge_variances(A, c, vc)
-            np.minimum(vb, vc, out=vb)
-            np.add(vb, placed, out=vb)
-            np.less(vb, best_var, out=better)
-            np.minimum(best_var, vb, out=best_var)
-            np.copyto(best_step, step, where=better)
+        # The recursion itself, compiled.
+        tri, chosen = kernels.greedy_scalar(np.ascontiguousarray(S), var1, ratio, usable, *first)
+        triangles = [tuple(int(v) for v in row) for row in tri.tolist()]
+        self.n_entropy_evals_ += dtg_entropy_evaluations(V)
         # A degenerate block (var <= 0) is perfect dependence: entropy -inf; the fit
         # that follows floors it or reports it as singular.
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 from sdtg.exceptions import SingularCovarianceError
 
@@ -78,7 +79,7 @@ def invert_blocks(covs: list[np.ndarray], blocks: list[np.ndarray], structure: s
         if k <= 3:
             inv, ld = _invert_small(stack, [blocks[i] for i in pos], structure, max_condition, kind)
         else:
-            inv, ld = _invert_eigh(stack, [blocks[i] for i in pos], structure, max_condition, kind)
+            inv, ld = _invert_chol(stack, [blocks[i] for i in pos], structure, max_condition, kind)
         for j, i in enumerate(pos):
             inverses[i] = inv[j]
             logdets[i] = ld[j]
@@ -102,6 +103,42 @@ def _invert_eigh(stack, blocks, structure, max_condition, kind):
     _eig_check(w, blocks, structure, max_condition, kind)
     # V diag(1/w) V^T as a batched matmul (BLAS), not einsum's unblocked loops.
     return (V / w[:, None, :]) @ np.swapaxes(V, 1, 2), np.log(w).sum(axis=1)
+
+
+def _invert_chol(stack, blocks, structure, max_condition, kind):
+    """:func:`_invert_eigh` by Cholesky factors; eigenvalues only where a check could fail.
+
+    Each block A = L L^T (LAPACK ``potrf`` reading the lower triangle, as ``eigh`` does)
+    gives A^-1 (``potri``) and log det A = 2 sum log L_ii.  A block is accepted without
+    eigenvalues when its factorisation succeeds and the bound
+
+        cond(A) = ||A||_2 ||A^-1||_2 <= ||A||_F ||A^-1||_F
+
+    is at most ``max_condition``: then the exact check of :func:`_invert_eigh` would pass
+    too.  Otherwise (a failed factorisation or a bound over the threshold -- the only
+    blocks that can fail) the whole stack goes through :func:`_invert_eigh`, so the same
+    blocks raise :class:`SingularCovarianceError` with the same smallest eigenvalue and
+    condition number as before.
+    """
+    n, k, _ = stack.shape
+    inv = np.empty_like(stack)
+    ld = np.empty(n)
+    for i in range(n):
+        c, info = _lapack.dpotrf(stack[i], lower=1, clean=1)
+        if info != 0:
+            return _invert_eigh(stack, blocks, structure, max_condition, kind)
+        diag = np.diagonal(c)
+        ld[i] = 2.0 * np.log(diag).sum()
+        ci, info = _lapack.dpotri(c, lower=1)
+        if info != 0:
+            return _invert_eigh(stack, blocks, structure, max_condition, kind)
+        low = np.tril(ci)
+        inv[i] = low + np.tril(low, -1).T
+    with np.errstate(over="ignore", invalid="ignore"):
+        bound = np.sqrt(np.einsum("nij,nij->n", stack, stack) * np.einsum("nij,nij->n", inv, inv))
+    if not (np.isfinite(ld).all() and (bound <= max_condition).all()):
+        return _invert_eigh(stack, blocks, structure, max_condition, kind)
+    return inv, ld
 
 
 def _invert_small(stack, blocks, structure, max_condition, kind):
@@ -247,7 +284,7 @@ class StructuredGaussian:
         for k, pos in by_size.items():
             members = [blocks[i] for i in pos]
             stack = np.stack([covs[i] for i in pos])
-            invert = _invert_small if k <= 3 else _invert_eigh
+            invert = _invert_small if k <= 3 else _invert_chol
             inv, ld = invert(stack, members, self.structure, self.max_condition, kind)
             logdets[pos] = ld
             idx = np.stack(members)
@@ -272,15 +309,78 @@ class StructuredGaussian:
     def logpdf(self, residuals: np.ndarray) -> np.ndarray:
         """log N(r; 0, Sigma) for each row r of ``residuals`` (n, D) -> (n,).
 
-        Equals sum_C log N(r_C) - sum_S log N(r_S) (DESIGN section 2).
+        Equals sum_C log N(r_C) - sum_S log N(r_S) (DESIGN section 2).  The quadratic form
+        uses the structure's own precision: for a tree or DTG only its nonzeros (about 5D
+        of them, O(n D) instead of O(n D^2)); for a rotated basis (PCA) the junction-tree
+        precision in that basis after one rotation of the residuals; for a dense
+        precision one triangular product with its Cholesky factor (half a general one).
         """
         R = np.asarray(residuals, dtype=float)
-        if self.is_diagonal:
-            # No edges: the quadratic form needs only the precision's diagonal (O(nD), not O(nD^2)).
-            quad = np.square(R) @ np.diagonal(self.precision_)
-        else:
-            quad = np.einsum("ni,ij,nj->n", R, self.precision_, R, optimize=True)
+        if self.basis is not None:
+            R = R @ self.basis
+        return self.logpdf_rotated(R)
+
+    def logpdf_rotated(self, Y: np.ndarray, overwrite: bool = False) -> np.ndarray:
+        """:meth:`logpdf` of residuals already in the tree's basis, ``Y = R @ basis`` (n, D).
+
+        Lets a caller with many Gaussians that share one basis (PCA components) rotate the
+        data once.  ``overwrite=True`` allows ``Y`` to be used as scratch space.
+        """
+        quad = self._quadratic(np.asarray(Y, dtype=float), overwrite)
         return -0.5 * (self.dim * LOG_2PI + self.logdet_ + quad)
+
+    # Sparse quadratic forms win while the precision has at most this fraction of nonzeros
+    # in its upper triangle (a compiled loop over nonzeros against a BLAS-3 product).
+    SPARSE_FRACTION = 1.0 / 16.0
+
+    def _quadratic(self, Y: np.ndarray, overwrite: bool = False) -> np.ndarray:
+        """y^T K_tree y for each row, K_tree the precision in the tree's basis."""
+        kind, data = self._quadratic_plan()
+        if kind == "diag":
+            return np.square(Y) @ data
+        if kind == "sparse":
+            from sdtg.structure.kernels import sparse_quadratic
+            return sparse_quadratic(Y, *data)
+        if kind == "chol":
+            # ||L^T y||^2 with K = L L^T: Y (n, D) in C order is Y^T in Fortran order, so
+            # trmm computes L^T Y^T in place without a copy.
+            from scipy.linalg import blas
+            copied = not Y.flags.c_contiguous
+            Yt = np.asfortranarray(Y.T) if copied else Y.T
+            P = blas.dtrmm(1.0, data, Yt, side=0, lower=1, trans_a=1,
+                           overwrite_b=int(overwrite or copied))
+            return np.einsum("ij,ij->j", P, P)
+        return np.einsum("ni,ij,nj->n", Y, data, Y, optimize=True)
+
+    def _quadratic_plan(self):
+        """How :meth:`_quadratic` evaluates, cached until ``precision_`` is replaced."""
+        cache = getattr(self, "_plan", None)
+        if cache is not None and cache[0] is self.precision_:
+            return cache[1]
+        if self.basis is None:
+            K = self.precision_
+        else:
+            # The junction-tree precision in its own basis, from the blocks (U^T K U up to
+            # round-off, with exact zeros off the graph).
+            K_c, _ = self._padded_inverses(self.cliques, self.clique_covs, "clique")
+            K_s, _ = self._padded_inverses(self.separators, self.separator_covs, "separator")
+            K = (K_c - K_s).reshape(self.dim, self.dim)
+            K = 0.5 * (K + K.T)
+        off = K - np.diag(np.diagonal(K))
+        if not off.any():
+            plan = ("diag", np.diagonal(K).copy())
+        else:
+            from sdtg.structure.kernels import upper_nonzeros
+            rows, cols, vals = upper_nonzeros(K)
+            if len(rows) <= self.SPARSE_FRACTION * self.dim * self.dim:
+                plan = ("sparse", (rows, cols, vals))
+            else:
+                try:
+                    plan = ("chol", np.linalg.cholesky(K))
+                except np.linalg.LinAlgError:
+                    plan = ("dense", K)
+        self._plan = (self.precision_, plan)
+        return plan
 
     @property
     def is_diagonal(self) -> bool:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sdtg.structure import kernels
 from sdtg.structure.base import CovarianceLearner
 from sdtg.structure.entropy import pair_logdets, vertex_logdets
 
@@ -62,7 +63,8 @@ def maximum_spanning_tree(weights: np.ndarray) -> np.ndarray:
     sparse graph (whose convention reads a weight of 0 as "no edge") and is several times
     faster than ``scipy.sparse.csgraph.minimum_spanning_tree`` here.  The loop over
     vertices is the greedy recursion itself; each step is vectorised.  Ties go to the
-    lowest vertex index.  Edges are returned with ``u < v``, sorted.
+    lowest vertex index.  Edges are returned with ``u < v``, sorted.  Finite weights take
+    a compiled loop (:func:`sdtg.structure.kernels.prim_finite`).
     """
     V = len(weights)
     if V < 2:
@@ -70,24 +72,10 @@ def maximum_spanning_tree(weights: np.ndarray) -> np.ndarray:
     weights = np.asarray(weights, dtype=float)
     if not np.isfinite(weights).all():
         return _prim_masked(weights)
-    # Finite weights: a tree vertex's ``best`` is set to -inf and every later row gets
-    # ``closed`` (0 / -inf) added, so ``best.argmax()`` never returns a tree vertex and no
-    # masked copies are made; the loop body is a handful of in-place calls.
-    best = weights[0].copy()          # strongest link of each vertex into the tree
-    closed = np.zeros(V)
-    best[0] = closed[0] = -np.inf
-    parent = np.zeros(V, dtype=np.intp)
-    row = np.empty(V)
-    closer = np.empty(V, dtype=bool)
-    edges = np.empty((V - 1, 2), dtype=int)
-    for i in range(V - 1):
-        v = int(best.argmax())
-        edges[i] = parent[v], v
-        best[v] = closed[v] = -np.inf
-        np.add(weights[v], closed, out=row)
-        np.greater(row, best, out=closer)
-        np.copyto(best, row, where=closer)
-        np.copyto(parent, v, where=closer)
+    # Finite weights: the O(V^2) loop compiled (the same operations as the numpy loop
+    # it replaced: a tree vertex's ``best`` is -inf and every later row gets ``closed``
+    # (0 / -inf) added, so the first-maximum rule picks the same vertices, ties included).
+    edges = kernels.prim_finite(weights).astype(int)
     return _sorted_edges(edges)
 
 
