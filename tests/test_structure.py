@@ -561,3 +561,226 @@ def test_make_covariance_names_and_unknown_name():
         assert isinstance(make_covariance(name), cls) and cls.name == name
     with pytest.raises(ValueError, match="unknown structure 'gauss'"):
         make_covariance("gauss")
+
+
+# --------------------------------------------------------------------------- compiled / fast paths
+# Each fast path against the numpy code it replaced (kept here as the reference), exactly
+# where the operations are the same, to round-off where only the summation order changed.
+def _greedy_scalar_numpy(S, first):
+    """The numpy attachment loop DTGCovariance._greedy_scalar used before it was compiled."""
+    V = len(S)
+    d = np.diagonal(S).copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var1 = d[None, :] - S * S / d[:, None]
+        ratio = S / d[:, None]
+        usable = (var1 > 0) & (d[:, None] > 0)
+
+    def edge_variances(a, b, out):
+        if not usable[a, b]:
+            out.fill(np.inf)
+            return out
+        np.multiply(ratio[a], S[a, b], out=out)
+        np.subtract(S[b], out, out=out)
+        np.multiply(out, out, out=out)
+        np.divide(out, var1[a, b], out=out)
+        return np.subtract(var1[a], out, out=out)
+
+    def edge_variance(a, b, A):
+        if not usable[a, b]:
+            return np.inf
+        cov = S[b, A] - ratio[a, A] * S[a, b]
+        return var1[a, A] - cov * cov / var1[a, b]
+
+    with np.errstate(invalid="ignore"):
+        best_var = edge_variances(*first, np.empty(V))
+        best_step = np.full(V, -1, dtype=np.intp)
+        placed = np.zeros(V)
+        placed[list(first)] = np.inf
+        best_var[list(first)] = np.inf
+        vb, vc, better = np.empty(V), np.empty(V), np.empty(V, dtype=bool)
+        triangles, chosen = [], np.empty(V - 2)
+        for step in range(V - 2):
+            A = int(best_var.argmin())
+            chosen[step] = best_var[A]
+            k = int(best_step[A])
+            if k < 0:
+                b, c = first
+            else:
+                a, p, q = triangles[k]
+                b, c = (a, q) if edge_variance(a, q, A) < edge_variance(a, p, A) else (a, p)
+            triangles.append((A, b, c))
+            best_var[A] = placed[A] = np.inf
+            if V - 3 - step == 0:
+                break
+            edge_variances(A, b, vb)
+            edge_variances(A, c, vc)
+            np.minimum(vb, vc, out=vb)
+            np.add(vb, placed, out=vb)
+            np.less(vb, best_var, out=better)
+            np.minimum(best_var, vb, out=best_var)
+            np.copyto(best_step, step, where=better)
+    return triangles, chosen
+
+
+def _prim_numpy(weights):
+    """The numpy Prim loop maximum_spanning_tree used before it was compiled (unsorted)."""
+    V = len(weights)
+    best = weights[0].copy()
+    closed = np.zeros(V)
+    best[0] = closed[0] = -np.inf
+    parent = np.zeros(V, dtype=np.intp)
+    row, closer = np.empty(V), np.empty(V, dtype=bool)
+    edges = np.empty((V - 1, 2), dtype=int)
+    for i in range(V - 1):
+        v = int(best.argmax())
+        edges[i] = parent[v], v
+        best[v] = closed[v] = -np.inf
+        np.add(weights[v], closed, out=row)
+        np.greater(row, best, out=closer)
+        np.copyto(best, row, where=closer)
+        np.copyto(parent, v, where=closer)
+    return edges
+
+
+def _floor_numpy(S, cliques, floor):
+    """The one-clique-at-a-time floor loop of CovarianceLearner.apply_floor (before)."""
+    S = S.copy()
+    floored = np.zeros(len(cliques), dtype=bool)
+    for _ in range(10):
+        low = []
+        for k in sorted({len(c) for c in cliques}):
+            pos = [i for i, c in enumerate(cliques) if len(c) == k]
+            idx = np.stack([cliques[i] for i in pos])
+            wmin = np.linalg.eigvalsh(S[idx[:, :, None], idx[:, None, :]])[:, 0]
+            low += [(p, w) for p, w in zip(pos, wmin) if w < floor * (1 - 1e-9)]
+        if not low:
+            break
+        for p, w in low:
+            S[cliques[p], cliques[p]] += floor - w
+            floored[p] = True
+    return S, int(floored.sum())
+
+
+def _tied_covariance(V, rng):
+    """Integer-valued SPD matrix: many exactly equal conditional variances (ties)."""
+    A = rng.integers(-1, 2, size=(V, V)).astype(float)
+    return A @ A.T + V * np.eye(V)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_compiled_greedy_dtg_equals_the_numpy_loop(seed):
+    from sdtg.structure import kernels
+    rng = np.random.default_rng(seed)
+    V = [3, 4, 9, 40, 120, 61][seed % 6]
+    S = _tied_covariance(V, rng) if seed % 2 else random_covariance(V, rng, ridge=1e-3)
+    if seed % 4 == 3:                       # a constant dimension: unusable edges
+        S[5 % V] = S[:, 5 % V] = 0.0
+    first = (int(rng.integers(V)), None)
+    first = (first[0], (first[0] + 1 + int(rng.integers(V - 1))) % V)
+    ref_tri, ref_chosen = _greedy_scalar_numpy(S, first)
+    d = np.diagonal(S).copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var1 = d[None, :] - S * S / d[:, None]
+        ratio = S / d[:, None]
+        usable = (var1 > 0) & (d[:, None] > 0)
+    tri, chosen = kernels.greedy_scalar(S, var1, ratio, usable, *first)
+    assert [tuple(t) for t in tri.tolist()] == ref_tri
+    np.testing.assert_array_equal(chosen[:len(ref_tri)], ref_chosen[:len(ref_tri)])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_prim_equals_the_numpy_loop_ties_included(seed):
+    from sdtg.structure import kernels
+    rng = np.random.default_rng(seed)
+    V = [2, 3, 10, 50, 120, 33][seed]
+    W = rng.integers(0, 3, size=(V, V)).astype(float) if seed % 2 else rng.random((V, V))
+    W = W + W.T
+    np.testing.assert_array_equal(kernels.prim_finite(W), _prim_numpy(W))
+
+
+@pytest.mark.parametrize("grouped", [False, True])
+def test_vectorised_floor_equals_the_clique_loop(grouped):
+    rng = np.random.default_rng(11)
+    D = D_GROUPED
+    X = rng.normal(size=(30, D))
+    X[:, 3] = X[:, 4]                       # an exactly dependent pair, and a constant:
+    X[:, 7] = 0.0                           # both push cliques below the floor
+    S = X.T @ X / 30
+    learner = make_covariance("dtg", variance_floor=0.05, groups=UNEQUAL_GROUPS if grouped else None)
+    g = learner.fit(S)
+    cliques = g.cliques
+    learner2 = make_covariance("dtg", variance_floor=0.05)
+    got = learner2.apply_floor(S, cliques)
+    ref, n = _floor_numpy(S, cliques, 0.05)
+    np.testing.assert_array_equal(got, ref)
+    assert learner2.floor_uses_ == n > 0
+
+
+def _dense_logpdf(g, R):
+    """log N(r; 0, Sigma) from the dense precision: the reference the fast paths must equal."""
+    quad = np.einsum("ni,ij,nj->n", R, g.precision_, R)
+    return -0.5 * (g.dim * np.log(2 * np.pi) + g.logdet_ + quad)
+
+
+@pytest.mark.parametrize("name", ["full", "diag", "tree", "dtg", "pca"])
+@pytest.mark.parametrize("block", ["dim", "joint"])
+def test_fast_logpdf_equals_the_dense_precision_on_random_spd(name, block):
+    rng = np.random.default_rng(21)
+    D = 40 if block == "dim" else D_GROUPED
+    X, S = gaussian_data(D, 500, rng)
+    opts = {"groups": UNEQUAL_GROUPS} if block == "joint" else {}
+    learner = make_covariance(name, **opts, **({"n_components": 6} if name == "pca" else {}))
+    if name == "pca":
+        learner.prepare(X)
+    g = learner.fit(S)
+    R = rng.normal(size=(300, D)) * 3.0
+    ref = _dense_logpdf(g, R)
+    atol = 1e-12 * np.abs(ref).max()
+    # Every evaluation plan this Gaussian can take: forced sparse, forced Cholesky.
+    plans = set()
+    for fraction in (1.0, 0.0):
+        g.SPARSE_FRACTION = fraction
+        g._plan = None
+        plans.add(g._quadratic_plan()[0])
+        np.testing.assert_allclose(g.logpdf(R), ref, rtol=0, atol=atol)
+        Yt = np.ascontiguousarray((R if g.basis is None else R @ g.basis).T)
+        np.testing.assert_allclose(g.logpdf_columns(Yt), ref, rtol=0, atol=atol)
+    assert plans == ({"diag"} if (name, block) == ("diag", "dim") else {"sparse", "chol"})
+
+
+@pytest.mark.parametrize("name, plan", [("full", "chol"), ("diag", "diag"), ("tree", "sparse"),
+                                        ("dtg", "sparse"), ("pca", "sparse")])
+def test_paper_size_plans(name, plan):
+    """At D = 120 (the paper's pose vector) each structure takes its intended fast path."""
+    rng = np.random.default_rng(2)
+    X, S = gaussian_data(120, 600, rng)
+    learner = make_covariance(name, **({"n_components": 10} if name == "pca" else {}))
+    if name == "pca":
+        learner.prepare(X)
+    assert learner.fit(S)._quadratic_plan()[0] == plan
+
+
+def test_cholesky_inverse_raises_as_eigh_did():
+    """Singular and ill-conditioned blocks: the same error numbers as the eigh path."""
+    from sdtg.structure.gaussian import _invert_chol, _invert_eigh
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, 12, 30))
+    good = A @ np.swapaxes(A, 1, 2) / 30 + 1e-3 * np.eye(12)
+    inv_c, ld_c = _invert_chol(good, [np.arange(12)] * 3, "full", 1e12, "clique")
+    inv_e, ld_e = _invert_eigh(good, [np.arange(12)] * 3, "full", 1e12, "clique")
+    np.testing.assert_allclose(inv_c, inv_e, rtol=0, atol=1e-11 * np.abs(inv_e).max())
+    np.testing.assert_allclose(ld_c, np.linalg.slogdet(good)[1], rtol=0, atol=1e-11)
+    singular = good.copy()
+    singular[1] = A[1, :, :5] @ A[1, :, :5].T                       # rank 5 < 12
+    V, w = np.linalg.eigh(np.diag(np.logspace(0, 10, 12)))[1], np.logspace(0, 10, 12)
+    ill = good.copy()
+    ill[2] = (V * w) @ V.T                                           # PD, cond 1e10
+    for stack, thr in ((singular, 1e12), (ill, 1e8)):
+        errs = []
+        for invert in (_invert_chol, _invert_eigh):
+            with pytest.raises(SingularCovarianceError) as info:
+                invert(stack, [np.arange(12)] * 3, "full", thr, "clique")
+            errs.append(info.value)
+        assert (errs[0].min_eigenvalue, errs[0].condition_number, errs[0].block) == \
+            (errs[1].min_eigenvalue, errs[1].condition_number, errs[1].block)
+    assert errs[0].condition_number == pytest.approx(1e10, rel=1e-6)

@@ -62,24 +62,43 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
     # faulted in per component.  Gaussians in a rotated basis (PCA: one basis U shared
     # by all components) get (X - Omega Z^T) U = X U - Omega (U^T Z)^T, so X is rotated
     # once, not once per component.
-    buf = np.empty(X.shape)
-    rotated = []                     # (basis, X @ basis) for each distinct basis
+    buf = bufT = XT = None
+    rotated = []                     # (basis, X @ basis, its transpose or None)
     for j in range(N):
         for m in range(M):
             g = covariances[j][m]
+            Zjm = means[j, m]
             if g.basis is None:
-                np.matmul(omega, means[j, m].T, out=buf)
-                np.subtract(X, buf, out=buf)
+                base = X
             else:
-                for U, XU in rotated:
+                for k, (U, XU, XUt) in enumerate(rotated):
                     if U is g.basis or np.array_equal(U, g.basis):
                         break
                 else:
-                    U, XU = g.basis, X @ g.basis
-                    rotated.append((U, XU))
-                np.matmul(omega, (U.T @ means[j, m]).T, out=buf)
-                np.subtract(XU, buf, out=buf)
-            out[:, j, m] = log_w[j, m] + g.logpdf_rotated(buf, overwrite=True)
+                    k, U, XU, XUt = len(rotated), g.basis, X @ g.basis, None
+                    rotated.append((U, XU, XUt))
+                base, Zjm = XU, U.T @ Zjm
+            if g.prefers_columns:
+                # Residuals as columns (D, T) for the sparse kernel: (X^T - Z Omega^T).
+                if g.basis is None:
+                    if XT is None:
+                        XT = np.ascontiguousarray(X.T)
+                    baseT = XT
+                else:
+                    if rotated[k][2] is None:
+                        rotated[k] = (U, XU, np.ascontiguousarray(XU.T))
+                    baseT = rotated[k][2]
+                if bufT is None:
+                    bufT = np.empty(X.shape[::-1])
+                np.matmul(Zjm, omega.T, out=bufT)
+                np.subtract(baseT, bufT, out=bufT)
+                out[:, j, m] = log_w[j, m] + g.logpdf_columns(bufT)
+            else:
+                if buf is None:
+                    buf = np.empty(X.shape)
+                np.matmul(omega, Zjm.T, out=buf)
+                np.subtract(base, buf, out=buf)
+                out[:, j, m] = log_w[j, m] + g.logpdf_rotated(buf, overwrite=True)
     return out
 
 

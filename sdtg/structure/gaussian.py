@@ -329,6 +329,25 @@ class StructuredGaussian:
         quad = self._quadratic(np.asarray(Y, dtype=float), overwrite)
         return -0.5 * (self.dim * LOG_2PI + self.logdet_ + quad)
 
+    @property
+    def prefers_columns(self) -> bool:
+        """True if :meth:`logpdf_columns` (residuals as (D, n) columns) is the fast layout."""
+        return self._quadratic_plan()[0] == "sparse"
+
+    def logpdf_columns(self, Yt: np.ndarray) -> np.ndarray:
+        """:meth:`logpdf_rotated` of residuals given as columns, ``Yt`` (D, n) C-contiguous.
+
+        The layout of the sparse (tree, DTG, PCA) quadratic form: its compiled loop runs
+        over contiguous frames for each nonzero of the precision.
+        """
+        kind, data = self._quadratic_plan()
+        if kind == "sparse":
+            from sdtg.structure.kernels import sparse_quadratic_t
+            quad = sparse_quadratic_t(Yt, *data)
+        else:
+            quad = self._quadratic(np.asarray(Yt, dtype=float).T)
+        return -0.5 * (self.dim * LOG_2PI + self.logdet_ + quad)
+
     # Sparse quadratic forms win while the precision has at most this fraction of nonzeros
     # in its upper triangle (a compiled loop over nonzeros against a BLAS-3 product).
     SPARSE_FRACTION = 1.0 / 16.0
@@ -339,8 +358,8 @@ class StructuredGaussian:
         if kind == "diag":
             return np.square(Y) @ data
         if kind == "sparse":
-            from sdtg.structure.kernels import sparse_quadratic
-            return sparse_quadratic(Y, *data)
+            from sdtg.structure.kernels import sparse_quadratic_t
+            return sparse_quadratic_t(np.ascontiguousarray(Y.T), *data)
         if kind == "chol":
             # ||L^T y||^2 with K = L L^T: Y (n, D) in C order is Y^T in Fortran order, so
             # trmm computes L^T Y^T in place without a copy.

@@ -1,0 +1,126 @@
+"""numba kernels of :mod:`sdtg.structure.kernels` (imported on first use; see there)."""
+import numba
+import numpy as np
+
+_jit = numba.njit(cache=True, fastmath=False, nogil=True)
+
+
+@_jit
+def np_minimum(a, b):
+    # np.minimum: NaN if either is NaN.
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+@_jit
+def argmin_first(x):
+    # np.argmin: the first NaN if there is one, else the first minimum.
+    best = 0
+    for i in range(x.shape[0]):
+        if x[i] != x[i]:
+            return i
+        if x[i] < x[best]:
+            best = i
+    return best
+
+@_jit
+def argmax_first(x):
+    best = 0
+    for i in range(x.shape[0]):
+        if x[i] != x[i]:
+            return i
+        if x[i] > x[best]:
+            best = i
+    return best
+
+@_jit
+def edge_variance(S, var1, ratio, usable, a, b, A):
+    if not usable[a, b]:
+        return np.inf
+    cov = S[b, A] - ratio[a, A] * S[a, b]
+    return var1[a, A] - cov * cov / var1[a, b]
+
+@_jit
+def greedy_scalar(S, var1, ratio, usable, b0, c0):
+    """The attachment loop of DTGCovariance._greedy_scalar: triangles (V-2, 3), chosen (V-2,)."""
+    V = S.shape[0]
+    triangles = np.empty((V - 2, 3), dtype=np.int64)
+    chosen = np.empty(V - 2)
+    best_var = np.empty(V)
+    for A in range(V):
+        best_var[A] = edge_variance(S, var1, ratio, usable, b0, c0, A)
+    best_step = np.full(V, -1, dtype=np.int64)
+    placed = np.zeros(V)
+    placed[b0] = np.inf
+    placed[c0] = np.inf
+    best_var[b0] = np.inf
+    best_var[c0] = np.inf
+    for step in range(V - 2):
+        A = argmin_first(best_var)
+        chosen[step] = best_var[A]
+        k = best_step[A]
+        if k < 0:
+            b, c = b0, c0
+        else:
+            a, p, q = triangles[k, 0], triangles[k, 1], triangles[k, 2]
+            if edge_variance(S, var1, ratio, usable, a, q, A) < \
+                    edge_variance(S, var1, ratio, usable, a, p, A):
+                b, c = a, q
+            else:
+                b, c = a, p
+        triangles[step, 0], triangles[step, 1], triangles[step, 2] = A, b, c
+        best_var[A] = np.inf
+        placed[A] = np.inf
+        if V - 3 - step == 0:
+            break
+        for F in range(V):
+            vb = edge_variance(S, var1, ratio, usable, A, b, F)
+            vc = edge_variance(S, var1, ratio, usable, A, c, F)
+            v = np_minimum(vb, vc) + placed[F]
+            if v < best_var[F]:
+                best_step[F] = step
+            best_var[F] = np_minimum(best_var[F], v)
+    return triangles, chosen
+
+@_jit
+def prim_finite(weights):
+    """maximum_spanning_tree's loop for finite weights: unsorted edges (V-1, 2)."""
+    V = weights.shape[0]
+    best = weights[0].copy()
+    closed = np.zeros(V)
+    best[0] = -np.inf
+    closed[0] = -np.inf
+    parent = np.zeros(V, dtype=np.int64)
+    edges = np.empty((V - 1, 2), dtype=np.int64)
+    for i in range(V - 1):
+        v = argmax_first(best)
+        edges[i, 0], edges[i, 1] = parent[v], v
+        best[v] = -np.inf
+        closed[v] = -np.inf
+        for u in range(V):
+            row = weights[v, u] + closed[u]
+            if row > best[u]:
+                best[u] = row
+                parent[u] = v
+    return edges
+
+@_jit
+def sparse_quadratic_t(Rt, rows, cols, vals, out):
+    """out[t] = sum_e vals[e] Rt[rows[e], t] Rt[cols[e], t]: r^T K r over K's nonzeros.
+
+    ``Rt`` is (D, T): the inner loop runs over contiguous frames (SIMD, no reduction).
+    """
+    T = Rt.shape[1]
+    E = rows.shape[0]
+    for t in range(T):
+        out[t] = 0.0
+    for e in range(E):
+        a = Rt[rows[e]]
+        b = Rt[cols[e]]
+        v = vals[e]
+        for t in range(T):
+            out[t] += v * a[t] * b[t]
+    return out
+
