@@ -1,31 +1,42 @@
-"""Cost of a StyleHMM EM iteration per structure, against hmmlearn's GMMHMM, and its scaling.
+"""One EM iteration: sdtg full/diag/dtg against hmmlearn's GMMHMM full/diag and the FLOP bound.
 
-Not a timed test: prints tables and writes
+Not a timed test: prints a table and writes
 
-    benchmarks/results/hmm.csv          paper-size problem, every structure + hmmlearn full/diag
-    benchmarks/results/hmm_scaling.csv  seconds per iteration and peak memory vs T, D, N, M
+    benchmarks/results/hmm.csv, hmm.meta.txt   the comparison (README block ``bench:hmm``)
+    benchmarks/results/hmm_scaling.csv         with ``--scaling``: seconds and peak memory vs T, D, N, M
 
-Paper-size problem (paper section III): two sequences of 220 and 189 frames (409), D = 120,
-N = 4 states, M = 2 components, styles 0 and 1.  Data: random-walk-like synthetic frames
-(identical for every model and the peer) and, when ``sdtg.motion.walker`` is importable, the
-procedural walker encoded as the paper's 120-D pose vectors.
+Problem (issue 15): two sequences of ``--frames`` (default 2000) frames, D = 120, N = 4 states,
+M = 2 components, styles 0 and 1, random-walk-like synthetic frames identical for every
+library.  Both libraries add 1e-3 to every covariance diagonal (hmmlearn's ``min_covar``
+default; ours ``structure_options={"regularization": 1e-3}``).  BLAS threads = ``--threads``
+(default 1, through threadpoolctl).
 
-Method.  Seconds per iteration: ours from ``history_[i]["seconds"]`` (M-step + E-step,
-structure learning included; initialisation excluded); hmmlearn's from E-step start to
-M-step end of every iteration, measured by a thin subclass of GMMHMM (initialisation
-excluded likewise).  All fits run ``--repeats`` times round-robin so background load hits
-every model alike; ``sec_per_iter`` is the minimum over all iterations of all repeats (the
-robust figure on a shared machine), ``sec_per_iter_median`` the median.  The scaling grid
-reports the minimum over ``--scaling-iters`` iterations of one fit.  Peak memory: tracemalloc peak of
-a separate fit (numpy reports its buffers to tracemalloc).  Both libraries add 1e-3 to every
-covariance diagonal on the random-walk data (hmmlearn's ``min_covar`` default; ours
-``structure_options={"regularization": 1e-3}``) so full covariances of 51 frames in 120-D
-stay invertible for the comparison.  BLAS threads are limited to ``--threads`` (default 1:
-these are small matrices, and on a shared machine OpenBLAS threading is slower, not faster).
+Method.  Each library's own iteration boundaries, never differences of whole fits
+(hmmlearn's k-means initialisation varies more than three iterations cost):
+
+* sdtg: ``history_[i]["seconds"]`` for i >= 1 -- re-seeding, M-step (structure learning
+  included) and E-step of iteration i; the initialisation is record 0 and excluded.  The
+  time spent in forward-backward inside those iterations is measured too (by wrapping
+  the function the E-step calls, when it exists), to show what the statistics cost alone.
+* hmmlearn: from the start of ``_do_estep`` to the end of ``_do_mstep`` of every
+  iteration (a thin subclass records both).
+* FLOP bound: the two dense products a full-covariance iteration cannot avoid for each of
+  the N M components -- the scatter (D x T)(T x D) and the quadratic form (T x D)(D x D)
+  -- timed as 1-thread ``numpy`` matmuls of exactly those shapes in the same run; the bound
+  is N M (t_scatter + t_quadratic).
+
+Every job runs ``--repeats`` times round-robin so background load hits all alike; the
+figures are medians over all iterations of all repeats (minimum alongside).  A warm-up fit
+of every structure first loads the compiled kernels (numba's disk cache).
+
+Targets (issue 15, at 2 x 2000 frames, 1 thread): full >= 20x faster than hmmlearn full;
+diag >= 1.5x faster than hmmlearn diag; a DTG iteration <= 1.2x our full; full within 3x
+of the FLOP bound.
 
 Usage::
 
-    python benchmarks/bench_hmm.py [--quick] [--iters 5] [--repeats 3] [--threads 1]
+    python benchmarks/bench_hmm.py [--quick] [--frames 2000] [--iters 3] [--repeats 5]
+                                   [--threads 1] [--scaling]
 """
 from __future__ import annotations
 
@@ -61,18 +72,6 @@ def random_walk(lengths=(220, 189), D=120, seed=0):
         seqs.append(scale * (drift + 0.5 * rng.standard_normal((T, D))) + k * scale)
     styles = np.linspace(0.0, 1.0, len(lengths)) if len(lengths) > 1 else np.zeros(1)
     return seqs, styles
-
-
-def walker_data():
-    try:
-        from sdtg.motion.features import PoseEncoder
-        from sdtg.motion.walker import generate_walk
-    except ImportError:
-        return None
-    walks = [generate_walk(style={"arm_raise": 0.0}, n_frames=220),
-             generate_walk(style={"arm_raise": 1.0}, n_frames=189)]
-    enc = PoseEncoder(joints="paper19", fps=1000 / 30).fit(walks)
-    return [enc.transform(w) for w in walks], np.array([0.0, 1.0])
 
 
 def ours_options(structure, regularization):
@@ -126,42 +125,6 @@ def hmmlearn_model(ct, N, M, n_iter):
     return m
 
 
-def fit_hmmlearn(seqs, ct, N, M, iters):
-    """One fit; returns (per-iteration seconds, final log-likelihood)."""
-    X, lengths = np.concatenate(seqs), [len(s) for s in seqs]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        m = hmmlearn_model(ct, N, M, iters).fit(X, lengths)
-    return list(m.iteration_seconds_), float(m.monitor_.history[-1])
-
-
-def interleaved(runs, repeats):
-    """Run every job ``repeats`` times round-robin (so background load hits all alike).
-
-    ``runs`` maps a key to a zero-argument callable returning (seconds list, info).
-    Returns key -> (min seconds, median seconds, info of the last run).
-    """
-    secs = {k: [] for k in runs}
-    info = {}
-    for _ in range(repeats):
-        for k, job in runs.items():
-            s, info[k] = job()
-            secs[k].extend(s)
-    return {k: (float(np.min(v)) if v else np.nan, float(np.median(v)) if v else np.nan, info[k])
-            for k, v in secs.items()}
-
-
-def memory_hmmlearn(seqs, ct, N, M, iters):
-    X, lengths = np.concatenate(seqs), [len(s) for s in seqs]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        tracemalloc.start()
-        hmmlearn_model(ct, N, M, iters).fit(X, lengths)
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-    return peak / 2 ** 20
-
-
 def print_table(rows, columns):
     widths = [max(len(c), *(len(_fmt(r[c])) for r in rows)) for c in columns]
     print("  ".join(c.ljust(w) for c, w in zip(columns, widths)))
@@ -184,40 +147,133 @@ def write_csv(path, rows, columns):
             w.writerow({c: r[c] for c in columns})
 
 
-def paper_size(args):
+OURS = ["full", "diag", "dtg"]
+PEERS = ["full", "diag"]
+N_STATES, N_MIX, DIM = 4, 2, 120
+
+
+class ForwardBackwardTimer:
+    """Wraps the forward-backward the E-step calls and adds up its seconds (if present)."""
+
+    def __init__(self):
+        import sdtg.model.hmm as hmm_module
+        self.module, self.seconds = hmm_module, 0.0
+        self.original = getattr(hmm_module, "forward_backward", None)
+
+    def __enter__(self):
+        if self.original is not None:
+            original = self.original
+
+            def timed(*a, **k):
+                t0 = time.perf_counter()
+                try:
+                    return original(*a, **k)
+                finally:
+                    self.seconds += time.perf_counter() - t0
+            self.module.forward_backward = timed
+        return self
+
+    def __exit__(self, *exc):
+        if self.original is not None:
+            self.module.forward_backward = self.original
+
+
+def ours_job(seqs, styles, structure, iters):
+    def job():
+        model = StyleHMM(n_states=N_STATES, n_mix=N_MIX, structure=structure, n_iter=iters,
+                         tol=-np.inf, random_state=0,
+                         structure_options=ours_options(structure, 1e-3))
+        status = "ok"
+        fb = []
+        timer = ForwardBackwardTimer()
+        # Per-iteration forward-backward time: the timer's total at each history record.
+        marks = []
+        model.callback = lambda m, rec: marks.append(timer.seconds)
+        with timer:
+            try:
+                model.fit(seqs, styles)
+            except FitFailure as e:
+                status = f"{e.reason}: {str(e)[:90]}"
+        fb = list(np.diff(marks)) if timer.original is not None else []
+        secs = [h["seconds"] for h in model.history_[1:]]
+        ll = model.history_[-1]["log_likelihood"] if model.history_ else np.nan
+        return secs, {"status": status, "final_loglik": ll, "fb": fb}
+    return job
+
+
+def peer_job(seqs, ct, iters):
+    def job():
+        X, lengths = np.concatenate(seqs), [len(s) for s in seqs]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = hmmlearn_model(ct, N_STATES, N_MIX, iters).fit(X, lengths)
+        return list(m.iteration_seconds_), {"status": "ok", "final_loglik": float(m.monitor_.history[-1]),
+                                            "fb": []}
+    return job
+
+
+def flop_bound_job(T, D, NM, inner=5):
+    """N M (t_scatter + t_quadratic) of 1-thread matmuls of the iteration's shapes."""
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((T, D))
+    K = rng.standard_normal((D, D))
+    K = K @ K.T
+
+    def timed(f):
+        ts = []
+        for _ in range(inner):
+            t0 = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t0)
+        return float(np.median(ts))
+
+    def job():
+        t_scatter = timed(lambda: A.T @ A)
+        t_quad = timed(lambda: A @ K)
+        return [NM * (t_scatter + t_quad)], {"status": "ok", "final_loglik": np.nan, "fb": [],
+                                             "gflops": NM * 4.0 * T * D * D / 1e9 / (NM * (t_scatter + t_quad))}
+    return job
+
+
+def interleaved(runs, repeats):
+    """Every job ``repeats`` times round-robin; key -> (all seconds, info of each run)."""
+    secs = {k: [] for k in runs}
+    infos = {k: [] for k in runs}
+    for r in range(repeats):
+        for k, job in runs.items():
+            s, info = job()
+            secs[k].extend(s)
+            infos[k].append(info)
+            print(f"  repeat {r + 1}/{repeats} {k[0]:8s} {k[1]:10s} median "
+                  f"{np.median(s) if s else np.nan:8.4f} s/iter", flush=True)
+    return secs, infos
+
+
+def comparison(args):
+    lengths = (args.frames, args.frames)
+    seqs, styles = random_walk(lengths, DIM, seed=0)
+    T = sum(lengths)
+    # Warm-up: load the compiled kernels (and pay any JIT compilation) outside the timing.
+    small, small_styles = random_walk((60, 60), 12, seed=1)
+    for s in OURS:
+        fit_ours(small, small_styles, s, 2, 2, 1, 1e-3)
+    runs = {("sdtg", s): ours_job(seqs, styles, s, args.iters) for s in OURS}
+    runs.update({("hmmlearn", ct): peer_job(seqs, ct, args.iters) for ct in PEERS})
+    runs[("flop-bound", "full")] = flop_bound_job(T, DIM, N_STATES * N_MIX)
+    secs, infos = interleaved(runs, args.repeats)
     rows = []
-    seqs, styles = random_walk()
-    N, M = 4, 2
-    base = {"T": 409, "D": 120, "N": N, "M": M, "threads": args.threads}
-
-    def ours(data_seqs, data_styles, s, reg):
-        def job():
-            t, status, model = fit_ours(data_seqs, data_styles, s, N, M, args.iters, reg)
-            ll = model.history_[-1]["log_likelihood"] if model.history_ else np.nan
-            return t, (status, ll)
-        return job
-
-    def peer(ct):
-        def job():
-            t, ll = fit_hmmlearn(seqs, ct, N, M, args.iters)
-            return t, ("ok", ll)
-        return job
-
-    runs = {("randomwalk", "sdtg", s): ours(seqs, styles, s, 1e-3) for s in STRUCTURES}
-    runs.update({("randomwalk", "hmmlearn", ct): peer(ct) for ct in ("full", "diag")})
-    walk = walker_data()
-    if walk is not None:
-        runs.update({("walker", "sdtg", s): ours(*walk, s, 0.0) for s in STRUCTURES})
-    for (data, lib, s), (tmin, tmed, (status, ll)) in interleaved(runs, args.repeats).items():
-        if data == "randomwalk":
-            mem = (memory_ours(seqs, styles, s, N, M, 2, 1e-3) if lib == "sdtg"
-                   else memory_hmmlearn(seqs, s, N, M, 2))
-        else:
-            mem = np.nan
-        rows.append({"data": data, "library": lib, "structure": s, **base, "sec_per_iter": tmin,
-                     "sec_per_iter_median": tmed, "peak_MB": mem, "final_loglik": ll,
-                     "status": status})
-    return rows
+    for (lib, s), v in secs.items():
+        fb = [x for info in infos[(lib, s)] for x in info["fb"]]
+        statuses = sorted({info["status"] for info in infos[(lib, s)]})
+        rows.append({"library": lib, "structure": s, "T": T, "D": DIM, "N": N_STATES, "M": N_MIX,
+                     "sec_per_iter": float(np.median(v)) if v else np.nan,
+                     "sec_per_iter_min": float(np.min(v)) if v else np.nan,
+                     "n_timed": len(v),
+                     "forward_backward_sec": float(np.median(fb)) if fb else np.nan,
+                     "final_loglik": infos[(lib, s)][-1]["final_loglik"],
+                     "status": "; ".join(statuses), "threads": args.threads})
+    gflops = infos[("flop-bound", "full")][-1]["gflops"]
+    return rows, gflops
 
 
 def scaling(args):
@@ -247,13 +303,17 @@ def scaling(args):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--iters", type=int, default=5, help="EM iterations timed per fit")
-    p.add_argument("--scaling-iters", type=int, default=3)
-    p.add_argument("--repeats", type=int, default=5, help="round-robin repeats of every fit")
+    p.add_argument("--frames", type=int, default=2000, help="frames per sequence (two sequences)")
+    p.add_argument("--iters", type=int, default=3, help="EM iterations timed per fit")
+    p.add_argument("--repeats", type=int, default=5, help="round-robin repeats of every job")
     p.add_argument("--threads", type=int, default=1, help="BLAS threads (threadpoolctl)")
-    p.add_argument("--quick", action="store_true", help="smaller scaling grid")
-    p.add_argument("--skip-scaling", action="store_true")
+    p.add_argument("--quick", action="store_true", help="2 repeats of 2 iterations (and a small "
+                   "scaling grid with --scaling)")
+    p.add_argument("--scaling", action="store_true", help="also the T/D/N/M scaling grid")
+    p.add_argument("--scaling-iters", type=int, default=3)
     args = p.parse_args(argv)
+    if args.quick:
+        args.repeats, args.iters = min(args.repeats, 2), min(args.iters, 2)
     try:
         from threadpoolctl import threadpool_limits
         limiter = threadpool_limits(limits=args.threads, user_api="blas")
@@ -262,44 +322,49 @@ def main(argv=None):
         print("threadpoolctl not available: BLAS threads not limited", file=sys.stderr)
 
     load0 = os.getloadavg()[0]
-    rows = paper_size(args)
+    rows, gflops = comparison(args)
     load1 = os.getloadavg()[0]
+    load = round(max(load0, load1), 2)
     for r in rows:
-        r["load_avg"] = round(max(load0, load1), 2)
-    cols = ["data", "library", "structure", "T", "D", "N", "M", "sec_per_iter",
-            "sec_per_iter_median", "peak_MB", "final_loglik", "status", "threads", "load_avg"]
-    print(f"\nPaper-size problem (T = 220 + 189, D = 120, N = 4, M = 2); {os.cpu_count()} CPUs, "
-          f"1-min load average {load0:.1f} -> {load1:.1f}")
+        r["load_avg"] = load
+    cols = ["library", "structure", "T", "D", "N", "M", "sec_per_iter", "sec_per_iter_min", "n_timed",
+            "forward_backward_sec", "final_loglik", "status", "threads", "load_avg"]
+    print(f"\nOne EM iteration, 2 x {args.frames} frames, D = {DIM}, N = {N_STATES}, M = {N_MIX}; "
+          f"{os.cpu_count()} CPUs, 1-min load average {load0:.1f} -> {load1:.1f}")
     print_table(rows, cols)
     write_csv(RESULTS / "hmm.csv", rows, cols)
 
-    rw = {(r["library"], r["structure"]): r for r in rows if r["data"] == "randomwalk"}
-    ours_full, peer_full = rw[("sdtg", "full")]["sec_per_iter"], rw[("hmmlearn", "full")]["sec_per_iter"]
-    ours_diag, peer_diag = rw[("sdtg", "diag")]["sec_per_iter"], rw[("hmmlearn", "diag")]["sec_per_iter"]
-    dtg = rw[("sdtg", "dtg")]["sec_per_iter"]
-    ratios = [f"full: hmmlearn / sdtg = {peer_full / ours_full:.1f}x (target >= 5x)",
-              f"diag: hmmlearn / sdtg = {peer_diag / ours_diag:.1f}x",
-              f"dtg / full (sdtg) = {dtg / ours_full:.2f}x (target <= 3x)"]
-    print("\n" + "\n".join(ratios))
+    t = {(r["library"], r["structure"]): r["sec_per_iter"] for r in rows}
+    fb = {r["structure"]: r["forward_backward_sec"] for r in rows if r["library"] == "sdtg"}
+    checks = [
+        ("full: hmmlearn full / sdtg full", t[("hmmlearn", "full")] / t[("sdtg", "full")], ">=", 20.0),
+        ("diag: hmmlearn diag / sdtg diag", t[("hmmlearn", "diag")] / t[("sdtg", "diag")], ">=", 1.5),
+        ("dtg / full (sdtg)", t[("sdtg", "dtg")] / t[("sdtg", "full")], "<=", 1.2),
+        ("sdtg full / FLOP bound", t[("sdtg", "full")] / t[("flop-bound", "full")], "<=", 3.0),
+    ]
+    lines = []
+    for name, value, op, target in checks:
+        ok = value >= target if op == ">=" else value <= target
+        lines.append(f"{name} = {value:.2f}x (target {op} {target:g}x: {'met' if ok else 'NOT met'})")
+    if np.isfinite(fb.get("full", np.nan)):
+        lines.append("forward-backward inside the sdtg iteration: " + ", ".join(
+            f"{s} {fb[s]:.3f} s of {t[('sdtg', s)]:.3f} s" for s in OURS))
+    lines.append(f"FLOP bound measured at {gflops:.1f} GFLOP/s (1-thread matmul)")
+    print("\n" + "\n".join(lines))
     # The ratios head the README table (benchmarks/update_readme.py reads NAME.meta.txt).
     (RESULTS / "hmm.meta.txt").write_text(
-        "Seconds per EM iteration, same data and machine, BLAS threads = "
-        f"{args.threads}, 1-min load average {max(load0, load1):.1f}: " + "; ".join(ratios) + ".\n")
+        f"Seconds per EM iteration (medians of {args.repeats} interleaved repeats x {args.iters} "
+        f"iterations, each library's own iteration boundaries), 2 x {args.frames} frames, D = {DIM}, "
+        f"N = {N_STATES}, M = {N_MIX}, BLAS threads = {args.threads}, 1-min load average {load:.1f} "
+        f"on {os.cpu_count()} CPUs: " + "; ".join(lines) + ".\n")
 
-    if not args.skip_scaling:
+    if args.scaling:
         print("\nScaling (random-walk data, one knob at a time from T=409, D=120, N=4, M=2)")
         srows = scaling(args)
         scols = ["knob", "value", "T", "D", "N", "M", "structure", "sec_per_iter", "peak_MB",
                  "status", "threads"]
         write_csv(RESULTS / "hmm_scaling.csv", srows, scols)
-        tr = [r for r in srows if r["knob"] == "T"]
-        for s in ("full", "diag", "dtg"):
-            rs = [r for r in tr if r["structure"] == s]
-            if len(rs) >= 2:
-                a, b = rs[0], rs[-1]
-                print(f"T x{b['T'] / a['T']:.0f}: {s:5s} time x{b['sec_per_iter'] / a['sec_per_iter']:.2f}, "
-                      f"peak memory x{b['peak_MB'] / a['peak_MB']:.2f}")
-    print(f"\nwrote {RESULTS / 'hmm.csv'}" + ("" if args.skip_scaling else f" and {RESULTS / 'hmm_scaling.csv'}"))
+    print(f"\nwrote {RESULTS / 'hmm.csv'}" + (f" and {RESULTS / 'hmm_scaling.csv'}" if args.scaling else ""))
     if limiter is not None:
         limiter.restore_original_limits()
 

@@ -39,9 +39,11 @@ def reference_log_likelihoods(X, omega, weights, means, covariances):
     return out
 
 
-def _problem(rng, T=300, D=30, N=3, M=2, zeros=True):
+def _problem(rng, T=300, D=30, N=3, M=2, zeros=True, per_frame=False):
     X = rng.normal(size=(T, D)) * rng.uniform(0.5, 3.0, D) + 40.0      # large means, small spread
-    omega = np.c_[np.repeat([0.0, 1.0], [T // 2, T - T // 2]), np.ones(T)]
+    # Two sequences of one style each (the run fast path), or a style per frame (general).
+    theta = rng.random(T) if per_frame else np.repeat([0.0, 1.0], [T // 2, T - T // 2])
+    omega = np.c_[theta, np.ones(T)]
     Z = rng.normal(size=(N, M, D, 2)) + np.r_[0.0, 40.0]
     resp = rng.dirichlet(np.ones(N * M), size=T).reshape(T, N, M)
     if zeros:                                   # hard responsibilities, as in 120-D EM
@@ -50,9 +52,10 @@ def _problem(rng, T=300, D=30, N=3, M=2, zeros=True):
     return X, omega, Z, resp
 
 
-@pytest.mark.parametrize("zeros", [False, True])
-def test_residual_scatters_equal_the_dense_formula(zeros):
-    X, omega, Z, resp = _problem(np.random.default_rng(0), zeros=zeros)
+@pytest.mark.parametrize("zeros, per_frame", [(False, False), (True, False), (True, True)])
+def test_residual_scatters_equal_the_dense_formula(zeros, per_frame):
+    X, omega, Z, resp = _problem(np.random.default_rng(0), zeros=zeros, per_frame=per_frame)
+    assert (em.style_runs(omega) is None) == per_frame
     S, totals = em.residual_scatters(resp, X, omega, Z)
     S_ref, t_ref = reference_scatters(resp, X, omega, Z)
     np.testing.assert_array_equal(totals, t_ref)
@@ -72,10 +75,11 @@ def _fitted_covariances(name, S, X, rng, groups=None):
     return [[learner.fit(S[j, m]) for m in range(S.shape[1])] for j in range(S.shape[0])]
 
 
+@pytest.mark.parametrize("per_frame", [False, True])
 @pytest.mark.parametrize("name", ["full", "diag", "tree", "dtg", "pca"])
-def test_component_log_likelihoods_equal_the_dense_precision(name):
+def test_component_log_likelihoods_equal_the_dense_precision(name, per_frame):
     rng = np.random.default_rng(1)
-    X, omega, Z, resp = _problem(rng, zeros=False)
+    X, omega, Z, resp = _problem(rng, zeros=False, per_frame=per_frame)
     S, _ = em.residual_scatters(resp, X, omega, Z)
     covs = _fitted_covariances(name, S, X, rng)
     weights = rng.dirichlet(np.ones(2), size=3)

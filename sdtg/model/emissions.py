@@ -34,6 +34,41 @@ def component_means(means: np.ndarray, omega: np.ndarray) -> np.ndarray:
     return means @ np.asarray(omega, dtype=float)
 
 
+def style_runs(omega: np.ndarray):
+    """Runs of frames sharing one Omega row: (starts, stops), or None if there are many.
+
+    Training and scoring data are sequences of one style each, so Z_jm Omega_t takes one
+    value per sequence: a residual is then X minus a broadcast row, with no (T, P+1) x
+    (P+1, D) product per component.  Per-frame styles (more than T / 64 runs) return None
+    and take the general product.
+    """
+    T = len(omega)
+    if T < 2:
+        return (np.zeros(1, dtype=int), np.full(1, T)) if T else None
+    change = np.flatnonzero((omega[1:] != omega[:-1]).any(axis=1)) + 1
+    if len(change) + 1 > max(1, T // 64):
+        return None
+    return np.r_[0, change], np.r_[change, T]
+
+
+def _residuals_into(out, base, omega, Z, runs, columns=False):
+    """``out`` = base - Omega Z^T (rows, (T, D)) or base - Z Omega^T (``columns``, (D, T))."""
+    if runs is None:
+        if columns:
+            np.matmul(Z, omega.T, out=out)
+        else:
+            np.matmul(omega, Z.T, out=out)
+        return np.subtract(base, out, out=out)
+    starts, stops = runs
+    mu = omega[starts] @ Z.T                           # (n_runs, D): one mean per run
+    for k, (a, b) in enumerate(zip(starts.tolist(), stops.tolist())):
+        if columns:
+            np.subtract(base[:, a:b], mu[k][:, None], out=out[:, a:b])
+        else:
+            np.subtract(base[a:b], mu[k], out=out[a:b])
+    return out
+
+
 def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarray:
     """log w_jm + log N(x_t; Z_jm Omega_t, Sigma_jm) for every frame, state and component.
 
@@ -63,6 +98,7 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
     # by all components) get (X - Omega Z^T) U = X U - Omega (U^T Z)^T, so X is rotated
     # once, not once per component.
     buf = bufT = XT = None
+    runs = style_runs(omega)
     rotated = []                     # (basis, X @ basis, its transpose or None)
     for j in range(N):
         for m in range(M):
@@ -90,14 +126,12 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
                     baseT = rotated[k][2]
                 if bufT is None:
                     bufT = np.empty(X.shape[::-1])
-                np.matmul(Zjm, omega.T, out=bufT)
-                np.subtract(baseT, bufT, out=bufT)
+                _residuals_into(bufT, baseT, omega, Zjm, runs, columns=True)
                 out[:, j, m] = log_w[j, m] + g.logpdf_columns(bufT)
             else:
                 if buf is None:
                     buf = np.empty(X.shape)
-                np.matmul(omega, Zjm.T, out=buf)
-                np.subtract(base, buf, out=buf)
+                _residuals_into(buf, base, omega, Zjm, runs)
                 out[:, j, m] = log_w[j, m] + g.logpdf_rotated(buf, overwrite=True)
     return out
 
@@ -217,21 +251,28 @@ def residual_scatters(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, Z: np.
     D = X.shape[1]
     totals = resp.sum(axis=0)
     S = np.zeros((N, M, D, D))
-    buf = np.empty(X.shape)          # one residual buffer for all components
+    buf = np.empty(X.shape)          # one residual buffer shared by all components
+    runs = style_runs(omega)
     for j in range(N):
         for m in range(M):
             w = resp[:, j, m]
             used = np.flatnonzero(w > 0)
             n = len(used)
-            R = buf[:n]
             if n == len(w):
-                np.matmul(omega, Z[j, m].T, out=R)
-                np.subtract(X, R, out=R)
+                R = _residuals_into(buf, X, omega, Z[j, m], runs)
             else:
-                # Frames a component does not see add exactly 0: leave them out.
+                # Frames a component does not see add exactly 0: residuals of the others only.
+                R = np.take(X, used, axis=0, out=buf[:n])
                 w = w[used]
-                np.matmul(omega[used], Z[j, m].T, out=R)
-                np.subtract(X[used], R, out=R)
+                if runs is None:
+                    R -= omega[used] @ Z[j, m].T
+                else:
+                    starts, stops = runs
+                    mu = omega[starts] @ Z[j, m].T
+                    lo, hi = np.searchsorted(used, starts), np.searchsorted(used, stops)
+                    for k, (a, b) in enumerate(zip(lo.tolist(), hi.tolist())):
+                        if b > a:
+                            R[a:b] -= mu[k]
             if diagonal:
                 np.square(R, out=R)
                 np.einsum("ii->i", S[j, m])[:] = (w @ R) / totals[j, m]

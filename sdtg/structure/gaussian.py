@@ -356,7 +356,7 @@ class StructuredGaussian:
         """y^T K_tree y for each row, K_tree the precision in the tree's basis."""
         kind, data = self._quadratic_plan()
         if kind == "diag":
-            return np.square(Y) @ data
+            return np.square(Y, out=Y if overwrite else None) @ data
         if kind == "sparse":
             from sdtg.structure.kernels import sparse_quadratic_t
             return sparse_quadratic_t(np.ascontiguousarray(Y.T), *data)
