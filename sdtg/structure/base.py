@@ -21,15 +21,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from sdtg.structure.gaussian import DEFAULT_MAX_CONDITION, StructuredGaussian, gather_blocks
+from sdtg.structure.gaussian import (DEFAULT_MAX_CONDITION, BlockList, StructuredGaussian,
+                                     gather_blocks, stack_blocks)
 
 DEFAULT_VARIANCE_FLOOR = 1e-6
 
 
+def _index_rows(blocks) -> list[np.ndarray]:
+    """Vertex tuples as int index arrays: the rows of one array when all have one size."""
+    if blocks and len({len(b) for b in blocks}) == 1:
+        return BlockList(np.array(blocks, dtype=int).reshape(len(blocks), -1))
+    return [np.array(b, dtype=int) for b in blocks]
+
+
 def sub_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> list[np.ndarray]:
     """[S[b, b] for b in blocks], gathered one block size at a time."""
+    groups = gather_blocks(S, blocks)
+    if len(groups) == 1:
+        # One block size: the rows of the gathered stack, in order (views, no copies).
+        return BlockList(next(iter(groups.values()))[1])
     out: list[np.ndarray | None] = [None] * len(blocks)
-    for pos, stack in gather_blocks(S, blocks).values():
+    for pos, stack in groups.values():
         for p, m in zip(pos, stack):
             out[p] = m
     return out
@@ -89,7 +101,12 @@ class CovarianceLearner:
 
     # -- the fit -----------------------------------------------------------
     def vertices(self, D: int) -> list[np.ndarray]:
-        return self.groups if self.groups is not None else [np.array([d]) for d in range(D)]
+        if self.groups is not None:
+            return self.groups
+        cached = getattr(self, "_scalar_vertices", None)
+        if cached is None or len(cached) != D:
+            cached = self._scalar_vertices = list(np.arange(D)[:, None])
+        return cached
 
     def fit(self, S: np.ndarray, n_samples: float | None = None) -> StructuredGaussian:
         """Maximum-likelihood structured Gaussian for scatter ``S`` (D, D).
@@ -113,8 +130,7 @@ class CovarianceLearner:
         cl_v, sep_v = self.learn_tree(S_learn, vertices)
         if self.groups is None:
             # One vertex per dimension (vertex v is dimension v): no concatenations.
-            cliques = [np.array(c, dtype=int) for c in cl_v]
-            separators = [np.array(s, dtype=int) for s in sep_v]
+            cliques, separators = _index_rows(cl_v), _index_rows(sep_v)
         else:
             cliques = [np.concatenate([vertices[v] for v in c]) for c in cl_v]
             separators = [np.concatenate([vertices[v] for v in s]) for s in sep_v]
@@ -134,8 +150,9 @@ class CovarianceLearner:
         D = len(S)
         groups = []
         for k in sorted({len(c) for c in cliques}):
-            pos = np.array([i for i, c in enumerate(cliques) if len(c) == k])
-            idx = np.stack([cliques[i] for i in pos])
+            pos = [i for i, c in enumerate(cliques) if len(c) == k]
+            idx = stack_blocks(cliques, pos)
+            pos = np.array(pos)
             groups.append((pos, idx, (idx * (D + 1)).ravel()))
         flat = S.reshape(-1)
         for _ in range(10):

@@ -42,9 +42,9 @@ least as well as the tree on the data it is learned from.
 """
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 from sdtg.structure import kernels
 from sdtg.structure.base import CovarianceLearner
@@ -173,7 +173,7 @@ class DTGCovariance(CovarianceLearner):
         total = float(h_pair[first])
         # The recursion itself, compiled.
         tri, chosen = kernels.greedy_scalar(np.ascontiguousarray(S), var1, ratio, usable, *first)
-        triangles = [tuple(int(v) for v in row) for row in tri.tolist()]
+        triangles = [tuple(t) for t in tri.tolist()]
         self.n_entropy_evals_ += dtg_entropy_evaluations(V)
         # A degenerate block (var <= 0) is perfect dependence: entropy -inf; the fit
         # that follows floors it or reports it as singular.
@@ -190,33 +190,22 @@ class DTGCovariance(CovarianceLearner):
         # The same tree the Chow-Liu learner builds from this scatter.
         mi = mutual_information(S, vertices)
         edges = maximum_spanning_tree(mi)
-        adjacency = [[] for _ in range(V)]
-        for u, v in edges.tolist():
-            adjacency[u].append(v)
-            adjacency[v].append(u)
-        # Start from the strongest edge (r, s); breadth-first from r.
+        # Start from the strongest edge (r, s); breadth-first from r, neighbours in
+        # ascending order (the CSR order of the sorted, symmetrised edge list).
         strongest = edges[np.argmax(mi[edges[:, 0], edges[:, 1]])]
         r, s0 = int(strongest[0]), int(strongest[1])
-        parent = [-1] * V
-        order, queue, seen = [], deque([r]), {r}
-        while queue:
-            u = queue.popleft()
-            order.append(u)
-            for w in adjacency[u]:
-                if w not in seen:
-                    seen.add(w)
-                    parent[w] = u
-                    queue.append(w)
-        triangles = []
-        for v in order:
-            if v == r or v == s0:
-                continue
-            p = parent[v]
-            q = parent[p] if p != r else s0
-            triangles.append((v, p, q))
-        tri = np.array(triangles, dtype=int)
+        ones = np.ones(2 * len(edges))
+        graph = csr_matrix((ones, (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
+                           shape=(V, V))
+        graph.sort_indices()
+        order, parent = breadth_first_order(graph, r, directed=True, return_predecessors=True)
+        order = order[(order != r) & (order != s0)]
+        p = parent[order]
+        q = np.where(p == r, s0, parent[p])
+        tri = np.stack([order, p, q], axis=1).astype(int)
+        triangles = [tuple(t) for t in tri.tolist()]
         if (sizes == 1).all():
-            dims = np.array([v[0] for v in vertices])[tri]
+            dims = np.concatenate(vertices)[tri]
         else:
             dims = [np.concatenate([vertices[a], vertices[b], vertices[c]]) for a, b, c in tri]
         if isinstance(dims, np.ndarray):  # scalar vertices: one (V - 2, 3) batch

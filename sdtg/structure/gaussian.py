@@ -30,6 +30,31 @@ DEFAULT_MAX_CONDITION = 1e12
 COFACTOR_MAX_CONDITION = 1e6
 
 
+class BlockList(list):
+    """A list of equal-shape blocks that also holds them stacked, ``stacked[i] is`` (a view
+    equal to) ``self[i]``.
+
+    A DTG fit hands a few hundred cliques and separators through several batched steps;
+    re-stacking them from Python lists at every step was a large part of its cost.  Only
+    the structure fits build these (from one array, never modified afterwards); any other
+    list is stacked as before.
+    """
+
+    def __init__(self, stacked: np.ndarray):
+        super().__init__(stacked)
+        self.stacked = stacked
+
+
+def stack_blocks(blocks: list[np.ndarray], pos=None) -> np.ndarray:
+    """``np.stack([blocks[i] for i in pos])`` (all of them by default), reusing a
+    :class:`BlockList`'s stacked array when ``pos`` is all of it in order."""
+    n = len(blocks)
+    if isinstance(blocks, BlockList) and n and (pos is None or (len(pos) == n and pos[0] == 0
+                                                                and pos[-1] == n - 1)):
+        return blocks.stacked
+    return np.stack([blocks[i] for i in (range(n) if pos is None else pos)])
+
+
 def gather_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Group ``blocks`` by size: size -> (positions in ``blocks``, stacked sub-matrices (n, k, k))."""
     by_size: dict[int, list[int]] = {}
@@ -37,7 +62,7 @@ def gather_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> dict[int, tuple[np
         by_size.setdefault(len(b), []).append(i)
     out = {}
     for k, pos in by_size.items():
-        idx = np.stack([blocks[i] for i in pos])
+        idx = stack_blocks(blocks, pos)
         out[k] = (np.asarray(pos), S[idx[:, :, None], idx[:, None, :]])
     return out
 
@@ -228,6 +253,20 @@ def _as_matrix(c) -> np.ndarray:
     return np.atleast_2d(np.asarray(c, dtype=float))
 
 
+def _index_list(blocks) -> list:
+    """Index arrays of ``blocks``; a BlockList of int rows is kept as it is."""
+    if isinstance(blocks, BlockList) and blocks.stacked.dtype == np.int_ and blocks.stacked.ndim == 2:
+        return blocks
+    return [_as_index(b) for b in blocks]
+
+
+def _matrix_list(covs) -> list:
+    """2-D float arrays of ``covs``; a BlockList of float matrices is kept as it is."""
+    if isinstance(covs, BlockList) and covs.stacked.dtype == np.float64 and covs.stacked.ndim == 3:
+        return covs
+    return [_as_matrix(c) for c in covs]
+
+
 @dataclass
 class StructuredGaussian:
     """Zero-mean Gaussian with a junction-tree precision, optionally in a rotated basis.
@@ -259,10 +298,10 @@ class StructuredGaussian:
     max_condition: float = DEFAULT_MAX_CONDITION
 
     def __post_init__(self):
-        self.cliques = [_as_index(c) for c in self.cliques]
-        self.separators = [_as_index(s) for s in self.separators]
-        self.clique_covs = [_as_matrix(c) for c in self.clique_covs]
-        self.separator_covs = [_as_matrix(c) for c in self.separator_covs]
+        self.cliques = _index_list(self.cliques)
+        self.separators = _index_list(self.separators)
+        self.clique_covs = _matrix_list(self.clique_covs)
+        self.separator_covs = _matrix_list(self.separator_covs)
         # invert_blocks + add_blocks, without unstacking the batched inverses into lists
         # and stacking them again (the same numbers, in the same order).
         K_c, ld_c = self._padded_inverses(self.cliques, self.clique_covs, "clique")
@@ -283,11 +322,11 @@ class StructuredGaussian:
             by_size.setdefault(c.shape[0], []).append(i)
         for k, pos in by_size.items():
             members = [blocks[i] for i in pos]
-            stack = np.stack([covs[i] for i in pos])
+            stack = stack_blocks(covs, pos)
             invert = _invert_small if k <= 3 else _invert_chol
             inv, ld = invert(stack, members, self.structure, self.max_condition, kind)
             logdets[pos] = ld
-            idx = np.stack(members)
+            idx = stack_blocks(blocks, pos)
             flat = (idx[:, :, None] * dim + idx[:, None, :]).ravel()
             out += np.bincount(flat, weights=inv.ravel(), minlength=dim * dim)
         return out, logdets
