@@ -126,3 +126,18 @@ def test_fast_statistics_on_real_residuals(name, real_features):
         for m in range(2):
             scale = np.abs(S_ref[j, m]).max()
             np.testing.assert_allclose(S[j, m], S_ref[j, m], rtol=0, atol=1e-12 * scale)
+
+
+def test_mixture_log_likelihoods_equal_scipy_logsumexp_with_infinities():
+    from scipy.special import logsumexp
+    rng = np.random.default_rng(5)
+    lc = rng.normal(size=(200, 3, 4)) * 400.0                 # gaps of hundreds of nats
+    lc[:5, 0, :] = -np.inf                                     # every component impossible
+    lc[5:9, 1, 2] = -np.inf                                    # one zero weight
+    lc[9, 2, 1] = np.inf
+    lc[10, 2, 0] = np.nan
+    got, ref = em.mixture_log_likelihoods(lc), logsumexp(lc, axis=2)
+    same = np.isfinite(ref)
+    np.testing.assert_allclose(got[same], ref[same], rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(got[~same], ref[~same])       # -inf, +inf and NaN alike
+    assert (got[:5, 0] == -np.inf).all() and got[9, 2] == np.inf and np.isnan(got[10, 2])

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import blas
-from scipy.special import logsumexp
 
 #: A component's style Gram matrix (in standardised style units) whose reciprocal
 #: condition number is below this is degenerate: it saw fewer than P+1 affinely
@@ -137,8 +136,17 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
 
 
 def mixture_log_likelihoods(log_comp: np.ndarray) -> np.ndarray:
-    """log b_j(x_t) = logsumexp_m of the component terms: (T, N, M) -> (T, N)."""
-    return logsumexp(log_comp, axis=2)
+    """log b_j(x_t) = logsumexp_m of the component terms: (T, N, M) -> (T, N).
+
+    Shifted by each row's maximum (exact for gaps of any size); all ``-inf`` gives
+    ``-inf``, a ``+inf`` gives ``+inf``, a NaN gives NaN, as :func:`scipy.special.logsumexp`
+    -- written out because its generic version costs several times more at M = 2.
+    """
+    log_comp = np.asarray(log_comp, dtype=float)
+    top = log_comp.max(axis=2)
+    shift = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return shift + np.log(np.exp(log_comp - shift[:, :, None]).sum(axis=2))
 
 
 def component_responsibilities(gamma: np.ndarray, log_comp: np.ndarray,
