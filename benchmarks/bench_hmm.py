@@ -197,7 +197,9 @@ def ours_job(seqs, styles, structure, iters):
         fb = list(np.diff(marks)) if timer.original is not None else []
         secs = [h["seconds"] for h in model.history_[1:]]
         ll = model.history_[-1]["log_likelihood"] if model.history_ else np.nan
-        return secs, {"status": status, "final_loglik": ll, "fb": fb}
+        # The iteration less its forward-backward, iteration by iteration.
+        rest = [a - b for a, b in zip(secs, fb)] if len(fb) == len(secs) else []
+        return secs, {"status": status, "final_loglik": ll, "fb": fb, "rest": rest}
     return job
 
 
@@ -208,7 +210,7 @@ def peer_job(seqs, ct, iters):
             warnings.simplefilter("ignore")
             m = hmmlearn_model(ct, N_STATES, N_MIX, iters).fit(X, lengths)
         return list(m.iteration_seconds_), {"status": "ok", "final_loglik": float(m.monitor_.history[-1]),
-                                            "fb": []}
+                                            "fb": [], "rest": []}
     return job
 
 
@@ -230,7 +232,7 @@ def flop_bound_job(T, D, NM, inner=5):
     def job():
         t_scatter = timed(lambda: A.T @ A)
         t_quad = timed(lambda: A @ K)
-        return [NM * (t_scatter + t_quad)], {"status": "ok", "final_loglik": np.nan, "fb": [],
+        return [NM * (t_scatter + t_quad)], {"status": "ok", "final_loglik": np.nan, "fb": [], "rest": [],
                                              "gflops": NM * 4.0 * T * D * D / 1e9 / (NM * (t_scatter + t_quad))}
     return job
 
@@ -264,12 +266,14 @@ def comparison(args):
     rows = []
     for (lib, s), v in secs.items():
         fb = [x for info in infos[(lib, s)] for x in info["fb"]]
+        rest = [x for info in infos[(lib, s)] for x in info["rest"]]
         statuses = sorted({info["status"] for info in infos[(lib, s)]})
         rows.append({"library": lib, "structure": s, "T": T, "D": DIM, "N": N_STATES, "M": N_MIX,
                      "sec_per_iter": float(np.median(v)) if v else np.nan,
                      "sec_per_iter_min": float(np.min(v)) if v else np.nan,
                      "n_timed": len(v),
                      "forward_backward_sec": float(np.median(fb)) if fb else np.nan,
+                     "without_fb_sec": float(np.median(rest)) if rest else np.nan,
                      "final_loglik": infos[(lib, s)][-1]["final_loglik"],
                      "status": "; ".join(statuses), "threads": args.threads})
     gflops = infos[("flop-bound", "full")][-1]["gflops"]
@@ -328,7 +332,7 @@ def main(argv=None):
     for r in rows:
         r["load_avg"] = load
     cols = ["library", "structure", "T", "D", "N", "M", "sec_per_iter", "sec_per_iter_min", "n_timed",
-            "forward_backward_sec", "final_loglik", "status", "threads", "load_avg"]
+            "forward_backward_sec", "without_fb_sec", "final_loglik", "status", "threads", "load_avg"]
     print(f"\nOne EM iteration, 2 x {args.frames} frames, D = {DIM}, N = {N_STATES}, M = {N_MIX}; "
           f"{os.cpu_count()} CPUs, 1-min load average {load0:.1f} -> {load1:.1f}")
     print_table(rows, cols)
@@ -346,9 +350,17 @@ def main(argv=None):
     for name, value, op, target in checks:
         ok = value >= target if op == ">=" else value <= target
         lines.append(f"{name} = {value:.2f}x (target {op} {target:g}x: {'met' if ok else 'NOT met'})")
+    rest = {r["structure"]: r["without_fb_sec"] for r in rows if r["library"] == "sdtg"}
     if np.isfinite(fb.get("full", np.nan)):
         lines.append("forward-backward inside the sdtg iteration: " + ", ".join(
             f"{s} {fb[s]:.3f} s of {t[('sdtg', s)]:.3f} s" for s in OURS))
+        # Diagnostic, not a target: the statistics alone (iteration less forward-backward).
+        lines.append(
+            "without forward-backward (diagnostic): "
+            f"hmmlearn full / sdtg full {t[('hmmlearn', 'full')] / rest['full']:.1f}x, "
+            f"hmmlearn diag / sdtg diag {t[('hmmlearn', 'diag')] / rest['diag']:.2f}x, "
+            f"dtg / full {rest['dtg'] / rest['full']:.2f}x, "
+            f"full / FLOP bound {rest['full'] / t[('flop-bound', 'full')]:.2f}x")
     lines.append(f"FLOP bound measured at {gflops:.1f} GFLOP/s (1-thread matmul)")
     print("\n" + "\n".join(lines))
     # The ratios head the README table (benchmarks/update_readme.py reads NAME.meta.txt).

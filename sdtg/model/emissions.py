@@ -84,6 +84,16 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
     -------
     ndarray (T, N, M)
         ``-inf`` where a weight is exactly zero.
+
+    Notes
+    -----
+    Each density is evaluated from its structure's own precision
+    (:meth:`StructuredGaussian.logpdf_rotated` / ``logpdf_columns``): the nonzeros only
+    for a tree or DTG, one Cholesky product for a dense one, the diagonal for diag.  The
+    residuals X - Omega Z^T are formed per sequence as X minus one broadcast row
+    (:func:`style_runs`) in one reused buffer.  They are not shared with the M-step's
+    :func:`residual_scatters`: that would keep N M residual blocks (N M T D floats) alive
+    between the steps to save one broadcast subtraction per component.
     """
     N, M = weights.shape
     X = np.asarray(X, dtype=float)
