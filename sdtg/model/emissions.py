@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import blas
 
+from sdtg.structure.gaussian import LOG_2PI
+
 #: A component's style Gram matrix (in standardised style units) whose reciprocal
 #: condition number is below this is degenerate: it saw fewer than P+1 affinely
 #: independent styles with weight, and Z_jm is not identified without a ridge.
@@ -68,6 +70,15 @@ def _residuals_into(out, base, omega, Z, runs, columns=False):
     return out
 
 
+def _run_means(runs, omega, Z):
+    """Run id of every frame (T,) and Z_c Omega of every component c and run (C, n_runs, D)."""
+    starts, stops = runs
+    run_id = np.repeat(np.arange(len(starts)), stops - starts)
+    N, M, D, P1 = Z.shape
+    mu = np.einsum("cdp,rp->crd", Z.reshape(N * M, D, P1), omega[starts])
+    return run_id, np.ascontiguousarray(mu)
+
+
 def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarray:
     """log w_jm + log N(x_t; Z_jm Omega_t, Sigma_jm) for every frame, state and component.
 
@@ -106,8 +117,18 @@ def component_log_likelihoods(X, omega, weights, means, covariances) -> np.ndarr
     # faulted in per component.  Gaussians in a rotated basis (PCA: one basis U shared
     # by all components) get (X - Omega Z^T) U = X U - Omega (U^T Z)^T, so X is rotated
     # once, not once per component.
-    buf = bufT = XT = None
     runs = style_runs(omega)
+    if runs is not None and all(g.basis is None and g._quadratic_plan()[0] == "diag"
+                                for row in covariances for g in row):
+        # Diagonal densities: one compiled pass over X for all components.
+        from sdtg.structure.kernels import diag_quadratics
+        run_id, mu = _run_means(runs, omega, means)
+        prec = np.stack([g._quadratic_plan()[1] for row in covariances for g in row])
+        logdet = np.array([g.logdet_ for row in covariances for g in row])
+        quad = diag_quadratics(X, run_id, mu, prec)
+        D = X.shape[1]
+        return log_w + (-0.5 * (D * LOG_2PI + logdet + quad)).reshape(len(X), N, M)
+    buf = bufT = XT = None
     rotated = []                     # (basis, X @ basis, its transpose or None)
     for j in range(N):
         for m in range(M):
@@ -269,8 +290,16 @@ def residual_scatters(resp: np.ndarray, X: np.ndarray, omega: np.ndarray, Z: np.
     D = X.shape[1]
     totals = resp.sum(axis=0)
     S = np.zeros((N, M, D, D))
-    buf = np.empty(X.shape)          # one residual buffer shared by all components
     runs = style_runs(omega)
+    if diagonal and runs is not None:
+        # Squares only, one compiled pass over X for all components.
+        from sdtg.structure.kernels import diag_scatters
+        run_id, mu = _run_means(runs, omega, Z)
+        sq = diag_scatters(X, run_id, mu, resp.reshape(len(X), N * M)).reshape(N, M, D)
+        S = np.zeros((N, M, D, D))
+        np.einsum("nmii->nmi", S)[:] = sq / totals[..., None]
+        return S, totals
+    buf = np.empty(X.shape)          # one residual buffer shared by all components
     for j in range(N):
         for m in range(M):
             w = resp[:, j, m]

@@ -124,3 +124,38 @@ def sparse_quadratic_t(Rt, rows, cols, vals, out):
             out[t] += v * a[t] * b[t]
     return out
 
+
+
+@_jit
+def diag_scatters(X, run_id, mu, w, out):
+    """out[c, d] += sum_t w[t, c] (X[t, d] - mu[c, run_id[t], d])^2 over frames with w > 0.
+
+    One pass over X for all components (the diagonal structure's M-step statistics).
+    """
+    T, D = X.shape
+    C = w.shape[1]
+    for t in range(T):
+        k = run_id[t]
+        for c in range(C):
+            wt = w[t, c]
+            if wt > 0.0:
+                for d in range(D):
+                    r = X[t, d] - mu[c, k, d]
+                    out[c, d] += wt * (r * r)
+    return out
+
+
+@_jit
+def diag_quadratics(X, run_id, mu, prec, out):
+    """out[t, c] = sum_d (X[t, d] - mu[c, run_id[t], d])^2 prec[c, d] (diagonal densities)."""
+    T, D = X.shape
+    C = prec.shape[0]
+    for t in range(T):
+        k = run_id[t]
+        for c in range(C):
+            s = 0.0
+            for d in range(D):
+                r = X[t, d] - mu[c, k, d]
+                s += (r * r) * prec[c, d]
+            out[t, c] = s
+    return out

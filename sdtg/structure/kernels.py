@@ -44,6 +44,26 @@ def sparse_quadratic_t(Rt, rows, cols, vals, out=None):
     return _compiled().sparse_quadratic_t(Rt, rows, cols, vals, out)
 
 
+def diag_scatters(X, run_id, mu, w):
+    """sum_t w_tc (x_td - mu_{c, run(t), d})^2 for all components c at once -> (C, D).
+
+    ``X`` (T, D); ``run_id`` (T,) the run (sequence) of each frame; ``mu`` (C, n_runs, D)
+    the component means per run; ``w`` (T, C) the responsibilities (frames with w = 0 add
+    nothing and are skipped).  One pass over X instead of C residual buffers.
+    """
+    C, D = w.shape[1], X.shape[1]
+    out = np.zeros((C, D))
+    return _compiled().diag_scatters(np.ascontiguousarray(X, dtype=float), run_id,
+                                     np.ascontiguousarray(mu), np.ascontiguousarray(w), out)
+
+
+def diag_quadratics(X, run_id, mu, prec):
+    """sum_d (x_td - mu_{c, run(t), d})^2 prec_cd for all frames and components -> (T, C)."""
+    out = np.empty((len(X), len(prec)))
+    return _compiled().diag_quadratics(np.ascontiguousarray(X, dtype=float), run_id,
+                                       np.ascontiguousarray(mu), np.ascontiguousarray(prec), out)
+
+
 def upper_nonzeros(K: np.ndarray):
     """(rows, cols, vals) of :func:`sparse_quadratic` for a symmetric matrix ``K``."""
     rows, cols = np.nonzero(np.triu(K))
@@ -51,4 +71,5 @@ def upper_nonzeros(K: np.ndarray):
     return rows.astype(np.int64), cols.astype(np.int64), vals
 
 
-__all__ = ["greedy_scalar", "prim_finite", "sparse_quadratic_t", "upper_nonzeros"]
+__all__ = ["greedy_scalar", "prim_finite", "sparse_quadratic_t", "diag_scatters", "diag_quadratics",
+           "upper_nonzeros"]
