@@ -273,7 +273,7 @@ def _variance_split_data():
 
 
 @pytest.mark.parametrize("init", ["kmeans", "phase"])
-def test_untied_components_specialise_on_takes_and_tying_prevents_it(init):
+def test_untied_components_specialise_on_takes_and_tying_prevents_it(init, tmp_path):
     takes = _variance_split_data()
     untied = StyleHMM(1, 2, "diag", random_state=0, init=init).fit(takes, [0.0, 1.0])
     assert untied.unidentified_components_ == 2
@@ -286,6 +286,10 @@ def test_untied_components_specialise_on_takes_and_tying_prevents_it(init):
     slope = np.einsum("m,md->d", tied.weights_[0], tied.means_[0, :, :, 0])
     np.testing.assert_allclose(slope, [1.0, 0, 0, 0], atol=1.0)   # sampling noise of the wide take
     assert slope[0] > 0.3
+    tied.save(tmp_path / "tied")
+    back = StyleHMM.load(tmp_path / "tied")
+    assert back.covariance_tying == "state" and back.init == init
+    assert back.score(takes[1], [1.0]) == pytest.approx(tied.score(takes[1], [1.0]), rel=1e-12)
 
 
 def test_phase_initialisation_aligns_states_across_takes():
