@@ -182,6 +182,25 @@ def floor_table() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def figures(options, method, root, seed, tag):
+    """Fit the first pair and draw what the synthesis looks like (docs/real_data.md's figures)."""
+    from experiments.plots import root_top_view, stick_figures
+
+    takes = [load(n) for n in PAIRS[0]]
+    enc = PoseEncoder(joints="paper19", root=root, fps=FPS).fit(takes)
+    X = enc.transform(takes)
+    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", random_state=seed, **options).fit(X, [0.0, 1.0])
+    motions = [synth(model, th, enc, method).motion for th in GRID]
+    labels = [f"theta = {th:g}" for th in GRID]
+    out = ROOT / "docs" / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    title = f"{PAIRS[0][0]} (0) / {PAIRS[0][1]} (1): dtg N=4 M=2, {method}, {root} root, seed {seed}"
+    stick_figures(motions, labels, out / f"{tag}_stick_figures.png", title=title)
+    root_top_view(motions, labels, out / f"{tag}_root_top_view.png", title=title,
+                  training=enc.inverse_transform(X), training_labels=list(PAIRS[0]))
+    print(f"wrote {out}/{tag}_stick_figures.png, {tag}_root_top_view.png")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -193,7 +212,12 @@ def main(argv=None):
     ap.add_argument("--tag", default="")
     ap.add_argument("--pairs", type=int, default=len(PAIRS), help="use the first n pairs")
     ap.add_argument("--floor", action="store_true", help="only the no-model floor of the hand-height error")
+    ap.add_argument("--figures", action="store_true",
+                    help="stick figures and root top view of the first pair into docs/figures/")
     args = ap.parse_args(argv)
+    if args.figures:
+        figures(parse_options(args.option), args.method, args.root, args.seeds[0], args.tag or "real_pair")
+        return
     if args.floor:
         df = floor_table()
         out = ROOT / "benchmarks" / "results" / "real_pairs_floor.csv"

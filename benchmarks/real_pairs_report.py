@@ -1,7 +1,7 @@
 """Summarise ``benchmarks/results/real_pairs_<tag>.csv`` into the tables of docs/real_data.md.
 
     python benchmarks/real_pairs.py --floor          # the no-model floor (real_pairs_floor.csv)
-    python benchmarks/real_pairs_report.py kmeans phase phase_tied
+    python benchmarks/real_pairs_report.py kmeans phase phase_tied phase_mlpg phase_global
 
 Replaces the block between ``<!-- real_pairs:summary -->`` and ``<!-- /real_pairs:summary -->``
 (one row per configuration: medians and worst cases over pairs and seeds) and the block
@@ -39,7 +39,8 @@ def summary(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for tag, g in df.groupby("config", sort=False):
         ok = g[g["status"] == "ok"]
-        row = {"config": tag, "options": g["options"].iloc[0], "fits ok": f"{len(ok)}/{len(g)}",
+        row = {"config": tag, "options": g["options"].iloc[0], "synthesis": g["method"].iloc[0],
+               "root": g["root"].iloc[0], "fits ok": f"{len(ok)}/{len(g)}",
                "runs with an unidentified component": f"{int((ok['unidentified'] > 0).sum())}/{len(ok)}"}
         for col, label in (("hand_interior_err", "hand height interior error / span"),
                            ("speed_rel_err_max", "speed relative error (max over theta)"),
@@ -73,7 +74,7 @@ def replace_block(text: str, name: str, body: str) -> str:
 
 
 def main(argv=None):
-    tags = (argv if argv is not None else sys.argv[1:]) or ["kmeans", "phase", "phase_tied"]
+    tags = (argv if argv is not None else sys.argv[1:]) or ["kmeans", "phase", "phase_tied", "phase_mlpg", "phase_global"]
     df = load(tags)
     text = DOC.read_text()
     text = replace_block(text, "real_pairs:summary", markdown_table(summary(df)))
