@@ -207,6 +207,10 @@ def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndar
     return out
 
 
+#: Default cap on the frames of one synthesis (``max_frames``): 100,000 frames is nearly an hour
+#: at 30 fps and about 100 MB of 120-D poses; larger requests are refused before any allocation.
+MAX_FRAMES = 100_000
+
 #: Synthesis methods: the paper's key poses + Hermite curve, or maximum-likelihood trajectories.
 METHODS = ("keypose", "mlpg")
 
@@ -214,7 +218,8 @@ METHODS = ("keypose", "mlpg")
 def synthesize(model, style, encoder, *, start: int | None = None, end: int | None = None,
                n_cycles: int = 2, durations: str | np.ndarray = "expected", training=None,
                mode: str = "dominant", frame_time: float | None = None,
-               cyclic: bool = True, method: str = "keypose", random_state=None) -> SynthesisResult:
+               cyclic: bool = True, method: str = "keypose", random_state=None,
+               max_frames: int = MAX_FRAMES) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -249,6 +254,9 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         Output frame time; default the encoder's (the training frame rate).
     cyclic : bool
         For a cycle, close the curve on the first key pose again, so the motion loops.
+    max_frames : int
+        Refuse (ValueError, before any allocation) a synthesis longer than this many frames
+        (:data:`MAX_FRAMES` by default).
 
     Returns
     -------
@@ -260,13 +268,18 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         raise ValueError(f"method must be one of {METHODS}; got {method!r}")
     if start is None:
         start = int(np.argmax(model.startprob_))
-    if n_cycles < 1:
-        raise ValueError(f"n_cycles must be >= 1; got {n_cycles}")
+    if isinstance(n_cycles, bool) or not isinstance(n_cycles, (int, np.integer)) or n_cycles < 1:
+        raise ValueError(f"n_cycles must be an integer >= 1; got {n_cycles!r}")
+    n_feat = getattr(encoder, "n_features_out_", None)
+    if n_feat is not None and n_feat != model.n_features_in_:
+        raise ValueError(f"encoder produces {n_feat} features but the model has {model.n_features_in_}: "
+                         "pass the encoder the model's training features came from")
+    if frame_time is not None and not (np.isfinite(frame_time) and frame_time > 0):
+        raise ValueError(f"frame_time must be a positive number of seconds; got {frame_time!r}")
+    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 1:
+        raise ValueError(f"max_frames must be an integer >= 1; got {max_frames!r}")
     one = best_path(model.transmat_, start, end)
     is_cycle = end is None
-    path = one * n_cycles if is_cycle else one
-    if is_cycle and cyclic:
-        path = path + [path[0]]
 
     sampled = isinstance(durations, str) and durations == "sampled"
     if isinstance(durations, str):
@@ -281,8 +294,17 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                              f"got {durations!r}")
     else:
         dur = np.asarray(durations, dtype=float)
-        if dur.shape != (N,) or np.any(dur <= 0):
-            raise ValueError(f"durations must be {N} positive frame counts; got {dur}")
+        if dur.shape != (N,) or not np.all(np.isfinite(dur)) or np.any(dur <= 0):
+            raise ValueError(f"durations must be {N} positive finite frame counts; got {dur}")
+    path_len = len(one) * (n_cycles if is_cycle else 1)
+    expected_frames = float(np.sum(dur[np.asarray(one)])) * (n_cycles if is_cycle else 1)
+    if expected_frames > max_frames or path_len > max_frames:
+        raise ValueError(f"the synthesis would have about {expected_frames:.3g} frames ({path_len} states on "
+                         f"the path), more than max_frames={max_frames}: lower n_cycles or durations, or "
+                         "raise max_frames")
+    path = one * n_cycles if is_cycle else one
+    if is_cycle and cyclic:
+        path = path + [path[0]]
 
     dt = float(frame_time or encoder.frame_time_)
     if method == "mlpg":

@@ -325,3 +325,27 @@ def test_mlpg_method_follows_the_state_sequence_and_uses_the_velocities(walker_f
         synthesize(model, [0.5], enc, method="spline")
     with pytest.raises(ValueError, match="'dominant' or 'em'"):
         synthesize(model, [0.5], enc, method="mlpg", mode="weighted")
+
+
+def test_bounded_and_validated_synthesis_requests(walker_fit):
+    """Sizes are checked before anything is allocated, and every bad argument is named."""
+    model, enc, _ = walker_fit
+    for kwargs, match in (({"durations": np.array([1e9, 2, 3, 4])}, "max_frames=100000"),
+                          ({"n_cycles": 10**7}, "max_frames=100000"),
+                          ({"durations": np.array([np.nan, 2, 3, 4])}, "positive finite"),
+                          ({"durations": np.array([-1.0, 2, 3, 4])}, "positive finite"),
+                          ({"n_cycles": 2.5}, "n_cycles"),
+                          ({"frame_time": -0.03}, "frame_time"),
+                          ({"max_frames": 0}, "max_frames")):
+        with pytest.raises(ValueError, match=match):
+            synthesize(model, [0.5], enc, **kwargs)
+    res = synthesize(model, [0.5], enc, n_cycles=1, max_frames=10_000)
+    with pytest.raises(ValueError, match="max_frames"):
+        synthesize(model, [0.5], enc, n_cycles=1, max_frames=len(res.poses) // 2)
+    other = PoseEncoder(joints="paper19", root="global").fit(res.motion)      # 120 features, model has 119
+    with pytest.raises(ValueError, match="encoder produces 120 features but the model has 119"):
+        synthesize(model, [0.5], other)
+    with pytest.raises(ValueError, match="beyond 1e"):
+        model.score(enc.transform(res.motion) * 1e160, [0.5])
+    with pytest.raises(ValueError, match="style .* beyond 1e"):
+        model.score(enc.transform(res.motion), [1e200])

@@ -45,6 +45,10 @@ EMPTY_COMPONENT_WEIGHT = 1e-3
 #: value has an unidentified style slope W_jm (counted in ``unidentified_components_``).
 UNIDENTIFIED_SHARE = 0.95
 
+#: Largest magnitude of a feature or style value the model accepts: its square must stay finite
+#: in a quadratic form summed over D dimensions.
+MAX_MAGNITUDE = 1e150
+
 #: Lloyd iterations of the k-means initialisation.
 KMEANS_ITERATIONS = 25
 
@@ -306,6 +310,10 @@ class StyleHMM:
                              f"{self.n_features_in_} features")
         if not np.isfinite(X).all():
             raise ValueError(f"{name} contains NaN or inf")
+        big = float(np.abs(X).max())
+        if big > MAX_MAGNITUDE:
+            raise ValueError(f"{name} has a value of magnitude {big:.3g}, beyond {MAX_MAGNITUDE:g}: its "
+                             f"square overflows float64 in the Gaussian densities")
         return X
 
     def _omega(self, style, name="style") -> np.ndarray:
@@ -321,6 +329,9 @@ class StyleHMM:
                              f"shape {np.shape(style)}")
         if not np.isfinite(theta).all():
             raise ValueError(f"{name} contains NaN or inf")
+        if np.abs(theta).max(initial=0.0) > MAX_MAGNITUDE:
+            raise ValueError(f"{name} {theta.tolist()} has a value beyond {MAX_MAGNITUDE:g}: the "
+                             f"means Z [theta; 1] overflow")
         return np.append(theta, 1.0)
 
     # ------------------------------------------------------------------ fit
