@@ -51,7 +51,7 @@ def synthetic():
 # ----------------------------------------------------------------------------- EM monotone
 @pytest.mark.parametrize("structure", list(STRUCTURE_OPTIONS))
 def test_em_log_likelihood_never_decreases(structure, synthetic):
-    _, seqs, styles = synthetic
+    truth, seqs, styles = synthetic
     model = StyleHMM(n_states=3, n_mix=2, structure=structure, n_iter=12, tol=-np.inf,
                      random_state=0, structure_options=STRUCTURE_OPTIONS[structure])
     model.fit(seqs, styles)
@@ -60,6 +60,10 @@ def test_em_log_likelihood_never_decreases(structure, synthetic):
     assert np.all(np.isfinite(ll))
     assert np.all(np.diff(ll) >= -1e-9 * np.abs(ll[:-1]))
     assert ll[-1] > ll[0]                                            # EM did improve the fit
+    if structure == "full":
+        # the data come from a full-covariance model of this size: its maximum likelihood on its
+        # own training data is at least the true parameters' likelihood
+        assert ll[-1] >= truth.score(seqs, np.array(styles)) - 1e-9 * abs(ll[-1])
     # history_ is the likelihood of the parameters the model now holds
     assert model.score(seqs, np.array(styles)) == pytest.approx(ll[-1], rel=1e-12)
     if structure == "full":                     # an exact M-step never needs the GEM safeguard
@@ -377,4 +381,6 @@ def test_walker_full_is_singular_while_dtg_fits():
     dtg = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=8, random_state=0).fit(seqs, [0.0, 1.0])
     ll = np.array([h["log_likelihood"] for h in dtg.history_])
     assert np.all(np.isfinite(ll)) and np.all(np.diff(ll) >= -1e-9 * np.abs(ll[:-1]))
-    assert np.isfinite(dtg.score(seqs[0], 0.0)) and np.isfinite(dtg.score(seqs[1], 1.0))
+    # each walk is more likely at its own style than at the other's: theta is learned
+    assert dtg.score(seqs[0], 0.0) > dtg.score(seqs[0], 1.0)
+    assert dtg.score(seqs[1], 1.0) > dtg.score(seqs[1], 0.0)

@@ -103,11 +103,18 @@ def test_right_hand_height_interpolates_between_training_styles(walker_fit):
 
 
 def test_synthesised_motion_is_continuous_and_cyclic(walker_fit):
-    model, enc, _ = walker_fit
+    model, enc, walks = walker_fit
     res = synthesize(model, [0.5], enc, n_cycles=2, cyclic=True)
-    P = res.motion.world_positions()
-    step = np.linalg.norm(np.diff(P, axis=0), axis=2) / 100.0 / res.frame_time  # m/s per joint
-    assert step.max() < 10.0, "a joint moved faster than 10 m/s between frames"
+
+    def peak_joint_speed(motion):  # m/s, the fastest joint between two frames (root-relative)
+        P = motion.world_positions()
+        P = P - P[:, :1]
+        return (np.linalg.norm(np.diff(P, axis=0), axis=2) / 100.0 / motion.frame_time).max()
+
+    # no joint moves faster than the fastest joint of the walks it was learned from, with a margin
+    # for the Hermite overshoot between key poses
+    train = max(peak_joint_speed(m) for m in enc.inverse_transform(enc.transform(walks)))
+    assert peak_joint_speed(res.motion) < 1.5 * train
     # Cyclic: every cycle is sampled at the same phases, so the second cycle repeats the
     # first frame for frame, and looping the motion continues it without a seam.
     n = len(res.poses) // 2
@@ -133,7 +140,8 @@ def test_mixture_modes_and_bvh_export(walker_fit, tmp_path):
     dom = key_poses(model, [0.5], "dominant")
     wtd = key_poses(model, [0.5], "weighted")
     np.testing.assert_allclose(wtd, np.einsum("nm,nmd->nd", model.weights_, model.means_ @ [0.5, 1.0]))
-    assert dom.shape == wtd.shape == (model.n_states, enc.n_features_out_)
+    heaviest = np.argmax(model.weights_, axis=1)
+    np.testing.assert_allclose(dom, (model.means_ @ [0.5, 1.0])[np.arange(model.n_states), heaviest])
     res = synthesize(model, [0.5], enc, mode="weighted")
     path = tmp_path / "synth.bvh"
     write_bvh(res.motion, path)
@@ -172,10 +180,17 @@ def test_bad_style_values(walker_fit):
 
 def test_stochastic_synthesis(walker_fit):
     model, enc, _ = walker_fit
-    res = sample_motion(model, [0.5], enc, n_frames=50, random_state=0)
-    again = sample_motion(model, [0.5], enc, n_frames=50, random_state=0)
-    assert res.poses.shape == (50, enc.n_features_out_) and res.motion.n_frames == 50
+    res = sample_motion(model, [0.5], enc, n_frames=3000, random_state=0)
+    again = sample_motion(model, [0.5], enc, n_frames=3000, random_state=0)
+    assert res.poses.shape == (3000, enc.n_features_out_) and res.motion.n_frames == 3000
     np.testing.assert_array_equal(res.poses, again.poses)
+    # the frames drawn in each state average to the state's mixture mean at theta (law of large
+    # numbers: within 5 standard errors of the mixture's spread in every dimension)
+    means = np.einsum("nm,nmd->nd", model.weights_, model.means_ @ [0.5, 1.0])
+    for j in np.unique(res.state_path):
+        frames = res.poses[res.state_path == j]
+        se = frames.std(axis=0) / np.sqrt(len(frames)) + 1e-12
+        assert np.all(np.abs(frames.mean(axis=0) - means[j]) < 5 * se + 1e-9), j
 
 
 def test_pca_key_poses_lie_in_the_principal_subspace():
