@@ -1,53 +1,61 @@
 """The paper's five claims, each checked against the tracked runs by a stated rule.
 
-Every claim reduces to one number per seed; the verdict compares the t-interval over seeds
-(:mod:`reports.stats`) with a threshold fixed here, never the mean alone:
-
-- *supported* when the whole interval lies on the claim's side of the threshold,
-- *refuted* when the whole interval lies on the other side,
-- *inconclusive* when it straddles the threshold, or when there is no interval (fewer than
-  two seeds) or no runs that test the claim.
-
-The claims and their numbers:
+Claims 1-4 reduce to numbers over the tracked runs whose interval (method named beside it,
+:mod:`reports.stats`) is compared with a threshold fixed here, never the mean alone:
+*supported* when the whole interval lies on the claim's side of the threshold, *refuted*
+when it lies on the other side, *inconclusive* when it straddles the threshold, or when
+there is no interval (fewer than two seeds or runs) or no run that tests the claim.  A
+claim with several parts is supported when every part is and refuted when any part is.
+Claim 5 is a deterministic build-time computation: its worst case decides (no interval).
 
 1. **Full Gaussians become singular on 120-D motion capture with few frames.**  The runs
    with ``structure = full`` whose training frames per mixture component
    (``n_train_frames / (N M)``) are fewer than the pose dimension D (``n_features``);
-   per run 1 if the fit ended ``singular``, else 0.  Supported when the singular rate is
-   at least :data:`SINGULAR_RATE`.
+   singular rate (Wilson interval over runs) at least :data:`SINGULAR_RATE`.  Evidence: the
+   failing component's effective frame count (sum of its responsibilities, from the
+   failure detail), and the N = M = 1 runs where the sweep has them.
 2. **The DTG learns without PCA.**  The ``dtg`` runs in the configurations (N, M, hold-out)
-   where some full-covariance run turned singular (all ``dtg`` runs if none did); per run 1
-   for a usable model.  Supported when the success rate is at least :data:`DTG_SUCCESS_RATE`.
+   where some full-covariance run turned singular (all ``dtg`` runs if none did); three
+   parts: (a) usable-fit rate (Wilson) >= :data:`DTG_SUCCESS_RATE`; (b) held-out
+   log-likelihood per frame of the DTG minus that of the best usable baseline (``diag``,
+   ``tree``, ``pca`` at each k) of the same configuration and seed, paired over seeds
+   (t-interval), > 0; (c) the variance floor does not carry the fit: the DTG's floor share
+   (``floor_uses`` over ``(n_iter + 1) N M D`` clique updates) minus that of the ``diag``
+   run of the same configuration and seed (which floors only dimensions that are
+   degenerate on their own, e.g. constant), paired over seeds (t-interval),
+   <= :data:`FLOOR_SHARE`; without diag runs (c) is shown, not judged.
 3. **Too few PCA dimensions cause foot skate or penetration, too many turn singular.**
-   Two paired differences over seeds on the ``pca`` runs: (a) artifacts, the synthesised
-   skate ratio (or maximum penetration depth) at the smallest k minus that at the largest k
-   that still fits, must be > 0 for skate *or* penetration; (b) singularity, the singular
-   rate at the largest k minus that at the smallest k, must be > 0.  Supported when (a) and
-   (b) are; refuted when either is refuted.
+   On the ``pca`` runs: (a) the synthesised skate ratio (or maximum penetration depth) at
+   the smallest k minus that at the largest k that still fits, paired over seeds
+   (t-interval), > 0 for skate *or* penetration; (b) the singular rate at the largest k
+   minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when (a) and
+   (b) are.  The grid must hold k on both sides of the point where PCA turns singular
+   (e.g. 5, 10, 20, 40).
 4. **Style values interpolate the motion linearly.**  The usable ``dtg`` runs (all usable
-   runs if there is none); per run the mean, over the interior style values of the grid
+   runs if there is none) whose synthesis is plausible (``implausible_thetas == 0``; the
+   excluded runs are counted); per run the mean, over the interior style values of the grid
    (0.25, 0.5, 0.75), of ``|measure - linear target|`` divided by the span of the target
-   over the grid (the per-theta metrics ``synth_measure/<theta>`` and ``synth_target/<theta>``).
-   Supported when it is at most :data:`INTERP_RELATIVE_ERROR`.
+   (``synth_measure/<theta>``, ``synth_target/<theta>``); bootstrap interval over seeds
+   <= :data:`INTERP_RELATIVE_ERROR`.  Forward speed against its linear target
+   (``speed_relative_error``) is shown beside it.
 5. **Log-space float64 is as accurate as arbitrary precision.**  Computed when the report
    is built (:mod:`reports.precision`), not read from a run: the relative difference
    between the float64 log-space and the mpmath log-likelihood of a long sequence drawn
-   from each tracked model of the representative configuration.  Supported when every
-   model's difference is at most :data:`FLOAT64_RELATIVE_ERROR` (a deterministic
-   computation: the worst case decides; the interval is shown).  Shown beside it, from the
-   runs: how many fits ended with a non-finite likelihood (outcome ``nan``).
+   from each tracked model of the representative configuration.  Supported when the
+   largest difference over the models is at most :data:`FLOAT64_RELATIVE_ERROR`.
 """
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from reports.collect import SweepData, metric, thetas_of
-from reports.stats import Estimate, format_estimate, format_number, paired_difference, per_seed, \
-    seed_estimate, t_interval
+from reports.stats import METHODS, Estimate, format_estimate, format_number, newcombe_difference, \
+    paired_difference, per_seed, rate_estimate, seed_estimate
 
 SUPPORTED, REFUTED, INCONCLUSIVE = "supported", "refuted", "inconclusive"
 VERDICTS = (SUPPORTED, REFUTED, INCONCLUSIVE)
@@ -56,6 +64,10 @@ VERDICTS = (SUPPORTED, REFUTED, INCONCLUSIVE)
 SINGULAR_RATE = 0.5
 #: Claim 2: minimum rate of usable DTG fits.
 DTG_SUCCESS_RATE = 0.9
+#: Claim 2: largest excess of the DTG's variance-floor share over the diagonal baseline's.
+FLOOR_SHARE = 0.05
+#: Claim 2: structures the DTG is weighed against (PCA at each of its k).
+BASELINES = ("diag", "tree", "pca")
 #: Claim 4: largest mean |measure - linear target| at interior thetas, as a fraction of the span.
 INTERP_RELATIVE_ERROR = 0.10
 #: Claim 5: largest |float64 - mpmath| / |mpmath| of the log-likelihood.
@@ -119,10 +131,12 @@ def threshold_verdict(est: Estimate | None, threshold: float, side: str) -> tupl
         raise ValueError(f"side must be '>=', '>' or '<='; got {side!r}")
     if est is None or est.n == 0:
         return INCONCLUSIVE, "no runs test this claim"
+    unit = "runs" if est.method in ("wilson", "newcombe") else "seeds"
     if not est.has_interval:
-        return INCONCLUSIVE, f"{est.n} seed: no interval over seeds (at least 2 needed)"
+        return INCONCLUSIVE, f"{est.n} {unit[:-1] if est.n == 1 else unit}: no interval (at least 2 needed)"
     lo, hi, t = est.lo, est.hi, format_number(threshold)
-    shown = f"interval [{format_number(lo)}, {format_number(hi)}] over {est.n} seeds"
+    shown = f"{METHODS.get(est.method, est.method)} interval [{format_number(lo)}, {format_number(hi)}] " \
+            f"over {est.n} {unit}"
     if side == ">=":
         if lo >= threshold:
             return SUPPORTED, f"{shown} lies at or above {t}"
@@ -180,37 +194,107 @@ def representative(data: SweepData) -> pd.DataFrame:
 
 # -- the claims ---------------------------------------------------------------------------------
 
+#: Style measures shown in another unit than the one they are tracked in: name -> (scale, unit).
+MEASURE_DISPLAY = {"hand_height_right": (100.0, "cm"), "hand_height_left": (100.0, "cm"),
+                   "stride_length": (100.0, "cm"), "arm_swing_right": (100.0, "cm"),
+                   "arm_swing_left": (100.0, "cm"), "speed": (1.0, "m/s"), "cadence": (1.0, "steps/min")}
+
+_EFFECTIVE = re.compile(r"([0-9.]+(?:e[+-]?[0-9]+)?) effective frames")
+
+
+def measure_display(measure: str | None) -> tuple[float, str]:
+    """(scale, unit) that turns a tracked style measure (m, m/s, ...) into the unit the report shows."""
+    return MEASURE_DISPLAY.get(str(measure), (1.0, ""))
+
+
+def effective_frames(detail: str) -> float:
+    """Effective frame count (sum of responsibilities) of the component whose covariance failed,
+    from a failure detail such as ``... (clique; state 0, component 0, EM iteration 0, 47 effective
+    frames)``; NaN when the detail does not name it."""
+    m = _EFFECTIVE.search(str(detail or ""))
+    return float(m.group(1)) if m else math.nan
+
+
 def claim_full_singular(data: SweepData) -> Claim:
     runs = data.runs[(data.runs["structure"] == "full") & ~data.runs["crashed"]].copy()
     statement = "Full Gaussians become singular on 120-D motion capture with few frames."
     rule = (f"Runs with structure = full and fewer training frames per component (T / (N M)) than "
-            f"dimensions D; singular rate (outcome 'singular') over seeds >= {format_number(SINGULAR_RATE)}.")
+            f"dimensions D; singular rate (outcome 'singular', Wilson interval over runs) "
+            f">= {format_number(SINGULAR_RATE)}.")
     if runs.empty:
         return Claim(1, statement, rule, INCONCLUSIVE, "the sweep has no full-covariance runs")
     runs["singular"] = (runs["outcome"] == "singular").astype(float)
     fpc = runs[metric("n_train_frames")] / (runs["N"] * runs["M"])
     few = runs[fpc < runs[metric("n_features")]]
     many = runs[~(fpc < runs[metric("n_features")])]
-    est = seed_estimate(few, "singular")
+    est = rate_estimate(few, "singular")
     verdict, reason = threshold_verdict(est, SINGULAR_RATE, ">=")
     if few.empty:
         reason = "no full-covariance run has fewer frames per component than dimensions"
     D = sorted(set(runs[metric("n_features")].dropna().astype(int)))
+    singular = runs[runs["singular"] > 0]
+    eff = singular["detail"].map(effective_frames)
     evidence = [
         ("pose dimension D", ", ".join(map(str, D)) or "-"),
-        ("frames per component, few-frame runs", _range(fpc[few.index])),
+        ("nominal frames per component T / (N M), few-frame runs", _range(fpc[few.index])),
+        ("effective frames of the failing component (sum of its responsibilities), singular runs",
+         (_range(eff) + f" ({int(eff.notna().sum())} of {len(singular)} runs name it)") if len(singular) else "-"),
         ("singular / runs (few frames)", f"{int(few['singular'].sum())} / {len(few)}"),
-        ("singular rate with frames per component >= D", format_estimate(seed_estimate(many, "singular"))
+        ("singular rate with frames per component >= D", format_estimate(rate_estimate(many, "singular"))
          + f" ({int(many['singular'].sum())} / {len(many)} runs)"),
     ]
+    one = runs[(runs["N"] == 1) & (runs["M"] == 1)]
+    if not one.empty:
+        eff1 = one.loc[one["singular"] > 0, "detail"].map(effective_frames)
+        evidence.append(("N = M = 1 (one Gaussian for all frames): singular / runs",
+                         f"{int(one['singular'].sum())} / {len(one)}"
+                         + (f"; effective frames {_range(eff1)}" if eff1.notna().any() else "")))
+    else:
+        evidence.append(("N = M = 1 (one Gaussian for all frames)", "not in this sweep"))
     return Claim(1, statement, rule, verdict, reason, est, evidence, runs=sorted(few["run_id"]))
+
+
+def floor_share(runs: pd.DataFrame) -> pd.Series:
+    """Per run: variance-floor uses over the variance updates of the fit, (n_iter + 1) N M D."""
+    updates = (pd.to_numeric(runs.get(metric("n_iter")), errors="coerce") + 1) * runs["N"] * runs["M"] * \
+        pd.to_numeric(runs.get(metric("n_features")), errors="coerce")
+    return (pd.to_numeric(runs.get(metric("floor_uses")), errors="coerce") / updates.where(updates > 0)).astype(float)
+
+
+def baseline_gap(runs: pd.DataFrame, dtg: pd.DataFrame, column: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per usable DTG run: ``column`` minus the best usable baseline (:data:`BASELINES`) of the
+    same configuration and seed (column ``gap``; ``best`` names the baseline).  Also returns the
+    baselines' own values per label (rows: label, seed, value)."""
+    base = runs[runs["structure"].isin(BASELINES) & runs["ok"]].copy()
+    base["cfg"] = config_key(base)
+    base["value"] = pd.to_numeric(base.get(column), errors="coerce")
+    base = base.dropna(subset=["value"])
+    out = dtg[dtg["ok"]].copy()
+    out["cfg"] = config_key(out)
+    gaps, best = [], []
+    for _, r in out.iterrows():
+        pool = base[(base["cfg"] == r["cfg"]) & (base["seed"] == r["seed"])]
+        v = pd.to_numeric(pd.Series([r.get(column)]), errors="coerce").iloc[0]
+        if pool.empty or not np.isfinite(v):
+            gaps.append(math.nan)
+            best.append("")
+            continue
+        top = pool.loc[pool["value"].idxmax()]
+        gaps.append(float(v - top["value"]))
+        best.append(str(top["label"]))
+    out["gap"], out["best"] = gaps, best
+    return out, base[["label", "seed", "value", "cfg"]]
 
 
 def claim_dtg_learns(data: SweepData) -> Claim:
     statement = "The DTG learns without PCA."
     rule = (f"Runs with structure = dtg in the configurations (N, M, hold-out) where a full-covariance run "
-            f"turned singular (all dtg runs if none did); rate of usable models over seeds "
-            f">= {format_number(DTG_SUCCESS_RATE)}.")
+            f"turned singular (all dtg runs if none did): (a) usable-fit rate (Wilson, over runs) "
+            f">= {format_number(DTG_SUCCESS_RATE)}; (b) held-out log-likelihood per frame minus that of the best "
+            f"usable baseline ({', '.join(BASELINES)} at each k) of the same configuration and seed, t-interval "
+            f"over seeds, > 0; (c) variance-floor share (floor_uses / ((n_iter + 1) N M D)) of the DTG minus that "
+            f"of diag, same configuration and seed, t-interval over seeds, <= {format_number(FLOOR_SHARE)} "
+            f"(shown, not judged, without diag runs). Supported if every judged part is, refuted if any is.")
     runs = data.runs[~data.runs["crashed"]].copy()
     dtg = runs[runs["structure"] == "dtg"].copy()
     if dtg.empty:
@@ -220,34 +304,79 @@ def claim_dtg_learns(data: SweepData) -> Claim:
     scope = "configurations where full turned singular"
     if singular_configs:
         dtg = dtg[config_key(dtg).isin(singular_configs)]
+        runs = runs[config_key(runs).isin(singular_configs)]
     else:
         scope = "all configurations (no full-covariance run turned singular)"
-    dtg["success"] = dtg["ok"].astype(float)
-    est = seed_estimate(dtg, "success")
-    verdict, reason = threshold_verdict(est, DTG_SUCCESS_RATE, ">=")
     if dtg.empty:
-        reason = "no DTG run shares a configuration with a singular full-covariance run"
-    pca = runs[runs["structure"] == "pca"].copy()
-    if singular_configs:
-        pca = pca[config_key(pca).isin(singular_configs)]
-    pca["success"] = pca["ok"].astype(float)
-    evidence = [
-        ("scope", scope),
-        ("usable DTG fits / runs", f"{int(dtg['success'].sum())} / {len(dtg)}"),
-        ("DTG held-out log-likelihood per frame",
-         format_estimate(seed_estimate(dtg[dtg["ok"]], metric("heldout_loglik_per_frame")))),
-        ("PCA usable-fit rate, same configurations",
-         format_estimate(seed_estimate(pca, "success")) if not pca.empty else "-"),
-    ]
-    return Claim(2, statement, rule, verdict, reason, est, evidence, runs=sorted(dtg["run_id"]))
+        return Claim(2, statement, rule, INCONCLUSIVE,
+                     "no DTG run shares a configuration with a singular full-covariance run", None, [("scope", scope)])
+    dtg["success"] = dtg["ok"].astype(float)
+    est_a = rate_estimate(dtg, "success")
+    v_a, r_a = threshold_verdict(est_a, DTG_SUCCESS_RATE, ">=")
+    col = metric("heldout_loglik_per_frame")
+    parts, reasons = [v_a], [f"(a) usable rate: {v_a} ({r_a})"]
+    evidence = [("scope", scope), ("(a) usable DTG fits / runs", f"{int(dtg['success'].sum())} / {len(dtg)}; "
+                                   + format_estimate(est_a))]
+    if col not in runs or pd.to_numeric(runs[col], errors="coerce").notna().sum() == 0:
+        est_b = None
+        parts.append(INCONCLUSIVE)
+        reasons.append("(b) no run has held-out takes (heldout_loglik_per_frame; set data.heldout_files to judge it)")
+    else:
+        gaps, base = baseline_gap(runs, dtg, col)
+        est_b = seed_estimate(gaps, "gap", kind="real")
+        v_b, r_b = threshold_verdict(est_b, 0.0, ">")
+        if est_b.n == 0:
+            r_b = "no usable baseline (diag, tree, pca) shares a configuration and seed with a usable DTG run"
+        parts.append(v_b)
+        reasons.append(f"(b) held-out log-likelihood vs the best baseline: {v_b} ({r_b})")
+        evidence.append(("(b) DTG minus best baseline, held-out log-likelihood per frame", format_estimate(est_b)))
+        if (gaps["best"] != "").any():
+            evidence.append(("(b) best baseline per DTG run",
+                             ", ".join(f"{b} ({n})" for b, n in gaps.loc[gaps['best'] != '', 'best']
+                                       .value_counts().sort_index().items())))
+        evidence.append(("held-out log-likelihood per frame: dtg", format_estimate(
+            seed_estimate(dtg[dtg["ok"]], col, kind="real"))))
+        for lab in dict.fromkeys(base["label"]):
+            b = base[base["label"] == lab]
+            evidence.append((f"held-out log-likelihood per frame: {lab}",
+                             format_estimate(seed_estimate(b, "value", kind="real"))))
+    if metric("floor_uses") in dtg:
+        usable = dtg[dtg["ok"]].copy()
+        usable["floor_share"] = floor_share(usable)
+        diag = runs[(runs["structure"] == "diag") & runs["ok"]].copy()
+        diag["floor_share"] = floor_share(diag) if not diag.empty else []
+        evidence.append(("(c) variance-floor share: dtg", format_estimate(seed_estimate(usable, "floor_share",
+                                                                                         kind="fraction"))
+                         + f"; floor uses per fit {_range(usable[metric('floor_uses')])}"))
+        if diag.empty:
+            v_c, r_c = None, "no diag run to weigh the floor share against: shown, not judged"
+        else:
+            evidence.append(("(c) variance-floor share: diag",
+                             format_estimate(seed_estimate(diag, "floor_share", kind="fraction"))))
+            usable["cfg"], diag["cfg"] = config_key(usable), config_key(diag)
+            pair = usable.merge(diag[["cfg", "seed", "floor_share"]], on=["cfg", "seed"], suffixes=("", "_diag"))
+            pair["excess"] = pair["floor_share"] - pair["floor_share_diag"]
+            est_c = seed_estimate(pair, "excess", kind="real")
+            v_c, r_c = threshold_verdict(est_c, FLOOR_SHARE, "<=")
+            evidence.append(("(c) floor share, dtg minus diag", format_estimate(est_c)))
+    else:
+        v_c, r_c = INCONCLUSIVE, "the runs carry no floor_uses"
+    if v_c is None:
+        reasons.append(f"(c) variance floor: {r_c}")
+        return Claim(2, statement, rule, combine(parts), "; ".join(reasons),
+                     est_b if est_b is not None else est_a, evidence, runs=sorted(dtg["run_id"]))
+    parts.append(v_c)
+    reasons.append(f"(c) variance floor: {v_c} ({r_c})")
+    return Claim(2, statement, rule, combine(parts), "; ".join(reasons), est_b if est_b is not None else est_a,
+                 evidence, runs=sorted(dtg["run_id"]))
 
 
 def claim_pca_tradeoff(data: SweepData) -> Claim:
     statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
-    rule = ("On the pca runs, paired over seeds: (a) skate ratio or maximum penetration (synthesised) at the "
-            "smallest k minus at the largest k that still fits > 0, for skate or penetration; (b) singular "
-            "rate at the largest k minus at the smallest k > 0. Supported if (a) and (b) are; refuted if "
-            "either is refuted.")
+    rule = ("On the pca runs: (a) skate ratio or maximum penetration (synthesised) at the smallest k minus at the "
+            "largest k that still fits, paired over seeds (t-interval), > 0 for skate or penetration; (b) singular "
+            "rate at the largest k minus at the smallest k (Newcombe interval over runs) > 0. Supported if (a) and "
+            "(b) are; refuted if either is. Needs k on both sides of where PCA turns singular (e.g. 5, 10, 20, 40).")
     runs = data.runs[(data.runs["structure"] == "pca") & ~data.runs["crashed"]].copy()
     ks = sorted(set(runs["k"].dropna()))
     if len(ks) < 2:
@@ -261,7 +390,8 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     # (a) artifacts at the smallest k
     if k_ref is None or k_ref == k_min:
         parts.append(INCONCLUSIVE)
-        reasons.append("(a) needs a larger k than the smallest that still fits")
+        reasons.append(f"(a) needs a k above the smallest ({k_min:g}) that still fits; the grid has "
+                       f"{', '.join(f'{k:g}' for k in ks)}, and only {', '.join(f'{k:g}' for k in fitted) or 'none'} fit")
         est_a = None
     else:
         ok = runs[runs["ok"]]
@@ -280,26 +410,27 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
         parts.append(part_a)
         est_a = sub[0][1]
     # (b) singularity at the largest k
-    d = paired_difference(per_seed(runs[runs["k"] == k_max], "singular"), per_seed(runs[runs["k"] == k_min], "singular"))
+    hi_runs, lo_runs = runs[runs["k"] == k_max], runs[runs["k"] == k_min]
+    d = newcombe_difference(int(hi_runs["singular"].sum()), len(hi_runs), int(lo_runs["singular"].sum()), len(lo_runs))
     v, r = threshold_verdict(d, 0.0, ">")
     parts.append(v)
     reasons.append(f"(b) singular rate: {v} ({r})")
     evidence.append((f"(b) singular rate: k={k_max:g} minus k={k_min:g}", format_estimate(d)))
     for k in ks:
         g = runs[runs["k"] == k]
-        evidence.append((f"k={k:g}: singular / runs; skate ratio",
+        evidence.append((f"k={k:g}: singular / runs; skate ratio synthesised (training takes)",
                          f"{int(g['singular'].sum())} / {len(g)}; "
-                         + format_estimate(seed_estimate(g[g['ok']], metric('skate_ratio_synth')))))
-    train = seed_estimate(runs, metric("skate_ratio_train"))
-    evidence.append(("training motion's own skate ratio", format_estimate(train)))
-    return Claim(3, statement, rule, combine(parts), "; ".join(reasons), est_a, evidence,
+                         + format_estimate(seed_estimate(g[g['ok']], metric('skate_ratio_synth')))
+                         + f" ({format_estimate(seed_estimate(g, metric('skate_ratio_train')))})"))
+    return Claim(3, statement, rule, combine(parts), "; ".join(reasons), est_a if est_a is not None else d, evidence,
                  runs=sorted(runs["run_id"]))
 
 
-def interior_relative_error(runs: pd.DataFrame) -> pd.Series:
+def interior_relative_error(runs: pd.DataFrame, prefix: str = "synth_measure/",
+                            target_prefix: str = "synth_target/") -> pd.Series:
     """Per run: mean over interior thetas of |measure - target| / target span (claim 4)."""
-    measures = dict((round(t, 12), c) for t, c in thetas_of(runs, "synth_measure/"))
-    targets = dict((round(t, 12), c) for t, c in thetas_of(runs, "synth_target/"))
+    measures = dict((round(t, 12), c) for t, c in thetas_of(runs, prefix))
+    targets = dict((round(t, 12), c) for t, c in thetas_of(runs, target_prefix))
     grid = sorted(set(measures) & set(targets))
     if len(grid) < 3:
         return pd.Series(np.nan, index=runs.index)
@@ -309,33 +440,70 @@ def interior_relative_error(runs: pd.DataFrame) -> pd.Series:
     return (err / span.where(span > 0)).astype(float)
 
 
+def plausible_mask(runs: pd.DataFrame) -> pd.Series:
+    """True for runs whose synthesis passed the plausibility checks (``implausible_thetas == 0``),
+    False where some theta failed them, NA where the run predates the check."""
+    v = pd.to_numeric(runs.get(metric("implausible_thetas"), pd.Series(np.nan, index=runs.index)), errors="coerce")
+    return (v == 0).where(v.notna())
+
+
 def claim_linear_interpolation(data: SweepData) -> Claim:
     statement = "Style values interpolate the motion linearly (arm height at 0.25 / 0.5 / 0.75)."
-    rule = ("Usable dtg runs (all usable runs if none): mean over the interior style values of "
-            "|style measure of the synthesised motion - linear interpolation of the training values|, "
-            f"divided by the span of that target; over seeds <= {format_number(INTERP_RELATIVE_ERROR)}.")
+    rule = ("Usable dtg runs (all usable runs if none) whose synthesis is plausible (implausible_thetas = 0): "
+            "mean over the interior style values of |style measure of the synthesised motion - linear "
+            "interpolation of the training values|, divided by the span of that target; bootstrap interval over "
+            f"seeds <= {format_number(INTERP_RELATIVE_ERROR)}.")
     ok = data.ok_runs()
     runs = ok[ok["structure"] == "dtg"].copy() if (ok["structure"] == "dtg").any() else ok.copy()
     if runs.empty:
         return Claim(4, statement, rule, INCONCLUSIVE, "no usable run")
-    runs["interior_error"] = interior_relative_error(runs)
-    est = seed_estimate(runs, "interior_error")
+    plausible = plausible_mask(runs)
+    n_excluded, n_unchecked = int((plausible == False).sum()), int(plausible.isna().sum())  # noqa: E712
+    scored = runs[plausible != False].copy()                                              # noqa: E712
+    scored["interior_error"] = interior_relative_error(scored)
+    est = seed_estimate(scored, "interior_error")
     verdict, reason = threshold_verdict(est, INTERP_RELATIVE_ERROR, "<=")
-    if est.n == 0:
+    if scored.empty:
+        reason = f"every one of the {len(runs)} runs synthesised implausible motion: none is scored"
+    elif est.n == 0:
         reason = "the runs carry no per-theta style measures and targets (synth_measure/, synth_target/)"
-    measures = dict((round(t, 12), c) for t, c in thetas_of(runs, "synth_measure/"))
-    targets = dict((round(t, 12), c) for t, c in thetas_of(runs, "synth_target/"))
-    evidence = [("runs", f"{len(runs)} ({', '.join(sorted(set(runs['label'])))})")]
+    if n_excluded:
+        reason += f"; {n_excluded} of {len(runs)} runs excluded as implausible"
+    measure = None
+    if "params.metrics.style_measure" in runs:
+        measure = next(iter(sorted(set(runs["params.metrics.style_measure"].dropna().astype(str)))), None)
+    scale, unit = measure_display(measure)
+    measures = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_measure/"))
+    targets = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_target/"))
+    evidence = [("runs scored", f"{len(scored)} ({', '.join(sorted(set(runs['label'])))})"),
+                ("runs excluded: synthesis implausible at some theta (implausible_thetas > 0)",
+                 f"{n_excluded} of {len(runs)}"
+                 + (f"; {n_unchecked} runs carry no plausibility check (implausible_thetas absent) and are kept"
+                    if n_unchecked else ""))]
     for t in sorted(set(measures) & set(targets))[1:-1]:
-        evidence.append((f"theta = {t:g}: measure vs target",
-                         f"{format_estimate(seed_estimate(runs, measures[t]))} vs "
-                         f"{format_estimate(seed_estimate(runs, targets[t]))}"))
-    evidence.append(("R^2 against the linear target (all thetas)",
-                     format_estimate(seed_estimate(runs, metric("interp_r2")))))
-    if metric("walker_style_mae") in runs:
+        s = scored.assign(_m=scored[measures[t]] * scale, _t=scored[targets[t]] * scale)
+        evidence.append((f"theta = {t:g}: {measure or 'measure'} vs target{f' ({unit})' if unit else ''}",
+                         f"{format_estimate(seed_estimate(s, '_m', kind='real'))} vs "
+                         f"{format_estimate(seed_estimate(s, '_t', kind='real'))}"))
+    evidence.append(("R² against the linear target (all thetas)",
+                     format_estimate(seed_estimate(scored, metric("interp_r2")))))
+    if metric("speed_relative_error") in scored:
+        evidence.append(("forward speed: largest |speed - linear target| / target over theta",
+                         format_estimate(seed_estimate(scored, metric("speed_relative_error")))))
+        speed_err = seed_estimate(scored.assign(_s=interior_relative_error(scored, "synth_speed/",
+                                                                            "synth_speed_target/")), "_s",
+                                  kind="positive")
+        if speed_err.n:      # needs training takes of different speeds (a span)
+            evidence.append(("forward speed: mean interior |speed - target| / target span (as the deciding number)",
+                             format_estimate(speed_err)))
+    if metric("reproduce_style_error") in scored:
+        evidence.append(("theta = training values vs their own takes: style error (fraction of span); DTW cm",
+                         format_estimate(seed_estimate(scored, metric("reproduce_style_error"))) + "; "
+                         + format_estimate(seed_estimate(scored, metric("reproduce_dtw_mpjpe_cm")))))
+    if metric("walker_style_mae") in scored:
         evidence.append(("walker: style error against the exact truth",
-                         format_estimate(seed_estimate(runs, metric("walker_style_mae")))))
-    return Claim(4, statement, rule, verdict, reason, est, evidence, runs=sorted(runs["run_id"]))
+                         format_estimate(seed_estimate(scored, metric("walker_style_mae")))))
+    return Claim(4, statement, rule, verdict, reason, est, evidence, runs=sorted(scored["run_id"]))
 
 
 def claim_float64(data: SweepData, checks: list) -> Claim:
@@ -343,8 +511,8 @@ def claim_float64(data: SweepData, checks: list) -> Claim:
     statement = "Log-space float64 is as accurate as arbitrary precision."
     rule = (f"Computed at build time, not from a run: for a {checks[0].n_frames if checks else ''}-frame "
             "sequence drawn from each tracked model of the representative configuration, "
-            "|float64 log-space - mpmath| / |mpmath| of the log-likelihood; every model "
-            f"<= {format_number(FLOAT64_RELATIVE_ERROR)}.")
+            "|float64 log-space - mpmath| / |mpmath| of the log-likelihood; a deterministic computation, so "
+            f"the worst case decides: the largest over the models <= {format_number(FLOAT64_RELATIVE_ERROR)}.")
     n_nan = int((data.runs["outcome"] == "nan").sum())
     evidence = [("fits with a non-finite likelihood (outcome 'nan'), from the runs",
                  f"{n_nan} / {int((~data.runs['crashed']).sum())}")]
@@ -352,8 +520,9 @@ def claim_float64(data: SweepData, checks: list) -> Claim:
         return Claim(5, statement, rule, INCONCLUSIVE, "no tracked model to score (no usable run with a model "
                      "artifact)", None, evidence, source="computed at build time")
     rel = np.array([c.rel_error for c in checks])
-    est = t_interval(rel)
-    worst = float(np.nanmax(rel)) if np.isfinite(rel).any() else math.nan
+    fin = rel[np.isfinite(rel)]
+    worst = float(fin.max()) if fin.size else math.nan
+    est = Estimate(worst, math.nan, math.nan, int(fin.size), tuple(rel.tolist()), "max")
     if not math.isfinite(worst):
         verdict, reason = INCONCLUSIVE, "the mpmath reference was not finite"
     elif worst <= FLOAT64_RELATIVE_ERROR:

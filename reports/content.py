@@ -16,11 +16,17 @@ import numpy as np
 import pandas as pd
 
 from reports import figures
-from reports.claims import PAPER_CONFIG, all_claims, representative
+from reports.claims import PAPER_CONFIG, all_claims, measure_display, representative
 from reports.collect import SweepData, metric, param, tag, thetas_of
 from reports.document import Bullets, Cell, Figure, Heading, Paragraph, Report, Section, Table, est, num, text
 from reports.precision import MPMATH_DPS, N_FRAMES, PrecisionCheck, check_model
-from reports.stats import LEVEL, format_number, seed_estimate
+from reports.stats import LEVEL, METHODS, format_estimate, format_number, seed_estimate
+
+#: How intervals are computed, in one line (every table note refers to it).
+INTERVAL_NOTE = (f"{int(LEVEL * 100)}% intervals whose method respects the quantity's range: "
+                 "percentile bootstrap over seeds for non-negative and bounded quantities (skate ratios, cm, "
+                 "seconds, errors, R²), Wilson score over runs for rates (Newcombe for a difference of rates), "
+                 "Student-t over seeds for unbounded ones (log-likelihoods, paired differences).")
 
 #: Packages whose versions the setup section lists.
 PACKAGES = ("sdtg", "numpy", "scipy", "pandas", "mpmath", "matplotlib", "mlflow", "hydra-core", "pillow")
@@ -29,7 +35,8 @@ DETAIL_LIMIT = 240
 #: Metrics of the all-runs appendix table.
 APPENDIX_METRICS = ("n_iter", "fit_seconds", "train_loglik_per_frame", "heldout_loglik_per_frame",
                     "skate_ratio_synth", "skate_ratio_train", "penetration_max_cm", "interp_mae", "interp_r2",
-                    "heldout_dtw_mpjpe_cm", "heldout_style_error")
+                    "heldout_dtw_mpjpe_cm", "heldout_style_error",
+                    "implausible_thetas", "speed_relative_error", "reproduce_style_error", "floor_uses")
 
 
 # -- helpers ---------------------------------------------------------------------------------------
@@ -81,9 +88,9 @@ def _summary_table(runs: pd.DataFrame, tid: str, caption: str, columns: list, by
             row.append(est(seed_estimate(pool, col)) if col in pool else text("-"))
         rows.append(row)
     which = "usable fits" if ok_only else "every run that did not crash"
-    note = (f"Mean over seeds of per-seed means [{int(LEVEL * 100)}% t-interval over seeds], over {which}"
+    note = (f"Mean over seeds of per-seed means [interval], over {which}"
             + ("; training-motion columns over every run that did not crash." if any(len(c) > 2 for c in columns)
-               else "."))
+               else ".") + " " + INTERVAL_NOTE)
     return Table(tid, caption, header, rows, note)
 
 
@@ -200,11 +207,11 @@ class ReportBuilder:
     def claims_section(self) -> Section:
         s = Section("claims", "Claims")
         s.add(Paragraph(
-            "Each claim of the paper reduces to one number per seed; the verdict compares its "
-            f"{int(LEVEL * 100)}% t-interval over seeds with a fixed threshold: supported when the whole "
-            "interval lies on the claim's side, refuted when it lies on the other side, inconclusive when it "
-            "straddles the threshold or there is no interval (fewer than two seeds) or no run tests the claim. "
-            "The rules are those of reports/claims.py, quoted in each row."))
+            "Each row quotes its claim's rule (reports/claims.py), with the deciding number and how its "
+            f"{int(LEVEL * 100)}% interval is computed. A verdict is supported when the whole interval lies on the "
+            "claim's side of the threshold, refuted when it lies on the other side, inconclusive when it straddles "
+            "the threshold, when there is no interval or when no run tests the claim; a claim with parts is "
+            "supported when every part is and refuted when any part is."))
         n_cfg, n_same = seed_identical(self.runs)
         if n_same:
             s.add(Paragraph(f"Caution: in {n_same} of {n_cfg} configurations with usable fits on several seeds, "
@@ -216,7 +223,9 @@ class ReportBuilder:
         for c in self.claims:
             rows.append([Cell(str(c.number), c.number), text(c.statement),
                          Cell(c.verdict, c.verdict, css=f"verdict {c.verdict}"),
-                         est(c.estimate) if c.estimate is not None else text("-"),
+                         Cell(format_estimate(c.estimate) + ("" if c.estimate.method == "max" else
+                                                      f" ({METHODS.get(c.estimate.method, c.estimate.method)})"),
+                              c.estimate.mean if c.estimate.n else None) if c.estimate is not None else text("-"),
                          text(c.reason), text(c.rule), text(c.source)])
         s.add(Table("claims-table", "The five claims", ["#", "claim", "verdict", "deciding number, mean [interval]",
                                                           "why", "rule", "numbers from"], rows))
@@ -227,10 +236,13 @@ class ReportBuilder:
                                 f"(reports/precision.py: {N_FRAMES} frames drawn from each model at theta = 0.5, "
                                 f"mpmath at {MPMATH_DPS} digits); they are not read from a run.", css="note"))
             rows = [[text(name), text(value)] for name, value in c.evidence]
-            if c.estimate is not None and c.estimate.n:
-                rows.insert(0, [text("per-seed values of the deciding number"),
+            if c.estimate is not None and c.estimate.n and c.estimate.method not in ("wilson", "newcombe"):
+                rows.insert(0, [text("per-seed values of the deciding number" if c.estimate.method != "max"
+                                     else "per-model values of the deciding number"),
                                 text(", ".join(format_number(v, 6) for v in c.estimate.values))])
-            s.add(Table(f"claim-{c.number}-evidence", f"Claim {c.number}: {c.verdict}", ["quantity", "value"], rows))
+            s.add(Paragraph(f"Verdict: {c.verdict}. {c.reason[:1].upper() + c.reason[1:]}."))
+            s.add(Table(f"claim-{c.number}-evidence", "Evidence", ["quantity", "value"], rows,
+                        "Intervals: " + INTERVAL_NOTE))
         return s
 
     def setup_section(self) -> Section:
@@ -245,8 +257,15 @@ class ReportBuilder:
                  if d.parent is not None else "Sweep: none (every job and single run of the experiment).",
                  "Runs: " + "; ".join(f"{v} {k}" for k, v in counts.items()) + "."]
         n_cfg, n_same = seed_identical(runs)
-        items.append(f"Seeds: {n_same} of {n_cfg} configurations with usable fits on several seeds gave "
-                     "identical fits on every seed.")
+        if n_cfg == 0:
+            items.append("Seeds: no configuration has usable fits on two or more seeds, so the report shows no "
+                         "seed variation.")
+        elif n_same == 0:
+            items.append(f"Seeds: in each of the {n_cfg} configurations with usable fits on several seeds, the seeds "
+                         "gave different fits.")
+        else:
+            items.append(f"Seeds: in {n_same} of the {n_cfg} configurations with usable fits on several seeds, every "
+                         "seed gave the same fit (zero-width intervals there show no seed variation, not certainty).")
         if d.parent is not None and isinstance(d.parent.get(param("sweep.overrides")), str):
             items.append(f"Sweep command-line overrides: {d.parent[param('sweep.overrides')]}")
         s.add(Bullets(items))
@@ -255,6 +274,8 @@ class ReportBuilder:
         for c in params:
             values = sorted({str(v) for v in runs[c] if isinstance(v, str)})
             (fixed if len(values) == 1 else grid).append((c, values))
+        s.add(Heading("Training takes", "training-takes"))
+        s.add(self.training_takes_table())
         s.add(Heading("Configuration grid", "grid"))
         s.add(Table("grid-table", "Parameters that vary across the runs",
                     ["parameter", "values"], [[text(c[len("params."):]), text(", ".join(_sort_values(v)))]
@@ -273,8 +294,7 @@ class ReportBuilder:
         s.add(Table("environment-table", "Code and machine", ["item", "value"], rows,
                     "Versions are those of the environment that built the report."))
         s.add(Paragraph("Aggregation: a group's value is the mean over seeds of the per-seed means over the "
-                        f"group's configurations; intervals are two-sided {int(LEVEL * 100)}% Student-t intervals over "
-                        "seeds (reports/stats.py)."))
+                        "group's configurations (reports/stats.py). " + INTERVAL_NOTE))
         return s
 
     def singularity_section(self) -> Section:
@@ -283,8 +303,9 @@ class ReportBuilder:
         s.add(Paragraph("A fit fails when a covariance block is not positive definite or too ill-conditioned "
                         "('singular'), its log-likelihood turns NaN/inf ('nan') or falls ('non-monotone'). "
                         "Cells: failed / runs over all seeds."))
-        s.add(Figure("singularity-heatmaps", "Fit-failure rate per structure x n_states x n_mix",
-                     figures.singularity_heatmaps(runs), alt="heatmaps of the fit-failure rate"))
+        s.add(_figure_or_reason(figures.heatmap_omission(runs), lambda: Figure(
+            "singularity-heatmaps", "Fit-failure rate per structure x n_states x n_mix",
+            figures.singularity_heatmaps(runs), alt="heatmaps of the fit-failure rate")))
         outcomes = sorted(set(runs["outcome"]))
         header = ["structure", "runs"] + outcomes + ["failure rate over seeds"]
         rows = []
@@ -293,8 +314,8 @@ class ReportBuilder:
             g["failed_f"] = g["failed"].astype(float)
             rows.append([text(lab), Cell(str(len(g)), len(g))]
                         + [Cell(str(int((g["outcome"] == o).sum())), int((g["outcome"] == o).sum())) for o in outcomes]
-                        + [est(seed_estimate(g[~g["crashed"]], "failed_f"))])
-        s.add(Table("singularity-table", "Outcomes per structure", header, rows))
+                        + [est(seed_estimate(g[~g["crashed"]], "failed_f", kind="rate"))])
+        s.add(Table("singularity-table", "Outcomes per structure", header, rows, "Failure rate: " + INTERVAL_NOTE))
         failed = runs[runs["failed"] | runs["crashed"]]
         rows = []
         for _, r in failed.iterrows():
@@ -314,8 +335,9 @@ class ReportBuilder:
                         "speed above the threshold) and the mean sliding speed in contact, of the motion "
                         "synthesised over the theta grid, beside the same figures for the training motion itself "
                         "(decoded through the same features)."))
-        s.add(Figure("skate", "Foot skate per structure and against PCA k, beside the training motion's own",
-                     figures.skate(self.runs), alt="foot skate bars"))
+        s.add(_figure_or_reason(figures.skate_omission(self.runs), lambda: Figure(
+            "skate", "Foot skate per structure (and against PCA k where the sweep has two or more k), beside the "
+            "training takes' own (dashed)", figures.skate(self.runs), alt="foot skate bars")))
         s.add(_summary_table(self.runs, "skate-table", "Foot skate per structure", [
             ("skate ratio (synthesised)", metric("skate_ratio_synth")),
             ("sliding speed cm/s (synthesised)", metric("slide_speed_cm_s_synth")),
@@ -325,36 +347,59 @@ class ReportBuilder:
         if not pca.empty:
             s.add(_summary_table(pca, "skate-pca-table", "Foot skate against PCA k", [
                 ("skate ratio (synthesised)", metric("skate_ratio_synth")),
+                ("skate ratio (training)", metric("skate_ratio_train"), "all"),
                 ("sliding speed cm/s (synthesised)", metric("slide_speed_cm_s_synth")),
-                ("max penetration cm", metric("penetration_max_cm"))]))
+                ("sliding speed cm/s (training)", metric("slide_speed_cm_s_train"), "all"),
+                ("max penetration cm", metric("penetration_max_cm")),
+                ("max penetration cm (training)", metric("penetration_max_cm_train"), "all")]))
         return s
 
     def interpolation_section(self) -> Section:
         runs = self.runs
         s = Section("interpolation", "Interpolation accuracy")
         measure = _single(runs, param("metrics.style_measure")) or "style measure"
-        s.add(Paragraph(f"The paper's test (Figure 7c): the style measure ({measure}) of motion synthesised at each "
-                        "theta of the grid against the linear interpolation of the training values (dashed)."))
-        s.add(Figure("style-vs-theta", "Style measure against theta per structure, beside the linear target",
-                     figures.style_vs_theta(runs, measure), alt="style measure against theta"))
-        cols = [("mean |error|", metric("interp_mae")), ("max |error|", metric("interp_max_error")),
-                ("relative error", metric("interp_relative_error")), ("R^2", metric("interp_r2"))]
+        scale, unit = measure_display(measure)
+        shown = f"{measure} ({unit})" if unit else measure
+        s.add(Paragraph(f"The paper's test (Figure 7c): the style measure ({shown}) of motion synthesised at each "
+                        "theta of the grid against the linear interpolation of the training values (dashed). Runs "
+                        "whose synthesis fails the plausibility checks at some theta (implausible_thetas > 0) are "
+                        "flagged and drawn grey: their measure is not scored (claim 4)."))
+        s.add(self.plausibility_table())
+        s.add(Figure("style-vs-theta", "Style measure and forward speed against theta per structure, beside the "
+                     "linear targets (dashed); grey: runs with implausible synthesis",
+                     figures.style_vs_theta(runs, measure, scale, unit), alt="style measure against theta"))
+        u = f" ({unit})" if unit else ""
+        cols = [(f"mean |error|{u}", "interp_mae_shown"), (f"max |error|{u}", "interp_max_error_shown"),
+                ("relative error", metric("interp_relative_error")), ("R²", metric("interp_r2"))]
+        if _has(runs, metric("speed_relative_error")):
+            cols.append(("speed: max relative error", metric("speed_relative_error")))
         if _has(runs, metric("walker_style_mae")):
-            cols += [("walker: style error vs truth", metric("walker_style_mae")),
+            cols += [(f"walker: style error vs truth{u}", "walker_style_mae_shown"),
                      ("walker: DTW MPJPE cm vs truth", metric("walker_mpjpe_cm"))]
-        s.add(_summary_table(runs, "interp-table", "Interpolation against the linear target", cols))
-        grid = thetas_of(runs, "synth_measure/")
-        if grid:
+        scaled = runs.assign(interp_mae_shown=_numeric(runs, metric("interp_mae")) * scale,
+                             interp_max_error_shown=_numeric(runs, metric("interp_max_error")) * scale,
+                             walker_style_mae_shown=_numeric(runs, metric("walker_style_mae")) * scale)
+        s.add(_summary_table(scaled, "interp-table", "Interpolation against the linear target", cols))
+        for prefix, tprefix, name, sc, un, tid in (
+                ("synth_measure/", "synth_target/", measure, scale, unit, "measure-by-theta"),
+                ("synth_speed/", "synth_speed_target/", "forward speed", 1.0, "m/s", "speed-by-theta")):
+            grid = thetas_of(runs, prefix)
+            if not grid:
+                continue
             header = ["structure"] + [f"theta = {t:g}" for t, _ in grid]
             rows = []
-            targets = dict(thetas_of(runs, "synth_target/"))
+            targets = dict(thetas_of(runs, tprefix))
             ok = runs[runs["ok"]]
+            scaled = ok.assign(**{f"_{i}": pd.to_numeric(ok[c], errors="coerce") * sc for i, (_, c) in enumerate(grid)},
+                               **{f"_t{i}": pd.to_numeric(ok[targets[t]], errors="coerce") * sc
+                                  for i, (t, _) in enumerate(grid) if t in targets})
             if targets:
-                rows.append([text("linear target")] + [est(seed_estimate(ok, targets[t])) if t in targets
-                                                       else text("-") for t, _ in grid])
-            for (lab,), g in _groups(ok, ["label"]):
-                rows.append([text(lab)] + [est(seed_estimate(g, c)) for _, c in grid])
-            s.add(Table("measure-by-theta", f"{measure} of the synthesised motion at each theta", header, rows))
+                rows.append([text("linear target")] + [est(seed_estimate(scaled, f"_t{i}", kind="real"))
+                                                       if t in targets else text("-") for i, (t, _) in enumerate(grid)])
+            for (lab,), g in _groups(scaled, ["label"]):
+                rows.append([text(lab)] + [est(seed_estimate(g, f"_{i}", kind="real")) for i in range(len(grid))])
+            s.add(Table(tid, f"{name}{f' ({un})' if un else ''} of the synthesised motion at each theta, all usable "
+                        "runs (plausible or not)", header, rows, "Student-t over seeds."))
         s.add(Heading("Held-out styles", "heldout"))
         if _has(runs, metric("heldout_dtw_mpjpe_cm")):
             s.add(Paragraph("Training without a style, then synthesising at its measured theta: mean per-joint "
@@ -374,6 +419,30 @@ class ReportBuilder:
                             "style-measure error of motion synthesised at the held-out style, in the table above."))
         return s
 
+    def plausibility_table(self) -> Table:
+        """Per structure: the checks that catch broken motion (issue 10), over the usable fits."""
+        runs = self.runs
+        cols = [(h, metric(c)) for h, c in (
+            ("runs with implausible synthesis", "_implausible"), ("implausible thetas", "implausible_thetas"),
+            ("rotation out of training range (max frame share)", "rotation_out_of_range_max"),
+            ("speed: max relative error", "speed_relative_error"),
+            ("theta = training: style error (fraction of span)", "reproduce_style_error"),
+            ("theta = training: DTW cm", "reproduce_dtw_mpjpe_cm"),
+            ("unidentified components", "unidentified_components"))]
+        flagged = runs.assign(**{metric("_implausible"): (pd.to_numeric(runs.get(
+            metric("implausible_thetas"), pd.Series(np.nan, index=runs.index)), errors="coerce") > 0)
+            .astype(float).where(pd.to_numeric(runs.get(metric("implausible_thetas"),
+                                                         pd.Series(np.nan, index=runs.index)), errors="coerce").notna())})
+        present = [c for c in cols if c[1] == metric("_implausible") or _has(runs, c[1])]
+        if not _has(runs, metric("implausible_thetas")):
+            return Paragraph("No run carries the plausibility checks (implausible_thetas): these runs predate them.")
+        table = _summary_table(flagged, "plausibility-table", "Checks that catch broken motion", present)
+        for row in table.rows:     # the flag column is a rate: Wilson over runs, not a mean over seeds
+            lab = row[0].text
+            g = flagged[(flagged["label"] == lab) & flagged["ok"]]
+            row[2] = est(seed_estimate(g, metric("_implausible"), kind="rate"))
+        return table
+
     def density_section(self) -> Section:
         runs = self.runs
         s = Section("density", "Held-out log-likelihood")
@@ -391,12 +460,14 @@ class ReportBuilder:
         s = Section("penetration", "Penetration")
         s.add(Paragraph("Limb segments as capsules; depth max(0, r_u + r_v - distance) for arm-leg pairs, of the "
                         "synthesised motion and of the training motion."))
-        s.add(Figure("penetration", "Penetration per structure, beside the training motion's",
-                     figures.penetration(self.runs), alt="penetration bars"))
+        s.add(_figure_or_reason(figures.penetration_omission(self.runs), lambda: Figure(
+            "penetration", "Penetration per structure, beside the training takes' own (dashed)",
+            figures.penetration(self.runs), alt="penetration bars")))
         s.add(_summary_table(self.runs, "penetration-table", "Penetration per structure", [
             ("max depth cm", metric("penetration_max_cm")), ("mean depth cm", metric("penetration_mean_cm")),
             ("frames penetrating", metric("penetration_ratio")),
-            ("max depth cm (training)", metric("penetration_max_cm_train"), "all")]))
+            ("max depth cm (training)", metric("penetration_max_cm_train"), "all"),
+            ("frames penetrating (training)", metric("penetration_ratio_train"), "all")]))
         return s
 
     def cost_section(self) -> Section:
@@ -408,8 +479,9 @@ class ReportBuilder:
                         f"{', '.join(map(str, D)) or '-'}; T (training frames): {', '.join(map(str, T)) or '-'}"
                         + (" (the figure plots against D and T only where the sweep varies them)."
                            if len(D) < 2 or len(T) < 2 else ".")))
-        s.add(Figure("cost", "Seconds per EM iteration against N (and D, T where they vary)", figures.cost(runs),
-                     alt="cost scatter"))
+        s.add(_figure_or_reason(figures.cost_omission(runs), lambda: Figure(
+            "cost", "Seconds per EM iteration against N (and D, T where they vary)", figures.cost(runs),
+            alt="cost scatter")))
         s.add(_summary_table(runs, "cost-table", "Cost per structure and configuration", [
             ("s / iteration", metric("seconds_per_iter")), ("s / fit", metric("fit_seconds")),
             ("EM iterations", metric("n_iter")), ("peak memory MiB", metric("peak_memory_mb"))],
@@ -462,7 +534,96 @@ class ReportBuilder:
                          figures.walk_animation(motions, labels), mime="image/gif", alt="animated walks"))
         else:
             s.add(Paragraph("The run has no synthesised BVH artifacts: Figure 7c cannot be drawn."))
+        s.add(Heading("Root path, top view, per structure", "root-top-view"))
+        s.add(self.root_top_views())
+        s.add(Heading("Foot height and contact over time", "foot-contact"))
+        s.add(self.foot_contact(row, thetas, motions))
         return s
+
+    def root_top_views(self):
+        """One panel per structure: the root's path on the floor of one usable run's synthesised
+        motions (one line per theta), from its synth/ BVH artifacts; a walk that shuttles in place
+        shows as a scribble.  The run's own root_top_view.png (with the training takes) is named."""
+        panels = []
+        for (lab,), g in _groups(self.runs[self.runs["ok"]], ["label"]):
+            r = g.sort_values(["seed", "run_id"]).iloc[0]
+            thetas, motions = self.synthesised(r["run_id"])
+            if motions:
+                panels.append((f"{lab} ({r['run_name']})", thetas, motions))
+        if not panels:
+            return Paragraph("Figure omitted: no usable run has synthesised BVH artifacts (synth/theta_*.bvh).",
+                             css="omitted")
+        return Figure("root-top-view", "Root path on the floor (top view, m) of the synthesised motion at each theta, "
+                      "one usable run per structure (lowest seed), each path starting at the origin; the legend "
+                      "gives the net forward speed. Each run's artifact root_top_view.png adds its training takes.",
+                      figures.root_paths(panels), alt="root top views")
+
+    def foot_contact(self, row, thetas, motions):
+        """Foot height above its own floor and detected contact over time: the representative run's
+        motion synthesised at the lowest theta against the training take at that theta."""
+        take = self.training_take(row["run_id"])
+        if not motions:
+            return Paragraph("Figure omitted: the representative run has no synthesised BVH artifacts.", css="omitted")
+        if take is None:
+            return Paragraph("Figure omitted: the training takes could not be reloaded from the run's config.yaml "
+                             "(the data files are not reachable from this machine).", css="omitted")
+        name, motion = take
+        return Figure("foot-contact", f"Foot height above each foot's own floor (cm; its 10% height quantile) over time, "
+                      f"shaded where a contact is detected (sdtg.motion.styles.footfalls): synthesised at theta = "
+                      f"{thetas[0]:g} (run {row['run_name']}) against the training take {name}",
+                      figures.foot_contact([(f"synthesised, theta = {thetas[0]:g}", motions[0]),
+                                            (f"training take {name}", motion)]), alt="foot height and contact")
+
+    def training_take(self, run_id: str):
+        """(name, motion) of the run's training take with the lowest theta, reloaded from its config.yaml
+        (:func:`experiments.data.load_dataset`); None when that fails."""
+        path = self.data.artifact(run_id, "config.yaml")
+        if path is None:
+            return None
+        try:
+            import yaml
+
+            from experiments.data import load_dataset
+
+            cfg = yaml.safe_load(Path(path).read_text())
+            data = load_dataset(cfg["data"])
+            take = min(data.train, key=lambda t: float(np.atleast_1d(t.theta)[0]))
+            return take.name, take.motion
+        except Exception:      # noqa: BLE001 -- a missing file or an older config: the figure says so
+            return None
+
+    def training_takes_table(self):
+        """The training takes of the runs: name, label, measured style and theta, from the params
+        ``data.train.<i>.*`` (else the features/train.npz artifact of a run)."""
+        runs = self.runs
+        idx = sorted({int(c.split(".")[3]) for c in runs.columns
+                      if c.startswith("params.data.train.") and c.split(".")[3].isdigit()})
+        rows, source = [], "params data.train.<i>.*"
+        if idx:
+            for i in idx:
+                vals = {}
+                for field in ("name", "label", "theta", "measured"):
+                    col = param(f"data.train.{i}.{field}")
+                    seen = sorted({str(v) for v in runs.get(col, pd.Series(dtype=object)).dropna()})
+                    vals[field] = ", ".join(seen) if seen else "-"
+                rows.append([text(str(i)), text(vals["name"]), text(vals["label"]), text(vals["theta"]),
+                             text(vals["measured"])])
+        else:
+            for rid in runs["run_id"]:
+                frames = self.training_features(rid)
+                if frames is not None:
+                    source = f"artifact features/train.npz of run {rid}"
+                    for i in range(len(frames.lengths)):
+                        rows.append([text(str(i)), text(str(frames.names[i])), text(str(frames.labels[i])),
+                                     text(", ".join(f"{v:g}" for v in np.atleast_1d(frames.theta[i]))), text("-")])
+                    break
+        if not rows:
+            return Paragraph("The runs name no training takes (no data.train.<i> params, no features/train.npz).")
+        held = sorted({str(v) for c in runs.columns if c.startswith("params.data.heldout.") and c.endswith(".name")
+                       for v in runs[c].dropna()})
+        measure = _single(runs, param("metrics.style_measure")) or "style measure"
+        return Table("training-takes", "Training takes" + (f" (held out: {', '.join(held)})" if held else ""),
+                     ["#", "take", "label", "theta", f"measured {measure} (tracked unit)"], rows, f"From {source}.")
 
     def runs_section(self) -> Section:
         runs = self.runs
@@ -470,11 +631,11 @@ class ReportBuilder:
         s.add(Paragraph("Every run the report is built from, with its tracked values (exact values in the HTML's "
                         "data-value attributes)."))
         cols = [c for c in APPENDIX_METRICS if metric(c) in runs]
-        header = ["run", "run id", "status", "outcome", "structure", "N", "M", "seed"] + cols
+        header = ["run", "run id", "status", "outcome", "failed step", "structure", "N", "M", "seed"] + cols
         rows = []
         for _, r in runs.iterrows():
             rows.append([_run_cell(r, "run_name"), text(r["run_id"]), _run_cell(r, "status"),
-                         _run_cell(r, tag("sdtg.outcome")), text(r["label"]),
+                         _run_cell(r, tag("sdtg.outcome")), _run_cell(r, tag("sdtg.failed_step")), text(r["label"]),
                          _run_cell(r, param("hmm.n_states")), _run_cell(r, param("hmm.n_mix")),
                          _run_cell(r, param("hmm.seed"))] + [_run_cell(r, metric(c)) for c in cols])
         s.add(Table("runs-table", "Runs", header, rows))
@@ -483,6 +644,16 @@ class ReportBuilder:
             s.add(Table("incomplete-table", "Runs not finished (not counted)", ["run", "run id", "status"],
                         [[text(r.get("run_name")), text(r["run_id"]), text(r["status"])] for _, r in inc.iterrows()]))
         return s
+
+
+def _numeric(runs: pd.DataFrame, column: str) -> pd.Series:
+    """``column`` as numbers (NaN where absent)."""
+    return pd.to_numeric(runs[column], errors="coerce") if column in runs else pd.Series(np.nan, index=runs.index)
+
+
+def _figure_or_reason(reason, make):
+    """The figure ``make()`` builds, or one line saying why it is omitted (``reason`` not None)."""
+    return Paragraph(f"Figure omitted: {reason}", css="omitted") if reason else make()
 
 
 def _single(runs: pd.DataFrame, column: str):

@@ -26,9 +26,9 @@ from matplotlib.patches import Ellipse  # noqa: E402
 from reports.collect import metric, thetas_of  # noqa: E402
 from reports.stats import seed_estimate  # noqa: E402
 
-DPI = 80
-_STYLE = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
-          "xtick.labelsize": 8, "ytick.labelsize": 8, "axes.spines.top": False, "axes.spines.right": False}
+DPI = 100
+_STYLE = {"font.size": 11, "axes.titlesize": 11, "axes.labelsize": 11, "legend.fontsize": 9.5,
+          "xtick.labelsize": 10, "ytick.labelsize": 10, "axes.spines.top": False, "axes.spines.right": False}
 TRAIN_COLOR = "0.35"
 
 
@@ -64,6 +64,54 @@ def _grid(n: int, ncols: int = 4, size=(3.0, 2.4), layout=None):
     return fig, axes.ravel()[:n]
 
 
+# -- when a figure has nothing to show ------------------------------------------------------------
+# Each returns the one-line reason the report prints instead of the figure, or None to draw it.
+
+def _values(runs: pd.DataFrame, column: str) -> np.ndarray:
+    if column not in runs:
+        return np.zeros(0)
+    v = pd.to_numeric(runs[column], errors="coerce").to_numpy(dtype=float)
+    return v[np.isfinite(v)]
+
+
+def heatmap_omission(runs: pd.DataFrame):
+    runs = runs[~runs["crashed"]]
+    Ns, Ms = sorted(set(runs["N"].dropna().astype(int))), sorted(set(runs["M"].dropna().astype(int)))
+    if len(Ns) <= 1 and len(Ms) <= 1:
+        cfg = f"N = {Ns[0]}, M = {Ms[0]}" if Ns and Ms else "no (N, M)"
+        return (f"the sweep has one configuration ({cfg}), so every heatmap would be a single cell; the table "
+                "below gives the failure counts.")
+    return None
+
+
+def skate_omission(runs: pd.DataFrame):
+    if not len(_values(runs, metric("skate_ratio_synth"))) and not len(_values(runs, metric("skate_ratio_train"))):
+        return "no run tracked a skate ratio."
+    return None
+
+
+def penetration_omission(runs: pd.DataFrame):
+    cols = [metric(c) for c in ("penetration_max_cm", "penetration_ratio", "penetration_max_cm_train",
+                                "penetration_ratio_train")]
+    every = np.concatenate([_values(runs[runs["ok"]] if "train" not in c else runs, c) for c in cols])
+    if not every.size:
+        return "no run tracked penetration."
+    if np.all(every == 0):
+        return "no synthesised or training motion penetrates at all (every depth and share is 0); the table confirms it."
+    return None
+
+
+def cost_omission(runs: pd.DataFrame):
+    ok = runs[~runs["crashed"]]
+    varying = ok["N"].nunique() > 1 or any(
+        c in ok and pd.to_numeric(ok[c], errors="coerce").nunique() > 1
+        for c in (metric("n_features"), metric("n_train_frames")))
+    if not varying:
+        return ("every run has the same N, D and T, so seconds per iteration has nothing to be plotted against "
+                "(one point per structure); the table gives it per structure.")
+    return None
+
+
 # -- tables of runs ------------------------------------------------------------------------------
 
 def singularity_heatmaps(runs: pd.DataFrame) -> bytes:
@@ -89,7 +137,7 @@ def singularity_heatmaps(runs: pd.DataFrame) -> bytes:
                     if len(cell):
                         rate[i, j] = cell["failed"].mean()
                         ax.text(j, i, f"{int(cell['failed'].sum())}/{len(cell)}", ha="center", va="center",
-                                fontsize=7, color="white" if rate[i, j] > 0.6 else "black")
+                                fontsize=9, color="white" if rate[i, j] > 0.6 else "black")
             image = ax.pcolormesh(np.arange(len(Ms) + 1) - 0.5, np.arange(len(Ns) + 1) - 0.5,
                                   np.ma.masked_invalid(rate), cmap="Reds", vmin=0, vmax=1,
                                   edgecolors="0.75", linewidth=0.5)
@@ -117,8 +165,9 @@ def _bars(ax, runs, labels, column, colors, train_column=None, ylabel=""):
     errs = np.array(errs).T if errs else None
     ax.bar(xs, np.nan_to_num(means), yerr=errs, color=[colors[lab] for lab in labels], capsize=3)
     for x, v in zip(xs, means):
-        if not np.isfinite(v):
-            ax.text(x, 0, "no fit", ha="center", va="bottom", fontsize=7, rotation=90, color="0.4")
+        if not np.isfinite(v):   # inside the axes, clear of the tick labels
+            ax.text(x, 0.5, "no\nusable\nfit", ha="center", va="center", fontsize=8.5, color="0.4",
+                    transform=ax.get_xaxis_transform())
     if train_column is not None and train_column in runs:
         tr = seed_estimate(runs, train_column)
         if tr.n:
@@ -135,15 +184,15 @@ def skate(runs: pd.DataFrame) -> bytes:
     pca = runs[(runs["structure"] == "pca") & runs["ok"]]
     ks = sorted(set(pca["k"].dropna()))
     with plt.rc_context(_STYLE):
-        fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))
+        fig, axes = plt.subplots(1, 3 if len(ks) >= 2 else 2, figsize=(13 if len(ks) >= 2 else 9, 3.8))
         _bars(axes[0], runs, labels, metric("skate_ratio_synth"), colors, metric("skate_ratio_train"),
-              "skating-frame ratio")
-        axes[0].set_title("skate ratio (contact + > 0.5 m/s)")
+              "share of frames skating")
+        axes[0].set_title("skate ratio")
         _bars(axes[1], runs, labels, metric("slide_speed_cm_s_synth"), colors, metric("slide_speed_cm_s_train"),
-              "cm/s")
+              "sliding speed (cm/s)")
         axes[1].set_title("mean sliding speed in contact")
-        ax = axes[2]
-        if ks:
+        if len(ks) >= 2:    # against k only where the sweep has two k or more
+            ax = axes[2]
             est = [seed_estimate(pca[pca["k"] == k], metric("skate_ratio_synth")) for k in ks]
             mean = np.array([e.mean for e in est])
             err = np.array([[e.mean - e.lo, e.hi - e.mean] if e.has_interval else [0, 0] for e in est]).T
@@ -160,41 +209,76 @@ def skate(runs: pd.DataFrame) -> bytes:
             ax.set_xticks(ks, [f"{k:g}" for k in ks])
             ax.minorticks_off()
             ax.legend(loc="best")
-        else:
-            ax.text(0.5, 0.5, "no usable PCA runs", ha="center", va="center", transform=ax.transAxes)
-        ax.set_xlabel("PCA components k")
-        ax.set_ylabel("skating-frame ratio")
-        ax.set_title("skate ratio against PCA k")
+            ax.set_xlabel("PCA components k")
+            ax.set_ylabel("share of frames skating")
+            ax.set_title("skate ratio against PCA k")
         fig.tight_layout()
         return png(fig)
 
 
-def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure") -> bytes:
-    """Style measure of the synthesised motion against theta per structure, beside the linear target."""
+def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure", scale: float = 1.0, unit: str = "") -> bytes:
+    """Style measure (times ``scale``, in ``unit``) of the synthesised motion against theta per
+    structure, beside the linear target; a second row gives the forward speed against its target
+    where the runs track it (``synth_speed/``).  Runs whose synthesis failed the plausibility
+    checks (``implausible_thetas > 0``) are drawn grey and left out of the mean."""
     ok = runs[runs["ok"]]
     labels = list(dict.fromkeys(ok["label"]))
     measures = thetas_of(ok, "synth_measure/")
-    targets = dict(thetas_of(ok, "synth_target/"))
     if not labels or not measures:
         return _empty("no usable run carries per-theta style measures")
     colors = palette(list(dict.fromkeys(runs["label"])))
-    th = np.array([t for t, _ in measures])
+    name = str(measure).replace("_", " ")
+    rows = [("synth_measure/", "synth_target/", f"{name} ({unit})" if unit else name, scale)]
+    if thetas_of(ok, "synth_speed/"):
+        rows.append(("synth_speed/", "synth_speed_target/", "forward speed (m/s)", 1.0))
+    implaus = pd.to_numeric(ok.get(metric("implausible_thetas"), pd.Series(np.nan, index=ok.index)),
+                            errors="coerce") > 0
     with plt.rc_context(_STYLE):
-        fig, axes = _grid(len(labels), 4, size=(3.0, 2.5))
-        for ax, lab in zip(axes, labels):
+        ncols = min(len(labels), 4)
+        nblocks = math.ceil(len(labels) / ncols)
+        fig, axes = plt.subplots(len(rows) * nblocks, ncols, figsize=(3.4 * ncols, 2.9 * len(rows) * nblocks),
+                                 squeeze=False)
+        for ax in axes.ravel():
+            ax.axis("off")
+        for i, lab in enumerate(labels):
             g = ok[ok["label"] == lab]
-            for _, row in g.iterrows():
-                ax.plot(th, [row[c] for _, c in measures], color=colors[lab], alpha=0.35, lw=0.8)
-            mean = [seed_estimate(g, c).mean for _, c in measures]
-            ax.plot(th, mean, "o-", color=colors[lab], lw=1.8, ms=3, label="synthesised (mean)")
-            tcols = [targets.get(t) for t in th]
-            if all(c is not None for c in tcols):
-                ax.plot(th, [seed_estimate(g, c).mean for c in tcols], "k--", lw=1.2, label="linear target")
-            ax.set_title(f"{lab} ({len(g)} runs)")
-            ax.set_xlabel("theta")
-            ax.set_ylabel(measure)
-        axes[0].legend(loc="best")
-        fig.tight_layout()
+            bad = implaus[g.index]
+            for r, (prefix, tprefix, ylabel, sc) in enumerate(rows):
+                ax = axes[(i // ncols) * len(rows) + r, i % ncols]
+                ax.axis("on")
+                cols = thetas_of(g, prefix)
+                targets = dict(thetas_of(g, tprefix))
+                th = np.array([t for t, _ in cols])
+                for idx, row in g.iterrows():
+                    y = pd.to_numeric(pd.Series([row[c] for _, c in cols]), errors="coerce").to_numpy(float) * sc
+                    ax.plot(th, y, color="0.6" if bad[idx] else colors[lab], alpha=0.8 if bad[idx] else 0.35,
+                            lw=0.9, ls=":" if bad[idx] else "-")
+                good = g[~bad]
+                if not good.empty:
+                    ax.plot(th, [seed_estimate(good, c).mean * sc for _, c in cols], "o-", color=colors[lab], lw=1.8,
+                            ms=3.5, label="synthesised (mean, plausible runs)")
+                if all(t in targets for t in th):
+                    ax.plot(th, [seed_estimate(g, targets[t]).mean * sc for t in th], "k--", lw=1.2,
+                            label="linear target")
+                n_bad = int(bad.sum())
+                ax.set_title(f"{lab}: {len(g)} runs" + (f", {n_bad} implausible" if n_bad else ""))
+                ax.set_xlabel("theta (style value)")
+                ax.set_ylabel(ylabel)
+                if prefix == "synth_speed/":
+                    # From 0: a root that does not walk (speed near 0) must read as such, and a 0.1%
+                    # wobble must not fill the axis.
+                    top = max([abs(v) for line in ax.get_lines() for v in line.get_ydata()
+                               if np.isfinite(v)] or [1.0])
+                    ax.set_ylim(0, 1.15 * top)
+        handles, names = axes.ravel()[0].get_legend_handles_labels()
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color="0.6", ls=":", lw=0.9))
+        names.append("implausible synthesis (not scored)")
+        handles.append(Line2D([], [], color="0.3", alpha=0.35, lw=0.9))
+        names.append("one run (seed)")
+        fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False)
+        fig.tight_layout(rect=(0, 0.07 if len(rows) * nblocks < 3 else 0.03, 1, 1))
         return png(fig)
 
 
@@ -221,7 +305,7 @@ def strip(runs: pd.DataFrame, columns: list, titles: list, ylabel: str) -> bytes
                     ax.hlines(seed_estimate(g, col).mean, i - 0.3, i + 0.3, color="k", lw=1.5)
                     every.extend(v[fin])
                 else:
-                    ax.text(i, 0.9, "no fit", ha="center", va="center", fontsize=7, color="0.4",
+                    ax.text(i, 0.5, "no\nusable\nfit", ha="center", va="center", fontsize=8.5, color="0.4",
                             transform=ax.get_xaxis_transform())
             if len(every) >= 4:
                 q1, q3 = np.percentile(every, [25, 75])
@@ -309,7 +393,7 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
     styles = ["-", "--", ":", "-."]
     mstyle = {m: styles[i % len(styles)] for i, m in enumerate(Ms)}
     with plt.rc_context(_STYLE):
-        fig, axes = _grid(len(have), 4, size=(3.0, 2.5))
+        fig, axes = _grid(len(have), 4, size=(3.6, 3.0))
         for ax, lab in zip(axes, have):
             for _, row in runs[runs["label"] == lab].iterrows():
                 c = h[h["run_id"] == row["run_id"]]
@@ -320,15 +404,20 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
                     ax.plot(c["step"].iloc[-1], c["value"].iloc[-1], "x", color="tab:red", ms=6)
             ax.set_title(lab)
             ax.set_xlabel("EM iteration")
-            ax.set_ylabel("log-likelihood / frame")
+            ax.set_ylabel("log-likelihood / frame (nats)")
             ax.ticklabel_format(axis="y", useOffset=False)
             ax.xaxis.get_major_locator().set_params(integer=True)
         from matplotlib.lines import Line2D
 
-        handles = [Line2D([], [], color=ncolor[n], label=f"N={n}") for n in Ns]
-        handles += [Line2D([], [], color="k", ls=mstyle[m], label=f"M={m}") for m in Ms]
-        axes[0].legend(handles=handles, loc="lower right", fontsize=7)
-        fig.tight_layout()
+        # A legend only for what varies (one N and one M: say it in the title instead).
+        handles = [Line2D([], [], color=ncolor[n], label=f"N={n}") for n in Ns] if len(Ns) > 1 else []
+        handles += [Line2D([], [], color="k", ls=mstyle[m], label=f"M={m}") for m in Ms] if len(Ms) > 1 else []
+        if handles:
+            axes[0].legend(handles=handles, loc="lower right", fontsize=8.5)
+        fixed = ([f"N = {Ns[0]}"] if len(Ns) == 1 else []) + ([f"M = {Ms[0]}"] if len(Ms) == 1 else [])
+        if fixed:
+            fig.suptitle("every run: " + ", ".join(fixed) + "; one line per seed", fontsize=10)
+        fig.tight_layout(rect=(0, 0, 1, 0.92) if fixed else (0, 0, 1, 1))
         return png(fig)
 
 
@@ -578,3 +667,103 @@ def walk_animation(motions, labels, n_frames: int = 40, fps: float = 10.0, dpi: 
             data = path.read_bytes()
         plt.close(fig)
         return data
+
+
+# -- motion over time and on the floor -------------------------------------------------------------
+
+def _metres(motion) -> float:
+    from sdtg.motion.motion import metres_per_unit
+
+    return float(metres_per_unit(motion.unit))
+
+
+def root_paths(panels) -> bytes:
+    """Top view of the root's path on the floor (m), one panel per structure.
+
+    Parameters
+    ----------
+    panels : list of (title, thetas, motions)
+        Each motion's root path is drawn from the origin, coloured by theta; the legend gives
+        its net forward speed (m/s: net horizontal displacement over duration), so a root
+        that shuttles in place reads near 0.
+    """
+    if not panels:
+        return _empty("no synthesised motion")
+    cmap = plt.get_cmap("coolwarm")
+    with plt.rc_context(_STYLE):
+        fig, axes = _grid(len(panels), 3, size=(4.2, 3.9))
+        for ax, (title, thetas, motions) in zip(axes, panels):
+            lo, hi = min(thetas), max(thetas)
+            for th, motion in zip(thetas, motions):
+                p = motion.world_positions()[:, 0] * _metres(motion)
+                xz = p[:, [0, 2]] - p[0, [0, 2]]
+                duration = max((len(p) - 1) * motion.frame_time, 1e-12)
+                speed = float(np.hypot(*xz[-1]) / duration)
+                color = cmap(0.05 + 0.9 * ((th - lo) / (hi - lo) if hi > lo else 0.5))
+                ax.plot(xz[:, 0], xz[:, 1], "-", lw=1.4, color=color, label=f"theta {th:g}: {speed:.2f} m/s")
+                ax.plot(xz[-1, 0], xz[-1, 1], "o", ms=3.5, color=color)
+            ax.plot(0, 0, "k+", ms=8)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(True, lw=0.4, alpha=0.5)
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("z (m)")
+            ax.set_title(title)
+            ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        return png(fig)
+
+
+def foot_heights(motion):
+    """Per foot (``l_foot``, ``r_foot`` roles): (time s, height above its own floor cm, contact mask).
+
+    The floor of a foot is its :data:`sdtg.motion.styles.FLOOR_QUANTILE` height quantile over
+    the motion (so the ankle's height above the ground cancels); contact is the footfall runs
+    of :func:`sdtg.motion.styles.footfalls` (height and horizontal speed thresholds).
+    """
+    from sdtg.motion import styles
+    from sdtg.motion.presets import role_map
+
+    roles = role_map(motion.joint_names)
+    pos = motion.world_positions() * _metres(motion)
+    t = np.arange(len(pos)) * motion.frame_time
+    out = {}
+    for side, role in (("left", "l_foot"), ("right", "r_foot")):
+        y = pos[:, motion.joint_names.index(roles[role]), 1]
+        h = 100.0 * (y - np.quantile(y, styles.FLOOR_QUANTILE))
+        f = styles.footfalls(motion, side)
+        contact = np.zeros(len(y), dtype=bool)
+        for a, b in zip(f.start, f.stop):
+            contact[a:b] = True
+        out[side] = (t, h, contact)
+    return out
+
+
+def foot_contact(motions) -> bytes:
+    """Foot height (cm above each foot's own floor) over time with detected contact shaded, one
+    panel per (label, motion); both feet per panel, same axes across panels, each cut to the
+    duration of the shortest motion so their steps compare."""
+    if not motions:
+        return _empty("no motion")
+    span = min((m.n_frames - 1) * m.frame_time for _, m in motions)
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(len(motions), 1, figsize=(11, 2.6 * len(motions)), squeeze=False, sharex=True,
+                                 sharey=True)
+        colors = {"left": "tab:blue", "right": "tab:red"}
+        for ax, (label, motion) in zip(axes[:, 0], motions):
+            try:
+                feet = foot_heights(motion)
+            except (KeyError, ValueError) as e:
+                ax.text(0.5, 0.5, f"feet not found: {e}", ha="center", va="center", transform=ax.transAxes)
+                continue
+            for side, (t, h, contact) in feet.items():
+                keep = t <= span + 1e-9
+                t, h, contact = t[keep], h[keep], contact[keep]
+                ax.plot(t, h, color=colors[side], lw=1.3, label=f"{side} foot")
+                ax.fill_between(t, 0, 1, where=contact, color=colors[side], alpha=0.12, step="mid",
+                                transform=ax.get_xaxis_transform(), lw=0)
+            ax.set_title(f"{label}: shaded = contact detected (left blue, right red)")
+            ax.set_ylabel("height (cm)")
+            ax.legend(loc="upper right", fontsize=8.5)
+        axes[-1, 0].set_xlabel(f"time (s), first {span:.1f} s of each motion")
+        fig.tight_layout()
+        return png(fig)

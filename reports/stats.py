@@ -3,12 +3,20 @@
 Aggregation rule (stated in the report): a quantity of a group of runs (e.g. "skate ratio
 of the DTG runs") is first averaged, per seed, over that seed's runs in the group (the
 configurations the group spans: states, mixture sizes, ...); the report then gives the
-mean of those per-seed values and a two-sided Student-t interval over seeds,
+mean of those per-seed values and an interval whose method respects the quantity's range
+(:data:`KINDS` says which quantity is which; the method is named beside every interval):
 
-    mean +/- t_{(1+level)/2, n-1} * s / sqrt(n),   s the sample standard deviation,
+- ``real`` (unbounded: log-likelihoods, paired differences): two-sided Student-t over seeds,
+  ``mean +/- t_{(1+level)/2, n-1} * s / sqrt(n)``;
+- ``positive`` (>= 0: seconds, cm, errors) and ``fraction`` (in [0, 1]: skate ratio) and
+  ``r2`` (<= 1): percentile bootstrap of the mean over seeds (:data:`N_BOOTSTRAP` resamples,
+  fixed seed), so both bounds lie inside the range of the seed values and hence inside the
+  quantity's range (with few seeds it cannot be wider than the seeds' own spread);
+- ``rate`` (a 0/1 outcome per run): the Wilson score interval of k successes in n runs,
+  pooled over the group's runs (:func:`wilson_interval`), inside [0, 1] by construction; a
+  difference of two rates uses Newcombe's hybrid score interval (:func:`newcombe_difference`).
 
-so every interval is "over seeds", as the paper's claims are checked against seed noise.
-With fewer than two seeds there is no interval (NaN bounds).
+With fewer than two seeds (or runs, for a rate) there is no interval (NaN bounds).
 """
 from __future__ import annotations
 
@@ -34,9 +42,11 @@ class Estimate:
     lo, hi : float
         Interval bounds (NaN with fewer than two seeds).
     n : int
-        Number of seeds that contributed a finite value.
+        Number of seeds that contributed a finite value (runs, for a Wilson rate).
     values : tuple of float
         The per-seed values, in seed order.
+    method : str
+        Key of :data:`METHODS`: how the interval was computed.
     """
 
     mean: float
@@ -44,6 +54,7 @@ class Estimate:
     hi: float
     n: int
     values: tuple = ()
+    method: str = "t"
 
     @property
     def has_interval(self) -> bool:
@@ -78,6 +89,133 @@ def t_interval(values, level: float = LEVEL) -> Estimate:
     return Estimate(mean, mean - half, mean + half, n, tuple(a.tolist()))
 
 
+#: Interval methods, as named in the report.
+METHODS = {"t": "Student-t over seeds", "bootstrap": "percentile bootstrap over seeds",
+           "wilson": "Wilson score over runs", "newcombe": "Newcombe hybrid score over runs",
+           "max": "worst case (deterministic)"}
+#: Resamples of the percentile bootstrap, and its fixed seed (the report is reproducible).
+N_BOOTSTRAP = 4000
+BOOTSTRAP_SEED = 0
+
+#: Range of each tracked quantity (metric name or per-theta prefix) -> interval kind.
+KINDS = {
+    **{m: "positive" for m in (
+        "fit_seconds", "seconds_per_iter", "peak_memory_mb", "n_iter", "floor_uses", "ridge_uses",
+        "covariance_keeps", "unidentified_components", "implausible_thetas",
+        "penetration_max_cm", "penetration_mean_cm", "penetration_max_cm_train",
+        "slide_speed_cm_s_synth", "slide_speed_cm_s_train", "interp_mae", "interp_max_error",
+        "interp_relative_error", "speed_relative_error", "reproduce_style_error", "reproduce_dtw_mpjpe_cm",
+        "walker_mpjpe_cm", "walker_style_mae", "heldout_dtw_mpjpe_cm", "heldout_style_error",
+        "heldout_style_estimate_error", "synth_frames", "synth_speed/", "synth_speed_target/",
+        "interior_error", "rel_error",
+        # the same shown in the report's unit (hand height in cm)
+        "interp_mae_shown", "interp_max_error_shown", "walker_style_mae_shown")},
+    **{m: "fraction" for m in ("skate_ratio_synth", "skate_ratio_train", "penetration_ratio",
+                               "penetration_ratio_train", "rotation_out_of_range_max")},
+    "interp_r2": "r2",
+}
+
+
+def kind_of(column: str) -> str:
+    """Interval kind of a column (``metrics.<name>`` or a bare name; ``real`` if unknown)."""
+    name = column[len("metrics."):] if column.startswith("metrics.") else column
+    if name in KINDS:
+        return KINDS[name]
+    for prefix, kind in KINDS.items():
+        if prefix.endswith("/") and name.startswith(prefix):
+            return kind
+    return "real"
+
+
+def bootstrap_interval(values, level: float = LEVEL, n_boot: int = N_BOOTSTRAP,
+                       seed: int = BOOTSTRAP_SEED) -> Estimate:
+    """Mean and percentile-bootstrap interval of the mean of ``values`` (non-finite dropped).
+
+    Resamples with replacement ``n_boot`` times (numpy ``default_rng(seed)``); the bounds are
+    the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of the resampled means, so they
+    lie within [min, max] of the values (the valid range of any bounded quantity).
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1); got {level}")
+    a = np.asarray(values, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    n = int(a.size)
+    if n == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0, (), "bootstrap")
+    mean = float(a.mean())
+    if n < 2:
+        return Estimate(mean, math.nan, math.nan, n, tuple(a.tolist()), "bootstrap")
+    rng = np.random.default_rng(seed)
+    means = a[rng.integers(0, n, size=(n_boot, n))].mean(axis=1)
+    lo, hi = np.quantile(means, [0.5 - level / 2.0, 0.5 + level / 2.0])
+    # Round-off of the resampled means must not step outside the values' own range.
+    lo, hi = float(np.clip(lo, a.min(), a.max())), float(np.clip(hi, a.min(), a.max()))
+    return Estimate(mean, lo, hi, n, tuple(a.tolist()), "bootstrap")
+
+
+def wilson_interval(successes: int, n: int, level: float = LEVEL) -> Estimate:
+    """Rate ``successes / n`` with its Wilson score interval (Wilson 1927).
+
+    ``(p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)``, z the standard normal
+    ``(1 + level) / 2`` quantile; inside [0, 1] by construction.  No interval for n < 2.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1); got {level}")
+    n, k = int(n), float(successes)
+    if n <= 0:
+        return Estimate(math.nan, math.nan, math.nan, 0, (), "wilson")
+    if not 0 <= k <= n:
+        raise ValueError(f"successes must lie in [0, n = {n}]; got {successes}")
+    p = k / n
+    if n < 2:
+        return Estimate(p, math.nan, math.nan, n, (p,), "wilson")
+    lo, hi = _wilson_bounds(k, n, float(stats.norm.ppf(0.5 + level / 2.0)))
+    return Estimate(p, lo, hi, n, (p,), "wilson")
+
+
+def _wilson_bounds(k: float, n: int, z: float) -> tuple[float, float]:
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def newcombe_difference(k1: int, n1: int, k2: int, n2: int, level: float = LEVEL) -> Estimate:
+    """Difference of two independent rates ``k1/n1 - k2/n2`` with Newcombe's hybrid score interval.
+
+    Newcombe (1998), method 10: with Wilson bounds (l_i, u_i) of each rate,
+    ``d - sqrt((p1 - l1)^2 + (u2 - p2)^2)`` and ``d + sqrt((u1 - p1)^2 + (p2 - l2)^2)``;
+    inside [-1, 1].  No interval when either rate has fewer than two runs.
+    """
+    if min(n1, n2) <= 0:
+        return Estimate(math.nan, math.nan, math.nan, 0, (), "newcombe")
+    p1, p2 = k1 / n1, k2 / n2
+    d = p1 - p2
+    if min(n1, n2) < 2:
+        return Estimate(d, math.nan, math.nan, min(n1, n2), (p1, p2), "newcombe")
+    z = float(stats.norm.ppf(0.5 + level / 2.0))
+    l1, u1 = _wilson_bounds(k1, n1, z)
+    l2, u2 = _wilson_bounds(k2, n2, z)
+    lo = d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2)
+    hi = d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2)
+    return Estimate(d, max(-1.0, lo), min(1.0, hi), min(n1, n2), (p1, p2), "newcombe")
+
+
+def interval(values, kind: str = "real", level: float = LEVEL) -> Estimate:
+    """The interval of :data:`KINDS` kind ``kind`` over per-seed ``values`` (not for rates)."""
+    if kind in ("positive", "fraction", "r2"):
+        return bootstrap_interval(values, level)
+    return t_interval(values, level)
+
+
+def rate_estimate(df: pd.DataFrame, column: str, level: float = LEVEL) -> Estimate:
+    """Wilson interval of the rate of a 0/1 ``column`` over the rows (runs) of ``df``."""
+    if df.empty or column not in df:
+        return Estimate(math.nan, math.nan, math.nan, 0, (), "wilson")
+    v = pd.to_numeric(df[column], errors="coerce").dropna()
+    return wilson_interval(int((v > 0.5).sum()), len(v), level)
+
+
 def per_seed(df: pd.DataFrame, column: str, seed_column: str = "seed") -> pd.Series:
     """Per-seed mean of ``column`` over the rows of ``df`` (NaN rows ignored), sorted by seed."""
     if df.empty or column not in df:
@@ -87,9 +225,16 @@ def per_seed(df: pd.DataFrame, column: str, seed_column: str = "seed") -> pd.Ser
 
 
 def seed_estimate(df: pd.DataFrame, column: str, seed_column: str = "seed",
-                  level: float = LEVEL) -> Estimate:
-    """:func:`t_interval` over the per-seed means of ``column`` (the report's aggregation rule)."""
-    return t_interval(per_seed(df, column, seed_column).to_numpy(), level)
+                  level: float = LEVEL, kind: str | None = None) -> Estimate:
+    """The interval over the per-seed means of ``column`` (the report's aggregation rule).
+
+    ``kind`` (default :func:`kind_of` the column) picks the method: ``rate`` gives the
+    Wilson interval over the runs; ``positive``/``fraction``/``r2`` the bootstrap; else t.
+    """
+    kind = kind_of(column) if kind is None else kind
+    if kind == "rate":
+        return rate_estimate(df, column, level)
+    return interval(per_seed(df, column, seed_column).to_numpy(), kind, level)
 
 
 def paired_difference(a: pd.Series, b: pd.Series, level: float = LEVEL) -> Estimate:
@@ -119,6 +264,15 @@ def format_estimate(est: Estimate, digits: int = 4) -> str:
     """``mean [lo, hi]`` (or just the mean without an interval; ``-`` when empty)."""
     if est.n == 0:
         return "-"
+    if est.method == "max":
+        return f"{format_number(est.mean, digits)} (worst of {est.n})"
     if not est.has_interval:
-        return f"{format_number(est.mean, digits)} (1 seed)"
+        unit = "run" if est.method in ("wilson", "newcombe") else "seed"
+        return f"{format_number(est.mean, digits)} ({est.n} {unit}{'s' if est.n != 1 else ''})"
     return f"{format_number(est.mean, digits)} [{format_number(est.lo, digits)}, {format_number(est.hi, digits)}]"
+
+
+def method_note(estimates) -> str:
+    """The interval methods used by ``estimates``, named (for a table note)."""
+    used = sorted({e.method for e in estimates if e is not None and e.has_interval})
+    return "; ".join(METHODS[m] for m in used)
