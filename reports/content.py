@@ -20,7 +20,7 @@ from reports.claims import PAPER_CONFIG, all_claims, measure_display, representa
 from reports.collect import SweepData, metric, param, tag, thetas_of
 from reports.document import Bullets, Cell, Figure, Heading, Paragraph, Report, Section, Table, est, num, text
 from reports.precision import MPMATH_DPS, N_FRAMES, PrecisionCheck, check_model
-from reports.stats import LEVEL, METHODS, format_estimate, format_number, seed_estimate
+from reports.stats import LEVEL, METHODS, format_estimate, format_number, kind_of, seed_estimate
 
 #: How intervals are computed, in one line (every table note refers to it).
 INTERVAL_NOTE = (f"{int(LEVEL * 100)}% intervals whose method respects the quantity's range: "
@@ -394,12 +394,14 @@ class ReportBuilder:
                                **{f"_t{i}": pd.to_numeric(ok[targets[t]], errors="coerce") * sc
                                   for i, (t, _) in enumerate(grid) if t in targets})
             if targets:
-                rows.append([text("linear target")] + [est(seed_estimate(scaled, f"_t{i}", kind="real"))
+                rows.append([text("linear target")] + [est(seed_estimate(scaled, f"_t{i}", kind=kind_of(prefix)))
                                                        if t in targets else text("-") for i, (t, _) in enumerate(grid)])
             for (lab,), g in _groups(scaled, ["label"]):
-                rows.append([text(lab)] + [est(seed_estimate(g, f"_{i}", kind="real")) for i in range(len(grid))])
+                rows.append([text(lab)] + [est(seed_estimate(g, f"_{i}", kind=kind_of(prefix)))
+                                           for i in range(len(grid))])
             s.add(Table(tid, f"{name}{f' ({un})' if un else ''} of the synthesised motion at each theta, all usable "
-                        "runs (plausible or not)", header, rows, "Student-t over seeds."))
+                        "runs (plausible or not)", header, rows,
+                        METHODS["bootstrap" if kind_of(prefix) != "real" else "t"] + "."))
         s.add(Heading("Held-out styles", "heldout"))
         if _has(runs, metric("heldout_dtw_mpjpe_cm")):
             s.add(Paragraph("Training without a style, then synthesising at its measured theta: mean per-joint "

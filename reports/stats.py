@@ -177,7 +177,10 @@ def _wilson_bounds(k: float, n: int, z: float) -> tuple[float, float]:
     p = k / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # Exactly 0 (1) when no (every) run succeeded: the closed form's round-off must not hide it.
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
 
 
 def newcombe_difference(k1: int, n1: int, k2: int, n2: int, level: float = LEVEL) -> Estimate:

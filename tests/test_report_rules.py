@@ -1,0 +1,327 @@
+"""The report's claim rules recomputed from hand-made run tables, and its interval methods
+against closed forms and published values (issue 14, items 1-8)."""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from reports import figures
+from reports.claims import (DTG_SUCCESS_RATE, FLOAT64_RELATIVE_ERROR, FLOOR_SHARE, INCONCLUSIVE, REFUTED, SUPPORTED,
+                            claim_dtg_learns, claim_float64, claim_full_singular, claim_linear_interpolation,
+                            claim_pca_tradeoff, effective_frames, measure_display)
+from reports.collect import SweepData, derive
+from reports.precision import PrecisionCheck
+from reports.stats import (bootstrap_interval, format_estimate, kind_of, newcombe_difference, seed_estimate,
+                           wilson_interval)
+
+Z = stats.norm.ppf(0.975)
+
+
+# -- intervals ---------------------------------------------------------------------------------------
+
+def _wilson_by_roots(k, n, z=Z):
+    """Wilson's interval as the two roots in p of (k/n - p)^2 = z^2 p (1 - p) / n (the score test)."""
+    ph = k / n
+    a, b, c = 1 + z * z / n, -(2 * ph + z * z / n), ph * ph
+    return tuple(sorted(np.roots([a, b, c]).real))
+
+
+@pytest.mark.parametrize("k,n", [(0, 10), (2, 2), (3, 7), (10, 10), (56, 70), (1, 40)])
+def test_wilson_equals_the_score_test_roots(k, n):
+    e = wilson_interval(k, n)
+    lo, hi = _wilson_by_roots(k, n)
+    assert e.mean == pytest.approx(k / n)
+    assert (e.lo, e.hi) == pytest.approx((max(lo, 0.0), min(hi, 1.0)), abs=1e-12)
+    assert 0.0 <= e.lo <= e.mean <= e.hi <= 1.0
+    assert e.method == "wilson"
+
+
+def test_wilson_known_values_and_edges():
+    # 0 of 10: the upper bound is z^2 / (n + z^2) (k = 0 closed form).
+    assert wilson_interval(0, 10).hi == pytest.approx(Z ** 2 / (10 + Z ** 2), rel=1e-12)
+    assert wilson_interval(0, 10).lo == 0.0
+    assert not wilson_interval(1, 1).has_interval
+    assert wilson_interval(0, 0).n == 0
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+def test_newcombe_matches_the_published_example():
+    # Newcombe (1998), Statistics in Medicine 17:873, example (a): 56/70 - 48/80, method 10.
+    e = newcombe_difference(56, 70, 48, 80)
+    assert e.mean == pytest.approx(0.2)
+    assert (round(e.lo, 4), round(e.hi, 4)) == (0.0524, 0.3339)
+    # Its definition from the two Wilson intervals, and the range [-1, 1] for extreme rates.
+    w1, w2 = wilson_interval(56, 70), wilson_interval(48, 80)
+    assert e.lo == pytest.approx(0.2 - math.hypot(w1.mean - w1.lo, w2.hi - w2.mean), rel=1e-12)
+    assert e.hi == pytest.approx(0.2 + math.hypot(w1.hi - w1.mean, w2.mean - w2.lo), rel=1e-12)
+    full = newcombe_difference(2, 2, 0, 2)
+    assert -1.0 <= full.lo < full.hi <= 1.0 and full.mean == 1.0
+
+
+def test_bootstrap_of_two_values_is_their_range():
+    # Resampled means of (a, b): a, (a+b)/2, b with probabilities 1/4, 1/2, 1/4, so the
+    # 2.5% and 97.5% quantiles are a and b exactly.
+    e = bootstrap_interval([0.2, 0.6])
+    assert e.mean == pytest.approx(0.4)
+    assert (e.lo, e.hi) == (0.2, 0.6)
+    assert e.method == "bootstrap"
+
+
+def test_bootstrap_matches_the_exact_bootstrap_distribution():
+    x = np.array([0.01, 0.02, 0.5, 0.03])
+    # All 4^4 equally likely resamples: the exact percentile bounds.
+    means = np.array([np.mean(c) for c in itertools.product(x, repeat=len(x))])
+    lo, hi = np.quantile(means, [0.025, 0.975])
+    e = bootstrap_interval(x)
+    span = x.max() - x.min()
+    assert abs(e.lo - lo) < 0.03 * span and abs(e.hi - hi) < 0.03 * span
+
+
+@pytest.mark.parametrize("values,low,high", [
+    ([0.0, 0.0, 1e-3], 0.0, None),                 # a non-negative difference near 0
+    ([1.0, 0.2, 4.1, 0.05], 0.0, None),            # seconds per fit, skewed
+    ([0.99, 0.6, 1.0], None, 1.0),                 # R^2 near its ceiling
+    ([0.0, 1.0, 1.0], 0.0, 1.0),                   # a fraction at both ends
+])
+def test_bootstrap_bounds_stay_in_the_valid_range(values, low, high):
+    e = bootstrap_interval(values)
+    t = stats.t.interval(0.95, len(values) - 1, loc=np.mean(values), scale=stats.sem(values))
+    if low is not None:
+        assert e.lo >= low and t[0] < low          # the t-interval would leave the range here
+    if high is not None:
+        assert e.hi <= high
+    assert min(values) <= e.lo <= e.mean <= e.hi <= max(values)
+
+
+def test_interval_kinds():
+    assert kind_of("metrics.skate_ratio_synth") == "fraction"
+    assert kind_of("metrics.interp_r2") == "r2"
+    assert kind_of("metrics.fit_seconds") == "positive"
+    assert kind_of("metrics.synth_speed/0.5") == "positive"
+    assert kind_of("metrics.heldout_loglik_per_frame") == "real"
+    df = pd.DataFrame({"seed": [0, 1, 2], "metrics.fit_seconds": [0.1, 0.2, 5.0], "metrics.x": [1.0, 2.0, 3.0]})
+    assert seed_estimate(df, "metrics.fit_seconds").lo >= 0.1
+    assert seed_estimate(df, "metrics.x").method == "t"
+    rate = seed_estimate(pd.DataFrame({"seed": [0, 0, 1], "ok": [1.0, 0.0, 1.0]}), "ok", kind="rate")
+    assert (rate.lo, rate.hi) == pytest.approx(_wilson_by_roots(2, 3), abs=1e-12)
+
+
+def test_measure_display_and_effective_frames():
+    assert measure_display("hand_height_right") == (100.0, "cm")
+    assert measure_display("speed") == (1.0, "m/s")
+    detail = ("full covariance block 119 dims (0, 1, 2, 3)... is singular: smallest eigenvalue -2.4e-15, "
+              "condition number inf (clique; state 0, component 0, EM iteration 0, 47 effective frames)")
+    assert effective_frames(detail) == 47.0
+    assert effective_frames("state 1, component 0, EM iteration 3, 15.25 effective frames") == 15.25
+    assert math.isnan(effective_frames("singular"))
+
+
+# -- claims on hand-made run tables -----------------------------------------------------------------------
+
+def _run(i, structure, N, M, seed, outcome, k=None, detail="", **metrics):
+    failed = outcome not in ("ok", "empty-component")
+    row = {"run_id": f"r{i:03d}", "status": "FAILED" if failed else "FINISHED",
+           "start_time": pd.Timestamp("2026-01-01", tz="UTC") + pd.Timedelta(seconds=i),
+           "params.structure.name": structure, "params.hmm.n_states": str(N), "params.hmm.n_mix": str(M),
+           "params.hmm.seed": str(seed), "params.data.holdout": "null", "params.structure.block": "dim",
+           "params.structure.n_components": str(k) if k is not None else None,
+           "params.metrics.style_measure": "hand_height_right",
+           "tags.sdtg.outcome": outcome, "tags.sdtg.config_hash": f"h{i:03d}",
+           "tags.sdtg.outcome_detail": detail or outcome,
+           "tags.mlflow.runName": f"{structure}{k or ''}-N{N}-M{M}-s{seed}",
+           "metrics.fit_failed": float(failed), "metrics.n_features": 100.0, "metrics.n_train_frames": 400.0}
+    row.update({f"metrics.{key}": v for key, v in metrics.items()})
+    return row
+
+
+def _data(rows) -> SweepData:
+    df = derive(pd.DataFrame(rows))
+    return SweepData("sqlite://", "1", "test", None, df, df.iloc[0:0],
+                     pd.DataFrame(columns=["run_id", "key", "step", "value"]))
+
+
+def _t(values):
+    v = np.asarray(values, dtype=float)
+    return stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
+
+
+def test_claim1_reports_effective_frames_and_the_one_gaussian_runs():
+    rows, i = [], 0
+    for seed in range(6):
+        rows.append(_run(i, "full", 4, 2, seed, "singular",
+                         detail=f"... (clique; state 0, component 1, EM iteration 0, {15 + seed} effective frames)"))
+        i += 1
+        rows.append(_run(i, "full", 1, 1, seed, "singular",
+                         detail="... (clique; state 0, component 0, EM iteration 0, 157 effective frames)"))
+        i += 1
+    c = claim_full_singular(_data(rows))
+    ev = dict(c.evidence)
+    # few frames: 400 / 8 = 50 < 100; N = M = 1: 400 >= 100 (not in the deciding rate)
+    assert c.estimate.method == "wilson" and c.estimate.n == 6
+    lo, hi = _wilson_by_roots(6, 6)
+    assert (c.estimate.lo, c.estimate.hi) == pytest.approx((lo, min(hi, 1.0)), abs=1e-12)
+    assert lo >= 0.5 and c.verdict == SUPPORTED               # 6 / 6: Wilson lower bound 0.61
+    three = claim_full_singular(_data(rows[:6]))              # 3 / 3: lower bound 0.44 < 0.5
+    assert three.estimate.lo == pytest.approx(_wilson_by_roots(3, 3)[0]) and three.verdict == INCONCLUSIVE
+    key = [k for k in ev if k.startswith("effective frames")][0]
+    assert ev[key].startswith("15 to 157")
+    one = [k for k in ev if k.startswith("N = M = 1")][0]
+    assert ev[one].startswith("6 / 6") and "157" in ev[one]
+
+
+def _claim2_rows(dtg_ll, diag_ll, pca_ll, dtg_floor=10.0, diag_floor=10.0):
+    rows, i = [], 0
+    for seed in range(3):
+        rows.append(_run(i, "full", 4, 2, seed, "singular")); i += 1
+        rows.append(_run(i, "dtg", 4, 2, seed, "ok", heldout_loglik_per_frame=dtg_ll[seed], n_iter=9.0,
+                         floor_uses=dtg_floor)); i += 1
+        rows.append(_run(i, "diag", 4, 2, seed, "ok", heldout_loglik_per_frame=diag_ll[seed], n_iter=9.0,
+                         floor_uses=diag_floor)); i += 1
+        rows.append(_run(i, "pca", 4, 2, seed, "ok", k=10, heldout_loglik_per_frame=pca_ll[seed], n_iter=9.0)); i += 1
+        rows.append(_run(i, "pca", 4, 2, seed, "singular", k=40)); i += 1
+    return rows
+
+
+def test_claim2_refuted_when_the_dtg_loses_held_out_likelihood_to_a_baseline():
+    # The real-data case: the DTG fits every time but has the worst held-out likelihood.
+    dtg, diag, pca = [-2400.0, -2300.0, -2500.0], [-420.0, -430.0, -410.0], [-150.0, -160.0, -140.0]
+    c = claim_dtg_learns(_data(_claim2_rows(dtg, diag, pca)))
+    gap = np.array(dtg) - np.maximum(diag, pca)
+    assert c.estimate.mean == pytest.approx(gap.mean())
+    assert (c.estimate.lo, c.estimate.hi) == pytest.approx(_t(gap), rel=1e-12)
+    assert c.verdict == REFUTED
+    assert "pca10 (3)" in dict(c.evidence)["(b) best baseline per DTG run"]
+
+
+def test_claim2_supported_needs_likelihood_floor_and_fits():
+    dtg, diag, pca = [300.0, 310.0, 305.0], [100.0, 90.0, 95.0], [50.0, 40.0, 45.0]
+    # 3 / 3 usable DTG fits: the Wilson lower bound 0.4385 < 0.9, so part (a) stays inconclusive
+    c = claim_dtg_learns(_data(_claim2_rows(dtg, diag, pca)))
+    assert wilson_interval(3, 3).lo < DTG_SUCCESS_RATE
+    assert c.verdict == INCONCLUSIVE
+    assert "(b) held-out log-likelihood vs the best baseline: supported" in c.reason
+    # floor share (c): floor_uses / ((n_iter + 1) N M D) = 10 / (10 * 8 * 100) for both -> excess 0
+    assert "(c) variance floor: supported" in c.reason
+    # a DTG whose variance floor carries the fit: excess share 800 / 8000 - 10 / 8000 > FLOOR_SHARE
+    c = claim_dtg_learns(_data(_claim2_rows(dtg, diag, pca, dtg_floor=810.0)))
+    assert (800.0 / 8000.0) > FLOOR_SHARE
+    assert "(c) variance floor: refuted" in c.reason and c.verdict == REFUTED
+
+
+def test_claim2_without_held_out_takes_is_not_decided_by_the_fit_finishing():
+    rows = [r for r in _claim2_rows([1.0] * 3, [0.0] * 3, [0.0] * 3)]
+    for r in rows:
+        r.pop("metrics.heldout_loglik_per_frame", None)
+    c = claim_dtg_learns(_data(rows))
+    assert c.verdict == INCONCLUSIVE
+    assert "no run has held-out takes" in c.reason
+
+
+def _grid_runs(ks_ok, ks_singular, skate):
+    rows, i = [], 0
+    for seed in range(3):
+        for k in ks_ok:
+            rows.append(_run(i, "pca", 4, 2, seed, "ok", k=k, skate_ratio_synth=skate[k][seed],
+                             penetration_max_cm=0.0, skate_ratio_train=0.1)); i += 1
+        for k in ks_singular:
+            rows.append(_run(i, "pca", 4, 2, seed, "singular", k=k, skate_ratio_train=0.1)); i += 1
+    return rows
+
+
+def test_claim3_decided_by_the_grid_5_10_20_40():
+    skate = {5: [0.6, 0.7, 0.65], 10: [0.3, 0.35, 0.3], 20: [0.2, 0.25, 0.22]}
+    c = claim_pca_tradeoff(_data(_grid_runs((5, 10, 20), (40,), skate)))
+    d = np.array(skate[5]) - np.array(skate[20])       # smallest k minus the largest that fits
+    assert c.estimate.mean == pytest.approx(d.mean())
+    assert (c.estimate.lo, c.estimate.hi) == pytest.approx(_t(d), rel=1e-12)
+    b = newcombe_difference(3, 3, 0, 3)
+    assert b.lo > 0
+    assert c.verdict == SUPPORTED
+    ev = dict(c.evidence)
+    assert ev["(b) singular rate: k=40 minus k=5"] == format_estimate(b)
+    assert any("training takes" in k for k in ev)
+
+
+def test_claim3_with_only_5_and_40_says_the_grid_cannot_decide():
+    c = claim_pca_tradeoff(_data(_grid_runs((5,), (40,), {5: [0.6, 0.7, 0.65]})))
+    assert c.verdict == INCONCLUSIVE
+    assert "needs a k above the smallest (5)" in c.reason and "5, 40" in c.reason
+
+
+def _claim4_rows(errors, implausible):
+    rows, i = [], 0
+    for seed, (err, bad) in enumerate(zip(errors, implausible)):
+        m = {"synth_target/0": 0.0, "synth_target/0.5": 0.5, "synth_target/1": 1.0,
+             "synth_measure/0": 0.0, "synth_measure/0.5": 0.5 + err, "synth_measure/1": 1.0,
+             "implausible_thetas": float(bad), "interp_r2": 0.9, "speed_relative_error": 0.1}
+        rows.append(_run(i, "dtg", 4, 2, seed, "ok", **m)); i += 1
+    return rows
+
+
+def test_claim4_scores_only_plausible_synthesis_and_counts_the_rest():
+    errors, implausible = [0.02, 0.03, 0.9, 0.04], [0, 0, 2, 0]
+    c = claim_linear_interpolation(_data(_claim4_rows(errors, implausible)))
+    kept = np.array([0.02, 0.03, 0.04])       # span 1: the relative error is the error
+    assert c.estimate.values == pytest.approx(tuple(kept))
+    assert c.estimate.method == "bootstrap"
+    assert c.estimate.hi <= max(c.estimate.values) and c.verdict == SUPPORTED
+    assert "1 of 4 runs excluded as implausible" in c.reason
+    ev = dict(c.evidence)
+    assert ev["runs excluded: synthesis implausible at some theta (implausible_thetas > 0)"].startswith("1 of 4")
+    assert "theta = 0.5: hand_height_right vs target (cm)" in ev     # hand height shown in cm
+    assert ev["theta = 0.5: hand_height_right vs target (cm)"].split(" vs ")[1].startswith("50 ")
+    assert any(k.startswith("forward speed") for k in ev)
+
+
+def test_claim4_every_run_implausible_is_not_scored():
+    c = claim_linear_interpolation(_data(_claim4_rows([0.0, 0.0], [1, 3])))
+    assert c.verdict == INCONCLUSIVE and "none is scored" in c.reason
+
+
+def _check(run_id, rel):
+    return PrecisionCheck(run_id, 1000, 0.5, -1.0, -1.0, rel, rel, 0.0)
+
+
+def test_claim5_worst_case_decides_without_an_interval():
+    data = _data([_run(0, "dtg", 4, 2, 0, "ok")])
+    ok = claim_float64(data, [_check("a", 1e-15), _check("b", 5e-11)])
+    assert ok.verdict == SUPPORTED and ok.estimate.mean == 5e-11 and not ok.estimate.has_interval
+    bad = claim_float64(data, [_check("a", 1e-15), _check("b", 10 * FLOAT64_RELATIVE_ERROR)])
+    assert bad.verdict == REFUTED       # one model over the threshold refutes, whatever the mean
+    assert "worst case decides" in bad.rule
+
+
+# -- figures with nothing to show ---------------------------------------------------------------------------
+
+def test_degenerate_figures_are_omitted_with_a_reason():
+    one = derive(pd.DataFrame([_run(0, "dtg", 4, 2, 0, "ok", penetration_max_cm=0.0, penetration_ratio=0.0,
+                                    seconds_per_iter=0.1),
+                               _run(1, "dtg", 4, 2, 1, "ok", penetration_max_cm=0.0, penetration_ratio=0.0,
+                                    seconds_per_iter=0.2)]))
+    assert "single cell" in figures.heatmap_omission(one)
+    assert "penetrates" in figures.penetration_omission(one)
+    assert "nothing to be plotted against" in figures.cost_omission(one)
+    two = derive(pd.DataFrame([_run(0, "dtg", 4, 2, 0, "ok", penetration_max_cm=1.5, seconds_per_iter=0.1),
+                               _run(1, "dtg", 8, 2, 0, "ok", penetration_max_cm=0.0, seconds_per_iter=0.3)]))
+    assert figures.heatmap_omission(two) is None
+    assert figures.penetration_omission(two) is None
+    assert figures.cost_omission(two) is None
+
+
+def test_foot_heights_of_the_walker_touch_their_floor():
+    from sdtg.motion.walker import generate_walk
+
+    walk = generate_walk(n_frames=120)
+    feet = figures.foot_heights(walk)
+    for side, (t, h, contact) in feet.items():
+        assert t[1] - t[0] == pytest.approx(walk.frame_time)
+        assert contact.any() and not contact.all()
+        # in contact the foot is within the contact height (5 cm) of its own floor
+        assert np.all(h[contact] < 5.0 + 1e-9)
+        assert np.quantile(h, 0.10) == pytest.approx(0.0, abs=1e-9)
