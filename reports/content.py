@@ -406,9 +406,10 @@ class ReportBuilder:
         if _has(runs, metric("heldout_dtw_mpjpe_cm")):
             s.add(Paragraph("Training without a style, then synthesising at its measured theta: mean per-joint "
                             "position error after dynamic time warping (cm), and the style-measure error."))
-            s.add(_summary_table(runs, "heldout-dtw-table", "Held-out DTW error", [
+            held = runs.assign(heldout_style_error_shown=_numeric(runs, metric("heldout_style_error")) * scale)
+            s.add(_summary_table(held, "heldout-dtw-table", "Held-out DTW error", [
                 ("DTW MPJPE cm", metric("heldout_dtw_mpjpe_cm")),
-                ("style-measure error", metric("heldout_style_error"))], by=("label", "holdout", "N", "M")))
+                (f"style-measure error{u}", "heldout_style_error_shown")], by=("label", "holdout", "N", "M")))
         else:
             s.add(Paragraph("No run has held-out takes (metric heldout_dtw_mpjpe_cm absent)."))
         s.add(Heading("Style estimation error", "style-estimation"))
@@ -452,7 +453,7 @@ class ReportBuilder:
                         "across structures: every structure's likelihood is over all D dimensions)."))
         s.add(Figure("loglik", "Log-likelihood per frame per structure (dots: runs; bars: mean over seeds)",
                      figures.strip(runs, [metric("train_loglik_per_frame"), metric("heldout_loglik_per_frame")],
-                                   ["training", "held-out"], "log-likelihood per frame"), alt="log-likelihood"))
+                                   ["training", "held-out"], "log-likelihood per frame (nats)"), alt="log-likelihood"))
         s.add(_summary_table(runs, "loglik-table", "Log-likelihood per frame", [
             ("training", metric("train_loglik_per_frame")), ("held-out", metric("heldout_loglik_per_frame"))],
             by=("label", "N", "M")))
@@ -598,15 +599,20 @@ class ReportBuilder:
         """The training takes of the runs: name, label, measured style and theta, from the params
         ``data.train.<i>.*`` (else the features/train.npz artifact of a run)."""
         runs = self.runs
-        idx = sorted({int(c.split(".")[3]) for c in runs.columns
-                      if c.startswith("params.data.train.") and c.split(".")[3].isdigit()})
+        parts = [c.split(".") for c in runs.columns if c.startswith("params.data.train.")]
+        idx = sorted({int(p[3]) for p in parts if len(p) == 5 and p[3].isdigit()
+                      and p[4] in ("name", "label", "theta", "measured")})
         rows, source = [], "params data.train.<i>.*"
+        measure = _single(runs, param("metrics.style_measure")) or "style measure"
+        scale, unit = measure_display(measure)
         if idx:
             for i in idx:
                 vals = {}
                 for field in ("name", "label", "theta", "measured"):
                     col = param(f"data.train.{i}.{field}")
                     seen = sorted({str(v) for v in runs.get(col, pd.Series(dtype=object)).dropna()})
+                    if field == "measured":
+                        seen = [_scaled_text(v, scale) for v in seen]
                     vals[field] = ", ".join(seen) if seen else "-"
                 rows.append([text(str(i)), text(vals["name"]), text(vals["label"]), text(vals["theta"]),
                              text(vals["measured"])])
@@ -623,9 +629,9 @@ class ReportBuilder:
             return Paragraph("The runs name no training takes (no data.train.<i> params, no features/train.npz).")
         held = sorted({str(v) for c in runs.columns if c.startswith("params.data.heldout.") and c.endswith(".name")
                        for v in runs[c].dropna()})
-        measure = _single(runs, param("metrics.style_measure")) or "style measure"
         return Table("training-takes", "Training takes" + (f" (held out: {', '.join(held)})" if held else ""),
-                     ["#", "take", "label", "theta", f"measured {measure} (tracked unit)"], rows, f"From {source}.")
+                     ["#", "take", "label", "theta", f"measured {measure}{f' ({unit})' if unit else ''}"], rows,
+                     f"From {source}.")
 
     def runs_section(self) -> Section:
         runs = self.runs
@@ -646,6 +652,13 @@ class ReportBuilder:
             s.add(Table("incomplete-table", "Runs not finished (not counted)", ["run", "run id", "status"],
                         [[text(r.get("run_name")), text(r["run_id"]), text(r["status"])] for _, r in inc.iterrows()]))
         return s
+
+
+def _scaled_text(value: str, scale: float) -> str:
+    try:
+        return format_number(float(value) * scale)
+    except ValueError:
+        return value
 
 
 def _numeric(runs: pd.DataFrame, column: str) -> pd.Series:

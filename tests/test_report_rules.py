@@ -325,3 +325,23 @@ def test_foot_heights_of_the_walker_touch_their_floor():
         # in contact the foot is within the contact height (5 cm) of its own floor
         assert np.all(h[contact] < 5.0 + 1e-9)
         assert np.quantile(h, 0.10) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_training_takes_table_reads_the_data_params():
+    from reports.content import ReportBuilder
+
+    rows = []
+    for i, seed in enumerate((0, 1)):
+        r = _run(i, "dtg", 4, 2, seed, "ok")
+        r.update({"params.data.train.0.name": "walk_normal_001.bvh", "params.data.train.0.label": "normal",
+                  "params.data.train.0.theta": "0.0", "params.data.train.0.measured": "-0.0463",
+                  "params.data.train.1.name": "walk_musical_002.bvh", "params.data.train.1.label": "musical",
+                  "params.data.train.1.theta": "1.0", "params.data.train.1.measured": "0.3312",
+                  "params.data.heldout.0.name": "walk_happy_003.bvh", "params.data.train": "null"})
+        rows.append(r)
+    table = ReportBuilder(_data(rows), "now", precision_checks=[]).training_takes_table()
+    cells = [[c.text for c in row] for row in table.rows]
+    # measured hand height shown in cm (tracked in m)
+    assert cells == [["0", "walk_normal_001.bvh", "normal", "0.0", "-4.63"],
+                     ["1", "walk_musical_002.bvh", "musical", "1.0", "33.12"]]
+    assert "walk_happy_003.bvh" in table.caption and table.header[-1] == "measured hand_height_right (cm)"
