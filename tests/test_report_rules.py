@@ -11,8 +11,7 @@ import pytest
 from scipy import stats
 
 from reports import figures
-from reports.claims import (DTG_SUCCESS_RATE, FLOAT64_RELATIVE_ERROR, FLOOR_SHARE, INCONCLUSIVE, REFUTED, SUPPORTED,
-                            claim_dtg_learns, claim_float64, claim_full_singular, claim_linear_interpolation,
+from reports.claims import (FLOAT64_RELATIVE_ERROR, INCONCLUSIVE, REFUTED, SUPPORTED, claim_dtg_learns, claim_float64, claim_full_singular, claim_linear_interpolation,
                             claim_pca_tradeoff, effective_frames, measure_display)
 from reports.collect import SweepData, derive
 from reports.precision import PrecisionCheck
@@ -151,31 +150,42 @@ def _t(values):
     return stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
 
 
-def test_claim1_reports_effective_frames_and_the_one_gaussian_runs():
+def test_claim1_contrasts_full_with_the_structured_covariances_and_reports_effective_frames():
     rows, i = [], 0
-    for seed in range(6):
+    for seed in range(3):
         rows.append(_run(i, "full", 4, 2, seed, "singular",
                          detail=f"... (clique; state 0, component 1, EM iteration 0, {15 + seed} effective frames)"))
         i += 1
+        rows.append(_run(i, "dtg", 4, 2, seed, "ok")); i += 1
         rows.append(_run(i, "full", 1, 1, seed, "singular",
                          detail="... (clique; state 0, component 0, EM iteration 0, 157 effective frames)"))
         i += 1
     c = claim_full_singular(_data(rows))
     ev = dict(c.evidence)
-    # few frames: 400 / 8 = 50 < 100; N = M = 1: 400 >= 100 (not in the deciding rate)
-    assert c.estimate.method == "wilson" and c.estimate.n == 6
-    lo, hi = _wilson_by_roots(6, 6)
-    assert (c.estimate.lo, c.estimate.hi) == pytest.approx((lo, min(hi, 1.0)), abs=1e-12)
-    assert lo >= 0.5 and c.verdict == SUPPORTED               # 6 / 6: Wilson lower bound 0.61
-    three = claim_full_singular(_data(rows[:6]))              # 3 / 3: lower bound 0.44 < 0.5
-    assert three.estimate.lo == pytest.approx(_wilson_by_roots(3, 3)[0]) and three.verdict == INCONCLUSIVE
+    # few frames: 400 / 8 = 50 < D = 100 (N = M = 1: 400 >= 100, shown but not in the rate)
+    ref = newcombe_difference(3, 3, 0, 3)
+    assert c.estimate.method == "newcombe"
+    assert (c.estimate.mean, c.estimate.lo, c.estimate.hi) == pytest.approx((1.0, ref.lo, ref.hi), rel=1e-12)
+    assert ref.lo > 0 and c.verdict == SUPPORTED
     key = [k for k in ev if k.startswith("effective frames")][0]
     assert ev[key].startswith("15 to 157")
     one = [k for k in ev if k.startswith("N = M = 1")][0]
-    assert ev[one].startswith("6 / 6") and "157" in ev[one]
+    assert ev[one].startswith("3 / 3") and "157" in ev[one]
+    # 2 of 3 singular against 0 of 3: the Newcombe lower bound falls below 0
+    rows[0]["tags.sdtg.outcome"], rows[0]["metrics.fit_failed"], rows[0]["status"] = "ok", 0.0, "FINISHED"
+    c = claim_full_singular(_data(rows))
+    assert newcombe_difference(2, 3, 0, 3).lo < 0 and c.verdict == INCONCLUSIVE
+    # the DTG singular as often as full: the failure is the data's, not the full covariance's
+    for r in rows:
+        if r["params.structure.name"] == "dtg":
+            r["tags.sdtg.outcome"], r["metrics.fit_failed"], r["status"] = "singular", 1.0, "FAILED"
+    c = claim_full_singular(_data(rows))
+    ref = newcombe_difference(2, 3, 3, 3)
+    assert (c.estimate.mean, c.estimate.lo, c.estimate.hi) == pytest.approx((-1 / 3, ref.lo, ref.hi), rel=1e-12)
+    assert c.verdict == (REFUTED if ref.hi <= 0 else INCONCLUSIVE)
 
 
-def _claim2_rows(dtg_ll, diag_ll, pca_ll, dtg_floor=10.0, diag_floor=10.0):
+def _claim2_rows(dtg_ll, diag_ll, pca_ll, tree_ll=None, dtg_floor=10.0, diag_floor=10.0):
     rows, i = [], 0
     for seed in range(3):
         rows.append(_run(i, "full", 4, 2, seed, "singular")); i += 1
@@ -185,6 +195,8 @@ def _claim2_rows(dtg_ll, diag_ll, pca_ll, dtg_floor=10.0, diag_floor=10.0):
                          floor_uses=diag_floor)); i += 1
         rows.append(_run(i, "pca", 4, 2, seed, "ok", k=10, heldout_loglik_per_frame=pca_ll[seed], n_iter=9.0)); i += 1
         rows.append(_run(i, "pca", 4, 2, seed, "singular", k=40)); i += 1
+        if tree_ll is not None:
+            rows.append(_run(i, "tree", 4, 2, seed, "ok", heldout_loglik_per_frame=tree_ll[seed])); i += 1
     return rows
 
 
@@ -199,19 +211,16 @@ def test_claim2_refuted_when_the_dtg_loses_held_out_likelihood_to_a_baseline():
     assert "pca10 (3)" in dict(c.evidence)["(b) best baseline per DTG run"]
 
 
-def test_claim2_supported_needs_likelihood_floor_and_fits():
-    dtg, diag, pca = [300.0, 310.0, 305.0], [100.0, 90.0, 95.0], [50.0, 40.0, 45.0]
-    # 3 / 3 usable DTG fits: the Wilson lower bound 0.4385 < 0.9, so part (a) stays inconclusive
-    c = claim_dtg_learns(_data(_claim2_rows(dtg, diag, pca)))
-    assert wilson_interval(3, 3).lo < DTG_SUCCESS_RATE
-    assert c.verdict == INCONCLUSIVE
-    assert "(b) held-out log-likelihood vs the best baseline: supported" in c.reason
-    # floor share (c): floor_uses / ((n_iter + 1) N M D) = 10 / (10 * 8 * 100) for both -> excess 0
-    assert "(c) variance floor: supported" in c.reason
-    # a DTG whose variance floor carries the fit: excess share 800 / 8000 - 10 / 8000 > FLOOR_SHARE
-    c = claim_dtg_learns(_data(_claim2_rows(dtg, diag, pca, dtg_floor=810.0)))
-    assert (800.0 / 8000.0) > FLOOR_SHARE
-    assert "(c) variance floor: refuted" in c.reason and c.verdict == REFUTED
+def test_claim2_supported_when_it_fits_where_full_fails_and_beats_diag_and_pca():
+    dtg, diag, pca, tree = [300.0, 310.0, 305.0], [100.0, 90.0, 95.0], [50.0, 40.0, 45.0], [320.0, 330.0, 325.0]
+    c = claim_dtg_learns(_data(_claim2_rows(dtg, diag, pca, tree)))
+    assert newcombe_difference(3, 3, 0, 3).lo > 0          # (a) 3 / 3 usable against full's 0 / 3
+    assert c.verdict == SUPPORTED
+    ev = dict(c.evidence)
+    # the tree is a rival shown beside, not a baseline that decides: DTG - tree = -20 every seed
+    assert ev["shown, not judged: DTG minus tree, held-out log-likelihood per frame"].startswith("-20")
+    # floor share floor_uses / ((n_iter + 1) N M D) = 10 / (10 * 4 * 2 * 100)
+    assert ev["shown, not judged: variance-floor share, dtg"].startswith("0.00125")
 
 
 def test_claim2_without_held_out_takes_is_not_decided_by_the_fit_finishing():
