@@ -256,7 +256,7 @@ def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure", scale: fl
                 good = g[~bad]
                 if not good.empty:
                     ax.plot(th, [seed_estimate(good, c).mean * sc for _, c in cols], "o-", color=colors[lab], lw=1.8,
-                            ms=3.5, label="synthesised (mean, plausible runs)")
+                            ms=3.5, label="synthesised (mean, plausible runs)" if implaus.any() else "synthesised (mean)")
                 if all(t in targets for t in th):
                     ax.plot(th, [seed_estimate(g, targets[t]).mean * sc for t in th], "k--", lw=1.2,
                             label="linear target")
@@ -273,8 +273,9 @@ def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure", scale: fl
         handles, names = axes.ravel()[0].get_legend_handles_labels()
         from matplotlib.lines import Line2D
 
-        handles.append(Line2D([], [], color="0.6", ls=":", lw=0.9))
-        names.append("implausible synthesis (not scored)")
+        if implaus.any():        # a legend entry only for what the figure shows
+            handles.append(Line2D([], [], color="0.6", ls=":", lw=0.9))
+            names.append("implausible synthesis (not scored)")
         handles.append(Line2D([], [], color="0.3", alpha=0.35, lw=0.9))
         names.append("one run (seed)")
         fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False)
@@ -314,6 +315,7 @@ def strip(runs: pd.DataFrame, columns: list, titles: list, ylabel: str) -> bytes
                     ax.set_yscale("symlog", linthresh=max(1.0, float(np.median(np.abs(every)))))
                     title += " (symmetric log scale)"
             ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
+            ax.set_xlim(-0.6, len(labels) - 0.4)     # room for a "no usable fit" label at either end
             ax.set_title(title)
             ax.set_ylabel(ylabel)
         fig.tight_layout()
@@ -417,7 +419,7 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
         fixed = ([f"N = {Ns[0]}"] if len(Ns) == 1 else []) + ([f"M = {Ms[0]}"] if len(Ms) == 1 else [])
         if fixed:
             fig.suptitle("every run: " + ", ".join(fixed) + "; one line per seed", fontsize=10)
-        fig.tight_layout(rect=(0, 0, 1, 0.92) if fixed else (0, 0, 1, 1))
+        fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()) if fixed else (0, 0, 1, 1))
         return png(fig)
 
 
