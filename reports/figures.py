@@ -497,7 +497,7 @@ def state_density_figure(model, thetas=(0.0, 1.0), frames=None, n_samples: int =
                 points[j].append((X[states == j], colors[i]))
     ls = ["-", "--", ":", "-."]
     with plt.rc_context(_STYLE):
-        fig, axes = _grid(N, 4, size=(3.0, 2.8))
+        fig, axes = _grid(N, 4, size=(3.6, 3.2))
         for j, ax in enumerate(axes):
             centre, scale, U, covs, frac = proj[j]
             for Xj, color in points[j]:

@@ -31,6 +31,7 @@ section { margin-top: 26px; }
 h2 { font-size: 18px; border-bottom: 2px solid var(--line); padding-bottom: 4px; }
 h3 { font-size: 15px; margin: 20px 0 6px; }
 p.note { color: var(--maybe); background: #fff8e1; padding: 6px 10px; border-left: 3px solid #e0b400; }
+p.omitted { color: var(--muted); font-style: italic; }
 figure { margin: 14px 0; }
 figure img { max-width: 100%; height: auto; border: 1px solid var(--line); background: #fff; }
 figcaption { color: var(--muted); font-size: 12.5px; margin-top: 4px; }
