@@ -354,3 +354,15 @@ def test_training_takes_table_reads_the_data_params():
     assert cells == [["0", "walk_normal_001.bvh", "normal", "0.0", "-4.63"],
                      ["1", "walk_musical_002.bvh", "musical", "1.0", "33.12"]]
     assert "walk_happy_003.bvh" in table.caption and table.header[-1] == "measured hand_height_right (cm)"
+
+
+def test_plausibility_table_flags_implausible_runs_as_a_rate():
+    from reports.content import ReportBuilder
+
+    rows = _claim4_rows([0.02, 0.03, 0.9, 0.04], [0, 0, 2, 0])
+    table = ReportBuilder(_data(rows), "now", precision_checks=[]).plausibility_table()
+    row = {table.header[i]: c for i, c in enumerate(table.rows[0])}
+    flag = row["runs with implausible synthesis"]
+    ref = wilson_interval(1, 4)
+    assert flag.value == pytest.approx(0.25) and flag.text == format_estimate(ref)
+    assert row["implausible thetas"].value == pytest.approx(0.5)       # mean over seeds of 0, 0, 2, 0
