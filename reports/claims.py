@@ -254,13 +254,13 @@ def claim_full_singular(data: SweepData) -> Claim:
         ("nominal frames per component T / (N M), few-frame runs", _range(fpc[few.index])),
         ("effective frames of the failing component (sum of its responsibilities), singular runs",
          (_range(eff) + f" ({int(eff.notna().sum())} of {len(singular)} runs name it)") if len(singular) else "-"),
-        ("singular / runs, full (few frames)", f"{int(few['singular'].sum())} / {len(few)}; Wilson "
-         + format_estimate(est) + f"; {threshold_verdict(est, SINGULAR_RATE, '>=')[0]} against "
-         f">= {format_number(SINGULAR_RATE)} (shown, not judged)"),
+        ("singular / runs, full (few frames)", f"{int(few['singular'].sum())} / {len(few)}"
+         + (f"; Wilson {format_estimate(est)}; {threshold_verdict(est, SINGULAR_RATE, '>=')[0]} against "
+            f">= {format_number(SINGULAR_RATE)} (shown, not judged)" if est.has_interval else "")),
         (f"singular rate, full minus {'/'.join(STRUCTURED)} in the same configurations",
          format_estimate(diff) + f" ({n_other} / {len(others)} structured runs singular)"),
-        ("singular rate with frames per component >= D", format_estimate(rate_estimate(many, "singular"))
-         + f" ({int(many['singular'].sum())} / {len(many)} runs)"),
+        ("singular / runs, full with frames per component >= D", f"{int(many['singular'].sum())} / {len(many)}"
+         + (f"; Wilson {format_estimate(rate_estimate(many, 'singular'))}" if len(many) >= 2 else "")),
     ]
     one = runs[(runs["N"] == 1) & (runs["M"] == 1)]
     if not one.empty:
