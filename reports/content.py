@@ -622,7 +622,7 @@ class ReportBuilder:
                 if frames is not None:
                     source = f"artifact features/train.npz of run {rid}"
                     for i in range(len(frames.lengths)):
-                        rows.append([text(str(i)), text(str(frames.names[i])), text(str(frames.labels[i])),
+                        rows.append([text(str(i)), text(str(frames.names[i])), text(str(frames.labels[i]) or "-"),
                                      text(", ".join(f"{v:g}" for v in np.atleast_1d(frames.theta[i]))), text("-")])
                     break
         if not rows:
