@@ -171,7 +171,7 @@ def _bars(ax, runs, labels, column, colors, train_column=None, ylabel=""):
     if train_column is not None and train_column in runs:
         tr = seed_estimate(runs, train_column)
         if tr.n:
-            ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training motion")
+            ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training takes")
             ax.legend(loc="upper right")
     ax.set_xticks(xs, labels, rotation=30, ha="right")
     ax.set_ylabel(ylabel)
@@ -200,7 +200,7 @@ def skate(runs: pd.DataFrame) -> bytes:
                         label="pca (synthesised)")
             tr = seed_estimate(runs, metric("skate_ratio_train"))
             if tr.n:
-                ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training motion")
+                ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training takes")
             dtg = runs[(runs["structure"] == "dtg") & runs["ok"]]
             d = seed_estimate(dtg, metric("skate_ratio_synth"))
             if d.n:
