@@ -307,7 +307,7 @@ class ReportBuilder:
             "singularity-heatmaps", "Fit-failure rate per structure x n_states x n_mix",
             figures.singularity_heatmaps(runs), alt="heatmaps of the fit-failure rate")))
         outcomes = sorted(set(runs["outcome"]))
-        header = ["structure", "runs"] + outcomes + ["failure rate over seeds"]
+        header = ["structure", "runs"] + outcomes + ["failure rate, Wilson interval over runs"]
         rows = []
         for (lab,), g in _groups(runs, ["label"]):
             g = g.copy()
