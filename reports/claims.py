@@ -311,7 +311,8 @@ def claim_dtg_learns(data: SweepData) -> Claim:
     statement = "The DTG learns without PCA."
     rule = (f"Runs with structure = dtg in the configurations (N, M, hold-out) where a full-covariance run "
             f"turned singular (all dtg runs if none did): (a) usable-fit rate minus that of full in the same "
-            f"configurations (Newcombe interval over runs) > 0; (b) held-out log-likelihood per frame minus that of the best "
+            f"configurations (Newcombe interval over runs) > 0; (b) held-out log-likelihood per frame minus that "
+            f"of the best "
             f"usable baseline (diag, pca at each k) of the same configuration and seed, t-interval over seeds, "
             f"> 0. Supported if both are, refuted if either is. Shown, not judged: the gap to tree and the "
             f"variance-floor share (floor_uses / ((n_iter + 1) N M D)) beside diag's.")
@@ -407,7 +408,8 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     if k_ref is None or k_ref == k_min:
         parts.append(INCONCLUSIVE)
         reasons.append(f"(a) needs a k above the smallest ({k_min:g}) that still fits; the grid has "
-                       f"{', '.join(f'{k:g}' for k in ks)}, and only {', '.join(f'{k:g}' for k in fitted) or 'none'} fit")
+                       f"{', '.join(f'{k:g}' for k in ks)}, and only "
+                       f"{', '.join(f'{k:g}' for k in fitted) or 'none'} fit")
         est_a = None
     else:
         ok = runs[runs["ok"]]

@@ -432,10 +432,8 @@ class ReportBuilder:
             ("theta = training: style error (fraction of span)", "reproduce_style_error"),
             ("theta = training: DTW cm", "reproduce_dtw_mpjpe_cm"),
             ("unidentified components", "unidentified_components"))]
-        flagged = runs.assign(**{metric("_implausible"): (pd.to_numeric(runs.get(
-            metric("implausible_thetas"), pd.Series(np.nan, index=runs.index)), errors="coerce") > 0)
-            .astype(float).where(pd.to_numeric(runs.get(metric("implausible_thetas"),
-                                                         pd.Series(np.nan, index=runs.index)), errors="coerce").notna())})
+        n_bad = _numeric(runs, metric("implausible_thetas"))
+        flagged = runs.assign(**{metric("_implausible"): (n_bad > 0).astype(float).where(n_bad.notna())})
         present = [c for c in cols if c[1] == metric("_implausible") or _has(runs, c[1])]
         if not _has(runs, metric("implausible_thetas")):
             return Paragraph("No run carries the plausibility checks (implausible_thetas): these runs predate them.")
@@ -571,7 +569,8 @@ class ReportBuilder:
             return Paragraph("Figure omitted: the training takes could not be reloaded from the run's config.yaml "
                              "(the data files are not reachable from this machine).", css="omitted")
         name, motion = take
-        return Figure("foot-contact", f"Foot height above each foot's own floor (cm; its 10% height quantile) over time, "
+        return Figure("foot-contact", "Foot height above each foot's own floor (cm; its 10% height quantile) over "
+                      "time, "
                       f"shaded where a contact is detected (sdtg.motion.styles.footfalls): synthesised at theta = "
                       f"{thetas[0]:g} (run {row['run_name']}) against the training take {name}",
                       figures.foot_contact([(f"synthesised, theta = {thetas[0]:g}", motions[0]),

@@ -97,7 +97,8 @@ def penetration_omission(runs: pd.DataFrame):
     if not every.size:
         return "no run tracked penetration."
     if np.all(every == 0):
-        return "no synthesised or training motion penetrates at all (every depth and share is 0); the table confirms it."
+        return ("no synthesised or training motion penetrates at all (every depth and share is 0); the table "
+                "confirms it.")
     return None
 
 
@@ -256,7 +257,8 @@ def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure", scale: fl
                 good = g[~bad]
                 if not good.empty:
                     ax.plot(th, [seed_estimate(good, c).mean * sc for _, c in cols], "o-", color=colors[lab], lw=1.8,
-                            ms=3.5, label="synthesised (mean, plausible runs)" if implaus.any() else "synthesised (mean)")
+                            ms=3.5, label="synthesised (mean, plausible runs)" if implaus.any()
+                            else "synthesised (mean)")
                 if all(t in targets for t in th):
                     ax.plot(th, [seed_estimate(g, targets[t]).mean * sc for t in th], "k--", lw=1.2,
                             label="linear target")

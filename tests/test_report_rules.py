@@ -11,7 +11,8 @@ import pytest
 from scipy import stats
 
 from reports import figures
-from reports.claims import (FLOAT64_RELATIVE_ERROR, INCONCLUSIVE, REFUTED, SUPPORTED, claim_dtg_learns, claim_float64, claim_full_singular, claim_linear_interpolation,
+from reports.claims import (FLOAT64_RELATIVE_ERROR, INCONCLUSIVE, REFUTED, SUPPORTED, claim_dtg_learns, claim_float64,
+                            claim_full_singular, claim_linear_interpolation,
                             claim_pca_tradeoff, effective_frames, measure_display)
 from reports.collect import SweepData, derive
 from reports.precision import PrecisionCheck
