@@ -385,7 +385,7 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
 def test_images_decode(doc):
     from PIL import Image
 
-    assert len(doc.images) >= 10
+    assert len(doc.images) >= 9     # a one-configuration sweep omits its 3 degenerate figures (with a reason)
     kinds = set()
     for img in doc.images:
         m = re.fullmatch(r"data:(image/(png|gif));base64,([A-Za-z0-9+/=]+)", img["src"])

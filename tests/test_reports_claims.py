@@ -15,8 +15,7 @@ import pytest
 from scipy import stats
 from scipy.special import logsumexp
 
-from reports.claims import (DTG_SUCCESS_RATE, INCONCLUSIVE, REFUTED, SINGULAR_RATE, SUPPORTED, claim_dtg_learns,
-                            claim_full_singular, claim_linear_interpolation, claim_pca_tradeoff, combine,
+from reports.claims import (INCONCLUSIVE, REFUTED, SUPPORTED, claim_linear_interpolation, combine,
                             interior_relative_error, representative, threshold_verdict)
 from reports.collect import SweepData, derive
 from reports.precision import check_model
@@ -103,104 +102,8 @@ def _data(rows) -> SweepData:
         columns=["run_id", "key", "step", "value"]))
 
 
-def test_claim_full_singular_counts_only_the_few_frame_regime():
-    rows, i = [], 0
-    # few frames (400 / (4*2) = 50 < 120): singular in 3 of 4 per seed pattern below
-    pattern = {0: ["singular", "singular"], 1: ["singular", "ok"], 2: ["singular", "singular"]}
-    for seed, outs in pattern.items():
-        for M, out in zip((1, 2), outs):
-            rows.append(_run(i, "full", 4, M, seed, out)); i += 1
-        # enough frames (400 / 1 >= 120): never singular, must not count
-        rows.append(_run(i, "full", 1, 1, seed, "ok")); i += 1
-    rows.append(_run(i, "dtg", 4, 2, 0, "ok"))
-    c = claim_full_singular(_data(rows))
-    # per-seed rates among N=4 runs: 1, 0.5, 1 (N=4, M=1: 100 frames/component; M=2: 50)
-    ref = np.array([1.0, 0.5, 1.0])
-    lo, hi = stats.t.interval(0.95, 2, loc=ref.mean(), scale=stats.sem(ref))
-    assert c.estimate.mean == pytest.approx(ref.mean())
-    assert (c.estimate.lo, c.estimate.hi) == pytest.approx((lo, hi), rel=1e-12)
-    expected = SUPPORTED if lo >= SINGULAR_RATE else (REFUTED if hi < SINGULAR_RATE else INCONCLUSIVE)
-    assert c.verdict == expected == INCONCLUSIVE       # lo < 0.5 < hi with this spread
-    assert len(c.runs) == 6
-
-
-def _dtg_rows(dtg_outcomes):
-    """Per seed: a singular full run and dtg runs with the given outcomes at N=4, M=2, plus a
-    failed dtg run at N=1, M=1, where full did not fail (out of the claim's scope)."""
-    rows, i = [], 0
-    for seed, outs in dtg_outcomes.items():
-        rows.append(_run(i, "full", 4, 2, seed, "singular")); i += 1
-        rows.append(_run(i, "full", 1, 1, seed, "ok")); i += 1
-        for out in outs:
-            rows.append(_run(i, "dtg", 4, 2, seed, out)); i += 1
-        rows.append(_run(i, "dtg", 1, 1, seed, "singular")); i += 1
-    return rows
-
-
-@pytest.mark.parametrize("outcomes, rates", [
-    ({0: ["ok", "ok"], 1: ["ok", "ok"], 2: ["ok", "ok"]}, [1.0, 1.0, 1.0]),
-    ({0: ["ok", "ok"], 1: ["ok", "singular"], 2: ["ok", "ok"]}, [1.0, 0.5, 1.0]),
-    ({0: ["singular", "nan"], 1: ["singular", "singular"], 2: ["ok", "singular"]}, [0.0, 0.0, 0.5]),
-    ({0: ["empty-component", "ok"], 1: ["ok", "ok"], 2: ["ok", "empty-component"]}, [1.0, 1.0, 1.0]),
-])
-def test_claim_dtg_uses_configs_where_full_failed(outcomes, rates):
-    c = claim_dtg_learns(_data(_dtg_rows(outcomes)))
-    assert c.estimate.values == tuple(rates)              # the N=1 failures are out of scope
-    v = np.array(rates)
-    if v.std() == 0:
-        lo = hi = v.mean()
-    else:
-        lo, hi = stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
-        assert (c.estimate.lo, c.estimate.hi) == pytest.approx((lo, hi), rel=1e-12)
-    expected = SUPPORTED if lo >= DTG_SUCCESS_RATE else REFUTED if hi < DTG_SUCCESS_RATE else INCONCLUSIVE
-    assert c.verdict == expected
-    assert len(c.runs) == 2 * len(outcomes)
-
-
-def test_claim_dtg_verdicts_span_the_rule():
-    # the cases above give each verdict at least once: the threshold really separates them
-    verdicts = {claim_dtg_learns(_data(_dtg_rows(o))).verdict for o in (
-        {0: ["ok"], 1: ["ok"], 2: ["ok"]},
-        {0: ["ok", "ok"], 1: ["ok", "singular"], 2: ["ok", "ok"]},
-        {0: ["singular"], 1: ["singular"], 2: ["singular"]})}
-    assert verdicts == {SUPPORTED, INCONCLUSIVE, REFUTED}
-
-
-def test_claim_pca_tradeoff_paired_over_seeds():
-    rows, i = [], 0
-    skate_small = {0: 0.5, 1: 0.6, 2: 0.55}
-    for seed in (0, 1, 2):
-        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=5, skate_ratio_synth=skate_small[seed],
-                         penetration_max_cm=0.0, skate_ratio_train=0.0)); i += 1
-        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=20, skate_ratio_synth=0.1,
-                         penetration_max_cm=0.0, skate_ratio_train=0.0)); i += 1
-        rows.append(_run(i, "pca", 2, 2, seed, "singular", k=20, skate_ratio_train=0.0)); i += 1
-    c = claim_pca_tradeoff(_data(rows))
-    # (a) skate at k=5 minus at k=20 per seed: .4, .5, .45 -> interval above 0
-    assert c.estimate.values == pytest.approx((0.4, 0.5, 0.45))
-    # (b) singular rate at k=20 (1 of 2 per seed) minus at k=5 (0): 0.5 every seed -> [0.5, 0.5] > 0
-    assert c.verdict == SUPPORTED
-    assert "(b) singular rate: supported" in c.reason
-
-
-def test_claim_pca_tradeoff_penetration_alone_supports_a():
-    rows, i = [], 0
-    pen_small = {0: 3.0, 1: 2.5, 2: 3.5}                  # cm, at k=5; 0 at k=20
-    for seed in (0, 1, 2):
-        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=5, skate_ratio_synth=0.2,
-                         penetration_max_cm=pen_small[seed], skate_ratio_train=0.0)); i += 1
-        rows.append(_run(i, "pca", 2, 1, seed, "ok", k=20, skate_ratio_synth=0.2,
-                         penetration_max_cm=0.0, skate_ratio_train=0.0)); i += 1
-        rows.append(_run(i, "pca", 2, 2, seed, "singular", k=20, skate_ratio_train=0.0)); i += 1
-    c = claim_pca_tradeoff(_data(rows))
-    assert "(a) skate ratio: refuted" in c.reason            # equal skate: the difference is [0, 0]
-    assert "(a) max penetration (cm): supported" in c.reason  # 3, 2.5, 3.5 cm: t-interval above 0
-    v = np.array([3.0, 2.5, 3.5])
-    assert stats.t.interval(0.95, 2, loc=v.mean(), scale=stats.sem(v))[0] > 0
-    assert c.verdict == SUPPORTED
-    # without the singular runs at k=20, (b) is refuted ([0, 0]) and so is the claim
-    c = claim_pca_tradeoff(_data([r for r in rows if r["tags.sdtg.outcome"] == "ok"]))
-    assert "(b) singular rate: refuted" in c.reason and c.verdict == REFUTED
+# Claims 1-3 under today's rules (Newcombe/Wilson contrasts, held-out likelihood against the
+# baselines, the k grid) are recomputed from hand-made run tables in tests/test_report_rules.py.
 
 
 def test_interior_relative_error_by_hand():
