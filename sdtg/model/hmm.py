@@ -25,17 +25,17 @@ exception, after the history so far and the exception (``failure_``) are stored 
 from __future__ import annotations
 
 import numbers
-import sys
 import time
 
 import numpy as np
 
-from sdtg.exceptions import (FitFailure, LikelihoodDecreaseError, NonFiniteLikelihoodError,
-                             SingularCovarianceError)
+from sdtg.exceptions import FitFailure, NonFiniteLikelihoodError, SingularCovarianceError
 from sdtg.model import emissions as em
+from sdtg.model.convergence import ConvergenceMonitor
 from sdtg.model.forward_backward import forward, forward_backward, forward_backward_batch, viterbi
+from sdtg.model.init import INIT_METHODS, initial_labels
+from sdtg.model.io import load_model, save_model
 from sdtg.structure import STRUCTURES, StructuredGaussian, make_covariance
-from sdtg.structure.base import sub_blocks
 
 #: A component whose total responsibility (effective frame count) falls below this is
 #: empty and is re-seeded before the M-step (counted in ``n_empty_reseeds_``).
@@ -49,10 +49,6 @@ UNIDENTIFIED_SHARE = 0.95
 #: in a quadratic form summed over D dimensions.
 MAX_MAGNITUDE = 1e150
 
-#: Lloyd iterations of the k-means initialisation.
-KMEANS_ITERATIONS = 25
-
-INIT_METHODS = ("kmeans", "uniform", "phase")
 COVARIANCE_TYINGS = ("none", "state")
 
 
@@ -374,39 +370,40 @@ class StyleHMM:
         self.n_style_ = styles.shape[1]
         self._style_scale = np.ptp(styles, axis=0)
         self.style_min_, self.style_max_ = styles.min(axis=0), styles.max(axis=0)
-        self.history_, self.converged_, self.n_iter_ = [], False, 0
+        monitor = ConvergenceMonitor(self.tol, self.monotone_tolerance, len(X), verbose=self.verbose,
+                                     callback=self.callback, owner=self,
+                                     label=f"StyleHMM[{self.structure}]")
+        self.history_, self.converged_, self.n_iter_ = monitor.history, False, 0
         self.ridge_uses_, self.n_empty_reseeds_, self.floor_uses_ = 0, 0, 0
         self.n_covariance_keeps_ = 0
         self.failure_ = None
-        self.learner_, self._floor_seen = learner, 0
+        self.learner_ = learner
         for name in ("startprob_", "transmat_", "weights_", "means_", "covariances_"):
             self.__dict__.pop(name, None)
 
         try:
+            floors = learner.floor_uses_
             learner.prepare(X)
             rng = np.random.default_rng(self.random_state)
             t0 = time.perf_counter()
             resp, first, trans = self._initial_assignment(X, omega, lengths, bounds, rng)
             counts = self._m_step(resp, first, trans, X, omega, iteration=0)
             ll, stats = self._e_step(X, omega, bounds)
-            self._record(0, ll, np.nan, time.perf_counter() - t0, counts)
+            counts["floor_uses"] = learner.floor_uses_ - floors
+            monitor.report(ll, time.perf_counter() - t0, counts)
             for it in range(1, int(self.n_iter) + 1):
-                t0 = time.perf_counter()
+                t0, floors = time.perf_counter(), learner.floor_uses_
                 resp, first, trans, log_comp = stats
                 reseeds = self._reseed_empty(resp, log_comp)
                 counts = self._m_step(resp, first, trans, X, omega, iteration=it)
                 counts["empty_reseeds"] = reseeds
-                ll_new, stats = self._e_step(X, omega, bounds)
-                delta = ll_new - ll
+                ll, stats = self._e_step(X, omega, bounds)
+                counts["floor_uses"] = learner.floor_uses_ - floors
                 self.n_iter_ = it
-                self._record(it, ll_new, delta, time.perf_counter() - t0, counts)
-                allowed = self.monotone_tolerance * (abs(ll) + len(X))
                 # A re-seed moves responsibility by hand, which is not an EM step: the one
-                # iteration it affects is exempt from the monotonicity check.
-                if reseeds == 0 and delta < -allowed:
-                    raise LikelihoodDecreaseError(it, ll, ll_new, allowed)
-                ll = ll_new
-                if reseeds == 0 and delta < self.tol:
+                # iteration it affects is exempt from the monotonicity check and cannot stop.
+                monitor.report(ll, time.perf_counter() - t0, counts, exempt=reseeds > 0)
+                if monitor.converged:
                     self.converged_ = True
                     break
         except FitFailure as exc:
@@ -433,62 +430,11 @@ class StyleHMM:
         else:
             self.unidentified_components_ = int(np.sum(used & (shares.max(axis=-1) > UNIDENTIFIED_SHARE)))
 
-    def _record(self, it, ll, delta, seconds, counts):
-        floor_total = self.learner_.floor_uses_
-        rec = {"iter": int(it), "log_likelihood": float(ll), "seconds": float(seconds),
-               "delta": float(delta), "ridge_uses": int(counts.get("ridge_uses", 0)),
-               "empty_reseeds": int(counts.get("empty_reseeds", 0)),
-               "covariance_keeps": int(counts.get("covariance_keeps", 0)),
-               "floor_uses": int(floor_total - getattr(self, "_floor_seen", 0))}
-        self._floor_seen = floor_total
-        self.history_.append(rec)
-        if self.verbose:
-            extra = "".join(f"  {k} {rec[k]}" for k in ("ridge_uses", "empty_reseeds", "covariance_keeps",
-                                                      "floor_uses")
-                            if rec[k])
-            print(f"StyleHMM[{self.structure}] iter {it:4d}  log-likelihood {ll:.8g}  "
-                  f"delta {delta:+.4g}  {seconds:.3f}s{extra}", file=sys.stderr)
-        if self.callback is not None:
-            self.callback(self, rec)
-        if not np.isfinite(ll):
-            raise NonFiniteLikelihoodError(it, ll)
-
     # ------------------------------------------------------------------ initialisation
     def _initial_assignment(self, X, omega, lengths, bounds, rng):
         """Hard responsibilities (T, N, M) and smoothed start/transition counts."""
         N, M = int(self.n_states), int(self.n_mix)
-        # Cluster the style residuals, not the frames: the style's linear effect is W's job,
-        # and clustering raw frames of differently styled sequences splits them by style,
-        # leaving components that see one style only (their W is then not identified).
-        B = np.linalg.lstsq(omega, X, rcond=None)[0]
-        Xs = X - omega @ B
-        # k-means distances in standardised units; a dimension whose residual spread is at
-        # round-off level (a joint that never moves) is left out rather than blown up to O(1).
-        scale = Xs.std(axis=0)
-        moving = scale > 1e-9 * (np.abs(X).max(axis=0) + np.finfo(float).tiny)
-        Xs = np.where(moving, Xs / np.where(moving, scale, 1.0), 0.0)
-        if self.init == "kmeans":
-            states = _kmeans(Xs, N, rng, min_size=M)
-        elif self.init == "phase":
-            offset = rng.uniform()
-            states = _phase_states(Xs, N, min_size=M, offset=offset)
-        else:
-            states = np.concatenate([np.arange(T) * N // T for T in lengths])
-            present = np.bincount(states, minlength=N)
-            if (present < M).any():
-                j = int(np.argmin(present))
-                raise ValueError(f"init='uniform' gives state {j} only {present[j]} frame(s) "
-                                 f"(sequences too short for n_states={N}); it needs n_mix={M}")
-        comps = np.zeros(len(X), dtype=int)
-        if self.init == "phase":
-            # components: the M sub-arcs of each state's arc, so they too start with every take
-            arcs = _phase_states(Xs, N * M, min_size=1, offset=offset * M)
-        for j in range(N):
-            idx = np.flatnonzero(states == j)
-            if self.init == "phase":
-                comps[idx] = _subarcs(arcs[idx], M)
-            else:
-                comps[idx] = _kmeans(Xs[idx], M, rng, min_size=1)
+        states, comps = initial_labels(X, omega, lengths, N, M, self.init, rng)
         resp = np.zeros((len(X), N, M))
         resp[np.arange(len(X)), states, comps] = 1.0
         first = np.ones(N)
@@ -601,9 +547,9 @@ class StyleHMM:
             return new, 0
         # The new fit lost: the previous graph refitted to S may do better than either.
         best, q_best = old, q_old
-        if self.structure in ("tree", "dtg") and old.basis is None:
+        if self.learner_.learns_graph and old.basis is None:
             try:
-                refit = _refit_graph(self.learner_, S, old)
+                refit = self.learner_.refit(S, old)
             except SingularCovarianceError:
                 refit = None  # the old graph no longer fits: not a candidate
             if refit is not None and _expected_loglik(refit, S) > q_best:
@@ -825,39 +771,17 @@ class StyleHMM:
         -------
         (npz_path, json_path)
         """
-        from sdtg.model.io import save_model
         return save_model(self, path)
 
     @classmethod
     def load(cls, path) -> "StyleHMM":
         """Read a model written by :meth:`save` (raises ValueError naming a bad file)."""
-        from sdtg.model.io import load_model
         return load_model(path, cls)
 
 
 def _expected_loglik(g: StructuredGaussian, S: np.ndarray) -> float:
     """Per-frame expected log N(r; 0, Sigma) under residual scatter S, less the 2 pi term."""
     return -0.5 * (g.logdet_ + float(np.sum(g.precision_ * S)))
-
-
-def _refit_graph(learner, S: np.ndarray, like: StructuredGaussian) -> StructuredGaussian:
-    """Fit scatter ``S`` on the junction tree of ``like`` (no structure search).
-
-    Mirrors :meth:`CovarianceLearner.fit` for a fixed graph: the learner's
-    ``regularization`` ridge, then its variance floor on the cliques.  Every floor applied
-    here is counted in ``learner.floor_uses_`` like those of the learner's own fits (a
-    floor moves the fit whichever candidate the safeguard keeps), and so reaches
-    ``StyleHMM.floor_uses_`` and ``history_[i]["floor_uses"]``.
-    """
-    S = 0.5 * (S + S.T)
-    if learner.regularization:
-        S = S + learner.regularization * np.eye(len(S))
-    if learner.floored:
-        S = learner.apply_floor(S, like.cliques)
-    # One gather per block size, not one np.ix_ per block (the same sub-matrices).
-    return StructuredGaussian(like.structure, len(S), like.cliques, like.separators,
-                              sub_blocks(S, like.cliques), sub_blocks(S, like.separators), None,
-                              learner.max_condition)
 
 
 def _covariances_from(covariances, structure, N, M, D):
@@ -889,88 +813,3 @@ def _covariances_from(covariances, structure, N, M, D):
                  for m in range(M)] for j in range(N)]
     raise ValueError(f"dense covariances are accepted for structure 'full' or 'diag'; for "
                      f"{structure!r} pass N lists of M StructuredGaussian")
-
-
-def _phase_states(Xs, n_states, min_size=1, offset=0.0) -> np.ndarray:
-    """States from the phase angle of each frame on the first two principal axes of ``Xs``.
-
-    A periodic motion (a gait cycle) traces a loop in its top principal plane; cutting the
-    angle into ``n_states`` equal arcs gives every take's frames of one phase the same state,
-    because the axes are those of all takes pooled.  ``offset`` (a fraction of one arc, the
-    seed's choice) rotates where the arcs start; under-filled arcs then take their nearest frames.
-    """
-    centred = Xs - Xs.mean(axis=0)
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    pc = centred @ vt[:2].T if vt.shape[0] >= 2 else np.column_stack([centred @ vt[0], np.zeros(len(Xs))])
-    phase = np.mod(np.arctan2(pc[:, 1], pc[:, 0]), 2 * np.pi)
-    shift = 2 * np.pi * float(offset) / n_states
-    best = (np.mod(phase + shift, 2 * np.pi) * n_states / (2 * np.pi)).astype(int) % n_states
-    best_min = np.bincount(best, minlength=n_states).min()
-    if best_min < min_size:
-        centre = np.array([np.angle(np.exp(1j * phase[best == j]).mean()) if np.any(best == j) else
-                           2 * np.pi * (j + 0.5) / n_states for j in range(n_states)])
-        dist = np.abs(np.angle(np.exp(1j * (phase[:, None] - centre[None]))))
-        best = _enforce_min_size(best, dist, n_states, min_size)
-    return best
-
-
-def _subarcs(arcs: np.ndarray, n: int) -> np.ndarray:
-    """Relabel the fine arcs that fall in one state as ``n`` components (0..n-1), in arc order;
-    every component gets at least one frame."""
-    present = np.unique(arcs)
-    comp_of = {a: min(i * n // max(len(present), 1), n - 1) for i, a in enumerate(present)}
-    comps = np.array([comp_of[a] for a in arcs], dtype=int)
-    for c in range(n):          # a state spanning fewer fine arcs than components
-        if not np.any(comps == c):
-            biggest = np.argmax(np.bincount(comps, minlength=n))
-            idx = np.flatnonzero(comps == biggest)
-            comps[idx[len(idx) // 2:]] = c
-    return comps
-
-
-def _kmeans(X, k, rng, min_size=1, n_iter=KMEANS_ITERATIONS) -> np.ndarray:
-    """k-means labels (n,) with k-means++ seeding; every cluster keeps >= ``min_size`` points.
-
-    Requires ``len(X) >= k * min_size``.  A cluster that falls short takes the points
-    nearest its centre from clusters that can spare them (no empty clusters, no warnings).
-    """
-    n = len(X)
-    if k == 1:
-        return np.zeros(n, dtype=int)
-    sq = (X * X).sum(axis=1)
-
-    def sqdist(C):
-        return np.maximum(sq[:, None] - 2.0 * X @ C.T + (C * C).sum(axis=1)[None, :], 0.0)
-
-    centers = [X[rng.integers(n)]]
-    d2 = sqdist(centers[0][None])[:, 0]
-    for _ in range(1, k):
-        total = d2.sum()
-        i = rng.integers(n) if total <= 0 else rng.choice(n, p=d2 / total)
-        centers.append(X[i])
-        d2 = np.minimum(d2, sqdist(X[i][None])[:, 0])
-    C = np.array(centers)
-    labels = None
-    for _ in range(n_iter):
-        dist = sqdist(C)
-        new = _enforce_min_size(dist.argmin(axis=1), dist, k, min_size)
-        if labels is not None and np.array_equal(new, labels):
-            break
-        labels = new
-        onehot = np.zeros((n, k))
-        onehot[np.arange(n), labels] = 1.0
-        C = (onehot.T @ X) / onehot.sum(axis=0)[:, None]
-    return labels
-
-
-def _enforce_min_size(labels, dist, k, min_size):
-    counts = np.bincount(labels, minlength=k)
-    for c in range(k):
-        while counts[c] < min_size:
-            spare = counts[labels] > min_size
-            spare &= labels != c
-            i = np.flatnonzero(spare)[np.argmin(dist[spare, c])]
-            counts[labels[i]] -= 1
-            labels[i] = c
-            counts[c] += 1
-    return labels

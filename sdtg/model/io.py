@@ -295,8 +295,16 @@ def _count(fitted: dict, key: str, json_path: Path) -> int:
     return value
 
 
-def load_model(path, cls=None):
+def load_model(path, cls):
     """Read a StyleHMM written by :func:`save_model`, validating everything it reads.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``<path>.npz`` and ``<path>.json`` (either suffix may be given).
+    cls : type
+        The model class to build (:class:`sdtg.model.StyleHMM` or a subclass); this module
+        does not import it, so that ``sdtg.model.hmm`` can import this one.
 
     Raises
     ------
@@ -307,8 +315,6 @@ def load_model(path, cls=None):
         corrupted, truncated or edited, or its contents are inconsistent (see the module
         docstring for the checks).
     """
-    if cls is None:
-        from sdtg.model.hmm import StyleHMM as cls
     npz_path, json_path = model_paths(path)
     for p in (json_path, npz_path):
         if not p.is_file():
@@ -406,6 +412,6 @@ def load_model(path, cls=None):
                       for rec in meta.get("history", [])]
     model.failure_ = None
     # The learner's counters continue where the fit left them.
-    learner.floor_uses_, learner.n_fits_ = model.floor_uses_, counts["learner_fits"]
+    learner.restore_counts(model.floor_uses_, counts["learner_fits"])
     model.learner_ = learner
     return model

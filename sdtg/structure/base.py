@@ -71,6 +71,9 @@ class CovarianceLearner:
 
     name = "base"
     floored = True  # graph structures floor their small cliques
+    #: True when the graph is learned from the scatter (tree, dtg), so that :meth:`refit` on
+    #: a previous graph is a candidate distinct from :meth:`fit`.
+    learns_graph = False
 
     def __init__(self, variance_floor: float = DEFAULT_VARIANCE_FLOOR, regularization: float = 0.0,
                  max_condition: float = DEFAULT_MAX_CONDITION, groups=None):
@@ -136,9 +139,56 @@ class CovarianceLearner:
             separators = [np.concatenate([vertices[v] for v in s]) for s in sep_v]
         if self.floored:
             S = self.apply_floor(S, cliques)
-        return StructuredGaussian(
-            self.name, len(S), cliques, separators, sub_blocks(S, cliques), sub_blocks(S, separators),
-            None, self.max_condition)
+        return self._gaussian(self.name, S, cliques, separators)
+
+    def refit(self, S: np.ndarray, like: StructuredGaussian,
+              n_samples: float | None = None) -> StructuredGaussian:
+        """Fit scatter ``S`` on the junction tree of ``like`` (no structure search).
+
+        The fixed-graph counterpart of :meth:`fit`, for EM's generalised-EM safeguard
+        (``StyleHMM`` Notes): the same ``regularization`` ridge, then the same variance floor
+        on ``like``'s cliques, each floored clique counted in :attr:`floor_uses_` like those
+        of :meth:`fit` (a floor moves the fit whichever candidate is kept).  Not counted in
+        :attr:`n_fits_` (no graph is learned).
+
+        Parameters
+        ----------
+        S : ndarray (D, D)
+            Weighted scatter of residuals, as for :meth:`fit`.
+        like : StructuredGaussian
+            The Gaussian whose cliques and separators are kept; its structure name is kept too.
+        n_samples : float, optional
+            Effective sample count (sum of weights); informative only.
+
+        Returns
+        -------
+        StructuredGaussian
+
+        Raises
+        ------
+        ValueError
+            If ``S`` is not a finite square matrix of ``like``'s dimension, or ``like`` lives in
+            a subspace (PCA: its graph is not a junction tree over the features).
+        SingularCovarianceError
+            If a block of the refitted Gaussian is not positive definite.
+        """
+        S = self._check_scatter(S)
+        if len(S) != like.dim:
+            raise ValueError(f"scatter is {len(S)} x {len(S)}; the graph to refit has dimension {like.dim}")
+        if like.basis is not None:
+            raise ValueError(f"cannot refit a {like.structure!r} Gaussian with a subspace basis on its "
+                             f"graph: its cliques are not over the feature dimensions")
+        if self.regularization:
+            S = S + self.regularization * np.eye(len(S))
+        if self.floored:
+            S = self.apply_floor(S, like.cliques)
+        return self._gaussian(like.structure, S, like.cliques, like.separators)
+
+    def _gaussian(self, name: str, S: np.ndarray, cliques, separators) -> StructuredGaussian:
+        """The junction-tree Gaussian of ``S``'s clique and separator marginals."""
+        # One gather per block size, not one np.ix_ per block (the same sub-matrices).
+        return StructuredGaussian(name, len(S), cliques, separators, sub_blocks(S, cliques),
+                                  sub_blocks(S, separators), None, self.max_condition)
 
     def apply_floor(self, S: np.ndarray, cliques: list[np.ndarray]) -> np.ndarray:
         """Raise small-clique eigenvalues to the floor by adding to the shared diagonal."""
@@ -181,6 +231,10 @@ class CovarianceLearner:
         if not np.isfinite(S).all():
             raise ValueError("scatter matrix contains NaN or inf")
         return 0.5 * (S + S.T)
+
+    def restore_counts(self, floor_uses: int, n_fits: int) -> None:
+        """Continue the counters :attr:`floor_uses_` and :attr:`n_fits_` from a saved fit."""
+        self.floor_uses_, self.n_fits_ = int(floor_uses), int(n_fits)
 
     def get_params(self) -> dict:
         """Constructor arguments (for saving alongside a model)."""

@@ -81,6 +81,7 @@ class DTGCovariance(CovarianceLearner):
     """
 
     name = "dtg"
+    learns_graph = True
 
     def learn_tree(self, S, vertices):
         """Cliques (triangles) and separators (the edge each later triangle attached to)."""

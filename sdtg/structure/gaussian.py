@@ -221,24 +221,6 @@ def _invert_small(stack, blocks, structure, max_condition, kind):
     return inv, ld
 
 
-def add_blocks(dim: int, blocks: list[np.ndarray], mats: list[np.ndarray]) -> np.ndarray:
-    """sum_i pad(mats[i]) at ``blocks[i]`` as a dense (dim, dim) matrix.
-
-    One ``bincount`` per block size instead of one fancy-indexed update per block; entries
-    no block covers stay exactly 0.0.
-    """
-    out = np.zeros(dim * dim)
-    by_size: dict[int, list[int]] = {}
-    for i, b in enumerate(blocks):
-        by_size.setdefault(len(b), []).append(i)
-    for pos in by_size.values():
-        idx = np.stack([blocks[i] for i in pos])
-        flat = (idx[:, :, None] * dim + idx[:, None, :]).ravel()
-        vals = np.stack([mats[i] for i in pos]).ravel()
-        out += np.bincount(flat, weights=vals, minlength=dim * dim)
-    return out.reshape(dim, dim)
-
-
 def _as_index(b) -> np.ndarray:
     """``np.asarray(b, dtype=int)``, returning an int array as it is (a few hundred per fit)."""
     if type(b) is np.ndarray and b.dtype == np.int_:
@@ -302,8 +284,8 @@ class StructuredGaussian:
         self.separators = _index_list(self.separators)
         self.clique_covs = _matrix_list(self.clique_covs)
         self.separator_covs = _matrix_list(self.separator_covs)
-        # invert_blocks + add_blocks, without unstacking the batched inverses into lists
-        # and stacking them again (the same numbers, in the same order).
+        # The blocks' inverses padded and summed straight from the batched inversions
+        # (no unstacking into lists and stacking again).
         K_c, ld_c = self._padded_inverses(self.cliques, self.clique_covs, "clique")
         K_s, ld_s = self._padded_inverses(self.separators, self.separator_covs, "separator")
         K = (K_c - K_s).reshape(self.dim, self.dim)
@@ -457,18 +439,6 @@ class StructuredGaussian:
         z = rng.standard_normal((n, self.dim))
         # If K = L L^T then x = L^-T z has covariance K^-1.
         return np.linalg.solve(L.T, z.T).T
-
-    def conditional_mean(self, residual: np.ndarray, observed: np.ndarray) -> np.ndarray:
-        """E[r_u | r_o] for the unobserved dims u given observed dims ``observed``.
-
-        With precision K: E[r_u | r_o] = -K_uu^-1 K_uo r_o.  ``residual`` holds the
-        observed values at positions ``observed`` (shape (..., len(observed))).
-        """
-        observed = np.asarray(observed, dtype=int)
-        un = np.setdiff1d(np.arange(self.dim), observed)
-        K = self.precision_
-        r_o = np.asarray(residual, dtype=float)
-        return -np.linalg.solve(K[np.ix_(un, un)], K[np.ix_(un, observed)] @ r_o.T).T
 
     @property
     def n_edges(self) -> int:

@@ -117,6 +117,7 @@ class ChowLiuCovariance(CovarianceLearner):
     """
 
     name = "tree"
+    learns_graph = True
 
     def learn_tree(self, S, vertices):
         """Cliques (the tree's edges) and separators (vertex v repeated deg(v) - 1 times)."""
