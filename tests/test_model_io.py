@@ -14,9 +14,7 @@ import numpy as np
 import pytest
 
 from sdtg.model import StyleHMM
-from sdtg.model.hmm import _refit_graph
 from sdtg.model.io import FORMAT_VERSION, ModelFileError, _meta_digest
-from sdtg.structure import StructuredGaussian, make_covariance
 
 
 def _training(seed=3, D=5, T=150):
@@ -194,22 +192,3 @@ def test_format_version_1_has_no_json_digest_and_is_refused(saved):
     meta.pop("sha256")
     js.write_text(json.dumps(meta))
     _refused(js, "format_version", r"m\.json: format_version 1 has no checksum")
-
-
-def test_refit_graph_counts_its_floors():
-    """Floors applied while refitting a fixed graph are counted (issue 11 item 2).
-
-    Ground truth by hand: dimension 2 has variance 1e-6 < floor 0.01 and lies in both
-    cliques, so both are floored once (first pass); the result is the floored scatter's
-    blocks: S_22 = 1e-6 + 2 * (0.01 - 1e-6).
-    """
-    learner = make_covariance("dtg", variance_floor=0.01)
-    S = np.diag([1.0, 2.0, 1e-6, 3.0])
-    like = StructuredGaussian("dtg", 4, [np.array([0, 1, 2]), np.array([3, 1, 2])],
-                              [np.array([1, 2])],
-                              [np.diag([1.0, 2.0, 1.0]), np.diag([3.0, 2.0, 1.0])], [np.diag([2.0, 1.0])])
-    assert learner.floor_uses_ == 0
-    g = _refit_graph(learner, S, like)
-    assert learner.floor_uses_ == 2
-    assert g.clique_covs[0][2, 2] == pytest.approx(1e-6 + 2 * (0.01 - 1e-6), rel=1e-12)
-    assert g.separator_covs[0][1, 1] == g.clique_covs[1][2, 2]

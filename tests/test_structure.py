@@ -784,3 +784,56 @@ def test_cholesky_inverse_raises_as_eigh_did():
         assert (errs[0].min_eigenvalue, errs[0].condition_number, errs[0].block) == \
             (errs[1].min_eigenvalue, errs[1].condition_number, errs[1].block)
     assert errs[0].condition_number == pytest.approx(1e10, rel=1e-6)
+
+
+def test_refit_counts_its_floors():
+    """Floors applied while refitting a fixed graph are counted (issue 11 item 2).
+
+    Ground truth by hand: dimension 2 has variance 1e-6 < floor 0.01 and lies in both
+    cliques, so both are floored once (first pass); the result is the floored scatter's
+    blocks: S_22 = 1e-6 + 2 * (0.01 - 1e-6).  A refit learns no graph: ``n_fits_`` stays 0.
+    """
+    learner = make_covariance("dtg", variance_floor=0.01)
+    S = np.diag([1.0, 2.0, 1e-6, 3.0])
+    like = StructuredGaussian("dtg", 4, [np.array([0, 1, 2]), np.array([3, 1, 2])],
+                              [np.array([1, 2])],
+                              [np.diag([1.0, 2.0, 1.0]), np.diag([3.0, 2.0, 1.0])], [np.diag([2.0, 1.0])])
+    assert learner.floor_uses_ == 0
+    g = learner.refit(S, like)
+    assert learner.floor_uses_ == 2 and learner.n_fits_ == 0
+    assert g.clique_covs[0][2, 2] == pytest.approx(1e-6 + 2 * (0.01 - 1e-6), rel=1e-12)
+    assert g.separator_covs[0][1, 1] == g.clique_covs[1][2, 2]
+    assert [c.tolist() for c in g.cliques] == [[0, 1, 2], [3, 1, 2]]
+
+
+@pytest.mark.parametrize("name", ["tree", "dtg"])
+def test_refit_on_a_new_scatter_keeps_the_graph_and_matches_its_marginals(name):
+    """Refitting graph G (learned on S1) to S2: the cliques are G's, and every clique and
+    separator block is S2's marginal there plus the learner's ridge (read off S2 directly)."""
+    rng = np.random.default_rng(4)
+    A, B = rng.normal(size=(7, 7)), rng.normal(size=(7, 7))
+    S1, S2 = A @ A.T + 7 * np.eye(7), B @ B.T + 7 * np.eye(7)
+    learner = make_covariance(name, regularization=0.25)
+    like = learner.fit(S1)
+    g = learner.refit(S2, like)
+    assert [c.tolist() for c in g.cliques] == [c.tolist() for c in like.cliques]
+    S2r = S2 + 0.25 * np.eye(7)   # well above the floor: no floor applies
+    for c, C in zip(g.cliques, g.clique_covs):
+        np.testing.assert_allclose(C, S2r[np.ix_(c, c)], rtol=1e-14)
+    for s, C in zip(g.separators, g.separator_covs):
+        np.testing.assert_allclose(C, S2r[np.ix_(s, s)], rtol=1e-14)
+    assert learner.floor_uses_ == 0 and learner.n_fits_ == 1
+    assert STRUCTURES[name].learns_graph and not STRUCTURES["full"].learns_graph
+
+
+def test_refit_refuses_a_subspace_gaussian_and_a_wrong_dimension():
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(60, 6))
+    pca = make_covariance("pca", n_components=2)
+    pca.prepare(X)
+    g = pca.fit(np.cov(X.T))
+    with pytest.raises(ValueError, match="subspace basis"):
+        make_covariance("dtg").refit(np.cov(X.T), g)
+    like = make_covariance("tree").fit(np.eye(4))
+    with pytest.raises(ValueError, match="dimension 4"):
+        make_covariance("tree").refit(np.eye(5), like)
