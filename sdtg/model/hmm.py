@@ -18,6 +18,10 @@ EM (Baum-Welch), one iteration = M-step then E-step:
   scatter; Sigma_jm = the structure learner's fit of S_jm, kept only if it does not
   lower the EM objective (a generalised-EM safeguard, see :class:`StyleHMM` Notes).
 
+The initial labels are :mod:`sdtg.model.init`'s, the history, stopping rule and
+monotonicity check :class:`sdtg.model.convergence.ConvergenceMonitor`'s, and the files
+:mod:`sdtg.model.io`'s.
+
 Failures are results (:mod:`sdtg.exceptions`): a singular covariance block, a NaN/inf
 log-likelihood or a log-likelihood that falls beyond round-off stops the fit with an
 exception, after the history so far and the exception (``failure_``) are stored on the model.
@@ -72,7 +76,7 @@ class StyleHMM:
         stops early: exactly ``n_iter`` iterations run.
     random_state : int, numpy Generator or None
         Seed of the initialisation (k-means seeding).
-    init : {"kmeans", "uniform"}, default "kmeans"
+    init : {"kmeans", "uniform", "phase"}, default "kmeans"
         ``"kmeans"``: states by k-means over all (standardised) frames, components by
         k-means within each state.  ``"uniform"``: each sequence cut into ``n_states``
         equal consecutive segments (a left-to-right walk), components by k-means within.
