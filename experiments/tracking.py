@@ -17,7 +17,10 @@ import socket
 import subprocess
 import time
 from collections.abc import Mapping
+from contextlib import contextmanager
 from pathlib import Path
+
+from experiments.redact import redact
 
 # -- stable names ---------------------------------------------------------------------------------
 TAG_ROLE = "sdtg.role"                  #: "sweep" (a parent), "job" (a sweep's child) or "single"
@@ -35,6 +38,11 @@ TAG_REUSED_PREFIX = "sdtg.reused."      #: on a parent: sdtg.reused.<config hash
 TAG_N_JOBS = "sdtg.n_jobs"              #: on a parent: number of jobs the sweep launched
 TAG_ABANDONED = "sdtg.abandoned"        #: on a parent closed at exit because the launcher stopped early
 TAG_PARENT = "mlflow.parentRunId"       #: MLflow's own nesting tag (the UI draws the tree from it)
+TAG_DATA_SKIPPED = "sdtg.data_skipped"  #: files left out by data.on_error=skip ("file: reason; ...")
+#: Experiment tag MLflow 3's UI reads to pick an experiment's view; "custom_model_development"
+#: opens it on its training runs instead of the GenAI traces page (values from the UI of mlflow 3.18).
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
 
 #: Metric logged once per EM iteration (step = iteration number).
 HISTORY_METRICS = ("em.log_likelihood", "em.log_likelihood_per_frame", "em.delta", "em.seconds")
@@ -129,6 +137,43 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+# -- opening a SQLite store safely -------------------------------------------------------------------
+
+def sqlite_path(uri: str) -> Path | None:
+    """The file of a ``sqlite:///...`` tracking URI (None for another scheme or an in-memory database)."""
+    if not uri.startswith("sqlite:///"):
+        return None
+    path = uri[len("sqlite:///"):].split("?", 1)[0]
+    return Path(path) if path and path != ":memory:" else None
+
+
+@contextmanager
+def store_creation_lock(uri: str):
+    """Hold an exclusive lock on ``<db>.lock`` beside a SQLite store while it is opened.
+
+    MLflow's SQLite store creates its tables and runs its alembic migrations, unlocked, in
+    the first process that opens a fresh file; two processes doing it at once leave
+    ``table _alembic_tmp_tags already exists`` and a store that no run can open again.  Every
+    process of this project opens its store under this lock, so one creates the tables and
+    the others find them complete.  A lock file beside the database (not in /tmp) works for
+    every process that can write the database.  Other URIs: no lock (the server creates its
+    store once, at start).
+    """
+    path = sqlite_path(uri)
+    if path is None:
+        yield
+        return
+    import fcntl
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)      # released when the file is closed, also on a crash
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 # -- the store -----------------------------------------------------------------------------------------
 
 class Store:
@@ -151,7 +196,10 @@ class Store:
         self.uri = uri
         self.experiment = experiment
         self.artifact_location = artifact_location
-        self.client = MlflowClient(tracking_uri=uri)
+        # The client opens its backend store when it is built; for a SQLite file that first
+        # opening may create the tables and run the migrations, so it happens under a lock.
+        with store_creation_lock(uri):
+            self.client = MlflowClient(tracking_uri=uri)
         self._experiment_id = None
 
     @classmethod
@@ -174,12 +222,15 @@ class Store:
         if exp is not None:
             if exp.lifecycle_stage == "deleted":
                 self.client.restore_experiment(exp.experiment_id)
+            if EXPERIMENT_KIND_TAG not in exp.tags:     # experiments made before the tag existed
+                self.client.set_experiment_tag(exp.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
             return exp.experiment_id
         location = self.artifact_location
         if location and "://" not in str(location):
             location = Path(str(location)).expanduser().resolve().as_uri()
         try:
-            return self.client.create_experiment(self.experiment, artifact_location=location or None)
+            return self.client.create_experiment(self.experiment, artifact_location=location or None,
+                                                 tags={EXPERIMENT_KIND_TAG: EXPERIMENT_KIND})
         except MlflowException:
             exp = self.client.get_experiment_by_name(self.experiment)
             if exp is None:
@@ -228,6 +279,23 @@ class Store:
                 return runs[0].info.run_id if runs else None
             time.sleep(0.5)
 
+    def sweep_size(self, sweep_id: str) -> int | None:
+        """Number of jobs the sweep launched (its parent's :data:`TAG_N_JOBS`), None if unknown."""
+        value = self.client.get_run(sweep_id).data.tags.get(TAG_N_JOBS, "")
+        return int(value) if value.isdigit() else None
+
+    def sweep_progress(self, sweep_id: str) -> tuple[int, int, float]:
+        """``(jobs done, jobs in all, seconds since the sweep started)``.
+
+        Done counts the sweep's job runs that have ended (whatever their status) and the
+        configurations it reused from earlier runs.
+        """
+        parent = self.client.get_run(sweep_id)
+        reused = sum(k.startswith(TAG_REUSED_PREFIX) for k in parent.data.tags)
+        ended = sum(c.info.status != "RUNNING" for c in self.sweep_children(sweep_id))
+        total = self.sweep_size(sweep_id) or (ended + reused)
+        return min(ended + reused, total), total, time.time() - parent.info.start_time / 1000.0
+
     def sweep_children(self, sweep_id: str) -> list:
         return self.search(f"tags.`{TAG_SWEEP_ID}` = '{sweep_id}' AND tags.`{TAG_ROLE}` = 'job'",
                            order_by=["attributes.start_time ASC"])
@@ -240,12 +308,12 @@ class Store:
         run = self.client.create_run(self.experiment_id, run_name=name, tags={
             TAG_ROLE: "sweep", TAG_SWEEP_DIR: sweep_dir, TAG_GIT_COMMIT: commit,
             TAG_HOST: socket.gethostname(), TAG_PID: str(os.getpid()),
-            TAG_OVERRIDES: _clip(" ".join(overrides)), TAG_N_JOBS: str(n_jobs),
+            TAG_OVERRIDES: _clip(redact(" ".join(overrides))), TAG_N_JOBS: str(n_jobs),
         })
         rid = run.info.run_id
         self.client.log_batch(rid, tags=[RunTag(TAG_SWEEP_ID, rid)],
                               params=[Param("sweep.n_jobs", str(n_jobs)),
-                                      Param("sweep.overrides", _clip(" ".join(overrides), _MAX_PARAM))])
+                                      Param("sweep.overrides", _clip(redact(" ".join(overrides)), _MAX_PARAM))])
         return rid
 
     def reap_stale_sweeps(self) -> list[str]:
@@ -291,12 +359,19 @@ class Store:
         if parent_id:
             tags[TAG_PARENT] = parent_id
             tags[TAG_SWEEP_ID] = parent_id
-        run = self.client.create_run(self.experiment_id, run_name=name, tags=tags)
+        run = self.client.create_run(self.experiment_id, run_name=name, tags={k: redact(v) for k, v in tags.items()})
         rid = run.info.run_id
-        items = [Param(k, _clip(v, _MAX_PARAM)) for k, v in sorted(params.items())]
+        items = [Param(k, _clip(redact(v), _MAX_PARAM)) for k, v in sorted(params.items())]
         for i in range(0, len(items), 100):          # log_batch takes at most 100 params per call
             self.client.log_batch(rid, params=items[i: i + 100])
         return JobRun(self.client, rid)
+
+
+def result_tag(key: str) -> str:
+    """The MLflow tag of a :class:`~experiments.pipeline.RunResult` tag: ``sdtg.<key>``
+    (``outcome`` -> :data:`TAG_OUTCOME`); a key already in a namespace (``mlflow.x``, ``sdtg.x``) is kept."""
+    key = str(key)
+    return key if "." in key else f"sdtg.{key}"
 
 
 def _quote(text: str) -> str:
@@ -352,6 +427,24 @@ class JobRun:
                  if v is not None and math.isfinite(float(v))]
         for i in range(0, len(items), 1000):
             self.client.log_batch(self.run_id, metrics=items[i: i + 1000])
+
+    def log_result(self, result) -> None:
+        """Log an :class:`experiments.pipeline.RunResult`: metrics, params, tags, artifacts.
+
+        Every key of ``result.params`` (if the result has any) becomes an MLflow param as it is
+        named; every key of ``result.tags`` becomes a tag prefixed ``sdtg.`` (``outcome`` ->
+        ``sdtg.outcome``, ``failed_step`` -> ``sdtg.failed_step``).  A param the run already
+        has with the same value is not logged twice (MLflow refuses to change a param).
+        """
+        from mlflow.entities import Param
+
+        self.log_metrics(result.metrics)
+        params = {str(k): "null" if v is None else str(v) for k, v in (getattr(result, "params", None) or {}).items()}
+        items = [Param(k, _clip(v, _MAX_PARAM)) for k, v in sorted(params.items())]
+        for i in range(0, len(items), 100):          # log_batch takes at most 100 params per call
+            self.client.log_batch(self.run_id, params=items[i: i + 100])
+        self.set_tags({result_tag(k): v for k, v in (result.tags or {}).items()})
+        self.log_artifacts(result.artifact_dir)
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
         from mlflow.entities import RunTag
