@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import atexit
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -100,7 +101,14 @@ class SweepTracking(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         from experiments.paths import PROJECT_ROOT
+        from experiments.redact import install_log_redaction, redact
+        from experiments.run import SWEEP_PID_ENV
         from experiments.tracking import Store, git_commit
+
+        install_log_redaction()
+        # Job processes this one starts (joblib's workers) inherit it and stop when it is gone
+        # (experiments.run.stop_with_parent).
+        os.environ[SWEEP_PID_ENV] = str(os.getpid())
 
         jobs = expand_sweep(config)
         validate_sweep(config, jobs)
@@ -115,11 +123,11 @@ class SweepTracking(Callback):
         name = "sweep-" + time.strftime("%Y%m%d-%H%M%S")
         self.sweep_id = self.store.start_sweep(sweep_dir_of(config.hydra), overrides, len(jobs),
                                                git_commit(PROJECT_ROOT), name)
-        self.store.client.log_text(self.sweep_id, OmegaConf.to_yaml(config, resolve=False), "multirun.yaml")
+        self.store.client.log_text(self.sweep_id, redact(OmegaConf.to_yaml(config, resolve=False)), "multirun.yaml")
         self.t0 = time.perf_counter()
         atexit.register(self._abandon)
         log.info("sweep %s: %d job(s), tracking %s, experiment %r", self.sweep_id, len(jobs),
-                 tracking["uri"], tracking["experiment"])
+                 redact(tracking["uri"]), tracking["experiment"])
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         from experiments.tracking import ERROR_OUTCOME, TAG_OUTCOME, format_summary, summary_frame
@@ -127,6 +135,9 @@ class SweepTracking(Callback):
         if self.store is None or self.sweep_id is None:
             return
         atexit.unregister(self._abandon)
+        from experiments.redact import redact_file
+
+        redact_file(Path(sweep_dir_of(config.hydra)) / "multirun.yaml")
         store, sid = self.store, self.sweep_id
         killed = store.kill_unfinished(sid)
         children = store.sweep_children(sid)

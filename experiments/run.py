@@ -10,30 +10,29 @@ In a sweep a crashing job is recorded and the sweep goes on; the sweep then exit
 """
 from __future__ import annotations
 
+# Only what every invocation needs is imported here: ``--help`` and a config error answer
+# without numpy, the library, MLflow or matplotlib (they load inside run_job, when a job runs).
 import logging
 import os
-import shutil
 import sys
-import tempfile
+import threading
 import time
-import traceback
 from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 import experiments  # noqa: F401  (registers the ${sdtg.*} resolvers before Hydra composes)
-from experiments import pipeline
 from experiments.errors import ConfigError
 from experiments.paths import CONF_DIR, PROJECT_ROOT
-from experiments.tracking import (ERROR_OUTCOME, TAG_CONFIG_HASH, TAG_ERROR, TAG_GIT_COMMIT, TAG_OUTCOME,
-                                  TAG_OUTCOME_DETAIL, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash,
-                                  flatten, git_commit, result_config, run_name)
-from experiments.validate import check_group_overrides, exit_config_error, validate_config
+from experiments.redact import install_log_redaction, redact, redact_file
 
 log = logging.getLogger("experiments.run")
+install_log_redaction()       # a tracking URI's password never reaches a log line (Hydra's included)
+
+#: Set by the sweep's main process (experiments.callbacks): a job process whose parent it is
+#: stops when that parent is gone.
+SWEEP_PID_ENV = "SDTG_SWEEP_PID"
 
 
 class Progress:
@@ -52,36 +51,101 @@ class Progress:
         self.job_run.log_iteration(record, n_frames)
 
 
-PAUSE_ENV = "SDTG_PAUSE_JOB"
+def stop_with_parent(poll_seconds: float = 0.5) -> bool:
+    """In a job process started by the sweep's main process (joblib's workers), exit as soon as
+    that process is gone.
 
-
-def pause_for_fault_injection(name: str) -> None:
-    """Sleep once the run is open when ``$SDTG_PAUSE_JOB`` is ``<run name>:<seconds>``.
-
-    For failure tests only (tests/test_scaling.py kills a worker while it sleeps here), so
-    that "killed mid-job" does not depend on how fast the job happens to be; unset, it does
-    nothing.
+    A SIGKILLed main process cannot stop its workers; each worker watches its own parent
+    (re-parented means dead) from a daemon thread and leaves at once, so nothing keeps
+    computing -- or holding the store -- for a sweep that no longer exists.  Its run stays
+    RUNNING and the next sweep on this host marks it KILLED.  Returns True if a watch started.
     """
-    spec = os.environ.get(PAUSE_ENV, "")
-    target, _, seconds = spec.rpartition(":")
-    if spec and target == name:
-        log.warning("[%s] pausing %s s ($%s, fault injection)", name, seconds, PAUSE_ENV)
-        time.sleep(float(seconds))
+    sweep_pid = os.environ.get(SWEEP_PID_ENV, "")
+    parent = os.getppid()
+    if not sweep_pid.isdigit() or int(sweep_pid) == os.getpid() or int(sweep_pid) != parent:
+        return False          # the main process itself, or a process some other launcher made
+    if getattr(stop_with_parent, "_watching", False):
+        return True
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll_seconds)
+        os._exit(1)           # no cleanup to wait for: the sweep that wanted the result is gone
+
+    threading.Thread(target=watch, name="sdtg-parent-watch", daemon=True).start()
+    stop_with_parent._watching = True
+    return True
+
+
+def redact_hydra_files(hc) -> None:
+    """Rewrite the job's ``.hydra/*.yaml`` (and a sweep's ``multirun.yaml``) without credentials."""
+    out = Path(str(hc.runtime.output_dir))
+    files = list((out / str(hc.output_subdir)).glob("*.yaml")) if hc.output_subdir else []
+    if str(hc.mode) == "RunMode.MULTIRUN":
+        files.append(Path(str(hc.sweep.dir)) / "multirun.yaml")
+    for path in files:
+        if path.is_file():
+            redact_file(path)
+
+
+def _fmt_seconds(seconds: float) -> str:
+    seconds = max(0.0, float(seconds))
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def log_sweep_progress(store, parent: str | None, name: str) -> None:
+    """``sweep: job k of n done, elapsed, about ... left`` (the rate so far times what remains)."""
+    if not parent:
+        return
+    try:
+        done, total, elapsed = store.sweep_progress(parent)
+    except Exception as e:       # progress is a courtesy: never fail a finished job over it
+        log.debug("no sweep progress: %s", e)
+        return
+    left = f", about {_fmt_seconds(elapsed / done * (total - done))} left" if 0 < done < total else ""
+    log.info("[%s] sweep progress: %d of %d job(s) done, %s elapsed%s", name, done, total,
+             _fmt_seconds(elapsed), left)
 
 
 def run_job(cfg: DictConfig) -> dict:
     """The task function body (see the module docstring); returns a small status dict."""
+    import shutil
+    import tempfile
+    import traceback
+
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    from experiments import pipeline
+    from experiments.tracking import (ERROR_OUTCOME, TAG_CONFIG_HASH, TAG_DATA_SKIPPED, TAG_ERROR, TAG_GIT_COMMIT,
+                                      TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash, flatten,
+                                      git_commit, result_config, run_name)
+    from experiments.validate import exit_config_error, exit_data_error, load_validated
+
     container = OmegaConf.to_container(cfg, resolve=True)
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
+    redact_hydra_files(hc)
+    if multirun:
+        stop_with_parent()
     try:
-        dataset = validate_config(container)
+        dataset, skipped = load_validated(container)
     except ConfigError as e:
         if multirun:
             # The sweep callback validated every swept value before launching; a combination that is
             # still bad fails this job through Hydra (a worker must not exit the process).
             raise
         exit_config_error(e)
+    except ValueError as e:
+        from sdtg.motion.bvh import BVHError
+
+        if multirun or not isinstance(e, BVHError):
+            raise
+        exit_data_error(e)
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
     name = run_name(container)
@@ -94,6 +158,8 @@ def run_job(cfg: DictConfig) -> dict:
         if parent is None:
             log.warning("[%s] no open sweep parent found for %s; logging as a top-level run", name,
                         sweep_dir_of(hc))
+        else:
+            log.info("[%s] sweep job %d of %s", name, int(hc.job.num) + 1, store.sweep_size(parent) or "?")
     if not container["force"]:
         done = store.completed_run(chash)
         if done is not None:
@@ -102,31 +168,32 @@ def run_job(cfg: DictConfig) -> dict:
                      done.data.tags.get(TAG_OUTCOME, "?"))
             if parent:
                 store.client.set_tag(parent, TAG_REUSED_PREFIX + chash, done.info.run_id)
+                log_sweep_progress(store, parent, name)
             return {"run_id": done.info.run_id, "status": "skipped", "config_hash": chash}
 
     commit = git_commit(PROJECT_ROOT)
     tags = {TAG_CONFIG_HASH: chash, TAG_GIT_COMMIT: commit,
-            TAG_OVERRIDES: " ".join(OmegaConf.to_container(hc.overrides.task, resolve=False))}
+            TAG_OVERRIDES: redact(" ".join(OmegaConf.to_container(hc.overrides.task, resolve=False)))}
+    if skipped:
+        tags[TAG_DATA_SKIPPED] = "; ".join(skipped)
     if commit != "unknown":
         tags["mlflow.source.git.commit"] = commit.replace("+dirty", "")
     job = store.start_job(name, flatten(result_config(container)), tags, parent)
-    job.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+    job.log_text(redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
     log.info("[%s] run %s (config %s)%s", name, job.run_id, chash, f", sweep {parent}" if parent else "")
-    pause_for_fault_injection(name)
 
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))
     t0 = time.perf_counter()
     try:
         result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset)
-        job.log_metrics(result.metrics)
-        job.set_tags({TAG_OUTCOME: result.tags["outcome"], TAG_OUTCOME_DETAIL: result.tags["outcome_detail"]})
-        job.log_artifacts(result.artifact_dir)
+        job.log_result(result)
     except Exception as exc:   # a crash, not a fit outcome: record it, keep the sweep going
         job.flush()
-        job.set_tags({TAG_OUTCOME: ERROR_OUTCOME, TAG_ERROR: f"{type(exc).__name__}: {exc}"})
-        job.log_text(traceback.format_exc(), "error.txt")
+        job.set_tags({TAG_OUTCOME: ERROR_OUTCOME, TAG_ERROR: redact(f"{type(exc).__name__}: {exc}")})
+        job.log_text(redact(traceback.format_exc()), "error.txt")
         job.end("FAILED")
         log.error("[%s] crashed: %s: %s (recorded in run %s)", name, type(exc).__name__, exc, job.run_id)
+        log_sweep_progress(store, parent, name)
         if not multirun:
             raise
         return {"run_id": job.run_id, "status": "error", "config_hash": chash}
@@ -140,6 +207,7 @@ def run_job(cfg: DictConfig) -> dict:
              _fmt(m.get("skate_ratio_synth")), time.perf_counter() - t0)
     if result.outcome.failed:
         log.info("[%s] reason: %s", name, result.outcome.detail)
+    log_sweep_progress(store, parent, name)
     return {"run_id": job.run_id, "status": status, "config_hash": chash}
 
 
@@ -156,10 +224,13 @@ def app(cfg: DictConfig) -> dict:
 
 
 def main(argv=None) -> None:
-    """Check the command line's config-group choices, then hand over to Hydra."""
+    """Check the command line's config-group choices and keys, then hand over to Hydra."""
+    from experiments.validate import check_group_overrides, check_override_keys, exit_config_error
+
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         check_group_overrides(argv)
+        check_override_keys(argv)
     except ConfigError as e:
         exit_config_error(e)
     sys.argv = [sys.argv[0]] + argv

@@ -109,13 +109,10 @@ def _choice(key: str, v, allowed) -> str:
 
 
 def _check_structure(s: Mapping) -> None:
-    from sdtg.structure import STRUCTURES
-
-    _choice("structure.name", s.get("name"), sorted(STRUCTURES))
     _choice("structure.block", s.get("block"), ("dim", "joint"))
     _real("structure.regularization", s.get("regularization"))
     _real("structure.variance_floor", s.get("variance_floor"))
-    if s["name"] == "pca":
+    if s.get("name") == "pca":
         k = s.get("n_components")
         if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (
                 (isinstance(k, numbers.Integral) and k >= 1) or (0 < k < 1)):
@@ -124,14 +121,20 @@ def _check_structure(s: Mapping) -> None:
 
 
 def _check_hmm(h: Mapping) -> None:
-    from sdtg.model.hmm import INIT_METHODS
-
     _int("hmm.n_states", h.get("n_states"), 1)
     _int("hmm.n_mix", h.get("n_mix"), 1)
     _int("hmm.n_iter", h.get("n_iter"), 0)
     _real("hmm.tol", h.get("tol"))
-    _choice("hmm.init", h.get("init"), INIT_METHODS)
     _int("hmm.seed", h.get("seed"), 0)
+
+
+def _check_library_choices(cfg: Mapping) -> None:
+    """The values checked against the library's own tables (imports numpy and scipy, so last)."""
+    from sdtg.model.hmm import INIT_METHODS
+    from sdtg.structure import STRUCTURES
+
+    _choice("structure.name", cfg["structure"].get("name"), sorted(STRUCTURES))
+    _choice("hmm.init", cfg["hmm"].get("init"), INIT_METHODS)
 
 
 def _check_features(f: Mapping) -> None:
@@ -161,12 +164,15 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
 
 
 def _check_metrics(m: Mapping) -> None:
-    from experiments.data import style_measure_names
-
     _real("metrics.contact_height_cm", m.get("contact_height_cm"), 0.0, strict=True)
     _real("metrics.skate_speed_m_s", m.get("skate_speed_m_s"), 0.0, strict=True)
     if m.get("dtw_band") is not None:
         _real("metrics.dtw_band", m.get("dtw_band"), 0.5)
+
+
+def _check_style_measure(m: Mapping) -> None:
+    from experiments.data import style_measure_names
+
     _choice("metrics.style_measure", m.get("style_measure"), style_measure_names())
 
 
@@ -191,8 +197,6 @@ def validate_config(cfg: Mapping, check_data: bool = True):
     ConfigError
         For the first bad value, naming its key.
     """
-    from experiments.data import load_dataset
-
     for group in ("data", "features", "structure", "hmm", "synthesis", "metrics", "tracking"):
         if not isinstance(cfg.get(group), Mapping):
             raise ConfigError(group, cfg.get(group), f"missing config group; options: {', '.join(group_options(group))}")
@@ -203,9 +207,154 @@ def validate_config(cfg: Mapping, check_data: bool = True):
     _check_tracking(cfg["tracking"])
     if not isinstance(cfg.get("force"), bool):
         raise ConfigError("force", cfg.get("force"), "expected true or false")
+    _check_on_error(cfg["data"])
+    # checks above need no import beyond the standard library: a bad value answers at once
+    _check_library_choices(cfg)
+    _check_style_measure(cfg["metrics"])
+    from experiments.data import load_dataset
+
     dataset = load_dataset(cfg["data"], measure=check_data)
     _check_synthesis(cfg["synthesis"], dataset.n_styles)
     return dataset
+
+
+# -- data.on_error: a corrupt BVH file stops the run with one line, or is left out ------------------------
+
+#: ``data.on_error`` values: ``raise`` (the default: one line, exit 2) or ``skip`` (leave the file out).
+ON_ERROR = ("raise", "skip")
+
+
+def _check_on_error(data: Mapping) -> None:
+    _choice("data.on_error", data.get("on_error", "raise"), ON_ERROR)
+
+
+def _without_file(data: dict, name: str) -> None:
+    """Drop one file from a ``bvh`` data config (its ``files`` list, and its given style if any)."""
+    from pathlib import Path
+
+    files = data.get("files")
+    if files is None:
+        files = sorted(p.name for p in Path(str(data["folder"])).glob("*.bvh"))
+    styles = data.get("styles")
+    if isinstance(styles, Sequence) and not isinstance(styles, str) and len(styles) == len(files):
+        data["styles"] = {f: v for f, v in zip(files, styles) if f != name}
+    elif isinstance(styles, Mapping):
+        data["styles"] = {f: v for f, v in styles.items() if f != name}
+    data["files"] = [f for f in files if f != name]
+
+
+def load_validated(cfg: dict, check_data: bool = True):
+    """:func:`validate_config`, applying ``data.on_error``; returns ``(dataset, skipped)``.
+
+    With ``data.on_error=skip`` a BVH file that cannot be read is logged, left out of
+    ``cfg["data"]["files"]`` (so the run's params and config hash name the files it used) and
+    the data loaded again; ``skipped`` lists ``"<file>: <reason>"``.  Otherwise the
+    :class:`~sdtg.motion.BVHError` propagates (a single run prints it as one line:
+    :func:`exit_data_error`).
+    """
+    import logging
+    from pathlib import Path
+
+    log = logging.getLogger("experiments.data")
+    skipped = []
+    while True:
+        try:
+            return validate_config(cfg, check_data=check_data), skipped
+        except ConfigError:
+            raise
+        except ValueError as e:
+            from sdtg.motion.bvh import BVHError
+
+            data = cfg["data"]
+            if not isinstance(e, BVHError) or data.get("on_error", "raise") != "skip" or data.get("kind") != "bvh":
+                raise
+            name = Path(e.path).name
+            if any(s.startswith(name + ":") for s in skipped):
+                raise          # the file is still read: not one that data.files controls
+            log.warning("data.on_error=skip: skipped %s (%s)", name, e)
+            skipped.append(f"{name}: {e}")
+            _without_file(data, name)
+
+
+def exit_data_error(error: Exception) -> None:
+    """Print ``data error: <file>:<line>: <found>; expected <what>`` on stderr and exit with status 2."""
+    print(f"data error: {error} (data.on_error=skip leaves such files out)", file=sys.stderr, flush=True)
+    raise SystemExit(CONFIG_ERROR_EXIT)
+
+
+# -- unknown keys on the command line -----------------------------------------------------------------------
+
+def _known_keys(tree, prefix: str = "") -> set[str]:
+    keys = set()
+    for k, v in tree.items():
+        name = f"{prefix}{k}"
+        keys.add(name)
+        if isinstance(v, Mapping):
+            keys |= _known_keys(v, name + ".")
+    return keys
+
+
+def check_override_keys(argv: Sequence[str]) -> None:
+    """Refuse ``key=value`` overrides whose key the composed configuration does not have.
+
+    Hydra answers ``hmm.n_state=4`` with "To append to your config use +hmm.n_state=4", which
+    would add a key nothing reads.  This composes the configuration with the command line's
+    group choices (each value of a swept group in turn) and, for a key in none of them, raises
+    a :class:`ConfigError` naming the closest known keys.  ``+key`` (add), ``~key`` (delete),
+    ``++key`` and ``hydra.*`` are left to Hydra.
+    """
+    import difflib
+
+    args = [a for a in _override_args(argv) if "=" in a and not a.startswith(("+", "~"))]
+    groups = set(config_groups())
+    keyed = [a for a in args if a.split("=", 1)[0] not in groups and not a.startswith("hydra")
+             and "/" not in a.split("=", 1)[0]]
+    if not keyed:
+        return
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(
+            [a for a in _override_args(argv) if a.split("=", 1)[0].lstrip("+~") in groups])
+    except Exception:      # malformed: Hydra reports it with its position
+        return
+    choices = [[]]
+    for ov in parsed:
+        if ov.is_delete():
+            continue
+        if ov.is_sweep_override():
+            if not ov.is_discrete_sweep():
+                continue
+            values = list(ov.sweep_string_iterator())
+        else:
+            values = [ov.get_value_element_as_str()]
+        choices = [c + [f"{ov.key_or_group}={v}"] for c in choices for v in values]
+    known = set()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        for group_args in choices[:16]:
+            try:
+                cfg = compose(config_name="config", overrides=group_args)
+            except Exception:   # a bad group value: check_group_overrides or Hydra says so
+                return
+            from omegaconf import OmegaConf
+
+            known |= _known_keys(OmegaConf.to_container(cfg, resolve=False))
+    GlobalHydra.instance().clear()
+    for a in keyed:
+        key = a.split("=", 1)[0]
+        if key in known:
+            continue
+        near = difflib.get_close_matches(key, sorted(known), n=1, cutoff=0.6)
+        hint = f"did you mean {' or '.join(near)}?" if near else "no such key"
+        parent = key.rsplit(".", 1)[0] if "." in key else ""
+        siblings = sorted(k.rsplit(".", 1)[-1] for k in known if parent and k.startswith(parent + ".")
+                          and k.count(".") == key.count("."))
+        more = f" (keys of {parent}: {', '.join(siblings)})" if siblings else ""
+        raise ConfigError(key, a.split("=", 1)[1], f"unknown config key; {hint}{more}; "
+                          f"+{key}=... adds a new key, which nothing reads")
 
 
 def exit_config_error(error: ConfigError) -> None:
