@@ -1,4 +1,10 @@
-"""Shared fixtures: locating the shared motion capture without copying it."""
+"""Shared fixtures (locating the shared motion capture without copying it), and CI's no-skip rule.
+
+Outside CI a test whose missing piece is absent (the shared mocap, pybvh, Chromium, the
+scale-out stack) skips with its reason.  ``.ci/run`` sets ``SDTG_REQUIRE_ALL=1``: every piece
+should then be installed, and any skip -- at collection or in a test -- is reported as a
+failure naming what was missing.
+"""
 from __future__ import annotations
 
 import os
@@ -8,6 +14,37 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+#: Set (to 1) by .ci/run: a skipped test fails instead.
+REQUIRE_ALL_ENV = "SDTG_REQUIRE_ALL"
+
+
+def require_all() -> bool:
+    return os.environ.get(REQUIRE_ALL_ENV, "") not in ("", "0")
+
+
+def _skip_reason(longrepr) -> str:
+    # a skip's longrepr is (file, line, "Skipped: reason")
+    return longrepr[2] if isinstance(longrepr, tuple) and len(longrepr) == 3 else str(longrepr)
+
+
+def _fail_skip(report) -> None:
+    report.outcome = "failed"
+    report.longrepr = (f"skipped, but ${REQUIRE_ALL_ENV} is set (CI: everything must run): "
+                       f"{_skip_reason(report.longrepr)}")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = (yield).get_result()
+    if report.skipped and require_all() and not hasattr(report, "wasxfail"):
+        _fail_skip(report)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    report = (yield).get_result()
+    if report.skipped and require_all():      # a whole module skipped (importorskip at import time)
+        _fail_skip(report)
 
 
 def find_mocap_dir() -> Path | None:

@@ -18,8 +18,6 @@ from sdtg.motion.bvh import euler_to_quat, quat_to_euler
 from sdtg.motion.motion import POSITION_CHANNELS
 from sdtg.motion.skeleton import select_joints
 
-pybvh = pytest.importorskip("pybvh")
-
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 POS = "Xposition Yposition Zposition"
 
@@ -39,6 +37,9 @@ def by_name(motion, names):
 
 
 def read_pybvh(path):
+    # Only the tests that compare with pybvh need it: they skip (fail under SDTG_REQUIRE_ALL)
+    # without it, the rest of this module runs.
+    pybvh = pytest.importorskip("pybvh")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # its world-up and left/right inference warnings
         return pybvh.read_bvh_file(path, world_up="+y")

@@ -1,13 +1,14 @@
 """Scale-out end to end: a sweep through hydra-ray-launcher, tracked on ``mlflow server`` over PostgreSQL.
 
-One module-scoped stack (:mod:`experiments.cluster`): a private PostgreSQL cluster, ``mlflow
+One module-scoped stack (:mod:`support.cluster`, test machinery in ``tests/support``): a private PostgreSQL cluster, ``mlflow
 server`` with proxied artifacts, and a Ray head, all inside a loopback-only network namespace
 (Ray swaps 127.0.0.1 for the machine's routable address anywhere else).  The sweeps' drivers
 run in that namespace too, and so do the checks against the server
-(``python -m experiments.cluster runs``).  Everything is stopped by PID at the end.
+(``python -m support.cluster runs``, with ``tests/`` on ``PYTHONPATH``).  Everything is stopped by PID at the end.
 
 Needs root (``ip netns``), Debian's ``postgresql`` and the ``ray`` extra; ``.ci/setup.d/50-scaling.sh``
-installs them in CI, where their absence fails the test instead of skipping it.
+installs them in CI, where ``SDTG_REQUIRE_ALL=1`` turns their absence (a skip) into a failure
+(tests/conftest.py).
 """
 from __future__ import annotations
 
@@ -24,9 +25,9 @@ from pathlib import Path
 
 import pytest
 
-from experiments.cluster import netns as netns_mod
-from experiments.cluster import stack as stack_mod
-from experiments.cluster.postgres import find_bindir
+from support.cluster import netns as netns_mod
+from support.cluster import stack as stack_mod
+from support.cluster.postgres import find_bindir
 
 pytestmark = pytest.mark.slow
 
@@ -52,9 +53,7 @@ def _missing() -> str | None:
 def cluster():
     """The started stack (torn down by PID after the module), with its namespace and root folder."""
     reason = _missing()
-    if reason:
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason}: .ci/setup.d/50-scaling.sh should have installed it")
+    if reason:      # under .ci/run (SDTG_REQUIRE_ALL=1) this skip fails: 50-scaling.sh installs them
         pytest.skip(reason)
     ns_reason = netns_mod.netns_available()
     if ns_reason:
@@ -80,7 +79,7 @@ def _sweep_cmd(st, experiment: str, sweep_dir: str, *overrides: str) -> list[str
 
 
 def _runs(st, experiment: str) -> dict:
-    done = _in_ns(st, [PY, "-m", "experiments.cluster", "runs", st.tracking_uri, experiment], timeout=120)
+    done = _in_ns(st, [PY, "-m", "support.cluster", "runs", st.tracking_uri, experiment], timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout)
 
@@ -172,17 +171,19 @@ def test_killed_worker_then_resume(cluster, tmp_path):
     the same sweep again runs only that configuration and reuses the two that finished."""
     st = cluster
     exp = "scale-resume"
-    # The victim pauses once its run is open (fault injection through $SDTG_PAUSE_JOB), so it
-    # is killed mid-job however fast the machine is.
+    # The victim pauses once its run is open (fault injected from the test side: the
+    # support.faults.PauseJob callback, run by Hydra in the worker), so it is killed mid-job
+    # however fast the machine is.  The rerun below has no such callback.
     cmd = _sweep_cmd(st, exp, "sweep-b", "structure=dtg", "hmm.n_states=2,3,4", *TINY)
     victim_name = "dtg-N4-M2-s0"
+    pause = ["+hydra.callbacks.pause_job._target_=support.faults.PauseJob",
+             f"+hydra.callbacks.pause_job.run_name={victim_name}", "+hydra.callbacks.pause_job.seconds=600"]
     env = stack_mod.driver_env(st)
-    env["SDTG_PAUSE_JOB"] = f"{victim_name}:600"
     driver_log = tmp_path / "driver.log"         # a file, not a pipe nobody reads while we wait
     with open(driver_log, "w") as sink:
-        driver = subprocess.Popen([*netns_mod.exec_prefix(st.netns), *cmd], cwd=ROOT, env=env,
+        driver = subprocess.Popen([*netns_mod.exec_prefix(st.netns), *cmd, *pause], cwd=ROOT, env=env,
                                   stdout=sink, stderr=subprocess.STDOUT, text=True)
-    poller = subprocess.Popen([*netns_mod.exec_prefix(st.netns), PY, "-m", "experiments.cluster", "wait-run",
+    poller = subprocess.Popen([*netns_mod.exec_prefix(st.netns), PY, "-m", "support.cluster", "wait-run",
                                st.tracking_uri, exp, victim_name, "--status", "RUNNING", "--timeout", "180"],
                               cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -18,9 +18,6 @@ ray:
         # Workers resolve the job's config in their own environment (that of `ray start`):
         # hand them the tracking URI this driver resolved.
         SDTG_TRACKING_URI: ${tracking.uri}
-        # Fault injection for tests/test_scaling.py (experiments.run.pause_for_fault_injection);
-        # empty, the default, does nothing.
-        SDTG_PAUSE_JOB: ${oc.env:SDTG_PAUSE_JOB,""}
   remote:                      # keyword arguments of ray.remote() for each job
     num_cpus: 1
     # A job whose worker dies (killed, out of memory, node lost) is not re-run by Ray: its MLflow

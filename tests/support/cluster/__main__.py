@@ -1,4 +1,4 @@
-"""``python -m experiments.cluster``: a one-machine trial cluster and checks against a server.
+"""``python -m support.cluster``: a one-machine trial cluster and checks against a server.
 
   up DIR [--netns NAME] [--num-cpus N]   start PostgreSQL, mlflow server, Ray head; print env
   env DIR                                print the driver's environment (shell ``export`` lines)
@@ -14,7 +14,7 @@ import json
 import shlex
 import sys
 
-from experiments.cluster import runs, stack
+from support.cluster import runs, stack
 
 
 def _exports(st: stack.Stack) -> str:
@@ -27,7 +27,7 @@ def _exports(st: stack.Stack) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.cluster", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m support.cluster", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     p_up = sub.add_parser("up", help="start the stack in DIR")

@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-from experiments.cluster.procs import Service, free_port, http_get, spawn, stop, wait_until
+from support.cluster.procs import Service, free_port, http_get, spawn, stop, wait_until
 
 
 def start_mlflow_server(backend_store_uri: str, artifacts_destination: Path, log: Path, *,

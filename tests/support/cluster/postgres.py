@@ -18,7 +18,7 @@ import signal
 import subprocess
 from pathlib import Path
 
-from experiments.cluster.procs import Service, free_port, log_contains, spawn, stop, wait_until
+from support.cluster.procs import Service, free_port, log_contains, spawn, stop, wait_until
 
 #: Environment variable naming the folder of ``initdb``/``postgres`` (else PATH, then
 #: ``/usr/lib/postgresql/<newest>/bin`` as Debian installs it).
@@ -60,7 +60,7 @@ def start_postgres(folder: Path, *, port: int | None = None, database: str = "ml
     database, user : str
         Database to create and its owner (the cluster's superuser).
     netns : str, optional
-        Network namespace to run the server in (:mod:`experiments.cluster.netns`).
+        Network namespace to run the server in (:mod:`support.cluster.netns`).
     os_user : str, optional
         OS account that owns the cluster; default ``postgres`` when root, else yourself.
     durable : bool

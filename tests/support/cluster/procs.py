@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from experiments.cluster.netns import exec_prefix
+from support.cluster.netns import exec_prefix
 
 logger = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ class Service:
     stop_signal : int
         First signal :func:`stop` sends to the group (PostgreSQL: SIGINT, its fast shutdown).
     info : dict
-        Addresses and the like (``uri``, ``port``, ...), for :mod:`experiments.cluster.stack`.
+        Addresses and the like (``uri``, ``port``, ...), for :mod:`support.cluster.stack`.
     """
 
     name: str
@@ -234,3 +234,16 @@ def write_json(path: Path, data) -> None:
     tmp.touch(mode=0o600)
     tmp.write_text(json.dumps(data, indent=2, sort_keys=True))
     tmp.replace(path)
+
+
+#: The folder that holds the ``support`` package (``tests/``).
+SUPPORT_ROOT = Path(__file__).resolve().parents[2]
+
+
+def with_support_path(env: Mapping[str, str]) -> dict:
+    """``env`` with ``tests/`` first on ``PYTHONPATH``: processes started for a test (the Ray
+    head and its workers, a sweep's driver) can import ``support`` (fault injection callbacks)."""
+    env = dict(env)
+    parts = [str(SUPPORT_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(parts))
+    return env

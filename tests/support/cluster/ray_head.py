@@ -16,7 +16,7 @@ import secrets
 import sys
 from pathlib import Path
 
-from experiments.cluster.procs import Service, free_port, log_contains, spawn, stop, wait_until
+from support.cluster.procs import Service, free_port, log_contains, spawn, stop, wait_until, with_support_path
 
 TOKEN_ENV = "RAY_AUTH_TOKEN_PATH"
 
@@ -51,7 +51,7 @@ def start_ray_head(temp_dir: Path, log: Path, *, port: int | None = None, num_cp
     token_path : Path, optional
         Token file for Ray's token authentication (a new one in ``temp_dir`` by default).
     netns : str, optional
-        Network namespace (see :mod:`experiments.cluster.netns`: outside one, Ray swaps
+        Network namespace (see :mod:`support.cluster.netns`: outside one, Ray swaps
         127.0.0.1 for the machine's routable address).
     cwd : Path, optional
         Working directory of the head, inherited by its workers (the project root, so that
@@ -72,7 +72,10 @@ def start_ray_head(temp_dir: Path, log: Path, *, port: int | None = None, num_cp
     address = f"{node_ip_address}:{port}"
     # On SIGTERM Ray first drains the node for up to 30 s (for Ray Serve replicas); a sweep
     # cluster has none, and stop() signals the whole group anyway: tear down at once.
-    env = dict(os.environ, **{TOKEN_ENV: str(token_path), "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"})
+    # Workers inherit this environment: with tests/ on their path they can run a test's fault
+    # injection callback (support.faults).
+    env = with_support_path(dict(os.environ, **{TOKEN_ENV: str(token_path),
+                                                "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"}))
     service, _ = spawn("ray", [ray_executable(python), "start", "--head", "--block",
                                f"--node-ip-address={node_ip_address}", f"--port={port}",
                                f"--num-cpus={num_cpus}", "--disable-usage-stats",

@@ -1,7 +1,7 @@
 """What a tracking server holds, as plain JSON-able dicts (for checks run beside the server).
 
 A trial cluster in a network namespace is reachable only from inside it, so the checks are
-made by ``python -m experiments.cluster runs|wait-run`` run there; the same calls work
+made by ``python -m support.cluster runs|wait-run`` run there; the same calls work
 against any server.
 """
 from __future__ import annotations

@@ -4,7 +4,7 @@
 :func:`down` stops them by the PIDs recorded in ``stack.json``, Ray first, PostgreSQL last.
 :func:`driver_env` is the environment a sweep's driver needs (``RAY_ADDRESS``,
 ``RAY_AUTH_TOKEN_PATH``, ``SDTG_TRACKING_URI``).  The command line is
-``python -m experiments.cluster up|down|env`` (see ``README "Scaling out"``).
+``python -m support.cluster up|down|env`` (see ``README "Scaling out"``).
 """
 from __future__ import annotations
 
@@ -14,11 +14,11 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from experiments.cluster import netns as netns_mod
-from experiments.cluster.mlflow_server import start_mlflow_server
-from experiments.cluster.postgres import start_postgres
-from experiments.cluster.procs import Service, stop, write_json
-from experiments.cluster.ray_head import TOKEN_ENV, start_ray_head
+from support.cluster import netns as netns_mod
+from support.cluster.mlflow_server import start_mlflow_server
+from support.cluster.postgres import start_postgres
+from support.cluster.procs import Service, stop, with_support_path, write_json
+from support.cluster.ray_head import TOKEN_ENV, start_ray_head
 
 STACK_FILE = "stack.json"
 #: Variable that ``conf/tracking/server.yaml`` reads for ``tracking.uri``.
@@ -60,7 +60,7 @@ class Stack:
             data = json.loads(path.read_text())
         except FileNotFoundError:
             raise FileNotFoundError(f"{path}: no such file; expected the stack.json that "
-                                    "`python -m experiments.cluster up` writes") from None
+                                    "`python -m support.cluster up` writes") from None
         return cls(data["root"], data.get("netns"), bool(data.get("owns_netns")),
                    [Service.from_json(s) for s in data["services"]])
 
@@ -90,7 +90,7 @@ def up(root: Path, *, netns: str | None = None, create_netns: bool = False, num_
         raise FileExistsError(f"stack folder {root}: not empty; expected a new or empty folder")
     root.chmod(0o711)          # the postgres OS user must reach root/postgres
     if project_root is None:
-        project_root = Path(__file__).resolve().parents[2]
+        project_root = Path(__file__).resolve().parents[3]     # tests/support/cluster/stack.py -> root
     stack = Stack(str(root), netns)
     try:
         if netns and create_netns:
@@ -124,7 +124,7 @@ def down(stack: Stack | Path, timeout: float = 30.0) -> list[str]:
 
 def driver_env(stack: Stack, base: dict | None = None) -> dict:
     """Environment for ``python -m experiments.run -m hydra/launcher=ray tracking=server ...``."""
-    env = dict(os.environ if base is None else base)
+    env = with_support_path(os.environ if base is None else base)
     env.update({"RAY_ADDRESS": stack.ray_address, TOKEN_ENV: stack.get("ray").info["token_path"],
                 TRACKING_ENV: stack.tracking_uri})
     return env
