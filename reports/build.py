@@ -1,14 +1,16 @@
-"""``python -m reports.build``: the ablation report of a sweep, as HTML + Markdown, logged to MLflow.
+"""``python -m reports.build``: the ablation report of a sweep (or one run), as HTML + Markdown, logged to MLflow.
 
-    python -m reports.build                                   # newest sweep in ./mlflow.db
+    python -m reports.build --out report                      # newest sweep of any experiment in ./mlflow.db
+    python -m reports.build --experiment paper --out report   # newest sweep of experiment "paper"
     python -m reports.build --tracking-uri sqlite:////abs/mlflow.db --sweep-id <parent run id>
-    python -m reports.build --experiment sdtg --out outputs/report
+    python -m reports.build --run-id <run id> --out report-one   # one run's report
 
 Reads the sweep's runs (:mod:`reports.collect`), checks the paper's claims
 (:mod:`reports.claims`), draws the figures (:mod:`reports.figures`) and writes
 ``<out>/report.html`` (self-contained: images embedded) and ``<out>/report.md`` (figures
 under ``<out>/figures/``).  Both, with the figures, are then logged as artifacts of the
-sweep's parent run under ``report/`` (unless ``--no-log``).
+sweep's parent run under ``report/`` (unless ``--no-log``); a single run's report is logged
+under that run.  Each step is printed as it starts, with the seconds since the start.
 
 The same runs give the same files, apart from the one "Generated ..." line; set
 ``SOURCE_DATE_EPOCH`` to fix that line too.
@@ -50,20 +52,110 @@ class BuildResult:
     logged: bool
 
 
-def build(tracking_uri: str, experiment: str = "sdtg", sweep_id: str | None = None, out=None,
-          log: bool = True, precision_checks=None) -> BuildResult:
-    """Build the report of one sweep (see the module docstring).
+class Steps:
+    """Prints each step of a build as it starts (``[  3.2 s] reading runs ...``), to stderr."""
+
+    def __init__(self, stream=None, quiet: bool = False):
+        self.t0 = time.perf_counter()
+        self.stream = stream
+        self.quiet = quiet
+
+    def __call__(self, text: str) -> None:
+        if not self.quiet:
+            print(f"[{time.perf_counter() - self.t0:6.1f} s] {text}", file=self.stream or sys.stderr, flush=True)
+
+
+def newest_sweep(tracking_uri: str) -> tuple[str, str] | None:
+    """``(experiment name, parent run id)`` of the newest sweep of any experiment, or None."""
+    from mlflow.entities import ViewType
+    from mlflow.tracking import MlflowClient
+
+    from experiments.tracking import TAG_ROLE
+
+    client = MlflowClient(tracking_uri=tracking_uri)
+    ids = [e.experiment_id for e in client.search_experiments(view_type=ViewType.ACTIVE_ONLY)]
+    if not ids:
+        return None
+    runs = client.search_runs(ids, filter_string=f"tags.`{TAG_ROLE}` = 'sweep'", max_results=1,
+                              order_by=["attributes.start_time DESC", "attributes.run_id ASC"])
+    return (client.get_experiment(runs[0].info.experiment_id).name, runs[0].info.run_id) if runs else None
+
+
+def _check_store(tracking_uri: str) -> None:
+    from reports.collect import CollectError
+
+    if tracking_uri.startswith("sqlite:///") and not Path(tracking_uri[len("sqlite:///"):]).is_file():
+        raise CollectError(f"tracking store {tracking_uri[len('sqlite:///'):]} does not exist; run a sweep first "
+                           "(python -m experiments.run -m ...) or pass --tracking-uri")
+
+
+def select(tracking_uri: str, experiment: str | None = None, sweep_id: str | None = None) -> tuple[str, str | None]:
+    """The ``(experiment, sweep id)`` a build reports on.
+
+    No experiment and no sweep id: the newest sweep of any experiment (an experiment's own
+    runs if the store has no sweep at all: the ``sdtg`` experiment).  A sweep id alone: its
+    experiment.  An experiment alone: its newest sweep (chosen by :func:`reports.collect.collect`).
+    """
+    from mlflow.exceptions import MlflowException
+    from mlflow.tracking import MlflowClient
+
+    from reports.collect import CollectError
+
+    _check_store(tracking_uri)
+    if experiment is not None:
+        return experiment, sweep_id
+    if sweep_id is not None:
+        try:
+            return MlflowClient(tracking_uri=tracking_uri).get_run(sweep_id).info.experiment_id, sweep_id
+        except MlflowException as e:
+            raise CollectError(f"sweep id {sweep_id!r}: no such run in {tracking_uri} ({e.error_code})") from None
+    found = newest_sweep(tracking_uri)
+    return (found[0], found[1]) if found else ("sdtg", None)
+
+
+def collect_run(tracking_uri: str, run_id: str):
+    """The :class:`reports.collect.SweepData` of one run (a report of that run alone)."""
+    from mlflow.exceptions import MlflowException
+    from mlflow.tracking import MlflowClient
+
+    from reports import collect as rc
+
+    _check_store(tracking_uri)
+    client = MlflowClient(tracking_uri=tracking_uri)
+    try:
+        run = client.get_run(run_id)
+    except MlflowException as e:
+        raise rc.CollectError(f"run id {run_id!r}: no such run in {tracking_uri} ({e.error_code})") from None
+    exp = client.get_experiment(run.info.experiment_id)
+    runs = rc.derive(rc._search(tracking_uri, exp.experiment_id, f"attributes.run_id = '{run_id}'"))
+    done = runs["status"].isin(rc.DONE_STATUSES)
+    if not done.any():
+        raise rc.CollectError(f"run {run_id} is {run.info.status}: a report needs a finished or failed run")
+    finished = runs[done].reset_index(drop=True)
+    hist = rc.histories(client, finished["run_id"], rc.REPORT_HISTORIES)
+    return rc.SweepData(tracking_uri, exp.experiment_id, exp.name, None, finished, runs[~done].reset_index(drop=True),
+                        hist, 0)
+
+
+def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None = None, out=None,
+          log: bool = True, precision_checks=None, run_id: str | None = None, steps=None) -> BuildResult:
+    """Build the report of one sweep, or of one run (see the module docstring).
 
     Parameters
     ----------
     tracking_uri, experiment, sweep_id
-        As :func:`reports.collect.collect`.
+        As :func:`reports.collect.collect`; no experiment and no sweep id: the newest sweep of
+        any experiment (:func:`select`).
     out : path, optional
-        Output folder; default ``<project root>/outputs/report-<sweep id>``.
+        Output folder; default ``<project root>/outputs/report-<sweep id>`` (``report-run-<run id>``).
     log : bool
-        Log the report as artifacts of the sweep's parent run.
+        Log the report as artifacts of the sweep's parent run (of the run, with ``run_id``).
     precision_checks : list, optional
         Claim 5's comparisons, if already computed (default: computed here).
+    run_id : str, optional
+        Report this one run instead of a sweep (``experiment`` and ``sweep_id`` are ignored).
+    steps : callable, optional
+        Called with a line per step (default: :class:`Steps`, printing to stderr).
 
     Returns
     -------
@@ -73,23 +165,41 @@ def build(tracking_uri: str, experiment: str = "sdtg", sweep_id: str | None = No
     from reports.collect import collect
     from reports.content import build_report
 
-    with collect(tracking_uri, experiment, sweep_id) as data:
-        report, claims = build_report(data, timestamp_line(), precision_checks)
+    from experiments.redact import redact
+
+    say = steps or Steps()
+    say(f"opening the tracking store {redact(tracking_uri)}")
+    if run_id is not None:
+        say(f"reading run {run_id}")
+        data = collect_run(tracking_uri, run_id)
+        name, target = f"run-{run_id}", run_id
+    else:
+        experiment, sweep_id = select(tracking_uri, experiment, sweep_id)
+        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the runs'} of experiment {experiment}")
+        data = collect(tracking_uri, experiment, sweep_id)
         name = data.sweep_id or f"experiment-{data.experiment_id}"
+        target = data.sweep_id
+    with data:
+        say(f"{len(data.runs)} run(s) of experiment {data.experiment_name!r}"
+            + (f", sweep {data.sweep_id}" if data.sweep_id else "")
+            + "; checking the claims, drawing the figures (reads each run's artifacts)")
+        report, claims = build_report(data, timestamp_line(), precision_checks)
         folder = Path(out) if out is not None else PROJECT_ROOT / "outputs" / f"report-{name}"
+        say(f"writing {folder / 'report.html'} and report.md")
         html_path = html.write(report, folder / "report.html")
         md_path = markdown.write(report, folder / "report.md")
         logged = False
-        if log and data.sweep_id is not None:
+        if log and target is not None:
             from mlflow.tracking import MlflowClient
 
+            say(f"logging the report as artifacts '{ARTIFACT_PATH}/' of run {target}")
             client = MlflowClient(tracking_uri=tracking_uri)
-            client.log_artifact(data.sweep_id, str(html_path), ARTIFACT_PATH)
-            client.log_artifact(data.sweep_id, str(md_path), ARTIFACT_PATH)
-            client.log_artifacts(data.sweep_id, str(folder / markdown.FIGURE_DIR),
-                                 f"{ARTIFACT_PATH}/{markdown.FIGURE_DIR}")
+            client.log_artifact(target, str(html_path), ARTIFACT_PATH)
+            client.log_artifact(target, str(md_path), ARTIFACT_PATH)
+            client.log_artifacts(target, str(folder / markdown.FIGURE_DIR), f"{ARTIFACT_PATH}/{markdown.FIGURE_DIR}")
             logged = True
-        return BuildResult(html_path, md_path, folder / markdown.FIGURE_DIR, data.sweep_id, claims, logged)
+        say("done")
+        return BuildResult(html_path, md_path, folder / markdown.FIGURE_DIR, target, claims, logged)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -97,11 +207,15 @@ def parse_args(argv=None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tracking-uri", default=None,
                    help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db)")
-    p.add_argument("--experiment", default="sdtg", help="experiment name or id (default: sdtg)")
-    p.add_argument("--sweep-id", default=None,
-                   help="run id of the sweep's parent run (default: the newest sweep of the experiment)")
+    p.add_argument("--experiment", default=None,
+                   help="experiment name or id (default: that of the newest sweep in the store)")
+    target = p.add_mutually_exclusive_group()
+    target.add_argument("--sweep-id", default=None,
+                        help="run id of the sweep's parent run (default: the newest sweep of the experiment)")
+    target.add_argument("--run-id", default=None, help="report one run (a job of a sweep or a single run)")
     p.add_argument("--out", default=None, help="output folder (default: outputs/report-<sweep id>)")
     p.add_argument("--no-log", action="store_true", help="do not log the report to the sweep's parent run")
+    p.add_argument("--quiet", action="store_true", help="do not print the steps")
     return p.parse_args(argv)
 
 
@@ -111,7 +225,8 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     uri = args.tracking_uri or default_tracking_uri()
     try:
-        result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log)
+        result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,
+                       steps=Steps(quiet=args.quiet))
     except CollectError as e:
         print(f"reports.build: {e}", file=sys.stderr)
         return EXIT_NOTHING_TO_REPORT
@@ -120,7 +235,7 @@ def main(argv=None) -> int:
     print(f"HTML:     {result.html}")
     print(f"Markdown: {result.markdown}")
     if result.logged:
-        print(f"logged as artifacts '{ARTIFACT_PATH}/' of sweep parent run {result.sweep_id}")
+        print(f"logged as artifacts '{ARTIFACT_PATH}/' of run {result.sweep_id}")
     elif result.sweep_id is None:
         print("not logged: the runs belong to no sweep (no parent run)")
     return 0
