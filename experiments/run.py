@@ -120,10 +120,6 @@ def run_job(cfg: DictConfig) -> dict:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
-    from experiments import pipeline
-    from experiments.tracking import (ERROR_OUTCOME, TAG_CONFIG_HASH, TAG_DATA_SKIPPED, TAG_ERROR, TAG_GIT_COMMIT,
-                                      TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash, flatten,
-                                      git_commit, result_config, run_name)
     from experiments.validate import exit_config_error, exit_data_error, load_validated
 
     container = OmegaConf.to_container(cfg, resolve=True)
@@ -146,6 +142,12 @@ def run_job(cfg: DictConfig) -> dict:
         if multirun or not isinstance(e, BVHError):
             raise
         exit_data_error(e)
+    # a valid configuration: now the pipeline (numpy, the library) and MLflow are worth loading
+    from experiments import pipeline
+    from experiments.tracking import (ERROR_OUTCOME, TAG_CONFIG_HASH, TAG_DATA_SKIPPED, TAG_ERROR, TAG_GIT_COMMIT,
+                                      TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash, flatten,
+                                      git_commit, result_config, run_name)
+
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
     name = run_name(container)

@@ -236,6 +236,44 @@ def test_stale_sweep_parent_of_a_dead_process_is_reaped(tmp_path):
     assert store.completed_run("abc") is None               # a killed run is not a completed one
 
 
+def test_result_params_and_every_tag_are_logged(tmp_path):
+    """RunResult.params become MLflow params as named; every result tag becomes ``sdtg.<key>``."""
+    from types import SimpleNamespace
+
+    store = tracking.Store(f"sqlite:///{tmp_path}/mlflow.db", "test", str(tmp_path / "art"))
+    job = store.start_job("diag-N1-M1-s0", {"hmm.n_states": "1"}, {tracking.TAG_CONFIG_HASH: "abc"}, None)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "note.txt").write_text("x")
+    result = SimpleNamespace(metrics={"a": 1.5, "b": float("nan")}, params={"fit.k": 3, "fit.none": None},
+                             tags={"outcome": "singular", "outcome_detail": "block 0", "failed_step": "fit"},
+                             artifact_dir=tmp_path / "out")
+    job.log_result(result)
+    job.end("FAILED")
+    run = store.client.get_run(job.run_id)
+    assert run.data.params == {"hmm.n_states": "1", "fit.k": "3", "fit.none": "null"}
+    assert run.data.metrics == {"a": 1.5}                     # a non-finite metric is not logged
+    tags = run.data.tags
+    assert (tags["sdtg.outcome"], tags["sdtg.outcome_detail"], tags["sdtg.failed_step"]) == ("singular", "block 0", "fit")
+    assert [a.path for a in store.client.list_artifacts(job.run_id)] == ["note.txt"]
+    # a result without params (the RunResult of today) logs no extra param
+    job2 = store.start_job("diag-N1-M1-s1", {}, {}, None)
+    job2.log_result(SimpleNamespace(metrics={}, tags={"outcome": "ok", "outcome_detail": ""},
+                                    artifact_dir=tmp_path / "out"))
+    assert store.client.get_run(job2.run_id).data.params == {}
+    # the experiment opens on its training runs in MLflow 3's UI
+    assert store.client.get_experiment(store.experiment_id).tags[tracking.EXPERIMENT_KIND_TAG] == "custom_model_development"
+
+
+def test_redact_hides_passwords_and_tokens_only():
+    from experiments.redact import redact
+
+    assert redact("tracking.uri=http://alice:p@ss:w0rd@host:5000/x") == "tracking.uri=http://alice:***@host:5000/x"
+    assert redact("https://tok123@host/api") == "https://***@host/api"
+    assert redact("postgresql+psycopg://mlflow:pw@127.0.0.1:5432/db") == "postgresql+psycopg://mlflow:***@127.0.0.1:5432/db"
+    for clean in ("sqlite:////abs/mlflow.db", "mail me at a@b.org", "http://host:5000/path?q=a@b"):
+        assert redact(clean) == clean
+
+
 # -- real sweeps ----------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")

@@ -31,7 +31,7 @@ class PauseJob(Callback):
     Parameters
     ----------
     run_name : str
-        :func:`experiments.tracking.run_name` of the job to pause (``dtg-N4-M2-s0``).
+        :func:`experiments.tracking.run_name` of the job to pause (``dtg-N4-M2-s0``); ``*`` pauses every job.
     seconds : float
         How long to sleep.
     """
@@ -46,7 +46,7 @@ class PauseJob(Callback):
         from experiments.tracking import run_name
 
         cfg = {k: OmegaConf.to_container(config[k], resolve=True) for k in ("structure", "hmm", "data")}
-        if run_name(cfg) != self.run_name:
+        if self.run_name != "*" and run_name(cfg) != self.run_name:
             return
         original = self._original = pipeline.run
         seconds, name = self.seconds, self.run_name

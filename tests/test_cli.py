@@ -1,0 +1,292 @@
+"""The command line as a user meets it: quick answers, one-line errors with exit status 2,
+credentials never written, progress, workers that stop with their sweep, CI's no-skip rule.
+
+Every case runs the real ``python -m experiments.run`` (or pytest) in a subprocess.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+TINY = ["structure=diag", "hmm.n_states=2", "hmm.n_mix=1", "hmm.n_iter=2", "data.n_frames=80",
+        "synthesis.n_cycles=1", "synthesis.thetas=[0.25,0.75]", "artifacts.model=false", "artifacts.bvh=false",
+        "artifacts.plots=false"]
+HEAVY = ("numpy", "scipy", "scipy.stats", "mlflow", "matplotlib", "pandas", "sdtg")
+
+
+def _env(**extra) -> dict:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(ROOT / "tests")]), OPENBLAS_NUM_THREADS="1")
+    env.pop("SDTG_TRACKING_URI", None)
+    env.update(extra)
+    return env
+
+
+def _run(args, tmp: Path, timeout=300, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, *args], cwd=tmp, env=_env(), capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def _store(tmp: Path) -> list[str]:
+    return [f"tracking.uri=sqlite:///{tmp}/mlflow.db", f"tracking.artifact_location={tmp}/art",
+            f"hydra.run.dir={tmp}/out", f"hydra.sweep.dir={tmp}/sweep"]
+
+
+def _imported(stderr: str) -> set[str]:
+    """Module names from ``python -X importtime`` output."""
+    return {line.rsplit("|", 1)[1].strip() for line in stderr.splitlines() if line.startswith("import time:")}
+
+
+# -- quick answers -----------------------------------------------------------------------------------------
+
+def test_config_error_is_one_line_exit_2_without_heavy_imports(tmp_path):
+    done = _run(["-X", "importtime", "-m", "experiments.run", "hmm.n_states=0", *_store(tmp_path)], tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    other = [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")]
+    assert other == ["config error: hmm.n_states = 0: expected an integer >= 1"]
+    imported = _imported(done.stderr)
+    assert "hydra" in imported                    # the parse really was recorded
+    assert not imported & set(HEAVY), sorted(imported & set(HEAVY))
+    assert not (tmp_path / "mlflow.db").exists()  # nothing opened the store
+
+
+def test_help_imports_no_numpy_mlflow_matplotlib(tmp_path):
+    done = _run(["-X", "importtime", "-m", "experiments.run", "--help"], tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "== Configuration groups ==" in done.stdout
+    assert not _imported(done.stderr) & set(HEAVY)
+
+
+# -- unknown keys --------------------------------------------------------------------------------------------
+
+def test_unknown_key_gets_the_nearest_key_and_exit_2(tmp_path):
+    done = _run(["-m", "experiments.run", "hmm.n_state=4", *_store(tmp_path)], tmp_path)
+    assert done.returncode == 2
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("config error: hmm.n_state = 4: unknown config key; did you mean hmm.n_states?")
+    assert "init, n_iter, n_mix, n_states, seed, tol" in line        # the keys hmm really has
+    assert "To append" not in done.stderr
+
+
+def test_keys_of_the_chosen_group_option_and_additions_pass(tmp_path):
+    # structure.n_components exists only under structure=pca; +key adds on purpose: both reach Hydra
+    done = _run(["-m", "experiments.run", "structure=pca", "structure.n_components=7", "+hmm.note=x",
+                 "--cfg", "job"], tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "n_components: 7" in done.stdout and "note: x" in done.stdout
+    # a key of another option of the group is unknown here
+    done = _run(["-m", "experiments.run", "structure=diag", "structure.n_components=7", "--cfg", "job"], tmp_path)
+    assert done.returncode == 2 and "structure.n_components = 7: unknown config key" in done.stderr
+
+
+# -- a corrupt BVH in a data folder ---------------------------------------------------------------------------
+
+def _walk_folder(folder: Path) -> dict:
+    """Three walker takes written as BVH (arm_raise 0, .5, 1); the middle one then corrupted."""
+    from sdtg.motion import write_bvh
+    from sdtg.motion.walker import generate_walk
+
+    folder.mkdir()
+    styles = {"walk_a.bvh": 0.0, "walk_b.bvh": 0.5, "walk_c.bvh": 1.0}
+    for i, (name, raise_) in enumerate(styles.items()):
+        write_bvh(generate_walk({"arm_raise": raise_}, n_frames=90, fps=1000 / 30, seed=i), folder / name)
+    lines = (folder / "walk_b.bvh").read_text().splitlines()
+    bad = next(i for i, ln in enumerate(lines) if ln.startswith("Frame Time")) + 3
+    lines[bad] = lines[bad].rsplit(" ", 2)[0] + " not-a-number 1.0"
+    (folder / "walk_b.bvh").write_text("\n".join(lines) + "\n")
+    return {"styles": styles, "bad_line": bad + 1}
+
+
+def _bvh_args(folder: Path, styles: dict) -> list[str]:
+    mapping = "{" + ",".join(f"{k}:{v}" for k, v in styles.items()) + "}"
+    return ["data=bvh", f"data.folder={folder}", f"data.styles={mapping}", "data.select=all", "data.min_frames=10",
+            "data.heldout_files=[]", "features.joints=null", "metrics.style_measure=hand_height_right"]
+
+
+@pytest.mark.slow
+def test_corrupt_bvh_one_line_exit_2_or_skipped(tmp_path):
+    info = _walk_folder(tmp_path / "takes")
+    args = ["-m", "experiments.run", *TINY, *_store(tmp_path), *_bvh_args(tmp_path / "takes", info["styles"])]
+    done = _run(args, tmp_path)
+    assert done.returncode == 2, done.stderr[-3000:]
+    lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, done.stderr[-3000:]
+    assert lines[0].startswith(f"data error: {tmp_path / 'takes' / 'walk_b.bvh'}:{info['bad_line']}: ")
+    assert "expected" in lines[0] and "Traceback" not in done.stderr
+
+    done = _run([*args, "data.on_error=skip"], tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "data.on_error=skip: skipped walk_b.bvh" in done.stdout + done.stderr
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
+    (run,) = client.search_runs([client.get_experiment_by_name("sdtg").experiment_id])
+    assert run.info.status == "FINISHED"
+    assert run.data.tags["sdtg.data_skipped"].startswith(f"walk_b.bvh: {tmp_path / 'takes' / 'walk_b.bvh'}:")
+    assert run.data.params["data.files"] == '["walk_a.bvh", "walk_c.bvh"]'
+
+
+# -- credentials in the tracking URI ------------------------------------------------------------------------
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def mlflow_server(tmp_path):
+    """A local ``mlflow server`` (SQLite behind it) on a free port; stopped by its own process group."""
+    port = _free_port()
+    log = open(tmp_path / "server.log", "w")
+    proc = subprocess.Popen([PY, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{tmp_path}/server.db",
+                             "--artifacts-destination", str(tmp_path / "server-art"), "--host", "127.0.0.1",
+                             "--port", str(port), "--workers", "1"], cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
+                            env=dict(_env(), MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false"), start_new_session=True)
+    deadline = time.monotonic() + 240
+    import urllib.request
+
+    while True:
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2)
+            break
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                os.killpg(proc.pid, signal.SIGKILL)
+                pytest.fail(f"mlflow server did not start: {(tmp_path / 'server.log').read_text()[-2000:]}")
+            time.sleep(1)
+    try:
+        yield port
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
+
+
+@pytest.mark.slow
+def test_password_in_tracking_uri_is_never_written(tmp_path, mlflow_server):
+    secret = "s3cret-Pw"
+    uri = f"http://alice:{secret}@127.0.0.1:{mlflow_server}"
+    args = [*TINY, "tracking=server", f"tracking.uri={uri}", "tracking.experiment=cred", f"hydra.run.dir={tmp_path}/out",
+            f"hydra.sweep.dir={tmp_path}/sweep"]
+    single = _run(["-m", "experiments.run", *args], tmp_path)
+    assert single.returncode == 0, single.stderr[-3000:]
+    sweep = _run(["-m", "experiments.run", "-m", *args, "hmm.seed=1,2"], tmp_path)
+    assert sweep.returncode == 0, sweep.stderr[-3000:]
+    for out in (single, sweep):
+        assert secret not in out.stdout + out.stderr
+    assert "alice:***@127.0.0.1" in sweep.stdout + sweep.stderr      # Hydra's launch lines, redacted
+    written = [p for p in tmp_path.rglob("*.yaml") if "server-art" not in p.parts]
+    assert any(p.parent.name == ".hydra" for p in written) and any(p.name == "multirun.yaml" for p in written)
+    for path in written:
+        assert secret not in path.read_text(), path
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"http://127.0.0.1:{mlflow_server}")
+    exp = client.get_experiment_by_name("cred")
+    assert exp.tags["mlflow.experimentKind"] == "custom_model_development"
+    runs = client.search_runs([exp.experiment_id])
+    assert len(runs) == 4                         # the single run, the sweep's parent and its 2 jobs
+    for run in runs:
+        assert run.info.status == "FINISHED"
+        assert secret not in repr(run.data.tags) + repr(run.data.params), run.info.run_name
+        for art in ("config.yaml", "multirun.yaml"):
+            if art in {a.path for a in client.list_artifacts(run.info.run_id)}:
+                assert secret not in Path(client.download_artifacts(run.info.run_id, art, str(tmp_path))).read_text()
+    parent = next(r for r in runs if r.data.tags.get("sdtg.role") == "sweep")
+    assert "tracking.uri=http://alice:***@127.0.0.1" in parent.data.params["sweep.overrides"]
+
+
+# -- sweep progress, and workers that stop with their sweep -----------------------------------------------------
+
+@pytest.mark.slow
+def test_sweep_prints_progress(tmp_path):
+    done = _run(["-m", "experiments.run", "-m", *TINY, *_store(tmp_path), "hmm.seed=0,1,2"], tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    text = done.stdout + done.stderr
+    assert [int(k) for k in re.findall(r"sweep job (\d) of 3", text)] == [1, 2, 3]
+    done_counts = re.findall(r"sweep progress: (\d) of 3 job\(s\) done, (\d+) s elapsed(, about \d+ s left)?", text)
+    assert [int(d) for d, _, _ in done_counts] == [1, 2, 3]
+    assert [bool(left) for _, _, left in done_counts] == [True, True, False]
+    assert [int(e) for _, e, _ in done_counts] == sorted(int(e) for _, e, _ in done_counts)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.slow
+def test_joblib_workers_stop_when_the_sweep_process_is_killed(tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    pause = ["+hydra.callbacks.pause_job._target_=support.faults.PauseJob", "+hydra.callbacks.pause_job.run_name=*",
+             "+hydra.callbacks.pause_job.seconds=300"]
+    main = subprocess.Popen([PY, "-m", "experiments.run", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                             *TINY, *_store(tmp_path), "hmm.seed=0,1", *pause], cwd=tmp_path, env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        pids = []
+        while time.monotonic() < deadline and len(pids) < 2:
+            time.sleep(2)
+            if not (tmp_path / "mlflow.db").exists():
+                continue
+            client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
+            exp = client.get_experiment_by_name("sdtg")
+            if exp is None:
+                continue
+            pids = [int(r.data.tags["sdtg.pid"]) for r in client.search_runs([exp.experiment_id])
+                    if r.data.tags.get("sdtg.role") == "job" and r.info.status == "RUNNING"]
+        assert len(pids) == 2, "the two jobs never started"
+        for pid in pids:   # they are the sweep process's own workers, paused inside their job
+            assert pid != main.pid and _pid_alive(pid)
+            assert int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[2]) == main.pid
+        main.send_signal(signal.SIGKILL)
+        main.wait(timeout=30)
+        gone_by = time.monotonic() + 20
+        while time.monotonic() < gone_by and any(_pid_alive(p) for p in pids):
+            time.sleep(0.5)
+        assert not [p for p in pids if _pid_alive(p)], "workers outlived their sweep"
+    finally:
+        if main.poll() is None:
+            main.kill()
+            main.wait()
+
+
+# -- CI: no test may skip -------------------------------------------------------------------------------------
+
+def test_a_skip_fails_under_sdtg_require_all(tmp_path):
+    (tmp_path / "conftest.py").write_text((ROOT / "tests" / "conftest.py").read_text())
+    (tmp_path / "test_demo.py").write_text(
+        "import pytest\n"
+        "def test_needs_the_moon():\n    pytest.skip('the moon is not installed')\n"
+        "def test_plain():\n    assert True\n")
+    (tmp_path / "test_module_skip.py").write_text("import pytest\npytest.importorskip('no_such_module_xyz')\n")
+    base = [PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir", str(tmp_path), str(tmp_path)]
+    env = _env()
+    env.pop("SDTG_REQUIRE_ALL", None)
+    relaxed = subprocess.run(base, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert relaxed.returncode == 0, relaxed.stdout[-2000:]
+    assert "1 passed, 2 skipped" in relaxed.stdout
+    strict = subprocess.run([*base, "--continue-on-collection-errors"], cwd=tmp_path, env=dict(env, SDTG_REQUIRE_ALL="1"), capture_output=True, text=True,
+                            timeout=300)
+    assert strict.returncode != 0
+    assert "FAILED" in strict.stdout and "the moon is not installed" in strict.stdout
+    assert "ERROR" in strict.stdout and "no_such_module_xyz" in strict.stdout
