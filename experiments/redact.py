@@ -74,3 +74,36 @@ def install_log_redaction() -> None:
 
     logging.setLogRecordFactory(factory)
     _installed = True
+
+
+class RedactingStream:
+    """A text stream that redacts credentials from everything written to it (see
+    :func:`install_stream_redaction`); every other attribute is the wrapped stream's."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        return self._stream.write(redact(text) if has_credentials(text) else text)
+
+    def writelines(self, lines):
+        for line in lines:
+            self.write(line)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def install_stream_redaction() -> None:
+    """Wrap ``sys.stdout`` and ``sys.stderr`` in :class:`RedactingStream` (idempotent).
+
+    MLflow prints "View run ... at: <tracking URI>/#/..." straight to ``sys.stdout`` when a run
+    ends on a server, credentials included; Hydra's log handlers bind the streams when they
+    are configured, after this runs.
+    """
+    import sys
+
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        if stream is not None and not isinstance(stream, RedactingStream):
+            setattr(sys, name, RedactingStream(stream))

@@ -25,10 +25,12 @@ from omegaconf import DictConfig, OmegaConf
 import experiments  # noqa: F401  (registers the ${sdtg.*} resolvers before Hydra composes)
 from experiments.errors import ConfigError
 from experiments.paths import CONF_DIR, PROJECT_ROOT
-from experiments.redact import install_log_redaction, redact, redact_file
+from experiments.redact import install_log_redaction, install_stream_redaction, redact, redact_file
 
 log = logging.getLogger("experiments.run")
-install_log_redaction()       # a tracking URI's password never reaches a log line (Hydra's included)
+# A tracking URI's password never reaches a log line (Hydra's included) or the terminal.
+install_log_redaction()
+install_stream_redaction()
 
 #: Set by the sweep's main process (experiments.callbacks): a job process whose parent it is
 #: stops when that parent is gone.

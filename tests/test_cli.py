@@ -114,7 +114,8 @@ def _bvh_args(folder: Path, styles: dict) -> list[str]:
 @pytest.mark.slow
 def test_corrupt_bvh_one_line_exit_2_or_skipped(tmp_path):
     info = _walk_folder(tmp_path / "takes")
-    args = ["-m", "experiments.run", *TINY, *_store(tmp_path), *_bvh_args(tmp_path / "takes", info["styles"])]
+    tiny = [a for a in TINY if not a.startswith("data.")]          # data.n_frames is the walker's
+    args = ["-m", "experiments.run", *tiny, *_store(tmp_path), *_bvh_args(tmp_path / "takes", info["styles"])]
     done = _run(args, tmp_path)
     assert done.returncode == 2, done.stderr[-3000:]
     lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
@@ -248,7 +249,11 @@ def test_joblib_workers_stop_when_the_sweep_process_is_killed(tmp_path):
             time.sleep(2)
             if not (tmp_path / "mlflow.db").exists():
                 continue
-            client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
+            from experiments.tracking import store_creation_lock
+
+            uri = f"sqlite:///{tmp_path}/mlflow.db"
+            with store_creation_lock(uri):     # the sweep may be creating the tables right now
+                client = MlflowClient(tracking_uri=uri)
             exp = client.get_experiment_by_name("sdtg")
             if exp is None:
                 continue
