@@ -13,14 +13,17 @@ import re
 from pathlib import Path
 
 # scheme://user:password@  or  scheme://token@  (a bare user part may be a token: hidden too)
-_CREDENTIALS = re.compile(r"(?P<scheme>\b[A-Za-z][A-Za-z0-9+.\-]*://)(?P<user>[^/@\s:'\"]+)(?P<password>:[^/\s'\"]*)?@")
+# Hydra escapes ':' as '\:' when it logs overrides: the separators may carry a backslash.
+_CREDENTIALS = re.compile(r"(?P<scheme>\b[A-Za-z][A-Za-z0-9+.\-]*\\?://)(?P<user>[^/@\s:'\"\\]+)"
+                          r"(?P<password>\\?:[^/\s'\"]*)?@")
 
 MASK = "***"
 
 
 def _mask(m: re.Match) -> str:
     if m.group("password") is not None:
-        return f"{m.group('scheme')}{m.group('user')}:{MASK}@"
+        colon = "\\:" if m.group("password").startswith("\\") else ":"
+        return f"{m.group('scheme')}{m.group('user')}{colon}{MASK}@"
     return f"{m.group('scheme')}{MASK}@"
 
 

@@ -53,26 +53,53 @@ class Progress:
         self.job_run.log_iteration(record, n_frames)
 
 
-def stop_with_parent(poll_seconds: float = 0.5) -> bool:
-    """In a job process started by the sweep's main process (joblib's workers), exit as soon as
-    that process is gone.
+def _proc_stat(pid: int) -> tuple[str, int, int] | None:
+    """``(state, parent pid, start time)`` of a process from ``/proc`` (None if it is gone)."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return fields[0], int(fields[1]), int(fields[19])
 
-    A SIGKILLed main process cannot stop its workers; each worker watches its own parent
-    (re-parented means dead) from a daemon thread and leaves at once, so nothing keeps
-    computing -- or holding the store -- for a sweep that no longer exists.  Its run stays
-    RUNNING and the next sweep on this host marks it KILLED.  Returns True if a watch started.
+
+def _is_ancestor(pid: int, of: int) -> bool:
+    while of > 1:
+        stat = _proc_stat(of)
+        if stat is None:
+            return False
+        of = stat[1]
+        if of == pid:
+            return True
+    return False
+
+
+def stop_with_parent(poll_seconds: float = 0.5) -> bool:
+    """In a job process started (directly or not) by the sweep's main process -- joblib's
+    workers -- exit as soon as that process is gone.
+
+    A SIGKILLed main process cannot stop its workers; each worker watches it from a daemon
+    thread (by pid and start time, so a reused pid does not fool it) and leaves at once, so
+    nothing keeps computing -- or holding the store -- for a sweep that no longer exists.  Its
+    run stays RUNNING and the next sweep on this host marks it KILLED.  Returns True if a
+    watch runs.
     """
     sweep_pid = os.environ.get(SWEEP_PID_ENV, "")
-    parent = os.getppid()
-    if not sweep_pid.isdigit() or int(sweep_pid) == os.getpid() or int(sweep_pid) != parent:
-        return False          # the main process itself, or a process some other launcher made
+    if not sweep_pid.isdigit() or int(sweep_pid) == os.getpid():
+        return False          # not in a sweep, or the main process itself (basic launcher)
+    sweep_pid = int(sweep_pid)
+    stat = _proc_stat(sweep_pid)
+    if stat is None or not _is_ancestor(sweep_pid, os.getpid()):
+        return False          # a process some other launcher made (Ray, Slurm): they handle their own
     if getattr(stop_with_parent, "_watching", False):
         return True
+    started = stat[2]
 
     def watch():
-        while os.getppid() == parent:
+        while True:
+            now = _proc_stat(sweep_pid)
+            if now is None or now[0] in ("Z", "X") or now[2] != started:
+                os._exit(1)   # no cleanup to wait for: the sweep that wanted the result is gone
             time.sleep(poll_seconds)
-        os._exit(1)           # no cleanup to wait for: the sweep that wanted the result is gone
 
     threading.Thread(target=watch, name="sdtg-parent-watch", daemon=True).start()
     stop_with_parent._watching = True

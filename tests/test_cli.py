@@ -233,6 +233,14 @@ def _pid_alive(pid: int) -> bool:
     return stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] != "Z"
 
 
+def _descends_from(pid: int, ancestor: int) -> bool:
+    while pid > 1:
+        pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        if pid == ancestor:
+            return True
+    return False
+
+
 @pytest.mark.slow
 def test_joblib_workers_stop_when_the_sweep_process_is_killed(tmp_path):
     from mlflow.tracking import MlflowClient
@@ -262,7 +270,7 @@ def test_joblib_workers_stop_when_the_sweep_process_is_killed(tmp_path):
         assert len(pids) == 2, "the two jobs never started"
         for pid in pids:   # they are the sweep process's own workers, paused inside their job
             assert pid != main.pid and _pid_alive(pid)
-            assert int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[2]) == main.pid
+            assert _descends_from(pid, main.pid), pid
         main.send_signal(signal.SIGKILL)
         main.wait(timeout=30)
         gone_by = time.monotonic() + 20
