@@ -254,11 +254,40 @@ def app(cfg: DictConfig) -> dict:
     return run_job(cfg)
 
 
+def print_help(argv: list[str]) -> None:
+    """The app's ``--help``, as Hydra's default template prints it, without Hydra's cost.
+
+    Hydra's own ``--help`` enumerates every option of every config group, its plugins'
+    included, composing each one (most of a second); this lists ``conf/``'s groups from the
+    folder and composes the configuration once, with the command line's overrides.
+    ``--hydra-help`` still goes to Hydra.
+    """
+    from hydra import compose, initialize_config_dir
+
+    from experiments.validate import _override_args, config_groups, group_options
+
+    groups = "\n".join(f"{g}: {', '.join(group_options(g))}" for g in config_groups())
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=_override_args(argv))
+    cfg = OmegaConf.to_container(cfg, resolve=False)
+    cfg.pop("hydra", None)
+    print(f"run is powered by Hydra.\n\n== Configuration groups ==\nCompose your configuration from those groups "
+          f"(group=option)\n\n{groups}\n\n\n== Config ==\nOverride anything in the config (foo.bar=value)\n\n"
+          f"{OmegaConf.to_yaml(cfg)}\n\nPowered by Hydra (https://hydra.cc)\nUse --hydra-help to view Hydra specific help\n\n")
+
+
 def main(argv=None) -> None:
     """Check the command line's config-group choices and keys, then hand over to Hydra."""
     from experiments.validate import check_group_overrides, check_override_keys, exit_config_error
 
     argv = sys.argv[1:] if argv is None else list(argv)
+    if ("--help" in argv or "-h" in argv) and "--hydra-help" not in argv:
+        try:
+            check_group_overrides(argv)
+        except ConfigError as e:
+            exit_config_error(e)
+        print_help([a for a in argv if a not in ("--help", "-h", "-m", "--multirun")])
+        return
     try:
         check_group_overrides(argv)
         check_override_keys(argv)
