@@ -213,8 +213,9 @@ def test_password_in_tracking_uri_is_never_written(tmp_path, mlflow_server):
 # -- sweep progress, and workers that stop with their sweep -----------------------------------------------------
 
 @pytest.mark.slow
-def test_sweep_prints_progress(tmp_path):
-    done = _run(["-m", "experiments.run", "-m", *TINY, *_store(tmp_path), "hmm.seed=0,1,2"], tmp_path)
+def test_sweep_prints_progress_and_the_newest_sweep_of_any_experiment_is_reported(tmp_path):
+    done = _run(["-m", "experiments.run", "-m", *TINY, *_store(tmp_path), "tracking.experiment=other",
+                 "hmm.seed=0,1,2"], tmp_path)
     assert done.returncode == 0, done.stderr[-3000:]
     text = done.stdout + done.stderr
     assert [int(k) for k in re.findall(r"sweep job (\d) of 3", text)] == [1, 2, 3]
@@ -222,6 +223,29 @@ def test_sweep_prints_progress(tmp_path):
     assert [int(d) for d, _, _ in done_counts] == [1, 2, 3]
     assert [bool(left) for _, _, left in done_counts] == [True, True, False]
     assert [int(e) for _, e, _ in done_counts] == sorted(int(e) for _, e, _ in done_counts)
+
+    # reports.build with no experiment finds that sweep (experiment "other", not the default "sdtg")
+    from mlflow.tracking import MlflowClient
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("other")
+    assert exp.tags["mlflow.experimentKind"] == "custom_model_development"
+    runs = client.search_runs([exp.experiment_id])
+    (parent,) = [r for r in runs if r.data.tags["sdtg.role"] == "sweep"]
+    rep = _run(["-m", "reports.build", "--tracking-uri", uri, "--out", str(tmp_path / "rep"), "--no-log"], tmp_path)
+    assert rep.returncode == 0, rep.stderr[-3000:]
+    steps = re.findall(r"^\[ *[\d.]+ s\] (\w+)", rep.stderr, flags=re.M)
+    assert steps[:2] == ["opening", "reading"] and steps[-1] == "done", rep.stderr[-2000:]
+    assert f"3 run(s) of experiment 'other', sweep {parent.info.run_id}" in rep.stderr
+    assert (tmp_path / "rep" / "report.html").stat().st_size > 0
+    # --run-id: one job's own report, logged under that run
+    job = next(r for r in runs if r.data.tags["sdtg.role"] == "job")
+    one = _run(["-m", "reports.build", "--tracking-uri", uri, "--run-id", job.info.run_id, "--out",
+                str(tmp_path / "one")], tmp_path)
+    assert one.returncode == 0, one.stderr[-3000:]
+    assert "1 run(s) of experiment 'other';" in one.stderr
+    assert {a.path for a in client.list_artifacts(job.info.run_id, "report")} >= {"report/report.html", "report/report.md"}
 
 
 def _pid_alive(pid: int) -> bool:
