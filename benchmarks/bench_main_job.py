@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 #: The README's main job (keep in step with the README's first code block).
-SWEEP = ["-m", "experiment=paper", "structure=full,dtg,pca5,pca40", "hmm.seed=0,1,2"]
+SWEEP = ["-m", "experiment=paper", "structure=full,diag,dtg,pca5,pca10,pca20,pca40", "hmm.seed=0,1,2"]
 QUICK = ["-m", "experiment=paper", "structure=dtg", "hmm.seed=0"]
 
 
