@@ -52,6 +52,16 @@ def _override_args(argv: Sequence[str]) -> list[str]:
     return args
 
 
+def _override_values(ov) -> list[str] | None:
+    """The values a parsed override sets (each value of a discrete sweep), or None for a deletion
+    or a range/interval sweep, which name no single value to check."""
+    if ov.is_delete():
+        return None
+    if ov.is_sweep_override():
+        return list(ov.sweep_string_iterator()) if ov.is_discrete_sweep() else None
+    return [ov.get_value_element_as_str()]
+
+
 def check_group_overrides(argv: Sequence[str]) -> None:
     """Refuse ``group=option`` command-line overrides that name no file of ``conf/<group>/``.
 
@@ -70,14 +80,9 @@ def check_group_overrides(argv: Sequence[str]) -> None:
         return
     for ov in overrides:
         group = ov.key_or_group
-        if ov.is_delete():
+        values = _override_values(ov)
+        if values is None:
             continue
-        if ov.is_sweep_override():
-            if not ov.is_discrete_sweep():
-                continue
-            values = list(ov.sweep_string_iterator())
-        else:
-            values = [ov.get_value_element_as_str()]
         allowed = group_options(group)
         for v in values:
             if v in ("null", "None") and group == "experiment":
@@ -328,14 +333,9 @@ def check_override_keys(argv: Sequence[str]) -> None:
         return
     choices = [[]]
     for ov in parsed:
-        if ov.is_delete():
+        values = _override_values(ov)
+        if values is None:
             continue
-        if ov.is_sweep_override():
-            if not ov.is_discrete_sweep():
-                continue
-            values = list(ov.sweep_string_iterator())
-        else:
-            values = [ov.get_value_element_as_str()]
         choices = [c + [f"{ov.key_or_group}={v}"] for c in choices for v in values]
     known = set()
     GlobalHydra.instance().clear()
