@@ -158,7 +158,7 @@ class ForwardBackwardTimer:
     def __init__(self):
         import sdtg.model.hmm as hmm_module
         self.module, self.seconds = hmm_module, 0.0
-        self.original = getattr(hmm_module, "forward_backward", None)
+        self.original = getattr(hmm_module, "forward_backward_batch", None)
 
     def __enter__(self):
         if self.original is not None:
@@ -170,12 +170,12 @@ class ForwardBackwardTimer:
                     return original(*a, **k)
                 finally:
                     self.seconds += time.perf_counter() - t0
-            self.module.forward_backward = timed
+            self.module.forward_backward_batch = timed
         return self
 
     def __exit__(self, *exc):
         if self.original is not None:
-            self.module.forward_backward = self.original
+            self.module.forward_backward_batch = self.original
 
 
 def ours_job(seqs, styles, structure, iters):

@@ -83,6 +83,9 @@ class SweepData:
     histories: pd.DataFrame
     n_duplicates: int = 0
     _cache: Path | None = field(default=None, repr=False)
+    #: Artifacts that could not be read: (run id, path, reason).  A missing artifact is normal
+    #: for older runs; the report lists them all rather than silently using something else.
+    artifact_errors: list = field(default_factory=list, repr=False)
 
     @property
     def sweep_id(self) -> str | None:
@@ -104,10 +107,14 @@ class SweepData:
             got = mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path=path,
                                                       dst_path=str(self._cache / run_id),
                                                       tracking_uri=self.tracking_uri)
-        except (MlflowException, OSError):
+        except (MlflowException, OSError) as exc:
+            self.artifact_errors.append((run_id, path, f"{type(exc).__name__}: {str(exc).splitlines()[0][:160]}"))
             return None
         got = Path(got)
-        return got if got.exists() else None
+        if not got.exists():
+            self.artifact_errors.append((run_id, path, "not in the run's artifacts"))
+            return None
+        return got
 
     def close(self) -> None:
         """Remove the artifact cache."""

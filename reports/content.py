@@ -202,6 +202,15 @@ class ReportBuilder:
                            self.skate_section(), self.interpolation_section(), self.density_section(),
                            self.penetration_section(), self.cost_section(), self.learning_section(),
                            self.paper_figures_section(), self.runs_section()]
+        errors = sorted(set(d.artifact_errors))
+        if errors:
+            # what could not be read, so a reader knows which figure fell back or was left out
+            shown = [f"run {rid[:8]}: {path} ({why})" for rid, path, why in errors[:20]]
+            more = [f"... and {len(errors) - 20} more"] if len(errors) > 20 else []
+            report.sections[-1].add(Paragraph(
+                f"{len(errors)} artifact(s) could not be read; figures that need them fell back (e.g. Figure 7b "
+                "draws from the model instead of the training frames) or were left out:"))
+            report.sections[-1].add(Bullets(shown + more))
         return report
 
     def claims_section(self) -> Section:

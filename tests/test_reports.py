@@ -378,6 +378,11 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
         builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
         assert builder.training_features(rid) is None
         (fig,) = [b for b in builder.paper_figures_section().blocks if getattr(b, "id", "") == "fig7b-state-densities"]
+        # the report says what it could not read instead of silently switching Figure 7b's source
+        assert (rid, "features/train.npz") in {(r, p) for r, p, _ in data.artifact_errors}
+        last = builder.build().sections[-1].blocks
+        listed = [b for b in last if type(b).__name__ == "Bullets"]
+        assert listed and any(f"run {rid[:8]}: features/train.npz" in item for item in listed[-1].items)
     assert "draws from the model at theta = 0 and 1" in fig.caption and "training frames" not in fig.caption
 
 

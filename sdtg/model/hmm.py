@@ -10,7 +10,7 @@ the style residuals x - Z_jm Omega.
 
 EM (Baum-Welch), one iteration = M-step then E-step:
 
-- E-step: log-space forward-backward per sequence (:mod:`sdtg.model.forward_backward`),
+- E-step: exact log-space forward-backward over all sequences at once (:mod:`sdtg.model.forward_backward`),
   giving gamma_kt(j), the time-summed xi_k(i, j) and the component responsibilities
   gamma_kt(j, m) (paper eq. 8).
 - M-step (paper Figure 4): pi_j ∝ sum_k gamma_k1(j); a_ij ∝ sum xi(i, j);
