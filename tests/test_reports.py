@@ -261,7 +261,7 @@ def _deciding(row):
 
 @pytest.mark.slow
 def test_claims_follow_their_rules(doc, tracked):
-    from reports.claims import DTG_SUCCESS_RATE, INTERP_RELATIVE_ERROR, SINGULAR_RATE
+    from reports.claims import INTERP_RELATIVE_ERROR
 
     rows = doc.tables["claims-table"]
     assert [r[0]["text"] for r in rows] == ["1", "2", "3", "4", "5"]
@@ -272,16 +272,40 @@ def test_claims_follow_their_rules(doc, tracked):
     # claim 1: full runs with fewer frames per component than dims, singular rate per seed
     few = [r for r in runs if structure(r) == "full" and r.data.metrics["n_train_frames"]
            / (int(r.data.params["hmm.n_states"]) * int(r.data.params["hmm.n_mix"])) < r.data.metrics["n_features"]]
-    mean, lo, hi = _seed_interval(_seed_means(few, singular))
-    assert _deciding(rows[0]) == pytest.approx(mean)
-    assert rows[0][2]["data-value"] == _verdict(lo, hi, SINGULAR_RATE, ">=")
+    # ... minus the singular rate of diag/tree/dtg in the same configurations (Newcombe) > 0
+    from reports.stats import newcombe_difference
 
-    # claim 2: dtg runs in the configurations where a full run turned singular; usable-fit rate
+    others = [r for r in runs if structure(r) in ("diag", "tree", "dtg") and _config(r) in {_config(f) for f in few}]
+    diff = newcombe_difference(int(sum(map(singular, few))), len(few), int(sum(map(singular, others))), len(others))
+    assert diff.mean == pytest.approx(np.mean([singular(r) for r in few]) - np.mean([singular(r) for r in others]))
+    assert _deciding(rows[0]) == pytest.approx(diff.mean)
+    assert rows[0][2]["data-value"] == _verdict(diff.lo, diff.hi, 0.0, ">")
+
+    # claim 2: in the configurations where a full run turned singular, (a) the DTG's usable-fit rate
+    # minus full's (Newcombe, its own closed-form test in test_report_rules.py) > 0 and (b) the
+    # DTG's held-out log-likelihood per frame minus the best usable diag/pca run of the same
+    # configuration and seed, t-interval over seeds, > 0; the deciding number is (b)'s mean
+    from reports.stats import newcombe_difference
+
     bad = {_config(r) for r in runs if structure(r) == "full" and singular(r)}
     dtg = [r for r in runs if structure(r) == "dtg" and (not bad or _config(r) in bad)]
-    mean, lo, hi = _seed_interval(_seed_means(dtg, lambda r: float(_usable(r))))
-    assert _deciding(rows[1]) == pytest.approx(mean)
-    assert rows[1][2]["data-value"] == _verdict(lo, hi, DTG_SUCCESS_RATE, ">=")
+    full = [r for r in runs if structure(r) == "full" and _config(r) in {_config(d) for d in dtg}]
+    a = newcombe_difference(sum(map(_usable, dtg)), len(dtg), sum(map(_usable, full)), len(full))
+    part_a = _verdict(a.lo, a.hi, 0.0, ">")
+
+    def best_baseline_gap(r):
+        pool = [b for b in runs if structure(b) in ("diag", "pca") and _usable(b) and _config(b) == _config(r)
+                and b.data.params["hmm.seed"] == r.data.params["hmm.seed"]
+                and "heldout_loglik_per_frame" in b.data.metrics]
+        best = max(b.data.metrics["heldout_loglik_per_frame"] for b in pool)
+        return r.data.metrics["heldout_loglik_per_frame"] - best
+
+    mean, lo, hi = _seed_interval(_seed_means([r for r in dtg if _usable(r)], best_baseline_gap))
+    part_b = _verdict(lo, hi, 0.0, ">")
+    assert _deciding(rows[1]) == pytest.approx(mean, rel=1e-9)
+    want = "refuted" if "refuted" in (part_a, part_b) else \
+        "supported" if (part_a, part_b) == ("supported", "supported") else "inconclusive"
+    assert rows[1][2]["data-value"] == want
 
     # claim 3: pca5 vs pca40, paired over seeds: (a) skate or penetration higher at the smallest
     # k than at the largest that fits, (b) singular rate higher at the largest k
@@ -304,8 +328,10 @@ def test_claims_follow_their_rules(doc, tracked):
     else:
         parts.append("inconclusive")
         assert _deciding(rows[2]) is None
-    a, b = (_seed_means([r for r in pca if k_of(r) == k], singular) for k in (ks[-1], ks[0]))
-    parts.append(_verdict(*_seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})[1:], 0.0, ">"))
+    # (b) singular rate at the largest k minus at the smallest, Newcombe over runs
+    big, small = ([r for r in pca if k_of(r) == k] for k in (ks[-1], ks[0]))
+    d = newcombe_difference(int(sum(map(singular, big))), len(big), int(sum(map(singular, small))), len(small))
+    parts.append(_verdict(d.lo, d.hi, 0.0, ">"))
     want = "refuted" if "refuted" in parts else "supported" if set(parts) == {"supported"} else "inconclusive"
     assert rows[2][2]["data-value"] == want
 
@@ -594,7 +620,7 @@ def test_html_in_headless_chromium(built, tmp_path_factory):
         except subprocess.TimeoutExpired:
             proc.kill()
     assert errors == []
-    assert len(status) >= 10
+    assert len(status) >= 9     # a one-configuration sweep omits its 3 degenerate figures (with a reason)
     assert all(w > 0 and h > 0 for w, h, _ in status), status
     from PIL import Image
 
