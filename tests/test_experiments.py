@@ -313,7 +313,7 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
         assert "singular" in r.data.tags[tracking.TAG_OUTCOME_DETAIL]
         assert r.data.metrics["outcome_code"] == 4 and r.data.metrics["fit_failed"] == 1
         assert "train_loglik_per_frame" not in r.data.metrics          # no model, no likelihood
-        assert r.data.metrics["skate_ratio_train"] >= 0                  # what exists is kept
+        assert r.data.metrics["skate_ratio_train"] == 0.0     # what exists is kept: the walker's feet are planted
     for name in ("dtg-N1-M1-s0", "dtg-N2-M1-s0"):
         r = runs[name]
         assert r.info.status == "FINISHED" and r.data.tags[tracking.TAG_OUTCOME] == "ok"
@@ -371,8 +371,19 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     bvh = sorted((local / "synth").glob("*.bvh"))
     assert [p.name for p in bvh] == ["theta_0.25.bvh", "theta_0.5.bvh", "theta_0.75.bvh", "theta_0.bvh", "theta_1.bvh"]
     assert read_bvh(bvh[0]).n_frames == metrics["synth_frames"]
-    for png in ("stick_figures.png", "learning_curve.png"):
-        assert imread(local / png).ndim == 3
+    # the logged motion is the saved model's synthesis: re-synthesised from model.npz at theta = 0.5
+    # it matches the BVH artifact joint for joint (BVH keeps 1e-6 of the numbers)
+    from experiments.pipeline import _synthesize
+
+    again = _synthesize(model, np.array([0.5]), enc, cfg["synthesis"]).motion
+    logged = read_bvh(local / "synth" / "theta_0.5.bvh")
+    np.testing.assert_allclose(logged.world_positions(), again.world_positions(), atol=1e-3)
+    assert metrics["synth_speed/0.5"] == pytest.approx(
+        np.hypot(*(again.world_positions()[-1, 0, [0, 2]] - again.world_positions()[0, 0, [0, 2]]))
+        / 100.0 / ((again.n_frames - 1) * again.frame_time), rel=1e-9)
+    for png in ("stick_figures.png", "learning_curve.png", "root_top_view.png"):
+        image = imread(local / png)
+        assert image.ndim == 3 and image.shape[0] > 200 and image[..., :3].std() > 0.05   # drawn, not blank
 
 
 @pytest.mark.slow
@@ -524,7 +535,7 @@ def test_mlflow_server_serves_the_sweep_over_rest(sweep):
                 continue
             params = {p["key"]: p["value"] for p in r["data"]["params"]}
             assert params["hmm.n_states"] == local[r["info"]["run_id"]].data.params["hmm.n_states"]
-            assert params["structure.name"] in ("full", "dtg")
+            assert params["structure.name"] == local[r["info"]["run_id"]].data.params["structure.name"]
             hist = call("metrics/get-history", run_id=r["info"]["run_id"], metric_key="em.log_likelihood")
             mine = sweep["store"].client.get_metric_history(r["info"]["run_id"], "em.log_likelihood")
             assert sorted((m["step"], m["value"]) for m in hist.get("metrics", [])) == \
