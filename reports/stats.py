@@ -61,6 +61,15 @@ class Estimate:
         return self.n >= 2 and math.isfinite(self.lo) and math.isfinite(self.hi)
 
 
+
+def _finite_values(values, level: float) -> tuple[np.ndarray, int]:
+    """The finite entries of ``values`` (flattened) and their count; ``level`` checked."""
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1); got {level}")
+    a = np.asarray(values, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    return a, int(a.size)
+
 def t_interval(values, level: float = LEVEL) -> Estimate:
     """Mean and two-sided Student-t interval of ``values`` (non-finite entries dropped).
 
@@ -75,11 +84,7 @@ def t_interval(values, level: float = LEVEL) -> Estimate:
     -------
     Estimate
     """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must lie in (0, 1); got {level}")
-    a = np.asarray(values, dtype=float).ravel()
-    a = a[np.isfinite(a)]
-    n = int(a.size)
+    a, n = _finite_values(values, level)
     if n == 0:
         return Estimate(math.nan, math.nan, math.nan, 0, ())
     mean = float(a.mean())
@@ -135,11 +140,7 @@ def bootstrap_interval(values, level: float = LEVEL, n_boot: int = N_BOOTSTRAP,
     the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of the resampled means, so they
     lie within [min, max] of the values (the valid range of any bounded quantity).
     """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must lie in (0, 1); got {level}")
-    a = np.asarray(values, dtype=float).ravel()
-    a = a[np.isfinite(a)]
-    n = int(a.size)
+    a, n = _finite_values(values, level)
     if n == 0:
         return Estimate(math.nan, math.nan, math.nan, 0, (), "bootstrap")
     mean = float(a.mean())

@@ -421,25 +421,31 @@ def _sparse_to_banded(A, u):
     return ab
 
 
+def _weighted_blocks(comps, resp_cols, T):
+    """(weights, Q, h, frames) per component and frame kind: every frame but the last uses the
+    component's pair block (Q, h), the last frame its own (Q_last, h_last); empty sets skipped."""
+    for c, w in resp_cols.items():
+        comp = comps[c]
+        for Q, h, frames in ((comp.Q, comp.h, np.flatnonzero(w[:-1])),
+                             (comp.Q_last, comp.h_last, np.flatnonzero(w[-1:]) + T - 1)):
+            if frames.size:
+                yield w, Q, h, frames
+
+
 def _assemble_sparse(comps, resp_cols, T, nF):
     """W' P W (sparse CSC) and W' P mu from per-frame weights ``resp_cols[c]`` (T,) of component c."""
     p = _frame_pairs(T)
     rows, cols, vals = [], [], []
     b = np.zeros((T, nF))
-    for c, w in resp_cols.items():
-        comp = comps[c]
-        for Q, h, frames in ((comp.Q, comp.h, np.flatnonzero(w[:-1])),
-                             (comp.Q_last, comp.h_last, np.flatnonzero(w[-1:]) + T - 1)):
-            if frames.size == 0:
-                continue
-            Qc = Q.tocoo()
-            off = p[frames] * nF
-            rows.append((Qc.row[None, :] + off[:, None]).ravel())
-            cols.append((Qc.col[None, :] + off[:, None]).ravel())
-            vals.append((w[frames][:, None] * Qc.data[None, :]).ravel())
-            contrib = w[frames][:, None] * h[None, :]
-            np.add.at(b, p[frames], contrib[:, :nF])
-            np.add.at(b, p[frames] + 1, contrib[:, nF:])
+    for w, Q, h, frames in _weighted_blocks(comps, resp_cols, T):
+        Qc = Q.tocoo()
+        off = p[frames] * nF
+        rows.append((Qc.row[None, :] + off[:, None]).ravel())
+        cols.append((Qc.col[None, :] + off[:, None]).ravel())
+        vals.append((w[frames][:, None] * Qc.data[None, :]).ravel())
+        contrib = w[frames][:, None] * h[None, :]
+        np.add.at(b, p[frames], contrib[:, :nF])
+        np.add.at(b, p[frames] + 1, contrib[:, nF:])
     A = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(T * nF, T * nF)).tocsc()
     A.sum_duplicates()
@@ -461,21 +467,16 @@ def _assemble_banded(comps, resp_cols, T, nF):
     p = _frame_pairs(T)
     ab = np.zeros((2 * nF, T, nF))
     b = np.zeros((T, nF))
-    for c, w in resp_cols.items():
-        comp = comps[c]
-        for Q, h, frames in ((comp.Q, comp.h, np.flatnonzero(w[:-1])),
-                             (comp.Q_last, comp.h_last, np.flatnonzero(w[-1:]) + T - 1)):
-            if frames.size == 0:
-                continue
-            Qd = Q.toarray()
-            left, right = _skew(Qd[:, :nF], nF), _skew(Qd[nF:, nF:], nF)
-            ww = w[frames]
-            # Frames are distinct within one call, so p[frames] has no repeats (plain +=).
-            ab[:, p[frames], :] += ww[None, :, None] * left[:, None, :]
-            ab[:, p[frames] + 1, :] += ww[None, :, None] * right[:, None, :]
-            contrib = ww[:, None] * h[None, :]
-            b[p[frames]] += contrib[:, :nF]
-            b[p[frames] + 1] += contrib[:, nF:]
+    for w, Q, h, frames in _weighted_blocks(comps, resp_cols, T):
+        Qd = Q.toarray()
+        left, right = _skew(Qd[:, :nF], nF), _skew(Qd[nF:, nF:], nF)
+        ww = w[frames]
+        # Frames are distinct within one call, so p[frames] has no repeats (plain +=).
+        ab[:, p[frames], :] += ww[None, :, None] * left[:, None, :]
+        ab[:, p[frames] + 1, :] += ww[None, :, None] * right[:, None, :]
+        contrib = ww[:, None] * h[None, :]
+        b[p[frames]] += contrib[:, :nF]
+        b[p[frames] + 1] += contrib[:, nF:]
     return ab.reshape(2 * nF, T * nF), b.ravel()
 
 
