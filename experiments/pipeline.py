@@ -380,15 +380,17 @@ def _foot_locked(motion):
     return foot_lock(motion, foot_contacts(motion, use_toes=False), anchor="mean")
 
 
-def _synthesize(model, theta, encoder, scfg: Mapping):
-    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``."""
+def _synthesize(model, theta, encoder, scfg: Mapping, contacts=None):
+    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``
+    (and the states' planted feet, ``contacts``, when ``synthesis.planted_feet``)."""
     from sdtg.synthesis import ExtrapolationWarning, expected_durations, synthesize
 
     durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
-                          mode=scfg["mixture"], method=scfg.get("method", "keypose"))
+                          mode=scfg["mixture"], method=scfg.get("method", "keypose"), contacts=contacts,
+                          contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)))
 
 
 def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X_held, into: dict):
@@ -403,7 +405,16 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
     measure = mcfg["style_measure"]
     band = mcfg["dtw_band"]
     grid = _thetas(scfg["thetas"], data.n_styles)
-    results = [_synthesize(model, th, encoder, scfg) for th in grid]
+    contacts = None
+    if scfg.get("planted_feet", False):
+        from sdtg.planted_feet import StateContacts
+
+        contacts = StateContacts.learn(model, encoder, [t.motion for t in data.train],
+                                       np.stack([t.theta for t in data.train]),
+                                       height_threshold=mcfg["contact_height_cm"] / 100.0,
+                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5))
+        (art / "state_contacts.json").write_text(json.dumps(contacts.to_dict(), indent=2))
+    results = [_synthesize(model, th, encoder, scfg, contacts) for th in grid]
     motions = [r.motion for r in results]
     labels = [f"theta = {_theta_label(th)}" for th in grid]
     q = _quality(motions, mcfg)
@@ -469,7 +480,7 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
         held_dec = encoder.inverse_transform(list(X_held))
         errs, style_errs, est_errs = [], [], []
         for take, truth in zip(data.heldout, held_dec):
-            m = _synthesize(model, take.theta, encoder, scfg).motion
+            m = _synthesize(model, take.theta, encoder, scfg, contacts).motion
             errs.append(dtw_mpjpe(m.world_positions(), truth.world_positions(), m.unit, band=band))
             style_errs.append(abs(_measure(measure, m) - _measure(measure, take.motion)))
         out["heldout_dtw_mpjpe_cm"] = _mean(errs)

@@ -171,6 +171,10 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
             ("dominant", "weighted") if method == "keypose" else ("dominant", "em"))
     _real("synthesis.max_state_frames", sy.get("max_state_frames"), 1.0)
     _choice("synthesis.foot_lock", sy.get("foot_lock", False), (True, False))
+    if _choice("synthesis.planted_feet", sy.get("planted_feet", False), (True, False)) and method != "mlpg":
+        raise ConfigError("synthesis.planted_feet", True,
+                          "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
+    _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
 
 
 def _check_metrics(m: Mapping) -> None:

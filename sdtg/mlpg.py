@@ -528,7 +528,7 @@ def _solve_banded(ab, b, fixed, values):
 def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, *, components=None,
                     mixture: str = "dominant", free_static=(), anchor=None, n_em_iter: int = 10,
                     tol: float = 1e-6, solver: str = "auto", exp_maps=None, n_exp_iter: int = 20,
-                    return_info: bool = False):
+                    penalty=None, return_info: bool = False):
     """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
 
     Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
@@ -578,7 +578,15 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         point (at most ``n_exp_iter`` solves); the output's angvel dims are the exact
         encoder formula.  None: every pair is a plain forward difference.
     n_exp_iter : int
-        Maximum fixed-point solves for ``exp_maps``.
+        Maximum fixed-point solves for ``exp_maps`` (and ``penalty``).
+    penalty : callable, optional
+        An extra cost on the trajectory, ``penalty(Y, free) -> (H, g)``: its quadratic model
+        0.5 x' H x - g' x about the current pose vectors ``Y`` (T, D) in the unknowns
+        x = ``Y[:, free]`` flattened row-major (H sparse (T n_free, T n_free), coupling frames
+        t and t+1 at most).  It is added to the normal equations and re-linearised after every
+        solve, to the same fixed point as ``exp_maps`` (Gauss-Newton); the first solve is
+        without it.  E.g. :class:`sdtg.planted_feet.PlantedFeet`.  The returned
+        ``log_likelihood`` is the model's alone.
     return_info : bool
         Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
         log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
@@ -621,7 +629,7 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     jac = ([layout.jacobians(mu[q, components][:, layout.free])] if layout.triples.size else None)
 
     def solve(resp):                            # resp (T, M): weights of the state's components
-        if jac is not None:
+        if jac is not None or penalty is not None:
             return solve_exp_maps(resp)
         cols = {}
         for (j, m) in comps:
@@ -640,15 +648,19 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
 
     def solve_exp_maps(resp):
         x_prev = None
-        for _ in range(max(1, n_exp_iter)):
+        for _ in range(max(2 if penalty is not None else 1, n_exp_iter)):
             n_solves[0] += 1
-            A, b = _global_system(layout, q, resp, comps, jac[0])
+            A, b = _global_system(layout, q, resp, comps, jac[0] if jac is not None else None)
+            if penalty is not None and x_prev is not None:
+                H, g = penalty(layout.expand(x_prev), layout.free)
+                A, b = (A + H).tocsc(), b + g
             if solver == "sparse":
                 x = _solve_sparse(A, b, fixed, anchor)
             else:
                 x = _solve_banded(_sparse_to_banded(A, 2 * nF - 1), b, fixed, anchor)
             x = x.reshape(T, nF)
-            jac[0] = layout.jacobians(x)
+            if jac is not None:
+                jac[0] = layout.jacobians(x)
             # Linear convergence; 1e-7 of the pose scale is far below the linearisation's error.
             if x_prev is not None and np.abs(x - x_prev).max() <= 1e-7 * (1.0 + np.abs(x).max()):
                 break

@@ -219,7 +219,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                n_cycles: int = 2, durations: str | np.ndarray = "expected", training=None,
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
-               max_frames: int = MAX_FRAMES) -> SynthesisResult:
+               max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -257,6 +257,14 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     max_frames : int
         Refuse (ValueError, before any allocation) a synthesis longer than this many frames
         (:data:`MAX_FRAMES` by default).
+    contacts : StateContacts, optional
+        mlpg only: the states' foot contact probabilities
+        (:meth:`sdtg.planted_feet.StateContacts.learn` on the training motions).  Feet the
+        states put down are kept still by a soft constraint of the ML trajectory
+        (:class:`sdtg.planted_feet.PlantedFeet`); None: the model alone.
+    contact_sigma : float, optional
+        Standard deviation (m/s) of a planted foot's speed in that constraint; default
+        :data:`sdtg.planted_feet.SIGMA_M_S`.
 
     Returns
     -------
@@ -307,9 +315,11 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         path = path + [path[0]]
 
     dt = float(frame_time or encoder.frame_time_)
+    if contacts is not None and method != "mlpg":
+        raise ValueError("contacts (planted feet) constrain the ML trajectory: use method='mlpg'")
     if method == "mlpg":
         return _synthesize_mlpg(model, theta, encoder, one * n_cycles if is_cycle else one, dur, dt,
-                                mode, sampled, random_state)
+                                mode, sampled, random_state, contacts, contact_sigma)
     keys_all = key_poses(model, theta, mode)
     keys = keys_all[path]
     held = dur[path]
@@ -339,7 +349,8 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
 
 
-def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random_state) -> SynthesisResult:
+def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random_state, contacts=None,
+                     contact_sigma=None) -> SynthesisResult:
     """``synthesize(method="mlpg")``: the state path expanded to frames, then the ML trajectory."""
     from sdtg.mlpg import encoder_exp_maps, mlpg_trajectory, sample_durations, state_sequence
 
@@ -352,9 +363,19 @@ def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random
     states = state_sequence(path, held)
     static_idx, velocity_idx = (np.asarray(a) for a in encoder.velocity_pairs())
     drift_static, _ = _drifting_pairs(encoder)
+    penalty = None
+    if contacts is not None:
+        from sdtg.planted_feet import SIGMA_M_S, PlantedFeet
+
+        if len(contacts.probabilities) != model.n_states:
+            raise ValueError(f"contacts has {len(contacts.probabilities)} states; the model has {model.n_states}")
+        if abs(dt - float(encoder.frame_time_)) > 1e-9 * dt:
+            raise ValueError("contacts need the encoder's frame time (frame_time=None)")
+        penalty = PlantedFeet(encoder, contacts.frame_weights(states), contacts.feet,
+                              SIGMA_M_S if contact_sigma is None else contact_sigma)
     poses = mlpg_trajectory(model, theta, states, static_idx, velocity_idx, dt, mixture=mode,
                             free_static=tuple(int(i) for i in drift_static),
-                            exp_maps=encoder_exp_maps(encoder))
+                            exp_maps=encoder_exp_maps(encoder), penalty=penalty)
     if not np.isfinite(poses).all():
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     starts = np.concatenate([[0], np.cumsum(np.asarray(held, dtype=float))[:-1]])

@@ -125,6 +125,8 @@ def test_config_hash_and_flatten():
     (["data.style_keys=[wings]"], "data.style_keys", "wings"),
     (["synthesis.thetas=[[0,1]]"], "synthesis.thetas[0]", "[0, 1]"),
     (["tracking.uri=sqlite:///relative.db"], "tracking.uri", "sqlite:///relative.db"),
+    (["synthesis.planted_feet=true"], "synthesis.planted_feet", "True"),     # keypose has no ML trajectory
+    (["synthesis.method=mlpg", "synthesis.planted_sigma_m_s=0"], "synthesis.planted_sigma_m_s", "0"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:

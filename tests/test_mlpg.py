@@ -379,3 +379,48 @@ def test_encoder_exp_maps_are_each_joints_rot_xyz_paired_with_angvel():
         joint = names[row[0]].split(".rot.")[0]
         assert [names[i] for i in row] == [f"{joint}.rot.{a}" for a in "xyz"]
         assert [names[partner[i]] for i in row] == [f"{joint}.angvel.{a}" for a in "xyz"]
+
+
+def test_quadratic_penalty_matches_dense_solve_of_augmented_normal_equations():
+    """An exact quadratic penalty lam * sum_t (x_t[k] - z_t)^2 on one unknown: the solution is
+    the dense solve of (W'PW + H) x = W'P mu + g with H = 2 lam on that dim, g = 2 lam z (the
+    Gauss-Newton model of a quadratic is itself, so the fixed point is exact)."""
+    model = random_model("dtg", seed=4)
+    q = states_of()
+    theta = [0.4]
+    comps = np.argmax(model.weights_, axis=1)[q]
+    k_dim, lam = 1, 50.0                               # unknown position 1 is dim 1 (a static dim)
+    k = list(FREE).index(k_dim)
+    z = np.sin(np.arange(T) / 3.0)
+    nF = len(FREE)
+    idx = np.arange(T) * nF + k
+    calls = []
+
+    def penalty(Y, free):
+        calls.append(Y.shape)
+        assert list(free) == list(FREE)
+        H = np.zeros((T * nF, T * nF))
+        H[idx, idx] = 2 * lam
+        g = np.zeros(T * nF)
+        g[idx] = 2 * lam * z
+        import scipy.sparse as sp
+        return sp.csc_matrix(H), g
+
+    Y = mlpg(model, theta, q, penalty=penalty)
+    # dense reference
+    W = dense_W()
+    mu = model.means_ @ np.append(theta, 1.0)
+    P = np.zeros((T * D, T * D))
+    for t in range(T):
+        P[t * D:(t + 1) * D, t * D:(t + 1) * D] = model.covariances_[q[t]][comps[t]].precision_
+    m = np.concatenate([mu[q[t], comps[t]] for t in range(T)])
+    H = np.zeros((T * nF, T * nF))
+    H[idx, idx] = 2 * lam
+    g = np.zeros(T * nF)
+    g[idx] = 2 * lam * z
+    x = np.linalg.solve(W.T @ P @ W + H, W.T @ P @ m + g)
+    np.testing.assert_allclose(Y, (W @ x).reshape(T, D), rtol=1e-8, atol=1e-8)
+    assert calls and all(c == (T, D) for c in calls)
+    # and the penalty moved the solution towards z
+    free_plain = mlpg(model, theta, q)
+    assert np.abs(Y[:, k_dim] - z).max() < np.abs(free_plain[:, k_dim] - z).max()

@@ -92,3 +92,21 @@ def test_real_pair_walks_reproduces_and_stays_plausible(mocap_dir, tmp_path):
     assert m["reproduce_dtw_ratio"] < 1.0
     assert m["interp_relative_error"] < 0.2
     assert res.params["data.train.0.name"] != res.params["data.train.1.name"]
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_real_pair_mlpg_with_planted_feet_slides_like_the_captures(mocap_dir, tmp_path):
+    """Issue 12's bounds through the pipeline, on the shared pair in the paper's setting: with
+    ``synthesis.planted_feet`` the synthesised feet slide at most 1.5x the training takes' own
+    median contact speed, and after foot_lock at most 1.1x; forward speed stays within 15 %."""
+    cfg = config(["experiment=paper", "data=bvh", f"data.folder={mocap_dir}/bandai_dataset1_walk",
+                  "hmm.seed=0", "synthesis.method=mlpg", "synthesis.planted_feet=true", "synthesis.foot_lock=true"])
+    res = run(cfg, tmp_path)
+    m = res.metrics
+    assert "failed_step" not in res.tags
+    train = m["median_contact_speed_cm_s_train"]
+    assert 0 < train < 10
+    assert m["median_contact_speed_cm_s_synth"] <= 1.5 * train
+    assert m["median_contact_speed_cm_s_synth_locked"] <= 1.1 * train
+    assert m["speed_relative_error"] < 0.15

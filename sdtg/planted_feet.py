@@ -1,0 +1,257 @@
+"""Planted feet as a soft constraint of the maximum-likelihood trajectory (issue 12, item 2).
+
+The HMM states know when a foot is down: :class:`StateContacts` holds, for every state, the
+fraction of its training frames in which each foot was in contact (the training takes' Viterbi
+paths against their detected contacts, :func:`sdtg.motion.contact.state_contact_probabilities`).
+:class:`PlantedFeet` turns that into a term of the MLPG objective: on every frame pair (t, t+1)
+whose two states both put foot f down (probability >= ``threshold``), the foot's horizontal
+world displacement d_tf is penalised as a Gaussian of standard deviation ``sigma`` (a sliding
+speed, m/s, times the frame time),
+
+    L(x) = sum_t log N(y_t; mu_q(t), Sigma_q(t))  -  sum_{t,f} c_tf |d_tf(x)|^2 / (2 (sigma dt)^2).
+
+d is forward kinematics of the frame pair, so it is nonlinear in x; it is linearised at the
+previous solution (Gauss-Newton), which :func:`sdtg.mlpg.mlpg_trajectory` re-solves to a fixed
+point.  The model still decides how the foot is kept still: which joints bend and how much the
+root's velocity changes are weighed by the components' precisions.  The penalty only couples
+frames t and t+1, so the system stays banded.
+
+Root encodings (:class:`~sdtg.motion.features.PoseEncoder`):
+
+* ``root="heading"``: the root's planar position is integrated from ``hvel`` in the frame's
+  heading, so d_tf = hvel_t dt + R_y(yawrate_t dt) p_f(x_{t+1}) - p_f(x_t), with p_f the foot's
+  position relative to the root in the heading frame (exact for the decoder's integration);
+* ``root="global"``: d_tf = P_f(x_{t+1}) - P_f(x_t), P_f the world position.
+
+Only horizontal displacement is penalised: the contact height is the decoder's, and the
+skate metric (:mod:`sdtg.metrics.skate`) is horizontal slide too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from sdtg.motion.motion import metres_per_unit
+
+#: Default sliding speed (m/s) a planted foot is allowed, as a Gaussian's standard deviation:
+#: the shared Bandai walks' own median contact-foot speed is 0.7-5 cm/s (docs/contacts.md).
+SIGMA_M_S = 0.02
+#: Finite-difference step (radians, or the encoder's length unit) of the FK Jacobian.
+_STEP = 1e-6
+
+
+@dataclass
+class StateContacts:
+    """Per-state foot contact probabilities of a fitted StyleHMM.
+
+    Attributes
+    ----------
+    probabilities : ndarray (N, F)
+        P[j, f]: fraction of state j's training frames with foot f in contact (NaN: never visited).
+    feet : tuple of str
+        Foot joint names of the encoder's skeleton, in the columns' order.
+    """
+
+    probabilities: np.ndarray
+    feet: tuple
+
+    def __post_init__(self):
+        P = np.asarray(self.probabilities, dtype=float)
+        self.feet = tuple(str(f) for f in self.feet)
+        if P.ndim != 2 or P.shape[1] != len(self.feet):
+            raise ValueError(f"probabilities must be (n_states, {len(self.feet)}) for feet {list(self.feet)}; "
+                             f"got shape {P.shape}")
+        finite = P[np.isfinite(P)]
+        if finite.size and (finite.min() < 0 or finite.max() > 1):
+            raise ValueError(f"probabilities must lie in [0, 1]; got range [{finite.min()}, {finite.max()}]")
+        self.probabilities = P
+
+    @classmethod
+    def learn(cls, model, encoder, motions, styles, *, use_toes: bool = True, **detector) -> "StateContacts":
+        """Estimate them from training motions (their Viterbi paths and detected contacts).
+
+        Parameters
+        ----------
+        model : StyleHMM
+            Fitted on ``encoder.transform(motions)`` with ``styles``.
+        encoder : PoseEncoder
+            Fitted; contacts are detected on each motion as the encoder decodes it (its joints,
+            unit and frame rate), so they line up with the model's frames.
+        motions : sequence of Motion
+        styles : array-like (n_motions, P) or (n_motions,)
+        use_toes : bool
+            Treat toe joints as feet where the encoder keeps them.
+        **detector
+            Passed to :func:`sdtg.motion.contact.foot_contacts` (``height_threshold``, ...).
+        """
+        from sdtg.motion.contact import foot_contacts, foot_joint_names, state_contact_probabilities
+
+        motions = list(motions)
+        S = np.asarray(styles, dtype=float).reshape(len(motions), -1)
+        X = encoder.transform(motions)
+        feet = foot_joint_names(list(encoder.skeleton_.names), use_toes)
+        paths, masks = [], []
+        for m, x, s in zip(motions, X, S):
+            decoded = encoder.inverse_transform(x, **encoder.initial_state(m))
+            c = foot_contacts(decoded, feet=feet, **detector)
+            paths.append(model.predict(x, s))
+            masks.append(np.column_stack([c[f] for f in feet]))
+        return cls(state_contact_probabilities(paths, masks, model.n_states), tuple(feet))
+
+    def frame_weights(self, states, threshold: float = 0.5) -> np.ndarray:
+        """(T - 1, F) weight of each frame pair: 1 where both frames' states put the foot down."""
+        q = np.asarray(states, dtype=int)
+        if q.min() < 0 or q.max() >= len(self.probabilities):
+            raise ValueError(f"states must lie in 0..{len(self.probabilities) - 1}; got {q.min()}..{q.max()}")
+        with np.errstate(invalid="ignore"):
+            down = np.nan_to_num(self.probabilities[q], nan=0.0) >= threshold
+        return (down[:-1] & down[1:]).astype(float)
+
+    def to_dict(self) -> dict:
+        return {"feet": list(self.feet), "probabilities": np.where(np.isfinite(self.probabilities),
+                                                                   self.probabilities, None).tolist()}
+
+
+class PlantedFeet:
+    """The planted-feet penalty's Gauss-Newton model, for ``mlpg_trajectory(penalty=...)``.
+
+    Parameters
+    ----------
+    encoder : PoseEncoder
+        Fitted; decodes frames (its ``root`` picks the displacement formula, module docstring).
+    weights : ndarray (T - 1, F)
+        c_tf >= 0 per frame pair and foot (e.g. :meth:`StateContacts.frame_weights`).
+    feet : sequence of str
+        Joint names of the encoder's skeleton, one per column of ``weights``.
+    sigma : float
+        Standard deviation of a planted foot's horizontal speed, m/s (:data:`SIGMA_M_S`).
+    """
+
+    def __init__(self, encoder, weights, feet, sigma: float = SIGMA_M_S):
+        self.encoder = encoder
+        self.weights = np.asarray(weights, dtype=float)
+        self.feet = list(feet)
+        if not (np.isfinite(sigma) and sigma > 0):
+            raise ValueError(f"sigma must be a positive speed in m/s; got {sigma!r}")
+        if self.weights.ndim != 2 or self.weights.shape[1] != len(self.feet):
+            raise ValueError(f"weights must be (T - 1, {len(self.feet)}); got shape {self.weights.shape}")
+        if not np.all(np.isfinite(self.weights)) or self.weights.min(initial=0.0) < 0:
+            raise ValueError("weights must be finite and >= 0")
+        sk = encoder.skeleton_
+        names = list(sk.names)
+        missing = [f for f in self.feet if f not in names]
+        if missing:
+            raise ValueError(f"feet {missing} are not joints of the encoder's skeleton {names}")
+        self.foot_idx = np.array([names.index(f) for f in self.feet], dtype=int)
+        spec = encoder.feature_spec_
+        rot = {}
+        for i, d in enumerate(spec):
+            if d.quantity == "rot":
+                rot.setdefault(d.joint, []).append(i)
+        # a foot's position depends on the rotations of its proper ancestors only
+        dims = set()
+        for j in self.foot_idx:
+            a = int(sk.parents[j])
+            while a >= 0:
+                dims.update(rot.get(names[a], []))
+                a = int(sk.parents[a])
+        self.heading = encoder.root == "heading"
+        if self.heading:
+            self.hvel = encoder._dims("hvel")[[0, 2]]
+            self.yawrate = int(encoder._dims("yawrate")[0])
+        else:
+            dims.update(int(i) for i in encoder._dims("pos")[[0, 2]])
+        self.dims = np.array(sorted(dims), dtype=int)
+        dt = float(encoder.frame_time_)
+        self.dt = dt
+        self.sigma_disp = sigma * dt / metres_per_unit(encoder.unit_)   # per frame, encoder unit
+
+    def _positions(self, Y):
+        """Foot positions (T, F, 3) and their Jacobian (T, F, 3, K) w.r.t. ``self.dims``."""
+        T, D = Y.shape
+        X = Y.copy()
+        if self.heading:                 # decode at the root: the planar displacement is added back
+            X[:, self.hvel] = 0.0
+            X[:, self.yawrate] = 0.0
+        K = self.dims.size
+        stack = np.repeat(X[None], K + 1, axis=0)
+        stack[np.arange(1, K + 1), :, self.dims] += _STEP
+        m = self.encoder.inverse_transform(stack.reshape(-1, D))
+        p = m.world_positions()[:, self.foot_idx].reshape(K + 1, T, len(self.feet), 3)
+        return p[0], np.moveaxis((p[1:] - p[0]) / _STEP, 0, -1)
+
+    def displacements(self, Y) -> np.ndarray:
+        """Horizontal displacement (T - 1, F, 2) of each foot over each frame pair, encoder unit."""
+        return self._linearise(Y)[0]
+
+    def _linearise(self, Y):
+        Y = np.asarray(Y, dtype=float)
+        p, J = self._positions(Y)
+        dt = self.dt
+        if self.heading:
+            a = Y[:-1, self.yawrate] * dt                       # yaw turned over each step
+            c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+            # R_y(a) on (x, z): x' = c x + s z, z' = -s x + c z
+            nxt = p[1:]
+            rx, rz = c * nxt[..., 0] + s * nxt[..., 2], -s * nxt[..., 0] + c * nxt[..., 2]
+            step = Y[:-1][:, self.hvel] * dt                    # (T-1, 2)
+            d = np.stack([rx, rz], axis=-1) + step[:, None, :] - p[:-1][..., [0, 2]]
+            Jn = J[1:]
+            J_next = np.stack([c[..., None] * Jn[..., 0, :] + s[..., None] * Jn[..., 2, :],
+                               -s[..., None] * Jn[..., 0, :] + c[..., None] * Jn[..., 2, :]], axis=2)
+            dyaw = np.stack([rz, -rx], axis=-1) * dt            # d/d yawrate of R_y(a) p
+        else:
+            d = p[1:][..., [0, 2]] - p[:-1][..., [0, 2]]
+            J_next = J[1:][:, :, [0, 2], :]
+            dyaw = None
+        J_this = -J[:-1][:, :, [0, 2], :]
+        return d, J_this, J_next, dyaw
+
+    def __call__(self, Y, free):
+        """Quadratic model (H, g) of the penalty on the unknowns x = Y[:, free] (row-major).
+
+        The penalty is 0.5 x' H x - g' x + const to first order in x about Y, i.e. H = J' C J,
+        g = J' C (J x0 - d0), C the weights over (sigma dt)^2.
+        """
+        Y = np.asarray(Y, dtype=float)
+        free = np.asarray(free, dtype=int)
+        T = Y.shape[0]
+        nF = free.size
+        pos = np.full(Y.shape[1], -1)
+        pos[free] = np.arange(nF)
+        if np.any(pos[self.dims] < 0) or (self.heading and np.any(pos[np.r_[self.hvel, self.yawrate]] < 0)):
+            raise ValueError("the planted-feet penalty needs its dims among the unknowns (static dims)")
+        d, J_this, J_next, dyaw = self._linearise(Y)
+        n_pairs, F = d.shape[:2]
+        t = np.arange(n_pairs)
+        w = self.weights[:n_pairs] / self.sigma_disp ** 2                 # (T-1, F)
+        row = (t[:, None, None] * F + np.arange(F)[None, :, None]) * 2 + np.arange(2)[None, None, :]
+        rows, cols, vals = [], [], []
+        for frame_shift, Jac in ((0, J_this), (1, J_next)):
+            rows.append(np.broadcast_to(row[..., None], Jac.shape))
+            cols.append(np.broadcast_to(((t + frame_shift) * nF)[:, None, None, None] + pos[self.dims], Jac.shape))
+            vals.append(Jac)
+        if self.heading:
+            eye = np.broadcast_to(np.eye(2) * self.dt, (n_pairs, F, 2, 2))
+            rows.append(np.broadcast_to(row[..., None], eye.shape))
+            cols.append(np.broadcast_to((t * nF)[:, None, None, None] + pos[self.hvel], eye.shape))
+            vals.append(eye)
+            rows.append(row)
+            cols.append(np.broadcast_to((t * nF)[:, None, None] + pos[self.yawrate], row.shape))
+            vals.append(dyaw)
+        n_rows = n_pairs * F * 2
+        Jm = sp.csr_matrix((np.concatenate([v.ravel() for v in vals]),
+                            (np.concatenate([r.ravel() for r in rows]), np.concatenate([c.ravel() for c in cols]))),
+                           shape=(n_rows, T * nF))
+        C = sp.diags(np.repeat(w.ravel(), 2))
+        x0 = Y[:, free].ravel()
+        H = (Jm.T @ C @ Jm).tocsc()
+        g = Jm.T @ (C @ (Jm @ x0 - d.ravel()))
+        return H, g
+
+    def cost(self, Y) -> float:
+        """The penalty's value sum c |d|^2 / (2 (sigma dt)^2) at ``Y``."""
+        d = self.displacements(Y)
+        return float(0.5 * np.sum(self.weights[:len(d), :, None] * d ** 2) / self.sigma_disp ** 2)
