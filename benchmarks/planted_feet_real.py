@@ -12,7 +12,8 @@ and synthesise two cycles at theta = 0, .25, .5, .75, 1 with
   (:class:`sdtg.planted_feet.PlantedFeet`, sigma 2 cm/s);
 * ``mlpg+lock``: ``mlpg`` cleaned by :func:`sdtg.motion.footlock.foot_lock` (IK).
 
-Columns: the median contact-foot speed (cm/s, the calibrated detector on each motion,
+Columns: the states on the synthesised cycle (``best_path``; fewer than N when the most probable
+cycle skips states), the median contact-foot speed (cm/s, the calibrated detector on each motion,
 :func:`sdtg.metrics.skate.motion_foot_skate`), its ratio to the two captures' mean, the worst
 relative error of the forward speed against the linear interpolation of the takes, the worst
 interior hand-height error over the span (issue 10's measures), and the model's
@@ -22,9 +23,10 @@ frames do not follow its state holds, and foot_lock's output is not a pose-vecto
     python benchmarks/planted_feet_real.py                     # 5 pairs, N = 4 8 16, seeds 0 1 2
     python benchmarks/planted_feet_real.py --quick             # 1 pair, N = 4, seed 0
     python benchmarks/planted_feet_real.py --figures           # also stick figures + foot tracks
+    python benchmarks/planted_feet_real.py --states 4 --soft   # steps weighed by the probabilities
 
-Writes benchmarks/results/planted_feet_real[_<structure>].csv (one row per run and method) and
-planted_feet_summary[_<structure>].md (the table of docs/mlpg.md).
+Writes benchmarks/results/planted_feet_real[_<structure>][_soft].csv (one row per run and method)
+and planted_feet_summary[_<structure>][_soft].md (the tables of docs/mlpg.md).
 """
 from __future__ import annotations
 
@@ -70,7 +72,7 @@ def frame_states(result) -> np.ndarray:
     return state_sequence(result.state_path, result.durations)
 
 
-def run(pair, n_states, seed, structure, figures=False):
+def run(pair, n_states, seed, structure, figures=False, soft=False):
     hand, speed = STYLE_MEASURES["hand_height_right"], STYLE_MEASURES["speed"]
     takes = [load(n) for n in pair]
     enc = PoseEncoder(joints="paper19", root="heading", fps=FPS).fit(takes)
@@ -87,6 +89,7 @@ def run(pair, n_states, seed, structure, figures=False):
     except Exception as e:  # noqa: BLE001 -- a failed fit is a result
         return [dict(base, method=m, status=f"{type(e).__name__}") for m in METHODS]
     contacts = StateContacts.learn(model, enc, takes, [0.0, 1.0])
+    contacts.soft = soft
     dur = np.minimum(expected_durations(model.transmat_), 100.0)
     rows = []
     motions = {}
@@ -111,7 +114,7 @@ def run(pair, n_states, seed, structure, figures=False):
         hands, vs = np.array(hands), np.array(vs)
         target_h = h[0] + np.array(GRID) * (h[1] - h[0])
         target_v = v[0] + np.array(GRID) * (v[1] - v[0])
-        rows.append(dict(base, method=method, status="ok",
+        rows.append(dict(base, method=method, status="ok", cycle_states=len(res.state_path) // 2,
                          contact_cm_s=float(np.median(speeds)), contact_cm_s_max=float(np.max(speeds)),
                          ratio=float(np.median(speeds)) / captures,
                          speed_rel_err=float(np.max(np.abs(vs - target_v) / target_v)),
@@ -184,6 +187,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--structure", default="dtg")
     ap.add_argument("--figures", action="store_true", help="stick figures and foot tracks of seed 0")
+    ap.add_argument("--soft", action="store_true",
+                    help="weigh each step by the states' contact probability instead of thresholding it at 0.5")
     a = ap.parse_args(argv)
     pairs, states, seeds = (PAIRS[:1], [4], [0]) if a.quick else (PAIRS[:a.pairs], a.states, a.seeds)
     warnings.simplefilter("ignore")   # extrapolation / convergence warnings are summarised by the columns
@@ -192,13 +197,14 @@ def main(argv=None):
     todo = [(p, n, s) for p in pairs for n in states for s in seeds]
     for k, (p, n, s) in enumerate(todo, 1):
         t0 = time.perf_counter()
-        new = run(p, n, s, a.structure, figures=a.figures and s == seeds[0])
+        new = run(p, n, s, a.structure, figures=a.figures and s == seeds[0], soft=a.soft)
         rows += new
         got = {r["method"]: r.get("contact_cm_s", np.nan) for r in new}
         print(f"[{k}/{len(todo)}] {p[0]}/{p[1]} N={n} seed={s} ({time.perf_counter() - t0:.0f} s): captures "
               f"{new[0]['capture_cm_s']:.1f} cm/s; " + ", ".join(f"{m} {v:.1f}" for m, v in got.items()), flush=True)
     df = pd.DataFrame(rows)
-    suffix = ("_quick" if a.quick else "") + ("" if a.structure == "dtg" else f"_{a.structure}")
+    suffix = (("_quick" if a.quick else "") + ("" if a.structure == "dtg" else f"_{a.structure}")
+              + ("_soft" if a.soft else ""))
     df.to_csv(RESULTS / f"planted_feet_real{suffix}.csv", index=False)
     text = summary(df)
     (RESULTS / f"planted_feet_summary{suffix}.md").write_text(text + "\n")

@@ -52,10 +52,14 @@ class StateContacts:
         P[j, f]: fraction of state j's training frames with foot f in contact (NaN: never visited).
     feet : tuple of str
         Foot joint names of the encoder's skeleton, in the columns' order.
+    soft : bool
+        How :meth:`frame_weights` weighs a frame pair: False (default) 1 where both frames'
+        states put the foot down, True the smaller of their probabilities.
     """
 
     probabilities: np.ndarray
     feet: tuple
+    soft: bool = False
 
     def __post_init__(self):
         P = np.asarray(self.probabilities, dtype=float)
@@ -101,12 +105,19 @@ class StateContacts:
         return cls(state_contact_probabilities(paths, masks, model.n_states), tuple(feet))
 
     def frame_weights(self, states, threshold: float = 0.5) -> np.ndarray:
-        """(T - 1, F) weight of each frame pair: 1 where both frames' states put the foot down."""
+        """(T - 1, F) weight of each frame pair.
+
+        1 where both frames' states put the foot down (probability >= ``threshold``), else 0;
+        with ``soft``, the smaller of the two frames' probabilities (measured worse: it also
+        holds back swinging feet, docs/mlpg.md).
+        """
         q = np.asarray(states, dtype=int)
         if q.min() < 0 or q.max() >= len(self.probabilities):
             raise ValueError(f"states must lie in 0..{len(self.probabilities) - 1}; got {q.min()}..{q.max()}")
-        with np.errstate(invalid="ignore"):
-            down = np.nan_to_num(self.probabilities[q], nan=0.0) >= threshold
+        P = np.nan_to_num(self.probabilities[q], nan=0.0)
+        if self.soft:
+            return np.minimum(P[:-1], P[1:])
+        down = P >= threshold
         return (down[:-1] & down[1:]).astype(float)
 
     def to_dict(self) -> dict:

@@ -70,6 +70,8 @@ def test_state_contacts_frame_weights_and_validation():
     sc = StateContacts(np.array([[0.9, 0.1], [0.6, 0.5], [np.nan, 0.2]]), ("Foot_L", "Foot_R"))
     w = sc.frame_weights(np.array([0, 0, 1, 2, 1]))
     np.testing.assert_array_equal(w, [[1, 0], [1, 0], [0, 0], [0, 0]])
+    sc.soft = True
+    np.testing.assert_allclose(sc.frame_weights(np.array([0, 0, 1, 2, 1])), [[.9, .1], [.6, .1], [0, .2], [0, .2]])
     assert sc.to_dict()["probabilities"][2][0] is None
     with pytest.raises(ValueError, match=r"\(n_states, 2\)"):
         StateContacts(np.zeros((3, 3)), ("a", "b"))
