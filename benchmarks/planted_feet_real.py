@@ -4,7 +4,8 @@ For each training pair (theta = right-hand height scaled to 0..1 over the pair, 
 benchmarks/real_pairs.py), each state count N (paper: 4; also 8 and 16) and seed: fit
 StyleHMM(N, M=2, structure, init="phase") on the 19 joints at 33.3 fps (heading root), learn the
 states' contact probabilities from the two takes (:meth:`sdtg.planted_feet.StateContacts.learn`),
-and synthesise two cycles at theta = 0, .25, .5, .75, 1 with
+and synthesise two cycles (``cycle="mean"``, or the paper's ``--cycle probable``) at theta = 0, .25,
+.5, .75, 1 with
 
 * ``keypose``: the paper's Hermite curve through the state means;
 * ``mlpg``: the maximum-likelihood trajectory, the model alone;
@@ -25,8 +26,10 @@ frames do not follow its state holds, and foot_lock's output is not a pose-vecto
     python benchmarks/planted_feet_real.py --figures           # also stick figures + foot tracks
     python benchmarks/planted_feet_real.py --states 4 --soft   # steps weighed by the probabilities
 
-Writes benchmarks/results/planted_feet_real[_<structure>][_soft].csv (one row per run and method)
-and planted_feet_summary[_<structure>][_soft].md (the tables of docs/mlpg.md).
+    python benchmarks/planted_feet_real.py --cycle probable    # the paper's most probable cycle
+
+Writes benchmarks/results/planted_feet_real[_<structure>][_soft][_probable].csv (one row per run and
+method) and planted_feet_summary[...].md (the tables of docs/mlpg.md).
 """
 from __future__ import annotations
 
@@ -72,7 +75,7 @@ def frame_states(result) -> np.ndarray:
     return state_sequence(result.state_path, result.durations)
 
 
-def run(pair, n_states, seed, structure, figures=False, soft=False):
+def run(pair, n_states, seed, structure, figures=False, soft=False, cycle="mean"):
     hand, speed = STYLE_MEASURES["hand_height_right"], STYLE_MEASURES["speed"]
     takes = [load(n) for n in pair]
     enc = PoseEncoder(joints="paper19", root="heading", fps=FPS).fit(takes)
@@ -100,7 +103,7 @@ def run(pair, n_states, seed, structure, figures=False, soft=False):
             kw = {"method": "keypose"} if method == "keypose" else {"method": "mlpg"}
             if method == "mlpg+planted":
                 kw["contacts"] = contacts
-            res = synthesize(model, [th], enc, n_cycles=2, durations=dur, **kw)
+            res = synthesize(model, [th], enc, n_cycles=2, durations=dur, cycle=cycle, **kw)
             m = res.motion
             if method == "mlpg+lock":
                 m = foot_lock(m, foot_contacts(m, use_toes=False), anchor="mean")
@@ -122,18 +125,18 @@ def run(pair, n_states, seed, structure, figures=False, soft=False):
                          loglik_per_frame=float(np.mean(lls)) if lls else np.nan,
                          seconds=float(np.sum(secs))))
     if figures:
-        plot(pair, n_states, seed, structure, decoded, motions)
+        plot(pair, n_states, seed, structure, decoded, motions, cycle)
     return rows
 
 
-def plot(pair, n_states, seed, structure, decoded, motions):
+def plot(pair, n_states, seed, structure, decoded, motions, cycle):
     from experiments.plots import root_top_view, stick_figures
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tag = f"{pair[0]}_{pair[1]}_N{n_states}_s{seed}_{structure}"
+    tag = f"{pair[0]}_{pair[1]}_N{n_states}_s{seed}_{structure}_{cycle}"
     shown = [decoded[0], motions[("mlpg", 0.5)], motions[("mlpg+planted", 0.5)], motions[("mlpg+lock", 0.5)]]
     labels = [f"capture {pair[0]}", "mlpg theta=.5", "mlpg+planted theta=.5", "mlpg+lock theta=.5"]
     stick_figures(shown, labels, RESULTS / f"planted_sticks_{tag}.png", n_poses=8)
@@ -158,20 +161,22 @@ def plot(pair, n_states, seed, structure, decoded, motions):
 def summary(df: pd.DataFrame) -> str:
     ok = df[df.status == "ok"]
     lines = ["| N | method | median contact speed, cm/s (range over runs) | / captures: median (worst) "
-             "| runs <= 1.5x | speed rel. err (worst) | hand interior err / span (worst) | loglik / frame |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| runs <= 1.5x | speed rel. err (worst) | hand interior err / span (worst) | loglik / frame "
+             "| cycles skipping states |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (n, method), g in ok.groupby(["N", "method"], sort=True):
         g_ll = g.loglik_per_frame.dropna()
+        skips = f" {int((g.cycle_states < g.N).sum())}/{len(g)} |" if "cycle_states" in g else " |"
         lines.append(
             f"| {n} | {method} | {g.contact_cm_s.median():.1f} ({g.contact_cm_s.min():.1f}-{g.contact_cm_s.max():.1f}) "
             f"| {g.ratio.median():.2f} ({g.ratio.max():.2f}) | {int((g.ratio <= 1.5).sum())}/{len(g)} "
             f"| {g.speed_rel_err.median():.2f} ({g.speed_rel_err.max():.2f}) "
             f"| {g.hand_interior_err.median():.2f} ({g.hand_interior_err.max():.2f}) "
-            f"| {g_ll.median():.1f} |" if len(g_ll) else
+            f"| {g_ll.median():.1f} |" + skips if len(g_ll) else
             f"| {n} | {method} | {g.contact_cm_s.median():.1f} ({g.contact_cm_s.min():.1f}-{g.contact_cm_s.max():.1f}) "
             f"| {g.ratio.median():.2f} ({g.ratio.max():.2f}) | {int((g.ratio <= 1.5).sum())}/{len(g)} "
             f"| {g.speed_rel_err.median():.2f} ({g.speed_rel_err.max():.2f}) "
-            f"| {g.hand_interior_err.median():.2f} ({g.hand_interior_err.max():.2f}) | |")
+            f"| {g.hand_interior_err.median():.2f} ({g.hand_interior_err.max():.2f}) | |" + skips)
     failed = df[df.status != "ok"]
     if len(failed):
         lines.append(f"\n{len(failed) // len(METHODS)} fit(s) failed: "
@@ -187,6 +192,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--structure", default="dtg")
     ap.add_argument("--figures", action="store_true", help="stick figures and foot tracks of seed 0")
+    ap.add_argument("--cycle", default="mean", choices=["mean", "probable"],
+                    help="best_path's cycle: best mean per transition (experiments' default) or the paper's most probable")
     ap.add_argument("--soft", action="store_true",
                     help="weigh each step by the states' contact probability instead of thresholding it at 0.5")
     a = ap.parse_args(argv)
@@ -197,14 +204,14 @@ def main(argv=None):
     todo = [(p, n, s) for p in pairs for n in states for s in seeds]
     for k, (p, n, s) in enumerate(todo, 1):
         t0 = time.perf_counter()
-        new = run(p, n, s, a.structure, figures=a.figures and s == seeds[0], soft=a.soft)
+        new = run(p, n, s, a.structure, figures=a.figures and s == seeds[0], soft=a.soft, cycle=a.cycle)
         rows += new
         got = {r["method"]: r.get("contact_cm_s", np.nan) for r in new}
         print(f"[{k}/{len(todo)}] {p[0]}/{p[1]} N={n} seed={s} ({time.perf_counter() - t0:.0f} s): captures "
               f"{new[0]['capture_cm_s']:.1f} cm/s; " + ", ".join(f"{m} {v:.1f}" for m, v in got.items()), flush=True)
     df = pd.DataFrame(rows)
     suffix = (("_quick" if a.quick else "") + ("" if a.structure == "dtg" else f"_{a.structure}")
-              + ("_soft" if a.soft else ""))
+              + ("_soft" if a.soft else "") + ("" if a.cycle == "mean" else f"_{a.cycle}"))
     df.to_csv(RESULTS / f"planted_feet_real{suffix}.csv", index=False)
     text = summary(df)
     (RESULTS / f"planted_feet_summary{suffix}.md").write_text(text + "\n")

@@ -390,7 +390,8 @@ def _synthesize(model, theta, encoder, scfg: Mapping, contacts=None):
         warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
                           mode=scfg["mixture"], method=scfg.get("method", "keypose"), contacts=contacts,
-                          contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)))
+                          contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
+                          cycle=scfg.get("cycle", "probable"))
 
 
 def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X_held, into: dict):

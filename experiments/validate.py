@@ -166,6 +166,7 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
         for v in values:
             _real(f"synthesis.thetas[{i}]", v, lo=float("-inf"))
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
+    _choice("synthesis.cycle", sy.get("cycle", "probable"), ("mean", "probable"))
     method = _choice("synthesis.method", sy.get("method", "keypose"), ("keypose", "mlpg"))
     _choice("synthesis.mixture", sy.get("mixture"),
             ("dominant", "weighted") if method == "keypose" else ("dominant", "em"))

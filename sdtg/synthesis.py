@@ -62,19 +62,36 @@ class SynthesisResult:
 
 
 # -- step 1: the state path ---------------------------------------------------
-def best_path(transmat: np.ndarray, start: int, end: int | None = None) -> list[int]:
+#: How a cycle is chosen: the paper's most probable one, or the best mean log-probability per transition.
+CYCLES = ("probable", "mean")
+
+
+def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: str = "probable") -> list[int]:
     """States of the most probable path from ``start`` to ``end`` (self-loops excluded).
 
-    With ``end=None`` the path is the most probable cycle from ``start`` back to itself;
-    the returned list then starts at ``start`` and ends just before returning to it.
+    With ``end=None`` the path is a cycle from ``start`` back to itself; the returned list
+    then starts at ``start`` and ends just before returning to it.  ``cycle`` says which:
+
+    * ``"probable"`` (the paper, DESIGN section 4): the largest product of transition
+      probabilities.  Every transition multiplies by a number < 1, so this favours short
+      cycles: where a state can step back to its predecessor, a two-state back-and-forth
+      (a shuffle) beats the whole gait cycle.  On the shared Bandai walks it skipped states
+      in 15 of 45 fits (docs/mlpg.md).
+    * ``"mean"``: the cycle of the largest *mean* log transition probability per transition
+      (the maximum cycle mean, Karp 1978, exact in O(N^3)): the cycle the chain follows most
+      readily per step, whatever its length.  It begins at ``start`` when ``start`` lies on
+      it, else at its state nearest to ``start`` (least -log probability path).
 
     Raises
     ------
     ValueError
-        When ``end`` (or, for a cycle, ``start`` itself) cannot be reached.
+        When ``end`` (or, for a cycle, ``start`` itself) cannot be reached, or ``cycle`` is
+        not one of :data:`CYCLES`.
     """
     A = np.asarray(transmat, dtype=float)
     N = len(A)
+    if cycle not in CYCLES:
+        raise ValueError(f"cycle must be one of {CYCLES}; got {cycle!r}")
     for name, s in (("start", start), ("end", end)):
         if s is not None and not (0 <= s < N):
             raise ValueError(f"{name} state must be in 0..{N - 1}; got {s}")
@@ -111,7 +128,48 @@ def best_path(transmat: np.ndarray, start: int, end: int | None = None) -> list[
             return [start]
         raise ValueError(f"no cycle returns to start state {start}")
     k = int(np.argmin(total))
-    return walk(start, k)
+    probable = walk(start, k)
+    if cycle == "mean":
+        return _mean_cycle(cost, dist[start], start, probable)
+    return probable
+
+
+def _cycle_cost(cost: np.ndarray, states: list[int]) -> float:
+    return float(sum(cost[a, b] for a, b in zip(states, states[1:] + states[:1])))
+
+
+def _mean_cycle(cost: np.ndarray, dist_from_start: np.ndarray, start: int, fallback: list[int]) -> list[int]:
+    """The maximum mean cycle (least mean cost -log a_ij per transition; Karp 1978), begun at ``start``
+    if it lies on it, else at its state nearest to ``start``; ``fallback`` when the chain has no cycle."""
+    N = len(cost)
+    D = np.full((N + 1, N), np.inf)        # D[k, v]: least cost of a k-step walk ending at v, from anywhere
+    D[0] = 0.0
+    P = np.zeros((N + 1, N), dtype=int)
+    for k in range(1, N + 1):
+        cand = D[k - 1][:, None] + cost
+        P[k] = np.argmin(cand, axis=0)
+        D[k] = cand[P[k], np.arange(N)]
+    with np.errstate(invalid="ignore"):
+        ratios = (D[N][None, :] - D[:N]) / (N - np.arange(N))[:, None]
+    ratios = np.where(np.isfinite(D[:N]), ratios, -np.inf)
+    worst = np.where(np.isfinite(D[N]), ratios.max(axis=0), np.inf)
+    if not np.isfinite(worst).any():
+        return fallback
+    walk = [int(np.argmin(worst))]
+    for k in range(N, 0, -1):              # the N-step walk to v: it must contain a cycle
+        walk.append(int(P[k][walk[-1]]))
+    walk = walk[::-1]
+    best, best_mean, seen = None, np.inf, {}
+    for i, v in enumerate(walk):           # every cycle on the walk; Karp's theorem: one has the mean
+        if v in seen:
+            c = walk[seen[v]:i]
+            m = _cycle_cost(cost, c) / len(c)
+            if m < best_mean:
+                best, best_mean = c, m
+        seen[v] = i
+    first = start if start in best else min(best, key=lambda v: dist_from_start[v])
+    k = best.index(first)
+    return best[k:] + best[:k]
 
 
 def expected_durations(transmat: np.ndarray, frame_cap: float = 1e4) -> np.ndarray:
@@ -219,7 +277,8 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                n_cycles: int = 2, durations: str | np.ndarray = "expected", training=None,
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
-               max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None) -> SynthesisResult:
+               max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
+               cycle: str = "probable") -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -238,6 +297,10 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         ``n_cycles`` times.
     n_cycles : int
         Repetitions of the cycle (ignored when ``end`` is given).
+    cycle : {"probable", "mean"}
+        Which cycle (without ``end``): the paper's most probable one, or the one of the best
+        mean log-probability per transition, which does not favour short back-and-forth
+        cycles (:func:`best_path`; it may then begin at another state than ``start``).
     durations : {"expected", "training", "sampled"} or ndarray (N,)
         Frames per state: ``1 / (1 - a_jj)``, the mean Viterbi run length on
         ``training=(sequences, styles)``, drawn per visit from the geometric duration of
@@ -286,7 +349,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         raise ValueError(f"frame_time must be a positive number of seconds; got {frame_time!r}")
     if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 1:
         raise ValueError(f"max_frames must be an integer >= 1; got {max_frames!r}")
-    one = best_path(model.transmat_, start, end)
+    one = best_path(model.transmat_, start, end, cycle=cycle)
     is_cycle = end is None
 
     sampled = isinstance(durations, str) and durations == "sampled"

@@ -364,3 +364,60 @@ def test_bounded_and_validated_synthesis_requests(walker_fit):
         model.score(enc.transform(res.motion) * 1e160, [0.5])
     with pytest.raises(ValueError, match="style .* beyond 1e"):
         model.score(enc.transform(res.motion), [1e200])
+
+
+def test_mean_cycle_follows_the_ring_where_the_most_probable_cycle_shuffles():
+    """A 4-state gait ring (a_i,i+1 = 0.2, a_ii = 0.75) where state 1 may step back to 0 (0.05):
+    the most probable cycle from 0 is the shuffle 0 -> 1 -> 0 (0.2 * 0.05 = 0.01 > 0.2^4), the
+    best mean per transition is the ring (log 0.2 > log(0.01) / 2)."""
+    from sdtg.synthesis import best_path
+
+    A = np.zeros((4, 4))
+    for i in range(4):
+        A[i, i], A[i, (i + 1) % 4] = 0.75, 0.2
+    A[0, 0] = 0.8
+    A[1, 0], A[1, 1] = 0.05, 0.75
+    A[2, 2] += 0.05
+    A[3, 3] += 0.05
+    A[0, 0] -= 0.05
+    A[0, 2] = 0.05                  # a chord: 0 -> 2 -> 3 -> 0 has mean (log .05 + 2 log .2) / 3 < log .2
+    np.testing.assert_allclose(A.sum(axis=1), 1.0)
+    assert best_path(A, 0) == [0, 1]
+    assert best_path(A, 0, cycle="mean") == [0, 1, 2, 3]
+    assert best_path(A, 2, cycle="mean") == [2, 3, 0, 1]
+    # without the step back the most probable cycle takes the chord (.05 * .2 * .2 > .2^4), the
+    # best mean still the ring
+    B = A.copy()
+    B[1, 1], B[1, 0] = 0.8, 0.0
+    assert best_path(B, 0) == [0, 2, 3]
+    assert best_path(B, 0, cycle="mean") == [0, 1, 2, 3]
+    with pytest.raises(ValueError, match="cycle must be one of"):
+        best_path(A, 0, cycle="longest")
+
+
+def test_mean_cycle_matches_brute_force_over_simple_cycles():
+    """Random chains: the chosen cycle is simple, its mean log-probability per transition equals
+    the best over every simple cycle of the chain, enumerated, and it begins at the start state
+    whenever that lies on it."""
+    import itertools
+
+    from sdtg.synthesis import best_path
+
+    rng = np.random.default_rng(3)
+    for trial in range(20):
+        N = 5
+        A = rng.dirichlet(np.ones(N) * 0.5, size=N)
+        start = int(rng.integers(N))
+        A[rng.random((N, N)) < 0.3] = 0.0          # sparse chains too
+        A[np.arange(N), np.arange(N)] += 0.1
+        A /= A.sum(axis=1, keepdims=True)
+        got = best_path(A, start, cycle="mean")
+        assert len(set(got)) == len(got) >= 2
+        assert got[0] == start or start not in got
+
+        def mean(c):
+            with np.errstate(divide="ignore"):
+                return np.mean([np.log(A[a, b]) for a, b in zip(c, c[1:] + c[:1])])
+
+        best = max(mean(list(c)) for r in range(2, N + 1) for c in itertools.permutations(range(N), r))
+        assert mean(got) == pytest.approx(best, rel=1e-12)

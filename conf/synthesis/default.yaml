@@ -1,6 +1,7 @@
 # Synthesis (sdtg.synthesis.synthesize) at a grid of style values.
 thetas: [0.0, 0.25, 0.5, 0.75, 1.0]   # P = 1: numbers; P > 1: lists of P numbers
 n_cycles: 2                  # repetitions of the gait cycle in the state path
+cycle: mean                  # mean (best mean log-probability per transition) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
 method: keypose              # keypose (paper: Hermite curve through state means) | mlpg (ML trajectory, uses the covariances)
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
 max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a one-state model has a_jj = 1
