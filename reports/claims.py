@@ -29,12 +29,21 @@ Claim 5 is a deterministic build-time computation: its worst case decides (no in
    dimension once: the walker, whose DTG interpolates exactly, floors 0.30 of its cliques
    against diag's 0.11, more excess than the real takes' 0.15 against 0.02).
 3. **Too few PCA dimensions cause foot skate or penetration, too many turn singular.**
-   On the ``pca`` runs: (a) the synthesised skate ratio (or maximum penetration depth) at
-   the smallest k minus that at the largest k that still fits, paired over seeds
-   (t-interval), > 0 for skate *or* penetration; (b) the singular rate at the largest k
-   minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when (a) and
-   (b) are.  The grid must hold k on both sides of the point where PCA turns singular
-   (e.g. 5, 10, 20, 40).
+   Judged on one synthesis method, never both pooled: ``mlpg`` (the maximum-likelihood
+   trajectory, which uses each structure's covariance) when the sweep has mlpg runs, else
+   ``keypose`` (the paper's curve through the state means, which the covariance never
+   touches); the claim's reason names it.  On the ``pca`` runs of that method: (a) the
+   synthesised skate ratio (or maximum penetration depth) at the smallest k minus that at
+   the largest k that still fits, paired over seeds (t-interval), > 0 for skate *or*
+   penetration; (b) the singular rate at the largest k minus that at the smallest k
+   (Newcombe interval over runs) > 0.  Supported when (a) and (b) are.  The grid must hold
+   k on both sides of the point where PCA turns singular (e.g. 5, 10, 20, 40).  Shown
+   beside, not judged (:func:`compare_structures`): per synthesis method and structure the
+   skate ratio raw and foot-locked, the median contact-foot speed (and its ratio to the
+   captures'), penetration, interpolation error and held-out per-joint error; each
+   structure minus the DTG, and mlpg minus keypose, paired over configuration and seed
+   (t-interval).  A difference is *resolved* when its interval excludes 0; the reason says
+   which are, or plainly that none is.
 4. **Style values interpolate the motion linearly.**  The usable ``dtg`` runs (all usable
    runs if there is none) whose synthesis is plausible (``implausible_thetas == 0``; the
    excluded runs are counted); per run the mean, over the interior style values of the grid
@@ -52,14 +61,14 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
 
-from reports.collect import SweepData, metric, thetas_of
+from reports.collect import DEFAULT_METHOD, SweepData, metric, param, thetas_of
 from reports.stats import METHODS, Estimate, format_estimate, format_number, newcombe_difference, \
-    paired_difference, per_seed, rate_estimate, seed_estimate
+    paired_difference, per_seed, rate_estimate, seed_estimate, t_interval
 
 SUPPORTED, REFUTED, INCONCLUSIVE = "supported", "refuted", "inconclusive"
 VERDICTS = (SUPPORTED, REFUTED, INCONCLUSIVE)
@@ -80,6 +89,32 @@ INTERP_RELATIVE_ERROR = 0.10
 FLOAT64_RELATIVE_ERROR = 1e-10
 #: The paper's configuration (N states, M components), preferred for the representative runs.
 PAPER_CONFIG = (4, 2)
+#: The synthesis that uses the covariance structure (sdtg.mlpg); claims are judged on it when present.
+STRUCTURED_SYNTHESIS = "mlpg"
+#: The paper's synthesis (Hermite curve through the state means), judged on when there is no mlpg run.
+PAPER_SYNTHESIS = DEFAULT_METHOD
+#: What each synthesis method uses, as the report says it.
+SYNTHESIS_NOTES = {"mlpg": "the maximum-likelihood trajectory, which uses each structure's covariance",
+                   "keypose": "the paper's Hermite curve through the state means, which the covariance never "
+                              "touches"}
+#: Claim 3: the structure every other is contrasted with (the paper's model).
+CLAIM3_REFERENCE = "dtg"
+#: Claim 3: quantities compared per synthesis method and structure, as (name, column).  The
+#: contact-speed ratios are derived per run (synthesised over the captures' own median speed).
+CLAIM3_QUANTITIES = (
+    ("skate ratio, raw", metric("skate_ratio_synth")),
+    ("skate ratio, foot-locked", metric("skate_ratio_synth_locked")),
+    ("median contact-foot speed cm/s", metric("median_contact_speed_cm_s_synth")),
+    ("median contact-foot speed / captures'", "contact_speed_ratio"),
+    ("median contact-foot speed / captures', foot-locked", "contact_speed_ratio_locked"),
+    ("max penetration cm", metric("penetration_max_cm")),
+    ("interpolation error (fraction of span)", metric("interp_relative_error")),
+    ("held-out DTW per-joint error cm", metric("heldout_dtw_mpjpe_cm")),
+)
+#: Claim 3: the captures' own value of a quantity (training motion through the same features).
+CLAIM3_TRAINING = {metric("skate_ratio_synth"): metric("skate_ratio_train"),
+                   metric("median_contact_speed_cm_s_synth"): metric("median_contact_speed_cm_s_train"),
+                   metric("penetration_max_cm"): metric("penetration_max_cm_train")}
 
 
 @dataclass
@@ -104,6 +139,10 @@ class Claim:
         ``"tracked runs"`` or ``"computed at build time"``.
     runs : list of str
         Run ids the claim's numbers come from.
+    method : str or None
+        The synthesis method judged (:func:`judged_method`).
+    comparison : StructureComparison or None
+        Claim 3's between-structure comparison.
     """
 
     number: int
@@ -115,6 +154,10 @@ class Claim:
     evidence: list = field(default_factory=list)
     source: str = "tracked runs"
     runs: list = field(default_factory=list)
+    #: The synthesis method the verdict was judged on (claims whose numbers depend on it).
+    method: str | None = None
+    #: Claim 3's per-structure comparison (:class:`StructureComparison`), shown as its own tables.
+    comparison: object = None
 
 
 # -- verdict rules ---------------------------------------------------------------------------
@@ -172,10 +215,65 @@ def combine(parts: list[str]) -> str:
 
 # -- run selections ---------------------------------------------------------------------------
 
-def config_key(df: pd.DataFrame) -> pd.Series:
-    """(N, M, hold-out) of each run as one string, for matching configurations across structures."""
-    return df["N"].astype("Int64").astype(str) + "/" + df["M"].astype("Int64").astype(str) + "/" + \
-        df["holdout"].astype(str)
+def _param_text(df: pd.DataFrame, key: str) -> pd.Series:
+    col = param(key)
+    if col not in df:
+        return pd.Series("", index=df.index)
+    return df[col].astype(object).where(df[col].notna(), "").astype(str)
+
+
+def config_key(df: pd.DataFrame, with_method: bool = True) -> pd.Series:
+    """(N, M, hold-out, EM initialisation, covariance tying[, synthesis method]) of each run as one
+    string, for matching configurations across structures.
+
+    The synthesis method is part of the configuration (runs of different methods are never one
+    configuration); ``with_method=False`` leaves it out, to pair each method's run of the same fit.
+    """
+    key = df["N"].astype("Int64").astype(str) + "/" + df["M"].astype("Int64").astype(str) + "/" + \
+        df["holdout"].astype(str) + "/" + _param_text(df, "hmm.init") + "/" + _param_text(df, "hmm.covariance_tying")
+    if with_method:
+        key = key + "/" + (df["method"].astype(str) if "method" in df else DEFAULT_METHOD)
+    return key
+
+
+def methods_present(runs: pd.DataFrame) -> list[str]:
+    """Synthesis methods of the runs that did not crash: keypose, mlpg, then others alphabetically."""
+    if "method" not in runs:
+        return [DEFAULT_METHOD] if len(runs) else []
+    found = set(runs.loc[~runs["crashed"], "method"].astype(str)) if "crashed" in runs else set(runs["method"])
+    order = [PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS]
+    return [m for m in order if m in found] + sorted(found - set(order))
+
+
+def judged_method(runs: pd.DataFrame) -> str:
+    """The synthesis method the claims are judged on: mlpg when the sweep has mlpg runs (the synthesis
+    that uses the covariance structure), else keypose, else the only method present."""
+    present = methods_present(runs)
+    for m in (STRUCTURED_SYNTHESIS, PAPER_SYNTHESIS):
+        if m in present:
+            return m
+    return present[0] if present else PAPER_SYNTHESIS
+
+
+def one_method(data: SweepData, method: str | None = None) -> SweepData:
+    """``data`` with the runs of one synthesis method only (default :func:`judged_method`).
+
+    A sweep over ``synthesis.method`` repeats every fit once per method (the fit does not depend
+    on it): the fit claims count each fit once this way, and no number pools two methods.
+    """
+    if "method" not in data.runs:
+        return data
+    method = judged_method(data.runs) if method is None else method
+    return replace(data, runs=data.runs[data.runs["method"] == method])
+
+
+def method_scope(data: SweepData, method: str, what: str = "runs counted") -> tuple[str, str]:
+    """Evidence line naming the synthesis method a claim's runs were taken from."""
+    present = methods_present(data.runs)
+    if len(present) > 1:
+        return (what, f"synthesis.method = {method} only (the sweep has {', '.join(present)}: it repeats each fit "
+                      "once per method, and no number pools two methods)")
+    return (what, f"synthesis.method = {method} (the only method in the sweep)")
 
 
 def representative(data: SweepData) -> pd.DataFrame:
@@ -183,19 +281,24 @@ def representative(data: SweepData) -> pd.DataFrame:
 
     The DTG (the paper's model) at the paper's N = 4, M = 2 if present; else the DTG
     configuration with the most seeds, nearest to N M = 8; else the same among all usable
-    runs.  Returns the runs sorted by seed (empty when nothing fitted).
+    runs.  One synthesis method: the judged one (:func:`judged_method`).  Returns the runs
+    sorted by seed (empty when nothing fitted).
     """
     ok = data.ok_runs()
     ok = ok[ok["holdout"] == ""] if (ok["holdout"] == "").any() else ok
+    if "method" in ok and len(ok):
+        judged = judged_method(data.runs)
+        ok = ok[ok["method"] == judged] if (ok["method"] == judged).any() else ok
     pool = ok[ok["structure"] == "dtg"] if (ok["structure"] == "dtg").any() else ok
     if pool.empty:
         return pool
+    pool = pool.assign(_cfg=config_key(pool))
     groups = []
-    for (label, n, m, hold), g in pool.groupby(["label", "N", "M", "holdout"], sort=True):
+    for (label, n, m, cfg), g in pool.groupby(["label", "N", "M", "_cfg"], sort=True):
         paper = (int(n), int(m)) == PAPER_CONFIG
-        groups.append((not paper, -g["seed"].nunique(), abs(n * m - 8), str(label), n, m, str(hold), g))
+        groups.append((not paper, -g["seed"].nunique(), abs(n * m - 8), str(label), n, m, str(cfg), g))
     best = sorted(groups, key=lambda t: t[:7])[0][-1]
-    return best.sort_values(["seed", "run_id"]).drop_duplicates("seed")
+    return best.drop(columns="_cfg").sort_values(["seed", "run_id"]).drop_duplicates("seed")
 
 
 # -- the claims ---------------------------------------------------------------------------------
@@ -222,6 +325,9 @@ def effective_frames(detail: str) -> float:
 
 
 def claim_full_singular(data: SweepData) -> Claim:
+    method = judged_method(data.runs)
+    scope = method_scope(data, method)
+    data = one_method(data, method)
     runs = data.runs[(data.runs["structure"] == "full") & ~data.runs["crashed"]].copy()
     statement = "Full Gaussians become singular on 120-D motion capture with few frames."
     rule = (f"Runs with structure = full and fewer training frames per component (T / (N M)) than "
@@ -250,6 +356,7 @@ def claim_full_singular(data: SweepData) -> Claim:
     singular = runs[runs["singular"] > 0]
     eff = singular["detail"].map(effective_frames)
     evidence = [
+        scope,
         ("pose dimension D", ", ".join(map(str, D)) or "-"),
         ("nominal frames per component T / (N M), few-frame runs", _range(fpc[few.index])),
         ("effective frames of the failing component (sum of its responsibilities), singular runs",
@@ -316,6 +423,9 @@ def claim_dtg_learns(data: SweepData) -> Claim:
             f"usable baseline (diag, pca at each k) of the same configuration and seed, t-interval over seeds, "
             f"> 0. Supported if both are, refuted if either is. Shown, not judged: the gap to tree and the "
             f"variance-floor share (floor_uses / ((n_iter + 1) N M D)) beside diag's.")
+    method = judged_method(data.runs)
+    counted = method_scope(data, method)
+    data = one_method(data, method)
     runs = data.runs[~data.runs["crashed"]].copy()
     dtg = runs[runs["structure"] == "dtg"].copy()
     if dtg.empty:
@@ -339,7 +449,7 @@ def claim_dtg_learns(data: SweepData) -> Claim:
         r_a = "no full-covariance run in the same configurations to contrast with"
     col = metric("heldout_loglik_per_frame")
     parts, reasons = [v_a], [f"(a) usable rate, dtg minus full: {v_a} ({r_a})"]
-    evidence = [("scope", scope),
+    evidence = [("scope", scope), counted,
                 ("(a) usable fits / runs: dtg; full", f"{int(dtg['success'].sum())} / {len(dtg)}; "
                  f"{int(fulls['ok'].sum())} / {len(fulls)}"),
                 ("(a) usable rate, dtg minus full (Newcombe)", format_estimate(est_a)),
@@ -388,22 +498,185 @@ def claim_dtg_learns(data: SweepData) -> Claim:
                  evidence, runs=sorted(dtg["run_id"]))
 
 
+@dataclass
+class StructureComparison:
+    """Claim 3's comparison of structures per synthesis method (:func:`compare_structures`).
+
+    Attributes
+    ----------
+    judged : str
+        The synthesis method the verdict uses.
+    methods : list of str
+        Methods in the sweep (keypose, mlpg, ...).
+    reference : str or None
+        The structure label every other is contrasted with (``dtg`` when it has usable runs).
+    quantities : list of (str, str)
+        (name, column) of :data:`CLAIM3_QUANTITIES` that some run carries.
+    labels : dict
+        method -> structure labels with usable runs, in report order.
+    values : dict
+        (method, label, column) -> Estimate over seeds (usable runs).
+    training : dict
+        column -> Estimate of the captures' own value (every run that did not crash, all methods:
+        it does not depend on the synthesis).
+    vs_reference : dict
+        (method, label, column) -> Estimate of label minus the reference, paired over
+        configuration and seed (t-interval over seeds).
+    vs_keypose : dict
+        (label, column) -> Estimate of mlpg minus keypose for the same fit, paired likewise.
+    """
+
+    judged: str
+    methods: list
+    reference: str | None
+    quantities: list
+    labels: dict
+    values: dict
+    training: dict
+    vs_reference: dict
+    vs_keypose: dict
+
+    def resolved(self, method: str | None = None) -> list:
+        """(label, quantity name, Estimate) of the contrasts with the reference whose interval excludes 0."""
+        method = self.judged if method is None else method
+        out = []
+        for lab in self.labels.get(method, []):
+            for name, col in self.quantities:
+                e = self.vs_reference.get((method, lab, col))
+                if e is not None and e.has_interval and (e.lo > 0 or e.hi < 0):
+                    out.append((lab, name, e))
+        return out
+
+    def contrasts(self, method: str | None = None) -> list:
+        """Every contrast with the reference that has a value: (label, quantity name, Estimate)."""
+        method = self.judged if method is None else method
+        return [(lab, name, self.vs_reference[(method, lab, col)]) for lab in self.labels.get(method, [])
+                for name, col in self.quantities
+                if (method, lab, col) in self.vs_reference and self.vs_reference[(method, lab, col)].n]
+
+    def summary(self, method: str | None = None) -> str:
+        """One plain sentence: which differences from the reference the intervals resolve, or that none does."""
+        method = self.judged if method is None else method
+        head = f"between structures ({method} synthesis, each minus {self.reference}, paired over seeds)"
+        if self.reference is None or not [lab for lab in self.labels.get(method, []) if lab != self.reference]:
+            return f"between structures ({method} synthesis): only one structure has usable runs, nothing to compare"
+        every = self.contrasts(method)
+        with_interval = [c for c in every if c[2].has_interval]
+        if not with_interval:
+            return (f"{head}: no difference can be resolved: none of the {len(every)} contrasts has an interval "
+                    "(fewer than two seeds paired)")
+        found = self.resolved(method)
+        if not found:
+            return (f"{head}: no difference is resolved: every one of the {len(with_interval)} intervals contains 0"
+                    + (f" ({len(every) - len(with_interval)} more contrasts have no interval)"
+                       if len(every) > len(with_interval) else ""))
+        shown = "; ".join(f"{lab} {name} {_signed(e)}" + (" (zero width: every seed gave the same difference)"
+                                                          if e.lo == e.hi else "")
+                          for lab, name, e in found[:8])
+        more = f"; and {len(found) - 8} more" if len(found) > 8 else ""
+        return f"{head}: {len(found)} of {len(with_interval)} differences resolved (interval excludes 0): {shown}{more}"
+
+
+def _signed(e: Estimate) -> str:
+    return ("+" if e.mean > 0 else "") + format_estimate(e)
+
+
+def _with_ratios(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` plus the per-run contact-speed ratios of :data:`CLAIM3_QUANTITIES` (synthesised over the
+    captures' own median contact-foot speed; NaN where either is missing or the captures' is 0)."""
+    def num(col):
+        return pd.to_numeric(runs[col], errors="coerce") if col in runs else pd.Series(math.nan, index=runs.index)
+
+    train = num(metric("median_contact_speed_cm_s_train"))
+    train = train.where(train > 0)
+    return runs.assign(contact_speed_ratio=num(metric("median_contact_speed_cm_s_synth")) / train,
+                       contact_speed_ratio_locked=num(metric("median_contact_speed_cm_s_synth_locked")) / train)
+
+
+def paired_by_config(a: pd.DataFrame, b: pd.DataFrame, column: str, with_method: bool = True) -> Estimate:
+    """``column`` of runs ``a`` minus runs ``b`` matched on configuration (:func:`config_key`) and seed;
+    the differences averaged per seed (the report's aggregation rule), t-interval over seeds."""
+    def side(df):
+        v = pd.to_numeric(df[column], errors="coerce") if column in df else pd.Series(math.nan, index=df.index)
+        return pd.DataFrame({"cfg": config_key(df, with_method), "seed": df["seed"], "v": v}) \
+            .dropna().groupby(["cfg", "seed"], as_index=False)["v"].mean()
+
+    if a.empty or b.empty:
+        return t_interval([])
+    m = side(a).merge(side(b), on=["cfg", "seed"], suffixes=("_a", "_b"))
+    d = (m["v_a"] - m["v_b"]).groupby(m["seed"]).mean().sort_index()
+    return t_interval(d.to_numpy())
+
+
+def compare_structures(runs: pd.DataFrame) -> StructureComparison:
+    """Claim 3's table: per synthesis method and structure (usable runs), each of
+    :data:`CLAIM3_QUANTITIES` with its interval over seeds; each structure minus the reference
+    (the DTG), and mlpg minus keypose, paired over configuration and seed."""
+    runs = _with_ratios(runs[~runs["crashed"]])
+    ok = runs[runs["ok"]]
+    judged = judged_method(runs)
+    methods = methods_present(runs)
+    quantities = [(n, c) for n, c in CLAIM3_QUANTITIES
+                  if c in ok and pd.to_numeric(ok[c], errors="coerce").notna().any()]
+    labels = {m: list(dict.fromkeys(ok.loc[ok["method"] == m, "label"])) for m in methods}
+    judged_labels = labels.get(judged, [])
+    reference = CLAIM3_REFERENCE if CLAIM3_REFERENCE in judged_labels else (judged_labels[0] if judged_labels
+                                                                             else None)
+    values, vs_ref, vs_key = {}, {}, {}
+    for m in methods:
+        for lab in labels[m]:
+            g = ok[(ok["method"] == m) & (ok["label"] == lab)]
+            ref = ok[(ok["method"] == m) & (ok["label"] == reference)]
+            for _, col in quantities:
+                values[(m, lab, col)] = seed_estimate(g, col)
+                if reference is not None and lab != reference:
+                    vs_ref[(m, lab, col)] = paired_by_config(g, ref, col)
+    if STRUCTURED_SYNTHESIS in methods and PAPER_SYNTHESIS in methods:
+        for lab in labels[STRUCTURED_SYNTHESIS]:
+            a = ok[(ok["method"] == STRUCTURED_SYNTHESIS) & (ok["label"] == lab)]
+            b = ok[(ok["method"] == PAPER_SYNTHESIS) & (ok["label"] == lab)]
+            for _, col in quantities:
+                e = paired_by_config(a, b, col, with_method=False)
+                if e.n:
+                    vs_key[(lab, col)] = e
+    training = {col: seed_estimate(runs, tcol) for col, tcol in CLAIM3_TRAINING.items() if tcol in runs}
+    return StructureComparison(judged, methods, reference, quantities, labels, values, training, vs_ref, vs_key)
+
+
 def claim_pca_tradeoff(data: SweepData) -> Claim:
     statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
-    rule = ("On the pca runs: (a) skate ratio or maximum penetration (synthesised) at the smallest k minus at the "
-            "largest k that still fits, paired over seeds (t-interval), > 0 for skate or penetration; (b) singular "
-            "rate at the largest k minus at the smallest k (Newcombe interval over runs) > 0. Supported if (a) and "
-            "(b) are; refuted if either is. Needs k on both sides of where PCA turns singular (e.g. 5, 10, 20, 40).")
+    rule = ("Judged on one synthesis method, never both pooled: mlpg (the maximum-likelihood trajectory, which uses "
+            "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "
+            "state means). On the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at "
+            "the smallest k minus at the largest k that still fits, paired over seeds (t-interval), > 0 for skate "
+            "or penetration; (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
+            "runs) > 0. Supported if (a) and (b) are; refuted if either is. Needs k on both sides of where PCA "
+            "turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method and structure skate (raw, "
+            f"foot-locked), median contact-foot speed, penetration, interpolation and held-out error, each "
+            f"structure minus {CLAIM3_REFERENCE} and mlpg minus keypose paired over configuration and seed "
+            "(t-interval); a difference is resolved when its interval excludes 0.")
+    comparison = compare_structures(data.runs)
+    method = comparison.judged
+    others = [m for m in comparison.methods if m != method]
+    judged_note = (f"judged on the {method} synthesis ({SYNTHESIS_NOTES.get(method, 'as configured')}"
+                   + (f"; the sweep also has {', '.join(others)}, shown beside" if others else
+                      "; the sweep has no mlpg runs, so the covariance structure does not shape the judged motion"
+                      if method != STRUCTURED_SYNTHESIS else "") + ")")
+    data = one_method(data, method)
     runs = data.runs[(data.runs["structure"] == "pca") & ~data.runs["crashed"]].copy()
     ks = sorted(set(runs["k"].dropna()))
+    evidence = [("synthesis judged", f"{method}: {SYNTHESIS_NOTES.get(method, 'as configured')}"
+                 + (f" (also in the sweep, shown beside: {', '.join(others)})" if others else ""))]
     if len(ks) < 2:
         return Claim(3, statement, rule, INCONCLUSIVE,
-                     f"needs PCA runs at two or more k; the sweep has {len(ks)}")
+                     f"{judged_note}; needs PCA runs at two or more k; the sweep has {len(ks)}; "
+                     f"{comparison.summary()}", evidence=evidence, runs=sorted(runs["run_id"]),
+                     method=method, comparison=comparison)
     runs["singular"] = (runs["outcome"] == "singular").astype(float)
     k_min, k_max = ks[0], ks[-1]
     fitted = [k for k in ks if runs[(runs["k"] == k)]["ok"].any()]
     k_ref = fitted[-1] if fitted else None
-    parts, reasons, evidence = [], [], []
+    parts, reasons = [], [judged_note]
     # (a) artifacts at the smallest k
     if k_ref is None or k_ref == k_min:
         parts.append(INCONCLUSIVE)
@@ -440,8 +713,9 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
                          f"{int(g['singular'].sum())} / {len(g)}; "
                          + format_estimate(seed_estimate(g[g['ok']], metric('skate_ratio_synth')))
                          + f" ({format_estimate(seed_estimate(g, metric('skate_ratio_train')))})"))
+    reasons.append(comparison.summary())
     return Claim(3, statement, rule, combine(parts), "; ".join(reasons), est_a if est_a is not None else d, evidence,
-                 runs=sorted(runs["run_id"]))
+                 runs=sorted(runs["run_id"]), method=method, comparison=comparison)
 
 
 def interior_relative_error(runs: pd.DataFrame, prefix: str = "synth_measure/",
@@ -470,7 +744,11 @@ def claim_linear_interpolation(data: SweepData) -> Claim:
     rule = ("Usable dtg runs (all usable runs if none) whose synthesis is plausible (implausible_thetas = 0): "
             "mean over the interior style values of |style measure of the synthesised motion - linear "
             "interpolation of the training values|, divided by the span of that target; bootstrap interval over "
-            f"seeds <= {format_number(INTERP_RELATIVE_ERROR)}.")
+            f"seeds <= {format_number(INTERP_RELATIVE_ERROR)}. One synthesis method: mlpg when the sweep has it, "
+            f"else keypose.")
+    method = judged_method(data.runs)
+    judged = method_scope(data, method, "synthesis judged")
+    data = one_method(data, method)
     ok = data.ok_runs()
     runs = ok[ok["structure"] == "dtg"].copy() if (ok["structure"] == "dtg").any() else ok.copy()
     if runs.empty:
@@ -493,7 +771,7 @@ def claim_linear_interpolation(data: SweepData) -> Claim:
     scale, unit = measure_display(measure)
     measures = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_measure/"))
     targets = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_target/"))
-    evidence = [("runs scored", f"{len(scored)} ({', '.join(sorted(set(runs['label'])))})"),
+    evidence = [judged, ("runs scored", f"{len(scored)} ({', '.join(sorted(set(runs['label'])))})"),
                 ("runs excluded: synthesis implausible at some theta (implausible_thetas > 0)",
                  f"{n_excluded} of {len(runs)}"
                  + (f"; {n_unchecked} runs carry no plausibility check (implausible_thetas absent) and are kept"
@@ -521,7 +799,7 @@ def claim_linear_interpolation(data: SweepData) -> Claim:
     if metric("walker_style_mae") in scored:
         evidence.append(("walker: style error against the exact truth",
                          format_estimate(seed_estimate(scored, metric("walker_style_mae")))))
-    return Claim(4, statement, rule, verdict, reason, est, evidence, runs=sorted(scored["run_id"]))
+    return Claim(4, statement, rule, verdict, reason, est, evidence, runs=sorted(scored["run_id"]), method=method)
 
 
 def claim_float64(data: SweepData, checks: list) -> Claim:

@@ -12,9 +12,10 @@ What is read (names from :mod:`experiments.tracking`, documented in ``docs/exper
 
 Derived columns (the report groups by them): ``run_name``, ``structure``, ``k`` (PCA
 components, NaN for other structures), ``label`` (``full``, ``dtg``, ``pca20``, ...),
-``N``, ``M``, ``seed``, ``holdout``, ``outcome``, ``detail``, ``crashed``, ``failed``
-(a fit failure: singular, nan, non-monotone), ``ok`` (a usable model), ``reused``.
-Rows are sorted (structure, k, hold-out, N, M, seed, run id) so the report does not
+``N``, ``M``, ``seed``, ``holdout``, ``method`` (``synthesis.method``: ``keypose``, the
+paper's, for runs that predate the parameter; ``mlpg``), ``outcome``, ``detail``, ``crashed``,
+``failed`` (a fit failure: singular, nan, non-monotone), ``ok`` (a usable model), ``reused``.
+Rows are sorted (structure, k, hold-out, N, M, method, seed, run id) so the report does not
 depend on the order the store returns them in.
 """
 from __future__ import annotations
@@ -32,6 +33,8 @@ from experiments.tracking import (ERROR_OUTCOME, HISTORY_METRICS, TAG_CONFIG_HAS
 
 #: Structures in the order the report shows them (others follow alphabetically).
 STRUCTURE_ORDER = ("full", "diag", "tree", "dtg", "pca")
+#: Synthesis method of runs that predate ``synthesis.method`` (the paper's two steps).
+DEFAULT_METHOD = "keypose"
 #: Run statuses whose result is known (a FAILED run is a recorded fit failure or a crash).
 DONE_STATUSES = ("FINISHED", "FAILED")
 
@@ -227,6 +230,8 @@ def derive(df: pd.DataFrame, reused: set | frozenset = frozenset()) -> pd.DataFr
         df[col] = _num(_col(df, param(key)))
     holdout = _col(df, param("data.holdout")).astype(object)
     df["holdout"] = holdout.where(~holdout.isin([None, "null", "None"]) & holdout.notna(), "")
+    method = _col(df, param("synthesis.method")).astype(object)
+    df["method"] = method.where(~method.isin([None, "null", "None"]) & method.notna(), DEFAULT_METHOD).astype(str)
     df["outcome"] = _col(df, tag(TAG_OUTCOME)).fillna("unknown").astype(str)
     detail = _col(df, tag(TAG_OUTCOME_DETAIL)).astype(object)
     error = _col(df, tag(TAG_ERROR)).astype(object)
@@ -238,7 +243,7 @@ def derive(df: pd.DataFrame, reused: set | frozenset = frozenset()) -> pd.DataFr
     df["reused"] = df["run_id"].isin(sorted(reused))
     rank = {s: i for i, s in enumerate(STRUCTURE_ORDER)}
     df["_rank"] = df["structure"].map(lambda s: rank.get(s, len(rank)))
-    df = df.sort_values(["_rank", "structure", "k", "block", "holdout", "N", "M", "seed", "run_id"],
+    df = df.sort_values(["_rank", "structure", "k", "block", "holdout", "N", "M", "method", "seed", "run_id"],
                         na_position="first", kind="stable")
     return df.drop(columns="_rank").reset_index(drop=True)
 

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from reports import figures
-from reports.claims import PAPER_CONFIG, all_claims, measure_display, representative
+from reports.claims import PAPER_CONFIG, SYNTHESIS_NOTES, all_claims, judged_method, measure_display, representative
 from reports.collect import SweepData, metric, param, tag, thetas_of
 from reports.document import Bullets, Cell, Figure, Heading, Paragraph, Report, Section, Table, est, num, text
 from reports.precision import MPMATH_DPS, N_FRAMES, PrecisionCheck, check_model
@@ -50,6 +50,11 @@ def _groups(runs: pd.DataFrame, keys: list[str]):
     return [(k, runs.loc[idx]) for k, idx in seen.items()]
 
 
+def _several_methods(runs: pd.DataFrame) -> bool:
+    """True when the runs used more than one synthesis method (tables then split by it)."""
+    return "method" in runs and runs["method"].nunique() > 1
+
+
 def _has(runs: pd.DataFrame, column: str) -> bool:
     return column in runs and pd.to_numeric(runs[column], errors="coerce").notna().any()
 
@@ -75,8 +80,10 @@ def _summary_table(runs: pd.DataFrame, tid: str, caption: str, columns: list, by
     A ``holdout`` grouping key is dropped when no run holds a style out.
     """
     by = [k for k in by if k != "holdout" or (runs["holdout"] != "").any()]
+    if _several_methods(runs) and "method" not in by:
+        by.insert(1 if by and by[0] == "label" else 0, "method")   # never pool two synthesis methods
     done = runs[~runs["crashed"]]
-    header = [{"label": "structure", "N": "N", "M": "M", "holdout": "held out"}[k] for k in by]
+    header = [{"label": "structure", "N": "N", "M": "M", "holdout": "held out", "method": "synthesis"}[k] for k in by]
     header += ["usable / runs"] + [c[0] for c in columns]
     rows = []
     for key, g in _groups(done, list(by)):
@@ -105,7 +112,8 @@ def seed_identical(runs: pd.DataFrame) -> tuple[int, int]:
     points this out.
     """
     n_cfg = n_same = 0
-    for _, g in _groups(runs[runs["ok"]], ["label", "N", "M", "holdout"]):
+    keys = ["label", "N", "M", "holdout"] + (["method"] if "method" in runs else [])
+    for _, g in _groups(runs[runs["ok"]], keys):
         if g["seed"].nunique() < 2:
             continue
         n_cfg += 1
@@ -145,6 +153,12 @@ class ReportBuilder:
         self.runs = data.runs
         self.generated = generated
         self.rep = representative(data)
+        # Figures draw one synthesis method (never two pooled in one bar), and fit counts count
+        # each fit once: a sweep over synthesis.method repeats every fit once per method.
+        self.judged = judged_method(self.runs)
+        self.one = self.runs[self.runs["method"] == self.judged] if _several_methods(self.runs) else self.runs
+        self.one_note = (f" ({self.judged} synthesis runs only: each fit once, one synthesis method; claim 3 "
+                         "compares the methods)" if _several_methods(self.runs) else "")
         self._models = {}
         self.checks = precision_checks if precision_checks is not None else self._precision()
         self.claims = all_claims(data, self.checks)
@@ -252,6 +266,8 @@ class ReportBuilder:
             s.add(Paragraph(f"Verdict: {c.verdict}. {c.reason[:1].upper() + c.reason[1:]}."))
             s.add(Table(f"claim-{c.number}-evidence", "Evidence", ["quantity", "value"], rows,
                         "Intervals: " + INTERVAL_NOTE))
+            if c.comparison is not None:
+                s.add(*structure_comparison_blocks(c.comparison, c.number))
         return s
 
     def setup_section(self) -> Section:
@@ -307,11 +323,11 @@ class ReportBuilder:
         return s
 
     def singularity_section(self) -> Section:
-        runs = self.runs
+        runs = self.one
         s = Section("singularity", "Singularity failures")
         s.add(Paragraph("A fit fails when a covariance block is not positive definite or too ill-conditioned "
                         "('singular'), its log-likelihood turns NaN/inf ('nan') or falls ('non-monotone'). "
-                        "Cells: failed / runs over all seeds."))
+                        "Cells: failed / runs over all seeds" + (self.one_note or ".")))
         s.add(_figure_or_reason(figures.heatmap_omission(runs), lambda: Figure(
             "singularity-heatmaps", "Fit-failure rate per structure x n_states x n_mix",
             figures.singularity_heatmaps(runs), alt="heatmaps of the fit-failure rate")))
@@ -344,9 +360,9 @@ class ReportBuilder:
                         "speed above the threshold) and the mean sliding speed in contact, of the motion "
                         "synthesised over the theta grid, beside the same figures for the training motion itself "
                         "(decoded through the same features)."))
-        s.add(_figure_or_reason(figures.skate_omission(self.runs), lambda: Figure(
+        s.add(_figure_or_reason(figures.skate_omission(self.one), lambda: Figure(
             "skate", "Foot skate per structure (and against PCA k where the sweep has two or more k), beside the "
-            "training takes' own (dashed)", figures.skate(self.runs), alt="foot skate bars")))
+            "training takes' own (dashed)" + self.one_note, figures.skate(self.one), alt="foot skate bars")))
         s.add(_summary_table(self.runs, "skate-table", "Foot skate per structure", [
             ("skate ratio (synthesised)", metric("skate_ratio_synth")),
             ("sliding speed cm/s (synthesised)", metric("slide_speed_cm_s_synth")),
@@ -375,8 +391,8 @@ class ReportBuilder:
                         "flagged and drawn grey: their measure is not scored (claim 4)."))
         s.add(self.plausibility_table())
         s.add(Figure("style-vs-theta", "Style measure and forward speed against theta per structure, beside the "
-                     "linear targets (dashed); grey: runs with implausible synthesis",
-                     figures.style_vs_theta(runs, measure, scale, unit), alt="style measure against theta"))
+                     "linear targets (dashed); grey: runs with implausible synthesis" + self.one_note,
+                     figures.style_vs_theta(self.one, measure, scale, unit), alt="style measure against theta"))
         u = f" ({unit})" if unit else ""
         cols = [(f"mean |error|{u}", "interp_mae_shown"), (f"max |error|{u}", "interp_max_error_shown"),
                 ("relative error", metric("interp_relative_error")), ("R²", metric("interp_r2"))]
@@ -405,11 +421,13 @@ class ReportBuilder:
             if targets:
                 rows.append([text("linear target")] + [est(seed_estimate(scaled, f"_t{i}", kind=kind_of(prefix)))
                                                        if t in targets else text("-") for i, (t, _) in enumerate(grid)])
-            for (lab,), g in _groups(scaled, ["label"]):
-                rows.append([text(lab)] + [est(seed_estimate(g, f"_{i}", kind=kind_of(prefix)))
-                                           for i in range(len(grid))])
+            several = _several_methods(scaled)
+            for key, g in _groups(scaled, ["label", "method"] if several else ["label"]):
+                rows.append([text(" ".join(key))] + [est(seed_estimate(g, f"_{i}", kind=kind_of(prefix)))
+                                                     for i in range(len(grid))])
             s.add(Table(tid, f"{name}{f' ({un})' if un else ''} of the synthesised motion at each theta, all usable "
-                        "runs (plausible or not)", header, rows,
+                        "runs (plausible or not)" + (", per structure and synthesis method" if several else ""),
+                        header, rows,
                         METHODS["bootstrap" if kind_of(prefix) != "real" else "t"] + "."))
         s.add(Heading("Held-out styles", "heldout"))
         if _has(runs, metric("heldout_dtw_mpjpe_cm")):
@@ -447,14 +465,17 @@ class ReportBuilder:
         if not _has(runs, metric("implausible_thetas")):
             return Paragraph("No run carries the plausibility checks (implausible_thetas): these runs predate them.")
         table = _summary_table(flagged, "plausibility-table", "Checks that catch broken motion", present)
+        split = table.header[1] == "synthesis"          # rows per structure and synthesis method
+        flag = table.header.index("runs with implausible synthesis")
         for row in table.rows:     # the flag column is a rate: Wilson over runs, not a mean over seeds
-            lab = row[0].text
-            g = flagged[(flagged["label"] == lab) & flagged["ok"]]
-            row[2] = est(seed_estimate(g, metric("_implausible"), kind="rate"))
+            g = flagged[(flagged["label"] == row[0].text) & flagged["ok"]]
+            if split:
+                g = g[g["method"] == row[1].text]
+            row[flag] = est(seed_estimate(g, metric("_implausible"), kind="rate"))
         return table
 
     def density_section(self) -> Section:
-        runs = self.runs
+        runs = self.one         # a fit's likelihood does not depend on the synthesis: each fit once
         s = Section("density", "Held-out log-likelihood")
         s.add(Paragraph("Log-likelihood per frame of the training and held-out takes (the fair density comparison "
                         "across structures: every structure's likelihood is over all D dimensions)."))
@@ -470,9 +491,9 @@ class ReportBuilder:
         s = Section("penetration", "Penetration")
         s.add(Paragraph("Limb segments as capsules; depth max(0, r_u + r_v - distance) for arm-leg pairs, of the "
                         "synthesised motion and of the training motion."))
-        s.add(_figure_or_reason(figures.penetration_omission(self.runs), lambda: Figure(
-            "penetration", "Penetration per structure, beside the training takes' own (dashed)",
-            figures.penetration(self.runs), alt="penetration bars")))
+        s.add(_figure_or_reason(figures.penetration_omission(self.one), lambda: Figure(
+            "penetration", "Penetration per structure, beside the training takes' own (dashed)" + self.one_note,
+            figures.penetration(self.one), alt="penetration bars")))
         s.add(_summary_table(self.runs, "penetration-table", "Penetration per structure", [
             ("max depth cm", metric("penetration_max_cm")), ("mean depth cm", metric("penetration_mean_cm")),
             ("frames penetrating", metric("penetration_ratio")),
@@ -481,7 +502,7 @@ class ReportBuilder:
         return s
 
     def cost_section(self) -> Section:
-        runs = self.runs
+        runs = self.one
         s = Section("cost", "Cost")
         D = sorted(set(pd.to_numeric(runs.get(metric("n_features")), errors="coerce").dropna().astype(int)))
         T = sorted(set(pd.to_numeric(runs.get(metric("n_train_frames")), errors="coerce").dropna().astype(int)))
@@ -503,8 +524,8 @@ class ReportBuilder:
         s.add(Paragraph("Training log-likelihood per frame after each EM iteration (iteration 0: the "
                         "initialisation), from the tracked metric history em.log_likelihood_per_frame. "
                         "A red cross ends a failed fit."))
-        s.add(Figure("learning-curves", "EM learning curves per structure", figures.learning_curves(
-            self.runs, self.data.histories), alt="learning curves"))
+        s.add(Figure("learning-curves", "EM learning curves per structure" + self.one_note, figures.learning_curves(
+            self.one, self.data.histories), alt="learning curves"))
         return s
 
     def paper_figures_section(self) -> Section:
@@ -513,7 +534,7 @@ class ReportBuilder:
             return s.add(Paragraph("No usable run: nothing to draw."))
         row = self.rep.iloc[0]
         paper = (int(row["N"]), int(row["M"])) == PAPER_CONFIG and row["structure"] == "dtg"
-        s.add(Paragraph(f"From run {row['run_name']} ({row['run_id']})"
+        s.add(Paragraph(f"From run {row['run_name']} ({row['run_id']}, {row.get('method', 'keypose')} synthesis)"
                         + (", the paper's setting (DTG, N = 4, M = 2)." if paper else
                            f": the paper's setting (DTG, N = 4, M = 2) is not in this sweep; this is the closest "
                            f"usable configuration ({row['label']}, N = {int(row['N'])}, M = {int(row['M'])}).")
@@ -660,6 +681,80 @@ class ReportBuilder:
             s.add(Table("incomplete-table", "Runs not finished (not counted)", ["run", "run id", "status"],
                         [[text(r.get("run_name")), text(r["run_id"]), text(r["status"])] for _, r in inc.iterrows()]))
         return s
+
+
+def structure_comparison_blocks(cmp, number: int = 3) -> list:
+    """Claim 3's comparison of structures per synthesis method (:class:`reports.claims.StructureComparison`):
+    a sentence per method saying which differences the intervals resolve (or that none does), the
+    per-structure table, each structure minus the reference, mlpg minus keypose, and a figure."""
+    if not cmp.quantities or not any(cmp.labels.values()):
+        return [Paragraph("No usable run carries the synthesis quantities claim 3 compares (skate, contact-foot "
+                          "speed, penetration, interpolation and held-out error).", css="omitted")]
+    names = [n for n, _ in cmp.quantities]
+    blocks = [Heading(f"Claim {number}: structures compared per synthesis method", f"claim-{number}-structures"),
+              Paragraph(f"The verdict above is judged on the {cmp.judged} synthesis ({SYNTHESIS_NOTES.get(cmp.judged, '')})"
+                        + (f"; the sweep also has {', '.join(m for m in cmp.methods if m != cmp.judged)}, shown "
+                           "beside and never pooled with it." if len(cmp.methods) > 1 else "; it is the only "
+                           "synthesis method in the sweep.")
+                        + " " + " ".join(_sentence(cmp.summary(m)) for m in _judged_first(cmp)))]
+    rows = []
+    for m in _judged_first(cmp):
+        for lab in cmp.labels.get(m, []):
+            rows.append([text(m), text(lab)] + [est(cmp.values[(m, lab, col)]) for _, col in cmp.quantities])
+    if cmp.training:
+        rows.append([text("captures"), text("training takes")]
+                    + [est(cmp.training[col]) if col in cmp.training else text("-") for _, col in cmp.quantities])
+    blocks.append(Table(f"claim-{number}-table", "Synthesis quality per synthesis method and structure (usable fits)",
+                        ["synthesis", "structure"] + names, rows,
+                        "Mean over seeds of per-seed means [interval]; the contact-speed ratio divides each run's "
+                        "median contact-foot speed by that of its training takes. " + INTERVAL_NOTE))
+    if cmp.reference is not None and cmp.vs_reference:
+        rows = []
+        for m in _judged_first(cmp):
+            for lab in cmp.labels.get(m, []):
+                if lab == cmp.reference:
+                    continue
+                rows.append([text(m), text(f"{lab} minus {cmp.reference}")]
+                            + [_contrast(cmp.vs_reference.get((m, lab, col))) for _, col in cmp.quantities])
+        n = sum(1 for m in cmp.methods for c in cmp.contrasts(m) if c[2].has_interval)
+        blocks.append(Table(f"claim-{number}-vs-{cmp.reference}", f"Each structure minus {cmp.reference}, paired "
+                            "over configuration and seed", ["synthesis", "contrast"] + names, rows,
+                            f"Student-t interval over seeds of the per-seed mean paired difference; '(resolved)' marks "
+                            f"an interval that excludes 0. Each is a {int(LEVEL * 100)}% interval on its own, not "
+                            f"adjusted for the {n} contrasts shown: about {n * (1 - LEVEL):.1f} of them would exclude 0 "
+                            "by chance alone if no structure differed."))
+    if cmp.vs_keypose:
+        rows = [[text(lab)] + [_contrast(cmp.vs_keypose.get((lab, col))) for _, col in cmp.quantities]
+                for lab in cmp.labels.get("mlpg", []) if any((lab, col) in cmp.vs_keypose for _, col in cmp.quantities)]
+        blocks.append(Table(f"claim-{number}-mlpg-vs-keypose", "mlpg minus keypose for the same fit, per structure",
+                            ["structure"] + names, rows,
+                            "Paired over configuration and seed (the two methods synthesise from the same fitted "
+                            "model); Student-t interval over seeds; '(resolved)' marks an interval that excludes 0."))
+    reason = figures.structure_methods_omission(cmp)
+    blocks.append(_figure_or_reason(reason, lambda: Figure(
+        f"claim-{number}-figure", "Claim 3: skate, contact-foot speed, penetration, interpolation and held-out error "
+        "per structure, one bar per synthesis method (error bars: the intervals of the table; dashed: the training "
+        "takes' own)", figures.structure_methods(cmp), alt="synthesis quality per structure and method")))
+    return blocks
+
+
+def _judged_first(cmp) -> list:
+    return [cmp.judged] + [m for m in cmp.methods if m != cmp.judged]
+
+
+def _sentence(text_: str) -> str:
+    return text_[:1].upper() + text_[1:] + "."
+
+
+def _contrast(e) -> Cell:
+    """A paired difference with its interval, marked when the interval excludes 0."""
+    if e is None or not e.n:
+        return text("-")
+    cell = est(e)
+    if e.has_interval and (e.lo > 0 or e.hi < 0):
+        cell.text += " (resolved)"
+        cell.css = "resolved"
+    return cell
 
 
 def _scaled_text(value: str, scale: float) -> str:

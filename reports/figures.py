@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import math
 import tempfile
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -770,4 +771,48 @@ def foot_contact(motions) -> bytes:
             ax.legend(loc="upper right", fontsize=8.5)
         axes[-1, 0].set_xlabel(f"time (s), first {span:.1f} s of each motion")
         fig.tight_layout()
+        return png(fig)
+
+
+# -- claim 3: structures per synthesis method ---------------------------------------------------------
+
+def structure_methods_omission(cmp):
+    """Why claim 3's figure is left out (None to draw it)."""
+    if not cmp.quantities or not any(cmp.labels.values()):
+        return "no usable run carries the synthesis quantities claim 3 compares."
+    return None
+
+
+def structure_methods(cmp) -> bytes:
+    """One panel per quantity of :class:`reports.claims.StructureComparison`: a bar per structure and
+    synthesis method (mean over seeds, error bar its interval), the training takes' own value dashed."""
+    labels = list(dict.fromkeys(lab for m in cmp.methods for lab in cmp.labels.get(m, [])))
+    methods = [m for m in cmp.methods if cmp.labels.get(m)]
+    colors = {m: plt.get_cmap("tab10")(i) for i, m in enumerate(methods)}
+    width = 0.8 / max(len(methods), 1)
+    with plt.rc_context(_STYLE):
+        fig, axes = _grid(len(cmp.quantities), 4, size=(3.3, 2.9), layout="constrained")
+        for ax, (name, col) in zip(axes, cmp.quantities):
+            for j, m in enumerate(methods):
+                xs, means, errs = [], [], []
+                for i, lab in enumerate(labels):
+                    e = cmp.values.get((m, lab, col))
+                    if e is None or not e.n:
+                        continue
+                    xs.append(i + (j - (len(methods) - 1) / 2) * width)
+                    means.append(e.mean)
+                    errs.append([e.mean - e.lo, e.hi - e.mean] if e.has_interval else [0.0, 0.0])
+                if xs:
+                    ax.bar(xs, means, width=width, yerr=np.array(errs).T, capsize=2, color=colors[m],
+                           label=f"{m} synthesis" + (" (judged)" if m == cmp.judged else ""))
+            tr = cmp.training.get(col)
+            if tr is not None and tr.n:
+                ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training takes")
+            ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
+            ax.set_title(textwrap.fill(name, 30), fontsize=10)
+        handles = {}
+        for ax in axes:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(lab, h)
+        fig.legend(list(handles.values()), list(handles), loc="outside upper center", ncol=len(handles))
         return png(fig)
