@@ -124,7 +124,7 @@ def test_measure_display_and_effective_frames():
 
 # -- claims on hand-made run tables -----------------------------------------------------------------------
 
-def _run(i, structure, N, M, seed, outcome, k=None, detail="", **metrics):
+def _run(i, structure, N, M, seed, outcome, k=None, detail="", method=None, **metrics):
     failed = outcome not in ("ok", "empty-component")
     row = {"run_id": f"r{i:03d}", "status": "FAILED" if failed else "FINISHED",
            "start_time": pd.Timestamp("2026-01-01", tz="UTC") + pd.Timedelta(seconds=i),
@@ -136,6 +136,8 @@ def _run(i, structure, N, M, seed, outcome, k=None, detail="", **metrics):
            "tags.sdtg.outcome_detail": detail or outcome,
            "tags.mlflow.runName": f"{structure}{k or ''}-N{N}-M{M}-s{seed}",
            "metrics.fit_failed": float(failed), "metrics.n_features": 100.0, "metrics.n_train_frames": 400.0}
+    if method is not None:
+        row["params.synthesis.method"] = method
     row.update({f"metrics.{key}": v for key, v in metrics.items()})
     return row
 
@@ -262,6 +264,128 @@ def test_claim3_with_only_5_and_40_says_the_grid_cannot_decide():
     c = claim_pca_tradeoff(_data(_grid_runs((5,), (40,), {5: [0.6, 0.7, 0.65]})))
     assert c.verdict == INCONCLUSIVE
     assert "needs a k above the smallest (5)" in c.reason and "5, 40" in c.reason
+
+
+# -- claim 3 judged on the synthesis that uses the structure (issue 12 item 4) ----------------------------
+
+def _method_rows(skate, method, start=0, penetration=None, k_singular=(40,), **extra):
+    """Runs of one synthesis method: ``skate[label][seed]`` for usable structures (``dtg``, ``diag``,
+    ``pca5`` ...), plus PCA at ``k_singular`` singular on every seed."""
+    rows, i = [], start
+    for seed in range(3):
+        for lab, values in skate.items():
+            k = int(lab[3:]) if lab.startswith("pca") else None
+            metrics = {"skate_ratio_synth": values[seed], "skate_ratio_train": 0.0,
+                       "penetration_max_cm": (penetration or {}).get(lab, [0.0] * 3)[seed],
+                       **{key: v[lab][seed] for key, v in extra.items() if lab in v}}
+            rows.append(_run(i, "pca" if k else lab, 4, 2, seed, "ok", k=k, method=method, **metrics)); i += 1
+        for k in k_singular:
+            rows.append(_run(i, "pca", 4, 2, seed, "singular", k=k, method=method, skate_ratio_train=0.0)); i += 1
+    return rows
+
+
+MLPG_SKATE = {"dtg": [0.10, 0.12, 0.11], "pca5": [0.40, 0.45, 0.43], "pca20": [0.15, 0.13, 0.16]}
+# keypose alone would refute (a): its skate is lower at k = 5 than at k = 20 on every seed
+KEYPOSE_SKATE = {"dtg": [0.30, 0.31, 0.29], "pca5": [0.20, 0.22, 0.21], "pca20": [0.35, 0.36, 0.34]}
+
+
+def test_claim3_is_judged_on_mlpg_and_resolves_the_structure_that_differs():
+    rows = _method_rows(MLPG_SKATE, "mlpg") + _method_rows(KEYPOSE_SKATE, "keypose", start=100)
+    c = claim_pca_tradeoff(_data(rows))
+    assert c.method == "mlpg" and c.reason.startswith("judged on the mlpg synthesis")
+    assert "the sweep also has keypose" in c.reason
+    # (a) on the mlpg runs only: skate at k = 5 minus k = 20 per seed, t-interval
+    d = np.array(MLPG_SKATE["pca5"]) - np.array(MLPG_SKATE["pca20"])
+    assert c.estimate.values == pytest.approx(tuple(d))
+    assert (c.estimate.lo, c.estimate.hi) == pytest.approx(_t(d), rel=1e-12)
+    assert c.estimate.lo > 0 and c.verdict == SUPPORTED
+    # the same claim on keypose alone is refuted: the verdict really comes from mlpg
+    assert claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose"))).verdict == REFUTED
+    cmp = c.comparison
+    assert cmp.methods == ["keypose", "mlpg"] and cmp.reference == "dtg"
+    # pca5 - dtg on the mlpg runs: [.30, .33, .32], resolved; pca20 - dtg: [.05, .01, .05], straddles 0
+    col = "metrics.skate_ratio_synth"
+    d5 = np.array(MLPG_SKATE["pca5"]) - np.array(MLPG_SKATE["dtg"])
+    e5 = cmp.vs_reference[("mlpg", "pca5", col)]
+    assert e5.values == pytest.approx(tuple(d5)) and (e5.lo, e5.hi) == pytest.approx(_t(d5), rel=1e-12)
+    d20 = np.array(MLPG_SKATE["pca20"]) - np.array(MLPG_SKATE["dtg"])
+    assert _t(d20)[0] < 0 < _t(d20)[1]
+    assert [(lab, name) for lab, name, _ in cmp.resolved()] == [("pca5", "skate ratio, raw")]
+    assert "1 of 4 differences resolved" in c.reason
+    assert f"pca5 skate ratio, raw +{format_estimate(e5)}" in c.reason and format_estimate(e5).startswith("0.3167 [")
+    # per method and structure, never pooled: mlpg dtg is the mean of mlpg's values only
+    assert cmp.values[("mlpg", "dtg", col)].mean == pytest.approx(np.mean(MLPG_SKATE["dtg"]))
+    assert cmp.values[("keypose", "dtg", col)].mean == pytest.approx(np.mean(KEYPOSE_SKATE["dtg"]))
+    # mlpg minus keypose for the same fit (configuration and seed)
+    kd = np.array(MLPG_SKATE["dtg"]) - np.array(KEYPOSE_SKATE["dtg"])
+    assert cmp.vs_keypose[("dtg", col)].values == pytest.approx(tuple(kd))
+
+
+def test_claim3_says_plainly_when_no_structure_difference_is_resolved():
+    skate = {"dtg": [0.1, 0.3, 0.2], "diag": [0.3, 0.1, 0.25], "pca5": [0.4, 0.2, 0.1], "pca20": [0.2, 0.3, 0.3]}
+    c = claim_pca_tradeoff(_data(_method_rows(skate, "mlpg")))
+    assert c.method == "mlpg"
+    for lab in ("diag", "pca5", "pca20"):
+        d = np.array(skate[lab]) - np.array(skate["dtg"])
+        lo, hi = _t(d)
+        assert lo < 0 < hi
+        e = c.comparison.vs_reference[("mlpg", lab, "metrics.skate_ratio_synth")]
+        assert (e.lo, e.hi) == pytest.approx((lo, hi), rel=1e-12)
+    assert c.comparison.resolved() == []
+    # 3 structures x (skate, penetration) contrasts with dtg; penetration is 0 everywhere: [0, 0]
+    assert "no difference is resolved: every one of the 6 intervals contains 0" in c.reason
+
+
+def test_claim3_on_a_keypose_only_sweep_says_so():
+    # runs that predate synthesis.method are keypose (the paper's synthesis)
+    c = claim_pca_tradeoff(_data(_method_rows(MLPG_SKATE, None)))
+    assert c.method == "keypose" and c.comparison.methods == ["keypose"]
+    assert c.reason.startswith("judged on the keypose synthesis")
+    assert "the sweep has no mlpg runs" in c.reason
+    assert c.verdict == SUPPORTED and c.comparison.vs_keypose == {}
+    assert [(lab, name) for lab, name, _ in c.comparison.resolved()] == [("pca5", "skate ratio, raw")]
+
+
+def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
+    from reports.content import structure_comparison_blocks
+    from reports.document import Table
+
+    speed = {"dtg": [10.0, 12.0, 11.0], "pca5": [30.0, 33.0, 31.0], "pca20": [12.0, 10.0, 12.0]}
+    train = {lab: [5.0, 5.0, 5.0] for lab in speed}
+    rows = _method_rows(MLPG_SKATE, "mlpg", median_contact_speed_cm_s_synth=speed,
+                        median_contact_speed_cm_s_train=train) + _method_rows(KEYPOSE_SKATE, "keypose", start=100)
+    c = claim_pca_tradeoff(_data(rows))
+    cmp = c.comparison
+    ratio = cmp.values[("mlpg", "pca5", "contact_speed_ratio")]
+    assert ratio.values == pytest.approx((6.0, 6.6, 6.2))            # synthesised / captures' 5 cm/s
+    tables = {b.id: b for b in structure_comparison_blocks(cmp) if isinstance(b, Table)}
+    main = tables["claim-3-table"]
+    assert [(r[0].text, r[1].text) for r in main.rows] == [
+        ("mlpg", "dtg"), ("mlpg", "pca5"), ("mlpg", "pca20"), ("keypose", "dtg"), ("keypose", "pca5"),
+        ("keypose", "pca20"), ("captures", "training takes")]
+    vs = tables["claim-3-vs-dtg"]
+    head = vs.header.index("skate ratio, raw")
+    cells = {(r[0].text, r[1].text): r[head].text for r in vs.rows}
+    assert cells[("mlpg", "pca5 minus dtg")].endswith("(resolved)")
+    assert not cells[("mlpg", "pca20 minus dtg")].endswith("(resolved)")
+    assert "mlpg-vs-keypose" in "".join(tables)
+
+
+def test_fits_repeated_per_synthesis_method_are_counted_once_and_never_pooled():
+    from reports.claims import config_key
+
+    rows, i = [], 0
+    for method in ("keypose", "mlpg"):
+        for seed in range(3):
+            rows.append(_run(i, "full", 4, 2, seed, "singular", method=method)); i += 1
+            rows.append(_run(i, "dtg", 4, 2, seed, "ok", method=method)); i += 1
+    data = _data(rows)
+    keys = config_key(data.runs)
+    assert keys[data.runs["method"] == "mlpg"].iloc[0] != keys[data.runs["method"] == "keypose"].iloc[0]
+    c = claim_full_singular(data)
+    ref = newcombe_difference(3, 3, 0, 3)          # each fit once, not 6 / 6 against 0 / 6
+    assert (c.estimate.n, c.estimate.lo, c.estimate.hi) == (3, pytest.approx(ref.lo), pytest.approx(ref.hi))
+    assert "synthesis.method = mlpg only" in dict(c.evidence)["runs counted"]
 
 
 def _claim4_rows(errors, implausible):
