@@ -524,6 +524,8 @@ class StructureComparison:
         configuration and seed (t-interval over seeds).
     vs_keypose : dict
         (label, column) -> Estimate of mlpg minus keypose for the same fit, paired likewise.
+    unusable : dict
+        method -> [(label, runs)] of the structures with runs but no usable fit (absent from the table).
     """
 
     judged: str
@@ -535,6 +537,7 @@ class StructureComparison:
     training: dict
     vs_reference: dict
     vs_keypose: dict
+    unusable: dict = field(default_factory=dict)
 
     def resolved(self, method: str | None = None) -> list:
         """(label, quantity name, Estimate) of the contrasts with the reference whose interval excludes 0."""
@@ -640,7 +643,10 @@ def compare_structures(runs: pd.DataFrame) -> StructureComparison:
                 if e.n:
                     vs_key[(lab, col)] = e
     training = {col: seed_estimate(runs, tcol) for col, tcol in CLAIM3_TRAINING.items() if tcol in runs}
-    return StructureComparison(judged, methods, reference, quantities, labels, values, training, vs_ref, vs_key)
+    unusable = {m: [(lab, int((g["label"] == lab).sum())) for lab in dict.fromkeys(g["label"]) if lab not in labels[m]]
+                for m in methods for g in [runs[runs["method"] == m]]}
+    return StructureComparison(judged, methods, reference, quantities, labels, values, training, vs_ref, vs_key,
+                               unusable)
 
 
 def claim_pca_tradeoff(data: SweepData) -> Claim:

@@ -704,10 +704,13 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
     if cmp.training:
         rows.append([text("captures"), text("training takes")]
                     + [est(cmp.training[col]) if col in cmp.training else text("-") for _, col in cmp.quantities])
+    missing = sorted({f"{lab} (0 of {n} runs usable)" for m in cmp.methods for lab, n in cmp.unusable.get(m, [])})
     blocks.append(Table(f"claim-{number}-table", "Synthesis quality per synthesis method and structure (usable fits)",
                         ["synthesis", "structure"] + names, rows,
                         "Mean over seeds of per-seed means [interval]; the contact-speed ratio divides each run's "
-                        "median contact-foot speed by that of its training takes. " + INTERVAL_NOTE))
+                        "median contact-foot speed by that of its training takes. "
+                        + (f"No usable fit, so no row, per synthesis method: {', '.join(missing)}. " if missing else "")
+                        + INTERVAL_NOTE))
     if cmp.reference is not None and cmp.vs_reference:
         rows = []
         for m in _judged_first(cmp):

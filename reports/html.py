@@ -46,6 +46,7 @@ td.verdict { font-weight: 700; text-transform: uppercase; font-size: 11.5px; whi
 td.supported { color: var(--ok); background: #e8f5ec; }
 td.refuted { color: var(--bad); background: #fdecea; }
 td.inconclusive { color: var(--maybe); background: #fff8e1; }
+td.resolved { font-weight: 700; }
 #runs-table td:nth-child(-n+5) { white-space: nowrap; }
 #claims-table td:nth-child(2) { min-width: 220px; font-weight: 600; }
 #claims-table td:nth-child(5), #claims-table td:nth-child(6) { min-width: 240px; color: var(--muted); }

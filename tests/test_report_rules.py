@@ -363,6 +363,7 @@ def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
     assert [(r[0].text, r[1].text) for r in main.rows] == [
         ("mlpg", "dtg"), ("mlpg", "pca5"), ("mlpg", "pca20"), ("keypose", "dtg"), ("keypose", "pca5"),
         ("keypose", "pca20"), ("captures", "training takes")]
+    assert "no row, per synthesis method: pca40 (0 of 3 runs usable)" in main.note     # singular on every seed
     vs = tables["claim-3-vs-dtg"]
     head = vs.header.index("skate ratio, raw")
     cells = {(r[0].text, r[1].text): r[head].text for r in vs.rows}
