@@ -534,10 +534,11 @@ class ReportBuilder:
             return s.add(Paragraph("No usable run: nothing to draw."))
         row = self.rep.iloc[0]
         paper = (int(row["N"]), int(row["M"])) == PAPER_CONFIG and row["structure"] == "dtg"
-        s.add(Paragraph(f"From run {row['run_name']} ({row['run_id']}, {row.get('method', 'keypose')} synthesis)"
+        s.add(Paragraph(f"From run {row['run_name']} ({row['run_id']})"
                         + (", the paper's setting (DTG, N = 4, M = 2)." if paper else
                            f": the paper's setting (DTG, N = 4, M = 2) is not in this sweep; this is the closest "
                            f"usable configuration ({row['label']}, N = {int(row['N'])}, M = {int(row['M'])}).")
+                        + f" Synthesis method: {row.get('method', 'keypose')}."
                         + " Drawn from its artifacts: the saved model (npz + json), the training features "
                           "(features/train.npz, where the run has them) and the synthesised BVH files."))
         model = self.model(row["run_id"])
@@ -668,11 +669,12 @@ class ReportBuilder:
         s.add(Paragraph("Every run the report is built from, with its tracked values (exact values in the HTML's "
                         "data-value attributes)."))
         cols = [c for c in APPENDIX_METRICS if metric(c) in runs]
-        header = ["run", "run id", "status", "outcome", "failed step", "structure", "N", "M", "seed"] + cols
+        header = ["run", "run id", "status", "outcome", "failed step", "structure", "synthesis", "N", "M", "seed"] + cols
         rows = []
         for _, r in runs.iterrows():
             rows.append([_run_cell(r, "run_name"), text(r["run_id"]), _run_cell(r, "status"),
                          _run_cell(r, tag("sdtg.outcome")), _run_cell(r, tag("sdtg.failed_step")), text(r["label"]),
+                         text(r.get("method", "keypose")),
                          _run_cell(r, param("hmm.n_states")), _run_cell(r, param("hmm.n_mix")),
                          _run_cell(r, param("hmm.seed"))] + [_run_cell(r, metric(c)) for c in cols])
         s.add(Table("runs-table", "Runs", header, rows))
