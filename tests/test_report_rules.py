@@ -389,6 +389,26 @@ def test_fits_repeated_per_synthesis_method_are_counted_once_and_never_pooled():
     assert "synthesis.method = mlpg only" in dict(c.evidence)["runs counted"]
 
 
+def test_paired_differences_match_configuration_and_seed_not_just_seed():
+    from reports.claims import paired_by_config
+
+    # two EM initialisations per seed: each pca5 run is paired with the dtg run of its own init
+    rows, i, skate = [], 0, {("dtg", "kmeans"): [0.1, 0.2, 0.3], ("dtg", "phase"): [0.5, 0.5, 0.6],
+                             ("pca5", "kmeans"): [0.2, 0.4, 0.5], ("pca5", "phase"): [0.5, 0.6, 0.6]}
+    for (lab, init), values in skate.items():
+        for seed, v in enumerate(values):
+            r = _run(i, "pca" if lab == "pca5" else "dtg", 4, 2, seed, "ok", k=5 if lab == "pca5" else None,
+                     method="mlpg", skate_ratio_synth=v)
+            r["params.hmm.init"] = init
+            rows.append(r); i += 1
+    runs = _data(rows).runs
+    d = paired_by_config(runs[runs["label"] == "pca5"], runs[runs["label"] == "dtg"], "metrics.skate_ratio_synth")
+    # per seed: the mean over the two inits of (pca5 - dtg) within each init
+    per_seed = [np.mean([skate[("pca5", g)][s] - skate[("dtg", g)][s] for g in ("kmeans", "phase")]) for s in range(3)]
+    assert d.values == pytest.approx(tuple(per_seed))
+    assert (d.lo, d.hi) == pytest.approx(_t(per_seed), rel=1e-12)
+
+
 def _claim4_rows(errors, implausible):
     rows, i = [], 0
     for seed, (err, bad) in enumerate(zip(errors, implausible)):

@@ -334,6 +334,8 @@ def test_claims_follow_their_rules(doc, tracked):
     parts.append(_verdict(d.lo, d.hi, 0.0, ">"))
     want = "refuted" if "refuted" in parts else "supported" if set(parts) == {"supported"} else "inconclusive"
     assert rows[2][2]["data-value"] == want
+    # the walker sweep has no synthesis.method axis: judged on the paper's keypose, and said so
+    assert rows[2][4]["text"].startswith("judged on the keypose synthesis") and "no mlpg runs" in rows[2][4]["text"]
 
     # claim 4: usable dtg runs; mean over the interior thetas of |measure - target| / target span
     usable_dtg = [r for r in runs if structure(r) == "dtg" and _usable(r)]
