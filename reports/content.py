@@ -669,7 +669,8 @@ class ReportBuilder:
         s.add(Paragraph("Every run the report is built from, with its tracked values (exact values in the HTML's "
                         "data-value attributes)."))
         cols = [c for c in APPENDIX_METRICS if metric(c) in runs]
-        header = ["run", "run id", "status", "outcome", "failed step", "structure", "synthesis", "N", "M", "seed"] + cols
+        header = ["run", "run id", "status", "outcome", "failed step", "structure", "synthesis", "N", "M",
+                  "seed"] + cols
         rows = []
         for _, r in runs.iterrows():
             rows.append([_run_cell(r, "run_name"), text(r["run_id"]), _run_cell(r, "status"),
@@ -694,7 +695,8 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
                           "speed, penetration, interpolation and held-out error).", css="omitted")]
     names = [n for n, _ in cmp.quantities]
     blocks = [Heading(f"Claim {number}: structures compared per synthesis method", f"claim-{number}-structures"),
-              Paragraph(f"The verdict above is judged on the {cmp.judged} synthesis ({SYNTHESIS_NOTES.get(cmp.judged, '')})"
+              Paragraph(f"The verdict above is judged on the {cmp.judged} synthesis "
+                        f"({SYNTHESIS_NOTES.get(cmp.judged, '')})"
                         + (f"; the sweep also has {', '.join(m for m in cmp.methods if m != cmp.judged)}, shown "
                            "beside and never pooled with it." if len(cmp.methods) > 1 else "; it is the only "
                            "synthesis method in the sweep.")
@@ -724,10 +726,10 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
         n = sum(1 for m in cmp.methods for c in cmp.contrasts(m) if c[2].has_interval)
         blocks.append(Table(f"claim-{number}-vs-{cmp.reference}", f"Each structure minus {cmp.reference}, paired "
                             "over configuration and seed", ["synthesis", "contrast"] + names, rows,
-                            f"Student-t interval over seeds of the per-seed mean paired difference; '(resolved)' marks "
-                            f"an interval that excludes 0. Each is a {int(LEVEL * 100)}% interval on its own, not "
-                            f"adjusted for the {n} contrasts shown: about {n * (1 - LEVEL):.1f} of them would exclude 0 "
-                            "by chance alone if no structure differed."))
+                            f"Student-t interval over seeds of the per-seed mean paired difference; '(resolved)' "
+                            f"marks an interval that excludes 0. Each is a {int(LEVEL * 100)}% interval on its own, "
+                            f"not adjusted for the {n} contrasts shown: about {n * (1 - LEVEL):.1f} of them would "
+                            "exclude 0 by chance alone if no structure differed."))
     if cmp.vs_keypose:
         rows = [[text(lab)] + [_contrast(cmp.vs_keypose.get((lab, col))) for _, col in cmp.quantities]
                 for lab in cmp.labels.get("mlpg", []) if any((lab, col) in cmp.vs_keypose for _, col in cmp.quantities)]
