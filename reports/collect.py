@@ -13,7 +13,8 @@ What is read (names from :mod:`experiments.tracking`, documented in ``docs/exper
 Derived columns (the report groups by them): ``run_name``, ``structure``, ``k`` (PCA
 components, NaN for other structures), ``label`` (``full``, ``dtg``, ``pca20``, ...),
 ``N``, ``M``, ``seed``, ``holdout``, ``method`` (``synthesis.method``: ``keypose``, the
-paper's, for runs that predate the parameter; ``mlpg``), ``outcome``, ``detail``, ``crashed``,
+paper's, for runs that predate the parameter; ``mlpg``; ``mlpg+planted`` with
+``synthesis.planted_feet``), ``outcome``, ``detail``, ``crashed``,
 ``failed`` (a fit failure: singular, nan, non-monotone), ``ok`` (a usable model), ``reused``.
 Rows are sorted (structure, k, hold-out, N, M, method, seed, run id) so the report does not
 depend on the order the store returns them in.
@@ -232,6 +233,9 @@ def derive(df: pd.DataFrame, reused: set | frozenset = frozenset()) -> pd.DataFr
     df["holdout"] = holdout.where(~holdout.isin([None, "null", "None"]) & holdout.notna(), "")
     method = _col(df, param("synthesis.method")).astype(object)
     df["method"] = method.where(~method.isin([None, "null", "None"]) & method.notna(), DEFAULT_METHOD).astype(str)
+    # planted feet (synthesis.planted_feet) constrain the ML trajectory: a method of its own, never pooled with mlpg
+    planted = _col(df, param("synthesis.planted_feet")).astype(str).str.lower().isin(["true", "1"])
+    df.loc[planted & (df["method"] == "mlpg"), "method"] = "mlpg+planted"
     df["outcome"] = _col(df, tag(TAG_OUTCOME)).fillna("unknown").astype(str)
     detail = _col(df, tag(TAG_OUTCOME_DETAIL)).astype(object)
     error = _col(df, tag(TAG_ERROR)).astype(object)

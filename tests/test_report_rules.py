@@ -512,3 +512,19 @@ def test_plausibility_table_flags_implausible_runs_as_a_rate():
     ref = wilson_interval(1, 4)
     assert flag.value == pytest.approx(0.25) and flag.text == format_estimate(ref)
     assert row["implausible thetas"].value == pytest.approx(0.5)       # mean over seeds of 0, 0, 2, 0
+
+
+def test_planted_feet_runs_are_a_method_of_their_own():
+    """synthesis.planted_feet=true on mlpg runs is labelled mlpg+planted (never pooled with plain mlpg,
+    and not the judged method while plain mlpg runs exist); keypose runs keep their label."""
+    from reports.claims import judged_method, methods_present
+
+    rows = [_run(0, "dtg", 4, 2, 0, "ok", method="mlpg"), _run(1, "dtg", 4, 2, 0, "ok", method="mlpg"),
+            _run(2, "dtg", 4, 2, 0, "ok", method="keypose")]
+    rows[1]["params.synthesis.planted_feet"] = "True"
+    rows[2]["params.synthesis.planted_feet"] = "False"
+    df = derive(pd.DataFrame(rows))
+    assert df.set_index("run_id").loc[["r000", "r001", "r002"], "method"].tolist() == ["mlpg", "mlpg+planted", "keypose"]
+    assert methods_present(df) == ["keypose", "mlpg", "mlpg+planted"]
+    assert judged_method(df) == "mlpg"
+    assert judged_method(df[df.method == "mlpg+planted"]) == "mlpg+planted"
