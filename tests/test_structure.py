@@ -698,6 +698,27 @@ def test_compiled_prim_equals_the_numpy_loop_ties_included(seed):
     np.testing.assert_array_equal(kernels.prim_finite(W), _prim_numpy(W))
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_compiled_tree_bfs_equals_scipy_breadth_first_order(seed):
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    from sdtg.structure import kernels
+    rng = np.random.default_rng(seed)
+    V = [2, 3, 5, 17, 60, 120, 8, 33][seed]
+    # A random tree (each vertex joins an earlier one), relabelled at random.
+    perm = rng.permutation(V)
+    edges = np.array([(perm[rng.integers(v)], perm[v]) for v in range(1, V)], dtype=int).reshape(-1, 2)
+    root = int(rng.integers(V))
+    graph = csr_matrix((np.ones(2 * len(edges)), (np.r_[edges[:, 0], edges[:, 1]],
+                                                  np.r_[edges[:, 1], edges[:, 0]])), shape=(V, V))
+    graph.sort_indices()
+    ref_order, ref_parent = breadth_first_order(graph, root, directed=True, return_predecessors=True)
+    order, parent = kernels.tree_bfs(edges, V, root)
+    np.testing.assert_array_equal(order, ref_order)
+    np.testing.assert_array_equal(np.where(parent < 0, -9999, parent), ref_parent)
+
+
 @pytest.mark.parametrize("grouped", [False, True])
 def test_vectorised_floor_equals_the_clique_loop(grouped):
     rng = np.random.default_rng(11)

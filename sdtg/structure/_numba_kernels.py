@@ -107,6 +107,44 @@ def prim_finite(weights):
     return edges
 
 @_jit
+def tree_bfs(edges, V, root):
+    """scipy's breadth_first_order(directed) from ``root`` on the symmetrised ``edges`` with
+    neighbours in ascending order: (order (V,), parent (V,), parent -1 for the root)."""
+    E = edges.shape[0]
+    degree = np.zeros(V + 1, dtype=np.int64)
+    for e in range(E):
+        degree[edges[e, 0] + 1] += 1
+        degree[edges[e, 1] + 1] += 1
+    start = np.cumsum(degree)
+    fill = start[:V].copy()
+    nbr = np.empty(2 * E, dtype=np.int64)
+    for e in range(E):
+        u, v = edges[e, 0], edges[e, 1]
+        nbr[fill[u]] = v
+        fill[u] += 1
+        nbr[fill[v]] = u
+        fill[v] += 1
+    for u in range(V):
+        nbr[start[u]:start[u + 1]].sort()
+    parent = np.full(V, -1, dtype=np.int64)
+    seen = np.zeros(V, dtype=np.bool_)
+    order = np.empty(V, dtype=np.int64)
+    order[0] = root
+    seen[root] = True
+    head, tail = 0, 1
+    while head < tail:
+        p = order[head]
+        for i in range(start[p], start[p + 1]):
+            c = nbr[i]
+            if not seen[c]:
+                seen[c] = True
+                parent[c] = p
+                order[tail] = c
+                tail += 1
+        head += 1
+    return order[:tail], parent
+
+@_jit
 def sparse_quadratic_t(Rt, rows, cols, vals, out):
     """out[t] = sum_e vals[e] Rt[rows[e], t] Rt[cols[e], t]: r^T K r over K's nonzeros.
 

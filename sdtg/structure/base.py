@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sdtg.structure.entropy import ScalarVertices
 from sdtg.structure.gaussian import (DEFAULT_MAX_CONDITION, BlockList, StructuredGaussian,
                                      gather_blocks, stack_blocks)
 
@@ -108,7 +109,7 @@ class CovarianceLearner:
             return self.groups
         cached = getattr(self, "_scalar_vertices", None)
         if cached is None or len(cached) != D:
-            cached = self._scalar_vertices = list(np.arange(D)[:, None])
+            cached = self._scalar_vertices = ScalarVertices(D)
         return cached
 
     def fit(self, S: np.ndarray, n_samples: float | None = None) -> StructuredGaussian:

@@ -43,13 +43,10 @@ least as well as the tree on the data it is learned from.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
-
 from sdtg.structure import kernels
 from sdtg.structure.base import CovarianceLearner
-from sdtg.structure.entropy import (LOG_2PI_E, block_logdets, conditional_entropies, entropy,
-                                    pair_logdets, size_classes)
+from sdtg.structure.entropy import (LOG_2PI_E, ScalarVertices, block_logdets, conditional_entropies,
+                                    entropy, pair_logdets, scalar_dims, scalar_submatrix, size_classes)
 from sdtg.structure.tree import maximum_spanning_tree, mutual_information
 
 
@@ -92,14 +89,15 @@ class DTGCovariance(CovarianceLearner):
             self.total_entropy_ = self.greedy_entropy_ = self.tree_entropy_ = np.nan
             self.origin_ = "greedy"
             return [tuple(range(V))], []
-        sizes = np.array([len(v) for v in vertices])
+        sizes = (np.ones(V, dtype=int) if isinstance(vertices, ScalarVertices)
+                 else np.array([len(v) for v in vertices]))
         pair_ld = pair_logdets(S, vertices)
         h_pair = entropy(pair_ld, sizes[:, None] + sizes[None, :])
         h_pair = np.where(np.isnan(h_pair), np.inf, h_pair)
         np.fill_diagonal(h_pair, np.inf)
 
         if self.groups is None:
-            greedy, g_total = self._greedy_scalar(S[np.ix_(*(2 * [np.concatenate(vertices)]))], h_pair)
+            greedy, g_total = self._greedy_scalar(scalar_submatrix(S, vertices), h_pair)
         else:
             greedy, g_total = self._greedy(S, vertices, sizes, pair_ld, h_pair)
         tree, t_total = self._tree_embedding(S, vertices, sizes, h_pair)
@@ -195,18 +193,15 @@ class DTGCovariance(CovarianceLearner):
         # ascending order (the CSR order of the sorted, symmetrised edge list).
         strongest = edges[np.argmax(mi[edges[:, 0], edges[:, 1]])]
         r, s0 = int(strongest[0]), int(strongest[1])
-        ones = np.ones(2 * len(edges))
-        graph = csr_matrix((ones, (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
-                           shape=(V, V))
-        graph.sort_indices()
-        order, parent = breadth_first_order(graph, r, directed=True, return_predecessors=True)
+        order, parent = kernels.tree_bfs(edges, V, r)
         order = order[(order != r) & (order != s0)]
         p = parent[order]
         q = np.where(p == r, s0, parent[p])
         tri = np.stack([order, p, q], axis=1).astype(int)
         triangles = [tuple(t) for t in tri.tolist()]
-        if (sizes == 1).all():
-            dims = np.concatenate(vertices)[tri]
+        scalar = scalar_dims(vertices)
+        if scalar is not None:
+            dims = scalar[tri]
         else:
             dims = [np.concatenate([vertices[a], vertices[b], vertices[c]]) for a, b, c in tri]
         if isinstance(dims, np.ndarray):  # scalar vertices: one (V - 2, 3) batch

@@ -42,6 +42,42 @@ class SizeClass:
     dims: np.ndarray
 
 
+class ScalarVertices(list):
+    """Vertices ``0 .. D-1`` of one dimension each (``block="dim"``), with ``dims = arange(D)``.
+
+    The list of one-element index rows the searches expect; the searches recognise it
+    and skip their per-vertex Python loops (a few hundred ``len`` and indexing calls per
+    fit), computing the same numbers as for any list of one-element vertices.
+    """
+
+    def __init__(self, D: int):
+        self.dims = np.arange(D)
+        super().__init__(self.dims[:, None])
+
+
+def scalar_dims(vertices) -> np.ndarray | None:
+    """The dimension of each vertex (V,) if every vertex has one dimension, else None."""
+    if isinstance(vertices, ScalarVertices):
+        return vertices.dims
+    if all(len(v) == 1 for v in vertices):
+        return np.array([v[0] for v in vertices], dtype=int)
+    return None
+
+
+def scalar_submatrix(S: np.ndarray, vertices) -> np.ndarray | None:
+    """``S[np.ix_(d, d)]`` for the dimensions ``d`` of scalar vertices (None if they are not).
+
+    ``S`` itself when the vertices are all of its dimensions in order (the same entries;
+    callers only read it).
+    """
+    d = scalar_dims(vertices)
+    if d is None:
+        return None
+    if isinstance(vertices, ScalarVertices) and len(d) == len(S):
+        return S
+    return S[np.ix_(d, d)]
+
+
 def size_classes(vertices: list[np.ndarray]) -> list[SizeClass]:
     """Group ``vertices`` (list of dimension-index arrays) by size, in increasing size."""
     sizes = np.array([len(v) for v in vertices], dtype=int)
@@ -87,11 +123,10 @@ def vertex_logdets(S: np.ndarray, vertices: list[np.ndarray]) -> np.ndarray:
 def pair_logdets(S: np.ndarray, vertices: list[np.ndarray]) -> np.ndarray:
     """log det S_{AB,AB} of every vertex pair -> (V, V), symmetric, diagonal NaN."""
     V = len(vertices)
-    if all(len(v) == 1 for v in vertices):
+    C = scalar_submatrix(S, vertices)
+    if C is not None:
         # Scalar vertices: S_ii S_jj - S_ij S_ji for all pairs as whole-matrix operations,
         # the same floating-point operations per pair as the gathered form below.
-        d = np.array([v[0] for v in vertices], dtype=int)
-        C = S[np.ix_(d, d)]
         var = np.diagonal(C)
         det = var[:, None] * var[None, :] - C * C.T
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -32,6 +32,18 @@ def prim_finite(weights):
     return _compiled().prim_finite(np.ascontiguousarray(weights, dtype=float))
 
 
+def tree_bfs(edges, n_vertices, root):
+    """Breadth-first order and parents of a tree from ``root`` (neighbours in ascending order).
+
+    ``scipy.sparse.csgraph.breadth_first_order(graph, root, directed=True,
+    return_predecessors=True)`` on the symmetric CSR graph of ``edges`` (E, 2) with sorted
+    indices -- the same order and parents (the root's parent is -1 here, -9999 there),
+    without building a sparse matrix (about 1 ms of scipy overhead per DTG fit).
+    """
+    edges = np.ascontiguousarray(edges, dtype=np.int64)
+    return _compiled().tree_bfs(edges, int(n_vertices), int(root))
+
+
 def sparse_quadratic_t(Rt, rows, cols, vals, out=None):
     """r_t^T K r_t for every column of ``Rt`` (D, T), K given by its upper-triangle nonzeros.
 
@@ -71,5 +83,5 @@ def upper_nonzeros(K: np.ndarray):
     return rows.astype(np.int64), cols.astype(np.int64), vals
 
 
-__all__ = ["greedy_scalar", "prim_finite", "sparse_quadratic_t", "diag_scatters", "diag_quadratics",
+__all__ = ["greedy_scalar", "prim_finite", "tree_bfs", "sparse_quadratic_t", "diag_scatters", "diag_quadratics",
            "upper_nonzeros"]

@@ -16,7 +16,7 @@ import numpy as np
 
 from sdtg.structure import kernels
 from sdtg.structure.base import CovarianceLearner
-from sdtg.structure.entropy import pair_logdets, vertex_logdets
+from sdtg.structure.entropy import pair_logdets, scalar_submatrix, vertex_logdets
 
 
 def mutual_information(S: np.ndarray, vertices: list[np.ndarray]) -> np.ndarray:
@@ -36,9 +36,8 @@ def mutual_information(S: np.ndarray, vertices: list[np.ndarray]) -> np.ndarray:
     zero-variance vertex gets MI 0 (undefined, and that vertex carries no information);
     round-off negatives are clipped to 0.
     """
-    if all(len(v) == 1 for v in vertices):
-        d = np.array([v[0] for v in vertices], dtype=int)
-        C = S[np.ix_(d, d)]
+    C = scalar_submatrix(S, vertices)
+    if C is not None:
         var = np.diag(C)
         with np.errstate(divide="ignore", invalid="ignore"):
             rho2 = C ** 2 / np.outer(var, var)
