@@ -30,6 +30,8 @@ DEFAULT_VARIANCE_FLOOR = 1e-6
 
 def _index_rows(blocks) -> list[np.ndarray]:
     """Vertex tuples as int index arrays: the rows of one array when all have one size."""
+    if isinstance(blocks, np.ndarray):                 # (n, k) already
+        return BlockList(np.array(blocks, dtype=int).reshape(len(blocks), -1)) if len(blocks) else []
     if blocks and len({len(b) for b in blocks}) == 1:
         return BlockList(np.array(blocks, dtype=int).reshape(len(blocks), -1))
     return [np.array(b, dtype=int) for b in blocks]
@@ -100,7 +102,7 @@ class CovarianceLearner:
                     f"they cover {len(dims)} entries")
 
     def learn_tree(self, S: np.ndarray, vertices: list[np.ndarray]):
-        """Return (cliques, separators) as lists of vertex-index tuples."""
+        """Return (cliques, separators) as lists of vertex-index tuples, or (n, k) int arrays of them."""
         raise NotImplementedError
 
     # -- the fit -----------------------------------------------------------
@@ -200,10 +202,15 @@ class CovarianceLearner:
         # Cliques by size, gathered once: (positions, index matrix, diagonal flat indices).
         D = len(S)
         groups = []
-        for k in sorted({len(c) for c in cliques}):
+        if isinstance(cliques, BlockList) and len(cliques):
+            # One clique size, stacked already: no per-clique loop.
+            sizes, stacked = [], [(np.arange(len(cliques)), cliques.stacked)]
+        else:
+            sizes, stacked = sorted({len(c) for c in cliques}), []
+        for k in sizes:
             pos = [i for i, c in enumerate(cliques) if len(c) == k]
-            idx = stack_blocks(cliques, pos)
-            pos = np.array(pos)
+            stacked.append((np.array(pos), stack_blocks(cliques, pos)))
+        for pos, idx in stacked:
             groups.append((pos, idx, (idx * (D + 1)).ravel()))
         flat = S.reshape(-1)
         for _ in range(10):

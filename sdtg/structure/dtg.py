@@ -104,9 +104,10 @@ class DTGCovariance(CovarianceLearner):
         self.greedy_entropy_, self.tree_entropy_ = g_total, t_total
         self.origin_ = "greedy" if not (t_total < g_total) else "tree"
         triangles, total = (greedy, g_total) if self.origin_ == "greedy" else (tree, t_total)
-        self.triangles_ = np.array(triangles, dtype=int)
+        self.triangles_ = np.array(triangles, dtype=int).reshape(-1, 3)
         self.total_entropy_ = total
-        return [tuple(t) for t in triangles], [(b, c) for _, b, c in triangles[1:]]
+        # As (n, k) index arrays (no tuples to build and stack again in the fit).
+        return self.triangles_.copy(), self.triangles_[1:, 1:].copy()
 
     def _greedy(self, S, vertices, sizes, pair_ld, h_pair):
         """The greedy search of Song et al.: triangles (A, B, C) in order and total entropy."""
@@ -171,8 +172,7 @@ class DTGCovariance(CovarianceLearner):
         first = (int(b), int(c))
         total = float(h_pair[first])
         # The recursion itself, compiled.
-        tri, chosen = kernels.greedy_scalar(np.ascontiguousarray(S), var1, ratio, usable, *first)
-        triangles = [tuple(t) for t in tri.tolist()]
+        triangles, chosen = kernels.greedy_scalar(np.ascontiguousarray(S), var1, ratio, usable, *first)
         self.n_entropy_evals_ += dtg_entropy_evaluations(V)
         # A degenerate block (var <= 0) is perfect dependence: entropy -inf; the fit
         # that follows floors it or reports it as singular.
@@ -198,7 +198,6 @@ class DTGCovariance(CovarianceLearner):
         p = parent[order]
         q = np.where(p == r, s0, parent[p])
         tri = np.stack([order, p, q], axis=1).astype(int)
-        triangles = [tuple(t) for t in tri.tolist()]
         scalar = scalar_dims(vertices)
         if scalar is not None:
             dims = scalar[tri]
@@ -214,7 +213,7 @@ class DTGCovariance(CovarianceLearner):
         with np.errstate(invalid="ignore"):
             h_cond = entropy(joint, sizes[tri].sum(axis=1)) - h_pair[tri[:, 1], tri[:, 2]]
         h_cond = np.where(np.isnan(h_cond), np.inf, h_cond)
-        return triangles, float(h_pair[r, s0] + h_cond.sum())
+        return tri, float(h_pair[r, s0] + h_cond.sum())
 
     def _score(self, S, vertices, classes, free, edges, pair_ld):
         """h(A | u, v) for every free A and each edge (u, v) -> (len(edges), V); counted."""

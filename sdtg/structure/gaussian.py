@@ -57,6 +57,10 @@ def stack_blocks(blocks: list[np.ndarray], pos=None) -> np.ndarray:
 
 def gather_blocks(S: np.ndarray, blocks: list[np.ndarray]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Group ``blocks`` by size: size -> (positions in ``blocks``, stacked sub-matrices (n, k, k))."""
+    if isinstance(blocks, BlockList) and len(blocks):
+        # One block size, stacked already: no per-block loop.
+        idx = blocks.stacked
+        return {idx.shape[1]: (np.arange(len(idx)), S[idx[:, :, None], idx[:, None, :]])}
     by_size: dict[int, list[int]] = {}
     for i, b in enumerate(blocks):
         by_size.setdefault(len(b), []).append(i)
@@ -300,10 +304,14 @@ class StructuredGaussian:
         out = np.zeros(dim * dim)
         logdets = np.zeros(len(blocks))
         by_size: dict[int, list[int]] = {}
-        for i, c in enumerate(covs):
-            by_size.setdefault(c.shape[0], []).append(i)
+        if isinstance(covs, BlockList) and len(covs):
+            by_size[covs.stacked.shape[1]] = range(len(covs))   # one size: no per-block loop
+        else:
+            for i, c in enumerate(covs):
+                by_size.setdefault(c.shape[0], []).append(i)
         for k, pos in by_size.items():
-            members = [blocks[i] for i in pos]
+            # (the blocks only name a failing one in an error message)
+            members = blocks if isinstance(pos, range) else [blocks[i] for i in pos]
             stack = stack_blocks(covs, pos)
             invert = _invert_small if k <= 3 else _invert_chol
             inv, ld = invert(stack, members, self.structure, self.max_condition, kind)
