@@ -63,6 +63,15 @@ def _local_matrices(q: np.ndarray, out: np.ndarray) -> None:
             np.subtract(a, b, out=out[:, c, r])
 
 
+def _component_major(block: np.ndarray, joints) -> np.ndarray:
+    """``block[:, joints].transpose(1, 2, 0)`` as a C-contiguous (len(joints), k, n) array."""
+    src = block.transpose(1, 2, 0)
+    out = np.empty((len(joints),) + src.shape[1:])
+    for k, j in enumerate(joints):
+        out[k] = src[j]
+    return out
+
+
 def forward_kinematics(parents, rotations, translations, rotations_of=None):
     """World joint positions, and world rotations of chosen joints, by forward kinematics.
 
@@ -115,11 +124,13 @@ def forward_kinematics(parents, rotations, translations, rotations_of=None):
     block = max(1, min(T, _FK_BLOCK_ELEMENTS // max(J, 1)))
     for t0 in range(0, T, block):
         t1 = min(T, t0 + block)
-        # component-major copies: every (joint, component) a contiguous vector of frames
-        t = np.ascontiguousarray(translations[t0:t1].transpose(1, 2, 0))  # (J, 3, n)
+        # component-major copies: every (joint, component) a contiguous vector of frames,
+        # copied joint by joint (numpy's one-call transposed copies and gathers of these
+        # shapes run several times slower than a row at a time)
+        t = _component_major(translations[t0:t1], range(J))  # (J, 3, n)
         R = np.empty((len(idx), 3, 3, t1 - t0))
         if len(idx):
-            _local_matrices(np.ascontiguousarray(rotations[t0:t1, idx].transpose(1, 2, 0)), R)
+            _local_matrices(_component_major(rotations[t0:t1], idx), R)
         p = np.empty_like(t)
         for j in range(J):
             pj = parents[j]
