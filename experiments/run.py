@@ -11,7 +11,8 @@ In a sweep a crashing job is recorded and the sweep goes on; the sweep then exit
 from __future__ import annotations
 
 # Only what every invocation needs is imported here: ``--help`` and a config error answer
-# without numpy, the library, MLflow or matplotlib (they load inside run_job, when a job runs).
+# without numpy, the library, MLflow or matplotlib (they load inside run_job, when a job runs),
+# and Hydra itself loads only to compose (see app).
 import logging
 import os
 import sys
@@ -19,7 +20,6 @@ import threading
 import time
 from pathlib import Path
 
-import hydra
 from omegaconf import DictConfig, OmegaConf
 
 import experiments  # noqa: F401  (registers the ${sdtg.*} resolvers before Hydra composes)
@@ -246,12 +246,22 @@ def _fmt(v) -> str:
     return "-" if v is None else f"{v:.5g}"
 
 
-# An absolute config path: the app finds conf/ whether it runs as ``python -m experiments.run``
-# (file-based lookup) or is imported (module-based lookup would look for a package "conf").
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
-def app(cfg: DictConfig) -> dict:
-    """Hydra entry point (see :func:`run_job`)."""
+def task(cfg: DictConfig) -> dict:
+    """Hydra's task function (see :func:`run_job`)."""
     return run_job(cfg)
+
+
+def app() -> dict:
+    """The Hydra app: ``task`` wrapped by ``hydra.main``, reading ``sys.argv``.
+
+    Hydra is imported here, not with the module, so that ``--help`` answered from the cache and
+    the command-line checks before a run do not pay for it.  An absolute config path: the app
+    finds conf/ whether it runs as ``python -m experiments.run`` (file-based lookup) or is
+    imported (module-based lookup would look for a package "conf").
+    """
+    import hydra
+
+    return hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
 
 
 def print_help(argv: list[str]) -> None:
@@ -259,26 +269,33 @@ def print_help(argv: list[str]) -> None:
 
     Hydra's own ``--help`` enumerates every option of every config group, its plugins'
     included, composing each one (most of a second); this lists ``conf/``'s groups from the
-    folder and composes the configuration once, with the command line's overrides.
-    ``--hydra-help`` still goes to Hydra.
+    folder and composes the configuration once, with the command line's overrides -- and keeps
+    the text (:mod:`experiments.composed`: keyed by the bytes of ``conf/``, the arguments and the
+    installed Hydra), so that asking again costs no Hydra import at all.  ``--hydra-help`` still
+    goes to Hydra.
     """
-    from hydra import compose, initialize_config_dir
+    from experiments.composed import cached
 
+    print(cached("help", list(argv), lambda: _help_text(argv)), end="")
+
+
+def _help_text(argv: list[str]) -> str:
+    from experiments.composed import compose_container
     from experiments.validate import _override_args, config_groups, group_options
 
     groups = "\n".join(f"{g}: {', '.join(group_options(g))}" for g in config_groups())
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=_override_args(argv))
-    cfg = OmegaConf.to_container(cfg, resolve=False)
+    cfg = compose_container(_override_args(argv))
     cfg.pop("hydra", None)
-    print(f"run is powered by Hydra.\n\n== Configuration groups ==\nCompose your configuration from those groups "
-          f"(group=option)\n\n{groups}\n\n\n== Config ==\nOverride anything in the config (foo.bar=value)\n\n"
-          f"{OmegaConf.to_yaml(cfg)}\n\nPowered by Hydra (https://hydra.cc)\nUse --hydra-help to view Hydra specific help\n\n")
+    return (f"run is powered by Hydra.\n\n== Configuration groups ==\nCompose your configuration from those groups "
+            f"(group=option)\n\n{groups}\n\n\n== Config ==\nOverride anything in the config (foo.bar=value)\n\n"
+            f"{OmegaConf.to_yaml(cfg)}\n\nPowered by Hydra (https://hydra.cc)\nUse --hydra-help to view Hydra specific "
+            f"help\n\n\n")
 
 
 def main(argv=None) -> None:
     """Check the command line's config-group choices and keys, then hand over to Hydra."""
-    from experiments.validate import check_group_overrides, check_override_keys, exit_config_error
+    from experiments.validate import (check_group_overrides, check_override_keys, check_values_before_run,
+                                      exit_config_error)
 
     argv = sys.argv[1:] if argv is None else list(argv)
     if ("--help" in argv or "-h" in argv) and "--hydra-help" not in argv:
@@ -290,7 +307,9 @@ def main(argv=None) -> None:
         return
     try:
         check_group_overrides(argv)
-        check_override_keys(argv)
+        tree = check_override_keys(argv)
+        if tree is not None:
+            check_values_before_run(argv, tree)
     except ConfigError as e:
         exit_config_error(e)
     sys.argv = [sys.argv[0]] + argv

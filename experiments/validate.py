@@ -14,6 +14,7 @@ line on stderr and exits with status 2.
 from __future__ import annotations
 
 import numbers
+import re
 import sys
 from collections.abc import Mapping, Sequence
 
@@ -62,25 +63,31 @@ def _override_values(ov) -> list[str] | None:
     return [ov.get_value_element_as_str()]
 
 
+#: A group choice Hydra's grammar reads as the same plain string (no quotes, sweeps or interpolation).
+_PLAIN_VALUE = re.compile(r"[A-Za-z0-9_.\-]+")
+
+
 def check_group_overrides(argv: Sequence[str]) -> None:
     """Refuse ``group=option`` command-line overrides that name no file of ``conf/<group>/``.
 
     Handles plain values and comma sweeps (``structure=full,bogus``); other sweep syntax
     and non-group keys are left to Hydra and :func:`validate_config`.
     """
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     groups = set(config_groups())
     args = [a for a in _override_args(argv) if a.split("=", 1)[0].lstrip("+~") in groups]
-    if not args:
-        return
-    try:
-        overrides = OverridesParser.create().parse_overrides(args)
-    except Exception:      # Hydra reports malformed overrides itself, with their position
-        return
-    for ov in overrides:
-        group = ov.key_or_group
-        values = _override_values(ov)
+    # ``group=name`` needs no grammar (and no Hydra import): only other forms are parsed
+    plain = [a.split("=", 1) for a in args if a.split("=", 1)[0] in groups and _PLAIN_VALUE.fullmatch(a.split("=", 1)[1])]
+    parsed = [a for a in args if a.split("=", 1)[0] not in groups or not _PLAIN_VALUE.fullmatch(a.split("=", 1)[1])]
+    choices = [(group, [v]) for group, v in plain]
+    if parsed:
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        try:
+            overrides = OverridesParser.create().parse_overrides(parsed)
+        except Exception:      # Hydra reports malformed overrides itself, with their position
+            return
+        choices += [(ov.key_or_group, _override_values(ov)) for ov in overrides]
+    for group, values in choices:
         if values is None:
             continue
         allowed = group_options(group)
@@ -208,6 +215,19 @@ def validate_config(cfg: Mapping, check_data: bool = True):
     ConfigError
         For the first bad value, naming its key.
     """
+    check_plain_values(cfg)
+    # checks above need no import beyond the standard library: a bad value answers at once
+    _check_library_choices(cfg)
+    _check_style_measure(cfg["metrics"])
+    from experiments.data import load_dataset
+
+    dataset = load_dataset(cfg["data"], measure=check_data)
+    _check_synthesis(cfg["synthesis"], dataset.n_styles)
+    return dataset
+
+
+def check_plain_values(cfg: Mapping) -> None:
+    """The checks of :func:`validate_config` that need no import beyond the standard library."""
     for group in ("data", "features", "structure", "hmm", "synthesis", "metrics", "tracking"):
         if not isinstance(cfg.get(group), Mapping):
             raise ConfigError(group, cfg.get(group), f"missing config group; options: {', '.join(group_options(group))}")
@@ -219,14 +239,6 @@ def validate_config(cfg: Mapping, check_data: bool = True):
     if not isinstance(cfg.get("force"), bool):
         raise ConfigError("force", cfg.get("force"), "expected true or false")
     _check_on_error(cfg["data"])
-    # checks above need no import beyond the standard library: a bad value answers at once
-    _check_library_choices(cfg)
-    _check_style_measure(cfg["metrics"])
-    from experiments.data import load_dataset
-
-    dataset = load_dataset(cfg["data"], measure=check_data)
-    _check_synthesis(cfg["synthesis"], dataset.n_styles)
-    return dataset
 
 
 # -- data.on_error: a corrupt BVH file stops the run with one line, or is left out ------------------------
@@ -305,14 +317,18 @@ def _known_keys(tree, prefix: str = "") -> set[str]:
     return keys
 
 
-def check_override_keys(argv: Sequence[str]) -> None:
+def check_override_keys(argv: Sequence[str]) -> dict | None:
     """Refuse ``key=value`` overrides whose key the composed configuration does not have.
 
     Hydra answers ``hmm.n_state=4`` with "To append to your config use +hmm.n_state=4", which
     would add a key nothing reads.  This composes the configuration with the command line's
     group choices (each value of a swept group in turn) and, for a key in none of them, raises
     a :class:`ConfigError` naming the closest known keys.  ``+key`` (add), ``~key`` (delete),
-    ``++key`` and ``hydra.*`` are left to Hydra.
+    ``++key`` and ``hydra.*`` are left to Hydra.  The compositions come from
+    :func:`experiments.composed.composed` (kept on disk by the bytes of ``conf/``).
+
+    Returns the composed (unresolved) configuration when the group choices name exactly one,
+    for :func:`check_values_before_run`; None when nothing was composed or several were.
     """
     import difflib
 
@@ -321,34 +337,29 @@ def check_override_keys(argv: Sequence[str]) -> None:
     keyed = [a for a in args if a.split("=", 1)[0] not in groups and not a.startswith("hydra")
              and "/" not in a.split("=", 1)[0]]
     if not keyed:
-        return
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
+        return None
     from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from experiments.composed import composed
 
     try:
         parsed = OverridesParser.create().parse_overrides(
             [a for a in _override_args(argv) if a.split("=", 1)[0].lstrip("+~") in groups])
     except Exception:      # malformed: Hydra reports it with its position
-        return
+        return None
     choices = [[]]
     for ov in parsed:
         values = _override_values(ov)
         if values is None:
             continue
         choices = [c + [f"{ov.key_or_group}={v}"] for c in choices for v in values]
-    known = set()
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        for group_args in choices[:16]:
-            try:
-                cfg = compose(config_name="config", overrides=group_args)
-            except Exception:   # a bad group value: check_group_overrides or Hydra says so
-                return
-            from omegaconf import OmegaConf
-
-            known |= _known_keys(OmegaConf.to_container(cfg, resolve=False))
-    GlobalHydra.instance().clear()
+    known, trees = set(), []
+    for group_args in choices[:16]:
+        try:
+            trees.append(composed(group_args))
+        except Exception:   # a bad group value: check_group_overrides or Hydra says so
+            return None
+        known |= _known_keys(trees[-1])
     for a in keyed:
         key = a.split("=", 1)[0]
         if key in known:
@@ -361,6 +372,49 @@ def check_override_keys(argv: Sequence[str]) -> None:
         more = f" (keys of {parent}: {', '.join(siblings)})" if siblings else ""
         raise ConfigError(key, a.split("=", 1)[1], f"unknown config key; {hint}{more}; "
                           f"+{key}=... adds a new key, which nothing reads")
+    return trees[0] if len(choices) == 1 else None
+
+
+def check_values_before_run(argv: Sequence[str], tree: Mapping) -> None:
+    """Refuse a single run's bad value before Hydra composes it (twice) and starts the job.
+
+    ``tree`` is the composition of the command line's group choices
+    (:func:`check_override_keys`); each plain ``key=value`` override is applied to it the way
+    Hydra applies it (``OmegaConf.update(cfg, key, value, merge=True)``, in order), the result
+    resolved, and the checks of :func:`check_plain_values` run on it -- the same checks, on the
+    same values, that the job would run first.  Anything else on the command line (an option
+    such as ``-m`` or ``--cfg``, a sweep, ``+``/``~`` overrides) leaves the decision to Hydra and
+    the job, as does a configuration that does not resolve here.
+
+    Raises
+    ------
+    ConfigError
+        For the first bad value, naming its key.
+    """
+    if any(a.startswith("-") for a in argv):
+        return
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    groups = set(config_groups())
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(argv))
+    except Exception:
+        return
+    cfg = OmegaConf.create(dict(tree))
+    try:
+        for ov in parsed:
+            key = ov.key_or_group
+            if key in groups or key.startswith("hydra") or "/" in key:
+                continue         # group choices are composed in tree; hydra.* sets no job value
+            if ov.is_sweep_override() or ov.is_delete() or ov.is_add() or ov.is_force_add() \
+                    or ov.package is not None:
+                return
+            OmegaConf.update(cfg, key, ov.value(), merge=True)
+        resolved = OmegaConf.to_container(cfg, resolve=True)
+    except Exception:            # Hydra and the job will say what is wrong, as before
+        return
+    check_plain_values(resolved)
 
 
 def exit_config_error(error: ConfigError) -> None:

@@ -65,6 +65,65 @@ def test_help_imports_no_numpy_mlflow_matplotlib(tmp_path):
     assert not _imported(done.stderr) & set(HEAVY)
 
 
+def test_help_asked_again_comes_from_the_cache_unchanged_and_without_hydra(tmp_path):
+    env = _env(SDTG_CACHE_DIR=str(tmp_path / "cache"))
+    argv = [PY, "-X", "importtime", "-m", "experiments.run", "experiment=paper", "hmm.n_iter=7", "--help"]
+    first = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert first.returncode == again.returncode == 0, first.stderr[-2000:]
+    assert "n_iter: 7" in first.stdout and "experiment: paper" in first.stdout   # the overrides are applied
+    assert again.stdout == first.stdout
+    assert "hydra" in _imported(first.stderr)           # the first answer was composed by Hydra
+    assert "hydra" not in _imported(again.stderr)       # the second is the stored text
+    # the stored text is what Hydra composes now (not a stale copy): compare with a fresh composition
+    fresh = subprocess.run(argv[:1] + argv[3:], cwd=tmp_path, env=_env(SDTG_CACHE_DIR=str(tmp_path / "other")),
+                           capture_output=True, text=True, timeout=300)
+    assert fresh.stdout == first.stdout
+
+
+def test_cached_composition_follows_every_edit_of_the_config_files(tmp_path, monkeypatch):
+    import shutil
+
+    import experiments.composed as composed
+    from experiments.paths import CONF_DIR
+
+    conf = tmp_path / "conf"
+    shutil.copytree(CONF_DIR, conf)
+    monkeypatch.setattr(composed, "CONF_DIR", conf)
+    monkeypatch.setenv("SDTG_CACHE_DIR", str(tmp_path / "cache"))
+    calls = []
+
+    def make():
+        calls.append(1)
+        return f"text {len(calls)}"
+
+    assert composed.cached("help", ["a=1"], make) == "text 1"
+    assert composed.cached("help", ["a=1"], make) == "text 1" and len(calls) == 1   # stored
+    assert composed.cached("help", ["a=2"], make) == "text 2"                       # other arguments
+    assert composed.composed(["structure=diag"])["hmm"]["n_states"] == 4
+    hmm = conf / "hmm" / "default.yaml"
+    hmm.write_text(hmm.read_text().replace("n_states: 4", "n_states: 5"))
+    assert composed.composed(["structure=diag"])["hmm"]["n_states"] == 5            # not the stale 4
+    assert composed.cached("help", ["a=1"], make) == "text 3"                       # a new key
+
+
+def test_a_bad_value_is_refused_from_one_composition_as_the_job_would(tmp_path, monkeypatch):
+    from experiments.composed import composed
+    from experiments.errors import ConfigError
+    from experiments.validate import check_values_before_run
+
+    monkeypatch.setenv("SDTG_CACHE_DIR", str(tmp_path / "cache"))
+    tree = composed(["experiment=paper"])
+    with pytest.raises(ConfigError, match="hmm.tol = -1: expected a number >= 0"):
+        check_values_before_run(["experiment=paper", "hmm.tol=-1"], tree)
+    with pytest.raises(ConfigError, match="structure.variance_floor"):
+        check_values_before_run(["structure.variance_floor=-0.5"], composed([]))
+    check_values_before_run(["experiment=paper", "hmm.tol=0.5", "hmm.seed=3"], tree)   # valid: passes
+    # options, sweeps and additions are left to Hydra and the job
+    for argv in (["-m", "hmm.tol=-1"], ["hmm.tol=-1,0.5"], ["+hmm.tol2=-1"], ["--cfg", "job", "hmm.tol=-1"]):
+        check_values_before_run(argv, tree)
+
+
 # -- unknown keys --------------------------------------------------------------------------------------------
 
 def test_unknown_key_gets_the_nearest_key_and_exit_2(tmp_path):
