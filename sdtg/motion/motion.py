@@ -132,6 +132,9 @@ def forward_kinematics(parents, rotations, translations, rotations_of=None):
         if len(idx):
             _local_matrices(_component_major(rotations[t0:t1], idx), R)
         p = np.empty_like(t)
+        n = t1 - t0
+        # scratch for the products (the same operations in the same order, no temporaries)
+        v3, m33, acc = np.empty((3, n)), np.empty((3, 3, n)), np.empty((3, 3, n))
         for j in range(J):
             pj = parents[j]
             if pj < 0:
@@ -139,15 +142,15 @@ def forward_kinematics(parents, rotations, translations, rotations_of=None):
                 continue
             Rp, tj, out = R[slot[pj]], t[j], p[j]
             np.multiply(Rp[:, 0], tj[0], out=out)
-            out += Rp[:, 1] * tj[1]
-            out += Rp[:, 2] * tj[2]
+            out += np.multiply(Rp[:, 1], tj[1], out=v3)
+            out += np.multiply(Rp[:, 2], tj[2], out=v3)
             out += p[pj]
             if need[j]:
                 L = R[slot[j]]
-                acc = Rp[:, 0, None] * L[None, 0]
-                acc += Rp[:, 1, None] * L[None, 1]
-                acc += Rp[:, 2, None] * L[None, 2]
-                R[slot[j]] = acc
+                np.multiply(Rp[:, 0, None], L[None, 0], out=acc)
+                acc += np.multiply(Rp[:, 1, None], L[None, 1], out=m33)
+                acc += np.multiply(Rp[:, 2, None], L[None, 2], out=m33)
+                L[...] = acc
         positions[t0:t1] = p.transpose(2, 0, 1)
         if world is not None:
             world[t0:t1] = R[slot[wanted]].transpose(3, 0, 1, 2)
