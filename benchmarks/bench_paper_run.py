@@ -1,0 +1,187 @@
+"""Wall time of one paper run (``experiment=paper hmm.seed=0``), how much of it is the fit, and where the rest goes.
+
+    python benchmarks/bench_paper_run.py            # 3 timed runs of each job
+    python benchmarks/bench_paper_run.py --quick    # 2 timed runs
+    python benchmarks/bench_paper_run.py --no-cold  # without the cold-compile pair
+
+Issue 15's target: the single paper run (one seed, warm store) under 4 s wall.  Not a timed
+test: prints a table and saves ``benchmarks/results/paper_run.csv`` (+ ``paper_run.meta.txt``),
+which ``benchmarks/update_readme.py`` copies into the README (block ``bench:paper_run``).
+
+Method.  A fresh temporary tracking store is warmed by one untimed run (its tables created,
+numba's cache for the kernels written), then each job runs ``--repeats`` times round-robin, so
+that background load hits all alike; medians (minimum alongside) of wall and CPU time (user +
+system of the child, from ``getrusage``), each process timed from its start to its exit:
+
+* ``paper run (warm store)``: ``python -m experiments.run experiment=paper hmm.seed=0
+  force=true`` (``force`` so the finished configuration is not skipped), split into its
+  phases from the run's own records: *startup* (process start to the job's "run ... (config"
+  log line: imports, Hydra's composition, validation and data, opening the store), *fit*
+  (the run's ``fit_seconds`` metric, read from the store's SQLite file), *rest of the job*
+  (synthesis, metrics, figures, artifacts) and *exit*;
+* imports alone, the peers that say where the startup goes: ``python -c "import X"`` for
+  mlflow, scipy.stats, matplotlib.pyplot, numba and Hydra, and an empty interpreter.
+
+Then one more pair (unless ``--no-cold``): the same run with ``NUMBA_CACHE_DIR`` pointing at an empty
+folder (a fresh machine: every kernel compiled, *cold*), then again with that folder filled
+(*warm cache*) -- reported apart from the warm-store figures.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import re
+import resource
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+RUN = ["-m", "experiments.run", "experiment=paper", "hmm.seed=0", "force=true"]
+IMPORTS = {
+    "python (empty interpreter)": "pass",
+    "import mlflow": "import mlflow",
+    "import scipy.stats": "import scipy.stats",
+    "import matplotlib.pyplot": "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot",
+    "import numba": "import numba",
+    "import hydra (+ compose)": "import hydra, omegaconf; from hydra import compose",
+}
+TARGET_S = 4.0
+_LOG_TIME = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3})\]")
+
+
+def _child_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(argv: list[str], env: dict) -> dict:
+    """Run ``argv``; wall and CPU seconds, start time, output and exit code."""
+    cpu0, start = _child_cpu(), time.time()
+    t0 = time.perf_counter()
+    done = subprocess.run(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        sys.stderr.write(done.stdout[-3000:])
+    return {"wall": wall, "cpu": _child_cpu() - cpu0, "start": start, "end": start + wall,
+            "out": done.stdout, "rc": done.returncode}
+
+
+def _log_time(line: str) -> float | None:
+    m = _LOG_TIME.match(line)
+    if not m:
+        return None
+    return datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S,%f").timestamp()
+
+
+def phases(run: dict, db: Path) -> dict:
+    """Startup / fit / rest / exit seconds of one paper run, from its log lines and its store."""
+    lines = run["out"].splitlines()
+    opened = next((_log_time(ln) for ln in lines if "] run " in ln and "(config" in ln), None)
+    finished = next((_log_time(ln) for ln in reversed(lines) if " FINISHED " in ln or " FAILED " in ln), None)
+    con = sqlite3.connect(db)
+    try:
+        row = con.execute("SELECT m.value FROM metrics m JOIN runs r ON m.run_uuid = r.run_uuid "
+                          "WHERE m.key = 'fit_seconds' ORDER BY r.start_time DESC LIMIT 1").fetchone()
+    finally:
+        con.close()
+    fit = float(row[0]) if row else np.nan
+    if opened is None or finished is None:
+        return {"startup": np.nan, "fit": fit, "rest": np.nan, "exit": np.nan}
+    return {"startup": opened - run["start"], "fit": fit, "rest": finished - opened - fit,
+            "exit": run["end"] - finished}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="2 timed runs of each job")
+    p.add_argument("--no-cold", action="store_true", help="leave out the cold-compile pair")
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args(argv)
+    repeats = min(args.repeats, 2) if args.quick else args.repeats
+    tmp = Path(tempfile.mkdtemp(prefix="sdtg-paperrun-"))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    env.pop("SDTG_TRACKING_URI", None)
+    db = tmp / "mlflow.db"
+    store = [f"tracking.uri=sqlite:///{db}", f"tracking.artifact_location={tmp}/art"]
+
+    def paper(tag: str, extra_env: dict | None = None) -> dict:
+        run = timed([sys.executable, *RUN, *store, f"hydra.run.dir={tmp}/out-{tag}"], {**env, **(extra_env or {})})
+        run.update(phases(run, db))
+        return run
+
+    load0 = os.getloadavg()[0]
+    print("warm-up run (store tables, numba cache) ...", flush=True)
+    warm = paper("warmup")
+    jobs: dict[str, list[dict]] = {"paper run (warm store)": []}
+    jobs.update({name: [] for name in IMPORTS})
+    for r in range(repeats):
+        jobs["paper run (warm store)"].append(paper(f"r{r}"))
+        for name, code in IMPORTS.items():
+            jobs[name].append(timed([sys.executable, "-c", code], env))
+        print(f"  repeat {r + 1}/{repeats}: paper run {jobs['paper run (warm store)'][-1]['wall']:.2f} s", flush=True)
+    cold = []
+    if not args.no_cold:
+        cache = tmp / "numba-cache"
+        cache.mkdir()
+        cold = [("paper run, numba cache empty (cold compile)", paper("cold", {"NUMBA_CACHE_DIR": str(cache)})),
+                ("paper run, numba cache filled (same folder)", paper("cached", {"NUMBA_CACHE_DIR": str(cache)}))]
+    load1 = os.getloadavg()[0]
+
+    def row(name, runs):
+        wall = [r["wall"] for r in runs]
+        out = {"measurement": name, "wall_median_s": float(np.median(wall)), "wall_min_s": float(np.min(wall)),
+               "cpu_median_s": float(np.median([r["cpu"] for r in runs])), "runs": len(runs)}
+        for k in ("startup", "fit", "rest", "exit"):
+            vals = [r[k] for r in runs if k in r]
+            out[f"{k}_s"] = float(np.median(vals)) if vals else np.nan
+        out["fit_share"] = out["fit_s"] / out["wall_median_s"] if np.isfinite(out["fit_s"]) else np.nan
+        out["exit_code"] = max(r["rc"] for r in runs)
+        return out
+
+    rows = [row(name, runs) for name, runs in jobs.items()] + [row(name, [run]) for name, run in cold]
+    main_row = rows[0]
+    ok = main_row["wall_median_s"] < TARGET_S
+    imp = {r["measurement"]: r["wall_median_s"] for r in rows}
+    meta = (f"{'quick mode: ' if args.quick else ''}`python -m experiments.run experiment=paper hmm.seed=0` "
+            f"(warm store, force=true), medians of {repeats} interleaved runs: {main_row['wall_median_s']:.1f} s wall "
+            f"(target < {TARGET_S:g} s: {'met' if ok else 'NOT met'}), {main_row['cpu_median_s']:.1f} s CPU; "
+            f"the fit is {main_row['fit_s']:.2f} s ({100 * main_row['fit_share']:.0f}%), startup (imports, "
+            f"composition, data, store) {main_row['startup_s']:.1f} s, the rest of the job {main_row['rest_s']:.1f} s; "
+            f"imports alone in the same run: mlflow {imp['import mlflow']:.1f} s, scipy.stats "
+            f"{imp['import scipy.stats']:.1f} s, matplotlib {imp['import matplotlib.pyplot']:.1f} s, numba "
+            f"{imp['import numba']:.1f} s, hydra {imp['import hydra (+ compose)']:.1f} s, empty interpreter "
+            f"{imp['python (empty interpreter)']:.2f} s (warm-up run {warm['wall']:.1f} s)"
+            + (f"; cold numba compile (empty NUMBA_CACHE_DIR) {cold[0][1]['wall']:.1f} s, the same with that cache "
+               f"filled {cold[1][1]['wall']:.1f} s" if cold else "")
+            + f". python {platform.python_version()}, {os.cpu_count()} CPUs, 1-min load average {load0:.1f} -> "
+            f"{load1:.1f} ({time.strftime('%Y-%m-%d')}).")
+    cols = ["measurement", "wall_median_s", "wall_min_s", "cpu_median_s", "startup_s", "fit_s", "rest_s", "exit_s",
+            "fit_share", "runs", "exit_code"]
+    out = RESULTS / ("paper_run_quick" if args.quick else "paper_run")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({c: (round(r[c], 3) if isinstance(r[c], float) else r[c]) for c in cols})
+    out.with_suffix(".meta.txt").write_text(meta + "\n")
+    print("\n" + meta + "\n")
+    for r in rows:
+        print(f"{r['measurement']:<46} wall {r['wall_median_s']:6.2f} s  cpu {r['cpu_median_s']:6.2f} s  "
+              f"fit {r['fit_s']:6.2f} s  startup {r['startup_s']:6.2f} s  rest {r['rest_s']:6.2f} s")
+    print(f"\nwrote {out.with_suffix('.csv')}")
+    return main_row["exit_code"]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
