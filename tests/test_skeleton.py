@@ -274,3 +274,138 @@ def test_to_metres():
     assert to_metres(3.0, "mm") == pytest.approx(0.003)
     with pytest.raises(ValueError, match="unit"):
         to_metres(1.0, "ft")
+
+
+# -- forward kinematics: the compiled kernel against the numpy block code it replaced ----------------------
+
+#: Frames per block of forward kinematics: a block's per-joint component vectors stay in
+#: cache, and its working memory (~250 bytes per joint and frame) is bounded.
+_FK_BLOCK_ELEMENTS = 2**16
+
+
+def _local_matrices_numpy(q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation matrices of quaternions ``q`` (m, 4, n), scalar last, into ``out`` (m, 3, 3, n).
+
+    Component-wise on contiguous length-n vectors (``R = I + 2 / |q|^2 (w [v]_x + [v]_x^2)``,
+    scipy's ``as_matrix`` for any non-zero norm), some 40 vector operations in all.
+    """
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    s = x * x
+    s += y * y
+    s += z * z
+    s += w * w
+    if (s == 0).any():
+        raise ValueError("rotations contain a zero quaternion; expected non-zero (x, y, z, w)")
+    np.divide(2.0, s, out=s)
+    xs, ys, zs = x * s, y * s, z * s
+    a, b = np.empty_like(s), np.empty_like(s)  # two scratch vectors, reused: few live temporaries
+    # diagonal: 1 - 2(y^2 + z^2) / |q|^2 and its cyclic shifts
+    xx, yy, zz = x * xs, y * ys, z * zs
+    np.add(yy, zz, out=a)
+    np.subtract(1.0, a, out=out[:, 0, 0])
+    np.add(xx, zz, out=a)
+    np.subtract(1.0, a, out=out[:, 1, 1])
+    np.add(xx, yy, out=a)
+    np.subtract(1.0, a, out=out[:, 2, 2])
+    for (r, c), u, v, wu in (((0, 1), x, ys, zs), ((0, 2), x, zs, ys), ((1, 2), y, zs, xs)):
+        # off-diagonal pair: (uv -+ w * third) for (r, c) and (c, r)
+        np.multiply(u, v, out=a)
+        np.multiply(w, wu, out=b)
+        sign = 1.0 if (r, c) == (0, 2) else -1.0
+        if sign < 0:
+            np.subtract(a, b, out=out[:, r, c])
+            np.add(a, b, out=out[:, c, r])
+        else:
+            np.add(a, b, out=out[:, r, c])
+            np.subtract(a, b, out=out[:, c, r])
+
+
+def _component_major_numpy(block: np.ndarray, joints) -> np.ndarray:
+    """``block[:, joints].transpose(1, 2, 0)`` as a C-contiguous (len(joints), k, n) array."""
+    src = block.transpose(1, 2, 0)
+    out = np.empty((len(joints),) + src.shape[1:])
+    for k, j in enumerate(joints):
+        out[k] = src[j]
+    return out
+
+
+def _forward_kinematics_numpy(parents, rotations, translations, rotations_of=None):
+    """The vector-operation forward kinematics that sdtg.motion.motion used before it was compiled."""
+    parents = np.asarray(parents, dtype=int)
+    rotations = np.asarray(rotations, dtype=float)
+    translations = np.asarray(translations, dtype=float)
+    T, J = rotations.shape[:2]
+    need = np.zeros(J, dtype=bool)
+    need[parents[parents >= 0]] = True
+    wanted = None
+    if rotations_of is not None:
+        wanted = np.asarray(rotations_of, dtype=int).reshape(-1)
+        need[wanted] = True
+    idx = np.flatnonzero(need)
+    slot = np.full(J, -1)
+    slot[idx] = np.arange(len(idx))
+
+    positions = np.empty((T, J, 3))
+    world = None if wanted is None else np.empty((T, len(wanted), 3, 3))
+    block = max(1, min(T, _FK_BLOCK_ELEMENTS // max(J, 1)))
+    for t0 in range(0, T, block):
+        t1 = min(T, t0 + block)
+        # component-major copies: every (joint, component) a contiguous vector of frames,
+        # copied joint by joint (numpy's one-call transposed copies and gathers of these
+        # shapes run several times slower than a row at a time)
+        t = _component_major_numpy(translations[t0:t1], range(J))  # (J, 3, n)
+        R = np.empty((len(idx), 3, 3, t1 - t0))
+        if len(idx):
+            _local_matrices_numpy(_component_major_numpy(rotations[t0:t1], idx), R)
+        p = np.empty_like(t)
+        n = t1 - t0
+        # scratch for the products (the same operations in the same order, no temporaries)
+        v3, m33, acc = np.empty((3, n)), np.empty((3, 3, n)), np.empty((3, 3, n))
+        for j in range(J):
+            pj = parents[j]
+            if pj < 0:
+                p[j] = t[j]
+                continue
+            Rp, tj, out = R[slot[pj]], t[j], p[j]
+            np.multiply(Rp[:, 0], tj[0], out=out)
+            out += np.multiply(Rp[:, 1], tj[1], out=v3)
+            out += np.multiply(Rp[:, 2], tj[2], out=v3)
+            out += p[pj]
+            if need[j]:
+                L = R[slot[j]]
+                np.multiply(Rp[:, 0, None], L[None, 0], out=acc)
+                acc += np.multiply(Rp[:, 1, None], L[None, 1], out=m33)
+                acc += np.multiply(Rp[:, 2, None], L[None, 2], out=m33)
+                L[...] = acc
+        positions[t0:t1] = p.transpose(2, 0, 1)
+        if world is not None:
+            world[t0:t1] = R[slot[wanted]].transpose(3, 0, 1, 2)
+    return positions, world
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_forward_kinematics_equals_the_numpy_block_code(seed):
+    from sdtg.motion.motion import forward_kinematics
+
+    rng = np.random.default_rng(seed)
+    J, T = [1, 2, 7, 31, 60, 12][seed], [0, 1, 5000, 300, 40, 2500][seed]
+    # parents before children; some extra roots; quaternions of any norm
+    parents = np.array([-1] + [int(rng.integers(0, j)) if rng.random() > 0.1 else -1 for j in range(1, J)])
+    q = rng.standard_normal((T, J, 4)) * rng.uniform(0.1, 10.0)
+    t = rng.standard_normal((T, J, 3)) * 30.0
+    wanted = rng.integers(-J, J, size=3)
+    for rotations_of in (None, wanted):
+        got = forward_kinematics(parents, q, t, rotations_of=rotations_of)
+        ref = _forward_kinematics_numpy(parents, q, t, rotations_of=rotations_of)
+        np.testing.assert_array_equal(got[0], ref[0])
+        if rotations_of is None:
+            assert got[1] is None and ref[1] is None
+        else:
+            np.testing.assert_array_equal(got[1], ref[1])
+    if T and J > 1 and (parents[1:] >= 0).any():
+        j = int(parents[np.flatnonzero(parents >= 0)[0]])      # a joint with a child: its rotation is used
+        q[T // 2, j] = 0.0
+        with pytest.raises(ValueError, match="zero quaternion"):
+            forward_kinematics(parents, q, t)
+        with pytest.raises(ValueError, match="zero quaternion"):
+            _forward_kinematics_numpy(parents, q, t)

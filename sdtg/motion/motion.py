@@ -21,66 +21,16 @@ POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 
 
-#: Frames per block of forward kinematics: a block's per-joint component vectors stay in
-#: cache, and its working memory (~250 bytes per joint and frame) is bounded.
-_FK_BLOCK_ELEMENTS = 2**16
-
-
-def _local_matrices(q: np.ndarray, out: np.ndarray) -> None:
-    """Rotation matrices of quaternions ``q`` (m, 4, n), scalar last, into ``out`` (m, 3, 3, n).
-
-    Component-wise on contiguous length-n vectors (``R = I + 2 / |q|^2 (w [v]_x + [v]_x^2)``,
-    scipy's ``as_matrix`` for any non-zero norm), some 40 vector operations in all.
-    """
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    s = x * x
-    s += y * y
-    s += z * z
-    s += w * w
-    if (s == 0).any():
-        raise ValueError("rotations contain a zero quaternion; expected non-zero (x, y, z, w)")
-    np.divide(2.0, s, out=s)
-    xs, ys, zs = x * s, y * s, z * s
-    a, b = np.empty_like(s), np.empty_like(s)  # two scratch vectors, reused: few live temporaries
-    # diagonal: 1 - 2(y^2 + z^2) / |q|^2 and its cyclic shifts
-    xx, yy, zz = x * xs, y * ys, z * zs
-    np.add(yy, zz, out=a)
-    np.subtract(1.0, a, out=out[:, 0, 0])
-    np.add(xx, zz, out=a)
-    np.subtract(1.0, a, out=out[:, 1, 1])
-    np.add(xx, yy, out=a)
-    np.subtract(1.0, a, out=out[:, 2, 2])
-    for (r, c), u, v, wu in (((0, 1), x, ys, zs), ((0, 2), x, zs, ys), ((1, 2), y, zs, xs)):
-        # off-diagonal pair: (uv -+ w * third) for (r, c) and (c, r)
-        np.multiply(u, v, out=a)
-        np.multiply(w, wu, out=b)
-        sign = 1.0 if (r, c) == (0, 2) else -1.0
-        if sign < 0:
-            np.subtract(a, b, out=out[:, r, c])
-            np.add(a, b, out=out[:, c, r])
-        else:
-            np.add(a, b, out=out[:, r, c])
-            np.subtract(a, b, out=out[:, c, r])
-
-
-def _component_major(block: np.ndarray, joints) -> np.ndarray:
-    """``block[:, joints].transpose(1, 2, 0)`` as a C-contiguous (len(joints), k, n) array."""
-    src = block.transpose(1, 2, 0)
-    out = np.empty((len(joints),) + src.shape[1:])
-    for k, j in enumerate(joints):
-        out[k] = src[j]
-    return out
-
-
 def forward_kinematics(parents, rotations, translations, rotations_of=None):
     """World joint positions, and world rotations of chosen joints, by forward kinematics.
 
     ``R_j = R_parent @ L_j`` and ``p_j = p_parent + R_parent @ t_j`` down the tree (a root's
-    ``R`` and ``p`` are its own ``L`` and ``t``). The products run as vector operations on
-    contiguous per-joint component vectors over a block of frames (27 multiply-adds of
-    length-n vectors per joint rather than a batched (n, 3, 3) @ (n, 3, 3) matmul, which
-    numpy runs about twice as slowly), and only the joints that have children (or whose
-    rotation is asked for) get a world rotation at all.
+    ``R`` and ``p`` are its own ``L`` and ``t``), frame by frame in one compiled loop
+    (:mod:`sdtg.motion._fk_kernel`, numba; the vector operations on per-joint component
+    blocks it replaced spent most of their time copying the blocks in and out), and only the
+    joints that have children (or whose rotation is asked for) get a world rotation at all.
+    The kernel performs the block code's floating-point operations in its order, so the
+    results are the same bit for bit.
 
     Parameters
     ----------
@@ -115,45 +65,19 @@ def forward_kinematics(parents, rotations, translations, rotations_of=None):
     if rotations_of is not None:
         wanted = np.asarray(rotations_of, dtype=int).reshape(-1)
         need[wanted] = True
-    idx = np.flatnonzero(need)
-    slot = np.full(J, -1)
-    slot[idx] = np.arange(len(idx))
-
+        wanted = np.where(wanted < 0, wanted + J, wanted)
     positions = np.empty((T, J, 3))
-    world = None if wanted is None else np.empty((T, len(wanted), 3, 3))
-    block = max(1, min(T, _FK_BLOCK_ELEMENTS // max(J, 1)))
-    for t0 in range(0, T, block):
-        t1 = min(T, t0 + block)
-        # component-major copies: every (joint, component) a contiguous vector of frames,
-        # copied joint by joint (numpy's one-call transposed copies and gathers of these
-        # shapes run several times slower than a row at a time)
-        t = _component_major(translations[t0:t1], range(J))  # (J, 3, n)
-        R = np.empty((len(idx), 3, 3, t1 - t0))
-        if len(idx):
-            _local_matrices(_component_major(rotations[t0:t1], idx), R)
-        p = np.empty_like(t)
-        n = t1 - t0
-        # scratch for the products (the same operations in the same order, no temporaries)
-        v3, m33, acc = np.empty((3, n)), np.empty((3, 3, n)), np.empty((3, 3, n))
-        for j in range(J):
-            pj = parents[j]
-            if pj < 0:
-                p[j] = t[j]
-                continue
-            Rp, tj, out = R[slot[pj]], t[j], p[j]
-            np.multiply(Rp[:, 0], tj[0], out=out)
-            out += np.multiply(Rp[:, 1], tj[1], out=v3)
-            out += np.multiply(Rp[:, 2], tj[2], out=v3)
-            out += p[pj]
-            if need[j]:
-                L = R[slot[j]]
-                np.multiply(Rp[:, 0, None], L[None, 0], out=acc)
-                acc += np.multiply(Rp[:, 1, None], L[None, 1], out=m33)
-                acc += np.multiply(Rp[:, 2, None], L[None, 2], out=m33)
-                L[...] = acc
-        positions[t0:t1] = p.transpose(2, 0, 1)
-        if world is not None:
-            world[t0:t1] = R[slot[wanted]].transpose(3, 0, 1, 2)
+    world = np.empty((T, 0 if wanted is None else len(wanted), 3, 3))
+    from sdtg.motion._fk_kernel import forward_kinematics_into
+
+    bad = forward_kinematics_into(parents, need, np.ascontiguousarray(rotations),
+                                  np.ascontiguousarray(translations),
+                                  np.zeros(0, dtype=np.int64) if wanted is None else wanted.astype(np.int64),
+                                  positions, world)
+    if bad >= 0:
+        raise ValueError("rotations contain a zero quaternion; expected non-zero (x, y, z, w)")
+    if wanted is None:
+        world = None
     return positions, world
 
 
