@@ -53,10 +53,14 @@ _CODE = [Path(__file__).with_name(n) for n in ("composed.py", "run.py", "validat
 
 def conf_fingerprint() -> str:
     """Hash of every ``conf/**/*.yaml`` (path and bytes), of the code that composes and shows
-    it, of Hydra's and OmegaConf's installed files, and of FORMAT."""
+    it, of Hydra's and OmegaConf's installed files, of the Hydra plugins installed, and of FORMAT."""
     h = hashlib.sha256(f"format {FORMAT}\n".encode())
     for dist in ("hydra", "omegaconf"):
         h.update(f"{dist} {_package_stamp(dist)}\n".encode())
+    # Hydra plugins (launchers, search paths) can add config sources: which are installed
+    plugins = find_spec("hydra_plugins")
+    for folder in sorted(plugins.submodule_search_locations or []) if plugins else []:
+        h.update(f"plugins {folder} {sorted(os.listdir(folder))}\n".encode())
     for path in [*_CODE, *sorted(CONF_DIR.rglob("*.yaml"))]:
         h.update(str(path).encode() + b"\0")
         h.update(path.read_bytes() + b"\0")

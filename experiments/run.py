@@ -316,5 +316,29 @@ def main(argv=None) -> None:
     app()
 
 
+def exit_without_teardown() -> None:
+    """Leave a finished single run at once: exit handlers, logging and streams first, then
+    ``os._exit(0)`` (only from ``python -m experiments.run``, never from :func:`main` called
+    in a process that goes on).
+
+    With MLflow, SQLAlchemy, matplotlib, scipy and numba loaded, the interpreter's own
+    teardown (destroying some 3,000 modules and their objects) took about 2 s after the run
+    had ended, its store rows committed and its files closed; nothing in it is needed.  The
+    ``atexit`` handlers still run, in their usual order.
+    """
+    import atexit
+
+    atexit._run_exitfuncs()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(0)
+
+
 if __name__ == "__main__":
     main()
+    if "-m" not in sys.argv[1:] and "--multirun" not in sys.argv[1:]:
+        exit_without_teardown()       # a finished single run (or an answer): no teardown to wait for
