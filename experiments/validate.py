@@ -76,9 +76,10 @@ def check_group_overrides(argv: Sequence[str]) -> None:
     groups = set(config_groups())
     args = [a for a in _override_args(argv) if a.split("=", 1)[0].lstrip("+~") in groups]
     # ``group=name`` needs no grammar (and no Hydra import): only other forms are parsed
-    plain = [a.split("=", 1) for a in args if a.split("=", 1)[0] in groups and _PLAIN_VALUE.fullmatch(a.split("=", 1)[1])]
-    parsed = [a for a in args if a.split("=", 1)[0] not in groups or not _PLAIN_VALUE.fullmatch(a.split("=", 1)[1])]
-    choices = [(group, [v]) for group, v in plain]
+    pairs = [a.split("=", 1) for a in args]
+    is_plain = [key in groups and _PLAIN_VALUE.fullmatch(value) is not None for key, value in pairs]
+    choices = [(key, [value]) for (key, value), p in zip(pairs, is_plain) if p]
+    parsed = [a for a, p in zip(args, is_plain) if not p]
     if parsed:
         from hydra.core.override_parser.overrides_parser import OverridesParser
 
