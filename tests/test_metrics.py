@@ -548,3 +548,21 @@ def test_empty_component_is_informational():
     assert metrics["outcome_code"] == OUTCOME_CODES["empty-component"] and metrics["fit_failed"] == 0.0
     assert np.isnan(metrics["min_eigenvalue"])
     assert len(set(OUTCOME_CODES.values())) == len(OUTCOME_CODES)
+
+
+def test_spearman_equals_scipys_with_ties():
+    """The numpy Spearman (so that runs need not import scipy.stats) against scipy.stats.spearmanr,
+    with ties and negative correlation."""
+    from scipy.stats import rankdata, spearmanr
+
+    from sdtg.metrics.interpolation import average_ranks, spearman
+
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        n = int(rng.integers(3, 12))
+        x = rng.integers(0, 4, size=n).astype(float)       # many ties
+        y = rng.normal(size=n) if rng.random() < 0.5 else -x + rng.integers(0, 2, size=n)
+        np.testing.assert_allclose(average_ranks(x), rankdata(x))
+        if np.ptp(x) > 0 and np.ptp(y) > 0:
+            assert spearman(x, y) == pytest.approx(spearmanr(x, y).statistic, rel=1e-12, abs=1e-12)
+    assert np.isnan(spearman([1, 1, 1], [1, 2, 3]))

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.stats import spearmanr
 
 
 def _features(x, name: str) -> tuple[np.ndarray, bool]:
@@ -24,6 +23,27 @@ def _features(x, name: str) -> tuple[np.ndarray, bool]:
     if a.ndim != 2:
         raise ValueError(f"{name} must have shape (K,) or (K, F); got {np.shape(x)}")
     return a, single
+
+
+def average_ranks(x) -> np.ndarray:
+    """Ranks 1..n of ``x``, ties sharing their mean rank (``scipy.stats.rankdata(method="average")``)."""
+    x = np.asarray(x, dtype=float)
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(x.size)
+    ranks[order] = np.arange(1, x.size + 1)
+    _, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    sums = np.bincount(inverse.ravel(), weights=ranks)
+    return sums[inverse.ravel()] / counts[inverse.ravel()]
+
+
+def spearman(x, y) -> float:
+    """Spearman's rank correlation: Pearson's of the average ranks (``scipy.stats.spearmanr``'s
+    statistic; NaN when either side is constant).  Here so that every run need not import
+    ``scipy.stats``, which costs 1-3 s."""
+    rx, ry = average_ranks(x), average_ranks(y)
+    rx, ry = rx - rx.mean(), ry - ry.mean()
+    denom = np.sqrt((rx @ rx) * (ry @ ry))
+    return float(rx @ ry / denom) if denom > 0 else float("nan")
 
 
 def interpolation_accuracy(thetas, measured, theta_train=(0.0, 1.0), measured_train=None) -> dict:
@@ -55,7 +75,7 @@ def interpolation_accuracy(thetas, measured, theta_train=(0.0, 1.0), measured_tr
         exact; it penalises offsets and wrong slopes, not only scatter; NaN when the
         targets do not vary); ``monotone`` (bool): the measures, in theta order, never
         step against the direction ``m1 - m0``; ``spearman_rho``: Spearman rank
-        correlation of measures with theta (``scipy.stats.spearmanr``), signed so that +1
+        correlation of measures with theta (:func:`spearman`, as ``scipy.stats.spearmanr``), signed so that +1
         means ordered as the training values are.
     """
     th = np.asarray(thetas, dtype=float).ravel()
@@ -84,7 +104,7 @@ def interpolation_accuracy(thetas, measured, theta_train=(0.0, 1.0), measured_tr
     direction = np.sign(m1 - m0) * np.sign(t1 - t0)        # +1: features grow with theta
     steps = np.diff(y[order], axis=0) * direction
     monotone = np.all(steps >= 0, axis=0)
-    rho = np.array([spearmanr(th, y[:, f]).statistic if np.ptp(y[:, f]) > 0 else np.nan
+    rho = np.array([spearman(th, y[:, f]) if np.ptp(y[:, f]) > 0 else np.nan
                     for f in range(y.shape[1])]) * np.where(direction == 0, 1.0, direction)
 
     out = {
