@@ -76,7 +76,7 @@ def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: s
       probabilities.  Every transition multiplies by a number < 1, so this favours short
       cycles: where a state can step back to its predecessor, a two-state back-and-forth
       (a shuffle) beats the whole gait cycle.  On the shared Bandai walks it skipped states
-      in 16 of 45 fits (docs/mlpg.md).
+      in 17 of 45 fits (docs/mlpg.md).
     * ``"mean"``: the cycle of the largest *mean* log transition probability per transition
       (the maximum cycle mean, Karp 1978, exact in O(N^3)): the cycle the chain follows most
       readily per step, whatever its length.  It begins at ``start`` when ``start`` lies on
