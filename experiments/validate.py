@@ -74,7 +74,8 @@ def check_group_overrides(argv: Sequence[str]) -> None:
     and non-group keys are left to Hydra and :func:`validate_config`.
     """
     groups = set(config_groups())
-    args = [a for a in _override_args(argv) if a.split("=", 1)[0].lstrip("+~") in groups]
+    # ``~group`` (deletion, no value) is Hydra's to handle
+    args = [a for a in _override_args(argv) if "=" in a and a.split("=", 1)[0].lstrip("+~") in groups]
     # ``group=name`` needs no grammar (and no Hydra import): only other forms are parsed
     pairs = [a.split("=", 1) for a in args]
     is_plain = [key in groups and _PLAIN_VALUE.fullmatch(value) is not None for key, value in pairs]
@@ -93,8 +94,9 @@ def check_group_overrides(argv: Sequence[str]) -> None:
             continue
         allowed = group_options(group)
         for v in values:
-            if v in ("null", "None") and group == "experiment":
-                continue
+            if v in ("null", "None"):     # Hydra cannot compose a group set to null (a ValueError deep inside)
+                raise ConfigError(group, v, f"a config group cannot be set to null; leave {group} out for the "
+                                  f"default or remove it with ~{group}; options: {', '.join(allowed)}")
             if v not in allowed:
                 raise ConfigError(group, v, f"unknown {group} option; allowed: {', '.join(allowed)}")
 

@@ -146,6 +146,19 @@ def test_keys_of_the_chosen_group_option_and_additions_pass(tmp_path):
     assert done.returncode == 2 and "structure.n_components = 7: unknown config key" in done.stderr
 
 
+def test_a_group_set_to_null_is_refused_and_deleting_it_works(tmp_path):
+    """Hydra cannot compose ``experiment=null`` (a ValueError deep inside its defaults list): it is
+    refused in one line naming the way that works, ``~experiment``, which does reach Hydra."""
+    done = _run(["-m", "experiments.run", "experiment=null", "--help"], tmp_path)
+    assert done.returncode == 2
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("config error: experiment = null: a config group cannot be set to null")
+    assert "~experiment" in line and "paper" in line
+    done = _run(["-m", "experiments.run", "~experiment", "--cfg", "job"], tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "n_states: 4" in done.stdout
+
+
 # -- a corrupt BVH in a data folder ---------------------------------------------------------------------------
 
 def _walk_folder(folder: Path) -> dict:
