@@ -521,3 +521,26 @@ def test_decoded_average_of_two_takes_lies_between_them(all_takes):
         between = _angle(qa, qb)
         assert np.all(_angle(qm, qa) <= between + 1e-6), (a, b)
         assert np.all(_angle(qm, qb) <= between + 1e-6), (a, b)
+
+
+def test_joints_none_leaves_out_a_static_root_above_the_moving_hips(bandai_files):
+    """Bandai's floor-level joint_Root never moves; the walk's translation is on Hips.  With
+    joints=None the encoder leaves that root out (else the pose vector, which encodes only the
+    root's translation, would lose the walk), so decoding reproduces every kept joint's world
+    position; a moving root (the walker's Hips) is kept."""
+    import warnings
+
+    from sdtg.motion import read_bvh
+
+    m = read_bvh(next(p for p in bandai_files if p.name == "dataset-1_walk_happy_001.bvh"))
+    assert m.joint_names[0] == "joint_Root" and np.ptp(m.translations[:, 1, 2]) > 500   # cm walked
+    for root in ("global", "heading"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")          # no "bone vectors vary" warning any more
+            enc = PoseEncoder(joints=None, root=root).fit(m)
+        assert enc.root_joint_ == "Hips" and enc.joints_ == m.joint_names[1:]
+        d = enc.inverse_transform(enc.transform(m), **enc.initial_state(m))
+        idx = [m.joint_names.index(n) for n in enc.joints_]
+        np.testing.assert_allclose(d.world_positions(), m.world_positions()[:, idx], atol=1e-8)
+    w = walker.generate_walk({"arm_raise": 0.5}, n_frames=30)
+    assert PoseEncoder(joints=None).fit(w).joints_ == w.joint_names

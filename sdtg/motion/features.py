@@ -269,7 +269,10 @@ class PoseEncoder:
     joints : "paper19", list of str or None, default "paper19"
         Joints to keep.  ``"paper19"`` resolves the paper's 19 major joints on the
         fitted skeleton (:func:`sdtg.motion.presets.paper19_joints`); ``None`` keeps
-        every joint.  Dropped joints are folded into the kept ones by
+        every joint but static roots: a root that never moves in any fitted motion and has a
+        single child (e.g. Bandai's floor-level ``joint_Root`` above the moving ``Hips``) is
+        left out, since the pose vector encodes only the root's translation and the child's
+        would be lost.  Dropped joints are folded into the kept ones by
         :func:`sdtg.motion.skeleton.select_joints` (world transforms are preserved).
     root : {"global", "heading"}, default "global"
         How the root's position and orientation enter the vector (layouts below).
@@ -430,6 +433,8 @@ class PoseEncoder:
                     + ("; same joints, different order" if a == b else "") + ")"
                 )
         joints = self._resolve_joints(first.joint_names)
+        if self.joints is None:
+            joints = _without_static_roots(joints, motions)
         if self.fps is None:
             ft = {m.frame_time for m in motions}
             if not np.allclose(list(ft), first.frame_time, rtol=1e-5, atol=0):
@@ -838,6 +843,35 @@ class PoseEncoder:
             q[:, 0] = (H * Rotation.from_quat(q[:, 0])).as_quat()
         q = canonical_quaternions(q)
         return Motion(self.skeleton_.copy(), dt, q, trans, self.unit_)
+
+
+def _without_static_roots(joints: list[str], motions: list[Motion]) -> list[str]:
+    """``joints`` (all of the skeleton's, in order) without leading roots that carry no motion.
+
+    A root is dropped while it has exactly one child, its local translation and rotation are
+    the same in every frame of every motion, and the child's translation does vary (only then
+    would keeping the root lose motion): its child then becomes the root, whose translation is
+    the one the pose vector encodes.
+    """
+    sk = motions[0].skeleton
+    root, dropped = 0, set()
+    while True:
+        children = np.flatnonzero(sk.parents == root)
+        if children.size != 1:
+            break
+        static, child_moves = True, False
+        for m in motions:
+            t, q = m.translations[:, root], m.rotations[:, root]
+            if np.ptp(t, axis=0).max(initial=0.0) > _BONE_TOLERANCE or \
+                    np.any(1.0 - np.abs(q @ q[0]) > 1e-12):
+                static = False
+                break
+            child_moves |= bool(np.ptp(m.translations[:, children[0]], axis=0).max(initial=0.0) > _BONE_TOLERANCE)
+        if not (static and child_moves):
+            break
+        dropped.add(sk.names[root])
+        root = int(children[0])
+    return [n for n in joints if n not in dropped]
 
 
 def _as_motion_list(motions, argname: str) -> list[Motion]:
