@@ -14,6 +14,7 @@ measure what issue 10 judges:
     python benchmarks/real_pairs.py                      # all pairs, seeds 0 1 2, the defaults below
     python benchmarks/real_pairs.py --quick              # one pair, one seed
     python benchmarks/real_pairs.py --option init=phase --option style_tying=state --tag phase+tied
+    python benchmarks/real_pairs.py --option init=phase --cycle mean --tag phase_mean   # experiments' cycle
 
 Writes ``benchmarks/results/real_pairs[_<tag>].csv`` and prints a table.  Needs the shared mocap
 (``$SDTG_MOCAP_DIR`` or ``../shared/data/mocap``).
@@ -75,12 +76,16 @@ def parse_options(pairs: list[str]) -> dict:
     return out
 
 
+#: best_path's cycle (--cycle): the library's default, the paper's most probable one, or "mean"
+CYCLE = {"cycle": "probable"}
+
+
 def synth(model, theta, enc, method):
     durations = np.minimum(expected_durations(model.transmat_), 100.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)
         kw = {} if method == "keypose" else {"method": method}
-        return synthesize(model, [theta], enc, n_cycles=2, durations=durations, **kw)
+        return synthesize(model, [theta], enc, n_cycles=2, durations=durations, cycle=CYCLE["cycle"], **kw)
 
 
 def run_one(pair, seed, structure, root, options, method, held_cache):
@@ -210,11 +215,14 @@ def main(argv=None):
     ap.add_argument("--method", default="keypose")
     ap.add_argument("--option", action="append", default=[], help="StyleHMM keyword, key=value")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--cycle", default="probable", choices=["probable", "mean"],
+                    help="synthesis cycle: the paper's most probable (default) or the best mean per transition")
     ap.add_argument("--pairs", type=int, default=len(PAIRS), help="use the first n pairs")
     ap.add_argument("--floor", action="store_true", help="only the no-model floor of the hand-height error")
     ap.add_argument("--figures", action="store_true",
                     help="stick figures and root top view of the first pair into docs/figures/")
     args = ap.parse_args(argv)
+    CYCLE["cycle"] = args.cycle
     if args.figures:
         figures(parse_options(args.option), args.method, args.root, args.seeds[0], args.tag or "real_pair")
         return
@@ -235,6 +243,7 @@ def main(argv=None):
             for seed in seeds:
                 row = run_one(pair, seed, structure, args.root, options, args.method, cache)
                 row["options"] = " ".join(args.option) or "defaults"
+                row["cycle"] = args.cycle
                 rows.append(row)
                 print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
     df = pd.DataFrame(rows)

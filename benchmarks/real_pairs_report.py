@@ -35,11 +35,17 @@ def load(tags: list[str]) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def _cycle_text(g: pd.DataFrame) -> str:
+    """", cycle=mean" for runs made with --cycle mean; nothing for the paper's (older CSVs lack the column)."""
+    c = g["cycle"].iloc[0] if "cycle" in g else None
+    return f", cycle={c}" if isinstance(c, str) and c != "probable" else ""
+
+
 def summary(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for tag, g in df.groupby("config", sort=False):
         ok = g[g["status"] == "ok"]
-        row = {"config": tag, "options": g["options"].iloc[0], "synthesis": g["method"].iloc[0],
+        row = {"config": tag, "options": g["options"].iloc[0], "synthesis": g["method"].iloc[0] + _cycle_text(g),
                "root": g["root"].iloc[0], "fits ok": f"{len(ok)}/{len(g)}",
                "runs with an unidentified component": f"{int((ok['unidentified'] > 0).sum())}/{len(ok)}"}
         for col, label in (("hand_interior_err", "hand height interior error / span"),
