@@ -3,7 +3,7 @@
 For each training pair (theta = right-hand height scaled to 0..1 over the pair, as in
 benchmarks/real_pairs.py), each state count N (paper: 4; also 8 and 16) and seed: fit
 StyleHMM(N, M=2, structure, init="phase") on the 19 joints at 33.3 fps (heading root), learn the
-states' contact probabilities from the two takes (:meth:`sdtg.planted_feet.StateContacts.learn`),
+states' contact probabilities (per third of each hold) from the two takes (:meth:`sdtg.planted_feet.StateContacts.learn`),
 and synthesise two cycles (``cycle="mean"``, or the paper's ``--cycle probable``) at theta = 0, .25,
 .5, .75, 1 with
 
@@ -27,6 +27,7 @@ frames do not follow its state holds, and foot_lock's output is not a pose-vecto
     python benchmarks/planted_feet_real.py --states 4 --soft   # steps weighed by the probabilities
 
     python benchmarks/planted_feet_real.py --cycle probable    # the paper's most probable cycle
+    python benchmarks/planted_feet_real.py --phase-bins 1      # one contact probability per state
 
 Writes benchmarks/results/planted_feet_real[_<structure>][_soft][_probable].csv (one row per run and
 method) and planted_feet_summary[...].md (the tables of docs/mlpg.md).
@@ -75,7 +76,7 @@ def frame_states(result) -> np.ndarray:
     return state_sequence(result.state_path, result.durations)
 
 
-def run(pair, n_states, seed, structure, figures=False, soft=False, cycle="mean"):
+def run(pair, n_states, seed, structure, figures=False, soft=False, cycle="mean", phase_bins=3):
     hand, speed = STYLE_MEASURES["hand_height_right"], STYLE_MEASURES["speed"]
     takes = [load(n) for n in pair]
     enc = PoseEncoder(joints="paper19", root="heading", fps=FPS).fit(takes)
@@ -91,7 +92,7 @@ def run(pair, n_states, seed, structure, figures=False, soft=False, cycle="mean"
                          random_state=seed).fit(X, np.array([0.0, 1.0]))
     except Exception as e:  # noqa: BLE001 -- a failed fit is a result
         return [dict(base, method=m, status=f"{type(e).__name__}") for m in METHODS]
-    contacts = StateContacts.learn(model, enc, takes, [0.0, 1.0])
+    contacts = StateContacts.learn(model, enc, takes, [0.0, 1.0], phase_bins=phase_bins)
     contacts.soft = soft
     dur = np.minimum(expected_durations(model.transmat_), 100.0)
     rows = []
@@ -194,6 +195,8 @@ def main(argv=None):
     ap.add_argument("--figures", action="store_true", help="stick figures and foot tracks of seed 0")
     ap.add_argument("--cycle", default="mean", choices=["mean", "probable"],
                     help="best_path's cycle: best mean per transition (experiments' default) or the paper's most probable")
+    ap.add_argument("--phase-bins", type=int, default=3,
+                    help="contact probability per part of a state's hold (StateContacts phase_bins; 1: per state)")
     ap.add_argument("--soft", action="store_true",
                     help="weigh each step by the states' contact probability instead of thresholding it at 0.5")
     a = ap.parse_args(argv)
@@ -204,14 +207,16 @@ def main(argv=None):
     todo = [(p, n, s) for p in pairs for n in states for s in seeds]
     for k, (p, n, s) in enumerate(todo, 1):
         t0 = time.perf_counter()
-        new = run(p, n, s, a.structure, figures=a.figures and s == seeds[0], soft=a.soft, cycle=a.cycle)
+        new = run(p, n, s, a.structure, figures=a.figures and s == seeds[0], soft=a.soft, cycle=a.cycle,
+                  phase_bins=a.phase_bins)
         rows += new
         got = {r["method"]: r.get("contact_cm_s", np.nan) for r in new}
         print(f"[{k}/{len(todo)}] {p[0]}/{p[1]} N={n} seed={s} ({time.perf_counter() - t0:.0f} s): captures "
               f"{new[0]['capture_cm_s']:.1f} cm/s; " + ", ".join(f"{m} {v:.1f}" for m, v in got.items()), flush=True)
     df = pd.DataFrame(rows)
     suffix = (("_quick" if a.quick else "") + ("" if a.structure == "dtg" else f"_{a.structure}")
-              + ("_soft" if a.soft else "") + ("" if a.cycle == "mean" else f"_{a.cycle}"))
+              + ("_soft" if a.soft else "") + ("" if a.cycle == "mean" else f"_{a.cycle}")
+              + ("" if a.phase_bins == 3 else f"_bins{a.phase_bins}"))
     df.to_csv(RESULTS / f"planted_feet_real{suffix}.csv", index=False)
     text = summary(df)
     (RESULTS / f"planted_feet_summary{suffix}.md").write_text(text + "\n")

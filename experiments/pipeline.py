@@ -413,7 +413,8 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
         contacts = StateContacts.learn(model, encoder, [t.motion for t in data.train],
                                        np.stack([t.theta for t in data.train]),
                                        height_threshold=mcfg["contact_height_cm"] / 100.0,
-                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5))
+                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5),
+                                       phase_bins=int(scfg.get("planted_phase_bins", 3)))
         (art / "state_contacts.json").write_text(json.dumps(contacts.to_dict(), indent=2))
     results = [_synthesize(model, th, encoder, scfg, contacts) for th in grid]
     motions = [r.motion for r in results]

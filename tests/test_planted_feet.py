@@ -129,3 +129,24 @@ def test_real_pair_planted_feet_slide_no_faster_than_the_captures(bandai):
     assert ll[0] - 10.0 < ll[1] <= ll[0] + 1e-6      # MLPG alone is the likelihood's maximum
     with pytest.raises(ValueError, match="method='mlpg'"):
         synthesize(model, [0.5], enc, durations=dur, contacts=contacts)
+
+
+def test_hold_bins_and_phase_probabilities_split_a_double_support_state():
+    """Closed forms: frames binned by their position in their run of a state; a state whose first
+    half has the left foot down and second half the right weighs each foot only where it is down,
+    and an unvisited bin falls back to the state's overall probability."""
+    from sdtg.planted_feet import hold_bins
+
+    q = np.array([0, 0, 0, 1, 1, 2, 2, 2, 2])
+    np.testing.assert_array_equal(hold_bins(q, 2), [0, 1, 1, 0, 1, 0, 0, 1, 1])
+    np.testing.assert_array_equal(hold_bins(q, 1), np.zeros(9))
+    overall = np.array([[0.5, 0.5], [0.9, 0.0], [0.0, 0.9]])
+    phase = np.array([[[1.0, 0.0], [0.0, 1.0]],
+                      [[np.nan, np.nan], [np.nan, np.nan]],
+                      [[0.0, 0.9], [0.0, 0.9]]])
+    sc = StateContacts(overall, ("Foot_L", "Foot_R"), phase_probabilities=phase)
+    states = np.array([0, 0, 0, 0, 1, 1])           # state 0: bins 0 0 1 1; state 1: overall
+    np.testing.assert_array_equal(sc.frame_weights(states), [[1, 0], [0, 0], [0, 1], [0, 0], [1, 0]])
+    assert sc.to_dict()["phase_probabilities"][1][0][0] is None
+    with pytest.raises(ValueError, match="phase_probabilities must be"):
+        StateContacts(overall, ("Foot_L", "Foot_R"), phase_probabilities=np.zeros((3, 2, 3)))

@@ -8,3 +8,4 @@ max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a on
 foot_lock: false             # also measure the synthesis after pinning planted feet (two-bone IK); raw skate is kept
 planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.planted_feet)
 planted_sigma_m_s: 0.02      # the constraint's standard deviation of a planted foot's speed, m/s
+planted_phase_bins: 3        # contact probabilities per third of each state's hold (1: per state)
