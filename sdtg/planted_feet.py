@@ -208,17 +208,12 @@ class PlantedFeet:
         if missing:
             raise ValueError(f"feet {missing} are not joints of the encoder's skeleton {names}")
         self.foot_idx = np.array([names.index(f) for f in self.feet], dtype=int)
-        spec = encoder.feature_spec_
-        rot = {}
-        for i, d in enumerate(spec):
-            if d.quantity == "rot":
-                rot.setdefault(d.joint, []).append(i)
         # a foot's position depends on the rotations of its proper ancestors only
         dims = set()
         for j in self.foot_idx:
             a = int(sk.parents[j])
             while a >= 0:
-                dims.update(rot.get(names[a], []))
+                dims.update(int(i) for i in encoder._dims("rot", names[a]))
                 a = int(sk.parents[a])
         self.heading = encoder.root == "heading"
         if self.heading:
@@ -231,42 +226,51 @@ class PlantedFeet:
         self.dt = dt
         self.sigma_disp = sigma * dt / metres_per_unit(encoder.unit_)   # per frame, encoder unit
 
-    def _positions(self, Y):
-        """Foot positions (T, F, 3) and their Jacobian (T, F, 3, K) w.r.t. ``self.dims``."""
+    def _positions(self, Y, jacobian: bool = True):
+        """Foot positions (T, F, 3) and their Jacobian (T, F, 3, K) w.r.t. ``self.dims`` (None
+        without ``jacobian``)."""
         T, D = Y.shape
         X = Y.copy()
         if self.heading:                 # decode at the root: the planar displacement is added back
             X[:, self.hvel] = 0.0
             X[:, self.yawrate] = 0.0
-        K = self.dims.size
+        K = self.dims.size if jacobian else 0
         stack = np.repeat(X[None], K + 1, axis=0)
-        stack[np.arange(1, K + 1), :, self.dims] += _STEP
+        if jacobian:
+            stack[np.arange(1, K + 1), :, self.dims] += _STEP
         m = self.encoder.inverse_transform(stack.reshape(-1, D))
         p = m.world_positions()[:, self.foot_idx].reshape(K + 1, T, len(self.feet), 3)
-        return p[0], np.moveaxis((p[1:] - p[0]) / _STEP, 0, -1)
+        J = np.moveaxis((p[1:] - p[0]) / _STEP, 0, -1) if jacobian else None
+        return p[0], J
 
     def displacements(self, Y) -> np.ndarray:
         """Horizontal displacement (T - 1, F, 2) of each foot over each frame pair, encoder unit."""
-        return self._linearise(Y)[0]
+        return self._linearise(Y, jacobian=False)[0]
 
-    def _linearise(self, Y):
+    def _linearise(self, Y, jacobian: bool = True):
+        """Displacements d (T-1, F, 2) and, with ``jacobian``, dd/dx_t, dd/dx_(t+1) (T-1, F, 2, K)
+        and dd/d yawrate_t (T-1, F, 2; heading root)."""
         Y = np.asarray(Y, dtype=float)
-        p, J = self._positions(Y)
+        p, J = self._positions(Y, jacobian)
         dt = self.dt
         if self.heading:
             a = Y[:-1, self.yawrate] * dt                       # yaw turned over each step
             c, s = np.cos(a)[:, None], np.sin(a)[:, None]
-            # R_y(a) on (x, z): x' = c x + s z, z' = -s x + c z
-            nxt = p[1:]
-            rx, rz = c * nxt[..., 0] + s * nxt[..., 2], -s * nxt[..., 0] + c * nxt[..., 2]
+
+            def turned(vx, vz, c=c, s=s):                       # R_y(a) on (x, z)
+                return c * vx + s * vz, -s * vx + c * vz
+
+            rx, rz = turned(p[1:, ..., 0], p[1:, ..., 2])
             step = Y[:-1][:, self.hvel] * dt                    # (T-1, 2)
             d = np.stack([rx, rz], axis=-1) + step[:, None, :] - p[:-1][..., [0, 2]]
-            Jn = J[1:]
-            J_next = np.stack([c[..., None] * Jn[..., 0, :] + s[..., None] * Jn[..., 2, :],
-                               -s[..., None] * Jn[..., 0, :] + c[..., None] * Jn[..., 2, :]], axis=2)
+            if not jacobian:
+                return d, None, None, None
+            J_next = np.stack(turned(J[1:, :, 0, :], J[1:, :, 2, :], c[..., None], s[..., None]), axis=2)
             dyaw = np.stack([rz, -rx], axis=-1) * dt            # d/d yawrate of R_y(a) p
         else:
             d = p[1:][..., [0, 2]] - p[:-1][..., [0, 2]]
+            if not jacobian:
+                return d, None, None, None
             J_next = J[1:][:, :, [0, 2], :]
             dyaw = None
         J_this = -J[:-1][:, :, [0, 2], :]
