@@ -10,6 +10,7 @@ are identical; a refactor that moves code must leave the manifest unchanged.
     python tools/fingerprint.py run --out /tmp/before.json            # walker + 3 shared pairs
     python tools/fingerprint.py run --out /tmp/w.json --quick         # walker only
     python tools/fingerprint.py compare /tmp/before.json /tmp/after.json
+    python tools/fingerprint.py compare --common /tmp/before.json /tmp/w.json   # quick against full
 
 The set: the walker (``experiment=paper``) with every structure, and three shared Bandai pairs
 (``data=bvh data.select=all``, two held-out takes) with full, diag, tree, dtg and pca10; each
@@ -148,10 +149,14 @@ def run(out: Path, quick: bool, jobs: int) -> None:
     print(f"{len(manifest)} runs fingerprinted -> {out} (store {store})")
 
 
-def compare(a: Path, b: Path) -> int:
+def compare(a: Path, b: Path, common: bool = False) -> int:
     ma, mb = json.loads(a.read_text()), json.loads(b.read_text())
     diffs = 0
-    for key in sorted(set(ma) | set(mb)):
+    keys = set(ma) & set(mb) if common else set(ma) | set(mb)
+    if common and not keys:
+        print("no run in common")
+        return 1
+    for key in sorted(keys):
         if key not in ma or key not in mb:
             print(f"only in {'b' if key not in ma else 'a'}: {key}")
             diffs += 1
@@ -167,7 +172,7 @@ def compare(a: Path, b: Path) -> int:
                 if va != vb:
                     print(f"{key}: {part} {name}: {va} -> {vb}")
                     diffs += 1
-    n = len(set(ma) | set(mb))
+    n = len(keys)
     print(f"{n} runs compared, {diffs} differences")
     return 1 if diffs else 0
 
@@ -182,11 +187,13 @@ def main(argv=None) -> int:
     c = sub.add_parser("compare")
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
+    c.add_argument("--common", action="store_true",
+                   help="compare only the runs both manifests hold (a --quick one against a full one)")
     args = p.parse_args(argv)
     if args.cmd == "run":
         run(args.out, args.quick, args.jobs)
         return 0
-    return compare(args.a, args.b)
+    return compare(args.a, args.b, args.common)
 
 
 if __name__ == "__main__":
