@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from sdtg.motion import BVHError, Motion, Skeleton, read_bvh, write_bvh
 from sdtg.motion import presets
-from sdtg.motion.bvh import euler_to_quat, quat_to_euler
+from sdtg.motion.rotations import euler_to_quat
 from sdtg.motion.motion import POSITION_CHANNELS
 from sdtg.motion.skeleton import select_joints
 
@@ -209,20 +209,6 @@ def test_angles_wrapped_into_0_360_give_the_same_pose(tmp_path):
     wrapped = read_bvh(write_text(tmp_path, head + "Frames: 20\nFrame Time: 0.01\n" + "\n".join(rows_wrapped), "b.bvh"))
     assert np.abs(np.mod(angles, 360.0)).max() > 180  # the wrapped file really differs
     np.testing.assert_allclose(wrapped.world_positions(), plain.world_positions(), atol=1e-9)
-
-
-def test_euler_helpers_match_scipy_and_survive_gimbal_lock():
-    rng = np.random.default_rng(0)
-    for order in ORDERS:
-        angles = rng.uniform(-400, 400, (500, 3))
-        angles[:100, 1] = 90.0
-        angles[100:200, 1] = -90.0 + 3e-7  # where scipy's as_euler gives up accuracy
-        q = euler_to_quat(order, angles)
-        ref = Rotation.from_euler(order, angles, degrees=True)
-        assert np.abs(Rotation.from_quat(q).as_matrix() - ref.as_matrix()).max() < 1e-14
-        back = quat_to_euler(order, q)
-        assert np.abs(Rotation.from_euler(order, back, degrees=True).as_matrix() - ref.as_matrix()).max() < 1e-14
-        assert back[:, 1].min() >= -90 and back[:, 1].max() <= 90
 
 
 # ---------------------------------------------------------------------------

@@ -10,13 +10,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from sdtg.motion import walker
-from sdtg.motion.features import (
-    FeatureDim,
-    NotFittedError,
-    PoseEncoder,
-    exp_map_rate,
-    unwrap_rotvec,
-)
+from sdtg.motion.features import FeatureDim, NotFittedError, PoseEncoder
+from sdtg.motion.rotations import exp_map_rate, unwrap_rotvec
 from sdtg.motion.motion import Motion, Skeleton
 from sdtg.motion.skeleton import resample
 from sdtg.motion.presets import PAPER19_ROLES, paper19_joints
@@ -165,45 +160,6 @@ def test_constant_rate_spin_closed_form_beyond_180_degrees():
     step = np.diff(rot[:, 1], axis=0) / DT  # ...ours moves at the exp map's own rate
     np.testing.assert_allclose(step, exp_map_rate(0.5 * (rot[1:, 1] + rot[:-1, 1]), ang[:-1, 1]), atol=0.1)
     assert (Rotation.from_rotvec(rot[:, 1]) * Rotation.from_quat(q[:, 1]).inv()).magnitude().max() < 1e-12
-
-
-def test_unwrap_rotvec_picks_nearest_equivalent_through_pi_and_identity():
-    # about z, through pi, through exactly 2*pi (the identity) and on
-    phi = np.linspace(0.0, 5 * np.pi, 41)  # step pi/8 hits pi, 2*pi, ... exactly
-    raw = Rotation.from_rotvec(phi[:, None] * [0.0, 0.0, 1.0]).as_rotvec()
-    assert np.abs(np.diff(raw, axis=0)).max() > 5.0  # scipy jumps
-    np.testing.assert_allclose(unwrap_rotvec(raw)[:, 2], phi, atol=1e-9)
-    # many independent sequences at once (axes 1, 2) and a precessing axis
-    rng = np.random.default_rng(7)
-    T = 200
-    t = np.arange(T) * 0.05
-    ang = rng.uniform(1, 3, size=(1, 4, 2)) * t[:, None, None] - 1.0
-    tilt = 0.4 * np.sin(t)[:, None, None] + rng.uniform(0, 1, (1, 4, 2))
-    axes = np.stack([np.sin(tilt) * np.cos(0.5 * t[:, None, None]), np.cos(tilt),
-                     np.sin(tilt) * np.sin(0.5 * t[:, None, None])], axis=-1)
-    true = ang[..., None] * axes
-    raw = Rotation.from_rotvec(true.reshape(-1, 3)).as_rotvec().reshape(true.shape)
-    un = unwrap_rotvec(raw)
-    np.testing.assert_allclose(un, true, atol=1e-9)  # smooth truth starts within pi
-    same = Rotation.from_rotvec(un.reshape(-1, 3)) * Rotation.from_rotvec(raw.reshape(-1, 3)).inv()
-    assert same.magnitude().max() < 1e-10
-
-
-def test_exp_map_rate_matches_derivative_of_analytic_curve():
-    def r_of(t):
-        return np.stack([1.5 * t, 0.8 * t**2 - 0.5, np.sin(2 * t) + 0.3 * t], axis=-1)
-
-    t = np.linspace(0.1, 2.2, 25)  # |r| grows past pi (stays short of 2*pi)
-    h = 1e-6
-    R0, R1 = Rotation.from_rotvec(r_of(t)), Rotation.from_rotvec(r_of(t + h))
-    w = (R0.inv() * R1).as_rotvec() / h                      # body-frame rate, numerically
-    dr = (r_of(t + h) - r_of(t - h)) / (2 * h)               # exact derivative of the curve
-    assert np.linalg.norm(r_of(t), axis=1).max() > np.pi
-    np.testing.assert_allclose(exp_map_rate(r_of(t), w), dr, atol=1e-5)
-    assert np.abs(w - dr).max() > 0.5  # the approximation d r/dt = w alone is off here
-    # tiny angles: the series branch
-    r = np.array([[1e-6, -2e-6, 3e-7]])
-    np.testing.assert_allclose(exp_map_rate(r, [[0.2, 0.5, -1.0]]), [[0.2, 0.5, -1.0]], atol=1e-5)
 
 
 def test_velocity_pairs_and_blocks(walk):
@@ -460,7 +416,7 @@ def _chart_excess(enc, motions, rotvec_of=None):
     """Per pair of takes and joint: distance of their mean exp maps minus the geodesic angle
     between their mean rotations.  ~0 when the chart is consistent; a +pi/-pi flip of one take
     makes it about 2*pi minus twice the rotation angle (> 2 rad near pi)."""
-    from sdtg.motion.features import mean_rotations
+    from sdtg.motion.rotations import mean_rotations
 
     quats = [enc._local_quaternions(enc._prepare(m)) for m in motions]
     if rotvec_of is None:

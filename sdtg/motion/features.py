@@ -7,48 +7,30 @@ pose space" for 19 joints parameterised by exponential maps; DESIGN section 3 ad
 heading-relative alternative for the root, because a global position does not stay
 stationary on a straight walk.
 
-Two module-level helpers are public because synthesis needs them too:
-:func:`unwrap_rotvec` (continuous exponential maps along a sequence) and
-:func:`exp_map_rate` (the exact time derivative of an exponential map given a body-frame
-angular velocity, i.e. the correction to the approximation "d rot / dt = angvel").
+The rotation maths (exp maps, quaternions) is :mod:`sdtg.motion.rotations`, the heading frame
+:mod:`sdtg.motion.heading`, and the vector's layout metadata :mod:`sdtg.motion.pose_layout`.
 """
 from __future__ import annotations
 
 import warnings
-from collections import namedtuple
 from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sdtg.motion import presets
+from sdtg.motion.heading import estimate_forward_axis, heading_angles, heading_root_features, integrate_heading_root
 from sdtg.motion.motion import Motion, canonical_quaternions
+from sdtg.motion.pose_layout import FeatureDim, PoseLayout
+from sdtg.motion.rotations import (body_angular_velocity, mean_rotations, nearest_representative,
+                                   normalise_quaternions, quat_conjugate, quat_multiply, quat_to_rotvec,
+                                   unwrap_rotvec, yaw_rotation)
 from sdtg.motion.skeleton import resample, select_joints
 
-__all__ = [
-    "FeatureDim",
-    "NotFittedError",
-    "PoseEncoder",
-    "exp_map_rate",
-    "mean_rotations",
-    "nearest_representative",
-    "unwrap_rotvec",
-]
-
-TWO_PI = 2.0 * np.pi
-UP = np.array([0.0, 1.0, 0.0])  # Y is up everywhere in sdtg
-
-#: One dimension of the pose vector: which joint, which quantity, which axis.
-#: ``quantity`` is one of ``"pos"``, ``"vel"``, ``"rot"``, ``"angvel"`` (paper layout) or,
-#: for the root in heading mode, ``"height"``, ``"hvel"``, ``"yawrate"``.
-FeatureDim = namedtuple("FeatureDim", ["joint", "quantity", "axis"])
-
-#: Quantities whose dimensions are time derivatives (per second) of other quantities.
-VELOCITY_OF = {"vel": "pos", "angvel": "rot"}
+__all__ = ["FeatureDim", "NotFittedError", "PoseEncoder"]
 
 _ROOT_MODES = ("global", "heading")
 _CHARTS = ("mean", "absolute")
-_MIN_HEADING_NORM = 1e-6  # |horizontal part of the forward axis| below which yaw is undefined
 _BONE_TOLERANCE = 1e-6    # (motion unit) variation of a bone vector that the pose vector drops
 
 
@@ -60,157 +42,6 @@ class NotFittedError(ValueError, AttributeError):
     """
 
 
-# ----------------------------------------------------------------------------------------
-# exponential-map helpers
-# ----------------------------------------------------------------------------------------
-def unwrap_rotvec(rotvec: np.ndarray) -> np.ndarray:
-    """Make a sequence of rotation vectors continuous along axis 0 (no 2*pi jumps).
-
-    A rotation ``r = u * theta`` (``|u| = 1``) is also represented by every vector
-    ``u * (theta + 2*pi*k)``, ``k`` integer (``k < 0`` flips the axis).  scipy's
-    ``as_rotvec`` returns the one with ``theta`` in ``[0, pi]``, so a joint spinning through
-    180 degrees jumps from ``u*pi`` to ``-u*pi``.  Frame by frame, this function picks the
-    representative nearest (Euclidean) the previous *unwrapped* vector ``p``:
-    ``|u*phi - p|^2`` is a parabola in ``phi`` with vertex ``u . p``, so the nearest grid
-    point is ``k = round((u . p - theta) / (2*pi))``.  Frames at the identity (``theta = 0``)
-    inherit the previous frame's axis, so a spin through exactly 360 degrees stays at
-    ``2*pi`` instead of falling back to zero.
-
-    Parameters
-    ----------
-    rotvec : ndarray, shape (T, ..., 3)
-        Rotation vectors; axis 0 is time, any further leading axes (joints, ...) are
-        independent sequences.
-
-    Returns
-    -------
-    ndarray, shape (T, ..., 3)
-        Rotation vectors of the same rotations, continuous along axis 0.  Frame 0 is
-        returned unchanged.
-
-    Notes
-    -----
-    Axes, angles and the products ``u_t . u_{t-1}`` are computed for all frames at once;
-    only the scalar recursion on the unwrapped angle loops over time (it depends on the
-    previous frame's choice), vectorised over all other axes.
-    """
-    r = np.asarray(rotvec, dtype=float)
-    if r.ndim < 2 or r.shape[-1] != 3:
-        raise ValueError(f"rotvec must have shape (T, ..., 3); got {r.shape}")
-    T = r.shape[0]
-    if T < 2:
-        return r.copy()
-    theta = np.linalg.norm(r, axis=-1)
-    valid = theta > 0.0
-    axis = np.where(valid[..., None], r / np.where(valid, theta, 1.0)[..., None], 0.0)
-    # Identity frames carry the last defined axis forward (index forward-fill).
-    t_index = np.arange(T).reshape((T,) + (1,) * (theta.ndim - 1))
-    last_valid = np.maximum.accumulate(np.where(valid, t_index, 0), axis=0)
-    axis = np.take_along_axis(axis, last_valid[..., None], axis=0)
-    cos_step = np.sum(axis[1:] * axis[:-1], axis=-1)  # u_t . u_{t-1}
-    phi = np.empty_like(theta)
-    phi[0] = theta[0]
-    for t in range(1, T):  # recursion: each choice depends on the previous one
-        k = np.round((cos_step[t - 1] * phi[t - 1] - theta[t]) / TWO_PI)
-        phi[t] = theta[t] + TWO_PI * k
-    return axis * phi[..., None]
-
-
-def nearest_representative(rotvec: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """The exp map of the same rotation as ``rotvec`` nearest (Euclidean) ``reference``.
-
-    ``u * (theta + 2*pi*k)`` are all the exp maps of one rotation; ``|u phi - p|^2`` is a
-    parabola in ``phi`` with vertex ``u . p``, so ``k = round((u . p - theta) / (2*pi))``
-    (the rule :func:`unwrap_rotvec` applies frame to frame).  Identity rotations stay zero.
-
-    Parameters
-    ----------
-    rotvec, reference : ndarray, shape (..., 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-    """
-    r = np.asarray(rotvec, dtype=float)
-    p = np.broadcast_to(np.asarray(reference, dtype=float), r.shape)
-    theta = np.linalg.norm(r, axis=-1)
-    u = np.where(theta[..., None] > 0, r / np.where(theta > 0, theta, 1.0)[..., None], 0.0)
-    k = np.round((np.sum(u * p, axis=-1) - theta) / TWO_PI)
-    return u * (theta + TWO_PI * k)[..., None]
-
-
-def mean_rotations(quaternions: np.ndarray) -> np.ndarray:
-    """Chordal L2 mean rotation of each column of unit quaternions (sign-invariant).
-
-    The mean of ``q_1..q_T`` is the unit eigenvector of the largest eigenvalue of
-    ``sum_t q_t q_t^T`` (Markley et al. 2007; ``scipy.spatial.transform.Rotation.mean``),
-    so ``q`` and ``-q`` count as the same rotation.
-
-    Parameters
-    ----------
-    quaternions : ndarray, shape (T, J, 4)
-        Scalar-last unit quaternions, frames along axis 0.
-
-    Returns
-    -------
-    ndarray, shape (J, 4)
-        One unit quaternion per column, scalar part >= 0.
-    """
-    q = np.asarray(quaternions, dtype=float)
-    if q.ndim != 3 or q.shape[-1] != 4 or len(q) == 0:
-        raise ValueError(f"quaternions must have shape (T, J, 4) with T >= 1; got {q.shape}")
-    _, vecs = np.linalg.eigh(np.einsum("tja,tjb->jab", q, q))
-    mean = vecs[..., -1]
-    return np.where(mean[:, 3:] < 0, -mean, mean)
-
-
-def exp_map_rate(rotvec: np.ndarray, angvel: np.ndarray) -> np.ndarray:
-    """Exact time derivative of an exponential map, given the body-frame angular velocity.
-
-    With ``R = exp([r]x)`` and body-frame angular velocity ``w`` (``R^-1 dR/dt = [w]x``),
-    ``w = J_r(r) dr/dt``, where ``J_r`` is the right Jacobian of SO(3).  Hence
-
-    ``dr/dt = J_r(r)^-1 w = w + 1/2 r x w + (1/theta^2 - (1 + cos theta) / (2 theta sin theta)) r x (r x w)``
-
-    with ``theta = |r|``.  :class:`PoseEncoder` stores ``w`` (finite-difference estimate)
-    as the derivative of ``r``; that is exact when the rotation axis is fixed (then
-    ``r x w = 0``) and otherwise off by the two cross-product terms, ``O(theta |w|)``.
-
-    Parameters
-    ----------
-    rotvec : ndarray, shape (..., 3)
-        Exponential maps ``r`` (any length except nonzero multiples of 2*pi, where the
-        map is singular).
-    angvel : ndarray, shape (..., 3)
-        Body-frame angular velocities ``w`` (rad per unit time).
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-        ``dr/dt`` in the same time unit as ``angvel``.
-    """
-    r = np.asarray(rotvec, dtype=float)
-    w = np.asarray(angvel, dtype=float)
-    if r.shape[-1:] != (3,) or w.shape[-1:] != (3,):
-        raise ValueError(f"rotvec and angvel must end in a 3-axis; got {r.shape} and {w.shape}")
-    theta = np.linalg.norm(r, axis=-1, keepdims=True)
-    small = theta < 1e-4
-    ts = np.where(small, 1.0, theta)
-    coef = np.where(
-        small,
-        1.0 / 12.0 + theta**2 / 720.0,  # Taylor series of the coefficient at theta -> 0
-        1.0 / ts**2 - (1.0 + np.cos(ts)) / (2.0 * ts * np.sin(ts)),
-    )
-    rxw = np.cross(r, w)
-    return w + 0.5 * rxw + coef * np.cross(r, rxw)
-
-
-def _yaw_rotation(yaw: np.ndarray) -> Rotation:
-    """Rotations about the vertical (Y) axis by ``yaw`` radians."""
-    yaw = np.asarray(yaw, dtype=float).reshape(-1)
-    return Rotation.from_rotvec(yaw[:, None] * UP)
-
-
 def _forward_difference(x: np.ndarray, dt: float) -> np.ndarray:
     """``(x[t+1] - x[t]) / dt`` along axis 0; the last frame repeats the previous value."""
     v = np.zeros_like(x)
@@ -220,48 +51,10 @@ def _forward_difference(x: np.ndarray, dt: float) -> np.ndarray:
     return v
 
 
-# scipy's Rotation products and as_rotvec cost ~2-3 us per rotation here; these plain
-# numpy forms of the same formulas are several times faster on (T, J) arrays.
-def _normalise(q: np.ndarray) -> np.ndarray:
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a * b`` of scalar-last quaternions (rotation ``a`` after ``b``)."""
-    av, aw, bv, bw = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv),
-                           aw * bw - np.sum(av * bv, axis=-1, keepdims=True)], axis=-1)
-
-
-def _quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
-
-
-def _quat_to_rotvec(q: np.ndarray) -> np.ndarray:
-    """Principal rotation vectors (angle in [0, pi]) of unit scalar-last quaternions."""
-    q = np.where(q[..., 3:] < 0, -q, q)
-    v, w = q[..., :3], q[..., 3]
-    n = np.linalg.norm(v, axis=-1)
-    small = n < 1e-6
-    # angle / sin(angle / 2) via atan2, with its series at n -> 0 (then w ~ 1)
-    scale = np.where(small, (2.0 / w) * (1.0 - n * n / (3.0 * w * w)),
-                     2.0 * np.arctan2(n, w) / np.where(small, 1.0, n))
-    return v * scale[..., None]
-
-
-def _angular_velocity(q: np.ndarray, dt: float) -> np.ndarray:
-    """Body-frame angular velocity ``rotvec(R_t^-1 R_{t+1}) / dt`` of unit quaternions (T, J, 4)."""
-    w = np.zeros(q.shape[:-1] + (3,))
-    if len(q) > 1:
-        w[:-1] = _quat_to_rotvec(_quat_mul(_quat_conj(q[:-1]), q[1:])) / dt
-        w[-1] = w[-2]
-    return w
-
-
 # ----------------------------------------------------------------------------------------
 # the encoder
 # ----------------------------------------------------------------------------------------
-class PoseEncoder:
+class PoseEncoder(PoseLayout):
     """Encode motions as pose vectors (paper section III, DESIGN section 3) and back.
 
     Parameters
@@ -360,7 +153,7 @@ class PoseEncoder:
     in the joint's own (body) frame.
 
     **Exponential maps** are scipy rotation vectors, unwrapped along each sequence with
-    :func:`unwrap_rotvec` so they never jump by 2*pi; the first frame of every encoded
+    :func:`~sdtg.motion.rotations.unwrap_rotvec` so they never jump by 2*pi; the first frame of every encoded
     sequence has angle at most pi.  Encoding is exact: ``transform(inverse_transform(X))``
     reproduces ``X = transform(m)`` to round-off, and ``inverse_transform(transform(m))``
     reproduces the world positions of the kept joints (heading mode: given
@@ -514,117 +307,7 @@ class PoseEncoder:
         if not isinstance(self.forward, str):
             f = np.asarray(self.forward, dtype=float)
             return f / np.linalg.norm(f)
-        names = self.skeleton_.names
-        try:
-            roles = presets.role_map(names)
-        except KeyError:
-            roles = {}
-        if "l_upleg" not in roles or "r_upleg" not in roles:
-            return np.array([0.0, 0.0, 1.0])
-        li, ri = names.index(roles["l_upleg"]), names.index(roles["r_upleg"])
-        left, up = np.zeros(3), np.zeros(3)
-        for m in selected:
-            R, p = m.global_transforms()
-            Rt = np.swapaxes(R[:, 0], -1, -2)  # world -> root frame
-            left += np.einsum("tab,tb->a", Rt, p[:, li] - p[:, ri])
-            up += np.einsum("tab,b->a", Rt, UP)
-        f = np.cross(left, up)
-        n = np.linalg.norm(f)
-        if n < 1e-9 * max(np.linalg.norm(left) * np.linalg.norm(up), 1e-300):
-            return np.array([0.0, 0.0, 1.0])
-        return f / n
-
-    def _build_spec(self) -> list:
-        root, xyz = self.root_joint_, ("x", "y", "z")
-        if self.root == "global":
-            spec = [FeatureDim(root, "pos", a) for a in xyz] + [FeatureDim(root, "vel", a) for a in xyz]
-        else:
-            spec = ([FeatureDim(root, "height", "y")] + [FeatureDim(root, "hvel", a) for a in xyz]
-                    + [FeatureDim(root, "yawrate", "y")])
-        spec += [FeatureDim(j, "rot", a) for j in self.joints_ for a in xyz]
-        spec += [FeatureDim(j, "angvel", a) for j in self.joints_ for a in xyz]
-        return spec
-
-    # -- structure metadata ---------------------------------------------------------------
-    def get_feature_names_out(self, input_features=None) -> np.ndarray:
-        """Names of the D output dimensions (``"{joint}.{quantity}.{axis}"``), dtype object."""
-        self._check_fitted()
-        return np.asarray(self.feature_names_, dtype=object)
-
-    def _dims(self, quantity: str, joint: str | None = None) -> np.ndarray:
-        return np.array([i for i, d in enumerate(self.feature_spec_)
-                         if d.quantity == quantity and (joint is None or d.joint == joint)], dtype=int)
-
-    def velocity_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """Static dimensions and the dimensions holding their time derivatives.
-
-        Returns
-        -------
-        static_idx, velocity_idx : ndarray of int, equal length
-            ``X[:, velocity_idx[i]]`` is the time derivative, per second, of
-            ``X[:, static_idx[i]]`` (synthesis uses them as Hermite derivatives):
-
-            * global mode: ``root.pos.a`` <-> ``root.vel.a`` (exact forward difference);
-            * heading mode: ``root.height.y`` <-> ``root.hvel.y`` (the heading rotation is
-              about Y, so this is the world vertical velocity, exact forward difference);
-            * every joint: ``<j>.rot.a`` <-> ``<j>.angvel.a``.  This pair is approximate:
-              the body-frame angular velocity ``w`` equals ``d rot/dt`` only when the
-              rotation axis is fixed; in general ``d rot/dt = J_r(rot)^-1 w``
-              (:func:`exp_map_rate`), which differs from ``w`` by ``O(|rot| |w|)``.
-
-            Dimensions in neither array (heading mode: ``root.hvel.x``, ``root.hvel.z``,
-            ``root.yawrate.y``) are rates without a static counterpart in the vector; they
-            are interpolated as values and integrated at decoding.
-        """
-        self._check_fitted()
-        if self.root == "global":
-            static, vel = [self._dims("pos")], [self._dims("vel")]
-        else:
-            static = [self._dims("height")]
-            vel = [np.array([i for i, d in enumerate(self.feature_spec_)
-                             if d.quantity == "hvel" and d.axis == "y"], dtype=int)]
-        static.append(self._dims("rot"))
-        vel.append(self._dims("angvel"))
-        return np.concatenate(static), np.concatenate(vel)
-
-    def drifting_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """Static dimensions that drift over a take, and their velocity dimensions.
-
-        Returns
-        -------
-        static_idx, velocity_idx : ndarray of int
-            Global mode: ``root.pos.x``, ``root.pos.z`` and ``root.vel.x``, ``root.vel.z``.
-            A walk's absolute floor position does not return to a mean, so a state mean of
-            it is an average over the whole walk (a position the hips pass once): synthesis
-            integrates the velocity instead (the paper's "global velocity constrains the
-            derivatives").  Heading mode: empty (the planar position is not in the vector).
-        """
-        self._check_fitted()
-        if self.root != "global":
-            return np.array([], dtype=int), np.array([], dtype=int)
-        pos = [i for i, d in enumerate(self.feature_spec_) if d.quantity == "pos" and d.axis in "xz"]
-        vel = [i for i, d in enumerate(self.feature_spec_) if d.quantity == "vel" and d.axis in "xz"]
-        return np.array(pos, dtype=int), np.array(vel, dtype=int)
-
-    def joint_blocks(self) -> list[np.ndarray]:
-        """Groups of dimensions that describe one physical 3-vector (one graph vertex each).
-
-        Returns
-        -------
-        list of ndarray of int
-            A partition of ``range(D)`` in order: the root position (3) and velocity (3)
-            in global mode, or the root height (1), heading-frame velocity (3) and yaw
-            rate (1) in heading mode; then each joint's exp map (3), then each joint's
-            angular velocity (3).  Used by the model's ``block="joint"`` option.
-        """
-        self._check_fitted()
-        blocks, start = [], 0
-        spec = self.feature_spec_
-        for i in range(1, len(spec) + 1):
-            if i == len(spec) or spec[i][:2] != spec[start][:2]:
-                blocks.append(np.arange(start, i))
-                start = i
-        return blocks
+        return estimate_forward_axis(selected, self.skeleton_.names)
 
     # -- encoding -------------------------------------------------------------------------
     def _prepare(self, motion: Motion, check_skeleton: bool = True) -> Motion:
@@ -675,16 +358,7 @@ class PoseEncoder:
         return motion
 
     def _heading(self, root_rot: Rotation) -> np.ndarray:
-        f = root_rot.apply(self.forward_)
-        horiz = np.hypot(f[:, 0], f[:, 2])
-        bad = np.flatnonzero(horiz < _MIN_HEADING_NORM)
-        if bad.size:
-            raise ValueError(
-                f"the root's forward axis {self.forward_.round(4).tolist()} is vertical at frames "
-                f"{bad[:10].tolist()}{'...' if bad.size > 10 else ''}: the heading is undefined; "
-                'use root="global" or another forward axis'
-            )
-        return np.arctan2(f[:, 0], f[:, 2])
+        return heading_angles(root_rot, self.forward_)
 
     def _local_quaternions(self, m: Motion, heading: np.ndarray | None = None) -> np.ndarray:
         """Unit local quaternions (T, J, 4) as the pose vector sees them (heading mode: the
@@ -693,13 +367,13 @@ class PoseEncoder:
         if self.root == "heading":
             root_rot = Rotation.from_quat(q[:, 0])
             h = self._heading(root_rot) if heading is None else heading
-            q[:, 0] = (_yaw_rotation(h).inv() * root_rot).as_quat()
-        return _normalise(q)
+            q[:, 0] = (yaw_rotation(h).inv() * root_rot).as_quat()
+        return normalise_quaternions(q)
 
     def _chart_quaternions(self, q: np.ndarray) -> np.ndarray:
         """The rotations the exp maps encode: relative to the reference (chart="mean")."""
         if self.chart == "mean":
-            return _quat_mul(_quat_conj(self.reference_rotations_), q)
+            return quat_multiply(quat_conjugate(self.reference_rotations_), q)
         return q
 
     def _rotation_vectors(self, q: np.ndarray) -> np.ndarray:
@@ -709,9 +383,9 @@ class PoseEncoder:
         the representative of ``log R`` nearest the reference's own exp map on the first frame.
         Both then unwrap along time, so a take's frames never jump by 2*pi.
         """
-        r = _quat_to_rotvec(self._chart_quaternions(q))
+        r = quat_to_rotvec(self._chart_quaternions(q))
         if self.chart == "absolute" and len(r):
-            r[0] = nearest_representative(r[0], _quat_to_rotvec(self.reference_rotations_))
+            r[0] = nearest_representative(r[0], quat_to_rotvec(self.reference_rotations_))
         return unwrap_rotvec(r)
 
     def _encode(self, m: Motion) -> np.ndarray:
@@ -723,16 +397,9 @@ class PoseEncoder:
         else:
             h = self._heading(Rotation.from_quat(m.rotations[:, 0]))
             q = self._local_quaternions(m, heading=h)
-            hvel = np.zeros((T, 3))
-            dh = np.zeros(T)
-            if T > 1:  # forward differences, the last frame repeating the previous value
-                hvel[:-1] = _yaw_rotation(-h[:-1]).apply(pos[1:] - pos[:-1]) / dt
-                hvel[-1] = hvel[-2]
-                dh[:-1] = np.angle(np.exp(1j * (h[1:] - h[:-1])))  # wrap to (-pi, pi]
-                dh[-1] = dh[-2]
-            root_feats = [pos[:, 1:2], hvel, (dh / dt)[:, None]]
+            root_feats = heading_root_features(pos, h, dt)
         rotvec = self._rotation_vectors(q)
-        angvel = _angular_velocity(q, dt)  # body frame: unchanged by the chart's left factor
+        angvel = body_angular_velocity(q, dt)  # body frame: unchanged by the chart's left factor
         return np.concatenate(root_feats + [rotvec.reshape(T, -1), angvel.reshape(T, -1)], axis=1)
 
     def transform(self, motions):
@@ -821,7 +488,7 @@ class PoseEncoder:
         rot = Rotation.from_rotvec(X[:, self._dims("rot")].reshape(-1, 3))
         q = rot.as_quat().reshape(T, J, 4)
         if self.chart == "mean":
-            q = _quat_mul(self.reference_rotations_, q)
+            q = quat_multiply(self.reference_rotations_, q)
         trans = np.broadcast_to(self.bone_offsets_, (T, J, 3)).copy()
         if self.root == "global":
             trans[:, 0] = X[:, self._dims("pos")]
@@ -832,11 +499,8 @@ class PoseEncoder:
             h0 = float(initial_heading)
             if not np.isfinite(h0):
                 raise ValueError(f"initial_heading must be a finite angle; got {initial_heading!r}")
-            yawrate = X[:, self._dims("yawrate")[0]]
-            h = h0 + np.concatenate([[0.0], np.cumsum(yawrate[:-1] * dt)])
-            H = _yaw_rotation(h)
-            step = H.apply(X[:, self._dims("hvel")]) * dt
-            planar = p0 + np.concatenate([np.zeros((1, 3)), np.cumsum(step[:-1], axis=0)])
+            H, planar = integrate_heading_root(X[:, self._dims("hvel")], X[:, self._dims("yawrate")[0]],
+                                               p0, h0, dt)
             trans[:, 0, 0] = planar[:, 0]
             trans[:, 0, 1] = X[:, self._dims("height")[0]]
             trans[:, 0, 2] = planar[:, 2]
