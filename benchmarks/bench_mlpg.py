@@ -1,4 +1,4 @@
-"""Cost of maximum-likelihood parameter generation (sdtg.mlpg) against the number of frames T.
+"""Cost of maximum-likelihood parameter generation (sdtg.synthesis.mlpg) against the number of frames T.
 
 D = 120 in the paper's global-root layout (60 static dims -- root position and 19 joints' exp
 maps -- each with a velocity partner), N = 4 states, M = 2 components, a cyclic state path of
@@ -69,7 +69,7 @@ def run(t_values, repeats):
     import numpy as np
     import pandas as pd
 
-    from sdtg.mlpg import mlpg_trajectory
+    from sdtg.synthesis import mlpg_trajectory
 
     static = np.arange(60)
     velocity = np.arange(60, 120)

@@ -6,11 +6,11 @@ theta = 0, 0.5, 1
 
 * ``keypose``: :func:`sdtg.synthesis.synthesize` (best cycle x 2, expected durations capped at
   100 frames, Hermite through the state means) -- the paper's method;
-* ``mlpg-dominant`` / ``mlpg-em``: :func:`sdtg.mlpg.mlpg_trajectory` along the same state path
-  and durations (:func:`sdtg.mlpg.state_sequence`);
+* ``mlpg-dominant`` / ``mlpg-em``: :func:`sdtg.synthesis.mlpg_trajectory` along the same state path
+  and durations (:func:`sdtg.synthesis.state_sequence`);
 * at theta = 0 also ``mlpg-viterbi``: MLPG along the Viterbi path of the theta = 0 take;
 * on the encoder's features also ``mlpg-expmap-*``: the same with ``exp_maps`` (the joints'
-  angvel modelled as J_r dr/dt, :func:`sdtg.mlpg.encoder_exp_maps`);
+  angvel modelled as J_r dr/dt, :func:`sdtg.synthesis.encoder_exp_maps`);
 
 and the training takes themselves (decoded from their features).  Each pair twice: on the
 encoder's features, and with the joints' angular velocities replaced by the forward
@@ -19,7 +19,7 @@ so the captures decode the same).  Columns: median
 contact-foot horizontal speed (cm/s; per frame the lowest of the ankle/toe joints, in contact
 when within 5 cm of that joint's own minimum height), the fraction of frames in contact,
 the RMS acceleration of all joints (cm/s^2, smoothness), the model's log-likelihood per frame
-of the trajectory along its state sequence (mixture, :func:`sdtg.mlpg.trajectory_log_likelihood`),
+of the trajectory along its state sequence (mixture, :func:`sdtg.synthesis.trajectory_log_likelihood`),
 and the forward speed of the root (cm/s).  Stick figures:
 benchmarks/results/mlpg_real_N<n>_<pair>_<velocity>.png.
 
@@ -44,7 +44,7 @@ PAIRS = [("dataset-1_walk_normal_001.bvh", "dataset-1_walk_active_001.bvh"),
 THETAS = (0.0, 0.5, 1.0)
 #: "angvel": the encoder's features (joint velocity = body-frame angular velocity);
 #: "rotdiff": the joint velocity dims replaced by the forward differences of the exp maps,
-#: the relation MLPG imposes (sdtg.mlpg.difference_velocities).
+#: the relation MLPG imposes (sdtg.synthesis.difference_velocities).
 VELOCITIES = ("angvel", "rotdiff")
 CONTACT_CM = 5.0
 
@@ -78,12 +78,12 @@ def run(mocap: Path, out_dir: Path, n_states: int = 4, root: str = "heading"):
     import pandas as pd
 
     from experiments.plots import stick_figures
-    from sdtg.mlpg import (difference_velocities, encoder_exp_maps, mlpg_trajectory, state_sequence,
-                           trajectory_log_likelihood)
     from sdtg.model import StyleHMM
     from sdtg.motion import read_bvh
     from sdtg.motion.features import PoseEncoder
-    from sdtg.synthesis import ExtrapolationWarning, best_path, expected_durations, synthesize
+    from sdtg.synthesis import (ExtrapolationWarning, best_path, difference_velocities, encoder_exp_maps,
+                                expected_durations, mlpg_trajectory, state_sequence, synthesize,
+                                trajectory_log_likelihood)
 
     rows = []
     for (a, b), velocity in [(p, vel) for p in PAIRS for vel in VELOCITIES]:

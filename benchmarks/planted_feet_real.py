@@ -3,14 +3,14 @@
 For each training pair (theta = right-hand height scaled to 0..1 over the pair, as in
 benchmarks/real_pairs.py), each state count N (paper: 4; also 8 and 16) and seed: fit
 StyleHMM(N, M=2, structure, init="phase") on the 19 joints at 33.3 fps (heading root), learn the
-states' contact probabilities (per third of each hold) from the two takes (:meth:`sdtg.planted_feet.StateContacts.learn`),
+states' contact probabilities (per third of each hold) from the two takes (:meth:`sdtg.synthesis.StateContacts.learn`),
 and synthesise two cycles (``cycle="mean"``, or the paper's ``--cycle probable``) at theta = 0, .25,
 .5, .75, 1 with
 
 * ``keypose``: the paper's Hermite curve through the state means;
 * ``mlpg``: the maximum-likelihood trajectory, the model alone;
 * ``mlpg+planted``: the same with the states' planted feet as a soft constraint
-  (:class:`sdtg.planted_feet.PlantedFeet`, sigma 2 cm/s);
+  (:class:`sdtg.synthesis.PlantedFeet`, sigma 2 cm/s);
 * ``mlpg+lock``: ``mlpg`` cleaned by :func:`sdtg.motion.footlock.foot_lock` (IK).
 
 Columns: the states on the synthesised cycle (``best_path``; fewer than N when the most probable
@@ -54,14 +54,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from real_pairs import FPS, PAIRS, load  # noqa: E402
 
 from sdtg.metrics.skate import motion_foot_skate  # noqa: E402
-from sdtg.mlpg import state_sequence, trajectory_log_likelihood  # noqa: E402
 from sdtg.model import StyleHMM  # noqa: E402
 from sdtg.motion.contact import foot_contacts  # noqa: E402
 from sdtg.motion.features import PoseEncoder  # noqa: E402
 from sdtg.motion.footlock import foot_lock  # noqa: E402
 from sdtg.motion.styles import STYLE_MEASURES  # noqa: E402
-from sdtg.planted_feet import StateContacts  # noqa: E402
-from sdtg.synthesis import expected_durations, synthesize  # noqa: E402
+from sdtg.synthesis import (StateContacts, expected_durations, state_sequence, synthesize,  # noqa: E402
+                            trajectory_log_likelihood)
 
 RESULTS = ROOT / "benchmarks" / "results"
 GRID = (0.0, 0.25, 0.5, 0.75, 1.0)

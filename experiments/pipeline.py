@@ -408,7 +408,7 @@ def _synthesis_metrics(model, encoder, data: Dataset, cfg: Mapping, art: Path, X
     grid = _thetas(scfg["thetas"], data.n_styles)
     contacts = None
     if scfg.get("planted_feet", False):
-        from sdtg.planted_feet import StateContacts
+        from sdtg.synthesis import StateContacts
 
         contacts = StateContacts.learn(model, encoder, [t.motion for t in data.train],
                                        np.stack([t.theta for t in data.train]),

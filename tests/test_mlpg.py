@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdtg.mlpg import (difference_velocities, encoder_exp_maps, marginal_precision, mlpg_trajectory,
-                       right_jacobian, sample_durations, state_sequence,
-                       structured_precision, trajectory_log_likelihood)
 from sdtg.model import StyleHMM
 from sdtg.motion.features import _forward_difference
 from sdtg.structure import StructuredGaussian, make_covariance
+from sdtg.synthesis import (difference_velocities, encoder_exp_maps, marginal_precision, mlpg_trajectory,
+                            sample_durations, state_sequence, structured_precision, trajectory_log_likelihood)
 
 STRUCTURES = ("full", "diag", "tree", "dtg", "pca")
 D = 8
@@ -352,17 +351,6 @@ def test_exp_maps_with_identity_jacobians_is_the_plain_solve():
     Y_sparse = mlpg(model, [0.3], q, exp_maps=[[0, 1, 2]], solver="sparse")
     np.testing.assert_allclose(Y_sparse, Y, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(Y, Y_plain, atol=1e-6 * np.abs(Y_plain).max())
-
-
-def test_right_jacobian_maps_small_steps_to_body_angular_velocity():
-    from scipy.spatial.transform import Rotation
-
-    rng = np.random.default_rng(1)
-    r = rng.normal(size=(50, 3))
-    d = 1e-6 * rng.normal(size=(50, 3))
-    w = (Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(r + d)).as_rotvec()
-    np.testing.assert_allclose(np.einsum("nab,nb->na", right_jacobian(r), d), w, rtol=0, atol=1e-11)
-    np.testing.assert_allclose(right_jacobian(np.zeros((1, 3)))[0], np.eye(3), atol=1e-15)
 
 
 def test_encoder_exp_maps_are_each_joints_rot_xyz_paired_with_angvel():

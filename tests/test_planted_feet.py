@@ -1,4 +1,4 @@
-"""Planted feet in the ML trajectory (sdtg.planted_feet): exact displacements, the Gauss-Newton
+"""Planted feet in the ML trajectory (sdtg.synthesis.planted_feet): exact displacements, the Gauss-Newton
 model's gradient, and on real takes, feet that stay down."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from sdtg.model import StyleHMM
 from sdtg.motion.features import PoseEncoder
-from sdtg.planted_feet import PlantedFeet, StateContacts
+from sdtg.synthesis import PlantedFeet, StateContacts
 
 FPS = 1000 / 30
 PAIR = ("dataset-1_walk_normal_001.bvh", "dataset-1_walk_musical_002.bvh")
@@ -98,7 +98,7 @@ def test_real_pair_planted_feet_slide_no_faster_than_the_captures(bandai):
     captures' own, where the model alone slides several times faster; the forward speed stays
     within 15 % of the interpolation of the takes, and the likelihood drops by little."""
     from sdtg.metrics.skate import motion_foot_skate
-    from sdtg.mlpg import state_sequence, trajectory_log_likelihood
+    from sdtg.synthesis import state_sequence, trajectory_log_likelihood
     from sdtg.motion.styles import STYLE_MEASURES
     from sdtg.synthesis import expected_durations, synthesize
 
@@ -135,7 +135,7 @@ def test_hold_bins_and_phase_probabilities_split_a_double_support_state():
     """Closed forms: frames binned by their position in their run of a state; a state whose first
     half has the left foot down and second half the right weighs each foot only where it is down,
     and an unvisited bin falls back to the state's overall probability."""
-    from sdtg.planted_feet import hold_bins
+    from sdtg.synthesis import hold_bins
 
     q = np.array([0, 0, 0, 1, 1, 2, 2, 2, 2])
     np.testing.assert_array_equal(hold_bins(q, 2), [0, 1, 1, 0, 1, 0, 0, 1, 1])

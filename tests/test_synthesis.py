@@ -324,7 +324,7 @@ def test_mlpg_method_follows_the_state_sequence_and_uses_the_velocities(walker_f
     """synthesize(method="mlpg"): one frame per held frame of the path, the velocity dims are the
     finite differences of the static dims (the constraint the ML solve imposes), and the walk
     keeps the training speed (walker ground truth)."""
-    from sdtg.mlpg import state_sequence
+    from sdtg.synthesis import state_sequence
     from sdtg.motion import walker
     from sdtg.motion.styles import walking_speed
 

@@ -6,6 +6,6 @@ method: keypose              # keypose (paper: Hermite curve through state means
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
 max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a one-state model has a_jj = 1
 foot_lock: false             # also measure the synthesis after pinning planted feet (two-bone IK); raw skate is kept
-planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.planted_feet)
+planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.synthesis.planted_feet)
 planted_sigma_m_s: 0.02      # the constraint's standard deviation of a planted foot's speed, m/s
 planted_phase_bins: 3        # contact probabilities per third of each state's hold (1: per state)

@@ -1,8 +1,6 @@
 """Planted feet as a soft constraint of the maximum-likelihood trajectory (issue 12, item 2).
 
-The HMM states know when a foot is down: :class:`StateContacts` holds, for every state, the
-fraction of its training frames in which each foot was in contact (the training takes' Viterbi
-paths against their detected contacts, :func:`sdtg.motion.contact.state_contact_probabilities`).
+The HMM states know when a foot is down (:class:`~sdtg.synthesis.contacts.StateContacts`).
 :class:`PlantedFeet` turns that into a term of the MLPG objective: on every frame pair (t, t+1)
 whose two states both put foot f down (probability >= ``threshold``), the foot's horizontal
 world displacement d_tf is penalised as a Gaussian of standard deviation ``sigma`` (a sliding
@@ -11,7 +9,7 @@ speed, m/s, times the frame time),
     L(x) = sum_t log N(y_t; mu_q(t), Sigma_q(t))  -  sum_{t,f} c_tf |d_tf(x)|^2 / (2 (sigma dt)^2).
 
 d is forward kinematics of the frame pair, so it is nonlinear in x; it is linearised at the
-previous solution (Gauss-Newton), which :func:`sdtg.mlpg.mlpg_trajectory` re-solves to a fixed
+previous solution (Gauss-Newton), which :func:`sdtg.synthesis.mlpg_trajectory` re-solves to a fixed
 point.  The model still decides how the foot is kept still: which joints bend and how much the
 root's velocity changes are weighed by the components' precisions.  The penalty only couples
 frames t and t+1, so the system stays banded.
@@ -28,8 +26,6 @@ skate metric (:mod:`sdtg.metrics.skate`) is horizontal slide too.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.sparse as sp
 
@@ -38,143 +34,8 @@ from sdtg.motion.motion import metres_per_unit
 #: Default sliding speed (m/s) a planted foot is allowed, as a Gaussian's standard deviation:
 #: the shared Bandai walks' own median contact-foot speed is 0.7-5 cm/s (docs/contacts.md).
 SIGMA_M_S = 0.02
-#: Parts of a state's hold with their own contact probabilities: with one per state, the 4-state
-#: cycles' double-support states left the landing foot free (2 of 15 runs beyond 1.5x the captures'
-#: slide); with thirds all 45 runs of 5 real pairs x N = 4, 8, 16 are within it (docs/mlpg.md).
-PHASE_BINS = 3
 #: Finite-difference step (radians, or the encoder's length unit) of the FK Jacobian.
 _STEP = 1e-6
-
-
-@dataclass
-class StateContacts:
-    """Per-state foot contact probabilities of a fitted StyleHMM.
-
-    Attributes
-    ----------
-    probabilities : ndarray (N, F)
-        P[j, f]: fraction of state j's training frames with foot f in contact (NaN: never visited).
-    feet : tuple of str
-        Foot joint names of the encoder's skeleton, in the columns' order.
-    soft : bool
-        How :meth:`frame_weights` weighs a frame pair: False (default) 1 where both frames'
-        states put the foot down, True the smaller of their probabilities.
-    phase_probabilities : ndarray (N, B, F) or None
-        The same per part of a state's hold: bin b holds the frames whose position in their
-        run of the state, (i + 0.5) / run length, lies in [b / B, (b + 1) / B).  A coarse state
-        that spans a touch-down (double support) is then down only in its part where the foot
-        is.  NaN (a bin never visited) falls back to ``probabilities``.
-    """
-
-    probabilities: np.ndarray
-    feet: tuple
-    soft: bool = False
-    phase_probabilities: np.ndarray | None = None
-
-    def __post_init__(self):
-        P = np.asarray(self.probabilities, dtype=float)
-        self.feet = tuple(str(f) for f in self.feet)
-        if P.ndim != 2 or P.shape[1] != len(self.feet):
-            raise ValueError(f"probabilities must be (n_states, {len(self.feet)}) for feet {list(self.feet)}; "
-                             f"got shape {P.shape}")
-        finite = P[np.isfinite(P)]
-        if finite.size and (finite.min() < 0 or finite.max() > 1):
-            raise ValueError(f"probabilities must lie in [0, 1]; got range [{finite.min()}, {finite.max()}]")
-        self.probabilities = P
-        if self.phase_probabilities is not None:
-            Q = np.asarray(self.phase_probabilities, dtype=float)
-            if Q.ndim != 3 or Q.shape[0] != P.shape[0] or Q.shape[2] != P.shape[1] or Q.shape[1] < 1:
-                raise ValueError(f"phase_probabilities must be (n_states, n_bins, {P.shape[1]}) with "
-                                 f"n_states = {P.shape[0]}; got shape {Q.shape}")
-            self.phase_probabilities = Q
-
-    @classmethod
-    def learn(cls, model, encoder, motions, styles, *, use_toes: bool = True, phase_bins: int = PHASE_BINS,
-              **detector) -> "StateContacts":
-        """Estimate them from training motions (their Viterbi paths and detected contacts).
-
-        Parameters
-        ----------
-        model : StyleHMM
-            Fitted on ``encoder.transform(motions)`` with ``styles``.
-        encoder : PoseEncoder
-            Fitted; contacts are detected on each motion as the encoder decodes it (its joints,
-            unit and frame rate), so they line up with the model's frames.
-        motions : sequence of Motion
-        styles : array-like (n_motions, P) or (n_motions,)
-        use_toes : bool
-            Treat toe joints as feet where the encoder keeps them.
-        phase_bins : int
-            B > 1 also learns ``phase_probabilities`` over B parts of each hold (default
-            :data:`PHASE_BINS`); 1: one probability per state.
-        **detector
-            Passed to :func:`sdtg.motion.contact.foot_contacts` (``height_threshold``, ...).
-        """
-        from sdtg.motion.contact import foot_contacts, foot_joint_names, state_contact_probabilities
-
-        motions = list(motions)
-        S = np.asarray(styles, dtype=float).reshape(len(motions), -1)
-        X = encoder.transform(motions)
-        feet = foot_joint_names(list(encoder.skeleton_.names), use_toes)
-        paths, masks = [], []
-        for m, x, s in zip(motions, X, S):
-            decoded = encoder.inverse_transform(x, **encoder.initial_state(m))
-            c = foot_contacts(decoded, feet=feet, **detector)
-            paths.append(model.predict(x, s))
-            masks.append(np.column_stack([c[f] for f in feet]))
-        if int(phase_bins) != phase_bins or phase_bins < 1:
-            raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
-        phase = None
-        if phase_bins > 1:
-            N, B = model.n_states, int(phase_bins)
-            counts, hits = np.zeros((N, B)), np.zeros((N, B, len(feet)))
-            for q, c in zip(paths, masks):
-                b = hold_bins(q, B)
-                np.add.at(counts, (q, b), 1.0)
-                np.add.at(hits, (q, b), c.astype(float))
-            with np.errstate(invalid="ignore", divide="ignore"):
-                phase = np.where(counts[..., None] > 0, hits / counts[..., None], np.nan)
-        return cls(state_contact_probabilities(paths, masks, model.n_states), tuple(feet),
-                   phase_probabilities=phase)
-
-    def frame_weights(self, states, threshold: float = 0.5) -> np.ndarray:
-        """(T - 1, F) weight of each frame pair.
-
-        1 where both frames' states put the foot down (probability >= ``threshold``), else 0;
-        with ``soft``, the smaller of the two frames' probabilities (measured worse: it also
-        holds back swinging feet, docs/mlpg.md).
-        """
-        q = np.asarray(states, dtype=int)
-        if q.min() < 0 or q.max() >= len(self.probabilities):
-            raise ValueError(f"states must lie in 0..{len(self.probabilities) - 1}; got {q.min()}..{q.max()}")
-        P = self.probabilities[q]
-        if self.phase_probabilities is not None:
-            by_phase = self.phase_probabilities[q, hold_bins(q, self.phase_probabilities.shape[1])]
-            P = np.where(np.isfinite(by_phase), by_phase, P)
-        P = np.nan_to_num(P, nan=0.0)
-        if self.soft:
-            return np.minimum(P[:-1], P[1:])
-        down = P >= threshold
-        return (down[:-1] & down[1:]).astype(float)
-
-    def to_dict(self) -> dict:
-        def listed(a):
-            return None if a is None else np.where(np.isfinite(a), a, None).tolist()
-
-        return {"feet": list(self.feet), "probabilities": listed(self.probabilities),
-                "phase_probabilities": listed(self.phase_probabilities)}
-
-
-def hold_bins(states, n_bins: int) -> np.ndarray:
-    """Part of its hold each frame is in: run (consecutive frames of one state) position
-    (i + 0.5) / run length, binned into ``n_bins`` equal parts, (T,) of int."""
-    q = np.asarray(states)
-    T = q.size
-    starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
-    lengths = np.diff(np.r_[starts, T])
-    run = np.repeat(np.arange(starts.size), lengths)
-    u = (np.arange(T) - starts[run] + 0.5) / lengths[run]
-    return np.minimum((u * n_bins).astype(int), n_bins - 1)
 
 
 class PlantedFeet:
@@ -185,7 +46,7 @@ class PlantedFeet:
     encoder : PoseEncoder
         Fitted; decodes frames (its ``root`` picks the displacement formula, module docstring).
     weights : ndarray (T - 1, F)
-        c_tf >= 0 per frame pair and foot (e.g. :meth:`StateContacts.frame_weights`).
+        c_tf >= 0 per frame pair and foot (e.g. :meth:`~sdtg.synthesis.contacts.StateContacts.frame_weights`).
     feet : sequence of str
         Joint names of the encoder's skeleton, one per column of ``weights``.
     sigma : float

@@ -1,0 +1,37 @@
+"""Synthesis: how motion is made from a fitted StyleHMM at any style (section II.D, DESIGN section 4).
+
+The rooms, in the order a synthesis passes them:
+
+* :mod:`~sdtg.synthesis.state_path` -- the state path: the most probable path from a start
+  to an end state, or the best cycle (the paper's most probable one, or Karp's maximum
+  mean cycle);
+* :mod:`~sdtg.synthesis.durations` -- how long each state is held (expected, Viterbi,
+  sampled) and the frame-level state sequence;
+* :mod:`~sdtg.synthesis.keypose` -- the paper's key poses and the Hermite curve through them;
+* :mod:`~sdtg.synthesis.mlpg` -- the maximum-likelihood trajectory that uses the covariances
+  (windows, normal equations, solvers, penalties, fixed points);
+* :mod:`~sdtg.synthesis.contacts` and :mod:`~sdtg.synthesis.planted_feet` -- which feet the
+  states put down, and the penalty that keeps them still in the ML trajectory;
+* :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
+  :func:`sample_motion`, which draws from the model instead.
+"""
+from sdtg.motion.rotations import right_jacobian
+from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
+from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
+from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
+from sdtg.synthesis.generate import MAX_FRAMES, METHODS, sample_motion, synthesize
+from sdtg.synthesis.keypose import KEY_POSE_MODES, hermite_frames, key_poses
+from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
+                                 mlpg_trajectory, structured_precision, trajectory_log_likelihood)
+from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
+from sdtg.synthesis.result import ExtrapolationWarning, SynthesisResult, check_style
+from sdtg.synthesis.state_path import CYCLES, best_path
+
+__all__ = [
+    "CYCLES", "ExtrapolationWarning", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
+    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateContacts", "SynthesisResult",
+    "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
+    "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
+    "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",
+    "structured_precision", "synthesize", "trajectory_log_likelihood", "viterbi_durations",
+]
