@@ -191,9 +191,9 @@ class ReportBuilder:
         return [t for t, _ in found], [read_bvh(p) for _, p in found]
 
     def training_features(self, run_id: str):
-        """The run's ``features/train.npz`` (:func:`experiments.pipeline.read_features`), or None
+        """The run's ``features/train.npz`` (:func:`experiments.training_features.read_features`), or None
         for runs logged before the pipeline saved it."""
-        from experiments.pipeline import FEATURES_ARTIFACT, read_features
+        from experiments.training_features import FEATURES_ARTIFACT, read_features
 
         path = self.data.artifact(run_id, FEATURES_ARTIFACT)
         return read_features(path) if path is not None and path.is_file() else None

@@ -462,7 +462,7 @@ def viterbi_frames(model, frames) -> list:
     Parameters
     ----------
     model : StyleHMM
-    frames : experiments.pipeline.TrainingFeatures
+    frames : experiments.training_features.TrainingFeatures
 
     Returns
     -------
@@ -548,7 +548,7 @@ def state_densities(model, thetas=(0.0, 1.0), frames=None, n_samples: int = 300,
     Per state: 1- and 2-sigma contours of every mixture component at each style value in
     ``thetas`` (colour), the path of each component mean as theta runs between them (the
     axis of W_jm), and dots: with ``frames`` (the run's training features,
-    :class:`experiments.pipeline.TrainingFeatures`) the training frames whose Viterbi state
+    :class:`experiments.training_features.TrainingFeatures`) the training frames whose Viterbi state
     is that state, coloured by their style on the contours' colour scale -- the paper's
     figure; without them (runs older than the artifact) ``n_samples`` draws from the model
     per state at each style (seeded).

@@ -392,7 +392,7 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
 
 @pytest.mark.slow
 def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_path):
-    from experiments.pipeline import FEATURES_ARTIFACT, read_features
+    from experiments.training_features import FEATURES_ARTIFACT, read_features
     from sdtg.model import StyleHMM
     from sdtg.motion.features import PoseEncoder
 

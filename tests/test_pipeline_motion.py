@@ -56,21 +56,29 @@ def test_walker_run_reproduces_its_training_walks(walker_run):
     assert m["reproduce_dtw_ratio"] < 1.0
 
 
-def test_a_crash_after_the_fit_keeps_the_fit_metrics(tmp_path, monkeypatch):
-    """A failure in synthesis (here injected into the plausibility step) names the step in a tag
-    and keeps everything measured before it: the fit, the densities, the skate of the training."""
+@pytest.mark.parametrize("target, step, kept", [
+    # a measure crashes: the synthesis' metrics measured before it stay
+    ("grid_plausibility", "metrics", ("skate_ratio_synth", "synth_speed/0.5")),
+    # the synthesis crashes: the fit, the densities and the training motion's quality stay
+    ("_synthesize", "synthesis", ()),
+])
+def test_a_crash_after_the_fit_keeps_the_fit_metrics(tmp_path, monkeypatch, target, step, kept):
+    """A failure after the fit (injected into the plausibility measure, or into the synthesis)
+    names the step in a tag and keeps everything measured before it: the fit, the densities,
+    the skate of the training (and, for a measure, what the synthesis measured before it)."""
     import experiments.pipeline as pipeline
 
     def broken(*args, **kwargs):
         raise np.linalg.LinAlgError("SVD did not converge")
 
-    monkeypatch.setattr(pipeline, "_plausibility", broken)
+    monkeypatch.setattr(pipeline, target, broken)
     res = run(config(["experiment=paper", "structure=diag", "hmm.n_iter=3"]), tmp_path)
-    assert res.tags["failed_step"].startswith("synthesis: LinAlgError: SVD did not converge")
+    assert res.tags["failed_step"].startswith(f"{step}: LinAlgError: SVD did not converge")
     assert res.outcome.status == "ok"
-    for key in ("fit_seconds", "n_iter", "train_loglik_per_frame", "skate_ratio_train", "skate_ratio_synth",
-                "synth_speed/0.5"):
+    for key in ("fit_seconds", "n_iter", "train_loglik_per_frame", "skate_ratio_train", *kept):
         assert np.isfinite(res.metrics[key]), key
+    if step == "synthesis":
+        assert not any(k.startswith("synth") or k.startswith("interp_") for k in res.metrics)
     assert (res.artifact_dir / "failed_step.txt").read_text().strip().endswith("SVD did not converge")
 
 

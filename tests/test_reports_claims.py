@@ -204,7 +204,7 @@ def test_seed_identical_counts_only_configurations_with_usable_fits():
 def _two_state_frames():
     """N=2 states 20 standard deviations apart in D=3, P=1; two sequences at theta 0 and 1 whose
     true state path is known (state 0 then 1, sticky chain)."""
-    from experiments.pipeline import TrainingFeatures
+    from experiments.training_features import TrainingFeatures
     from sdtg.model import StyleHMM
 
     means = np.zeros((2, 1, 3, 2))

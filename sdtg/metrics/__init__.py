@@ -2,10 +2,17 @@
 
 Array-level functions take world positions (T, J, 3) with their frame rate and length
 unit and report physical units (cm, cm/s); the ``motion_*`` wrappers find the joints of a
-:class:`~sdtg.motion.motion.Motion` by role.
+:class:`~sdtg.motion.motion.Motion` by role.  Above them, what an experiment reports of a
+synthesis: its physical quality over a set of motions (:mod:`sdtg.metrics.motion_quality`),
+whether the style value steers it (:mod:`sdtg.metrics.style_control`), how it does on held-out
+takes (:mod:`sdtg.metrics.heldout`), and what the fit cost (:mod:`sdtg.metrics.cost`).
 """
+from sdtg.metrics.aggregate import finite_mean
+from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
 from sdtg.metrics.dtw import band_mask, dtw, dtw_mpjpe, root_relative
+from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.interpolation import interpolation_accuracy, walker_style_error
+from sdtg.metrics.motion_quality import QUALITY_KEYS, foot_locked, grid_plausibility, motion_quality
 from sdtg.metrics.outcome import OUTCOME_CODES, FitOutcome, check_history, classify_fit
 from sdtg.metrics.penetration import (
     DEFAULT_RADIUS_RATIOS,
@@ -27,6 +34,15 @@ from sdtg.metrics.skate import (
     root_jumps,
     window_frames,
 )
+from sdtg.metrics.style_control import (
+    InterpolationTest,
+    SpeedTest,
+    interpolation_test,
+    reproduction_test,
+    speed_test,
+    style_measure,
+    walker_truth_comparison,
+)
 
 __all__ = [
     "band_mask", "dtw", "dtw_mpjpe", "root_relative",
@@ -37,4 +53,9 @@ __all__ = [
     "PlausibilityReference", "fit_plausibility", "plausibility",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
     "foot_joint_names", "root_jumps",
+    "finite_mean", "peak_rss_mb", "reset_peak_rss",
+    "QUALITY_KEYS", "foot_locked", "grid_plausibility", "motion_quality",
+    "InterpolationTest", "SpeedTest", "interpolation_test", "reproduction_test", "speed_test", "style_measure",
+    "walker_truth_comparison",
+    "heldout_motion_errors", "style_estimate_errors",
 ]
