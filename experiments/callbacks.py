@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import atexit
 import logging
-import os
 import sys
 import time
 from pathlib import Path
@@ -33,21 +32,26 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
+from experiments.sweep_parent import mark_sweep_process, sweep_dir_of
+
 log = logging.getLogger(__name__)
 
 
-def sweep_dir_of(hydra_cfg) -> str:
-    """The sweep directory (``hydra.sweep.dir``) as an absolute path: the key jobs find their parent by.
-
-    ``hydra_cfg`` is the ``hydra`` node: ``config.hydra`` in a callback, ``HydraConfig.get()`` in a job.
-    """
-    return str(Path(str(hydra_cfg.sweep.dir)).expanduser().resolve())
-
-
 def expand_sweep(config: DictConfig) -> list[list[str]]:
-    """The job override lists the basic sweeper will launch (``[]`` for another sweeper)."""
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    """The job override lists the basic sweeper will launch (``[]`` for another sweeper).
+
+    The basic sweeper's expansion, through Hydra's public override parser
+    (:mod:`hydra.core.override_parser`): the preset's ``hydra.sweeper.params`` then the command
+    line's overrides, parsed; a key given twice keeps its first position and its last value; a
+    discrete sweep (``a,b``, ``choice(...)``, ``range(...)``) expands to one override
+    per value (``Override.sweep_string_iterator``), any other override stays one value; the jobs
+    are the Cartesian product in that key order, the last key varying fastest.
+    ``tests/test_experiments.py`` checks it against the jobs a real basic sweep launches.
+    """
+    import itertools
+
     from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
 
     target = str(config.hydra.sweeper.get("_target_", ""))
     if not target.endswith("BasicSweeper"):
@@ -55,9 +59,16 @@ def expand_sweep(config: DictConfig) -> list[list[str]]:
     params = config.hydra.sweeper.get("params") or {}
     args = [f"{k}={v}" for k, v in params.items()]
     args += list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))
-    overrides = OverridesParser.create().parse_overrides(args)
-    batches = BasicSweeper.split_arguments(overrides, None)
-    return batches[0] if batches else [[]]
+    per_key: dict[str, list[str]] = {}
+    for override in OverridesParser.create().parse_overrides(args):
+        key = override.get_key_element()
+        if not override.is_sweep_override():
+            per_key[key] = [f"{key}={override.get_value_element_as_str()}"]
+        elif override.is_discrete_sweep():
+            per_key[key] = [f"{key}={value}" for value in override.sweep_string_iterator()]
+        else:           # interval(...): only a searching sweeper (Optuna, Ax) samples it
+            raise HydraException(f"BasicSweeper does not support sweep type : {override.value_type.name}")
+    return [list(job) for job in itertools.product(*per_key.values())]
 
 
 def variant_overrides(jobs: list[list[str]]) -> list[list[str]]:
@@ -102,13 +113,12 @@ class SweepTracking(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         from experiments.paths import PROJECT_ROOT
         from experiments.redact import install_log_redaction, redact
-        from experiments.run import SWEEP_PID_ENV
         from experiments.tracking import Store, git_commit
 
         install_log_redaction()
         # Job processes this one starts (joblib's workers) inherit it and stop when it is gone
-        # (experiments.run.stop_with_parent).
-        os.environ[SWEEP_PID_ENV] = str(os.getpid())
+        # (experiments.sweep_parent.stop_with_parent).
+        mark_sweep_process()
 
         jobs = expand_sweep(config)
         validate_sweep(config, jobs)
@@ -161,7 +171,6 @@ class SweepTracking(Callback):
                   f"{len(dead)} died unfinished ({', '.join(dead) or '-'}); rerun the same command to "
                   "complete them", file=sys.stderr, flush=True)
             raise SystemExit(1)
-
 
     def _abandon(self) -> None:
         """At interpreter exit without ``on_multirun_end`` (the launcher raised, e.g. a worker died):

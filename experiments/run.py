@@ -16,7 +16,6 @@ from __future__ import annotations
 import logging
 import os
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -26,15 +25,20 @@ import experiments  # noqa: F401  (registers the ${sdtg.*} resolvers before Hydr
 from experiments.errors import ConfigError
 from experiments.paths import CONF_DIR, PROJECT_ROOT
 from experiments.redact import install_log_redaction, install_stream_redaction, redact, redact_file
+from experiments.sweep_parent import stop_with_parent, sweep_dir_of
 
 log = logging.getLogger("experiments.run")
-# A tracking URI's password never reaches a log line (Hydra's included) or the terminal.
-install_log_redaction()
-install_stream_redaction()
 
-#: Set by the sweep's main process (experiments.callbacks): a job process whose parent it is
-#: stops when that parent is gone.
-SWEEP_PID_ENV = "SDTG_SWEEP_PID"
+
+def redact_output() -> None:
+    """From now on, a tracking URI's password reaches no log record (Hydra's included) and nothing
+    written to ``sys.stdout``/``sys.stderr`` (:mod:`experiments.redact`; idempotent).
+
+    Called by :func:`main` before Hydra starts and by :func:`task` in every job process, never at
+    import: importing this module leaves the process's streams and logging as they were.
+    """
+    install_log_redaction()
+    install_stream_redaction()
 
 
 class Progress:
@@ -51,59 +55,6 @@ class Progress:
         log.info("[%s] EM iter %3d  log-likelihood/frame %.6g%s  %.2f s", self.name, record["iter"], ll, gain,
                  record.get("seconds", float("nan")))
         self.job_run.log_iteration(record, n_frames)
-
-
-def _proc_stat(pid: int) -> tuple[str, int, int] | None:
-    """``(state, parent pid, start time)`` of a process from ``/proc`` (None if it is gone)."""
-    try:
-        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return None
-    return fields[0], int(fields[1]), int(fields[19])
-
-
-def _is_ancestor(pid: int, of: int) -> bool:
-    while of > 1:
-        stat = _proc_stat(of)
-        if stat is None:
-            return False
-        of = stat[1]
-        if of == pid:
-            return True
-    return False
-
-
-def stop_with_parent(poll_seconds: float = 0.5) -> bool:
-    """In a job process started (directly or not) by the sweep's main process -- joblib's
-    workers -- exit as soon as that process is gone.
-
-    A SIGKILLed main process cannot stop its workers; each worker watches it from a daemon
-    thread (by pid and start time, so a reused pid does not fool it) and leaves at once, so
-    nothing keeps computing -- or holding the store -- for a sweep that no longer exists.  Its
-    run stays RUNNING and the next sweep on this host marks it KILLED.  Returns True if a
-    watch runs.
-    """
-    sweep_pid = os.environ.get(SWEEP_PID_ENV, "")
-    if not sweep_pid.isdigit() or int(sweep_pid) == os.getpid():
-        return False          # not in a sweep, or the main process itself (basic launcher)
-    sweep_pid = int(sweep_pid)
-    stat = _proc_stat(sweep_pid)
-    if stat is None or not _is_ancestor(sweep_pid, os.getpid()):
-        return False          # a process some other launcher made (Ray, Slurm): they handle their own
-    if getattr(stop_with_parent, "_watching", False):
-        return True
-    started = stat[2]
-
-    def watch():
-        while True:
-            now = _proc_stat(sweep_pid)
-            if now is None or now[0] in ("Z", "X") or now[2] != started:
-                os._exit(1)   # no cleanup to wait for: the sweep that wanted the result is gone
-            time.sleep(poll_seconds)
-
-    threading.Thread(target=watch, name="sdtg-parent-watch", daemon=True).start()
-    stop_with_parent._watching = True
-    return True
 
 
 def redact_hydra_files(hc) -> None:
@@ -183,8 +134,6 @@ def run_job(cfg: DictConfig) -> dict:
 
     parent = None
     if multirun:
-        from experiments.callbacks import sweep_dir_of
-
         parent = store.find_parent(sweep_dir_of(hc), wait_seconds=5.0)
         if parent is None:
             log.warning("[%s] no open sweep parent found for %s; logging as a top-level run", name,
@@ -247,7 +196,8 @@ def _fmt(v) -> str:
 
 
 def task(cfg: DictConfig) -> dict:
-    """Hydra's task function (see :func:`run_job`)."""
+    """Hydra's task function, the entry of every job process (see :func:`run_job`)."""
+    redact_output()
     return run_job(cfg)
 
 
@@ -297,6 +247,7 @@ def main(argv=None) -> None:
     from experiments.validate import (check_group_overrides, check_override_keys, check_values_before_run,
                                       exit_config_error)
 
+    redact_output()
     argv = sys.argv[1:] if argv is None else list(argv)
     if ("--help" in argv or "-h" in argv) and "--hydra-help" not in argv:
         try:
