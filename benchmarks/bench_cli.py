@@ -11,7 +11,7 @@ system CPU from ``getrusage``), all of them round-robin so background load hits 
 medians and minima.  The commands:
 
 * ``--help`` and ``hmm.n_states=0`` (one line, exit 2) *stored*: asked before, so the
-  composition of ``conf/`` comes from the cache (:mod:`experiments.composed`), the everyday case;
+  composition of ``conf/`` comes from the cache (:mod:`experiments.config_cache`), the everyday case;
 * the same *first time*: an empty cache folder each run (``SDTG_CACHE_DIR``), so Hydra composes;
 * the peers measured in the same run: an empty interpreter, and ``import omegaconf`` (what every
   ``experiments`` process imports first) and ``import hydra`` (what composing imports).

@@ -4,11 +4,15 @@
 keep one job each:
 
 - :mod:`experiments.paths`: the project root, the shared mocap folder, OmegaConf resolvers;
+- :mod:`experiments.config_cache`: composed configs kept on disk, for the command line's quick answers;
 - :mod:`experiments.validate`: the whole configuration checked before any work;
 - :mod:`experiments.data`: the ``data`` config group turned into training/held-out motions;
-- :mod:`experiments.pipeline`: one run, load -> encode -> fit -> synthesise -> metrics;
+- :mod:`experiments.pipeline`: one run, config -> data -> encoder -> model -> synthesis -> metrics;
+- :mod:`experiments.training_features`: the artifact of the encoded data a model was fit to;
 - :mod:`experiments.tracking`: everything that talks to MLflow;
 - :mod:`experiments.callbacks`: the Hydra callback that owns a sweep's parent run;
+- :mod:`experiments.sweep_parent`: how a sweep's jobs find and follow its main process;
+- :mod:`experiments.redact`: credentials out of everything written or printed;
 - :mod:`experiments.plots`: matplotlib (Agg) figures logged as artifacts.
 
 The library ``sdtg`` knows nothing of Hydra or MLflow; only this package does.

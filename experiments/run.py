@@ -220,17 +220,17 @@ def print_help(argv: list[str]) -> None:
     Hydra's own ``--help`` enumerates every option of every config group, its plugins'
     included, composing each one (most of a second); this lists ``conf/``'s groups from the
     folder and composes the configuration once, with the command line's overrides -- and keeps
-    the text (:mod:`experiments.composed`: keyed by the bytes of ``conf/``, the arguments and the
+    the text (:mod:`experiments.config_cache`: keyed by the bytes of ``conf/``, the arguments and the
     installed Hydra), so that asking again costs no Hydra import at all.  ``--hydra-help`` still
     goes to Hydra.
     """
-    from experiments.composed import cached
+    from experiments.config_cache import cached
 
     print(cached("help", list(argv), lambda: _help_text(argv)), end="")
 
 
 def _help_text(argv: list[str]) -> str:
-    from experiments.composed import compose_container
+    from experiments.config_cache import compose_container
     from experiments.validate import _override_args, config_groups, group_options
 
     groups = "\n".join(f"{g}: {', '.join(group_options(g))}" for g in config_groups())

@@ -84,12 +84,12 @@ def test_help_asked_again_comes_from_the_cache_unchanged_and_without_hydra(tmp_p
 def test_cached_composition_follows_every_edit_of_the_config_files(tmp_path, monkeypatch):
     import shutil
 
-    import experiments.composed as composed
+    import experiments.config_cache as cache
     from experiments.paths import CONF_DIR
 
     conf = tmp_path / "conf"
     shutil.copytree(CONF_DIR, conf)
-    monkeypatch.setattr(composed, "CONF_DIR", conf)
+    monkeypatch.setattr(cache, "CONF_DIR", conf)
     monkeypatch.setenv("SDTG_CACHE_DIR", str(tmp_path / "cache"))
     calls = []
 
@@ -97,18 +97,18 @@ def test_cached_composition_follows_every_edit_of_the_config_files(tmp_path, mon
         calls.append(1)
         return f"text {len(calls)}"
 
-    assert composed.cached("help", ["a=1"], make) == "text 1"
-    assert composed.cached("help", ["a=1"], make) == "text 1" and len(calls) == 1   # stored
-    assert composed.cached("help", ["a=2"], make) == "text 2"                       # other arguments
-    assert composed.composed(["structure=diag"])["hmm"]["n_states"] == 4
+    assert cache.cached("help", ["a=1"], make) == "text 1"
+    assert cache.cached("help", ["a=1"], make) == "text 1" and len(calls) == 1   # stored
+    assert cache.cached("help", ["a=2"], make) == "text 2"                       # other arguments
+    assert cache.composed(["structure=diag"])["hmm"]["n_states"] == 4
     hmm = conf / "hmm" / "default.yaml"
     hmm.write_text(hmm.read_text().replace("n_states: 4", "n_states: 5"))
-    assert composed.composed(["structure=diag"])["hmm"]["n_states"] == 5            # not the stale 4
-    assert composed.cached("help", ["a=1"], make) == "text 3"                       # a new key
+    assert cache.composed(["structure=diag"])["hmm"]["n_states"] == 5            # not the stale 4
+    assert cache.cached("help", ["a=1"], make) == "text 3"                       # a new key
 
 
 def test_a_bad_value_is_refused_from_one_composition_as_the_job_would(tmp_path, monkeypatch):
-    from experiments.composed import composed
+    from experiments.config_cache import composed
     from experiments.errors import ConfigError
     from experiments.validate import check_values_before_run
 
