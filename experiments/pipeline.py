@@ -122,7 +122,7 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     enc = _encode(cfg["features"], data)                                       # encoder
 
     fit = _fit(cfg, enc, on_iteration)                                         # model
-    _log_unidentified(fit.model, data)
+    _log_unidentified(fit.model)
     _write_fit(fit, enc, data, art, with_features=cfg["artifacts"]["model"])
     metrics, tags = {**enc.metrics, **fit.metrics}, dict(fit.tags)
     after_fit = _StepsAfterFit(tags, art)
@@ -260,7 +260,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     return _Fit(model, outcome, history, metrics, tags)
 
 
-def _log_unidentified(model, data: Dataset) -> None:
+def _log_unidentified(model) -> None:
     """Log the components fed by one training style only (their style slope is unidentified)."""
     if not hasattr(model, "unidentified_components_"):
         return

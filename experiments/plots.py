@@ -4,6 +4,7 @@
   (the paper's Figure 7c layout), seen from the side (Z forward, Y up).
 - :func:`learning_curve`: log-likelihood per frame against EM iteration, and seconds per
   iteration.
+- :func:`root_top_view`: the root's path seen from above, synthesis beside the training takes.
 """
 from __future__ import annotations
 

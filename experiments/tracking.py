@@ -47,9 +47,8 @@ EXPERIMENT_KIND = "custom_model_development"
 #: Metric logged once per EM iteration (step = iteration number).
 HISTORY_METRICS = ("em.log_likelihood", "em.log_likelihood_per_frame", "em.delta", "em.seconds")
 
-#: Statuses of a job whose result is known and reproducible: a rerun skips it (unless force).
-#: FAILED counts only when the failure is a recorded fit outcome (singular, nan, ...), never
-#: for a crash (``sdtg.outcome = error``) or a run with no outcome (killed mid-job).
+#: :data:`TAG_OUTCOME` of a crashed job (an exception, not a fit outcome): a rerun runs it again
+#: (:meth:`Store.completed_run` reuses FINISHED runs and FAILED ones with a recorded fit outcome).
 ERROR_OUTCOME = "error"
 
 #: Top-level config keys that change where or how a run is recorded, not its result.
@@ -418,12 +417,12 @@ class JobRun:
             self.client.log_batch(self.run_id, metrics=chunk)
         self._last_flush = time.monotonic()
 
-    def log_metrics(self, metrics: Mapping[str, float], step: int = 0) -> None:
-        """Log final metrics; non-finite values are skipped (a metric that does not exist)."""
+    def log_metrics(self, metrics: Mapping[str, float]) -> None:
+        """Log final metrics (step 0); non-finite values are skipped (a metric that does not exist)."""
         from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
-        items = [Metric(k, float(v), now, step) for k, v in sorted(metrics.items())
+        items = [Metric(k, float(v), now, 0) for k, v in sorted(metrics.items())
                  if v is not None and math.isfinite(float(v))]
         for i in range(0, len(items), 1000):
             self.client.log_batch(self.run_id, metrics=items[i: i + 1000])
