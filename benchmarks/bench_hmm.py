@@ -156,7 +156,7 @@ class ForwardBackwardTimer:
     """Wraps the forward-backward the E-step calls and adds up its seconds (if present)."""
 
     def __init__(self):
-        import sdtg.model.hmm as hmm_module
+        import sdtg.model.base as hmm_module   # the E-step (BaseStyleHMM._do_estep) calls it there
         self.module, self.seconds = hmm_module, 0.0
         self.original = getattr(hmm_module, "forward_backward_batch", None)
 

@@ -8,19 +8,21 @@ where every training sequence k carries its own known style theta_k (P dims).  S
 a junction-tree Gaussian from :mod:`sdtg.structure` (full, diag, tree, dtg, pca) learned on
 the style residuals x - Z_jm Omega.
 
-EM (Baum-Welch), one iteration = M-step then E-step:
+This module is the emission family: the hooks :class:`sdtg.model.base.BaseStyleHMM` calls
+(after hmmlearn's ``BaseHMM``), which runs EM and inference.  One iteration = M-step then E-step:
 
 - E-step: exact log-space forward-backward over all sequences at once (:mod:`sdtg.model.forward_backward`),
-  giving gamma_kt(j), the time-summed xi_k(i, j) and the component responsibilities
+  giving gamma_kt(j), the time-summed xi_k(i, j) and, here, the component responsibilities
   gamma_kt(j, m) (paper eq. 8).
 - M-step (paper Figure 4): pi_j ∝ sum_k gamma_k1(j); a_ij ∝ sum xi(i, j);
   w_jm ∝ sum gamma(j, m); Z_jm by weighted least squares; S_jm the weighted residual
   scatter; Sigma_jm = the structure learner's fit of S_jm, kept only if it does not
   lower the EM objective (a generalised-EM safeguard, see :class:`StyleHMM` Notes).
 
-The initial labels are :mod:`sdtg.model.init`'s, the history, stopping rule and
-monotonicity check :class:`sdtg.model.convergence.ConvergenceMonitor`'s, and the files
-:mod:`sdtg.model.io`'s.
+``params`` / ``init_params`` (letters s, t, w, m, c) freeze parameters or warm-start from given
+ones.  The initial labels are :mod:`sdtg.model.init`'s, the history, stopping rule and
+monotonicity check :class:`sdtg.model.convergence.ConvergenceMonitor`'s, given parameters are
+checked by :mod:`sdtg.model.parameters`, and files are read and written by :mod:`sdtg.model.io`.
 
 Failures are results (:mod:`sdtg.exceptions`): a singular covariance block, a NaN/inf
 log-likelihood or a log-likelihood that falls beyond round-off stops the fit with an
@@ -29,17 +31,17 @@ exception, after the history so far and the exception (``failure_``) are stored 
 from __future__ import annotations
 
 import numbers
-import time
 
 import numpy as np
 
-from sdtg.exceptions import FitFailure, NonFiniteLikelihoodError, SingularCovarianceError
 from sdtg.model import emissions as em
-from sdtg.model.convergence import ConvergenceMonitor
-from sdtg.model.forward_backward import forward, forward_backward, forward_backward_batch, viterbi
+from sdtg.model.base import BaseStyleHMM
+from sdtg.model.covariance_update import fit_covariances
 from sdtg.model.init import INIT_METHODS, initial_labels
 from sdtg.model.io import load_model, save_model
-from sdtg.structure import STRUCTURES, StructuredGaussian, make_covariance
+from sdtg.model.parameters import check_means, check_probabilities, check_warm_start, covariances_from
+from sdtg.model.sequences import as_sequence_list
+from sdtg.structure import STRUCTURES, make_covariance
 
 #: A component whose total responsibility (effective frame count) falls below this is
 #: empty and is re-seeded before the M-step (counted in ``n_empty_reseeds_``).
@@ -49,14 +51,16 @@ EMPTY_COMPONENT_WEIGHT = 1e-3
 #: value has an unidentified style slope W_jm (counted in ``unidentified_components_``).
 UNIDENTIFIED_SHARE = 0.95
 
-#: Largest magnitude of a feature or style value the model accepts: its square must stay finite
-#: in a quadratic form summed over D dimensions.
-MAX_MAGNITUDE = 1e150
-
 COVARIANCE_TYINGS = ("none", "state")
 
+#: Every parameter letter, the default of ``params`` and ``init_params``.
+ALL_PARAMETERS = "stwmc"
 
-class StyleHMM:
+__all__ = ["StyleHMM", "EMPTY_COMPONENT_WEIGHT", "UNIDENTIFIED_SHARE", "COVARIANCE_TYINGS",
+           "INIT_METHODS", "ALL_PARAMETERS"]
+
+
+class StyleHMM(BaseStyleHMM):
     """HMM whose states emit mixtures of stylized structured Gaussians (HMM/Mix-SDTG).
 
     Parameters
@@ -112,6 +116,18 @@ class StyleHMM:
     callback : callable, optional
         ``callback(model, record)`` after every history record (including iteration 0,
         the initialisation), e.g. for progress bars or metric logging.
+    params : str, default "stwmc"
+        The parameters EM updates, as hmmlearn's letters: ``s`` startprob, ``t`` transmat,
+        ``w`` weights, ``m`` means (Z_jm, slope and offset together), ``c`` covariances.  A
+        parameter left out stays exactly as initialised (or given) through the fit; every
+        remaining update is still an exact or generalised M-step given the frozen ones, so the
+        log-likelihood never decreases.
+    init_params : str, default "stwmc"
+        The parameters the fit initialises (from the initial labels).  The others are kept
+        from the attributes already set (a warm start: e.g. ``init_params=""`` continues EM
+        from a fitted model's parameters exactly where it stopped); one that is not set is
+        initialised anyway, as in hmmlearn.  Kept parameters are checked against the training
+        data (shapes, probabilities) before any work.
 
     Attributes
     ----------
@@ -177,9 +193,14 @@ class StyleHMM:
     style (a component that sees one style only has an unidentified W_jm).
     """
 
+
+    PARAMETER_LETTERS = {"s": "startprob_", "t": "transmat_", "w": "weights_", "m": "means_",
+                         "c": "covariances_"}
+
     def __init__(self, n_states=4, n_mix=2, structure="dtg", n_iter=50, tol=1e-4, random_state=None,
                  init="kmeans", structure_options=None, groups=None, ridge=1e-6,
-                 monotone_tolerance=1e-8, verbose=False, callback=None, covariance_tying="none"):
+                 monotone_tolerance=1e-8, verbose=False, callback=None, covariance_tying="none",
+                 params=ALL_PARAMETERS, init_params=ALL_PARAMETERS):
         self.n_states = n_states
         self.n_mix = n_mix
         self.structure = structure
@@ -194,11 +215,13 @@ class StyleHMM:
         self.verbose = verbose
         self.callback = callback
         self.covariance_tying = covariance_tying
+        self.params = params
+        self.init_params = init_params
 
-    # ------------------------------------------------------------------ params
+    # ------------------------------------------------------------------ hyper-parameters
     _PARAM_NAMES = ("n_states", "n_mix", "structure", "n_iter", "tol", "random_state", "init",
                     "structure_options", "groups", "ridge", "monotone_tolerance", "verbose",
-                    "callback", "covariance_tying")
+                    "callback", "covariance_tying", "params", "init_params")
 
     def get_params(self, deep: bool = True) -> dict:
         """Constructor arguments (scikit-learn convention)."""
@@ -246,6 +269,7 @@ class StyleHMM:
             raise ValueError("pass vertex groups as StyleHMM(groups=...), not in structure_options")
         if self.callback is not None and not callable(self.callback):
             raise ValueError(f"callback must be callable or None; got {type(self.callback).__name__}")
+        self._check_parameter_letters()
 
     def _make_learner(self):
         try:
@@ -254,169 +278,65 @@ class StyleHMM:
             raise ValueError(f"structure_options {self.structure_options!r} not accepted by "
                              f"structure {self.structure!r}: {e}") from None
 
-    # ------------------------------------------------------------------ input checks
-    @staticmethod
-    def _check_training_data(sequences, styles):
-        if isinstance(sequences, np.ndarray):
-            # one (T, D) sequence, or a stack (K, T, D) of equal-length ones
-            sequences = [sequences] if sequences.ndim == 2 else list(sequences)
-        if not isinstance(sequences, (list, tuple)) or len(sequences) == 0:
-            raise ValueError("sequences must be a non-empty list of (T_k, D) arrays; got "
-                             f"{type(sequences).__name__}")
-        seqs = []
-        for k, X in enumerate(sequences):
-            X = np.asarray(X, dtype=float)
-            if X.ndim != 2:
-                raise ValueError(f"sequences[{k}] must be a 2-D (T, D) array; got shape {X.shape}")
-            if X.shape[0] < 2:
-                raise ValueError(f"sequences[{k}] has {X.shape[0]} frame(s); EM needs at least 2 "
-                                 f"per sequence")
-            if seqs and X.shape[1] != seqs[0].shape[1]:
-                raise ValueError(f"sequences[{k}] has {X.shape[1]} columns; sequences[0] has "
-                                 f"{seqs[0].shape[1]} (all sequences must have the same width D)")
-            if X.shape[1] < 1:
-                raise ValueError(f"sequences[{k}] has no feature columns")
-            bad = ~np.isfinite(X)
-            if bad.any():
-                t, d = np.argwhere(bad)[0]
-                raise ValueError(f"sequences[{k}] contains NaN or inf ({int(bad.sum())} entries; "
-                                 f"first at frame {t}, dimension {d})")
-            seqs.append(X)
-        K = len(seqs)
-        if styles is None:
-            raise ValueError("styles must be given: one style value (or vector) per sequence")
-        S = np.asarray(styles, dtype=float)
-        if S.ndim == 0:
-            S = S.reshape(1, 1)
-        elif S.ndim == 1:
-            S = S[:, None]  # one scalar style per sequence
-        if S.ndim != 2 or S.shape[0] != K:
-            raise ValueError(f"styles must have one row per sequence: expected shape ({K},) or "
-                             f"({K}, P); got {np.shape(styles)}")
-        if not np.isfinite(S).all():
-            raise ValueError("styles contains NaN or inf")
-        return seqs, S
+    def _monitor_label(self) -> str:
+        return f"StyleHMM[{self.structure}]"
 
-    def _check_fitted(self):
-        if not hasattr(self, "covariances_"):
-            raise ValueError("this StyleHMM is not fitted: call fit(...) or StyleHMM.from_params(...)")
+    # ------------------------------------------------------------------ fit hooks (BaseStyleHMM)
+    def _check_fit(self, X, styles):
+        """Everything a fit needs that the data and hyper-parameters can refuse, before any work.
 
-    def _check_sequence(self, X, name="X") -> np.ndarray:
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or X.shape[0] < 1:
-            raise ValueError(f"{name} must be a (T, D) array with T >= 1; got shape {X.shape}")
-        if X.shape[1] != self.n_features_in_:
-            raise ValueError(f"{name} has {X.shape[1]} columns; the model has "
-                             f"{self.n_features_in_} features")
-        if not np.isfinite(X).all():
-            raise ValueError(f"{name} contains NaN or inf")
-        big = float(np.abs(X).max())
-        if big > MAX_MAGNITUDE:
-            raise ValueError(f"{name} has a value of magnitude {big:.3g}, beyond {MAX_MAGNITUDE:g}: its "
-                             f"square overflows float64 in the Gaussian densities")
-        return X
-
-    def _omega(self, style, name="style") -> np.ndarray:
-        """Omega = [theta; 1] (P+1,) from a scalar, (P,) or (1, P) style."""
-        P = self.n_style_
-        if style is None:
-            if P == 0:
-                return np.ones(1)
-            raise ValueError(f"{name} is required: the model has {P} style dimension(s)")
-        theta = np.asarray(style, dtype=float).reshape(-1)
-        if theta.shape != (P,):
-            raise ValueError(f"{name} must have {P} value(s) (the model's style dimension); got "
-                             f"shape {np.shape(style)}")
-        if not np.isfinite(theta).all():
-            raise ValueError(f"{name} contains NaN or inf")
-        if np.abs(theta).max(initial=0.0) > MAX_MAGNITUDE:
-            raise ValueError(f"{name} {theta.tolist()} has a value beyond {MAX_MAGNITUDE:g}: the "
-                             f"means Z [theta; 1] overflow")
-        return np.append(theta, 1.0)
-
-    # ------------------------------------------------------------------ fit
-    def fit(self, sequences, styles) -> "StyleHMM":
-        """Estimate the model by EM from styled training sequences.
-
-        Parameters
-        ----------
-        sequences : list of ndarray (T_k, D)
-            Training sequences, T_k >= 2, all of width D.
-        styles : array (K,) or (K, P)
-            Style theta_k of each sequence ((K,) means P = 1).
-
-        Returns
-        -------
-        self
-
-        Raises
-        ------
-        ValueError
-            On bad hyper-parameters or data, before any work.
-        SingularCovarianceError
-            A covariance block is not positive definite (with state, component, iteration).
-        NonFiniteLikelihoodError, LikelihoodDecreaseError
-            The log-likelihood became NaN/inf or fell beyond ``monotone_tolerance``.
+        Returns the letters of the parameters to initialise and the others' checked values.
         """
-        self._validate_hyperparameters()
-        seqs, styles = self._check_training_data(sequences, styles)
-        learner = self._make_learner()
+        self._make_learner()          # refuses structure options the learner does not take
         N, M = int(self.n_states), int(self.n_mix)
-        lengths = np.array([len(X) for X in seqs])
-        X = np.concatenate(seqs)
         if len(X) < N * M:
             raise ValueError(f"n_states * n_mix = {N * M} components exceed the {len(X)} training "
                              f"frames")
-        omega = np.repeat(em.style_design(styles), lengths, axis=0)
-        bounds = np.concatenate([[0], np.cumsum(lengths)])
+        fresh = self._letters_to_initialise()
+        given = "".join(k for k in self.PARAMETER_LETTERS if k not in fresh)
+        return fresh, check_warm_start(self, given, X.shape[1], styles.shape[1])
 
-        self.n_features_in_ = X.shape[1]
-        self.n_style_ = styles.shape[1]
-        self._style_scale = np.ptp(styles, axis=0)
-        self.style_min_, self.style_max_ = styles.min(axis=0), styles.max(axis=0)
-        monitor = ConvergenceMonitor(self.tol, self.monotone_tolerance, len(X), verbose=self.verbose,
-                                     callback=self.callback, owner=self,
-                                     label=f"StyleHMM[{self.structure}]")
-        self.history_, self.converged_, self.n_iter_ = monitor.history, False, 0
+    def _begin_fit(self, X):
         self.ridge_uses_, self.n_empty_reseeds_, self.floor_uses_ = 0, 0, 0
         self.n_covariance_keeps_ = 0
-        self.failure_ = None
-        self.learner_ = learner
-        for name in ("startprob_", "transmat_", "weights_", "means_", "covariances_"):
-            self.__dict__.pop(name, None)
+        self.learner_ = self._make_learner()
+        self.learner_.prepare(X)
 
-        try:
-            floors = learner.floor_uses_
-            learner.prepare(X)
-            rng = np.random.default_rng(self.random_state)
-            t0 = time.perf_counter()
-            resp, first, trans = self._initial_assignment(X, omega, lengths, bounds, rng)
-            counts = self._m_step(resp, first, trans, X, omega, iteration=0)
-            ll, stats = self._e_step(X, omega, bounds)
-            counts["floor_uses"] = learner.floor_uses_ - floors
-            monitor.report(ll, time.perf_counter() - t0, counts)
-            for it in range(1, int(self.n_iter) + 1):
-                t0, floors = time.perf_counter(), learner.floor_uses_
-                resp, first, trans, log_comp = stats
-                reseeds = self._reseed_empty(resp, log_comp)
-                counts = self._m_step(resp, first, trans, X, omega, iteration=it)
-                counts["empty_reseeds"] = reseeds
-                ll, stats = self._e_step(X, omega, bounds)
-                counts["floor_uses"] = learner.floor_uses_ - floors
-                self.n_iter_ = it
-                # A re-seed moves responsibility by hand, which is not an EM step: the one
-                # iteration it affects is exempt from the monotonicity check and cannot stop.
-                monitor.report(ll, time.perf_counter() - t0, counts, exempt=reseeds > 0)
-                if monitor.converged:
-                    self.converged_ = True
-                    break
-        except FitFailure as exc:
-            self.failure_ = exc
-            self.floor_uses_ = learner.floor_uses_
-            raise
-        self.floor_uses_ = learner.floor_uses_
-        self._diagnose_style(stats[0], styles, lengths)
-        return self
+    def _init(self, X, omega, lengths, bounds, rng, fresh) -> dict:
+        """Initial parameters of the letters ``fresh``: Figure 4's updates from the initial labels."""
+        if not fresh:
+            return {}                 # a warm start from given parameters: nothing to initialise
+        floors = self.learner_.floor_uses_
+        stats = self._initial_assignment(X, omega, lengths, bounds, rng)
+        counts = self._update(stats, X, omega, iteration=0, letters=fresh)
+        counts["floor_uses"] = self.learner_.floor_uses_ - floors
+        return counts
+
+    def _compute_log_likelihood(self, X, omega):
+        """log b_j(x_t) (T, N) and the component terms log w_jm N_jm(x_t) (T, N, M) it sums."""
+        log_comp = em.component_log_likelihoods(X, omega, self.weights_, self.means_, self.covariances_)
+        return em.mixture_log_likelihoods(log_comp), log_comp
+
+    def _accumulate_sufficient_statistics(self, stats, X, omega, gamma, log_b, terms):
+        """Component responsibilities gamma_t(j, m) (paper eq. 8); the component terms for re-seeds."""
+        stats["resp"] = em.component_responsibilities(gamma, terms, log_b)
+        stats["log_comp"] = terms
+
+    def _do_mstep(self, stats, X, omega, iteration) -> dict:
+        """One EM iteration's M-step of the parameters in ``params``, after re-seeding empty components."""
+        floors = self.learner_.floor_uses_
+        reseeds = 0
+        if set("wmc") & set(self.params):   # re-seeding moves only what the emission updates read
+            reseeds = self._reseed_empty(stats["resp"], stats["log_comp"])
+        counts = self._update(stats, X, omega, iteration, letters=self.params)
+        counts["empty_reseeds"] = reseeds
+        counts["floor_uses"] = self.learner_.floor_uses_ - floors
+        return counts
+
+    def _finish_fit(self, stats, styles, lengths):
+        self.floor_uses_ = self.learner_.floor_uses_
+        if stats is not None:
+            self._diagnose_style(stats["resp"], styles, lengths)
 
     def _diagnose_style(self, resp, styles, lengths):
         """Which training style values feed each component (see ``component_style_shares_``)."""
@@ -433,21 +353,6 @@ class StyleHMM:
             self.unidentified_components_ = 0
         else:
             self.unidentified_components_ = int(np.sum(used & (shares.max(axis=-1) > UNIDENTIFIED_SHARE)))
-
-    # ------------------------------------------------------------------ initialisation
-    def _initial_assignment(self, X, omega, lengths, bounds, rng):
-        """Hard responsibilities (T, N, M) and smoothed start/transition counts."""
-        N, M = int(self.n_states), int(self.n_mix)
-        states, comps = initial_labels(X, omega, lengths, N, M, self.init, rng)
-        resp = np.zeros((len(X), N, M))
-        resp[np.arange(len(X)), states, comps] = 1.0
-        first = np.ones(N)
-        trans = np.ones((N, N))
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            s = states[a:b]
-            first[s[0]] += 1
-            np.add.at(trans, (s[:-1], s[1:]), 1.0)
-        return resp, first, trans
 
     def _reseed_empty(self, resp, log_comp) -> int:
         """Give every empty component half of the heaviest component's worst-explained frames.
@@ -480,44 +385,43 @@ class StyleHMM:
         return n
 
     # ------------------------------------------------------------------ EM steps
-    def _m_step(self, resp, first, trans, X, omega, iteration) -> dict:
-        """Figure 4's updates from responsibilities and (expected) counts; commits atomically."""
+    def _initial_assignment(self, X, omega, lengths, bounds, rng):
+        """Hard responsibilities (T, N, M) and smoothed start/transition counts, as E-step statistics."""
+        N, M = int(self.n_states), int(self.n_mix)
+        states, comps = initial_labels(X, omega, lengths, N, M, self.init, rng)
+        resp = np.zeros((len(X), N, M))
+        resp[np.arange(len(X)), states, comps] = 1.0
+        first = np.ones(N)
+        trans = np.ones((N, N))
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            s = states[a:b]
+            first[s[0]] += 1
+            np.add.at(trans, (s[:-1], s[1:]), 1.0)
+        return {"resp": resp, "first": first, "trans": trans}
+
+    def _update(self, stats, X, omega, iteration, letters) -> dict:
+        """Figure 4's updates of the parameters named in ``letters``; the others stay as they are.
+
+        Each update is the exact (pi, A, w, Z) or safeguarded (Sigma) maximiser given the
+        others' current values, so freezing any of them keeps EM monotone.  Commits atomically.
+        """
+        resp = stats["resp"]
         N, M = resp.shape[1:]
-        startprob = first / first.sum()
-        rows = trans.sum(axis=1, keepdims=True)
-        # A state never left (zero expected outgoing transitions) keeps its previous row.
-        prev = getattr(self, "transmat_", np.full((N, N), 1.0 / N))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            transmat = np.where(rows > 0, trans / rows, prev)
+        startprob, transmat = self._hmm_mstep(stats, letters)
         totals = resp.sum(axis=0)
-        state_totals = totals.sum(axis=1, keepdims=True)
-        prev_w = getattr(self, "weights_", np.full((N, M), 1.0 / M))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            weights = np.where(state_totals > 0, totals / state_totals, prev_w)
-        Z, degenerate = em.regress_means(resp, X, omega, float(self.ridge), self._style_scale)
-        # The diagonal structure reads only the scatters' diagonals: squares, not D x D products.
-        S, totals = em.residual_scatters(resp, X, omega, Z, diagonal=self.structure == "diag")
-        previous = getattr(self, "covariances_", None)
-        covs, keeps = [], 0
-        for j in range(N):
-            if self.covariance_tying == "state":
-                # one covariance per state, on the components' pooled residual scatter
-                share = totals[j] / max(float(totals[j].sum()), np.finfo(float).tiny)
-                Sj = np.tensordot(share, S[j], axes=1)
-                g = self._fit_component(Sj, totals[j].sum(), j, 0, iteration)
-                if previous is not None:
-                    g, kept = self._safeguard(previous[j][0], g, Sj)
-                    keeps += kept
-                covs.append([g] * M)
-                continue
-            row = []
-            for m in range(M):
-                g = self._fit_component(S[j, m], totals[j, m], j, m, iteration)
-                if previous is not None:
-                    g, kept = self._safeguard(previous[j][m], g, S[j, m])
-                    keeps += kept
-                row.append(g)
-            covs.append(row)
+        if "w" in letters:
+            state_totals = totals.sum(axis=1, keepdims=True)
+            prev_w = getattr(self, "weights_", np.full((N, M), 1.0 / M))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                weights = np.where(state_totals > 0, totals / state_totals, prev_w)
+        else:
+            weights = self.weights_
+        if "m" in letters:
+            Z, degenerate = em.regress_means(resp, X, omega, float(self.ridge), self._style_scale)
+        else:
+            Z, degenerate = self.means_, np.zeros((N, M), dtype=bool)
+        covs, keeps = (self._update_covariances(resp, X, omega, Z, iteration) if "c" in letters
+                       else (self.covariances_, 0))
         self.startprob_, self.transmat_, self.weights_ = startprob, transmat, weights
         self.means_, self.covariances_ = Z, covs
         n_ridge = int(degenerate.sum())
@@ -525,130 +429,13 @@ class StyleHMM:
         self.n_covariance_keeps_ += keeps
         return {"ridge_uses": n_ridge, "covariance_keeps": keeps}
 
-    def _fit_component(self, S, n_samples, j, m, iteration) -> StructuredGaussian:
-        try:
-            return self.learner_.fit(S, n_samples=float(n_samples))
-        except SingularCovarianceError as e:
-            where = f"state {j}, component {m}, EM iteration {iteration}, {n_samples:.4g} effective frames"
-            err = SingularCovarianceError(e.structure, e.block, e.min_eigenvalue, e.condition_number,
-                                          context=f"{e.context}; {where}" if e.context else where)
-            err.state, err.component, err.iteration, err.n_samples = j, m, iteration, float(n_samples)
-            raise err from e
+    def _update_covariances(self, resp, X, omega, Z, iteration):
+        """Sigma_jm fitted to the residual scatters about Z, each through the GEM safeguard."""
+        return fit_covariances(self.learner_, resp, X, omega, Z, getattr(self, "covariances_", None),
+                               tied=self.covariance_tying == "state",
+                               diagonal=self.structure == "diag", iteration=iteration)
 
-    def _safeguard(self, old, new, S):
-        """GEM safeguard: the candidate with the highest Q term on scatter ``S``.
-
-        The new fit is kept unless the previous covariance explains ``S`` better; then the
-        better of the previous covariance and (for the structures whose graph is learned
-        from the data, tree and dtg) the previous graph refitted to ``S`` -- which lets EM
-        keep improving inside a graph the greedy search did not find again -- is used.
-        Returns (chosen, 1 if it is not the new fit else 0).
-        """
-        q_new = _expected_loglik(new, S)
-        margin = 1e-12 * (abs(q_new) + len(S))     # round-off ties go to the new fit
-        q_old = _expected_loglik(old, S)
-        if q_old <= q_new + margin:
-            return new, 0
-        # The new fit lost: the previous graph refitted to S may do better than either.
-        best, q_best = old, q_old
-        if self.learner_.learns_graph and old.basis is None:
-            try:
-                refit = self.learner_.refit(S, old)
-            except SingularCovarianceError:
-                refit = None  # the old graph no longer fits: not a candidate
-            if refit is not None and _expected_loglik(refit, S) > q_best:
-                best = refit
-        return best, 1
-
-    def _e_step(self, X, omega, bounds):
-        """Total log-likelihood and the statistics of the next M-step."""
-        log_comp = em.component_log_likelihoods(X, omega, self.weights_, self.means_, self.covariances_)
-        log_b = em.mixture_log_likelihoods(log_comp)
-        if np.isnan(log_b).any() or (log_b == np.inf).any():
-            return float(np.nan if np.isnan(log_b).any() else np.inf), None
-        with np.errstate(divide="ignore"):
-            log_pi, log_A = np.log(self.startprob_), np.log(self.transmat_)
-        # One compiled call over all sequences (the per-sequence Python loop cost ~0.2 s per iteration).
-        lls, gamma, first, trans = forward_backward_batch(log_pi, log_A, log_b, bounds)
-        bad = ~np.isfinite(lls)
-        if bad.any():
-            return float(lls[np.argmax(bad)]), None   # the first impossible sequence, as before
-        resp = em.component_responsibilities(gamma, log_comp, log_b)
-        return float(lls.sum()), (resp, first, trans, log_comp)
-
-    # ------------------------------------------------------------------ inference
-    def _log_emission(self, X, omega) -> np.ndarray:
-        om = np.broadcast_to(omega, (len(X), len(omega)))
-        return em.mixture_log_likelihoods(
-            em.component_log_likelihoods(X, om, self.weights_, self.means_, self.covariances_))
-
-    def _log_params(self):
-        with np.errstate(divide="ignore"):
-            return np.log(self.startprob_), np.log(self.transmat_)
-
-    def score(self, X, style=None) -> float:
-        """Total log-likelihood log P(X | theta).
-
-        Parameters
-        ----------
-        X : ndarray (T, D), or a list of them
-        style : scalar or array (P,); for a list of sequences an array (K, P) or (K,)
-
-        Returns
-        -------
-        float
-        """
-        self._check_fitted()
-        if isinstance(X, (list, tuple)):
-            if self.n_style_ == 0:
-                styles = [None] * len(X)
-            else:
-                styles = np.asarray(style, dtype=float)
-                if styles.size != len(X) * self.n_style_:
-                    raise ValueError(f"style must have shape ({len(X)}, {self.n_style_}) for "
-                                     f"{len(X)} sequences; got {np.shape(style)}")
-                styles = styles.reshape(len(X), self.n_style_)
-            return float(sum(self.score(x, s) for x, s in zip(X, styles)))
-        X = self._check_sequence(X)
-        log_pi, log_A = self._log_params()
-        return forward(log_pi, log_A, self._log_emission(X, self._omega(style)))[1]
-
-    def score_samples(self, X, style=None):
-        """Log-likelihood and state posteriors gamma_t(j).
-
-        Returns
-        -------
-        logprob : float
-        posteriors : ndarray (T, N)
-            Rows sum to 1.
-        """
-        self._check_fitted()
-        X = self._check_sequence(X)
-        log_pi, log_A = self._log_params()
-        ll, gamma, _ = forward_backward(log_pi, log_A, self._log_emission(X, self._omega(style)))
-        if not np.isfinite(ll):
-            raise NonFiniteLikelihoodError(0, ll)
-        return ll, gamma
-
-    def predict_proba(self, X, style=None) -> np.ndarray:
-        """State posteriors gamma_t(j), (T, N)."""
-        return self.score_samples(X, style)[1]
-
-    def predict(self, X, style=None) -> np.ndarray:
-        """Most likely state path (Viterbi), (T,) of int."""
-        self._check_fitted()
-        X = self._check_sequence(X)
-        log_pi, log_A = self._log_params()
-        return viterbi(log_pi, log_A, self._log_emission(X, self._omega(style)))[0]
-
-    def decode(self, X, style=None):
-        """Viterbi: (log P(path, X), path)."""
-        self._check_fitted()
-        X = self._check_sequence(X)
-        log_pi, log_A = self._log_params()
-        path, lp = viterbi(log_pi, log_A, self._log_emission(X, self._omega(style)))
-        return lp, path
-
+    # ------------------------------------------------------------------ emission-specific queries
     def component_means(self, style=None) -> np.ndarray:
         """Z_jm Omega at style theta, (N, M, D)."""
         self._check_fitted()
@@ -670,19 +457,25 @@ class StyleHMM:
             return np.einsum("nm,nmd->nd", self.weights_, mu)
         raise ValueError(f"mode must be 'dominant' or 'weighted'; got {mode!r}")
 
-    def estimate_style(self, X, init=None, n_iter: int = 100, tol: float = 1e-8, bound: float = 1.0):
+    def estimate_style(self, X, init=None, n_iter: int = 100, tol: float = 1e-8, bound: float = 1.0,
+                       lengths=None):
         """The style theta that maximises the likelihood of ``X`` (EM over theta), within
         ``bound`` training spans of the training range.
 
-        See :func:`sdtg.model.style_estimation.estimate_style`.
+        See :func:`sdtg.model.style_estimation.estimate_style`.  For a list of sequences (or one
+        array with ``lengths``) each sequence gets its own theta, estimated on its own.
 
         Returns
         -------
-        theta : ndarray (P,)
-        log_likelihood : float
+        theta : ndarray (P,); (K, P) for K sequences
+        log_likelihood : float; ndarray (K,) for K sequences
         """
         from sdtg.model.style_estimation import estimate_style
-        return estimate_style(self, X, init=init, n_iter=n_iter, tol=tol, bound=bound)
+        seqs, single = as_sequence_list(X, lengths)
+        if single:
+            return estimate_style(self, X, init=init, n_iter=n_iter, tol=tol, bound=bound)
+        found = [estimate_style(self, x, init=init, n_iter=n_iter, tol=tol, bound=bound) for x in seqs]
+        return np.array([theta for theta, _ in found]), np.array([ll for _, ll in found])
 
     def sample(self, n: int, style=None, random_state=None):
         """Draw a sequence from the model at style theta.
@@ -715,7 +508,7 @@ class StyleHMM:
                     X[idx] += self.covariances_[j][m].sample(len(idx), rng)
         return X, states
 
-    # ------------------------------------------------------------------ construction, io
+    # ------------------------------------------------------------------ construction, saving
     @classmethod
     def from_params(cls, startprob, transmat, weights, means, covariances, structure="full",
                     **hyperparameters) -> "StyleHMM":
@@ -743,22 +536,16 @@ class StyleHMM:
         SingularCovarianceError
             On a covariance that is not positive definite.
         """
-        startprob = np.asarray(startprob, dtype=float)
-        transmat = np.asarray(transmat, dtype=float)
-        weights = np.asarray(weights, dtype=float)
         means = np.asarray(means, dtype=float)
         if means.ndim != 4:
             raise ValueError(f"means must have shape (N, M, D, P+1); got {means.shape}")
         N, M, D, P1 = means.shape
-        for name, a, shape in (("startprob", startprob, (N,)), ("transmat", transmat, (N, N)),
-                               ("weights", weights, (N, M))):
-            if a.shape != shape:
-                raise ValueError(f"{name} must have shape {shape} (from means {means.shape}); got {a.shape}")
-            if not np.isfinite(a).all() or (a < 0).any() or not np.allclose(a.sum(axis=-1), 1.0, atol=1e-8):
-                raise ValueError(f"{name} must be finite, non-negative, and sum to 1 along its last axis")
-        if not np.isfinite(means).all():
-            raise ValueError("means contains NaN or inf")
-        covs = _covariances_from(covariances, structure, N, M, D)
+        origin = f"from means {means.shape}"
+        startprob = check_probabilities("startprob", startprob, (N,), origin)
+        transmat = check_probabilities("transmat", transmat, (N, N), origin)
+        weights = check_probabilities("weights", weights, (N, M), origin)
+        means = check_means(means, means.shape, origin)
+        covs = covariances_from(covariances, structure, N, M, D)
         model = cls(n_states=N, n_mix=M, structure=structure, **hyperparameters)
         model.startprob_, model.transmat_, model.weights_ = startprob, transmat, weights
         model.means_, model.covariances_ = means, covs
@@ -782,38 +569,3 @@ class StyleHMM:
         """Read a model written by :meth:`save` (raises ValueError naming a bad file)."""
         return load_model(path, cls)
 
-
-def _expected_loglik(g: StructuredGaussian, S: np.ndarray) -> float:
-    """Per-frame expected log N(r; 0, Sigma) under residual scatter S, less the 2 pi term."""
-    return -0.5 * (g.logdet_ + float(np.sum(g.precision_ * S)))
-
-
-def _covariances_from(covariances, structure, N, M, D):
-    """Nested list of StructuredGaussian from dense/diagonal arrays or a nested list."""
-    if isinstance(covariances, (list, tuple)) and covariances and \
-            isinstance(covariances[0], (list, tuple)) and covariances[0] and \
-            isinstance(covariances[0][0], StructuredGaussian):
-        if len(covariances) != N or any(len(row) != M for row in covariances):
-            raise ValueError(f"covariances must be {N} lists of {M} StructuredGaussian")
-        for row in covariances:
-            for g in row:
-                if not isinstance(g, StructuredGaussian) or g.dim != D:
-                    raise ValueError(f"every covariance must be a StructuredGaussian of dimension {D}")
-        return [list(row) for row in covariances]
-    C = np.asarray(covariances, dtype=float)
-    if structure == "diag" and C.shape == (N, M, D):
-        C = C[..., None] * np.eye(D)
-    if C.shape != (N, M, D, D):
-        raise ValueError(f"covariances must have shape {(N, M, D, D)}"
-                         + (f" or {(N, M, D)}" if structure == "diag" else "") + f"; got {C.shape}")
-    if structure == "full":
-        return [[StructuredGaussian.from_dense(C[j, m]) for m in range(M)] for j in range(N)]
-    if structure == "diag":
-        off = C * (1 - np.eye(D))
-        if np.any(off != 0):
-            raise ValueError("structure='diag' needs diagonal covariances; found off-diagonal entries")
-        return [[StructuredGaussian("diag", D, [np.array([d]) for d in range(D)], [],
-                                    [C[j, m, d, d].reshape(1, 1) for d in range(D)], [])
-                 for m in range(M)] for j in range(N)]
-    raise ValueError(f"dense covariances are accepted for structure 'full' or 'diag'; for "
-                     f"{structure!r} pass N lists of M StructuredGaussian")
