@@ -166,12 +166,12 @@ class ReportBuilder:
     # artifacts -------------------------------------------------------------------------------
     def model(self, run_id: str):
         if run_id not in self._models:
-            from sdtg.model import StyleHMM
+            from sdtg.model import load_model
 
             path = self.data.artifact(run_id, "model")
             self._models[run_id] = None
             if path is not None and (path / "model.npz").is_file():
-                self._models[run_id] = StyleHMM.load(path / "model")
+                self._models[run_id] = load_model(path / "model")
         return self._models[run_id]
 
     def synthesised(self, run_id: str):

@@ -353,7 +353,7 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
 def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     from matplotlib.image import imread
 
-    from sdtg.model import StyleHMM
+    from sdtg.model import load_model
     from sdtg.motion import read_bvh
     from sdtg.motion.features import PoseEncoder
 
@@ -366,7 +366,7 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     cfg = OmegaConf.to_container(OmegaConf.load(local / "config.yaml"))
     assert cfg["hmm"]["n_states"] == 2 and cfg["structure"]["name"] == "dtg"
     # The logged model scores the training data at the logged per-frame log-likelihood.
-    model = StyleHMM.load(local / "model" / "model")
+    model = load_model(local / "model" / "model")
     data = load_dataset(cfg["data"])
     enc = PoseEncoder(joints="paper19", root="heading", fps=33.3).fit([t.motion for t in data.train])
     X = enc.transform([t.motion for t in data.train])
@@ -393,7 +393,7 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
 @pytest.mark.slow
 def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_path):
     from experiments.pipeline import FEATURES_ARTIFACT, read_features
-    from sdtg.model import StyleHMM
+    from sdtg.model import load_model
     from sdtg.motion.features import PoseEncoder
 
     store = sweep["store"]
@@ -421,7 +421,7 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
         loaded[name] = f
     # The logged model scores the reloaded features at the logged training log-likelihood.
     dtg = runs["dtg-N2-M1-s0"]
-    model = StyleHMM.load(Path(store.client.download_artifacts(dtg.info.run_id, "model", str(tmp_path))) / "model")
+    model = load_model(Path(store.client.download_artifacts(dtg.info.run_id, "model", str(tmp_path))) / "model")
     f = loaded["dtg-N2-M1-s0"]
     assert model.score(f.sequences(), f.theta) / len(f.X) == dtg.data.metrics["train_loglik_per_frame"]
 

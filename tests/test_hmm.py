@@ -11,7 +11,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.stats import multivariate_normal
 
 from sdtg.exceptions import SingularCovarianceError
-from sdtg.model import StyleHMM
+from sdtg.model import StyleHMM, load_model
 from sdtg.model.emissions import regress_means
 
 
@@ -255,7 +255,7 @@ def test_save_load_scores_identically(structure, synthetic, tmp_path):
                      structure_options=STRUCTURE_OPTIONS[structure]).fit(seqs, styles)
     npz, js = model.save(tmp_path / "model")
     assert npz.name == "model.npz" and js.name == "model.json"
-    loaded = StyleHMM.load(tmp_path / "model.npz")
+    loaded = load_model(tmp_path / "model.npz")
     X = seqs[1][:50]
     assert loaded.score(X, 0.3) == model.score(X, 0.3)                 # bit-identical
     np.testing.assert_array_equal(loaded.predict(X, 0.3), model.predict(X, 0.3))
@@ -277,26 +277,26 @@ def test_load_rejects_damaged_or_foreign_files(synthetic, tmp_path):
 
     npz.write_bytes(payload[: len(payload) // 2])                    # truncated
     with pytest.raises(ValueError, match=r"m\.npz.*(corrupted|truncated)"):
-        StyleHMM.load(tmp_path / "m")
+        load_model(tmp_path / "m")
     npz.write_bytes(b"not a zip at all")                             # garbage with a matching digest
     import hashlib
     js.write_text(json.dumps({**meta, "npz_sha256": hashlib.sha256(b"not a zip at all").hexdigest()}))
     with pytest.raises(ValueError, match=r"m\.npz: cannot be read as a numpy npz"):
-        StyleHMM.load(tmp_path / "m")
+        load_model(tmp_path / "m")
     npz.write_bytes(payload)
     js.write_text(json.dumps({"format": "something.else", "version": 3}))    # foreign json
     with pytest.raises(ValueError, match=r"m\.json: not an sdtg StyleHMM file"):
-        StyleHMM.load(tmp_path / "m")
+        load_model(tmp_path / "m")
     js.write_text('{"format": "sdtg.StyleHMM", ')                             # broken json
     with pytest.raises(ValueError, match=r"m\.json: not a valid JSON"):
-        StyleHMM.load(tmp_path / "m")
+        load_model(tmp_path / "m")
     bad = dict(meta)
     bad["shapes"] = {**meta["shapes"], "n_features": 7}                       # inconsistent shapes
     js.write_text(json.dumps(bad))
     with pytest.raises(ValueError, match=r"m\.npz: array 'means' has shape"):
-        StyleHMM.load(tmp_path / "m")
+        load_model(tmp_path / "m")
     with pytest.raises(FileNotFoundError, match="nothere"):
-        StyleHMM.load(tmp_path / "nothere")
+        load_model(tmp_path / "nothere")
 
 
 # ----------------------------------------------------------------------------- failures, bad input

@@ -173,3 +173,19 @@ def test_em_follows_hmmlearn_gaussianhmm_step_for_step(covariance_type):
     peer_cov = peer.covars_                          # (N, D, D) for both types
     np.testing.assert_allclose([g[0].covariance() for g in ours.covariances_], peer_cov, rtol=1e-7)
     assert abs(ours.history_[-1]["log_likelihood"] - ours.history_[0]["log_likelihood"]) > 1.0
+
+
+def test_params_survive_saving_and_default_files_do_not_change(data, initial, tmp_path):
+    import json
+
+    from sdtg.model import load_model
+    frozen = _model(n_iter=2, params="stwm", init_params="stwmc").fit(*data)
+    frozen.save(tmp_path / "frozen")
+    back = load_model(tmp_path / "frozen")
+    assert back.get_params()["params"] == "stwm" and back.get_params()["init_params"] == "stwmc"
+    assert _same(_value(back, "c"), _value(frozen, "c"))
+    # a default fit writes the same json keys as before params existed (its files are unchanged)
+    initial.save(tmp_path / "default")
+    saved = json.loads((tmp_path / "default.json").read_text())["hyperparameters"]
+    assert "params" not in saved and "init_params" not in saved
+    assert json.loads((tmp_path / "frozen.json").read_text())["hyperparameters"]["params"] == "stwm"

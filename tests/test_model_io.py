@@ -13,8 +13,9 @@ import json
 import numpy as np
 import pytest
 
-from sdtg.model import StyleHMM
-from sdtg.model.io import FORMAT_VERSION, ModelFileError, _meta_digest
+from sdtg.model import StyleHMM, load_model
+from sdtg.model.file_schema import meta_digest
+from sdtg.model.io import FORMAT_VERSION, ModelFileError
 
 
 def _training(seed=3, D=5, T=150):
@@ -56,20 +57,20 @@ def _rehash(npz, js, arrays=None, meta=None):
         npz.write_bytes(buf.getvalue())
     meta = json.loads(js.read_text()) if meta is None else meta
     meta["npz_sha256"] = hashlib.sha256(npz.read_bytes()).hexdigest()
-    meta["sha256"] = _meta_digest(meta)
+    meta["sha256"] = meta_digest(meta)
     js.write_text(json.dumps(meta))
 
 
 def _refused(path, field, match):
     with pytest.raises(ModelFileError, match=match) as info:
-        StyleHMM.load(path)
+        load_model(path)
     return info.value
 
 
 def test_round_trip_is_exact(fitted, saved):
     model, seqs = fitted
     npz, js = saved
-    loaded = StyleHMM.load(npz)
+    loaded = load_model(npz)
     for name in ("startprob_", "transmat_", "weights_", "means_"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(model, name))
     for j in range(2):
@@ -99,11 +100,29 @@ def test_edited_json_n_states_is_refused(saved):
     err = _refused(js, "hyperparameters.n_states", r"m\.json: hyperparameters\.n_states = 7 disagrees "
                                                   r"with shapes\.n_states = 2")
     assert err.path == js and err.field == "hyperparameters.n_states"
-    # Both n_states entries edited and the digests recomputed: the arrays still say 2.
+    # Both n_states entries edited and the digests recomputed: the rest of the json still says 2.
     meta["shapes"]["n_states"] = 7
     _rehash(npz, js, meta=meta)
-    err = _refused(js, "startprob", r"m\.npz: array 'startprob' has shape \(2,\), expected \(7,\)")
-    assert err.path == npz and err.field == "startprob"
+    err = _refused(js, "covariance_structures", r"m\.json: covariance_structures: expected 7 lists of 2")
+    assert err.path == js
+    # The whole json made to say 7: the npz (never read this far before) lacks states 2..6.
+    meta["covariance_structures"] = [["dtg", "dtg"]] * 7
+    meta["arrays"] = sorted(set(meta["arrays"]) | {a.replace("cov_1_", f"cov_{j}_") for a in meta["arrays"]
+                                                   for j in range(2, 7) if a.startswith("cov_1_")})
+    _rehash(npz, js, meta=meta)
+    err = _refused(js, "cov_2_0__clique_index", r"m\.npz: missing arrays \['cov_2_0__clique_index'")
+    assert err.path == npz
+    # And an array of the wrong shape, with the json as saved, is refused by its header.
+    meta["shapes"]["n_states"] = meta["hyperparameters"]["n_states"] = 2
+    meta["covariance_structures"] = [["dtg", "dtg"]] * 2
+    added = tuple(f"cov_{j}_" for j in range(2, 7))
+    meta["arrays"] = sorted(a for a in meta["arrays"] if not a.startswith(added))
+    arrays = _arrays(npz)
+    arrays["startprob"] = np.full(3, 1 / 3)
+    _rehash(npz, js, arrays, meta)
+    err = _refused(npz, "startprob", r"m\.npz: array 'startprob' has shape \(3,\), expected \(2,\) "
+                                     r"from m\.json shapes")
+    assert err.field == "startprob"
 
 
 def test_any_other_json_edit_breaks_its_digest(saved):
@@ -116,7 +135,7 @@ def test_any_other_json_edit_breaks_its_digest(saved):
     # Re-indenting alone is not an edit.
     meta["fitted"]["floor_uses"] -= 1
     js.write_text(json.dumps(meta, indent=7))
-    StyleHMM.load(js)
+    load_model(js)
 
 
 def test_nan_means_are_refused(saved):

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from sdtg.model import StyleHMM
+from sdtg.model import StyleHMM, load_model
 from sdtg.motion import read_bvh, write_bvh
 from sdtg.motion.features import PoseEncoder
 from sdtg.motion.styles import hand_height, measure_styles
@@ -302,7 +302,7 @@ def test_untied_components_specialise_on_takes_and_tying_prevents_it(init, tmp_p
     np.testing.assert_allclose(slope, [1.0, 0, 0, 0], atol=1.0)   # sampling noise of the wide take
     assert slope[0] > 0.3
     tied.save(tmp_path / "tied")
-    back = StyleHMM.load(tmp_path / "tied")
+    back = load_model(tmp_path / "tied")
     assert back.covariance_tying == "state" and back.init == init
     assert back.score(takes[1], [1.0]) == pytest.approx(tied.score(takes[1], [1.0]), rel=1e-12)
 

@@ -22,7 +22,8 @@ This module is the emission family: the hooks :class:`sdtg.model.base.BaseStyleH
 ``params`` / ``init_params`` (letters s, t, w, m, c) freeze parameters or warm-start from given
 ones.  The initial labels are :mod:`sdtg.model.init`'s, the history, stopping rule and
 monotonicity check :class:`sdtg.model.convergence.ConvergenceMonitor`'s, given parameters are
-checked by :mod:`sdtg.model.parameters`, and files are read and written by :mod:`sdtg.model.io`.
+checked by :mod:`sdtg.model.parameters`, and files are read and written by :mod:`sdtg.model.io`
+(:func:`sdtg.model.load_model` and :meth:`StyleHMM.save`).
 
 Failures are results (:mod:`sdtg.exceptions`): a singular covariance block, a NaN/inf
 log-likelihood or a log-likelihood that falls beyond round-off stops the fit with an
@@ -38,7 +39,6 @@ from sdtg.model import emissions as em
 from sdtg.model.base import BaseStyleHMM
 from sdtg.model.covariance_update import fit_covariances
 from sdtg.model.init import INIT_METHODS, initial_labels
-from sdtg.model.io import load_model, save_model
 from sdtg.model.parameters import check_means, check_probabilities, check_warm_start, covariances_from
 from sdtg.model.sequences import as_sequence_list
 from sdtg.structure import STRUCTURES, make_covariance
@@ -558,14 +558,12 @@ class StyleHMM(BaseStyleHMM):
     def save(self, path):
         """Write the model as ``<path>.npz`` (arrays) + ``<path>.json`` (metadata); no pickle.
 
+        The counterpart of :func:`sdtg.model.load_model`, the one way to read it back.
+
         Returns
         -------
         (npz_path, json_path)
         """
+        from sdtg.model.io import save_model   # io imports this module to build what it loads
         return save_model(self, path)
-
-    @classmethod
-    def load(cls, path) -> "StyleHMM":
-        """Read a model written by :meth:`save` (raises ValueError naming a bad file)."""
-        return load_model(path, cls)
 
