@@ -3,12 +3,19 @@
 ``python -m reports.build`` (see :mod:`reports.build`) is the entry point.  One job per module:
 
 - :mod:`reports.collect`: runs, parameters, metric histories and artifacts of a sweep, into pandas;
+- :mod:`reports.claims`: the paper's claims, **one module per claim** (its rule, evidence table and
+  figure); adding a claim is adding one file there;
+- :mod:`reports.verdicts`: the claim record and the verdict rule every claim follows;
+- :mod:`reports.selection`: which runs a number is taken from (configurations, synthesis method);
 - :mod:`reports.stats`: intervals over seeds and the per-seed aggregation every table uses;
-- :mod:`reports.claims`: the paper's five claims, each with a documented verdict rule;
-- :mod:`reports.precision`: the float64 log-space vs mpmath comparison computed at build time;
-- :mod:`reports.figures`: matplotlib (Agg) figures as PNG/GIF bytes;
+- :mod:`reports.float64_vs_mpmath`: claim 5's float64 log-space vs mpmath (and unscaled underflow)
+  comparison, computed at build time;
+- :mod:`reports.tables`, :mod:`reports.units`: table helpers and display units shared by sections and claims;
+- :mod:`reports.figure_style`: the figures' style (palette, PNG bytes, panel grids, placeholders);
+  :mod:`reports.run_figures` and :mod:`reports.motion_figures`: the fixed sections' figures;
+- :mod:`reports.sections`: the report's fixed sections; :mod:`reports.assembly`: the document laid out
+  from them and the claims;
 - :mod:`reports.document`: the report's content as plain data (sections, tables, figures);
-- :mod:`reports.content`: the sections, built from the collected runs;
 - :mod:`reports.html`, :mod:`reports.markdown`: the two writers.
 
 The library ``sdtg`` never imports this package; this package reads run artifacts with

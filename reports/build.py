@@ -6,7 +6,7 @@
     python -m reports.build --run-id <run id> --out report-one   # one run's report
 
 Reads the sweep's runs (:mod:`reports.collect`), checks the paper's claims
-(:mod:`reports.claims`), draws the figures (:mod:`reports.figures`) and writes
+(:mod:`reports.claims`), lays out the sections and figures (:mod:`reports.assembly`) and writes
 ``<out>/report.html`` (self-contained: images embedded) and ``<out>/report.md`` (figures
 under ``<out>/figures/``).  Both, with the figures, are then logged as artifacts of the
 sweep's parent run under ``report/`` (unless ``--no-log``); a single run's report is logged
@@ -138,7 +138,7 @@ def collect_run(tracking_uri: str, run_id: str):
 
 
 def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None = None, out=None,
-          log: bool = True, precision_checks=None, run_id: str | None = None, steps=None) -> BuildResult:
+          log: bool = True, float64_checks=None, run_id: str | None = None, steps=None) -> BuildResult:
     """Build the report of one sweep, or of one run (see the module docstring).
 
     Parameters
@@ -150,8 +150,8 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
         Output folder; default ``<project root>/outputs/report-<sweep id>`` (``report-run-<run id>``).
     log : bool
         Log the report as artifacts of the sweep's parent run (of the run, with ``run_id``).
-    precision_checks : list, optional
-        Claim 5's comparisons, if already computed (default: computed here).
+    float64_checks : list, optional
+        Claim 5's comparisons (:mod:`reports.float64_vs_mpmath`), if already computed (default: computed here).
     run_id : str, optional
         Report this one run instead of a sweep (``experiment`` and ``sweep_id`` are ignored).
     steps : callable, optional
@@ -163,7 +163,7 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
     """
     from reports import html, markdown
     from reports.collect import collect
-    from reports.content import build_report
+    from reports.assembly import build_report
 
     from experiments.redact import redact
 
@@ -183,7 +183,7 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
         say(f"{len(data.runs)} run(s) of experiment {data.experiment_name!r}"
             + (f", sweep {data.sweep_id}" if data.sweep_id else "")
             + "; checking the claims, drawing the figures (reads each run's artifacts)")
-        report, claims = build_report(data, timestamp_line(), precision_checks)
+        report, claims = build_report(data, timestamp_line(), float64_checks)
         folder = Path(out) if out is not None else PROJECT_ROOT / "outputs" / f"report-{name}"
         say(f"writing {folder / 'report.html'} and report.md")
         html_path = html.write(report, folder / "report.html")

@@ -137,14 +137,6 @@ class SweepData:
         """Runs that produced a usable model."""
         return self.runs[self.runs["ok"]]
 
-    def labels(self) -> list[str]:
-        """Structure labels present, in report order."""
-        return list(dict.fromkeys(self.runs["label"]))
-
-    def history(self, run_id: str, key: str) -> pd.DataFrame:
-        h = self.histories
-        return h[(h["run_id"] == run_id) & (h["key"] == key)]
-
 
 # -- reading ---------------------------------------------------------------------------------
 

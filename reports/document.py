@@ -117,6 +117,3 @@ class Report:
 
     def figures(self) -> list:
         return [b for s in self.sections for b in s.blocks if isinstance(b, Figure)]
-
-    def tables(self) -> list:
-        return [b for s in self.sections for b in s.blocks if isinstance(b, Table)]

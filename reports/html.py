@@ -55,7 +55,8 @@ td.resolved { font-weight: 700; }
 CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'"
 
 
-def _e(text) -> str:
+def escaped(text) -> str:
+    """``text`` (None as empty) as HTML text or attribute value: ``& < > " '`` escaped."""
     return html.escape("" if text is None else str(text), quote=True)
 
 
@@ -78,40 +79,45 @@ def cell_html(cell: Cell) -> str:
     attrs = []
     classes = (["num"] if _is_num(cell) else []) + (cell.css.split() if cell.css else [])
     if classes:
-        attrs.append(f'class="{_e(" ".join(classes))}"')
+        attrs.append(f'class="{escaped(" ".join(classes))}"')
     dv = data_value(cell.value)
     if dv is not None:
-        attrs.append(f'data-value="{_e(dv)}"')
+        attrs.append(f'data-value="{escaped(dv)}"')
     if cell.run_id:
-        attrs.append(f'data-run-id="{_e(cell.run_id)}"')
+        attrs.append(f'data-run-id="{escaped(cell.run_id)}"')
     if cell.key:
-        attrs.append(f'data-key="{_e(cell.key)}"')
-    return f"<td{' ' + ' '.join(attrs) if attrs else ''}>{_e(cell.text)}</td>"
+        attrs.append(f'data-key="{escaped(cell.key)}"')
+    return f"<td{' ' + ' '.join(attrs) if attrs else ''}>{escaped(cell.text)}</td>"
 
 
 def table_html(t: Table) -> str:
-    head = "".join(f"<th>{_e(h)}</th>" for h in t.header)
+    head = "".join(f"<th>{escaped(h)}</th>" for h in t.header)
     body = "\n".join("<tr>" + "".join(cell_html(c) for c in row) + "</tr>" for row in t.rows)
-    out = (f'<div class="table-wrap"><table id="{_e(t.id)}">\n<caption>{_e(t.caption)}</caption>\n'
+    out = (f'<div class="table-wrap"><table id="{escaped(t.id)}">\n<caption>{escaped(t.caption)}</caption>\n'
            f"<thead><tr>{head}</tr></thead>\n<tbody>\n{body}\n</tbody></table></div>")
     if t.note:
-        out += f'\n<p class="table-note">{_e(t.note)}</p>'
+        out += f'\n<p class="table-note">{escaped(t.note)}</p>'
     return out
 
 
 def figure_html(f: Figure) -> str:
     payload = base64.b64encode(f.data).decode("ascii")
-    return (f'<figure id="{_e(f.id)}"><img src="data:{f.mime};base64,{payload}" alt="{_e(f.alt or f.caption)}">'
-            f"<figcaption>{_e(f.caption)}</figcaption></figure>")
+    return (f'<figure id="{escaped(f.id)}"><img src="data:{f.mime};base64,{payload}" '
+            f'alt="{escaped(f.alt or f.caption)}">'
+            f"<figcaption>{escaped(f.caption)}</figcaption></figure>")
 
 
 def block_html(block) -> str:
     if isinstance(block, Paragraph):
-        return f'<p class="{_e(block.css)}">{_e(block.text)}</p>' if block.css else f"<p>{_e(block.text)}</p>"
+        if block.css:
+            return f'<p class="{escaped(block.css)}">{escaped(block.text)}</p>'
+        return f"<p>{escaped(block.text)}</p>"
     if isinstance(block, Bullets):
-        return "<ul>\n" + "\n".join(f"<li>{_e(i)}</li>" for i in block.items) + "\n</ul>"
+        return "<ul>\n" + "\n".join(f"<li>{escaped(i)}</li>" for i in block.items) + "\n</ul>"
     if isinstance(block, Heading):
-        return f'<h3 id="{_e(block.id)}">{_e(block.text)}</h3>' if block.id else f"<h3>{_e(block.text)}</h3>"
+        if block.id:
+            return f'<h3 id="{escaped(block.id)}">{escaped(block.text)}</h3>'
+        return f"<h3>{escaped(block.text)}</h3>"
     if isinstance(block, Table):
         return table_html(block)
     if isinstance(block, Figure):
@@ -121,16 +127,16 @@ def block_html(block) -> str:
 
 def render(report: Report) -> str:
     """The whole HTML document as a string."""
-    nav = " ".join(f'<a href="#{_e(s.id)}">{_e(s.title)}</a>' for s in report.sections)
+    nav = " ".join(f'<a href="#{escaped(s.id)}">{escaped(s.title)}</a>' for s in report.sections)
     parts = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
              f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
-             f"<title>{_e(report.title)}</title>", f"<style>{CSS}</style>", "</head>", "<body>",
-             f"<header><h1>{_e(report.title)}</h1>", f"<p>{_e(report.subtitle)}</p>",
-             f'<p class="timestamp">{_e(report.generated)}</p>', "</header>", f"<nav>{nav}</nav>", "<main>"]
+             f"<title>{escaped(report.title)}</title>", f"<style>{CSS}</style>", "</head>", "<body>",
+             f"<header><h1>{escaped(report.title)}</h1>", f"<p>{escaped(report.subtitle)}</p>",
+             f'<p class="timestamp">{escaped(report.generated)}</p>', "</header>", f"<nav>{nav}</nav>", "<main>"]
     for s in report.sections:
-        parts.append(f'<section id="{_e(s.id)}">')
-        parts.append(f"<h2>{_e(s.title)}</h2>")
+        parts.append(f'<section id="{escaped(s.id)}">')
+        parts.append(f"<h2>{escaped(s.title)}</h2>")
         parts.extend(block_html(b) for b in s.blocks)
         parts.append("</section>")
     parts += ["</main>", "</body>", "</html>", ""]

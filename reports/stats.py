@@ -61,7 +61,6 @@ class Estimate:
         return self.n >= 2 and math.isfinite(self.lo) and math.isfinite(self.hi)
 
 
-
 def _finite_values(values, level: float) -> tuple[np.ndarray, int]:
     """The finite entries of ``values`` (flattened) and their count; ``level`` checked."""
     if not 0.0 < level < 1.0:
@@ -69,6 +68,7 @@ def _finite_values(values, level: float) -> tuple[np.ndarray, int]:
     a = np.asarray(values, dtype=float).ravel()
     a = a[np.isfinite(a)]
     return a, int(a.size)
+
 
 def t_interval(values, level: float = LEVEL) -> Estimate:
     """Mean and two-sided Student-t interval of ``values`` (non-finite entries dropped).
@@ -279,7 +279,12 @@ def format_estimate(est: Estimate, digits: int = 4) -> str:
     return f"{format_number(est.mean, digits)} [{format_number(est.lo, digits)}, {format_number(est.hi, digits)}]"
 
 
-def method_note(estimates) -> str:
-    """The interval methods used by ``estimates``, named (for a table note)."""
-    used = sorted({e.method for e in estimates if e is not None and e.has_interval})
-    return "; ".join(METHODS[m] for m in used)
+
+def format_range(values) -> str:
+    """``lo to hi`` of the finite ``values`` (one number when they are all equal; ``-`` when none is)."""
+    a = np.asarray(values, dtype=float)
+    a = a[np.isfinite(a)]
+    if not a.size:
+        return "-"
+    lo, hi = a.min(), a.max()
+    return format_number(lo) if lo == hi else f"{format_number(lo)} to {format_number(hi)}"

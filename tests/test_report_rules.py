@@ -10,14 +10,18 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from reports import figures
-from reports.claims import (FLOAT64_RELATIVE_ERROR, INCONCLUSIVE, REFUTED, SUPPORTED, claim_dtg_learns, claim_float64,
-                            claim_full_singular, claim_linear_interpolation,
-                            claim_pca_tradeoff, effective_frames, measure_display)
+from reports import motion_figures, run_figures
+from reports.claims.claim_dtg_learns import claim_dtg_learns
+from reports.claims.claim_float64 import FLOAT64_RELATIVE_ERROR, claim_float64
+from reports.claims.claim_full_singular import claim_full_singular, effective_frames
+from reports.claims.claim_linear_interpolation import claim_linear_interpolation
+from reports.claims.claim_pca_tradeoff import claim_pca_tradeoff
 from reports.collect import SweepData, derive
-from reports.precision import PrecisionCheck
+from reports.float64_vs_mpmath import Float64Check
 from reports.stats import (bootstrap_interval, format_estimate, kind_of, newcombe_difference, seed_estimate,
                            wilson_interval)
+from reports.units import measure_display
+from reports.verdicts import INCONCLUSIVE, REFUTED, SUPPORTED
 
 Z = stats.norm.ppf(0.975)
 
@@ -347,7 +351,7 @@ def test_claim3_on_a_keypose_only_sweep_says_so():
 
 
 def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
-    from reports.content import structure_comparison_blocks
+    from reports.claims.claim_pca_tradeoff import structure_comparison_blocks
     from reports.document import Table
 
     speed = {"dtg": [10.0, 12.0, 11.0], "pca5": [30.0, 33.0, 31.0], "pca20": [12.0, 10.0, 12.0]}
@@ -373,7 +377,7 @@ def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
 
 
 def test_fits_repeated_per_synthesis_method_are_counted_once_and_never_pooled():
-    from reports.claims import config_key
+    from reports.selection import config_key
 
     rows, i = [], 0
     for method in ("keypose", "mlpg"):
@@ -390,7 +394,7 @@ def test_fits_repeated_per_synthesis_method_are_counted_once_and_never_pooled():
 
 
 def test_paired_differences_match_configuration_and_seed_not_just_seed():
-    from reports.claims import paired_by_config
+    from reports.claims.claim_pca_tradeoff import paired_by_config
 
     # two EM initialisations per seed: each pca5 run is paired with the dtg run of its own init
     rows, i, skate = [], 0, {("dtg", "kmeans"): [0.1, 0.2, 0.3], ("dtg", "phase"): [0.5, 0.5, 0.6],
@@ -440,7 +444,7 @@ def test_claim4_every_run_implausible_is_not_scored():
 
 
 def _check(run_id, rel):
-    return PrecisionCheck(run_id, 1000, 0.5, -1.0, -1.0, rel, rel, 0.0)
+    return Float64Check(run_id, 1000, 0.5, -1.0, -1.0, rel, rel, 0.0)
 
 
 def test_claim5_worst_case_decides_without_an_interval():
@@ -459,21 +463,21 @@ def test_degenerate_figures_are_omitted_with_a_reason():
                                     seconds_per_iter=0.1),
                                _run(1, "dtg", 4, 2, 1, "ok", penetration_max_cm=0.0, penetration_ratio=0.0,
                                     seconds_per_iter=0.2)]))
-    assert "single cell" in figures.heatmap_omission(one)
-    assert "penetrates" in figures.penetration_omission(one)
-    assert "nothing to be plotted against" in figures.cost_omission(one)
+    assert "single cell" in run_figures.heatmap_omission(one)
+    assert "penetrates" in run_figures.penetration_omission(one)
+    assert "nothing to be plotted against" in run_figures.cost_omission(one)
     two = derive(pd.DataFrame([_run(0, "dtg", 4, 2, 0, "ok", penetration_max_cm=1.5, seconds_per_iter=0.1),
                                _run(1, "dtg", 8, 2, 0, "ok", penetration_max_cm=0.0, seconds_per_iter=0.3)]))
-    assert figures.heatmap_omission(two) is None
-    assert figures.penetration_omission(two) is None
-    assert figures.cost_omission(two) is None
+    assert run_figures.heatmap_omission(two) is None
+    assert run_figures.penetration_omission(two) is None
+    assert run_figures.cost_omission(two) is None
 
 
 def test_foot_heights_of_the_walker_touch_their_floor():
     from sdtg.motion.walker import generate_walk
 
     walk = generate_walk(n_frames=120)
-    feet = figures.foot_heights(walk)
+    feet = motion_figures.foot_heights(walk)
     for side, (t, h, contact) in feet.items():
         assert t[1] - t[0] == pytest.approx(walk.frame_time)
         assert contact.any() and not contact.all()
@@ -483,7 +487,8 @@ def test_foot_heights_of_the_walker_touch_their_floor():
 
 
 def test_training_takes_table_reads_the_data_params():
-    from reports.content import ReportBuilder
+    from reports.assembly import ReportBuilder
+    from reports.sections.setup import training_takes_table
 
     rows = []
     for i, seed in enumerate((0, 1)):
@@ -494,7 +499,7 @@ def test_training_takes_table_reads_the_data_params():
                   "params.data.train.1.theta": "1.0", "params.data.train.1.measured": "0.3312",
                   "params.data.heldout.0.name": "walk_happy_003.bvh", "params.data.train": "null"})
         rows.append(r)
-    table = ReportBuilder(_data(rows), "now", precision_checks=[]).training_takes_table()
+    table = training_takes_table(ReportBuilder(_data(rows), "now", float64_checks=[]))
     cells = [[c.text for c in row] for row in table.rows]
     # measured hand height shown in cm (tracked in m)
     assert cells == [["0", "walk_normal_001.bvh", "normal", "0.0", "-4.63"],
@@ -503,10 +508,11 @@ def test_training_takes_table_reads_the_data_params():
 
 
 def test_plausibility_table_flags_implausible_runs_as_a_rate():
-    from reports.content import ReportBuilder
+    from reports.assembly import ReportBuilder
+    from reports.sections.motion import plausibility_table
 
     rows = _claim4_rows([0.02, 0.03, 0.9, 0.04], [0, 0, 2, 0])
-    table = ReportBuilder(_data(rows), "now", precision_checks=[]).plausibility_table()
+    table = plausibility_table(ReportBuilder(_data(rows), "now", float64_checks=[]))
     row = {table.header[i]: c for i, c in enumerate(table.rows[0])}
     flag = row["runs with implausible synthesis"]
     ref = wilson_interval(1, 4)
@@ -517,7 +523,7 @@ def test_plausibility_table_flags_implausible_runs_as_a_rate():
 def test_planted_feet_runs_are_a_method_of_their_own():
     """synthesis.planted_feet=true on mlpg runs is labelled mlpg+planted (never pooled with plain mlpg,
     and not the judged method while plain mlpg runs exist); keypose runs keep their label."""
-    from reports.claims import judged_method, methods_present
+    from reports.selection import judged_method, methods_present
 
     rows = [_run(0, "dtg", 4, 2, 0, "ok", method="mlpg"), _run(1, "dtg", 4, 2, 0, "ok", method="mlpg"),
             _run(2, "dtg", 4, 2, 0, "ok", method="keypose")]

@@ -261,7 +261,7 @@ def _deciding(row):
 
 @pytest.mark.slow
 def test_claims_follow_their_rules(doc, tracked):
-    from reports.claims import INTERP_RELATIVE_ERROR
+    from reports.claims.claim_linear_interpolation import INTERP_RELATIVE_ERROR
 
     rows = doc.tables["claims-table"]
     assert [r[0]["text"] for r in rows] == ["1", "2", "3", "4", "5"]
@@ -398,14 +398,15 @@ def test_figure_7b_overlays_the_training_frames_when_the_run_saved_them(built, t
 
 @pytest.mark.slow
 def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(sweep_without_features):
+    from reports.assembly import ReportBuilder
     from reports.collect import collect
-    from reports.content import ReportBuilder
+    from reports.sections.paper_figures import paper_figures_section
 
     uri, sweep_id, rid = sweep_without_features
     with collect(uri, "sdtg", sweep_id) as data:
-        builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
+        builder = ReportBuilder(data, "Generated <time>", float64_checks=[])
         assert builder.training_features(rid) is None
-        (fig,) = [b for b in builder.paper_figures_section().blocks if getattr(b, "id", "") == "fig7b-state-densities"]
+        (fig,) = [b for b in paper_figures_section(builder).blocks if getattr(b, "id", "") == "fig7b-state-densities"]
         # the report says what it could not read instead of silently switching Figure 7b's source
         assert (rid, "features/train.npz") in {(r, p) for r, p, _ in data.artifact_errors}
         last = builder.build().sections[-1].blocks

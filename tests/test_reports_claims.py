@@ -1,4 +1,4 @@
-"""Unit tests of the report's statistics, verdict rules, seed caution, build-time precision
+"""Unit tests of the report's statistics, verdict rules, seed caution, build-time float64
 check and Figure 7b's training-frame overlay.
 
 References: scipy.stats (t-intervals, multivariate normal densities), hand computation on
@@ -15,11 +15,12 @@ import pytest
 from scipy import stats
 from scipy.special import logsumexp
 
-from reports.claims import (INCONCLUSIVE, REFUTED, SUPPORTED, claim_linear_interpolation, combine,
-                            interior_relative_error, representative, threshold_verdict)
+from reports.claims.claim_linear_interpolation import claim_linear_interpolation, interior_relative_error
 from reports.collect import SweepData, derive
-from reports.precision import check_model
+from reports.float64_vs_mpmath import check_float64
+from reports.selection import representative
 from reports.stats import Estimate, format_estimate, paired_difference, per_seed, seed_estimate, t_interval
+from reports.verdicts import INCONCLUSIVE, REFUTED, SUPPORTED, combine, threshold_verdict
 
 
 # -- intervals -------------------------------------------------------------------------------------
@@ -148,11 +149,11 @@ def _reference_loglik(X, theta, means, var, weights=(0.3, 0.7)):
     return float(np.sum(logsumexp(np.stack(comp), axis=0)))
 
 
-def test_precision_check_against_scipy_and_underflow():
+def test_float64_check_against_scipy_and_underflow():
     model, means, var = _mixture_model(1.0)
     rng = np.random.default_rng(3)
     X = rng.normal(size=(1500, 3))
-    c = check_model(model, "r", style=0.4, X=X)
+    c = check_float64(model, "r", style=0.4, X=X)
     ref = _reference_loglik(X, 0.4, means, var)
     assert ref < -745 * 1.5                      # exp(ref) is far below the smallest float64
     assert c.loglik_float64 == pytest.approx(ref, rel=1e-12)
@@ -161,10 +162,10 @@ def test_precision_check_against_scipy_and_underflow():
     assert c.naive_likelihood == 0.0 and c.naive_failure == "underflow"
 
 
-def test_precision_check_overflow_with_sharp_densities():
+def test_float64_check_overflow_with_sharp_densities():
     model, means, var = _mixture_model(1e-3)     # densities ~ 1e8 per frame
     X, _ = model.sample(300, [0.0], random_state=1)
-    c = check_model(model, "r", style=0.0, X=X)
+    c = check_float64(model, "r", style=0.0, X=X)
     ref = _reference_loglik(X, 0.0, means, var)
     assert ref > 710                              # exp(ref) overflows float64
     assert c.loglik_mpmath == pytest.approx(ref, rel=1e-12)
@@ -175,7 +176,7 @@ def test_precision_check_overflow_with_sharp_densities():
 # -- the seed-variation caution ------------------------------------------------------------------
 
 def test_seed_identical_counts_only_configurations_with_usable_fits():
-    from reports.content import seed_identical
+    from reports.tables import seed_identical
 
     rows = [
         # full N=4 M=2: singular on both seeds, the same deterministic way -- not a seed question
@@ -192,10 +193,11 @@ def test_seed_identical_counts_only_configurations_with_usable_fits():
     ]
     data = _data(rows)
     assert seed_identical(data.runs) == (2, 1)      # counting failures too would give (4, 2)
-    from reports.content import ReportBuilder
+    from reports.assembly import ReportBuilder
+    from reports.sections.claims import claims_section
 
-    builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
-    notes = [b.text for b in builder.claims_section().blocks if getattr(b, "css", None) == "note"]
+    builder = ReportBuilder(data, "Generated <time>", float64_checks=[])
+    notes = [b.text for b in claims_section(builder).blocks if getattr(b, "css", None) == "note"]
     assert any(n.startswith("Caution: in 1 of 2 configurations with usable fits on several seeds") for n in notes)
 
 
@@ -227,7 +229,7 @@ def _two_state_frames():
 def test_figure_7b_draws_each_training_frame_in_its_viterbi_state():
     import matplotlib.pyplot as plt
 
-    from reports.figures import state_density_figure, state_densities
+    from reports.motion_figures import state_density_figure, state_densities
 
     model, frames, truth = _two_state_frames()
     fig = state_density_figure(model, frames=frames)

@@ -1,4 +1,4 @@
-"""Claim 5 measured at build time: float64 log-space forward pass against arbitrary precision.
+"""Claim 5's evidence, computed at build time: float64 log-space against mpmath, and the unscaled underflow.
 
 The experiment runs do not log this comparison, so the report computes it from the run
 artifacts (the fitted models) with the library's referee, :mod:`sdtg.model.reference`:
@@ -32,7 +32,7 @@ SAMPLE_SEED = 0
 
 
 @dataclass(frozen=True)
-class PrecisionCheck:
+class Float64Check:
     """One model's float64-vs-mpmath comparison.
 
     Attributes
@@ -73,8 +73,8 @@ class PrecisionCheck:
         return ""
 
 
-def check_model(model, run_id: str = "", n_frames: int = N_FRAMES, style=None, seed: int = SAMPLE_SEED,
-                dps: int = MPMATH_DPS, X=None) -> PrecisionCheck:
+def check_float64(model, run_id: str = "", n_frames: int = N_FRAMES, style=None, seed: int = SAMPLE_SEED,
+                  dps: int = MPMATH_DPS, X=None) -> Float64Check:
     """Compare the float64 log-space log-likelihood of a sequence with the mpmath reference.
 
     Parameters
@@ -96,7 +96,7 @@ def check_model(model, run_id: str = "", n_frames: int = N_FRAMES, style=None, s
 
     Returns
     -------
-    PrecisionCheck
+    Float64Check
     """
     from sdtg.model import emissions as em
     from sdtg.model.reference import forward_loglik_mpmath, naive_forward_float64
@@ -115,4 +115,4 @@ def check_model(model, run_id: str = "", n_frames: int = N_FRAMES, style=None, s
         naive = float(naive_forward_float64(model.startprob_, model.transmat_, log_b))
     abs_err = abs(ll64 - llmp)
     rel = abs_err / abs(llmp) if llmp != 0 and math.isfinite(llmp) else math.nan
-    return PrecisionCheck(run_id, len(X), float(theta[0]) if P else math.nan, ll64, llmp, abs_err, rel, naive)
+    return Float64Check(run_id, len(X), float(theta[0]) if P else math.nan, ll64, llmp, abs_err, rel, naive)

@@ -1,0 +1,428 @@
+"""Claim 3: too few PCA dimensions cause foot skate or penetration, too many turn singular.
+
+Judged on one synthesis method, never both pooled: ``mlpg`` (the maximum-likelihood
+trajectory, which uses each structure's covariance) when the sweep has mlpg runs, else
+``keypose`` (the paper's curve through the state means, which the covariance never touches);
+the claim's reason names it.  On the ``pca`` runs of that method: (a) the synthesised skate
+ratio (or maximum penetration depth) at the smallest k minus that at the largest k that still
+fits, paired over seeds (t-interval), > 0 for skate *or* penetration; (b) the singular rate at
+the largest k minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when
+(a) and (b) are.  The grid must hold k on both sides of the point where PCA turns singular
+(e.g. 5, 10, 20, 40).
+
+Shown beside, not judged (:func:`compare_structures`, its tables and figure under the claim):
+per synthesis method and structure the skate ratio raw and foot-locked, the median
+contact-foot speed (and its ratio to the captures'), penetration, interpolation error and
+held-out per-joint error; each structure minus the DTG, and mlpg minus keypose, paired over
+configuration and seed (t-interval).  A difference is *resolved* when its interval excludes 0;
+the reason says which are, or plainly that none is.
+"""
+from __future__ import annotations
+
+import math
+import textwrap
+from dataclasses import dataclass, field
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from reports.collect import SweepData, metric  # noqa: E402
+from reports.document import Cell, Figure, Heading, Paragraph, Table, est, text  # noqa: E402
+from reports.figure_style import STYLE, TRAIN_COLOR, panel_grid, png  # noqa: E402
+from reports.sections.claims import claim_subsection  # noqa: E402
+from reports.selection import (PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
+                               judged_method, methods_present, one_method)
+from reports.stats import (LEVEL, Estimate, format_estimate, newcombe_difference, paired_difference,  # noqa: E402
+                           per_seed, seed_estimate, t_interval)
+from reports.tables import INTERVAL_NOTE, figure_or_reason  # noqa: E402
+from reports.verdicts import (INCONCLUSIVE, REFUTED, SUPPORTED, Claim, ClaimSources, combine,  # noqa: E402
+                              threshold_verdict)
+
+#: Row of the claims table.
+NUMBER = 3
+#: the structure every other is contrasted with (the paper's model).
+REFERENCE = "dtg"
+#: quantities compared per synthesis method and structure, as (name, column).  The
+#: contact-speed ratios are derived per run (synthesised over the captures' own median speed).
+QUANTITIES = (
+    ("skate ratio, raw", metric("skate_ratio_synth")),
+    ("skate ratio, foot-locked", metric("skate_ratio_synth_locked")),
+    ("median contact-foot speed cm/s", metric("median_contact_speed_cm_s_synth")),
+    ("median contact-foot speed / captures'", "contact_speed_ratio"),
+    ("median contact-foot speed / captures', foot-locked", "contact_speed_ratio_locked"),
+    ("max penetration cm", metric("penetration_max_cm")),
+    ("interpolation error (fraction of span)", metric("interp_relative_error")),
+    ("held-out DTW per-joint error cm", metric("heldout_dtw_mpjpe_cm")),
+)
+#: the captures' own value of a quantity (training motion through the same features).
+TRAINING = {metric("skate_ratio_synth"): metric("skate_ratio_train"),
+                   metric("median_contact_speed_cm_s_synth"): metric("median_contact_speed_cm_s_train"),
+                   metric("penetration_max_cm"): metric("penetration_max_cm_train")}
+
+
+
+# -- the comparison of structures ---------------------------------------------------------------------
+
+@dataclass
+class StructureComparison:
+    """Claim 3's comparison of structures per synthesis method (:func:`compare_structures`).
+
+    Attributes
+    ----------
+    judged : str
+        The synthesis method the verdict uses.
+    methods : list of str
+        Methods in the sweep (keypose, mlpg, ...).
+    reference : str or None
+        The structure label every other is contrasted with (``dtg`` when it has usable runs).
+    quantities : list of (str, str)
+        (name, column) of :data:`QUANTITIES` that some run carries.
+    labels : dict
+        method -> structure labels with usable runs, in report order.
+    values : dict
+        (method, label, column) -> Estimate over seeds (usable runs).
+    training : dict
+        column -> Estimate of the captures' own value (every run that did not crash, all methods:
+        it does not depend on the synthesis).
+    vs_reference : dict
+        (method, label, column) -> Estimate of label minus the reference, paired over
+        configuration and seed (t-interval over seeds).
+    vs_keypose : dict
+        (label, column) -> Estimate of mlpg minus keypose for the same fit, paired likewise.
+    unusable : dict
+        method -> [(label, runs)] of the structures with runs but no usable fit (absent from the table).
+    """
+
+    judged: str
+    methods: list
+    reference: str | None
+    quantities: list
+    labels: dict
+    values: dict
+    training: dict
+    vs_reference: dict
+    vs_keypose: dict
+    unusable: dict = field(default_factory=dict)
+
+    def resolved(self, method: str | None = None) -> list:
+        """(label, quantity name, Estimate) of the contrasts with the reference whose interval excludes 0."""
+        method = self.judged if method is None else method
+        out = []
+        for lab in self.labels.get(method, []):
+            for name, col in self.quantities:
+                e = self.vs_reference.get((method, lab, col))
+                if e is not None and e.has_interval and (e.lo > 0 or e.hi < 0):
+                    out.append((lab, name, e))
+        return out
+
+    def contrasts(self, method: str | None = None) -> list:
+        """Every contrast with the reference that has a value: (label, quantity name, Estimate)."""
+        method = self.judged if method is None else method
+        return [(lab, name, self.vs_reference[(method, lab, col)]) for lab in self.labels.get(method, [])
+                for name, col in self.quantities
+                if (method, lab, col) in self.vs_reference and self.vs_reference[(method, lab, col)].n]
+
+    def summary(self, method: str | None = None) -> str:
+        """One plain sentence: which differences from the reference the intervals resolve, or that none does."""
+        method = self.judged if method is None else method
+        head = f"between structures ({method} synthesis, each minus {self.reference}, paired over seeds)"
+        if self.reference is None or not [lab for lab in self.labels.get(method, []) if lab != self.reference]:
+            return f"between structures ({method} synthesis): only one structure has usable runs, nothing to compare"
+        every = self.contrasts(method)
+        with_interval = [c for c in every if c[2].has_interval]
+        if not with_interval:
+            return (f"{head}: no difference can be resolved: none of the {len(every)} contrasts has an interval "
+                    "(fewer than two seeds paired)")
+        found = self.resolved(method)
+        if not found:
+            return (f"{head}: no difference is resolved: every one of the {len(with_interval)} intervals contains 0"
+                    + (f" ({len(every) - len(with_interval)} more contrasts have no interval)"
+                       if len(every) > len(with_interval) else ""))
+        shown = "; ".join(f"{lab} {name} {_signed(e)}" + (" (zero width: every seed gave the same difference)"
+                                                          if e.lo == e.hi else "")
+                          for lab, name, e in found[:8])
+        more = f"; and {len(found) - 8} more" if len(found) > 8 else ""
+        return f"{head}: {len(found)} of {len(with_interval)} differences resolved (interval excludes 0): {shown}{more}"
+
+
+def _signed(e: Estimate) -> str:
+    return ("+" if e.mean > 0 else "") + format_estimate(e)
+
+
+def _with_ratios(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` plus the per-run contact-speed ratios of :data:`QUANTITIES` (synthesised over the
+    captures' own median contact-foot speed; NaN where either is missing or the captures' is 0)."""
+    def num(col):
+        return pd.to_numeric(runs[col], errors="coerce") if col in runs else pd.Series(math.nan, index=runs.index)
+
+    train = num(metric("median_contact_speed_cm_s_train"))
+    train = train.where(train > 0)
+    return runs.assign(contact_speed_ratio=num(metric("median_contact_speed_cm_s_synth")) / train,
+                       contact_speed_ratio_locked=num(metric("median_contact_speed_cm_s_synth_locked")) / train)
+
+
+def paired_by_config(a: pd.DataFrame, b: pd.DataFrame, column: str, with_method: bool = True) -> Estimate:
+    """``column`` of runs ``a`` minus runs ``b`` matched on configuration (:func:`config_key`) and seed;
+    the differences averaged per seed (the report's aggregation rule), t-interval over seeds."""
+    def side(df):
+        v = pd.to_numeric(df[column], errors="coerce") if column in df else pd.Series(math.nan, index=df.index)
+        return pd.DataFrame({"cfg": config_key(df, with_method), "seed": df["seed"], "v": v}) \
+            .dropna().groupby(["cfg", "seed"], as_index=False)["v"].mean()
+
+    if a.empty or b.empty:
+        return t_interval([])
+    m = side(a).merge(side(b), on=["cfg", "seed"], suffixes=("_a", "_b"))
+    d = (m["v_a"] - m["v_b"]).groupby(m["seed"]).mean().sort_index()
+    return t_interval(d.to_numpy())
+
+
+def compare_structures(runs: pd.DataFrame) -> StructureComparison:
+    """Claim 3's table: per synthesis method and structure (usable runs), each of
+    :data:`QUANTITIES` with its interval over seeds; each structure minus the reference
+    (the DTG), and mlpg minus keypose, paired over configuration and seed."""
+    runs = _with_ratios(runs[~runs["crashed"]])
+    ok = runs[runs["ok"]]
+    judged = judged_method(runs)
+    methods = methods_present(runs)
+    quantities = [(n, c) for n, c in QUANTITIES
+                  if c in ok and pd.to_numeric(ok[c], errors="coerce").notna().any()]
+    labels = {m: list(dict.fromkeys(ok.loc[ok["method"] == m, "label"])) for m in methods}
+    judged_labels = labels.get(judged, [])
+    reference = REFERENCE if REFERENCE in judged_labels else (judged_labels[0] if judged_labels
+                                                                             else None)
+    values, vs_ref, vs_key = {}, {}, {}
+    for m in methods:
+        for lab in labels[m]:
+            g = ok[(ok["method"] == m) & (ok["label"] == lab)]
+            ref = ok[(ok["method"] == m) & (ok["label"] == reference)]
+            for _, col in quantities:
+                values[(m, lab, col)] = seed_estimate(g, col)
+                if reference is not None and lab != reference:
+                    vs_ref[(m, lab, col)] = paired_by_config(g, ref, col)
+    if STRUCTURED_SYNTHESIS in methods and PAPER_SYNTHESIS in methods:
+        for lab in labels[STRUCTURED_SYNTHESIS]:
+            a = ok[(ok["method"] == STRUCTURED_SYNTHESIS) & (ok["label"] == lab)]
+            b = ok[(ok["method"] == PAPER_SYNTHESIS) & (ok["label"] == lab)]
+            for _, col in quantities:
+                e = paired_by_config(a, b, col, with_method=False)
+                if e.n:
+                    vs_key[(lab, col)] = e
+    training = {col: seed_estimate(runs, tcol) for col, tcol in TRAINING.items() if tcol in runs}
+    unusable = {m: [(lab, int((g["label"] == lab).sum())) for lab in dict.fromkeys(g["label"]) if lab not in labels[m]]
+                for m in methods for g in [runs[runs["method"] == m]]}
+    return StructureComparison(judged, methods, reference, quantities, labels, values, training, vs_ref, vs_key,
+                               unusable)
+
+
+# -- the verdict --------------------------------------------------------------------------------------
+
+def claim_pca_tradeoff(data: SweepData) -> Claim:
+    statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
+    rule = ("Judged on one synthesis method, never both pooled: mlpg (the maximum-likelihood trajectory, which uses "
+            "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "
+            "state means). On the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at "
+            "the smallest k minus at the largest k that still fits, paired over seeds (t-interval), > 0 for skate "
+            "or penetration; (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
+            "runs) > 0. Supported if (a) and (b) are; refuted if either is. Needs k on both sides of where PCA "
+            "turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method and structure skate (raw, "
+            f"foot-locked), median contact-foot speed, penetration, interpolation and held-out error, each "
+            f"structure minus {REFERENCE} and mlpg minus keypose paired over configuration and seed "
+            "(t-interval); a difference is resolved when its interval excludes 0.")
+    comparison = compare_structures(data.runs)
+    method = comparison.judged
+    others = [m for m in comparison.methods if m != method]
+    judged_note = (f"judged on the {method} synthesis ({SYNTHESIS_NOTES.get(method, 'as configured')}"
+                   + (f"; the sweep also has {', '.join(others)}, shown beside" if others else
+                      "; the sweep has no mlpg runs, so the covariance structure does not shape the judged motion"
+                      if method != STRUCTURED_SYNTHESIS else "") + ")")
+    data = one_method(data, method)
+    runs = data.runs[(data.runs["structure"] == "pca") & ~data.runs["crashed"]].copy()
+    ks = sorted(set(runs["k"].dropna()))
+    evidence = [("synthesis judged", f"{method}: {SYNTHESIS_NOTES.get(method, 'as configured')}"
+                 + (f" (also in the sweep, shown beside: {', '.join(others)})" if others else ""))]
+    if len(ks) < 2:
+        return Claim(NUMBER, statement, rule, INCONCLUSIVE,
+                     f"{judged_note}; needs PCA runs at two or more k; the sweep has {len(ks)}; "
+                     f"{comparison.summary()}", evidence=evidence, runs=sorted(runs["run_id"]),
+                     method=method, comparison=comparison)
+    runs["singular"] = (runs["outcome"] == "singular").astype(float)
+    k_min, k_max = ks[0], ks[-1]
+    fitted = [k for k in ks if runs[(runs["k"] == k)]["ok"].any()]
+    k_ref = fitted[-1] if fitted else None
+    parts, reasons = [], [judged_note]
+    # (a) artifacts at the smallest k
+    if k_ref is None or k_ref == k_min:
+        parts.append(INCONCLUSIVE)
+        reasons.append(f"(a) needs a k above the smallest ({k_min:g}) that still fits; the grid has "
+                       f"{', '.join(f'{k:g}' for k in ks)}, and only "
+                       f"{', '.join(f'{k:g}' for k in fitted) or 'none'} fit")
+        est_a = None
+    else:
+        ok = runs[runs["ok"]]
+        lo_k, hi_k = ok[ok["k"] == k_min], ok[ok["k"] == k_ref]
+        sub = []
+        for name, col in (("skate ratio", metric("skate_ratio_synth")),
+                          ("max penetration (cm)", metric("penetration_max_cm"))):
+            d = paired_difference(per_seed(lo_k, col), per_seed(hi_k, col))
+            v, r = threshold_verdict(d, 0.0, ">")
+            sub.append((v, d))
+            evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", format_estimate(d)))
+            reasons.append(f"(a) {name}: {v} ({r})")
+        verdicts = [v for v, _ in sub]
+        part_a = SUPPORTED if SUPPORTED in verdicts else (REFUTED if all(v == REFUTED for v in verdicts)
+                                                          else INCONCLUSIVE)
+        parts.append(part_a)
+        est_a = sub[0][1]
+    # (b) singularity at the largest k
+    hi_runs, lo_runs = runs[runs["k"] == k_max], runs[runs["k"] == k_min]
+    d = newcombe_difference(int(hi_runs["singular"].sum()), len(hi_runs), int(lo_runs["singular"].sum()), len(lo_runs))
+    v, r = threshold_verdict(d, 0.0, ">")
+    parts.append(v)
+    reasons.append(f"(b) singular rate: {v} ({r})")
+    evidence.append((f"(b) singular rate: k={k_max:g} minus k={k_min:g}", format_estimate(d)))
+    for k in ks:
+        g = runs[runs["k"] == k]
+        evidence.append((f"k={k:g}: singular / runs; skate ratio synthesised (training takes)",
+                         f"{int(g['singular'].sum())} / {len(g)}; "
+                         + format_estimate(seed_estimate(g[g['ok']], metric('skate_ratio_synth')))
+                         + f" ({format_estimate(seed_estimate(g, metric('skate_ratio_train')))})"))
+    reasons.append(comparison.summary())
+    return Claim(NUMBER, statement, rule, combine(parts), "; ".join(reasons), est_a if est_a is not None else d,
+                 evidence, runs=sorted(runs["run_id"]), method=method, comparison=comparison)
+
+
+def check(sources: ClaimSources) -> Claim:
+    """The claim checked against the tracked runs."""
+    return claim_pca_tradeoff(sources.data)
+
+
+# -- the claim's tables and figure --------------------------------------------------------------------
+
+def blocks(claim: Claim) -> list:
+    """The claim's subsection: its evidence, then the comparison of structures per synthesis method."""
+    after = structure_comparison_blocks(claim.comparison, claim.number) if claim.comparison is not None else []
+    return claim_subsection(claim, after=after)
+
+
+def structure_comparison_blocks(cmp, number: int = 3) -> list:
+    """Claim 3's comparison of structures per synthesis method (:class:`StructureComparison`):
+    a sentence per method saying which differences the intervals resolve (or that none does), the
+    per-structure table, each structure minus the reference, mlpg minus keypose, and a figure."""
+    if not cmp.quantities or not any(cmp.labels.values()):
+        return [Paragraph("No usable run carries the synthesis quantities claim 3 compares (skate, contact-foot "
+                          "speed, penetration, interpolation and held-out error).", css="omitted")]
+    names = [n for n, _ in cmp.quantities]
+    blocks = [Heading(f"Claim {number}: structures compared per synthesis method", f"claim-{number}-structures"),
+              Paragraph(f"The verdict above is judged on the {cmp.judged} synthesis "
+                        f"({SYNTHESIS_NOTES.get(cmp.judged, '')})"
+                        + (f"; the sweep also has {', '.join(m for m in cmp.methods if m != cmp.judged)}, shown "
+                           "beside and never pooled with it." if len(cmp.methods) > 1 else "; it is the only "
+                           "synthesis method in the sweep.")
+                        + " " + " ".join(_sentence(cmp.summary(m)) for m in _judged_first(cmp)))]
+    rows = []
+    for m in _judged_first(cmp):
+        for lab in cmp.labels.get(m, []):
+            rows.append([text(m), text(lab)] + [est(cmp.values[(m, lab, col)]) for _, col in cmp.quantities])
+    if cmp.training:
+        rows.append([text("captures"), text("training takes")]
+                    + [est(cmp.training[col]) if col in cmp.training else text("-") for _, col in cmp.quantities])
+    missing = sorted({f"{lab} (0 of {n} runs usable)" for m in cmp.methods for lab, n in cmp.unusable.get(m, [])})
+    blocks.append(Table(f"claim-{number}-table", "Synthesis quality per synthesis method and structure (usable fits)",
+                        ["synthesis", "structure"] + names, rows,
+                        "Mean over seeds of per-seed means [interval]; the contact-speed ratio divides each run's "
+                        "median contact-foot speed by that of its training takes. "
+                        + (f"No usable fit, so no row, per synthesis method: {', '.join(missing)}. " if missing else "")
+                        + INTERVAL_NOTE))
+    if cmp.reference is not None and cmp.vs_reference:
+        rows = []
+        for m in _judged_first(cmp):
+            for lab in cmp.labels.get(m, []):
+                if lab == cmp.reference:
+                    continue
+                rows.append([text(m), text(f"{lab} minus {cmp.reference}")]
+                            + [_contrast(cmp.vs_reference.get((m, lab, col))) for _, col in cmp.quantities])
+        n = sum(1 for m in cmp.methods for c in cmp.contrasts(m) if c[2].has_interval)
+        blocks.append(Table(f"claim-{number}-vs-{cmp.reference}", f"Each structure minus {cmp.reference}, paired "
+                            "over configuration and seed", ["synthesis", "contrast"] + names, rows,
+                            f"Student-t interval over seeds of the per-seed mean paired difference; '(resolved)' "
+                            f"marks an interval that excludes 0. Each is a {int(LEVEL * 100)}% interval on its own, "
+                            f"not adjusted for the {n} contrasts shown: about {n * (1 - LEVEL):.1f} of them would "
+                            "exclude 0 by chance alone if no structure differed."))
+    if cmp.vs_keypose:
+        rows = [[text(lab)] + [_contrast(cmp.vs_keypose.get((lab, col))) for _, col in cmp.quantities]
+                for lab in cmp.labels.get("mlpg", []) if any((lab, col) in cmp.vs_keypose for _, col in cmp.quantities)]
+        blocks.append(Table(f"claim-{number}-mlpg-vs-keypose", "mlpg minus keypose for the same fit, per structure",
+                            ["structure"] + names, rows,
+                            "Paired over configuration and seed (the two methods synthesise from the same fitted "
+                            "model); Student-t interval over seeds; '(resolved)' marks an interval that excludes 0."))
+    reason = structure_methods_omission(cmp)
+    blocks.append(figure_or_reason(reason, lambda: Figure(
+        f"claim-{number}-figure", "Claim 3: skate, contact-foot speed, penetration, interpolation and held-out error "
+        "per structure, one bar per synthesis method (error bars: the intervals of the table; dashed: the training "
+        "takes' own)", structure_methods(cmp), alt="synthesis quality per structure and method")))
+    return blocks
+
+
+def _judged_first(cmp) -> list:
+    return [cmp.judged] + [m for m in cmp.methods if m != cmp.judged]
+
+
+def _sentence(text_: str) -> str:
+    return text_[:1].upper() + text_[1:] + "."
+
+
+def _contrast(e) -> Cell:
+    """A paired difference with its interval, marked when the interval excludes 0."""
+    if e is None or not e.n:
+        return text("-")
+    cell = est(e)
+    if e.has_interval and (e.lo > 0 or e.hi < 0):
+        cell.text += " (resolved)"
+        cell.css = "resolved"
+    return cell
+
+
+def structure_methods_omission(cmp):
+    """Why claim 3's figure is left out (None to draw it)."""
+    if not cmp.quantities or not any(cmp.labels.values()):
+        return "no usable run carries the synthesis quantities claim 3 compares."
+    return None
+
+
+def structure_methods(cmp) -> bytes:
+    """One panel per quantity of :class:`StructureComparison`: a bar per structure and
+    synthesis method (mean over seeds, error bar its interval), the training takes' own value dashed."""
+    labels = list(dict.fromkeys(lab for m in cmp.methods for lab in cmp.labels.get(m, [])))
+    methods = [m for m in cmp.methods if cmp.labels.get(m)]
+    colors = {m: plt.get_cmap("tab10")(i) for i, m in enumerate(methods)}
+    width = 0.8 / max(len(methods), 1)
+    with plt.rc_context(STYLE):
+        fig, axes = panel_grid(len(cmp.quantities), 4, size=(3.3, 2.9), layout="constrained")
+        for ax, (name, col) in zip(axes, cmp.quantities):
+            for j, m in enumerate(methods):
+                xs, means, errs = [], [], []
+                for i, lab in enumerate(labels):
+                    e = cmp.values.get((m, lab, col))
+                    if e is None or not e.n:
+                        continue
+                    xs.append(i + (j - (len(methods) - 1) / 2) * width)
+                    means.append(e.mean)
+                    errs.append([e.mean - e.lo, e.hi - e.mean] if e.has_interval else [0.0, 0.0])
+                if xs:
+                    ax.bar(xs, means, width=width, yerr=np.array(errs).T, capsize=2, color=colors[m],
+                           label=f"{m} synthesis" + (" (judged)" if m == cmp.judged else ""))
+            tr = cmp.training.get(col)
+            if tr is not None and tr.n:
+                ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training takes")
+            ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
+            ax.set_title(textwrap.fill(name, 30), fontsize=10)
+        handles = {}
+        for ax in axes:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(lab, h)
+        fig.legend(list(handles.values()), list(handles), loc="outside upper center", ncol=len(handles))
+        return png(fig)

@@ -1,0 +1,65 @@
+"""The Claims section: one row per claim of :mod:`reports.claims`, then each claim's own subsection."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from reports.claims import claim_module
+from reports.document import Cell, Heading, Paragraph, Section, Table, text
+from reports.stats import LEVEL, METHODS, format_estimate, format_number
+from reports.tables import INTERVAL_NOTE, seed_identical
+from reports.verdicts import Claim
+
+if TYPE_CHECKING:
+    from reports.assembly import ReportBuilder
+
+_COUNTS = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
+
+
+def claims_section(builder: ReportBuilder) -> Section:
+    """The verdict rule, the seed caution, the table of every claim, and each claim's subsection
+    (its module's ``blocks``)."""
+    s = Section("claims", "Claims")
+    s.add(Paragraph(
+        "Each row quotes its claim's rule (reports/claims.py), with the deciding number and how its "
+        f"{int(LEVEL * 100)}% interval is computed. A verdict is supported when the whole interval lies on the "
+        "claim's side of the threshold, refuted when it lies on the other side, inconclusive when it straddles "
+        "the threshold, when there is no interval or when no run tests the claim; a claim with parts is "
+        "supported when every part is and refuted when any part is."))
+    n_cfg, n_same = seed_identical(builder.runs)
+    if n_same:
+        s.add(Paragraph(f"Caution: in {n_same} of {n_cfg} configurations with usable fits on several seeds, "
+                        "every seed gave the same fit (same outcome, iterations and log-likelihood), so "
+                        "intervals over seeds have zero width there: they show no seed variation, not "
+                        "certainty. (Fits that fail the same way on every seed are not counted: a "
+                        "deterministic failure is an exact result.)", css="note"))
+    rows = []
+    for c in builder.claims:
+        rows.append([Cell(str(c.number), c.number), text(c.statement),
+                     Cell(c.verdict, c.verdict, css=f"verdict {c.verdict}"),
+                     Cell(format_estimate(c.estimate) + ("" if c.estimate.method == "max" else
+                                                  f" ({METHODS.get(c.estimate.method, c.estimate.method)})"),
+                          c.estimate.mean if c.estimate.n else None) if c.estimate is not None else text("-"),
+                     text(c.reason), text(c.rule), text(c.source)])
+    n = len(builder.claims)
+    s.add(Table("claims-table", f"The {_COUNTS[n] if n < len(_COUNTS) else n} claims",
+                ["#", "claim", "verdict", "deciding number, mean [interval]", "why", "rule", "numbers from"], rows))
+    for c in builder.claims:
+        s.add(*claim_module(c.number).blocks(c))
+    return s
+
+
+def claim_subsection(claim: Claim, before=(), after=()) -> list:
+    """A claim's subsection: its heading, ``before``, the verdict with its reason, the evidence table
+    (the per-seed or per-model values of the deciding number first), then ``after``."""
+    c = claim
+    blocks = [Heading(f"Claim {c.number}: {c.statement}", f"claim-{c.number}"), *before]
+    rows = [[text(name), text(value)] for name, value in c.evidence]
+    if c.estimate is not None and c.estimate.n and c.estimate.method not in ("wilson", "newcombe"):
+        rows.insert(0, [text("per-seed values of the deciding number" if c.estimate.method != "max"
+                             else "per-model values of the deciding number"),
+                        text(", ".join(format_number(v, 6) for v in c.estimate.values))])
+    blocks.append(Paragraph(f"Verdict: {c.verdict}. {c.reason[:1].upper() + c.reason[1:]}."))
+    blocks.append(Table(f"claim-{c.number}-evidence", "Evidence", ["quantity", "value"], rows,
+                        "Intervals: " + INTERVAL_NOTE))
+    blocks.extend(after)
+    return blocks
