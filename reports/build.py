@@ -14,6 +14,10 @@ under that run.  Each step is printed as it starts, with the seconds since the s
 
 The same runs give the same files, apart from the one "Generated ..." line; set
 ``SOURCE_DATE_EPOCH`` to fix that line too.
+
+No credential of the tracking URI (``http://user:password@host``, a bare token, a
+``?token=`` query) reaches the report, a printed line, a log record or an exception raised
+by :func:`build`: each goes through :func:`reports.redaction.redacted`.
 """
 from __future__ import annotations
 
@@ -21,13 +25,19 @@ import argparse
 import os
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
+
+from reports.redaction import redacted
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: Artifact folder of the parent run the report is logged under.
 ARTIFACT_PATH = "report"
+#: Exit status when the store has nothing to report on (:class:`reports.collect.CollectError`).
 EXIT_NOTHING_TO_REPORT = 2
+#: Exit status when the build failed otherwise (:class:`ReportBuildError`; its traceback is printed).
+EXIT_BUILD_FAILED = 1
 
 
 def default_tracking_uri() -> str:
@@ -52,8 +62,16 @@ class BuildResult:
     logged: bool
 
 
+class ReportBuildError(RuntimeError):
+    """A build failed for a reason other than :class:`reports.collect.CollectError`.
+
+    The message is ``<original type>: <original message>``, redacted; the original exception is not
+    chained (MLflow's messages quote the tracking URI, credentials included), but its traceback is kept.
+    """
+
+
 class Steps:
-    """Prints each step of a build as it starts (``[  3.2 s] reading runs ...``), to stderr."""
+    """Prints each step of a build as it starts (``[  3.2 s] reading runs ...``), to stderr, redacted."""
 
     def __init__(self, stream=None, quiet: bool = False):
         self.t0 = time.perf_counter()
@@ -62,7 +80,8 @@ class Steps:
 
     def __call__(self, text: str) -> None:
         if not self.quiet:
-            print(f"[{time.perf_counter() - self.t0:6.1f} s] {text}", file=self.stream or sys.stderr, flush=True)
+            print(redacted(f"[{time.perf_counter() - self.t0:6.1f} s] {text}"), file=self.stream or sys.stderr,
+                  flush=True)
 
 
 def newest_sweep(tracking_uri: str) -> tuple[str, str] | None:
@@ -108,9 +127,17 @@ def select(tracking_uri: str, experiment: str | None = None, sweep_id: str | Non
         try:
             return MlflowClient(tracking_uri=tracking_uri).get_run(sweep_id).info.experiment_id, sweep_id
         except MlflowException as e:
-            raise CollectError(f"sweep id {sweep_id!r}: no such run in {tracking_uri} ({e.error_code})") from None
+            raise CollectError(f"sweep id {sweep_id!r}: {_lookup_failure(e, tracking_uri)}") from None
     found = newest_sweep(tracking_uri)
     return (found[0], found[1]) if found else ("sdtg", None)
+
+
+def _lookup_failure(error, tracking_uri: str) -> str:
+    """Why a run could not be read: not in the store, or the store's own error (e.g. unreachable)."""
+    if error.error_code == "RESOURCE_DOES_NOT_EXIST":
+        return f"no such run in {tracking_uri} ({error.error_code})"
+    first = (str(error.message).splitlines() or [""])[0]
+    return f"could not be read from {tracking_uri} ({error.error_code}: {first})"
 
 
 def collect_run(tracking_uri: str, run_id: str):
@@ -125,7 +152,7 @@ def collect_run(tracking_uri: str, run_id: str):
     try:
         run = client.get_run(run_id)
     except MlflowException as e:
-        raise rc.CollectError(f"run id {run_id!r}: no such run in {tracking_uri} ({e.error_code})") from None
+        raise rc.CollectError(f"run id {run_id!r}: {_lookup_failure(e, tracking_uri)}") from None
     exp = client.get_experiment(run.info.experiment_id)
     runs = rc.derive(rc._search(tracking_uri, exp.experiment_id, f"attributes.run_id = '{run_id}'"))
     done = runs["status"].isin(rc.DONE_STATUSES)
@@ -160,15 +187,33 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
     Returns
     -------
     BuildResult
+
+    Raises
+    ------
+    reports.collect.CollectError
+        Nothing to report on (no store, experiment, sweep or finished run).
+    ReportBuildError
+        Anything else that failed; its message is redacted.
     """
+    from reports.collect import CollectError
+
+    sink = steps or Steps()
+    try:
+        return _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
+                      lambda text: sink(redacted(text)))
+    except CollectError:
+        raise                   # redacted when made
+    except Exception as e:      # noqa: BLE001 -- any failure: its message may quote the credentials
+        error, trace = ReportBuildError(redacted(f"{type(e).__name__}: {e}")), e.__traceback__
+    raise error.with_traceback(trace)      # outside the handler: the raw exception is not chained
+
+
+def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id, say) -> BuildResult:
     from reports import html, markdown
-    from reports.collect import collect
     from reports.assembly import build_report
+    from reports.collect import collect
 
-    from experiments.redact import redact
-
-    say = steps or Steps()
-    say(f"opening the tracking store {redact(tracking_uri)}")
+    say(f"opening the tracking store {tracking_uri}")
     if run_id is not None:
         say(f"reading run {run_id}")
         data = collect_run(tracking_uri, run_id)
@@ -219,25 +264,37 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _say(text, stream=None) -> None:
+    print(redacted(text), file=stream or sys.stdout)
+
+
 def main(argv=None) -> int:
+    """The command line (see the module docstring); returns the exit status."""
     from reports.collect import CollectError
 
+    from experiments.redact import install_log_redaction
+
+    install_log_redaction()          # MLflow and urllib3 log the tracking URI they talk to
     args = parse_args(argv)
     uri = args.tracking_uri or default_tracking_uri()
     try:
         result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,
                        steps=Steps(quiet=args.quiet))
     except CollectError as e:
-        print(f"reports.build: {e}", file=sys.stderr)
+        _say(f"reports.build: {e}", sys.stderr)
         return EXIT_NOTHING_TO_REPORT
+    except ReportBuildError as e:
+        _say("".join(traceback.format_exception(e)).rstrip("\n"), sys.stderr)
+        _say(f"reports.build: failed: {e}", sys.stderr)
+        return EXIT_BUILD_FAILED
     for c in result.claims:
-        print(f"claim {c.number}: {c.verdict:<12} {c.statement}")
-    print(f"HTML:     {result.html}")
-    print(f"Markdown: {result.markdown}")
+        _say(f"claim {c.number}: {c.verdict:<12} {c.statement}")
+    _say(f"HTML:     {result.html}")
+    _say(f"Markdown: {result.markdown}")
     if result.logged:
-        print(f"logged as artifacts '{ARTIFACT_PATH}/' of run {result.sweep_id}")
+        _say(f"logged as artifacts '{ARTIFACT_PATH}/' of run {result.sweep_id}")
     elif result.sweep_id is None:
-        print("not logged: the runs belong to no sweep (no parent run)")
+        _say("not logged: the runs belong to no sweep (no parent run)")
     return 0
 
 

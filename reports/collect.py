@@ -29,6 +29,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from reports.redaction import redacted
+
 from experiments.tracking import (ERROR_OUTCOME, HISTORY_METRICS, TAG_CONFIG_HASH, TAG_ERROR, TAG_OUTCOME,
                                   TAG_OUTCOME_DETAIL, TAG_REUSED_PREFIX, TAG_ROLE, TAG_SWEEP_ID)
 
@@ -54,7 +56,14 @@ def tag(name: str) -> str:
 
 
 class CollectError(LookupError):
-    """The tracking store has nothing to report on (no experiment, no sweep, no runs)."""
+    """The tracking store has nothing to report on (no experiment, no sweep, no runs).
+
+    The message is redacted when the error is made (:func:`reports.redaction.redacted`): it often
+    names the tracking store, and it is printed, logged and shown to whoever catches it.
+    """
+
+    def __init__(self, message):
+        super().__init__(redacted(message))
 
 
 @dataclass
@@ -112,7 +121,9 @@ class SweepData:
                                                       dst_path=str(self._cache / run_id),
                                                       tracking_uri=self.tracking_uri)
         except (MlflowException, OSError) as exc:
-            self.artifact_errors.append((run_id, path, f"{type(exc).__name__}: {str(exc).splitlines()[0][:160]}"))
+            # redacted before the cut: MLflow's messages quote the tracking URI, credentials included
+            first = (redacted(exc).splitlines() or [""])[0]
+            self.artifact_errors.append((run_id, path, f"{type(exc).__name__}: {first[:160]}"))
             return None
         got = Path(got)
         if not got.exists():

@@ -6,6 +6,8 @@ carry their exact value (``data-value``; ``repr`` of a float) and, for a value o
 ``data-run-id`` and ``data-key`` (the ``mlflow.search_runs`` column), so the numbers can be
 checked against the tracking store.  The output is a pure function of the report; the
 only line that changes between builds of the same runs is the ``<p class="timestamp">``.
+Every text, attribute value and cell goes through :func:`escaped`: credentials masked,
+markup escaped, so nothing read from a run can add a tag.
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ import html
 from pathlib import Path
 
 from reports.document import Bullets, Cell, Figure, Heading, Paragraph, Report, Table
+from reports.redaction import redacted
 
 CSS = """
 :root { --fg: #1d2430; --muted: #5b6573; --line: #d9dee5; --bg: #ffffff; --band: #f5f7fa;
@@ -56,8 +59,10 @@ CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'"
 
 
 def escaped(text) -> str:
-    """``text`` (None as empty) as HTML text or attribute value: ``& < > " '`` escaped."""
-    return html.escape("" if text is None else str(text), quote=True)
+    """``text`` (None as empty) as HTML text or attribute value: credentials masked
+    (:func:`reports.redaction.redacted`), then ``& < > " '`` escaped.  Every text of the page goes
+    through here."""
+    return html.escape(redacted("" if text is None else text), quote=True)
 
 
 def data_value(value) -> str | None:
@@ -102,7 +107,7 @@ def table_html(t: Table) -> str:
 
 def figure_html(f: Figure) -> str:
     payload = base64.b64encode(f.data).decode("ascii")
-    return (f'<figure id="{escaped(f.id)}"><img src="data:{f.mime};base64,{payload}" '
+    return (f'<figure id="{escaped(f.id)}"><img src="data:{escaped(f.mime)};base64,{payload}" '
             f'alt="{escaped(f.alt or f.caption)}">'
             f"<figcaption>{escaped(f.caption)}</figcaption></figure>")
 

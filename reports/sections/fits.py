@@ -8,6 +8,7 @@ import pandas as pd
 from reports import run_figures
 from reports.collect import metric, tag
 from reports.document import Cell, Figure, Paragraph, Section, Table, est, text
+from reports.redaction import redacted_cut
 from reports.stats import seed_estimate
 from reports.tables import INTERVAL_NOTE, figure_or_reason, run_cell, run_groups, summary_table
 
@@ -40,7 +41,7 @@ def singularity_section(builder: ReportBuilder) -> Section:
     failed = runs[runs["failed"] | runs["crashed"]]
     rows = []
     for _, r in failed.iterrows():
-        detail = r["detail"] if len(r["detail"]) <= DETAIL_LIMIT else r["detail"][:DETAIL_LIMIT - 3] + "..."
+        detail = redacted_cut(r["detail"], DETAIL_LIMIT)       # redacted first: a cut must not split a secret
         rows.append([run_cell(r, "run_name"), run_cell(r, tag("sdtg.outcome")),
                      run_cell(r, metric("failure_iteration")), run_cell(r, metric("min_eigenvalue")),
                      run_cell(r, metric("condition_number")), Cell(detail, r["detail"])])
