@@ -82,6 +82,6 @@ def check(sources: ClaimSources) -> Claim:
 def blocks(claim: Claim) -> list:
     """The claim's subsection, saying first that its numbers are computed at build time."""
     note = Paragraph(f"These numbers are {claim.source} from the runs' model artifacts "
-                     f"(reports/precision.py: {N_FRAMES} frames drawn from each model at theta = 0.5, "
+                     f"(reports/float64_vs_mpmath.py: {N_FRAMES} frames drawn from each model at theta = 0.5, "
                      f"mpmath at {MPMATH_DPS} digits); they are not read from a run.", css="note")
     return claim_subsection(claim, before=[note])

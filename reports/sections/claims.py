@@ -20,7 +20,7 @@ def claims_section(builder: ReportBuilder) -> Section:
     (its module's ``blocks``)."""
     s = Section("claims", "Claims")
     s.add(Paragraph(
-        "Each row quotes its claim's rule (reports/claims.py), with the deciding number and how its "
+        "Each row quotes its claim's rule (its module in reports/claims/), with the deciding number and how its "
         f"{int(LEVEL * 100)}% interval is computed. A verdict is supported when the whole interval lies on the "
         "claim's side of the threshold, refuted when it lies on the other side, inconclusive when it straddles "
         "the threshold, when there is no interval or when no run tests the claim; a claim with parts is "
