@@ -1,4 +1,4 @@
-"""Table helpers shared by the report's sections and the claims' evidence: groups of runs, cells, summaries.
+"""Table helpers shared by the report's sections and the claims: groups of runs, cells, summaries, evidence.
 
 Every table is built from the sorted run table (:func:`reports.collect.derive`), so the same
 runs always give the same rows; a group's value follows the aggregation rule of
@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 
 from reports.collect import metric
-from reports.document import Cell, Paragraph, Table, est, num, text
-from reports.stats import LEVEL, seed_estimate
+from reports.document import Cell, Heading, Paragraph, Table, est, num, text
+from reports.stats import LEVEL, format_number, seed_estimate
 
 #: How intervals are computed, in one line (every table note refers to it).
 INTERVAL_NOTE = (f"{int(LEVEL * 100)}% intervals whose method respects the quantity's range: "
@@ -120,3 +120,20 @@ def single_value(runs: pd.DataFrame, column: str):
     values = sorted({str(v) for v in runs[column].dropna()})
     return values[0] if len(values) == 1 else None
 
+
+def claim_subsection(claim, before=(), after=()) -> list:
+    """The subsection of a :class:`reports.verdicts.Claim` in the Claims section: its heading,
+    ``before``, the verdict with its reason, the evidence table (the per-seed or per-model values
+    of the deciding number first), then ``after`` (the claim module's own tables and figures)."""
+    c = claim
+    blocks = [Heading(f"Claim {c.number}: {c.statement}", f"claim-{c.number}"), *before]
+    rows = [[text(name), text(value)] for name, value in c.evidence]
+    if c.estimate is not None and c.estimate.n and c.estimate.method not in ("wilson", "newcombe"):
+        rows.insert(0, [text("per-seed values of the deciding number" if c.estimate.method != "max"
+                             else "per-model values of the deciding number"),
+                        text(", ".join(format_number(v, 6) for v in c.estimate.values))])
+    blocks.append(Paragraph(f"Verdict: {c.verdict}. {c.reason[:1].upper() + c.reason[1:]}."))
+    blocks.append(Table(f"claim-{c.number}-evidence", "Evidence", ["quantity", "value"], rows,
+                        "Intervals: " + INTERVAL_NOTE))
+    blocks.extend(after)
+    return blocks

@@ -19,7 +19,7 @@ from reports.collect import SweepData, derive
 from reports.verdicts import ClaimSources
 
 SIXTH = '''
-from reports.sections.claims import claim_subsection
+from reports.tables import claim_subsection
 from reports.verdicts import SUPPORTED, Claim
 
 NUMBER = {number}

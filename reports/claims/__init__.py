@@ -12,7 +12,7 @@ evidence table(s) and its figure(s); the package finds them itself (:func:`claim
     (``sources.data``) and, for claims that need them, the runs' fitted models (``sources.model``).
 ``blocks(claim) -> list``
     Its subsection of the report's Claims section, as :mod:`reports.document` blocks; usually
-    :func:`reports.sections.claims.claim_subsection` (heading, verdict, evidence table) with the
+    :func:`reports.tables.claim_subsection` (heading, verdict, evidence table) with the
     claim's own tables and figures before or after.
 
 The verdict rule every claim follows (threshold against an interval, parts combined) is

@@ -23,10 +23,10 @@ import numpy as np
 import pandas as pd
 
 from reports.collect import SweepData, metric
-from reports.sections.claims import claim_subsection
 from reports.selection import config_key, judged_method, method_scope, one_method
 from reports.stats import format_estimate, format_number, format_range, newcombe_difference, rate_estimate, \
     seed_estimate
+from reports.tables import claim_subsection
 from reports.verdicts import INCONCLUSIVE, Claim, ClaimSources, combine, threshold_verdict
 
 #: Row of the claims table.

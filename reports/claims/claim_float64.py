@@ -16,9 +16,9 @@ import numpy as np
 from reports.collect import SweepData
 from reports.document import Paragraph
 from reports.float64_vs_mpmath import MPMATH_DPS, N_FRAMES, Float64Check, check_float64
-from reports.sections.claims import claim_subsection
 from reports.selection import representative
 from reports.stats import Estimate, format_number
+from reports.tables import claim_subsection
 from reports.verdicts import INCONCLUSIVE, REFUTED, SUPPORTED, Claim, ClaimSources
 
 #: Row of the claims table.

@@ -14,9 +14,9 @@ import numpy as np
 import pandas as pd
 
 from reports.collect import SweepData, metric, thetas_of
-from reports.sections.claims import claim_subsection
 from reports.selection import judged_method, method_scope, one_method
 from reports.stats import format_estimate, format_number, seed_estimate
+from reports.tables import claim_subsection
 from reports.units import measure_display
 from reports.verdicts import INCONCLUSIVE, Claim, ClaimSources, threshold_verdict
 

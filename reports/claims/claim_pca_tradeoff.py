@@ -33,12 +33,11 @@ import pandas as pd  # noqa: E402
 from reports.collect import SweepData, metric  # noqa: E402
 from reports.document import Cell, Figure, Heading, Paragraph, Table, est, text  # noqa: E402
 from reports.figure_style import STYLE, TRAIN_COLOR, panel_grid, png  # noqa: E402
-from reports.sections.claims import claim_subsection  # noqa: E402
 from reports.selection import (PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
                                judged_method, methods_present, one_method)
 from reports.stats import (LEVEL, Estimate, format_estimate, newcombe_difference, paired_difference,  # noqa: E402
                            per_seed, seed_estimate, t_interval)
-from reports.tables import INTERVAL_NOTE, figure_or_reason  # noqa: E402
+from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason  # noqa: E402
 from reports.verdicts import (INCONCLUSIVE, REFUTED, SUPPORTED, Claim, ClaimSources, combine,  # noqa: E402
                               threshold_verdict)
 

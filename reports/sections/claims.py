@@ -1,21 +1,15 @@
 """The Claims section: one row per claim of :mod:`reports.claims`, then each claim's own subsection."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from reports.claims import claim_module
-from reports.document import Cell, Heading, Paragraph, Section, Table, text
-from reports.stats import LEVEL, METHODS, format_estimate, format_number
-from reports.tables import INTERVAL_NOTE, seed_identical
-from reports.verdicts import Claim
-
-if TYPE_CHECKING:
-    from reports.assembly import ReportBuilder
+from reports.document import Cell, Paragraph, Section, Table, text
+from reports.stats import LEVEL, METHODS, format_estimate
+from reports.tables import seed_identical
 
 _COUNTS = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
 
 
-def claims_section(builder: ReportBuilder) -> Section:
+def claims_section(builder) -> Section:
     """The verdict rule, the seed caution, the table of every claim, and each claim's subsection
     (its module's ``blocks``)."""
     s = Section("claims", "Claims")
@@ -47,19 +41,3 @@ def claims_section(builder: ReportBuilder) -> Section:
         s.add(*claim_module(c.number).blocks(c))
     return s
 
-
-def claim_subsection(claim: Claim, before=(), after=()) -> list:
-    """A claim's subsection: its heading, ``before``, the verdict with its reason, the evidence table
-    (the per-seed or per-model values of the deciding number first), then ``after``."""
-    c = claim
-    blocks = [Heading(f"Claim {c.number}: {c.statement}", f"claim-{c.number}"), *before]
-    rows = [[text(name), text(value)] for name, value in c.evidence]
-    if c.estimate is not None and c.estimate.n and c.estimate.method not in ("wilson", "newcombe"):
-        rows.insert(0, [text("per-seed values of the deciding number" if c.estimate.method != "max"
-                             else "per-model values of the deciding number"),
-                        text(", ".join(format_number(v, 6) for v in c.estimate.values))])
-    blocks.append(Paragraph(f"Verdict: {c.verdict}. {c.reason[:1].upper() + c.reason[1:]}."))
-    blocks.append(Table(f"claim-{c.number}-evidence", "Evidence", ["quantity", "value"], rows,
-                        "Intervals: " + INTERVAL_NOTE))
-    blocks.extend(after)
-    return blocks

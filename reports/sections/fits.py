@@ -1,8 +1,6 @@
 """The sections on the fits themselves: singularity failures, held-out log-likelihood, cost, learning curves."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import pandas as pd
 
 from reports import run_figures
@@ -12,14 +10,11 @@ from reports.redaction import redacted_cut
 from reports.stats import seed_estimate
 from reports.tables import INTERVAL_NOTE, figure_or_reason, run_cell, run_groups, summary_table
 
-if TYPE_CHECKING:
-    from reports.assembly import ReportBuilder
-
 #: Characters of a failure reason shown in the reasons table (the full text is the cell's data-value).
 DETAIL_LIMIT = 240
 
 
-def singularity_section(builder: ReportBuilder) -> Section:
+def singularity_section(builder) -> Section:
     runs = builder.one
     s = Section("singularity", "Singularity failures")
     s.add(Paragraph("A fit fails when a covariance block is not positive definite or too ill-conditioned "
@@ -51,7 +46,7 @@ def singularity_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def density_section(builder: ReportBuilder) -> Section:
+def density_section(builder) -> Section:
     runs = builder.one         # a fit's likelihood does not depend on the synthesis: each fit once
     s = Section("density", "Held-out log-likelihood")
     s.add(Paragraph("Log-likelihood per frame of the training and held-out takes (the fair density comparison "
@@ -65,7 +60,7 @@ def density_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def cost_section(builder: ReportBuilder) -> Section:
+def cost_section(builder) -> Section:
     runs = builder.one
     s = Section("cost", "Cost")
     D = sorted(set(pd.to_numeric(runs.get(metric("n_features")), errors="coerce").dropna().astype(int)))
@@ -84,7 +79,7 @@ def cost_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def learning_section(builder: ReportBuilder) -> Section:
+def learning_section(builder) -> Section:
     s = Section("learning", "Learning curves")
     s.add(Paragraph("Training log-likelihood per frame after each EM iteration (iteration 0: the "
                     "initialisation), from the tracked metric history em.log_likelihood_per_frame. "

@@ -1,8 +1,6 @@
 """The sections on the synthesised motion: foot skate, interpolation accuracy (with plausibility), penetration."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import pandas as pd
 
 from reports import run_figures
@@ -13,11 +11,8 @@ from reports.tables import (figure_or_reason, has_values, numeric_column, run_gr
                             single_value, summary_table)
 from reports.units import measure_display
 
-if TYPE_CHECKING:
-    from reports.assembly import ReportBuilder
 
-
-def skate_section(builder: ReportBuilder) -> Section:
+def skate_section(builder) -> Section:
     s = Section("skate", "Foot skate")
     s.add(Paragraph("Feet in contact (within the configured height of the floor, estimated from the data) that "
                     "still slide: the skating-frame ratio (contact in two consecutive frames and horizontal "
@@ -44,7 +39,7 @@ def skate_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def interpolation_section(builder: ReportBuilder) -> Section:
+def interpolation_section(builder) -> Section:
     runs = builder.runs
     s = Section("interpolation", "Interpolation accuracy")
     measure = single_value(runs, param("metrics.style_measure")) or "style measure"
@@ -115,7 +110,7 @@ def interpolation_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def plausibility_table(builder: ReportBuilder) -> Table:
+def plausibility_table(builder) -> Table:
     """Per structure: the checks that catch broken motion (issue 10), over the usable fits."""
     runs = builder.runs
     cols = [(h, metric(c)) for h, c in (
@@ -141,7 +136,7 @@ def plausibility_table(builder: ReportBuilder) -> Table:
     return table
 
 
-def penetration_section(builder: ReportBuilder) -> Section:
+def penetration_section(builder) -> Section:
     s = Section("penetration", "Penetration")
     s.add(Paragraph("Limb segments as capsules; depth max(0, r_u + r_v - distance) for arm-leg pairs, of the "
                     "synthesised motion and of the training motion."))

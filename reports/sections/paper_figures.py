@@ -1,18 +1,13 @@
 """The paper's figures regenerated from one representative run: Figure 7b and 7c, walks, root paths, feet."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from reports import motion_figures
 from reports.document import Figure, Heading, Paragraph, Section
 from reports.selection import PAPER_CONFIG
 from reports.tables import run_groups
 
-if TYPE_CHECKING:
-    from reports.assembly import ReportBuilder
 
-
-def paper_figures_section(builder: ReportBuilder) -> Section:
+def paper_figures_section(builder) -> Section:
     s = Section("paper-figures", "The paper's figures, regenerated")
     if builder.rep.empty:
         return s.add(Paragraph("No usable run: nothing to draw."))
@@ -57,7 +52,7 @@ def paper_figures_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def root_top_views(builder: ReportBuilder):
+def root_top_views(builder):
     """One panel per structure: the root's path on the floor of one usable run's synthesised
     motions (one line per theta), from its synth/ BVH artifacts; a walk that shuttles in place
     shows as a scribble.  The run's own root_top_view.png (with the training takes) is named."""
@@ -76,7 +71,7 @@ def root_top_views(builder: ReportBuilder):
                   motion_figures.root_paths(panels), alt="root top views")
 
 
-def foot_contact(builder: ReportBuilder, row, thetas, motions):
+def foot_contact(builder, row, thetas, motions):
     """Foot height above its own floor and detected contact over time: the representative run's
     motion synthesised at the lowest theta against the training take at that theta."""
     take = builder.training_take(row["run_id"])

@@ -1,14 +1,9 @@
 """The last section: every run the report is built from, and the artifacts that could not be read."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from reports.collect import metric, param, tag
 from reports.document import Bullets, Paragraph, Section, Table, text
 from reports.tables import run_cell
-
-if TYPE_CHECKING:
-    from reports.assembly import ReportBuilder
 
 #: Metrics of the all-runs appendix table.
 APPENDIX_METRICS = ("n_iter", "fit_seconds", "train_loglik_per_frame", "heldout_loglik_per_frame",
@@ -19,7 +14,7 @@ APPENDIX_METRICS = ("n_iter", "fit_seconds", "train_loglik_per_frame", "heldout_
 ARTIFACT_ERRORS_SHOWN = 20
 
 
-def runs_section(builder: ReportBuilder) -> Section:
+def runs_section(builder) -> Section:
     runs = builder.runs
     s = Section("runs", "All runs")
     s.add(Paragraph("Every run the report is built from, with its tracked values (exact values in the HTML's "

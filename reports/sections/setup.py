@@ -5,7 +5,6 @@ import importlib.metadata
 import os
 import platform
 import sys
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -16,14 +15,11 @@ from reports.stats import format_number
 from reports.tables import INTERVAL_NOTE, seed_identical, single_value
 from reports.units import measure_display
 
-if TYPE_CHECKING:
-    from reports.assembly import ReportBuilder
-
 #: Packages whose versions the setup section lists.
 PACKAGES = ("sdtg", "numpy", "scipy", "pandas", "mpmath", "matplotlib", "mlflow", "hydra-core", "pillow")
 
 
-def setup_section(builder: ReportBuilder) -> Section:
+def setup_section(builder) -> Section:
     d, runs = builder.data, builder.runs
     s = Section("setup", "Setup")
     counts = {"runs": len(runs), "usable": int(runs["ok"].sum()), "fit failures": int(runs["failed"].sum()),
@@ -76,7 +72,7 @@ def setup_section(builder: ReportBuilder) -> Section:
     return s
 
 
-def training_takes_table(builder: ReportBuilder):
+def training_takes_table(builder):
     """The training takes of the runs: name, label, measured style and theta, from the params
     ``data.train.<i>.*`` (else the features/train.npz artifact of a run)."""
     runs = builder.runs
