@@ -26,6 +26,7 @@ from reports.stats import seed_estimate  # noqa: E402
 # Each returns the one-line reason the report prints instead of the figure, or None to draw it.
 
 def heatmap_omission(runs: pd.DataFrame):
+    """Heatmaps with one cell each (one configuration) are left out."""
     runs = runs[~runs["crashed"]]
     Ns, Ms = sorted(set(runs["N"].dropna().astype(int))), sorted(set(runs["M"].dropna().astype(int)))
     if len(Ns) <= 1 and len(Ms) <= 1:
@@ -36,6 +37,7 @@ def heatmap_omission(runs: pd.DataFrame):
 
 
 def skate_omission(runs: pd.DataFrame):
+    """No skate ratio tracked: nothing to draw."""
     if not len(finite_values(runs, metric("skate_ratio_synth"))) and \
             not len(finite_values(runs, metric("skate_ratio_train"))):
         return "no run tracked a skate ratio."
@@ -43,6 +45,7 @@ def skate_omission(runs: pd.DataFrame):
 
 
 def penetration_omission(runs: pd.DataFrame):
+    """Nothing tracked, or nothing penetrates at all: nothing to draw."""
     cols = [metric(c) for c in ("penetration_max_cm", "penetration_ratio", "penetration_max_cm_train",
                                 "penetration_ratio_train")]
     every = np.concatenate([finite_values(runs[runs["ok"]] if "train" not in c else runs, c) for c in cols])
@@ -55,6 +58,7 @@ def penetration_omission(runs: pd.DataFrame):
 
 
 def cost_omission(runs: pd.DataFrame):
+    """Every run has the same N, D and T: nothing to plot seconds against."""
     ok = runs[~runs["crashed"]]
     varying = ok["N"].nunique() > 1 or any(
         c in ok and pd.to_numeric(ok[c], errors="coerce").nunique() > 1

@@ -73,6 +73,7 @@ def baseline_gap(runs: pd.DataFrame, dtg: pd.DataFrame, column: str,
 
 
 def claim_dtg_learns(data: SweepData) -> Claim:
+    """The claim checked on the runs of ``data`` by the rule of the module docstring."""
     statement = "The DTG learns without PCA."
     rule = (f"Runs with structure = dtg in the configurations (N, M, hold-out) where a full-covariance run "
             f"turned singular (all dtg runs if none did): (a) usable-fit rate minus that of full in the same "

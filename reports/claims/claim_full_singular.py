@@ -37,6 +37,7 @@ def effective_frames(detail: str) -> float:
 
 
 def claim_full_singular(data: SweepData) -> Claim:
+    """The claim checked on the runs of ``data`` by the rule of the module docstring."""
     method = judged_method(data.runs)
     scope = method_scope(data, method)
     data = one_method(data, method)

@@ -48,6 +48,7 @@ def plausible_mask(runs: pd.DataFrame) -> pd.Series:
 
 
 def claim_linear_interpolation(data: SweepData) -> Claim:
+    """The claim checked on the runs of ``data`` by the rule of the module docstring."""
     statement = "Style values interpolate the motion linearly (arm height at 0.25 / 0.5 / 0.75)."
     rule = ("Usable dtg runs (all usable runs if none) whose synthesis is plausible (implausible_thetas = 0): "
             "mean over the interior style values of |style measure of the synthesised motion - linear "

@@ -220,6 +220,7 @@ def compare_structures(runs: pd.DataFrame) -> StructureComparison:
 # -- the verdict --------------------------------------------------------------------------------------
 
 def claim_pca_tradeoff(data: SweepData) -> Claim:
+    """The claim checked on the runs of ``data`` by the rule of the module docstring."""
     statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
     rule = ("Judged on one synthesis method, never both pooled: mlpg (the maximum-likelihood trajectory, which uses "
             "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "

@@ -15,6 +15,7 @@ DETAIL_LIMIT = 240
 
 
 def singularity_section(builder) -> Section:
+    """Fit failures per structure x N x M (heatmaps), outcome counts with the failure rate, each failed run's reason."""
     runs = builder.one
     s = Section("singularity", "Singularity failures")
     s.add(Paragraph("A fit fails when a covariance block is not positive definite or too ill-conditioned "
@@ -47,6 +48,7 @@ def singularity_section(builder) -> Section:
 
 
 def density_section(builder) -> Section:
+    """Training and held-out log-likelihood per frame per structure (each fit once)."""
     runs = builder.one         # a fit's likelihood does not depend on the synthesis: each fit once
     s = Section("density", "Held-out log-likelihood")
     s.add(Paragraph("Log-likelihood per frame of the training and held-out takes (the fair density comparison "
@@ -61,6 +63,7 @@ def density_section(builder) -> Section:
 
 
 def cost_section(builder) -> Section:
+    """Seconds per EM iteration and per fit, iterations and peak memory, against N (and D, T where they vary)."""
     runs = builder.one
     s = Section("cost", "Cost")
     D = sorted(set(pd.to_numeric(runs.get(metric("n_features")), errors="coerce").dropna().astype(int)))
@@ -80,6 +83,7 @@ def cost_section(builder) -> Section:
 
 
 def learning_section(builder) -> Section:
+    """The EM learning curves of every run (tracked history em.log_likelihood_per_frame)."""
     s = Section("learning", "Learning curves")
     s.add(Paragraph("Training log-likelihood per frame after each EM iteration (iteration 0: the "
                     "initialisation), from the tracked metric history em.log_likelihood_per_frame. "

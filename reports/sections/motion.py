@@ -13,6 +13,7 @@ from reports.units import measure_display
 
 
 def skate_section(builder) -> Section:
+    """Foot skate of the synthesised motion per structure and against PCA k, beside the training takes'."""
     s = Section("skate", "Foot skate")
     s.add(Paragraph("Feet in contact (within the configured height of the floor, estimated from the data) that "
                     "still slide: the skating-frame ratio (contact in two consecutive frames and horizontal "
@@ -40,6 +41,7 @@ def skate_section(builder) -> Section:
 
 
 def interpolation_section(builder) -> Section:
+    """The style measure against theta (the paper's test), plausibility, held-out styles, style estimation."""
     runs = builder.runs
     s = Section("interpolation", "Interpolation accuracy")
     measure = single_value(runs, param("metrics.style_measure")) or "style measure"
@@ -137,6 +139,7 @@ def plausibility_table(builder) -> Table:
 
 
 def penetration_section(builder) -> Section:
+    """Arm-leg capsule penetration of the synthesised motion per structure, beside the training takes'."""
     s = Section("penetration", "Penetration")
     s.add(Paragraph("Limb segments as capsules; depth max(0, r_u + r_v - distance) for arm-leg pairs, of the "
                     "synthesised motion and of the training motion."))

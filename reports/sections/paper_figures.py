@@ -8,6 +8,7 @@ from reports.tables import run_groups
 
 
 def paper_figures_section(builder) -> Section:
+    """Figure 7b and 7c, the walks animated, root paths and foot contact, from the representative run."""
     s = Section("paper-figures", "The paper's figures, regenerated")
     if builder.rep.empty:
         return s.add(Paragraph("No usable run: nothing to draw."))

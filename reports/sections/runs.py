@@ -15,6 +15,7 @@ ARTIFACT_ERRORS_SHOWN = 20
 
 
 def runs_section(builder) -> Section:
+    """Every run with its tracked values (and the runs not finished, listed and not counted)."""
     runs = builder.runs
     s = Section("runs", "All runs")
     s.add(Paragraph("Every run the report is built from, with its tracked values (exact values in the HTML's "

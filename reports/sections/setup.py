@@ -20,6 +20,7 @@ PACKAGES = ("sdtg", "numpy", "scipy", "pandas", "mpmath", "matplotlib", "mlflow"
 
 
 def setup_section(builder) -> Section:
+    """The store and sweep, run counts, seed variation, training takes, the grid, fixed settings, environment."""
     d, runs = builder.data, builder.runs
     s = Section("setup", "Setup")
     counts = {"runs": len(runs), "usable": int(runs["ok"].sum()), "fit failures": int(runs["failed"].sum()),
