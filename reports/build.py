@@ -29,6 +29,12 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+# numpy before the experiments package (which reports.redaction imports): importing `experiments`
+# first pins BLAS to one thread (experiments/__init__.py), and the report's float64 scores
+# (claim 5) and Figure 7b are computed with numpy's default BLAS threads, as they always were; the
+# thread count changes their last digits.
+import numpy  # noqa: F401
+
 from reports.redaction import redacted
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]

@@ -481,6 +481,21 @@ def test_cli_reports_a_missing_experiment_in_one_line(sweep, tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_the_cli_computes_with_numpys_default_blas_threads():
+    """``python -m reports.build`` loads numpy before the experiments package, which would pin BLAS to
+    one thread: the thread count changes the last digits of claim 5's float64 scores and Figure 7b's
+    pixels (313085.05986982444 against ...415 for a walker model), and the reports built so far used
+    numpy's default."""
+    pytest.importorskip("threadpoolctl")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                            "MKL_NUM_THREADS")}
+    probe = ("import {}, threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info() "
+             "if i['user_api'] == 'blas'))")
+    threads = [subprocess.run([sys.executable, "-c", probe.format(module)], cwd=REPO, env=env, capture_output=True,
+                              text=True, timeout=300, check=True).stdout.strip() for module in ("numpy", "reports.build")]
+    assert threads[1] == threads[0], threads
+
+
 def test_cli_refuses_a_missing_store_without_creating_it(tmp_path, capsys):
     from reports.build import main
 
