@@ -30,6 +30,7 @@ from pathlib import Path
 import pandas as pd
 
 from reports.redaction import redacted
+from reports.replication import UNIT_COLUMN, unit_columns
 
 from experiments.tracking import (ERROR_OUTCOME, HISTORY_METRICS, TAG_CONFIG_HASH, TAG_ERROR, TAG_OUTCOME,
                                   TAG_OUTCOME_DETAIL, TAG_REUSED_PREFIX, TAG_ROLE, TAG_SWEEP_ID)
@@ -248,9 +249,11 @@ def derive(df: pd.DataFrame, reused: set | frozenset = frozenset()) -> pd.DataFr
     df["failed"] = (~df["crashed"]) & (fit_failed == 1)
     df["ok"] = (~df["crashed"]) & (fit_failed == 0)
     df["reused"] = df["run_id"].isin(sorted(reused))
+    df = pd.concat([df, unit_columns(df)], axis=1) if len(df) else df.assign(
+        **{c: pd.Series(dtype=object) for c in unit_columns(df).columns})
     rank = {s: i for i, s in enumerate(STRUCTURE_ORDER)}
     df["_rank"] = df["structure"].map(lambda s: rank.get(s, len(rank)))
-    df = df.sort_values(["_rank", "structure", "k", "block", "holdout", "N", "M", "method", "seed", "run_id"],
+    df = df.sort_values(["_rank", "structure", "k", "block", "holdout", "N", "M", "method", UNIT_COLUMN, "seed", "run_id"],
                         na_position="first", kind="stable")
     return df.drop(columns="_rank").reset_index(drop=True)
 

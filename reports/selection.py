@@ -11,15 +11,23 @@ from dataclasses import replace
 import pandas as pd
 
 from reports.collect import DEFAULT_METHOD, SweepData, param
+from reports.replication import UNIT_COLUMN
 
 #: The paper's configuration (N states, M components), preferred for the representative runs.
 PAPER_CONFIG = (4, 2)
-#: The synthesis that uses the covariance structure (sdtg.synthesis.mlpg); claims are judged on it when present.
+#: The synthesis that uses the covariance structure (sdtg.synthesis.mlpg).
 STRUCTURED_SYNTHESIS = "mlpg"
-#: The paper's synthesis (Hermite curve through the state means), judged on when there is no mlpg run.
+#: The ML trajectory with the states' planted feet (synthesis.planted_feet): the most complete synthesis.
+PLANTED_SYNTHESIS = "mlpg+planted"
+#: The syntheses that are maximum-likelihood trajectories (use each structure's covariance), in the
+#: order the claims prefer them: with planted feet when the sweep has them.
+ML_SYNTHESES = (PLANTED_SYNTHESIS, STRUCTURED_SYNTHESIS)
+#: The paper's synthesis (Hermite curve through the state means), judged on when there is no ML trajectory.
 PAPER_SYNTHESIS = DEFAULT_METHOD
 #: What each synthesis method uses, as the report says it.
 SYNTHESIS_NOTES = {"mlpg": "the maximum-likelihood trajectory, which uses each structure's covariance",
+                   "mlpg+planted": "the maximum-likelihood trajectory with the states' planted feet held still, "
+                                   "which uses each structure's covariance",
                    "keypose": "the paper's Hermite curve through the state means, which the covariance never "
                               "touches"}
 
@@ -32,36 +40,47 @@ def _param_text(df: pd.DataFrame, key: str) -> pd.Series:
 
 
 def config_key(df: pd.DataFrame, with_method: bool = True) -> pd.Series:
-    """(N, M, hold-out, EM initialisation, covariance tying[, synthesis method]) of each run as one
-    string, for matching configurations across structures.
+    """(N, M, hold-out, EM initialisation, covariance tying, training takes, data unit[, synthesis
+    method]) of each run as one string, for matching configurations across structures.
 
-    The synthesis method is part of the configuration (runs of different methods are never one
-    configuration); ``with_method=False`` leaves it out, to pair each method's run of the same fit.
+    The training data unit (:data:`reports.replication.UNIT_COLUMN`: the pair, the data set) and
+    the training size (``data.n_train_takes``) are part of it, so that a run is only ever paired
+    with runs trained on the same takes.  The synthesis method is part of the configuration (runs
+    of different methods are never one configuration); ``with_method=False`` leaves it out, to
+    pair each method's run of the same fit.
     """
+    unit = df[UNIT_COLUMN].astype(str) if UNIT_COLUMN in df else pd.Series("", index=df.index)
     key = df["N"].astype("Int64").astype(str) + "/" + df["M"].astype("Int64").astype(str) + "/" + \
-        df["holdout"].astype(str) + "/" + _param_text(df, "hmm.init") + "/" + _param_text(df, "hmm.covariance_tying")
+        df["holdout"].astype(str) + "/" + _param_text(df, "hmm.init") + "/" + _param_text(df, "hmm.covariance_tying") \
+        + "/" + _param_text(df, "data.n_train_takes") + "/" + unit
     if with_method:
         key = key + "/" + (df["method"].astype(str) if "method" in df else DEFAULT_METHOD)
     return key
 
 
 def methods_present(runs: pd.DataFrame) -> list[str]:
-    """Synthesis methods of the runs that did not crash: keypose, mlpg, then others alphabetically."""
+    """Synthesis methods of the runs that did not crash: keypose, mlpg, mlpg+planted, then others alphabetically."""
     if "method" not in runs:
         return [DEFAULT_METHOD] if len(runs) else []
     found = set(runs.loc[~runs["crashed"], "method"].astype(str)) if "crashed" in runs else set(runs["method"])
-    order = [PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS]
+    order = [PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS, PLANTED_SYNTHESIS]
     return [m for m in order if m in found] + sorted(found - set(order))
 
 
 def judged_method(runs: pd.DataFrame) -> str:
-    """The synthesis method the claims are judged on: mlpg when the sweep has mlpg runs (the synthesis
-    that uses the covariance structure), else keypose, else the only method present."""
+    """The synthesis method the claims are judged on: the ML trajectory when the sweep has it (the
+    synthesis that uses the covariance structure; with planted feet when present, :data:`ML_SYNTHESES`),
+    else keypose, else the only method present."""
     present = methods_present(runs)
-    for m in (STRUCTURED_SYNTHESIS, PAPER_SYNTHESIS):
+    for m in (*ML_SYNTHESES, PAPER_SYNTHESIS):
         if m in present:
             return m
     return present[0] if present else PAPER_SYNTHESIS
+
+
+def is_ml_trajectory(method: str) -> bool:
+    """True for the syntheses that solve for the maximum-likelihood trajectory (:data:`ML_SYNTHESES`)."""
+    return method in ML_SYNTHESES
 
 
 def one_method(data: SweepData, method: str | None = None) -> SweepData:

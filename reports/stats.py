@@ -1,31 +1,41 @@
-"""Intervals over seeds, and the one aggregation rule every number of the report follows.
+"""Intervals over replicates, and the one aggregation rule every number of the report follows.
 
 Aggregation rule (stated in the report): a quantity of a group of runs (e.g. "skate ratio
 of the DTG runs") is first averaged, per seed, over that seed's runs in the group (the
-configurations the group spans: states, mixture sizes, ...); the report then gives the
-mean of those per-seed values and an interval whose method respects the quantity's range
-(:data:`KINDS` says which quantity is which; the method is named beside every interval):
+configurations the group spans: states, mixture sizes, ...).  When the runs come from several
+training data units (pairs of takes, data sets: :mod:`reports.replication`), the seeds are
+nested inside units: each unit's value is the mean of its seeds' values, and the interval is
+over units; with one data unit it is over seeds (and says that it then measures the optimiser,
+not the data, unless each seed also draws new data).  The report gives the mean of those
+replicate values and an interval whose method respects the quantity's range
+(:data:`KINDS` says which quantity is which; the method and the replicates are named beside
+every interval):
 
-- ``real`` (unbounded: log-likelihoods, paired differences): two-sided Student-t over seeds,
-  ``mean +/- t_{(1+level)/2, n-1} * s / sqrt(n)``;
+- ``real`` (unbounded: log-likelihoods, paired differences): two-sided Student-t over the
+  replicates, ``mean +/- t_{(1+level)/2, n-1} * s / sqrt(n)``;
 - ``positive`` (>= 0: seconds, cm, errors) and ``fraction`` (in [0, 1]: skate ratio) and
-  ``r2`` (<= 1): percentile bootstrap of the mean over seeds (:data:`N_BOOTSTRAP` resamples,
-  fixed seed), so both bounds lie inside the range of the seed values and hence inside the
-  quantity's range (with few seeds it cannot be wider than the seeds' own spread);
-- ``rate`` (a 0/1 outcome per run): the Wilson score interval of k successes in n runs,
-  pooled over the group's runs (:func:`wilson_interval`), inside [0, 1] by construction; a
-  difference of two rates uses Newcombe's hybrid score interval (:func:`newcombe_difference`).
+  ``r2`` (<= 1): percentile bootstrap of the mean over the replicates (:data:`N_BOOTSTRAP`
+  resamples, fixed seed), so both bounds lie inside the range of the replicate values and hence
+  inside the quantity's range (with few replicates it cannot be wider than their own spread);
+- ``rate`` (a 0/1 outcome per run): with one data unit, the Wilson score interval of k
+  successes in n runs, pooled over the group's runs (:func:`wilson_interval`), inside [0, 1] by
+  construction, and a difference of two rates by Newcombe's hybrid score interval
+  (:func:`newcombe_difference`); with several data units, each unit's rate over its runs first,
+  then the bootstrap over units (a difference: Student-t over the units' paired differences,
+  :func:`rate_difference`).
 
-With fewer than two seeds (or runs, for a rate) there is no interval (NaN bounds).
+With fewer than two replicates (or runs, for a rate) there is no interval (NaN bounds).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 from scipy import stats
+
+from reports.replication import UNIT_COLUMN, UNIT_KIND_COLUMN, Replication, frame_of, nested_means, plural
 
 #: Confidence level of every interval in the report.
 LEVEL = 0.95
@@ -33,20 +43,23 @@ LEVEL = 0.95
 
 @dataclass(frozen=True)
 class Estimate:
-    """Mean over seeds with its t-interval.
+    """Mean over replicates (seeds, or data units) with its interval.
 
     Attributes
     ----------
     mean : float
-        Mean of the per-seed values (NaN when there is none).
+        Mean of the replicate values (NaN when there is none).
     lo, hi : float
-        Interval bounds (NaN with fewer than two seeds).
+        Interval bounds (NaN with fewer than two replicates).
     n : int
-        Number of seeds that contributed a finite value (runs, for a Wilson rate).
+        Number of replicates that contributed a finite value (runs, for a Wilson rate).
     values : tuple of float
-        The per-seed values, in seed order.
+        The replicate values, in seed (or unit) order.
     method : str
         Key of :data:`METHODS`: how the interval was computed.
+    replication : Replication or None
+        What the interval is over (:mod:`reports.replication`); None: ``n`` seeds (runs for a
+        Wilson or Newcombe rate), nothing more known.
     """
 
     mean: float
@@ -55,10 +68,27 @@ class Estimate:
     n: int
     values: tuple = ()
     method: str = "t"
+    replication: Replication | None = None
 
     @property
     def has_interval(self) -> bool:
         return self.n >= 2 and math.isfinite(self.lo) and math.isfinite(self.hi)
+
+    @property
+    def unit(self) -> str:
+        """What one replicate is: ``seed``, ``run``, ``pair``, ``data set``."""
+        if self.replication is not None:
+            return self.replication.unit
+        return "run" if self.method in ("wilson", "newcombe") else "seed"
+
+    @property
+    def over(self) -> str:
+        """What the interval is over, in words (``5 pairs, 3 seeds each (...)``; ``3 seeds``)."""
+        return self.replication.describe() if self.replication is not None else plural(self.unit, self.n)
+
+    def replicated(self, replication: Replication | None) -> "Estimate":
+        """This estimate, saying it is over ``replication``."""
+        return replace(self, replication=replication)
 
 
 def _finite_values(values, level: float) -> tuple[np.ndarray, int]:
@@ -94,9 +124,9 @@ def t_interval(values, level: float = LEVEL) -> Estimate:
     return Estimate(mean, mean - half, mean + half, n, tuple(a.tolist()))
 
 
-#: Interval methods, as named in the report.
-METHODS = {"t": "Student-t over seeds", "bootstrap": "percentile bootstrap over seeds",
-           "wilson": "Wilson score over runs", "newcombe": "Newcombe hybrid score over runs",
+#: Interval methods, as named in the report (what they are over is the estimate's :attr:`Estimate.over`).
+METHODS = {"t": "Student-t", "bootstrap": "percentile bootstrap",
+           "wilson": "Wilson score", "newcombe": "Newcombe hybrid score",
            "max": "worst case (deterministic)"}
 #: Resamples of the percentile bootstrap, and its fixed seed (the report is reproducible).
 N_BOOTSTRAP = 4000
@@ -215,39 +245,126 @@ def interval(values, kind: str = "real", level: float = LEVEL) -> Estimate:
     return t_interval(values, level)
 
 
-def rate_estimate(df: pd.DataFrame, column: str, level: float = LEVEL) -> Estimate:
-    """Wilson interval of the rate of a 0/1 ``column`` over the rows (runs) of ``df``."""
-    if df.empty or column not in df:
-        return Estimate(math.nan, math.nan, math.nan, 0, (), "wilson")
-    v = pd.to_numeric(df[column], errors="coerce").dropna()
-    return wilson_interval(int((v > 0.5).sum()), len(v), level)
-
-
 def per_seed(df: pd.DataFrame, column: str, seed_column: str = "seed") -> pd.Series:
-    """Per-seed mean of ``column`` over the rows of ``df`` (NaN rows ignored), sorted by seed."""
+    """Per-seed mean of ``column`` over the rows of ``df`` (NaN rows ignored), sorted by seed.
+
+    Ignores data units: :func:`per_replicate` nests seeds inside them.
+    """
     if df.empty or column not in df:
         return pd.Series(dtype=float)
     values = pd.to_numeric(df[column], errors="coerce")
     return values.groupby(df[seed_column]).mean().dropna().sort_index()
 
 
+def per_replicate(df: pd.DataFrame, column: str, seed_column: str = "seed") -> tuple[pd.Series, Replication]:
+    """The replicate values of ``column`` over the rows of ``df`` and what they are
+    (:func:`reports.replication.nested_means`): per-unit means of per-seed means with several
+    data units, else per-seed means."""
+    if df.empty or column not in df:
+        return pd.Series(dtype=float), Replication("seed", 0)
+    return nested_means(frame_of(df, df[column], seed_column))
+
+
 def seed_estimate(df: pd.DataFrame, column: str, seed_column: str = "seed",
                   level: float = LEVEL, kind: str | None = None) -> Estimate:
-    """The interval over the per-seed means of ``column`` (the report's aggregation rule).
+    """The interval over the replicate values of ``column`` (the report's aggregation rule):
+    over data units when the rows span several (seeds nested inside), else over seeds.
 
-    ``kind`` (default :func:`kind_of` the column) picks the method: ``rate`` gives the
-    Wilson interval over the runs; ``positive``/``fraction``/``r2`` the bootstrap; else t.
+    ``kind`` (default :func:`kind_of` the column) picks the method: ``rate`` gives
+    :func:`rate_estimate`; ``positive``/``fraction``/``r2`` the bootstrap; else t.
     """
     kind = kind_of(column) if kind is None else kind
     if kind == "rate":
         return rate_estimate(df, column, level)
-    return interval(per_seed(df, column, seed_column).to_numpy(), kind, level)
+    values, rep = per_replicate(df, column, seed_column)
+    return interval(values.to_numpy(), kind, level).replicated(rep)
 
 
-def paired_difference(a: pd.Series, b: pd.Series, level: float = LEVEL) -> Estimate:
-    """Interval of ``a - b`` over the seeds both per-seed series have (paired by seed)."""
+def _rates_per_unit(df: pd.DataFrame, column: str) -> tuple[pd.Series, pd.Series]:
+    """(0/1 outcomes of ``column`` as floats, each row's data unit) over the rows with a value."""
+    v = pd.to_numeric(df[column], errors="coerce") if column in df else pd.Series(math.nan, index=df.index)
+    unit = df[UNIT_COLUMN].astype(str) if UNIT_COLUMN in df else pd.Series("", index=df.index)
+    keep = v.notna()
+    return (v[keep] > 0.5).astype(float), unit[keep]
+
+
+def _unit_kind(df: pd.DataFrame) -> str:
+    kinds = sorted(set(df[UNIT_KIND_COLUMN].astype(str)) - {""}) if UNIT_KIND_COLUMN in df else []
+    return kinds[0] if len(kinds) == 1 else "data set"
+
+
+def rate_estimate(df: pd.DataFrame, column: str, level: float = LEVEL) -> Estimate:
+    """The rate of a 0/1 ``column`` over the rows (runs) of ``df``, with its interval.
+
+    One data unit: the Wilson interval over the runs.  Several: each unit's rate over its runs,
+    then the percentile bootstrap over the units (runs of one unit share their data: they are
+    not independent draws of the rate).
+    """
+    if df.empty or column not in df:
+        return Estimate(math.nan, math.nan, math.nan, 0, (), "wilson")
+    v, unit = _rates_per_unit(df, column)
+    units = sorted(set(unit))
+    if len(units) > 1:
+        rates = v.groupby(unit, sort=True).mean()
+        counts = tuple(int(n) for n in v.groupby(unit, sort=True).size())
+        rep = Replication(_unit_kind(df), int(rates.size), counts, member="run")
+        return bootstrap_interval(rates.to_numpy(), level).replicated(rep)
+    est = wilson_interval(int(v.sum()), len(v), level)
+    return est.replicated(Replication("run", est.n, only_unit=units[0] if units else ""))
+
+
+def rate_difference(a: pd.DataFrame, b: pd.DataFrame, column: str, column_b: str | None = None,
+                    level: float = LEVEL) -> Estimate:
+    """The rate of 0/1 ``column`` over runs ``a`` minus that of ``column_b`` (default the same) over runs ``b``.
+
+    One data unit (over both): Newcombe's hybrid score interval over the runs.  Several: per data
+    unit present on both sides, the unit's rate in ``a`` minus its rate in ``b``, then the
+    Student-t interval over those paired differences, clipped to [-1, 1].
+    """
+    column_b = column if column_b is None else column_b
+    va, ua = _rates_per_unit(a, column)
+    vb, ub = _rates_per_unit(b, column_b)
+    units = sorted(set(ua) | set(ub))
+    if len(units) > 1:
+        ra, rb = va.groupby(ua, sort=True).mean(), vb.groupby(ub, sort=True).mean()
+        common = ra.index.intersection(rb.index).sort_values()
+        d = (ra.loc[common] - rb.loc[common]).to_numpy()
+        counts = tuple(int(n) for n in (va.groupby(ua).size().loc[common] + vb.groupby(ub).size().loc[common]))
+        e = t_interval(d, level)
+        if e.has_interval:
+            e = replace(e, lo=max(-1.0, e.lo), hi=min(1.0, e.hi))
+        return e.replicated(Replication(_unit_kind(pd.concat([a, b])), e.n, counts, member="run"))
+    est = newcombe_difference(int(va.sum()), len(va), int(vb.sum()), len(vb), level)
+    return est.replicated(Replication("run", len(va) + len(vb), only_unit=units[0] if units else ""))
+
+
+def paired_replicates(a: pd.DataFrame, b: pd.DataFrame, column: str, keys, level: float = LEVEL) -> Estimate:
+    """``column`` of runs ``a`` minus runs ``b``, matched on ``keys`` (columns both carry, e.g. the
+    configuration) plus data unit and seed; the differences then follow the aggregation rule
+    (averaged per seed, per unit) and get a Student-t interval over the replicates."""
+    keys = list(keys)
+
+    def side(df):
+        f = frame_of(df, df[column] if column in df else pd.Series(math.nan, index=df.index))
+        for k in keys:
+            f[k] = df[k].to_numpy()
+        return f.dropna(subset=["value"]).groupby(["unit", "kind", "seed", "seeded", *keys], as_index=False)[
+            "value"].mean()
+
+    if a.empty or b.empty:
+        return t_interval([])
+    m = side(a).merge(side(b), on=["unit", "kind", "seed", "seeded", *keys], suffixes=("_a", "_b"))
+    m["value"] = m["value_a"] - m["value_b"]
+    values, rep = nested_means(m)
+    return t_interval(values.to_numpy(), level).replicated(rep)
+
+
+def paired_difference(a: pd.Series, b: pd.Series, level: float = LEVEL,
+                      replication: Replication | None = None) -> Estimate:
+    """Interval of ``a - b`` over the replicates both series have (paired by index: seed, or unit)."""
     common = a.index.intersection(b.index).sort_values()
-    return t_interval((a.loc[common] - b.loc[common]).to_numpy(), level)
+    e = t_interval((a.loc[common] - b.loc[common]).to_numpy(), level)
+    return e if replication is None else e.replicated(replace(replication, n=e.n))
 
 
 def format_number(value, digits: int = 4) -> str:
@@ -274,8 +391,7 @@ def format_estimate(est: Estimate, digits: int = 4) -> str:
     if est.method == "max":
         return f"{format_number(est.mean, digits)} (worst of {est.n})"
     if not est.has_interval:
-        unit = "run" if est.method in ("wilson", "newcombe") else "seed"
-        return f"{format_number(est.mean, digits)} ({est.n} {unit}{'s' if est.n != 1 else ''})"
+        return f"{format_number(est.mean, digits)} ({plural(est.unit, est.n)})"
     return f"{format_number(est.mean, digits)} [{format_number(est.lo, digits)}, {format_number(est.hi, digits)}]"
 
 

@@ -14,10 +14,13 @@ from reports.document import Cell, Heading, Paragraph, Table, est, num, text
 from reports.stats import LEVEL, format_number, seed_estimate
 
 #: How intervals are computed, in one line (every table note refers to it).
-INTERVAL_NOTE = (f"{int(LEVEL * 100)}% intervals whose method respects the quantity's range: "
-                 "percentile bootstrap over seeds for non-negative and bounded quantities (skate ratios, cm, "
-                 "seconds, errors, R²), Wilson score over runs for rates (Newcombe for a difference of rates), "
-                 "Student-t over seeds for unbounded ones (log-likelihoods, paired differences).")
+INTERVAL_NOTE = (f"{int(LEVEL * 100)}% intervals over the replicates -- the training data units (pairs of takes, "
+                 "data sets) when the runs have several, each unit's seeds averaged first; else the seeds, which then "
+                 "measure the optimiser rather than the data unless each seed draws new data -- whose method respects "
+                 "the quantity's range: percentile bootstrap for non-negative and bounded quantities (skate ratios, "
+                 "cm, seconds, errors, R²), Wilson score over runs for rates with one data unit (Newcombe for a "
+                 "difference of rates; with several units, each unit's rate first), Student-t for unbounded ones "
+                 "(log-likelihoods, paired differences).")
 
 
 def run_groups(runs: pd.DataFrame, keys: list[str]):
@@ -75,7 +78,7 @@ def summary_table(runs: pd.DataFrame, tid: str, caption: str, columns: list, by=
             row.append(est(seed_estimate(pool, col)) if col in pool else text("-"))
         rows.append(row)
     which = "usable fits" if ok_only else "every run that did not crash"
-    note = (f"Mean over seeds of per-seed means [interval], over {which}"
+    note = (f"Mean over replicates (data units, else seeds) of per-seed means [interval], over {which}"
             + ("; training-motion columns over every run that did not crash." if any(len(c) > 2 for c in columns)
                else ".") + " " + INTERVAL_NOTE)
     return Table(tid, caption, header, rows, note)

@@ -21,7 +21,7 @@ from reports.float64_vs_mpmath import Float64Check
 from reports.stats import (bootstrap_interval, format_estimate, kind_of, newcombe_difference, seed_estimate,
                            wilson_interval)
 from reports.units import measure_display
-from reports.verdicts import INCONCLUSIVE, REFUTED, SUPPORTED
+from reports.verdicts import INCONCLUSIVE, NOT_MEASURABLE, REFUTED, SUPPORTED, combine
 
 Z = stats.norm.ppf(0.975)
 
@@ -157,28 +157,45 @@ def _t(values):
     return stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
 
 
-def test_claim1_contrasts_full_with_the_structured_covariances_and_reports_effective_frames():
+def _claim1_rows(control_outcome):
     rows, i = [], 0
     for seed in range(3):
         rows.append(_run(i, "full", 4, 2, seed, "singular",
                          detail=f"... (clique; state 0, component 1, EM iteration 0, {15 + seed} effective frames)"))
         i += 1
         rows.append(_run(i, "dtg", 4, 2, seed, "ok")); i += 1
-        rows.append(_run(i, "full", 1, 1, seed, "singular",
+        rows.append(_run(i, "full", 1, 1, seed, control_outcome,
                          detail="... (clique; state 0, component 0, EM iteration 0, 157 effective frames)"))
         i += 1
-    c = claim_full_singular(_data(rows))
+    return rows
+
+
+def test_claim1_contrasts_full_with_the_structured_covariances_and_reports_effective_frames():
+    # few frames: 400 / 8 = 50 < D = 100; the control N = M = 1: 400 frames >= D, fits
+    c = claim_full_singular(_data(_claim1_rows("ok")))
     ev = dict(c.evidence)
-    # few frames: 400 / 8 = 50 < D = 100 (N = M = 1: 400 >= 100, shown but not in the rate)
-    ref = newcombe_difference(3, 3, 0, 3)
+    ref = newcombe_difference(3, 3, 0, 3)           # (a) full 3 / 3 singular against dtg's 0 / 3
     assert c.estimate.method == "newcombe"
     assert (c.estimate.mean, c.estimate.lo, c.estimate.hi) == pytest.approx((1.0, ref.lo, ref.hi), rel=1e-12)
-    assert ref.lo > 0 and c.verdict == SUPPORTED
+    assert ref.lo > 0
+    assert ev["(b) singular rate, few frames minus enough frames (full)"] == format_estimate(newcombe_difference(3, 3, 0, 3))
+    assert c.verdict == SUPPORTED
+    assert "over 6 runs of one training set" in c.reason      # the unit of replication and its count
     key = [k for k in ev if k.startswith("effective frames")][0]
-    assert ev[key].startswith("15 to 157")
-    one = [k for k in ev if k.startswith("N = M = 1")][0]
-    assert ev[one].startswith("3 / 3") and "157" in ev[one]
-    # 2 of 3 singular against 0 of 3: the Newcombe lower bound falls below 0
+    assert ev[key].startswith("15 to 17")
+    assert ev["frames per component / D: few-frame runs; control runs"] == "0.5; 4"
+    # the control singular too (157 effective frames >= D): the failure is not for lack of data, and
+    # (b) cannot support the claim: 3 / 3 against 3 / 3
+    c = claim_full_singular(_data(_claim1_rows("singular")))
+    assert c.verdict == INCONCLUSIVE and "(b) few frames minus enough frames: inconclusive" in c.reason
+    one = [k for k in dict(c.evidence) if k.startswith("N = M = 1")][0]
+    assert dict(c.evidence)[one].startswith("3 / 3") and "157" in dict(c.evidence)[one]
+    # without control runs (b) says what is missing
+    rows = [r for r in _claim1_rows("ok") if r["params.hmm.n_states"] == "4"]
+    c = claim_full_singular(_data(rows))
+    assert c.verdict == INCONCLUSIVE and "no control" in c.reason and "experiment=training_size" in c.reason
+    # 2 of 3 singular against 0 of 3: the Newcombe lower bound of (a) falls below 0
+    rows = _claim1_rows("ok")
     rows[0]["tags.sdtg.outcome"], rows[0]["metrics.fit_failed"], rows[0]["status"] = "ok", 0.0, "FINISHED"
     c = claim_full_singular(_data(rows))
     assert newcombe_difference(2, 3, 0, 3).lo < 0 and c.verdict == INCONCLUSIVE
@@ -190,6 +207,24 @@ def test_claim1_contrasts_full_with_the_structured_covariances_and_reports_effec
     ref = newcombe_difference(2, 3, 3, 3)
     assert (c.estimate.mean, c.estimate.lo, c.estimate.hi) == pytest.approx((-1 / 3, ref.lo, ref.hi), rel=1e-12)
     assert c.verdict == (REFUTED if ref.hi <= 0 else INCONCLUSIVE)
+
+
+def test_claim1_reads_the_logged_training_size_and_which_test_failed():
+    rows = _claim1_rows("singular")
+    for r in rows:
+        if r["params.structure.name"] == "full":
+            few = r["params.hmm.n_states"] == "4"
+            # the logged figure wins over T / (N M) / D (here deliberately different: 0.3 and 2.5)
+            r["metrics.frames_per_component_per_dim"] = 0.3 if few else 2.5
+            r["metrics.singular_by_rank"] = 1.0 if few else 0.0
+            r["metrics.singular_by_condition"] = 0.0 if few else 1.0
+            r["metrics.rank_deficiency"] = 51.0 if few else 0.0
+    ev = dict(claim_full_singular(_data(rows)).evidence)
+    assert ev["frames per component / D: few-frame runs; control runs"] == "0.3; 2.5"
+    tests = ev["which test the singular full runs failed: few frames; control"]
+    assert tests == ("3 exact rank deficiency (rank test); 0 condition number above the bound (full rank); rank "
+                     "deficiency 51; 0 exact rank deficiency (rank test); 3 condition number above the bound (full "
+                     "rank); rank deficiency 0")
 
 
 def _claim2_rows(dtg_ll, diag_ll, pca_ll, tree_ll=None, dtg_floor=10.0, diag_floor=10.0):
@@ -235,18 +270,19 @@ def test_claim2_without_held_out_takes_is_not_decided_by_the_fit_finishing():
     for r in rows:
         r.pop("metrics.heldout_loglik_per_frame", None)
     c = claim_dtg_learns(_data(rows))
+    # (a) supported, (b) not measurable: the claim stays undecided, and says why
     assert c.verdict == INCONCLUSIVE
-    assert "no run has held-out takes" in c.reason
+    assert "(b) not measurable: heldout_loglik_per_frame is undefined in every one of the" in c.reason
 
 
-def _grid_runs(ks_ok, ks_singular, skate):
+def _grid_runs(ks_ok, ks_singular, skate, method="mlpg"):
     rows, i = [], 0
     for seed in range(3):
         for k in ks_ok:
-            rows.append(_run(i, "pca", 4, 2, seed, "ok", k=k, skate_ratio_synth=skate[k][seed],
+            rows.append(_run(i, "pca", 4, 2, seed, "ok", k=k, skate_ratio_synth=skate[k][seed], method=method,
                              penetration_max_cm=0.0, skate_ratio_train=0.1)); i += 1
         for k in ks_singular:
-            rows.append(_run(i, "pca", 4, 2, seed, "singular", k=k, skate_ratio_train=0.1)); i += 1
+            rows.append(_run(i, "pca", 4, 2, seed, "singular", k=k, skate_ratio_train=0.1, method=method)); i += 1
     return rows
 
 
@@ -262,6 +298,20 @@ def test_claim3_decided_by_the_grid_5_10_20_40():
     ev = dict(c.evidence)
     assert ev["(b) singular rate: k=40 minus k=5"] == format_estimate(b)
     assert any("training takes" in k for k in ev)
+    # penetration is 0 in every run: not measurable, and the skate alone decides (a)
+    assert "(a) max penetration (cm): not measurable (max penetration (cm) is 0 in every one of the 6 runs" in c.reason
+    assert "over 3 EM seeds of one training set" in c.reason and "measures the optimiser, not the data" in c.reason
+
+
+def test_claim3_with_every_artefact_zero_is_not_measurable():
+    # skate and penetration 0 in every run (the walker's planted feet): (a) cannot be measured, and
+    # (b) alone cannot support the claim
+    zero = {5: [0.0] * 3, 10: [0.0] * 3, 20: [0.0] * 3}
+    c = claim_pca_tradeoff(_data(_grid_runs((5, 10, 20), (40,), zero)))
+    assert "(a) skate ratio: not measurable (skate ratio is 0 in every one of the 6 runs" in c.reason
+    assert c.verdict == INCONCLUSIVE
+    assert combine([NOT_MEASURABLE, NOT_MEASURABLE]) == NOT_MEASURABLE
+    assert combine([NOT_MEASURABLE, SUPPORTED]) == INCONCLUSIVE and combine([NOT_MEASURABLE, REFUTED]) == REFUTED
 
 
 def test_claim3_with_only_5_and_40_says_the_grid_cannot_decide():
@@ -303,8 +353,9 @@ def test_claim3_is_judged_on_mlpg_and_resolves_the_structure_that_differs():
     assert c.estimate.values == pytest.approx(tuple(d))
     assert (c.estimate.lo, c.estimate.hi) == pytest.approx(_t(d), rel=1e-12)
     assert c.estimate.lo > 0 and c.verdict == SUPPORTED
-    # the same claim on keypose alone is refuted: the verdict really comes from mlpg
-    assert claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose"))).verdict == REFUTED
+    # keypose alone would refute (a) (and is not judged: it is not the evidence): the verdict really comes from mlpg
+    alone = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose")))
+    assert "(a) skate ratio: refuted" in alone.reason and alone.verdict == INCONCLUSIVE
     cmp = c.comparison
     assert cmp.methods == ["keypose", "mlpg"] and cmp.reference == "dtg"
     # pca5 - dtg on the mlpg runs: [.30, .33, .32], resolved; pca20 - dtg: [.05, .01, .05], straddles 0
@@ -315,7 +366,9 @@ def test_claim3_is_judged_on_mlpg_and_resolves_the_structure_that_differs():
     d20 = np.array(MLPG_SKATE["pca20"]) - np.array(MLPG_SKATE["dtg"])
     assert _t(d20)[0] < 0 < _t(d20)[1]
     assert [(lab, name) for lab, name, _ in cmp.resolved()] == [("pca5", "skate ratio, raw")]
-    assert "1 of 4 differences resolved" in c.reason
+    # penetration is 0 in all 18 usable runs: not measurable, so only the 2 skate contrasts count
+    assert "1 of 2 differences resolved" in c.reason
+    assert [n for n, _ in cmp.unmeasurable] == ["max penetration cm"]
     assert f"pca5 skate ratio, raw +{format_estimate(e5)}" in c.reason and format_estimate(e5).startswith("0.3167 [")
     # per method and structure, never pooled: mlpg dtg is the mean of mlpg's values only
     assert cmp.values[("mlpg", "dtg", col)].mean == pytest.approx(np.mean(MLPG_SKATE["dtg"]))
@@ -336,17 +389,20 @@ def test_claim3_says_plainly_when_no_structure_difference_is_resolved():
         e = c.comparison.vs_reference[("mlpg", lab, "metrics.skate_ratio_synth")]
         assert (e.lo, e.hi) == pytest.approx((lo, hi), rel=1e-12)
     assert c.comparison.resolved() == []
-    # 3 structures x (skate, penetration) contrasts with dtg; penetration is 0 everywhere: [0, 0]
-    assert "no difference is resolved: every one of the 6 intervals contains 0" in c.reason
+    # 3 structures x skate contrasts with dtg; penetration is 0 everywhere: not measurable, no contrast
+    assert "no difference is resolved: every one of the 3 intervals contains 0" in c.reason
+    assert "not measurable, left out of the comparison: max penetration cm is 0 in every one of the" in c.reason
 
 
 def test_claim3_on_a_keypose_only_sweep_says_so():
-    # runs that predate synthesis.method are keypose (the paper's synthesis)
+    # runs that predate synthesis.method are keypose (the paper's synthesis): not the evidence the
+    # claim is about, so (a) stays inconclusive though its numbers would support it
     c = claim_pca_tradeoff(_data(_method_rows(MLPG_SKATE, None)))
     assert c.method == "keypose" and c.comparison.methods == ["keypose"]
     assert c.reason.startswith("judged on the keypose synthesis")
     assert "the sweep has no mlpg runs" in c.reason
-    assert c.verdict == SUPPORTED and c.comparison.vs_keypose == {}
+    assert "(a) skate ratio: supported" in c.reason and "(a) taken as inconclusive, not supported" in c.reason
+    assert c.verdict == INCONCLUSIVE and c.comparison.vs_keypose == {}
     assert [(lab, name) for lab, name, _ in c.comparison.resolved()] == [("pca5", "skate ratio, raw")]
 
 
@@ -522,7 +578,8 @@ def test_plausibility_table_flags_implausible_runs_as_a_rate():
 
 def test_planted_feet_runs_are_a_method_of_their_own():
     """synthesis.planted_feet=true on mlpg runs is labelled mlpg+planted (never pooled with plain mlpg,
-    and not the judged method while plain mlpg runs exist); keypose runs keep their label."""
+    and the judged method whenever present: the ML trajectory with planted feet, issue 20 item 5);
+    keypose runs keep their label."""
     from reports.selection import judged_method, methods_present
 
     rows = [_run(0, "dtg", 4, 2, 0, "ok", method="mlpg"), _run(1, "dtg", 4, 2, 0, "ok", method="mlpg"),
@@ -532,5 +589,6 @@ def test_planted_feet_runs_are_a_method_of_their_own():
     df = derive(pd.DataFrame(rows))
     assert df.set_index("run_id").loc[["r000", "r001", "r002"], "method"].tolist() == ["mlpg", "mlpg+planted", "keypose"]
     assert methods_present(df) == ["keypose", "mlpg", "mlpg+planted"]
-    assert judged_method(df) == "mlpg"
-    assert judged_method(df[df.method == "mlpg+planted"]) == "mlpg+planted"
+    assert judged_method(df) == "mlpg+planted"
+    assert judged_method(df[df.method != "mlpg+planted"]) == "mlpg"
+    assert judged_method(df[df.method == "keypose"]) == "keypose"

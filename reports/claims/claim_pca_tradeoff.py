@@ -1,21 +1,27 @@
 """Claim 3: too few PCA dimensions cause foot skate or penetration, too many turn singular.
 
-Judged on one synthesis method, never both pooled: ``mlpg`` (the maximum-likelihood
-trajectory, which uses each structure's covariance) when the sweep has mlpg runs, else
-``keypose`` (the paper's curve through the state means, which the covariance never touches);
-the claim's reason names it.  On the ``pca`` runs of that method: (a) the synthesised skate
+Judged on one synthesis method, never two pooled: the maximum-likelihood trajectory, which
+uses each structure's covariance (``mlpg+planted`` -- with the states' planted feet -- when the
+sweep has it, else ``mlpg``: :data:`reports.selection.ML_SYNTHESES`); the paper's ``keypose``
+(the curve through the state means, which the covariance never touches) is shown beside.  The
+claim's reason names the method.  On the ``pca`` runs of that method: (a) the synthesised skate
 ratio (or maximum penetration depth) at the smallest k minus that at the largest k that still
-fits, paired over seeds (t-interval), > 0 for skate *or* penetration; (b) the singular rate at
-the largest k minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when
-(a) and (b) are.  The grid must hold k on both sides of the point where PCA turns singular
-(e.g. 5, 10, 20, 40).
+fits, paired over configuration, data unit and seed (t-interval over the replicates: data units
+with seeds nested inside, else seeds), > 0 for skate *or* penetration -- a quantity that is zero
+or undefined in every run is *not measurable* and leaves the other to decide; (b) the singular
+rate at the largest k minus that at the smallest k (Newcombe interval over runs with one data
+unit, Student-t over the units' paired differences with several) > 0.  Supported when (a) and
+(b) are.  The grid must hold k on both sides of the point where PCA turns singular (e.g. 5, 10,
+20, 40).  A sweep without an ML trajectory leaves (a) inconclusive: its motion is not the
+evidence the claim is about (its keypose figures are shown, not judged).
 
 Shown beside, not judged (:func:`compare_structures`, its tables and figure under the claim):
 per synthesis method and structure the skate ratio raw and foot-locked, the median
 contact-foot speed (and its ratio to the captures'), penetration, interpolation error and
-held-out per-joint error; each structure minus the DTG, and mlpg minus keypose, paired over
-configuration and seed (t-interval).  A difference is *resolved* when its interval excludes 0;
-the reason says which are, or plainly that none is.
+held-out per-joint error; each structure minus the DTG, and the ML trajectory minus keypose,
+paired over configuration, data unit and seed (t-interval).  A difference is *resolved* when its
+interval excludes 0; the reason says which are, or plainly that none is.  Quantities zero or
+undefined in every usable run are left out of the contrasts and named.
 """
 from __future__ import annotations
 
@@ -33,13 +39,13 @@ import pandas as pd  # noqa: E402
 from reports.collect import SweepData, metric  # noqa: E402
 from reports.document import Cell, Figure, Heading, Paragraph, Table, est, text  # noqa: E402
 from reports.figure_style import STYLE, TRAIN_COLOR, panel_grid, png  # noqa: E402
-from reports.selection import (PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
-                               judged_method, methods_present, one_method)
-from reports.stats import (LEVEL, Estimate, format_estimate, newcombe_difference, paired_difference,  # noqa: E402
-                           per_seed, seed_estimate, t_interval)
+from reports.selection import (ML_SYNTHESES, PAPER_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
+                               is_ml_trajectory, judged_method, methods_present, one_method)
+from reports.stats import (LEVEL, Estimate, format_estimate, paired_replicates, rate_difference,  # noqa: E402
+                           seed_estimate)
 from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason  # noqa: E402
-from reports.verdicts import (INCONCLUSIVE, REFUTED, SUPPORTED, Claim, ClaimSources, combine,  # noqa: E402
-                              threshold_verdict)
+from reports.verdicts import (INCONCLUSIVE, NOT_MEASURABLE, REFUTED, SUPPORTED, Claim, ClaimSources,  # noqa: E402
+                              combine, threshold_verdict, unmeasurable)
 
 #: Row of the claims table.
 NUMBER = 3
@@ -91,9 +97,15 @@ class StructureComparison:
         (method, label, column) -> Estimate of label minus the reference, paired over
         configuration and seed (t-interval over seeds).
     vs_keypose : dict
-        (label, column) -> Estimate of mlpg minus keypose for the same fit, paired likewise.
+        (label, column) -> Estimate of the ML trajectory (:attr:`ml_method`) minus keypose for the
+        same fit, paired likewise.
     unusable : dict
         method -> [(label, runs)] of the structures with runs but no usable fit (absent from the table).
+    ml_method : str or None
+        The ML trajectory :attr:`vs_keypose` contrasts with keypose (the judged one when it is one).
+    unmeasurable : list of (str, str)
+        (quantity name, reason) of the quantities zero or undefined in every usable run: shown in no
+        contrast.
     """
 
     judged: str
@@ -106,6 +118,8 @@ class StructureComparison:
     vs_reference: dict
     vs_keypose: dict
     unusable: dict = field(default_factory=dict)
+    ml_method: str | None = None
+    unmeasurable: list = field(default_factory=list)
 
     def resolved(self, method: str | None = None) -> list:
         """(label, quantity name, Estimate) of the contrasts with the reference whose interval excludes 0."""
@@ -128,14 +142,16 @@ class StructureComparison:
     def summary(self, method: str | None = None) -> str:
         """One plain sentence: which differences from the reference the intervals resolve, or that none does."""
         method = self.judged if method is None else method
-        head = f"between structures ({method} synthesis, each minus {self.reference}, paired over seeds)"
+        head = f"between structures ({method} synthesis, each minus {self.reference}, paired over replicates)"
         if self.reference is None or not [lab for lab in self.labels.get(method, []) if lab != self.reference]:
             return f"between structures ({method} synthesis): only one structure has usable runs, nothing to compare"
         every = self.contrasts(method)
         with_interval = [c for c in every if c[2].has_interval]
+        over = f" (over {with_interval[0][2].over})" if with_interval else ""
+        head += over
         if not with_interval:
             return (f"{head}: no difference can be resolved: none of the {len(every)} contrasts has an interval "
-                    "(fewer than two seeds paired)")
+                    "(fewer than two replicates paired)")
         found = self.resolved(method)
         if not found:
             return (f"{head}: no difference is resolved: every one of the {len(with_interval)} intervals contains 0"
@@ -165,30 +181,27 @@ def _with_ratios(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def paired_by_config(a: pd.DataFrame, b: pd.DataFrame, column: str, with_method: bool = True) -> Estimate:
-    """``column`` of runs ``a`` minus runs ``b`` matched on configuration (:func:`config_key`) and seed;
-    the differences averaged per seed (the report's aggregation rule), t-interval over seeds."""
-    def side(df):
-        v = pd.to_numeric(df[column], errors="coerce") if column in df else pd.Series(math.nan, index=df.index)
-        return pd.DataFrame({"cfg": config_key(df, with_method), "seed": df["seed"], "v": v}) \
-            .dropna().groupby(["cfg", "seed"], as_index=False)["v"].mean()
-
+    """``column`` of runs ``a`` minus runs ``b`` matched on configuration (:func:`config_key`, which
+    holds the data unit) and seed; the differences follow the report's aggregation rule (per seed,
+    per data unit), t-interval over the replicates (:func:`reports.stats.paired_replicates`)."""
     if a.empty or b.empty:
-        return t_interval([])
-    m = side(a).merge(side(b), on=["cfg", "seed"], suffixes=("_a", "_b"))
-    d = (m["v_a"] - m["v_b"]).groupby(m["seed"]).mean().sort_index()
-    return t_interval(d.to_numpy())
+        return paired_replicates(a, b, column, [])
+    return paired_replicates(a.assign(_cfg=config_key(a, with_method)), b.assign(_cfg=config_key(b, with_method)),
+                             column, ["_cfg"])
 
 
 def compare_structures(runs: pd.DataFrame) -> StructureComparison:
     """Claim 3's table: per synthesis method and structure (usable runs), each of
-    :data:`QUANTITIES` with its interval over seeds; each structure minus the reference
-    (the DTG), and mlpg minus keypose, paired over configuration and seed."""
+    :data:`QUANTITIES` with its interval over replicates; each structure minus the reference
+    (the DTG), and the ML trajectory minus keypose, paired over configuration, data unit and seed."""
     runs = _with_ratios(runs[~runs["crashed"]])
     ok = runs[runs["ok"]]
     judged = judged_method(runs)
     methods = methods_present(runs)
-    quantities = [(n, c) for n, c in QUANTITIES
-                  if c in ok and pd.to_numeric(ok[c], errors="coerce").notna().any()]
+    carried = [(n, c) for n, c in QUANTITIES if c in ok and pd.to_numeric(ok[c], errors="coerce").notna().any()]
+    unmeasured = [(n, unmeasurable(ok, c, n)) for n, c in carried]
+    quantities = [(n, c) for (n, c), (_, why) in zip(carried, unmeasured) if why is None]
+    unmeasured = [(n, why) for n, why in unmeasured if why is not None]
     labels = {m: list(dict.fromkeys(ok.loc[ok["method"] == m, "label"])) for m in methods}
     judged_labels = labels.get(judged, [])
     reference = REFERENCE if REFERENCE in judged_labels else (judged_labels[0] if judged_labels
@@ -202,9 +215,10 @@ def compare_structures(runs: pd.DataFrame) -> StructureComparison:
                 values[(m, lab, col)] = seed_estimate(g, col)
                 if reference is not None and lab != reference:
                     vs_ref[(m, lab, col)] = paired_by_config(g, ref, col)
-    if STRUCTURED_SYNTHESIS in methods and PAPER_SYNTHESIS in methods:
-        for lab in labels[STRUCTURED_SYNTHESIS]:
-            a = ok[(ok["method"] == STRUCTURED_SYNTHESIS) & (ok["label"] == lab)]
+    ml = judged if is_ml_trajectory(judged) else next((m for m in ML_SYNTHESES if m in methods), None)
+    if ml is not None and PAPER_SYNTHESIS in methods:
+        for lab in labels[ml]:
+            a = ok[(ok["method"] == ml) & (ok["label"] == lab)]
             b = ok[(ok["method"] == PAPER_SYNTHESIS) & (ok["label"] == lab)]
             for _, col in quantities:
                 e = paired_by_config(a, b, col, with_method=False)
@@ -214,7 +228,7 @@ def compare_structures(runs: pd.DataFrame) -> StructureComparison:
     unusable = {m: [(lab, int((g["label"] == lab).sum())) for lab in dict.fromkeys(g["label"]) if lab not in labels[m]]
                 for m in methods for g in [runs[runs["method"] == m]]}
     return StructureComparison(judged, methods, reference, quantities, labels, values, training, vs_ref, vs_key,
-                               unusable)
+                               unusable, ml, unmeasured)
 
 
 # -- the verdict --------------------------------------------------------------------------------------
@@ -222,23 +236,27 @@ def compare_structures(runs: pd.DataFrame) -> StructureComparison:
 def claim_pca_tradeoff(data: SweepData) -> Claim:
     """The claim checked on the runs of ``data`` by the rule of the module docstring."""
     statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
-    rule = ("Judged on one synthesis method, never both pooled: mlpg (the maximum-likelihood trajectory, which uses "
-            "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "
-            "state means). On the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at "
-            "the smallest k minus at the largest k that still fits, paired over seeds (t-interval), > 0 for skate "
-            "or penetration; (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
-            "runs) > 0. Supported if (a) and (b) are; refuted if either is. Needs k on both sides of where PCA "
-            "turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method and structure skate (raw, "
-            f"foot-locked), median contact-foot speed, penetration, interpolation and held-out error, each "
-            f"structure minus {REFERENCE} and mlpg minus keypose paired over configuration and seed "
-            "(t-interval); a difference is resolved when its interval excludes 0.")
+    rule = ("Judged on one synthesis method, never two pooled: the maximum-likelihood trajectory, which uses each "
+            "structure's covariance (mlpg+planted, with the states' planted feet, when the sweep has it, else mlpg); "
+            "without one, (a) is inconclusive (keypose's motion is not the evidence) and keypose is shown beside. On "
+            "the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at the smallest k "
+            "minus at the largest k that still fits, paired over configuration, data unit and seed, t-interval over "
+            "the replicates (data units, seeds nested inside; else seeds), > 0 for skate or penetration (a quantity "
+            "zero or undefined in every run is not measurable and leaves the other to decide); (b) singular rate at "
+            "the largest k minus at the smallest k > 0 (Newcombe over runs with one data unit; Student-t over the "
+            "units' paired differences with several). Supported if (a) and (b) are; refuted if either is. Needs k "
+            "on both sides of where PCA turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method "
+            "and structure skate (raw, foot-locked), median contact-foot speed, penetration, interpolation and "
+            f"held-out error, each structure minus {REFERENCE} and the ML trajectory minus keypose paired over "
+            "configuration, data unit and seed (t-interval); a difference is resolved when its interval excludes 0.")
     comparison = compare_structures(data.runs)
     method = comparison.judged
+    ml_judged = is_ml_trajectory(method)
     others = [m for m in comparison.methods if m != method]
     judged_note = (f"judged on the {method} synthesis ({SYNTHESIS_NOTES.get(method, 'as configured')}"
                    + (f"; the sweep also has {', '.join(others)}, shown beside" if others else
                       "; the sweep has no mlpg runs, so the covariance structure does not shape the judged motion"
-                      if method != STRUCTURED_SYNTHESIS else "") + ")")
+                      if not ml_judged else "") + ")")
     data = one_method(data, method)
     runs = data.runs[(data.runs["structure"] == "pca") & ~data.runs["crashed"]].copy()
     ks = sorted(set(runs["k"].dropna()))
@@ -267,19 +285,26 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
         sub = []
         for name, col in (("skate ratio", metric("skate_ratio_synth")),
                           ("max penetration (cm)", metric("penetration_max_cm"))):
-            d = paired_difference(per_seed(lo_k, col), per_seed(hi_k, col))
-            v, r = threshold_verdict(d, 0.0, ">")
+            why = unmeasurable(pd.concat([lo_k, hi_k]), col, name)
+            d = paired_by_config(lo_k, hi_k, col)
+            v, r = (NOT_MEASURABLE, why) if why else threshold_verdict(d, 0.0, ">")
             sub.append((v, d))
-            evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", format_estimate(d)))
+            evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", format_estimate(d)
+                             + (f" (not measurable: {why})" if why else "")))
             reasons.append(f"(a) {name}: {v} ({r})")
-        verdicts = [v for v, _ in sub]
-        part_a = SUPPORTED if SUPPORTED in verdicts else (REFUTED if all(v == REFUTED for v in verdicts)
-                                                          else INCONCLUSIVE)
+        measured = [v for v, _ in sub if v != NOT_MEASURABLE]
+        part_a = (NOT_MEASURABLE if not measured else SUPPORTED if SUPPORTED in measured
+                  else REFUTED if all(v == REFUTED for v in measured) else INCONCLUSIVE)
+        if not ml_judged and part_a != NOT_MEASURABLE:
+            reasons.append(f"(a) taken as inconclusive, not {part_a}: the sweep has no maximum-likelihood trajectory "
+                           "(synthesis.method=mlpg, planted feet with synthesis=mlpg_planted), and the keypose motion "
+                           "is not the evidence the claim is about; its figures are shown, not judged")
+            part_a = INCONCLUSIVE
         parts.append(part_a)
-        est_a = sub[0][1]
+        est_a = next((d for v, d in sub if v != NOT_MEASURABLE), sub[0][1])
     # (b) singularity at the largest k
     hi_runs, lo_runs = runs[runs["k"] == k_max], runs[runs["k"] == k_min]
-    d = newcombe_difference(int(hi_runs["singular"].sum()), len(hi_runs), int(lo_runs["singular"].sum()), len(lo_runs))
+    d = rate_difference(hi_runs, lo_runs, "singular")
     v, r = threshold_verdict(d, 0.0, ">")
     parts.append(v)
     reasons.append(f"(b) singular rate: {v} ({r})")
@@ -291,6 +316,9 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
                          + format_estimate(seed_estimate(g[g['ok']], metric('skate_ratio_synth')))
                          + f" ({format_estimate(seed_estimate(g, metric('skate_ratio_train')))})"))
     reasons.append(comparison.summary())
+    if comparison.unmeasurable:
+        reasons.append("not measurable, left out of the comparison: "
+                       + "; ".join(why for _, why in comparison.unmeasurable))
     return Claim(NUMBER, statement, rule, combine(parts), "; ".join(reasons), est_a if est_a is not None else d,
                  evidence, runs=sorted(runs["run_id"]), method=method, comparison=comparison)
 
@@ -347,18 +375,24 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
                             + [_contrast(cmp.vs_reference.get((m, lab, col))) for _, col in cmp.quantities])
         n = sum(1 for m in cmp.methods for c in cmp.contrasts(m) if c[2].has_interval)
         blocks.append(Table(f"claim-{number}-vs-{cmp.reference}", f"Each structure minus {cmp.reference}, paired "
-                            "over configuration and seed", ["synthesis", "contrast"] + names, rows,
-                            f"Student-t interval over seeds of the per-seed mean paired difference; '(resolved)' "
+                            "over configuration, data unit and seed", ["synthesis", "contrast"] + names, rows,
+                            f"Student-t interval over the replicates (data units with their seeds averaged first; "
+                            f"else seeds) of the paired differences; '(resolved)' "
                             f"marks an interval that excludes 0. Each is a {int(LEVEL * 100)}% interval on its own, "
                             f"not adjusted for the {n} contrasts shown: about {n * (1 - LEVEL):.1f} of them would "
                             "exclude 0 by chance alone if no structure differed."))
     if cmp.vs_keypose:
+        ml = cmp.ml_method or "mlpg"
         rows = [[text(lab)] + [_contrast(cmp.vs_keypose.get((lab, col))) for _, col in cmp.quantities]
-                for lab in cmp.labels.get("mlpg", []) if any((lab, col) in cmp.vs_keypose for _, col in cmp.quantities)]
-        blocks.append(Table(f"claim-{number}-mlpg-vs-keypose", "mlpg minus keypose for the same fit, per structure",
+                for lab in cmp.labels.get(ml, []) if any((lab, col) in cmp.vs_keypose for _, col in cmp.quantities)]
+        blocks.append(Table(f"claim-{number}-mlpg-vs-keypose", f"{ml} minus keypose for the same fit, per structure",
                             ["structure"] + names, rows,
-                            "Paired over configuration and seed (the two methods synthesise from the same fitted "
-                            "model); Student-t interval over seeds; '(resolved)' marks an interval that excludes 0."))
+                            "Paired over configuration, data unit and seed (the two methods synthesise from the same "
+                            "fitted model); Student-t interval over the replicates; '(resolved)' marks an interval "
+                            "that excludes 0."))
+    if cmp.unmeasurable:
+        blocks.append(Paragraph("Not measurable, so in no contrast: " + "; ".join(why for _, why in cmp.unmeasurable)
+                                + ".", css="omitted"))
     reason = structure_methods_omission(cmp)
     blocks.append(figure_or_reason(reason, lambda: Figure(
         f"claim-{number}-figure", "Claim 3: skate, contact-foot speed, penetration, interpolation and held-out error "

@@ -17,8 +17,11 @@ def claims_section(builder) -> Section:
         "Each row quotes its claim's rule (its module in reports/claims/), with the deciding number and how its "
         f"{int(LEVEL * 100)}% interval is computed. A verdict is supported when the whole interval lies on the "
         "claim's side of the threshold, refuted when it lies on the other side, inconclusive when it straddles "
-        "the threshold, when there is no interval or when no run tests the claim; a claim with parts is "
-        "supported when every part is and refuted when any part is."))
+        "the threshold, when there is no interval or when no run tests the claim; a part whose metric is zero or "
+        "undefined in every run is not measurable (never supported or refuted); a claim with parts is supported "
+        "when every part is, refuted when any part is and not measurable when every part is. Intervals are over "
+        "the training data units (pairs of takes) when the runs have several, each unit's seeds averaged first; "
+        "with one data unit they are over its seeds, and then measure the optimiser, not the data."))
     n_cfg, n_same = seed_identical(builder.runs)
     if n_same:
         s.add(Paragraph(f"Caution: in {n_same} of {n_cfg} configurations with usable fits on several seeds, "
@@ -31,7 +34,8 @@ def claims_section(builder) -> Section:
         rows.append([Cell(str(c.number), c.number), text(c.statement),
                      Cell(c.verdict, c.verdict, css=f"verdict {c.verdict}"),
                      Cell(format_estimate(c.estimate) + ("" if c.estimate.method == "max" else
-                                                  f" ({METHODS.get(c.estimate.method, c.estimate.method)})"),
+                                                  f" ({METHODS.get(c.estimate.method, c.estimate.method)} over "
+                                                  f"{c.estimate.over})"),
                           c.estimate.mean if c.estimate.n else None) if c.estimate is not None else text("-"),
                      text(c.reason), text(c.rule), text(c.source)])
     n = len(builder.claims)

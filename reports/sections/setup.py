@@ -11,6 +11,7 @@ import pandas as pd
 
 from reports.collect import param, tag
 from reports.document import Bullets, Heading, Paragraph, Section, Table, text
+from reports.replication import replication_line
 from reports.stats import format_number
 from reports.tables import INTERVAL_NOTE, seed_identical, single_value
 from reports.units import measure_display
@@ -68,8 +69,10 @@ def setup_section(builder) -> Section:
     rows += [[text(f"version at build: {r[0].text}"), r[1]] for r in environment_versions()]
     s.add(Table("environment-table", "Code and machine", ["item", "value"], rows,
                 "Versions are those of the environment that built the report."))
-    s.add(Paragraph("Aggregation: a group's value is the mean over seeds of the per-seed means over the "
-                    "group's configurations (reports/stats.py). " + INTERVAL_NOTE))
+    s.add(Paragraph("Aggregation: a group's value is the mean of its replicate values (reports/stats.py, "
+                    "reports/replication.py): each seed's mean over the group's configurations, then, when the runs "
+                    "come from several training data units (pairs of takes, data sets), each unit's mean over its "
+                    "seeds. " + replication_line(runs) + " " + INTERVAL_NOTE))
     return s
 
 
