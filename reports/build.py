@@ -1,9 +1,17 @@
 """``python -m reports.build``: the ablation report of a sweep (or one run), as HTML + Markdown, logged to MLflow.
 
-    python -m reports.build --out report                      # newest sweep of any experiment in ./mlflow.db
-    python -m reports.build --experiment paper --out report   # newest sweep of experiment "paper"
+    python -m reports.build --out report                      # the newest sweep, when one experiment has sweeps
+    python -m reports.build --experiment walker --out report  # newest sweep of experiment "walker"
     python -m reports.build --tracking-uri sqlite:////abs/mlflow.db --sweep-id <parent run id>
     python -m reports.build --run-id <run id> --out report-one   # one run's report
+    python -m reports.build --study planted_feet                 # a study's tables (reports.studies)
+
+Without ``--experiment`` or ``--sweep-id`` the store must hold sweeps of one experiment only:
+walker and real-data sweeps land in different experiments (one per data set), and a report
+that silently took "the newest sweep of any" would switch between them as sweeps finish.  With
+sweeps in several experiments the build refuses, listing each with its sweeps
+(:class:`AmbiguousExperiment`, exit status :data:`EXIT_AMBIGUOUS`); with one, it says which it chose.
+``--study NAME`` writes a study's tables instead (:mod:`reports.studies`).
 
 Reads the sweep's runs (:mod:`reports.collect`), checks the paper's claims
 (:mod:`reports.claims`), lays out the sections and figures (:mod:`reports.assembly`) and writes
@@ -44,6 +52,8 @@ ARTIFACT_PATH = "report"
 EXIT_NOTHING_TO_REPORT = 2
 #: Exit status when the build failed otherwise (:class:`ReportBuildError`; its traceback is printed).
 EXIT_BUILD_FAILED = 1
+#: Exit status when no experiment was named and several have sweeps (:class:`AmbiguousExperiment`).
+EXIT_AMBIGUOUS = 3
 
 
 def default_tracking_uri() -> str:
@@ -76,6 +86,30 @@ class ReportBuildError(RuntimeError):
     """
 
 
+def _sweep_time(ms: int) -> str:
+    return time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(ms / 1000)) if ms else "unknown time"
+
+
+class AmbiguousExperiment(LookupError):
+    """No experiment was named and several experiments of the store have sweeps.
+
+    Walker and real-data sweeps land in different experiments; the build never picks one of them
+    for the user.  The message lists every experiment with its sweeps and the command to name one.
+
+    Attributes
+    ----------
+    found : list of (str, int, str, int)
+        :func:`sweeps_by_experiment`.
+    """
+
+    def __init__(self, found):
+        self.found = list(found)
+        listed = "; ".join(f"{name!r}: {n} sweep{'s' if n != 1 else ''}, newest {rid} ({_sweep_time(ms)})"
+                           for name, n, rid, ms in self.found)
+        super().__init__(redacted(f"{len(self.found)} experiments have sweeps ({listed}); name one with "
+                                  f"--experiment NAME (e.g. --experiment {self.found[0][0]}) or pass --sweep-id"))
+
+
 class Steps:
     """Prints each step of a build as it starts (``[  3.2 s] reading runs ...``), to stderr, redacted."""
 
@@ -90,20 +124,37 @@ class Steps:
                   flush=True)
 
 
-def newest_sweep(tracking_uri: str) -> tuple[str, str] | None:
-    """``(experiment name, parent run id)`` of the newest sweep of any experiment, or None."""
+def sweeps_by_experiment(tracking_uri: str) -> list[tuple[str, int, str, int]]:
+    """``(experiment name, number of sweeps, newest sweep's run id, its start time in ms)`` of every
+    active experiment that has a sweep parent run, newest first (ties by name)."""
     from mlflow.entities import ViewType
     from mlflow.tracking import MlflowClient
 
     from experiments.tracking import TAG_ROLE
 
     client = MlflowClient(tracking_uri=tracking_uri)
-    ids = [e.experiment_id for e in client.search_experiments(view_type=ViewType.ACTIVE_ONLY)]
-    if not ids:
-        return None
-    runs = client.search_runs(ids, filter_string=f"tags.`{TAG_ROLE}` = 'sweep'", max_results=1,
-                              order_by=["attributes.start_time DESC", "attributes.run_id ASC"])
-    return (client.get_experiment(runs[0].info.experiment_id).name, runs[0].info.run_id) if runs else None
+    found = []
+    for exp in client.search_experiments(view_type=ViewType.ACTIVE_ONLY):
+        runs = client.search_runs([exp.experiment_id], filter_string=f"tags.`{TAG_ROLE}` = 'sweep'",
+                                  order_by=["attributes.start_time DESC", "attributes.run_id ASC"], max_results=5000)
+        if runs:
+            found.append((exp.name, len(runs), runs[0].info.run_id, int(runs[0].info.start_time or 0)))
+    return sorted(found, key=lambda f: (-f[3], f[0]))
+
+
+def newest_sweep(tracking_uri: str) -> tuple[str, str] | None:
+    """``(experiment name, parent run id)`` of the newest sweep when only one experiment has sweeps, or None
+    when none has.
+
+    Raises
+    ------
+    AmbiguousExperiment
+        Several experiments have sweeps: the caller must name one.
+    """
+    found = sweeps_by_experiment(tracking_uri)
+    if len(found) > 1:
+        raise AmbiguousExperiment(found)
+    return (found[0][0], found[0][2]) if found else None
 
 
 def _check_store(tracking_uri: str) -> None:
@@ -117,8 +168,9 @@ def _check_store(tracking_uri: str) -> None:
 def select(tracking_uri: str, experiment: str | None = None, sweep_id: str | None = None) -> tuple[str, str | None]:
     """The ``(experiment, sweep id)`` a build reports on.
 
-    No experiment and no sweep id: the newest sweep of any experiment (an experiment's own
-    runs if the store has no sweep at all: the ``sdtg`` experiment).  A sweep id alone: its
+    No experiment and no sweep id: the newest sweep of the one experiment that has sweeps (an
+    experiment's own runs if the store has no sweep at all: the ``sdtg`` experiment); refused
+    when several experiments have sweeps (:class:`AmbiguousExperiment`).  A sweep id alone: its
     experiment.  An experiment alone: its newest sweep (chosen by :func:`reports.collect.collect`).
     """
     from mlflow.exceptions import MlflowException
@@ -207,7 +259,7 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
     try:
         return _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
                       lambda text: sink(redacted(text)))
-    except CollectError:
+    except (CollectError, AmbiguousExperiment):
         raise                   # redacted when made
     except Exception as e:      # noqa: BLE001 -- any failure: its message may quote the credentials
         error, trace = ReportBuildError(redacted(f"{type(e).__name__}: {e}")), e.__traceback__
@@ -225,8 +277,11 @@ def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
         data = collect_run(tracking_uri, run_id)
         name, target = f"run-{run_id}", run_id
     else:
+        named = experiment is not None or sweep_id is not None
         experiment, sweep_id = select(tracking_uri, experiment, sweep_id)
-        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the runs'} of experiment {experiment}")
+        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the runs'} of experiment {experiment}"
+            + ("" if named else " -- chosen because it is the only experiment with sweeps in the store; name one with "
+                                "--experiment"))
         data = collect(tracking_uri, experiment, sweep_id)
         name = data.sweep_id or f"experiment-{data.experiment_id}"
         target = data.sweep_id
@@ -259,12 +314,16 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--tracking-uri", default=None,
                    help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db)")
     p.add_argument("--experiment", default=None,
-                   help="experiment name or id (default: that of the newest sweep in the store)")
+                   help="experiment name or id (default: the one experiment with sweeps; refused when several have)")
     target = p.add_mutually_exclusive_group()
     target.add_argument("--sweep-id", default=None,
                         help="run id of the sweep's parent run (default: the newest sweep of the experiment)")
     target.add_argument("--run-id", default=None, help="report one run (a job of a sweep or a single run)")
-    p.add_argument("--out", default=None, help="output folder (default: outputs/report-<sweep id>)")
+    p.add_argument("--out", default=None, help="output folder (default: outputs/report-<sweep id>); with --study "
+                                               "the Markdown file (default: printed)")
+    p.add_argument("--study", default=None,
+                   help="write a study's tables (Markdown) from its tracked runs instead of the report "
+                        "(python -m reports.studies --list names them)")
     p.add_argument("--no-log", action="store_true", help="do not log the report to the sweep's parent run")
     p.add_argument("--quiet", action="store_true", help="do not print the steps")
     return p.parse_args(argv)
@@ -283,9 +342,18 @@ def main(argv=None) -> int:
     install_log_redaction()          # MLflow and urllib3 log the tracking URI they talk to
     args = parse_args(argv)
     uri = args.tracking_uri or default_tracking_uri()
+    if args.study is not None:
+        from reports.studies.__main__ import main as studies_main
+
+        return studies_main(["--tracking-uri", uri, "--study", args.study]
+                            + (["--sweep-id", args.sweep_id] if args.sweep_id else [])
+                            + (["--out", args.out] if args.out else []))
     try:
         result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,
                        steps=Steps(quiet=args.quiet))
+    except AmbiguousExperiment as e:
+        _say(f"reports.build: {e}", sys.stderr)
+        return EXIT_AMBIGUOUS
     except CollectError as e:
         _say(f"reports.build: {e}", sys.stderr)
         return EXIT_NOTHING_TO_REPORT

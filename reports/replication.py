@@ -4,7 +4,8 @@ An interval says how far a number would move if the study were done again; what 
 depends on what differs between the runs of a group:
 
 - **several training data units** -- pairs of takes (the run param ``data.pair_label``, e.g.
-  ``normal_001+musical_002``) or data sets (``data.label``): the interval is over the units.
+  ``normal_001+musical_002``, or the training takes' names ``data.train.<i>.name``), other
+  training sets, or data sets (``data.label``): the interval is over the units.
   Seeds are nested inside units: a group's runs are first averaged per (unit, seed) over the
   configurations the group spans, then per unit over its seeds, and the interval is over those
   per-unit means ("over 5 pairs, 3 seeds each");
@@ -28,14 +29,13 @@ import pandas as pd
 
 #: Derived column: the training data unit of each run ("" when the run names none).
 UNIT_COLUMN = "data_unit"
-#: Derived column: what a unit is -- "pair" (``data.pair_label``), "data set" (``data.label``) or "".
+#: Derived column: what a unit is -- "pair" (``data.pair_label``, or two training takes), "training set"
+#: (the training takes' names), "data set" (``data.label`` only) or "".
 UNIT_KIND_COLUMN = "data_unit_kind"
 #: Derived column: True where the run's data are drawn from its seed (``data.seed`` = ``hmm.seed``).
 SEEDED_DATA_COLUMN = "data_from_seed"
-#: Run params that name a training data unit, most specific first, with what the unit is called.
-UNIT_PARAMS = (("data.pair_label", "pair"), ("data.label", "data set"))
-
-_PLURAL = {"pair": "pairs", "data set": "data sets", "seed": "seeds", "run": "runs"}
+_PLURAL = {"pair": "pairs", "data set": "data sets", "training set": "training sets", "seed": "seeds", "run": "runs"}
+_SEPARATORS = "_-. "
 
 
 def plural(word: str, n: int) -> str:
@@ -49,25 +49,59 @@ def _text(series: pd.Series) -> pd.Series:
     return s.where(s.notna() & ~s.isin(["None", "null", "nan", ""]), "").astype(str)
 
 
+def _short_names(names: list[str]) -> list[str]:
+    """Take names without their extension and the prefix every one of them shares (cut at a separator)."""
+    stems = [n[:-4] if n.lower().endswith(".bvh") else n for n in names]
+    if len(set(stems)) < 2:
+        return stems
+    prefix = ""
+    for chars in zip(*stems):
+        if len(set(chars)) > 1:
+            break
+        prefix += chars[0]
+    cut = max(prefix.rfind(c) for c in _SEPARATORS)
+    prefix = prefix[:cut + 1] if cut >= 0 else ""
+    return [st[len(prefix):] for st in stems]
+
+
+def _training_takes(df: pd.DataFrame) -> tuple[pd.Series, pd.Series]:
+    """(each run's training takes as ``a+b`` in training order, how many), from ``data.train.<i>.name``."""
+    cols = sorted((int(c.split(".")[3]), c) for c in df.columns
+                  if c.startswith("params.data.train.") and c.endswith(".name") and c.split(".")[3].isdigit())
+    if not cols:
+        return pd.Series("", index=df.index, dtype=object), pd.Series(0, index=df.index)
+    names = pd.DataFrame({i: _text(df[c]) for i, c in cols}, index=df.index)
+    every = sorted({v for v in names.to_numpy().ravel() if v})
+    short = dict(zip(every, _short_names(every)))
+    joined = names.apply(lambda r: "+".join(short[v] for v in r if v), axis=1)
+    return joined.astype(str), (names != "").sum(axis=1)
+
+
 def unit_columns(df: pd.DataFrame) -> pd.DataFrame:
     """The three derived replication columns of a ``mlflow.search_runs`` frame (same index).
 
-    A run's unit is its ``data.pair_label`` when it has one, else its ``data.label``, else "";
-    when the runs span several data sets and pairs, the unit is ``<label>/<pair label>`` so that
-    pairs of two data sets never merge.  ``data_from_seed`` is True where the run's ``data.seed``
-    param equals its ``hmm.seed`` (the walker's noise follows the EM seed).
+    A run's unit is its ``data.pair_label`` when it has one, else its training takes' short names
+    joined (``normal_001+musical_002``), else its ``data.label``, else "".  When the runs span
+    several data sets the unit is prefixed ``<label>/`` so that units of two data sets never merge.
+    The kind is "pair" for a pair label or two training takes, "training set" for other take sets,
+    "data set" when only the data set's label names the data.  ``data_from_seed`` is True where the
+    run's ``data.seed`` param equals its ``hmm.seed`` (the walker's noise follows the EM seed).
     """
     def param(key):
         col = f"params.{key}"
         return _text(df[col]) if col in df else pd.Series("", index=df.index, dtype=object)
 
     pair, label = param("data.pair_label"), param("data.label")
-    several_labels = label[label != ""].nunique() > 1
-    unit = pair.where(pair == "", label + "/" + pair) if several_labels else pair
-    unit = unit.where(unit != "", label)
+    takes, n_takes = _training_takes(df)
+    unit = pair.where(pair != "", takes)
     kind = pd.Series("", index=df.index, dtype=object)
     kind[label != ""] = "data set"
-    kind[pair != ""] = "pair"
+    kind[(unit != "")] = "training set"
+    kind[(pair != "") | ((pair == "") & (n_takes == 2))] = "pair"
+    kind[unit == ""] = kind[unit == ""].where(label[unit == ""] == "", "data set")
+    if label[label != ""].nunique() > 1:
+        unit = label + "/" + unit
+    unit = unit.where(unit != "", label)
     data_seed, hmm_seed = (pd.to_numeric(param(k), errors="coerce") for k in ("data.seed", "hmm.seed"))
     seeded = data_seed.notna() & (data_seed == hmm_seed)
     return pd.DataFrame({UNIT_COLUMN: unit.astype(str), UNIT_KIND_COLUMN: kind.astype(str),
@@ -81,8 +115,8 @@ class Replication:
     Attributes
     ----------
     unit : str
-        ``"pair"``, ``"data set"`` (intervals over data units), ``"seed"`` (over seeds) or
-        ``"run"`` (a rate over runs).
+        ``"pair"``, ``"training set"``, ``"data set"`` (intervals over data units), ``"seed"``
+        (over seeds) or ``"run"`` (a rate over runs).
     n : int
         How many of them the interval is over.
     per_unit : tuple of int
@@ -105,7 +139,7 @@ class Replication:
     @property
     def over_data(self) -> bool:
         """True when the interval is over training data units (pairs, data sets)."""
-        return self.unit in ("pair", "data set")
+        return self.unit in ("pair", "training set", "data set")
 
     def describe(self) -> str:
         """What follows "over" in a verdict: ``5 pairs, 3 seeds each (each pair's seeds averaged

@@ -1,0 +1,29 @@
+# @package _global_
+# Keypose against the maximum-likelihood trajectory on the shared Bandai walks (docs/mlpg.md): two
+# pairs (normal_001 at theta 0 with active_001 or feminine_001 at 1, by measured right-hand height) x
+# N = 4, 8 x the heading root (features=heading) and the paper's global root (features=paper19) x
+# synthesis keypose, mlpg (heaviest component) and mlpg_em (EM over the components), seed 0.
+#   python -m experiments.run experiment=mlpg_takes                   # 2 x 2 x 2 x 3 = 24 jobs
+#   python -m reports.studies --study mlpg_takes                      # its table, from the tracked runs
+defaults:
+  - paper
+  - override /data: bvh
+  - override /hydra/launcher: joblib
+  - _self_
+
+data:
+  select: all
+
+hydra:
+  mode: MULTIRUN
+  launcher:
+    n_jobs: 2
+  sweeper:
+    params:
+      data.files: >-
+        [dataset-1_walk_normal_001.bvh,dataset-1_walk_active_001.bvh],
+        [dataset-1_walk_normal_001.bvh,dataset-1_walk_feminine_001.bvh]
+      hmm.n_states: 4,8
+      features: heading,paper19
+      synthesis: keypose,mlpg,mlpg_em
+      hmm.seed: 0

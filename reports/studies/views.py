@@ -1,0 +1,253 @@
+"""The study views: for each study preset (``conf/experiment/<name>.yaml``), its tables from its tracked runs.
+
+Each :class:`Study` turns a study's collected runs (:func:`reports.studies.runs.collect_study`)
+into :class:`~reports.studies.tables.StudyTable` s; :data:`STUDIES` names them.  A view never
+reads anything but the tracked runs (params, metrics, tags): what a table shows is what the
+pipeline logged, aggregated by the report's rules (:mod:`reports.stats`).
+
+- ``real_pairs`` -- training pairs drawn by measured style x structures x seeds x synthesis: the
+  claims as the report judges them on these runs (intervals over pairs), and each structure's
+  figures per synthesis method and per pair;
+- ``planted_feet`` -- pairs x N = 4, 8, 16 x synthesis keypose, mlpg, mlpg with planted feet (and
+  mlpg cleaned by foot_lock, measured beside the raw figure): contact-foot speed against the
+  captures', forward-speed and hand-height errors (docs/mlpg.md);
+- ``mlpg_takes`` -- keypose against the ML trajectory (dominant component, EM over components) on
+  two pairs, N = 4, 8, heading and global root (docs/mlpg.md);
+- ``training_size`` -- claim 1's control: training takes K x structures x N x M against D.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import pandas as pd
+
+from reports.claims import claim_modules
+from reports.claims.claim_linear_interpolation import interior_relative_error
+from reports.claims.claim_full_singular import frames_per_dim
+from reports.collect import SweepData, metric, param
+from reports.replication import UNIT_COLUMN, replication_line
+from reports.stats import format_estimate
+from reports.studies.tables import (StudyTable, count_cell, estimate_cell, first_estimates, numbers, over_note,
+                                    range_cell, worst_cell)
+from reports.tables import run_groups
+from reports.verdicts import ClaimSources, no_models
+
+#: The bound of issue 12 the planted-feet study reads: contact-foot speed at most this times the captures'.
+CAPTURES_FACTOR = 1.5
+
+
+@dataclass(frozen=True)
+class Study:
+    """A study view.
+
+    Attributes
+    ----------
+    name : str
+        The view's name, also its preset's (``experiment=<name>``).
+    summary : str
+        One line: what the study varies and measures.
+    tables : callable
+        ``tables(data: SweepData) -> list[StudyTable]``.
+    """
+
+    name: str
+    summary: str
+    tables: Callable
+
+
+# -- shared columns ----------------------------------------------------------------------------------
+
+def with_derived(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` plus the per-run figures the views show: the interior hand-height error over the
+    span, the contact-foot speed over the captures' (raw and foot-locked), the mean forward speed."""
+    train = numbers(runs, metric("median_contact_speed_cm_s_train"))
+    train = train.where(train > 0)
+    speeds = [c for c in runs.columns if c.startswith(metric("synth_speed/"))]
+    return runs.assign(
+        interior_error=interior_relative_error(runs),
+        contact_ratio=numbers(runs, metric("median_contact_speed_cm_s_synth")) / train,
+        contact_ratio_locked=numbers(runs, metric("median_contact_speed_cm_s_synth_locked")) / train,
+        forward_speed=runs[speeds].apply(pd.to_numeric, errors="coerce").mean(axis=1) if speeds else float("nan"))
+
+
+def claims_table(data: SweepData, name: str = "claims") -> StudyTable:
+    """The report's claims judged on the study's runs (those decided from tracked runs alone: a claim
+    computed at build time from the models, claim 5, is the report's)."""
+    rows = []
+    for module in claim_modules():
+        claim = module.check(ClaimSources(data, no_models, []))
+        if claim.source != "tracked runs":
+            continue
+        number = format_estimate(claim.estimate) if claim.estimate is not None else "-"
+        rows.append([str(claim.number), claim.statement, claim.verdict, number, claim.reason])
+    return StudyTable(name, "The paper's claims judged on this study's runs (python -m reports.build gives the full "
+                            "report)", ["#", "claim", "verdict", "deciding number", "why"], rows,
+                      replication_line(data.runs))
+
+
+def _usable(g: pd.DataFrame) -> str:
+    return f"{int(g['ok'].sum())} / {len(g)}"
+
+
+# -- real_pairs -------------------------------------------------------------------------------------
+
+#: (header, column, interval kind or None) of the real_pairs tables.
+REAL_PAIRS_COLUMNS = (
+    ("held-out log-lik / frame, within style", metric("heldout_loglik_per_frame/within_style"), "real"),
+    ("held-out log-lik / frame, other styles", metric("heldout_loglik_per_frame/other_style"), "real"),
+    ("hand height interior error / span", "interior_error", "positive"),
+    ("speed relative error (max over theta)", metric("speed_relative_error"), None),
+    ("contact-foot speed / captures'", "contact_ratio", "positive"),
+    ("skate ratio", metric("skate_ratio_synth"), None),
+    ("implausible thetas", metric("implausible_thetas"), None),
+)
+
+
+def real_pairs_tables(data: SweepData) -> list[StudyTable]:
+    runs = with_derived(data.runs[~data.runs["crashed"]])
+    ok = runs[runs["ok"]]
+    header = [h for h, _, _ in REAL_PAIRS_COLUMNS]
+    rows = []
+    for (method, label), g in run_groups(runs, ["method", "label"]):
+        u = g[g["ok"]]
+        rows.append([method, label, _usable(g)] + [estimate_cell(u, c, k) for _, c, k in REAL_PAIRS_COLUMNS])
+    structures = StudyTable("structures", "Per synthesis method and structure: mean over pairs [interval]",
+                            ["synthesis", "structure", "usable / runs"] + header, rows,
+                            over_note(first_estimates(ok, [c for _, c, _ in REAL_PAIRS_COLUMNS[:1]]))
+                            + " Held-out takes within style: the other take of each training style; other styles: "
+                            "takes of styles not trained on. The interior error is against the linear "
+                            "interpolation of the pair's measured hand heights; the contact-foot speed is over the "
+                            "training takes' own.")
+    rows = []
+    for (unit, method), g in run_groups(ok[ok["structure"] == "dtg"].sort_values([UNIT_COLUMN, "method", "seed"]),
+                                        [UNIT_COLUMN, "method"]):
+        rows.append([unit, method, str(g["seed"].nunique())]
+                    + [estimate_cell(g, c, k) for _, c, k in REAL_PAIRS_COLUMNS])
+    pairs = StudyTable("pairs", "The DTG per training pair and synthesis method: mean over seeds [interval]",
+                       ["pair", "synthesis", "seeds"] + header, rows,
+                       "Each pair's own figures: intervals over its EM seeds, which measure the optimiser, not the "
+                       "data.")
+    return [claims_table(data), structures, pairs]
+
+
+# -- planted_feet -----------------------------------------------------------------------------------
+
+#: The rows of the planted-feet table: (shown method, the runs' synthesis method, locked figures?).
+PLANTED_ROWS = (("keypose", "keypose", False), ("mlpg", "mlpg", False), ("mlpg+lock", "mlpg", True),
+                ("mlpg+planted", "mlpg+planted", False))
+
+
+def planted_feet_tables(data: SweepData) -> list[StudyTable]:
+    runs = with_derived(data.runs[~data.runs["crashed"]])
+    rows, estimates = [], []
+    for N in sorted(set(runs["N"].dropna().astype(int))):
+        for shown, method, locked in PLANTED_ROWS:
+            g = runs[(runs["N"] == N) & (runs["method"] == method)]
+            if g.empty or (locked and numbers(g, metric("median_contact_speed_cm_s_synth_locked")).isna().all()):
+                continue
+            u = g[g["ok"]]
+            speed = metric("median_contact_speed_cm_s_synth_locked" if locked else "median_contact_speed_cm_s_synth")
+            ratio = "contact_ratio_locked" if locked else "contact_ratio"
+            within = (numbers(u, ratio) <= CAPTURES_FACTOR).where(numbers(u, ratio).notna())
+            estimates += first_estimates(u, [ratio])
+            rows.append([str(N), shown, _usable(g), estimate_cell(u, speed, "positive"), range_cell(u, speed),
+                         estimate_cell(u, ratio, "positive"), worst_cell(u, ratio), count_cell(u, within),
+                         estimate_cell(u, metric("speed_relative_error")), worst_cell(u, metric("speed_relative_error")),
+                         estimate_cell(u, "interior_error", "positive"), worst_cell(u, "interior_error")])
+    summary = StudyTable(
+        "summary", "Planted feet in the ML trajectory: per N and synthesis",
+        ["N", "synthesis", "usable / runs", "median contact-foot speed cm/s", "range over runs",
+         "/ captures'", "worst run", f"runs <= {CAPTURES_FACTOR:g}x captures'", "speed relative error",
+         "worst run", "hand interior error / span", "worst run"], rows,
+        over_note(estimates) + " The contact-foot speed of a run is its mean over the theta grid of each "
+        "synthesised motion's median contact-foot speed (calibrated contacts, docs/contacts.md); '/ captures'' divides "
+        "it by the training takes' own figure; mlpg+lock is the mlpg runs' synthesis after foot_lock (two-bone IK), "
+        "measured beside the raw figure; the speed error is the largest over theta of |forward speed - linear target| "
+        "/ target; the hand error the mean interior |hand height - linear target| / span.")
+    rows = []
+    ok = runs[runs["ok"]]
+    for (unit, N, method), g in run_groups(ok.sort_values([UNIT_COLUMN, "N", "method", "seed"]),
+                                           [UNIT_COLUMN, "N", "method"]):
+        rows.append([unit, str(int(N)), method, str(len(g)), estimate_cell(g, "contact_ratio", "positive"),
+                     estimate_cell(g, metric("speed_relative_error")), estimate_cell(g, "interior_error", "positive")])
+    pairs = StudyTable("pairs", "Per pair, N and synthesis: mean over seeds [interval]",
+                       ["pair", "N", "synthesis", "runs", "contact-foot speed / captures'", "speed relative error",
+                        "hand interior error / span"], rows,
+                       "Each pair's own figures: intervals over its EM seeds, which measure the optimiser, not the data.")
+    return [summary, pairs]
+
+
+# -- mlpg_takes -------------------------------------------------------------------------------------
+
+def mlpg_takes_tables(data: SweepData) -> list[StudyTable]:
+    runs = with_derived(data.runs[~data.runs["crashed"]])
+    root = param("features.root")
+    mixture = param("synthesis.mixture")
+    runs = runs.assign(_root=runs[root].astype(str) if root in runs else "?",
+                       _shown=runs["method"].astype(str) + runs[mixture].astype(str).map(
+                           lambda m: f" ({m})" if m not in ("", "nan", "None") else "") if mixture in runs
+                       else runs["method"])
+    rows = []
+    for (unit, r, N, shown), g in run_groups(runs.sort_values([UNIT_COLUMN, "_root", "N", "_shown", "seed"]),
+                                             [UNIT_COLUMN, "_root", "N", "_shown"]):
+        u = g[g["ok"]]
+        rows.append([unit, r, str(int(N)), shown, _usable(g),
+                     estimate_cell(u, metric("median_contact_speed_cm_s_synth"), "positive"),
+                     estimate_cell(u, "contact_ratio", "positive"), estimate_cell(u, metric("skate_ratio_synth")),
+                     estimate_cell(u, "forward_speed", "positive"), estimate_cell(u, metric("speed_relative_error"))])
+    summary = StudyTable(
+        "summary", "Keypose against the ML trajectory on the shared takes",
+        ["pair", "root", "N", "synthesis (mixture)", "usable / runs", "median contact-foot speed cm/s",
+         "/ captures'", "skate ratio", "forward speed m/s", "speed relative error"], rows,
+        over_note(first_estimates(runs[runs["ok"]], ["contact_ratio"])) + " Each figure is the mean over the theta "
+        "grid (0, .25, .5, .75, 1) of the run's synthesised motions; the contact-foot speed is the calibrated "
+        "median (docs/contacts.md); the forward speed is the mean of synth_speed over the grid.")
+    return [summary]
+
+
+# -- training_size ----------------------------------------------------------------------------------
+
+def training_size_tables(data: SweepData) -> list[StudyTable]:
+    runs = data.runs[~data.runs["crashed"]].copy()
+    runs["fpd"] = frames_per_dim(runs)
+    runs["singular"] = (runs["outcome"] == "singular").astype(float)
+    k = param("data.n_train_takes")
+    runs["_K"] = runs[k].astype(str).replace({"None": "all", "null": "all", "nan": "all"}) if k in runs else "all"
+    rows = []
+    for (label, K, N, M), g in run_groups(runs, ["label", "_K", "N", "M"]):
+        tests = []
+        for col, what in ((metric("singular_by_rank"), "rank"), (metric("singular_by_condition"), "condition")):
+            if numbers(g, col).notna().any():
+                tests.append(f"{int((numbers(g, col) > 0).sum())} {what}")
+        rows.append([label, K, f"{int(N)}", f"{int(M)}", range_cell(g, metric("n_train_frames"), 4),
+                     range_cell(g, "fpd"), f"{int(g['singular'].sum())} / {len(g)}",
+                     ", ".join(sorted(set(g["outcome"]))), "; ".join(tests) or "-"])
+    control = StudyTable(
+        "control", "Claim 1's control: training size against the dimension",
+        ["structure", "training takes K", "N", "M", "training frames T", "frames per component / D",
+         "singular / runs", "outcomes", "singular by test"], rows,
+        "Frames per component is T / (N M) over the pose dimension D (below 1 a full covariance cannot be "
+        "estimated from the frames alone); 'singular by test' counts the runs whose failing block was exactly "
+        "rank-deficient (rank) or of full rank with a condition number above the bound (condition), where the "
+        "runs record it.")
+    return [claims_table(data), control]
+
+
+STUDIES = {s.name: s for s in (
+    Study("real_pairs", "training pairs x structures x seeds x synthesis (issue 20): the claims over pairs",
+          real_pairs_tables),
+    Study("planted_feet", "pairs x N = 4, 8, 16 x keypose / mlpg / mlpg+planted (+ foot_lock): contact-foot speed",
+          planted_feet_tables),
+    Study("mlpg_takes", "keypose against the ML trajectory on two pairs, N = 4, 8, heading and global root",
+          mlpg_takes_tables),
+    Study("training_size", "claim 1's control: training takes x structures x N x M against the dimension",
+          training_size_tables),
+)}
+
+
+def study(name: str) -> Study:
+    """The study view ``name``; a KeyError lists the views."""
+    if name not in STUDIES:
+        raise KeyError(f"no study view {name!r}; views: {', '.join(sorted(STUDIES))}")
+    return STUDIES[name]
