@@ -152,6 +152,8 @@ class Replication:
             return f"{plural(self.unit, self.n)}, {each} (each {self.unit}'s {first})"
         named = f" ({self.only_unit})" if self.only_unit else ""
         if self.unit == "run":
+            if self.data_from_seed:
+                return f"{plural('run', self.n)}, each seed a new draw of the data (data.seed follows hmm.seed)"
             return (f"{plural('run', self.n)} of one training set{named}: runs that share their data, so the "
                     "interval measures the optimiser, not the data")
         if self.data_from_seed:
@@ -201,6 +203,12 @@ def frame_of(df: pd.DataFrame, values: pd.Series, seed_column: str = "seed") -> 
                          "seed": df[seed_column] if seed_column in df else 0,
                          "seeded": col(SEEDED_DATA_COLUMN, False).astype(bool),
                          "value": pd.to_numeric(values, errors="coerce")}, index=df.index)
+
+
+def seeds_draw_data(df: pd.DataFrame) -> bool:
+    """True when every run's data follow its seed and the runs have more than one seed (the walker)."""
+    return bool(SEEDED_DATA_COLUMN in df and len(df) and df[SEEDED_DATA_COLUMN].all()
+                and "seed" in df and df["seed"].nunique() > 1)
 
 
 def units_of(df: pd.DataFrame) -> list[str]:

@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from reports.replication import UNIT_COLUMN, UNIT_KIND_COLUMN, Replication, frame_of, nested_means, plural
+from reports.replication import (UNIT_COLUMN, UNIT_KIND_COLUMN, Replication, frame_of, nested_means, plural,
+                                 seeds_draw_data)
 
 #: Confidence level of every interval in the report.
 LEVEL = 0.95
@@ -310,7 +311,8 @@ def rate_estimate(df: pd.DataFrame, column: str, level: float = LEVEL) -> Estima
         rep = Replication(_unit_kind(df), int(rates.size), counts, member="run")
         return bootstrap_interval(rates.to_numpy(), level).replicated(rep)
     est = wilson_interval(int(v.sum()), len(v), level)
-    return est.replicated(Replication("run", est.n, only_unit=units[0] if units else ""))
+    return est.replicated(Replication("run", est.n, data_from_seed=seeds_draw_data(df),
+                                      only_unit=units[0] if units else ""))
 
 
 def rate_difference(a: pd.DataFrame, b: pd.DataFrame, column: str, column_b: str | None = None,
@@ -335,7 +337,9 @@ def rate_difference(a: pd.DataFrame, b: pd.DataFrame, column: str, column_b: str
             e = replace(e, lo=max(-1.0, e.lo), hi=min(1.0, e.hi))
         return e.replicated(Replication(_unit_kind(pd.concat([a, b])), e.n, counts, member="run"))
     est = newcombe_difference(int(va.sum()), len(va), int(vb.sum()), len(vb), level)
-    return est.replicated(Replication("run", len(va) + len(vb), only_unit=units[0] if units else ""))
+    both = pd.concat([a, b])
+    return est.replicated(Replication("run", len(va) + len(vb), data_from_seed=seeds_draw_data(both),
+                                      only_unit=units[0] if units else ""))
 
 
 def paired_replicates(a: pd.DataFrame, b: pd.DataFrame, column: str, keys, level: float = LEVEL) -> Estimate:

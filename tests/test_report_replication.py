@@ -125,6 +125,27 @@ def test_rates_over_pairs_take_each_pairs_rate_first():
     assert diff.over == "4 pairs, 6 runs each (each pair's rate taken first)"
 
 
+def test_a_rate_over_one_data_unit_names_whether_its_seeds_draw_new_data():
+    # one real pair: 2 of 3 singular, a Wilson interval over runs that share their data
+    real = [_run(i, "full", seed, PAIRS[0], singular=float(v)) for i, (seed, v) in enumerate([(0, 1), (1, 1), (2, 0)])]
+    rate = rate_estimate(_data(real).runs, "metrics.singular")
+    z = stats.norm.ppf(0.975)
+    centre, half = (2 + z * z / 2) / (3 + z * z), z * np.sqrt(2 * 1 / 3 + z * z / 4) / (3 + z * z)
+    assert rate.mean == pytest.approx(2 / 3) and (rate.lo, rate.hi) == pytest.approx((centre - half, centre + half))
+    assert rate.over == (f"3 runs of one training set ({PAIRS[0]}): runs that share their data, so the interval "
+                         "measures the optimiser, not the data")
+    # the walker: data.seed follows hmm.seed, so each run is a new draw of the data, and says so
+    walker = [_run(i, "full", seed, label="walker", data_seed=seed, singular=float(seed > 0)) for i, seed in
+              enumerate(range(3))]
+    assert rate_estimate(_data(walker).runs, "metrics.singular").over == (
+        "3 runs, each seed a new draw of the data (data.seed follows hmm.seed)")
+    # the difference of two walker rates likewise
+    other = [_run(10 + i, "dtg", seed, label="walker", data_seed=seed, singular=0.0) for i, seed in enumerate(range(3))]
+    runs = _data(walker + other).runs
+    diff = rate_difference(runs[runs["structure"] == "full"], runs[runs["structure"] == "dtg"], "metrics.singular")
+    assert diff.mean == pytest.approx(2 / 3) and diff.over.startswith("6 runs, each seed a new draw of the data")
+
+
 # -- claim 2 over pairs, on the within-style held-out takes --------------------------------------------
 
 def _claim2_pairs(dtg_within, diag_within, other_sign=-1.0, dtg_floor=0.0):

@@ -279,7 +279,14 @@ def test_claims_follow_their_rules(doc, tracked):
     diff = newcombe_difference(int(sum(map(singular, few))), len(few), int(sum(map(singular, others))), len(others))
     assert diff.mean == pytest.approx(np.mean([singular(r) for r in few]) - np.mean([singular(r) for r in others]))
     assert _deciding(rows[0]) == pytest.approx(diff.mean)
-    assert rows[0][2]["data-value"] == _verdict(diff.lo, diff.hi, 0.0, ">")
+    # (b) the control: full runs with at least D frames per component; this sweep has none, so (b) is
+    # inconclusive and the claim at best inconclusive, saying the control is missing
+    many = [r for r in runs if structure(r) == "full" and r not in few]
+    assert not many and "no control" in rows[0][4]["text"]
+    part_a = _verdict(diff.lo, diff.hi, 0.0, ">")
+    assert rows[0][2]["data-value"] == ("refuted" if part_a == "refuted" else "inconclusive")
+    # one training set whose walker noise follows the seed: the interval is over runs, and says so
+    assert "runs, each seed a new draw of the data (data.seed follows hmm.seed)" in rows[0][4]["text"]
 
     # claim 2: in the configurations where a full run turned singular, (a) the DTG's usable-fit rate
     # minus full's (Newcombe, its own closed-form test in test_report_rules.py) > 0 and (b) the
@@ -331,11 +338,13 @@ def test_claims_follow_their_rules(doc, tracked):
     # (b) singular rate at the largest k minus at the smallest, Newcombe over runs
     big, small = ([r for r in pca if k_of(r) == k] for k in (ks[-1], ks[0]))
     d = newcombe_difference(int(sum(map(singular, big))), len(big), int(sum(map(singular, small))), len(small))
-    parts.append(_verdict(d.lo, d.hi, 0.0, ">"))
-    want = "refuted" if "refuted" in parts else "supported" if set(parts) == {"supported"} else "inconclusive"
-    assert rows[2][2]["data-value"] == want
-    # the walker sweep has no synthesis.method axis: judged on the paper's keypose, and said so
+    part_b = _verdict(d.lo, d.hi, 0.0, ">")
+    # the walker sweep has no synthesis.method axis: keypose only, which is not the evidence claim 3 is
+    # about (the ML trajectory), so (a) is never decided by it, and the reason says so
     assert rows[2][4]["text"].startswith("judged on the keypose synthesis") and "no mlpg runs" in rows[2][4]["text"]
+    assert rows[2][2]["data-value"] == ("refuted" if part_b == "refuted" else "inconclusive")
+    if parts[0] != "inconclusive":
+        assert f"(a) taken as inconclusive, not {parts[0]}" in rows[2][4]["text"]
 
     # claim 4: usable dtg runs; mean over the interior thetas of |measure - target| / target span
     usable_dtg = [r for r in runs if structure(r) == "dtg" and _usable(r)]
@@ -350,9 +359,19 @@ def test_claims_follow_their_rules(doc, tracked):
         span = abs(m[f"synth_target/{key(grid[-1])}"] - m[f"synth_target/{key(grid[0])}"])
         return np.mean([abs(m[f"synth_measure/{key(t)}"] - m[f"synth_target/{key(t)}"]) for t in grid[1:-1]]) / span
 
-    mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
-    assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
-    assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    # on the walker, against its exact truth: walker_style_mae over the linear target's span, per seed;
+    # two seeds: the percentile bootstrap of two values is their range
+    def truth_error(r):
+        m = r.data.metrics
+        grid = sorted(float(k.split("/", 1)[1]) for k in m if k.startswith("synth_target/"))
+        return m["walker_style_mae"] / abs(m[f"synth_target/{grid[-1]:g}"] - m[f"synth_target/{grid[0]:g}"])
+
+    assert interior_error(usable_dtg[0]) >= 0        # the linear target is still computed, and shown beside
+    per_seed = _seed_means(usable_dtg, truth_error)
+    v = np.array([x for _, x in sorted(per_seed.items())])
+    assert _deciding(rows[3]) == pytest.approx(v.mean(), rel=1e-9)
+    assert rows[3][2]["data-value"] == _verdict(v.min(), v.max(), INTERP_RELATIVE_ERROR, "<=")
+    assert rows[3][4]["text"].startswith("against the walker's exact truth")
 
     # claim 5 is computed at build time and says so
     assert rows[4][6]["text"] == "computed at build time"
