@@ -17,7 +17,12 @@ printed with the exact commands that made its runs (the recorded overrides of ea
 - :mod:`reports.studies.runs`: a study's sweeps and runs in the store;
 - :mod:`reports.studies.views`: the views, one per study;
 - :mod:`reports.studies.tables`: a table's cells and its Markdown;
-- :mod:`reports.studies.docs`: the marked blocks of docs pages, replaced.
+- :mod:`reports.studies.docs`: the marked blocks of docs pages, replaced;
+- :mod:`reports.studies.dtg_generalisation`, :mod:`reports.studies.singular_control`: two studies'
+  readers that write their own Markdown (views ``dtg_generalisation`` and ``singular_control``),
+  each with its own command too (``python -m reports.studies.<name> --tracking-uri URI
+  --experiment NAME``, runs read by MLflow experiment; ``--insert-into PAGE`` fills a page's
+  ``BEGIN/END GENERATED <name>`` block, :mod:`reports.studies.generated_block`).
 """
 from __future__ import annotations
 
@@ -39,7 +44,7 @@ def study_tables(tracking_uri: str, name: str, sweep_id: str | None = None) -> t
         No tracked sweep of the study (the message gives the command that makes one).
     """
     view = study(name)
-    data, sweeps = collect_study(tracking_uri, name, sweep_id)
+    data, sweeps = collect_study(tracking_uri, view.experiment_preset, sweep_id)
     with data:
         tables = {t.name: t for t in view.tables(data)}
         n_runs = len(data.runs)
@@ -49,7 +54,8 @@ def study_tables(tracking_uri: str, name: str, sweep_id: str | None = None) -> t
 def provenance(name: str, sweeps: list, n_runs: int) -> str:
     """The lines under a study's table: how many runs, from which experiment, made by which commands."""
     experiments = ", ".join(sorted({s.experiment for s in sweeps}))
-    lines = [f"From {n_runs} tracked run(s) of {len(sweeps)} sweep(s) of experiment={name} (MLflow experiment "
+    lines = [f"From {n_runs} tracked run(s) of {len(sweeps)} sweep(s) of experiment={study(name).experiment_preset} "
+             f"(MLflow experiment "
              f"{experiments}); the runs were made by:", "", "```bash"]
     lines += [s.command for s in sorted(sweeps, key=lambda s: (s.start_time, s.run_id))]
     lines += ["```", "", f"Table written by `python -m reports.studies --study {name}` (regenerate the docs: "

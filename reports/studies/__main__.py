@@ -80,8 +80,9 @@ def main(argv=None) -> int:
 
     uri = args.tracking_uri or default_tracking_uri()
     if args.list:
+        width = max(map(len, STUDIES))
         for name, s in sorted(STUDIES.items()):
-            print(f"{name:<16} {s.summary}")
+            print(f"{name:<{width}}  {s.summary}")
         return 0
     if args.study is not None:
         try:

@@ -25,6 +25,7 @@ import pandas as pd
 
 from reports.collect import collect, metric, param
 from reports.stats import format_number, t_interval
+from reports.studies.tables import StudyText
 
 WITHIN = "heldout_loglik_per_frame/within_style"
 OTHER = "heldout_loglik_per_frame/other_style"
@@ -196,32 +197,46 @@ def body_part_table(dim: pd.DataFrame, n_worst: int = 8) -> list[str]:
     return lines
 
 
-def build(tracking_uri: str, experiment: str = "dtg_generalisation", sweep_id: str | None = None) -> str:
-    """The Markdown of the study (the tables; the prose around them lives in the docs page)."""
-    with collect(tracking_uri, experiment, sweep_id, history_keys=()) as data:
-        df = study_frame(data.runs)
-        pairs = sorted(df["pair"].unique())
-        out = [f"Runs: {len(df)} ({int(df['ok'].sum())} usable) in experiment `{data.experiment_name}`"
-               + (f", sweep `{data.sweep_id}`" if data.sweep_id else "") + f"; {len(pairs)} training pairs "
-               f"({', '.join(pairs)}), seeds {', '.join(str(int(s)) for s in sorted(df['seed'].dropna().unique()))}.",
-               "", "### Held-out log-likelihood per frame, same-style held-out takes", "",
-               *heldout_table(df, "within"), "", "### The DTG against diag and the best PCA, pair by pair", "",
-               *comparison_table(df, "within")]
-        if df["other"].notna().any():
-            out += ["", "### Held-out log-likelihood per frame, takes of other styles (extrapolation)", "",
-                    *heldout_table(df, "other")]
-        for prior in sorted(df.loc[df["label"] == "dtg", "prior"].unique(), key=lambda p: (p == "auto", p)):
-            per, dim = decomposition(data, df, prior)
-            if per is None:
-                continue
-            out += ["", f"### Decomposition of the DTG's held-out deficit (DTG runs with prior {prior})", "",
-                    *decomposition_table(per)]
-            if dim is not None:
-                out += ["", f"### Where it is lost: per body part (DTG runs with prior {prior}, fitted DTG against "
-                        "the diagonal at the same responsibilities)", "", *body_part_table(dim)]
-        if data.artifact_errors:
-            out += ["", f"({len(data.artifact_errors)} artifacts could not be read and are left out.)"]
+def markdown_of(data) -> str:
+    """The Markdown of the study from its collected runs (a :class:`reports.collect.SweepData`): the
+    tables; the prose around them lives in the docs page."""
+    df = study_frame(data.runs)
+    pairs = sorted(df["pair"].unique())
+    out = [f"Runs: {len(df)} ({int(df['ok'].sum())} usable) in experiment `{data.experiment_name}`"
+           + (f", sweep `{data.sweep_id}`" if data.sweep_id else "") + f"; {len(pairs)} training pairs "
+           f"({', '.join(pairs)}), seeds {', '.join(str(int(s)) for s in sorted(df['seed'].dropna().unique()))}.",
+           "", "### Held-out log-likelihood per frame, same-style held-out takes", "",
+           *heldout_table(df, "within"), "", "### The DTG against diag and the best PCA, pair by pair", "",
+           *comparison_table(df, "within")]
+    if df["other"].notna().any():
+        out += ["", "### Held-out log-likelihood per frame, takes of other styles (extrapolation)", "",
+                *heldout_table(df, "other")]
+    for prior in sorted(df.loc[df["label"] == "dtg", "prior"].unique(), key=lambda p: (p == "auto", p)):
+        per, dim = decomposition(data, df, prior)
+        if per is None:
+            continue
+        out += ["", f"### Decomposition of the DTG's held-out deficit (DTG runs with prior {prior})", "",
+                *decomposition_table(per)]
+        if dim is not None:
+            out += ["", f"### Where it is lost: per body part (DTG runs with prior {prior}, fitted DTG against "
+                    "the diagonal at the same responsibilities)", "", *body_part_table(dim)]
+    if data.artifact_errors:
+        out += ["", f"({len(data.artifact_errors)} artifacts could not be read and are left out.)"]
     return "\n".join(out) + "\n"
+
+
+def tables(data) -> list:
+    """The study's view for :mod:`reports.studies` (``python -m reports.studies --study
+    dtg_generalisation``; docs block ``<!-- study:dtg_generalisation/tables -->``)."""
+    return [StudyText("tables", "Held-out log-likelihood within style, the DTG against diag and PCA, and its "
+                                "deficit decomposed", markdown_of(data))]
+
+
+def build(tracking_uri: str, experiment: str = "dtg_generalisation", sweep_id: str | None = None) -> str:
+    """The Markdown of the study from the runs of MLflow experiment ``experiment`` (the newest sweep,
+    or ``sweep_id``)."""
+    with collect(tracking_uri, experiment, sweep_id, history_keys=()) as data:
+        return markdown_of(data)
 
 
 def main(argv=None) -> int:

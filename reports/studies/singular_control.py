@@ -22,6 +22,7 @@ import pandas as pd
 
 from reports.collect import collect, metric, param
 from reports.stats import format_number
+from reports.studies.tables import StudyText
 
 
 def _encoding(row) -> str:
@@ -69,12 +70,25 @@ def control_table(df: pd.DataFrame) -> list[str]:
     return lines
 
 
+def markdown_of(data) -> str:
+    """The control table from the study's collected runs (a :class:`reports.collect.SweepData`)."""
+    df = control_frame(data.runs)
+    head = (f"Runs: {len(df)} in experiment `{data.experiment_name}`"
+            + (f", sweep `{data.sweep_id}`" if data.sweep_id else "") + ".")
+    return "\n".join([head, "", *control_table(df)]) + "\n"
+
+
+def tables(data) -> list:
+    """The study's view for :mod:`reports.studies` (``python -m reports.studies --study
+    singular_control``; docs block ``<!-- study:singular_control/control -->``)."""
+    return [StudyText("control", "Claim 1's control: full covariances along a training-size axis, the rank test "
+                                 "and the condition bound apart", markdown_of(data))]
+
+
 def build(tracking_uri: str, experiment: str = "singular_control", sweep_id: str | None = None) -> str:
+    """The control table from the runs of MLflow experiment ``experiment`` (the newest sweep, or ``sweep_id``)."""
     with collect(tracking_uri, experiment, sweep_id, history_keys=()) as data:
-        df = control_frame(data.runs)
-        head = (f"Runs: {len(df)} in experiment `{data.experiment_name}`"
-                + (f", sweep `{data.sweep_id}`" if data.sweep_id else "") + ".")
-        return "\n".join([head, "", *control_table(df)]) + "\n"
+        return markdown_of(data)
 
 
 def main(argv=None) -> int:

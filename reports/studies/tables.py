@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 import pandas as pd
 
 from reports.stats import Estimate, format_estimate, format_number, seed_estimate
@@ -48,6 +47,29 @@ class StudyTable:
         return "\n".join(lines) + (f"\n\n{self.note}" if self.note else "")
 
 
+@dataclass
+class StudyText:
+    """A study's block written as Markdown by its own reader (several tables with headings and
+    notes), shown as it is: what a reader that builds Markdown lines gives a view.
+
+    Attributes
+    ----------
+    name : str
+        Its name within the study (the ``TABLE`` of a docs block ``<!-- study:STUDY/TABLE -->``).
+    caption : str
+    text : str
+        The Markdown.
+    """
+
+    name: str
+    caption: str
+    text: str
+
+    def markdown(self) -> str:
+        """The Markdown as the reader wrote it (without trailing newlines)."""
+        return self.text.rstrip("\n")
+
+
 def numbers(runs: pd.DataFrame, column: str) -> pd.Series:
     """``column`` of ``runs`` as floats (NaN where absent)."""
     return pd.to_numeric(runs[column], errors="coerce") if column in runs else pd.Series(math.nan, index=runs.index)
@@ -73,12 +95,12 @@ def count_cell(runs: pd.DataFrame, mask: pd.Series) -> str:
 
 
 def range_cell(runs: pd.DataFrame, column: str, digits: int = 3) -> str:
-    """``lo-hi`` of the runs' values (``-`` when none)."""
+    """``lo to hi`` of the runs' values (``-`` when none)."""
     v = numbers(runs, column).dropna()
     if not len(v):
         return "-"
     lo, hi = float(v.min()), float(v.max())
-    return format_number(lo, digits) if lo == hi else f"{format_number(lo, digits)}-{format_number(hi, digits)}"
+    return format_number(lo, digits) if lo == hi else f"{format_number(lo, digits)} to {format_number(hi, digits)}"
 
 
 def over_note(estimates: list[Estimate]) -> str:
@@ -92,9 +114,3 @@ def over_note(estimates: list[Estimate]) -> str:
 def first_estimates(runs: pd.DataFrame, columns: list[str]) -> list[Estimate]:
     """The estimates of ``columns`` over ``runs`` (those with values), for :func:`over_note`."""
     return [seed_estimate(runs, c) for c in columns if numbers(runs, c).notna().any()]
-
-
-def finite_or_nan(values) -> np.ndarray:
-    """``values`` as a float array with non-finite entries set to NaN."""
-    a = np.asarray(values, dtype=float)
-    return np.where(np.isfinite(a), a, np.nan)

@@ -13,7 +13,16 @@ pipeline logged, aggregated by the report's rules (:mod:`reports.stats`).
   captures', forward-speed and hand-height errors (docs/mlpg.md);
 - ``mlpg_takes`` -- keypose against the ML trajectory (dominant component, EM over components) on
   two pairs, N = 4, 8, heading and global root (docs/mlpg.md);
-- ``training_size`` -- claim 1's control: training takes K x structures x N x M against D.
+- ``training_size`` -- claim 1's control: training takes K x structures x N x M against D;
+- ``dtg_generalisation`` -- the DTG against diag and PCA on same-style held-out takes, with and
+  without the covariance prior, its deficit decomposed (:mod:`reports.studies.dtg_generalisation`);
+- ``singular_control`` -- full covariances along a training-size axis, as encoded and without
+  near-constant or dependent dimensions, the rank test and the condition bound apart
+  (:mod:`reports.studies.singular_control`).
+
+A reader that writes its own Markdown (the last two) gives its view a
+:class:`~reports.studies.tables.StudyText`; it keeps its own command
+(``python -m reports.studies.<name>``) for a store read by MLflow experiment name.
 """
 from __future__ import annotations
 
@@ -27,6 +36,7 @@ from reports.claims.claim_linear_interpolation import interior_relative_error
 from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
 from reports.replication import UNIT_COLUMN, replication_line
+from reports.studies import dtg_generalisation, singular_control
 from reports.stats import format_estimate
 from reports.studies.tables import (StudyTable, count_cell, estimate_cell, first_estimates, numbers, over_note,
                                     range_cell, worst_cell)
@@ -35,6 +45,10 @@ from reports.verdicts import ClaimSources, no_models
 
 #: The bound of issue 12 the planted-feet study reads: contact-foot speed at most this times the captures'.
 CAPTURES_FACTOR = 1.5
+#: The least captures' median contact-foot speed a ratio is taken against (cm/s): the walker's planted
+#: feet read ~1e-13 (round-off), real takes 0.7-9 cm/s; below it the ratio is refused (NaN), never huge
+#: (the same scale as helper "gait"'s sdtg.metrics.ratios.RATIO_SCALES, which should replace this when it lands).
+CONTACT_SPEED_SCALE_CM_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -44,16 +58,24 @@ class Study:
     Attributes
     ----------
     name : str
-        The view's name, also its preset's (``experiment=<name>``).
+        The view's name.
     summary : str
         One line: what the study varies and measures.
     tables : callable
         ``tables(data: SweepData) -> list[StudyTable]``.
+    preset : str
+        The experiment preset whose sweeps are the study's runs (``experiment=<preset>``; default
+        the view's name).
     """
 
     name: str
     summary: str
     tables: Callable
+    preset: str = ""
+
+    @property
+    def experiment_preset(self) -> str:
+        return self.preset or self.name
 
 
 # -- shared columns ----------------------------------------------------------------------------------
@@ -62,7 +84,7 @@ def with_derived(runs: pd.DataFrame) -> pd.DataFrame:
     """``runs`` plus the per-run figures the views show: the interior hand-height error over the
     span, the contact-foot speed over the captures' (raw and foot-locked), the mean forward speed."""
     train = numbers(runs, metric("median_contact_speed_cm_s_train"))
-    train = train.where(train > 0)
+    train = train.where(train.abs() >= CONTACT_SPEED_SCALE_CM_S)
     speeds = [c for c in runs.columns if c.startswith(metric("synth_speed/"))]
     return runs.assign(
         interior_error=interior_relative_error(runs),
@@ -243,6 +265,10 @@ STUDIES = {s.name: s for s in (
           mlpg_takes_tables),
     Study("training_size", "claim 1's control: training takes x structures x N x M against the dimension",
           training_size_tables),
+    Study("dtg_generalisation", "the DTG against diag and PCA on same-style held-out takes, prior or none, its "
+          "deficit decomposed", dtg_generalisation.tables),
+    Study("singular_control", "full covariances from below D to far above it, as encoded and reduced: rank test "
+          "and condition bound apart", singular_control.tables),
 )}
 
 

@@ -1,0 +1,254 @@
+"""Study views and the docs tables they regenerate (issue 19 item 3).
+
+- The docs regeneration replaces exactly the marked block: every byte outside it (and the
+  markers) stays, a block whose study cannot be rendered stays as it was, a mismatched pair of
+  markers is no block.
+- A reader that writes its own Markdown (dtg_generalisation, singular_control) is a view: on
+  constructed runs its block holds the seeds-within-pair means and the Student-t interval over
+  pairs computed here with scipy, and frames per component T / (N M) by hand.
+- A study view's table against a small real tracked sweep: a walker sweep of the experiment app
+  over two synthesis options (keypose, mlpg, with foot_lock measured beside),
+  read back with ``MlflowClient`` (not the report's code) and compared cell by cell; then
+  ``python -m reports.studies --docs`` fills a page's block with that table and the command that
+  made its runs.
+"""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from reports.studies.docs import blocks_in, regenerate, replace_blocks
+from reports.studies.runs import names_preset
+
+REPO = Path(__file__).resolve().parents[1]
+
+PAGE = """# A page
+
+Text before, with a table that is not a block:
+
+| a | b |
+|---|---|
+| 1 | 2 |
+
+<!-- study:alpha/summary -->
+| old | table |
+|---|---|
+| 3 | 4 |
+<!-- /study:alpha/summary -->
+
+Between the blocks.
+<!-- study:beta/summary -->
+kept as it is
+<!-- /study:beta/summary -->
+<!-- study:alpha/summary -->
+not a block: its closing marker names another table
+<!-- /study:alpha/other -->
+Text after.
+"""
+
+
+def test_docs_regeneration_replaces_exactly_the_marked_block():
+    def render(study, table):
+        return "| new |\n|---|\n| 5 |\n\nmade by: `python -m experiments.run experiment=alpha`" if study == "alpha" else None
+
+    assert blocks_in(PAGE) == [("alpha", "summary"), ("beta", "summary")]
+    new, replaced, kept = replace_blocks(PAGE, render)
+    assert replaced == [("alpha", "summary")] and kept == [("beta", "summary")]
+    start = PAGE.index("<!-- study:alpha/summary -->\n") + len("<!-- study:alpha/summary -->\n")
+    end = PAGE.index("<!-- /study:alpha/summary -->")
+    want = PAGE[:start] + "| new |\n|---|\n| 5 |\n\nmade by: `python -m experiments.run experiment=alpha`\n" + PAGE[end:]
+    assert new == want
+    # idempotent: rendering again changes nothing
+    assert replace_blocks(new, render)[0] == new
+
+
+def test_docs_regeneration_writes_only_pages_that_change(tmp_path):
+    a, b, c = tmp_path / "a.md", tmp_path / "b.md", tmp_path / "c.md"
+    a.write_text(PAGE)
+    b.write_text("<!-- study:beta/summary -->\nx\n<!-- /study:beta/summary -->\n")
+    c.write_text("no blocks here\n")
+
+    def render(study, table):
+        return "T" if study == "alpha" else None
+
+    out = regenerate([a, b, c], render, check=True)
+    assert set(out) == {a, b} and out[a][2] is True and out[b][2] is False
+    assert a.read_text() == PAGE                       # --check writes nothing
+    regenerate([a, b, c], render)
+    assert "<!-- study:alpha/summary -->\nT\n<!-- /study:alpha/summary -->" in a.read_text()
+    assert b.read_text() == "<!-- study:beta/summary -->\nx\n<!-- /study:beta/summary -->\n"
+
+
+def test_a_study_sweep_is_found_by_its_recorded_preset_override():
+    assert names_preset("experiment=planted_feet hmm.seed=0 tracking.uri=sqlite:////x", "planted_feet")
+    assert not names_preset("experiment=planted_feet_big hmm.seed=0", "planted_feet")
+    assert not names_preset("structure=dtg,full hmm.seed=0", "planted_feet")
+    assert names_preset("+experiment=mlpg_takes", "mlpg_takes")
+
+
+# -- readers that write their own Markdown, as views ---------------------------------------------------
+
+def _generalisation_runs():
+    """Runs of experiment=dtg_generalisation as collected: 3 pairs x 2 seeds x (dtg, diag), no prior."""
+    within = {"dtg": {"a+b": (-10.0, -14.0), "c+d": (2.0, 4.0), "e+f": (-1.0, -1.0)},
+              "diag": {"a+b": (-5.0, -5.0), "c+d": (1.0, 1.0), "e+f": (-2.0, 0.0)}}
+    rows = [{"run_id": f"{label}-{pair}-{seed}", "label": label, "seed": seed, "ok": True, "outcome": "ok",
+             "params.data.pair_label": pair, "params.structure.shrinkage": "0.0",
+             "metrics.heldout_loglik_per_frame/within_style": v}
+            for label, pairs in within.items() for pair, seeds in pairs.items() for seed, v in enumerate(seeds)]
+    return pd.DataFrame(rows), within
+
+
+def _fake_data(runs):
+    return types.SimpleNamespace(runs=runs, experiment_name="bandai_dataset1_walk", sweep_id="abc",
+                                 artifact=lambda run_id, path: None, artifact_errors=[])
+
+
+def test_a_reader_writing_markdown_is_a_view_whose_block_the_docs_command_fills():
+    from reports.studies import views
+    from reports.studies.tables import StudyText
+
+    runs, within = _generalisation_runs()
+    view = views.study("dtg_generalisation")
+    assert view.experiment_preset == "dtg_generalisation"
+    (table,) = view.tables(_fake_data(runs))
+    assert isinstance(table, StudyText) and table.name == "tables"
+    text = table.markdown()
+    # the DTG's row: seeds averaged within each pair (-12, 3, -1), then a Student-t interval over the 3 pairs
+    v = np.array([np.mean(within["dtg"][p]) for p in ("a+b", "c+d", "e+f")])
+    half = stats.t.ppf(0.975, 2) * v.std(ddof=1) / np.sqrt(3)
+    row = next(line for line in text.splitlines() if line.startswith("| dtg | 0 |"))
+    assert f"{v.mean():.4g} [{v.mean() - half:.4g}, {v.mean() + half:.4g}]" in row and "| 3 | 6 / 6 |" in row
+    # pair by pair against diag (-5, 1, -1): the DTG is at least as good on c+d and e+f
+    diag_row = next(line for line in text.splitlines() if "| diag, prior 0 |" in line)
+    assert "| 2 / 3 |" in diag_row
+    # the docs block takes the reader's Markdown as it is
+    page = "x\n<!-- study:dtg_generalisation/tables -->\nold\n<!-- /study:dtg_generalisation/tables -->\ny\n"
+    new, replaced, _ = replace_blocks(page, lambda s, t: view.tables(_fake_data(runs))[0].markdown())
+    assert replaced == [("dtg_generalisation", "tables")] and f"\n{text}\n<!-- /study:" in new
+
+
+def test_the_singular_control_view_computes_frames_per_component():
+    from reports.studies import views
+
+    runs = pd.DataFrame({"N": [1, 4], "M": [1, 2], "outcome": ["ok", "singular"],
+                         "metrics.n_train_frames": [2685.0, 600.0], "metrics.n_features": [119.0, 119.0],
+                         "metrics.singular_by_rank": [0.0, 0.0], "metrics.singular_by_condition": [0.0, 1.0],
+                         "params.data.n_train": ["10", "2"]})
+    (table,) = views.study("singular_control").tables(_fake_data(runs))
+    lines = [line for line in table.markdown().splitlines() if line.startswith("| as encoded")]
+    # sorted by frames per component: 600 / 8 = 75 (singular by the condition bound) before 2685 / 1
+    assert "| 75 |" in lines[0] and "| singular | condition |" in lines[0]
+    assert "| 2685 |" in lines[1] and "| ok | - |" in lines[1]
+
+
+# -- a study view on a real tracked sweep ------------------------------------------------------------
+
+SEEDS = (0, 1)
+METHODS = "keypose,mlpg"          # mlpg_planted is a row of the same code, and the slowest synthesis
+
+
+@pytest.fixture(scope="module")
+def planted_sweep(tmp_path_factory):
+    """A walker sweep of experiment=paper over keypose and mlpg with foot_lock, two seeds."""
+    tmp = tmp_path_factory.mktemp("study-sweep")
+    uri = f"sqlite:///{tmp / 'mlflow.db'}"
+    overrides = ["experiment=paper", "hmm.n_states=2", "hmm.n_mix=1", "hmm.n_iter=3", "data.n_frames=60",
+                 f"synthesis={METHODS}", "synthesis.foot_lock=true", "hmm.seed=" + ",".join(map(str, SEEDS)),
+                 f"tracking.uri={uri}", f"tracking.artifact_location={tmp / 'artifacts'}",
+                 f"hydra.sweep.dir={tmp / 'multirun'}"]
+    proc = subprocess.run([sys.executable, "-m", "experiments.run", "-m", *overrides], cwd=REPO,
+                          env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return uri, tmp
+
+
+@pytest.fixture()
+def tiny_view(monkeypatch):
+    """The planted-feet view, registered for the sweeps of experiment=paper."""
+    from reports.studies import views
+
+    view = views.Study("tiny_planted", "the planted-feet view on a walker sweep", views.planted_feet_tables,
+                       preset="paper")
+    monkeypatch.setitem(views.STUDIES, view.name, view)
+    return view
+
+
+def _numbers(cell: str) -> list[float]:
+    return [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:e[+-]?\d+)?", cell)]
+
+
+@pytest.mark.slow
+def test_the_planted_feet_view_equals_its_runs_read_back_from_mlflow(planted_sweep, tiny_view):
+    from mlflow.tracking import MlflowClient
+
+    from reports.studies import study_tables
+
+    uri, _ = planted_sweep
+    client = MlflowClient(tracking_uri=uri)
+    runs = [r for e in client.search_experiments() for r in client.search_runs([e.experiment_id])
+            if r.data.tags.get("sdtg.role") == "job"]
+    assert len(runs) == 2 * len(SEEDS)
+    tables, sweeps, n_runs = study_tables(uri, tiny_view.name)
+    assert n_runs == len(runs) and len(sweeps) == 1
+    summary = tables["summary"]
+    rows = {(r[0], r[1]): r for r in summary.rows}
+    col = {h: i for i, h in reversed(list(enumerate(summary.header)))}     # the first column of each header
+    assert sorted(rows) == [("2", m) for m in sorted(["keypose", "mlpg", "mlpg+lock"])]
+
+    def method(r):
+        m = r.data.params["synthesis.method"]
+        return m + ("+planted" if r.data.params["synthesis.planted_feet"] == "True" else "")
+
+    for (_, shown), row in rows.items():
+        key = "median_contact_speed_cm_s_synth" + ("_locked" if shown == "mlpg+lock" else "")
+        group = [r for r in runs if method(r) == shown.replace("+lock", "")]
+        usable = [r for r in group if r.data.metrics.get("fit_failed") == 0]
+        assert row[col["usable / runs"]] == f"{len(usable)} / {len(group)}"
+        # one training set, two seeds: the mean over seeds, and the bootstrap of two values is their range
+        v = np.array([r.data.metrics[key] for r in usable])
+        mean, lo, hi = _numbers(row[col["median contact-foot speed cm/s"]])
+        assert mean == pytest.approx(v.mean(), rel=5e-3, abs=5e-4)
+        assert (lo, hi) == pytest.approx((v.min(), v.max()), rel=5e-3, abs=5e-4)
+        assert _numbers(row[col["range over runs"]]) == pytest.approx(sorted({v.min(), v.max()}), rel=5e-3, abs=5e-4)
+        errors = [r.data.metrics["speed_relative_error"] for r in usable]
+        worst_speed = row[col["speed relative error"] + 1]          # the "worst run" column beside it
+        assert _numbers(worst_speed) == pytest.approx([max(errors)], rel=5e-3)
+        # the walker's planted feet do not move (~1e-13 cm/s): a ratio to that is refused, never huge
+        assert max(r.data.metrics["median_contact_speed_cm_s_train"] for r in usable) < 0.1
+        assert row[col["/ captures'"]] == "-" and row[col["runs <= 1.5x captures'"]] == "0 / 0"
+    # the mlpg+lock row reads the mlpg runs' locked figure, which foot_lock brings to ~0
+    assert rows[("2", "mlpg+lock")][col["usable / runs"]] == rows[("2", "mlpg")][col["usable / runs"]]
+
+
+@pytest.mark.slow
+def test_docs_tables_are_regenerated_from_the_tracked_runs_with_their_command(planted_sweep, tiny_view, tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    from reports.studies.__main__ import main
+
+    uri, _ = planted_sweep
+    page = tmp_path / "page.md"
+    before = "# Page\n\nIntro.\n\n<!-- study:tiny_planted/summary -->\nold\n<!-- /study:tiny_planted/summary -->\n\nEnd.\n"
+    page.write_text(before)
+    assert main(["--docs", "--docs-dir", str(tmp_path), "--tracking-uri", uri, "--check"]) == 1
+    assert page.read_text() == before
+    assert main(["--docs", "--docs-dir", str(tmp_path), "--tracking-uri", uri]) == 0
+    text = page.read_text()
+    assert text.startswith("# Page\n\nIntro.\n\n<!-- study:tiny_planted/summary -->\n| N | synthesis |")
+    assert text.endswith("<!-- /study:tiny_planted/summary -->\n\nEnd.\n")
+    client = MlflowClient(tracking_uri=uri)
+    (parent,) = [r for e in client.search_experiments() for r in client.search_runs([e.experiment_id])
+                 if r.data.tags.get("sdtg.role") == "sweep"]
+    assert f"python -m experiments.run {parent.data.tags['sdtg.overrides']}" in text
+    # regenerated again from the same runs: nothing to change
+    assert main(["--docs", "--docs-dir", str(tmp_path), "--tracking-uri", uri, "--check"]) == 0
