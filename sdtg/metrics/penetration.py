@@ -120,7 +120,7 @@ class CapsuleModel:
 #: belly) against 1.1 + 6.2; the distal half of an upper arm 10.2 from the torso against
 #: 1.2 + 6.2.  All 30 read 0; the thinnest margins left (gap minus radii) are 1.3 cm, an
 #: elbow held against the belly ("not-confident"), and 1.5 cm, a thigh and the other shin
-#: in the crossover walks (benchmarks/real_takes_checks.py prints them per take).
+#: in the crossover walks (tools/calibration/real_takes_checks.py prints them per take).
 DEFAULT_RADIUS_RATIOS = {
     "upperarm": 0.05,
     "forearm": 0.05,

@@ -19,7 +19,7 @@ Height alone cannot separate stance from swing on real walks: a swing toe passes
 above its floor at 2-4 m/s.  The speed bound is deliberately loose (1.5 m/s): it rejects
 the swing but keeps a foot that *slides* in contact at up to about that speed, so the skate
 metric still sees synthesised feet that glide.  The defaults were calibrated on the 30
-shared Bandai walks and the procedural walker by ``benchmarks/calibrate_contacts.py``; the
+shared Bandai walks and the procedural walker by ``tools/calibration/calibrate_contacts.py``; the
 table is in docs/contacts.md.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Foot height and contact over time: one figure, arrays in, PNG out (no sdtg imports).
 
-Used by benchmarks/calibrate_contacts.py; the report can call it on any motion's feet.
+Used by tools/calibration/calibrate_contacts.py; the report can call it on any motion's feet.
 """
 from __future__ import annotations
 

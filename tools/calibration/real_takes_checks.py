@@ -1,6 +1,7 @@
 """Penetration and plausibility on the shared real takes: clean, and edited to be wrong.
 
-Not a speed benchmark: the table of what the two checks read on real motion capture.
+Not a speed benchmark and not a study of the model (no fit): the table of what the two checks read
+on real motion capture, a calibration of the metrics, so it lives in tools/ (results in benchmarks/results/).
 
 * every shared take, clean: penetration (max depth cm, mean depth cm, fraction of frames)
   and its closest capsule gap (centre-line distance minus radii, cm);
@@ -9,7 +10,7 @@ Not a speed benchmark: the table of what the two checks read on real motion capt
   through the chest joint, or the left thigh through the right thigh's midpoint; the whole
   take with the left thigh turned by pi about the lateral axis (pointing up the body).
 
-Run:  PYTHONPATH=. python benchmarks/real_takes_checks.py [--quick] [--mocap DIR]
+Run:  PYTHONPATH=. python tools/calibration/real_takes_checks.py [--quick] [--mocap DIR]
 ``--quick`` does the leave-one-out on 4 takes only.  Writes
 benchmarks/results/real_takes_checks.csv and prints the table.
 """
@@ -25,8 +26,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results" / "real_takes_checks.csv"
-DEFAULT_MOCAP = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap" / "bandai_dataset1_walk"
+RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "real_takes_checks.csv"
+DEFAULT_MOCAP = Path(__file__).resolve().parents[3] / "shared" / "data" / "mocap" / "bandai_dataset1_walk"
 EDITED = range(40, 60)
 
 

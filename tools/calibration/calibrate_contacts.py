@@ -1,5 +1,11 @@
 """Calibrate foot-contact detection on the shared real walks and on the walker.
 
+A calibration of a metric on the captures (the detector's thresholds), not a timing and not a
+study of the model: it lives in tools/, its results stay in benchmarks/results/ where docs/contacts.md
+links them. Its last part (synthesised walks before/after foot_lock) fits models directly; the
+framework's measure of the same is the planted_feet study (``experiment=planted_feet``, its
+mlpg+lock rows; docs/mlpg.md).
+
 For each detector setting (height above each foot's own floor, speed bound, trim) and for
 GMD's 5 cm height-only test, on every shared Bandai take (ankles and toes) and on the
 procedural walker (whose planted feet never slide: true skate 0):
@@ -16,7 +22,7 @@ speed and contact over time for a real take.
 
 Run (from the repository root):
 
-    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python benchmarks/calibrate_contacts.py [--quick] [--docs]
+    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python tools/calibration/calibrate_contacts.py [--quick] [--docs]
 
 Last, synthesised walks (paper setting, three pairs of takes) beside their captures: skate
 raw and after foot_lock with either anchor, and a before/after plot.
@@ -37,9 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from plot_contacts import plot_foot_contacts, plot_foot_lock  # noqa: E402
 
