@@ -88,12 +88,21 @@ def server(mirror):
     s.close()
 
 
-def test_packaged_registry_is_the_shared_checksums_and_pins_the_commit(spec):
+@pytest.fixture(scope="module")
+def shared_registry() -> Path:
+    """The shared folder's checksum lists; skips with its reason when the shared folder is absent
+    (a fresh clone), as the ``mocap_dir`` fixture does (under SDTG_REQUIRE_ALL=1 the skip fails)."""
+    if not SHARED_REGISTRY.is_dir():
+        pytest.skip(f"{SHARED_REGISTRY} not found: the shared checksum lists come with the shared folder only")
+    return SHARED_REGISTRY
+
+
+def test_packaged_registry_is_the_shared_checksums_and_pins_the_commit(spec, shared_registry):
     assert spec.base_url == ("https://raw.githubusercontent.com/BandaiNamcoResearchInc/Bandai-Namco-Research-"
                              "Motiondataset/74ead3ba1ae4696404e6086233779f60de8bf9ef/")
     for name in ("bandai_dataset1_walk", "bandai_dataset2_walk"):
         s = registry()[name]
-        shared = read_checksums(SHARED_REGISTRY / f"{name}.sha256")
+        shared = read_checksums(shared_registry / f"{name}.sha256")
         assert {p: d for p, d in s.files.values()} == shared
         assert all(local == Path(p).name for local, (p, _) in s.files.items())   # flat folder of takes
         assert s.license.name == "CC BY-NC 4.0"
@@ -106,6 +115,7 @@ def test_fetch_then_a_cache_hit_makes_no_request(server, spec, tmp_path, mocap_d
     assert sorted(server.requests) == sorted("/" + p for p, _ in spec.files.values())
     for local, (_, digest) in spec.files.items():
         assert sha256(folder / local) == digest == sha256(mocap_dir / NAME / local)
+        assert (folder / local).stat().st_size == spec.sizes[local]        # the packaged sizes are right
     licence = (folder / LICENSE_FILE).read_text()
     assert "CC BY-NC 4.0" in licence and "(c) 2022 Bandai Namco Research Inc." in licence
     err = capsys.readouterr().err

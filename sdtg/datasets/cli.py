@@ -5,7 +5,7 @@ import argparse
 import sys
 
 from sdtg.datasets.errors import DatasetError
-from sdtg.datasets.fetch import DATA_DIR_ENV, MIRROR_ENV, data_dir, fetch, locate
+from sdtg.datasets.fetch import DATA_DIR_ENV, MIRROR_ENV, TIME_LIMIT_S, data_dir, fetch, locate
 from sdtg.datasets.catalog import REGISTRY_ENV, get_spec, registry
 
 
@@ -21,8 +21,11 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("name", help="a name or alias from `list`")
     f.add_argument("--dest", default=None, help=f"data root to download into (default ${DATA_DIR_ENV} "
                                                 f"or {data_dir()})")
-    f.add_argument("--base-url", default=None, help=f"replace the registered base URL (a mirror; also ${MIRROR_ENV})")
-    f.add_argument("--retries", type=int, default=2, help="further attempts per file (default 2)")
+    f.add_argument("--base-url", default=None, help=f"replace the registered base URL: an http(s) URL, a file:// URL "
+                                                    f"or a local folder (a mirror; also ${MIRROR_ENV})")
+    f.add_argument("--retries", type=int, default=2, help="further attempts per file after a network error (default 2)")
+    f.add_argument("--time-limit", type=float, default=TIME_LIMIT_S, metavar="SECONDS",
+                   help=f"the most the whole fetch may take (default {TIME_LIMIT_S:g})")
     return p
 
 
@@ -43,7 +46,8 @@ def main(argv=None) -> int:
             return 0
         spec = get_spec(args.name, args.registry)
         cached = locate(spec, [args.dest if args.dest is not None else data_dir()])
-        folder = fetch(spec, dest=args.dest, base_url=args.base_url, retries=args.retries, quiet=False)
+        folder = fetch(spec, dest=args.dest, base_url=args.base_url, retries=args.retries, quiet=False,
+                       time_limit=args.time_limit)
         if cached is not None:           # a download prints the licence itself
             print(f"{spec.name}: {len(spec.files)} files verified in {folder}", file=sys.stderr)
             print(spec.license.text(), file=sys.stderr)

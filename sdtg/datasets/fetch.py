@@ -1,4 +1,4 @@
-"""Fetching a registered data set with pooch: verified, cached, offline once cached.
+"""Fetching a registered data set: verified, bounded, confined to its folder, offline once cached.
 
 Layout: a *data root* holds one folder per data set, ``<root>/<name>/<file>`` (the files'
 local names, see :mod:`sdtg.datasets.catalog`), plus ``LICENSE.txt`` beside them. The cache
@@ -6,38 +6,46 @@ local names, see :mod:`sdtg.datasets.catalog`), plus ``LICENSE.txt`` beside them
 root, and so is any folder laid out the same way (the project's shared ``data/mocap``), so
 :func:`locate` finds a data set wherever it already is.
 
-What pooch gives: a file whose SHA-256 matches the registry is used without a request; a missing
-or mismatching one (a partial or corrupted download) is downloaded again into a temporary file in
-the same folder, checked, then moved over the old name (an atomic rename on one file system), so
-no reader ever sees a partial file and a download with the wrong checksum is never stored.
-What it does not give, added here: a lock (``fcntl.flock`` on ``<folder>/.lock``, POSIX) so that
-two processes fetching the same data set download each file once, one-line errors, and the
-licence.
+A file whose SHA-256 matches the registry is used without a request. A missing or mismatching
+one is copied from the source (:mod:`sdtg.datasets.sources`: the registry's http(s) base URL, or
+a mirror: another URL, a ``file://`` URL or a local folder) into a temporary file of the data
+folder, hashed as it arrives, and renamed over its local name only if its size and digest are
+the registry's (:mod:`sdtg.datasets.storage`: nothing is written outside the folder or through
+a link in it). Each file is requested once per attempt; a checksum mismatch is refused at once
+(no second request), network errors are tried ``retries`` more times. Bounds
+(:mod:`sdtg.datasets.transfer`): a file's size (the registry's ``sizes``, else
+``max_file_bytes``), a stall timeout per read and a time limit for the whole call, which also
+bounds how long the lock (``fcntl.flock`` on ``<folder>/.lock``: two processes fetching the
+same data set download each file once) is held or waited for. Errors are one line; no URL in
+them, in the console or in ``LICENSE.txt`` carries credentials (:func:`~sdtg.datasets.sources.public_url`).
 """
 from __future__ import annotations
 
-import contextlib
+import hashlib
 import os
-import re
 import sys
 import time
 from pathlib import Path
-from urllib.parse import urlsplit
 
 import pooch
 
-from sdtg.datasets.errors import DatasetError
+from sdtg.datasets import transfer
 from sdtg.datasets.catalog import DatasetSpec, get_spec
+from sdtg.datasets.errors import DatasetError
+from sdtg.datasets.sources import ACCEPTED, Source, parse_source
+from sdtg.datasets.storage import LICENSE_FILE, DataFolder
 
 #: Environment variable: the data root downloads go to (default ``pooch.os_cache("sdtg")``).
 DATA_DIR_ENV = "SDTG_DATA_DIR"
-#: Environment variable: a base URL that replaces every data set's registered one (a mirror).
+#: Environment variable: a base URL or local folder that replaces every data set's registered
+#: base URL (a mirror).
 MIRROR_ENV = "SDTG_DATA_MIRROR"
-#: Written beside the files of a fetched data set.
-LICENSE_FILE = "LICENSE.txt"
-#: Seconds before a silent server counts as unreachable.
-TIMEOUT_S = 30
-
+#: Seconds without a byte before a server counts as stalled (or, connecting, unreachable).
+STALL_TIMEOUT_S = 30.0
+#: Seconds a whole :func:`fetch` call may take (waiting for the lock included).
+TIME_LIMIT_S = 900.0
+#: Bytes a response may pass a file's registered size by before it is cut off.
+SIZE_MARGIN_BYTES = 4096
 
 def data_dir() -> Path:
     """The data root of downloads: ``$SDTG_DATA_DIR``, else the platform's user cache dir."""
@@ -49,6 +57,14 @@ def _spec(name_or_spec, extra=()) -> DatasetSpec:
     return name_or_spec if isinstance(name_or_spec, DatasetSpec) else get_spec(name_or_spec, extra)
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def problems(spec: DatasetSpec, folder) -> dict[str, str]:
     """Files of ``spec`` that ``folder`` lacks or holds with another checksum: name -> what."""
     folder = Path(folder)
@@ -57,7 +73,7 @@ def problems(spec: DatasetSpec, folder) -> dict[str, str]:
         p = folder / local
         if not p.is_file():
             out[local] = "missing"
-        elif pooch.file_hash(str(p)) != digest:
+        elif _sha256(p) != digest:
             out[local] = "checksum mismatch"
     return out
 
@@ -77,45 +93,29 @@ def locate(name_or_spec, roots, extra=()) -> Path | None:
     return None
 
 
-@contextlib.contextmanager
-def _locked(folder: Path):
-    """Exclusive lock on ``folder/.lock`` for the duration (POSIX; elsewhere none is needed for
-    correctness, since every file lands by atomic rename, only to avoid double downloads)."""
-    try:
-        import fcntl
-    except ImportError:        # Windows
-        yield
-        return
-    with open(folder / ".lock", "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+def file_limit(spec: DatasetSpec, local: str) -> int:
+    """Most bytes accepted for file ``local``: its registered size plus :data:`SIZE_MARGIN_BYTES`,
+    else the data set's ``max_file_bytes``."""
+    size = spec.sizes.get(local)
+    return size + SIZE_MARGIN_BYTES if size is not None else spec.max_file_bytes
 
 
-def _reason(error: Exception) -> str:
-    """A short reason from a requests exception (its message nests the whole retry chain)."""
-    text = str(error)
-    m = re.search(r"\[Errno -?\d+\][^'\")]*", text) or re.search(r"(Read timed out|timed out)", text)
-    return m.group(0).strip() if m else type(error).__name__
+def _source(spec: DatasetSpec, base_url: str | None) -> Source:
+    if base_url:
+        return parse_source(base_url, "base_url (--base-url)")
+    mirror = os.environ.get(MIRROR_ENV, "").strip()
+    if mirror:
+        return parse_source(mirror, f"${MIRROR_ENV}")
+    return parse_source(spec.base_url, f"base_url of {spec.source}")
 
 
-def _downloader(url: str, progressbar: bool):
-    if urlsplit(url).scheme in ("http", "https"):
-        return pooch.HTTPDownloader(progressbar=progressbar, timeout=TIMEOUT_S)
-    return pooch.choose_downloader(url, progressbar=progressbar)
-
-
-def _write_license(spec: DatasetSpec, folder: Path, base_url: str) -> None:
+def _write_license(spec: DatasetSpec, folder: DataFolder, source: Source) -> None:
     text = "\n".join([
         f"{spec.title or spec.name}",
-        f"Data set '{spec.name}' of sdtg.datasets, fetched from {base_url}",
+        f"Data set '{spec.name}' of sdtg.datasets, fetched from {source.shown}",
         *([f"Source: {spec.homepage}"] if spec.homepage else []),
         spec.license.text(), ""])
-    tmp = folder / f".{LICENSE_FILE}.{os.getpid()}"
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, folder / LICENSE_FILE)
+    folder.write_text(LICENSE_FILE, text)
 
 
 def _say(quiet: bool, message: str) -> None:
@@ -123,8 +123,78 @@ def _say(quiet: bool, message: str) -> None:
         print(message, file=sys.stderr, flush=True)
 
 
-def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: int = 2,
-          extra=(), progressbar: bool = False, quiet: bool = False) -> Path:
+class _Missing(Exception):
+    """A folder source lacks a file (not a network error: no retry)."""
+
+
+def _copy_one(spec: DatasetSpec, local: str, source: Source, out, deadline: float,
+              stall_timeout: float) -> tuple[str, int, str]:
+    """Copy file ``local`` from ``source`` into ``out``: ``(where from, bytes, sha256)``."""
+    path = spec.files[local][0]
+    limit = file_limit(spec, local)
+    if source.kind == "http":
+        url = source.url(path)
+        n, digest = transfer.from_http(url, source.authorization, out, limit=limit, deadline=deadline,
+                                       stall_timeout=stall_timeout)
+        return url, n, digest
+    tried = source.candidates(path, local, spec.name)
+    for candidate in tried:
+        if candidate.is_file():
+            n, digest = transfer.from_file(candidate, out, limit=limit, deadline=deadline)
+            return str(candidate), n, digest
+    raise _Missing(f"{local} is not in the mirror folder {source.location} (looked for "
+                   f"{', '.join(str(p.relative_to(source.location)) for p in tried)})")
+
+
+def _download(spec: DatasetSpec, local: str, source: Source, folder: DataFolder, *, deadline: float,
+              stall_timeout: float, retries: int) -> int:
+    """Fetch, check and store one file; its size. Raises ``transfer.TransferError``, ``_Missing``
+    or DatasetError (a size or checksum refusal)."""
+    expected_size = spec.sizes.get(local)
+    digest = spec.files[local][1]
+    for attempt in range(retries + 1):
+        name, out = folder.temp_file()
+        try:
+            with out:
+                where, n, got = _copy_one(spec, local, source, out, deadline, stall_timeout)
+        except transfer.TransferError as e:
+            folder.discard(name)
+            if e.transient and attempt < retries and time.monotonic() < deadline:
+                time.sleep(min(0.5 * (attempt + 1), max(0.0, deadline - time.monotonic())))
+                continue
+            raise
+        except BaseException:
+            folder.discard(name)
+            raise
+        if expected_size is not None and n != expected_size:
+            folder.discard(name)
+            raise DatasetError(f"{spec.name}: {where} has {n} bytes, the registry ({spec.source}) expects "
+                               f"{expected_size}: refused, not stored (truncated, a wrong mirror, or the file "
+                               "changed upstream)")
+        if got != digest:
+            folder.discard(name)
+            raise DatasetError(f"{spec.name}: {where} has sha256 {got}, the registry ({spec.source}) expects "
+                               f"{digest}: refused, not stored (a wrong mirror, or the file changed upstream)")
+        folder.commit(name, local)
+        return n
+    raise AssertionError("unreachable")      # pragma: no cover (the loop returns or raises)
+
+
+def _hint(error: Exception, time_limit: float) -> str:
+    """What to do about a failed transfer."""
+    mirror = f"give a mirror (--base-url, ${MIRROR_ENV}: {ACCEPTED}) or a folder that holds the files"
+    if isinstance(error, (transfer.TooLarge, transfer.WriteFailed)):
+        return "refused, not stored"
+    if isinstance(error, transfer.TimeLimit):
+        return f"the whole fetch may take {time_limit:g} s (time_limit=, --time-limit); try again, or {mirror}"
+    if isinstance(error, (transfer.Stalled, transfer.Truncated)):
+        return f"try again, or {mirror}"
+    return f"connect to the network, or {mirror}"
+
+
+def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: int = 2, extra=(),
+          quiet: bool = False, time_limit: float = TIME_LIMIT_S,
+          stall_timeout: float = STALL_TIMEOUT_S) -> Path:
     """The folder holding every file of data set ``name``, verified; downloads what is missing.
 
     Parameters
@@ -134,19 +204,23 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
     dest : path, optional
         Data root to download into; default :func:`data_dir`. Files go to ``<dest>/<name>/``.
     base_url : str, optional
-        Replaces the registered base URL (a mirror; paths under it stay the registry's).
-        Default ``$SDTG_DATA_MIRROR``, else the registry's.
+        Replaces the registered base URL (a mirror): an http(s) URL (paths under it stay the
+        registry's), a ``file://`` URL or a local folder (the registry's layout, a data root,
+        or a flat folder of the files). Default ``$SDTG_DATA_MIRROR``, else the registry's.
     search : sequence of paths
         Other data roots to use as they are if they already hold the verified data set
         (read only, e.g. a shared folder); checked after ``dest``.
     retries : int, default 2
-        Further attempts per file after a network error or a checksum mismatch.
+        Further attempts per file after a network error (a checksum mismatch is never retried).
     extra : sequence of paths
         Extra registry files or folders.
-    progressbar : bool
-        pooch's progress bar (needs tqdm).
     quiet : bool
         Do not print the licence and the download summary (stderr).
+    time_limit : float
+        Seconds the whole call may take, waiting for another process's lock included (a read
+        in progress may overrun it by up to ``stall_timeout``).
+    stall_timeout : float
+        Seconds without a byte before a server counts as stalled.
 
     Returns
     -------
@@ -156,58 +230,37 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
     Raises
     ------
     DatasetError
-        One line: the data set is unknown, the server is unreachable or answers with an error
-        (naming the URL and how many files are missing), or a download does not match its
-        registered checksum (refused, nothing stored).
+        One line: the data set is unknown, the base URL is not supported, the server is
+        unreachable, answers with an error, stalls, truncates a body or passes the time limit
+        (naming the URL without credentials and how many files are missing), or a download has
+        the wrong size or checksum (refused, nothing stored).
     """
     spec = _spec(name, extra)
     root = Path(dest).expanduser() if dest is not None else data_dir()
-    folder = root / spec.name
+    path = root / spec.name
     found = locate(spec, [root, *search])
     if found is not None:
         return found
-    base = base_url or os.environ.get(MIRROR_ENV) or spec.base_url
-    base = base if base.endswith("/") else base + "/"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise DatasetError(f"cannot create {folder} for data set {spec.name} ({e.strerror}); "
-                           f"set ${DATA_DIR_ENV} or --dest to a writable folder") from None
-    pooch.get_logger().setLevel("WARNING")        # our own one summary line instead of one per file
-    pup = pooch.create(path=folder, base_url=base, retry_if_failed=retries,
-                       registry={n: f"sha256:{d}" for n, (_, d) in spec.files.items()},
-                       urls={n: spec.url(n, base) for n in spec.files})
-    with _locked(folder):
-        for stale in folder.glob("tmp*"):          # a killed download's temporary file (pooch's prefix)
-            if stale.name not in spec.files and stale.is_file():
-                stale.unlink(missing_ok=True)
-        todo = problems(spec, folder)             # again: another process may have fetched meanwhile
+    source = _source(spec, base_url)
+    deadline = time.monotonic() + float(time_limit)
+    with DataFolder(path) as folder, folder.locked(deadline):
+        folder.remove_stale_temps()
+        todo = problems(spec, path)             # again: another process may have fetched meanwhile
         if todo:
             size = 0
             t0 = time.perf_counter()
-            _say(quiet, f"fetching {spec.name}: {len(todo)} of {len(spec.files)} files from {base} into {folder}")
+            _say(quiet, f"fetching {spec.name}: {len(todo)} of {len(spec.files)} files from {source.shown} "
+                        f"into {path}")
             for i, local in enumerate(sorted(todo)):
-                url = pup.get_url(local)
                 try:
-                    pup.fetch(local, downloader=_downloader(url, progressbar))
-                except ValueError as e:       # pooch: the downloaded file's hash differs
-                    got = re.search(r"but got ([0-9a-f]{64})", str(e))
-                    raise DatasetError(
-                        f"{spec.name}: {url} has sha256 {got.group(1) if got else '?'}, the registry "
-                        f"({spec.source}) expects {spec.files[local][1]}: refused, not stored "
-                        "(a wrong mirror, or the file changed upstream)") from None
-                except Exception as e:        # requests' ConnectionError, Timeout, HTTPError ...
-                    status = getattr(getattr(e, "response", None), "status_code", None)
-                    what = (f"the server answered HTTP {status} for {url}" if status else
-                            f"{urlsplit(url).netloc or url} is unreachable ({_reason(e)})")
-                    raise DatasetError(
-                        f"cannot fetch data set {spec.name}: {what}; {len(todo) - i} of {len(spec.files)} "
-                        f"files not in {folder}. Connect to the network, or give a mirror (--base-url, "
-                        f"${MIRROR_ENV}) or a folder that holds the files") from None
-                size += (folder / local).stat().st_size
+                    size += _download(spec, local, source, folder, deadline=deadline,
+                                      stall_timeout=stall_timeout, retries=retries)
+                except (transfer.TransferError, _Missing) as e:
+                    raise DatasetError(f"cannot fetch data set {spec.name}: {e}; {len(todo) - i} of "
+                                       f"{len(spec.files)} files not in {path}; {_hint(e, time_limit)}") from None
             _say(quiet, f"fetched {spec.name}: {len(todo)} files, {size / 1e6:.1f} MB in "
                         f"{time.perf_counter() - t0:.1f} s")
             _say(quiet, spec.license.text())
-        if not (folder / LICENSE_FILE).is_file() or todo:
-            _write_license(spec, folder, base)
-    return folder
+        if not (path / LICENSE_FILE).is_file() or todo:
+            _write_license(spec, folder, source)
+    return path
