@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from experiments.redact import redact
+from experiments.redact import redact, redacting_client
 
 # -- stable names ---------------------------------------------------------------------------------
 TAG_ROLE = "sdtg.role"                  #: "sweep" (a parent), "job" (a sweep's child) or "single"
@@ -199,7 +199,8 @@ class Store:
         # The client opens its backend store when it is built; for a SQLite file that first
         # opening may create the tables and run the migrations, so it happens under a lock.
         with store_creation_lock(uri):
-            self.client = MlflowClient(tracking_uri=uri)
+            # every write (tags, params, run names, text, artifacts) redacted (experiments.redact)
+            self.client = redacting_client(MlflowClient(tracking_uri=uri), uri)
         self._experiment_id = None
 
     @classmethod

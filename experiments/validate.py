@@ -204,11 +204,22 @@ def _check_style_measure(m: Mapping) -> None:
 
 
 def _check_tracking(t: Mapping) -> None:
+    from experiments.redact import redact, register_secrets
+
     uri = t.get("uri")
     if not isinstance(uri, str) or not uri.strip():
         raise ConfigError("tracking.uri", uri, "expected a tracking URI (sqlite:////abs/path/mlflow.db, http://host:port)")
+    register_secrets(uri)          # masked in every sink from now on, whatever form it takes there
+    scheme = re.match(r"^\s*([A-Za-z][A-Za-z0-9+.\-]*):", uri)
+    if scheme is None or scheme.group(1).lower() == "file" or len(scheme.group(1)) == 1:
+        # a file:// URI or a plain path (a drive letter is not a scheme) is MLflow's file store,
+        # which MLflow 3 refuses with a traceback once the run has started
+        raise ConfigError("tracking.uri", redact(uri),
+                          "a file:// or plain-path tracking store (MLflow's file store) is not supported; use "
+                          "sqlite:////abs/path/mlflow.db (one SQLite file) or an http:// tracking server "
+                          "(tracking=server tracking.uri=http://host:5000)")
     if uri.startswith("sqlite:") and not uri.startswith("sqlite:////"):
-        raise ConfigError("tracking.uri", uri,
+        raise ConfigError("tracking.uri", redact(uri),
                           "a SQLite store must be an absolute path (sqlite:////abs/path/mlflow.db) so every "
                           "job and the dashboard open the same file")
     exp = t.get("experiment")
@@ -310,7 +321,9 @@ def load_validated(cfg: dict, check_data: bool = True):
 
 def exit_data_error(error: Exception) -> None:
     """Print ``data error: <file>:<line>: <found>; expected <what>`` on stderr and exit with status 2."""
-    print(f"data error: {error} (data.on_error=skip leaves such files out)", file=sys.stderr, flush=True)
+    from experiments.redact import redact
+
+    print(redact(f"data error: {error} (data.on_error=skip leaves such files out)"), file=sys.stderr, flush=True)
     raise SystemExit(CONFIG_ERROR_EXIT)
 
 
@@ -428,5 +441,7 @@ def check_values_before_run(argv: Sequence[str], tree: Mapping) -> None:
 
 def exit_config_error(error: ConfigError) -> None:
     """Print ``config error: <key> = <value>: <allowed>`` on stderr and exit with status 2."""
-    print(f"config error: {error}", file=sys.stderr, flush=True)
+    from experiments.redact import redact
+
+    print(redact(f"config error: {error}"), file=sys.stderr, flush=True)
     raise SystemExit(CONFIG_ERROR_EXIT)
