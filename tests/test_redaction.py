@@ -235,7 +235,8 @@ FORMS = {
 }
 
 
-def _job(name: str, port: int, tmp: Path) -> tuple[str, subprocess.CompletedProcess]:
+def _job(name: str, multirun: bool, port: int, tmp: Path) -> subprocess.CompletedProcess:
+    """One sweep of one job (``-m``), or one single run, with form ``name`` as the tracking URI."""
     override, secrets, _, from_env = FORMS[name]
     host = f"127.0.0.1:{port}"
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
@@ -243,43 +244,50 @@ def _job(name: str, port: int, tmp: Path) -> tuple[str, subprocess.CompletedProc
     if from_env:
         env["SDTG_TRACKING_URI"] = f"http://:{secrets[0]}@{host}"
     args = [*TINY, "tracking=server", f"tracking.experiment=e2e-{list(FORMS).index(name)}",
-            f"hydra.sweep.dir={tmp}/sweep", *([override.format(host=host)] if override else [])]
-    return name, subprocess.run([PY, "-m", "experiments.run", "-m", *args, "hmm.seed=1"], cwd=tmp, env=env,
-                                capture_output=True, text=True, timeout=600)
+            f"hydra.sweep.dir={tmp}/sweep", f"hydra.run.dir={tmp}/single",
+            *([override.format(host=host)] if override else [])]
+    args = ["-m", *args, "hmm.seed=1"] if multirun else args
+    return subprocess.run([PY, "-m", "experiments.run", *args], cwd=tmp, env=env, capture_output=True, text=True,
+                          timeout=600)
 
 
 @pytest.mark.slow
 def test_no_form_of_a_tracking_secret_reaches_any_sink(tmp_path, mlflow_server):
     port, server_dir = mlflow_server
-    folders = {name: tmp_path / f"form{i}" for i, name in enumerate(FORMS)}
+    cases = [(name, multirun) for name in FORMS for multirun in (True, False)]
+    folders = {case: tmp_path / f"form{i}" for i, case in enumerate(cases)}
     for f in folders.values():
         f.mkdir()
     with ThreadPoolExecutor(max_workers=3) as pool:
-        done = dict(pool.map(lambda n: _job(n, port, folders[n]), FORMS))
+        done = dict(zip(cases, pool.map(lambda c: _job(*c, port, folders[c]), cases)))
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=f"http://127.0.0.1:{port}")
-    for name, (_, secrets, works, _) in FORMS.items():
-        proc, folder = done[name], folders[name]
-        if works:        # the sinks were really exercised: a finished sweep with its job, on the server
-            assert proc.returncode == 0, (name, proc.stderr[-3000:])
-            exp = client.get_experiment_by_name(f"e2e-{list(FORMS).index(name)}")
-            runs = client.search_runs([exp.experiment_id])
-            assert sorted(r.data.tags.get("sdtg.role") for r in runs) == ["job", "sweep"], name
-            assert all(r.info.status == "FINISHED" for r in runs)
-            assert "config.yaml" in {a.path for a in client.list_artifacts(
-                next(r for r in runs if r.data.tags["sdtg.role"] == "job").info.run_id)}
+    for (name, multirun), proc in done.items():
+        _, secrets, works, _ = FORMS[name]
+        folder = folders[name, multirun]
+        if works:        # the sinks were really exercised: the runs finished, on the server
+            assert proc.returncode == 0, (name, multirun, proc.stderr[-3000:])
             assert "View run" in proc.stdout + proc.stderr
         else:
-            assert proc.returncode != 0, name
+            assert proc.returncode != 0, (name, multirun)
         written = [p for p in folder.rglob("*") if p.is_file()]
-        assert any(p.parent.name == ".hydra" for p in written) and any(p.name == "multirun.yaml" for p in written)
+        assert any(p.parent.name == ".hydra" for p in written)
+        assert any(p.name == "multirun.yaml" for p in written) == multirun
         texts = {"output": proc.stdout + proc.stderr,
                  **{str(p): p.read_bytes().decode("utf-8", "replace") for p in written}}
         for secret in secrets:
             for form in spellings(secret):
                 for where, text in texts.items():
-                    assert form not in text, (name, form, where)
+                    assert form not in text, (name, multirun, form, where)
+    for name, (_, _, works, _) in FORMS.items():
+        if works:        # a single run, a sweep's parent and its job, each with its config.yaml
+            runs = client.search_runs([client.get_experiment_by_name(f"e2e-{list(FORMS).index(name)}").experiment_id])
+            assert sorted(r.data.tags.get("sdtg.role", "") for r in runs) == ["job", "single", "sweep"], name
+            assert all(r.info.status == "FINISHED" for r in runs)
+            for r in runs:
+                if r.data.tags["sdtg.role"] != "sweep":
+                    assert "config.yaml" in {a.path for a in client.list_artifacts(r.info.run_id)}
     # the server's store: every tag, param and artifact the jobs logged (its access log is the server's own)
     stored = [p for p in server_dir.rglob("*") if p.is_file() and p.name != "server.log"]
     assert any(p.name == "server.db" for p in stored) and any("config.yaml" == p.name for p in stored)
