@@ -303,7 +303,10 @@ class RedactingStream:
         return self._stream.flush()
 
     def __getattr__(self, name):
-        return getattr(self._stream, name)
+        stream = self.__dict__.get("_stream")
+        if stream is None:
+            raise AttributeError(name)
+        return getattr(stream, name)
 
 
 def install_stream_redaction() -> None:
@@ -366,7 +369,12 @@ class RedactingClient:
         self._client = client
 
     def __getattr__(self, name):
-        return getattr(self._client, name)
+        # only for what this class does not define; never for _client itself (while unpickling
+        # -- a sweep's callback hands its store to the launcher -- it is not set yet)
+        client = self.__dict__.get("_client")
+        if client is None:
+            raise AttributeError(name)
+        return getattr(client, name)
 
     def create_run(self, experiment_id, start_time=None, tags=None, run_name=None):
         tags = None if tags is None else {k: redact(v) for k, v in tags.items()}

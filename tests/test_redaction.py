@@ -296,3 +296,15 @@ def test_no_form_of_a_tracking_secret_reaches_any_sink(tmp_path, mlflow_server):
         for secret in secrets:
             for form in spellings(secret):
                 assert form.encode() not in blob, form
+
+
+def test_the_redacting_client_survives_pickling(tmp_path):
+    # a sweep's callback holds a Store, which the launcher pickles for its workers
+    import pickle
+
+    from experiments.tracking import Store
+
+    store = Store(f"sqlite:///{tmp_path}/mlflow.db", "pickle", str(tmp_path / "art"))
+    again = pickle.loads(pickle.dumps(store))
+    job = again.start_job("n", {"uri": "http://bob:Pickled-Pw@h"}, {}, None)
+    assert again.client.get_run(job.run_id).data.params == {"uri": "http://bob:***@h"}
