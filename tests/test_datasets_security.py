@@ -276,19 +276,34 @@ def test_a_file_without_a_size_is_bounded_by_max_file_bytes(tmp_path, serve):
         fetch(spec, dest=tmp_path / "cache", base_url=server.url, quiet=True)
 
 
+def trickle(h):
+    """1 byte every 0.4 s (the audit's server sent one every 5 s): never a stall, never done in time."""
+    h.send_response(200)
+    h.send_header("Content-Length", "100")
+    h.end_headers()
+    for _ in range(100):
+        h.send(b"x")
+        time.sleep(0.4)
+
+
+def test_a_trickling_server_is_stopped_after_one_stall_timeout_by_the_rate_floor(tmp_path, serve):
+    server = serve(trickle)
+    spec = read_spec(register(tmp_path, "trickle", {"d/f.bin": b"x" * 100}, sizes=True))
+    t0 = time.monotonic()
+    with pytest.raises(DatasetError) as err:
+        fetch(spec, dest=tmp_path / "cache", base_url=server.url, quiet=True, stall_timeout=1)
+    elapsed = time.monotonic() - t0
+    assert "below the 1000 bytes/s floor" in str(err.value) and "try again" in str(err.value)
+    assert 1 <= elapsed < 1 + 0.4 + 1.5 and len(server.requests) == 1      # not retried: a refusal
+
+
 def test_a_trickling_server_is_stopped_at_the_time_limit(tmp_path, serve):
-    def trickle(h):                                   # 1 byte every 0.4 s: never stalls, never ends in time
-        h.send_response(200)
-        h.send_header("Content-Length", "100")
-        h.end_headers()
-        for _ in range(100):
-            h.send(b"x")
-            time.sleep(0.4)
     server = serve(trickle)
     spec = read_spec(register(tmp_path, "slow", {"d/f.bin": b"x" * 100}, sizes=True))
     t0 = time.monotonic()
     with pytest.raises(DatasetError) as err:
-        fetch(spec, dest=tmp_path / "cache", base_url=server.url, quiet=True, time_limit=2, stall_timeout=1)
+        fetch(spec, dest=tmp_path / "cache", base_url=server.url, quiet=True, time_limit=2, stall_timeout=1,
+              min_rate=0)
     elapsed = time.monotonic() - t0
     assert "still arriving at the time limit" in str(err.value) and "may take 2 s" in str(err.value)
     assert 2 <= elapsed < 2 + 1 + 1.5            # the limit, plus at most one stall timeout and slack

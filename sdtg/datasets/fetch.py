@@ -14,7 +14,8 @@ the registry's (:mod:`sdtg.datasets.storage`: nothing is written outside the fol
 a link in it). Each file is requested once per attempt; a checksum mismatch is refused at once
 (no second request), network errors are tried ``retries`` more times. Bounds
 (:mod:`sdtg.datasets.transfer`): a file's size (the registry's ``sizes``, else
-``max_file_bytes``), a stall timeout per read and a time limit for the whole call, which also
+``max_file_bytes``), a stall timeout per read, a floor on the average rate (a trickle is stopped
+within one stall timeout) and a time limit for the whole call, which also
 bounds how long the lock (``fcntl.flock`` on ``<folder>/.lock``: two processes fetching the
 same data set download each file once) is held or waited for. Errors are one line; no URL in
 them, in the console or in ``LICENSE.txt`` carries credentials (:func:`~sdtg.datasets.sources.public_url`).
@@ -42,6 +43,9 @@ DATA_DIR_ENV = "SDTG_DATA_DIR"
 MIRROR_ENV = "SDTG_DATA_MIRROR"
 #: Seconds without a byte before a server counts as stalled (or, connecting, unreachable).
 STALL_TIMEOUT_S = 30.0
+#: Bytes/s a download must average from ``STALL_TIMEOUT_S`` seconds on (a trickling server is
+#: stopped then, not at the time limit).
+MIN_RATE_BYTES_S = 1000.0
 #: Seconds a whole :func:`fetch` call may take (waiting for the lock included).
 TIME_LIMIT_S = 900.0
 #: Bytes a response may pass a file's registered size by before it is cut off.
@@ -128,14 +132,14 @@ class _Missing(Exception):
 
 
 def _copy_one(spec: DatasetSpec, local: str, source: Source, out, deadline: float,
-              stall_timeout: float) -> tuple[str, int, str]:
+              stall_timeout: float, min_rate: float) -> tuple[str, int, str]:
     """Copy file ``local`` from ``source`` into ``out``: ``(where from, bytes, sha256)``."""
     path = spec.files[local][0]
     limit = file_limit(spec, local)
     if source.kind == "http":
         url = source.url(path)
         n, digest = transfer.from_http(url, source.authorization, out, limit=limit, deadline=deadline,
-                                       stall_timeout=stall_timeout)
+                                       stall_timeout=stall_timeout, min_rate=min_rate)
         return url, n, digest
     tried = source.candidates(path, local, spec.name)
     for candidate in tried:
@@ -147,7 +151,7 @@ def _copy_one(spec: DatasetSpec, local: str, source: Source, out, deadline: floa
 
 
 def _download(spec: DatasetSpec, local: str, source: Source, folder: DataFolder, *, deadline: float,
-              stall_timeout: float, retries: int) -> int:
+              stall_timeout: float, min_rate: float, retries: int) -> int:
     """Fetch, check and store one file; its size. Raises ``transfer.TransferError``, ``_Missing``
     or DatasetError (a size or checksum refusal)."""
     expected_size = spec.sizes.get(local)
@@ -156,7 +160,7 @@ def _download(spec: DatasetSpec, local: str, source: Source, folder: DataFolder,
         name, out = folder.temp_file()
         try:
             with out:
-                where, n, got = _copy_one(spec, local, source, out, deadline, stall_timeout)
+                where, n, got = _copy_one(spec, local, source, out, deadline, stall_timeout, min_rate)
         except transfer.TransferError as e:
             folder.discard(name)
             if e.transient and attempt < retries and time.monotonic() < deadline:
@@ -187,14 +191,14 @@ def _hint(error: Exception, time_limit: float) -> str:
         return "refused, not stored"
     if isinstance(error, transfer.TimeLimit):
         return f"the whole fetch may take {time_limit:g} s (time_limit=, --time-limit); try again, or {mirror}"
-    if isinstance(error, (transfer.Stalled, transfer.Truncated)):
+    if isinstance(error, (transfer.Stalled, transfer.Truncated, transfer.TooSlow)):
         return f"try again, or {mirror}"
     return f"connect to the network, or {mirror}"
 
 
 def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: int = 2, extra=(),
-          quiet: bool = False, time_limit: float = TIME_LIMIT_S,
-          stall_timeout: float = STALL_TIMEOUT_S) -> Path:
+          quiet: bool = False, time_limit: float = TIME_LIMIT_S, stall_timeout: float = STALL_TIMEOUT_S,
+          min_rate: float = MIN_RATE_BYTES_S) -> Path:
     """The folder holding every file of data set ``name``, verified; downloads what is missing.
 
     Parameters
@@ -221,6 +225,8 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
         in progress may overrun it by up to ``stall_timeout``).
     stall_timeout : float
         Seconds without a byte before a server counts as stalled.
+    min_rate : float
+        Bytes/s a download must average from ``stall_timeout`` seconds into it on (0: no floor).
 
     Returns
     -------
@@ -231,7 +237,7 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
     ------
     DatasetError
         One line: the data set is unknown, the base URL is not supported, the server is
-        unreachable, answers with an error, stalls, truncates a body or passes the time limit
+        unreachable, answers with an error, stalls, trickles, truncates a body or passes the time limit
         (naming the URL without credentials and how many files are missing), or a download has
         the wrong size or checksum (refused, nothing stored).
     """
@@ -254,7 +260,7 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
             for i, local in enumerate(sorted(todo)):
                 try:
                     size += _download(spec, local, source, folder, deadline=deadline,
-                                      stall_timeout=stall_timeout, retries=retries)
+                                      stall_timeout=stall_timeout, min_rate=min_rate, retries=retries)
                 except (transfer.TransferError, _Missing) as e:
                     raise DatasetError(f"cannot fetch data set {spec.name}: {e}; {len(todo) - i} of "
                                        f"{len(spec.files)} files not in {path}; {_hint(e, time_limit)}") from None

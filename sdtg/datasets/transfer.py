@@ -7,7 +7,10 @@ Bounds, each checked while the bytes arrive (never after a whole download):
 - time: the whole transfer ends by ``deadline`` (``time.monotonic()``); each read returns
   after one network read (``read1``), so a server that trickles bytes is stopped within one
   ``stall_timeout`` of the deadline;
-- stall: no byte for ``stall_timeout`` seconds (the socket timeout) ends it.
+- stall: no byte for ``stall_timeout`` seconds (the socket timeout) ends it;
+- rate: from ``stall_timeout`` seconds into a transfer on, the bytes must have arrived at
+  ``min_rate`` bytes/s on average, so a server that trickles (a byte every few seconds, never a
+  stall) is stopped within seconds, not at the deadline.
 
 A body shorter than its ``Content-Length`` (or a broken chunked body) is :class:`Truncated`.
 HTTP goes through :mod:`urllib.request` (the proxies of the environment apply); redirects are
@@ -62,6 +65,10 @@ class TimeLimit(TransferError):
     pass
 
 
+class TooSlow(TransferError):
+    """Bytes arrive, but slower than the floor: a trickle is refused, not waited for."""
+
+
 class WriteFailed(TransferError):
     """The local temporary file could not be written (a full disk): not the source's fault."""
 
@@ -87,12 +94,18 @@ def _reason(error: BaseException) -> str:
     return str(e) or type(e).__name__
 
 
-def _copy(read, out, sha, limit: int, deadline: float, what: str) -> int:
+def _copy(read, out, sha, limit: int, deadline: float, what: str, min_rate: float = 0.0,
+          grace: float = float("inf")) -> int:
     """Read chunks with ``read()`` into ``out`` until EOF; the number of bytes."""
     n = 0
+    t0 = time.monotonic()
     while True:
-        if time.monotonic() > deadline:
+        now = time.monotonic()
+        if now > deadline:
             raise TimeLimit(f"{what} was still arriving at the time limit ({n} bytes so far)")
+        if now - t0 > grace and n < min_rate * (now - t0):
+            raise TooSlow(f"{what} arrived at {n / (now - t0):.0f} bytes/s, below the {min_rate:g} bytes/s "
+                          f"floor ({n} bytes in {now - t0:.0f} s)")
         chunk = read()
         if not chunk:
             return n
@@ -107,7 +120,7 @@ def _copy(read, out, sha, limit: int, deadline: float, what: str) -> int:
 
 
 def from_http(url: str, authorization: str | None, out, *, limit: int, deadline: float,
-              stall_timeout: float) -> tuple[int, str]:
+              stall_timeout: float, min_rate: float = 0.0) -> tuple[int, str]:
     """Download ``url`` into binary file ``out``; ``(bytes, sha256 hex)``. Raises TransferError."""
     request = urllib.request.Request(url, headers={"User-Agent": "sdtg.datasets",
                                                    "Accept-Encoding": "identity"})
@@ -134,7 +147,7 @@ def from_http(url: str, authorization: str | None, out, *, limit: int, deadline:
             raise TooLarge(f"{url} announces {declared} bytes, more than the {limit} allowed: refused "
                            "before reading it, not stored")
         try:
-            n = _copy(lambda: response.read1(CHUNK), out, sha, limit, deadline, url)
+            n = _copy(lambda: response.read1(CHUNK), out, sha, limit, deadline, url, min_rate, stall_timeout)
         except http.client.IncompleteRead as e:
             got = len(e.partial)
             raise Truncated(f"{url} was truncated: the connection closed mid-body"
