@@ -482,3 +482,19 @@ def test_public_url_keeps_host_and_path_and_drops_every_credential():
     assert public_url("https://host/x/?token=abc#frag") == "https://host/x/"
     assert public_url("/local/folder") == "/local/folder"
     assert registry()                                             # the packaged registry still reads
+
+
+def test_a_registry_reads_only_files_beside_it_and_prints_no_terminal_escapes(tmp_path):
+    (tmp_path / "sub").mkdir()
+    secret = tmp_path / "private.txt"
+    secret.write_text("not a checksum line\n")
+    toml = tmp_path / "sub" / "peek.toml"
+    for ref in ("../private.txt", str(secret)):
+        toml.write_text(f'name = "peek"\nbase_url = "https://x/"\nchecksums = {json.dumps(ref)}\n{LICENCE}')
+        with pytest.raises(DatasetError) as err:
+            read_spec(toml)
+        assert "not a checksum line" not in str(err.value)
+    toml = register(tmp_path, "ansi", DATA)
+    toml.write_text(toml.read_text().replace('name = "CC0"', 'name = "CC0\\u001b[2J"'))
+    with pytest.raises(DatasetError, match=r"license\.name has a control character"):
+        read_spec(toml)

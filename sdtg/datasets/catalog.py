@@ -180,6 +180,23 @@ def read_sizes(path: Path) -> dict[str, int]:
     return out
 
 
+def _beside(toml: Path, key: str, name: str) -> Path:
+    """File ``name`` that key ``key`` of registry file ``toml`` names: beside it or below its folder."""
+    _path_parts(name, toml)
+    folder = toml.parent.resolve()
+    target = (folder / name).resolve()
+    if os.path.commonpath([target, folder]) != str(folder):
+        raise DatasetError(f"{toml}: {key} = {name!r} resolves outside the registry file's folder; expected a "
+                           "file beside it")
+    return target
+
+
+def _printable(path: Path, key: str, value) -> None:
+    """Text shown on the console and written to LICENSE.txt: no control characters (terminal escapes)."""
+    if isinstance(value, str) and any((ord(c) < 32 and c not in "\n\t") or 127 <= ord(c) < 160 for c in value):
+        raise DatasetError(f"{path}: {key} has a control character; expected plain text")
+
+
 def _check_base_url(base_url: str, path: Path) -> None:
     """A registry's base URL: http(s), no query or fragment (file paths are appended to it)."""
     from urllib.parse import urlsplit
@@ -221,7 +238,7 @@ def read_spec(path) -> DatasetSpec:
     _check_base_url(base_url, path)
     checksums = {}
     if "checksums" in doc:
-        checksums.update(read_checksums(path.parent / need("checksums")))
+        checksums.update(read_checksums(_beside(path, "checksums", need("checksums"))))
     inline = doc.get("files", {})
     if not isinstance(inline, dict):
         raise DatasetError(f"{path}: [files] must be a table of path = \"sha256\"")
@@ -232,7 +249,7 @@ def read_spec(path) -> DatasetSpec:
     if not checksums:
         raise DatasetError(f"{path}: no files: give 'checksums = \"<file of sha256  path lines>\"' or a [files] table")
     local = _local_names(sorted(checksums), path)
-    sizes = read_sizes(path.parent / need("sizes")) if "sizes" in doc else {}
+    sizes = read_sizes(_beside(path, "sizes", need("sizes"))) if "sizes" in doc else {}
     unlisted = sorted(set(sizes) - set(checksums))
     if unlisted:
         raise DatasetError(f"{path}: sizes lists {unlisted[0]!r}, which has no checksum")
@@ -248,6 +265,10 @@ def read_spec(path) -> DatasetSpec:
     aliases = doc.get("aliases", [])
     if not isinstance(aliases, list) or not all(isinstance(a, str) and _NAME.match(a) for a in aliases):
         raise DatasetError(f"{path}: aliases must be a list of names; got {aliases!r}")
+    for key in ("title", "description", "homepage"):
+        _printable(path, key, doc.get(key, ""))
+    for key, value in lic.items():
+        _printable(path, f"license.{key}", value)
     return DatasetSpec(
         name=name, base_url=_with_slash(base_url),
         files={n: (p, checksums[p]) for n, p in sorted(local.items())},
