@@ -283,13 +283,15 @@ class RedactingStream:
     def __init__(self, stream):
         self._stream = stream
         self._pending = ""
+        self._lock = threading.RLock()         # threads print too (MLflow's async logging): lines in order
 
     def write(self, text):
         text = str(text)
-        self._pending += text
-        if "\n" in self._pending:
-            done, self._pending = self._pending.rsplit("\n", 1)
-            self._stream.write(redact(done + "\n"))
+        with self._lock:
+            self._pending += text
+            if "\n" in self._pending:
+                done, self._pending = self._pending.rsplit("\n", 1)
+                self._stream.write(redact(done + "\n"))
         return len(text)
 
     def writelines(self, lines):
@@ -297,9 +299,10 @@ class RedactingStream:
             self.write(line)
 
     def flush(self):
-        if self._pending:
+        with self._lock:
             pending, self._pending = self._pending, ""
-            self._stream.write(redact(pending))
+            if pending:
+                self._stream.write(redact(pending))
         return self._stream.flush()
 
     def __getattr__(self, name):
