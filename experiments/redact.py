@@ -126,7 +126,7 @@ def _value_secrets(value: str) -> list[str]:
     if "@" in rest:
         info = rest.rsplit("@", 1)[0]
         sep = re.search(r"\\?:", info)
-        if sep is not None and not re.match(r"\d*(?:[/\s]|$)", info[sep.end():]):
+        if sep is not None and not re.match(r"\d*(?:[/\s,]|$)", info[sep.end():]):
             out.append(info[sep.end():])
         elif sep is None and not re.search(r"[/\s]", info):
             out.append(info)
