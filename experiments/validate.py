@@ -347,7 +347,7 @@ def check_override_keys(argv: Sequence[str]) -> dict | None:
     group choices (each value of a swept group in turn) and, for a key in none of them, raises
     a :class:`ConfigError` naming the closest known keys.  ``+key`` (add), ``~key`` (delete),
     ``++key`` and ``hydra.*`` are left to Hydra.  The compositions come from
-    :func:`experiments.composed.composed` (kept on disk by the bytes of ``conf/``).
+    :func:`experiments.config_cache.composed` (kept on disk by the bytes of ``conf/``).
 
     Returns the composed (unresolved) configuration when the group choices name exactly one,
     for :func:`check_values_before_run`; None when nothing was composed or several were.
@@ -362,7 +362,7 @@ def check_override_keys(argv: Sequence[str]) -> dict | None:
         return None
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    from experiments.composed import composed
+    from experiments.config_cache import composed
 
     try:
         parsed = OverridesParser.create().parse_overrides(
