@@ -35,7 +35,7 @@ from pathlib import Path
 # thread count changes their last digits.
 import numpy  # noqa: F401
 
-from reports.redaction import redacted
+from reports.redaction import redacted, register_store
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: Artifact folder of the parent run the report is logged under.
@@ -204,6 +204,7 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
     from reports.collect import CollectError
 
     sink = steps or Steps()
+    register_store(tracking_uri)
     try:
         return _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
                       lambda text: sink(redacted(text)))
@@ -283,6 +284,7 @@ def main(argv=None) -> int:
     install_log_redaction()          # MLflow and urllib3 log the tracking URI they talk to
     args = parse_args(argv)
     uri = args.tracking_uri or default_tracking_uri()
+    register_store(uri)
     try:
         result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,
                        steps=Steps(quiet=args.quiet))

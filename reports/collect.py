@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from reports.redaction import redacted
+from reports.redaction import redacted, register_store
 
 from experiments.tracking import (ERROR_OUTCOME, HISTORY_METRICS, TAG_CONFIG_HASH, TAG_ERROR, TAG_OUTCOME,
                                   TAG_OUTCOME_DETAIL, TAG_REUSED_PREFIX, TAG_ROLE, TAG_SWEEP_ID)
@@ -99,6 +99,11 @@ class SweepData:
     #: Artifacts that could not be read: (run id, path, reason).  A missing artifact is normal
     #: for older runs; the report lists them all rather than silently using something else.
     artifact_errors: list = field(default_factory=list, repr=False)
+
+    def __post_init__(self):
+        # the runs quote their store (parameters, overrides): mask its secret before any rendering
+        quoted = [] if self.parent is None else [v for v in self.parent.values if isinstance(v, str)]
+        register_store(self.tracking_uri, *quoted)
 
     @property
     def sweep_id(self) -> str | None:

@@ -19,7 +19,7 @@ project's one definition; this module only makes every report sink go through it
 """
 from __future__ import annotations
 
-from experiments.redact import redact
+from experiments.redact import redact, register_secrets
 
 
 def redacted(text) -> str:
@@ -31,3 +31,13 @@ def redacted_cut(text, limit: int, ellipsis: str = "...") -> str:
     """``text`` redacted, then cut to at most ``limit`` characters (ending in ``ellipsis`` when cut)."""
     clean = redacted(text)
     return clean if len(clean) <= limit else clean[:limit - len(ellipsis)] + ellipsis
+
+
+def register_store(tracking_uri, *texts) -> None:
+    """Mask the secrets of ``tracking_uri`` (and of any URL in ``texts``) in every later sink.
+
+    The pattern in :func:`experiments.redact.redact` cannot find a password that holds spaces, quotes
+    or a ``/`` once it is quoted inside other text; the store's own URI is known whole, so its
+    secret is registered and masked wherever it appears, in whatever form.
+    """
+    register_secrets(str(tracking_uri), *[str(t) for t in texts])
