@@ -91,6 +91,26 @@ def validate_sweep(config: DictConfig, jobs: list[list[str]]) -> None:
             exit_config_error(e)
 
 
+def register_project_launcher(config: DictConfig) -> None:
+    """Register the configured launcher with Hydra when it is this project's own
+    (``hydra_plugins.sdtg_slurm``, ``hydra/launcher=submitit_slurm``).
+
+    Hydra finds plugins by listing the ``hydra_plugins`` namespace package; an editable install
+    (``pip install -e``) maps the project's part of it through a finder that such a listing
+    does not see, unless the driver happens to run in the project root.  Registering the class
+    by name works from anywhere; Hydra instantiates the launcher after this callback.
+    """
+    import importlib
+
+    target = str(config.hydra.launcher.get("_target_", ""))
+    if not target.startswith("hydra_plugins.sdtg_slurm."):
+        return
+    from hydra.core.plugins import Plugins
+
+    module, name = target.rsplit(".", 1)
+    Plugins.instance().register(getattr(importlib.import_module(module), name))
+
+
 class SweepTracking(Callback):
     """Parent MLflow run per sweep; see the module docstring."""
 
@@ -106,6 +126,7 @@ class SweepTracking(Callback):
         from experiments.tracking import Store, git_commit
 
         install_log_redaction()
+        register_project_launcher(config)
         # Job processes this one starts (joblib's workers) inherit it and stop when it is gone
         # (experiments.run.stop_with_parent).
         os.environ[SWEEP_PID_ENV] = str(os.getpid())

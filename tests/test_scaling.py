@@ -252,7 +252,12 @@ def test_slurm_launcher_config(tmp_path, monkeypatch):
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     params = yaml.safe_load(done.stdout)
-    assert params["_target_"] == "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
+    # the project's launcher (waits for the whole array), a subclass of the plugin's
+    assert params["_target_"] == "hydra_plugins.sdtg_slurm.launcher.SlurmLauncher"
+    from hydra_plugins.hydra_submitit_launcher.submitit_launcher import SlurmLauncher as PluginSlurmLauncher
+    from hydra_plugins.sdtg_slurm.launcher import SlurmLauncher
+
+    assert issubclass(SlurmLauncher, PluginSlurmLauncher)
     assert params["submitit_folder"] == "/shared/sweep/.submitit/%j"
 
     # The plugin's own mapping (SlurmLauncher.launch): base keys as is, the rest slurm_-prefixed.
@@ -274,5 +279,6 @@ def test_slurm_launcher_config(tmp_path, monkeypatch):
     executor.update_parameters(**{k if k in base else f"slurm_{k}": v for k, v in params.items()})
     sbatch = executor._executor._make_submission_file_text("python -m experiments.run", "uid")
     for line in ("#SBATCH --partition=cpu", "#SBATCH --time=90", "#SBATCH --cpus-per-task=2",
-                 "#SBATCH --mem=4GB", "#SBATCH --nodes=1", "#SBATCH --ntasks-per-node=1"):
+                 "#SBATCH --mem=4GB", "#SBATCH --nodes=1", "#SBATCH --ntasks-per-node=1",
+                 "export OMP_NUM_THREADS=$SLURM_CPUS_PER_TASK OPENBLAS_NUM_THREADS=$SLURM_CPUS_PER_TASK"):
         assert line in sbatch, (line, sbatch)
