@@ -174,8 +174,8 @@ def run_job(cfg: DictConfig) -> dict:
     # a valid configuration: now the pipeline (numpy, the library) and MLflow are worth loading
     from experiments import pipeline
     from experiments.tracking import (ERROR_OUTCOME, TAG_CONFIG_HASH, TAG_DATA_SKIPPED, TAG_ERROR, TAG_GIT_COMMIT,
-                                      TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash, flatten,
-                                      git_commit, result_config, run_name)
+                                      TAG_JOB_NUM, TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash,
+                                      flatten, git_commit, result_config, run_name, slurm_tags)
 
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
@@ -209,8 +209,19 @@ def run_job(cfg: DictConfig) -> dict:
         tags[TAG_DATA_SKIPPED] = "; ".join(skipped)
     if commit != "unknown":
         tags["mlflow.source.git.commit"] = commit.replace("+dirty", "")
-    job = store.start_job(name, flatten(result_config(container)), tags, parent)
-    job.log_text(redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
+    tags.update(slurm_tags())
+    earlier = None
+    if parent:
+        tags[TAG_JOB_NUM] = str(int(hc.job.num))
+        # a requeued (or retried) job reopens the run its killed first attempt left open
+        earlier = store.unfinished_attempt(parent, int(hc.job.num), chash)
+    if earlier is not None:
+        job = store.resume_job(earlier, tags)
+        log.info("[%s] run %s reopened: this job ran before and did not finish (requeued or retried); "
+                 "it starts again from the beginning", name, job.run_id)
+    else:
+        job = store.start_job(name, flatten(result_config(container)), tags, parent)
+        job.log_text(redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
     log.info("[%s] run %s (config %s)%s", name, job.run_id, chash, f", sweep {parent}" if parent else "")
 
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))

@@ -39,6 +39,11 @@ TAG_N_JOBS = "sdtg.n_jobs"              #: on a parent: number of jobs the sweep
 TAG_ABANDONED = "sdtg.abandoned"        #: on a parent closed at exit because the launcher stopped early
 TAG_PARENT = "mlflow.parentRunId"       #: MLflow's own nesting tag (the UI draws the tree from it)
 TAG_DATA_SKIPPED = "sdtg.data_skipped"  #: files left out by data.on_error=skip ("file: reason; ...")
+TAG_JOB_NUM = "sdtg.job_num"            #: a sweep job's number (hydra.job.num): with sdtg.sweep_id, the job's key
+TAG_ATTEMPT = "sdtg.attempt"            #: times the job's run was opened, when more than once (requeued, retried)
+TAG_SLURM_JOB = "sdtg.slurm.job_id"     #: Slurm job that ran it: <array job>_<task> for an array task
+TAG_SLURM_CLUSTER = "sdtg.slurm.cluster"  #: Slurm's ClusterName
+TAG_SLURM_NODE = "sdtg.slurm.node"      #: node that ran it (the last attempt's)
 #: Experiment tag MLflow 3's UI reads to pick an experiment's view; "custom_model_development"
 #: opens it on its training runs instead of the GenAI traces page (values from the UI of mlflow 3.18).
 EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
@@ -120,6 +125,21 @@ def run_name(cfg: Mapping) -> str:
     if holdout is not None:
         name += f"-out-{holdout}"
     return name
+
+
+def slurm_tags(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Tags naming the Slurm job of this process (:data:`TAG_SLURM_JOB`, cluster, node); ``{}``
+    outside Slurm.  An array task is named as ``squeue`` and ``sacct`` show it: ``<array job>_<task>``."""
+    env = os.environ if environ is None else environ
+    job = env.get("SLURM_JOB_ID", "")
+    if not job:
+        return {}
+    array, task = env.get("SLURM_ARRAY_JOB_ID", ""), env.get("SLURM_ARRAY_TASK_ID", "")
+    tags = {TAG_SLURM_JOB: f"{array}_{task}" if array and task else job}
+    for tag, var in ((TAG_SLURM_CLUSTER, "SLURM_CLUSTER_NAME"), (TAG_SLURM_NODE, "SLURMD_NODENAME")):
+        if env.get(var):
+            tags[tag] = env[var]
+    return tags
 
 
 def _clip(text: str, n: int = _MAX_TAG) -> str:
@@ -366,6 +386,37 @@ class Store:
             self.client.log_batch(rid, params=items[i: i + 100])
         return JobRun(self.client, rid)
 
+    def unfinished_attempt(self, sweep_id: str, job_num: int, chash: str):
+        """The run an earlier attempt of this very job opened and never closed, or None.
+
+        A job Slurm requeues (``scontrol requeue``, preemption, submitit's requeue at a time-out)
+        or Ray retries runs again from the start: same sweep, same job number, same config
+        hash.  Its first attempt's run was left RUNNING (or closed KILLED); the new attempt
+        reopens it (:meth:`resume_job`) instead of leaving a second run of the job.
+        """
+        runs = self.search(f"tags.`{TAG_SWEEP_ID}` = '{sweep_id}' AND tags.`{TAG_JOB_NUM}` = '{int(job_num)}' "
+                           f"AND tags.`{TAG_CONFIG_HASH}` = '{chash}' AND tags.`{TAG_ROLE}` = 'job'",
+                           order_by=["attributes.start_time DESC"])
+        return next((r for r in runs if r.info.status in ("RUNNING", "KILLED")), None)
+
+    def resume_job(self, run, tags: Mapping[str, str]) -> "JobRun":
+        """Reopen an earlier attempt's run (RUNNING again, :data:`TAG_ATTEMPT` counted up, host,
+        pid and ``tags`` updated) and return its logger.
+
+        The new attempt fits from the start again (nothing is checkpointed); with the same
+        config and seed it repeats the EM iterations already logged, so those are not logged a
+        second time: the history keeps one value per iteration.
+        """
+        rid = run.info.run_id
+        attempt = int(run.data.tags.get(TAG_ATTEMPT, "1")) + 1
+        history = self.client.get_metric_history(rid, HISTORY_METRICS[0])
+        logged_through = max((m.step for m in history), default=-1)
+        self.client.update_run(rid, status="RUNNING")
+        job = JobRun(self.client, rid, logged_through=logged_through)
+        job.set_tags({**{k: redact(v) for k, v in tags.items()}, TAG_ATTEMPT: str(attempt),
+                      TAG_HOST: socket.gethostname(), TAG_PID: str(os.getpid())})
+        return job
+
 
 def result_tag(key: str) -> str:
     """The MLflow tag of a :class:`~experiments.pipeline.RunResult` tag: ``sdtg.<key>``
@@ -388,12 +439,16 @@ class JobRun:
     flush_seconds : float
         EM-iteration metrics are buffered and written at most this often (and at the end),
         so a long fit shows live curves without one database write per iteration.
+    logged_through : int
+        EM iterations up to this one are in the run's history already (an earlier attempt of
+        the job logged them, :meth:`Store.resume_job`) and are not logged again.
     """
 
-    def __init__(self, client, run_id: str, flush_seconds: float = 2.0):
+    def __init__(self, client, run_id: str, flush_seconds: float = 2.0, logged_through: int = -1):
         self.client = client
         self.run_id = run_id
         self.flush_seconds = flush_seconds
+        self.logged_through = int(logged_through)
         self._buffer = []
         self._last_flush = time.monotonic()
 
@@ -402,6 +457,8 @@ class JobRun:
         from mlflow.entities import Metric
 
         step = int(record["iter"])
+        if step <= self.logged_through:
+            return
         now = int(time.time() * 1000)
         ll = float(record["log_likelihood"])
         values = {"em.log_likelihood": ll, "em.log_likelihood_per_frame": ll / max(n_frames, 1),
