@@ -1,4 +1,5 @@
-"""Fault injection from the test side: a Hydra callback that pauses one job once its run is open.
+"""Fault injection from the test side: Hydra callbacks that pause one job once its run is open
+(:class:`PauseJob`) or in the middle of its EM fit (:class:`PauseMidFit`).
 
 The product reads no fault-injection switch.  A test adds this callback on the command line::
 
@@ -65,3 +66,60 @@ class PauseJob(Callback):
             from experiments import pipeline
 
             pipeline.run, self._original = self._original, None
+
+
+class PauseMidFit(PauseJob):
+    """Sleep ``seconds`` inside the EM fit of the job named ``run_name``, after iteration
+    ``at_iteration`` was logged (and flushed to the tracking store, so a test sees the fit
+    under way before it kills the job).
+
+    Only a job's first attempt pauses: an attempt Slurm started again after a requeue
+    (``SLURM_RESTART_COUNT`` > 0) runs through, so a test can requeue the paused job and
+    watch it finish.
+
+    Parameters
+    ----------
+    run_name : str
+        As for :class:`PauseJob`.
+    seconds : float
+        How long to sleep.
+    at_iteration : int
+        EM iteration after which to sleep (0 is the initial model).
+    """
+
+    def __init__(self, run_name: str, seconds: float, at_iteration: int = 2):
+        super().__init__(run_name, seconds)
+        self.at_iteration = int(at_iteration)
+
+    def on_job_start(self, config: DictConfig, **kwargs) -> None:
+        import os
+
+        from experiments import pipeline
+        from experiments.tracking import run_name
+
+        cfg = {k: OmegaConf.to_container(config[k], resolve=True) for k in ("structure", "hmm", "data")}
+        if self.run_name != "*" and run_name(cfg) != self.run_name:
+            return
+        if int(os.environ.get("SLURM_RESTART_COUNT", "0") or 0) > 0:
+            log.warning("[%s] attempt %s after a requeue: not pausing (support.faults.PauseMidFit)",
+                        self.run_name, int(os.environ["SLURM_RESTART_COUNT"]) + 1)
+            return
+        original = self._original = pipeline.run
+        seconds, name, at = self.seconds, self.run_name, self.at_iteration
+
+        @functools.wraps(original)
+        def paused(*args, **kw):
+            progress = kw["on_iteration"]
+
+            def on_iteration(record, n_frames):
+                progress(record, n_frames)
+                if int(record["iter"]) == at:
+                    progress.job_run.flush()
+                    log.warning("[%s] pausing %s s after EM iteration %d (fault injection: "
+                                "support.faults.PauseMidFit)", name, seconds, at)
+                    time.sleep(seconds)
+
+            kw["on_iteration"] = on_iteration
+            return original(*args, **kw)
+
+        pipeline.run = paused
