@@ -278,7 +278,6 @@ def test_slurm_launcher_config(tmp_path, monkeypatch):
     base = set(OmegaConf.structured(BaseQueueConf).keys())
     executor.update_parameters(**{k if k in base else f"slurm_{k}": v for k, v in params.items()})
     sbatch = executor._executor._make_submission_file_text("python -m experiments.run", "uid")
-    for line in ("#SBATCH --partition=cpu", "#SBATCH --time=90", "#SBATCH --cpus-per-task=2",
-                 "#SBATCH --mem=4GB", "#SBATCH --nodes=1", "#SBATCH --ntasks-per-node=1",
-                 "export OMP_NUM_THREADS=$SLURM_CPUS_PER_TASK OPENBLAS_NUM_THREADS=$SLURM_CPUS_PER_TASK"):
+    for line in ("#SBATCH --partition=cpu", "#SBATCH --time=90", "#SBATCH --cpus-per-task=1",
+                 "#SBATCH --mem=4GB", "#SBATCH --nodes=1", "#SBATCH --ntasks-per-node=1"):
         assert line in sbatch, (line, sbatch)

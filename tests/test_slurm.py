@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -38,7 +39,7 @@ from support.cluster.postgres import find_bindir
 from support.slurm import cluster as cluster_mod
 from support.slurm import jobs as slurm_jobs
 from support.slurm.sweep import (TINY, WALKER_SWEEP, driver_env, start_tracking_server, stop_tracking_server,
-                                 submitted_arrays, sweep_command)
+                                 submitted_arrays, sweep_command, task_ids)
 
 pytestmark = pytest.mark.slow
 
@@ -190,17 +191,16 @@ def _steps(server, run_id: str, key: str = "em.log_likelihood") -> list[int]:
 
 
 def test_every_job_ran_through_sbatch(slurm, scenario):
-    """Both sweeps went to Slurm as one array of 6 jobs each; accounting (sacct) saw every task on
-    the node, and each job's run names the array task that ran it."""
+    """The first sweep went to Slurm as one array of 6 jobs, the rerun as the one job missing
+    (submitit submits a single job as a plain job); accounting (sacct) saw every task on the node, and each job's run names the array
+    task that ran it."""
     arrays = [submitted_arrays(p.output) for p in (scenario.first, scenario.second)]
-    assert [[n for _, n in a] for a in arrays] == [[6], [6]], arrays
-    (first_array, _), = arrays[0]
-    (second_array, _), = arrays[1]
+    assert [[n for _, n in a] for a in arrays] == [[6], [1]], arrays
     tasks = {}
-    for array in (first_array, second_array):
-        for rec in slurm_jobs.accounting(slurm, array):
+    for (job_id, _), in arrays:
+        for rec in slurm_jobs.accounting(slurm, job_id):
             tasks[rec["JobID"]] = rec
-    assert set(tasks) == {f"{a}_{i}" for a in (first_array, second_array) for i in range(6)}, sorted(tasks)
+    assert set(tasks) == task_ids(*arrays[0][0]) | task_ids(*arrays[1][0]), sorted(tasks)
     assert {rec["NodeList"] for rec in tasks.values()} == {slurm.node["name"]}
     cancelled_id = scenario.cancelled["tags"]["sdtg.slurm.job_id"]
     assert tasks[cancelled_id]["State"].startswith("CANCELLED"), tasks[cancelled_id]
@@ -314,14 +314,18 @@ def test_requeued_job_reopens_its_own_run(server, slurm, scenario):
 
 
 def test_rerun_completes_only_the_gap(scenario):
-    """The second sweep ran exactly the cancelled configuration; every configuration now has
-    exactly one FINISHED run."""
+    """The second sweep submitted and ran exactly the cancelled configuration (the driver found
+    the other five finished and did not submit them); every configuration now has exactly one
+    FINISHED run."""
     finished = {}
     for r in _jobs(scenario):
         if r["status"] == "FINISHED":
             finished.setdefault(r["tags"]["sdtg.config_hash"], []).append(r["run_name"])
     assert sorted(map(len, finished.values())) == [1] * 6
-    assert "1 run(s) + 5 reused" in scenario.second.output, scenario.second.output[-3000:]
+    out = scenario.second.output
+    assert "1 run(s) + 5 reused" in out, out[-3000:]
+    not_submitted = set(re.findall(r"#\d+ : \[([^\]]+)\] not submitted: configuration", out))
+    assert not_submitted == CONFIGS - {CANCELLED}, out[-3000:]
 
 
 def test_report_builds_from_the_server(server, scenario, tmp_path):

@@ -24,8 +24,8 @@ from support.slurm.cluster import Cluster
 WALKER_SWEEP = ("structure=diag,dtg,pca10", "hmm.seed=0,1")
 #: Small data and few EM iterations: a job is mostly the interpreter, MLflow and the uploads.
 TINY = ("hmm.n_iter=5", "data.n_frames=120")
-#: What the driver prints once the array is submitted (hydra_plugins.sdtg_slurm.launcher).
-ARRAY_SUBMITTED = re.compile(r"submitted Slurm job array (\d+) \((\d+) job")
+#: What the driver prints once its jobs are submitted (hydra_plugins.sdtg_slurm.launcher).
+SUBMITTED = re.compile(r"submitted (\d+) Slurm job\(s\) as (?:array|job) (\d+)")
 
 
 @dataclass
@@ -92,5 +92,10 @@ def driver_env(cluster: Cluster, tracking_uri: str, base: dict | None = None) ->
 
 
 def submitted_arrays(driver_output: str) -> list[tuple[str, int]]:
-    """``[(array job id, number of jobs), ...]`` a driver printed."""
-    return [(m.group(1), int(m.group(2))) for m in ARRAY_SUBMITTED.finditer(driver_output)]
+    """``[(job id, number of jobs), ...]`` a driver printed: an array's id, or a single job's."""
+    return [(m.group(2), int(m.group(1))) for m in SUBMITTED.finditer(driver_output)]
+
+
+def task_ids(job_id: str, n_jobs: int) -> set[str]:
+    """How Slurm names the jobs of a submission: ``<array>_<task>`` each, or a single job's own id."""
+    return {f"{job_id}_{i}" for i in range(n_jobs)} if n_jobs > 1 else {str(job_id)}
