@@ -36,7 +36,6 @@ RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT / "tests"))
 
 from support.slurm import cluster as cluster_mod  # noqa: E402
-from support.slurm import jobs as slurm_jobs  # noqa: E402
 from support.slurm.sweep import (TINY, WALKER_SWEEP, driver_env, start_tracking_server,  # noqa: E402
                                  stop_tracking_server, submitted_arrays, sweep_command)
 

@@ -192,8 +192,8 @@ def _steps(server, run_id: str, key: str = "em.log_likelihood") -> list[int]:
 
 def test_every_job_ran_through_sbatch(slurm, scenario):
     """The first sweep went to Slurm as one array of 6 jobs, the rerun as the one job missing
-    (submitit submits a single job as a plain job); accounting (sacct) saw every task on the node, and each job's run names the array
-    task that ran it."""
+    (submitit submits a single job as a plain job); accounting (sacct) saw every task on the
+    node, and each job's run names the array task that ran it."""
     arrays = [submitted_arrays(p.output) for p in (scenario.first, scenario.second)]
     assert [[n for _, n in a] for a in arrays] == [[6], [1]], arrays
     tasks = {}
@@ -346,3 +346,53 @@ def test_report_builds_from_the_server(server, scenario, tmp_path):
     logged = runs_mod.experiment_runs(server.uri, EXPERIMENT)["runs"]
     (parent,) = [r for r in logged if r["run_id"] == second["run_id"]]
     assert "report" in parent["artifacts"]
+
+
+# -- without a cluster: the pieces a requeued job relies on -------------------------------------------------
+
+def test_slurm_tags_name_the_job_as_sacct_does():
+    """An array task is ``<array job>_<task>`` (as ``squeue``/``sacct`` show it, not its own job
+    id), a plain job its id; outside Slurm there are no tags."""
+    from experiments.tracking import slurm_tags
+
+    array_task = {"SLURM_JOB_ID": "31", "SLURM_ARRAY_JOB_ID": "28", "SLURM_ARRAY_TASK_ID": "3",
+                  "SLURM_CLUSTER_NAME": "sdtg", "SLURMD_NODENAME": "node7"}
+    assert slurm_tags(array_task) == {"sdtg.slurm.job_id": "28_3", "sdtg.slurm.cluster": "sdtg",
+                                      "sdtg.slurm.node": "node7"}
+    assert slurm_tags({"SLURM_JOB_ID": "27"}) == {"sdtg.slurm.job_id": "27"}
+    assert slurm_tags({"HOME": "/root"}) == {}
+
+
+def test_second_attempt_reopens_the_first_attempts_run(tmp_path):
+    """A job killed after EM iteration 2 and started again (same sweep, job number and config
+    hash) finds its open run, reopens it as attempt 2 and logs iterations 3.. only, so the
+    history has one value per iteration; another job number or configuration finds nothing."""
+    from mlflow.tracking import MlflowClient
+
+    from experiments.tracking import TAG_CONFIG_HASH, TAG_JOB_NUM, Store
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    store = Store(uri, "requeue", str(tmp_path / "art"))
+    sweep = store.start_sweep(str(tmp_path / "sweep"), ["hmm.seed=0,1"], 2, "unknown", "sweep-test")
+    tags = {TAG_CONFIG_HASH: "c0ffee0000000001", TAG_JOB_NUM: "1"}
+    first = store.start_job("diag-N4-M2-s1", {"hmm.seed": "1"}, tags, sweep)
+    for it in range(3):                                      # the first attempt, killed after iteration 2
+        first.log_iteration({"iter": it, "log_likelihood": -100.0 + it}, 10)
+    first.flush()
+    assert store.unfinished_attempt(sweep, 0, "c0ffee0000000001") is None
+    assert store.unfinished_attempt(sweep, 1, "c0ffee0000000002") is None
+    earlier = store.unfinished_attempt(sweep, 1, "c0ffee0000000001")
+    assert earlier is not None and earlier.info.run_id == first.run_id
+
+    again = store.resume_job(earlier, tags)
+    assert again.run_id == first.run_id
+    for it in range(6):                                      # the second attempt fits from the start
+        again.log_iteration({"iter": it, "log_likelihood": -100.0 + it}, 10)
+    again.end("FINISHED")
+    client = MlflowClient(tracking_uri=uri)
+    history = client.get_metric_history(first.run_id, "em.log_likelihood")
+    assert sorted((m.step, m.value) for m in history) == [(i, -100.0 + i) for i in range(6)]
+    run = client.get_run(first.run_id)
+    assert run.info.status == "FINISHED" and run.data.tags["sdtg.attempt"] == "2"
+    assert len(client.search_runs([run.info.experiment_id])) == 2          # the parent and the one job run
+    assert store.unfinished_attempt(sweep, 1, "c0ffee0000000001") is None  # finished: nothing to reopen

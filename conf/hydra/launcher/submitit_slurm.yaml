@@ -13,7 +13,7 @@ submitit_folder: ${hydra.sweep.dir}/.submitit/%j   # on a file system the comput
 partition: ${oc.env:SDTG_SLURM_PARTITION,null}      # null: the cluster's default partition
 timeout_min: 60                                     # Slurm --time, minutes per job
 cpus_per_task: 1              # a job is one thread (experiments/__init__.py keeps BLAS at one thread)
-mem_gb: 4                     # a walker job peaks at about 0.5 GB (sacct MaxRSS); real takes need more
+mem_gb: 4                     # a walker job peaks under 0.5 GB (sacct MaxRSS, docs/experiments.md)
 nodes: 1
 tasks_per_node: 1
 array_parallelism: 64                               # jobs of the array running at once

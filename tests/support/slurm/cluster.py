@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from support.cluster.procs import Service, free_port, log_contains, spawn, stop, wait_until, write_json
-from support.slurm.conf import GENERATED_MARKER, PARTITION, Layout, Node, Ports, probe_node, slurm_conf, slurmdbd_conf
+from support.slurm.conf import GENERATED_MARKER, PARTITION, Layout, Ports, probe_node, slurm_conf, slurmdbd_conf
 from support.slurm.mariadb import DB_NAME, DB_USER, start_mariadb
 from support.slurm.munge import start_munge
 
