@@ -30,8 +30,10 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
-# slurm extra: hydra-submitit-launcher (+ submitit) and psycopg (mlflow server's PostgreSQL driver).
-"$VENV/bin/pip" install --quiet -e '.[slurm]'
+# slurm extra: hydra-submitit-launcher (+ submitit) and psycopg (mlflow server's PostgreSQL driver);
+# 50-scaling.sh has usually installed it already.
+"$VENV/bin/python" -c 'import hydra_plugins.hydra_submitit_launcher, submitit, psycopg' 2>/dev/null \
+  || "$VENV/bin/pip" install --quiet -e '.[slurm]'
 "$VENV/bin/python" - <<'PY'
 from importlib.metadata import version
 print("slurm set:", ", ".join(f"{d} {version(d)}" for d in ("hydra-submitit-launcher", "submitit", "psycopg")))
