@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     server = start_tracking_server()
     rows.append({"phase": "tracking server up (PostgreSQL + mlflow server)", "wall_s": time.perf_counter() - t0,
-                 "detail": ""})
+                 "detail": "initdb, PostgreSQL start, mlflow server's first start (it creates its tables)"})
     try:
         env = driver_env(cluster, server.uri)
         cmd = sweep_command(cluster, "bench-slurm", tmp / "sweep", *WALKER_SWEEP, *TINY)
@@ -113,7 +113,9 @@ def main(argv=None) -> int:
                      "detail": "the driver finds every configuration finished and submits nothing"})
         wall, _ = _timed([sys.executable, "-m", "reports.build", "--tracking-uri", server.uri,
                           "--experiment", "bench-slurm", "--out", str(tmp / "report"), "--quiet"], env)
-        rows.append({"phase": "report built from the server", "wall_s": wall, "detail": ""})
+        rows.append({"phase": "report built from the server", "wall_s": wall,
+                     "detail": "python -m reports.build: the runs and their artifacts over HTTP, figures, "
+                               "the report logged on the parent"})
     finally:
         stop_tracking_server(server)
     load1 = os.getloadavg()[0]
