@@ -60,7 +60,8 @@ def conf_fingerprint() -> str:
     # Hydra plugins (launchers, search paths) can add config sources: which are installed
     plugins = find_spec("hydra_plugins")
     for folder in sorted(plugins.submodule_search_locations or []) if plugins else []:
-        h.update(f"plugins {folder} {sorted(os.listdir(folder))}\n".encode())
+        if os.path.isdir(folder):     # an editable install adds a finder's placeholder, not a folder
+            h.update(f"plugins {folder} {sorted(os.listdir(folder))}\n".encode())
     for path in [*_CODE, *sorted(CONF_DIR.rglob("*.yaml"))]:
         h.update(str(path).encode() + b"\0")
         h.update(path.read_bytes() + b"\0")
