@@ -252,12 +252,13 @@ def test_slurm_launcher_config(tmp_path, monkeypatch):
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     params = yaml.safe_load(done.stdout)
-    # the project's launcher (waits for the whole array), a subclass of the plugin's
+    # the project's launcher (waits for the whole array), a subclass of the plugin's (by name: Hydra's
+    # plugin scan executes plugin modules again, so the class objects of one process may differ)
     assert params["_target_"] == "hydra_plugins.sdtg_slurm.launcher.SlurmLauncher"
-    from hydra_plugins.hydra_submitit_launcher.submitit_launcher import SlurmLauncher as PluginSlurmLauncher
     from hydra_plugins.sdtg_slurm.launcher import SlurmLauncher
 
-    assert issubclass(SlurmLauncher, PluginSlurmLauncher)
+    assert "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher" in {
+        f"{c.__module__}.{c.__qualname__}" for c in SlurmLauncher.__mro__}
     assert params["submitit_folder"] == "/shared/sweep/.submitit/%j"
 
     # The plugin's own mapping (SlurmLauncher.launch): base keys as is, the rest slurm_-prefixed.
