@@ -252,7 +252,13 @@ def test_slurm_launcher_config(tmp_path, monkeypatch):
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     params = yaml.safe_load(done.stdout)
-    assert params["_target_"] == "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
+    # the project's launcher (waits for the whole array), a subclass of the plugin's (by name: Hydra's
+    # plugin scan executes plugin modules again, so the class objects of one process may differ)
+    assert params["_target_"] == "hydra_plugins.sdtg_slurm.launcher.SlurmLauncher"
+    from hydra_plugins.sdtg_slurm.launcher import SlurmLauncher
+
+    assert "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher" in {
+        f"{c.__module__}.{c.__qualname__}" for c in SlurmLauncher.__mro__}
     assert params["submitit_folder"] == "/shared/sweep/.submitit/%j"
 
     # The plugin's own mapping (SlurmLauncher.launch): base keys as is, the rest slurm_-prefixed.
@@ -273,6 +279,6 @@ def test_slurm_launcher_config(tmp_path, monkeypatch):
     base = set(OmegaConf.structured(BaseQueueConf).keys())
     executor.update_parameters(**{k if k in base else f"slurm_{k}": v for k, v in params.items()})
     sbatch = executor._executor._make_submission_file_text("python -m experiments.run", "uid")
-    for line in ("#SBATCH --partition=cpu", "#SBATCH --time=90", "#SBATCH --cpus-per-task=2",
+    for line in ("#SBATCH --partition=cpu", "#SBATCH --time=90", "#SBATCH --cpus-per-task=1",
                  "#SBATCH --mem=4GB", "#SBATCH --nodes=1", "#SBATCH --ntasks-per-node=1"):
         assert line in sbatch, (line, sbatch)
