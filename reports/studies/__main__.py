@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from reports.redaction import redacted
+from reports.redaction import redacted, register_store
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 EXIT_NO_RUNS = 2
@@ -79,6 +79,7 @@ def main(argv=None) -> int:
         print(redacted(text), file=sys.stderr)
 
     uri = args.tracking_uri or default_tracking_uri()
+    register_store(uri)              # its secret masked in every message, quoted or not
     if args.list:
         width = max(map(len, STUDIES))
         for name, s in sorted(STUDIES.items()):
