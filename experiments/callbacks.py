@@ -149,11 +149,11 @@ class SweepTracking(Callback):
         reaped = self.store.reap_stale_sweeps()
         if reaped:
             log.info("marked %d stale sweep(s) of dead processes KILLED: %s", len(reaped), ", ".join(reaped))
-        overrides = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
-        overrides += list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))
+        command_line = list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))
+        overrides = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()] + command_line
         name = "sweep-" + time.strftime("%Y%m%d-%H%M%S")
         self.sweep_id = self.store.start_sweep(sweep_dir_of(config.hydra), overrides, len(jobs),
-                                               git_commit(PROJECT_ROOT), name)
+                                               git_commit(PROJECT_ROOT), name, command_line=command_line)
         self.store.client.log_text(self.sweep_id, redact(OmegaConf.to_yaml(config, resolve=False)), "multirun.yaml")
         self.t0 = time.perf_counter()
         atexit.register(self._abandon)

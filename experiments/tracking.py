@@ -13,6 +13,7 @@ import hashlib
 import json
 import math
 import os
+import shlex
 import socket
 import subprocess
 import time
@@ -34,6 +35,9 @@ TAG_ERROR = "sdtg.error"                #: a crashed job's exception (type: mess
 TAG_HOST = "sdtg.host"                  #: host of the process that owns the run
 TAG_PID = "sdtg.pid"                    #: pid of that process (stale RUNNING parents are reaped by it)
 TAG_OVERRIDES = "sdtg.overrides"        #: the job's (or sweep's) command-line overrides
+#: A sweep's command-line overrides alone, shell-quoted (its TAG_OVERRIDES puts the preset's sweeper
+#: params first): ``python -m experiments.run <this>`` makes the sweep again (reports.studies prints it).
+TAG_COMMAND_LINE = "sdtg.command_line"
 TAG_REUSED_PREFIX = "sdtg.reused."      #: on a parent: sdtg.reused.<config hash> = run id reused from earlier
 TAG_N_JOBS = "sdtg.n_jobs"              #: on a parent: number of jobs the sweep launched
 TAG_ABANDONED = "sdtg.abandoned"        #: on a parent closed at exit because the launcher stopped early
@@ -321,15 +325,21 @@ class Store:
                            order_by=["attributes.start_time ASC"])
 
     # sweep parents ------------------------------------------------------------------------------------------
-    def start_sweep(self, sweep_dir: str, overrides: list[str], n_jobs: int, commit: str, name: str) -> str:
-        """Create the sweep's parent run (RUNNING) and return its id, which is the sweep id."""
+    def start_sweep(self, sweep_dir: str, overrides: list[str], n_jobs: int, commit: str, name: str,
+                    command_line: list[str] | None = None) -> str:
+        """Create the sweep's parent run (RUNNING) and return its id, which is the sweep id.
+
+        ``overrides`` are the sweep's expanded overrides (sweeper params, then the command line's);
+        ``command_line``, when given, the command line's alone, kept shell-quoted as TAG_COMMAND_LINE.
+        """
         from mlflow.entities import Param, RunTag
 
-        run = self.client.create_run(self.experiment_id, run_name=name, tags={
-            TAG_ROLE: "sweep", TAG_SWEEP_DIR: sweep_dir, TAG_GIT_COMMIT: commit,
-            TAG_HOST: socket.gethostname(), TAG_PID: str(os.getpid()),
-            TAG_OVERRIDES: _clip(redact(" ".join(overrides))), TAG_N_JOBS: str(n_jobs),
-        })
+        tags = {TAG_ROLE: "sweep", TAG_SWEEP_DIR: sweep_dir, TAG_GIT_COMMIT: commit,
+                TAG_HOST: socket.gethostname(), TAG_PID: str(os.getpid()),
+                TAG_OVERRIDES: _clip(redact(" ".join(overrides))), TAG_N_JOBS: str(n_jobs)}
+        if command_line is not None:
+            tags[TAG_COMMAND_LINE] = _clip(redact(shlex.join(command_line)))
+        run = self.client.create_run(self.experiment_id, run_name=name, tags=tags)
         rid = run.info.run_id
         self.client.log_batch(rid, tags=[RunTag(TAG_SWEEP_ID, rid)],
                               params=[Param("sweep.n_jobs", str(n_jobs)),

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import subprocess
 import sys
 import types
@@ -95,6 +96,42 @@ def test_a_study_sweep_is_found_by_its_recorded_preset_override():
     assert names_preset("+experiment=mlpg_takes", "mlpg_takes")
 
 
+def test_provenance_prints_each_sweeps_command_line_runnable_and_flags_a_sweep_that_did_not_record_it():
+    import pandas as pd
+
+    from reports.studies import provenance
+    from reports.studies.runs import StudySweep
+
+    t0 = pd.Timestamp("2026-12-17", tz="UTC")
+    old = StudySweep("paper", "1", "r1", t0, "hmm.seed=0,1 experiment=planted_feet")
+    new = StudySweep("bandai_dataset1_walk", "2", "r2", t0 + pd.Timedelta(seconds=1),
+                     "hmm.seed=0,1 experiment=planted_feet data.files=[a.bvh,b.bvh]",
+                     "experiment=planted_feet 'data.files=[a.bvh,b.bvh]'")
+    again = StudySweep("bandai_dataset1_walk", "2", "r3", t0 + pd.Timedelta(seconds=2), new.overrides, new.command_line)
+    text = provenance("planted_feet", [again, new, old], 7)
+    assert text.startswith("From 7 tracked run(s) of 3 sweep(s) of experiment=planted_feet (MLflow experiment "
+                           "bandai_dataset1_walk, paper)")
+    lines = text.splitlines()
+    i = lines.index("# sweep r1 did not record its command line apart: its overrides as expanded (the preset's "
+                    "sweeper params first, then the command line's)")
+    assert lines[i + 1] == "python -m experiments.run hmm.seed=0,1 experiment=planted_feet"
+    # the newer sweeps' command, once (the same command twice is one line), shell-quoted as recorded
+    assert lines.count("python -m experiments.run -m experiment=planted_feet 'data.files=[a.bvh,b.bvh]'") == 1
+    assert shlex.split(lines[i + 2])[-1] == "data.files=[a.bvh,b.bvh]"
+
+
+def test_only_the_sweeps_that_make_a_run_no_newer_sweep_makes_are_printed():
+    from reports.studies.runs import StudySweep, making_sweeps
+
+    def sweep(i):
+        return StudySweep("paper", "1", f"s{i}", pd.Timestamp(i, unit="s", tz="UTC"), f"experiment=x a={i}")
+
+    newest_first = [sweep(3), sweep(2), sweep(1), sweep(0)]
+    covers = {"s3": {"r1", "r2"}, "s2": {"r2"}, "s1": {"r3", "r1"}, "s0": {"r4"}}
+    # s2 adds nothing s3 has not; s1 adds r3; s0 made only r4, a run the table no longer holds
+    assert [s.run_id for s in making_sweeps(newest_first, covers, {"r1", "r2", "r3"})] == ["s3", "s1"]
+
+
 # -- readers that write their own Markdown, as views ---------------------------------------------------
 
 def _generalisation_runs():
@@ -169,7 +206,7 @@ def planted_sweep(tmp_path_factory):
     proc = subprocess.run([sys.executable, "-m", "experiments.run", "-m", *overrides], cwd=REPO,
                           env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return uri, tmp
+    return uri, tmp, overrides
 
 
 @pytest.fixture()
@@ -193,7 +230,7 @@ def test_the_planted_feet_view_equals_its_runs_read_back_from_mlflow(planted_swe
 
     from reports.studies import study_tables
 
-    uri, _ = planted_sweep
+    uri = planted_sweep[0]
     client = MlflowClient(tracking_uri=uri)
     runs = [r for e in client.search_experiments() for r in client.search_runs([e.experiment_id])
             if r.data.tags.get("sdtg.role") == "job"]
@@ -236,7 +273,7 @@ def test_docs_tables_are_regenerated_from_the_tracked_runs_with_their_command(pl
 
     from reports.studies.__main__ import main
 
-    uri, _ = planted_sweep
+    uri = planted_sweep[0]
     page = tmp_path / "page.md"
     before = "# Page\n\nIntro.\n\n<!-- study:tiny_planted/summary -->\nold\n<!-- /study:tiny_planted/summary -->\n\nEnd.\n"
     page.write_text(before)
@@ -246,9 +283,33 @@ def test_docs_tables_are_regenerated_from_the_tracked_runs_with_their_command(pl
     text = page.read_text()
     assert text.startswith("# Page\n\nIntro.\n\n<!-- study:tiny_planted/summary -->\n| N | synthesis |")
     assert text.endswith("<!-- /study:tiny_planted/summary -->\n\nEnd.\n")
-    client = MlflowClient(tracking_uri=uri)
-    (parent,) = [r for e in client.search_experiments() for r in client.search_runs([e.experiment_id])
-                 if r.data.tags.get("sdtg.role") == "sweep"]
-    assert f"python -m experiments.run {parent.data.tags['sdtg.overrides']}" in text
+    # the command printed beside the table is the sweep's command line as typed (hydra.* overrides are
+    # Hydra's own), shell-quoted, so it runs as it is ...
+    overrides = planted_sweep[2]
+    want = "python -m experiments.run -m " + shlex.join([o for o in overrides if not o.startswith("hydra.")])
+    (command,) = [line for line in text.splitlines() if line.startswith("python -m experiments.run")]
+    assert command == want
     # regenerated again from the same runs: nothing to change
     assert main(["--docs", "--docs-dir", str(tmp_path), "--tracking-uri", uri, "--check"]) == 0
+    # ... and running it again makes the same study: every configuration found completed, none run again
+    client = MlflowClient(tracking_uri=uri)
+
+    def jobs():
+        return sorted(r.info.run_id for e in client.search_experiments() for r in client.search_runs([e.experiment_id])
+                      if r.data.tags.get("sdtg.role") == "job")
+
+    before = jobs()
+    argv = shlex.split(command)
+    proc = subprocess.run([sys.executable, *argv[1:], f"hydra.sweep.dir={tmp_path / 'rerun'}"], cwd=REPO,
+                          env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert jobs() == before
+    sweeps = [r for e in client.search_experiments() for r in client.search_runs([e.experiment_id])
+              if r.data.tags.get("sdtg.role") == "sweep"]
+    newest = max(sweeps, key=lambda r: r.info.start_time)
+    assert sum(k.startswith("sdtg.reused") for k in newest.data.tags) == len(before)
+    # the rerun reused every run, so its command alone makes the table again: the first sweep's is dropped
+    from reports.studies import study_tables
+
+    _, sweeps, n_runs = study_tables(uri, tiny_view.name)
+    assert [s.run_id for s in sweeps] == [newest.info.run_id] and n_runs == len(before)

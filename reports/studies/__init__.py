@@ -57,7 +57,15 @@ def provenance(name: str, sweeps: list, n_runs: int) -> str:
     lines = [f"From {n_runs} tracked run(s) of {len(sweeps)} sweep(s) of experiment={study(name).experiment_preset} "
              f"(MLflow experiment "
              f"{experiments}); the runs were made by:", "", "```bash"]
-    lines += [s.command for s in sorted(sweeps, key=lambda s: (s.start_time, s.run_id))]
+    shown = set()
+    for s in sorted(sweeps, key=lambda s: (s.start_time, s.run_id)):
+        if s.command in shown:
+            continue
+        shown.add(s.command)
+        if not s.command_known:
+            lines.append(f"# sweep {s.run_id} did not record its command line apart: its overrides as expanded "
+                         "(the preset's sweeper params first, then the command line's)")
+        lines.append(s.command)
     lines += ["```", "", f"Table written by `python -m reports.studies --study {name}` (regenerate the docs: "
               "`python -m reports.studies --docs`)."]
     return redacted("\n".join(lines))

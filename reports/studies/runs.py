@@ -18,7 +18,7 @@ import pandas as pd
 from reports.collect import (DONE_STATUSES, CollectError, SweepData, _dedupe, _in_filter, _reused_ids, _search,
                              derive, tag)
 
-from experiments.tracking import TAG_OVERRIDES, TAG_ROLE, TAG_SWEEP_ID
+from experiments.tracking import TAG_COMMAND_LINE, TAG_OVERRIDES, TAG_ROLE, TAG_SWEEP_ID
 
 #: How a study's runs are made: the experiment app's command line, before the sweep's overrides.
 RUN_COMMAND = "python -m experiments.run"
@@ -37,7 +37,11 @@ class StudySweep:
         The sweep's parent run (its sweep id).
     start_time : pandas.Timestamp
     overrides : str
-        Its command-line overrides, as recorded (credentials redacted when recorded).
+        Its expanded overrides as recorded (the preset's sweeper params, then the command line's;
+        credentials redacted when recorded).
+    command_line : str
+        The command line's overrides alone, shell-quoted ("" for a sweep recorded before they
+        were kept apart, tag ``sdtg.command_line``).
     """
 
     experiment: str
@@ -45,11 +49,21 @@ class StudySweep:
     run_id: str
     start_time: pd.Timestamp
     overrides: str
+    command_line: str = ""
 
     @property
     def command(self) -> str:
-        """The command that made the sweep's runs."""
+        """The command that made the sweep's runs: ``python -m experiments.run -m <command line>``, or,
+        for a sweep that did not record its command line apart, its expanded overrides (see
+        :attr:`command_known`)."""
+        if self.command_line:
+            return f"{RUN_COMMAND} -m {self.command_line}"       # -m: a sweep, whatever the preset's mode
         return f"{RUN_COMMAND} {self.overrides}".strip()
+
+    @property
+    def command_known(self) -> bool:
+        """True when :attr:`command` is the command line as typed (shell-quoted, runnable as it is)."""
+        return bool(self.command_line)
 
 
 def names_preset(overrides: str, preset: str) -> bool:
@@ -70,11 +84,14 @@ def study_sweeps(tracking_uri: str, preset: str) -> list[StudySweep]:
     found = []
     for exp in client.search_experiments(view_type=ViewType.ACTIVE_ONLY):
         parents = _search(tracking_uri, exp.experiment_id, f"tags.`{TAG_ROLE}` = 'sweep'")
-        col = tag(TAG_OVERRIDES)
+        col, line = tag(TAG_OVERRIDES), tag(TAG_COMMAND_LINE)
         for _, p in parents.iterrows():
             overrides = str(p.get(col) or "")
-            if names_preset(overrides, preset):
-                found.append(StudySweep(exp.name, exp.experiment_id, str(p["run_id"]), p["start_time"], overrides))
+            command_line = p.get(line)
+            command_line = "" if pd.isna(command_line) else str(command_line)
+            if names_preset(command_line or overrides, preset):
+                found.append(StudySweep(exp.name, exp.experiment_id, str(p["run_id"]), p["start_time"], overrides,
+                                        command_line))
     return sorted(found, key=lambda s: (-pd.Timestamp(s.start_time).value, s.run_id))
 
 
@@ -87,7 +104,7 @@ def collect_study(tracking_uri: str, preset: str, sweep_id: str | None = None) -
     data : SweepData
         Its ``parent`` is the newest sweep's parent run; ``runs`` the finished and failed runs of all.
     sweeps : list of StudySweep
-        The sweeps read, newest first.
+        The sweeps whose commands make the runs again (:func:`making_sweeps`), newest first.
 
     Raises
     ------
@@ -108,12 +125,15 @@ def collect_study(tracking_uri: str, preset: str, sweep_id: str | None = None) -
         raise CollectError(f"no sweep of experiment={preset} in {tracking_uri}; run it first: "
                            f"{RUN_COMMAND} experiment={preset}")
     frames, reused, experiments = [], set(), sorted({(s.experiment_id, s.experiment) for s in sweeps})
+    covers = {}                     # sweep -> the runs it ran or reused
     for s in sweeps:
-        frames.append(_search(tracking_uri, s.experiment_id,
-                              f"tags.`{TAG_SWEEP_ID}` = '{s.run_id}' AND tags.`{TAG_ROLE}` = 'job'"))
+        jobs = _search(tracking_uri, s.experiment_id,
+                       f"tags.`{TAG_SWEEP_ID}` = '{s.run_id}' AND tags.`{TAG_ROLE}` = 'job'")
+        frames.append(jobs)
         parent = _search(tracking_uri, s.experiment_id, f"attributes.run_id = '{s.run_id}'").iloc[0]
         ids = _reused_ids(parent)
         reused |= set(ids)
+        covers[s.run_id] = set(ids) | (set(jobs["run_id"]) if not jobs.empty else set())
         for i in range(0, len(ids), 100):
             frames.append(_search(tracking_uri, s.experiment_id, _in_filter(ids[i:i + 100])))
     frames = [f for f in frames if not f.empty]
@@ -131,4 +151,15 @@ def collect_study(tracking_uri: str, preset: str, sweep_id: str | None = None) -
     data = SweepData(tracking_uri, newest.experiment_id, name, parent, runs[done].reset_index(drop=True),
                      runs[~done].reset_index(drop=True), pd.DataFrame(columns=["run_id", "key", "step", "value"]),
                      n_dup)
-    return data, sweeps
+    return data, making_sweeps(sweeps, covers, set(runs["run_id"]))
+
+
+def making_sweeps(sweeps: list[StudySweep], covers: dict, run_ids: set) -> list[StudySweep]:
+    """The sweeps whose commands make ``run_ids`` again: newest first, each kept only if it ran or
+    reused a run no newer kept sweep did (a sweep whose runs a later rerun reused adds no command)."""
+    left, kept = set(run_ids), []
+    for s in sweeps:
+        if covers.get(s.run_id, set()) & left:
+            kept.append(s)
+            left -= covers[s.run_id]
+    return kept
