@@ -1,6 +1,8 @@
 # @package _global_
 # Keypose against the maximum-likelihood trajectory on the shared Bandai walks (docs/mlpg.md): two
-# pairs (normal_001 at theta 0 with active_001 or feminine_001 at 1, by measured right-hand height) x
+# pairs (normal_001 at theta 0 with active_001 or feminine_001 at 1, given as labels: their measured
+# right-hand heights are only 0.2-1.7 cm apart, under data.min_style_gap; the study compares how the
+# synthesis methods move the feet, not the interpolation) x
 # N = 4, 8 x the heading root (features=heading) and the paper's global root (features=paper19) x
 # synthesis keypose, mlpg (heaviest component) and mlpg_em (EM over the components), seed 0.
 #   python -m experiments.run experiment=mlpg_takes                   # 2 x 2 x 2 x 3 = 24 jobs
@@ -13,6 +15,7 @@ defaults:
 
 data:
   select: all
+  styles: [0.0, 1.0]         # theta by label, in data.files order (see above)
 
 hydra:
   mode: MULTIRUN

@@ -222,7 +222,8 @@ def mlpg_takes_tables(data: SweepData) -> list[StudyTable]:
         "summary", "Keypose against the ML trajectory on the shared takes",
         ["pair", "root", "N", "synthesis (mixture)", "usable / runs", "median contact-foot speed cm/s",
          "/ captures'", "skate ratio", "forward speed m/s", "speed relative error"], rows,
-        over_note(first_estimates(runs[runs["ok"]], ["contact_ratio"])) + " Each figure is the mean over the theta "
+        "Each row is one pair's: its cells are the mean over that pair's EM seeds with an interval over them, which "
+        "measures the optimiser, not the data (one seed: no interval). Each figure is the mean over the theta "
         "grid (0, .25, .5, .75, 1) of the run's synthesised motions; the contact-foot speed is the calibrated "
         "median (docs/contacts.md); the forward speed is the mean of synth_speed over the grid.")
     return [summary]
