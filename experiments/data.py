@@ -8,11 +8,18 @@ Two kinds:
 - ``bvh``: a folder of BVH files with one style value per file, given (``data.styles``) or
   measured by a named measure of :data:`sdtg.motion.styles.STYLE_MEASURES`
   (``data.style_measure``), optionally rescaled so the training values span 0..1.  Which
-  takes train is decided by measured value (``data.select``), not by file label.  The folder
+  takes train is decided by measured value (``data.select``), not by file label: the anchor and
+  the take farthest from it, the lowest and highest, every take (``data.n_train_takes`` of them
+  spread over the measured range: the training-size axis), or one of the training pairs a
+  deterministic rule draws (``select=pair``, :func:`experiments.selection.training_pairs`).  The folder
   is ``data.folder``, or the folder of a registered data set (``data.dataset``, fetched on first
   use by :func:`sdtg.datasets.fetch` and verified on every use, offline once cached).  Lengths
   are in ``data.unit`` (a name or metres per file unit), else guessed per file from the skeleton
   (:func:`sdtg.motion.skeleton.guess_unit`).
+
+Held-out takes are of two kinds (:attr:`Take.heldout_kind`): ``within_style``, another take of
+a style that trains (generalisation within a style), and ``other_style``, a take of a style that
+does not (extrapolation); the pipeline logs their metrics apart.
 
 Every inconsistency raises :class:`~experiments.errors.ConfigError` naming the key.
 """
@@ -26,10 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.data_label import data_label, short_take_names
 from experiments.errors import ConfigError
+from experiments.selection import describe_pairs, measure_unit, spread_order, training_pairs
 
 DATA_KINDS = ("walker", "bvh")
-SELECT_MODES = ("all", "extremes", "farthest")
+SELECT_MODES = ("all", "extremes", "farthest", "pair")
+#: :attr:`Take.heldout_kind` values, also the suffixes of the held-out metrics (``heldout_loglik_per_frame/within_style``).
+HELDOUT_KINDS = ("within_style", "other_style")
 SCALE_MODES = ("unit", "raw")
 
 
@@ -50,6 +61,10 @@ class Take:
         Style label read from the file name (bvh) or None.
     knobs : dict or None
         The walker's full knob set (walker only), for the exact-truth comparison.
+    heldout_kind : str or None
+        Held-out takes: ``within_style`` (its style trains: another take of a training label,
+        or a walk at a training walk's theta) or ``other_style`` (its style does not); None for
+        training takes and for held-out takes without a style label.
     """
 
     name: str
@@ -58,6 +73,7 @@ class Take:
     measured: float
     label: str | None = None
     knobs: dict | None = None
+    heldout_kind: str | None = None
 
 
 @dataclass
@@ -76,6 +92,13 @@ class Dataset:
         bvh with ``scale=unit``: theta = (measured - lo) / (hi - lo).
     walker : dict or None
         Walker settings (``base_style``, ``n_frames``, ``fps``) for generating the truth at a theta.
+    label : str
+        What the data set is called (:func:`experiments.data_label.data_label`): ``walker``, the
+        registered data set's name or the folder's name.
+    pair : experiments.selection.TrainingPair or None
+        The training pair of ``data.select=pair``.
+    short_names : dict
+        Take name -> short name (the folder's shared prefix and the extension removed).
     """
 
     kind: str
@@ -86,19 +109,35 @@ class Dataset:
     scale: tuple | None = None
     walker: dict | None = None
     skipped: list = field(default_factory=list)   #: takes dropped as shorter than data.min_frames
+    label: str = ""
+    pair: object = None
+    short_names: dict = field(default_factory=dict)
 
     @property
     def n_styles(self) -> int:
         return len(self.style_keys)
 
+    @property
+    def pair_label(self) -> str | None:
+        """``normal_001+musical_002``: the training pair's short take names (theta 0 first), or None."""
+        if self.pair is None:
+            return None
+        return "+".join(self.short_names.get(n, n) for n in (self.pair.low, self.pair.high))
+
+    def heldout_of_kind(self, kind: str) -> list[int]:
+        """Indices into :attr:`heldout` of the takes of one :data:`HELDOUT_KINDS` kind."""
+        return [i for i, t in enumerate(self.heldout) if t.heldout_kind == kind]
+
     def run_params(self) -> dict:
         """Flat run params of what the data turned out to be (for tracking).
 
         ``data.train.<i>.name`` / ``.label`` / ``.theta`` / ``.measured`` for every training take
-        and ``data.heldout.<i>.name`` / ``.theta`` for every held-out one (``theta`` a number for
-        one style dimension, else comma-separated), ``data.n_train`` / ``data.n_heldout``, and
-        ``data.metres_per_unit`` (per take, ``data.train.<i>.metres_per_unit``, when the takes
-        differ). Values are str, int or float. None of the keys is a config key.
+        and ``data.heldout.<i>.name`` / ``.theta`` / ``.kind`` for every held-out one (``theta`` a
+        number for one style dimension, else comma-separated; ``kind`` when known),
+        ``data.n_train`` / ``data.n_heldout`` and ``data.n_heldout.<kind>`` per held-out kind,
+        ``data.label`` (always), ``data.pair_label`` and ``data.pair_span`` (measure units) with
+        ``select=pair``, and ``data.metres_per_unit`` (per take, ``data.train.<i>.metres_per_unit``,
+        when the takes differ). Values are str, int or float. None of the keys is a config key.
         """
         from sdtg.motion.motion import metres_per_unit
 
@@ -106,12 +145,20 @@ class Dataset:
             v = np.atleast_1d(t.theta).astype(float)
             return float(v[0]) if v.size == 1 else ",".join(f"{x:.6g}" for x in v)
 
-        out: dict = {"data.n_train": len(self.train), "data.n_heldout": len(self.heldout)}
+        out: dict = {"data.n_train": len(self.train), "data.n_heldout": len(self.heldout),
+                     "data.label": self.label or self.kind}
+        for kind in HELDOUT_KINDS:
+            out[f"data.n_heldout.{kind}"] = len(self.heldout_of_kind(kind))
+        if self.pair is not None:
+            out["data.pair_label"] = self.pair_label
+            out["data.pair_span"] = float(self.pair.span)
         for section, takes in (("train", self.train), ("heldout", self.heldout)):
             for i, t in enumerate(takes):
                 key = f"data.{section}.{i}"
                 out[f"{key}.name"] = t.name
                 out[f"{key}.theta"] = theta(t)
+                if t.heldout_kind is not None:
+                    out[f"{key}.kind"] = t.heldout_kind
                 if section == "train":
                     if t.label is not None:
                         out[f"{key}.label"] = t.label
@@ -259,8 +306,13 @@ def load_walker(cfg: Mapping, measure: bool = True) -> Dataset:
 
     train = takes(train_cfg, "train", seed)
     heldout = takes(list(cfg.get("heldout") or []), "heldout", seed + 100)
+    trained = [t.theta for t in train]
+    for t in heldout:   # a walk at a training walk's theta differs only by its noise: the same style
+        same = any(np.array_equal(t.theta, th) for th in trained)
+        t.heldout_kind = "within_style" if same else "other_style"
     return Dataset("walker", train, heldout, keys, measure_name,
-                   walker={"base_style": base, "n_frames": int(n_frames), "fps": float(fps)})
+                   walker={"base_style": base, "n_frames": int(n_frames), "fps": float(fps)},
+                   label=data_label("walker"))
 
 
 # -- bvh ----------------------------------------------------------------------------------------
@@ -405,7 +457,14 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         pool = [t for t in pool if t.label != str(holdout)]
 
     select = cfg["select"]
-    if select == "extremes" and len(pool) > 2:
+    pair = None
+    if select == "pair":
+        if holdout is not None:
+            raise ConfigError("data.holdout", holdout, "select=pair chooses its held-out takes itself (the other "
+                                                       "take of each training style, and the other styles); "
+                                                       "expected null")
+        pool, heldout, pair = _pair_takes(cfg, pool, heldout, measure_name, short_take_names(_folder_names(folder)))
+    elif select == "extremes" and len(pool) > 2:
         values = np.array([t.theta[0] for t in pool])
         pool = [pool[int(np.argmin(values))], pool[int(np.argmax(values))]]
     elif select == "farthest":
@@ -422,9 +481,12 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         pool = [a, far]
     if not pool:
         raise ConfigError("data.files", files, "no training take left after data.min_frames and data.holdout")
+    n_take = _n_train_takes(cfg, select, len(pool))
 
     scale = None
     if given is None and cfg["scale"] == "unit":
+        # with data.n_train_takes the scale is that of every candidate, so that a take's theta is
+        # the same at every training size (and a single take has a range to sit in)
         values = np.array([t.theta[0] for t in pool])
         lo, hi = float(values.min()), float(values.max())
         if hi - lo < float(cfg["min_style_gap"]):
@@ -436,8 +498,103 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         scale = (lo, hi)
         for t in pool + heldout:
             t.theta = (t.theta - lo) / (hi - lo)
+    if n_take is not None:
+        order = spread_order([t.measured for t in pool], [t.name for t in pool])
+        pool = [pool[i] for i in sorted(order[:n_take])]
+    _mark_heldout_kinds(pool, heldout)
     return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
-                   skipped=[t.name for t in short])
+                   skipped=[t.name for t in short], label=data_label("bvh", cfg.get("dataset"), cfg.get("folder")),
+                   pair=pair, short_names=short_take_names(_folder_names(folder)))
+
+
+def _folder_names(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.glob("*.bvh"))
+
+
+def _mark_heldout_kinds(train: list, heldout: list) -> None:
+    """Each held-out take's kind: ``within_style`` when a training take has its style label,
+    ``other_style`` when none has, None when the take has no label."""
+    trained = {t.label for t in train if t.label is not None}
+    for t in heldout:
+        if t.label is not None:
+            t.heldout_kind = "within_style" if t.label in trained else "other_style"
+
+
+def _count(key: str, value, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+        raise ConfigError(key, value, f"expected an integer >= {lo}")
+    return int(value)
+
+
+def _n_train_takes(cfg: Mapping, select: str, n_candidates: int) -> int | None:
+    """``data.n_train_takes``: None (every candidate) or K in 1..n_candidates, with ``select=all`` only."""
+    k = cfg.get("n_train_takes")
+    if k is None:
+        return None
+    k = _count("data.n_train_takes", k, 1)
+    if select != "all":
+        raise ConfigError("data.n_train_takes", k, f"takes the first K of the candidates spread over the measured "
+                                                   f"range; expected data.select=all (got {select}) or null")
+    if k > n_candidates:
+        raise ConfigError("data.n_train_takes", k, f"only {n_candidates} candidate takes (of at least "
+                                                   f"data.min_frames = {cfg['min_frames']} frames); expected "
+                                                   f"1..{n_candidates} or null (all)")
+    return k
+
+
+def candidate_pairs(cfg: Mapping, pool: list, measure: str):
+    """The training pairs of ``select=pair`` among ``pool`` (takes of at least ``data.min_frames``).
+
+    A take is a candidate when its style label has at least two takes in ``pool`` (the other
+    becomes the within-style held-out take); the pairs are
+    :func:`experiments.selection.training_pairs` of the candidates' measured values with
+    ``data.min_pair_span``.
+    """
+    unlabelled = [t.name for t in pool if t.label is None]
+    if unlabelled:
+        raise ConfigError("data.label_pattern", cfg["label_pattern"],
+                          f"gives no style label for {_shown(unlabelled)}; select=pair pairs takes of two "
+                          "different styles, so every take needs one")
+    span = _number("data.min_pair_span", cfg.get("min_pair_span"))
+    if span < 0:
+        raise ConfigError("data.min_pair_span", span, f"expected a non-negative span ({measure_unit(measure)})")
+    counts: dict = {}
+    for t in pool:
+        counts[t.label] = counts.get(t.label, 0) + 1
+    cands = [t for t in pool if counts[t.label] >= 2]
+    return training_pairs([t.name for t in cands], [t.label for t in cands], [t.measured for t in cands], span)
+
+
+def _pair_takes(cfg: Mapping, pool: list, heldout: list, measure: str, short: dict):
+    """``select=pair``: the pair's two takes train; the other takes of their styles are held out
+    within style, the takes of every other style (or ``data.other_style_heldout`` of them, spread
+    over the measured range) are held out as other styles."""
+    pairs = candidate_pairs(cfg, pool, measure)
+    unit = measure_unit(measure)
+    scale, shown_unit = (100.0, "cm") if unit == "m" else (1.0, unit)
+    if not pairs:
+        widest = candidate_pairs({**cfg, "min_pair_span": 0.0}, pool, measure)
+        most = f"; the widest span is {widest[0].span:.3g} {unit}" if widest else ""
+        raise ConfigError("data.min_pair_span", cfg.get("min_pair_span"),
+                          f"no two takes of different styles (each style with a second take for the within-style "
+                          f"held-out) differ by this much ({unit}) in measured {measure}{most}")
+    index = cfg.get("pair")
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < len(pairs):
+        listed = describe_pairs(pairs, short, measure, scale, shown_unit)
+        raise ConfigError("data.pair", index,
+                          f"expected an index 0..{len(pairs) - 1} of the {len(pairs)} training pairs drawn by measured "
+                          f"{measure} with data.min_pair_span = {cfg.get('min_pair_span')} {unit}: {listed}")
+    pair = pairs[int(index)]
+    by_name = {t.name: t for t in pool}
+    train = [by_name[pair.low], by_name[pair.high]]
+    within = [t for t in pool if t.label in pair.styles and all(t is not x for x in train)]
+    others = [t for t in pool if t.label not in pair.styles]
+    k = cfg.get("other_style_heldout")
+    if k is not None:
+        k = _count("data.other_style_heldout", k, 0)
+        order = spread_order([t.measured for t in others], [t.name for t in others])
+        others = [others[i] for i in sorted(order[:k])]
+    return train, within + others + heldout, pair
 
 
 def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:

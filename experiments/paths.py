@@ -48,11 +48,17 @@ def dataset_search_roots() -> list[str]:
 
 
 def register_resolvers() -> None:
-    """Register ``${sdtg.root:}`` and ``${sdtg.mocap:}`` (idempotent: safe in every worker).
+    """Register ``${sdtg.root:}``, ``${sdtg.mocap:}`` and ``${sdtg.data_label:kind,dataset,folder}``
+    (idempotent: safe in every worker).
 
-    The values are cached in the config that resolves them, so a job config that Hydra builds
+    The paths are cached in the config that resolves them, so a job config that Hydra builds
     from the launching process's config (``load_sweep_config`` copies the cache) keeps the
     launching machine's paths -- its sweep directory is how the job finds its parent run.
+    ``sdtg.data_label`` (:func:`experiments.data_label.data_label`, the default
+    ``tracking.experiment``) depends on its arguments only.
     """
+    from experiments.data_label import data_label
+
     OmegaConf.register_new_resolver("sdtg.root", project_root, replace=True, use_cache=True)
     OmegaConf.register_new_resolver("sdtg.mocap", mocap_dir, replace=True, use_cache=True)
+    OmegaConf.register_new_resolver("sdtg.data_label", data_label, replace=True, use_cache=False)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.data import Dataset, load_dataset
+from experiments.data import HELDOUT_KINDS, Dataset, load_dataset
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -38,6 +38,8 @@ FINAL_METRICS = (
     "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
     "n_iter", "converged", "fit_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
+    # training size against the dimension: T / (N M), and that over D (claim 1's control)
+    "frames_per_component", "frames_per_component_per_dim",
     # density
     "train_loglik_per_frame", "heldout_loglik_per_frame",
     # motion quality of the synthesised motion (mean over the theta grid) and of the training motion
@@ -58,6 +60,12 @@ FINAL_METRICS = (
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
 )
+#: Held-out metrics also logged per kind of held-out take, as ``<name>/<kind>`` (kinds:
+#: :data:`experiments.data.HELDOUT_KINDS`, ``within_style`` and ``other_style``); the plain name stays
+#: the figure over every held-out take.
+HELDOUT_METRICS = ("heldout_loglik_per_frame", "heldout_dtw_mpjpe_cm", "heldout_style_error",
+                   "heldout_style_estimate_error")
+HELDOUT_KIND_METRICS = tuple(f"{name}/{kind}" for name in HELDOUT_METRICS for kind in HELDOUT_KINDS)
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
@@ -130,12 +138,13 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     if not fit.outcome.failed:
         if cfg["artifacts"]["model"]:
             after_fit.run("model.save", _save_model, fit.model, art)
-        after_fit.run("score", _score, fit.model, enc, into=metrics)
+        held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
         synthesis = after_fit.run("synthesis", _synthesise_all, fit.model, enc, data, cfg, art)   # synthesis
 
     metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
     if synthesis is not None:
-        after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics)
+        after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics,
+                      heldout_loglik=held_scores)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -180,6 +189,7 @@ class _Encoded:
     train_decoded: list     #: training takes through the encoder and back (the synthesis' skeleton)
     held_decoded: list
     metrics: dict
+    held_kinds: list = field(default_factory=list)   #: each held-out take's kind (Take.heldout_kind)
 
 
 def _encode(f: Mapping, data: Dataset) -> _Encoded:
@@ -194,7 +204,7 @@ def _encode(f: Mapping, data: Dataset) -> _Encoded:
     metrics = {"n_train_frames": int(sum(len(x) for x in X)), "n_features": int(X[0].shape[1]),
                "n_style": int(thetas.shape[1])}
     return _Encoded(encoder, X, thetas, X_held, held_thetas, encoder.inverse_transform(X),
-                    encoder.inverse_transform(list(X_held)), metrics)
+                    encoder.inverse_transform(list(X_held)), metrics, [t.heldout_kind for t in data.heldout])
 
 
 # -- model -----------------------------------------------------------------------------------------------
@@ -242,6 +252,11 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     except FitFailure as exc:
         failure = exc
     metrics = {"fit_seconds": time.perf_counter() - t0}
+    # nominal frames per component: what "little data" means in claim 1 (failures also report the
+    # effective count of the failing component, which is smaller)
+    per_component = n_frames / (int(h["n_states"]) * int(h["n_mix"]))
+    metrics.update(frames_per_component=per_component,
+                   frames_per_component_per_dim=per_component / enc.metrics["n_features"])
     history = list(getattr(model, "history_", []))
     outcome = classify_fit(failure, [r["log_likelihood"] for r in history],
                            int(getattr(model, "n_empty_reseeds_", 0)))
@@ -287,12 +302,33 @@ def _save_model(model, art: Path) -> None:
     model.save(art / "model" / "model")
 
 
-def _score(model, enc: _Encoded, into: dict) -> None:
-    """Log-likelihood per frame of the training and held-out sequences."""
+def _by_kind(kinds, values, name: str, mean=finite_mean) -> dict:
+    """``{name/<kind>: mean of values over the takes of that kind}`` for each kind present."""
+    out = {}
+    for kind in HELDOUT_KINDS:
+        picked = [v for k, v in zip(kinds, values) if k == kind]
+        if picked:
+            out[f"{name}/{kind}"] = mean(picked)
+    return out
+
+
+def _score(model, enc: _Encoded, into: dict) -> list:
+    """Log-likelihood per frame of the training and held-out sequences: over every held-out frame
+    (``heldout_loglik_per_frame``) and over each kind's frames (``.../within_style``, ...).
+
+    Returns each held-out take's log-likelihood per frame (empty without held-out takes)."""
     into["train_loglik_per_frame"] = model.score(enc.X, enc.thetas) / enc.metrics["n_train_frames"]
-    if enc.X_held:
-        into["heldout_loglik_per_frame"] = (model.score(enc.X_held, enc.held_thetas)
-                                            / sum(len(x) for x in enc.X_held))
+    if not enc.X_held:
+        return []
+    totals = [float(model.score(x, th)) for x, th in zip(enc.X_held, enc.held_thetas)]
+    frames = [len(x) for x in enc.X_held]
+    into["heldout_loglik_per_frame"] = sum(totals) / sum(frames)
+
+    def per_frame(pairs):
+        return sum(t for t, _ in pairs) / sum(n for _, n in pairs)
+
+    into.update(_by_kind(enc.held_kinds, list(zip(totals, frames)), "heldout_loglik_per_frame", per_frame))
+    return [t / n for t, n in zip(totals, frames)]
 
 
 # -- synthesis -------------------------------------------------------------------------------------------
@@ -377,9 +413,10 @@ def _per_theta(prefix: str, grid, values) -> dict:
 
 
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                       into: dict) -> None:
+                       into: dict, heldout_loglik=None) -> None:
     """The metrics of the synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a later
-    crash keeps them), and the record ``synthesis.json``."""
+    crash keeps them), and the record ``synthesis.json`` (with ``heldout_loglik``, each held-out
+    take's log-likelihood per frame, in its per-take entries)."""
     mcfg = cfg["metrics"]
     measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
     into.update(_quality(motions, mcfg, SYNTH_QUALITY))
@@ -426,16 +463,21 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
         motion_errors = heldout_motion_errors(syn.heldout, enc.held_decoded, [t.motion for t in data.heldout],
                                               measure, band)
         into.update({k: motion_errors[k] for k in ("heldout_dtw_mpjpe_cm", "heldout_style_error")})
+        into.update(_by_kind(enc.held_kinds, motion_errors["dtw_mpjpe_cm"], "heldout_dtw_mpjpe_cm"))
+        into.update(_by_kind(enc.held_kinds, motion_errors["style_error"], "heldout_style_error"))
         with warnings.catch_warnings(record=True) as caught:     # each names its take
             warnings.simplefilter("always", StyleEstimationWarning)
             estimates = style_estimate_errors(model, enc.X_held, enc.held_thetas, [t.name for t in data.heldout])
         for w in caught:
             log.warning("%s", w.message)
         into["heldout_style_estimate_error"] = estimates["heldout_style_estimate_error"]
-        record["heldout"] = [{"name": t.name, "theta": t.theta.tolist(), "dtw_mpjpe_cm": e, "style_error": se,
-                              "style_estimate_error": ee}
-                             for t, e, se, ee in zip(data.heldout, motion_errors["dtw_mpjpe_cm"],
-                                                     motion_errors["style_error"], estimates["style_estimate_error"])]
+        into.update(_by_kind(enc.held_kinds, estimates["style_estimate_error"], "heldout_style_estimate_error"))
+        lls = list(heldout_loglik) if heldout_loglik else [None] * len(data.heldout)
+        record["heldout"] = [{"name": t.name, "kind": t.heldout_kind, "theta": t.theta.tolist(), "dtw_mpjpe_cm": e,
+                              "style_error": se, "style_estimate_error": ee, "loglik_per_frame": ll}
+                             for t, e, se, ee, ll in zip(data.heldout, motion_errors["dtw_mpjpe_cm"],
+                                                         motion_errors["style_error"],
+                                                         estimates["style_estimate_error"], lls)]
     (art / "synthesis.json").write_text(json.dumps(record, indent=2, default=float))
 
 

@@ -201,7 +201,7 @@ def test_corrupt_bvh_one_line_exit_2_or_skipped(tmp_path):
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
-    (run,) = client.search_runs([client.get_experiment_by_name("sdtg").experiment_id])
+    (run,) = client.search_runs([client.get_experiment_by_name("takes").experiment_id])   # the folder's name
     assert run.info.status == "FINISHED"
     assert run.data.tags["sdtg.data_skipped"].startswith(f"walk_b.bvh: {tmp_path / 'takes' / 'walk_b.bvh'}:")
     assert run.data.params["data.files"] == '["walk_a.bvh", "walk_c.bvh"]'
@@ -296,7 +296,7 @@ def test_sweep_prints_progress_and_the_newest_sweep_of_any_experiment_is_reporte
     assert [bool(left) for _, _, left in done_counts] == [True, True, False]
     assert [int(e) for _, e, _ in done_counts] == sorted(int(e) for _, e, _ in done_counts)
 
-    # reports.build with no experiment finds that sweep (experiment "other", not the default "sdtg")
+    # reports.build with no experiment finds that sweep (experiment "other", not the default "walker")
     from mlflow.tracking import MlflowClient
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
@@ -358,7 +358,7 @@ def test_joblib_workers_stop_when_the_sweep_process_is_killed(tmp_path):
             uri = f"sqlite:///{tmp_path}/mlflow.db"
             with store_creation_lock(uri):     # the sweep may be creating the tables right now
                 client = MlflowClient(tracking_uri=uri)
-            exp = client.get_experiment_by_name("sdtg")
+            exp = client.get_experiment_by_name("walker")
             if exp is None:
                 continue
             pids = [int(r.data.tags["sdtg.pid"]) for r in client.search_runs([exp.experiment_id])

@@ -55,7 +55,7 @@ def sweep(tmp_path_factory):
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name("sdtg")
+    exp = client.get_experiment_by_name("walker")
     parents = client.search_runs([exp.experiment_id], "tags.`sdtg.role` = 'sweep'")
     assert len(parents) == 1
     return uri, parents[0].info.run_id, tmp
@@ -82,7 +82,7 @@ def client(sweep):
 @pytest.fixture(scope="module")
 def tracked(sweep, client):
     """The sweep's job runs straight from MlflowClient: {run_id: Run}."""
-    exp = client.get_experiment_by_name("sdtg")
+    exp = client.get_experiment_by_name("walker")
     runs = client.search_runs([exp.experiment_id], f"tags.`sdtg.sweep_id` = '{sweep[1]}' AND "
                                                    "tags.`sdtg.role` = 'job'")
     assert len(runs) == len(STRUCTURES.split(",")) * len(SEEDS)
@@ -375,7 +375,7 @@ def sweep_without_features(tmp_path_factory):
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name("sdtg")
+    exp = client.get_experiment_by_name("walker")
     (parent,) = client.search_runs([exp.experiment_id], "tags.`sdtg.role` = 'sweep'")
     (job,) = client.search_runs([exp.experiment_id], "tags.`sdtg.role` = 'job'")
     saved = list((tmp / "artifacts").rglob("features/train.npz"))
@@ -402,7 +402,7 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
     from reports.content import ReportBuilder
 
     uri, sweep_id, rid = sweep_without_features
-    with collect(uri, "sdtg", sweep_id) as data:
+    with collect(uri, "walker", sweep_id) as data:
         builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
         assert builder.training_features(rid) is None
         (fig,) = [b for b in builder.paper_figures_section().blocks if getattr(b, "id", "") == "fig7b-state-densities"]

@@ -12,7 +12,15 @@ styles: null                 # null = measured by style_measure; else one number
 style_measure: hand_height_right   # a key of sdtg.motion.styles.STYLE_MEASURES
 scale: unit                  # unit: training values min..max -> 0..1 (theta grid 0..1 spans them); raw: as measured
 select: farthest             # all | extremes (lowest + highest value) | farthest (anchor + the take farthest from it)
+                             #   | pair (training pair data.pair of the rule below; docs/experiments.md "Training pairs")
 anchor: dataset-1_walk_normal_001.bvh   # for select=farthest
+pair: 0                      # select=pair: which training pair (0 = the widest); a bad index lists them all
+min_pair_span: 0.05          # select=pair: a pair's measured values differ by at least this (measure units:
+                             #   metres for hand height, 0.05 = 5 cm)
+other_style_heldout: null    # select=pair: held-out takes of the styles not trained on: null = all of them,
+                             #   k = k of them spread over the measured range (bounds the cost)
+n_train_takes: null          # select=all: train on K takes spread over the measured range (null = all);
+                             #   theta is scaled over every candidate, so it is the same at every K
 min_frames: 60               # takes shorter than this are skipped (normal_002 has 31 frames)
 min_style_gap: 0.05          # training values must span at least this (measure units) when scale=unit
 label_pattern: '^dataset-1_walk_(?P<label>.+)_\d+\.bvh$'   # how a style label is read from a file name

@@ -5,8 +5,14 @@ style_keys: [arm_raise]      # knobs that form theta, in order (P = number of ke
 train:                       # one training walk per entry; theta = its values of style_keys
   - {arm_raise: 0.0}
   - {arm_raise: 1.0}
-heldout:                     # walks at unseen styles: held-out log-likelihood, exact interpolation error
-  - {arm_raise: 0.5}
+heldout:                     # held-out walks (their own noise): log-likelihood, DTW error against the walk;
+  - {arm_raise: 0.0}         #   at a training theta: within_style (the same style, another take)
+  - {arm_raise: 0.1}         #   across theta: other_style -- several, so a model that ignores theta
+  - {arm_raise: 0.3}         #   (the same motion at every theta) scores worse here, which one walk
+  - {arm_raise: 0.5}         #   at 0.5 (the middle of the training pair) cannot show
+  - {arm_raise: 0.7}
+  - {arm_raise: 0.9}
+  - {arm_raise: 1.0}
 base_style: {}               # knobs shared by every walk (the rest: sdtg.motion.walker.WalkStyle defaults)
 n_frames: 200                # frames per walk
 fps: 33.3                    # the paper's capture rate

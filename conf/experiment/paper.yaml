@@ -15,5 +15,6 @@ hmm:
   n_mix: 2
 synthesis:
   thetas: [0.0, 0.25, 0.5, 0.75, 1.0]
-tracking:
-  experiment: paper
+# tracking.experiment is not set: runs land in their data set's experiment (walker,
+# bandai_dataset1_walk, ...; conf/tracking/sqlite.yaml), so walker and real-data sweeps of this
+# preset never mix in one experiment.

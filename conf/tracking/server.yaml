@@ -6,5 +6,7 @@
 # or set SDTG_TRACKING_URI in the driver's environment (hydra/launcher=ray forwards the resolved
 # value to its workers).
 uri: ${oc.env:SDTG_TRACKING_URI,http://127.0.0.1:5000}
-experiment: sdtg
+# One experiment per data set unless a preset or the user names one: walker, the registered data
+# set's name (data.dataset) or the BVH folder's name (experiments/data_label.py).
+experiment: ${sdtg.data_label:${data.kind},${oc.select:data.dataset,null},${oc.select:data.folder,null}}
 artifact_location: null   # the server decides (mlflow-artifacts:/...): uploads go through it

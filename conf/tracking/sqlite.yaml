@@ -1,5 +1,7 @@
 # Embedded tracking: one SQLite file in the project root (absolute path, resolved at runtime), so
 # every job of a sweep and `mlflow ui --backend-store-uri sqlite:///mlflow.db` see the same store.
 uri: sqlite:///${sdtg.root:}/mlflow.db
-experiment: sdtg
+# One experiment per data set unless a preset or the user names one: walker, the registered data
+# set's name (data.dataset) or the BVH folder's name (experiments/data_label.py).
+experiment: ${sdtg.data_label:${data.kind},${oc.select:data.dataset,null},${oc.select:data.folder,null}}
 artifact_location: ${sdtg.root:}/mlartifacts   # used when the experiment is created

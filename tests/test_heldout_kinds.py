@@ -1,0 +1,93 @@
+"""Held-out takes of two kinds, logged apart, and the walker's held-out takes across theta.
+
+The default walker holds out walks at theta = 0, .1, .3, .5, .7, .9, 1 (0 and 1: the training
+styles with other noise, ``within_style``; the rest ``other_style``).  A model that ignores theta
+-- the fitted one with its style slopes zeroed and its intercepts moved to the mean training
+style, so it emits the middle style everywhere -- is indistinguishable from the fitted model on a
+single walk at theta = 0.5 (the old design: identical likelihood, identical synthesis), and is
+caught by the walks across theta: lower held-out likelihood, larger DTW and style errors.
+"""
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from experiments import pipeline
+from experiments.data import load_dataset
+from tests.test_experiments import container
+
+
+@pytest.fixture(scope="module")
+def walker(tmp_path_factory):
+    cfg = container(["experiment=paper", "structure=diag", "hmm.n_iter=10", "artifacts.bvh=false"])
+    data = load_dataset(cfg["data"])
+    enc = pipeline._encode(cfg["features"], data)
+    fit = pipeline._fit(cfg, enc, None)
+    assert not fit.outcome.failed
+    return cfg, data, enc, fit.model, tmp_path_factory
+
+
+def heldout(model, walker_fixture, name):
+    """The pipeline's held-out metrics of ``model`` and its per-take record (synthesis.json)."""
+    cfg, data, enc, _, factory = walker_fixture
+    art = factory.mktemp(name)
+    metrics: dict = {}
+    per_take = pipeline._score(model, enc, metrics)
+    syn = pipeline._synthesise_all(model, enc, data, cfg, art)
+    pipeline._measure_synthesis(syn, model, enc, data, cfg, art, metrics, heldout_loglik=per_take)
+    record = json.loads((art / "synthesis.json").read_text())
+    return metrics, {round(h["theta"][0], 3): h for h in record["heldout"]}
+
+
+def ignoring_theta(model, thetas):
+    """The model with every style slope zeroed, each mean fixed at its value at the mean training theta."""
+    out = copy.deepcopy(model)
+    centre = np.mean(thetas, axis=0)
+    out.means_[..., -1] = out.means_[..., -1] + out.means_[..., :-1] @ centre
+    out.means_[..., :-1] = 0.0
+    return out
+
+
+def test_default_walker_holds_out_walks_across_theta(walker):
+    _, data, _, _, _ = walker
+    assert [float(t.theta[0]) for t in data.heldout] == [0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0]
+    assert [t.heldout_kind for t in data.heldout] == ["within_style"] + ["other_style"] * 5 + ["within_style"]
+    p = data.run_params()
+    assert (p["data.n_heldout.within_style"], p["data.n_heldout.other_style"], p["data.label"]) == (2, 5, "walker")
+
+
+def test_kind_metrics_are_the_parts_of_the_plain_mean(walker):
+    _, data, enc, model, _ = walker
+    m, takes = heldout(model, walker, "fitted")
+    frames = {k: sum(len(enc.X_held[i]) for i in data.heldout_of_kind(k)) for k in ("within_style", "other_style")}
+    ll = m["heldout_loglik_per_frame"]
+    parts = sum(frames[k] * m[f"heldout_loglik_per_frame/{k}"] for k in frames) / sum(frames.values())
+    assert ll == pytest.approx(parts, rel=1e-12)
+    # each kind's figure is its takes' own: the per-take log-likelihoods, frame-weighted
+    within = [takes[t]["loglik_per_frame"] for t in (0.0, 1.0)]
+    assert m["heldout_loglik_per_frame/within_style"] == pytest.approx(np.mean(within), rel=1e-12)
+    for name in ("heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error"):
+        n_w, n_o = len(data.heldout_of_kind("within_style")), len(data.heldout_of_kind("other_style"))
+        assert m[name] == pytest.approx((n_w * m[f"{name}/within_style"] + n_o * m[f"{name}/other_style"])
+                                        / (n_w + n_o), rel=1e-12)
+    assert set(pipeline.HELDOUT_KIND_METRICS) <= set(m)
+
+
+def test_a_model_that_ignores_theta_is_caught_across_theta_not_at_the_middle(walker):
+    _, data, enc, model, _ = walker
+    fitted, fitted_takes = heldout(model, walker, "fitted2")
+    flat, flat_takes = heldout(ignoring_theta(model, enc.thetas), walker, "flat")
+    # at theta = 0.5 (the one held-out walk of the old design) the two models are the same model
+    assert flat_takes[0.5]["loglik_per_frame"] == pytest.approx(fitted_takes[0.5]["loglik_per_frame"], abs=1e-6)
+    assert flat_takes[0.5]["dtw_mpjpe_cm"] == pytest.approx(fitted_takes[0.5]["dtw_mpjpe_cm"], abs=1e-6)
+    # across theta the fitted model explains and reproduces the walks better
+    for kind in ("other_style", "within_style"):
+        assert fitted[f"heldout_loglik_per_frame/{kind}"] > flat[f"heldout_loglik_per_frame/{kind}"] + 1.0
+        assert fitted[f"heldout_dtw_mpjpe_cm/{kind}"] < flat[f"heldout_dtw_mpjpe_cm/{kind}"]
+        assert fitted[f"heldout_style_error/{kind}"] < 0.5 * flat[f"heldout_style_error/{kind}"]
+    for theta in (0.0, 0.1, 0.9, 1.0):   # the ends, where ignoring theta costs most
+        assert fitted_takes[theta]["loglik_per_frame"] > flat_takes[theta]["loglik_per_frame"]
+        assert fitted_takes[theta]["dtw_mpjpe_cm"] < flat_takes[theta]["dtw_mpjpe_cm"]
