@@ -31,6 +31,12 @@ from sdtg.model.style_estimation import StyleEstimationWarning
 
 log = logging.getLogger(__name__)
 
+#: Held-out metrics also logged per kind of held-out take, as ``<name>/<kind>`` (kinds:
+#: :data:`experiments.data.HELDOUT_KINDS`, ``within_style`` and ``other_style``); the plain name stays
+#: the figure over every held-out take.
+HELDOUT_METRICS = ("heldout_loglik_per_frame", "heldout_dtw_mpjpe_cm", "heldout_style_error",
+                   "heldout_style_estimate_error")
+HELDOUT_KIND_METRICS = tuple(f"{name}/{kind}" for name in HELDOUT_METRICS for kind in HELDOUT_KINDS)
 #: Final metrics a run may log (absent when they cannot exist, e.g. after a failed fit).
 FINAL_METRICS = (
     # fit outcome (sdtg.metrics.FitOutcome.as_metrics) and cost
@@ -59,13 +65,9 @@ FINAL_METRICS = (
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
+    # the same per kind of held-out take
+    *HELDOUT_KIND_METRICS,
 )
-#: Held-out metrics also logged per kind of held-out take, as ``<name>/<kind>`` (kinds:
-#: :data:`experiments.data.HELDOUT_KINDS`, ``within_style`` and ``other_style``); the plain name stays
-#: the figure over every held-out take.
-HELDOUT_METRICS = ("heldout_loglik_per_frame", "heldout_dtw_mpjpe_cm", "heldout_style_error",
-                   "heldout_style_estimate_error")
-HELDOUT_KIND_METRICS = tuple(f"{name}/{kind}" for name in HELDOUT_METRICS for kind in HELDOUT_KINDS)
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
@@ -384,7 +386,15 @@ def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
-    heldout = [_synthesize(model, t.theta, enc.encoder, scfg, contacts).motion for t in data.heldout]
+    # synthesis is deterministic (expected state holds): a held-out take at a grid theta (the walker's
+    # walks at the training styles, 0.5) reuses the grid's motion instead of synthesising it again
+    done = {np.asarray(th, dtype=float).tobytes(): m for th, m in zip(grid, motions)}
+    heldout = []
+    for t in data.heldout:
+        key = np.asarray(t.theta, dtype=float).reshape(data.n_styles).tobytes()
+        if key not in done:
+            done[key] = _synthesize(model, t.theta, enc.encoder, scfg, contacts).motion
+        heldout.append(done[key])
     return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid])
 
 
