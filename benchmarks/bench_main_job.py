@@ -24,8 +24,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 #: The README's main job (keep in step with the README's first code block).
-SWEEP = ["-m", "experiment=paper", "structure=full,diag,dtg,pca5,pca10,pca20,pca40", "hmm.seed=0,1,2"]
-QUICK = ["-m", "experiment=paper", "structure=dtg", "hmm.seed=0"]
+SWEEP = ["experiment=main"]      # conf/experiment/main.yaml: 7 structures x keypose, mlpg_planted x 3 seeds
+QUICK = ["experiment=main", "structure=dtg", "hmm.seed=0"]
+#: The experiment the main job's runs land in (the walker's data label).
+EXPERIMENT = "walker"
 
 
 def timed(argv: list[str], env: dict) -> tuple[float, int]:
@@ -49,10 +51,10 @@ def main(argv=None) -> int:
     sweep = QUICK if opts.quick else SWEEP
     rows = []
     s, rc = timed([sys.executable, "-m", "experiments.run", *sweep, *store], env)
-    rows.append({"step": "sweep " + " ".join(sweep[1:]), "wall_s": round(s, 1), "exit": rc})
+    rows.append({"step": "sweep " + " ".join(sweep), "wall_s": round(s, 1), "exit": rc})
     s, rc = timed([sys.executable, "-m", "reports.build", "--tracking-uri", f"sqlite:///{tmp}/mlflow.db",
-                   "--experiment", "paper", "--out", str(tmp / "report")], env)
-    rows.append({"step": "reports.build --experiment paper", "wall_s": round(s, 1), "exit": rc})
+                   "--experiment", EXPERIMENT, "--out", str(tmp / "report")], env)
+    rows.append({"step": f"reports.build --experiment {EXPERIMENT}", "wall_s": round(s, 1), "exit": rc})
     rows.append({"step": "total (pip install not included)", "wall_s": round(sum(r["wall_s"] for r in rows[:2]), 1),
                  "exit": max(r["exit"] for r in rows[:2])})
     load = os.getloadavg()[0]

@@ -97,6 +97,8 @@ class Dataset:
         registered data set's name or the folder's name.
     pair : experiments.selection.TrainingPair or None
         The training pair of ``data.select=pair``.
+    pairs : list of experiments.selection.TrainingPair
+        Every training pair the rule drew (``data.select=pair``; ``pair`` is ``pairs[data.pair]``).
     short_names : dict
         Take name -> short name (the folder's shared prefix and the extension removed).
     """
@@ -111,6 +113,7 @@ class Dataset:
     skipped: list = field(default_factory=list)   #: takes dropped as shorter than data.min_frames
     label: str = ""
     pair: object = None
+    pairs: list = field(default_factory=list)
     short_names: dict = field(default_factory=dict)
 
     @property
@@ -457,13 +460,14 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         pool = [t for t in pool if t.label != str(holdout)]
 
     select = cfg["select"]
-    pair = None
+    pair, pairs = None, []
     if select == "pair":
         if holdout is not None:
             raise ConfigError("data.holdout", holdout, "select=pair chooses its held-out takes itself (the other "
                                                        "take of each training style, and the other styles); "
                                                        "expected null")
-        pool, heldout, pair = _pair_takes(cfg, pool, heldout, measure_name, short_take_names(_folder_names(folder)))
+        pool, heldout, pair, pairs = _pair_takes(cfg, pool, heldout, measure_name,
+                                                 short_take_names(_folder_names(folder)))
     elif select == "extremes" and len(pool) > 2:
         values = np.array([t.theta[0] for t in pool])
         pool = [pool[int(np.argmin(values))], pool[int(np.argmax(values))]]
@@ -504,7 +508,7 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
     _mark_heldout_kinds(pool, heldout)
     return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
                    skipped=[t.name for t in short], label=data_label("bvh", cfg.get("dataset"), cfg.get("folder")),
-                   pair=pair, short_names=short_take_names(_folder_names(folder)))
+                   pair=pair, pairs=pairs, short_names=short_take_names(_folder_names(folder)))
 
 
 def _folder_names(folder: Path) -> list[str]:
@@ -594,7 +598,7 @@ def _pair_takes(cfg: Mapping, pool: list, heldout: list, measure: str, short: di
         k = _count("data.other_style_heldout", k, 0)
         order = spread_order([t.measured for t in others], [t.name for t in others])
         others = [others[i] for i in sorted(order[:k])]
-    return train, within + others + heldout, pair
+    return train, within + others + heldout, pair, pairs
 
 
 def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:

@@ -3,7 +3,8 @@
 ``python -m experiments.mocap_styles [folder]`` prints a Markdown table: per take, its frames and
 every measure of :func:`sdtg.motion.styles.measure_styles` (lengths shown in cm), then which two
 takes ``data=bvh`` selects by default (the anchor ``normal_001`` and the take farthest from it
-in right-hand height).  Default folder: the shared Bandai walks.
+in right-hand height) and the training pairs of ``data.select=pair`` with the default minimum
+span.  Default folder: the shared Bandai walks.
 """
 from __future__ import annotations
 
@@ -69,6 +70,28 @@ def main(argv=None) -> None:
     pair = ", ".join(f"`{t.name}` ({cfg['style_measure']} {t.measured * 100:.1f} cm, theta {t.theta[0]:g})"
                      for t in data.train)
     print(f"\nDefault `data=bvh` pair (select={cfg['select']}, anchor {cfg['anchor']}): {pair}")
+    print_pairs(cfg)
+
+
+def print_pairs(cfg: dict) -> None:
+    """The training pairs of ``data.select=pair`` on ``cfg``'s folder, one Markdown list item each."""
+    from experiments.data import load_bvh
+    from experiments.errors import ConfigError
+    from experiments.selection import measure_unit
+
+    try:
+        first = load_bvh({**cfg, "select": "pair", "pair": 0})
+    except ConfigError as e:
+        print(f"\n(no training pairs here: {e})")
+        return
+    unit = measure_unit(cfg["style_measure"])
+    print(f"\nTraining pairs (`data.select=pair`, measured {cfg['style_measure']}, "
+          f"`data.min_pair_span` = {cfg['min_pair_span']} {unit}):\n")
+    for k in range(len(first.pairs)):
+        data = first if k == 0 else load_bvh({**cfg, "select": "pair", "pair": k})
+        within = [data.short_names[t.name] for t in data.heldout if t.heldout_kind == "within_style"]
+        print(f"- {k}: `{data.pair_label}`, span {data.pair.span * 100:.1f} cm; within-style held out: "
+              + ", ".join(f"`{n}`" for n in within))
 
 
 if __name__ == "__main__":

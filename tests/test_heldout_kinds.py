@@ -1,6 +1,6 @@
 """Held-out takes of two kinds, logged apart, and the walker's held-out takes across theta.
 
-The default walker holds out walks at theta = 0, .1, .3, .5, .7, .9, 1 (0 and 1: the training
+The default walker holds out walks at theta = 0, .25, .5, .75, 1 (0 and 1: the training
 styles with other noise, ``within_style``; the rest ``other_style``).  A model that ignores theta
 -- the fitted one with its style slopes zeroed and its intercepts moved to the mean training
 style, so it emits the middle style everywhere -- is indistinguishable from the fitted model on a
@@ -53,10 +53,10 @@ def ignoring_theta(model, thetas):
 
 def test_default_walker_holds_out_walks_across_theta(walker):
     _, data, _, _, _ = walker
-    assert [float(t.theta[0]) for t in data.heldout] == [0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0]
-    assert [t.heldout_kind for t in data.heldout] == ["within_style"] + ["other_style"] * 5 + ["within_style"]
+    assert [float(t.theta[0]) for t in data.heldout] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert [t.heldout_kind for t in data.heldout] == ["within_style"] + ["other_style"] * 3 + ["within_style"]
     p = data.run_params()
-    assert (p["data.n_heldout.within_style"], p["data.n_heldout.other_style"], p["data.label"]) == (2, 5, "walker")
+    assert (p["data.n_heldout.within_style"], p["data.n_heldout.other_style"], p["data.label"]) == (2, 3, "walker")
 
 
 def test_kind_metrics_are_the_parts_of_the_plain_mean(walker):
@@ -88,6 +88,6 @@ def test_a_model_that_ignores_theta_is_caught_across_theta_not_at_the_middle(wal
         assert fitted[f"heldout_loglik_per_frame/{kind}"] > flat[f"heldout_loglik_per_frame/{kind}"] + 1.0
         assert fitted[f"heldout_dtw_mpjpe_cm/{kind}"] < flat[f"heldout_dtw_mpjpe_cm/{kind}"]
         assert fitted[f"heldout_style_error/{kind}"] < 0.5 * flat[f"heldout_style_error/{kind}"]
-    for theta in (0.0, 0.1, 0.9, 1.0):   # the ends, where ignoring theta costs most
+    for theta in (0.0, 0.25, 0.75, 1.0):   # away from the middle, where ignoring theta costs
         assert fitted_takes[theta]["loglik_per_frame"] > flat_takes[theta]["loglik_per_frame"]
         assert fitted_takes[theta]["dtw_mpjpe_cm"] < flat_takes[theta]["dtw_mpjpe_cm"]

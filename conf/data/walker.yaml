@@ -5,14 +5,12 @@ style_keys: [arm_raise]      # knobs that form theta, in order (P = number of ke
 train:                       # one training walk per entry; theta = its values of style_keys
   - {arm_raise: 0.0}
   - {arm_raise: 1.0}
-heldout:                     # held-out walks (their own noise): log-likelihood, DTW error against the walk;
+heldout:                     # held-out walks (their own noise seeds): log-likelihood, DTW error against the walk
   - {arm_raise: 0.0}         #   at a training theta: within_style (the same style, another take)
-  - {arm_raise: 0.1}         #   across theta: other_style -- several, so a model that ignores theta
-  - {arm_raise: 0.3}         #   (the same motion at every theta) scores worse here, which one walk
-  - {arm_raise: 0.5}         #   at 0.5 (the middle of the training pair) cannot show
-  - {arm_raise: 0.7}
-  - {arm_raise: 0.9}
-  - {arm_raise: 1.0}
+  - {arm_raise: 0.25}        #   across theta: other_style -- several, so a model that ignores theta (the
+  - {arm_raise: 0.5}         #   same motion at every theta) scores worse here, which one walk at 0.5,
+  - {arm_raise: 0.75}        #   the middle of the pair, cannot show; at the synthesis grid's thetas, so
+  - {arm_raise: 1.0}         #   their synthesis is the grid's (no extra cost; mlpg is ~1.4 s a theta)
 base_style: {}               # knobs shared by every walk (the rest: sdtg.motion.walker.WalkStyle defaults)
 n_frames: 200                # frames per walk
 fps: 33.3                    # the paper's capture rate

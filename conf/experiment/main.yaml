@@ -1,0 +1,21 @@
+# @package _global_
+# The README's main job: the paper's setting on the built-in walker (experiment=paper), every
+# structure x both synthesis methods (the paper's keypose; the ML trajectory with planted feet,
+# which uses the covariances, so claim 3 can be judged on it) x seeds 0-2 (on the walker a seed
+# also varies the walks' noise), 2 jobs in parallel. Runs land in the experiment `walker`.
+#   python -m experiments.run experiment=main && python -m reports.build --experiment walker --out report
+#   python -m experiments.run experiment=main synthesis=keypose          # the paper's method only
+defaults:
+  - paper
+  - override /hydra/launcher: joblib
+  - _self_
+
+hydra:
+  mode: MULTIRUN
+  launcher:
+    n_jobs: 2
+  sweeper:
+    params:
+      structure: full,diag,dtg,pca5,pca10,pca20,pca40
+      synthesis: keypose,mlpg_planted
+      hmm.seed: 0,1,2
