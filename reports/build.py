@@ -174,8 +174,11 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
         data = collect_run(tracking_uri, run_id)
         name, target = f"run-{run_id}", run_id
     else:
+        how = ("--sweep-id" if sweep_id else f"the newest sweep of --experiment {experiment}" if experiment
+               else "the newest sweep of any experiment; --experiment or --sweep-id chooses another")
         experiment, sweep_id = select(tracking_uri, experiment, sweep_id)
-        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the runs'} of experiment {experiment}")
+        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the newest sweep'} of experiment {experiment!r} to build "
+            f"its report ({how})")
         data = collect(tracking_uri, experiment, sweep_id)
         name = data.sweep_id or f"experiment-{data.experiment_id}"
         target = data.sweep_id

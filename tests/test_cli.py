@@ -310,6 +310,9 @@ def test_sweep_prints_progress_and_the_newest_sweep_of_any_experiment_is_reporte
     steps = re.findall(r"^\[ *[\d.]+ s\] (\w+)", rep.stderr, flags=re.M)
     assert steps[:2] == ["opening", "reading"] and steps[-1] == "done", rep.stderr[-2000:]
     assert f"3 run(s) of experiment 'other', sweep {parent.info.run_id}" in rep.stderr
+    # one line says which sweep of which experiment it builds, and how that one was chosen
+    assert (f"reading sweep {parent.info.run_id} of experiment 'other' to build its report (the newest sweep "
+            "of any experiment; --experiment or --sweep-id chooses another)") in rep.stderr
     assert (tmp_path / "rep" / "report.html").stat().st_size > 0
     # --run-id: one job's own report, logged under that run
     job = next(r for r in runs if r.data.tags["sdtg.role"] == "job")

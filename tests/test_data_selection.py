@@ -98,6 +98,8 @@ def test_short_names_and_data_labels():
     (["data=bvh", "data.folder=/somewhere/my_walks"], "my_walks"),
     (["tracking=server", "data=bandai1"], SHARED),
     (["experiment=real_pairs"], SHARED),
+    (["experiment=main"], "walker"),
+    (["experiment=training_size"], SHARED),
     (["experiment=ablation"], "ablation"),                        # a preset that names one keeps it
     (["experiment=paper", "data=bandai1", "tracking.experiment=mine"], "mine"),   # so does the user
 ])
@@ -115,6 +117,9 @@ def test_presets_expand_to_the_documented_grids():
     planted = container(["experiment=real_pairs", "synthesis=mlpg_planted"])["synthesis"]
     assert (planted["method"], planted["planted_feet"]) == ("mlpg", True)
     assert container(["experiment=real_pairs", "synthesis=keypose"])["synthesis"]["method"] == "keypose"
+    jobs = expand_sweep(composed(["experiment=main"], hydra=True))
+    assert len(jobs) == 7 * 2 * 3
+    assert container(["experiment=main"])["data"]["kind"] == "walker"
     jobs = expand_sweep(composed(["experiment=training_size"], hydra=True))
     assert len(jobs) == 6 * 4 * 2 * 2
     assert {j[0] for j in jobs} >= {"data.n_train_takes=1", "data.n_train_takes=null"}
