@@ -120,12 +120,31 @@ class Dataset:
     def n_styles(self) -> int:
         return len(self.style_keys)
 
+    def _pair_takes(self) -> list | None:
+        """The two training takes, lower theta first, when the training set of BVH takes is a pair
+        (``select=pair``: in the pair's own order, lower measured value first, even when given
+        ``data.styles`` order their theta the other way)."""
+        if self.kind != "bvh" or len(self.train) != 2:
+            return None
+        if self.pair is not None:
+            by_name = {t.name: t for t in self.train}
+            return [by_name[self.pair.low], by_name[self.pair.high]]
+        return sorted(self.train, key=lambda t: float(np.atleast_1d(t.theta)[0]))
+
     @property
     def pair_label(self) -> str | None:
-        """``normal_001+musical_002``: the training pair's short take names (theta 0 first), or None."""
-        if self.pair is None:
+        """``normal_001+musical_002``: the training pair's short take names (theta 0 first), or None
+        unless two BVH takes train (``select=pair``, ``farthest``, ``extremes`` or two files)."""
+        takes = self._pair_takes()
+        if takes is None:
             return None
-        return "+".join(self.short_names.get(n, n) for n in (self.pair.low, self.pair.high))
+        return "+".join(self.short_names.get(t.name, t.name) for t in takes)
+
+    @property
+    def pair_span(self) -> float | None:
+        """The pair's measured values' difference (measure units, second take of :attr:`pair_label` minus the first), or None."""
+        takes = self._pair_takes()
+        return None if takes is None else float(takes[1].measured - takes[0].measured)
 
     def heldout_of_kind(self, kind: str) -> list[int]:
         """Indices into :attr:`heldout` of the takes of one :data:`HELDOUT_KINDS` kind."""
@@ -138,8 +157,8 @@ class Dataset:
         and ``data.heldout.<i>.name`` / ``.theta`` / ``.kind`` for every held-out one (``theta`` a
         number for one style dimension, else comma-separated; ``kind`` when known),
         ``data.n_train`` / ``data.n_heldout`` and ``data.n_heldout.<kind>`` per held-out kind,
-        ``data.label`` (always), ``data.pair_label`` and ``data.pair_span`` (measure units) with
-        ``select=pair``, and ``data.metres_per_unit`` (per take, ``data.train.<i>.metres_per_unit``,
+        ``data.label`` (always), ``data.pair_label`` and ``data.pair_span`` (measure units) when two
+        BVH takes train (:attr:`pair_label`), and ``data.metres_per_unit`` (per take, ``data.train.<i>.metres_per_unit``,
         when the takes differ). Values are str, int or float. None of the keys is a config key.
         """
         from sdtg.motion.motion import metres_per_unit
@@ -152,9 +171,10 @@ class Dataset:
                      "data.label": self.label or self.kind}
         for kind in HELDOUT_KINDS:
             out[f"data.n_heldout.{kind}"] = len(self.heldout_of_kind(kind))
-        if self.pair is not None:
+        if self.pair_label is not None:
             out["data.pair_label"] = self.pair_label
-            out["data.pair_span"] = float(self.pair.span)
+            if np.isfinite(self.pair_span):
+                out["data.pair_span"] = self.pair_span
         for section, takes in (("train", self.train), ("heldout", self.heldout)):
             for i, t in enumerate(takes):
                 key = f"data.{section}.{i}"
@@ -575,7 +595,7 @@ def _pair_takes(cfg: Mapping, pool: list, heldout: list, measure: str, short: di
     over the measured range) are held out as other styles."""
     pairs = candidate_pairs(cfg, pool, measure)
     unit = measure_unit(measure)
-    scale, shown_unit = (100.0, "cm") if unit == "m" else (1.0, unit)
+    factor, shown_unit = (100.0, "cm") if unit == "m" else (1.0, unit)     # metres are listed in cm
     if not pairs:
         widest = candidate_pairs({**cfg, "min_pair_span": 0.0}, pool, measure)
         most = f"; the widest span is {widest[0].span:.3g} {unit}" if widest else ""
@@ -584,7 +604,7 @@ def _pair_takes(cfg: Mapping, pool: list, heldout: list, measure: str, short: di
                           f"held-out) differ by this much ({unit}) in measured {measure}{most}")
     index = cfg.get("pair")
     if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < len(pairs):
-        listed = describe_pairs(pairs, short, measure, scale, shown_unit)
+        listed = describe_pairs(pairs, short, measure, factor, shown_unit)
         raise ConfigError("data.pair", index,
                           f"expected an index 0..{len(pairs) - 1} of the {len(pairs)} training pairs drawn by measured "
                           f"{measure} with data.min_pair_span = {cfg.get('min_pair_span')} {unit}: {listed}")

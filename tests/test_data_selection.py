@@ -180,6 +180,32 @@ def test_shared_takes_give_at_least_five_pairs_by_measured_hand_height(mocap_dir
         assert p["data.n_heldout.within_style"] == 2 and p["data.n_heldout.other_style"] == len(other)
 
 
+#: The pairs the rule draws on the shared takes (hand_height_right, min span 5 cm), with their spans in
+#: cm and within-style held-out takes, as listed in docs/experiments.md ("Training pairs"): the numbers the
+#: real_pairs and dtg_generalisation presets sweep over, pinned so a change to the rule, the measure or the
+#: take filter shows up here.
+SHARED_PAIRS = [("tired_002+musical_002", 42.75, {"musical_001", "tired_001"}),
+                ("not-confident_002+proud_002", 27.52, {"not-confident_001", "proud_001"}),
+                ("sad_002+happy_002", 22.80, {"happy_001", "sad_001"}),
+                ("old_001+childish_002", 19.12, {"childish_001", "old_002"}),
+                ("masculinity_001+angry_001", 12.51, {"angry_002", "masculinity_002"}),
+                ("feminine_001+chimpira_002", 6.09, {"chimpira_001", "feminine_002"})]
+
+
+@pytest.mark.shared_data
+def test_shared_pairs_are_the_documented_six(mocap_dir):
+    for k, (label, span_cm, within) in enumerate(SHARED_PAIRS):
+        data = load_dataset(pair_data(mocap_dir, f"data.pair={k}"))
+        p = data.run_params()
+        assert p["data.pair_label"] == label
+        assert 100 * p["data.pair_span"] == pytest.approx(span_cm, abs=0.01)
+        assert {data.short_names[t.name] for t in data.heldout if t.heldout_kind == "within_style"} == within
+        # 29 usable takes of 15 styles: 2 train, 2 held out within style, the other 25 of 13 other styles
+        assert (p["data.n_train"], p["data.n_heldout.within_style"], p["data.n_heldout.other_style"]) == (2, 2, 25)
+    with pytest.raises(ConfigError, match=r"^data\.pair = 6: expected an index 0\.\.5 of the 6 training pairs"):
+        load_dataset(pair_data(mocap_dir, "data.pair=6"))
+
+
 @pytest.mark.shared_data
 def test_other_style_subset_and_pair_errors_on_the_shared_takes(mocap_dir, shared_table):
     full = load_dataset(pair_data(mocap_dir, "data.pair=1"))
@@ -231,3 +257,7 @@ def test_heldout_files_get_their_kind_from_the_training_labels(mocap_dir):
                                    f"data.heldout_files=[{','.join(held)}]"])["data"])
     assert [t.name for t in data.train] == ["dataset-1_walk_normal_001.bvh", "dataset-1_walk_musical_002.bvh"]
     assert [t.heldout_kind for t in data.heldout] == ["within_style", "other_style"]   # musical trains
+    p = data.run_params()       # the default farthest pair is a pair too: its label for run names
+    assert p["data.pair_label"] == "normal_001+musical_002"
+    assert p["data.pair_span"] == pytest.approx(data.train[1].measured - data.train[0].measured)
+    assert p["data.heldout.0.kind"] == "within_style" and p["data.label"] == SHARED
