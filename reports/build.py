@@ -6,7 +6,7 @@
     python -m reports.build --run-id <run id> --out report-one   # one run's report
 
 Reads the sweep's runs (:mod:`reports.collect`), checks the paper's claims
-(:mod:`reports.claims`), draws the figures (:mod:`reports.figures`) and writes
+(:mod:`reports.claims`), lays out the sections and figures (:mod:`reports.assembly`) and writes
 ``<out>/report.html`` (self-contained: images embedded) and ``<out>/report.md`` (figures
 under ``<out>/figures/``).  Both, with the figures, are then logged as artifacts of the
 sweep's parent run under ``report/`` (unless ``--no-log``); a single run's report is logged
@@ -14,6 +14,10 @@ under that run.  Each step is printed as it starts, with the seconds since the s
 
 The same runs give the same files, apart from the one "Generated ..." line; set
 ``SOURCE_DATE_EPOCH`` to fix that line too.
+
+No credential of the tracking URI (``http://user:password@host``, a bare token, a
+``?token=`` query) reaches the report, a printed line, a log record or an exception raised
+by :func:`build`: each goes through :func:`reports.redaction.redacted`.
 """
 from __future__ import annotations
 
@@ -21,13 +25,25 @@ import argparse
 import os
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
+
+# numpy before the experiments package (which reports.redaction imports): importing `experiments`
+# first pins BLAS to one thread (experiments/__init__.py), and the report's float64 scores
+# (claim 5) and Figure 7b are computed with numpy's default BLAS threads, as they always were; the
+# thread count changes their last digits.
+import numpy  # noqa: F401
+
+from reports.redaction import redacted, register_store
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: Artifact folder of the parent run the report is logged under.
 ARTIFACT_PATH = "report"
+#: Exit status when the store has nothing to report on (:class:`reports.collect.CollectError`).
 EXIT_NOTHING_TO_REPORT = 2
+#: Exit status when the build failed otherwise (:class:`ReportBuildError`; its traceback is printed).
+EXIT_BUILD_FAILED = 1
 
 
 def default_tracking_uri() -> str:
@@ -52,8 +68,16 @@ class BuildResult:
     logged: bool
 
 
+class ReportBuildError(RuntimeError):
+    """A build failed for a reason other than :class:`reports.collect.CollectError`.
+
+    The message is ``<original type>: <original message>``, redacted; the original exception is not
+    chained (MLflow's messages quote the tracking URI, credentials included), but its traceback is kept.
+    """
+
+
 class Steps:
-    """Prints each step of a build as it starts (``[  3.2 s] reading runs ...``), to stderr."""
+    """Prints each step of a build as it starts (``[  3.2 s] reading runs ...``), to stderr, redacted."""
 
     def __init__(self, stream=None, quiet: bool = False):
         self.t0 = time.perf_counter()
@@ -62,7 +86,8 @@ class Steps:
 
     def __call__(self, text: str) -> None:
         if not self.quiet:
-            print(f"[{time.perf_counter() - self.t0:6.1f} s] {text}", file=self.stream or sys.stderr, flush=True)
+            print(redacted(f"[{time.perf_counter() - self.t0:6.1f} s] {text}"), file=self.stream or sys.stderr,
+                  flush=True)
 
 
 def newest_sweep(tracking_uri: str) -> tuple[str, str] | None:
@@ -108,9 +133,17 @@ def select(tracking_uri: str, experiment: str | None = None, sweep_id: str | Non
         try:
             return MlflowClient(tracking_uri=tracking_uri).get_run(sweep_id).info.experiment_id, sweep_id
         except MlflowException as e:
-            raise CollectError(f"sweep id {sweep_id!r}: no such run in {tracking_uri} ({e.error_code})") from None
+            raise CollectError(f"sweep id {sweep_id!r}: {_lookup_failure(e, tracking_uri)}") from None
     found = newest_sweep(tracking_uri)
     return (found[0], found[1]) if found else ("sdtg", None)
+
+
+def _lookup_failure(error, tracking_uri: str) -> str:
+    """Why a run could not be read: not in the store, or the store's own error (e.g. unreachable)."""
+    if error.error_code == "RESOURCE_DOES_NOT_EXIST":
+        return f"no such run in {tracking_uri} ({error.error_code})"
+    first = (str(error.message).splitlines() or [""])[0]
+    return f"could not be read from {tracking_uri} ({error.error_code}: {first})"
 
 
 def collect_run(tracking_uri: str, run_id: str):
@@ -125,7 +158,7 @@ def collect_run(tracking_uri: str, run_id: str):
     try:
         run = client.get_run(run_id)
     except MlflowException as e:
-        raise rc.CollectError(f"run id {run_id!r}: no such run in {tracking_uri} ({e.error_code})") from None
+        raise rc.CollectError(f"run id {run_id!r}: {_lookup_failure(e, tracking_uri)}") from None
     exp = client.get_experiment(run.info.experiment_id)
     runs = rc.derive(rc._search(tracking_uri, exp.experiment_id, f"attributes.run_id = '{run_id}'"))
     done = runs["status"].isin(rc.DONE_STATUSES)
@@ -138,7 +171,7 @@ def collect_run(tracking_uri: str, run_id: str):
 
 
 def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None = None, out=None,
-          log: bool = True, precision_checks=None, run_id: str | None = None, steps=None) -> BuildResult:
+          log: bool = True, float64_checks=None, run_id: str | None = None, steps=None) -> BuildResult:
     """Build the report of one sweep, or of one run (see the module docstring).
 
     Parameters
@@ -150,8 +183,8 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
         Output folder; default ``<project root>/outputs/report-<sweep id>`` (``report-run-<run id>``).
     log : bool
         Log the report as artifacts of the sweep's parent run (of the run, with ``run_id``).
-    precision_checks : list, optional
-        Claim 5's comparisons, if already computed (default: computed here).
+    float64_checks : list, optional
+        Claim 5's comparisons (:mod:`reports.float64_vs_mpmath`), if already computed (default: computed here).
     run_id : str, optional
         Report this one run instead of a sweep (``experiment`` and ``sweep_id`` are ignored).
     steps : callable, optional
@@ -160,15 +193,34 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
     Returns
     -------
     BuildResult
+
+    Raises
+    ------
+    reports.collect.CollectError
+        Nothing to report on (no store, experiment, sweep or finished run).
+    ReportBuildError
+        Anything else that failed; its message is redacted.
     """
+    from reports.collect import CollectError
+
+    sink = steps or Steps()
+    register_store(tracking_uri)
+    try:
+        return _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
+                      lambda text: sink(redacted(text)))
+    except CollectError:
+        raise                   # redacted when made
+    except Exception as e:      # noqa: BLE001 -- any failure: its message may quote the credentials
+        error, trace = ReportBuildError(redacted(f"{type(e).__name__}: {e}")), e.__traceback__
+    raise error.with_traceback(trace)      # outside the handler: the raw exception is not chained
+
+
+def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id, say) -> BuildResult:
     from reports import html, markdown
+    from reports.assembly import build_report
     from reports.collect import collect
-    from reports.content import build_report
 
-    from experiments.redact import redact
-
-    say = steps or Steps()
-    say(f"opening the tracking store {redact(tracking_uri)}")
+    say(f"opening the tracking store {tracking_uri}")
     if run_id is not None:
         say(f"reading run {run_id}")
         data = collect_run(tracking_uri, run_id)
@@ -186,7 +238,7 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
         say(f"{len(data.runs)} run(s) of experiment {data.experiment_name!r}"
             + (f", sweep {data.sweep_id}" if data.sweep_id else "")
             + "; checking the claims, drawing the figures (reads each run's artifacts)")
-        report, claims = build_report(data, timestamp_line(), precision_checks)
+        report, claims = build_report(data, timestamp_line(), float64_checks)
         folder = Path(out) if out is not None else PROJECT_ROOT / "outputs" / f"report-{name}"
         say(f"writing {folder / 'report.html'} and report.md")
         html_path = html.write(report, folder / "report.html")
@@ -222,25 +274,38 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _say(text, stream=None) -> None:
+    print(redacted(text), file=stream or sys.stdout)
+
+
 def main(argv=None) -> int:
+    """The command line (see the module docstring); returns the exit status."""
     from reports.collect import CollectError
 
+    from experiments.redact import install_log_redaction
+
+    install_log_redaction()          # MLflow and urllib3 log the tracking URI they talk to
     args = parse_args(argv)
     uri = args.tracking_uri or default_tracking_uri()
+    register_store(uri)
     try:
         result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,
                        steps=Steps(quiet=args.quiet))
     except CollectError as e:
-        print(f"reports.build: {e}", file=sys.stderr)
+        _say(f"reports.build: {e}", sys.stderr)
         return EXIT_NOTHING_TO_REPORT
+    except ReportBuildError as e:
+        _say("".join(traceback.format_exception(e)).rstrip("\n"), sys.stderr)
+        _say(f"reports.build: failed: {e}", sys.stderr)
+        return EXIT_BUILD_FAILED
     for c in result.claims:
-        print(f"claim {c.number}: {c.verdict:<12} {c.statement}")
-    print(f"HTML:     {result.html}")
-    print(f"Markdown: {result.markdown}")
+        _say(f"claim {c.number}: {c.verdict:<12} {c.statement}")
+    _say(f"HTML:     {result.html}")
+    _say(f"Markdown: {result.markdown}")
     if result.logged:
-        print(f"logged as artifacts '{ARTIFACT_PATH}/' of run {result.sweep_id}")
+        _say(f"logged as artifacts '{ARTIFACT_PATH}/' of run {result.sweep_id}")
     elif result.sweep_id is None:
-        print("not logged: the runs belong to no sweep (no parent run)")
+        _say("not logged: the runs belong to no sweep (no parent run)")
     return 0
 
 
