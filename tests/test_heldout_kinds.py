@@ -91,3 +91,42 @@ def test_a_model_that_ignores_theta_is_caught_across_theta_not_at_the_middle(wal
     for theta in (0.0, 0.25, 0.75, 1.0):   # away from the middle, where ignoring theta costs
         assert fitted_takes[theta]["loglik_per_frame"] > flat_takes[theta]["loglik_per_frame"]
         assert fitted_takes[theta]["dtw_mpjpe_cm"] < flat_takes[theta]["dtw_mpjpe_cm"]
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_a_real_pair_run_through_the_framework_logs_its_pair_and_both_kinds(mocap_dir, tmp_path):
+    """``experiments.run`` with ``data.select=pair`` on the shared takes: the run lands in the data
+    set's experiment with the pair's label, its counts per held-out kind, and every held-out metric
+    per kind, the plain figure being the takes' mean (DTW: 2 + 2 takes, so exactly the kinds' mean)."""
+    import subprocess
+    import sys
+
+    from mlflow.tracking import MlflowClient
+
+    from experiments.paths import PROJECT_ROOT
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    cmd = [sys.executable, "-m", "experiments.run", "experiment=paper", "data=bvh",
+           f"data.folder={mocap_dir / 'bandai_dataset1_walk'}", "data.select=pair", "data.pair=2",
+           "data.other_style_heldout=2", "structure=diag", "hmm.n_iter=3", "synthesis=mlpg_planted",
+           "synthesis.thetas=[0.5]", "synthesis.n_cycles=1", "artifacts.plots=false", "artifacts.bvh=false",
+           f"tracking.uri={uri}", f"tracking.artifact_location={tmp_path}/art"]
+    proc = subprocess.run(cmd, cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert " failed after a successful fit" not in proc.stdout + proc.stderr     # one theta: no step lost
+    client = MlflowClient(uri)
+    exp = client.get_experiment_by_name("bandai_dataset1_walk")       # the data set's label, not "sdtg"
+    (run,) = client.search_runs([exp.experiment_id])
+    p, m = run.data.params, run.data.metrics
+    assert (p["data.label"], p["data.pair_label"]) == ("bandai_dataset1_walk", "sad_002+happy_002")
+    assert float(p["data.pair_span"]) == pytest.approx(0.2280, abs=1e-4)      # 15.1 cm - (-7.7 cm)
+    assert (p["data.n_heldout.within_style"], p["data.n_heldout.other_style"]) == ("2", "2")
+    kinds = {p[f"data.heldout.{i}.name"]: p[f"data.heldout.{i}.kind"] for i in range(4)}
+    assert [n for n, k in kinds.items() if k == "within_style"] == ["dataset-1_walk_happy_001.bvh",
+                                                                    "dataset-1_walk_sad_001.bvh"]
+    for name in ("heldout_loglik_per_frame", "heldout_dtw_mpjpe_cm", "heldout_style_error"):
+        within, other = m[f"{name}/within_style"], m[f"{name}/other_style"]
+        assert min(within, other) <= m[name] <= max(within, other)
+    assert m["heldout_dtw_mpjpe_cm"] == pytest.approx((m["heldout_dtw_mpjpe_cm/within_style"]
+                                                       + m["heldout_dtw_mpjpe_cm/other_style"]) / 2, rel=1e-12)

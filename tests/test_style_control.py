@@ -62,6 +62,10 @@ def test_interpolation_test_has_no_line_to_test_without_two_ends_or_with_a_nan()
     assert interpolation_test(grid, [1.0, 2.0], np.array([0.0, 1.0]), [1.0, math.nan]) is None
     two_styles = np.array([[0.0, 0.0], [1.0, 1.0]])
     assert interpolation_test(two_styles, [1.0, 2.0], two_styles, [1.0, 2.0]) is None
+    # a grid of one synthesis (the studies' synthesis.thetas=[0.5]) has no accuracy to report; it
+    # used to raise and cost the run every later metric
+    assert interpolation_test([0.5], [1.5], np.array([0.0, 1.0]), [1.0, 2.0]) is None
+    assert interpolation_test([0.5, 1.0], [1.5, 2.0], np.array([0.0, 1.0]), [1.0, 2.0]) is not None
 
 
 def test_speed_test_closed_form():

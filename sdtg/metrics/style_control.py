@@ -132,10 +132,12 @@ def interpolation_test(grid_theta, synth_measure, train_theta, train_measure) ->
     -------
     InterpolationTest or None
         None when there is no line to test against: more than one style dimension, one
-        training theta only, or a measure that is NaN on a synthesis or at an end.
+        training theta only, or a measure that is NaN on a synthesis or at an end; and for a
+        grid of one theta (a study that synthesises once), whose accuracy (R², monotonicity,
+        rank correlation) is undefined.
     """
     ends = _line_ends(train_theta)
-    if ends is None:
+    if ends is None or np.size(synth_measure) < 2:
         return None
     t, lo, hi = ends
     m0, m1 = _end_means(train_measure, t, lo, hi)
