@@ -4,6 +4,13 @@ A failing fit is a result of the ablation, not a crash: the sweep records why a 
 failed (its exception from :mod:`sdtg.exceptions`, or a log-likelihood history that went
 wrong without one) and goes on.  :func:`classify_fit` turns either into a
 :class:`FitOutcome`.
+
+"Singular" has two meanings here, kept apart (:mod:`sdtg.structure.diagnostics`): a block that
+is rank-deficient to working precision (the rank test) and a full-rank block whose condition
+number exceeds the bound (the condition test, which depends on the features' units).  A
+singular outcome records which test failed, the block's rank deficiency, the condition number
+of its correlations and the effective frames of the component, so "singular for lack of data"
+(:attr:`FitOutcome.for_lack_of_data`) can be told from a degenerate or ill-scaled feature.
 """
 from __future__ import annotations
 
@@ -51,6 +58,19 @@ class FitOutcome:
         Covariance structure named by a singular-covariance error.
     n_empty_reseeds : int
         Components re-seeded during the fit.
+    singular_test : str or None
+        ``"singular"`` only: the test the block failed, one of
+        :data:`sdtg.exceptions.SINGULAR_TESTS` (``"rank"``, ``"indefinite"``, ``"condition"``).
+    rank_deficiency : int or None
+        ``"singular"`` only: the block's size minus its numerical rank (tolerance
+        ``k eps lambda_max``).
+    correlation_condition_number : float or None
+        ``"singular"`` only: the condition number of the block's correlation matrix (free of
+        the features' units).
+    block_size : int or None
+        ``"singular"`` only: the dimensions of the offending block.
+    effective_frames : float or None
+        ``"singular"`` only: the summed responsibility of the component whose block failed.
     """
 
     status: str
@@ -60,10 +80,25 @@ class FitOutcome:
     iteration: int | None = None
     structure: str | None = None
     n_empty_reseeds: int = 0
+    singular_test: str | None = None
+    rank_deficiency: int | None = None
+    correlation_condition_number: float | None = None
+    block_size: int | None = None
+    effective_frames: float | None = None
 
     def __post_init__(self):
         if self.status not in OUTCOME_CODES:
             raise ValueError(f"status must be one of {list(OUTCOME_CODES)}; got {self.status!r}")
+
+    @property
+    def for_lack_of_data(self) -> bool | None:
+        """Singular for lack of data: the rank test failed on a block of more dimensions than the
+        component's effective frames.  None when that cannot be told (not singular, or the
+        diagnosis is missing)."""
+        if self.status != "singular" or self.singular_test is None or self.effective_frames is None \
+                or self.block_size is None:
+            return None
+        return self.singular_test == "rank" and self.effective_frames < self.block_size
 
     @property
     def code(self) -> int:
@@ -76,15 +111,33 @@ class FitOutcome:
         return self.status not in CONVERGED_STATUSES
 
     def as_metrics(self) -> dict[str, float]:
-        """Numbers for a metrics logger: code, failed flag, and the detail numbers (NaN if absent)."""
+        """Numbers for a metrics logger: code, failed flag, and the detail numbers (NaN if absent).
+
+        ``singular_by_rank`` / ``singular_by_condition`` are 1 or 0 for a singular fit whose
+        failed test is known (``"indefinite"`` counts as neither) and NaN otherwise;
+        ``singular_for_lack_of_data`` likewise (:attr:`for_lack_of_data`).
+        """
         nan = float("nan")
+
+        def number(v):
+            return nan if v is None else float(v)
+
+        known = self.status == "singular" and self.singular_test is not None
+        lack = self.for_lack_of_data
         return {
             "outcome_code": float(self.code),
             "fit_failed": float(self.failed),
-            "min_eigenvalue": nan if self.min_eigenvalue is None else float(self.min_eigenvalue),
-            "condition_number": nan if self.condition_number is None else float(self.condition_number),
-            "failure_iteration": nan if self.iteration is None else float(self.iteration),
+            "min_eigenvalue": number(self.min_eigenvalue),
+            "condition_number": number(self.condition_number),
+            "failure_iteration": number(self.iteration),
             "n_empty_reseeds": float(self.n_empty_reseeds),
+            "rank_deficiency": number(self.rank_deficiency),
+            "correlation_condition_number": number(self.correlation_condition_number),
+            "singular_by_rank": float(self.singular_test == "rank") if known else nan,
+            "singular_by_condition": float(self.singular_test == "condition") if known else nan,
+            "singular_for_lack_of_data": nan if lack is None else float(lack),
+            "failure_block_size": number(self.block_size),
+            "failure_effective_frames": number(self.effective_frames),
         }
 
     def as_dict(self) -> dict:
@@ -171,10 +224,17 @@ def classify_fit(exception: BaseException | None = None, history=None, n_empty_r
         reason = getattr(exception, "reason", "failed")
         status = reason if reason in OUTCOME_CODES and reason not in CONVERGED_STATUSES else "failed"
         out = FitOutcome(status, str(exception), n_empty_reseeds=n_empty_reseeds)
-        for name in ("min_eigenvalue", "condition_number", "iteration", "structure"):
+        for name in ("min_eigenvalue", "condition_number", "iteration", "structure", "rank_deficiency",
+                     "correlation_condition_number"):
             value = getattr(exception, name, None)
             if value is not None:
                 setattr(out, name, value)
+        if status == "singular":
+            out.singular_test = getattr(exception, "test", None)
+            block = getattr(exception, "block", None)
+            out.block_size = None if block is None else len(block)
+            frames = getattr(exception, "n_samples", None)
+            out.effective_frames = None if frames is None else float(frames)
         return out
     if history is not None:
         bad = check_history(history, rtol=rtol, atol=atol)

@@ -15,7 +15,9 @@ stylized structured Gaussians) fills in the hooks
 - ``_check_fit(X, styles)``: every check before any state changes; returns the letters to
   initialise and the checked values of the given (warm-start) parameters;
 - ``_begin_fit(X)``, ``_finish_fit(stats, styles, lengths)``: the fit's own state, and what is
-  measured once EM has stopped (``stats`` is None after a failure).
+  measured once EM has stopped (``stats`` is None after a failure);
+- ``_log_prior()`` (optional): log p(parameters) of a family with a prior, so EM's history and
+  checks follow the log posterior it maximises.
 
 Parameters are named by letters, as in hmmlearn: ``s`` startprob, ``t`` transmat, and the
 emission family's own (StyleHMM: ``w`` weights, ``m`` means, ``c`` covariances).  ``params``
@@ -130,7 +132,7 @@ class BaseStyleHMM:
             t0 = time.perf_counter()
             counts = self._init(X, omega, lengths, bounds, rng, fresh)
             ll, stats = self._do_estep(X, omega, bounds)
-            monitor.report(ll, time.perf_counter() - t0, counts)
+            monitor.report(ll, time.perf_counter() - t0, counts, log_prior=self._log_prior())
             for it in range(1, int(self.n_iter) + 1):
                 t0 = time.perf_counter()
                 counts = self._do_mstep(stats, X, omega, iteration=it)
@@ -139,7 +141,7 @@ class BaseStyleHMM:
                 # A hand-made adjustment of the statistics (a re-seed) is not an EM step: the
                 # one iteration it affects is exempt from the monotonicity check and cannot stop.
                 monitor.report(ll, time.perf_counter() - t0, counts,
-                               exempt=counts.get("empty_reseeds", 0) > 0)
+                               exempt=counts.get("empty_reseeds", 0) > 0, log_prior=self._log_prior())
                 if monitor.converged:
                     self.converged_ = True
                     break
@@ -190,6 +192,11 @@ class BaseStyleHMM:
 
     def _monitor_label(self) -> str:
         return type(self).__name__
+
+    def _log_prior(self) -> float | None:
+        """log p(parameters) up to a constant when the emission family has a prior (EM then
+        maximises the log posterior); None (the default) for maximum likelihood."""
+        return None
 
     # ------------------------------------------------------------------ input checks
     def _check_fitted(self):

@@ -45,7 +45,10 @@ class ConvergenceMonitor:
     ----------
     history : list of dict
         One record per report: ``iter``, ``log_likelihood``, ``seconds``, ``delta`` (gain over
-        the previous record; NaN for the first) and the :data:`COUNTERS`.
+        the previous record; NaN for the first) and the :data:`COUNTERS`.  A fit with a prior
+        on its parameters also records ``log_prior``; EM then maximises the log posterior
+        ``log_likelihood + log_prior``, and ``delta``, the stopping rule and the
+        monotonicity check are about that sum.
     converged : bool
         Whether the last report met the stopping rule.
     """
@@ -68,7 +71,7 @@ class ConvergenceMonitor:
         return max(len(self.history) - 1, 0)
 
     def report(self, log_likelihood: float, seconds: float, counts: dict | None = None,
-               exempt: bool = False) -> dict:
+               exempt: bool = False, log_prior: float | None = None) -> dict:
         """Record one iteration (the first report is the initialisation) and check it.
 
         Parameters
@@ -82,6 +85,9 @@ class ConvergenceMonitor:
         exempt : bool, default False
             The iteration is not an EM step (a component was re-seeded by hand): it is
             neither checked for monotonicity nor allowed to stop the fit.
+        log_prior : float, optional
+            log p(parameters) up to a constant, for a fit with a prior (MAP-EM): recorded, and
+            the objective checked and compared with ``tol`` becomes log-likelihood + log prior.
 
         Returns
         -------
@@ -98,9 +104,12 @@ class ConvergenceMonitor:
         counts = counts or {}
         it = len(self.history)
         ll = float(log_likelihood)
-        previous = self.history[-1]["log_likelihood"] if self.history else None
-        delta = np.nan if previous is None else ll - previous
+        objective = ll if log_prior is None else ll + float(log_prior)
+        previous = _objective(self.history[-1]) if self.history else None
+        delta = np.nan if previous is None else objective - previous
         rec = {"iter": int(it), "log_likelihood": ll, "seconds": float(seconds), "delta": float(delta)}
+        if log_prior is not None:
+            rec["log_prior"] = float(log_prior)
         rec.update({key: int(counts.get(key, 0)) for key in COUNTERS})
         self.history.append(rec)
         if self.verbose:
@@ -109,13 +118,18 @@ class ConvergenceMonitor:
                   f"delta {delta:+.4g}  {seconds:.3f}s{extra}", file=sys.stderr)
         if self.callback is not None:
             self.callback(self.owner, rec)
-        if not np.isfinite(ll):
-            raise NonFiniteLikelihoodError(it, ll)
+        if not np.isfinite(objective):
+            raise NonFiniteLikelihoodError(it, ll if not np.isfinite(ll) else objective)
         self.converged = False
         if previous is None or exempt:
             return rec
         allowed = self.monotone_tolerance * (abs(previous) + self.n_frames)
         if delta < -allowed:
-            raise LikelihoodDecreaseError(it, previous, ll, allowed)
+            raise LikelihoodDecreaseError(it, previous, objective, allowed)
         self.converged = delta < self.tol
         return rec
+
+
+def _objective(record: dict) -> float:
+    """What EM maximises, from a history record: the log-likelihood (plus the log prior, if any)."""
+    return record["log_likelihood"] + record.get("log_prior", 0.0)

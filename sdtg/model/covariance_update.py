@@ -5,6 +5,11 @@ S_jm about the new means.  The learners are not always exact maximisers (the DTG
 greedy; graphs are chosen on the floored scatter), so each new fit passes the generalised-EM
 safeguard of :func:`safeguard` (see :class:`sdtg.model.StyleHMM` Notes): together with the exact
 updates of pi, A, w and Z, every iteration then cannot lower the likelihood beyond round-off.
+
+With a prior on the covariances (the learner's ``shrinkage``, :mod:`sdtg.structure.prior`) the
+penalised Q of a component is proportional to its Q on the posterior scatter S' = (n S + kappa T)
+/ (n + kappa), so the safeguard compares candidates there: EM then never lowers the log
+posterior (log-likelihood plus :func:`log_prior`).
 """
 from __future__ import annotations
 
@@ -53,7 +58,7 @@ def fit_covariances(learner, resp, X, omega, Z, previous, tied: bool, diagonal: 
             Sj = np.tensordot(share, S[j], axes=1)
             g = fit_component(learner, Sj, totals[j].sum(), j, 0, iteration)
             if previous is not None:
-                g, kept = safeguard(learner, previous[j][0], g, Sj)
+                g, kept = safeguard(learner, previous[j][0], g, Sj, totals[j].sum())
                 keeps += kept
             covs.append([g] * M)
             continue
@@ -61,7 +66,7 @@ def fit_covariances(learner, resp, X, omega, Z, previous, tied: bool, diagonal: 
         for m in range(M):
             g = fit_component(learner, S[j, m], totals[j, m], j, m, iteration)
             if previous is not None:
-                g, kept = safeguard(learner, previous[j][m], g, S[j, m])
+                g, kept = safeguard(learner, previous[j][m], g, S[j, m], totals[j, m])
                 keeps += kept
             row.append(g)
         covs.append(row)
@@ -75,35 +80,49 @@ def fit_component(learner, S, n_samples, j, m, iteration) -> StructuredGaussian:
     except SingularCovarianceError as e:
         where = f"state {j}, component {m}, EM iteration {iteration}, {n_samples:.4g} effective frames"
         err = SingularCovarianceError(e.structure, e.block, e.min_eigenvalue, e.condition_number,
-                                      context=f"{e.context}; {where}" if e.context else where)
+                                      context=f"{e.context}; {where}" if e.context else where,
+                                      **e.diagnostics())
         err.state, err.component, err.iteration, err.n_samples = j, m, iteration, float(n_samples)
         raise err from e
 
 
-def safeguard(learner, old, new, S):
-    """GEM safeguard: the candidate with the highest Q term on scatter ``S``.
+def safeguard(learner, old, new, S, n_samples=None):
+    """GEM safeguard: the candidate with the highest (penalised) Q term on scatter ``S``.
 
     The new fit is kept unless the previous covariance explains ``S`` better; then the
     better of the previous covariance and (for the structures whose graph is learned
     from the data, tree and dtg) the previous graph refitted to ``S`` -- which lets EM
     keep improving inside a graph the greedy search did not find again -- is used.
+    With a prior (``learner.shrinkage > 0``) the candidates are compared on the posterior
+    scatter ``learner.posterior_scatter(S, n_samples)`` (the penalised Q up to a positive
+    factor), and the refit is the posterior mode on the old graph.
     Returns (chosen, 1 if it is not the new fit else 0).
     """
-    q_new = expected_loglik(new, S)
-    margin = 1e-12 * (abs(q_new) + len(S))     # round-off ties go to the new fit
-    q_old = expected_loglik(old, S)
+    S_q = learner.posterior_scatter(S, n_samples)
+    q_new = expected_loglik(new, S_q)
+    margin = 1e-12 * (abs(q_new) + len(S_q))     # round-off ties go to the new fit
+    q_old = expected_loglik(old, S_q)
     if q_old <= q_new + margin:
         return new, 0
     # The new fit lost: the previous graph refitted to S may do better than either.
     best, q_best = old, q_old
     if learner.learns_graph and old.basis is None:
         try:
-            refit = learner.refit(S, old)
+            refit = learner.refit(S, old, n_samples=n_samples)
         except SingularCovarianceError:
             refit = None  # the old graph no longer fits: not a candidate
-        if refit is not None and expected_loglik(refit, S) > q_best:
+        if refit is not None and expected_loglik(refit, S_q) > q_best:
             best = refit
     return best, 1
+
+
+def log_prior(learner, covariances, tied: bool) -> float | None:
+    """sum_jm log p(Sigma_jm) under the learner's prior (one term per state when ``tied``);
+    None when the learner has no prior (``shrinkage == 0``)."""
+    if not getattr(learner, "shrinkage", 0):
+        return None
+    rows = [row[:1] if tied else row for row in covariances]
+    return float(sum(learner.log_prior(g) for row in rows for g in row))
 
 
 def expected_loglik(g: StructuredGaussian, S: np.ndarray) -> float:

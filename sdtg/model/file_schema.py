@@ -52,7 +52,7 @@ FITTED_COUNTS = ("n_iter", "ridge_uses", "n_empty_reseeds", "floor_uses", "covar
                  "learner_fits")
 FITTED_STYLE_RANGES = ("style_scale", "style_min", "style_max")
 HISTORY_COUNTS = ("iter", "ridge_uses", "empty_reseeds", "covariance_keeps", "floor_uses")
-HISTORY_NUMBERS = ("log_likelihood", "seconds", "delta")
+HISTORY_NUMBERS = ("log_likelihood", "seconds", "delta", "log_prior")
 #: Members of one component's covariance (``cov_<j>_<m>__<key>``); ``basis`` only in a subspace.
 COVARIANCE_KEYS = ("dim", "clique_sizes", "clique_index", "clique_values", "sep_sizes", "sep_index",
                    "sep_values", "max_condition", "precision", "logdet")

@@ -37,7 +37,7 @@ import numpy as np
 
 from sdtg.model import emissions as em
 from sdtg.model.base import BaseStyleHMM
-from sdtg.model.covariance_update import fit_covariances
+from sdtg.model.covariance_update import fit_covariances, log_prior
 from sdtg.model.init import INIT_METHODS, initial_labels
 from sdtg.model.parameters import check_means, check_probabilities, check_warm_start, covariances_from
 from sdtg.model.sequences import as_sequence_list
@@ -92,7 +92,12 @@ class StyleHMM(BaseStyleHMM):
         (so no transition starts at an exact zero, which EM could never leave).
     structure_options : dict, optional
         Keyword arguments of :func:`sdtg.structure.make_covariance` (``variance_floor``,
-        ``regularization``, ``max_condition``, ``n_components`` for ``"pca"``).
+        ``regularization``, ``max_condition``, ``shrinkage``, ``n_components`` for ``"pca"``).
+        ``shrinkage`` kappa > 0 puts an inverse-Wishart prior of kappa pseudo-frames toward
+        the pooled feature variances on every Sigma_jm (:mod:`sdtg.structure.prior`): EM then
+        maximises the log posterior, recorded as ``log_likelihood`` + ``log_prior`` in
+        :attr:`history_`.  :func:`sdtg.model.shrinkage_selection.choose_shrinkage` picks kappa on
+        held-back frames of the training sequences.
     groups : list of array of int, optional
         Vertex groups of the structure graph (``block="joint"``); None: one vertex per dim.
     covariance_tying : {"none", "state"}, default "none"
@@ -280,6 +285,10 @@ class StyleHMM(BaseStyleHMM):
 
     def _monitor_label(self) -> str:
         return f"StyleHMM[{self.structure}]"
+
+    def _log_prior(self):
+        """sum_jm log p(Sigma_jm) under the structure's prior (``structure_options["shrinkage"]``)."""
+        return log_prior(self.learner_, self.covariances_, self.covariance_tying == "state")
 
     # ------------------------------------------------------------------ fit hooks (BaseStyleHMM)
     def _check_fit(self, X, styles):

@@ -16,6 +16,16 @@ marginals stay consistent and the junction-tree formulas stay exact.  Each floor
 is counted in ``floor_uses_``.  ``full`` and the PCA subspace are never floored: their
 singularity is the result the experiments measure.  ``regularization`` (default 0) adds
 ``regularization * I`` to every scatter before fitting, for every structure, explicitly.
+
+Prior.  ``shrinkage`` kappa > 0 (default 0: none, the maximum-likelihood fit) puts a conjugate
+inverse-Wishart prior on every fitted covariance (:mod:`sdtg.structure.prior`): its scale is
+kappa times the pooled per-dimension variance of the training frames (seen once in
+:meth:`CovarianceLearner.prepare`), so kappa counts pseudo-frames.  Each fit is then the posterior
+mode among the graph's covariances, which is the graph's maximum-likelihood fit of the
+posterior scatter (n S + kappa T) / (n + kappa), n the component's effective frames: a
+component seen by few frames is pulled toward the pooled variances, one seen by many keeps its
+own.  The prior gives every dimension a variance of at least kappa T_d / (n + kappa) in its
+own unit, which is what the variance floor was for: with a prior the floor is not applied.
 """
 from __future__ import annotations
 
@@ -24,6 +34,7 @@ import numpy as np
 from sdtg.structure.entropy import ScalarVertices
 from sdtg.structure.gaussian import (DEFAULT_MAX_CONDITION, BlockList, StructuredGaussian,
                                      gather_blocks, stack_blocks)
+from sdtg.structure.prior import DiagonalWishartPrior
 
 DEFAULT_VARIANCE_FLOOR = 1e-6
 
@@ -56,13 +67,19 @@ class CovarianceLearner:
     Parameters
     ----------
     variance_floor : float
-        Floor on the eigenvalues of small (<= 3 vertex) cliques, in squared feature units.
+        Floor on the eigenvalues of small (<= 3 vertex) cliques, in squared feature units, of
+        maximum-likelihood fits; not applied with a prior (``shrinkage > 0``), which keeps every
+        variance above kappa T_d / (n + kappa) in the dimension's own unit instead.
     regularization : float
         Ridge added to every scatter matrix before fitting (default 0: none).
     max_condition : float
         Largest condition number accepted for any inverted block.
     groups : list of array of int or None
         Vertex groups (``block="joint"``); None makes each dimension its own vertex.
+    shrinkage : float
+        Pseudo-frame count kappa >= 0 of the inverse-Wishart prior toward the pooled
+        variances (module docstring; :class:`~sdtg.structure.prior.DiagonalWishartPrior`).
+        0 (default): no prior, every fit exactly the maximum-likelihood one.
 
     Attributes
     ----------
@@ -70,6 +87,8 @@ class CovarianceLearner:
         Number of cliques floored so far (accumulates over fits).
     n_fits_ : int
         Number of fits so far.
+    prior_ : DiagonalWishartPrior or None
+        The prior, set by :meth:`prepare` when ``shrinkage > 0``.
     """
 
     name = "base"
@@ -79,27 +98,73 @@ class CovarianceLearner:
     learns_graph = False
 
     def __init__(self, variance_floor: float = DEFAULT_VARIANCE_FLOOR, regularization: float = 0.0,
-                 max_condition: float = DEFAULT_MAX_CONDITION, groups=None):
+                 max_condition: float = DEFAULT_MAX_CONDITION, groups=None, shrinkage: float = 0.0):
         if variance_floor < 0 or not np.isfinite(variance_floor):
             raise ValueError(f"variance_floor must be a finite number >= 0; got {variance_floor}")
         if regularization < 0 or not np.isfinite(regularization):
             raise ValueError(f"regularization must be a finite number >= 0; got {regularization}")
+        if isinstance(shrinkage, (bool, np.bool_)) or not isinstance(shrinkage, (int, float, np.number)) \
+                or not np.isfinite(shrinkage) or shrinkage < 0:
+            raise ValueError(f"shrinkage must be a finite number of pseudo-frames >= 0; got {shrinkage!r}")
         self.variance_floor = float(variance_floor)
         self.regularization = float(regularization)
         self.max_condition = float(max_condition)
         self.groups = None if groups is None else [np.asarray(g, dtype=int) for g in groups]
+        self.shrinkage = float(shrinkage)
+        self.prior_ = None
         self.floor_uses_ = 0
         self.n_fits_ = 0
 
     # -- hooks for subclasses ---------------------------------------------
     def prepare(self, X: np.ndarray) -> None:
-        """See all training frames once before EM (PCA computes its subspace here)."""
+        """See all training frames once before EM (PCA computes its subspace here; with
+        ``shrinkage > 0`` the prior's pooled variances are taken from ``X``)."""
         if self.groups is not None:
             dims = np.sort(np.concatenate(self.groups))
             if not np.array_equal(dims, np.arange(X.shape[1])):
                 raise ValueError(
                     f"groups must partition the {X.shape[1]} feature dimensions exactly once; "
                     f"they cover {len(dims)} entries")
+        if self.shrinkage > 0:
+            self.prior_ = DiagonalWishartPrior.pooled(X, self.shrinkage)
+
+    # -- the prior -----------------------------------------------------------
+    def posterior_scatter(self, S: np.ndarray, n_samples: float | None) -> np.ndarray:
+        """The scatter whose graph fit is the posterior mode: ``S`` itself without a prior.
+
+        Parameters
+        ----------
+        S : ndarray (D, D)
+            Weighted residual scatter (normalised by its weight ``n_samples``).
+        n_samples : float or None
+            Effective frame count n of the scatter; required with a prior.
+
+        Returns
+        -------
+        ndarray (D, D)
+            ``S`` (the same object) when ``shrinkage == 0``, else
+            :meth:`DiagonalWishartPrior.posterior_scatter`.
+
+        Raises
+        ------
+        ValueError
+            With a prior, if ``n_samples`` is missing or the learner was not prepared.
+        """
+        if self.shrinkage == 0:
+            return S
+        if self.prior_ is None:
+            raise ValueError(f"structure {self.name!r} has shrinkage={self.shrinkage:g}: call prepare(X) "
+                             f"on the training frames before fitting, so the prior's pooled variances exist")
+        if n_samples is None:
+            raise ValueError(f"structure {self.name!r} has shrinkage={self.shrinkage:g}: fit/refit need the "
+                             f"scatter's effective frame count n_samples")
+        return self.prior_.posterior_scatter(S, n_samples)
+
+    def log_prior(self, g: StructuredGaussian) -> float:
+        """log p(Sigma) of a fitted covariance under the prior, up to its constant; 0 without one."""
+        if self.shrinkage == 0 or self.prior_ is None:
+            return 0.0
+        return self.prior_.log_density(g)
 
     def learn_tree(self, S: np.ndarray, vertices: list[np.ndarray]):
         """Return (cliques, separators) as lists of vertex-index tuples, or (n, k) int arrays of them."""
@@ -122,9 +187,10 @@ class CovarianceLearner:
         S : ndarray (D, D)
             Weighted scatter of residuals, sum gamma (x - Z Omega)(x - Z Omega)^T / sum gamma.
         n_samples : float, optional
-            Effective sample count (sum of weights); informative only.
+            Effective sample count (sum of weights); required with a prior (``shrinkage``),
+            informative only without one.
         """
-        S = self._check_scatter(S)
+        S = self.posterior_scatter(self._check_scatter(S), n_samples)
         if self.regularization:
             S = S + self.regularization * np.eye(len(S))
         vertices = self.vertices(len(S))
@@ -132,7 +198,7 @@ class CovarianceLearner:
         return self._fit(S, vertices)
 
     def _fit(self, S, vertices) -> StructuredGaussian:
-        S_learn = S + self.variance_floor * np.eye(len(S)) if self.floored else S
+        S_learn = S + self.variance_floor * np.eye(len(S)) if self._floors() else S
         cl_v, sep_v = self.learn_tree(S_learn, vertices)
         if self.groups is None:
             # One vertex per dimension (vertex v is dimension v): no concatenations.
@@ -140,7 +206,7 @@ class CovarianceLearner:
         else:
             cliques = [np.concatenate([vertices[v] for v in c]) for c in cl_v]
             separators = [np.concatenate([vertices[v] for v in s]) for s in sep_v]
-        if self.floored:
+        if self._floors():
             S = self.apply_floor(S, cliques)
         return self._gaussian(self.name, S, cliques, separators)
 
@@ -161,7 +227,7 @@ class CovarianceLearner:
         like : StructuredGaussian
             The Gaussian whose cliques and separators are kept; its structure name is kept too.
         n_samples : float, optional
-            Effective sample count (sum of weights); informative only.
+            Effective sample count (sum of weights); required with a prior, as for :meth:`fit`.
 
         Returns
         -------
@@ -181,11 +247,16 @@ class CovarianceLearner:
         if like.basis is not None:
             raise ValueError(f"cannot refit a {like.structure!r} Gaussian with a subspace basis on its "
                              f"graph: its cliques are not over the feature dimensions")
+        S = self.posterior_scatter(S, n_samples)
         if self.regularization:
             S = S + self.regularization * np.eye(len(S))
-        if self.floored:
+        if self._floors():
             S = self.apply_floor(S, like.cliques)
         return self._gaussian(like.structure, S, like.cliques, like.separators)
+
+    def _floors(self) -> bool:
+        """Whether fits are floored: graph structures without a prior (a prior bounds the variances)."""
+        return self.floored and self.shrinkage == 0
 
     def _gaussian(self, name: str, S: np.ndarray, cliques, separators) -> StructuredGaussian:
         """The junction-tree Gaussian of ``S``'s clique and separator marginals."""
@@ -246,8 +317,11 @@ class CovarianceLearner:
 
     def get_params(self) -> dict:
         """Constructor arguments (for saving alongside a model)."""
-        return {"variance_floor": self.variance_floor, "regularization": self.regularization,
-                "max_condition": self.max_condition}
+        params = {"variance_floor": self.variance_floor, "regularization": self.regularization,
+                  "max_condition": self.max_condition}
+        if self.shrinkage:
+            params["shrinkage"] = self.shrinkage
+        return params
 
 
 class FullCovariance(CovarianceLearner):

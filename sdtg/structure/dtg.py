@@ -58,7 +58,13 @@ def dtg_entropy_evaluations(n_vertices: int) -> int:
 class DTGCovariance(CovarianceLearner):
     """Gaussian whose graph is a greedy DTG over vertices (structure ``"dtg"``).
 
-    Parameters are those of :class:`~sdtg.structure.base.CovarianceLearner`.
+    Parameters
+    ----------
+    search : {"best", "greedy", "tree"}, default "best"
+        Which graph the search returns: the lower-entropy one of the greedy DTG and the
+        tree-embedded DTG (DESIGN section 2), or one of them only (to measure what each adds).
+    **options
+        Those of :class:`~sdtg.structure.base.CovarianceLearner`.
 
     Attributes
     ----------
@@ -79,6 +85,22 @@ class DTGCovariance(CovarianceLearner):
 
     name = "dtg"
     learns_graph = True
+    SEARCHES = ("best", "greedy", "tree")
+
+    def __init__(self, variance_floor=None, search: str = "best", **options):
+        if search not in self.SEARCHES:
+            raise ValueError(f"search must be one of {self.SEARCHES}; got {search!r}")
+        if variance_floor is not None:
+            options["variance_floor"] = variance_floor
+        super().__init__(**options)
+        self.search = search
+
+    def get_params(self) -> dict:
+        """Constructor arguments, with ``search`` when it is not the default."""
+        params = super().get_params()
+        if self.search != "best":
+            params["search"] = self.search
+        return params
 
     def learn_tree(self, S, vertices):
         """Cliques (triangles) and separators (the edge each later triangle attached to)."""
@@ -102,7 +124,10 @@ class DTGCovariance(CovarianceLearner):
             greedy, g_total = self._greedy(S, vertices, sizes, pair_ld, h_pair)
         tree, t_total = self._tree_embedding(S, vertices, sizes, h_pair)
         self.greedy_entropy_, self.tree_entropy_ = g_total, t_total
-        self.origin_ = "greedy" if not (t_total < g_total) else "tree"
+        if self.search == "best":
+            self.origin_ = "greedy" if not (t_total < g_total) else "tree"
+        else:
+            self.origin_ = self.search
         triangles, total = (greedy, g_total) if self.origin_ == "greedy" else (tree, t_total)
         self.triangles_ = np.array(triangles, dtype=int).reshape(-1, 3)
         self.total_entropy_ = total

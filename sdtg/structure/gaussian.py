@@ -115,21 +115,34 @@ def invert_blocks(covs: list[np.ndarray], blocks: list[np.ndarray], structure: s
     return inverses, logdets
 
 
-def _eig_check(w, blocks, structure, max_condition, kind):
-    """Raise for the first block whose eigenvalues ``w`` (n, k) fail the checks."""
+def _eig_check(w, blocks, structure, max_condition, kind, stack=None):
+    """Raise for the first block whose eigenvalues ``w`` (n, k) fail the checks.
+
+    The error carries which test failed (rank, indefinite, condition) and the block's rank
+    deficiency and correlation condition number (:mod:`sdtg.structure.diagnostics`) when the
+    blocks themselves, ``stack`` (n, k, k), are given.
+    """
     wmin, wmax = w[:, 0], w[:, -1]
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = np.where(wmin > 0, wmax / wmin, np.inf)
     bad = ~(np.isfinite(w).all(axis=1)) | (wmin <= 0) | (cond > max_condition)
     if bad.any():
         j = int(np.flatnonzero(bad)[0])
-        raise SingularCovarianceError(structure, blocks[j], wmin[j], cond[j], context=kind)
+        diagnosis = {}
+        if stack is not None and np.isfinite(w[j]).all() and np.isfinite(stack[j]).all():
+            from sdtg.structure.diagnostics import covariance_diagnostics
+
+            d = covariance_diagnostics(stack[j], w[j])
+            diagnosis = {"rank_deficiency": d.rank_deficiency,
+                         "correlation_condition_number": d.correlation_condition_number,
+                         "test": d.failed_test(max_condition) or "condition"}
+        raise SingularCovarianceError(structure, blocks[j], wmin[j], cond[j], context=kind, **diagnosis)
 
 
 def _invert_eigh(stack, blocks, structure, max_condition, kind):
     """Inverse and log-determinant of (n, k, k) blocks through their eigendecomposition."""
     w, V = np.linalg.eigh(stack)
-    _eig_check(w, blocks, structure, max_condition, kind)
+    _eig_check(w, blocks, structure, max_condition, kind, stack)
     # V diag(1/w) V^T as a batched matmul (BLAS), not einsum's unblocked loops.
     return (V / w[:, None, :]) @ np.swapaxes(V, 1, 2), np.log(w).sum(axis=1)
 
@@ -185,7 +198,7 @@ def _invert_small(stack, blocks, structure, max_condition, kind):
     n, k, _ = stack.shape
     if k == 1:
         a = stack[:, 0, 0]
-        _eig_check(a[:, None], blocks, structure, max_condition, kind)
+        _eig_check(a[:, None], blocks, structure, max_condition, kind, stack)
         return (1.0 / a)[:, None, None], np.log(a)
     a, b, d = stack[:, 0, 0], stack[:, 1, 0], stack[:, 1, 1]
     if k == 2:

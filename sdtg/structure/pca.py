@@ -23,7 +23,8 @@ raises :class:`~sdtg.exceptions.SingularCovarianceError`.  The residual variance
 one small block: when sigma^2 < ``variance_floor`` (e.g. 0 when a component's residuals
 lie inside the subspace) it is raised to ``variance_floor`` and counted once in
 ``floor_uses_`` (one shared parameter, one use).  With ``variance_floor=0`` a zero
-residual variance raises instead.
+residual variance raises instead.  With a prior (``shrinkage > 0``) the scatter is the
+posterior one and no floor is applied (see :mod:`sdtg.structure.prior`).
 """
 from __future__ import annotations
 
@@ -157,7 +158,7 @@ class PCACovariance(CovarianceLearner):
         cliques, covs = [np.arange(k)], [S_rot[:k, :k]]
         if k < D:
             sigma2 = float(np.trace(S_rot[k:, k:])) / (D - k)
-            if self.variance_floor > 0 and sigma2 < self.variance_floor:
+            if self.variance_floor > 0 and self.shrinkage == 0 and sigma2 < self.variance_floor:
                 sigma2 = self.variance_floor
                 self.floor_uses_ += 1
             self.residual_variance_ = sigma2
