@@ -35,7 +35,11 @@ log = logging.getLogger(__name__)
 FINAL_METRICS = (
     # fit outcome (sdtg.metrics.FitOutcome.as_metrics) and cost
     "outcome_code", "fit_failed", "min_eigenvalue", "condition_number", "failure_iteration",
+    "rank_deficiency", "correlation_condition_number", "singular_by_rank", "singular_by_condition",
+    "singular_for_lack_of_data", "failure_block_size", "failure_effective_frames",
     "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
+    # the covariance prior's strength chosen on held-back training frames (structure.shrinkage=auto)
+    "shrinkage_chosen",
     "n_iter", "converged", "fit_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
     # density
@@ -131,6 +135,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         if cfg["artifacts"]["model"]:
             after_fit.run("model.save", _save_model, fit.model, art)
         after_fit.run("score", _score, fit.model, enc, into=metrics)
+        if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
+            after_fit.run("attribution", _attribution, fit.model, enc, data, art)
         synthesis = after_fit.run("synthesis", _synthesise_all, fit.model, enc, data, cfg, art)   # synthesis
 
     metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
@@ -187,6 +193,11 @@ def _encode(f: Mapping, data: Dataset) -> _Encoded:
 
     encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"],
                           chart=f.get("chart", "mean")).fit([t.motion for t in data.train])
+    if f.get("drop_near_constant") is not None or f.get("drop_dependent") is not None:
+        from sdtg.motion.reduced_encoder import ReducedPoseEncoder
+
+        encoder = ReducedPoseEncoder(encoder, f.get("drop_near_constant"),
+                                     f.get("drop_dependent")).fit([t.motion for t in data.train])
     X = encoder.transform([t.motion for t in data.train])
     thetas = np.stack([t.theta for t in data.train])
     X_held = encoder.transform([t.motion for t in data.heldout]) if data.heldout else []
@@ -206,13 +217,30 @@ class _Fit:
     history: list
     metrics: dict
     tags: dict
+    shrinkage: object = None   #: sdtg.model.shrinkage_selection.ShrinkageChoice (structure.shrinkage=auto)
 
 
 def _structure_options(s: Mapping) -> dict:
     opts = {"variance_floor": float(s["variance_floor"]), "regularization": float(s["regularization"])}
     if s["name"] == "pca":
         opts["n_components"] = s["n_components"]
+    shrinkage = s.get("shrinkage", 0.0)
+    if shrinkage != "auto" and float(shrinkage):     # 0 leaves the options (and saved models) as before
+        opts["shrinkage"] = float(shrinkage)
     return opts
+
+
+def _fit_model(model, s: Mapping, X, thetas):
+    """``model.fit``, or with ``structure.shrinkage=auto`` the prior's kappa chosen on the last
+    ``structure.validation_fraction`` of every training take first (never on held-out takes)."""
+    if s.get("shrinkage", 0.0) != "auto":
+        model.fit(X, thetas)
+        return None
+    from sdtg.model.shrinkage_selection import fit_with_chosen_shrinkage
+
+    _, choice = fit_with_chosen_shrinkage(model, X, thetas, grid=s["shrinkage_grid"],
+                                          validation_fraction=float(s["validation_fraction"]))
+    return choice
 
 
 def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
@@ -235,13 +263,15 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         groups=enc.encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
         covariance_tying=h.get("covariance_tying", "none"))
     reset_peak_rss()
-    failure = None
+    failure, choice = None, None
     t0 = time.perf_counter()
     try:
-        model.fit(enc.X, enc.thetas)
+        choice = _fit_model(model, s, enc.X, enc.thetas)
     except FitFailure as exc:
         failure = exc
     metrics = {"fit_seconds": time.perf_counter() - t0}
+    if choice is not None:
+        metrics["shrinkage_chosen"] = choice.shrinkage
     history = list(getattr(model, "history_", []))
     outcome = classify_fit(failure, [r["log_likelihood"] for r in history],
                            int(getattr(model, "n_empty_reseeds_", 0)))
@@ -257,7 +287,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     if hasattr(model, "unidentified_components_"):
         metrics["unidentified_components"] = int(model.unidentified_components_)
     tags = {"outcome": outcome.status, "outcome_detail": outcome.detail or outcome.status}
-    return _Fit(model, outcome, history, metrics, tags)
+    return _Fit(model, outcome, history, metrics, tags, choice)
 
 
 def _log_unidentified(model) -> None:
@@ -279,7 +309,16 @@ def _write_fit(fit: _Fit, enc: _Encoded, data: Dataset, art: Path, with_features
     """``outcome.json``, and the data the model was fit to (also after a failed fit: what made it singular)."""
     if with_features:
         write_features(art / FEATURES_ARTIFACT, enc.X, data)
+    if hasattr(enc.encoder, "dropped_record"):
+        (art / "features_dropped.json").write_text(json.dumps(enc.encoder.dropped_record(), indent=2))
     (art / "outcome.json").write_text(json.dumps(fit.outcome.as_dict(), indent=2, default=str))
+    if fit.shrinkage is not None:
+        c = fit.shrinkage
+        (art / "shrinkage.json").write_text(json.dumps(
+            {"chosen": c.shrinkage, "grid": list(c.grid), "validation_loglik_per_frame":
+             [None if not np.isfinite(v) else float(v) for v in c.validation_loglik_per_frame],
+             "failures": c.failures, "n_fit_frames": c.n_fit_frames,
+             "n_validation_frames": c.n_validation_frames}, indent=2))
 
 
 def _save_model(model, art: Path) -> None:
@@ -293,6 +332,16 @@ def _score(model, enc: _Encoded, into: dict) -> None:
     if enc.X_held:
         into["heldout_loglik_per_frame"] = (model.score(enc.X_held, enc.held_thetas)
                                             / sum(len(x) for x in enc.X_held))
+
+
+def _attribution(model, enc: _Encoded, data: Dataset, art: Path) -> None:
+    """``heldout_attribution.json``: the held-out log-likelihood per dimension, and the held-out emission of
+    covariance variants at the model's own responsibilities (:mod:`sdtg.metrics.density_attribution`)."""
+    from experiments.attribution_record import attribution_record
+
+    record = attribution_record(model, enc.X, enc.thetas, enc.X_held, enc.held_thetas,
+                                [t.name for t in data.heldout], enc.encoder)
+    (art / "heldout_attribution.json").write_text(json.dumps(record, indent=1))
 
 
 # -- synthesis -------------------------------------------------------------------------------------------

@@ -127,12 +127,33 @@ def _check_structure(s: Mapping) -> None:
     _choice("structure.block", s.get("block"), ("dim", "joint"))
     _real("structure.regularization", s.get("regularization"))
     _real("structure.variance_floor", s.get("variance_floor"))
+    _check_shrinkage(s)
     if s.get("name") == "pca":
         k = s.get("n_components")
         if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (
                 (isinstance(k, numbers.Integral) and k >= 1) or (0 < k < 1)):
             raise ConfigError("structure.n_components", k,
                               "expected an integer k >= 1 or an explained-variance fraction in (0, 1)")
+
+
+def _check_shrinkage(s: Mapping) -> None:
+    """``structure.shrinkage``: pseudo-frames >= 0 of the covariance prior, or ``auto`` (chosen on
+    held-back training frames from ``structure.shrinkage_grid``, ``structure.validation_fraction``)."""
+    shrinkage = s.get("shrinkage", 0.0)
+    if shrinkage != "auto":
+        if isinstance(shrinkage, str):
+            raise ConfigError("structure.shrinkage", shrinkage, "expected auto or a number of pseudo-frames >= 0")
+        _real("structure.shrinkage", shrinkage)
+        return
+    grid = s.get("shrinkage_grid")
+    if isinstance(grid, (str, bytes)) or not isinstance(grid, Sequence) or not grid:
+        raise ConfigError("structure.shrinkage_grid", grid, "expected a non-empty list of pseudo-frame counts >= 0")
+    for i, k in enumerate(grid):
+        _real(f"structure.shrinkage_grid[{i}]", k)
+    f = s.get("validation_fraction")
+    _real("structure.validation_fraction", f, strict=True)
+    if not f < 1:
+        raise ConfigError("structure.validation_fraction", f, "expected a fraction in (0, 1) of each training take")
 
 
 def _check_hmm(h: Mapping) -> None:
@@ -162,6 +183,9 @@ def _check_features(f: Mapping) -> None:
     _choice("features.chart", f.get("chart", "mean"), ("mean", "absolute"))
     if f.get("fps") is not None:
         _real("features.fps", f.get("fps"), 0.0, strict=True)
+    for key in ("drop_near_constant", "drop_dependent"):
+        if f.get(key) is not None:
+            _real(f"features.{key}", f.get(key))
 
 
 def _check_synthesis(sy: Mapping, n_style: int) -> None:

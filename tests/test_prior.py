@@ -225,3 +225,40 @@ def test_monitor_checks_the_log_posterior_not_the_likelihood_alone():
     assert rec["delta"] == pytest.approx(10.0) and rec["log_prior"] == -30.0
     with pytest.raises(LikelihoodDecreaseError):
         mon.report(-505.0, 0.0, log_prior=-40.0)        # likelihood up 5, posterior down 5
+
+
+@pytest.mark.slow
+def test_pipeline_chooses_kappa_and_attributes_the_heldout_likelihood(tmp_path):
+    import json
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    import experiments  # noqa: F401  (resolvers)
+    from experiments.paths import CONF_DIR
+    from experiments.pipeline import FINAL_METRICS, run
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=paper", "hmm.n_iter=4", "hmm.n_states=2",
+                                           "structure.shrinkage=auto", "structure.shrinkage_grid=[0.0,30.0]",
+                                           "metrics.heldout_attribution=true", "features.drop_near_constant=1e-6"])
+    cfg = OmegaConf.to_container(cfg, resolve=True)
+    cfg["artifacts"] = {"model": True, "bvh": False, "plots": False}
+    result = run(cfg, tmp_path)
+    art = result.artifact_dir
+    m = result.metrics
+    assert m["shrinkage_chosen"] in (0.0, 30.0) and "failed_step" not in result.tags
+    record = json.loads((art / "shrinkage.json").read_text())
+    scores = record["validation_loglik_per_frame"]
+    assert record["chosen"] == [0.0, 30.0][int(np.argmax(scores))] == m["shrinkage_chosen"]
+    dropped = json.loads((art / "features_dropped.json").read_text())
+    assert dropped["n_features_kept"] == m["n_features"] < dropped["n_features_full"]
+    att = json.loads((art / "heldout_attribution.json").read_text())
+    group = att["groups"]["all"]
+    assert group["log_likelihood_per_frame"] == pytest.approx(m["heldout_loglik_per_frame"], rel=1e-9)
+    assert len(group["per_dimension"]) == len(att["feature_names"]) == m["n_features"]
+    assert sum(group["per_dimension"]) == pytest.approx(group["emission_per_frame"], rel=1e-5)
+    assert {"diag", "dtg", "dtg_oracle_blocks", "dtg_prior_100"} <= set(group["variants"])
+    assert set(m) - {k for k in m if k.startswith(("synth_", "shrinkage_validation"))} <= set(FINAL_METRICS)

@@ -4,3 +4,8 @@ joints: paper19
 root: global                 # global (paper-literal) | heading (height + heading-frame velocity)
 fps: 33.3
 chart: mean                  # exp maps relative to each joint's mean training rotation | absolute (log R)
+drop_near_constant: null     # a std (each dimension's own unit: rad, rad/s, cm, cm/s): dimensions whose
+                             #   training std is below it leave the vector, decoded at their mean
+drop_dependent: null         # a std: dimensions the other kept ones predict within it leave the vector,
+                             #   decoded by regression (Bandai: Chest.rot ~ 2 Spine.rot); both are
+                             #   sdtg.motion.reduced_encoder.ReducedPoseEncoder, listed in features_dropped.json

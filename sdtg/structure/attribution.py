@@ -45,8 +45,13 @@ def junction_order(g: StructuredGaussian) -> list[tuple[int, np.ndarray, np.ndar
         order uses each separator as listed).
     """
     cliques = [np.asarray(c, dtype=int) for c in g.cliques]
-    remaining = Counter(frozenset(int(v) for v in s) for s in g.separators)
     n = len(cliques)
+    if not len(g.separators):
+        # No separators (diag, PCA): the cliques must be disjoint, and any order will do.
+        flat = np.concatenate(cliques) if n else np.zeros(0, dtype=int)
+        if len(np.unique(flat)) == len(flat):
+            return [(pos, c[:0], c) for pos, c in enumerate(cliques)]
+    remaining = Counter(frozenset(int(v) for v in s) for s in g.separators)
     order, seen, visited = [], np.zeros(g.dim, dtype=bool), np.zeros(n, dtype=bool)
     # A DTG's cliques come in attachment order with their separators in the same order, so the
     # scan below usually takes the next clique at once; for other graphs it searches.
@@ -134,6 +139,11 @@ def expected_dimension_log_densities(g: StructuredGaussian, S: np.ndarray) -> np
     S : ndarray (D, D)
         E[r r^T] of the residuals about the component mean (a weighted scatter), in feature
         coordinates (rotated into ``g.basis`` here when it has one).
+
+    Notes
+    -----
+    The steps of the running-intersection order with equal separator and new-dimension counts
+    (for a DTG: all but the first, two and one) are evaluated as one batch.
     """
     S = np.asarray(S, dtype=float)
     if S.shape != (g.dim, g.dim):
@@ -141,15 +151,56 @@ def expected_dimension_log_densities(g: StructuredGaussian, S: np.ndarray) -> np
     if g.basis is not None:
         S = g.basis.T @ S @ g.basis
     out = np.empty(g.dim)
+    batches: dict = {}
     for pos, sep, new in junction_order(g):
-        B, L = _conditional(g, pos, sep, new)
-        # E[u u^T] for the innovation u = r_new - B r_sep
-        M = S[np.ix_(new, new)] - B @ S[np.ix_(sep, new)] - S[np.ix_(new, sep)] @ B.T \
-            + B @ S[np.ix_(sep, sep)] @ B.T
-        Linv = np.linalg.inv(L)
-        quad = np.einsum("ij,jk,ik->i", Linv, M, Linv)
-        out[new] = -0.5 * LOG_2PI - np.log(np.diagonal(L)) - 0.5 * quad
+        batches.setdefault((len(sep), len(new)), []).append((pos, sep, new))
+    for (ns, na), steps in batches.items():
+        pos = np.array([p for p, _, _ in steps], dtype=int)
+        dims = np.concatenate([np.array([new for _, _, new in steps], dtype=int).reshape(len(steps), na),
+                               np.array([sep for _, sep, _ in steps], dtype=int).reshape(len(steps), ns)],
+                              axis=1)                                        # (n, na + ns)
+        cl = np.stack([np.asarray(g.cliques[p], dtype=int) for p in pos])          # (n, k)
+        cc = np.stack([np.asarray(g.clique_covs[p], dtype=float) for p in pos])    # (n, k, k)
+        local = np.argmax(cl[:, None, :] == dims[:, :, None], axis=2)               # dims' places in their clique
+        rows = np.arange(len(pos))[:, None, None]
+        cov = cc[rows, local[:, :, None], local[:, None, :]]
+        mom = S[dims[:, :, None], dims[:, None, :]]
+        Caa, Cas, Css = cov[:, :na, :na], cov[:, :na, na:], cov[:, na:, na:]
+        Maa, Mas, Mss = mom[:, :na, :na], mom[:, :na, na:], mom[:, na:, na:]
+        if ns:
+            B = Cas @ _inverse_spd(Css)                                           # (n, na, ns)
+            C = Caa - B @ np.swapaxes(Cas, 1, 2)
+            Bt = np.swapaxes(B, 1, 2)
+            # E[u u^T] for the innovation u = r_new - B r_sep
+            M = Maa - B @ np.swapaxes(Mas, 1, 2) - Mas @ Bt + B @ Mss @ Bt
+        else:
+            C, M = Caa, Maa
+        if na == 1:            # one new dimension per step (DTG, tree, diag): scalars
+            var = C[:, 0, 0]
+            terms = (-0.5 * (LOG_2PI + np.log(var) + M[:, 0, 0] / var))[:, None]
+        else:
+            L = np.linalg.cholesky(0.5 * (C + np.swapaxes(C, 1, 2)))
+            W = np.linalg.solve(L, M)                                   # L^-1 M
+            quad = np.diagonal(np.linalg.solve(L, np.swapaxes(W, 1, 2)), axis1=1, axis2=2)
+            terms = -0.5 * LOG_2PI - np.log(np.diagonal(L, axis1=1, axis2=2)) - 0.5 * quad
+        out[dims[:, :na]] = terms
     return out
+
+
+def _inverse_spd(A: np.ndarray) -> np.ndarray:
+    """Inverses of a stack (n, k, k) of symmetric blocks: by cofactors for k <= 2 (a separator of a
+    tree or DTG), else by LAPACK."""
+    k = A.shape[-1]
+    if k == 1:
+        return 1.0 / A
+    if k == 2:
+        a, b, d = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
+        det = a * d - b * b
+        inv = np.empty_like(A)
+        inv[:, 0, 0], inv[:, 1, 1] = d / det, a / det
+        inv[:, 0, 1] = inv[:, 1, 0] = -b / det
+        return inv
+    return np.linalg.inv(A)
 
 
 def conditioning_sets(g: StructuredGaussian) -> list[np.ndarray]:
