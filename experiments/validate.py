@@ -228,11 +228,22 @@ def _check_style_measure(m: Mapping) -> None:
 
 
 def _check_tracking(t: Mapping) -> None:
+    from experiments.redact import redact, register_secrets
+
     uri = t.get("uri")
     if not isinstance(uri, str) or not uri.strip():
         raise ConfigError("tracking.uri", uri, "expected a tracking URI (sqlite:////abs/path/mlflow.db, http://host:port)")
+    register_secrets(uri)          # masked in every sink from now on, whatever form it takes there
+    scheme = re.match(r"^\s*([A-Za-z][A-Za-z0-9+.\-]*):", uri)
+    if scheme is None or scheme.group(1).lower() == "file" or len(scheme.group(1)) == 1:
+        # a file:// URI or a plain path (a drive letter is not a scheme) is MLflow's file store,
+        # which MLflow 3 refuses with a traceback once the run has started
+        raise ConfigError("tracking.uri", redact(uri),
+                          "a file:// or plain-path tracking store (MLflow's file store) is not supported; use "
+                          "sqlite:////abs/path/mlflow.db (one SQLite file) or an http:// tracking server "
+                          "(tracking=server tracking.uri=http://host:5000)")
     if uri.startswith("sqlite:") and not uri.startswith("sqlite:////"):
-        raise ConfigError("tracking.uri", uri,
+        raise ConfigError("tracking.uri", redact(uri),
                           "a SQLite store must be an absolute path (sqlite:////abs/path/mlflow.db) so every "
                           "job and the dashboard open the same file")
     exp = t.get("experiment")
@@ -334,7 +345,9 @@ def load_validated(cfg: dict, check_data: bool = True):
 
 def exit_data_error(error: Exception) -> None:
     """Print ``data error: <file>:<line>: <found>; expected <what>`` on stderr and exit with status 2."""
-    print(f"data error: {error} (data.on_error=skip leaves such files out)", file=sys.stderr, flush=True)
+    from experiments.redact import redact
+
+    print(redact(f"data error: {error} (data.on_error=skip leaves such files out)"), file=sys.stderr, flush=True)
     raise SystemExit(CONFIG_ERROR_EXIT)
 
 
@@ -358,7 +371,7 @@ def check_override_keys(argv: Sequence[str]) -> dict | None:
     group choices (each value of a swept group in turn) and, for a key in none of them, raises
     a :class:`ConfigError` naming the closest known keys.  ``+key`` (add), ``~key`` (delete),
     ``++key`` and ``hydra.*`` are left to Hydra.  The compositions come from
-    :func:`experiments.composed.composed` (kept on disk by the bytes of ``conf/``).
+    :func:`experiments.config_cache.composed` (kept on disk by the bytes of ``conf/``).
 
     Returns the composed (unresolved) configuration when the group choices name exactly one,
     for :func:`check_values_before_run`; None when nothing was composed or several were.
@@ -373,7 +386,7 @@ def check_override_keys(argv: Sequence[str]) -> dict | None:
         return None
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    from experiments.composed import composed
+    from experiments.config_cache import composed
 
     try:
         parsed = OverridesParser.create().parse_overrides(
@@ -452,5 +465,7 @@ def check_values_before_run(argv: Sequence[str], tree: Mapping) -> None:
 
 def exit_config_error(error: ConfigError) -> None:
     """Print ``config error: <key> = <value>: <allowed>`` on stderr and exit with status 2."""
-    print(f"config error: {error}", file=sys.stderr, flush=True)
+    from experiments.redact import redact
+
+    print(redact(f"config error: {error}"), file=sys.stderr, flush=True)
     raise SystemExit(CONFIG_ERROR_EXIT)
