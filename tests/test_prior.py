@@ -262,3 +262,15 @@ def test_pipeline_chooses_kappa_and_attributes_the_heldout_likelihood(tmp_path):
     assert sum(group["per_dimension"]) == pytest.approx(group["emission_per_frame"], rel=1e-5)
     assert {"diag", "dtg", "dtg_oracle_blocks", "dtg_prior_100"} <= set(group["variants"])
     assert set(m) - {k for k in m if k.startswith(("synth_", "shrinkage_validation"))} <= set(FINAL_METRICS)
+
+
+def test_a_dimension_that_never_moves_gets_the_floor_as_its_prior_variance():
+    X = _frames(D=4)
+    X[:, 2] = 5.0
+    learner = DTGCovariance(variance_floor=1e-4, shrinkage=6.0)
+    learner.prepare(X)
+    assert learner.prior_.target[2] == 1e-4
+    assert np.allclose(learner.prior_.target[[0, 1, 3]], X[:, [0, 1, 3]].var(axis=0), rtol=1e-13)
+    R = X - X.mean(axis=0)
+    g = learner.fit(R.T @ R / len(R), n_samples=len(R))
+    assert np.diagonal(g.covariance())[2] == pytest.approx(6.0 * 1e-4 / (len(R) + 6.0), rel=1e-9)

@@ -25,7 +25,8 @@ mode among the graph's covariances, which is the graph's maximum-likelihood fit 
 posterior scatter (n S + kappa T) / (n + kappa), n the component's effective frames: a
 component seen by few frames is pulled toward the pooled variances, one seen by many keeps its
 own.  The prior gives every dimension a variance of at least kappa T_d / (n + kappa) in its
-own unit, which is what the variance floor was for: with a prior the floor is not applied.
+own unit, which is what the variance floor was for: with a prior the floor is not applied to the
+fits; it is the least prior variance T_d of a dimension (one that never moves pools none).
 """
 from __future__ import annotations
 
@@ -126,7 +127,7 @@ class CovarianceLearner:
                     f"groups must partition the {X.shape[1]} feature dimensions exactly once; "
                     f"they cover {len(dims)} entries")
         if self.shrinkage > 0:
-            self.prior_ = DiagonalWishartPrior.pooled(X, self.shrinkage)
+            self.prior_ = DiagonalWishartPrior.pooled(X, self.shrinkage, min_variance=self.variance_floor)
 
     # -- the prior -----------------------------------------------------------
     def posterior_scatter(self, S: np.ndarray, n_samples: float | None) -> np.ndarray:

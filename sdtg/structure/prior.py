@@ -6,8 +6,9 @@ so their M-step is unchanged) gets the inverse-Wishart prior
     p(Sigma) ∝ |Sigma|^(-(nu + D + 1)/2) exp(-tr(Psi Sigma^-1) / 2),
     Psi = kappa T,   nu = kappa - D - 1,
 
-with T = diag(t_1 .. t_D) the pooled variance of each feature over all training frames and
-kappa > 0 a count of pseudo-frames.  Up to a constant, log p(Sigma) = -kappa/2 (log det Sigma
+with T = diag(t_1 .. t_D) the pooled variance of each feature over all training frames (at least
+the learner's ``variance_floor``: a dimension that never moves has nothing to pool) and kappa > 0
+a count of pseudo-frames.  Up to a constant, log p(Sigma) = -kappa/2 (log det Sigma
 + tr(Sigma^-1 T)).  After n (weighted) frames of residual scatter S, the penalised expected
 log-likelihood is
 
@@ -61,12 +62,15 @@ class DiagonalWishartPrior:
         object.__setattr__(self, "target", target)
 
     @classmethod
-    def pooled(cls, X: np.ndarray, kappa: float) -> "DiagonalWishartPrior":
-        """The prior toward the variance of each column of ``X`` (n, D) about its mean (ddof 0)."""
+    def pooled(cls, X: np.ndarray, kappa: float, min_variance: float = 0.0) -> "DiagonalWishartPrior":
+        """The prior toward the variance of each column of ``X`` (n, D) about its mean (ddof 0), raised to
+        ``min_variance`` where it is smaller: a dimension that never moves in the training frames
+        (a procedural walker's knee off-axis) has no variance to pool, and a zero target would leave
+        its posterior variance at zero."""
         X = np.asarray(X, dtype=float)
         if X.ndim != 2 or len(X) < 2:
             raise ValueError(f"X must be an (n, D) array with n >= 2 frames to pool variances; got shape {X.shape}")
-        return cls(kappa, X.var(axis=0))
+        return cls(kappa, np.maximum(X.var(axis=0), float(min_variance)))
 
     @property
     def dim(self) -> int:
