@@ -339,11 +339,13 @@ def _attribution(model, enc: _Encoded, data: Dataset, art: Path) -> None:
     covariance variants at the model's own responsibilities (:mod:`sdtg.metrics.density_attribution`)."""
     from experiments.attribution_record import attribution_record
 
-    groups = {"all": list(range(len(data.heldout)))}
+    groups = {}
     for kind in ("within_style", "other_style"):      # data.Take.heldout_kind, where the data set knows it
         idx = [i for i, t in enumerate(data.heldout) if getattr(t, "heldout_kind", None) == kind]
         if idx:
             groups[kind] = idx
+    if sorted(i for idx in groups.values() for i in idx) != list(range(len(data.heldout))) or len(groups) > 1:
+        groups = {"all": list(range(len(data.heldout))), **groups}   # (not twice when one kind is all of them)
     record = attribution_record(model, enc.X, enc.thetas, enc.X_held, enc.held_thetas,
                                 [t.name for t in data.heldout], enc.encoder, groups)
     (art / "heldout_attribution.json").write_text(json.dumps(record, indent=1))

@@ -231,9 +231,15 @@ def main(argv=None) -> int:
     parser.add_argument("--experiment", default="dtg_generalisation")
     parser.add_argument("--sweep", default=None, help="sweep parent run id (default: the newest sweep)")
     parser.add_argument("--out", default=None, help="write the Markdown here (default: print it)")
+    parser.add_argument("--insert-into", default=None,
+                        help="replace the block 'dtg_generalisation' of this docs page (reports.studies.generated_block)")
     args = parser.parse_args(argv)
     text = build(args.tracking_uri, args.experiment, args.sweep)
-    if args.out:
+    if args.insert_into:
+        from reports.studies.generated_block import insert_generated
+
+        insert_generated(args.insert_into, "dtg_generalisation", text)
+    elif args.out:
         Path(args.out).write_text(text)
     else:
         sys.stdout.write(text)

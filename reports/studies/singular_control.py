@@ -84,9 +84,15 @@ def main(argv=None) -> int:
     parser.add_argument("--experiment", default="singular_control")
     parser.add_argument("--sweep", default=None)
     parser.add_argument("--out", default=None)
+    parser.add_argument("--insert-into", default=None,
+                        help="replace the block 'singular_control' of this docs page (reports.studies.generated_block)")
     args = parser.parse_args(argv)
     text = build(args.tracking_uri, args.experiment, args.sweep)
-    if args.out:
+    if args.insert_into:
+        from reports.studies.generated_block import insert_generated
+
+        insert_generated(args.insert_into, "singular_control", text)
+    elif args.out:
         Path(args.out).write_text(text)
     else:
         sys.stdout.write(text)
