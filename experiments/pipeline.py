@@ -147,12 +147,18 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
         if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
             after_fit.run("attribution", _attribution, fit.model, enc, data, art)
-        synthesis = after_fit.run("synthesis", _synthesise_all, fit.model, enc, data, cfg, art)   # synthesis
+        synthesis = after_fit.run("synthesis", _synthesise_grid, fit.model, enc, data, cfg, art)   # synthesis
 
     metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
     if synthesis is not None:
-        after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics,
-                      heldout_loglik=held_scores)
+        # the grid is measured before the held-out takes are synthesised: a crash there keeps the grid's metrics
+        record = after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art,
+                               into=metrics)
+        if data.heldout and record is not None:
+            after_fit.run("synthesis.heldout", _synthesise_heldout, synthesis, fit.model, enc, data, cfg)
+            if synthesis.heldout:
+                after_fit.run("metrics.heldout", _measure_heldout, synthesis, fit.model, enc, data, cfg, art,
+                              record, into=metrics, heldout_loglik=held_scores)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -397,6 +403,7 @@ class _Synthesis:
     motions: list           #: the synthesis at each grid theta
     heldout: list           #: the synthesis at each held-out take's theta
     labels: list            #: "theta = <theta>" per grid theta
+    contacts: object = None  #: the states' planted feet (synthesis.planted_feet), reused for the held-out takes
 
 
 def _theta_label(theta) -> str:
@@ -422,8 +429,8 @@ def _synthesize(model, theta, encoder, scfg: Mapping, contacts=None):
                           cycle=scfg.get("cycle", "probable"))
 
 
-def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _Synthesis:
-    """Motion at every grid theta (written as BVH) and at every held-out take's theta."""
+def _synthesise_grid(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _Synthesis:
+    """Motion at every grid theta (written as BVH); the held-out takes' come later (:func:`_synthesise_heldout`)."""
     from sdtg.motion import write_bvh
 
     scfg, mcfg = cfg["synthesis"], cfg["metrics"]
@@ -442,16 +449,21 @@ def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
+    return _Synthesis(grid, motions, [], [f"theta = {_theta_label(th)}" for th in grid], contacts)
+
+
+def _synthesise_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping) -> None:
+    """Motion at every held-out take's theta, into ``syn.heldout``."""
     # synthesis is deterministic (expected state holds): a held-out take at a grid theta (the walker's
     # walks at the training styles, 0.5) reuses the grid's motion instead of synthesising it again
-    done = {np.asarray(th, dtype=float).tobytes(): m for th, m in zip(grid, motions)}
+    done = {np.asarray(th, dtype=float).tobytes(): m for th, m in zip(syn.grid, syn.motions)}
     heldout = []
     for t in data.heldout:
         key = np.asarray(t.theta, dtype=float).reshape(data.n_styles).tobytes()
         if key not in done:
-            done[key] = _synthesize(model, t.theta, enc.encoder, scfg, contacts).motion
+            done[key] = _synthesize(model, t.theta, enc.encoder, cfg["synthesis"], syn.contacts).motion
         heldout.append(done[key])
-    return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid])
+    syn.heldout = heldout
 
 
 # -- metrics ---------------------------------------------------------------------------------------------
@@ -479,10 +491,10 @@ def _per_theta(prefix: str, grid, values) -> dict:
 
 
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                       into: dict, heldout_loglik=None) -> None:
-    """The metrics of the synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a later
-    crash keeps them), and the record ``synthesis.json`` (with ``heldout_loglik``, each held-out
-    take's log-likelihood per frame, in its per-take entries)."""
+                       into: dict) -> dict:
+    """The metrics of the grid's synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a
+    later crash keeps them), and the record ``synthesis.json``, which is returned for
+    :func:`_measure_heldout` to complete."""
     mcfg = cfg["metrics"]
     measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
     into.update(_quality(motions, mcfg, SYNTH_QUALITY))
@@ -523,8 +535,16 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
         into.update(walker)
         record["walker_truth_measure"] = truth_measure
 
-    # (b) held-out takes: synthesised at their style, compared after DTW and by style measure; and
-    # the model's estimate of their style.
+    (art / "synthesis.json").write_text(json.dumps(record, indent=2, default=float))
+    return record
+
+
+def _measure_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
+                     record: dict, into: dict, heldout_loglik=None) -> None:
+    """(b) held-out takes: synthesised at their style, compared after DTW and by style measure, and the
+    model's estimate of their style, into ``into`` and the per-take entries of ``synthesis.json``
+    (with ``heldout_loglik``, each held-out take's log-likelihood per frame)."""
+    measure, band = cfg["metrics"]["style_measure"], cfg["metrics"]["dtw_band"]
     if data.heldout:
         motion_errors = heldout_motion_errors(syn.heldout, enc.held_decoded, [t.motion for t in data.heldout],
                                               measure, band)

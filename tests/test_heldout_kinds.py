@@ -36,8 +36,10 @@ def heldout(model, walker_fixture, name):
     art = factory.mktemp(name)
     metrics: dict = {}
     per_take = pipeline._score(model, enc, metrics)
-    syn = pipeline._synthesise_all(model, enc, data, cfg, art)
-    pipeline._measure_synthesis(syn, model, enc, data, cfg, art, metrics, heldout_loglik=per_take)
+    syn = pipeline._synthesise_grid(model, enc, data, cfg, art)
+    record = pipeline._measure_synthesis(syn, model, enc, data, cfg, art, metrics)
+    pipeline._synthesise_heldout(syn, model, enc, data, cfg)
+    pipeline._measure_heldout(syn, model, enc, data, cfg, art, record, metrics, heldout_loglik=per_take)
     record = json.loads((art / "synthesis.json").read_text())
     return metrics, {round(h["theta"][0], 3): h for h in record["heldout"]}
 

@@ -61,6 +61,11 @@ def test_walker_run_reproduces_its_training_walks(walker_run):
     ("grid_plausibility", "metrics", ("skate_ratio_synth", "synth_speed/0.5")),
     # the synthesis crashes: the fit, the densities and the training motion's quality stay
     ("_synthesize", "synthesis", ()),
+    # the held-out takes' synthesis or measures crash: the whole grid's metrics stay
+    ("_synthesise_heldout", "synthesis.heldout", ("skate_ratio_synth", "synth_speed/0.5", "interp_max_error",
+                                                  "implausible_thetas")),
+    ("heldout_motion_errors", "metrics.heldout", ("skate_ratio_synth", "interp_max_error",
+                                                  "implausible_thetas")),
 ])
 def test_a_crash_after_the_fit_keeps_the_fit_metrics(tmp_path, monkeypatch, target, step, kept):
     """A failure after the fit (injected into the plausibility measure, or into the synthesis)
@@ -79,6 +84,8 @@ def test_a_crash_after_the_fit_keeps_the_fit_metrics(tmp_path, monkeypatch, targ
         assert np.isfinite(res.metrics[key]), key
     if step == "synthesis":
         assert not any(k.startswith("synth") or k.startswith("interp_") for k in res.metrics)
+    if step.endswith(".heldout"):       # nothing of the held-out synthesis was half-logged
+        assert not any(k.startswith("heldout_dtw") or k.startswith("heldout_style") for k in res.metrics)
     assert (res.artifact_dir / "failed_step.txt").read_text().strip().endswith("SVD did not converge")
 
 
