@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.data import Dataset, load_dataset
+from experiments.data import HELDOUT_KINDS, Dataset, load_dataset
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -31,13 +31,25 @@ from sdtg.model.style_estimation import StyleEstimationWarning
 
 log = logging.getLogger(__name__)
 
+#: Held-out metrics also logged per kind of held-out take, as ``<name>/<kind>`` (kinds:
+#: :data:`experiments.data.HELDOUT_KINDS`, ``within_style`` and ``other_style``); the plain name stays
+#: the figure over every held-out take.
+HELDOUT_METRICS = ("heldout_loglik_per_frame", "heldout_dtw_mpjpe_cm", "heldout_style_error",
+                   "heldout_style_estimate_error")
+HELDOUT_KIND_METRICS = tuple(f"{name}/{kind}" for name in HELDOUT_METRICS for kind in HELDOUT_KINDS)
 #: Final metrics a run may log (absent when they cannot exist, e.g. after a failed fit).
 FINAL_METRICS = (
     # fit outcome (sdtg.metrics.FitOutcome.as_metrics) and cost
     "outcome_code", "fit_failed", "min_eigenvalue", "condition_number", "failure_iteration",
+    "rank_deficiency", "correlation_condition_number", "singular_by_rank", "singular_by_condition",
+    "singular_for_lack_of_data", "failure_block_size", "failure_effective_frames",
     "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
+    # the covariance prior's strength chosen on held-back training frames (structure.shrinkage=auto)
+    "shrinkage_chosen",
     "n_iter", "converged", "fit_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
+    # training size against the dimension: T / (N M), and that over D (claim 1's control)
+    "frames_per_component", "frames_per_component_per_dim",
     # density
     "train_loglik_per_frame", "heldout_loglik_per_frame",
     # motion quality of the synthesised motion (mean over the theta grid) and of the training motion
@@ -57,6 +69,8 @@ FINAL_METRICS = (
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
+    # the same per kind of held-out take
+    *HELDOUT_KIND_METRICS,
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
@@ -130,12 +144,21 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     if not fit.outcome.failed:
         if cfg["artifacts"]["model"]:
             after_fit.run("model.save", _save_model, fit.model, art)
-        after_fit.run("score", _score, fit.model, enc, into=metrics)
-        synthesis = after_fit.run("synthesis", _synthesise_all, fit.model, enc, data, cfg, art)   # synthesis
+        held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
+        if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
+            after_fit.run("attribution", _attribution, fit.model, enc, data, art)
+        synthesis = after_fit.run("synthesis", _synthesise_grid, fit.model, enc, data, cfg, art)   # synthesis
 
     metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
     if synthesis is not None:
-        after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics)
+        # the grid is measured before the held-out takes are synthesised: a crash there keeps the grid's metrics
+        record = after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art,
+                               into=metrics)
+        if data.heldout and record is not None:
+            after_fit.run("synthesis.heldout", _synthesise_heldout, synthesis, fit.model, enc, data, cfg)
+            if synthesis.heldout:
+                after_fit.run("metrics.heldout", _measure_heldout, synthesis, fit.model, enc, data, cfg, art,
+                              record, into=metrics, heldout_loglik=held_scores)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -180,6 +203,7 @@ class _Encoded:
     train_decoded: list     #: training takes through the encoder and back (the synthesis' skeleton)
     held_decoded: list
     metrics: dict
+    held_kinds: list = field(default_factory=list)   #: each held-out take's kind (Take.heldout_kind)
 
 
 def _encode(f: Mapping, data: Dataset) -> _Encoded:
@@ -187,6 +211,11 @@ def _encode(f: Mapping, data: Dataset) -> _Encoded:
 
     encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"],
                           chart=f.get("chart", "mean")).fit([t.motion for t in data.train])
+    if f.get("drop_near_constant") is not None or f.get("drop_dependent") is not None:
+        from sdtg.motion.reduced_encoder import ReducedPoseEncoder
+
+        encoder = ReducedPoseEncoder(encoder, f.get("drop_near_constant"),
+                                     f.get("drop_dependent")).fit([t.motion for t in data.train])
     X = encoder.transform([t.motion for t in data.train])
     thetas = np.stack([t.theta for t in data.train])
     X_held = encoder.transform([t.motion for t in data.heldout]) if data.heldout else []
@@ -194,7 +223,7 @@ def _encode(f: Mapping, data: Dataset) -> _Encoded:
     metrics = {"n_train_frames": int(sum(len(x) for x in X)), "n_features": int(X[0].shape[1]),
                "n_style": int(thetas.shape[1])}
     return _Encoded(encoder, X, thetas, X_held, held_thetas, encoder.inverse_transform(X),
-                    encoder.inverse_transform(list(X_held)), metrics)
+                    encoder.inverse_transform(list(X_held)), metrics, [t.heldout_kind for t in data.heldout])
 
 
 # -- model -----------------------------------------------------------------------------------------------
@@ -206,13 +235,30 @@ class _Fit:
     history: list
     metrics: dict
     tags: dict
+    shrinkage: object = None   #: sdtg.model.shrinkage_selection.ShrinkageChoice (structure.shrinkage=auto)
 
 
 def _structure_options(s: Mapping) -> dict:
     opts = {"variance_floor": float(s["variance_floor"]), "regularization": float(s["regularization"])}
     if s["name"] == "pca":
         opts["n_components"] = s["n_components"]
+    shrinkage = s.get("shrinkage", 0.0)
+    if shrinkage != "auto" and float(shrinkage):     # 0 leaves the options (and saved models) as before
+        opts["shrinkage"] = float(shrinkage)
     return opts
+
+
+def _fit_model(model, s: Mapping, X, thetas):
+    """``model.fit``, or with ``structure.shrinkage=auto`` the prior's kappa chosen on the last
+    ``structure.validation_fraction`` of every training take first (never on held-out takes)."""
+    if s.get("shrinkage", 0.0) != "auto":
+        model.fit(X, thetas)
+        return None
+    from sdtg.model.shrinkage_selection import fit_with_chosen_shrinkage
+
+    _, choice = fit_with_chosen_shrinkage(model, X, thetas, grid=s["shrinkage_grid"],
+                                          validation_fraction=float(s["validation_fraction"]))
+    return choice
 
 
 def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
@@ -235,13 +281,20 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         groups=enc.encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
         covariance_tying=h.get("covariance_tying", "none"))
     reset_peak_rss()
-    failure = None
+    failure, choice = None, None
     t0 = time.perf_counter()
     try:
-        model.fit(enc.X, enc.thetas)
+        choice = _fit_model(model, s, enc.X, enc.thetas)
     except FitFailure as exc:
         failure = exc
     metrics = {"fit_seconds": time.perf_counter() - t0}
+    # nominal frames per component: what "little data" means in claim 1 (failures also report the
+    # effective count of the failing component, which is smaller)
+    per_component = n_frames / (int(h["n_states"]) * int(h["n_mix"]))
+    metrics.update(frames_per_component=per_component,
+                   frames_per_component_per_dim=per_component / enc.metrics["n_features"])
+    if choice is not None:
+        metrics["shrinkage_chosen"] = choice.shrinkage
     history = list(getattr(model, "history_", []))
     outcome = classify_fit(failure, [r["log_likelihood"] for r in history],
                            int(getattr(model, "n_empty_reseeds_", 0)))
@@ -257,7 +310,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     if hasattr(model, "unidentified_components_"):
         metrics["unidentified_components"] = int(model.unidentified_components_)
     tags = {"outcome": outcome.status, "outcome_detail": outcome.detail or outcome.status}
-    return _Fit(model, outcome, history, metrics, tags)
+    return _Fit(model, outcome, history, metrics, tags, choice)
 
 
 def _log_unidentified(model) -> None:
@@ -279,7 +332,16 @@ def _write_fit(fit: _Fit, enc: _Encoded, data: Dataset, art: Path, with_features
     """``outcome.json``, and the data the model was fit to (also after a failed fit: what made it singular)."""
     if with_features:
         write_features(art / FEATURES_ARTIFACT, enc.X, data)
+    if hasattr(enc.encoder, "dropped_record"):
+        (art / "features_dropped.json").write_text(json.dumps(enc.encoder.dropped_record(), indent=2))
     (art / "outcome.json").write_text(json.dumps(fit.outcome.as_dict(), indent=2, default=str))
+    if fit.shrinkage is not None:
+        c = fit.shrinkage
+        (art / "shrinkage.json").write_text(json.dumps(
+            {"chosen": c.shrinkage, "grid": list(c.grid), "validation_loglik_per_frame":
+             [None if not np.isfinite(v) else float(v) for v in c.validation_loglik_per_frame],
+             "failures": c.failures, "n_fit_frames": c.n_fit_frames,
+             "n_validation_frames": c.n_validation_frames}, indent=2))
 
 
 def _save_model(model, art: Path) -> None:
@@ -287,12 +349,50 @@ def _save_model(model, art: Path) -> None:
     model.save(art / "model" / "model")
 
 
-def _score(model, enc: _Encoded, into: dict) -> None:
-    """Log-likelihood per frame of the training and held-out sequences."""
+def _by_kind(kinds, values, name: str, mean=finite_mean) -> dict:
+    """``{name/<kind>: mean of values over the takes of that kind}`` for each kind present."""
+    out = {}
+    for kind in HELDOUT_KINDS:
+        picked = [v for k, v in zip(kinds, values) if k == kind]
+        if picked:
+            out[f"{name}/{kind}"] = mean(picked)
+    return out
+
+
+def _score(model, enc: _Encoded, into: dict) -> list:
+    """Log-likelihood per frame of the training and held-out sequences: over every held-out frame
+    (``heldout_loglik_per_frame``) and over each kind's frames (``.../within_style``, ...).
+
+    Returns each held-out take's log-likelihood per frame (empty without held-out takes)."""
     into["train_loglik_per_frame"] = model.score(enc.X, enc.thetas) / enc.metrics["n_train_frames"]
-    if enc.X_held:
-        into["heldout_loglik_per_frame"] = (model.score(enc.X_held, enc.held_thetas)
-                                            / sum(len(x) for x in enc.X_held))
+    if not enc.X_held:
+        return []
+    totals = [float(model.score(x, th)) for x, th in zip(enc.X_held, enc.held_thetas)]
+    frames = [len(x) for x in enc.X_held]
+    into["heldout_loglik_per_frame"] = sum(totals) / sum(frames)
+
+    def per_frame(pairs):
+        return sum(t for t, _ in pairs) / sum(n for _, n in pairs)
+
+    into.update(_by_kind(enc.held_kinds, list(zip(totals, frames)), "heldout_loglik_per_frame", per_frame))
+    return [t / n for t, n in zip(totals, frames)]
+
+
+def _attribution(model, enc: _Encoded, data: Dataset, art: Path) -> None:
+    """``heldout_attribution.json``: the held-out log-likelihood per dimension, and the held-out emission of
+    covariance variants at the model's own responsibilities (:mod:`sdtg.metrics.density_attribution`)."""
+    from experiments.attribution_record import attribution_record
+
+    groups = {}
+    for kind in ("within_style", "other_style"):      # data.Take.heldout_kind, where the data set knows it
+        idx = [i for i, t in enumerate(data.heldout) if getattr(t, "heldout_kind", None) == kind]
+        if idx:
+            groups[kind] = idx
+    if sorted(i for idx in groups.values() for i in idx) != list(range(len(data.heldout))) or len(groups) > 1:
+        groups = {"all": list(range(len(data.heldout))), **groups}   # (not twice when one kind is all of them)
+    record = attribution_record(model, enc.X, enc.thetas, enc.X_held, enc.held_thetas,
+                                [t.name for t in data.heldout], enc.encoder, groups)
+    (art / "heldout_attribution.json").write_text(json.dumps(record, indent=1))
 
 
 # -- synthesis -------------------------------------------------------------------------------------------
@@ -303,6 +403,7 @@ class _Synthesis:
     motions: list           #: the synthesis at each grid theta
     heldout: list           #: the synthesis at each held-out take's theta
     labels: list            #: "theta = <theta>" per grid theta
+    contacts: object = None  #: the states' planted feet (synthesis.planted_feet), reused for the held-out takes
 
 
 def _theta_label(theta) -> str:
@@ -328,8 +429,8 @@ def _synthesize(model, theta, encoder, scfg: Mapping, contacts=None):
                           cycle=scfg.get("cycle", "probable"))
 
 
-def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _Synthesis:
-    """Motion at every grid theta (written as BVH) and at every held-out take's theta."""
+def _synthesise_grid(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _Synthesis:
+    """Motion at every grid theta (written as BVH); the held-out takes' come later (:func:`_synthesise_heldout`)."""
     from sdtg.motion import write_bvh
 
     scfg, mcfg = cfg["synthesis"], cfg["metrics"]
@@ -348,8 +449,21 @@ def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
-    heldout = [_synthesize(model, t.theta, enc.encoder, scfg, contacts).motion for t in data.heldout]
-    return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid])
+    return _Synthesis(grid, motions, [], [f"theta = {_theta_label(th)}" for th in grid], contacts)
+
+
+def _synthesise_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping) -> None:
+    """Motion at every held-out take's theta, into ``syn.heldout``."""
+    # synthesis is deterministic (expected state holds): a held-out take at a grid theta (the walker's
+    # walks at the training styles, 0.5) reuses the grid's motion instead of synthesising it again
+    done = {np.asarray(th, dtype=float).tobytes(): m for th, m in zip(syn.grid, syn.motions)}
+    heldout = []
+    for t in data.heldout:
+        key = np.asarray(t.theta, dtype=float).reshape(data.n_styles).tobytes()
+        if key not in done:
+            done[key] = _synthesize(model, t.theta, enc.encoder, cfg["synthesis"], syn.contacts).motion
+        heldout.append(done[key])
+    syn.heldout = heldout
 
 
 # -- metrics ---------------------------------------------------------------------------------------------
@@ -377,9 +491,10 @@ def _per_theta(prefix: str, grid, values) -> dict:
 
 
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                       into: dict) -> None:
-    """The metrics of the synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a later
-    crash keeps them), and the record ``synthesis.json``."""
+                       into: dict) -> dict:
+    """The metrics of the grid's synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a
+    later crash keeps them), and the record ``synthesis.json``, which is returned for
+    :func:`_measure_heldout` to complete."""
     mcfg = cfg["metrics"]
     measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
     into.update(_quality(motions, mcfg, SYNTH_QUALITY))
@@ -420,22 +535,35 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
         into.update(walker)
         record["walker_truth_measure"] = truth_measure
 
-    # (b) held-out takes: synthesised at their style, compared after DTW and by style measure; and
-    # the model's estimate of their style.
+    (art / "synthesis.json").write_text(json.dumps(record, indent=2, default=float))
+    return record
+
+
+def _measure_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
+                     record: dict, into: dict, heldout_loglik=None) -> None:
+    """(b) held-out takes: synthesised at their style, compared after DTW and by style measure, and the
+    model's estimate of their style, into ``into`` and the per-take entries of ``synthesis.json``
+    (with ``heldout_loglik``, each held-out take's log-likelihood per frame)."""
+    measure, band = cfg["metrics"]["style_measure"], cfg["metrics"]["dtw_band"]
     if data.heldout:
         motion_errors = heldout_motion_errors(syn.heldout, enc.held_decoded, [t.motion for t in data.heldout],
                                               measure, band)
         into.update({k: motion_errors[k] for k in ("heldout_dtw_mpjpe_cm", "heldout_style_error")})
+        into.update(_by_kind(enc.held_kinds, motion_errors["dtw_mpjpe_cm"], "heldout_dtw_mpjpe_cm"))
+        into.update(_by_kind(enc.held_kinds, motion_errors["style_error"], "heldout_style_error"))
         with warnings.catch_warnings(record=True) as caught:     # each names its take
             warnings.simplefilter("always", StyleEstimationWarning)
             estimates = style_estimate_errors(model, enc.X_held, enc.held_thetas, [t.name for t in data.heldout])
         for w in caught:
             log.warning("%s", w.message)
         into["heldout_style_estimate_error"] = estimates["heldout_style_estimate_error"]
-        record["heldout"] = [{"name": t.name, "theta": t.theta.tolist(), "dtw_mpjpe_cm": e, "style_error": se,
-                              "style_estimate_error": ee}
-                             for t, e, se, ee in zip(data.heldout, motion_errors["dtw_mpjpe_cm"],
-                                                     motion_errors["style_error"], estimates["style_estimate_error"])]
+        into.update(_by_kind(enc.held_kinds, estimates["style_estimate_error"], "heldout_style_estimate_error"))
+        lls = list(heldout_loglik) if heldout_loglik else [None] * len(data.heldout)
+        record["heldout"] = [{"name": t.name, "kind": t.heldout_kind, "theta": t.theta.tolist(), "dtw_mpjpe_cm": e,
+                              "style_error": se, "style_estimate_error": ee, "loglik_per_frame": ll}
+                             for t, e, se, ee, ll in zip(data.heldout, motion_errors["dtw_mpjpe_cm"],
+                                                         motion_errors["style_error"],
+                                                         estimates["style_estimate_error"], lls)]
     (art / "synthesis.json").write_text(json.dumps(record, indent=2, default=float))
 
 
