@@ -7,6 +7,7 @@
 # the held-out takes.  Each run writes heldout_attribution.json (where the held-out likelihood is lost).
 #   python -m experiments.run experiment=dtg_generalisation \
 #       tracking.uri=sqlite:////tmp/h-dtg/mlflow.db tracking.artifact_location=/tmp/h-dtg/art
+#   python -m reports.studies --study dtg_generalisation --tracking-uri sqlite:////tmp/h-dtg/mlflow.db   # the view
 #   python -m reports.studies.dtg_generalisation --tracking-uri sqlite:////tmp/h-dtg/mlflow.db \
 #       --insert-into docs/dtg_generalisation.md
 # 7 structures x 2 priors x 5 pairs x 3 seeds = 210 runs, 2 in parallel (docs/dtg_generalisation.md

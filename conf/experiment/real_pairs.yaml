@@ -8,6 +8,7 @@
 # (.../other_style); runs land in the data set's experiment (bandai_dataset1_walk).
 #   python -m experiments.run experiment=real_pairs     # 5 x 7 x 3 x 2 = 210 jobs, 2 in parallel
 #   python -m experiments.run experiment=real_pairs data.pair=0 synthesis=keypose   # a slice
+#   python -m reports.studies --study real_pairs     # its tables, from the tracked runs (--docs: into docs/)
 # The data set is fetched on first use (8.6 MB, verified) unless a verified copy is found in the
 # shared mocap folder; data=bvh uses a folder instead (the same experiment when it holds these takes).
 defaults:

@@ -6,6 +6,7 @@
 # fit records which test failed (rank or the condition bound) and whether it is singular for lack of data.
 #   python -m experiments.run experiment=singular_control \
 #       tracking.uri=sqlite:////tmp/h-dtg/mlflow.db tracking.artifact_location=/tmp/h-dtg/art
+#   python -m reports.studies --study singular_control --tracking-uri sqlite:////tmp/h-dtg/mlflow.db   # the view
 #   python -m reports.studies.singular_control --tracking-uri sqlite:////tmp/h-dtg/mlflow.db \
 #       --insert-into docs/singular_control.md
 defaults:

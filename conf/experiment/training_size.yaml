@@ -8,6 +8,7 @@
 # the data set's experiment (bandai_dataset1_walk), a sweep of their own.
 #   python -m experiments.run experiment=training_size        # 6 x 4 x 2 x 2 = 96 jobs
 #   python -m experiments.run experiment=training_size structure=full hmm.n_states=1 hmm.n_mix=1
+#   python -m reports.studies --study training_size     # its tables, from the tracked runs (--docs: into docs/)
 defaults:
   - paper
   - override /data: bandai1
