@@ -300,12 +300,16 @@ def test_claims_follow_their_rules(doc, tracked):
     a = newcombe_difference(sum(map(_usable, dtg)), len(dtg), sum(map(_usable, full)), len(full))
     part_a = _verdict(a.lo, a.hi, 0.0, ">")
 
+    # judged on the within-style held-out walks (the walker's at the training thetas 0 and 1) when the
+    # runs log them, as the claim's rule says; the plain figure over every held-out walk otherwise
+    within = "heldout_loglik_per_frame/within_style"
+    key = within if any(within in r.data.metrics for r in dtg) else "heldout_loglik_per_frame"
+
     def best_baseline_gap(r):
         pool = [b for b in runs if structure(b) in ("diag", "pca") and _usable(b) and _config(b) == _config(r)
-                and b.data.params["hmm.seed"] == r.data.params["hmm.seed"]
-                and "heldout_loglik_per_frame" in b.data.metrics]
-        best = max(b.data.metrics["heldout_loglik_per_frame"] for b in pool)
-        return r.data.metrics["heldout_loglik_per_frame"] - best
+                and b.data.params["hmm.seed"] == r.data.params["hmm.seed"] and key in b.data.metrics]
+        best = max(b.data.metrics[key] for b in pool)
+        return r.data.metrics[key] - best
 
     mean, lo, hi = _seed_interval(_seed_means([r for r in dtg if _usable(r)], best_baseline_gap))
     part_b = _verdict(lo, hi, 0.0, ">")
@@ -496,7 +500,7 @@ def test_cli_reports_a_missing_experiment_in_one_line(sweep, tmp_path, capsys):
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("reports.build:")]
     assert code == EXIT_NOTHING_TO_REPORT == 2
     assert len(err) == 1 and err[0] == "reports.build: experiment 'nope' not found in the tracking store; " \
-                                      "experiments there: Default, sdtg"
+                                      "experiments there: Default, walker"
     assert not (tmp_path / "out").exists()
 
 
