@@ -67,11 +67,11 @@ def test_help_imports_no_numpy_mlflow_matplotlib(tmp_path):
 
 def test_help_asked_again_comes_from_the_cache_unchanged_and_without_hydra(tmp_path):
     env = _env(SDTG_CACHE_DIR=str(tmp_path / "cache"))
-    argv = [PY, "-X", "importtime", "-m", "experiments.run", "experiment=paper", "hmm.n_iter=7", "--help"]
+    argv = [PY, "-X", "importtime", "-m", "experiments.run", "experiment=paper", "hmm.n_iter=7", "structure=diag", "--help"]
     first = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     again = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert first.returncode == again.returncode == 0, first.stderr[-2000:]
-    assert "n_iter: 7" in first.stdout and "experiment: paper" in first.stdout   # the overrides are applied
+    assert "n_iter: 7" in first.stdout and "name: diag" in first.stdout   # the overrides are applied
     assert again.stdout == first.stdout
     assert "hydra" in _imported(first.stderr)           # the first answer was composed by Hydra
     assert "hydra" not in _imported(again.stderr)       # the second is the stored text

@@ -477,7 +477,7 @@ def test_cli_reports_a_missing_experiment_in_one_line(sweep, tmp_path, capsys):
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("reports.build:")]
     assert code == EXIT_NOTHING_TO_REPORT == 2
     assert len(err) == 1 and err[0] == "reports.build: experiment 'nope' not found in the tracking store; " \
-                                      "experiments there: Default, sdtg"
+                                      "experiments there: Default, walker"
     assert not (tmp_path / "out").exists()
 
 
