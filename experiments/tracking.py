@@ -338,7 +338,9 @@ class Store:
                 TAG_HOST: socket.gethostname(), TAG_PID: str(os.getpid()),
                 TAG_OVERRIDES: _clip(redact(" ".join(overrides))), TAG_N_JOBS: str(n_jobs)}
         if command_line is not None:
-            tags[TAG_COMMAND_LINE] = _clip(redact(shlex.join(command_line)))
+            # each word redacted before quoting: quoting splits a secret holding a quote into pieces
+            # that redaction could no longer find
+            tags[TAG_COMMAND_LINE] = _clip(redact(shlex.join(redact(w) for w in command_line)))
         run = self.client.create_run(self.experiment_id, run_name=name, tags=tags)
         rid = run.info.run_id
         self.client.log_batch(rid, tags=[RunTag(TAG_SWEEP_ID, rid)],

@@ -120,6 +120,23 @@ def test_provenance_prints_each_sweeps_command_line_runnable_and_flags_a_sweep_t
     assert shlex.split(lines[i + 2])[-1] == "data.files=[a.bvh,b.bvh]"
 
 
+def test_a_sweeps_command_line_is_kept_shell_quoted_with_a_secret_holding_a_quote_masked(tmp_path):
+    from experiments import redact as R
+    from experiments.tracking import TAG_COMMAND_LINE, Store
+
+    secret = "ab'c d"                        # a quote and a space: shell quoting cuts it into pieces
+    words = [f"tracking.uri=http://alice:{secret}@host:5000", "experiment=planted_feet", "data.files=[a.bvh,b.bvh]"]
+    R.register_secrets(*words)               # as the sweep's process registers its command line
+    store = Store(f"sqlite:///{tmp_path}/mlflow.db", "quoted", str(tmp_path / "art"))
+    sid = store.start_sweep(str(tmp_path / "s"), ["hmm.seed=0,1", *words], 2, "unknown", "sweep-q",
+                            command_line=words)
+    tag = store.client.get_run(sid).data.tags[TAG_COMMAND_LINE]
+    assert shlex.split(tag) == ["tracking.uri=http://alice:***@host:5000", "experiment=planted_feet",
+                                "data.files=[a.bvh,b.bvh]"]
+    assert "ab" not in tag.replace("alice", "") and "c d" not in tag
+    assert b"c d@host" not in (tmp_path / "mlflow.db").read_bytes()
+
+
 def test_only_the_sweeps_that_make_a_run_no_newer_sweep_makes_are_printed():
     from reports.studies.runs import StudySweep, making_sweeps
 
