@@ -23,6 +23,7 @@ from experiments.data import Dataset, load_dataset
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
+from sdtg.metrics.gait_reference import GAIT_KEYS, TRAIN_KEYS, grid_gait
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.motion_quality import foot_locked, grid_plausibility, motion_quality
 from sdtg.metrics.style_control import (interpolation_test, reproduction_test, speed_test, style_measure,
@@ -57,10 +58,16 @@ FINAL_METRICS = (
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
+    # gait over a long look (sdtg.metrics.gait_reference; mean over the theta grid), the captures' own
+    # figures, and the contact thresholds the skate and gait figures used (calibrated or given)
+    *GAIT_KEYS, *(f"{k}_train" for k in TRAIN_KEYS),
+    "contact_height_cm_used", "contact_speed_m_s_used", "skate_speed_cm_s_used",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
-#: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
-PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
+#: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s), and every gait figure
+#: ``<name>/<theta>`` (:data:`sdtg.metrics.gait_reference.GAIT_KEYS`).
+PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/",
+                      *(f"{k}/" for k in GAIT_KEYS))
 
 
 @dataclass
@@ -133,9 +140,12 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         after_fit.run("score", _score, fit.model, enc, into=metrics)
         synthesis = after_fit.run("synthesis", _synthesise_all, fit.model, enc, data, cfg, art)   # synthesis
 
-    metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
+    thresholds = contact_thresholds(enc.train_decoded, cfg["metrics"])          # metrics
+    metrics.update(thresholds_metrics(thresholds))
+    metrics.update(_quality(enc.train_decoded, thresholds, TRAIN_QUALITY))
     if synthesis is not None:
-        after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics)
+        after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, thresholds,
+                      into=metrics, tags=tags)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -303,6 +313,7 @@ class _Synthesis:
     motions: list           #: the synthesis at each grid theta
     heldout: list           #: the synthesis at each held-out take's theta
     labels: list            #: "theta = <theta>" per grid theta
+    contacts: object = None  #: the states' planted feet (synthesis.planted_feet), else None
 
 
 def _theta_label(theta) -> str:
@@ -337,9 +348,14 @@ def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path
     if scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
+        from sdtg.motion.contact import HEIGHT_THRESHOLD_M, SPEED_THRESHOLD_M_S
+
+        # the states' contacts keep the detector's fixed defaults unless set by hand: the synthesis
+        # does not depend on the metrics' calibration
+        height = mcfg.get("contact_height_cm")
         contacts = StateContacts.learn(model, enc.encoder, [t.motion for t in data.train], enc.thetas,
-                                       height_threshold=mcfg["contact_height_cm"] / 100.0,
-                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5),
+                                       height_threshold=HEIGHT_THRESHOLD_M if height is None else height / 100.0,
+                                       speed_threshold=mcfg.get("contact_speed_m_s") or SPEED_THRESHOLD_M_S,
                                        phase_bins=int(scfg.get("planted_phase_bins", 3)))
         (art / "state_contacts.json").write_text(json.dumps(contacts.to_dict(), indent=2))
     grid = _thetas(scfg["thetas"], data.n_styles)
@@ -349,7 +365,7 @@ def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
     heldout = [_synthesize(model, t.theta, enc.encoder, scfg, contacts).motion for t in data.heldout]
-    return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid])
+    return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid], contacts)
 
 
 # -- metrics ---------------------------------------------------------------------------------------------
@@ -366,9 +382,25 @@ LOCKED_QUALITY = {"skate_ratio": "skate_ratio_synth_locked",
                   "median_contact_speed_cm_s": "median_contact_speed_cm_s_synth_locked"}
 
 
-def _quality(motions, mcfg: Mapping, names: Mapping) -> dict:
-    q = motion_quality(motions, contact_height=mcfg["contact_height_cm"] / 100.0,
-                       contact_speed=mcfg.get("contact_speed_m_s", 1.5), speed_threshold=mcfg["skate_speed_m_s"])
+def contact_thresholds(captures, mcfg: Mapping):
+    """The run's contact height, detector speed bound and skate speed: calibrated on the captures
+    (:func:`sdtg.motion.contact.calibrate_contact_thresholds`) where ``metrics.contact_height_cm``,
+    ``metrics.contact_speed_m_s`` or ``metrics.skate_speed_m_s`` is null, fixed by hand where set."""
+    from sdtg.motion.contact import SPEED_THRESHOLD_M_S, calibrate_contact_thresholds
+
+    height, speed, skate = (mcfg.get(k) for k in ("contact_height_cm", "contact_speed_m_s", "skate_speed_m_s"))
+    calibrated = calibrate_contact_thresholds(captures, speed_m_s=SPEED_THRESHOLD_M_S if speed is None else speed)
+    return calibrated.replace(height_m=None if height is None else height / 100.0,
+                              speed_m_s=None if speed is None else speed, skate_speed_m_s=skate)
+
+
+def thresholds_metrics(thresholds) -> dict:
+    return {"contact_height_cm_used": 100.0 * thresholds.height_m, "contact_speed_m_s_used": thresholds.speed_m_s,
+            "skate_speed_cm_s_used": 100.0 * thresholds.skate_speed_m_s}
+
+
+def _quality(motions, thresholds, names: Mapping) -> dict:
+    q = motion_quality(motions, thresholds=thresholds)
     return {name: q[key] for key, name in names.items()}
 
 
@@ -376,17 +408,33 @@ def _per_theta(prefix: str, grid, values) -> dict:
     return {f"{prefix}{_theta_label(th)}": float(v) for th, v in zip(grid, values)}
 
 
+def _gait_metrics(grid, gait: list, reference) -> dict:
+    """Every gait figure per theta (``<name>/<theta>``) and its mean over the grid, and the captures'."""
+    out = {}
+    for key in GAIT_KEYS:
+        values = [g[key] for g in gait]
+        out.update(_per_theta(f"{key}/", grid, values))
+        out[key] = finite_mean(values)
+    out.update(reference.train_metrics())
+    return out
+
+
+def _plain(x):
+    """json default: numpy arrays and scalars as lists and floats."""
+    return x.tolist() if hasattr(x, "tolist") else float(x)
+
+
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                       into: dict) -> None:
+                       thresholds, into: dict, tags: dict) -> None:
     """The metrics of the synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a later
-    crash keeps them), and the record ``synthesis.json``."""
+    crash keeps them), the records ``synthesis.json`` and ``gait.json``, and the tag ``refused_ratios``."""
     mcfg = cfg["metrics"]
     measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
-    into.update(_quality(motions, mcfg, SYNTH_QUALITY))
+    into.update(_quality(motions, thresholds, SYNTH_QUALITY))
     into["synth_frames"] = finite_mean([m.n_frames for m in motions])
     if cfg["synthesis"].get("foot_lock", False):
         # cleanup measured beside the raw synthesis, which stays the reported default
-        into.update(_quality([foot_locked(m) for m in motions], mcfg, LOCKED_QUALITY))
+        into.update(_quality([foot_locked(m) for m in motions], thresholds, LOCKED_QUALITY))
     synth_measure = [style_measure(measure, m) for m in motions]
     into.update(_per_theta("synth_measure/", grid, synth_measure))
     record = {"thetas": [th.tolist() for th in grid], "measure": measure, "synth_measure": synth_measure}
@@ -409,7 +457,16 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
         into.update(speed.as_metrics())
         record["synth_speed_target"] = speed.target.tolist()
     into.update(reproduction_test(grid, motions, enc.thetas, train_measure, enc.train_decoded, measure, band))
-    plausible, checks = grid_plausibility(motions, enc.train_decoded)
+    # gait over the long look: per theta and their mean, the captures' own figures, and the
+    # reasons of every refused ratio (gait.json; tag refused_ratios)
+    gait, reference = grid_gait(motions, enc.train_decoded, None if speed is None else speed.target, thresholds)
+    into.update(_gait_metrics(grid, gait, reference))
+    refused = sorted({why for g in gait for why in g["refused"]})
+    if refused:
+        tags["refused_ratios"] = "; ".join(refused)[:500]
+    (art / "gait.json").write_text(json.dumps({"thetas": [th.tolist() for th in grid], "motions": gait,
+                                               "captures": reference.to_dict()}, indent=2, default=_plain))
+    plausible, checks = grid_plausibility(motions, enc.train_decoded, gait)
     into.update(plausible)
     record["plausibility"] = checks
 
@@ -451,9 +508,58 @@ def _plots(cfg: Mapping, fit: _Fit, enc: _Encoded, data: Dataset, synthesis: _Sy
         learning_curve(fit.history, enc.metrics["n_train_frames"], art / "learning_curve.png", title=title,
                        failure="" if not outcome.failed else f"{outcome.status}: {outcome.detail[:120]}")
     if synthesis is not None:
-        from experiments.plots import root_top_view, stick_figures
+        from experiments.plots import ankle_heights, root_top_view, stick_figures
 
         stick_figures(synthesis.motions, synthesis.labels, art / "stick_figures.png", title=title)
-        # the training takes as the model saw them (kept joints, its root), starting at the origin
-        root_top_view(synthesis.motions, synthesis.labels, art / "root_top_view.png", title=title,
-                      training=enc.train_decoded, training_labels=[t.name for t in data.train])
+        # the long look: ten cycles (the run's own synthesis when it has enough) against the training
+        # takes as the model saw them (kept joints, its root), each set off from the origin along +Z
+        long_labels, long_motions = _long_synthesis(fit.model, enc, cfg, synthesis)
+        names = [t.name for t in data.train]
+        period = _stride_period(enc.train_decoded)
+        root_top_view(long_motions, long_labels, art / "root_top_view.png",
+                      title=f"{title}: {LONG_VIEW_CYCLES} cycles" if long_motions is not synthesis.motions else title,
+                      training=enc.train_decoded, training_labels=names, period_s=period)
+        from sdtg.metrics.gait_reference import fit_gait_reference
+        from sdtg.motion.contact import detect_contacts
+
+        reference = fit_gait_reference(enc.train_decoded, contact_thresholds(enc.train_decoded, cfg["metrics"]))
+        shown = list(enc.train_decoded) + list(long_motions)
+        contacts = [detect_contacts(_ankles(m), m.fps, m.unit, **reference.thresholds.detector_kwargs()) for m in shown]
+        ankle_heights(shown, [f"training take {n}" for n in names] + list(long_labels), art / "ankle_heights.png",
+                      reference.floor, reference.unit, title=f"{title}: ankle height above the captures' floor "
+                      "(shaded: contact; dotted: 1 cm below the floor)", contacts=contacts)
+
+
+#: Cycles the long root top view shows; a run synthesising at least LONG_ENOUGH_CYCLES is drawn as it is.
+LONG_VIEW_CYCLES = 10
+LONG_ENOUGH_CYCLES = 8
+
+
+def _long_synthesis(model, enc: _Encoded, cfg: Mapping, syn: _Synthesis) -> tuple[list, list]:
+    """(labels, motions) for the long figures: the run's synthesis if it is long enough, else the grid's
+    ends and middle synthesised again at :data:`LONG_VIEW_CYCLES` cycles."""
+    scfg = cfg["synthesis"]
+    if int(scfg["n_cycles"]) >= LONG_ENOUGH_CYCLES:
+        return syn.labels, syn.motions
+    picks = sorted({0, len(syn.grid) // 2, len(syn.grid) - 1})
+    long_cfg = {**scfg, "n_cycles": LONG_VIEW_CYCLES}
+    return ([syn.labels[i] for i in picks],
+            [_synthesize(model, syn.grid[i], enc.encoder, long_cfg, syn.contacts).motion for i in picks])
+
+
+def _ankles(motion) -> np.ndarray:
+    from sdtg.motion.presets import role_map
+
+    roles = role_map(motion.joint_names)
+    P = motion.world_positions()
+    return P[:, [motion.joint_names.index(roles[r]) for r in ("l_foot", "r_foot")]]
+
+
+def _stride_period(takes) -> float:
+    """The takes' mean gait cycle (s), from their ankles' landings; 1 s when none lands twice."""
+    from sdtg.metrics.gait import stride_rates
+    from sdtg.motion.contact import detect_contacts
+
+    rates = np.concatenate([stride_rates(detect_contacts(_ankles(t), t.fps, t.unit), t.fps) for t in takes])
+    rates = rates[rates > 0]
+    return float(1.0 / rates.mean()) if rates.size else 1.0

@@ -4,7 +4,10 @@
   (the paper's Figure 7c layout), seen from the side (Z forward, Y up).
 - :func:`learning_curve`: log-likelihood per frame against EM iteration, and seconds per
   iteration.
-- :func:`root_top_view`: the root's path seen from above, synthesis beside the training takes.
+- :func:`root_top_view`: the root's path seen from above, synthesis beside the training takes,
+  each turned so it sets off along +Z (a walk that curves bends away from the others).
+- :func:`ankle_heights`: each ankle's height above the captures' floor over time, synthesis
+  against the training takes (stance plateaus, swing shape, stomps and sinking).
 """
 from __future__ import annotations
 
@@ -98,34 +101,116 @@ def learning_curve(history, n_frames: int, path: Path, title: str = "", failure:
     return path
 
 
-def root_top_view(motions, labels, path: Path, title: str = "", training=None, training_labels=None) -> Path:
+def _set_off_along_z(xz: np.ndarray, fps: float, period_s: float) -> np.ndarray:
+    """Floor path ``xz`` (T, 2) from the origin, turned so its first cycle's chord points along +Z."""
+    xz = xz - xz[0]
+    w = int(np.clip(round(period_s * fps), 1, len(xz) - 1)) if len(xz) > 1 else 0
+    chord = xz[w] - xz[0] if w else np.zeros(2)
+    if np.hypot(*chord) < 1e-9:
+        return xz
+    a = np.arctan2(chord[0], chord[1])                   # heading from +Z toward +X
+    c, s = np.cos(a), np.sin(a)
+    return xz @ np.array([[c, s], [-s, c]])
+
+
+def root_top_view(motions, labels, path: Path, title: str = "", training=None, training_labels=None,
+                  period_s: float = 1.0) -> Path:
     """Save the root's path on the floor (top view, X across, Z forward), one line per motion.
 
-    Synthesised motions are solid, training takes dashed; each path starts at the origin so
-    their lengths compare (a walk that shuttles in place shows as a short scribble).  The
-    legend gives each motion's net forward speed (m/s).
+    Synthesised motions are solid, training takes dashed.  Each path starts at the origin and is
+    turned so its first ``period_s`` (about one gait cycle) heads along +Z: a straight walk then
+    runs up the vertical axis, a curving one bends away from it, and their lengths compare (a
+    walk that shuttles in place shows as a short scribble).  The legend gives each motion's net
+    forward speed (m/s) and its heading change per 10 m (:func:`sdtg.metrics.gait.path_turning`).
     """
-    fig, ax = plt.subplots(figsize=(6.0, 5.0))
+    from sdtg.metrics.gait import path_turning
+
+    fig, ax = plt.subplots(figsize=(6.0, 6.5))
     groups = [(motions, labels, "-")]
     if training:
         groups.append((training, training_labels or [f"training {i}" for i in range(len(training))], "--"))
     for items, names, style in groups:
         for motion, label in zip(items, names):
-            p = motion.world_positions()[:, 0] * _metres(motion)
-            xz = p[:, [0, 2]] - p[0, [0, 2]]
-            duration = max((len(p) - 1) * motion.frame_time, 1e-12)
-            speed = float(np.hypot(*(xz[-1] - xz[0])) / duration)
-            ax.plot(xz[:, 0], xz[:, 1], style, lw=1.4, label=f"{label} ({speed:.2f} m/s)")
+            p = motion.world_positions()[:, 0]
+            xz = _set_off_along_z(p[:, [0, 2]] * _metres(motion), motion.fps, period_s)
+            turn = path_turning(p, motion.fps, motion.unit, period_s=period_s)
+            speed = turn["net_speed_m_s"]
+            heading = turn["heading_change_deg_per_10m"]
+            ax.plot(xz[:, 0], xz[:, 1], style, lw=1.4,
+                    label=f"{label} ({speed:.2f} m/s, {heading:.0f} deg/10 m)")
             ax.plot(xz[-1, 0], xz[-1, 1], "o", ms=3, color=ax.lines[-1].get_color())
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("z (m)")
+    ax.set_xlabel("x (m), across the first cycle's direction")
+    ax.set_ylabel("z (m), along it")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, lw=0.4, alpha=0.5)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=7, loc="best")
     ax.set_title(title or "root path, top view")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def ankle_heights(motions, labels, path: Path, floor, unit, title: str = "", seconds: float = 4.0,
+                  contacts=None, penetration_cm: float = 1.0) -> Path:
+    """Save each ankle's height above the captures' floor over time, one panel per motion.
+
+    Left ankle solid, right dashed; contact frames shaded in two strips 4-5 cm (left) and
+    2.5-3.5 cm (right) below the floor; the floor at 0 and the penetration line ``-penetration_cm`` dotted.  All panels
+    share the height axis, so a synthesis' swing clearance, plateau height and drops read
+    against the takes' directly.  Only the first ``seconds`` are drawn (about three cycles: a
+    swing's shape, not the whole run).
+
+    Parameters
+    ----------
+    motions : list of Motion
+        E.g. the training takes then the synthesis at a few thetas; each with ``l_foot`` and
+        ``r_foot`` roles.
+    labels : list of str
+    path : Path
+    floor : array_like, shape (2,)
+        Left and right ankle floor in ``unit`` (the captures'; ``GaitReference.floor``).
+    unit : str or float
+        The motions' length unit.
+    title : str
+    seconds : float
+    contacts : list of ndarray (T, 2) of bool, optional
+        Per motion, the contacts to shade.
+    penetration_cm : float
+    """
+    from sdtg.motion.motion import metres_per_unit
+    from sdtg.motion.presets import role_map
+
+    s = 100.0 * metres_per_unit(unit)
+    floor_cm = np.asarray(floor, dtype=float) * s
+    rows = max(len(motions), 1)
+    fig, axes = plt.subplots(rows, 1, figsize=(8.0, 1.6 * rows + 0.6), squeeze=False, sharex=True, sharey=True)
+    for k, (ax, motion, label) in enumerate(zip(axes[:, 0], motions, labels)):
+        roles = role_map(motion.joint_names)
+        P = motion.world_positions()
+        n = min(motion.n_frames, int(round(seconds * motion.fps)) + 1)
+        t = np.arange(n) * motion.frame_time
+        for side, (role, style) in enumerate((("l_foot", "-"), ("r_foot", "--"))):
+            h = P[:n, motion.joint_names.index(roles[role]), 1] * s - floor_cm[side]
+            ax.plot(t, h, style, lw=1.2, color="tab:blue" if side == 0 else "tab:orange",
+                    label="left ankle" if side == 0 else "right ankle")
+            if contacts is not None:
+                c = np.asarray(contacts[k])[:n, side]
+                ax.fill_between(t, -5.0 + 1.5 * side, -4.0 + 1.5 * side, where=c, step="mid", alpha=0.25,
+                                color="tab:blue" if side == 0 else "tab:orange", lw=0)
+        ax.axhline(0.0, color="0.4", lw=0.8)
+        ax.axhline(-penetration_cm, color="tab:red", lw=0.8, ls=":")
+        ax.text(0.005, 0.95, label, transform=ax.transAxes, fontsize=8, va="top")
+        ax.grid(True, lw=0.3, alpha=0.5)
+        ax.set_ylabel("cm")
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(title or "ankle height above the captures' floor (shaded: contact; dotted: 1 cm below the floor)",
+                 fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
     return path
 

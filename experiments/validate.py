@@ -190,9 +190,9 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
 
 
 def _check_metrics(m: Mapping) -> None:
-    _real("metrics.contact_height_cm", m.get("contact_height_cm"), 0.0, strict=True)
-    _real("metrics.skate_speed_m_s", m.get("skate_speed_m_s"), 0.0, strict=True)
-    _real("metrics.contact_speed_m_s", m.get("contact_speed_m_s", 1.5), 0.0, strict=True)
+    for key in ("contact_height_cm", "skate_speed_m_s", "contact_speed_m_s"):    # null: calibrated per run
+        if m.get(key) is not None:
+            _real(f"metrics.{key}", m.get(key), 0.0, strict=True)
     if m.get("dtw_band") is not None:
         _real("metrics.dtw_band", m.get("dtw_band"), 0.5)
 

@@ -1,6 +1,8 @@
 # Metric settings (sdtg.metrics), physical units.
-contact_height_cm: 3.0       # foot contact: height above the foot's own floor (docs/contacts.md calibration)
-contact_speed_m_s: 1.5       # foot contact: speed bound (a faster foot is in swing)
-skate_speed_m_s: 0.5         # skating threshold (GMD/MDM definition)
+# Contact thresholds: null = calibrated per run on the training takes as the model saw them
+# (sdtg.motion.contact.calibrate_contact_thresholds, docs/contacts.md); a number fixes it by hand.
+contact_height_cm: null      # foot contact: height above the foot's own floor (calibrated: a quarter of the captures' lift, ~3 cm on Bandai)
+contact_speed_m_s: 1.5       # foot contact: speed bound (a faster foot is in swing; loose on purpose, so sliding feet stay contacts)
+skate_speed_m_s: null        # a contact foot faster than this skates (calibrated: the captures' 99th percentile; GMD/MDM used 0.5)
 dtw_band: null               # Sakoe-Chiba band (frames) for DTW errors; null = unconstrained
 style_measure: ${data.style_measure}   # measure compared against the linear interpolation target

@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["PlausibilityReference", "fit_plausibility", "plausibility", "PLAUSIBLE_MAX_FRACTION",
-           "DEFAULT_ANGLE_MARGIN_DEG", "DEFAULT_HEIGHT_MARGIN"]
+__all__ = ["PlausibilityReference", "fit_plausibility", "plausibility", "gait_checks", "PLAUSIBLE_MAX_FRACTION",
+           "DEFAULT_ANGLE_MARGIN_DEG", "DEFAULT_HEIGHT_MARGIN", "MAX_ANKLE_ACCEL_PEAK_RATIO",
+           "MAX_ANKLE_ACCEL_P95_RATIO", "MAX_FLOOR_PENETRATION_SHARE", "MAX_HEADING_CHANGE_DEG_PER_10M"]
 
 #: A motion is plausible when no check fires in more than this fraction of its frames
 #: (beyond what the training motions themselves do): a few frames of a borderline joint
@@ -39,6 +40,30 @@ PLAUSIBLE_MAX_FRACTION = 0.05
 DEFAULT_ANGLE_MARGIN_DEG = 45.0
 #: Added to both ends of the training range of root height / leg length.
 DEFAULT_HEIGHT_MARGIN = 0.05
+
+# -- gait over a long look (issue 21; figures of sdtg.metrics.gait_reference.compare_gait) --------------
+# Measured "within style" on the 29 shared Bandai takes (normal_002, 31 frames, left out), as the
+# model sees them (paper19 joints, 33.3 fps): for every pair of takes of two styles with two takes
+# each (the training pair of a run), the other take of each style against the pair's reference --
+# 728 comparisons of a real walk of a trained style with its captures
+# (tests/test_gait_plausibility.py::test_bounds_sit_above_every_real_take_of_a_trained_style).
+
+#: Stomping: peak vertical ankle acceleration over the captures' largest.  Real takes of a trained
+#: style reach 1.78x (feminine_002 against feminine_001 + old_001; median 0.86); the bound is that
+#: rounded up to the next half.  Today's mlpg synthesis reaches 2.3-6.3x.
+MAX_ANKLE_ACCEL_PEAK_RATIO = 2.0
+#: Stomping: 95th-percentile vertical ankle acceleration over the captures' largest.  Real takes
+#: reach 2.33x (not-confident_002 against not-confident_001 + proud_002: the first take of that
+#: style stops and starts; median 0.84); rounded up to the next half.
+MAX_ANKLE_ACCEL_P95_RATIO = 2.5
+#: Sinking: share of frames with an ankle more than 1 cm below the captures' floor.  Real takes:
+#: 0 in all 728 comparisons (their ankles rest within 1 mm of one floor); the bound is the 5 % of
+#: frames every check here tolerates beyond the captures (PLAUSIBLE_MAX_FRACTION).
+MAX_FLOOR_PENETRATION_SHARE = PLAUSIBLE_MAX_FRACTION
+#: Curving: heading change of the root's cycle-averaged floor path per 10 m walked.  Real takes
+#: turn at most 7.6 degrees per 10 m (old_001; median 1.7); the bound is twice that, rounded to
+#: 5 degrees (issue 21 judges a synthesis good at 10 or less).
+MAX_HEADING_CHANGE_DEG_PER_10M = 15.0
 
 _UP = np.array([0.0, 1.0, 0.0])
 _LEGS = {"l": ("l_upleg", "l_leg", "l_foot"), "r": ("r_upleg", "r_leg", "r_foot")}
@@ -337,3 +362,45 @@ def plausibility(motion, reference: PlausibilityReference) -> dict:
     result["failed_checks"] = failed
     result["plausible"] = not failed
     return result
+
+
+def gait_checks(figures: dict) -> list[tuple[str, str]]:
+    """Which gait checks a motion fails, each with its reason.
+
+    Parameters
+    ----------
+    figures : dict
+        :func:`sdtg.metrics.gait_reference.compare_gait` of the motion against its captures.
+
+    Returns
+    -------
+    list of (str, str)
+        ``(check, reason)`` for each failed check, among ``"not_stepping"`` (a glide: some foot
+        does not alternate contact and swing at a rate within the captures' range,
+        ``steps == 0``), ``"stomping"`` (:data:`MAX_ANKLE_ACCEL_PEAK_RATIO`,
+        :data:`MAX_ANKLE_ACCEL_P95_RATIO`), ``"sinking"`` (:data:`MAX_FLOOR_PENETRATION_SHARE`)
+        and ``"curving"`` (:data:`MAX_HEADING_CHANGE_DEG_PER_10M`).  A figure that is NaN (a
+        refused ratio, a root that never moves) fails nothing.
+    """
+    def above(key, bound):
+        v = figures.get(key)
+        return v is not None and np.isfinite(v) and v > bound
+
+    failed = []
+    if figures.get("steps") == 0.0:
+        rates = ", ".join(f"{r:.2f}" for r in figures.get("stride_rate_hz", []))
+        failed.append(("not_stepping", f"the feet stride at [{rates}] Hz, outside the captures' range: it glides "
+                                       "or shuffles instead of stepping"))
+    stomp = [f"{key} {figures[key]:.2f} > {bound:g}" for key, bound in
+             (("ankle_accel_peak_ratio", MAX_ANKLE_ACCEL_PEAK_RATIO), ("ankle_accel_p95_ratio", MAX_ANKLE_ACCEL_P95_RATIO))
+             if above(key, bound)]
+    if stomp:
+        failed.append(("stomping", "; ".join(stomp)))
+    if above("floor_penetration_share", MAX_FLOOR_PENETRATION_SHARE):
+        failed.append(("sinking", f"an ankle more than 1 cm below the captures' floor in "
+                                  f"{figures['floor_penetration_share']:.1%} of frames > {MAX_FLOOR_PENETRATION_SHARE:.0%} "
+                                  f"(deepest {figures.get('floor_penetration_depth_cm', float('nan')):.1f} cm)"))
+    if above("heading_change_deg_per_10m", MAX_HEADING_CHANGE_DEG_PER_10M):
+        failed.append(("curving", f"heading change {figures['heading_change_deg_per_10m']:.1f} deg per 10 m > "
+                                  f"{MAX_HEADING_CHANGE_DEG_PER_10M:g}"))
+    return failed

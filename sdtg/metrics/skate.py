@@ -160,7 +160,7 @@ def foot_contact(foot_heights, floor, contact_height: float) -> np.ndarray:
 
 def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GMD_CONTACT_HEIGHT_M,
                speed_threshold=GMD_SPEED_THRESHOLD_M_S, window=GMD_WINDOW_FRAMES,
-               reference_fps=GMD_FPS, floor_percentile=5.0, contact=None, exclude=None) -> dict:
+               reference_fps=GMD_FPS, floor_percentile=5.0, contact=None, exclude=None, average="all") -> dict:
     """Mean sliding speed in contact and GMD's skating ratio.
 
     Definitions (frame pair ``t`` = frames ``t, t+1``; Y up; horizontal = X and Z):
@@ -182,7 +182,7 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
     zero padding, a foot that slides at a constant speed from the first frame is only
     counted once the padded average passes the threshold, as in GMD.
 
-    Two extensions (both off by default, so the default is GMD's figure):
+    Three extensions (all off by default, so the default is GMD's figure):
 
     * ``contact``: a per-frame contact mask from any detector (e.g.
       :func:`sdtg.motion.contact.detect_contacts`); a pair is in contact when both of its
@@ -190,7 +190,11 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
     * ``exclude``: frame pairs left out of every figure (e.g. :func:`root_jumps`).  The
       moving average then averages the kept pairs only: ``S(v * keep) / S(keep) * S(1)``
       with ``S`` the zero-padded uniform filter, which is GMD's ``S(v)`` when nothing is
-      excluded.
+      excluded;
+    * ``average="contact"``: the moving average is over the foot's contact pairs in the window
+      only (:func:`sdtg.motion.contact.contact_mean_speed`), so a real foot rolling off its
+      heel at the end of a contact is not averaged with the swing that follows and read as
+      a skate; a foot that slides through its contact still is.
 
     Parameters
     ----------
@@ -221,6 +225,9 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
         ``contact_height``).
     exclude : None or array_like of bool, shape (T - 1,)
         Frame pairs to leave out.
+    average : {"all", "contact"}
+        What the moving average of the speed runs over: every kept pair (GMD) or the foot's
+        contact pairs.
 
     Returns
     -------
@@ -272,10 +279,16 @@ def foot_skate(positions, fps, unit, foot_indices, floor=None, contact_height=GM
             raise ValueError(f"exclude must have shape (T - 1,) = ({p.shape[0] - 1},); got {keep.shape}")
     contact = contact & keep[:, None]
 
+    if average not in ("all", "contact"):
+        raise ValueError(f"average must be 'all' (GMD) or 'contact'; got {average!r}")
     step = np.diff(feet[..., list(HORIZONTAL_AXES)], axis=0)
     speed = np.linalg.norm(step, axis=-1) * fps              # (T-1, F) m/s
     w = window_frames(window, fps, reference_fps)
-    if keep.all():
+    if average == "contact":
+        from sdtg.motion.contact import contact_mean_speed
+
+        speed_avg = np.nan_to_num(contact_mean_speed(speed, contact, w))
+    elif keep.all():
         speed_avg = uniform_filter1d(speed, size=w, axis=0, mode="constant", origin=0)
     else:
         k = keep.astype(float)[:, None]
@@ -343,7 +356,7 @@ def root_jumps(root_positions, fps, unit, max_speed=MAX_ROOT_SPEED_M_S, jump_fac
 
 
 def motion_foot_skate(motion, use_toes: bool = True, contacts=None, contact_height=None,
-                      contact_speed=None, exclude_root_jumps: bool = True, **kwargs) -> dict:
+                      contact_speed=None, exclude_root_jumps: bool = True, thresholds=None, **kwargs) -> dict:
     """Foot skate of a :class:`~sdtg.motion.motion.Motion`: calibrated contacts, root jumps left out.
 
     Contacts come from :func:`sdtg.motion.contact.foot_contacts` (height above each foot's
@@ -367,6 +380,11 @@ def motion_foot_skate(motion, use_toes: bool = True, contacts=None, contact_heig
         m/s, the detector's speed bound (default: its calibrated value).
     exclude_root_jumps : bool
         Leave out frame pairs where the root jumps.
+    thresholds : sdtg.motion.contact.ContactThresholds, optional
+        Contact height, detector speed bound and skate speed together, e.g. calibrated on the
+        captures (:func:`~sdtg.motion.contact.calibrate_contact_thresholds`); the moving
+        average then runs over contact pairs (``average="contact"``), as the calibration
+        assumes.  ``contact_height``/``contact_speed``/``speed_threshold`` are then not given.
     **kwargs
         Passed to :func:`foot_skate` (``speed_threshold``, ``window``, ...).
 
@@ -378,6 +396,13 @@ def motion_foot_skate(motion, use_toes: bool = True, contacts=None, contact_heig
     from sdtg.motion import contact as ct
     from sdtg.motion.presets import role_map
 
+    if thresholds is not None:
+        clash = [k for k, v in (("contact_height", contact_height), ("contact_speed", contact_speed),
+                                ("speed_threshold", kwargs.get("speed_threshold"))) if v is not None]
+        if clash:
+            raise ValueError(f"give thresholds or {clash}, not both")
+        contact_height, contact_speed = thresholds.height_m, thresholds.speed_m_s
+        kwargs = {"speed_threshold": thresholds.skate_speed_m_s, "average": "contact", **kwargs}
     if contacts is None:
         names = foot_joint_names(motion.joint_names, use_toes)
         detector = {"height_threshold": ct.HEIGHT_THRESHOLD_M if contact_height is None else contact_height,

@@ -153,6 +153,180 @@ def detect_contacts(foot_positions, fps, unit, *, height_threshold=HEIGHT_THRESH
                        float(edge_speed_factor), float(edge_speed_floor), _seconds_to_frames(trim, fps, "trim"))
 
 
+# -- thresholds calibrated on the captures -------------------------------------------------
+
+#: The contact height is this fraction of the captures' lift (the 95th percentile of a foot joint's
+#: height above its floor, median over foot joints).  The docs/contacts.md grid found 2 and 3 cm
+#: equally right on the shared takes (median take skate 0.000), 0.17-0.25 of their ankles' 12 cm
+#: lift; a quarter keeps the 3 cm chosen there on Bandai and scales with another skeleton's steps.
+CONTACT_HEIGHT_FRACTION = 0.25
+#: Percentile of the captures' contact-foot speeds above which a planted foot skates (the smaller
+#: of the frame pair's speed and its 0.25 s mean, both of which GMD's test requires to exceed it):
+#: the captures themselves then skate in at most 1 % of their contact frame pairs.
+SKATE_SPEED_PERCENTILE = 99.0
+#: Floors of the calibration: captures whose planted feet are exactly still (the walker: 1e-13 m/s)
+#: would otherwise call any motion of a planted foot a skate.  5 cm/s is below the smallest
+#: figure of the 29 shared takes (8.4 cm/s, childish_002).
+MIN_SKATE_SPEED_M_S = 0.05
+#: ... and a capture that never lifts its feet would give no contact height (m).
+MIN_CONTACT_HEIGHT_M = 0.005
+#: Duration of the skate test's moving average (GMD: 5 frames at 20 fps).
+SKATE_WINDOW_S = 0.25
+
+
+class ContactThresholds:
+    """The contact detector's height and speed bound, and the speed over which a contact skates.
+
+    Parameters
+    ----------
+    height_m : float
+        Height above a foot's own floor under which it may be in contact (m).
+    speed_m_s : float
+        3-D speed under which it may be in contact (m/s).
+    skate_speed_m_s : float
+        Horizontal speed over which a foot in contact skates (m/s), for
+        :func:`sdtg.metrics.skate.foot_skate`'s ``speed_threshold``.
+    source : str
+        ``"calibrated"`` (:func:`calibrate_contact_thresholds`) or ``"given"``.
+    n_frames : int, optional
+        Frames the calibration saw.
+    """
+
+    def __init__(self, height_m: float, speed_m_s: float, skate_speed_m_s: float, source: str = "given",
+                 n_frames: int = 0):
+        for name, v in (("height_m", height_m), ("speed_m_s", speed_m_s), ("skate_speed_m_s", skate_speed_m_s)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number (m, m/s); got {v!r}")
+        self.height_m, self.speed_m_s, self.skate_speed_m_s = float(height_m), float(speed_m_s), float(skate_speed_m_s)
+        self.source, self.n_frames = source, int(n_frames)
+
+    def detector_kwargs(self) -> dict:
+        """``height_threshold`` and ``speed_threshold`` for :func:`detect_contacts`/:func:`foot_contacts`."""
+        return {"height_threshold": self.height_m, "speed_threshold": self.speed_m_s}
+
+    def replace(self, height_m=None, speed_m_s=None, skate_speed_m_s=None) -> "ContactThresholds":
+        """A copy with the given values fixed by hand (``source`` then says which)."""
+        given = [n for n, v in (("height", height_m), ("speed", speed_m_s), ("skate speed", skate_speed_m_s))
+                 if v is not None]
+        if not given:
+            return self
+        source = "given" if len(given) == 3 else f"{self.source}, {' and '.join(given)} given"
+        return ContactThresholds(self.height_m if height_m is None else height_m,
+                                 self.speed_m_s if speed_m_s is None else speed_m_s,
+                                 self.skate_speed_m_s if skate_speed_m_s is None else skate_speed_m_s,
+                                 source, self.n_frames)
+
+    def to_dict(self) -> dict:
+        return {"height_m": self.height_m, "speed_m_s": self.speed_m_s, "skate_speed_m_s": self.skate_speed_m_s,
+                "source": self.source, "n_frames": self.n_frames}
+
+    def __repr__(self) -> str:
+        return (f"ContactThresholds(height {100 * self.height_m:.2f} cm, speed {self.speed_m_s:.2f} m/s, "
+                f"skate {100 * self.skate_speed_m_s:.1f} cm/s, {self.source})")
+
+
+def skate_window_frames(fps: float) -> int:
+    """Odd number of frames nearest :data:`SKATE_WINDOW_S` at ``fps`` (as :func:`sdtg.metrics.skate.window_frames`)."""
+    return max(1, int(2 * np.floor((SKATE_WINDOW_S * float(fps) - 1) / 2 + 0.5) + 1))
+
+
+def contact_mean_speed(speed, contact, window: int) -> np.ndarray:
+    """Each frame pair's speed averaged over the contact pairs of its foot in a centred window.
+
+    ``S(v * c) / S(c)`` with ``S`` the zero-padded moving sum over ``window`` pairs: the mean
+    speed of the foot over the part of the window it is planted, so a pair at the end of a
+    contact is not averaged with the swing around it (GMD's mean over every pair is; a real
+    foot rolling off its heel then reads as a skate).  NaN where the window holds no contact.
+
+    Parameters
+    ----------
+    speed : ndarray, shape (T - 1, F)
+        Horizontal speed per frame pair (m/s).
+    contact : ndarray of bool, shape (T - 1, F)
+        Pairs in contact.
+    window : int
+        Odd number of pairs.
+
+    Returns
+    -------
+    ndarray, shape (T - 1, F)
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    c = np.asarray(contact, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (uniform_filter1d(np.asarray(speed, dtype=float) * c, size=window, axis=0, mode="constant")
+                / uniform_filter1d(c, size=window, axis=0, mode="constant"))
+
+
+def calibrate_contact_thresholds(motions, *, feet=None, use_toes: bool = True,
+                                 speed_m_s: float = SPEED_THRESHOLD_M_S) -> ContactThresholds:
+    """Contact height and skate speed from the captures' own feet (docs/contacts.md).
+
+    * **Contact height**: :data:`CONTACT_HEIGHT_FRACTION` of the captures' lift, the 95th
+      percentile of each foot joint's height above its own floor (its
+      :data:`FLOOR_PERCENTILE` th percentile), median over the foot joints of all takes; at
+      least :data:`MIN_CONTACT_HEIGHT_M`.
+    * **Skate speed**: with contacts detected at that height and ``speed_m_s``
+      (:func:`detect_contacts`), the :data:`SKATE_SPEED_PERCENTILE` th percentile over the
+      contact frame pairs of the smaller of the pair's horizontal speed and its mean over the
+      contact pairs of a :data:`SKATE_WINDOW_S` window (:func:`contact_mean_speed`): the two
+      speeds the skate test (:func:`sdtg.metrics.skate.foot_skate`, ``average="contact"``)
+      requires to exceed it, so the captures skate in at most 1 % of their contact pairs.  At
+      least :data:`MIN_SKATE_SPEED_M_S`.
+
+    The detector's speed bound stays ``speed_m_s`` (1.5 m/s: loose on purpose, so a foot that
+    slides in contact is still a contact and is seen sliding).  Everything is in metres and
+    seconds: the same takes in another unit give the same thresholds, resampled ones nearly
+    the same (within 15 % on the shared takes from 30 to 120 fps: resampling changes speeds).
+
+    Parameters
+    ----------
+    motions : Motion or sequence of Motion
+        The captures (e.g. a run's training takes, as the model saw them).
+    feet : list of str, optional
+        Foot joints; default :func:`foot_joint_names` of each motion.
+    use_toes : bool
+        Include toe joints where the skeleton has them.
+    speed_m_s : float
+        The contact detector's speed bound (m/s).
+
+    Returns
+    -------
+    ContactThresholds
+        ``source="calibrated"``.
+
+    Raises
+    ------
+    ValueError
+        No motion of at least 3 frames.
+    """
+    from sdtg.motion.motion import Motion
+
+    motions = [motions] if isinstance(motions, Motion) else list(motions)
+    motions = [m for m in motions if m.n_frames >= 3]
+    if not motions:
+        raise ValueError("calibrate_contact_thresholds needs at least one motion of 3 frames or more")
+    lifts, feet_m = [], []
+    for m in motions:
+        names = list(feet) if feet is not None else foot_joint_names(m.joint_names, use_toes)
+        p = m.world_positions()[:, [m.skeleton.index(n) for n in names]] * metres_per_unit(m.unit)
+        h = p[..., UP_AXIS]
+        lifts.append(np.percentile(h, 95, axis=0) - np.percentile(h, FLOOR_PERCENTILE, axis=0))
+        feet_m.append((m.fps, p))
+    height = max(CONTACT_HEIGHT_FRACTION * float(np.median(np.concatenate(lifts))), MIN_CONTACT_HEIGHT_M)
+    sliding = []
+    for fps, p in feet_m:
+        contact = detect_contacts(p, fps, "m", height_threshold=height, speed_threshold=speed_m_s)
+        pair = contact[:-1] & contact[1:]
+        v = np.linalg.norm(np.diff(p[..., [0, 2]], axis=0), axis=-1) * fps          # (T-1, F) m/s
+        sliding.append(np.minimum(v, contact_mean_speed(v, pair, skate_window_frames(fps)))[pair])
+    sliding = np.concatenate(sliding)
+    skate = float(np.percentile(sliding, SKATE_SPEED_PERCENTILE)) if sliding.size else 0.0
+    return ContactThresholds(height, speed_m_s, max(skate, MIN_SKATE_SPEED_M_S), "calibrated",
+                             n_frames=int(sum(m.n_frames for m in motions)))
+
+
 # -- which joints are feet ---------------------------------------------------------------
 
 def _side(name: str) -> str | None:
