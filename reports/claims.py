@@ -586,14 +586,18 @@ def _signed(e: Estimate) -> str:
 
 def _with_ratios(runs: pd.DataFrame) -> pd.DataFrame:
     """``runs`` plus the per-run contact-speed ratios of :data:`CLAIM3_QUANTITIES` (synthesised over the
-    captures' own median contact-foot speed; NaN where either is missing or the captures' is 0)."""
+    captures' own median contact-foot speed; NaN where either is missing or the captures' is below
+    the scale of :data:`sdtg.metrics.ratios.RATIO_SCALES` -- the walker's planted feet read 3.8e-13 cm/s,
+    and a ratio to that is refused, never printed)."""
+    from sdtg.metrics.ratios import ratios_to_captures
+
     def num(col):
         return pd.to_numeric(runs[col], errors="coerce") if col in runs else pd.Series(math.nan, index=runs.index)
 
     train = num(metric("median_contact_speed_cm_s_train"))
-    train = train.where(train > 0)
-    return runs.assign(contact_speed_ratio=num(metric("median_contact_speed_cm_s_synth")) / train,
-                       contact_speed_ratio_locked=num(metric("median_contact_speed_cm_s_synth_locked")) / train)
+    stem = "median_contact_speed_cm_s"
+    return runs.assign(contact_speed_ratio=ratios_to_captures(num(metric(f"{stem}_synth")), train, stem),
+                       contact_speed_ratio_locked=ratios_to_captures(num(metric(f"{stem}_synth_locked")), train, stem))
 
 
 def paired_by_config(a: pd.DataFrame, b: pd.DataFrame, column: str, with_method: bool = True) -> Estimate:

@@ -686,6 +686,16 @@ class ReportBuilder:
         return s
 
 
+def _contact_speed_scale() -> str:
+    from sdtg.metrics.ratios import RATIO_SCALES
+
+    s = RATIO_SCALES["median_contact_speed_cm_s"]
+    return f"{s.value:g} {s.unit}"
+
+
+_CONTACT_SPEED_SCALE = _contact_speed_scale()
+
+
 def structure_comparison_blocks(cmp, number: int = 3) -> list:
     """Claim 3's comparison of structures per synthesis method (:class:`reports.claims.StructureComparison`):
     a sentence per method saying which differences the intervals resolve (or that none does), the
@@ -712,7 +722,9 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
     blocks.append(Table(f"claim-{number}-table", "Synthesis quality per synthesis method and structure (usable fits)",
                         ["synthesis", "structure"] + names, rows,
                         "Mean over seeds of per-seed means [interval]; the contact-speed ratio divides each run's "
-                        "median contact-foot speed by that of its training takes. "
+                        "median contact-foot speed by that of its training takes, and is refused (no value) where "
+                        f"the takes' is below {_CONTACT_SPEED_SCALE} (their feet do not move: a ratio to ~0 means "
+                        "nothing). "
                         + (f"No usable fit, so no row, per synthesis method: {', '.join(missing)}. " if missing else "")
                         + INTERVAL_NOTE))
     if cmp.reference is not None and cmp.vs_reference:

@@ -84,4 +84,5 @@ def test_grid_plausibility_counts_the_motions_outside_the_training_ranges(walk):
     metrics, checks = grid_plausibility([walk, flipped], training)
     assert metrics == {"implausible_thetas": 1.0, "rotation_out_of_range_max": 1.0}
     assert [c["plausible"] for c in checks] == [True, False]
-    assert all(np.isscalar(v) for c in checks for v in c.values())   # per-joint tables left out
+    assert "rotation_out_of_range_per_joint" not in checks[1]            # per-joint tables left out
+    assert checks[1]["failed_checks"][0] == "rotation_out_of_range_ratio" and checks[1]["reasons"] == {}

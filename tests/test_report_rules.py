@@ -372,6 +372,28 @@ def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
     assert "mlpg-vs-keypose" in "".join(tables)
 
 
+def test_the_contact_speed_ratio_to_feet_that_never_move_is_refused():
+    """The walker's planted feet never move: its captures' median contact-foot speed is 3.8e-13 cm/s
+    (round-off) and a synthesis sliding at 2-3 cm/s divided by it printed 2e13-1.7e14 in the table and
+    the figure.  Below the scale of sdtg.metrics.ratios (0.1 cm/s) the ratio is refused: no value, and
+    the table's note says why; a real capture's 5 cm/s still gives its ratio."""
+    from reports.content import structure_comparison_blocks
+    from reports.document import Table
+
+    speed = {"dtg": [2.0, 3.0, 2.5], "pca5": [6.0, 6.5, 6.2]}
+    train = {"dtg": [3.8e-13] * 3, "pca5": [5.0] * 3}
+    rows = _method_rows({lab: MLPG_SKATE[lab] for lab in speed}, "mlpg",
+                        median_contact_speed_cm_s_synth=speed, median_contact_speed_cm_s_train=train)
+    cmp = claim_pca_tradeoff(_data(rows)).comparison
+    assert cmp.values[("mlpg", "dtg", "contact_speed_ratio")].n == 0
+    assert np.isnan(cmp.values[("mlpg", "dtg", "contact_speed_ratio")].mean)
+    assert cmp.values[("mlpg", "pca5", "contact_speed_ratio")].mean == pytest.approx(6.233 / 5.0, rel=1e-3)
+    table = {b.id: b for b in structure_comparison_blocks(cmp) if isinstance(b, Table)}["claim-3-table"]
+    assert "refused (no value) where the takes' is below 0.1 cm/s" in table.note
+    cells = [c.text for r in table.rows for c in r]
+    assert not any("e+1" in c for c in cells)
+
+
 def test_fits_repeated_per_synthesis_method_are_counted_once_and_never_pooled():
     from reports.claims import config_key
 

@@ -121,7 +121,11 @@ def path_turning(root_positions, fps, unit, period_s: float | None = None) -> di
         # heading measured from +Z toward +X (atan2(x, z)): the walker walks along +Z
         theta = np.unwrap(np.arctan2(step[moving, 0], step[moving, 1]))
         turn = float(np.degrees(theta[-1] - theta[0]))
-        length = float(np.linalg.norm(step, axis=1).sum())
+        # the turn is between the first and last moving steps: the distance from the middle of one
+        # to the middle of the other
+        lengths = np.linalg.norm(step, axis=1)
+        first, last = np.flatnonzero(moving)[[0, -1]]
+        length = float(lengths[first:last + 1].sum() - 0.5 * (lengths[first] + lengths[last]))
         out.update(heading_change_deg=turn, heading_change_deg_per_m=abs(turn) / length,
                    heading_change_deg_per_10m=10.0 * abs(turn) / length)
     return out

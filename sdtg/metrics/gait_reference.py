@@ -84,10 +84,11 @@ class GaitReference:
 
 
 #: The "does it step" range: each foot's stride rate within the captures' [slowest, fastest]
-#: widened by this factor either way.  Measured on the 29 shared takes: the other take of the same
-#: style strides at 0.72-1.39x the first's (old_001/old_002 1.05, not-confident_001/_002 1.79 is
-#: the outlier of a take that stops and starts), and a synthesis' cycle follows its states'
-#: expected durations, not a take's; a glide strides at 0 and a shuffle at several Hz, far outside.
+#: widened by this factor either way.  Measured within style on the 29 shared takes (728
+#: comparisons: the other take of each style of a training pair, against the pair): a real take
+#: strides at up to 1.80x the pair's fastest foot (not-confident_002 against not-confident_001 +
+#: proud_001) and down to 0.56x its slowest (not-confident_001 against angry_001 +
+#: not-confident_002); the bound is that rounded up.  A glide strides at 0, a shuffle at several Hz.
 STRIDE_RATE_MARGIN = 2.0
 
 
