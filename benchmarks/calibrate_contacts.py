@@ -22,6 +22,7 @@ Last, synthesised walks (paper setting, three pairs of takes) beside their captu
 raw and after foot_lock with either anchor, and a before/after plot.
 
 ``--quick``: 6 takes, 4 settings, one pair.  ``--no-synth``: skip the model fits.
+``--calibrated``: only the table of thresholds calibrated per take (issue 21, contacts_calibrated.csv).
 ``--docs``: rewrite the tables in docs/contacts.md.
 Writes benchmarks/results/contacts_grid.csv, contacts_takes.csv, contacts_footlock.csv,
 contacts_synth.csv, contacts_normal_001.png, contacts_footlock_synth.png (``_quick`` before ``.csv`` in quick mode).
@@ -301,6 +302,36 @@ def _plot_lock(m, L, contacts, path, title):
                    names, P[:, hips, 1] * s, Q[:, hips, 1] * s, path, title=title)
 
 
+CALIBRATED_COLUMNS = [("take", "take", "{}"), ("height", "contact height (cm)", "{:.2f}"),
+                      ("skate_speed", "skate speed (cm/s)", "{:.1f}"),
+                      ("contact", "contact fraction", "{:.2f}"), ("skate", "skate ratio, calibrated", "{:.3f}"),
+                      ("skate_fixed", "skate ratio, 3 cm / 0.5 m/s", "{:.3f}"),
+                      ("glide", "+30 cm/s glide: skate ratio, calibrated", "{:.2f}"),
+                      ("glide_fixed", "+30 cm/s glide: skate ratio, 3 cm / 0.5 m/s", "{:.2f}"),
+                      ("glide_speed", "+30 cm/s glide: median contact-foot speed (cm/s)", "{:.1f}")]
+
+
+def calibrated_rows(motions, walkers):
+    """Per take (and walker): the thresholds calibrated on it alone, its own skate under them and under
+    the fixed 3 cm / 0.5 m/s, and the same take gliding forward at an extra 30 cm/s under both."""
+    rows = []
+    for name, m in list(motions.items()) + list(walkers.items()):
+        if m.n_frames < 60:
+            continue
+        t = ct.calibrate_contact_thresholds(m)
+        slide = glided_motion(m, LOCK_GLIDE_CM_S) if "Hips" in m.joint_names else None
+        own, fixed = motion_foot_skate(m, thresholds=t), motion_foot_skate(m, speed_threshold=0.5)
+        g = motion_foot_skate(slide, thresholds=t) if slide is not None else None
+        gf = motion_foot_skate(slide, speed_threshold=0.5) if slide is not None else None
+        rows.append({"take": name.replace("dataset-1_walk_", "").replace(".bvh", ""), "height": 100 * t.height_m,
+                     "skate_speed": 100 * t.skate_speed_m_s, "contact": own["contact_ratio"],
+                     "skate": own["skate_ratio"], "skate_fixed": fixed["skate_ratio"],
+                     "glide": g["skate_ratio"] if g else float("nan"),
+                     "glide_fixed": gf["skate_ratio"] if gf else float("nan"),
+                     "glide_speed": g["median_contact_speed_cm_s"] if g else float("nan")})
+    return rows
+
+
 def markdown(rows, columns):
     head = "| " + " | ".join(c[1] for c in columns) + " |"
     sep = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(columns))) + "|"
@@ -352,6 +383,7 @@ def main(argv=None):
     ap.add_argument("--docs", action="store_true", help="rewrite the tables in docs/contacts.md")
     ap.add_argument("--mocap", type=Path, default=None, help="folder of the Bandai walk BVH files")
     ap.add_argument("--no-synth", action="store_true", help="skip the synthesised walks (model fits)")
+    ap.add_argument("--calibrated", action="store_true", help="only the table of per-take calibrated thresholds")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)   # settings with no contact at all
     t0 = time.perf_counter()
@@ -363,12 +395,21 @@ def main(argv=None):
     takes = [Take(n, m) for n, m in motions.items()]
     walkers = [Take(n, generate_walk(s, n_frames=300)) for n, s in WALKER_STYLES.items()]
     grid = QUICK_GRID if args.quick else FULL_GRID
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+    cr = calibrated_rows(motions, {n: generate_walk(s, n_frames=300) for n, s in WALKER_STYLES.items()})
+    write_csv(cr, CALIBRATED_COLUMNS, RESULTS / f"contacts_calibrated{suffix}.csv")
+    c_md = markdown(cr, CALIBRATED_COLUMNS)
+    print(c_md, flush=True)
+    if args.calibrated:
+        if args.docs:
+            DOCS.write_text(replace_block(DOCS.read_text(), "contacts-calibrated", c_md))
+            print(f"rewrote the calibrated table in {DOCS}")
+        return
     print(f"{len(takes)} takes, {len(walkers)} walkers, {len(grid)} settings", flush=True)
 
     gr = grid_rows(takes, walkers, grid)
     tr = take_rows(takes, walkers)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    suffix = "_quick" if args.quick else ""
     write_csv(gr, GRID_COLUMNS, RESULTS / f"contacts_grid{suffix}.csv")
     write_csv(tr, TAKE_COLUMNS, RESULTS / f"contacts_takes{suffix}.csv")
     lr = lock_rows(motions)
@@ -386,6 +427,7 @@ def main(argv=None):
         plot(motions[PLOT_TAKE], RESULTS / "contacts_normal_001.png")
     if args.docs:
         text = DOCS.read_text()
+        text = replace_block(text, "contacts-calibrated", c_md)
         text = replace_block(text, "contacts-grid", g_md)
         text = replace_block(text, "contacts-takes", t_md)
         text = replace_block(text, "contacts-footlock", l_md)

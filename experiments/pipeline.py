@@ -516,8 +516,8 @@ def _plots(cfg: Mapping, fit: _Fit, enc: _Encoded, data: Dataset, synthesis: _Sy
         long_labels, long_motions = _long_synthesis(fit.model, enc, cfg, synthesis)
         names = [t.name for t in data.train]
         period = _stride_period(enc.train_decoded)
-        root_top_view(long_motions, long_labels, art / "root_top_view.png",
-                      title=f"{title}: {LONG_VIEW_CYCLES} cycles" if long_motions is not synthesis.motions else title,
+        cycles = LONG_VIEW_CYCLES if long_motions is not synthesis.motions else int(cfg["synthesis"]["n_cycles"])
+        root_top_view(long_motions, long_labels, art / "root_top_view.png", title=f"{title}: {cycles} cycles",
                       training=enc.train_decoded, training_labels=names, period_s=period)
         from sdtg.metrics.gait_reference import fit_gait_reference
         from sdtg.motion.contact import detect_contacts

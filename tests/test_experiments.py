@@ -336,7 +336,11 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     logged = set().union(*(r.data.metrics for r in runs.values()))
     history = set(tracking.HISTORY_METRICS)
     per_theta = {k for k in logged if k.startswith(PER_THETA_PREFIXES)}
-    assert per_theta == {f"{p}{t}" for p in PER_THETA_PREFIXES for t in ("0", "0.25", "0.5", "0.75", "1")}
+    grid = ("0", "0.25", "0.5", "0.75", "1")
+    # every per-theta figure is named as documented; the style and speed ones exist at every theta
+    # (a gait figure may not: a ratio refused or a heading of a root that stands is NaN, not logged)
+    assert per_theta <= {f"{p}{t}" for p in PER_THETA_PREFIXES for t in grid}
+    assert {f"{p}{t}" for p in PER_THETA_PREFIXES[:4] for t in grid} <= per_theta
     assert logged - history - per_theta <= set(FINAL_METRICS) and history <= logged
     assert [m for m in (*FINAL_METRICS, *history) if f"`{m}`" not in doc] == []
     # The summary is printed and logged on the parent, one row per configuration.

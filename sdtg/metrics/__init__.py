@@ -5,11 +5,16 @@ unit and report physical units (cm, cm/s); the ``motion_*`` wrappers find the jo
 :class:`~sdtg.motion.motion.Motion` by role.  Above them, what an experiment reports of a
 synthesis: its physical quality over a set of motions (:mod:`sdtg.metrics.motion_quality`),
 whether the style value steers it (:mod:`sdtg.metrics.style_control`), how it does on held-out
-takes (:mod:`sdtg.metrics.heldout`), and what the fit cost (:mod:`sdtg.metrics.cost`).
+takes (:mod:`sdtg.metrics.heldout`), what the fit cost (:mod:`sdtg.metrics.cost`), and how it walks
+over a long look against its captures (:mod:`sdtg.metrics.gait`, :mod:`sdtg.metrics.gait_reference`,
+ratios refused near 0 by :mod:`sdtg.metrics.ratios`).
 """
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
 from sdtg.metrics.dtw import band_mask, dtw, dtw_mpjpe, root_relative
+from sdtg.metrics.gait import (ankle_smoothness, cadence, floor_penetration, lateral_crossing_share, motion_gait,
+                               path_turning, stride_rates, swing_clearances)
+from sdtg.metrics.gait_reference import GAIT_KEYS, GaitReference, compare_gait, fit_gait_reference, grid_gait
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.interpolation import interpolation_accuracy, walker_style_error
 from sdtg.metrics.motion_quality import QUALITY_KEYS, foot_locked, grid_plausibility, motion_quality
@@ -23,7 +28,8 @@ from sdtg.metrics.penetration import (
     penetration,
     segment_distance,
 )
-from sdtg.metrics.plausibility import PlausibilityReference, fit_plausibility, plausibility
+from sdtg.metrics.plausibility import PlausibilityReference, fit_plausibility, gait_checks, plausibility
+from sdtg.metrics.ratios import RATIO_SCALES, ratio_to_captures, ratios_to_captures
 from sdtg.metrics.skate import (
     estimate_floor,
     foot_contact,
@@ -50,7 +56,10 @@ __all__ = [
     "OUTCOME_CODES", "FitOutcome", "check_history", "classify_fit",
     "DEFAULT_RADIUS_RATIOS", "CapsuleModel", "bone_lengths", "default_capsules", "motion_penetration", "penetration",
     "segment_distance",
-    "PlausibilityReference", "fit_plausibility", "plausibility",
+    "PlausibilityReference", "fit_plausibility", "plausibility", "gait_checks",
+    "RATIO_SCALES", "ratio_to_captures", "ratios_to_captures",
+    "ankle_smoothness", "cadence", "floor_penetration", "lateral_crossing_share", "motion_gait", "path_turning",
+    "stride_rates", "swing_clearances", "GAIT_KEYS", "GaitReference", "compare_gait", "fit_gait_reference", "grid_gait",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
     "foot_joint_names", "root_jumps",
     "finite_mean", "peak_rss_mb", "reset_peak_rss",
