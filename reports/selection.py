@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pandas as pd
 
-from reports.collect import DEFAULT_METHOD, SweepData, param
+from reports.collect import DEFAULT_METHOD, SweepData, metric, param
 
 #: The paper's configuration (N states, M components), preferred for the representative runs.
 PAPER_CONFIG = (4, 2)
@@ -108,3 +108,17 @@ def representative(data: SweepData) -> pd.DataFrame:
         groups.append((not paper, -g["seed"].nunique(), abs(n * m - 8), str(label), n, m, str(cfg), g))
     best = sorted(groups, key=lambda t: t[:7])[0][-1]
     return best.drop(columns="_cfg").sort_values(["seed", "run_id"]).drop_duplicates("seed")
+
+
+#: The evidence row of a claim that leaves out runs whose synthesis is implausible.
+IMPLAUSIBLE_EVIDENCE = ("runs excluded: synthesis implausible at some theta (implausible_thetas > 0: a pose outside "
+                        "the takes' ranges, or it does not step, stomps, sinks or curves, sdtg.metrics.plausibility)")
+
+
+def plausible_mask(runs: pd.DataFrame) -> pd.Series:
+    """True for runs whose synthesis passed the plausibility checks (``implausible_thetas == 0``: the
+    pose ranges and, since issue 21, the gait checks), False where some theta failed them, NA where
+    the run predates the check."""
+    v = pd.to_numeric(runs.get(metric("implausible_thetas"), pd.Series(float("nan"), index=runs.index)),
+                      errors="coerce")
+    return (v == 0).where(v.notna())

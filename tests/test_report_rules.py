@@ -17,6 +17,7 @@ from reports.claims.claim_full_singular import claim_full_singular, effective_fr
 from reports.claims.claim_linear_interpolation import claim_linear_interpolation
 from reports.claims.claim_pca_tradeoff import claim_pca_tradeoff
 from reports.collect import SweepData, derive
+from reports.selection import IMPLAUSIBLE_EVIDENCE
 from reports.float64_vs_mpmath import Float64Check
 from reports.stats import (bootstrap_interval, format_estimate, kind_of, newcombe_difference, seed_estimate,
                            wilson_interval)
@@ -376,6 +377,29 @@ def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
     assert "mlpg-vs-keypose" in "".join(tables)
 
 
+def test_claim3_leaves_implausible_synthesis_out_of_its_contrast_and_counts_it():
+    """pca5's synthesis on seed 2 is implausible (it sinks, say: implausible_thetas 3): claim 3 (a) pairs
+    the two plausible seeds only, and the reason and the evidence say 1 of the usable pca runs was
+    excluded; with every seed's pca5 implausible (a) has nothing to pair and is inconclusive."""
+    bad = {"pca5": [0.0, 0.0, 3.0], "pca20": [0.0, 0.0, 0.0], "dtg": [0.0, 0.0, 0.0]}
+    c = claim_pca_tradeoff(_data(_method_rows(MLPG_SKATE, "mlpg", implausible_thetas=bad)))
+    ev = dict(c.evidence)
+    assert ev[IMPLAUSIBLE_EVIDENCE] == "1 of 6 usable pca runs"
+    assert "(a) 1 of 6 usable pca runs excluded as implausible" in c.reason
+    d = ev["(a) skate ratio: k=5 minus k=20"]
+    assert d == format_estimate(t_interval_of([0.40 - 0.15, 0.45 - 0.13]))       # seeds 0 and 1 paired
+    every = {**bad, "pca5": [1.0, 2.0, 3.0]}
+    c = claim_pca_tradeoff(_data(_method_rows(MLPG_SKATE, "mlpg", implausible_thetas=every)))
+    assert dict(c.evidence)[IMPLAUSIBLE_EVIDENCE] == "3 of 6 usable pca runs"
+    assert c.verdict == INCONCLUSIVE
+
+
+def t_interval_of(values):
+    from reports.stats import t_interval
+
+    return t_interval(np.asarray(values, dtype=float))
+
+
 def test_the_contact_speed_ratio_to_feet_that_never_move_is_refused():
     """The walker's planted feet never move: its captures' median contact-foot speed is 3.8e-13 cm/s
     (round-off) and a synthesis sliding at 2-3 cm/s divided by it printed 2e13-1.7e14 in the table and
@@ -454,7 +478,8 @@ def test_claim4_scores_only_plausible_synthesis_and_counts_the_rest():
     assert c.estimate.hi <= max(c.estimate.values) and c.verdict == SUPPORTED
     assert "1 of 4 runs excluded as implausible" in c.reason
     ev = dict(c.evidence)
-    assert ev["runs excluded: synthesis implausible at some theta (implausible_thetas > 0)"].startswith("1 of 4")
+    assert ev[IMPLAUSIBLE_EVIDENCE].startswith("1 of 4")
+    assert "stomps, sinks or curves" in IMPLAUSIBLE_EVIDENCE           # the gait checks of issue 21 count
     assert "theta = 0.5: hand_height_right vs target (cm)" in ev     # hand height shown in cm
     assert ev["theta = 0.5: hand_height_right vs target (cm)"].split(" vs ")[1].startswith("50 ")
     assert any(k.startswith("forward speed") for k in ev)

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from reports.collect import SweepData, metric, thetas_of
-from reports.selection import judged_method, method_scope, one_method
+from reports.selection import IMPLAUSIBLE_EVIDENCE, judged_method, method_scope, one_method, plausible_mask
 from reports.stats import format_estimate, format_number, seed_estimate
 from reports.tables import claim_subsection
 from reports.units import measure_display
@@ -38,13 +38,6 @@ def interior_relative_error(runs: pd.DataFrame, prefix: str = "synth_measure/",
     span = (runs[targets[hi]] - runs[targets[lo]]).abs()
     err = sum((runs[measures[t]] - runs[targets[t]]).abs() for t in interior) / len(interior)
     return (err / span.where(span > 0)).astype(float)
-
-
-def plausible_mask(runs: pd.DataFrame) -> pd.Series:
-    """True for runs whose synthesis passed the plausibility checks (``implausible_thetas == 0``),
-    False where some theta failed them, NA where the run predates the check."""
-    v = pd.to_numeric(runs.get(metric("implausible_thetas"), pd.Series(np.nan, index=runs.index)), errors="coerce")
-    return (v == 0).where(v.notna())
 
 
 def claim_linear_interpolation(data: SweepData) -> Claim:
@@ -81,7 +74,7 @@ def claim_linear_interpolation(data: SweepData) -> Claim:
     measures = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_measure/"))
     targets = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_target/"))
     evidence = [judged, ("runs scored", f"{len(scored)} ({', '.join(sorted(set(runs['label'])))})"),
-                ("runs excluded: synthesis implausible at some theta (implausible_thetas > 0)",
+                (IMPLAUSIBLE_EVIDENCE,
                  f"{n_excluded} of {len(runs)}"
                  + (f"; {n_unchecked} runs carry no plausibility check (implausible_thetas absent) and are kept"
                     if n_unchecked else ""))]

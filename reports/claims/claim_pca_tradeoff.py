@@ -5,7 +5,9 @@ trajectory, which uses each structure's covariance) when the sweep has mlpg runs
 ``keypose`` (the paper's curve through the state means, which the covariance never touches);
 the claim's reason names it.  On the ``pca`` runs of that method: (a) the synthesised skate
 ratio (or maximum penetration depth) at the smallest k minus that at the largest k that still
-fits, paired over seeds (t-interval), > 0 for skate *or* penetration; (b) the singular rate at
+fits, paired over seeds (t-interval), > 0 for skate *or* penetration, on the runs whose synthesis
+is plausible (``implausible_thetas == 0``: a synthesis that glides, stomps, sinks or curves is
+left out, and the excluded runs are counted); (b) the singular rate at
 the largest k minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when
 (a) and (b) are.  The grid must hold k on both sides of the point where PCA turns singular
 (e.g. 5, 10, 20, 40).
@@ -34,8 +36,9 @@ from reports.collect import SweepData, metric  # noqa: E402
 from sdtg.metrics.ratios import RATIO_SCALES, ratios_to_captures  # noqa: E402
 from reports.document import Cell, Figure, Heading, Paragraph, Table, est, text  # noqa: E402
 from reports.figure_style import STYLE, TRAIN_COLOR, panel_grid, png  # noqa: E402
-from reports.selection import (PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
-                               judged_method, methods_present, one_method)
+from reports.selection import (IMPLAUSIBLE_EVIDENCE, PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS,  # noqa: E402
+                               SYNTHESIS_NOTES, config_key, judged_method, methods_present, one_method,
+                               plausible_mask)
 from reports.stats import (LEVEL, Estimate, format_estimate, newcombe_difference, paired_difference,  # noqa: E402
                            per_seed, seed_estimate, t_interval)
 from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason  # noqa: E402
@@ -231,7 +234,8 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
             "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "
             "state means). On the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at "
             "the smallest k minus at the largest k that still fits, paired over seeds (t-interval), > 0 for skate "
-            "or penetration; (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
+            "or penetration, on the runs whose synthesis is plausible (implausible_thetas = 0; the excluded are "
+            "counted); (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
             "runs) > 0. Supported if (a) and (b) are; refuted if either is. Needs k on both sides of where PCA "
             "turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method and structure skate (raw, "
             f"foot-locked), median contact-foot speed, penetration, interpolation and held-out error, each "
@@ -268,6 +272,13 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
         est_a = None
     else:
         ok = runs[runs["ok"]]
+        plausible = plausible_mask(ok)
+        n_bad, n_unchecked = int((plausible == False).sum()), int(plausible.isna().sum())  # noqa: E712
+        evidence.append((IMPLAUSIBLE_EVIDENCE, f"{n_bad} of {len(ok)} usable pca runs"
+                         + (f"; {n_unchecked} carry no plausibility check and are kept" if n_unchecked else "")))
+        if n_bad:
+            reasons.append(f"(a) {n_bad} of {len(ok)} usable pca runs excluded as implausible")
+        ok = ok[plausible != False]                                                          # noqa: E712
         lo_k, hi_k = ok[ok["k"] == k_min], ok[ok["k"] == k_ref]
         sub = []
         for name, col in (("skate ratio", metric("skate_ratio_synth")),
@@ -311,6 +322,14 @@ def blocks(claim: Claim) -> list:
     """The claim's subsection: its evidence, then the comparison of structures per synthesis method."""
     after = structure_comparison_blocks(claim.comparison, claim.number) if claim.comparison is not None else []
     return claim_subsection(claim, after=after)
+
+
+def run_blocks(claim: Claim, builder) -> list:
+    """What a claim-3 reader looks at next, drawn from the runs' artifacts: each structure's motion over a
+    long look (:func:`reports.long_look.long_look_blocks`)."""
+    from reports.long_look import long_look_blocks
+
+    return long_look_blocks(claim, builder)
 
 
 def structure_comparison_blocks(cmp, number: int = 3) -> list:
