@@ -151,6 +151,12 @@ def _usable(run) -> bool:
     return run.data.metrics.get("fit_failed") == 0.0
 
 
+def _plausible(run) -> bool:
+    """Claims 3 (a) and 4 score a run only if no theta of its synthesis failed a plausibility check
+    (pose ranges or, since issue 21, the gait checks); a run without the check is kept."""
+    return run.data.metrics.get("implausible_thetas", 0.0) == 0.0
+
+
 # -- content ---------------------------------------------------------------------------------------
 
 @pytest.mark.slow
@@ -318,7 +324,7 @@ def test_claims_follow_their_rules(doc, tracked):
     if fitted and fitted[-1] != ks[0]:
         sub = []
         for key in ("skate_ratio_synth", "penetration_max_cm"):
-            a, b = ({s: v for s, v in _seed_means([r for r in pca if k_of(r) == k and _usable(r)],
+            a, b = ({s: v for s, v in _seed_means([r for r in pca if k_of(r) == k and _usable(r) and _plausible(r)],
                                                     lambda r: r.data.metrics[key]).items()} for k in (ks[0], fitted[-1]))
             mean_k, lo_k, hi_k = _seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})
             sub.append(_verdict(lo_k, hi_k, 0.0, ">"))
@@ -340,6 +346,10 @@ def test_claims_follow_their_rules(doc, tracked):
     # claim 4: usable dtg runs; mean over the interior thetas of |measure - target| / target span
     usable_dtg = [r for r in runs if structure(r) == "dtg" and _usable(r)]
     assert usable_dtg, "the sweep's dtg runs should fit"
+    excluded = [r for r in usable_dtg if not _plausible(r)]
+    usable_dtg = [r for r in usable_dtg if _plausible(r)]
+    if excluded:
+        assert f"{len(excluded)} of {len(excluded) + len(usable_dtg)} runs excluded as implausible" in rows[3][4]["text"]
 
     def interior_error(r):
         m = r.data.metrics
@@ -350,9 +360,12 @@ def test_claims_follow_their_rules(doc, tracked):
         span = abs(m[f"synth_target/{key(grid[-1])}"] - m[f"synth_target/{key(grid[0])}"])
         return np.mean([abs(m[f"synth_measure/{key(t)}"] - m[f"synth_target/{key(t)}"]) for t in grid[1:-1]]) / span
 
-    mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
-    assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
-    assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    if usable_dtg:
+        mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
+        assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
+        assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    else:
+        assert rows[3][2]["data-value"] == "inconclusive" and "none is scored" in rows[3][4]["text"]
 
     # claim 5 is computed at build time and says so
     assert rows[4][6]["text"] == "computed at build time"
@@ -413,6 +426,19 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
         listed = [b for b in last if type(b).__name__ == "Bullets"]
         assert listed and any(f"run {rid[:8]}: features/train.npz" in item for item in listed[-1].items)
     assert "draws from the model at theta = 0 and 1" in fig.caption and "training frames" not in fig.caption
+
+
+@pytest.mark.slow
+def test_claim3_shows_each_structures_motion_over_a_long_look(built, tracked):
+    """Under claim 3, per usable keypose structure one run's own root_top_view.png and ankle_heights.png,
+    captioned with the gait figures it logged (issue 21 item 5)."""
+    md = (built / "report.md").read_text(encoding="utf-8")
+    assert "the motion over a long look" in md
+    usable = {_label(r) for r in tracked.values() if not _crashed(r) and _usable(r)}
+    for lab in usable:
+        for suffix in ("top-view", "ankles"):
+            assert f"figures/claim-3-{suffix}-{lab}.png" in md, (lab, suffix)
+    assert "heading change" in md and "deg/10 m" in md
 
 
 @pytest.mark.slow

@@ -15,6 +15,10 @@ evidence table(s) and its figure(s); the package finds them itself (:func:`claim
     :func:`reports.tables.claim_subsection` (heading, verdict, evidence table) with the
     claim's own tables and figures before or after.
 
+Optionally, ``run_blocks(claim, builder) -> list``: blocks drawn from the runs' artifacts through
+the :class:`reports.assembly.ReportBuilder`, shown right after ``blocks`` (claim 3: each
+structure's motion over a long look, :mod:`reports.long_look`).
+
 The verdict rule every claim follows (threshold against an interval, parts combined) is
 :mod:`reports.verdicts`; intervals and the per-seed aggregation are :mod:`reports.stats`; which
 runs a number is taken from (configurations, synthesis method) is :mod:`reports.selection`.

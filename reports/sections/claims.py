@@ -38,6 +38,10 @@ def claims_section(builder) -> Section:
     s.add(Table("claims-table", f"The {_COUNTS[n] if n < len(_COUNTS) else n} claims",
                 ["#", "claim", "verdict", "deciding number, mean [interval]", "why", "rule", "numbers from"], rows))
     for c in builder.claims:
-        s.add(*claim_module(c.number).blocks(c))
+        module = claim_module(c.number)
+        s.add(*module.blocks(c))
+        # a claim may add figures drawn from the runs' artifacts (claim 3: the motion over a long look)
+        if hasattr(module, "run_blocks"):
+            s.add(*module.run_blocks(c, builder))
     return s
 
