@@ -24,16 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+from sdtg.metrics.gait_reference import GAIT_TARGETS
+
 #: Issue 21's bounds ("How it is judged"), per figure: (comparison, value).
-BOUNDS = {
-    "heading_change_deg_per_10m": ("<=", 10.0),
-    "net_speed_relative_error": ("<=", 0.10),
-    "ankle_accel_peak_ratio": ("<=", 1.5),
-    "ankle_accel_p95_ratio": ("<=", 1.2),
-    "floor_penetration_share": ("<=", 0.02),
-    "swing_clearance_ratio": (">=", 0.6),
-    "steps": (">=", 1.0),
-}
+BOUNDS = GAIT_TARGETS
 #: Shown, in order: (column header, figure, worst is the max (True) or the min (False)).
 SHOWN = (
     ("heading deg/10 m", "heading_change_deg_per_10m", True),

@@ -115,11 +115,15 @@ KINDS = {
         "walker_mpjpe_cm", "walker_style_mae", "heldout_dtw_mpjpe_cm", "heldout_style_error",
         "heldout_style_estimate_error", "synth_frames", "synth_speed/", "synth_speed_target/",
         "interior_error", "rel_error",
+        # gait over a long look (sdtg.metrics.gait_reference.GAIT_KEYS, mean over the theta grid)
+        "heading_change_deg_per_10m", "net_speed_relative_error", "ankle_accel_peak_ratio", "ankle_accel_p95_ratio",
+        "ankle_jerk_p95_ratio", "floor_penetration_depth_cm", "swing_clearance_ratio", "cadence_steps_per_s",
         # the same shown in the report's unit (hand height in cm)
         "interp_mae_shown", "interp_max_error_shown", "walker_style_mae_shown")},
     **{m: "fraction" for m in ("skate_ratio_synth", "skate_ratio_train", "skate_ratio_synth_locked",
                                "penetration_ratio",
-                               "penetration_ratio_train", "rotation_out_of_range_max")},
+                               "penetration_ratio_train", "rotation_out_of_range_max",
+                               "straightness", "floor_penetration_share", "steps", "lateral_crossing_share")},
     "interp_r2": "r2",
 }
 

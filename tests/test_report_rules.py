@@ -304,8 +304,23 @@ def test_claim3_is_judged_on_mlpg_and_resolves_the_structure_that_differs():
     assert c.estimate.values == pytest.approx(tuple(d))
     assert (c.estimate.lo, c.estimate.hi) == pytest.approx(_t(d), rel=1e-12)
     assert c.estimate.lo > 0 and c.verdict == SUPPORTED
-    # the same claim on keypose alone is refuted: the verdict really comes from mlpg
-    assert claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose"))).verdict == REFUTED
+    # the same claim on keypose alone: skate is lower at k = 5 (refuted), but limb penetration reads 0
+    # on every run and cannot refute (issue 21), so (a) is inconclusive; where both penetrations are
+    # measured and lower at k = 5 too, it is refuted: the verdict really comes from mlpg
+    alone = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose")))
+    assert alone.verdict == INCONCLUSIVE
+    assert "(a) max penetration (cm): inconclusive (reads 0 on all 6 runs at both k" in alone.reason
+    assert dict(alone.evidence)["(a) deepest ankle under the floor (cm): k=5 minus k=20"] == "not logged by these runs"
+    lower = {"dtg": [1.0, 1.1, 1.2], "pca5": [0.5, 0.6, 0.4], "pca20": [1.5, 1.4, 1.6]}
+    alone = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose", penetration=lower,
+                                                  floor_penetration_depth_cm=lower)))
+    assert alone.verdict == REFUTED
+    # feet sinking deeper at k = 5 than at k = 20 on every seed support (a) on their own
+    deeper = {"dtg": [1.0, 1.1, 1.2], "pca5": [4.0, 4.5, 3.8], "pca20": [1.5, 1.4, 1.6]}
+    sinks = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose", floor_penetration_depth_cm=deeper)))
+    assert sinks.verdict == SUPPORTED and "(a) deepest ankle under the floor (cm): supported" in sinks.reason
+    assert dict(alone.evidence)["(a) deepest ankle under the floor (cm): k=5 minus k=20"] == \
+        format_estimate(t_interval_of(np.array(lower["pca5"]) - np.array(lower["pca20"])))
     cmp = c.comparison
     assert cmp.methods == ["keypose", "mlpg"] and cmp.reference == "dtg"
     # pca5 - dtg on the mlpg runs: [.30, .33, .32], resolved; pca20 - dtg: [.05, .01, .05], straddles 0
@@ -581,3 +596,52 @@ def test_planted_feet_runs_are_a_method_of_their_own():
     assert methods_present(df) == ["keypose", "mlpg", "mlpg+planted"]
     assert judged_method(df) == "mlpg"
     assert judged_method(df[df.method == "mlpg+planted"]) == "mlpg+planted"
+
+
+def _gait_run(i, structure, seed, per_theta, k=None, **run_metrics):
+    """A usable mlpg run with gait figures per theta: ``per_theta[theta] = {figure: value}``; the
+    run's own figure is the mean over its thetas, as the pipeline logs it."""
+    figures = {f"{key}/{t}": v for t, fig in per_theta.items() for key, v in fig.items()}
+    keys = {key for fig in per_theta.values() for key in fig}
+    means = {key: float(np.nanmean([fig.get(key, np.nan) for fig in per_theta.values()])) for key in keys}
+    return _run(i, "pca" if k else structure, 4, 2, seed, "ok", k=k, method="mlpg",
+                **figures, **means, **run_metrics)
+
+
+GOOD_GAIT = {"heading_change_deg_per_10m": 3.0, "net_speed_relative_error": 0.05, "ankle_accel_peak_ratio": 1.2,
+             "ankle_accel_p95_ratio": 1.0, "floor_penetration_share": 0.0, "swing_clearance_ratio": 0.9,
+             "steps": 1.0}
+
+
+def test_the_long_look_table_counts_thetas_meeting_issue_21s_targets_per_method_and_structure():
+    """dtg: seed 0 curves at theta 1 (30 deg/10 m > 10), seed 1's swing-clearance ratio is refused
+    (NaN: neither meets nor fails), every other (run, theta) meets every target: 5 of 6.  pca5 sinks
+    (30 % of frames under the floor > 2 %) at every theta: 0 of 6, and its 2 flagged thetas per run
+    show as 6 of 6.  A failed fit is left out; the training takes' heading is the last row."""
+    from reports.long_look import long_look_table, theta_targets_met
+
+    rows = []
+    for seed in range(3):
+        curve = {**GOOD_GAIT, "heading_change_deg_per_10m": 30.0} if seed == 0 else \
+            {**GOOD_GAIT, "swing_clearance_ratio": np.nan} if seed == 1 else GOOD_GAIT
+        rows.append(_gait_run(seed, "dtg", seed, {"0": GOOD_GAIT, "1": curve}, implausible_thetas=0.0,
+                              heading_change_deg_per_10m_train=1.0 + seed))
+        sink = {**GOOD_GAIT, "floor_penetration_share": 0.3}
+        rows.append(_gait_run(10 + seed, "pca", seed, {"0": sink, "1": sink}, k=5, implausible_thetas=2.0,
+                              heading_change_deg_per_10m_train=1.0 + seed))
+    rows.append(_run(20, "full", 4, 2, 0, "singular", method="mlpg"))
+    runs = _data(rows).runs
+    assert theta_targets_met(runs[runs["label"] == "dtg"]) == (5, 6)
+    assert theta_targets_met(runs[runs["label"] == "pca5"]) == (0, 6)
+    table = long_look_table(runs)
+    head = table.header
+    by_label = {r[1].text: r for r in table.rows}
+    assert set(by_label) == {"dtg", "pca5", ""}                                     # no row for the failed fit
+    met = head.index("(run, theta) meeting every target")
+    assert by_label["dtg"][met].text == "5 of 6 (83%)" and by_label["pca5"][met].text == "0 of 6 (0%)"
+    flagged = head.index("thetas implausible")
+    assert by_label["pca5"][flagged].text == "6 of 6" and by_label["dtg"][flagged].text == "0 of 6"
+    heading = head.index("heading change deg/10 m")
+    assert by_label["dtg"][heading].value == pytest.approx(np.mean([(3 + 30) / 2, 3.0, 3.0]))
+    assert by_label[""][0].text == "the training takes" and by_label[""][heading].value == pytest.approx(2.0)
+    assert by_label["dtg"][0].text == "mlpg"

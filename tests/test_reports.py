@@ -429,16 +429,30 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
 
 
 @pytest.mark.slow
-def test_claim3_shows_each_structures_motion_over_a_long_look(built, tracked):
-    """Under claim 3, per usable keypose structure one run's own root_top_view.png and ankle_heights.png,
-    captioned with the gait figures it logged (issue 21 item 5)."""
+def test_claim3_shows_each_structures_motion_over_a_long_look(built, doc, tracked):
+    """Under claim 3, the long-look table (a row per synthesis method and structure of the usable runs,
+    each gait figure the mean over seeds of what the runs logged) and per usable structure one run's
+    own root_top_view.png and ankle_heights.png, captioned with its gait figures (issue 21 item 5)."""
     md = (built / "report.md").read_text(encoding="utf-8")
     assert "the motion over a long look" in md
-    usable = {_label(r) for r in tracked.values() if not _crashed(r) and _usable(r)}
-    for lab in usable:
+    usable = [r for r in tracked.values() if not _crashed(r) and _usable(r)]
+    method = {r.data.params.get("synthesis.method", "keypose") for r in usable}
+    assert len(method) == 1
+    method = method.pop()
+    for lab in {_label(r) for r in usable}:
         for suffix in ("top-view", "ankles"):
-            assert f"figures/claim-3-{suffix}-{lab}.png" in md, (lab, suffix)
+            assert f"figures/claim-3-{suffix}-{method}-{lab}.png" in md, (lab, suffix)
     assert "heading change" in md and "deg/10 m" in md
+    rows = {r[1]["text"]: r for r in doc.tables["claim-3-long-look-table"]}
+    assert set(rows) == {_label(r) for r in usable} | {""}
+    for lab, row in rows.items():
+        if not lab:
+            continue
+        runs = [r for r in usable if _label(r) == lab]
+        assert row[2]["text"] == str(len(runs))
+        # column 3: heading change per 10 m, the mean over seeds of each run's mean over its thetas
+        mean, _, _ = _seed_interval(_seed_means(runs, lambda r: r.data.metrics["heading_change_deg_per_10m"]))
+        assert float(row[3]["data-value"]) == pytest.approx(mean, rel=1e-9)
 
 
 @pytest.mark.slow

@@ -4,8 +4,9 @@ Judged on one synthesis method, never both pooled: ``mlpg`` (the maximum-likelih
 trajectory, which uses each structure's covariance) when the sweep has mlpg runs, else
 ``keypose`` (the paper's curve through the state means, which the covariance never touches);
 the claim's reason names it.  On the ``pca`` runs of that method: (a) the synthesised skate
-ratio (or maximum penetration depth) at the smallest k minus that at the largest k that still
-fits, paired over seeds (t-interval), > 0 for skate *or* penetration, on the runs whose synthesis
+ratio, the maximum limb penetration depth or the deepest ankle under the captures' floor at the
+smallest k minus that at the largest k that still fits, paired over seeds (t-interval), > 0 for
+any of them (one that reads 0 on every run is inconclusive: it cannot refute), on the runs whose synthesis
 is plausible (``implausible_thetas == 0``: a synthesis that glides, stomps, sinks or curves is
 left out, and the excluded runs are counted); (b) the singular rate at
 the largest k minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when
@@ -41,7 +42,7 @@ from reports.selection import (IMPLAUSIBLE_EVIDENCE, PAPER_SYNTHESIS, STRUCTURED
                                plausible_mask)
 from reports.stats import (LEVEL, Estimate, format_estimate, newcombe_difference, paired_difference,  # noqa: E402
                            per_seed, seed_estimate, t_interval)
-from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason  # noqa: E402
+from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason, numeric_column  # noqa: E402
 from reports.verdicts import (INCONCLUSIVE, REFUTED, SUPPORTED, Claim, ClaimSources, combine,  # noqa: E402
                               threshold_verdict)
 
@@ -63,6 +64,13 @@ QUANTITIES = (
     ("interpolation error (fraction of span)", metric("interp_relative_error")),
     ("held-out DTW per-joint error cm", metric("heldout_dtw_mpjpe_cm")),
 )
+#: Claim 3 (a)'s artifacts, as (name, column): a synthesis at the smallest k shows more of one of them
+#: than at the largest k that fits.  Penetration of limbs into each other and of the feet into the
+#: floor (issue 21: the first reads 0 on walks that never cross their limbs; the second is what a
+#: viewer sees of diag and PCA synthesis).
+ARTIFACT_MEASURES = (("skate ratio", metric("skate_ratio_synth")),
+                     ("max penetration (cm)", metric("penetration_max_cm")),
+                     ("deepest ankle under the floor (cm)", metric("floor_penetration_depth_cm")))
 #: the captures' own value of a quantity (training motion through the same features).
 TRAINING = {metric("skate_ratio_synth"): metric("skate_ratio_train"),
                    metric("median_contact_speed_cm_s_synth"): metric("median_contact_speed_cm_s_train"),
@@ -232,9 +240,9 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
     rule = ("Judged on one synthesis method, never both pooled: mlpg (the maximum-likelihood trajectory, which uses "
             "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "
-            "state means). On the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at "
-            "the smallest k minus at the largest k that still fits, paired over seeds (t-interval), > 0 for skate "
-            "or penetration, on the runs whose synthesis is plausible (implausible_thetas = 0; the excluded are "
+            "state means). On the pca runs of that method: (a) skate ratio, maximum limb penetration or deepest ankle "
+            "under the takes' floor (synthesised) at the smallest k minus at the largest k that still fits, paired "
+            "over seeds (t-interval), > 0 for any of them (one reading 0 on every run is inconclusive), on the runs whose synthesis is plausible (implausible_thetas = 0; the excluded are "
             "counted); (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
             "runs) > 0. Supported if (a) and (b) are; refuted if either is. Needs k on both sides of where PCA "
             "turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method and structure skate (raw, "
@@ -281,18 +289,26 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
         ok = ok[plausible != False]                                                          # noqa: E712
         lo_k, hi_k = ok[ok["k"] == k_min], ok[ok["k"] == k_ref]
         sub = []
-        for name, col in (("skate ratio", metric("skate_ratio_synth")),
-                          ("max penetration (cm)", metric("penetration_max_cm"))):
+        for name, col in ARTIFACT_MEASURES:
+            values = pd.concat([numeric_column(lo_k, col), numeric_column(hi_k, col)]).dropna()
+            if values.empty:       # older runs without the measure: it neither supports nor refutes
+                evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", "not logged by these runs"))
+                continue
             d = paired_difference(per_seed(lo_k, col), per_seed(hi_k, col))
-            v, r = threshold_verdict(d, 0.0, ">")
+            if (values == 0).all():
+                # a measure that reads 0 on every run cannot show a difference (issue 21: limb
+                # penetration is 0 on every walker and shared-take run and "refuted" the claim)
+                v, r = INCONCLUSIVE, f"reads 0 on all {len(values)} runs at both k: it sees nothing to compare"
+            else:
+                v, r = threshold_verdict(d, 0.0, ">")
             sub.append((v, d))
             evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", format_estimate(d)))
             reasons.append(f"(a) {name}: {v} ({r})")
-        verdicts = [v for v, _ in sub]
+        verdicts = [v for v, _ in sub] or [INCONCLUSIVE]
         part_a = SUPPORTED if SUPPORTED in verdicts else (REFUTED if all(v == REFUTED for v in verdicts)
                                                           else INCONCLUSIVE)
         parts.append(part_a)
-        est_a = sub[0][1]
+        est_a = sub[0][1] if sub else None
     # (b) singularity at the largest k
     hi_runs, lo_runs = runs[runs["k"] == k_max], runs[runs["k"] == k_min]
     d = newcombe_difference(int(hi_runs["singular"].sum()), len(hi_runs), int(lo_runs["singular"].sum()), len(lo_runs))

@@ -14,7 +14,8 @@ from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
 from sdtg.metrics.dtw import band_mask, dtw, dtw_mpjpe, root_relative
 from sdtg.metrics.gait import (ankle_smoothness, cadence, floor_penetration, lateral_crossing_share, motion_gait,
                                path_turning, stride_rates, swing_clearances)
-from sdtg.metrics.gait_reference import GAIT_KEYS, GaitReference, compare_gait, fit_gait_reference, grid_gait
+from sdtg.metrics.gait_reference import (GAIT_KEYS, GAIT_TARGETS, GaitReference, compare_gait, fit_gait_reference,
+                                         grid_gait)
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.interpolation import interpolation_accuracy, walker_style_error
 from sdtg.metrics.motion_quality import QUALITY_KEYS, foot_locked, grid_plausibility, motion_quality
@@ -59,7 +60,8 @@ __all__ = [
     "PlausibilityReference", "fit_plausibility", "plausibility", "gait_checks",
     "RATIO_SCALES", "ratio_to_captures", "ratios_to_captures",
     "ankle_smoothness", "cadence", "floor_penetration", "lateral_crossing_share", "motion_gait", "path_turning",
-    "stride_rates", "swing_clearances", "GAIT_KEYS", "GaitReference", "compare_gait", "fit_gait_reference", "grid_gait",
+    "stride_rates", "swing_clearances", "GAIT_KEYS", "GAIT_TARGETS", "GaitReference", "compare_gait",
+    "fit_gait_reference", "grid_gait",
     "estimate_floor", "foot_contact", "foot_skate", "metres_per_unit", "motion_foot_skate", "window_frames",
     "foot_joint_names", "root_jumps",
     "finite_mean", "peak_rss_mb", "reset_peak_rss",

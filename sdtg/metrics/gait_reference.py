@@ -19,12 +19,25 @@ from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.gait import FLOOR_PERCENTILE, motion_gait
 from sdtg.metrics.ratios import ratio_to_captures
 
-__all__ = ["GAIT_KEYS", "GaitReference", "compare_gait", "fit_gait_reference", "grid_gait"]
+__all__ = ["GAIT_KEYS", "GAIT_TARGETS", "GaitReference", "compare_gait", "fit_gait_reference", "grid_gait"]
 
 #: The per-motion figures :func:`compare_gait` returns, in docs/experiments.md's order.
 GAIT_KEYS = ("heading_change_deg_per_10m", "straightness", "net_speed_relative_error", "ankle_accel_peak_ratio",
              "ankle_accel_p95_ratio", "ankle_jerk_p95_ratio", "floor_penetration_share", "floor_penetration_depth_cm",
              "swing_clearance_ratio", "cadence_steps_per_s", "steps", "lateral_crossing_share")
+#: Issue 21's targets for a synthesis ("how it is judged"), per figure of :data:`GAIT_KEYS`:
+#: (comparison, bound).  Stricter than the plausibility checks (sdtg.metrics.plausibility), which
+#: flag what no real take does; these say what a good synthesis does.  Shown beside the figures
+#: (``python -m experiments.gait_table``, the report's long-look table), never used to exclude a run.
+GAIT_TARGETS = {
+    "heading_change_deg_per_10m": ("<=", 10.0),
+    "net_speed_relative_error": ("<=", 0.10),
+    "ankle_accel_peak_ratio": ("<=", 1.5),
+    "ankle_accel_p95_ratio": ("<=", 1.2),
+    "floor_penetration_share": ("<=", 0.02),
+    "swing_clearance_ratio": (">=", 0.6),
+    "steps": (">=", 1.0),
+}
 #: The captures' own figures logged as ``<name>_train`` (means over the takes, except the floor
 #: figures, which are the takes against their own pooled floor).
 TRAIN_KEYS = ("heading_change_deg_per_10m", "straightness", "ankle_accel_peak_m_s2", "ankle_accel_p95_m_s2",
