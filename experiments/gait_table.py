@@ -12,12 +12,18 @@ figure of :data:`sdtg.metrics.gait_reference.GAIT_KEYS` at every theta of the gr
 * the runs' plausibility: thetas flagged implausible over all thetas;
 
 then one row per pair (median over seeds and thetas).  ``--docs`` replaces the blocks between
-``<!-- gait-summary:start -->`` / ``end`` and ``<!-- gait-pairs:start -->`` / ``end`` in the file.
+``<!-- gait-summary:start -->`` / ``end`` and ``<!-- gait-pairs:start -->`` / ``end`` in the file,
+and, with ``--figures DIR``, the block ``<!-- gait-figures:start -->`` / ``end``: one run's own
+``root_top_view.png`` and ``ankle_heights.png`` artifacts copied into ``DIR`` (as
+``gait_root_top_view.png``, ``gait_ankle_heights.png``), captioned with the figures that run logged.
+The run is the lowest seed of ``--figure-run`` (pair, synthesis, structure; by default the first
+pair, DTG, ``mlpg+planted``).
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 from pathlib import Path
@@ -43,6 +49,11 @@ SHOWN = (
     ("cadence steps/s", "cadence_steps_per_s", False),
     ("lateral crossing share", "lateral_crossing_share", True),
 )
+
+
+#: Figures whose training takes' own value (``<name>_train``) the summary shows in its last row.
+TRAIN_SHOWN = ("heading_change_deg_per_10m", "straightness", "floor_penetration_share", "floor_penetration_depth_cm",
+               "cadence_steps_per_s", "lateral_crossing_share")
 
 
 def _short(name: str) -> str:
@@ -71,7 +82,9 @@ def collect(uri: str, experiment: str):
                 f"{_short(p.get('data.train.1.name'))}", "method": method, "structure": structure,
                 "N": p.get("hmm.n_states"), "seed": p.get("hmm.seed"),
                 "implausible_thetas": m.get("implausible_thetas", math.nan), "n_thetas": len(thetas),
-                "crossing_train": m.get("lateral_crossing_share_train", math.nan)}
+                "crossing_train": m.get("lateral_crossing_share_train", math.nan),
+                "heading_train": m.get("heading_change_deg_per_10m_train", math.nan),
+                **{f"train:{key}": m.get(f"{key}_train", math.nan) for key in TRAIN_SHOWN}}
         for t in thetas:
             rows.append({**base, "theta": float(t), **{key: m.get(f"{key}/{t}", math.nan) for _, key, _ in SHOWN}})
     return pd.DataFrame(rows)
@@ -81,6 +94,13 @@ def _fmt(v: float) -> str:
     if not np.isfinite(v):
         return "-"
     return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
+
+
+def _median(values) -> float:
+    """Median of the finite values (NaN when none: a ratio refused on every run)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else math.nan
 
 
 def _within(values, key) -> str:
@@ -109,6 +129,14 @@ def summary_table(df) -> str:
         runs = g.drop_duplicates("run_id")
         cells.append(f"{int(runs['implausible_thetas'].sum())} of {int(runs['n_thetas'].sum())}")
         lines.append("| " + " | ".join(cells) + " |")
+    # the takes themselves, one value per pair (every run of a pair measured the same takes)
+    pairs = df.drop_duplicates("pair")
+    cells = ["training takes", "", "", f"{len(pairs)} pairs"]
+    for _, key, worst_max in SHOWN:
+        v = pairs[f"train:{key}"].to_numpy(dtype=float) if key in TRAIN_SHOWN else np.array([])
+        fin = v[np.isfinite(v)]
+        cells.append(f"{_fmt(np.median(fin))} [{_fmt(fin.max() if worst_max else fin.min())}]" if fin.size else "")
+    lines.append("| " + " | ".join(cells + [""]) + " |")
     return "\n".join(lines)
 
 
@@ -122,10 +150,71 @@ def pairs_table(df) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * 4 + "---:|" * (len(head) - 4)]
     for (pair, method, structure, n), g in df.groupby(["pair", "method", "structure", "N"], sort=True):
         runs = g.drop_duplicates("run_id")
-        cells = [pair, method, structure, str(n)] + [_fmt(float(np.nanmedian(g[k]))) for k in keys] + \
+        cells = [pair, method, structure, str(n)] + [_fmt(_median(g[k])) for k in keys] + \
             [_fmt(float(runs["crossing_train"].median())),
              f"{int(runs['implausible_thetas'].sum())} of {int(runs['n_thetas'].sum())}"]
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+#: The artifacts a docs page shows of one run: (artifact, file written, what it shows).
+FIGURES = (("root_top_view.png", "gait_root_top_view.png", "the root's path on the floor over ten cycles"),
+           ("ankle_heights.png", "gait_ankle_heights.png", "each ankle's height above the takes' floor"))
+
+
+def pick_run(df, pair: str | None = None, method: str = "mlpg+planted", structure: str = "dtg"):
+    """The (run, theta) rows of the lowest-seed run of ``pair`` (default: the first pair in sorted
+    order), ``method`` and ``structure``; raises SystemExit naming what the store holds when none is."""
+    pair = sorted(df["pair"].unique())[0] if pair is None else pair
+    hit = df[(df["pair"] == pair) & (df["method"] == method) & (df["structure"] == structure)]
+    if hit.empty:
+        have = sorted({f"{p} | {m} | {s}" for p, m, s in zip(df["pair"], df["method"], df["structure"])})
+        raise SystemExit(f"no finished run of pair {pair!r}, synthesis {method!r}, structure {structure!r}; "
+                         f"the store has: {'; '.join(have)}")
+    seed = sorted(hit["seed"].unique(), key=lambda v: int(v))[0]
+    run = hit[hit["seed"] == seed]
+    return run[run["run_id"] == sorted(run["run_id"].unique())[0]]
+
+
+def _span(values, fmt: str) -> str:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return "-"
+    lo, hi = fmt.format(v.min()), fmt.format(v.max())
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
+def figures_block(run, uri: str, out_dir: Path, docs_dir: Path) -> str:
+    """Copy the run's long-look artifacts into ``out_dir`` and return the Markdown that shows them,
+    captioned with the figures the run logged (ranges over its thetas)."""
+    import shutil
+    import tempfile
+
+    import mlflow.artifacts
+
+    first = run.iloc[0]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="gait-figures-") as tmp:
+        for artifact, name, _ in FIGURES:
+            got = mlflow.artifacts.download_artifacts(run_id=first["run_id"], artifact_path=artifact, dst_path=tmp,
+                                                      tracking_uri=uri)
+            shutil.copyfile(got, out_dir / name)
+    where = f"{first['pair']}, {first['structure']}, N = {first['N']}, {first['method']}, seed {first['seed']} " \
+            f"(run {first['run_id']})"
+    caption = (f"the takes turn {_span([first['heading_train']], '{:.1f}')} deg per 10 m, the synthesis "
+               f"{_span(run['heading_change_deg_per_10m'], '{:.0f}')} (thetas "
+               f"{_span(run['theta'], '{:g}')}); peak ankle acceleration "
+               f"{_span(run['ankle_accel_peak_ratio'], '{:.1f}')}x the takes', swing clearance "
+               f"{_span(run['swing_clearance_ratio'], '{:.2f}')}x, "
+               f"{_span(100 * run['floor_penetration_share'], '{:.0f}')} % of frames 1 cm under the floor, steps "
+               f"{_span(run['steps'], '{:.0f}')}; {int(first['implausible_thetas'])} of {int(first['n_thetas'])} "
+               "thetas implausible")
+    rel = Path(os.path.relpath(Path(out_dir).resolve(), Path(docs_dir).resolve()))   # links relative to the page
+    lines = []
+    for _, name, what in FIGURES:
+        lines += [f"![{what}]({(rel / name).as_posix()})", "", f"*{what}: {where}.*", ""]
+    lines.append(f"*What that run logged: {caption}.*")
     return "\n".join(lines)
 
 
@@ -142,6 +231,11 @@ def main(argv=None) -> int:
     ap.add_argument("--tracking-uri", required=True)
     ap.add_argument("--experiment", default="gait")
     ap.add_argument("--docs", type=Path, help="a Markdown file whose gait-summary and gait-pairs blocks to replace")
+    ap.add_argument("--figures", type=Path, help="with --docs: copy one run's long-look figures here and replace "
+                    "the file's gait-figures block")
+    ap.add_argument("--figure-run", nargs=3, metavar=("PAIR", "SYNTHESIS", "STRUCTURE"),
+                    help="the run whose figures to show (lowest seed), e.g. 'normal_001 / musical_002' "
+                    "mlpg+planted dtg; default the first pair, mlpg+planted, dtg")
     args = ap.parse_args(argv)
     df = collect(args.tracking_uri, args.experiment)
     if df.empty:
@@ -153,7 +247,13 @@ def main(argv=None) -> int:
     if args.docs:
         text = args.docs.read_text()
         text = _replace_block(text, "gait-summary", summary, args.docs)
-        args.docs.write_text(_replace_block(text, "gait-pairs", pairs, args.docs))
+        text = _replace_block(text, "gait-pairs", pairs, args.docs)
+        if args.figures:
+            pair, method, structure = args.figure_run or (None, "mlpg+planted", "dtg")
+            block = figures_block(pick_run(df, pair, method, structure), args.tracking_uri, args.figures,
+                                  args.docs.parent)
+            text = _replace_block(text, "gait-figures", block, args.docs)
+        args.docs.write_text(text)
     return 0
 
 
