@@ -322,15 +322,25 @@ def test_claims_follow_their_rules(doc, tracked):
     fitted = [k for k in ks if any(_usable(r) for r in pca if k_of(r) == k)]
     parts = []
     if fitted and fitted[-1] != ks[0]:
-        sub = []
-        for key in ("skate_ratio_synth", "penetration_max_cm"):
-            a, b = ({s: v for s, v in _seed_means([r for r in pca if k_of(r) == k and _usable(r) and _plausible(r)],
-                                                    lambda r: r.data.metrics[key]).items()} for k in (ks[0], fitted[-1]))
+        # skate, limb penetration and the deepest ankle under the floor, on the plausible runs; a measure
+        # no run logged is skipped, one reading 0 on every run is inconclusive (it cannot refute)
+        sub, first = [], None
+        scored = [[r for r in pca if k_of(r) == k and _usable(r) and _plausible(r)] for k in (ks[0], fitted[-1])]
+        for key in ("skate_ratio_synth", "penetration_max_cm", "floor_penetration_depth_cm"):
+            logged = [r.data.metrics[key] for r in scored[0] + scored[1] if key in r.data.metrics]
+            if not logged:
+                continue
+            a, b = (_seed_means(rs, lambda r: r.data.metrics[key]) for rs in scored)
             mean_k, lo_k, hi_k = _seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})
-            sub.append(_verdict(lo_k, hi_k, 0.0, ">"))
-            if key == "skate_ratio_synth":
-                assert _deciding(rows[2]) == pytest.approx(mean_k)
-        parts.append("supported" if "supported" in sub else "refuted" if set(sub) == {"refuted"} else "inconclusive")
+            sub.append("inconclusive" if all(v == 0 for v in logged) else _verdict(lo_k, hi_k, 0.0, ">"))
+            first = mean_k if first is None else first
+        if first is not None and np.isfinite(first):
+            assert _deciding(rows[2]) == pytest.approx(first)
+        parts.append("supported" if "supported" in sub else "refuted" if sub and set(sub) == {"refuted"}
+                     else "inconclusive")
+        excluded = [r for r in pca if k_of(r) in (ks[0], fitted[-1]) and _usable(r) and not _plausible(r)]
+        if excluded:
+            assert "usable pca runs excluded as implausible" in rows[2][4]["text"]
     else:
         parts.append("inconclusive")
         assert _deciding(rows[2]) is None
