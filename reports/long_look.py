@@ -158,7 +158,7 @@ def long_look_blocks(claim, builder) -> list:
             if path is None or not path.is_file():
                 continue
             blocks.append(Figure(f"claim-{claim.number}-{suffix}-{_slug(method)}-{_slug(lab)}",
-                                 f"{lab} (run {row['run_name']}, {method}): {what}. {_quoted(row)}.",
+                                 f"{lab} (run {row['run_name']}, {method}{_takes(row)}): {what}. {_quoted(row)}.",
                                  path.read_bytes(), alt=f"{lab}, {method}: {suffix}"))
             shown += 1
     if not shown:
@@ -166,6 +166,17 @@ def long_look_blocks(claim, builder) -> list:
                                 "ankle_heights.png (runs logged before issue 21's figures, or artifacts.plots=false).",
                                 css="omitted"))
     return blocks
+
+
+def _takes(row) -> str:
+    """", trained on A + B" from the run's logged training take names (a sweep over pairs shows which)."""
+    names = []
+    for i in range(8):
+        v = row.get(f"params.data.train.{i}.name")
+        if not isinstance(v, str) or not v:
+            break
+        names.append(v)
+    return f", trained on {' + '.join(names)}" if names else ""
 
 
 def _slug(label: str) -> str:

@@ -20,6 +20,8 @@ STRUCTURED_SYNTHESIS = "mlpg"
 PAPER_SYNTHESIS = DEFAULT_METHOD
 #: What each synthesis method uses, as the report says it.
 SYNTHESIS_NOTES = {"mlpg": "the maximum-likelihood trajectory, which uses each structure's covariance",
+                   "mlpg+planted": "the maximum-likelihood trajectory with the contact feet planted, which uses "
+                                   "each structure's covariance",
                    "keypose": "the paper's Hermite curve through the state means, which the covariance never "
                               "touches"}
 

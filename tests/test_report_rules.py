@@ -645,3 +645,16 @@ def test_the_long_look_table_counts_thetas_meeting_issue_21s_targets_per_method_
     assert by_label["dtg"][heading].value == pytest.approx(np.mean([(3 + 30) / 2, 3.0, 3.0]))
     assert by_label[""][0].text == "the training takes" and by_label[""][heading].value == pytest.approx(2.0)
     assert by_label["dtg"][0].text == "mlpg"
+
+
+def test_claim3_on_planted_mlpg_alone_says_what_it_was_judged_on():
+    """A sweep of mlpg with planted feet only (experiment=gait) is judged on that method, whose
+    trajectory does use the covariance: the reason must not say the sweep has no mlpg runs."""
+    rows = _method_rows(MLPG_SKATE, "mlpg")
+    for r in rows:
+        r["params.synthesis.planted_feet"] = "True"
+    c = claim_pca_tradeoff(_data(rows))
+    assert c.method == "mlpg+planted"
+    assert c.reason.startswith("judged on the mlpg+planted synthesis (the maximum-likelihood trajectory with the "
+                               "contact feet planted")
+    assert "no mlpg runs" not in c.reason

@@ -255,7 +255,7 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     judged_note = (f"judged on the {method} synthesis ({SYNTHESIS_NOTES.get(method, 'as configured')}"
                    + (f"; the sweep also has {', '.join(others)}, shown beside" if others else
                       "; the sweep has no mlpg runs, so the covariance structure does not shape the judged motion"
-                      if method != STRUCTURED_SYNTHESIS else "") + ")")
+                      if not method.startswith(STRUCTURED_SYNTHESIS) else "") + ")")
     data = one_method(data, method)
     runs = data.runs[(data.runs["structure"] == "pca") & ~data.runs["crashed"]].copy()
     ks = sorted(set(runs["k"].dropna()))
