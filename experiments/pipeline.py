@@ -162,7 +162,7 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     if synthesis is not None:
         # the grid is measured before the held-out takes are synthesised: a crash there keeps the grid's metrics
         record = after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art,
-                               thresholds, into=metrics, tags=tags)
+                               into=metrics, thresholds=thresholds, tags=tags)
         if data.heldout and record is not None:
             after_fit.run("synthesis.heldout", _synthesise_heldout, synthesis, fit.model, enc, data, cfg)
             if synthesis.heldout:
@@ -537,11 +537,15 @@ def _plain(x):
 
 
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                       thresholds, into: dict, tags: dict) -> dict:
+                       into: dict, thresholds=None, tags: dict | None = None) -> dict:
     """The metrics of the grid's synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a
     later crash keeps them), the records ``synthesis.json`` (returned for :func:`_measure_heldout` to
-    complete) and ``gait.json``, and the tag ``refused_ratios``."""
+    complete) and ``gait.json``, and the tag ``refused_ratios`` into ``tags`` (when given).
+    ``thresholds``: the run's contact thresholds (:func:`contact_thresholds` of the training takes
+    when None)."""
     mcfg = cfg["metrics"]
+    thresholds = contact_thresholds(enc.train_decoded, mcfg) if thresholds is None else thresholds
+    tags = {} if tags is None else tags
     measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
     into.update(_quality(motions, thresholds, SYNTH_QUALITY))
     into["synth_frames"] = finite_mean([m.n_frames for m in motions])
