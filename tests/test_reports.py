@@ -151,6 +151,12 @@ def _usable(run) -> bool:
     return run.data.metrics.get("fit_failed") == 0.0
 
 
+def _plausible(run) -> bool:
+    """Claims 3 (a) and 4 score a run only if no theta of its synthesis failed a plausibility check
+    (pose ranges or, since issue 21, the gait checks); a run without the check is kept."""
+    return run.data.metrics.get("implausible_thetas", 0.0) == 0.0
+
+
 # -- content ---------------------------------------------------------------------------------------
 
 @pytest.mark.slow
@@ -316,15 +322,25 @@ def test_claims_follow_their_rules(doc, tracked):
     fitted = [k for k in ks if any(_usable(r) for r in pca if k_of(r) == k)]
     parts = []
     if fitted and fitted[-1] != ks[0]:
-        sub = []
-        for key in ("skate_ratio_synth", "penetration_max_cm"):
-            a, b = ({s: v for s, v in _seed_means([r for r in pca if k_of(r) == k and _usable(r)],
-                                                    lambda r: r.data.metrics[key]).items()} for k in (ks[0], fitted[-1]))
+        # skate, limb penetration and the deepest ankle under the floor, on the plausible runs; a measure
+        # no run logged is skipped, one reading 0 on every run is inconclusive (it cannot refute)
+        sub, first = [], None
+        scored = [[r for r in pca if k_of(r) == k and _usable(r) and _plausible(r)] for k in (ks[0], fitted[-1])]
+        for key in ("skate_ratio_synth", "penetration_max_cm", "floor_penetration_depth_cm"):
+            logged = [r.data.metrics[key] for r in scored[0] + scored[1] if key in r.data.metrics]
+            if not logged:
+                continue
+            a, b = (_seed_means(rs, lambda r: r.data.metrics[key]) for rs in scored)
             mean_k, lo_k, hi_k = _seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})
-            sub.append(_verdict(lo_k, hi_k, 0.0, ">"))
-            if key == "skate_ratio_synth":
-                assert _deciding(rows[2]) == pytest.approx(mean_k)
-        parts.append("supported" if "supported" in sub else "refuted" if set(sub) == {"refuted"} else "inconclusive")
+            sub.append("inconclusive" if all(v == 0 for v in logged) else _verdict(lo_k, hi_k, 0.0, ">"))
+            first = mean_k if first is None else first
+        if first is not None and np.isfinite(first):
+            assert _deciding(rows[2]) == pytest.approx(first)
+        parts.append("supported" if "supported" in sub else "refuted" if sub and set(sub) == {"refuted"}
+                     else "inconclusive")
+        excluded = [r for r in pca if k_of(r) in (ks[0], fitted[-1]) and _usable(r) and not _plausible(r)]
+        if excluded:
+            assert "usable pca runs excluded as implausible" in rows[2][4]["text"]
     else:
         parts.append("inconclusive")
         assert _deciding(rows[2]) is None
@@ -340,6 +356,10 @@ def test_claims_follow_their_rules(doc, tracked):
     # claim 4: usable dtg runs; mean over the interior thetas of |measure - target| / target span
     usable_dtg = [r for r in runs if structure(r) == "dtg" and _usable(r)]
     assert usable_dtg, "the sweep's dtg runs should fit"
+    excluded = [r for r in usable_dtg if not _plausible(r)]
+    usable_dtg = [r for r in usable_dtg if _plausible(r)]
+    if excluded:
+        assert f"{len(excluded)} of {len(excluded) + len(usable_dtg)} runs excluded as implausible" in rows[3][4]["text"]
 
     def interior_error(r):
         m = r.data.metrics
@@ -350,9 +370,12 @@ def test_claims_follow_their_rules(doc, tracked):
         span = abs(m[f"synth_target/{key(grid[-1])}"] - m[f"synth_target/{key(grid[0])}"])
         return np.mean([abs(m[f"synth_measure/{key(t)}"] - m[f"synth_target/{key(t)}"]) for t in grid[1:-1]]) / span
 
-    mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
-    assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
-    assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    if usable_dtg:
+        mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
+        assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
+        assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    else:
+        assert rows[3][2]["data-value"] == "inconclusive" and "none is scored" in rows[3][4]["text"]
 
     # claim 5 is computed at build time and says so
     assert rows[4][6]["text"] == "computed at build time"
@@ -413,6 +436,33 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
         listed = [b for b in last if type(b).__name__ == "Bullets"]
         assert listed and any(f"run {rid[:8]}: features/train.npz" in item for item in listed[-1].items)
     assert "draws from the model at theta = 0 and 1" in fig.caption and "training frames" not in fig.caption
+
+
+@pytest.mark.slow
+def test_claim3_shows_each_structures_motion_over_a_long_look(built, doc, tracked):
+    """Under claim 3, the long-look table (a row per synthesis method and structure of the usable runs,
+    each gait figure the mean over seeds of what the runs logged) and per usable structure one run's
+    own root_top_view.png and ankle_heights.png, captioned with its gait figures (issue 21 item 5)."""
+    md = (built / "report.md").read_text(encoding="utf-8")
+    assert "the motion over a long look" in md
+    usable = [r for r in tracked.values() if not _crashed(r) and _usable(r)]
+    method = {r.data.params.get("synthesis.method", "keypose") for r in usable}
+    assert len(method) == 1
+    method = method.pop()
+    for lab in {_label(r) for r in usable}:
+        for suffix in ("top-view", "ankles"):
+            assert f"figures/claim-3-{suffix}-{method}-{lab}.png" in md, (lab, suffix)
+    assert "heading change" in md and "deg/10 m" in md
+    rows = {r[1]["text"]: r for r in doc.tables["claim-3-long-look-table"]}
+    assert set(rows) == {_label(r) for r in usable} | {""}
+    for lab, row in rows.items():
+        if not lab:
+            continue
+        runs = [r for r in usable if _label(r) == lab]
+        assert row[2]["text"] == str(len(runs))
+        # column 3: heading change per 10 m, the mean over seeds of each run's mean over its thetas
+        mean, _, _ = _seed_interval(_seed_means(runs, lambda r: r.data.metrics["heading_change_deg_per_10m"]))
+        assert float(row[3]["data-value"]) == pytest.approx(mean, rel=1e-9)
 
 
 @pytest.mark.slow
