@@ -11,16 +11,27 @@ are exact, and a column whose terms are all -inf is set to -inf explicitly (neve
 """
 from __future__ import annotations
 
-import math
+import time
 
-import numba
-import numpy as np
+_STARTED = time.perf_counter()   # numba's import and the compilation below: sdtg.compiled
 
-_JIT = dict(nopython=True, cache=True, nogil=True, error_model="numpy")
+import math  # noqa: E402
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sdtg._jit import f8, i8, inp, out  # noqa: E402
+
 NEG_INF = -np.inf
 
 
-@numba.jit(**_JIT)
+def _jit(*signature):
+    """One explicit signature per kernel (:mod:`sdtg._jit`): compiled, or loaded from numba's
+    cache, when this module is imported."""
+    return numba.njit(signature, cache=True, nogil=True, error_model="numpy")
+
+
+@_jit(inp(f8, 1), inp(f8, 2), inp(f8, 2), out(f8, 2))
 def forward_into(log_pi, log_A, log_b, log_alpha):
     """log alpha_t(j) = logsumexp_i(log alpha_{t-1}(i) + log a_ij) + log b_t(j); returns log P(X).
 
@@ -56,7 +67,7 @@ def forward_into(log_pi, log_A, log_b, log_alpha):
     return m + math.log(s)
 
 
-@numba.jit(**_JIT)
+@_jit(inp(f8, 2), inp(f8, 2), out(f8, 2))
 def backward_into(log_A, log_b, log_beta):
     """log beta_t(i) = logsumexp_j(log a_ij + log b_{t+1}(j) + log beta_{t+1}(j)), beta_T = 1."""
     T, N = log_b.shape
@@ -81,7 +92,7 @@ def backward_into(log_A, log_b, log_beta):
             log_beta[t, i] = m + math.log(s)
 
 
-@numba.jit(**_JIT)
+@_jit(inp(f8, 2), inp(f8, 2), inp(f8, 2), inp(f8, 2), f8, out(f8, 2), out(f8, 2))
 def posteriors_into(log_alpha, log_beta, log_A, log_b, log_lik, gamma, xi_sum):
     """gamma_t(j) = alpha_t(j) beta_t(j) / P(X), each row re-normalised; ADDS the time-summed
     xi(i, j) = sum_t alpha_t(i) a_ij b_{t+1}(j) beta_{t+1}(j) / P(X) to ``xi_sum`` (each
@@ -122,7 +133,7 @@ def posteriors_into(log_alpha, log_beta, log_A, log_b, log_lik, gamma, xi_sum):
                 gamma[t, j] /= s
 
 
-@numba.jit(**_JIT)
+@_jit(inp(f8, 1), inp(f8, 2), inp(f8, 2), inp(i8, 1), out(f8, 1), out(f8, 2), out(f8, 1), out(f8, 2))
 def forward_backward_batch_into(log_pi, log_A, log_b, bounds, loglik, gamma, first, xi_sum):
     """All sequences of a fit (rows ``bounds[k]:bounds[k+1]`` of ``log_b``) in one call.
 
@@ -159,7 +170,7 @@ def forward_backward_batch_into(log_pi, log_A, log_b, bounds, loglik, gamma, fir
             first[j] += g[0, j]
 
 
-@numba.jit(**_JIT)
+@_jit(inp(f8, 1), inp(f8, 2), inp(f8, 2), out(i8, 1))
 def viterbi_into(log_pi, log_A, log_b, path):
     """Max-product recursion in log space (additions only: exact in float64); writes the
     arg-max path (ties to the lowest state index) and returns log P(path, X)."""
@@ -193,9 +204,14 @@ def viterbi_into(log_pi, log_A, log_b, path):
     return delta[last]
 
 
-@numba.jit(**_JIT)
+@_jit(inp(f8, 1), inp(f8, 2), inp(f8, 2), inp(i8, 1), out(i8, 1), out(f8, 1))
 def viterbi_batch_into(log_pi, log_A, log_b, bounds, paths, log_probs):
     """:func:`viterbi_into` for every sequence ``bounds[k]:bounds[k+1]`` of ``log_b``."""
     for k in range(bounds.shape[0] - 1):
         a, b = bounds[k], bounds[k + 1]
         log_probs[k] = viterbi_into(log_pi, log_A, log_b[a:b], paths[a:b])
+
+
+from sdtg.compiled import record_import  # noqa: E402
+
+record_import(__name__, _STARTED)

@@ -4,11 +4,19 @@ The same floating-point operations in the same order as the numpy block code it 
 (kept in the tests as the reference it must equal bit for bit): no fastmath, so no
 reassociation or fused multiply-add.
 """
-import numba
-import numpy as np
+import time
+
+_STARTED = time.perf_counter()   # numba's import and the compilation below: sdtg.compiled
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sdtg._jit import b1, f8, i8, inp, out  # noqa: E402
 
 
-@numba.njit(cache=True, fastmath=False, nogil=True)
+# one explicit signature (sdtg._jit): compiled, or loaded from numba's cache, on import
+@numba.njit((inp(i8, 1), inp(b1, 1), inp(f8, 3), inp(f8, 3), inp(i8, 1), out(f8, 3), out(f8, 4)),
+            cache=True, fastmath=False, nogil=True)
 def forward_kinematics_into(parents, need, rotations, translations, wanted, positions, world):
     """Positions (T, J, 3) and world rotations of ``wanted`` (T, W, 3, 3) into the given arrays.
 
@@ -78,3 +86,8 @@ def forward_kinematics_into(parents, need, rotations, translations, wanted, posi
                 for c in range(3):
                     world[t, k, r, c] = R[wanted[k], r, c]
     return -1
+
+
+from sdtg.compiled import record_import  # noqa: E402
+
+record_import(__name__, _STARTED)

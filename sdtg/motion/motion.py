@@ -55,7 +55,7 @@ def forward_kinematics(parents, rotations, translations, rotations_of=None):
         A quaternion whose rotation is used (a joint with children, or one in
         ``rotations_of``) is zero; a leaf's rotation moves nothing and is not looked at.
     """
-    parents = np.asarray(parents, dtype=int)
+    parents = np.ascontiguousarray(parents, dtype=np.int64)     # the kernel's one signature
     rotations = np.asarray(rotations, dtype=float)
     translations = np.asarray(translations, dtype=float)
     T, J = rotations.shape[:2]

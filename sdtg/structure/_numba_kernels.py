@@ -1,11 +1,24 @@
-"""numba kernels of :mod:`sdtg.structure.kernels` (imported on first use; see there)."""
-import numba
-import numpy as np
+"""numba kernels of :mod:`sdtg.structure.kernels` (imported on first use; see there).
 
-_jit = numba.njit(cache=True, fastmath=False, nogil=True)
+Each kernel has one explicit signature (:mod:`sdtg._jit`): importing this module compiles them
+all once, or loads them from numba's on-disk cache.
+"""
+import time
+
+_STARTED = time.perf_counter()   # numba's import and the compilation below: sdtg.compiled
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sdtg._jit import b1, f8, i8, inp, out  # noqa: E402
 
 
-@_jit
+def _jit(*signature):
+    return numba.njit(signature, cache=True, fastmath=False, nogil=True)
+
+
+
+@_jit(f8, f8)
 def np_minimum(a, b):
     # np.minimum: NaN if either is NaN.
     if a != a:
@@ -14,7 +27,7 @@ def np_minimum(a, b):
         return b
     return a if a <= b else b
 
-@_jit
+@_jit(inp(f8, 1))
 def argmin_first(x):
     # np.argmin: the first NaN if there is one, else the first minimum.
     best = 0
@@ -25,7 +38,7 @@ def argmin_first(x):
             best = i
     return best
 
-@_jit
+@_jit(inp(f8, 1))
 def argmax_first(x):
     best = 0
     for i in range(x.shape[0]):
@@ -35,14 +48,14 @@ def argmax_first(x):
             best = i
     return best
 
-@_jit
+@_jit(inp(f8, 2), inp(f8, 2), inp(f8, 2), inp(b1, 2), i8, i8, i8)
 def edge_variance(S, var1, ratio, usable, a, b, A):
     if not usable[a, b]:
         return np.inf
     cov = S[b, A] - ratio[a, A] * S[a, b]
     return var1[a, A] - cov * cov / var1[a, b]
 
-@_jit
+@_jit(inp(f8, 2), inp(f8, 2), inp(f8, 2), inp(b1, 2), i8, i8)
 def greedy_scalar(S, var1, ratio, usable, b0, c0):
     """The attachment loop of DTGCovariance._greedy_scalar: triangles (V-2, 3), chosen (V-2,)."""
     V = S.shape[0]
@@ -84,7 +97,7 @@ def greedy_scalar(S, var1, ratio, usable, b0, c0):
             best_var[F] = np_minimum(best_var[F], v)
     return triangles, chosen
 
-@_jit
+@_jit(inp(f8, 2))
 def prim_finite(weights):
     """maximum_spanning_tree's loop for finite weights: unsorted edges (V-1, 2)."""
     V = weights.shape[0]
@@ -106,7 +119,7 @@ def prim_finite(weights):
                 parent[u] = v
     return edges
 
-@_jit
+@_jit(inp(i8, 2), i8, i8)
 def tree_bfs(edges, V, root):
     """scipy's breadth_first_order(directed) from ``root`` on the symmetrised ``edges`` with
     neighbours in ascending order: (order (V,), parent (V,), parent -1 for the root)."""
@@ -115,7 +128,9 @@ def tree_bfs(edges, V, root):
     for e in range(E):
         degree[edges[e, 0] + 1] += 1
         degree[edges[e, 1] + 1] += 1
-    start = np.cumsum(degree)
+    start = degree                   # prefix sums in place (no np.cumsum: one less overload to compile)
+    for u in range(V):
+        start[u + 1] += start[u]
     fill = start[:V].copy()
     nbr = np.empty(2 * E, dtype=np.int64)
     for e in range(E):
@@ -124,8 +139,17 @@ def tree_bfs(edges, V, root):
         fill[u] += 1
         nbr[fill[v]] = u
         fill[v] += 1
+    # each vertex's neighbours in ascending order by insertion sort: at most V - 1 of them
+    # (microseconds at V ~ 120), while ndarray.sort would compile numba's quicksort (2.5 s of
+    # CPU on a fresh cache, more than all the other kernels of this module together)
     for u in range(V):
-        nbr[start[u]:start[u + 1]].sort()
+        for i in range(start[u] + 1, start[u + 1]):
+            v = nbr[i]
+            k = i - 1
+            while k >= start[u] and nbr[k] > v:
+                nbr[k + 1] = nbr[k]
+                k -= 1
+            nbr[k + 1] = v
     parent = np.full(V, -1, dtype=np.int64)
     seen = np.zeros(V, dtype=np.bool_)
     order = np.empty(V, dtype=np.int64)
@@ -144,7 +168,7 @@ def tree_bfs(edges, V, root):
         head += 1
     return order[:tail], parent
 
-@_jit
+@_jit(inp(f8, 2), inp(i8, 1), inp(i8, 1), inp(f8, 1), out(f8, 1))
 def sparse_quadratic_t(Rt, rows, cols, vals, out):
     """out[t] = sum_e vals[e] Rt[rows[e], t] Rt[cols[e], t]: r^T K r over K's nonzeros.
 
@@ -164,7 +188,7 @@ def sparse_quadratic_t(Rt, rows, cols, vals, out):
 
 
 
-@_jit
+@_jit(inp(f8, 2), inp(i8, 1), inp(f8, 3), inp(f8, 2), out(f8, 2))
 def diag_scatters(X, run_id, mu, w, out):
     """out[c, d] += sum_t w[t, c] (X[t, d] - mu[c, run_id[t], d])^2 over frames with w > 0.
 
@@ -183,7 +207,7 @@ def diag_scatters(X, run_id, mu, w, out):
     return out
 
 
-@_jit
+@_jit(inp(f8, 2), inp(i8, 1), inp(f8, 3), inp(f8, 2), out(f8, 2))
 def diag_quadratics(X, run_id, mu, prec, out):
     """out[t, c] = sum_d (X[t, d] - mu[c, run_id[t], d])^2 prec[c, d] (diagonal densities)."""
     T, D = X.shape
@@ -197,3 +221,8 @@ def diag_quadratics(X, run_id, mu, prec, out):
                 s += (r * r) * prec[c, d]
             out[t, c] = s
     return out
+
+
+from sdtg.compiled import record_import  # noqa: E402
+
+record_import(__name__, _STARTED)

@@ -8,7 +8,8 @@ graphs it finds -- ties included -- are the ones the numpy code finds; the tests
 the two on random and degenerate matrices.
 
 numba is imported and the kernels compiled on first use (and cached on disk), so importing
-:mod:`sdtg` does not pay for it.
+:mod:`sdtg` does not pay for it.  Each kernel has one signature (:mod:`sdtg._jit`): the
+wrappers below hand it C-contiguous float64 / int64 arrays (no copy when they already are).
 """
 from __future__ import annotations
 
@@ -22,14 +23,23 @@ def _compiled():
     return _numba_kernels
 
 
+def _f8(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _i8(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
 def greedy_scalar(S, var1, ratio, usable, b0, c0):
     """Compiled attachment loop of :meth:`DTGCovariance._greedy_scalar` (see there)."""
-    return _compiled().greedy_scalar(S, var1, ratio, usable, int(b0), int(c0))
+    return _compiled().greedy_scalar(_f8(S), _f8(var1), _f8(ratio), np.ascontiguousarray(usable, dtype=bool),
+                                     int(b0), int(c0))
 
 
 def prim_finite(weights):
     """Compiled Prim loop of :func:`~sdtg.structure.tree.maximum_spanning_tree` (finite weights)."""
-    return _compiled().prim_finite(np.ascontiguousarray(weights, dtype=float))
+    return _compiled().prim_finite(_f8(weights))
 
 
 def tree_bfs(edges, n_vertices, root):
@@ -40,8 +50,7 @@ def tree_bfs(edges, n_vertices, root):
     indices -- the same order and parents (the root's parent is -1 here, -9999 there),
     without building a sparse matrix (about 1 ms of scipy overhead per DTG fit).
     """
-    edges = np.ascontiguousarray(edges, dtype=np.int64)
-    return _compiled().tree_bfs(edges, int(n_vertices), int(root))
+    return _compiled().tree_bfs(_i8(edges), int(n_vertices), int(root))
 
 
 def sparse_quadratic_t(Rt, rows, cols, vals, out=None):
@@ -50,10 +59,10 @@ def sparse_quadratic_t(Rt, rows, cols, vals, out=None):
     ``vals`` holds K_ii on the diagonal and 2 K_ij above it, so that the sum over the upper
     triangle is the full quadratic form.  O(T nnz) instead of O(T D^2).
     """
-    Rt = np.ascontiguousarray(Rt, dtype=float)
+    Rt = _f8(Rt)
     if out is None:
         out = np.empty(Rt.shape[1])
-    return _compiled().sparse_quadratic_t(Rt, rows, cols, vals, out)
+    return _compiled().sparse_quadratic_t(Rt, _i8(rows), _i8(cols), _f8(vals), out)
 
 
 def diag_scatters(X, run_id, mu, w):
@@ -65,15 +74,13 @@ def diag_scatters(X, run_id, mu, w):
     """
     C, D = w.shape[1], X.shape[1]
     out = np.zeros((C, D))
-    return _compiled().diag_scatters(np.ascontiguousarray(X, dtype=float), run_id,
-                                     np.ascontiguousarray(mu), np.ascontiguousarray(w), out)
+    return _compiled().diag_scatters(_f8(X), _i8(run_id), _f8(mu), _f8(w), out)
 
 
 def diag_quadratics(X, run_id, mu, prec):
     """sum_d (x_td - mu_{c, run(t), d})^2 prec_cd for all frames and components -> (T, C)."""
     out = np.empty((len(X), len(prec)))
-    return _compiled().diag_quadratics(np.ascontiguousarray(X, dtype=float), run_id,
-                                       np.ascontiguousarray(mu), np.ascontiguousarray(prec), out)
+    return _compiled().diag_quadratics(_f8(X), _i8(run_id), _f8(mu), _f8(prec), out)
 
 
 def upper_nonzeros(K: np.ndarray):
