@@ -36,7 +36,7 @@ FINAL_METRICS = (
     # fit outcome (sdtg.metrics.FitOutcome.as_metrics) and cost
     "outcome_code", "fit_failed", "min_eigenvalue", "condition_number", "failure_iteration",
     "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
-    "n_iter", "converged", "fit_seconds",
+    "n_iter", "converged", "fit_seconds", "compile_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
     # density
     "train_loglik_per_frame", "heldout_loglik_per_frame",
@@ -217,6 +217,7 @@ def _structure_options(s: Mapping) -> dict:
 
 def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     """Build the configured StyleHMM and fit it; a FitFailure is an outcome, not an error."""
+    from sdtg.compiled import load_kernels, take_kernel_seconds
     from sdtg.exceptions import FitFailure
     from sdtg.metrics import classify_fit
     from sdtg.model import StyleHMM
@@ -234,6 +235,13 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         structure_options=_structure_options(s),
         groups=enc.encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
         covariance_tying=h.get("covariance_tying", "none"))
+    # the numba kernels compile (first run of an install) or load from numba's cache here, not
+    # inside the first EM iteration: compile_seconds, apart from fit_seconds
+    load_kernels()
+    compile_seconds = take_kernel_seconds()
+    if compile_seconds > 1.0:
+        log.info("compiled the numba kernels in %.1f s (once per install: numba caches them on disk); "
+                 "logged as compile_seconds, apart from fit_seconds", compile_seconds)
     reset_peak_rss()
     failure = None
     t0 = time.perf_counter()
@@ -241,7 +249,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         model.fit(enc.X, enc.thetas)
     except FitFailure as exc:
         failure = exc
-    metrics = {"fit_seconds": time.perf_counter() - t0}
+    metrics = {"fit_seconds": time.perf_counter() - t0, "compile_seconds": compile_seconds}
     history = list(getattr(model, "history_", []))
     outcome = classify_fit(failure, [r["log_likelihood"] for r in history],
                            int(getattr(model, "n_empty_reseeds_", 0)))

@@ -105,7 +105,7 @@ BOOTSTRAP_SEED = 0
 #: Range of each tracked quantity (metric name or per-theta prefix) -> interval kind.
 KINDS = {
     **{m: "positive" for m in (
-        "fit_seconds", "seconds_per_iter", "peak_memory_mb", "n_iter", "floor_uses", "ridge_uses",
+        "fit_seconds", "compile_seconds", "seconds_per_iter", "peak_memory_mb", "n_iter", "floor_uses", "ridge_uses",
         "covariance_keeps", "unidentified_components", "implausible_thetas",
         "penetration_max_cm", "penetration_mean_cm", "penetration_max_cm_train",
         "slide_speed_cm_s_synth", "slide_speed_cm_s_train", "median_contact_speed_cm_s_synth",

@@ -434,7 +434,7 @@ def test_same_config_and_seed_give_identical_metrics(sweep, tmp_path):
     (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0'")
     cfg = container(["structure=dtg", "hmm.n_states=2", *TINY])
     result = pipeline.run(cfg, tmp_path)
-    timing = {"fit_seconds", "seconds_per_iter", "peak_memory_mb"}
+    timing = {"fit_seconds", "compile_seconds", "seconds_per_iter", "peak_memory_mb"}
     logged = {k: v for k, v in run.data.metrics.items() if k not in timing and not k.startswith("em.")}
     fresh = {k: v for k, v in result.metrics.items() if k not in timing and np.isfinite(v)}
     assert logged.keys() == fresh.keys() and len(logged) > 30
