@@ -138,18 +138,29 @@ class Dataset:
 # -- measuring ----------------------------------------------------------------------------------
 
 _BVH_CACHE: dict = {}
+_PARSED: dict = {}
+
+
+def _parsed(path: Path):
+    """The Motion of a BVH file as read (numbers as in the file), cached per path and modification
+    time: :func:`check_bvh_files` reads every file before Hydra starts, and the run reuses it."""
+    from sdtg.motion.bvh import read_bvh
+
+    key = (str(path), path.stat().st_mtime_ns)
+    if key not in _PARSED:
+        _PARSED[key] = read_bvh(path)
+    return _PARSED[key]
 
 
 def _read_measured(path: Path, unit=None):
     """(Motion, measures dict) of a BVH file in ``unit`` (None: guessed from its skeleton),
     cached per path, modification time and unit."""
-    from sdtg.motion import read_bvh
     from sdtg.motion.skeleton import guess_unit
     from sdtg.motion.styles import measure_styles
 
     key = (str(path), path.stat().st_mtime_ns, unit)
     if key not in _BVH_CACHE:
-        motion = read_bvh(path)                    # numbers as in the file; the unit only labels them
+        motion = _parsed(path)                     # numbers as in the file; the unit only labels them
         motion = dataclasses.replace(motion, unit=guess_unit(motion) if unit is None else unit)
         _BVH_CACHE[key] = (motion, measure_styles(motion))
     return _BVH_CACHE[key]
@@ -313,6 +324,25 @@ def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
     if len(set(files)) != len(files):
         raise ConfigError("data.files", list(files), "lists a file twice")
     return folder, [str(f) for f in files]
+
+
+def check_bvh_files(cfg: Mapping) -> None:
+    """Read every BVH file a ``data=bvh`` config names, before anything heavier than the reader
+    loads (a single run calls this before Hydra composes, :func:`experiments.validate.check_data_before_run`).
+
+    A missing folder or file raises :class:`ConfigError` naming the key; a file that cannot be
+    read (truncated, malformed) raises :class:`~sdtg.motion.BVHError` naming the file and line.
+    The parsed files stay cached for the run (:func:`_parsed`).  Takes that only a registered
+    data set provides (``data.folder`` null) are left to the run, which may have to fetch them.
+    """
+    if cfg.get("kind") != "bvh" or cfg.get("folder") is None:
+        return
+    folder, files = _bvh_files(cfg)
+    heldout = cfg.get("heldout_files") or []
+    if isinstance(heldout, str) or not isinstance(heldout, Sequence):
+        return                                     # load_bvh names the key
+    for name in [*files, *(str(f) for f in heldout if (folder / str(f)).is_file())]:
+        _parsed(folder / name)
 
 
 def _given_styles(cfg: Mapping, files: list[str], heldout: Sequence[str] = ()) -> dict | None:

@@ -256,7 +256,7 @@ def _help_text(argv: list[str]) -> str:
 def main(argv=None) -> None:
     """Check the command line's config-group choices and keys, then hand over to Hydra."""
     from experiments.validate import (check_group_overrides, check_override_keys, check_values_before_run,
-                                      exit_config_error)
+                                      exit_config_error, exit_data_error)
 
     redact_output()
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -274,6 +274,12 @@ def main(argv=None) -> None:
             check_values_before_run(argv, tree)
     except ConfigError as e:
         exit_config_error(e)
+    except ValueError as e:        # a BVH file that cannot be read (check_data_before_run)
+        from sdtg.motion.bvh import BVHError
+
+        if not isinstance(e, BVHError):
+            raise
+        exit_data_error(e)
     sys.argv = [sys.argv[0]] + argv
     app()
 

@@ -437,6 +437,32 @@ def check_values_before_run(argv: Sequence[str], tree: Mapping) -> None:
     except Exception:            # Hydra and the job will say what is wrong, as before
         return
     check_plain_values(resolved)
+    check_data_before_run(resolved["data"])
+
+
+def check_data_before_run(data: Mapping) -> None:
+    """A single run's data checked before Hydra starts and the library loads: the folder and
+    files of ``data=bvh`` exist and every file reads (:func:`experiments.data.check_bvh_files`;
+    the parsed files are reused by the run, which goes on in this process).
+
+    With ``data.on_error=skip`` only the folder and file names are checked: the run leaves an
+    unreadable file out.
+
+    Raises
+    ------
+    ConfigError
+        A missing folder or file, naming its key.
+    sdtg.motion.BVHError
+        A file that cannot be read, naming the file and line.
+    """
+    if data.get("kind") != "bvh" or data.get("folder") is None:
+        return
+    from experiments.data import _bvh_files, check_bvh_files
+
+    if data.get("on_error", "raise") == "skip":
+        _bvh_files(data)
+    else:
+        check_bvh_files(data)
 
 
 def exit_config_error(error: ConfigError) -> None:

@@ -15,7 +15,6 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -248,6 +247,8 @@ class Motion:
     def euler_degrees(self, j: int, order: str | None = None) -> np.ndarray:
         """Joint ``j``'s local rotation as intrinsic Euler angles in degrees (T, 3)."""
         order = order or self.skeleton.rotation_order(j) or "ZXY"
+        from scipy.spatial.transform import Rotation   # here: a BVH read needs no scipy.spatial
+
         return Rotation.from_quat(self.rotations[:, j]).as_euler(order, degrees=True)
 
     def to_unit(self, unit: str | float) -> "Motion":

@@ -18,7 +18,6 @@ forms here of the same formulas are several times faster on (T, J) arrays.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "AXIS_INDEX",
@@ -200,6 +199,8 @@ def quat_to_euler(order: str, q: np.ndarray) -> np.ndarray:
     # Relabel coordinates so the order becomes XYZ: m[r, s] = R[order[r], order[s]].
     # An odd relabelling is improper and flips the sign of every angle.
     sign = 1.0 if order in ("XYZ", "YZX", "ZXY") else -1.0
+    from scipy.spatial.transform import Rotation   # here: a BVH read needs no scipy.spatial
+
     big = Rotation.from_quat(q).as_matrix()
     m = big[:, axes][:, :, axes]  # = Rx(s a) Ry(s b) Rz(s c)
     a = np.arctan2(-m[:, 1, 2], m[:, 2, 2])
@@ -328,6 +329,8 @@ def yaw_rotation(yaw: np.ndarray) -> Rotation:
         One rotation per angle.
     """
     yaw = np.asarray(yaw, dtype=float).reshape(-1)
+    from scipy.spatial.transform import Rotation   # here: a BVH read needs no scipy.spatial
+
     return Rotation.from_rotvec(yaw[:, None] * _Y_AXIS)
 
 

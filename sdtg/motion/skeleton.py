@@ -9,7 +9,6 @@ is in :mod:`sdtg.motion.presets`).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from sdtg.motion import presets
 from sdtg.motion.motion import (
@@ -125,6 +124,8 @@ def select_joints(motion: Motion, joints: list[str] | None = None) -> Motion:
                 f"{sk.names[q]!r}; expected parents before children"
             )
         new_parent_old.append(q)
+
+    from scipy.spatial.transform import Rotation   # here: a BVH read needs no scipy.spatial
 
     R, p = motion.global_transforms()
     T = motion.n_frames
