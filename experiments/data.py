@@ -305,11 +305,11 @@ def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
         raise ConfigError("data.folder", None, "expected a folder of .bvh files, or data.dataset naming a "
                                                "registered data set (python -m sdtg.datasets list)")
     else:
-        folder = Path(str(cfg["folder"])).expanduser()
-    if not folder.is_dir():
-        raise ConfigError("data.folder", str(folder),
-                          "folder does not exist; expected a folder of .bvh files (set data.folder, "
-                          "or $SDTG_MOCAP_DIR for the shared mocap)")
+        from experiments.paths import data_folder
+
+        folder = data_folder(cfg["folder"])
+    if not folder.is_dir():          # a registered data set's folder went missing
+        raise ConfigError("data.dataset", str(folder), "its folder does not exist; expected a folder of .bvh files")
     present = sorted(p.name for p in folder.glob("*.bvh"))
     files = cfg.get("files")
     if files is None:

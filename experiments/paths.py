@@ -56,3 +56,21 @@ def register_resolvers() -> None:
     """
     OmegaConf.register_new_resolver("sdtg.root", project_root, replace=True, use_cache=True)
     OmegaConf.register_new_resolver("sdtg.mocap", mocap_dir, replace=True, use_cache=True)
+
+
+def data_folder(value) -> Path:
+    """``data.folder`` as an existing folder (stdlib only: a missing folder answers before numpy loads).
+
+    Raises
+    ------
+    experiments.errors.ConfigError
+        The folder does not exist.
+    """
+    from experiments.errors import ConfigError
+
+    folder = Path(str(value)).expanduser()
+    if not folder.is_dir():
+        raise ConfigError("data.folder", str(folder),
+                          "folder does not exist; expected a folder of .bvh files (set data.folder, "
+                          "or $SDTG_MOCAP_DIR for the shared mocap)")
+    return folder

@@ -457,6 +457,9 @@ def check_data_before_run(data: Mapping) -> None:
     """
     if data.get("kind") != "bvh" or data.get("folder") is None:
         return
+    from experiments.paths import data_folder
+
+    data_folder(data["folder"])          # before numpy: the commonest mistake answers at once
     from experiments.data import _bvh_files, check_bvh_files
 
     if data.get("on_error", "raise") == "skip":

@@ -207,6 +207,49 @@ def test_corrupt_bvh_one_line_exit_2_or_skipped(tmp_path):
     assert run.data.params["data.files"] == '["walk_a.bvh", "walk_c.bvh"]'
 
 
+#: What a data error must not wait for: the model (scipy.special), numba, MLflow, matplotlib
+DATA_HEAVY = ("sdtg.model", "numba", "mlflow", "matplotlib", "scipy.special", "scipy.spatial")
+
+
+def test_a_missing_data_folder_is_one_line_before_hydra_and_the_library(tmp_path):
+    done = _run(["-X", "importtime", "-m", "experiments.run", "data=bvh", f"data.folder={tmp_path}/nowhere",
+                 *_store(tmp_path)], tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    other = [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")]
+    assert other == [f"config error: data.folder = {tmp_path}/nowhere: folder does not exist; expected a folder "
+                     "of .bvh files (set data.folder, or $SDTG_MOCAP_DIR for the shared mocap)"]
+    imported = _imported(done.stderr)
+    assert not imported & set(DATA_HEAVY + ("numpy",)), sorted(imported & set(DATA_HEAVY + ("numpy",)))
+    assert not (tmp_path / "mlflow.db").exists()
+
+
+def test_a_truncated_bvh_is_one_line_naming_file_and_line_before_the_model_loads(tmp_path):
+    from sdtg.motion import write_bvh
+    from sdtg.motion.walker import generate_walk
+
+    folder = tmp_path / "takes"
+    folder.mkdir()
+    for i in range(2):
+        write_bvh(generate_walk({"arm_raise": 0.5 * i}, n_frames=40, fps=30, seed=i), folder / f"walk_{i}.bvh")
+    text = (folder / "walk_1.bvh").read_text()
+    lines = text.splitlines()
+    header = next(i for i, ln in enumerate(lines) if ln.startswith("Frame Time")) + 1
+    n_values = len(lines[header].split())
+    cut = header + 20                               # the file ends half-way through frame 21 of 40
+    (folder / "walk_1.bvh").write_text("\n".join(lines[:cut]) + "\n" + " ".join(lines[cut].split()[:7]))
+    done = _run(["-X", "importtime", "-m", "experiments.run", "data=bvh", f"data.folder={folder}", *_store(tmp_path)],
+                tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    other = [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")]
+    assert len(other) == 1, other
+    assert other[0].startswith(f"data error: {folder / 'walk_1.bvh'}:{cut + 1}: found 7 values on frame line 21; "
+                               f"expected {n_values} values"), other[0]
+    imported = _imported(done.stderr)
+    assert "sdtg.motion.bvh" in imported
+    assert not imported & set(DATA_HEAVY), sorted(imported & set(DATA_HEAVY))
+    assert not (tmp_path / "mlflow.db").exists()
+
+
 # -- credentials in the tracking URI ------------------------------------------------------------------------
 
 def _free_port() -> int:
