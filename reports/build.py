@@ -29,13 +29,8 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
-# numpy before the experiments package (which reports.redaction imports): importing `experiments`
-# first pins BLAS to one thread (experiments/__init__.py), and the report's float64 scores
-# (claim 5) and Figure 7b are computed with numpy's default BLAS threads, as they always were; the
-# thread count changes their last digits.
-import numpy  # noqa: F401
-
-from reports.redaction import redacted, register_store
+# Only the standard library at import: ``--help`` and a store with nothing to report answer without
+# numpy, the experiments package or MLflow (:func:`_load_numpy_first`).
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: Artifact folder of the parent run the report is logged under.
@@ -44,6 +39,30 @@ ARTIFACT_PATH = "report"
 EXIT_NOTHING_TO_REPORT = 2
 #: Exit status when the build failed otherwise (:class:`ReportBuildError`; its traceback is printed).
 EXIT_BUILD_FAILED = 1
+
+
+def _load_numpy_first() -> None:
+    """numpy before the experiments package (which reports.redaction imports): importing
+    ``experiments`` first pins BLAS to one thread (experiments/__init__.py), and the report's
+    float64 scores (claim 5) and Figure 7b are computed with numpy's default BLAS threads, as they
+    always were; the thread count changes their last digits."""
+    import numpy  # noqa: F401
+
+
+def redacted(text: str) -> str:
+    """:func:`reports.redaction.redacted` (imported on first use; see :func:`_load_numpy_first`)."""
+    _load_numpy_first()
+    from reports.redaction import redacted as redact
+
+    return redact(text)
+
+
+def register_store(uri: str) -> None:
+    """:func:`reports.redaction.register_store` (imported on first use)."""
+    _load_numpy_first()
+    from reports.redaction import register_store as register
+
+    register(uri)
 
 
 def default_tracking_uri() -> str:
@@ -107,11 +126,35 @@ def newest_sweep(tracking_uri: str) -> tuple[str, str] | None:
 
 
 def _check_store(tracking_uri: str) -> None:
-    from reports.collect import CollectError
+    """Refuse a store with nothing to report before MLflow loads (its import and the SQLAlchemy
+    store take seconds): a missing SQLite file, one without MLflow's tables, one without a run,
+    or a ``file://`` store (the project's runs never use MLflow's file store)."""
+    from reports.errors import CollectError
 
-    if tracking_uri.startswith("sqlite:///") and not Path(tracking_uri[len("sqlite:///"):]).is_file():
-        raise CollectError(f"tracking store {tracking_uri[len('sqlite:///'):]} does not exist; run a sweep first "
-                           "(python -m experiments.run -m ...) or pass --tracking-uri")
+    hint = "run a sweep first (python -m experiments.run -m ...) or pass --tracking-uri"
+    if tracking_uri.startswith("file:") or "://" not in tracking_uri:
+        raise CollectError(f"--tracking-uri {tracking_uri}: a file:// or plain-path store (MLflow's file store) is not "
+                           "supported; expected sqlite:////abs/path/mlflow.db or an http:// tracking server")
+    if not tracking_uri.startswith("sqlite:///"):
+        return
+    path = Path(tracking_uri[len("sqlite:///"):].split("?", 1)[0])
+    if not path.is_file():
+        raise CollectError(f"tracking store {path} does not exist; {hint}")
+    import sqlite3
+
+    try:
+        con = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True)
+        try:
+            (n,) = con.execute("SELECT COUNT(*) FROM runs WHERE lifecycle_stage = 'active'").fetchone()
+        finally:
+            con.close()
+    except sqlite3.Error as e:
+        if "no such table" in str(e):
+            raise CollectError(f"tracking store {path} holds no MLflow runs table (an empty or foreign "
+                               f"SQLite file); {hint}") from None
+        return                       # locked, or a schema MLflow reads otherwise: MLflow decides
+    if n == 0:
+        raise CollectError(f"tracking store {path} holds no runs; {hint}")
 
 
 def select(tracking_uri: str, experiment: str | None = None, sweep_id: str | None = None) -> tuple[str, str | None]:
@@ -254,8 +297,23 @@ def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
         return BuildResult(html_path, md_path, folder / markdown.FIGURE_DIR, target, claims, logged)
 
 
+#: ``--help``'s text (plain: the module docstring is reST).
+HELP = """The ablation report of a sweep (or of one run): report.html (self-contained) and report.md.
+
+By default the report is also written into the tracking store: logged as artifacts 'report/'
+of the sweep's parent run (of the run itself with --run-id), so the MLflow UI shows it beside
+the runs; --no-log writes the files only.
+
+examples:
+  python -m reports.build --out report                      # newest sweep of any experiment in ./mlflow.db
+  python -m reports.build --experiment paper --out report   # newest sweep of experiment "paper"
+  python -m reports.build --tracking-uri sqlite:////abs/mlflow.db --sweep-id <parent run id>
+  python -m reports.build --run-id <run id> --out report-one   # one run's report
+"""
+
+
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m reports.build", description=__doc__.split("\n\n")[0],
+    p = argparse.ArgumentParser(prog="python -m reports.build", description=HELP,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tracking-uri", default=None,
                    help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db)")
@@ -266,7 +324,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="run id of the sweep's parent run (default: the newest sweep of the experiment)")
     target.add_argument("--run-id", default=None, help="report one run (a job of a sweep or a single run)")
     p.add_argument("--out", default=None, help="output folder (default: outputs/report-<sweep id>)")
-    p.add_argument("--no-log", action="store_true", help="do not log the report to the sweep's parent run")
+    p.add_argument("--no-log", action="store_true",
+                   help="write the files only; do not log the report into the tracking store")
     p.add_argument("--quiet", action="store_true", help="do not print the steps")
     return p.parse_args(argv)
 
@@ -277,13 +336,20 @@ def _say(text, stream=None) -> None:
 
 def main(argv=None) -> int:
     """The command line (see the module docstring); returns the exit status."""
-    from reports.collect import CollectError
+    from reports.errors import CollectError
+
+    args = parse_args(argv)          # --help answers here: nothing but argparse loaded
+    uri = args.tracking_uri or default_tracking_uri()
+    try:
+        _check_store(uri)            # an empty or missing store answers before numpy and MLflow load
+    except CollectError as e:
+        _say(f"reports.build: {e}", sys.stderr)
+        return EXIT_NOTHING_TO_REPORT
+    _load_numpy_first()
 
     from experiments.redact import install_log_redaction
 
     install_log_redaction()          # MLflow and urllib3 log the tracking URI they talk to
-    args = parse_args(argv)
-    uri = args.tracking_uri or default_tracking_uri()
     register_store(uri)
     try:
         result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from reports.errors import CollectError  # noqa: F401  (raised here; defined apart so reports.build can raise it early)
 from reports.redaction import redacted, register_store
 
 from experiments.tracking import (ERROR_OUTCOME, HISTORY_METRICS, TAG_CONFIG_HASH, TAG_ERROR, TAG_OUTCOME,
@@ -55,15 +56,6 @@ def tag(name: str) -> str:
     return f"tags.{name}"
 
 
-class CollectError(LookupError):
-    """The tracking store has nothing to report on (no experiment, no sweep, no runs).
-
-    The message is redacted when the error is made (:func:`reports.redaction.redacted`): it often
-    names the tracking store, and it is printed, logged and shown to whoever catches it.
-    """
-
-    def __init__(self, message):
-        super().__init__(redacted(message))
 
 
 @dataclass

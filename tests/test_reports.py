@@ -489,10 +489,12 @@ def test_the_cli_computes_with_numpys_default_blas_threads():
     pytest.importorskip("threadpoolctl")
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
                                                             "MKL_NUM_THREADS")}
-    probe = ("import {}, threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info() "
+    probe = ("{}; import threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info() "
              "if i['user_api'] == 'blas'))")
-    threads = [subprocess.run([sys.executable, "-c", probe.format(module)], cwd=REPO, env=env, capture_output=True,
-                              text=True, timeout=300, check=True).stdout.strip() for module in ("numpy", "reports.build")]
+    # reports.build imports nothing heavy at import (--help is fast); main() loads numpy first, then the rest
+    cli = "import reports.build as b; b._load_numpy_first(); import reports.collect, reports.redaction"
+    threads = [subprocess.run([sys.executable, "-c", probe.format(code)], cwd=REPO, env=env, capture_output=True,
+                              text=True, timeout=300, check=True).stdout.strip() for code in ("import numpy", cli)]
     assert threads[1] == threads[0], threads
 
 
@@ -505,6 +507,58 @@ def test_cli_refuses_a_missing_store_without_creating_it(tmp_path, capsys):
     assert err == [f"reports.build: tracking store {db} does not exist; run a sweep first "
                    "(python -m experiments.run -m ...) or pass --tracking-uri"]
     assert not db.exists() and not db.parent.exists()
+
+
+def _build_cli(args, tmp_path) -> tuple[subprocess.CompletedProcess, set]:
+    """``python -X importtime -m reports.build ARGS``: the process and the modules it imported."""
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "reports.build", *args], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+    imported = {ln.rsplit("|", 1)[1].strip() for ln in done.stderr.splitlines() if ln.startswith("import time:")}
+    done.stderr = "\n".join(ln for ln in done.stderr.splitlines() if not ln.startswith("import time:"))
+    return done, imported
+
+
+#: What the answer to a store with nothing in it must not wait for (the message is redacted: numpy first,
+#: then the experiments package's redaction; --help loads neither)
+BUILD_HEAVY = {"pandas", "mlflow", "matplotlib", "sqlalchemy", "scipy"}
+
+
+@pytest.mark.parametrize("kind", ["no runs", "no tables", "file store", "plain path"])
+def test_cli_refuses_a_store_with_nothing_to_report_in_one_line_before_mlflow_loads(kind, tmp_path):
+    import sqlite3
+
+    db = tmp_path / "mlflow.db"
+    if kind == "no runs":                      # MLflow's runs table, empty
+        con = sqlite3.connect(db)
+        con.execute("CREATE TABLE runs (run_uuid TEXT, lifecycle_stage TEXT)")
+        con.commit()
+        con.close()
+        uri, reason = f"sqlite:///{db}", f"tracking store {db} holds no runs; run a sweep first"
+    elif kind == "no tables":                  # an empty file, e.g. left by an interrupted first run
+        db.write_bytes(b"")
+        uri, reason = f"sqlite:///{db}", f"tracking store {db} holds no MLflow runs table"
+    else:
+        uri = f"file://{tmp_path}/mlruns" if kind == "file store" else f"{tmp_path}/mlruns"
+        reason = (f"--tracking-uri {uri}: a file:// or plain-path store (MLflow's file store) is not supported; "
+                  "expected sqlite:////abs/path/mlflow.db or an http:// tracking server")
+    done, imported = _build_cli(["--tracking-uri", uri, "--out", str(tmp_path / "out")], tmp_path)
+    assert done.returncode == 2, done.stderr[-3000:]
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith(f"reports.build: {reason}"), line
+    assert not imported & BUILD_HEAVY, sorted(imported & BUILD_HEAVY)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "mlruns").exists()
+
+
+def test_cli_help_is_plain_text_says_where_the_report_goes_and_loads_nothing_heavy(tmp_path):
+    done, imported = _build_cli(["--help"], tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    text = done.stdout
+    assert "``" not in text and ":mod:" not in text and ":func:" not in text        # no reST markup
+    assert "By default the report is also written into the tracking store" in text
+    for option in ("--tracking-uri", "--experiment", "--sweep-id", "--run-id", "--out", "--no-log", "--quiet"):
+        assert option in text
+    assert not imported & (BUILD_HEAVY | {"numpy", "experiments"}), sorted(imported & (BUILD_HEAVY | {"numpy"}))
 
 
 # -- headless Chromium over the DevTools protocol ------------------------------------------------------
