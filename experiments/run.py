@@ -237,17 +237,38 @@ def print_help(argv: list[str]) -> None:
     """
     from experiments.config_cache import cached
 
-    print(cached("help", list(argv), lambda: _help_text(argv)), end="")
+    print(cached(f"help-{HELP_FORMAT}", list(argv), lambda: _help_text(argv)), end="")
+
+
+#: Bumped when the text of ``--help`` changes, so that a stored answer is not shown again.
+HELP_FORMAT = 2
+
+USAGE = """\
+usage (docs/experiments.md: presets, config keys, metrics, the tracking store, reports):
+  python -m experiments.run                              one run with the defaults (walker data)
+  python -m experiments.run experiment=paper             a preset (listed below)
+  python -m experiments.run experiment=paper hmm.seed=1  change any value: key=value; a group: group=option
+  python -m experiments.run -m hmm.seed=0,1,2            a sweep: one job per combination of the lists
+  ... -m ... hydra/launcher=joblib hydra.launcher.n_jobs=2   a sweep's jobs in parallel on this machine
+  ... -m ... hydra/launcher=submitit_slurm                   a sweep's jobs on a Slurm cluster
+  python -m reports.build                                the report of the newest sweep (reports.build --help)
+Every run is tracked in MLflow (tracking.uri, default sqlite:///<project root>/mlflow.db); a run whose
+configuration already completed is skipped unless force=true.
+"""
 
 
 def _help_text(argv: list[str]) -> str:
     from experiments.config_cache import compose_container
+    from experiments.presets import presets_help
     from experiments.validate import _override_args, config_groups, group_options
 
     groups = "\n".join(f"{g}: {', '.join(group_options(g))}" for g in config_groups())
     cfg = compose_container(_override_args(argv))
     cfg.pop("hydra", None)
-    return (f"run is powered by Hydra.\n\n== Configuration groups ==\nCompose your configuration from those groups "
+    return (f"python -m experiments.run: one run, or with -m a sweep, of the sdtg experiment: data -> StyleHMM "
+            f"fit -> synthesis along the style axis -> metrics -> one MLflow run.\n\n{USAGE}\n"
+            f"== Experiment presets (experiment=NAME; conf/experiment/) ==\n{presets_help()}\n\n"
+            f"== Configuration groups ==\nCompose your configuration from those groups "
             f"(group=option)\n\n{groups}\n\n\n== Config ==\nOverride anything in the config (foo.bar=value)\n\n"
             f"{OmegaConf.to_yaml(cfg)}\n\nPowered by Hydra (https://hydra.cc)\nUse --hydra-help to view Hydra specific "
             f"help\n\n\n")

@@ -65,6 +65,36 @@ def test_help_imports_no_numpy_mlflow_matplotlib(tmp_path):
     assert not _imported(done.stderr) & set(HEAVY)
 
 
+def test_help_lists_every_preset_with_its_summary_and_job_count_and_points_at_the_docs(tmp_path):
+    import math
+
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    done = _run(["-m", "experiments.run", "--help"], tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = done.stdout
+    assert "docs/experiments.md" in text and " -m " in text and "hydra/launcher=joblib" in text
+    section = text.split("== Experiment presets", 1)[1].split("\n\n", 1)[0].splitlines()[1:]
+    listed = [ln.split()[0] for ln in section]
+    on_disk = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
+    assert listed == on_disk and len(on_disk) >= 4
+    for line, name in zip(section, on_disk):
+        path = ROOT / "conf" / "experiment" / f"{name}.yaml"
+        (summary,) = [ln[len("# Summary:"):].strip() for ln in path.read_text().splitlines()
+                      if ln.startswith("# Summary:")]
+        assert line.endswith(summary), (line, summary)
+        cfg = OmegaConf.load(path)
+        if OmegaConf.select(cfg, "hydra.mode") != "MULTIRUN":
+            assert " one run " in line
+            continue
+        # Hydra's own parser expands each swept list: the product is the number of jobs
+        params = OmegaConf.to_container(cfg.hydra.sweeper.params)
+        parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+        jobs = math.prod(len(list(ov.sweep_string_iterator())) for ov in parsed)
+        assert f" sweep, {jobs} jobs " in line, (line, jobs)
+
+
 def test_help_asked_again_comes_from_the_cache_unchanged_and_without_hydra(tmp_path):
     env = _env(SDTG_CACHE_DIR=str(tmp_path / "cache"))
     argv = [PY, "-X", "importtime", "-m", "experiments.run", "experiment=paper", "hmm.n_iter=7", "--help"]

@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: the ablation grid on the walker: every structure x N states x M mixtures x 3 seeds
 # The ablation grid: structure x n_states x n_mix x seeds, with PCA's k as part of the structure.
 #   python -m experiments.run experiment=ablation          # 8 x 5 x 3 x 3 = 360 jobs, 2 in parallel
 #

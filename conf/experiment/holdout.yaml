@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: leave-one-style-out over the shared Bandai walks on a measured walking-speed axis
 # Leave-one-style-out over the shared Bandai walks, placed on a measured style axis (walking speed):
 # each job trains on every take except one style's, synthesises at the held-out takes' measured
 # style and compares (DTW per-joint error, style-measure error, held-out log-likelihood).

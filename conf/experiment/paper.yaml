@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: the paper's setting (section III): two walks as theta 0 and 1, N = 4, M = 2, DTG; walker, or data=bvh
 # The paper's setting (Wang, Liu & Zhou, section III): two walks labelled 0 and 1, N = 4 states,
 # M = 2 mixture components, DTG covariances, the 19 major joints at 33.3 fps (heading-relative root,
 # D = 119; features=paper19 gives the paper-literal 120-D global root),

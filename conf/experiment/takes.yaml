@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: the paper's setting on the shared Bandai pair: init, covariance tying and synthesis per structure
 # Learning style across real takes (docs/real_data.md): the paper's setting on the shared pair
 # (experiment=paper data=bvh), comparing the initialisation and covariance tying that decide
 # whether mixture components span the takes, and both synthesis methods, per structure (claim 3
