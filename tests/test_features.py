@@ -218,9 +218,21 @@ def test_bone_vectors_that_vary_are_reported():
     m = random_motion(2, 10, 3, "smooth")
     m2 = Motion(m.skeleton, m.frame_time, m.rotations, m.translations.copy())
     m2.translations[:, 2] += [0.0, 0.5, 0.0]
-    with pytest.warns(UserWarning, match=r"bone vectors vary .*j2 by 0.25 cm"):
+    with pytest.warns(UserWarning, match=r"bone vectors vary .*j2 by up to 0.25 cm"):
         enc = PoseEncoder(joints=None).fit([m, m2])
     np.testing.assert_allclose(enc.bone_offsets_[2], m.translations[0, 2] + [0.0, 0.25, 0.0])
+
+
+def test_bone_vector_warning_in_a_numeric_unit_gives_centimetres():
+    """A skeleton in an arbitrary scale (unit = metres per file unit): the spread is shown in cm,
+    with the file units beside it, never as two bare numbers."""
+    import dataclasses
+
+    m = dataclasses.replace(random_motion(2, 10, 3, "smooth"), unit=0.05)
+    m2 = Motion(m.skeleton, m.frame_time, m.rotations, m.translations.copy(), unit=0.05)
+    m2.translations[:, 2] += [0.0, 0.5, 0.0]          # mean +0.25, spread 0.25 file units = 1.25 cm
+    with pytest.warns(UserWarning, match=r"bone vectors vary .*j2 by up to 1\.25 cm \(0\.25 file units of 0\.05 m\)"):
+        PoseEncoder(joints=None).fit([m, m2])
 
 
 # -- exact inverse ---------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from sdtg.motion import presets
 from sdtg.motion.heading import estimate_forward_axis, heading_angles, heading_root_features, integrate_heading_root
-from sdtg.motion.motion import Motion, canonical_quaternions
+from sdtg.motion.motion import Motion, canonical_quaternions, format_length
 from sdtg.motion.pose_layout import FeatureDim, PoseLayout
 from sdtg.motion.rotations import (body_angular_velocity, mean_rotations, nearest_representative,
                                    normalise_quaternions, quat_conjugate, quat_multiply, quat_to_rotvec,
@@ -251,7 +251,8 @@ class PoseEncoder(PoseLayout):
         spread = np.abs(trans[:, 1:] - self.bone_offsets_[1:]).max(axis=(0, 2), initial=0.0)
         varying = np.flatnonzero(spread > _BONE_TOLERANCE)
         if varying.size:
-            shown = ", ".join(f"{self.joints_[j + 1]} by {spread[j]:.3g} {self.unit_}" for j in varying[:5])
+            shown = ", ".join(f"{self.joints_[j + 1]} by up to {format_length(spread[j], self.unit_)}"
+                              for j in varying[:5])
             warnings.warn(
                 f"bone vectors vary over the fitted frames ({shown}"
                 f"{', ...' if varying.size > 5 else ''}); pose vectors carry only rotations and "

@@ -292,6 +292,14 @@ def metres_per_unit(unit: str | float) -> float:
                      f"got {unit!r}")
 
 
+def format_length(value: float, unit: str | float) -> str:
+    """A length in ``unit`` for a message: ``"0.261 cm"`` for a named unit, ``"1.47 cm (0.261 file
+    units of 0.0564 m)"`` for a numeric one (a bare number of metres per unit reads as a length)."""
+    if isinstance(unit, str):
+        return f"{value:.3g} {unit}"
+    return f"{value * metres_per_unit(unit) * 100:.3g} cm ({value:.3g} file units of {float(unit):.3g} m)"
+
+
 def canonical_quaternions(q: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along axis 0 so consecutive frames lie in one hemisphere."""
     q = np.array(q, dtype=float)
