@@ -283,6 +283,32 @@ def _label(pattern: re.Pattern, name: str) -> str | None:
     return m.groupdict().get("label", m.group(0))
 
 
+#: Labels when ``data.label_pattern`` matches none of the folder's files: the file name without its
+#: take number and extension (``elderly_03.bvh``, ``elderly-3.bvh`` and ``elderly.bvh`` -> ``elderly``).
+FALLBACK_LABEL_PATTERN = r"^(?P<label>.+?)(?:[_\- ]?\d+)?\.bvh$"
+
+
+def _label_pattern(cfg: Mapping, files: Sequence[str]) -> re.Pattern:
+    """``data.label_pattern`` compiled; when it matches none of ``files`` (a folder named otherwise
+    than the default's Bandai files), :data:`FALLBACK_LABEL_PATTERN`, with a warning naming the key."""
+    import logging
+
+    try:
+        pattern = re.compile(str(cfg["label_pattern"]))
+    except re.error as e:
+        raise ConfigError("data.label_pattern", cfg["label_pattern"],
+                          f"not a regular expression ({e}); on the command line quote it whole, e.g. "
+                          "'data.label_pattern=\"^(?P<label>[a-z]+)_\\d+\\.bvh$\"'") from None
+    if files and not any(pattern.match(f) for f in files):
+        logging.getLogger("experiments.data").warning(
+            "data.label_pattern = %s matches none of the %d files (e.g. %s): style labels are read as the file "
+            "name without its take number (%s); set data.label_pattern to a regular expression with a "
+            "(?P<label>...) group to read them otherwise", pattern.pattern, len(files), files[0],
+            _shown(sorted({_label(re.compile(FALLBACK_LABEL_PATTERN), f) for f in files})))
+        pattern = re.compile(FALLBACK_LABEL_PATTERN)
+    return pattern
+
+
 def _dataset_folder(name) -> Path:
     """The verified folder of registered data set ``name``: a copy already in the data cache or
     the shared mocap (:func:`experiments.paths.dataset_search_roots`), else fetched now."""
@@ -388,10 +414,7 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
     for key, allowed in (("scale", SCALE_MODES), ("select", SELECT_MODES)):
         if cfg[key] not in allowed:
             raise ConfigError(f"data.{key}", cfg[key], f"allowed: {', '.join(allowed)}")
-    try:
-        pattern = re.compile(str(cfg["label_pattern"]))
-    except re.error as e:
-        raise ConfigError("data.label_pattern", cfg["label_pattern"], f"not a regular expression ({e})") from None
+    pattern = _label_pattern(cfg, files)
     unit = _unit(cfg)
     heldout_names = cfg.get("heldout_files") or []
     if isinstance(heldout_names, str) or not isinstance(heldout_names, Sequence):
@@ -430,7 +453,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         labels = sorted({t.label for t in pool if t.label is not None})
         if str(holdout) not in labels:
             raise ConfigError("data.holdout", holdout,
-                              f"no take has this style label; labels (from data.label_pattern): {', '.join(labels)}")
+                              f"no take has this style label; labels (from data.label_pattern = {pattern.pattern}): "
+                              f"{', '.join(labels) or 'none'}; set data.holdout to one of them, or data.label_pattern")
         heldout = [t for t in pool if t.label == str(holdout)] + heldout
         pool = [t for t in pool if t.label != str(holdout)]
 
@@ -439,11 +463,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         values = np.array([t.theta[0] for t in pool])
         pool = [pool[int(np.argmin(values))], pool[int(np.argmax(values))]]
     elif select == "farthest":
-        anchor = cfg.get("anchor")
+        anchor = _anchor(cfg.get("anchor"), pool, folder)
         names = [t.name for t in pool]
-        if anchor not in names:
-            raise ConfigError("data.anchor", anchor,
-                              f"must be one of the training candidates for select=farthest ({_shown(names)})")
         a = pool[names.index(anchor)]
         others = [t for t in pool if t is not a]
         if not others:
@@ -468,6 +489,29 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
             t.theta = (t.theta - lo) / (hi - lo)
     return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
                    skipped=[t.name for t in short])
+
+
+def _anchor(anchor, pool: list, folder: Path) -> str:
+    """The anchor take of ``select=farthest``: ``data.anchor`` when it is a training candidate;
+    null, or a file this folder does not have (the default names a Bandai take), falls back to the
+    candidate of lowest style value, with a warning naming the key.  A file of the folder that
+    is not a candidate (held out, too short) is an error."""
+    import logging
+
+    names = [t.name for t in pool]
+    if anchor in names:
+        return str(anchor)
+    if anchor is not None and (folder / str(anchor)).is_file():
+        raise ConfigError("data.anchor", anchor, f"is held out or shorter than data.min_frames; expected one of the "
+                                                 f"training candidates for select=farthest ({_shown(names)})")
+    if not pool:
+        raise ConfigError("data.files", names, "no training take left after data.min_frames and data.holdout")
+    lowest = min(pool, key=lambda t: t.theta[0]).name
+    if anchor is not None:
+        logging.getLogger("experiments.data").warning(
+            "data.anchor = %s is not in %s: select=farthest anchors at %s, the take of lowest style value; set "
+            "data.anchor to one of %s to choose", anchor, folder, lowest, _shown(names))
+    return lowest
 
 
 def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:

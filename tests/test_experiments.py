@@ -160,7 +160,7 @@ def walker_folder(tmp_path_factory):
 
 def bvh_data(folder, **kw):
     cfg = container(["data=bvh", f"data.folder={folder}"])["data"]
-    cfg.update(label_pattern=r"^walk_(?P<label>[a-z]+)_\d+\.bvh$", anchor="walk_mid_001.bvh", **kw)
+    cfg.update({"label_pattern": r"^walk_(?P<label>[a-z]+)_\d+\.bvh$", "anchor": "walk_mid_001.bvh", **kw})
     return cfg
 
 
@@ -188,7 +188,10 @@ def test_bvh_takes_are_chosen_by_measured_value_not_label(walker_folder):
     ({"styles": [0.0, 1.0]}, "data.styles", "has 2 values for 5 files"),
     ({"styles": {"walk_mid_001.bvh": 0.0, "nope.bvh": 1.0}}, "data.styles", "not among the data files"),
     ({"files": ["walk_mid_001.bvh", "missing.bvh"]}, "data.files", "no such .bvh file"),
-    ({"holdout": "bogus"}, "data.holdout", "labels (from data.label_pattern): high, low, mid"),
+    ({"holdout": "bogus"}, "data.holdout",
+     r"labels (from data.label_pattern = ^walk_(?P<label>[a-z]+)_\d+\.bvh$): high, low, mid; set data.holdout"),
+    ({"anchor": "walk_short_001.bvh"}, "data.anchor", "is held out or shorter than data.min_frames"),
+    ({"label_pattern": "(unclosed"}, "data.label_pattern", "quote it whole"),
     ({"files": ["walk_low_001.bvh", "walk_low_002.bvh"], "select": "all", "min_style_gap": 0.5},
      "data.files", "less than data.min_style_gap"),
 ])
@@ -196,6 +199,31 @@ def test_bvh_labels_that_do_not_match_the_files(walker_folder, kw, key, fragment
     with pytest.raises(ConfigError) as err:
         load_dataset(bvh_data(walker_folder, **kw))
     assert err.value.key == key and fragment in str(err.value) and "\n" not in str(err.value)
+
+
+def test_another_folder_needs_no_anchor_or_label_pattern(walker_folder, caplog):
+    """The defaults name Bandai files; on a folder named otherwise select=farthest anchors at the take
+    of lowest value and labels are the file names without take numbers, each said in a warning that
+    names the key to set."""
+    cfg = container(["data=bvh", f"data.folder={walker_folder}"])["data"]     # the Bandai defaults as they are
+    with caplog.at_level("WARNING", logger="experiments.data"):
+        data = load_dataset(cfg)
+    from sdtg.motion import read_bvh
+    from sdtg.motion.styles import hand_height
+
+    # the anchor: lowest measured right-hand height among the candidates (arm raise 0, named
+    # walk_high_001 by the fixture); farthest from it: arm raise 1.0 (walk_low_001)
+    heights = {f: hand_height(read_bvh(walker_folder / f))
+               for f in ("walk_high_001.bvh", "walk_mid_001.bvh", "walk_low_001.bvh", "walk_low_002.bvh")}
+    assert min(heights, key=heights.get) == "walk_high_001.bvh"
+    assert [t.name for t in data.train] == ["walk_high_001.bvh", "walk_low_001.bvh"]
+    assert [t.label for t in data.train] == ["walk_high", "walk_low"]
+    text = caplog.text
+    assert "data.anchor = dataset-1_walk_normal_001.bvh is not in" in text and "set data.anchor" in text
+    assert "data.label_pattern = ^dataset-1_walk_(?P<label>.+)_\\d+\\.bvh$ matches none of the 5 files" in text
+    # a label read by the fallback can be held out
+    data = load_dataset({**cfg, "select": "all", "holdout": "walk_low"})
+    assert sorted(t.name for t in data.heldout) == ["walk_low_001.bvh", "walk_low_002.bvh"]
 
 
 def test_missing_data_folder(tmp_path):

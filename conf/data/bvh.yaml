@@ -12,10 +12,13 @@ styles: null                 # null = measured by style_measure; else one number
 style_measure: hand_height_right   # a key of sdtg.motion.styles.STYLE_MEASURES
 scale: unit                  # unit: training values min..max -> 0..1 (theta grid 0..1 spans them); raw: as measured
 select: farthest             # all | extremes (lowest + highest value) | farthest (anchor + the take farthest from it)
-anchor: dataset-1_walk_normal_001.bvh   # for select=farthest
+anchor: dataset-1_walk_normal_001.bvh   # for select=farthest; null, or a file not in the folder: the take of
+                             #   lowest style value (with a warning naming data.anchor)
 min_frames: 60               # takes shorter than this are skipped (normal_002 has 31 frames)
 min_style_gap: 0.05          # training values must span at least this (measure units) when scale=unit
 label_pattern: '^dataset-1_walk_(?P<label>.+)_\d+\.bvh$'   # how a style label is read from a file name
+                             #   (matching no file: the name without its take number, with a warning);
+                             #   on the command line quote it whole: 'data.label_pattern="^(?P<label>[a-z]+)_\d+\.bvh$"'
 holdout: null                # a style label: its takes leave training and become the held-out set
 on_error: raise              # a BVH file that cannot be read: raise (one line, exit 2) | skip (left out, logged)
 heldout_files: []            # takes scored as held-out (log-likelihood, DTW error) at their measured style;
