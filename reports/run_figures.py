@@ -219,7 +219,8 @@ def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure", scale: fl
                     ax.plot(th, [seed_estimate(g, targets[t]).mean * sc for t in th], "k--", lw=1.2,
                             label="linear target")
                 n_bad = int(bad.sum())
-                ax.set_title(f"{lab}: {len(g)} runs" + (f", {n_bad} implausible" if n_bad else ""))
+                ax.set_title(f"{lab}: {len(g)} run{'s' if len(g) != 1 else ''}"
+                             + (f", {n_bad} implausible" if n_bad else ""))
                 ax.set_xlabel("theta (style value)")
                 ax.set_ylabel(ylabel)
                 if prefix == "synth_speed/":
