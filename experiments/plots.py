@@ -55,7 +55,7 @@ def stick_figures(motions, labels, path: Path, n_poses: int = 6, title: str = ""
         ax.axhline(float(pos[..., 1].min()), color="0.7", lw=0.8)
         # No ticks: tick labels cost most of the drawing time, and the poses carry no scale.
         ax.axis("off")
-        ax.text(0.0, 1.0, label, transform=ax.transAxes, fontsize=9, va="top")
+        ax.set_title(label, loc="left", fontsize=9, pad=2)     # above the row, not over its first pose
     if title:
         fig.suptitle(title)
     fig.subplots_adjust(left=0.05, right=0.98, bottom=0.03, top=0.92 if title else 0.97, hspace=0.35)

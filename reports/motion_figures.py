@@ -212,7 +212,8 @@ def filmstrips(motions, labels, n_poses: int = 6) -> bytes:
             ax.set_yticks([])
             for s in ax.spines.values():
                 s.set_visible(False)
-            ax.set_ylabel(label, rotation=0, ha="right", va="center")
+            # above the row, flush left: a label left of an equal-aspect axes was clipped ("heta = 0.25")
+            ax.set_title(label, loc="left", fontsize=9, pad=2)
         fig.tight_layout()
         return png(fig)
 
