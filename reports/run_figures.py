@@ -339,7 +339,8 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
                     key: str = "em.log_likelihood_per_frame") -> bytes:
     """Log-likelihood per frame against EM iteration, one panel per structure, one line per run.
 
-    Colour: n_states; line style: n_mix.  A failed fit ends in a cross.
+    Colour: n_states (one N: the seed, so that seeds are told apart); line style: n_mix.  A failed
+    fit ends in a cross.
     """
     runs = runs[~runs["crashed"]]
     labels = list(dict.fromkeys(runs["label"]))
@@ -351,6 +352,13 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
     Ms = sorted(set(runs["M"].dropna().astype(int)))
     cmap = plt.get_cmap("viridis")
     ncolor = {n: cmap(i / max(len(Ns) - 1, 1) * 0.85) for i, n in enumerate(Ns)}
+    seeds = sorted(set(runs["seed"].dropna().astype(int))) if "seed" in runs else []
+    by_seed = len(Ns) == 1 and len(seeds) > 1          # colour is free: it tells the seeds apart
+    scolor = {s: plt.get_cmap("tab10")(i % 10) for i, s in enumerate(seeds)}
+
+    def color(row):
+        return scolor[int(row["seed"])] if by_seed and row["seed"] == row["seed"] else ncolor[int(row["N"])]
+
     styles = ["-", "--", ":", "-."]
     mstyle = {m: styles[i % len(styles)] for i, m in enumerate(Ms)}
     with plt.rc_context(STYLE):
@@ -360,7 +368,7 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
                 c = h[h["run_id"] == row["run_id"]]
                 if c.empty:
                     continue
-                ax.plot(c["step"], c["value"], mstyle[int(row["M"])], color=ncolor[int(row["N"])], lw=1)
+                ax.plot(c["step"], c["value"], mstyle[int(row["M"])], color=color(row), lw=1)
                 if row["failed"]:
                     ax.plot(c["step"].iloc[-1], c["value"].iloc[-1], "x", color="tab:red", ms=6)
             ax.set_title(lab)
@@ -372,11 +380,13 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
 
         # A legend only for what varies (one N and one M: say it in the title instead).
         handles = [Line2D([], [], color=ncolor[n], label=f"N={n}") for n in Ns] if len(Ns) > 1 else []
+        handles += [Line2D([], [], color=scolor[s], label=f"seed {s}") for s in seeds] if by_seed else []
         handles += [Line2D([], [], color="k", ls=mstyle[m], label=f"M={m}") for m in Ms] if len(Ms) > 1 else []
         if handles:
             axes[0].legend(handles=handles, loc="lower right", fontsize=8.5)
         fixed = ([f"N = {Ns[0]}"] if len(Ns) == 1 else []) + ([f"M = {Ms[0]}"] if len(Ms) == 1 else [])
         if fixed:
-            fig.suptitle("every run: " + ", ".join(fixed) + "; one line per seed", fontsize=10)
+            fig.suptitle("every run: " + ", ".join(fixed) + "; one line per seed"
+                         + (" (colour)" if by_seed else ""), fontsize=10)
         fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()) if fixed else (0, 0, 1, 1))
         return png(fig)
