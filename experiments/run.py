@@ -91,6 +91,31 @@ def log_sweep_progress(store, parent: str | None, name: str) -> None:
              _fmt_seconds(elapsed), left)
 
 
+def prefetch_tracking():
+    """Import MLflow's client on a thread, while this one validates the configuration and loads the
+    data (the walker's generation and numba's kernels release the GIL for much of it); returns the
+    thread (None when MLflow is already imported), joined before the store opens.
+
+    ``import mlflow`` takes about 3 s (its package imports genai, pandas, SQLAlchemy and more) and
+    every run needs it; nothing here opens the store or touches a file, so an error found meanwhile
+    loses nothing but the thread, which dies with the process (a daemon).
+    """
+    import threading
+
+    if "mlflow" in sys.modules:
+        return None
+
+    def work():
+        try:
+            from mlflow.tracking import MlflowClient  # noqa: F401
+        except Exception:     # noqa: BLE001 -- the main thread imports it again and reports the error
+            pass
+
+    thread = threading.Thread(target=work, name="sdtg-import-mlflow", daemon=True)
+    thread.start()
+    return thread
+
+
 def run_job(cfg: DictConfig) -> dict:
     """The task function body (see the module docstring); returns a small status dict."""
     import shutil
@@ -100,7 +125,11 @@ def run_job(cfg: DictConfig) -> dict:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    import numpy  # noqa: F401  (before the thread below imports MLflow: one importer of numpy)
+
     from experiments.validate import exit_config_error, exit_data_error, load_validated
+
+    importing = prefetch_tracking()
 
     container = OmegaConf.to_container(cfg, resolve=True)
     hc = HydraConfig.get()
@@ -128,6 +157,8 @@ def run_job(cfg: DictConfig) -> dict:
                                       TAG_JOB_NUM, TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash,
                                       flatten, git_commit, result_config, run_name, slurm_tags)
 
+    if importing is not None:
+        importing.join()
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
     name = run_name(container)
