@@ -111,6 +111,14 @@ def singularity_heatmaps(runs: pd.DataFrame) -> bytes:
         return png(fig)
 
 
+def _legend_in_headroom(ax, share: float = 0.3) -> None:
+    """The legend in a band added above the data (``share`` of the y range): never over a bar, an
+    error bar or a line, which ``loc="best"`` does not promise for error bars."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + share * (hi - lo))
+    ax.legend(loc="upper right", fontsize=8.5)
+
+
 def _bars(ax, runs, labels, column, colors, train_column=None, ylabel=""):
     ok = runs[runs["ok"]]
     xs, means, errs = [], [], []
@@ -129,7 +137,7 @@ def _bars(ax, runs, labels, column, colors, train_column=None, ylabel=""):
         tr = seed_estimate(runs, train_column)
         if tr.n:
             ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training takes")
-            ax.legend(loc="upper right")
+            _legend_in_headroom(ax)
     ax.set_xticks(xs, labels, rotation=30, ha="right")
     ax.set_ylabel(ylabel)
 
@@ -165,7 +173,7 @@ def skate(runs: pd.DataFrame) -> bytes:
             ax.set_xscale("log")
             ax.set_xticks(ks, [f"{k:g}" for k in ks])
             ax.minorticks_off()
-            ax.legend(loc="best")
+            _legend_in_headroom(ax, 0.45)            # three entries
             ax.set_xlabel("PCA components k")
             ax.set_ylabel("share of frames skating")
             ax.set_title("skate ratio against PCA k")
