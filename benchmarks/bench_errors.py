@@ -12,7 +12,8 @@ command must exit 2 with one line on stderr.  The mistakes (the newcomer's of is
 
 * ``data.folder`` that does not exist; a folder whose second BVH file is truncated (walker takes
   written by :func:`sdtg.motion.write_bvh`, the file cut half-way through a frame line);
-* a ``file://`` tracking URI; a value out of range (``hmm.n_states=0``);
+* a ``file://`` tracking URI; a value out of range (``hmm.n_states=0``), a name the library does not
+  know (``hmm.init=bogus``);
 * ``reports.build`` on an MLflow store that holds no run (made by MLflow, untimed), and on a
   store file that does not exist;
 * ``--help`` of both commands (``experiments.run``'s from the stored answer, the everyday case).
@@ -101,6 +102,7 @@ def main(argv=None) -> int:
         "run: a truncated BVH in data.folder": (run + ["data=bvh", f"data.folder={folder}", *store], 2),
         "run: file:// tracking URI": (run + [f"tracking.uri=file://{tmp}/mlruns", f"hydra.run.dir={tmp}/out"], 2),
         "run: hmm.n_states=0": (run + ["hmm.n_states=0", *store], 2),
+        "run: hmm.init=bogus": (run + ["hmm.init=bogus", *store], 2),
         "reports.build: store without runs": (build + ["--tracking-uri", empty, "--out", str(tmp / "r")], 2),
         "reports.build: store file missing": (build + ["--tracking-uri", f"sqlite:///{tmp}/no.db"], 2),
         "run: --help (stored)": (run + ["--help"], 0),

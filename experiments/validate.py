@@ -143,14 +143,19 @@ def _check_hmm(h: Mapping) -> None:
     _int("hmm.seed", h.get("seed"), 0)
 
 
+def _check_model_choices(h: Mapping) -> None:
+    """``hmm.init`` and ``hmm.covariance_tying`` against :mod:`sdtg.choices` (no numpy needed)."""
+    from sdtg.choices import COVARIANCE_TYINGS, INIT_METHODS
+
+    _choice("hmm.init", h.get("init"), INIT_METHODS)
+    _choice("hmm.covariance_tying", h.get("covariance_tying", "none"), COVARIANCE_TYINGS)
+
+
 def _check_library_choices(cfg: Mapping) -> None:
     """The values checked against the library's own tables (imports numpy and scipy, so last)."""
-    from sdtg.model.hmm import COVARIANCE_TYINGS, INIT_METHODS
     from sdtg.structure import STRUCTURES
 
     _choice("structure.name", cfg["structure"].get("name"), sorted(STRUCTURES))
-    _choice("hmm.init", cfg["hmm"].get("init"), INIT_METHODS)
-    _choice("hmm.covariance_tying", cfg["hmm"].get("covariance_tying", "none"), COVARIANCE_TYINGS)
 
 
 def _check_features(f: Mapping) -> None:
@@ -165,15 +170,21 @@ def _check_features(f: Mapping) -> None:
 
 
 def _check_synthesis(sy: Mapping, n_style: int) -> None:
-    grid = sy.get("thetas")
-    if isinstance(grid, str) or not isinstance(grid, Sequence) or not grid:
-        raise ConfigError("synthesis.thetas", grid, "expected a non-empty list of style values")
-    for i, t in enumerate(grid):
+    """The theta grid against the data's number of style dimensions (known once the data is loaded)."""
+    for i, t in enumerate(sy["thetas"]):
         values = t if isinstance(t, Sequence) and not isinstance(t, str) else [t]
         if len(values) != n_style:
             raise ConfigError(f"synthesis.thetas[{i}]", t,
                               f"expected {n_style} value(s), one per style dimension of the data")
-        for v in values:
+
+
+def _check_synthesis_values(sy: Mapping) -> None:
+    """Every synthesis value that does not depend on the data."""
+    grid = sy.get("thetas")
+    if isinstance(grid, str) or not isinstance(grid, Sequence) or not grid:
+        raise ConfigError("synthesis.thetas", grid, "expected a non-empty list of style values")
+    for i, t in enumerate(grid):
+        for v in (t if isinstance(t, Sequence) and not isinstance(t, str) else [t]):
             _real(f"synthesis.thetas[{i}]", v, lo=float("-inf"))
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
     _choice("synthesis.cycle", sy.get("cycle", "probable"), ("mean", "probable"))
@@ -253,7 +264,9 @@ def check_plain_values(cfg: Mapping) -> None:
             raise ConfigError(group, cfg.get(group), f"missing config group; options: {', '.join(group_options(group))}")
     _check_structure(cfg["structure"])
     _check_hmm(cfg["hmm"])
+    _check_model_choices(cfg["hmm"])
     _check_features(cfg["features"])
+    _check_synthesis_values(cfg["synthesis"])
     _check_metrics(cfg["metrics"])
     _check_tracking(cfg["tracking"])
     if not isinstance(cfg.get("force"), bool):

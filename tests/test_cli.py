@@ -58,6 +58,21 @@ def test_config_error_is_one_line_exit_2_without_heavy_imports(tmp_path):
     assert not (tmp_path / "mlflow.db").exists()  # nothing opened the store
 
 
+@pytest.mark.parametrize("override, line", [
+    ("hmm.init=bogus", "config error: hmm.init = bogus: allowed: kmeans, uniform, phase"),
+    ("hmm.covariance_tying=all", "config error: hmm.covariance_tying = all: allowed: none, state"),
+    ("synthesis.method=spline", "config error: synthesis.method = spline: allowed: keypose, mlpg"),
+    ("synthesis.n_cycles=0", "config error: synthesis.n_cycles = 0: expected an integer >= 1"),
+])
+def test_library_choices_and_synthesis_values_are_refused_before_the_library_loads(override, line, tmp_path):
+    done = _run(["-X", "importtime", "-m", "experiments.run", override, *_store(tmp_path)], tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")] == [line]
+    imported = _imported(done.stderr)
+    assert not imported & set(HEAVY) - {"sdtg"}, sorted(imported & set(HEAVY))   # sdtg.choices only
+    assert not (tmp_path / "mlflow.db").exists()
+
+
 def test_help_imports_no_numpy_mlflow_matplotlib(tmp_path):
     done = _run(["-X", "importtime", "-m", "experiments.run", "--help"], tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]

@@ -35,6 +35,7 @@ import numbers
 
 import numpy as np
 
+from sdtg.choices import COVARIANCE_TYINGS  # noqa: F401  (defined there: checked without numpy)
 from sdtg.model import emissions as em
 from sdtg.model.base import BaseStyleHMM
 from sdtg.model.covariance_update import fit_covariances
@@ -50,8 +51,6 @@ EMPTY_COMPONENT_WEIGHT = 1e-3
 #: A component that takes more than this share of its responsibility from one training style
 #: value has an unidentified style slope W_jm (counted in ``unidentified_components_``).
 UNIDENTIFIED_SHARE = 0.95
-
-COVARIANCE_TYINGS = ("none", "state")
 
 #: Every parameter letter, the default of ``params`` and ``init_params``.
 ALL_PARAMETERS = "stwmc"

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from sdtg.choices import INIT_METHODS  # noqa: F401  (defined there: checked without numpy)
+
 #: Lloyd iterations of the k-means initialisation.
 KMEANS_ITERATIONS = 25
-
-INIT_METHODS = ("kmeans", "uniform", "phase")
 
 
 def initial_labels(X, omega, lengths, n_states, n_mix, method, rng):
