@@ -260,7 +260,11 @@ def strip(runs: pd.DataFrame, columns: list, titles: list, ylabel: str) -> bytes
     labels = list(dict.fromkeys(runs["label"]))
     colors = palette(labels)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, len(columns), figsize=(4.8 * len(columns), 3.2), squeeze=False)
+        # a panel wide enough for its tick labels: they overlapped with many or long structure labels
+        longest = max((len(str(lab)) for lab in labels), default=0)
+        width = max(4.8, 0.32 * len(labels) * max(1.0, longest / 6) + 1.2)
+        rotation = 30 if longest <= 8 and len(labels) <= 8 else 45
+        fig, axes = plt.subplots(1, len(columns), figsize=(width * len(columns), 3.2 + 0.05 * longest), squeeze=False)
         for ax, col, title in zip(axes[0], columns, titles):
             every = []
             for i, lab in enumerate(labels):
@@ -281,7 +285,7 @@ def strip(runs: pd.DataFrame, columns: list, titles: list, ylabel: str) -> bytes
                 if np.ptp(every) > 20 * iqr:
                     ax.set_yscale("symlog", linthresh=max(1.0, float(np.median(np.abs(every)))))
                     title += " (symmetric log scale)"
-            ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
+            ax.set_xticks(range(len(labels)), labels, rotation=rotation, ha="right", rotation_mode="anchor")
             ax.set_xlim(-0.6, len(labels) - 0.4)     # room for a "no usable fit" label at either end
             ax.set_title(title)
             ax.set_ylabel(ylabel)
