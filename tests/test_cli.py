@@ -106,7 +106,7 @@ def test_help_lists_every_preset_with_its_summary_and_job_count_and_points_at_th
         # Hydra's own parser expands each swept list: the product is the number of jobs
         params = OmegaConf.to_container(cfg.hydra.sweeper.params)
         parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
-        jobs = math.prod(len(list(ov.sweep_string_iterator())) for ov in parsed)
+        jobs = math.prod(len(list(ov.sweep_string_iterator())) if ov.is_sweep_override() else 1 for ov in parsed)
         assert f" sweep, {jobs} jobs " in line, (line, jobs)
 
 
