@@ -47,7 +47,7 @@ FINAL_METRICS = (
     "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
     # the covariance prior's strength chosen on held-back training frames (structure.shrinkage=auto)
     "shrinkage_chosen",
-    "n_iter", "converged", "fit_seconds",
+    "n_iter", "converged", "fit_seconds", "compile_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
     # training size against the dimension: T / (N M), and that over D (claim 1's control)
     "frames_per_component", "frames_per_component_per_dim",
@@ -272,6 +272,7 @@ def _fit_model(model, s: Mapping, X, thetas):
 
 def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     """Build the configured StyleHMM and fit it; a FitFailure is an outcome, not an error."""
+    from sdtg.compiled import load_kernels, take_kernel_seconds
     from sdtg.exceptions import FitFailure
     from sdtg.metrics import classify_fit
     from sdtg.model import StyleHMM
@@ -289,6 +290,13 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         structure_options=_structure_options(s),
         groups=enc.encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
         covariance_tying=h.get("covariance_tying", "none"))
+    # the numba kernels compile (first run of an install) or load from numba's cache here, not
+    # inside the first EM iteration: compile_seconds, apart from fit_seconds
+    load_kernels()
+    compile_seconds = take_kernel_seconds()
+    if compile_seconds > 1.0:
+        log.info("compiled the numba kernels in %.1f s (once per install: numba caches them on disk); "
+                 "logged as compile_seconds, apart from fit_seconds", compile_seconds)
     reset_peak_rss()
     failure, choice = None, None
     t0 = time.perf_counter()
@@ -296,7 +304,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         choice = _fit_model(model, s, enc.X, enc.thetas)
     except FitFailure as exc:
         failure = exc
-    metrics = {"fit_seconds": time.perf_counter() - t0}
+    metrics = {"fit_seconds": time.perf_counter() - t0, "compile_seconds": compile_seconds}
     # nominal frames per component: what "little data" means in claim 1 (failures also report the
     # effective count of the failing component, which is smaller)
     per_component = n_frames / (int(h["n_states"]) * int(h["n_mix"]))

@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: training pairs of the shared Bandai walks (the unit of replication) x structures x synthesis x seeds
 # The real-data study with data as the unit of replication (issue 20): training pairs of the shared
 # Bandai walks drawn by measured right-hand height (data.select=pair: two takes of two different
 # styles at least 5 cm apart, the widest first, no style in two pairs; docs/experiments.md

@@ -15,7 +15,6 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -55,7 +54,7 @@ def forward_kinematics(parents, rotations, translations, rotations_of=None):
         A quaternion whose rotation is used (a joint with children, or one in
         ``rotations_of``) is zero; a leaf's rotation moves nothing and is not looked at.
     """
-    parents = np.asarray(parents, dtype=int)
+    parents = np.ascontiguousarray(parents, dtype=np.int64)     # the kernel's one signature
     rotations = np.asarray(rotations, dtype=float)
     translations = np.asarray(translations, dtype=float)
     T, J = rotations.shape[:2]
@@ -248,6 +247,8 @@ class Motion:
     def euler_degrees(self, j: int, order: str | None = None) -> np.ndarray:
         """Joint ``j``'s local rotation as intrinsic Euler angles in degrees (T, 3)."""
         order = order or self.skeleton.rotation_order(j) or "ZXY"
+        from scipy.spatial.transform import Rotation   # here: a BVH read needs no scipy.spatial
+
         return Rotation.from_quat(self.rotations[:, j]).as_euler(order, degrees=True)
 
     def to_unit(self, unit: str | float) -> "Motion":
@@ -289,6 +290,14 @@ def metres_per_unit(unit: str | float) -> float:
         return float(unit)
     raise ValueError(f"unit must be one of {sorted(UNIT_TO_METRES)} or a positive number of metres per unit; "
                      f"got {unit!r}")
+
+
+def format_length(value: float, unit: str | float) -> str:
+    """A length in ``unit`` for a message: ``"0.261 cm"`` for a named unit, ``"1.47 cm (0.261 file
+    units of 0.0564 m)"`` for a numeric one (a bare number of metres per unit reads as a length)."""
+    if isinstance(unit, str):
+        return f"{value:.3g} {unit}"
+    return f"{value * metres_per_unit(unit) * 100:.3g} cm ({value:.3g} file units of {float(unit):.3g} m)"
 
 
 def canonical_quaternions(q: np.ndarray) -> np.ndarray:
