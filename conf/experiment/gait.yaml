@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: issue 21's long look: five shared real pairs, 10 cycles, mlpg with planted feet for DTG, diag, PCA-10 x seeds 0-2; gait figures per theta
 # Issue 21's long look, measured (docs/gait.md): the paper's setting (N = 4, M = 2) on five shared
 # pairs of real takes of two styles, synthesised for 10 cycles along theta = 0, .25, .5, .75, 1, with
 # the maximum-likelihood trajectory and planted feet for DTG, diag and PCA-10, seeds 0-2 (45 jobs);
