@@ -49,7 +49,8 @@ def _package_stamp(name: str) -> str:
 
 
 #: The code that decides what is composed and how it is shown (part of the key as well).
-_CODE = [Path(__file__).with_name(n) for n in ("config_cache.py", "run.py", "validate.py", "paths.py")]
+_CODE = [Path(__file__).with_name(n) for n in ("config_cache.py", "run.py", "validate.py", "paths.py",
+                                                         "presets.py")]
 
 
 def conf_fingerprint() -> str:

@@ -44,12 +44,27 @@ def _sweep(path: Path) -> tuple[bool, int | None]:
     if hydra.get("mode") != "MULTIRUN":
         return False, None
     sizes = []
-    for value in ((hydra.get("sweeper") or {}).get("params") or {}).values():
+    for key, value in ((hydra.get("sweeper") or {}).get("params") or {}).items():
         text = str(value)
-        if any(c in text for c in "()[]{}"):      # range(...), glob(...), choice(...): not counted here
-            return True, None
-        sizes.append(len(text.split(",")))
+        if any(c in text for c in "()[]{}"):      # lists as values, range(...), choice(...): Hydra's parser
+            n = _parsed_size(key, text)
+            if n is None:
+                return True, None
+            sizes.append(n)
+        else:
+            sizes.append(len(text.split(",")))
     return True, math.prod(sizes)
+
+
+def _parsed_size(key: str, text: str) -> int | None:
+    """How many values Hydra's override grammar reads from ``key=text`` (None if it is not a finite sweep)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        (override,) = OverridesParser.create().parse_overrides([f"{key}={' '.join(text.split())}"])
+        return len(list(override.sweep_iterator())) if override.is_sweep_override() else 1
+    except Exception:       # noqa: BLE001 -- glob(...) or an unparsable value: not counted
+        return None
 
 
 def experiment_presets(conf_dir: Path = CONF_DIR) -> list[Preset]:
