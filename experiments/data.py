@@ -50,6 +50,9 @@ class Take:
         Style label read from the file name (bvh) or None.
     knobs : dict or None
         The walker's full knob set (walker only), for the exact-truth comparison.
+    path : str or None
+        The file read (bvh, absolute); None for the walker.  Tracking records it as the take's
+        source (:mod:`experiments.dataset_inputs`).
     """
 
     name: str
@@ -58,6 +61,7 @@ class Take:
     measured: float
     label: str | None = None
     knobs: dict | None = None
+    path: str | None = None
 
 
 @dataclass
@@ -86,6 +90,7 @@ class Dataset:
     scale: tuple | None = None
     walker: dict | None = None
     skipped: list = field(default_factory=list)   #: takes dropped as shorter than data.min_frames
+    registry: str | None = None   #: ``data.dataset`` when the files are a registered data set's
 
     @property
     def n_styles(self) -> int:
@@ -383,7 +388,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         motion, measures = _read_measured(folder / name, unit)
         value = float(measures[measure_name])
         theta = given[name] if given and name in given else value
-        return Take(name, motion, np.array([theta]), value, _label(pattern, name))
+        return Take(name, motion, np.array([theta]), value, _label(pattern, name),
+                    path=str((folder / name).resolve()))
 
     pool = [take(f) for f in files]
     explicit = cfg.get("files") is not None
@@ -436,8 +442,9 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         scale = (lo, hi)
         for t in pool + heldout:
             t.theta = (t.theta - lo) / (hi - lo)
+    registry = str(cfg["dataset"]) if cfg.get("folder") is None and cfg.get("dataset") is not None else None
     return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
-                   skipped=[t.name for t in short])
+                   skipped=[t.name for t in short], registry=registry)
 
 
 def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:

@@ -74,7 +74,15 @@ def _mask_info(m: re.Match) -> str:
     return f"{m.group('scheme')}{info[:sep.end()]}{MASK}@"
 
 
+#: Query parameters whose name matches :data:`_SECRET_KEY` but that name no secret: MLflow UI's
+#: ``viewStateShareKey`` is the key of a shared runs view (an experiment tag anyone who can read
+#: the experiment reads), which the dashboard links of :mod:`experiments.dashboard` carry.
+PUBLIC_QUERY_KEYS = frozenset({"viewstatesharekey"})
+
+
 def _mask_query(m: re.Match) -> str:
+    if m.group("key").lower() in PUBLIC_QUERY_KEYS:
+        return m.group(0)
     return f"{m.group('pre')}{m.group('key')}{m.group('eq')}{MASK}"
 
 
@@ -405,6 +413,17 @@ class RedactingClient:
 
     def log_dict(self, run_id, dictionary, artifact_file):
         return self._client.log_dict(run_id, _redact_tree(dictionary), artifact_file)
+
+    def log_inputs(self, run_id, datasets=None, models=None):
+        from mlflow.entities import Dataset, DatasetInput, InputTag
+
+        def clean(d: DatasetInput) -> DatasetInput:
+            ds = d.dataset
+            return DatasetInput(Dataset(redact(ds.name), ds.digest, ds.source_type, redact(ds.source),
+                                        ds.schema, None if ds.profile is None else redact(ds.profile)),
+                                tags=[InputTag(t.key, redact(t.value)) for t in d.tags or ()])
+
+        return self._client.log_inputs(run_id, None if datasets is None else [clean(d) for d in datasets], models)
 
     def log_artifact(self, run_id, local_path, artifact_path=None):
         with _redacted_copy(Path(local_path)) as path:

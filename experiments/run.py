@@ -130,7 +130,7 @@ def run_job(cfg: DictConfig) -> dict:
 
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
-    name = run_name(container)
+    name = run_name(container, dataset.run_params())
 
     parent = None
     if multirun:
@@ -160,6 +160,9 @@ def run_job(cfg: DictConfig) -> dict:
         tags["mlflow.source.git.commit"] = commit.replace("+dirty", "")
     job = store.start_job(name, flatten(result_config(container)), tags, parent)
     job.log_text(redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
+    from experiments.dataset_inputs import dataset_inputs
+
+    job.log_inputs(dataset_inputs(dataset))     # the Dataset column and the run page: what it learned from
     log.info("[%s] run %s (config %s)%s", name, job.run_id, chash, f", sweep {parent}" if parent else "")
 
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))

@@ -107,14 +107,38 @@ def git_commit(root: Path) -> str:
         return "unknown"
 
 
-def run_name(cfg: Mapping) -> str:
-    """``dtg-N4-M2-s0``; PCA carries its k (``pca20-N4-M2-s0``), a hold-out its style (``...-out-sad``)."""
+def data_label(cfg: Mapping, data_params: Mapping | None = None) -> str:
+    """What a run learned from, in a few characters: ``data.pair_label`` or ``data.label`` of the
+    Dataset's run params when present, else from the config: ``walker``, the registered data set's
+    name (``bandai1``) or the folder's name."""
+    params = data_params or {}
+    for key in ("data.pair_label", "data.label"):
+        if params.get(key):
+            return str(params[key])
+    data = cfg.get("data", {}) or {}
+    if data.get("kind") == "walker":
+        return "walker"
+    if data.get("folder") is not None:
+        return Path(str(data["folder"])).expanduser().name or str(data["folder"])
+    if data.get("dataset") is not None:
+        return str(data["dataset"])
+    return str(data.get("kind", "data"))
+
+
+def run_name(cfg: Mapping, data_params: Mapping | None = None) -> str:
+    """``dtg-N4-M2-s0-keypose-walker``: structure, N, M, seed, synthesis method and data
+    (:func:`data_label`); PCA carries its k (``pca20-N4-M2-s0-...``), a hold-out its style
+    (``...-out-sad``).  The runs table shows the name first, so a sweep reads without columns."""
     s = cfg["structure"]
     label = s["name"] + (str(s["n_components"]) if s["name"] == "pca" else "")
     if s.get("block", "dim") != "dim":
         label += f"[{s['block']}]"
     h = cfg["hmm"]
     name = f"{label}-N{h['n_states']}-M{h['n_mix']}-s{h['seed']}"
+    method = (cfg.get("synthesis") or {}).get("method")
+    if method:
+        name += f"-{method}"
+    name += f"-{data_label(cfg, data_params)}"
     holdout = cfg.get("data", {}).get("holdout")
     if holdout is not None:
         name += f"-out-{holdout}"
@@ -457,6 +481,11 @@ class JobRun:
 
     def log_text(self, text: str, name: str) -> None:
         self.client.log_text(self.run_id, text, name)
+
+    def log_inputs(self, datasets) -> None:
+        """Log ``mlflow.entities.DatasetInput``s (:func:`experiments.dataset_inputs.dataset_inputs`)."""
+        if datasets:
+            self.client.log_inputs(self.run_id, datasets=list(datasets))
 
     def end(self, status: str) -> None:
         self.flush()

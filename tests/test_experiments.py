@@ -110,8 +110,14 @@ def test_config_hash_and_flatten():
     assert tracking.config_hash(container(TINY + ["hmm.seed=1"])) != h
     flat = tracking.flatten({"hmm": {"n_states": 4, "tol": 1e-3}, "synthesis": {"thetas": [0.0, 0.5]}, "x": None})
     assert flat == {"hmm.n_states": "4", "hmm.tol": "0.001", "synthesis.thetas": "[0.0, 0.5]", "x": "null"}
-    assert tracking.run_name(container(["structure=pca10", "hmm.seed=2"])) == "pca10-N4-M2-s2"
-    assert tracking.run_name(base) == "dtg-N4-M1-s0"
+    assert tracking.run_name(container(["structure=pca10", "hmm.seed=2"])) == "pca10-N4-M2-s2-keypose-walker"
+    assert tracking.run_name(base) == "dtg-N4-M1-s0-keypose-walker"
+    # the data said by the Dataset's params when present (interface.md), else by the config
+    assert tracking.run_name(base, {"data.label": "bandai1"}) == "dtg-N4-M1-s0-keypose-bandai1"
+    assert tracking.run_name(base, {"data.label": "bandai1", "data.pair_label": "normal_001+musical_002"}) == (
+        "dtg-N4-M1-s0-keypose-normal_001+musical_002")
+    bvh = container(["data=bvh", "data.folder=/somewhere/my_takes", "synthesis.method=mlpg", "data.holdout=sad"])
+    assert tracking.run_name(bvh) == "dtg-N4-M2-s0-mlpg-my_takes-out-sad"
 
 
 # -- bad configuration --------------------------------------------------------------------------------
@@ -304,21 +310,22 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     assert len(parents) == 1 and parents[0].info.status == "FINISHED"
     sid = parents[0].info.run_id
     runs = {r.info.run_name: r for r in store.sweep_children(sid)}
-    assert sorted(runs) == ["dtg-N1-M1-s0", "dtg-N2-M1-s0", "full-N1-M1-s0", "full-N2-M1-s0"]
+    assert sorted(runs) == [f"{c}-keypose-walker" for c in ("dtg-N1-M1-s0", "dtg-N2-M1-s0", "full-N1-M1-s0",
+                                                            "full-N2-M1-s0")]
     for name, r in runs.items():
         assert r.data.tags[tracking.TAG_PARENT] == sid
         assert r.data.params["hmm.n_states"] == name.split("-")[1][1:]
         assert r.data.tags[tracking.TAG_CONFIG_HASH] == tracking.config_hash(
             container([f"structure={name.split('-')[0]}", f"hmm.n_states={name.split('-')[1][1:]}", *TINY]))
     # 120 frames of 120-D features: every full covariance is singular -- a result, with its reason.
-    for name in ("full-N1-M1-s0", "full-N2-M1-s0"):
+    for name in ("full-N1-M1-s0-keypose-walker", "full-N2-M1-s0-keypose-walker"):
         r = runs[name]
         assert r.info.status == "FAILED" and r.data.tags[tracking.TAG_OUTCOME] == "singular"
         assert "singular" in r.data.tags[tracking.TAG_OUTCOME_DETAIL]
         assert r.data.metrics["outcome_code"] == 4 and r.data.metrics["fit_failed"] == 1
         assert "train_loglik_per_frame" not in r.data.metrics          # no model, no likelihood
         assert r.data.metrics["skate_ratio_train"] == 0.0     # what exists is kept: the walker's feet are planted
-    for name in ("dtg-N1-M1-s0", "dtg-N2-M1-s0"):
+    for name in ("dtg-N1-M1-s0-keypose-walker", "dtg-N2-M1-s0-keypose-walker"):
         r = runs[name]
         assert r.info.status == "FINISHED" and r.data.tags[tracking.TAG_OUTCOME] == "ok"
         hist = store.client.get_metric_history(r.info.run_id, "em.log_likelihood")
@@ -345,8 +352,8 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     import pandas as pd
     df = pd.read_csv(path)
     assert sorted(df["run"]) == sorted(runs) and set(df["outcome"]) == {"ok", "singular"}
-    assert df.set_index("run").loc["dtg-N2-M1-s0", "ll_train"] == pytest.approx(
-        runs["dtg-N2-M1-s0"].data.metrics["train_loglik_per_frame"])
+    assert df.set_index("run").loc["dtg-N2-M1-s0-keypose-walker", "ll_train"] == pytest.approx(
+        runs["dtg-N2-M1-s0-keypose-walker"].data.metrics["train_loglik_per_frame"])
 
 
 @pytest.mark.slow
@@ -358,7 +365,7 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     from sdtg.motion.features import PoseEncoder
 
     store = sweep["store"]
-    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0'")
+    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0-keypose-walker'")
     rid, metrics = run.info.run_id, run.data.metrics
     names = {a.path for a in store.client.list_artifacts(rid)}
     assert {"config.yaml", "model", "synth", "stick_figures.png", "learning_curve.png", "synthesis.json"} <= names
@@ -400,7 +407,7 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
     runs = {r.info.run_name: r for r in store.search(f"tags.`{tracking.TAG_ROLE}` = 'job'")}
     assert "`features/train.npz`" in (PROJECT_ROOT / "docs" / "experiments.md").read_text()
     loaded = {}
-    for name in ("dtg-N2-M1-s0", "full-N2-M1-s0"):          # a usable fit and a singular one
+    for name in ("dtg-N2-M1-s0-keypose-walker", "full-N2-M1-s0-keypose-walker"):   # a usable fit and a singular one
         run = runs[name]
         (tmp_path / name).mkdir()
         path = Path(store.client.download_artifacts(run.info.run_id, FEATURES_ARTIFACT, str(tmp_path / name)))
@@ -420,9 +427,9 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
         assert list(f.names) == [t.name for t in data.train]
         loaded[name] = f
     # The logged model scores the reloaded features at the logged training log-likelihood.
-    dtg = runs["dtg-N2-M1-s0"]
+    dtg = runs["dtg-N2-M1-s0-keypose-walker"]
     model = load_model(Path(store.client.download_artifacts(dtg.info.run_id, "model", str(tmp_path))) / "model")
-    f = loaded["dtg-N2-M1-s0"]
+    f = loaded["dtg-N2-M1-s0-keypose-walker"]
     assert model.score(f.sequences(), f.theta) / len(f.X) == dtg.data.metrics["train_loglik_per_frame"]
 
 
@@ -431,7 +438,7 @@ def test_same_config_and_seed_give_identical_metrics(sweep, tmp_path):
     from experiments import pipeline
 
     store = sweep["store"]
-    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0'")
+    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0-keypose-walker'")
     cfg = container(["structure=dtg", "hmm.n_states=2", *TINY])
     result = pipeline.run(cfg, tmp_path)
     timing = {"fit_seconds", "seconds_per_iter", "peak_memory_mb"}
@@ -463,9 +470,10 @@ def test_crashing_job_is_recorded_and_a_rerun_completes_only_what_is_missing(tmp
     store = tracking.Store(f"sqlite:///{tmp_path}/mlflow.db", "test")
     runs = {r.info.run_name: r for r in store.search(f"tags.`{tracking.TAG_ROLE}` = 'job'")}
     assert {n: (r.info.status, r.data.tags[tracking.TAG_OUTCOME]) for n, r in runs.items()} == {
-        "diag-N1-M1-s0": ("FINISHED", "ok"), "diag-N2-M1-s0": ("FAILED", "error"),
-        "full-N1-M1-s0": ("FAILED", "singular"), "full-N2-M1-s0": ("FAILED", "singular")}   # ...loses no other
-    crashed = runs["diag-N2-M1-s0"]
+        "diag-N1-M1-s0-keypose-walker": ("FINISHED", "ok"), "diag-N2-M1-s0-keypose-walker": ("FAILED", "error"),
+        "full-N1-M1-s0-keypose-walker": ("FAILED", "singular"),
+        "full-N2-M1-s0-keypose-walker": ("FAILED", "singular")}   # ...loses no other
+    crashed = runs["diag-N2-M1-s0-keypose-walker"]
     assert crashed.data.tags[tracking.TAG_ERROR] == "RuntimeError: injected crash"
     path = store.client.download_artifacts(crashed.info.run_id, "error.txt", str(tmp_path))
     assert "RuntimeError: injected crash" in Path(path).read_text()
@@ -479,15 +487,15 @@ def test_crashing_job_is_recorded_and_a_rerun_completes_only_what_is_missing(tmp
     parents = store.search(f"tags.`{tracking.TAG_ROLE}` = 'sweep'", order_by=["attributes.start_time DESC"])
     assert [p.info.status for p in parents] == ["FINISHED", "FINISHED"]
     rerun = store.sweep_children(parents[0].info.run_id)
-    assert [(r.info.run_name, r.info.status) for r in rerun] == [("diag-N2-M1-s0", "FINISHED")]
+    assert [(r.info.run_name, r.info.status) for r in rerun] == [("diag-N2-M1-s0-keypose-walker", "FINISHED")]
     reused = set(store.reused_runs(parents[0].info.run_id).values())
-    assert reused == {runs[n].info.run_id for n in ("diag-N1-M1-s0", "full-N1-M1-s0", "full-N2-M1-s0")}
+    assert reused == {runs[f"{n}-keypose-walker"].info.run_id for n in ("diag-N1-M1-s0", "full-N1-M1-s0", "full-N2-M1-s0")}
     # force=true reruns a completed configuration anyway.
     GlobalHydra.instance().clear()
     run.main(["structure=diag", "hmm.n_states=1", *TINY, "artifacts.bvh=false", "artifacts.plots=false",
               "artifacts.model=false", "force=true", f"hydra.run.dir={tmp_path}/run", *tracking_args(tmp_path)])
     GlobalHydra.instance().clear()
-    again = store.search("attributes.run_name = 'diag-N1-M1-s0'")
+    again = store.search("attributes.run_name = 'diag-N1-M1-s0-keypose-walker'")
     assert len(again) == 2 and {r.data.tags[tracking.TAG_ROLE] for r in again} == {"job", "single"}
 
 

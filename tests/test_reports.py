@@ -14,19 +14,16 @@ import io
 import json
 import os
 import re
-import shutil
-import socket
-import struct
 import subprocess
 import sys
-import time
 from html.parser import HTMLParser
 from pathlib import Path
-from urllib.parse import urlparse
 
 import numpy as np
 import pytest
 from scipy import stats
+
+from support.chromium import CHROMIUM   # None when the browser is not installed
 
 REPO = Path(__file__).resolve().parents[1]
 SECTIONS = ["claims", "setup", "singularity", "skate", "interpolation", "density", "penetration", "cost",
@@ -35,7 +32,6 @@ TITLES = ["Claims", "Setup", "Singularity failures", "Foot skate", "Interpolatio
           "Penetration", "Cost", "Learning curves", "The paper's figures, regenerated", "All runs"]
 STRUCTURES = "full,dtg,pca5,pca40"
 SEEDS = (0, 1)
-CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
 
 
 # -- fixtures ---------------------------------------------------------------------------------------
@@ -507,136 +503,24 @@ def test_cli_refuses_a_missing_store_without_creating_it(tmp_path, capsys):
     assert not db.exists() and not db.parent.exists()
 
 
-# -- headless Chromium over the DevTools protocol ------------------------------------------------------
-
-class DevTools:
-    """A minimal DevTools-protocol client over a stdlib WebSocket (text frames only)."""
-
-    def __init__(self, ws_url: str, timeout: float = 60.0):
-        u = urlparse(ws_url)
-        self.sock = socket.create_connection((u.hostname, u.port), timeout=timeout)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f"GET {u.path} HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\nUpgrade: websocket\r\n"
-                           f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n")
-                          .encode())
-        head = b""
-        while b"\r\n\r\n" not in head:
-            head += self.sock.recv(1)
-        assert head.startswith(b"HTTP/1.1 101"), head
-        self.next_id, self.events = 0, []
-
-    def _recv_exact(self, n: int) -> bytes:
-        buf = b""
-        while len(buf) < n:
-            chunk = self.sock.recv(n - len(buf))
-            if not chunk:
-                raise ConnectionError("DevTools socket closed")
-            buf += chunk
-        return buf
-
-    def _send_frame(self, payload: bytes, opcode: int = 1) -> None:
-        mask = os.urandom(4)
-        n = len(payload)
-        head = bytes([0x80 | opcode])
-        head += bytes([0x80 | n]) if n < 126 else (bytes([0x80 | 126]) + struct.pack(">H", n) if n < 65536
-                                                    else bytes([0x80 | 127]) + struct.pack(">Q", n))
-        self.sock.sendall(head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
-
-    def _recv_message(self) -> dict:
-        data = b""
-        while True:
-            b0, b1 = self._recv_exact(2)
-            n = b1 & 0x7F
-            if n == 126:
-                n = struct.unpack(">H", self._recv_exact(2))[0]
-            elif n == 127:
-                n = struct.unpack(">Q", self._recv_exact(8))[0]
-            payload = self._recv_exact(n)
-            opcode = b0 & 0x0F
-            if opcode == 9:                       # ping
-                self._send_frame(payload, 10)
-                continue
-            if opcode == 8:
-                raise ConnectionError("DevTools closed the connection")
-            data += payload
-            if b0 & 0x80:
-                return json.loads(data)
-
-    def call(self, method: str, params: dict | None = None, session: str | None = None) -> dict:
-        self.next_id += 1
-        msg = {"id": self.next_id, "method": method, "params": params or {}}
-        if session:
-            msg["sessionId"] = session
-        self._send_frame(json.dumps(msg).encode())
-        while True:
-            m = self._recv_message()
-            if m.get("id") == self.next_id:
-                if "error" in m:
-                    raise RuntimeError(f"{method}: {m['error']}")
-                return m.get("result", {})
-            self.events.append(m)
-
-    def wait_event(self, method: str, timeout: float = 60.0) -> dict:
-        deadline = time.monotonic() + timeout
-        for e in self.events:
-            if e.get("method") == method:
-                return e
-        while time.monotonic() < deadline:
-            m = self._recv_message()
-            self.events.append(m)
-            if m.get("method") == method:
-                return m
-        raise TimeoutError(method)
-
+# -- headless Chromium over the DevTools protocol (tests/support/chromium.py) -----------------------
 
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (CI installs it: .ci/setup.d/20-chromium.sh)")
 def test_html_in_headless_chromium(built, tmp_path_factory):
+    from support.chromium import Page, headless_chromium
+
     profile = tmp_path_factory.mktemp("chromium-profile")
     shots = tmp_path_factory.mktemp("report-screenshot")
-    log = shots / "chromium-stderr.txt"     # a file, not a pipe: a chatty browser can never block on it
-    with open(log, "w") as err:
-        proc = subprocess.Popen([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                                 "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                                 "--disable-sync", "--disable-extensions", f"--user-data-dir={profile}",
-                                 "--remote-debugging-port=0", "about:blank"],
-                                stdout=subprocess.DEVNULL, stderr=err)
-    try:
-        ws_url, deadline = None, time.monotonic() + 60
-        while ws_url is None and time.monotonic() < deadline and proc.poll() is None:
-            m = re.search(r"DevTools listening on (ws://\S+)", log.read_text(errors="replace"))
-            ws_url = m.group(1) if m else time.sleep(0.1)
-        assert ws_url, "chromium did not start its DevTools endpoint: " + log.read_text(errors="replace")[-2000:]
-        cdp = DevTools(ws_url)
-        target = cdp.call("Target.createTarget", {"url": "about:blank"})["targetId"]
-        sid = cdp.call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
-        for domain in ("Runtime.enable", "Log.enable", "Page.enable"):
-            cdp.call(domain, session=sid)
-        cdp.call("Emulation.setDeviceMetricsOverride",
-                 {"width": 1400, "height": 1000, "deviceScaleFactor": 1, "mobile": False}, session=sid)
-        cdp.call("Page.navigate", {"url": (built / "report.html").as_uri()}, session=sid)
-        cdp.wait_event("Page.loadEventFired")
-        status = cdp.call("Runtime.evaluate", {
-            "expression": "Promise.all(Array.from(document.images).map(i => i.decode().then(() => "
-                          "[i.naturalWidth, i.naturalHeight, i.closest('figure').id], "
-                          "e => [0, 0, i.closest('figure').id + ': ' + e])))",
-            "awaitPromise": True, "returnByValue": True}, session=sid)["result"]["value"]
-        metrics = cdp.call("Page.getLayoutMetrics", session=sid)["cssContentSize"]
-        shot = cdp.call("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True, "clip": {
-            "x": 0, "y": 0, "width": 1400, "height": min(metrics["height"], 16000), "scale": 1}}, session=sid)
-        path = shots / "report.png"
-        path.write_bytes(base64.b64decode(shot["data"]))
+    with headless_chromium(profile, shots / "chromium-stderr.txt") as cdp:
+        page = Page(cdp)
+        page.navigate((built / "report.html").as_uri())
+        status = page.evaluate("Promise.all(Array.from(document.images).map(i => i.decode().then(() => "
+                               "[i.naturalWidth, i.naturalHeight, i.closest('figure').id], "
+                               "e => [0, 0, i.closest('figure').id + ': ' + e])))", await_promise=True)
+        path = page.screenshot(shots / "report.png", full_page=True)
         print(f"report screenshot: {path}")
-        errors = [e for e in cdp.events if e.get("sessionId") == sid and (
-            e.get("method") == "Runtime.exceptionThrown"
-            or (e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] in ("error", "assert"))
-            or (e.get("method") == "Log.entryAdded" and e["params"]["entry"]["level"] == "error"))]
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        errors = page.errors()
     assert errors == []
     assert len(status) >= 9     # a one-configuration sweep omits its 3 degenerate figures (with a reason)
     assert all(w > 0 and h > 0 for w, h, _ in status), status

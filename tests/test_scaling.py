@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 # Tiny walker data and few EM iterations: each job takes a few seconds.
 TINY = ["hmm.n_iter=5", "data.n_frames=120"]
-SWEEP_NAMES = {"diag-N2-M2-s0", "diag-N3-M2-s0", "dtg-N2-M2-s0", "dtg-N3-M2-s0"}
+SWEEP_NAMES = {f"{c}-keypose-walker" for c in ("diag-N2-M2-s0", "diag-N3-M2-s0", "dtg-N2-M2-s0", "dtg-N3-M2-s0")}
 
 
 def _missing() -> str | None:
@@ -160,7 +160,7 @@ def test_ray_sweep_logs_to_server(cluster, tmp_path):
     assert rows.stdout.split() == ["FINISHED|5"]
 
     # Same configuration and seed run locally, without Ray or the server: identical results.
-    dtg3 = next(c for c in children if c["run_name"] == "dtg-N3-M2-s0")
+    dtg3 = next(c for c in children if c["run_name"] == "dtg-N3-M2-s0-keypose-walker")
     ref = _local_reference(tmp_path, ["structure=dtg", "hmm.n_states=3", *TINY])
     for key in ("train_loglik_per_frame", "heldout_loglik_per_frame", "n_iter"):
         assert dtg3["metrics"][key] == pytest.approx(ref[key], rel=1e-12, abs=1e-12), key
@@ -175,7 +175,7 @@ def test_killed_worker_then_resume(cluster, tmp_path):
     # support.faults.PauseJob callback, run by Hydra in the worker), so it is killed mid-job
     # however fast the machine is.  The rerun below has no such callback.
     cmd = _sweep_cmd(st, exp, "sweep-b", "structure=dtg", "hmm.n_states=2,3,4", *TINY)
-    victim_name = "dtg-N4-M2-s0"
+    victim_name = "dtg-N4-M2-s0-keypose-walker"
     pause = ["+hydra.callbacks.pause_job._target_=support.faults.PauseJob",
              f"+hydra.callbacks.pause_job.run_name={victim_name}", "+hydra.callbacks.pause_job.seconds=600"]
     env = stack_mod.driver_env(st)
@@ -207,14 +207,15 @@ def test_killed_worker_then_resume(cluster, tmp_path):
 
     runs = _role(_runs(st, exp)["runs"], "job")
     by_name = {r["run_name"]: r for r in runs}
-    assert set(by_name) == {"dtg-N2-M2-s0", "dtg-N3-M2-s0", victim_name} and len(runs) == 3
+    assert set(by_name) == {"dtg-N2-M2-s0-keypose-walker", "dtg-N3-M2-s0-keypose-walker", victim_name}
+    assert len(runs) == 3
     killed = by_name[victim_name]
     assert killed["run_id"] == victim["run_id"]
     # Clearly unfinished: still RUNNING, or KILLED if the driver closed its sweep on the way out;
     # either way without the final metrics of a job that reached its end.
     assert killed["status"] in ("RUNNING", "KILLED"), f"{killed['status']}: the job ended before the kill"
     assert "train_loglik_per_frame" not in killed["metrics"]
-    for name in ("dtg-N2-M2-s0", "dtg-N3-M2-s0"):
+    for name in ("dtg-N2-M2-s0-keypose-walker", "dtg-N3-M2-s0-keypose-walker"):
         assert by_name[name]["status"] == "FINISHED", name
 
     again = _in_ns(st, cmd)
@@ -228,7 +229,8 @@ def test_killed_worker_then_resume(cluster, tmp_path):
     first, second = sorted(parents, key=lambda r: r["start_time"])
     assert second["status"] == "FINISHED" and new["tags"]["mlflow.parentRunId"] == second["run_id"]
     reused = {k for k in second["tags"] if k.startswith("sdtg.reused.")}
-    assert reused == {f"sdtg.reused.{by_name[n]['tags']['sdtg.config_hash']}" for n in ("dtg-N2-M2-s0", "dtg-N3-M2-s0")}
+    assert reused == {f"sdtg.reused.{by_name[n]['tags']['sdtg.config_hash']}"
+                      for n in ("dtg-N2-M2-s0-keypose-walker", "dtg-N3-M2-s0-keypose-walker")}
     # the dead sweep and its dead job are closed by now (at the failed driver's exit, or when the
     # rerun started): the parent FAILED or KILLED, the job KILLED
     assert first["status"] in ("FAILED", "KILLED"), first["status"]

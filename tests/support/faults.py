@@ -4,7 +4,7 @@ The product reads no fault-injection switch.  A test adds this callback on the c
 
     python -m experiments.run -m ... \\
         +hydra.callbacks.pause_job._target_=support.faults.PauseJob \\
-        +hydra.callbacks.pause_job.run_name=dtg-N4-M2-s0 +hydra.callbacks.pause_job.seconds=600
+        +hydra.callbacks.pause_job.run_name=dtg-N4-M2-s0-keypose-walker +hydra.callbacks.pause_job.seconds=600
 
 (with ``tests/`` on ``PYTHONPATH`` of the driver and of the workers, see
 :func:`support.cluster.procs.with_support_path`).  Hydra calls ``on_job_start`` in the
@@ -31,7 +31,7 @@ class PauseJob(Callback):
     Parameters
     ----------
     run_name : str
-        :func:`experiments.tracking.run_name` of the job to pause (``dtg-N4-M2-s0``); ``*`` pauses every job.
+        :func:`experiments.tracking.run_name` of the job to pause (``dtg-N4-M2-s0-keypose-walker``); ``*`` pauses every job.
     seconds : float
         How long to sleep.
     """
