@@ -39,8 +39,9 @@ TAG_N_JOBS = "sdtg.n_jobs"              #: on a parent: number of jobs the sweep
 TAG_ABANDONED = "sdtg.abandoned"        #: on a parent closed at exit because the launcher stopped early
 TAG_PARENT = "mlflow.parentRunId"       #: MLflow's own nesting tag (the UI draws the tree from it)
 TAG_DATA_SKIPPED = "sdtg.data_skipped"  #: files left out by data.on_error=skip ("file: reason; ...")
-#: Experiment tag MLflow 3's UI reads to pick an experiment's view; "custom_model_development"
-#: opens it on its training runs instead of the GenAI traces page (values from the UI of mlflow 3.18).
+#: Experiment tag of MLflow 3's experiment type ("custom_model_development": model training), shown
+#: by the UI's experiment-type selector.  MLflow 3.18 does not choose the landing page by it (the
+#: workflow-type toggle decides; :mod:`experiments.dashboard` links open training runs).
 EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
 EXPERIMENT_KIND = "custom_model_development"
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Headless Chromium for tests/test_reports.py (the report opened in a browser: console errors,
-# images loaded, screenshot). Debian's package; idempotent: does nothing when chromium is present.
+# images loaded, screenshot) and tests/test_dashboard.py (MLflow's UI as the README opens it).
+# Debian's package; idempotent: does nothing when chromium is present.
 # Fails (non-zero) when Chromium cannot be installed: under .ci/run the browser test may not skip.
 set -euo pipefail
 
