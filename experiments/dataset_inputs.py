@@ -12,8 +12,8 @@ table's Dataset column and on the run page.  What each one says:
 - ``source``: where the numbers came from: the file (``local``, its absolute path), the registry's
   URL of the file (``http``, for a registered data set), or the walker's generator and knobs
   (``code``);
-- ``profile`` (JSON): the full SHA-256, frames and frame rate, the style value theta, the label
-  and the registered data set's name.
+- ``profile`` (JSON): the full SHA-256, frames and frame rate, the style value theta, the label,
+  a held-out take's kind (``within_style`` / ``other_style``) and the registered data set's name.
 
 MLflow stores a digest of at most 36 characters; the full SHA-256 is in the profile.
 """
@@ -93,6 +93,8 @@ def take_dataset(take, registry: str | None = None):
         profile["fps"] = round(1.0 / float(motion.frame_time), 6)
     if take.label is not None:
         profile["label"] = take.label
+    if getattr(take, "heldout_kind", None) is not None:     # within_style / other_style (held-out takes)
+        profile["heldout_kind"] = take.heldout_kind
     files, spec = _registry_files(registry)
     if take.path is not None and take.name in files:
         sha = files[take.name][1]                    # verified against the file by the fetch

@@ -35,7 +35,7 @@ from pathlib import Path
 # thread count changes their last digits.
 import numpy  # noqa: F401
 
-from reports.redaction import redacted
+from reports.redaction import redacted, register_store
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: Artifact folder of the parent run the report is logged under.
@@ -204,6 +204,7 @@ def build(tracking_uri: str, experiment: str | None = None, sweep_id: str | None
     from reports.collect import CollectError
 
     sink = steps or Steps()
+    register_store(tracking_uri)
     try:
         return _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
                       lambda text: sink(redacted(text)))
@@ -225,8 +226,11 @@ def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
         data = collect_run(tracking_uri, run_id)
         name, target = f"run-{run_id}", run_id
     else:
+        how = ("--sweep-id" if sweep_id else f"the newest sweep of --experiment {experiment}" if experiment
+               else "the newest sweep of any experiment; --experiment or --sweep-id chooses another")
         experiment, sweep_id = select(tracking_uri, experiment, sweep_id)
-        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the runs'} of experiment {experiment}")
+        say(f"reading {'sweep ' + sweep_id if sweep_id else 'the newest sweep'} of experiment {experiment!r} to build "
+            f"its report ({how})")
         data = collect(tracking_uri, experiment, sweep_id)
         name = data.sweep_id or f"experiment-{data.experiment_id}"
         target = data.sweep_id
@@ -283,6 +287,7 @@ def main(argv=None) -> int:
     install_log_redaction()          # MLflow and urllib3 log the tracking URI they talk to
     args = parse_args(argv)
     uri = args.tracking_uri or default_tracking_uri()
+    register_store(uri)
     try:
         result = build(uri, args.experiment, args.sweep_id, args.out, log=not args.no_log, run_id=args.run_id,
                        steps=Steps(quiet=args.quiet))

@@ -68,7 +68,7 @@ def test_walker_takes_are_datasets_whose_digest_is_the_regenerated_walk():
     data = load_dataset(cfg["data"])
     got = _by_context(dataset_inputs(data))
     assert [d.name for d in got[TRAINING]] == ["walker-train[0]", "walker-train[1]"]
-    assert [d.name for d in got[HELD_OUT]] == ["walker-heldout[0]"]
+    assert [d.name for d in got[HELD_OUT]] == [f"walker-heldout[{i}]" for i in range(len(cfg["data"]["heldout"]))]
     d = cfg["data"]
     for i, (ds, raise_) in enumerate(zip(got[TRAINING], (0.0, 1.0))):   # conf/data/walker.yaml's two walks
         walk = generate_walk({"arm_raise": raise_}, n_frames=80, fps=d["fps"], seed=d["seed"] + i, noise=d["noise"])
@@ -171,10 +171,11 @@ def test_sweep_runs_say_what_they_are_and_what_they_learned_from(sweep):
         assert [d.name for d in by[TRAINING]] == [p[f"data.train.{i}.name"] for i in range(int(p["data.n_train"]))]
         assert [d.name for d in by[HELD_OUT]] == [p[f"data.heldout.{i}.name"] for i in range(int(p["data.n_heldout"]))]
     # the walker's noise follows hmm.seed (conf/data/walker.yaml): the same takes for both structures
-    # of a seed, other takes for the other seed -- 3 takes x 2 seeds
+    # of a seed, other takes for the other seed -- (training + held-out walks) x 2 seeds
     digests = {(r.data.params["hmm.seed"], d.dataset.name, d.dataset.digest) for r in children
                for d in store.client.get_run(r.info.run_id).inputs.dataset_inputs}
-    assert len(digests) == 6 and len({(name, digest) for _, name, digest in digests}) == 6
+    takes = int(p["data.n_train"]) + int(p["data.n_heldout"])
+    assert len(digests) == 2 * takes and len({(name, digest) for _, name, digest in digests}) == 2 * takes
 
 
 @pytest.mark.slow
