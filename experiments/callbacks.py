@@ -161,17 +161,22 @@ class SweepTracking(Callback):
         log.info("sweep %s: %d job(s), tracking %s, experiment %r; its runs: %s", self.sweep_id, len(jobs),
                  redact(tracking["uri"]), tracking["experiment"], url)
 
-    def _publish_dashboard(self, uri: str, run_ids=()) -> str:
+    def _publish_dashboard(self, uri: str, run_ids=()) -> str | None:
         """The sweep's shared runs views and its parent's description (:mod:`experiments.dashboard`);
-        returns the URL of the sweep's runs."""
+        returns the URL of the sweep's runs, None (with a warning) if the store refused them: the
+        views are a convenience, never a reason to stop a sweep."""
         from experiments import dashboard
         from experiments.redact import redact
 
         store, sid = self.store, self.sweep_id
-        base = dashboard.ui_base(uri)
-        key = dashboard.publish_sweep_views(store.client, store.experiment_id, sid, run_ids)
-        store.client.set_tag(sid, dashboard.DESCRIPTION_TAG,
-                             dashboard.sweep_description(base, store.experiment_id, sid, redact(uri)))
+        try:
+            base = dashboard.ui_base(uri)
+            key = dashboard.publish_sweep_views(store.client, store.experiment_id, sid, run_ids)
+            store.client.set_tag(sid, dashboard.DESCRIPTION_TAG,
+                                 dashboard.sweep_description(base, store.experiment_id, sid, redact(uri)))
+        except Exception as e:
+            log.warning("sweep %s: its dashboard views were not written (%s: %s)", sid, type(e).__name__, e)
+            return None
         return dashboard.runs_url(base, store.experiment_id, key)
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
@@ -201,8 +206,10 @@ class SweepTracking(Callback):
         crashed = [r.info.run_name for r in children if r.data.tags.get(TAG_OUTCOME) == ERROR_OUTCOME]
         dead = [r.info.run_name for r in children if r.info.run_id in killed]
         store.client.set_terminated(sid, "FINISHED")
-        url = self._publish_dashboard(OmegaConf.to_container(config.tracking, resolve=True)["uri"], [r.info.run_id for r in children + reused_runs])
-        print(f"sweep {sid}: its runs in the dashboard (mlflow ui, README): {url}", flush=True)
+        url = self._publish_dashboard(OmegaConf.to_container(config.tracking, resolve=True)["uri"],
+                                      [r.info.run_id for r in children + reused_runs])
+        if url:
+            print(f"sweep {sid}: its runs in the dashboard (mlflow ui, README): {url}", flush=True)
         if crashed or dead:
             print(f"sweep {sid}: {len(crashed)} job(s) crashed ({', '.join(crashed) or '-'}), "
                   f"{len(dead)} died unfinished ({', '.join(dead) or '-'}); rerun the same command to "

@@ -27,6 +27,8 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 
+from experiments.tracking import TAG_ROLE, TAG_SWEEP_ID
+
 #: The experiment-tag prefix of MLflow's shared views (UI: ``viewStateShareKey``).
 SHARED_VIEW_PREFIX = "mlflow.sharedViewState."
 #: Key of the view of every training run of the experiment (the README's link).
@@ -68,7 +70,7 @@ def _quoted(text: str) -> str:
 
 def training_runs_filter() -> str:
     """MLflow search filter of every job and single run (sweep parents left out)."""
-    return "tags.`sdtg.role` != 'sweep'"
+    return f"tags.`{TAG_ROLE}` != 'sweep'"
 
 
 def sweep_filter(sweep_id: str, run_ids: Sequence[str] = ()) -> str:
@@ -76,12 +78,13 @@ def sweep_filter(sweep_id: str, run_ids: Sequence[str] = ()) -> str:
     (a resumed sweep also shows the earlier runs it reused)."""
     if run_ids:
         return "attributes.run_id IN (" + ", ".join(_quoted(r) for r in run_ids) + ")"
-    return f"tags.`sdtg.sweep_id` = {_quoted(sweep_id)} AND tags.`sdtg.role` = 'job'"
+    return f"tags.`{TAG_SWEEP_ID}` = {_quoted(sweep_id)} AND tags.`{TAG_ROLE}` = 'job'"
 
 
 def view_state(search_filter: str, columns: Sequence[str] = KEY_COLUMNS, group_by: str | None = GROUP_BY) -> str:
     """The JSON of a shared view: ``search_filter``, newest run first, ``columns`` shown in this
-    order (ids as the UI names them: ``params.`hmm.seed```), the runs grouped by the param ``group_by`` (groups open, each row showing the group's mean).
+    order (ids as the UI names them: ``params.`hmm.seed```), the runs grouped by the param
+    ``group_by`` (groups open, each row showing the group's mean).
 
     Grouped, the table lists a sweep's job runs flat inside their groups; ungrouped, MLflow
     nests them under their sweep's parent run, collapsed, and a shared view cannot open it

@@ -75,7 +75,8 @@ def test_walker_takes_are_datasets_whose_digest_is_the_regenerated_walk():
         sha = hashlib.sha256(walk.rotations.astype(np.float64).tobytes()
                              + walk.translations.astype(np.float64).tobytes()).hexdigest()
         profile = json.loads(ds.profile)
-        assert (ds.digest, profile["sha256"], profile["frames"], profile["theta"]) == (sha[:DIGEST_CHARS], sha, 80, raise_)
+        assert (ds.digest, profile["sha256"]) == (sha[:DIGEST_CHARS], sha)
+        assert (profile["frames"], profile["theta"]) == (80, raise_)
         assert ds.source_type == "code" and json.loads(json.loads(ds.source)["tags"]["knobs"])["arm_raise"] == raise_
     assert got[TRAINING][0].digest != got[TRAINING][1].digest
 
