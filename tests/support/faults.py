@@ -46,7 +46,7 @@ class PauseJob(Callback):
         from experiments import pipeline
         from experiments.tracking import run_name
 
-        cfg = {k: OmegaConf.to_container(config[k], resolve=True) for k in ("structure", "hmm", "data")}
+        cfg = {k: OmegaConf.to_container(config[k], resolve=True) for k in ("structure", "hmm", "data", "synthesis")}
         if self.run_name != "*" and run_name(cfg) != self.run_name:
             return
         original = self._original = pipeline.run
@@ -97,7 +97,7 @@ class PauseMidFit(PauseJob):
         from experiments import pipeline
         from experiments.tracking import run_name
 
-        cfg = {k: OmegaConf.to_container(config[k], resolve=True) for k in ("structure", "hmm", "data")}
+        cfg = {k: OmegaConf.to_container(config[k], resolve=True) for k in ("structure", "hmm", "data", "synthesis")}
         if self.run_name != "*" and run_name(cfg) != self.run_name:
             return
         if int(os.environ.get("SLURM_RESTART_COUNT", "0") or 0) > 0:
