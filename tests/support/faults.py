@@ -32,7 +32,8 @@ class PauseJob(Callback):
     Parameters
     ----------
     run_name : str
-        :func:`experiments.tracking.run_name` of the job to pause (``dtg-N4-M2-s0-keypose-walker``); ``*`` pauses every job.
+        :func:`experiments.tracking.run_name` of the job to pause (``dtg-N4-M2-s0-keypose-walker``);
+        ``*`` pauses every job.
     seconds : float
         How long to sleep.
     """
