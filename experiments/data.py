@@ -213,18 +213,29 @@ class Dataset:
 # -- measuring ----------------------------------------------------------------------------------
 
 _BVH_CACHE: dict = {}
+_PARSED: dict = {}
+
+
+def _parsed(path: Path):
+    """The Motion of a BVH file as read (numbers as in the file), cached per path and modification
+    time: :func:`check_bvh_files` reads every file before Hydra starts, and the run reuses it."""
+    from sdtg.motion.bvh import read_bvh
+
+    key = (str(path), path.stat().st_mtime_ns)
+    if key not in _PARSED:
+        _PARSED[key] = read_bvh(path)
+    return _PARSED[key]
 
 
 def _read_measured(path: Path, unit=None):
     """(Motion, measures dict) of a BVH file in ``unit`` (None: guessed from its skeleton),
     cached per path, modification time and unit."""
-    from sdtg.motion import read_bvh
     from sdtg.motion.skeleton import guess_unit
     from sdtg.motion.styles import measure_styles
 
     key = (str(path), path.stat().st_mtime_ns, unit)
     if key not in _BVH_CACHE:
-        motion = read_bvh(path)                    # numbers as in the file; the unit only labels them
+        motion = _parsed(path)                     # numbers as in the file; the unit only labels them
         motion = dataclasses.replace(motion, unit=guess_unit(motion) if unit is None else unit)
         _BVH_CACHE[key] = (motion, measure_styles(motion))
     return _BVH_CACHE[key]
@@ -352,6 +363,32 @@ def _label(pattern: re.Pattern, name: str) -> str | None:
     return m.groupdict().get("label", m.group(0))
 
 
+#: Labels when ``data.label_pattern`` matches none of the folder's files: the file name without its
+#: take number and extension (``elderly_03.bvh``, ``elderly-3.bvh`` and ``elderly.bvh`` -> ``elderly``).
+FALLBACK_LABEL_PATTERN = r"^(?P<label>.+?)(?:[_\- ]?\d+)?\.bvh$"
+
+
+def _label_pattern(cfg: Mapping, files: Sequence[str]) -> re.Pattern:
+    """``data.label_pattern`` compiled; when it matches none of ``files`` (a folder named otherwise
+    than the default's Bandai files), :data:`FALLBACK_LABEL_PATTERN`, with a warning naming the key."""
+    import logging
+
+    try:
+        pattern = re.compile(str(cfg["label_pattern"]))
+    except re.error as e:
+        raise ConfigError("data.label_pattern", cfg["label_pattern"],
+                          f"not a regular expression ({e}); on the command line quote it whole, e.g. "
+                          "'data.label_pattern=\"^(?P<label>[a-z]+)_\\d+\\.bvh$\"'") from None
+    if files and not any(pattern.match(f) for f in files):
+        logging.getLogger("experiments.data").warning(
+            "data.label_pattern = %s matches none of the %d files (e.g. %s): style labels are read as the file "
+            "name without its take number (%s); set data.label_pattern to a regular expression with a "
+            "(?P<label>...) group to read them otherwise", pattern.pattern, len(files), files[0],
+            _shown(sorted({_label(re.compile(FALLBACK_LABEL_PATTERN), f) for f in files})))
+        pattern = re.compile(FALLBACK_LABEL_PATTERN)
+    return pattern
+
+
 def _dataset_folder(name) -> Path:
     """The verified folder of registered data set ``name``: a copy already in the data cache or
     the shared mocap (:func:`experiments.paths.dataset_search_roots`), else fetched now."""
@@ -374,11 +411,11 @@ def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
         raise ConfigError("data.folder", None, "expected a folder of .bvh files, or data.dataset naming a "
                                                "registered data set (python -m sdtg.datasets list)")
     else:
-        folder = Path(str(cfg["folder"])).expanduser()
-    if not folder.is_dir():
-        raise ConfigError("data.folder", str(folder),
-                          "folder does not exist; expected a folder of .bvh files (set data.folder, "
-                          "or $SDTG_MOCAP_DIR for the shared mocap)")
+        from experiments.paths import data_folder
+
+        folder = data_folder(cfg["folder"])
+    if not folder.is_dir():          # a registered data set's folder went missing
+        raise ConfigError("data.dataset", str(folder), "its folder does not exist; expected a folder of .bvh files")
     present = sorted(p.name for p in folder.glob("*.bvh"))
     files = cfg.get("files")
     if files is None:
@@ -393,6 +430,25 @@ def _bvh_files(cfg: Mapping) -> tuple[Path, list[str]]:
     if len(set(files)) != len(files):
         raise ConfigError("data.files", list(files), "lists a file twice")
     return folder, [str(f) for f in files]
+
+
+def check_bvh_files(cfg: Mapping) -> None:
+    """Read every BVH file a ``data=bvh`` config names, before anything heavier than the reader
+    loads (a single run calls this before Hydra composes, :func:`experiments.validate.check_data_before_run`).
+
+    A missing folder or file raises :class:`ConfigError` naming the key; a file that cannot be
+    read (truncated, malformed) raises :class:`~sdtg.motion.BVHError` naming the file and line.
+    The parsed files stay cached for the run (:func:`_parsed`).  Takes that only a registered
+    data set provides (``data.folder`` null) are left to the run, which may have to fetch them.
+    """
+    if cfg.get("kind") != "bvh" or cfg.get("folder") is None:
+        return
+    folder, files = _bvh_files(cfg)
+    heldout = cfg.get("heldout_files") or []
+    if isinstance(heldout, str) or not isinstance(heldout, Sequence):
+        return                                     # load_bvh names the key
+    for name in [*files, *(str(f) for f in heldout if (folder / str(f)).is_file())]:
+        _parsed(folder / name)
 
 
 def _given_styles(cfg: Mapping, files: list[str], heldout: Sequence[str] = ()) -> dict | None:
@@ -438,10 +494,7 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
     for key, allowed in (("scale", SCALE_MODES), ("select", SELECT_MODES)):
         if cfg[key] not in allowed:
             raise ConfigError(f"data.{key}", cfg[key], f"allowed: {', '.join(allowed)}")
-    try:
-        pattern = re.compile(str(cfg["label_pattern"]))
-    except re.error as e:
-        raise ConfigError("data.label_pattern", cfg["label_pattern"], f"not a regular expression ({e})") from None
+    pattern = _label_pattern(cfg, files)
     unit = _unit(cfg)
     heldout_names = cfg.get("heldout_files") or []
     if isinstance(heldout_names, str) or not isinstance(heldout_names, Sequence):
@@ -481,7 +534,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         labels = sorted({t.label for t in pool if t.label is not None})
         if str(holdout) not in labels:
             raise ConfigError("data.holdout", holdout,
-                              f"no take has this style label; labels (from data.label_pattern): {', '.join(labels)}")
+                              f"no take has this style label; labels (from data.label_pattern = {pattern.pattern}): "
+                              f"{', '.join(labels) or 'none'}; set data.holdout to one of them, or data.label_pattern")
         heldout = [t for t in pool if t.label == str(holdout)] + heldout
         pool = [t for t in pool if t.label != str(holdout)]
 
@@ -498,11 +552,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         values = np.array([t.theta[0] for t in pool])
         pool = [pool[int(np.argmin(values))], pool[int(np.argmax(values))]]
     elif select == "farthest":
-        anchor = cfg.get("anchor")
+        anchor = _anchor(cfg.get("anchor"), pool, folder)
         names = [t.name for t in pool]
-        if anchor not in names:
-            raise ConfigError("data.anchor", anchor,
-                              f"must be one of the training candidates for select=farthest ({_shown(names)})")
         a = pool[names.index(anchor)]
         others = [t for t in pool if t is not a]
         if not others:
@@ -626,6 +677,29 @@ def _pair_takes(cfg: Mapping, pool: list, heldout: list, measure: str, short: di
         order = spread_order([t.measured for t in others], [t.name for t in others])
         others = [others[i] for i in sorted(order[:k])]
     return train, within + others + heldout, pair, pairs
+
+
+def _anchor(anchor, pool: list, folder: Path) -> str:
+    """The anchor take of ``select=farthest``: ``data.anchor`` when it is a training candidate;
+    null, or a file this folder does not have (the default names a Bandai take), falls back to the
+    candidate of lowest style value, with a warning naming the key.  A file of the folder that
+    is not a candidate (held out, too short) is an error."""
+    import logging
+
+    names = [t.name for t in pool]
+    if anchor in names:
+        return str(anchor)
+    if anchor is not None and (folder / str(anchor)).is_file():
+        raise ConfigError("data.anchor", anchor, f"is held out or shorter than data.min_frames; expected one of the "
+                                                 f"training candidates for select=farthest ({_shown(names)})")
+    if not pool:
+        raise ConfigError("data.files", names, "no training take left after data.min_frames and data.holdout")
+    lowest = min(pool, key=lambda t: t.theta[0]).name
+    if anchor is not None:
+        logging.getLogger("experiments.data").warning(
+            "data.anchor = %s is not in %s: select=farthest anchors at %s, the take of lowest style value; set "
+            "data.anchor to one of %s to choose", anchor, folder, lowest, _shown(names))
+    return lowest
 
 
 def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:

@@ -147,6 +147,12 @@ def _usable(run) -> bool:
     return run.data.metrics.get("fit_failed") == 0.0
 
 
+def _plausible(run) -> bool:
+    """Claims 3 (a) and 4 score a run only if no theta of its synthesis failed a plausibility check
+    (pose ranges or, since issue 21, the gait checks); a run without the check is kept."""
+    return run.data.metrics.get("implausible_thetas", 0.0) == 0.0
+
+
 # -- content ---------------------------------------------------------------------------------------
 
 @pytest.mark.slow
@@ -312,15 +318,25 @@ def test_claims_follow_their_rules(doc, tracked):
     fitted = [k for k in ks if any(_usable(r) for r in pca if k_of(r) == k)]
     parts = []
     if fitted and fitted[-1] != ks[0]:
-        sub = []
-        for key in ("skate_ratio_synth", "penetration_max_cm"):
-            a, b = ({s: v for s, v in _seed_means([r for r in pca if k_of(r) == k and _usable(r)],
-                                                    lambda r: r.data.metrics[key]).items()} for k in (ks[0], fitted[-1]))
+        # skate, limb penetration and the deepest ankle under the floor, on the plausible runs; a measure
+        # no run logged is skipped, one reading 0 on every run is inconclusive (it cannot refute)
+        sub, first = [], None
+        scored = [[r for r in pca if k_of(r) == k and _usable(r) and _plausible(r)] for k in (ks[0], fitted[-1])]
+        for key in ("skate_ratio_synth", "penetration_max_cm", "floor_penetration_depth_cm"):
+            logged = [r.data.metrics[key] for r in scored[0] + scored[1] if key in r.data.metrics]
+            if not logged:
+                continue
+            a, b = (_seed_means(rs, lambda r: r.data.metrics[key]) for rs in scored)
             mean_k, lo_k, hi_k = _seed_interval({s: a[s] - b[s] for s in set(a) & set(b)})
-            sub.append(_verdict(lo_k, hi_k, 0.0, ">"))
-            if key == "skate_ratio_synth":
-                assert _deciding(rows[2]) == pytest.approx(mean_k)
-        parts.append("supported" if "supported" in sub else "refuted" if set(sub) == {"refuted"} else "inconclusive")
+            sub.append("inconclusive" if all(v == 0 for v in logged) else _verdict(lo_k, hi_k, 0.0, ">"))
+            first = mean_k if first is None else first
+        if first is not None and np.isfinite(first):
+            assert _deciding(rows[2]) == pytest.approx(first)
+        parts.append("supported" if "supported" in sub else "refuted" if sub and set(sub) == {"refuted"}
+                     else "inconclusive")
+        excluded = [r for r in pca if k_of(r) in (ks[0], fitted[-1]) and _usable(r) and not _plausible(r)]
+        if excluded:
+            assert "usable pca runs excluded as implausible" in rows[2][4]["text"]
     else:
         parts.append("inconclusive")
         assert _deciding(rows[2]) is None
@@ -336,6 +352,10 @@ def test_claims_follow_their_rules(doc, tracked):
     # claim 4: usable dtg runs; mean over the interior thetas of |measure - target| / target span
     usable_dtg = [r for r in runs if structure(r) == "dtg" and _usable(r)]
     assert usable_dtg, "the sweep's dtg runs should fit"
+    excluded = [r for r in usable_dtg if not _plausible(r)]
+    usable_dtg = [r for r in usable_dtg if _plausible(r)]
+    if excluded:
+        assert f"{len(excluded)} of {len(excluded) + len(usable_dtg)} runs excluded as implausible" in rows[3][4]["text"]
 
     def interior_error(r):
         m = r.data.metrics
@@ -346,9 +366,12 @@ def test_claims_follow_their_rules(doc, tracked):
         span = abs(m[f"synth_target/{key(grid[-1])}"] - m[f"synth_target/{key(grid[0])}"])
         return np.mean([abs(m[f"synth_measure/{key(t)}"] - m[f"synth_target/{key(t)}"]) for t in grid[1:-1]]) / span
 
-    mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
-    assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
-    assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    if usable_dtg:
+        mean, lo, hi = _seed_interval(_seed_means(usable_dtg, interior_error))
+        assert _deciding(rows[3]) == pytest.approx(mean, rel=1e-9)
+        assert rows[3][2]["data-value"] == _verdict(lo, hi, INTERP_RELATIVE_ERROR, "<=")
+    else:
+        assert rows[3][2]["data-value"] == "inconclusive" and "none is scored" in rows[3][4]["text"]
 
     # claim 5 is computed at build time and says so
     assert rows[4][6]["text"] == "computed at build time"
@@ -409,6 +432,33 @@ def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(swee
         listed = [b for b in last if type(b).__name__ == "Bullets"]
         assert listed and any(f"run {rid[:8]}: features/train.npz" in item for item in listed[-1].items)
     assert "draws from the model at theta = 0 and 1" in fig.caption and "training frames" not in fig.caption
+
+
+@pytest.mark.slow
+def test_claim3_shows_each_structures_motion_over_a_long_look(built, doc, tracked):
+    """Under claim 3, the long-look table (a row per synthesis method and structure of the usable runs,
+    each gait figure the mean over seeds of what the runs logged) and per usable structure one run's
+    own root_top_view.png and ankle_heights.png, captioned with its gait figures (issue 21 item 5)."""
+    md = (built / "report.md").read_text(encoding="utf-8")
+    assert "the motion over a long look" in md
+    usable = [r for r in tracked.values() if not _crashed(r) and _usable(r)]
+    method = {r.data.params.get("synthesis.method", "keypose") for r in usable}
+    assert len(method) == 1
+    method = method.pop()
+    for lab in {_label(r) for r in usable}:
+        for suffix in ("top-view", "ankles"):
+            assert f"figures/claim-3-{suffix}-{method}-{lab}.png" in md, (lab, suffix)
+    assert "heading change" in md and "deg/10 m" in md
+    rows = {r[1]["text"]: r for r in doc.tables["claim-3-long-look-table"]}
+    assert set(rows) == {_label(r) for r in usable} | {""}
+    for lab, row in rows.items():
+        if not lab:
+            continue
+        runs = [r for r in usable if _label(r) == lab]
+        assert row[2]["text"] == str(len(runs))
+        # column 3: heading change per 10 m, the mean over seeds of each run's mean over its thetas
+        mean, _, _ = _seed_interval(_seed_means(runs, lambda r: r.data.metrics["heading_change_deg_per_10m"]))
+        assert float(row[3]["data-value"]) == pytest.approx(mean, rel=1e-9)
 
 
 @pytest.mark.slow
@@ -485,10 +535,12 @@ def test_the_cli_computes_with_numpys_default_blas_threads():
     pytest.importorskip("threadpoolctl")
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
                                                             "MKL_NUM_THREADS")}
-    probe = ("import {}, threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info() "
+    probe = ("{}; import threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info() "
              "if i['user_api'] == 'blas'))")
-    threads = [subprocess.run([sys.executable, "-c", probe.format(module)], cwd=REPO, env=env, capture_output=True,
-                              text=True, timeout=300, check=True).stdout.strip() for module in ("numpy", "reports.build")]
+    # reports.build imports nothing heavy at import (--help is fast); main() loads numpy first, then the rest
+    cli = "import reports.build as b; b._load_numpy_first(); import reports.collect, reports.redaction"
+    threads = [subprocess.run([sys.executable, "-c", probe.format(code)], cwd=REPO, env=env, capture_output=True,
+                              text=True, timeout=300, check=True).stdout.strip() for code in ("import numpy", cli)]
     assert threads[1] == threads[0], threads
 
 
@@ -501,6 +553,58 @@ def test_cli_refuses_a_missing_store_without_creating_it(tmp_path, capsys):
     assert err == [f"reports.build: tracking store {db} does not exist; run a sweep first "
                    "(python -m experiments.run -m ...) or pass --tracking-uri"]
     assert not db.exists() and not db.parent.exists()
+
+
+def _build_cli(args, tmp_path) -> tuple[subprocess.CompletedProcess, set]:
+    """``python -X importtime -m reports.build ARGS``: the process and the modules it imported."""
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "reports.build", *args], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+    imported = {ln.rsplit("|", 1)[1].strip() for ln in done.stderr.splitlines() if ln.startswith("import time:")}
+    done.stderr = "\n".join(ln for ln in done.stderr.splitlines() if not ln.startswith("import time:"))
+    return done, imported
+
+
+#: What the answer to a store with nothing in it must not wait for (the message is redacted: numpy first,
+#: then the experiments package's redaction; --help loads neither)
+BUILD_HEAVY = {"pandas", "mlflow", "matplotlib", "sqlalchemy", "scipy"}
+
+
+@pytest.mark.parametrize("kind", ["no runs", "no tables", "file store", "plain path"])
+def test_cli_refuses_a_store_with_nothing_to_report_in_one_line_before_mlflow_loads(kind, tmp_path):
+    import sqlite3
+
+    db = tmp_path / "mlflow.db"
+    if kind == "no runs":                      # MLflow's runs table, empty
+        con = sqlite3.connect(db)
+        con.execute("CREATE TABLE runs (run_uuid TEXT, lifecycle_stage TEXT)")
+        con.commit()
+        con.close()
+        uri, reason = f"sqlite:///{db}", f"tracking store {db} holds no runs; run a sweep first"
+    elif kind == "no tables":                  # an empty file, e.g. left by an interrupted first run
+        db.write_bytes(b"")
+        uri, reason = f"sqlite:///{db}", f"tracking store {db} holds no MLflow runs table"
+    else:
+        uri = f"file://{tmp_path}/mlruns" if kind == "file store" else f"{tmp_path}/mlruns"
+        reason = (f"--tracking-uri {uri}: a file:// or plain-path store (MLflow's file store) is not supported; "
+                  "expected sqlite:////abs/path/mlflow.db or an http:// tracking server")
+    done, imported = _build_cli(["--tracking-uri", uri, "--out", str(tmp_path / "out")], tmp_path)
+    assert done.returncode == 2, done.stderr[-3000:]
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith(f"reports.build: {reason}"), line
+    assert not imported & BUILD_HEAVY, sorted(imported & BUILD_HEAVY)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "mlruns").exists()
+
+
+def test_cli_help_is_plain_text_says_where_the_report_goes_and_loads_nothing_heavy(tmp_path):
+    done, imported = _build_cli(["--help"], tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    text = done.stdout
+    assert "``" not in text and ":mod:" not in text and ":func:" not in text        # no reST markup
+    assert "By default the report is also written into the tracking store" in text
+    for option in ("--tracking-uri", "--experiment", "--sweep-id", "--run-id", "--out", "--no-log", "--quiet"):
+        assert option in text
+    assert not imported & (BUILD_HEAVY | {"numpy", "experiments"}), sorted(imported & (BUILD_HEAVY | {"numpy"}))
 
 
 # -- headless Chromium over the DevTools protocol (tests/support/chromium.py) -----------------------

@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: does a regularised DTG generalise as well as diag and PCA? training pairs x structures x prior x seeds
 # Issue 20 item 4: does a well-regularised DTG generalise at least as well as diag and the best PCA on
 # same-style held-out takes?  Training pairs of shared takes chosen by measured style (data.select=pair,
 # the unit of replication), EM seeds 0-2 nested in each pair; every structure fitted as the paper does

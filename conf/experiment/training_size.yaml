@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: claim 1's control: K shared takes x structures x N x M, frames per component from 0.2 D to 55 D
 # Claim 1's control (issue 20): training size against the dimension on the shared Bandai walks.
 # K takes of measured right-hand height (data.n_train_takes: the first K of an order that spreads
 # over the measured range -- lowest, highest, then the middles; theta scaled over all takes, so a

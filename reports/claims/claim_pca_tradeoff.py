@@ -4,8 +4,11 @@ Judged on one synthesis method, never both pooled: ``mlpg`` (the maximum-likelih
 trajectory, which uses each structure's covariance) when the sweep has mlpg runs, else
 ``keypose`` (the paper's curve through the state means, which the covariance never touches);
 the claim's reason names it.  On the ``pca`` runs of that method: (a) the synthesised skate
-ratio (or maximum penetration depth) at the smallest k minus that at the largest k that still
-fits, paired over seeds (t-interval), > 0 for skate *or* penetration; (b) the singular rate at
+ratio, the maximum limb penetration depth or the deepest ankle under the captures' floor at the
+smallest k minus that at the largest k that still fits, paired over seeds (t-interval), > 0 for
+any of them (one that reads 0 on every run is inconclusive: it cannot refute), on the runs whose synthesis
+is plausible (``implausible_thetas == 0``: a synthesis that glides, stomps, sinks or curves is
+left out, and the excluded runs are counted); (b) the singular rate at
 the largest k minus that at the smallest k (Newcombe interval over runs) > 0.  Supported when
 (a) and (b) are.  The grid must hold k on both sides of the point where PCA turns singular
 (e.g. 5, 10, 20, 40).
@@ -31,18 +34,22 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from reports.collect import SweepData, metric  # noqa: E402
+from sdtg.metrics.ratios import RATIO_SCALES, ratios_to_captures  # noqa: E402
 from reports.document import Cell, Figure, Heading, Paragraph, Table, est, text  # noqa: E402
 from reports.figure_style import STYLE, TRAIN_COLOR, panel_grid, png  # noqa: E402
-from reports.selection import (PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
-                               judged_method, methods_present, one_method)
+from reports.selection import (IMPLAUSIBLE_EVIDENCE, PAPER_SYNTHESIS, STRUCTURED_SYNTHESIS,  # noqa: E402
+                               SYNTHESIS_NOTES, config_key, judged_method, methods_present, one_method,
+                               plausible_mask)
 from reports.stats import (LEVEL, Estimate, format_estimate, newcombe_difference, paired_difference,  # noqa: E402
                            per_seed, seed_estimate, t_interval)
-from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason  # noqa: E402
+from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason, numeric_column  # noqa: E402
 from reports.verdicts import (INCONCLUSIVE, REFUTED, SUPPORTED, Claim, ClaimSources, combine,  # noqa: E402
                               threshold_verdict)
 
 #: Row of the claims table.
 NUMBER = 3
+#: below this captures' median contact-foot speed the ratio to it is refused (sdtg.metrics.ratios)
+_CONTACT_SPEED_SCALE = RATIO_SCALES["median_contact_speed_cm_s"]
 #: the structure every other is contrasted with (the paper's model).
 REFERENCE = "dtg"
 #: quantities compared per synthesis method and structure, as (name, column).  The
@@ -57,6 +64,13 @@ QUANTITIES = (
     ("interpolation error (fraction of span)", metric("interp_relative_error")),
     ("held-out DTW per-joint error cm", metric("heldout_dtw_mpjpe_cm")),
 )
+#: Claim 3 (a)'s artifacts, as (name, column): a synthesis at the smallest k shows more of one of them
+#: than at the largest k that fits.  Penetration of limbs into each other and of the feet into the
+#: floor (issue 21: the first reads 0 on walks that never cross their limbs; the second is what a
+#: viewer sees of diag and PCA synthesis).
+ARTIFACT_MEASURES = (("skate ratio", metric("skate_ratio_synth")),
+                     ("max penetration (cm)", metric("penetration_max_cm")),
+                     ("deepest ankle under the floor (cm)", metric("floor_penetration_depth_cm")))
 #: the captures' own value of a quantity (training motion through the same features).
 TRAINING = {metric("skate_ratio_synth"): metric("skate_ratio_train"),
                    metric("median_contact_speed_cm_s_synth"): metric("median_contact_speed_cm_s_train"),
@@ -154,14 +168,16 @@ def _signed(e: Estimate) -> str:
 
 def _with_ratios(runs: pd.DataFrame) -> pd.DataFrame:
     """``runs`` plus the per-run contact-speed ratios of :data:`QUANTITIES` (synthesised over the
-    captures' own median contact-foot speed; NaN where either is missing or the captures' is 0)."""
+    captures' own median contact-foot speed; NaN where either is missing or the captures' is below
+    the scale of :data:`sdtg.metrics.ratios.RATIO_SCALES` -- the walker's planted feet read 3.8e-13 cm/s,
+    and a ratio to that is refused, never printed)."""
     def num(col):
         return pd.to_numeric(runs[col], errors="coerce") if col in runs else pd.Series(math.nan, index=runs.index)
 
     train = num(metric("median_contact_speed_cm_s_train"))
-    train = train.where(train > 0)
-    return runs.assign(contact_speed_ratio=num(metric("median_contact_speed_cm_s_synth")) / train,
-                       contact_speed_ratio_locked=num(metric("median_contact_speed_cm_s_synth_locked")) / train)
+    stem = "median_contact_speed_cm_s"
+    return runs.assign(contact_speed_ratio=ratios_to_captures(num(metric(f"{stem}_synth")), train, stem),
+                       contact_speed_ratio_locked=ratios_to_captures(num(metric(f"{stem}_synth_locked")), train, stem))
 
 
 def paired_by_config(a: pd.DataFrame, b: pd.DataFrame, column: str, with_method: bool = True) -> Estimate:
@@ -224,9 +240,10 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     statement = "Too few PCA dimensions cause foot skate or penetration; too many turn singular."
     rule = ("Judged on one synthesis method, never both pooled: mlpg (the maximum-likelihood trajectory, which uses "
             "each structure's covariance) when the sweep has mlpg runs, else keypose (the paper's curve through the "
-            "state means). On the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at "
-            "the smallest k minus at the largest k that still fits, paired over seeds (t-interval), > 0 for skate "
-            "or penetration; (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
+            "state means). On the pca runs of that method: (a) skate ratio, maximum limb penetration or deepest ankle "
+            "under the takes' floor (synthesised) at the smallest k minus at the largest k that still fits, paired "
+            "over seeds (t-interval), > 0 for any of them (one reading 0 on every run is inconclusive), on the runs whose synthesis is plausible (implausible_thetas = 0; the excluded are "
+            "counted); (b) singular rate at the largest k minus at the smallest k (Newcombe interval over "
             "runs) > 0. Supported if (a) and (b) are; refuted if either is. Needs k on both sides of where PCA "
             "turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method and structure skate (raw, "
             f"foot-locked), median contact-foot speed, penetration, interpolation and held-out error, each "
@@ -238,7 +255,7 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     judged_note = (f"judged on the {method} synthesis ({SYNTHESIS_NOTES.get(method, 'as configured')}"
                    + (f"; the sweep also has {', '.join(others)}, shown beside" if others else
                       "; the sweep has no mlpg runs, so the covariance structure does not shape the judged motion"
-                      if method != STRUCTURED_SYNTHESIS else "") + ")")
+                      if not method.startswith(STRUCTURED_SYNTHESIS) else "") + ")")
     data = one_method(data, method)
     runs = data.runs[(data.runs["structure"] == "pca") & ~data.runs["crashed"]].copy()
     ks = sorted(set(runs["k"].dropna()))
@@ -263,20 +280,35 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
         est_a = None
     else:
         ok = runs[runs["ok"]]
+        plausible = plausible_mask(ok)
+        n_bad, n_unchecked = int((plausible == False).sum()), int(plausible.isna().sum())  # noqa: E712
+        evidence.append((IMPLAUSIBLE_EVIDENCE, f"{n_bad} of {len(ok)} usable pca runs"
+                         + (f"; {n_unchecked} carry no plausibility check and are kept" if n_unchecked else "")))
+        if n_bad:
+            reasons.append(f"(a) {n_bad} of {len(ok)} usable pca runs excluded as implausible")
+        ok = ok[plausible != False]                                                          # noqa: E712
         lo_k, hi_k = ok[ok["k"] == k_min], ok[ok["k"] == k_ref]
         sub = []
-        for name, col in (("skate ratio", metric("skate_ratio_synth")),
-                          ("max penetration (cm)", metric("penetration_max_cm"))):
+        for name, col in ARTIFACT_MEASURES:
+            values = pd.concat([numeric_column(lo_k, col), numeric_column(hi_k, col)]).dropna()
+            if values.empty:       # older runs without the measure: it neither supports nor refutes
+                evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", "not logged by these runs"))
+                continue
             d = paired_difference(per_seed(lo_k, col), per_seed(hi_k, col))
-            v, r = threshold_verdict(d, 0.0, ">")
+            if (values == 0).all():
+                # a measure that reads 0 on every run cannot show a difference (issue 21: limb
+                # penetration is 0 on every walker and shared-take run and "refuted" the claim)
+                v, r = INCONCLUSIVE, f"reads 0 on all {len(values)} runs at both k: it sees nothing to compare"
+            else:
+                v, r = threshold_verdict(d, 0.0, ">")
             sub.append((v, d))
             evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", format_estimate(d)))
             reasons.append(f"(a) {name}: {v} ({r})")
-        verdicts = [v for v, _ in sub]
+        verdicts = [v for v, _ in sub] or [INCONCLUSIVE]
         part_a = SUPPORTED if SUPPORTED in verdicts else (REFUTED if all(v == REFUTED for v in verdicts)
                                                           else INCONCLUSIVE)
         parts.append(part_a)
-        est_a = sub[0][1]
+        est_a = sub[0][1] if sub else None
     # (b) singularity at the largest k
     hi_runs, lo_runs = runs[runs["k"] == k_max], runs[runs["k"] == k_min]
     d = newcombe_difference(int(hi_runs["singular"].sum()), len(hi_runs), int(lo_runs["singular"].sum()), len(lo_runs))
@@ -308,6 +340,14 @@ def blocks(claim: Claim) -> list:
     return claim_subsection(claim, after=after)
 
 
+def run_blocks(claim: Claim, builder) -> list:
+    """What a claim-3 reader looks at next, drawn from the runs' artifacts: each structure's motion over a
+    long look (:func:`reports.long_look.long_look_blocks`)."""
+    from reports.long_look import long_look_blocks
+
+    return long_look_blocks(claim, builder)
+
+
 def structure_comparison_blocks(cmp, number: int = 3) -> list:
     """Claim 3's comparison of structures per synthesis method (:class:`StructureComparison`):
     a sentence per method saying which differences the intervals resolve (or that none does), the
@@ -334,7 +374,9 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
     blocks.append(Table(f"claim-{number}-table", "Synthesis quality per synthesis method and structure (usable fits)",
                         ["synthesis", "structure"] + names, rows,
                         "Mean over seeds of per-seed means [interval]; the contact-speed ratio divides each run's "
-                        "median contact-foot speed by that of its training takes. "
+                        "median contact-foot speed by that of its training takes, and is refused (no value) where "
+                        f"the takes' is below {_CONTACT_SPEED_SCALE.value:g} {_CONTACT_SPEED_SCALE.unit} (their feet "
+                        "do not move: a ratio to ~0 means nothing). "
                         + (f"No usable fit, so no row, per synthesis method: {', '.join(missing)}. " if missing else "")
                         + INTERVAL_NOTE))
     if cmp.reference is not None and cmp.vs_reference:
