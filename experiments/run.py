@@ -161,7 +161,7 @@ def run_job(cfg: DictConfig) -> dict:
         importing.join()
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
-    name = run_name(container)
+    name = run_name(container, dataset.run_params())
 
     parent = None
     if multirun:
@@ -202,6 +202,9 @@ def run_job(cfg: DictConfig) -> dict:
     else:
         job = store.start_job(name, flatten(result_config(container)), tags, parent)
         job.log_text(redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
+        from experiments.dataset_inputs import dataset_inputs
+
+        job.log_inputs(dataset_inputs(dataset))     # the Dataset column and the run page: what it learned from
     log.info("[%s] run %s (config %s)%s", name, job.run_id, chash, f", sweep {parent}" if parent else "")
 
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))
