@@ -23,6 +23,7 @@ from experiments.data import HELDOUT_KINDS, Dataset, load_dataset
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
+from sdtg.metrics.gait_reference import GAIT_KEYS, TRAIN_KEYS, grid_gait
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.motion_quality import foot_locked, grid_plausibility, motion_quality
 from sdtg.metrics.style_control import (interpolation_test, reproduction_test, speed_test, style_measure,
@@ -46,7 +47,7 @@ FINAL_METRICS = (
     "n_empty_reseeds", "ridge_uses", "floor_uses", "covariance_keeps", "unidentified_components",
     # the covariance prior's strength chosen on held-back training frames (structure.shrinkage=auto)
     "shrinkage_chosen",
-    "n_iter", "converged", "fit_seconds",
+    "n_iter", "converged", "fit_seconds", "compile_seconds",
     "seconds_per_iter", "peak_memory_mb", "n_train_frames", "n_features", "n_style",
     # training size against the dimension: T / (N M), and that over D (claim 1's control)
     "frames_per_component", "frames_per_component_per_dim",
@@ -69,12 +70,18 @@ FINAL_METRICS = (
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
+    # gait over a long look (sdtg.metrics.gait_reference; mean over the theta grid), the captures' own
+    # figures, and the contact thresholds the skate and gait figures used (calibrated or given)
+    *GAIT_KEYS, *(f"{k}_train" for k in TRAIN_KEYS),
+    "contact_height_cm_used", "contact_speed_m_s_used", "skate_speed_cm_s_used",
     # the same per kind of held-out take
     *HELDOUT_KIND_METRICS,
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
-#: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
-PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
+#: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s), and every gait figure
+#: ``<name>/<theta>`` (:data:`sdtg.metrics.gait_reference.GAIT_KEYS`).
+PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/",
+                      *(f"{k}/" for k in GAIT_KEYS))
 
 
 @dataclass
@@ -149,11 +156,13 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             after_fit.run("attribution", _attribution, fit.model, enc, data, art)
         synthesis = after_fit.run("synthesis", _synthesise_grid, fit.model, enc, data, cfg, art)   # synthesis
 
-    metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
+    thresholds = contact_thresholds(enc.train_decoded, cfg["metrics"])          # metrics
+    metrics.update(thresholds_metrics(thresholds))
+    metrics.update(_quality(enc.train_decoded, thresholds, TRAIN_QUALITY))
     if synthesis is not None:
         # the grid is measured before the held-out takes are synthesised: a crash there keeps the grid's metrics
         record = after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art,
-                               into=metrics)
+                               into=metrics, thresholds=thresholds, tags=tags)
         if data.heldout and record is not None:
             after_fit.run("synthesis.heldout", _synthesise_heldout, synthesis, fit.model, enc, data, cfg)
             if synthesis.heldout:
@@ -263,6 +272,7 @@ def _fit_model(model, s: Mapping, X, thetas):
 
 def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     """Build the configured StyleHMM and fit it; a FitFailure is an outcome, not an error."""
+    from sdtg.compiled import load_kernels, take_kernel_seconds
     from sdtg.exceptions import FitFailure
     from sdtg.metrics import classify_fit
     from sdtg.model import StyleHMM
@@ -280,6 +290,13 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         structure_options=_structure_options(s),
         groups=enc.encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
         covariance_tying=h.get("covariance_tying", "none"))
+    # the numba kernels compile (first run of an install) or load from numba's cache here, not
+    # inside the first EM iteration: compile_seconds, apart from fit_seconds
+    load_kernels()
+    compile_seconds = take_kernel_seconds()
+    if compile_seconds > 1.0:
+        log.info("compiled the numba kernels in %.1f s (once per install: numba caches them on disk); "
+                 "logged as compile_seconds, apart from fit_seconds", compile_seconds)
     reset_peak_rss()
     failure, choice = None, None
     t0 = time.perf_counter()
@@ -287,7 +304,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         choice = _fit_model(model, s, enc.X, enc.thetas)
     except FitFailure as exc:
         failure = exc
-    metrics = {"fit_seconds": time.perf_counter() - t0}
+    metrics = {"fit_seconds": time.perf_counter() - t0, "compile_seconds": compile_seconds}
     # nominal frames per component: what "little data" means in claim 1 (failures also report the
     # effective count of the failing component, which is smaller)
     per_component = n_frames / (int(h["n_states"]) * int(h["n_mix"]))
@@ -438,9 +455,14 @@ def _synthesise_grid(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Pat
     if scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
+        from sdtg.motion.contact import HEIGHT_THRESHOLD_M, SPEED_THRESHOLD_M_S
+
+        # the states' contacts keep the detector's fixed defaults unless set by hand: the synthesis
+        # does not depend on the metrics' calibration
+        height = mcfg.get("contact_height_cm")
         contacts = StateContacts.learn(model, enc.encoder, [t.motion for t in data.train], enc.thetas,
-                                       height_threshold=mcfg["contact_height_cm"] / 100.0,
-                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5),
+                                       height_threshold=HEIGHT_THRESHOLD_M if height is None else height / 100.0,
+                                       speed_threshold=mcfg.get("contact_speed_m_s") or SPEED_THRESHOLD_M_S,
                                        phase_bins=int(scfg.get("planted_phase_bins", 3)))
         (art / "state_contacts.json").write_text(json.dumps(contacts.to_dict(), indent=2))
     grid = _thetas(scfg["thetas"], data.n_styles)
@@ -480,9 +502,25 @@ LOCKED_QUALITY = {"skate_ratio": "skate_ratio_synth_locked",
                   "median_contact_speed_cm_s": "median_contact_speed_cm_s_synth_locked"}
 
 
-def _quality(motions, mcfg: Mapping, names: Mapping) -> dict:
-    q = motion_quality(motions, contact_height=mcfg["contact_height_cm"] / 100.0,
-                       contact_speed=mcfg.get("contact_speed_m_s", 1.5), speed_threshold=mcfg["skate_speed_m_s"])
+def contact_thresholds(captures, mcfg: Mapping):
+    """The run's contact height, detector speed bound and skate speed: calibrated on the captures
+    (:func:`sdtg.motion.contact.calibrate_contact_thresholds`) where ``metrics.contact_height_cm``,
+    ``metrics.contact_speed_m_s`` or ``metrics.skate_speed_m_s`` is null, fixed by hand where set."""
+    from sdtg.motion.contact import SPEED_THRESHOLD_M_S, calibrate_contact_thresholds
+
+    height, speed, skate = (mcfg.get(k) for k in ("contact_height_cm", "contact_speed_m_s", "skate_speed_m_s"))
+    calibrated = calibrate_contact_thresholds(captures, speed_m_s=SPEED_THRESHOLD_M_S if speed is None else speed)
+    return calibrated.replace(height_m=None if height is None else height / 100.0,
+                              speed_m_s=None if speed is None else speed, skate_speed_m_s=skate)
+
+
+def thresholds_metrics(thresholds) -> dict:
+    return {"contact_height_cm_used": 100.0 * thresholds.height_m, "contact_speed_m_s_used": thresholds.speed_m_s,
+            "skate_speed_cm_s_used": 100.0 * thresholds.skate_speed_m_s}
+
+
+def _quality(motions, thresholds, names: Mapping) -> dict:
+    q = motion_quality(motions, thresholds=thresholds)
     return {name: q[key] for key, name in names.items()}
 
 
@@ -490,18 +528,38 @@ def _per_theta(prefix: str, grid, values) -> dict:
     return {f"{prefix}{_theta_label(th)}": float(v) for th, v in zip(grid, values)}
 
 
+def _gait_metrics(grid, gait: list, reference) -> dict:
+    """Every gait figure per theta (``<name>/<theta>``) and its mean over the grid, and the captures'."""
+    out = {}
+    for key in GAIT_KEYS:
+        values = [g[key] for g in gait]
+        out.update(_per_theta(f"{key}/", grid, values))
+        out[key] = finite_mean(values)
+    out.update(reference.train_metrics())
+    return out
+
+
+def _plain(x):
+    """json default: numpy arrays and scalars as lists and floats."""
+    return x.tolist() if hasattr(x, "tolist") else float(x)
+
+
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                       into: dict) -> dict:
+                       into: dict, thresholds=None, tags: dict | None = None) -> dict:
     """The metrics of the grid's synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a
-    later crash keeps them), and the record ``synthesis.json``, which is returned for
-    :func:`_measure_heldout` to complete."""
+    later crash keeps them), the records ``synthesis.json`` (returned for :func:`_measure_heldout` to
+    complete) and ``gait.json``, and the tag ``refused_ratios`` into ``tags`` (when given).
+    ``thresholds``: the run's contact thresholds (:func:`contact_thresholds` of the training takes
+    when None)."""
     mcfg = cfg["metrics"]
+    thresholds = contact_thresholds(enc.train_decoded, mcfg) if thresholds is None else thresholds
+    tags = {} if tags is None else tags
     measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
-    into.update(_quality(motions, mcfg, SYNTH_QUALITY))
+    into.update(_quality(motions, thresholds, SYNTH_QUALITY))
     into["synth_frames"] = finite_mean([m.n_frames for m in motions])
     if cfg["synthesis"].get("foot_lock", False):
         # cleanup measured beside the raw synthesis, which stays the reported default
-        into.update(_quality([foot_locked(m) for m in motions], mcfg, LOCKED_QUALITY))
+        into.update(_quality([foot_locked(m) for m in motions], thresholds, LOCKED_QUALITY))
     synth_measure = [style_measure(measure, m) for m in motions]
     into.update(_per_theta("synth_measure/", grid, synth_measure))
     record = {"thetas": [th.tolist() for th in grid], "measure": measure, "synth_measure": synth_measure}
@@ -524,7 +582,16 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
         into.update(speed.as_metrics())
         record["synth_speed_target"] = speed.target.tolist()
     into.update(reproduction_test(grid, motions, enc.thetas, train_measure, enc.train_decoded, measure, band))
-    plausible, checks = grid_plausibility(motions, enc.train_decoded)
+    # gait over the long look: per theta and their mean, the captures' own figures, and the
+    # reasons of every refused ratio (gait.json; tag refused_ratios)
+    gait, reference = grid_gait(motions, enc.train_decoded, None if speed is None else speed.target, thresholds)
+    into.update(_gait_metrics(grid, gait, reference))
+    refused = sorted({why for g in gait for why in g["refused"]})
+    if refused:
+        tags["refused_ratios"] = "; ".join(refused)[:500]
+    (art / "gait.json").write_text(json.dumps({"thetas": [th.tolist() for th in grid], "motions": gait,
+                                               "captures": reference.to_dict()}, indent=2, default=_plain))
+    plausible, checks = grid_plausibility(motions, enc.train_decoded, gait)
     into.update(plausible)
     record["plausibility"] = checks
 
@@ -579,9 +646,58 @@ def _plots(cfg: Mapping, fit: _Fit, enc: _Encoded, data: Dataset, synthesis: _Sy
         learning_curve(fit.history, enc.metrics["n_train_frames"], art / "learning_curve.png", title=title,
                        failure="" if not outcome.failed else f"{outcome.status}: {outcome.detail[:120]}")
     if synthesis is not None:
-        from experiments.plots import root_top_view, stick_figures
+        from experiments.plots import ankle_heights, root_top_view, stick_figures
 
         stick_figures(synthesis.motions, synthesis.labels, art / "stick_figures.png", title=title)
-        # the training takes as the model saw them (kept joints, its root), starting at the origin
-        root_top_view(synthesis.motions, synthesis.labels, art / "root_top_view.png", title=title,
-                      training=enc.train_decoded, training_labels=[t.name for t in data.train])
+        # the long look: ten cycles (the run's own synthesis when it has enough) against the training
+        # takes as the model saw them (kept joints, its root), each set off from the origin along +Z
+        long_labels, long_motions = _long_synthesis(fit.model, enc, cfg, synthesis)
+        names = [t.name for t in data.train]
+        period = _stride_period(enc.train_decoded)
+        cycles = LONG_VIEW_CYCLES if long_motions is not synthesis.motions else int(cfg["synthesis"]["n_cycles"])
+        root_top_view(long_motions, long_labels, art / "root_top_view.png", title=f"{title}: {cycles} cycles",
+                      training=enc.train_decoded, training_labels=names, period_s=period)
+        from sdtg.metrics.gait_reference import fit_gait_reference
+        from sdtg.motion.contact import detect_contacts
+
+        reference = fit_gait_reference(enc.train_decoded, contact_thresholds(enc.train_decoded, cfg["metrics"]))
+        shown = list(enc.train_decoded) + list(long_motions)
+        contacts = [detect_contacts(_ankles(m), m.fps, m.unit, **reference.thresholds.detector_kwargs()) for m in shown]
+        ankle_heights(shown, [f"training take {n}" for n in names] + list(long_labels), art / "ankle_heights.png",
+                      reference.floor, reference.unit, title=f"{title}: ankle height above the captures' floor "
+                      "(shaded: contact; dotted: 1 cm below the floor)", contacts=contacts)
+
+
+#: Cycles the long root top view shows; a run synthesising at least LONG_ENOUGH_CYCLES is drawn as it is.
+LONG_VIEW_CYCLES = 10
+LONG_ENOUGH_CYCLES = 8
+
+
+def _long_synthesis(model, enc: _Encoded, cfg: Mapping, syn: _Synthesis) -> tuple[list, list]:
+    """(labels, motions) for the long figures: the run's synthesis if it is long enough, else the grid's
+    ends and middle synthesised again at :data:`LONG_VIEW_CYCLES` cycles."""
+    scfg = cfg["synthesis"]
+    if int(scfg["n_cycles"]) >= LONG_ENOUGH_CYCLES:
+        return syn.labels, syn.motions
+    picks = sorted({0, len(syn.grid) // 2, len(syn.grid) - 1})
+    long_cfg = {**scfg, "n_cycles": LONG_VIEW_CYCLES}
+    return ([syn.labels[i] for i in picks],
+            [_synthesize(model, syn.grid[i], enc.encoder, long_cfg, syn.contacts).motion for i in picks])
+
+
+def _ankles(motion) -> np.ndarray:
+    from sdtg.motion.presets import role_map
+
+    roles = role_map(motion.joint_names)
+    P = motion.world_positions()
+    return P[:, [motion.joint_names.index(roles[r]) for r in ("l_foot", "r_foot")]]
+
+
+def _stride_period(takes) -> float:
+    """The takes' mean gait cycle (s), from their ankles' landings; 1 s when none lands twice."""
+    from sdtg.metrics.gait import stride_rates
+    from sdtg.motion.contact import detect_contacts
+
+    rates = np.concatenate([stride_rates(detect_contacts(_ankles(t), t.fps, t.unit), t.fps) for t in takes])
+    rates = rates[rates > 0]
+    return float(1.0 / rates.mean()) if rates.size else 1.0

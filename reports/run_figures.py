@@ -111,6 +111,14 @@ def singularity_heatmaps(runs: pd.DataFrame) -> bytes:
         return png(fig)
 
 
+def _legend_in_headroom(ax, share: float = 0.3) -> None:
+    """The legend in a band added above the data (``share`` of the y range): never over a bar, an
+    error bar or a line, which ``loc="best"`` does not promise for error bars."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + share * (hi - lo))
+    ax.legend(loc="upper right", fontsize=8.5)
+
+
 def _bars(ax, runs, labels, column, colors, train_column=None, ylabel=""):
     ok = runs[runs["ok"]]
     xs, means, errs = [], [], []
@@ -129,7 +137,7 @@ def _bars(ax, runs, labels, column, colors, train_column=None, ylabel=""):
         tr = seed_estimate(runs, train_column)
         if tr.n:
             ax.axhline(tr.mean, color=TRAIN_COLOR, ls="--", lw=1.2, label="training takes")
-            ax.legend(loc="upper right")
+            _legend_in_headroom(ax)
     ax.set_xticks(xs, labels, rotation=30, ha="right")
     ax.set_ylabel(ylabel)
 
@@ -165,7 +173,7 @@ def skate(runs: pd.DataFrame) -> bytes:
             ax.set_xscale("log")
             ax.set_xticks(ks, [f"{k:g}" for k in ks])
             ax.minorticks_off()
-            ax.legend(loc="best")
+            _legend_in_headroom(ax, 0.45)            # three entries
             ax.set_xlabel("PCA components k")
             ax.set_ylabel("share of frames skating")
             ax.set_title("skate ratio against PCA k")
@@ -219,7 +227,8 @@ def style_vs_theta(runs: pd.DataFrame, measure: str = "style measure", scale: fl
                     ax.plot(th, [seed_estimate(g, targets[t]).mean * sc for t in th], "k--", lw=1.2,
                             label="linear target")
                 n_bad = int(bad.sum())
-                ax.set_title(f"{lab}: {len(g)} runs" + (f", {n_bad} implausible" if n_bad else ""))
+                ax.set_title(f"{lab}: {len(g)} run{'s' if len(g) != 1 else ''}"
+                             + (f", {n_bad} implausible" if n_bad else ""))
                 ax.set_xlabel("theta (style value)")
                 ax.set_ylabel(ylabel)
                 if prefix == "synth_speed/":
@@ -251,7 +260,11 @@ def strip(runs: pd.DataFrame, columns: list, titles: list, ylabel: str) -> bytes
     labels = list(dict.fromkeys(runs["label"]))
     colors = palette(labels)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, len(columns), figsize=(4.8 * len(columns), 3.2), squeeze=False)
+        # a panel wide enough for its tick labels: they overlapped with many or long structure labels
+        longest = max((len(str(lab)) for lab in labels), default=0)
+        width = max(4.8, 0.32 * len(labels) * max(1.0, longest / 6) + 1.2)
+        rotation = 30 if longest <= 8 and len(labels) <= 8 else 45
+        fig, axes = plt.subplots(1, len(columns), figsize=(width * len(columns), 3.2 + 0.05 * longest), squeeze=False)
         for ax, col, title in zip(axes[0], columns, titles):
             every = []
             for i, lab in enumerate(labels):
@@ -272,7 +285,7 @@ def strip(runs: pd.DataFrame, columns: list, titles: list, ylabel: str) -> bytes
                 if np.ptp(every) > 20 * iqr:
                     ax.set_yscale("symlog", linthresh=max(1.0, float(np.median(np.abs(every)))))
                     title += " (symmetric log scale)"
-            ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
+            ax.set_xticks(range(len(labels)), labels, rotation=rotation, ha="right", rotation_mode="anchor")
             ax.set_xlim(-0.6, len(labels) - 0.4)     # room for a "no usable fit" label at either end
             ax.set_title(title)
             ax.set_ylabel(ylabel)
@@ -338,7 +351,8 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
                     key: str = "em.log_likelihood_per_frame") -> bytes:
     """Log-likelihood per frame against EM iteration, one panel per structure, one line per run.
 
-    Colour: n_states; line style: n_mix.  A failed fit ends in a cross.
+    Colour: n_states (one N: the seed, so that seeds are told apart); line style: n_mix.  A failed
+    fit ends in a cross.
     """
     runs = runs[~runs["crashed"]]
     labels = list(dict.fromkeys(runs["label"]))
@@ -350,6 +364,13 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
     Ms = sorted(set(runs["M"].dropna().astype(int)))
     cmap = plt.get_cmap("viridis")
     ncolor = {n: cmap(i / max(len(Ns) - 1, 1) * 0.85) for i, n in enumerate(Ns)}
+    seeds = sorted(set(runs["seed"].dropna().astype(int))) if "seed" in runs else []
+    by_seed = len(Ns) == 1 and len(seeds) > 1          # colour is free: it tells the seeds apart
+    scolor = {s: plt.get_cmap("tab10")(i % 10) for i, s in enumerate(seeds)}
+
+    def color(row):
+        return scolor[int(row["seed"])] if by_seed and row["seed"] == row["seed"] else ncolor[int(row["N"])]
+
     styles = ["-", "--", ":", "-."]
     mstyle = {m: styles[i % len(styles)] for i, m in enumerate(Ms)}
     with plt.rc_context(STYLE):
@@ -359,7 +380,7 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
                 c = h[h["run_id"] == row["run_id"]]
                 if c.empty:
                     continue
-                ax.plot(c["step"], c["value"], mstyle[int(row["M"])], color=ncolor[int(row["N"])], lw=1)
+                ax.plot(c["step"], c["value"], mstyle[int(row["M"])], color=color(row), lw=1)
                 if row["failed"]:
                     ax.plot(c["step"].iloc[-1], c["value"].iloc[-1], "x", color="tab:red", ms=6)
             ax.set_title(lab)
@@ -371,11 +392,13 @@ def learning_curves(runs: pd.DataFrame, histories: pd.DataFrame,
 
         # A legend only for what varies (one N and one M: say it in the title instead).
         handles = [Line2D([], [], color=ncolor[n], label=f"N={n}") for n in Ns] if len(Ns) > 1 else []
+        handles += [Line2D([], [], color=scolor[s], label=f"seed {s}") for s in seeds] if by_seed else []
         handles += [Line2D([], [], color="k", ls=mstyle[m], label=f"M={m}") for m in Ms] if len(Ms) > 1 else []
         if handles:
             axes[0].legend(handles=handles, loc="lower right", fontsize=8.5)
         fixed = ([f"N = {Ns[0]}"] if len(Ns) == 1 else []) + ([f"M = {Ms[0]}"] if len(Ms) == 1 else [])
         if fixed:
-            fig.suptitle("every run: " + ", ".join(fixed) + "; one line per seed", fontsize=10)
+            fig.suptitle("every run: " + ", ".join(fixed) + "; one line per seed"
+                         + (" (colour)" if by_seed else ""), fontsize=10)
         fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()) if fixed else (0, 0, 1, 1))
         return png(fig)

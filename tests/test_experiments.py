@@ -110,8 +110,14 @@ def test_config_hash_and_flatten():
     assert tracking.config_hash(container(TINY + ["hmm.seed=1"])) != h
     flat = tracking.flatten({"hmm": {"n_states": 4, "tol": 1e-3}, "synthesis": {"thetas": [0.0, 0.5]}, "x": None})
     assert flat == {"hmm.n_states": "4", "hmm.tol": "0.001", "synthesis.thetas": "[0.0, 0.5]", "x": "null"}
-    assert tracking.run_name(container(["structure=pca10", "hmm.seed=2"])) == "pca10-N4-M2-s2"
-    assert tracking.run_name(base) == "dtg-N4-M1-s0"
+    assert tracking.run_name(container(["structure=pca10", "hmm.seed=2"])) == "pca10-N4-M2-s2-keypose-walker"
+    assert tracking.run_name(base) == "dtg-N4-M1-s0-keypose-walker"
+    # the data said by the Dataset's params when present (interface.md), else by the config
+    assert tracking.run_name(base, {"data.label": "bandai1"}) == "dtg-N4-M1-s0-keypose-bandai1"
+    assert tracking.run_name(base, {"data.label": "bandai1", "data.pair_label": "normal_001+musical_002"}) == (
+        "dtg-N4-M1-s0-keypose-normal_001+musical_002")
+    bvh = container(["data=bvh", "data.folder=/somewhere/my_takes", "synthesis.method=mlpg", "data.holdout=sad"])
+    assert tracking.run_name(bvh) == "dtg-N4-M2-s0-mlpg-my_takes-out-sad"
 
 
 # -- bad configuration --------------------------------------------------------------------------------
@@ -160,7 +166,7 @@ def walker_folder(tmp_path_factory):
 
 def bvh_data(folder, **kw):
     cfg = container(["data=bvh", f"data.folder={folder}"])["data"]
-    cfg.update(label_pattern=r"^walk_(?P<label>[a-z]+)_\d+\.bvh$", anchor="walk_mid_001.bvh", **kw)
+    cfg.update({"label_pattern": r"^walk_(?P<label>[a-z]+)_\d+\.bvh$", "anchor": "walk_mid_001.bvh", **kw})
     return cfg
 
 
@@ -188,7 +194,10 @@ def test_bvh_takes_are_chosen_by_measured_value_not_label(walker_folder):
     ({"styles": [0.0, 1.0]}, "data.styles", "has 2 values for 5 files"),
     ({"styles": {"walk_mid_001.bvh": 0.0, "nope.bvh": 1.0}}, "data.styles", "not among the data files"),
     ({"files": ["walk_mid_001.bvh", "missing.bvh"]}, "data.files", "no such .bvh file"),
-    ({"holdout": "bogus"}, "data.holdout", "labels (from data.label_pattern): high, low, mid"),
+    ({"holdout": "bogus"}, "data.holdout",
+     r"labels (from data.label_pattern = ^walk_(?P<label>[a-z]+)_\d+\.bvh$): high, low, mid; set data.holdout"),
+    ({"anchor": "walk_short_001.bvh"}, "data.anchor", "is held out or shorter than data.min_frames"),
+    ({"label_pattern": "(unclosed"}, "data.label_pattern", "quote it whole"),
     ({"files": ["walk_low_001.bvh", "walk_low_002.bvh"], "select": "all", "min_style_gap": 0.5},
      "data.files", "less than data.min_style_gap"),
 ])
@@ -196,6 +205,31 @@ def test_bvh_labels_that_do_not_match_the_files(walker_folder, kw, key, fragment
     with pytest.raises(ConfigError) as err:
         load_dataset(bvh_data(walker_folder, **kw))
     assert err.value.key == key and fragment in str(err.value) and "\n" not in str(err.value)
+
+
+def test_another_folder_needs_no_anchor_or_label_pattern(walker_folder, caplog):
+    """The defaults name Bandai files; on a folder named otherwise select=farthest anchors at the take
+    of lowest value and labels are the file names without take numbers, each said in a warning that
+    names the key to set."""
+    cfg = container(["data=bvh", f"data.folder={walker_folder}"])["data"]     # the Bandai defaults as they are
+    with caplog.at_level("WARNING", logger="experiments.data"):
+        data = load_dataset(cfg)
+    from sdtg.motion import read_bvh
+    from sdtg.motion.styles import hand_height
+
+    # the anchor: lowest measured right-hand height among the candidates (arm raise 0, named
+    # walk_high_001 by the fixture); farthest from it: arm raise 1.0 (walk_low_001)
+    heights = {f: hand_height(read_bvh(walker_folder / f))
+               for f in ("walk_high_001.bvh", "walk_mid_001.bvh", "walk_low_001.bvh", "walk_low_002.bvh")}
+    assert min(heights, key=heights.get) == "walk_high_001.bvh"
+    assert [t.name for t in data.train] == ["walk_high_001.bvh", "walk_low_001.bvh"]
+    assert [t.label for t in data.train] == ["walk_high", "walk_low"]
+    text = caplog.text
+    assert "data.anchor = dataset-1_walk_normal_001.bvh is not in" in text and "set data.anchor" in text
+    assert "data.label_pattern = ^dataset-1_walk_(?P<label>.+)_\\d+\\.bvh$ matches none of the 5 files" in text
+    # a label read by the fallback can be held out
+    data = load_dataset({**cfg, "select": "all", "holdout": "walk_low"})
+    assert sorted(t.name for t in data.heldout) == ["walk_low_001.bvh", "walk_low_002.bvh"]
 
 
 def test_missing_data_folder(tmp_path):
@@ -304,21 +338,22 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     assert len(parents) == 1 and parents[0].info.status == "FINISHED"
     sid = parents[0].info.run_id
     runs = {r.info.run_name: r for r in store.sweep_children(sid)}
-    assert sorted(runs) == ["dtg-N1-M1-s0", "dtg-N2-M1-s0", "full-N1-M1-s0", "full-N2-M1-s0"]
+    assert sorted(runs) == [f"{c}-keypose-walker" for c in ("dtg-N1-M1-s0", "dtg-N2-M1-s0", "full-N1-M1-s0",
+                                                            "full-N2-M1-s0")]
     for name, r in runs.items():
         assert r.data.tags[tracking.TAG_PARENT] == sid
         assert r.data.params["hmm.n_states"] == name.split("-")[1][1:]
         assert r.data.tags[tracking.TAG_CONFIG_HASH] == tracking.config_hash(
             container([f"structure={name.split('-')[0]}", f"hmm.n_states={name.split('-')[1][1:]}", *TINY]))
     # 120 frames of 120-D features: every full covariance is singular -- a result, with its reason.
-    for name in ("full-N1-M1-s0", "full-N2-M1-s0"):
+    for name in ("full-N1-M1-s0-keypose-walker", "full-N2-M1-s0-keypose-walker"):
         r = runs[name]
         assert r.info.status == "FAILED" and r.data.tags[tracking.TAG_OUTCOME] == "singular"
         assert "singular" in r.data.tags[tracking.TAG_OUTCOME_DETAIL]
         assert r.data.metrics["outcome_code"] == 4 and r.data.metrics["fit_failed"] == 1
         assert "train_loglik_per_frame" not in r.data.metrics          # no model, no likelihood
         assert r.data.metrics["skate_ratio_train"] == 0.0     # what exists is kept: the walker's feet are planted
-    for name in ("dtg-N1-M1-s0", "dtg-N2-M1-s0"):
+    for name in ("dtg-N1-M1-s0-keypose-walker", "dtg-N2-M1-s0-keypose-walker"):
         r = runs[name]
         assert r.info.status == "FINISHED" and r.data.tags[tracking.TAG_OUTCOME] == "ok"
         hist = store.client.get_metric_history(r.info.run_id, "em.log_likelihood")
@@ -336,7 +371,11 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     logged = set().union(*(r.data.metrics for r in runs.values()))
     history = set(tracking.HISTORY_METRICS)
     per_theta = {k for k in logged if k.startswith(PER_THETA_PREFIXES)}
-    assert per_theta == {f"{p}{t}" for p in PER_THETA_PREFIXES for t in ("0", "0.25", "0.5", "0.75", "1")}
+    grid = ("0", "0.25", "0.5", "0.75", "1")
+    # every per-theta figure is named as documented; the style and speed ones exist at every theta
+    # (a gait figure may not: a ratio refused or a heading of a root that stands is NaN, not logged)
+    assert per_theta <= {f"{p}{t}" for p in PER_THETA_PREFIXES for t in grid}
+    assert {f"{p}{t}" for p in PER_THETA_PREFIXES[:4] for t in grid} <= per_theta
     assert logged - history - per_theta <= set(FINAL_METRICS) and history <= logged
     assert [m for m in (*FINAL_METRICS, *history) if f"`{m}`" not in doc] == []
     # The summary is printed and logged on the parent, one row per configuration.
@@ -345,8 +384,8 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     import pandas as pd
     df = pd.read_csv(path)
     assert sorted(df["run"]) == sorted(runs) and set(df["outcome"]) == {"ok", "singular"}
-    assert df.set_index("run").loc["dtg-N2-M1-s0", "ll_train"] == pytest.approx(
-        runs["dtg-N2-M1-s0"].data.metrics["train_loglik_per_frame"])
+    assert df.set_index("run").loc["dtg-N2-M1-s0-keypose-walker", "ll_train"] == pytest.approx(
+        runs["dtg-N2-M1-s0-keypose-walker"].data.metrics["train_loglik_per_frame"])
 
 
 @pytest.mark.slow
@@ -358,7 +397,7 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     from sdtg.motion.features import PoseEncoder
 
     store = sweep["store"]
-    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0'")
+    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0-keypose-walker'")
     rid, metrics = run.info.run_id, run.data.metrics
     names = {a.path for a in store.client.list_artifacts(rid)}
     assert {"config.yaml", "model", "synth", "stick_figures.png", "learning_curve.png", "synthesis.json"} <= names
@@ -400,7 +439,7 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
     runs = {r.info.run_name: r for r in store.search(f"tags.`{tracking.TAG_ROLE}` = 'job'")}
     assert "`features/train.npz`" in (PROJECT_ROOT / "docs" / "experiments.md").read_text()
     loaded = {}
-    for name in ("dtg-N2-M1-s0", "full-N2-M1-s0"):          # a usable fit and a singular one
+    for name in ("dtg-N2-M1-s0-keypose-walker", "full-N2-M1-s0-keypose-walker"):   # a usable fit and a singular one
         run = runs[name]
         (tmp_path / name).mkdir()
         path = Path(store.client.download_artifacts(run.info.run_id, FEATURES_ARTIFACT, str(tmp_path / name)))
@@ -420,9 +459,9 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
         assert list(f.names) == [t.name for t in data.train]
         loaded[name] = f
     # The logged model scores the reloaded features at the logged training log-likelihood.
-    dtg = runs["dtg-N2-M1-s0"]
+    dtg = runs["dtg-N2-M1-s0-keypose-walker"]
     model = load_model(Path(store.client.download_artifacts(dtg.info.run_id, "model", str(tmp_path))) / "model")
-    f = loaded["dtg-N2-M1-s0"]
+    f = loaded["dtg-N2-M1-s0-keypose-walker"]
     assert model.score(f.sequences(), f.theta) / len(f.X) == dtg.data.metrics["train_loglik_per_frame"]
 
 
@@ -431,10 +470,10 @@ def test_same_config_and_seed_give_identical_metrics(sweep, tmp_path):
     from experiments import pipeline
 
     store = sweep["store"]
-    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0'")
+    (run,) = store.search("attributes.run_name = 'dtg-N2-M1-s0-keypose-walker'")
     cfg = container(["structure=dtg", "hmm.n_states=2", *TINY])
     result = pipeline.run(cfg, tmp_path)
-    timing = {"fit_seconds", "seconds_per_iter", "peak_memory_mb"}
+    timing = {"fit_seconds", "compile_seconds", "seconds_per_iter", "peak_memory_mb"}
     logged = {k: v for k, v in run.data.metrics.items() if k not in timing and not k.startswith("em.")}
     fresh = {k: v for k, v in result.metrics.items() if k not in timing and np.isfinite(v)}
     assert logged.keys() == fresh.keys() and len(logged) > 30
@@ -463,9 +502,10 @@ def test_crashing_job_is_recorded_and_a_rerun_completes_only_what_is_missing(tmp
     store = tracking.Store(f"sqlite:///{tmp_path}/mlflow.db", "test")
     runs = {r.info.run_name: r for r in store.search(f"tags.`{tracking.TAG_ROLE}` = 'job'")}
     assert {n: (r.info.status, r.data.tags[tracking.TAG_OUTCOME]) for n, r in runs.items()} == {
-        "diag-N1-M1-s0": ("FINISHED", "ok"), "diag-N2-M1-s0": ("FAILED", "error"),
-        "full-N1-M1-s0": ("FAILED", "singular"), "full-N2-M1-s0": ("FAILED", "singular")}   # ...loses no other
-    crashed = runs["diag-N2-M1-s0"]
+        "diag-N1-M1-s0-keypose-walker": ("FINISHED", "ok"), "diag-N2-M1-s0-keypose-walker": ("FAILED", "error"),
+        "full-N1-M1-s0-keypose-walker": ("FAILED", "singular"),
+        "full-N2-M1-s0-keypose-walker": ("FAILED", "singular")}   # ...loses no other
+    crashed = runs["diag-N2-M1-s0-keypose-walker"]
     assert crashed.data.tags[tracking.TAG_ERROR] == "RuntimeError: injected crash"
     path = store.client.download_artifacts(crashed.info.run_id, "error.txt", str(tmp_path))
     assert "RuntimeError: injected crash" in Path(path).read_text()
@@ -479,15 +519,15 @@ def test_crashing_job_is_recorded_and_a_rerun_completes_only_what_is_missing(tmp
     parents = store.search(f"tags.`{tracking.TAG_ROLE}` = 'sweep'", order_by=["attributes.start_time DESC"])
     assert [p.info.status for p in parents] == ["FINISHED", "FINISHED"]
     rerun = store.sweep_children(parents[0].info.run_id)
-    assert [(r.info.run_name, r.info.status) for r in rerun] == [("diag-N2-M1-s0", "FINISHED")]
+    assert [(r.info.run_name, r.info.status) for r in rerun] == [("diag-N2-M1-s0-keypose-walker", "FINISHED")]
     reused = set(store.reused_runs(parents[0].info.run_id).values())
-    assert reused == {runs[n].info.run_id for n in ("diag-N1-M1-s0", "full-N1-M1-s0", "full-N2-M1-s0")}
+    assert reused == {runs[f"{n}-keypose-walker"].info.run_id for n in ("diag-N1-M1-s0", "full-N1-M1-s0", "full-N2-M1-s0")}
     # force=true reruns a completed configuration anyway.
     GlobalHydra.instance().clear()
     run.main(["structure=diag", "hmm.n_states=1", *TINY, "artifacts.bvh=false", "artifacts.plots=false",
               "artifacts.model=false", "force=true", f"hydra.run.dir={tmp_path}/run", *tracking_args(tmp_path)])
     GlobalHydra.instance().clear()
-    again = store.search("attributes.run_name = 'diag-N1-M1-s0'")
+    again = store.search("attributes.run_name = 'diag-N1-M1-s0-keypose-walker'")
     assert len(again) == 2 and {r.data.tags[tracking.TAG_ROLE] for r in again} == {"job", "single"}
 
 

@@ -17,6 +17,7 @@ from reports.claims.claim_full_singular import claim_full_singular, effective_fr
 from reports.claims.claim_linear_interpolation import claim_linear_interpolation
 from reports.claims.claim_pca_tradeoff import claim_pca_tradeoff
 from reports.collect import SweepData, derive
+from reports.selection import IMPLAUSIBLE_EVIDENCE
 from reports.float64_vs_mpmath import Float64Check
 from reports.stats import (bootstrap_interval, format_estimate, kind_of, newcombe_difference, seed_estimate,
                            wilson_interval)
@@ -356,6 +357,20 @@ def test_claim3_is_judged_on_mlpg_and_resolves_the_structure_that_differs():
     # keypose alone would refute (a) (and is not judged: it is not the evidence): the verdict really comes from mlpg
     alone = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "keypose")))
     assert "(a) skate ratio: refuted" in alone.reason and alone.verdict == INCONCLUSIVE
+    # limb penetration reads 0 on every run: not measurable, it cannot refute; a measure not logged is left out
+    assert "(a) max penetration (cm): not measurable (max penetration (cm) is 0 in every one of the 6 runs" in alone.reason
+    assert dict(alone.evidence)["(a) deepest ankle under the floor (cm): k=5 minus k=20"] == "not logged by these runs"
+    # on the ML trajectory, where both penetrations are measured and lower at k = 5 too, it is refuted
+    lower = {"dtg": [1.0, 1.1, 1.2], "pca5": [0.5, 0.6, 0.4], "pca20": [1.5, 1.4, 1.6]}
+    low = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "mlpg", penetration=lower,
+                                                floor_penetration_depth_cm=lower)))
+    assert low.verdict == REFUTED
+    assert dict(low.evidence)["(a) deepest ankle under the floor (cm): k=5 minus k=20"] == \
+        format_estimate(t_interval_of(np.array(lower["pca5"]) - np.array(lower["pca20"])))
+    # feet sinking deeper at k = 5 than at k = 20 on every seed support (a) on their own
+    deeper = {"dtg": [1.0, 1.1, 1.2], "pca5": [4.0, 4.5, 3.8], "pca20": [1.5, 1.4, 1.6]}
+    sinks = claim_pca_tradeoff(_data(_method_rows(KEYPOSE_SKATE, "mlpg", floor_penetration_depth_cm=deeper)))
+    assert sinks.verdict == SUPPORTED and "(a) deepest ankle under the floor (cm): supported" in sinks.reason
     cmp = c.comparison
     assert cmp.methods == ["keypose", "mlpg"] and cmp.reference == "dtg"
     # pca5 - dtg on the mlpg runs: [.30, .33, .32], resolved; pca20 - dtg: [.05, .01, .05], straddles 0
@@ -432,6 +447,51 @@ def test_claim3_table_marks_resolved_contrasts_and_the_contact_speed_ratio():
     assert "mlpg-vs-keypose" in "".join(tables)
 
 
+def test_claim3_leaves_implausible_synthesis_out_of_its_contrast_and_counts_it():
+    """pca5's synthesis on seed 2 is implausible (it sinks, say: implausible_thetas 3): claim 3 (a) pairs
+    the two plausible seeds only, and the reason and the evidence say 1 of the usable pca runs was
+    excluded; with every seed's pca5 implausible (a) has nothing to pair and is inconclusive."""
+    bad = {"pca5": [0.0, 0.0, 3.0], "pca20": [0.0, 0.0, 0.0], "dtg": [0.0, 0.0, 0.0]}
+    c = claim_pca_tradeoff(_data(_method_rows(MLPG_SKATE, "mlpg", implausible_thetas=bad)))
+    ev = dict(c.evidence)
+    assert ev[IMPLAUSIBLE_EVIDENCE] == "1 of 6 usable pca runs"
+    assert "(a) 1 of 6 usable pca runs excluded as implausible" in c.reason
+    d = ev["(a) skate ratio: k=5 minus k=20"]
+    assert d == format_estimate(t_interval_of([0.40 - 0.15, 0.45 - 0.13]))       # seeds 0 and 1 paired
+    every = {**bad, "pca5": [1.0, 2.0, 3.0]}
+    c = claim_pca_tradeoff(_data(_method_rows(MLPG_SKATE, "mlpg", implausible_thetas=every)))
+    assert dict(c.evidence)[IMPLAUSIBLE_EVIDENCE] == "3 of 6 usable pca runs"
+    assert c.verdict == INCONCLUSIVE
+
+
+def t_interval_of(values):
+    from reports.stats import t_interval
+
+    return t_interval(np.asarray(values, dtype=float))
+
+
+def test_the_contact_speed_ratio_to_feet_that_never_move_is_refused():
+    """The walker's planted feet never move: its captures' median contact-foot speed is 3.8e-13 cm/s
+    (round-off) and a synthesis sliding at 2-3 cm/s divided by it printed 2e13-1.7e14 in the table and
+    the figure.  Below the scale of sdtg.metrics.ratios (0.1 cm/s) the ratio is refused: no value, and
+    the table's note says why; a real capture's 5 cm/s still gives its ratio."""
+    from reports.claims.claim_pca_tradeoff import structure_comparison_blocks
+    from reports.document import Table
+
+    speed = {"dtg": [2.0, 3.0, 2.5], "pca5": [6.0, 6.5, 6.2]}
+    train = {"dtg": [3.8e-13] * 3, "pca5": [5.0] * 3}
+    rows = _method_rows({lab: MLPG_SKATE[lab] for lab in speed}, "mlpg",
+                        median_contact_speed_cm_s_synth=speed, median_contact_speed_cm_s_train=train)
+    cmp = claim_pca_tradeoff(_data(rows)).comparison
+    assert cmp.values[("mlpg", "dtg", "contact_speed_ratio")].n == 0
+    assert np.isnan(cmp.values[("mlpg", "dtg", "contact_speed_ratio")].mean)
+    assert cmp.values[("mlpg", "pca5", "contact_speed_ratio")].mean == pytest.approx(6.233 / 5.0, rel=1e-3)
+    table = {b.id: b for b in structure_comparison_blocks(cmp) if isinstance(b, Table)}["claim-3-table"]
+    assert "refused (no value) where the takes' is below 0.1 cm/s" in table.note
+    cells = [c.text for r in table.rows for c in r]
+    assert not any("e+1" in c for c in cells)
+
+
 def test_fits_repeated_per_synthesis_method_are_counted_once_and_never_pooled():
     from reports.selection import config_key
 
@@ -488,7 +548,8 @@ def test_claim4_scores_only_plausible_synthesis_and_counts_the_rest():
     assert c.estimate.hi <= max(c.estimate.values) and c.verdict == SUPPORTED
     assert "1 of 4 runs excluded as implausible" in c.reason
     ev = dict(c.evidence)
-    assert ev["runs excluded: synthesis implausible at some theta (implausible_thetas > 0)"].startswith("1 of 4")
+    assert ev[IMPLAUSIBLE_EVIDENCE].startswith("1 of 4")
+    assert "stomps, sinks or curves" in IMPLAUSIBLE_EVIDENCE           # the gait checks of issue 21 count
     assert "theta = 0.5: hand_height_right vs target (cm)" in ev     # hand height shown in cm
     assert ev["theta = 0.5: hand_height_right vs target (cm)"].split(" vs ")[1].startswith("50 ")
     assert any(k.startswith("forward speed") for k in ev)
@@ -592,3 +653,65 @@ def test_planted_feet_runs_are_a_method_of_their_own():
     assert judged_method(df) == "mlpg+planted"
     assert judged_method(df[df.method != "mlpg+planted"]) == "mlpg"
     assert judged_method(df[df.method == "keypose"]) == "keypose"
+
+
+def _gait_run(i, structure, seed, per_theta, k=None, **run_metrics):
+    """A usable mlpg run with gait figures per theta: ``per_theta[theta] = {figure: value}``; the
+    run's own figure is the mean over its thetas, as the pipeline logs it."""
+    figures = {f"{key}/{t}": v for t, fig in per_theta.items() for key, v in fig.items()}
+    keys = {key for fig in per_theta.values() for key in fig}
+    means = {key: float(np.nanmean([fig.get(key, np.nan) for fig in per_theta.values()])) for key in keys}
+    return _run(i, "pca" if k else structure, 4, 2, seed, "ok", k=k, method="mlpg",
+                **figures, **means, **run_metrics)
+
+
+GOOD_GAIT = {"heading_change_deg_per_10m": 3.0, "net_speed_relative_error": 0.05, "ankle_accel_peak_ratio": 1.2,
+             "ankle_accel_p95_ratio": 1.0, "floor_penetration_share": 0.0, "swing_clearance_ratio": 0.9,
+             "steps": 1.0}
+
+
+def test_the_long_look_table_counts_thetas_meeting_issue_21s_targets_per_method_and_structure():
+    """dtg: seed 0 curves at theta 1 (30 deg/10 m > 10), seed 1's swing-clearance ratio is refused
+    (NaN: neither meets nor fails), every other (run, theta) meets every target: 5 of 6.  pca5 sinks
+    (30 % of frames under the floor > 2 %) at every theta: 0 of 6, and its 2 flagged thetas per run
+    show as 6 of 6.  A failed fit is left out; the training takes' heading is the last row."""
+    from reports.long_look import long_look_table, theta_targets_met
+
+    rows = []
+    for seed in range(3):
+        curve = {**GOOD_GAIT, "heading_change_deg_per_10m": 30.0} if seed == 0 else \
+            {**GOOD_GAIT, "swing_clearance_ratio": np.nan} if seed == 1 else GOOD_GAIT
+        rows.append(_gait_run(seed, "dtg", seed, {"0": GOOD_GAIT, "1": curve}, implausible_thetas=0.0,
+                              heading_change_deg_per_10m_train=1.0 + seed))
+        sink = {**GOOD_GAIT, "floor_penetration_share": 0.3}
+        rows.append(_gait_run(10 + seed, "pca", seed, {"0": sink, "1": sink}, k=5, implausible_thetas=2.0,
+                              heading_change_deg_per_10m_train=1.0 + seed))
+    rows.append(_run(20, "full", 4, 2, 0, "singular", method="mlpg"))
+    runs = _data(rows).runs
+    assert theta_targets_met(runs[runs["label"] == "dtg"]) == (5, 6)
+    assert theta_targets_met(runs[runs["label"] == "pca5"]) == (0, 6)
+    table = long_look_table(runs)
+    head = table.header
+    by_label = {r[1].text: r for r in table.rows}
+    assert set(by_label) == {"dtg", "pca5", ""}                                     # no row for the failed fit
+    met = head.index("(run, theta) meeting every target")
+    assert by_label["dtg"][met].text == "5 of 6 (83%)" and by_label["pca5"][met].text == "0 of 6 (0%)"
+    flagged = head.index("thetas implausible")
+    assert by_label["pca5"][flagged].text == "6 of 6" and by_label["dtg"][flagged].text == "0 of 6"
+    heading = head.index("heading change deg/10 m")
+    assert by_label["dtg"][heading].value == pytest.approx(np.mean([(3 + 30) / 2, 3.0, 3.0]))
+    assert by_label[""][0].text == "the training takes" and by_label[""][heading].value == pytest.approx(2.0)
+    assert by_label["dtg"][0].text == "mlpg"
+
+
+def test_claim3_on_planted_mlpg_alone_says_what_it_was_judged_on():
+    """A sweep of mlpg with planted feet only (experiment=gait) is judged on that method, whose
+    trajectory does use the covariance: the reason must not say the sweep has no mlpg runs."""
+    rows = _method_rows(MLPG_SKATE, "mlpg")
+    for r in rows:
+        r["params.synthesis.planted_feet"] = "True"
+    c = claim_pca_tradeoff(_data(rows))
+    assert c.method == "mlpg+planted"
+    assert c.reason.startswith("judged on the mlpg+planted synthesis (the maximum-likelihood trajectory with the "
+                               "contact feet planted")
+    assert "no mlpg runs" not in c.reason

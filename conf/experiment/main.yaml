@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: the README's main job: the paper's setting on the walker, every structure x keypose/mlpg x 3 seeds
 # The README's main job: the paper's setting on the built-in walker (experiment=paper), every
 # structure x both synthesis methods (the paper's keypose; the ML trajectory with planted feet,
 # which uses the covariances, so claim 3 can be judged on it) x seeds 0-2 (on the walker a seed

@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: claim 1's control: full covariances along training size, with and without degenerate dimensions
 # Claim 1's control (issue 20 item 3): full covariances along a training-size axis -- takes of the shared
 # set x states x mixture components, so frames per component run from below D (119) to far above it --
 # on the features as encoded, without their near-constant dimensions, and without their dependent ones

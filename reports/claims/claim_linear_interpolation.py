@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from reports.collect import SweepData, metric, thetas_of
-from reports.selection import judged_method, method_scope, one_method
+from reports.selection import IMPLAUSIBLE_EVIDENCE, judged_method, method_scope, one_method, plausible_mask
 from reports.stats import format_estimate, format_number, seed_estimate
 from reports.tables import claim_subsection
 from reports.units import measure_display
@@ -67,13 +67,6 @@ def on_walker(runs: pd.DataFrame) -> bool:
     """True when the runs carry the walker's exact-truth comparison (``walker_style_mae``)."""
     col = metric("walker_style_mae")
     return col in runs and pd.to_numeric(runs[col], errors="coerce").notna().any()
-
-
-def plausible_mask(runs: pd.DataFrame) -> pd.Series:
-    """True for runs whose synthesis passed the plausibility checks (``implausible_thetas == 0``),
-    False where some theta failed them, NA where the run predates the check."""
-    v = pd.to_numeric(runs.get(metric("implausible_thetas"), pd.Series(np.nan, index=runs.index)), errors="coerce")
-    return (v == 0).where(v.notna())
 
 
 def claim_linear_interpolation(data: SweepData) -> Claim:
@@ -124,7 +117,7 @@ def claim_linear_interpolation(data: SweepData) -> Claim:
     targets = dict((round(t, 12), c) for t, c in thetas_of(scored, "synth_target/"))
     evidence = [judged, ("yardstick", yardstick),
                 ("runs scored", f"{len(scored)} ({', '.join(sorted(set(runs['label'])))})"),
-                ("runs excluded: synthesis implausible at some theta (implausible_thetas > 0)",
+                (IMPLAUSIBLE_EVIDENCE,
                  f"{n_excluded} of {len(runs)}"
                  + (f"; {n_unchecked} runs carry no plausibility check (implausible_thetas absent) and are kept"
                     if n_unchecked else ""))]

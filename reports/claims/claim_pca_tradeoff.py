@@ -4,16 +4,19 @@ Judged on one synthesis method, never two pooled: the maximum-likelihood traject
 uses each structure's covariance (``mlpg+planted`` -- with the states' planted feet -- when the
 sweep has it, else ``mlpg``: :data:`reports.selection.ML_SYNTHESES`); the paper's ``keypose``
 (the curve through the state means, which the covariance never touches) is shown beside.  The
-claim's reason names the method.  On the ``pca`` runs of that method: (a) the synthesised skate
-ratio (or maximum penetration depth) at the smallest k minus that at the largest k that still
-fits, paired over configuration, data unit and seed (t-interval over the replicates: data units
-with seeds nested inside, else seeds), > 0 for skate *or* penetration -- a quantity that is zero
-or undefined in every run is *not measurable* and leaves the other to decide; (b) the singular
-rate at the largest k minus that at the smallest k (Newcombe interval over runs with one data
-unit, Student-t over the units' paired differences with several) > 0.  Supported when (a) and
-(b) are.  The grid must hold k on both sides of the point where PCA turns singular (e.g. 5, 10,
-20, 40).  A sweep without an ML trajectory leaves (a) inconclusive: its motion is not the
-evidence the claim is about (its keypose figures are shown, not judged).
+claim's reason names the method.  On the ``pca`` runs of that method whose synthesis is plausible
+(``implausible_thetas == 0``: a synthesis that glides, stomps, sinks or curves is left out, and the
+excluded runs are counted): (a) the synthesised skate ratio, the maximum limb penetration depth or
+the deepest ankle under the captures' floor at the smallest k minus that at the largest k that
+still fits, paired over configuration, data unit and seed (t-interval over the replicates: data
+units with seeds nested inside, else seeds), > 0 for any of them -- a quantity that is zero or
+undefined in every run is *not measurable* (it can neither support nor refute) and leaves the
+others to decide, one the runs do not log is left out; (b) the singular rate at the largest k minus
+that at the smallest k (Newcombe interval over runs with one data unit, Student-t over the units'
+paired differences with several) > 0.  Supported when (a) and (b) are.  The grid must hold k on
+both sides of the point where PCA turns singular (e.g. 5, 10, 20, 40).  A sweep without an ML
+trajectory leaves (a) inconclusive: its motion is not the evidence the claim is about (its keypose
+figures are shown, not judged).
 
 Shown beside, not judged (:func:`compare_structures`, its tables and figure under the claim):
 per synthesis method and structure the skate ratio raw and foot-locked, the median
@@ -37,18 +40,22 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from reports.collect import SweepData, metric  # noqa: E402
+from sdtg.metrics.ratios import RATIO_SCALES, ratios_to_captures  # noqa: E402
 from reports.document import Cell, Figure, Heading, Paragraph, Table, est, text  # noqa: E402
 from reports.figure_style import STYLE, TRAIN_COLOR, panel_grid, png  # noqa: E402
-from reports.selection import (ML_SYNTHESES, PAPER_SYNTHESIS, SYNTHESIS_NOTES, config_key,  # noqa: E402
-                               is_ml_trajectory, judged_method, methods_present, one_method)
+from reports.selection import (IMPLAUSIBLE_EVIDENCE, ML_SYNTHESES, PAPER_SYNTHESIS, SYNTHESIS_NOTES,  # noqa: E402
+                               config_key, is_ml_trajectory, judged_method, methods_present, one_method,
+                               plausible_mask)
 from reports.stats import (LEVEL, Estimate, format_estimate, paired_replicates, rate_difference,  # noqa: E402
                            seed_estimate)
-from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason  # noqa: E402
+from reports.tables import INTERVAL_NOTE, claim_subsection, figure_or_reason, numeric_column  # noqa: E402
 from reports.verdicts import (INCONCLUSIVE, NOT_MEASURABLE, REFUTED, SUPPORTED, Claim, ClaimSources,  # noqa: E402
                               combine, threshold_verdict, unmeasurable)
 
 #: Row of the claims table.
 NUMBER = 3
+#: below this captures' median contact-foot speed the ratio to it is refused (sdtg.metrics.ratios)
+_CONTACT_SPEED_SCALE = RATIO_SCALES["median_contact_speed_cm_s"]
 #: the structure every other is contrasted with (the paper's model).
 REFERENCE = "dtg"
 #: quantities compared per synthesis method and structure, as (name, column).  The
@@ -63,6 +70,13 @@ QUANTITIES = (
     ("interpolation error (fraction of span)", metric("interp_relative_error")),
     ("held-out DTW per-joint error cm", metric("heldout_dtw_mpjpe_cm")),
 )
+#: Claim 3 (a)'s artifacts, as (name, column): a synthesis at the smallest k shows more of one of them
+#: than at the largest k that fits.  Penetration of limbs into each other and of the feet into the
+#: floor (issue 21: the first reads 0 on walks that never cross their limbs; the second is what a
+#: viewer sees of diag and PCA synthesis).
+ARTIFACT_MEASURES = (("skate ratio", metric("skate_ratio_synth")),
+                     ("max penetration (cm)", metric("penetration_max_cm")),
+                     ("deepest ankle under the floor (cm)", metric("floor_penetration_depth_cm")))
 #: the captures' own value of a quantity (training motion through the same features).
 TRAINING = {metric("skate_ratio_synth"): metric("skate_ratio_train"),
                    metric("median_contact_speed_cm_s_synth"): metric("median_contact_speed_cm_s_train"),
@@ -170,14 +184,16 @@ def _signed(e: Estimate) -> str:
 
 def _with_ratios(runs: pd.DataFrame) -> pd.DataFrame:
     """``runs`` plus the per-run contact-speed ratios of :data:`QUANTITIES` (synthesised over the
-    captures' own median contact-foot speed; NaN where either is missing or the captures' is 0)."""
+    captures' own median contact-foot speed; NaN where either is missing or the captures' is below
+    the scale of :data:`sdtg.metrics.ratios.RATIO_SCALES` -- the walker's planted feet read 3.8e-13 cm/s,
+    and a ratio to that is refused, never printed)."""
     def num(col):
         return pd.to_numeric(runs[col], errors="coerce") if col in runs else pd.Series(math.nan, index=runs.index)
 
     train = num(metric("median_contact_speed_cm_s_train"))
-    train = train.where(train > 0)
-    return runs.assign(contact_speed_ratio=num(metric("median_contact_speed_cm_s_synth")) / train,
-                       contact_speed_ratio_locked=num(metric("median_contact_speed_cm_s_synth_locked")) / train)
+    stem = "median_contact_speed_cm_s"
+    return runs.assign(contact_speed_ratio=ratios_to_captures(num(metric(f"{stem}_synth")), train, stem),
+                       contact_speed_ratio_locked=ratios_to_captures(num(metric(f"{stem}_synth_locked")), train, stem))
 
 
 def paired_by_config(a: pd.DataFrame, b: pd.DataFrame, column: str, with_method: bool = True) -> Estimate:
@@ -239,16 +255,18 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
     rule = ("Judged on one synthesis method, never two pooled: the maximum-likelihood trajectory, which uses each "
             "structure's covariance (mlpg+planted, with the states' planted feet, when the sweep has it, else mlpg); "
             "without one, (a) is inconclusive (keypose's motion is not the evidence) and keypose is shown beside. On "
-            "the pca runs of that method: (a) skate ratio or maximum penetration (synthesised) at the smallest k "
-            "minus at the largest k that still fits, paired over configuration, data unit and seed, t-interval over "
-            "the replicates (data units, seeds nested inside; else seeds), > 0 for skate or penetration (a quantity "
-            "zero or undefined in every run is not measurable and leaves the other to decide); (b) singular rate at "
-            "the largest k minus at the smallest k > 0 (Newcombe over runs with one data unit; Student-t over the "
-            "units' paired differences with several). Supported if (a) and (b) are; refuted if either is. Needs k "
-            "on both sides of where PCA turns singular (e.g. 5, 10, 20, 40). Shown beside, not judged: per method "
-            "and structure skate (raw, foot-locked), median contact-foot speed, penetration, interpolation and "
-            f"held-out error, each structure minus {REFERENCE} and the ML trajectory minus keypose paired over "
-            "configuration, data unit and seed (t-interval); a difference is resolved when its interval excludes 0.")
+            "the pca runs of that method whose synthesis is plausible (implausible_thetas = 0; the excluded are "
+            "counted): (a) skate ratio, maximum limb penetration or deepest ankle under the takes' floor "
+            "(synthesised) at the smallest k minus at the largest k that still fits, paired over configuration, data "
+            "unit and seed, t-interval over the replicates (data units, seeds nested inside; else seeds), > 0 for "
+            "any of them (a quantity zero or undefined in every run is not measurable and leaves the others to "
+            "decide); (b) singular rate at the largest k minus at the smallest k > 0 (Newcombe over runs with one "
+            "data unit; Student-t over the units' paired differences with several). Supported if (a) and (b) are; "
+            "refuted if either is. Needs k on both sides of where PCA turns singular (e.g. 5, 10, 20, 40). Shown "
+            "beside, not judged: per method and structure skate (raw, foot-locked), median contact-foot speed, "
+            f"penetration, interpolation and held-out error, each structure minus {REFERENCE} and the ML trajectory "
+            "minus keypose paired over configuration, data unit and seed (t-interval); a difference is resolved "
+            "when its interval excludes 0.")
     comparison = compare_structures(data.runs)
     method = comparison.judged
     ml_judged = is_ml_trajectory(method)
@@ -281,10 +299,22 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
         est_a = None
     else:
         ok = runs[runs["ok"]]
+        plausible = plausible_mask(ok)
+        n_bad, n_unchecked = int((plausible == False).sum()), int(plausible.isna().sum())  # noqa: E712
+        evidence.append((IMPLAUSIBLE_EVIDENCE, f"{n_bad} of {len(ok)} usable pca runs"
+                         + (f"; {n_unchecked} carry no plausibility check and are kept" if n_unchecked else "")))
+        if n_bad:
+            reasons.append(f"(a) {n_bad} of {len(ok)} usable pca runs excluded as implausible")
+        ok = ok[plausible != False]                                                          # noqa: E712
         lo_k, hi_k = ok[ok["k"] == k_min], ok[ok["k"] == k_ref]
         sub = []
-        for name, col in (("skate ratio", metric("skate_ratio_synth")),
-                          ("max penetration (cm)", metric("penetration_max_cm"))):
+        for name, col in ARTIFACT_MEASURES:
+            values = pd.concat([numeric_column(lo_k, col), numeric_column(hi_k, col)]).dropna()
+            if values.empty:       # older runs without the measure: it neither supports nor refutes
+                evidence.append((f"(a) {name}: k={k_min:g} minus k={k_ref:g}", "not logged by these runs"))
+                continue
+            # a measure that reads 0 on every run cannot show a difference (limb penetration is 0 on every
+            # walker and shared-take run and once "refuted" the claim): not measurable, with the reason
             why = unmeasurable(pd.concat([lo_k, hi_k]), col, name)
             d = paired_by_config(lo_k, hi_k, col)
             v, r = (NOT_MEASURABLE, why) if why else threshold_verdict(d, 0.0, ">")
@@ -301,7 +331,7 @@ def claim_pca_tradeoff(data: SweepData) -> Claim:
                            "is not the evidence the claim is about; its figures are shown, not judged")
             part_a = INCONCLUSIVE
         parts.append(part_a)
-        est_a = next((d for v, d in sub if v != NOT_MEASURABLE), sub[0][1])
+        est_a = next((d for v, d in sub if v != NOT_MEASURABLE), sub[0][1] if sub else None)
     # (b) singularity at the largest k
     hi_runs, lo_runs = runs[runs["k"] == k_max], runs[runs["k"] == k_min]
     d = rate_difference(hi_runs, lo_runs, "singular")
@@ -336,6 +366,14 @@ def blocks(claim: Claim) -> list:
     return claim_subsection(claim, after=after)
 
 
+def run_blocks(claim: Claim, builder) -> list:
+    """What a claim-3 reader looks at next, drawn from the runs' artifacts: each structure's motion over a
+    long look (:func:`reports.long_look.long_look_blocks`)."""
+    from reports.long_look import long_look_blocks
+
+    return long_look_blocks(claim, builder)
+
+
 def structure_comparison_blocks(cmp, number: int = 3) -> list:
     """Claim 3's comparison of structures per synthesis method (:class:`StructureComparison`):
     a sentence per method saying which differences the intervals resolve (or that none does), the
@@ -362,7 +400,9 @@ def structure_comparison_blocks(cmp, number: int = 3) -> list:
     blocks.append(Table(f"claim-{number}-table", "Synthesis quality per synthesis method and structure (usable fits)",
                         ["synthesis", "structure"] + names, rows,
                         "Mean over seeds of per-seed means [interval]; the contact-speed ratio divides each run's "
-                        "median contact-foot speed by that of its training takes. "
+                        "median contact-foot speed by that of its training takes, and is refused (no value) where "
+                        f"the takes' is below {_CONTACT_SPEED_SCALE.value:g} {_CONTACT_SPEED_SCALE.unit} (their feet "
+                        "do not move: a ratio to ~0 means nothing). "
                         + (f"No usable fit, so no row, per synthesis method: {', '.join(missing)}. " if missing else "")
                         + INTERVAL_NOTE))
     if cmp.reference is not None and cmp.vs_reference:
