@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: keypose against the ML trajectory (dominant component, EM over components) on two shared pairs, N = 4, 8, heading and global root
 # Keypose against the maximum-likelihood trajectory on the shared Bandai walks (docs/mlpg.md): two
 # pairs (normal_001 at theta 0 with active_001 or feminine_001 at 1, given as labels: their measured
 # right-hand heights are only 0.2-1.7 cm apart, under data.min_style_gap; the study compares how the

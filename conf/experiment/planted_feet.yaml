@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: planted feet in the ML trajectory: five shared pairs x N = 4, 8, 16 x keypose, mlpg, mlpg_planted (+ foot_lock) x seeds 0-2
 # Planted feet in the ML trajectory on pairs of the shared Bandai walks (docs/mlpg.md; issue 12): the
 # pairs of the earlier study (theta = right-hand height, 0..1 over each pair) x N = 4, 8, 16 states x
 # synthesis keypose (the paper's), mlpg (the ML trajectory alone) and mlpg_planted (the states'
