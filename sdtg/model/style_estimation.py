@@ -171,3 +171,79 @@ def estimate_style(model, X, init=None, n_iter: int = 100, tol: float = 1e-8, bo
                       f"[{lo.tolist()}, {hi.tolist()}] ({bound:g} training spans beyond the training "
                       "range): the likelihood still rises outside it", StyleEstimationWarning, stacklevel=3)
     return theta, float(ll)
+
+
+def style_profile(model, X, theta, n_points: int = 21, bound: float = 1.0):
+    """The log-likelihood of ``X`` along each style axis through ``theta``, over the search box.
+
+    For dimension ``p`` the other dimensions stay at ``theta``; ``theta_p`` runs over
+    ``n_points`` evenly spaced values of the box of :func:`style_box` (``bound`` training spans
+    beyond the training range).  A profile whose range is a fraction of a nat says that the
+    sequence does not determine that dimension: e.g. a take whose frames a state with zero style
+    slope absorbs (its emission does not depend on theta, so neither does the likelihood).
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted, P >= 1.
+    X : ndarray (T, D)
+    theta : array-like (P,)
+        The point the axes pass through (typically :func:`estimate_style`'s answer).
+    n_points : int
+        Values per axis (>= 2).
+    bound : float
+        Half-width of the box beyond the training range, in training spans (>= 0).
+
+    Returns
+    -------
+    axes : ndarray (P, n_points)
+        The values of each dimension.
+    log_likelihood : ndarray (P, n_points)
+        ``log P(X | theta with theta_p = axes[p, i])``; -inf where X has zero likelihood.
+    """
+    model._check_fitted()
+    X = model._check_sequence(X)
+    P = model.n_style_
+    theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+    if theta.shape != (P,) or not np.isfinite(theta).all():
+        raise ValueError(f"theta must be {P} finite value(s); got {theta.tolist()}")
+    if isinstance(n_points, bool) or not isinstance(n_points, numbers.Integral) or n_points < 2:
+        raise ValueError(f"n_points must be an integer >= 2; got {n_points!r}")
+    if not isinstance(bound, numbers.Real) or not np.isfinite(bound) or bound < 0:
+        raise ValueError(f"bound must be a finite number >= 0 (training spans); got {bound!r}")
+    lo, hi = style_box(model, float(bound))
+    axes = np.linspace(lo, hi, int(n_points)).T          # (P, n_points)
+    ll = np.empty_like(axes)
+    for p in range(P):
+        for i, value in enumerate(axes[p]):
+            point = theta.copy()
+            point[p] = value
+            ll[p, i] = _posteriors(model, X, point)[0]
+    return axes, ll
+
+
+def zero_slope_share(model, X, theta) -> np.ndarray:
+    """Per style dimension, the share of ``X``'s frames that components without a style slope explain.
+
+    A component (j, m) has no slope on dimension ``p`` when ``W_jm[:, p]`` is exactly zero (as
+    the fit leaves a component that one training style alone feeds, or a model built so).  The
+    share is the posterior responsibility of those components at ``theta``, averaged over
+    frames: 1 means theta_p has no say in this sequence's likelihood.
+
+    Returns
+    -------
+    ndarray (P,)
+        In [0, 1]; NaN when X has zero likelihood at ``theta``.
+    """
+    model._check_fitted()
+    X = model._check_sequence(X)
+    P = model.n_style_
+    theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+    if theta.shape != (P,):
+        raise ValueError(f"theta must be {P} value(s); got {theta.tolist()}")
+    _, resp = _posteriors(model, X, theta)
+    if resp is None:
+        return np.full(P, np.nan)
+    flat = np.all(model.means_[..., :P] == 0.0, axis=2)   # (N, M, P): W_jm[:, p] == 0
+    per_frame = resp.sum(axis=0) / len(X)                  # (N, M)
+    return np.einsum("nm,nmp->p", per_frame, flat.astype(float))
