@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.data import Dataset, load_dataset
+from experiments.heldout_styles import PER_DIMENSION_PREFIXES, record_placements
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -57,10 +58,14 @@ FINAL_METRICS = (
     "walker_mpjpe_cm", "walker_style_mae",
     # interpolation (b): held-out takes
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
+    # where estimate_style places the held-out takes (experiments.heldout_styles)
+    "heldout_style_spearman", "heldout_style_not_placeable",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
+#: Per-style-dimension metrics (``<prefix><measure>``), e.g. ``heldout_style_spearman/speed``.
+PER_DIMENSION_METRIC_PREFIXES = PER_DIMENSION_PREFIXES
 
 
 @dataclass
@@ -136,6 +141,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
     if synthesis is not None:
         after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics)
+    if not fit.outcome.failed:
+        after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art, into=metrics)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking

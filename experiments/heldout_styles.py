@@ -1,0 +1,114 @@
+"""Where the fitted model places each held-out take on the style axes: metrics and the run's artifact.
+
+Wiring only: :func:`sdtg.metrics.style_placement.place_styles` on the held-out takes, their
+measured values from :class:`experiments.data.Dataset`, and
+
+- metrics ``heldout_style_spearman/<measure>`` (Spearman of theta_hat with the measured value,
+  over the placeable takes, per style dimension), ``heldout_style_spearman`` (the lowest over the
+  dimensions: every dimension must rank the takes; for P = 1 the one value) and
+  ``heldout_style_not_placeable`` (takes not placeable on some dimension);
+- the artifact ``style_estimates.json`` (the per-take rows, the correlations, the rule) and the
+  same rows as ``style_estimates.csv``.
+
+A take that is not placeable is logged with its reason and recorded with ``theta_hat`` empty.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+#: The run artifacts this module writes.
+ESTIMATES_JSON = "style_estimates.json"
+ESTIMATES_CSV = "style_estimates.csv"
+#: Per-dimension metrics: ``heldout_style_spearman/<measure>``.
+PER_DIMENSION_PREFIXES = ("heldout_style_spearman/",)
+
+
+def _to_units(data, p: int):
+    """theta -> measure units of dimension ``p`` when theta is the measure rescaled (``data.scale``)."""
+    scale = getattr(data, "scale", None)
+    if scale is None:
+        return None
+    lo, hi = np.atleast_1d(scale[0]).astype(float), np.atleast_1d(scale[1]).astype(float)
+    a, b = float(lo[min(p, lo.size - 1)]), float(hi[min(p, hi.size - 1)])
+    return lambda theta: a + theta * (b - a)
+
+
+def _no_nan(value):
+    """``value`` with every NaN float replaced by None (JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {k: _no_nan(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_no_nan(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def measured_matrix(takes, n_styles: int) -> np.ndarray:
+    """(H, P) measured values of the takes: ``Take.measured`` per dimension (one value for P = 1)."""
+    rows = [np.atleast_1d(np.asarray(t.measured, dtype=float)) for t in takes]
+    return np.array([r if r.size == n_styles else np.full(n_styles, np.nan) for r in rows]).reshape(len(rows),
+                                                                                                   n_styles)
+
+
+def record_placements(model, X_held, data, art: Path, into: dict) -> list[dict]:
+    """Place every held-out take, put the metrics into ``into`` and write the artifacts.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted.
+    X_held : list of ndarray
+        The held-out takes encoded as the model was trained.
+    data : experiments.data.Dataset
+    art : Path
+        The run's artifact folder.
+    into : dict
+        The run's metrics.
+
+    Returns
+    -------
+    list of dict
+        The rows of :func:`sdtg.metrics.style_placement.placement_rows` (empty without held-out takes).
+    """
+    from sdtg.metrics.style_placement import MIN_PROFILE_NATS, place_styles, placement_rows, placement_spearman
+
+    if not data.heldout:
+        return []
+    dims = list(data.style_keys)
+    placements = place_styles(model, X_held, [t.name for t in data.heldout])
+    measured = measured_matrix(data.heldout, len(dims))
+    thetas = np.stack([np.atleast_1d(t.theta).astype(float) for t in data.heldout])
+    converters = [_to_units(data, p) for p in range(len(dims))]
+    rows = placement_rows(placements, measured, thetas, dims,
+                          to_units=converters if all(c is not None for c in converters) else None,
+                          kinds=[getattr(t, "heldout_kind", None) for t in data.heldout])
+    for row in rows:
+        if not row["placeable"]:
+            log.warning("estimate_style on %s: %s", row["take"], row["status"])
+    rho = placement_spearman(placements, measured)
+    for dim, r in zip(dims, rho):
+        if np.isfinite(r):
+            into[f"heldout_style_spearman/{dim}"] = float(r)
+    if rho.size and np.isfinite(rho).all():
+        into["heldout_style_spearman"] = float(rho.min())
+    into["heldout_style_not_placeable"] = int(sum(not pl.placeable.all() for pl in placements))
+    record = {"dimensions": dims, "spearman": {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho)},
+              "rule": f"placeable when the log-likelihood profile along the axis ranges over at least "
+                      f"{MIN_PROFILE_NATS:.2f} nats across the search box; Spearman over placeable takes only",
+              "takes": rows}
+    (Path(art) / ESTIMATES_JSON).write_text(json.dumps(_no_nan(record), indent=2, allow_nan=False))
+    with open(Path(art) / ESTIMATES_CSV, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                          for k, v in row.items()} for row in rows)
+    return rows

@@ -1,0 +1,54 @@
+"""The pipeline records where the model places each held-out take (experiments.heldout_styles)."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+from scipy.stats import spearmanr
+
+from experiments.paths import CONF_DIR
+
+KNOBS = [0.2, 0.5, 0.8, 0.35]
+
+
+def walker_cfg(extra=()):
+    GlobalHydra.instance().clear()
+    held = "[" + ",".join(f"{{arm_raise:{k}}}" for k in KNOBS) + "]"
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["data.n_frames=120", "data.noise=0.3", "hmm.n_iter=8", "hmm.n_states=4",
+                                           "hmm.n_mix=1", f"data.heldout={held}", "artifacts.plots=false",
+                                           "artifacts.bvh=false", "artifacts.model=false", *extra])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+@pytest.fixture(scope="module")
+def walker_run(tmp_path_factory):
+    from experiments.pipeline import run
+
+    return run(walker_cfg(), tmp_path_factory.mktemp("run"))
+
+
+@pytest.mark.slow
+def test_held_out_walks_are_placed_at_their_knob_and_the_spearman_is_logged(walker_run):
+    res = walker_run
+    record = json.loads((res.artifact_dir / "style_estimates.json").read_text())
+    rows = record["takes"]
+    assert [r["take"] for r in rows] == [f"walker-heldout[{i}]" for i in range(len(KNOBS))]
+    assert all(r["placeable"] and r["status"] == "placed" and r["dimension"] == "arm_raise" for r in rows)
+    # walker ground truth: theta is the knob itself
+    np.testing.assert_allclose([r["theta"] for r in rows], KNOBS)
+    np.testing.assert_allclose([r["theta_hat"] for r in rows], KNOBS, atol=0.1)
+    # the logged correlation is scipy's over the recorded estimates and measured hand heights
+    expected = spearmanr([r["theta_hat"] for r in rows], [r["measured"] for r in rows]).statistic
+    assert res.metrics["heldout_style_spearman/arm_raise"] == pytest.approx(expected, abs=1e-12)
+    assert res.metrics["heldout_style_spearman"] == pytest.approx(expected, abs=1e-12)
+    assert res.metrics["heldout_style_not_placeable"] == 0
+    assert record["spearman"]["arm_raise"] == pytest.approx(expected, abs=1e-12)
+    with open(res.artifact_dir / "style_estimates.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [float(r["theta_hat"]) for r in table] == pytest.approx([r["theta_hat"] for r in rows])
