@@ -23,14 +23,15 @@ from reports.sections.motion import interpolation_section, penetration_section, 
 from reports.sections.paper_figures import paper_figures_section
 from reports.sections.runs import runs_section, unreadable_artifacts
 from reports.sections.setup import setup_section
+from reports.sections.style_placement import style_placement_section
 from reports.selection import judged_method, representative
 from reports.tables import several_methods
 from reports.verdicts import ClaimSources
 
 #: The report's sections, in order: each a function of the :class:`ReportBuilder`.
 SECTIONS = (claims_section, setup_section, singularity_section, skate_section, interpolation_section,
-            density_section, penetration_section, cost_section, learning_section, paper_figures_section,
-            runs_section)
+            style_placement_section, density_section, penetration_section, cost_section, learning_section,
+            paper_figures_section, runs_section)
 
 
 class ReportBuilder:

@@ -52,3 +52,38 @@ def test_held_out_walks_are_placed_at_their_knob_and_the_spearman_is_logged(walk
     with open(res.artifact_dir / "style_estimates.csv") as f:
         table = list(csv.DictReader(f))
     assert [float(r["theta_hat"]) for r in table] == pytest.approx([r["theta_hat"] for r in rows])
+
+
+@pytest.mark.slow
+def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(walker_run):
+    """The section reads the runs' metrics and style_estimates.json: the table shows the logged
+    Spearman, the figure one panel per structure and dimension with every held-out take."""
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from reports.collect import derive, metric, param
+    from reports.sections.style_placement import placement_figure, placement_rows, style_placement_section
+
+    res = walker_run
+    runs = derive(pd.DataFrame([{"run_id": rid, param("structure.name"): "dtg", param("hmm.seed"): str(seed),
+                                 param("hmm.n_states"): "4", param("hmm.n_mix"): "1",
+                                 metric("fit_failed"): 0.0,
+                                 **{metric(k): v for k, v in res.metrics.items()}}
+                                for rid, seed in (("a" * 32, 0), ("b" * 32, 1))]))
+    asked = []
+
+    def artifact(run_id, path):
+        asked.append((run_id, path))
+        return res.artifact_dir / path
+
+    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=artifact))
+    rows = placement_rows(builder)
+    assert len(rows) == 2 * len(KNOBS) and {r["label"] for r in rows} == {"dtg"}
+    section = style_placement_section(builder)
+    (table,) = [b for b in section.blocks if getattr(b, "id", "") == "style-placement-table"]
+    spearman = table.header.index("Spearman arm_raise")
+    assert table.rows[0][spearman].value == pytest.approx(res.metrics["heldout_style_spearman/arm_raise"])
+    assert table.rows[0][table.header.index("takes not placeable")].value == 0
+    (fig,) = [b for b in section.blocks if getattr(b, "id", "") == "style-placement"]
+    assert fig.data[:8] == b"\x89PNG\r\n\x1a\n" and fig.data == placement_figure(rows)

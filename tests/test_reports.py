@@ -29,9 +29,11 @@ import pytest
 from scipy import stats
 
 REPO = Path(__file__).resolve().parents[1]
-SECTIONS = ["claims", "setup", "singularity", "skate", "interpolation", "density", "penetration", "cost",
+SECTIONS = ["claims", "setup", "singularity", "skate", "interpolation", "style-placement", "density", "penetration",
+            "cost",
             "learning", "paper-figures", "runs"]
-TITLES = ["Claims", "Setup", "Singularity failures", "Foot skate", "Interpolation accuracy", "Held-out log-likelihood",
+TITLES = ["Claims", "Setup", "Singularity failures", "Foot skate", "Interpolation accuracy",
+          "Where held-out takes sit on the style axes", "Held-out log-likelihood",
           "Penetration", "Cost", "Learning curves", "The paper's figures, regenerated", "All runs"]
 STRUCTURES = "full,dtg,pca5,pca40"
 SEEDS = (0, 1)

@@ -1,0 +1,100 @@
+"""The section on where the model places held-out takes on the style axes (issue 23 item 4).
+
+Reads the runs' metrics ``heldout_style_spearman[/<measure>]`` and ``heldout_style_not_placeable``
+and their artifact ``style_estimates.json`` (:mod:`experiments.heldout_styles`): a table per
+structure, and a figure of theta_hat against the measured value per structure, takes that are
+not placeable drawn apart on the axis's edge (never as a value).
+"""
+from __future__ import annotations
+
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from reports.collect import metric  # noqa: E402
+from reports.document import Figure, Paragraph, Section  # noqa: E402
+from reports.figure_style import STYLE, empty_figure, palette, panel_grid, png  # noqa: E402
+from reports.tables import has_values, summary_table  # noqa: E402
+from reports.units import measure_display  # noqa: E402
+
+ARTIFACT = "style_estimates.json"
+
+
+def placement_rows(builder) -> list[dict]:
+    """Every usable run's per-take rows of ``style_estimates.json``, each with its run's ``label`` and ``run_id``."""
+    rows = []
+    runs = builder.runs[builder.runs["ok"]]
+    if metric("heldout_style_not_placeable") not in runs:
+        return rows
+    # only the runs that recorded placements: an older run's missing artifact is no error
+    recorded = runs[pd.to_numeric(runs[metric("heldout_style_not_placeable")], errors="coerce").notna()]
+    for _, run in recorded.iterrows():
+        path = builder.data.artifact(run["run_id"], ARTIFACT)
+        if path is None or not path.is_file():
+            continue
+        for row in json.loads(path.read_text())["takes"]:
+            rows.append({**row, "label": run["label"], "run_id": run["run_id"]})
+    return rows
+
+
+def placement_figure(rows: list[dict]) -> bytes:
+    """theta_hat against the measured value, one panel per structure and style dimension; the
+    takes that are not placeable as crosses on the panel's lower edge."""
+    if not rows:
+        return empty_figure("no usable run recorded style estimates of held-out takes (style_estimates.json)")
+    labels = list(dict.fromkeys(r["label"] for r in rows))
+    dims = list(dict.fromkeys(r["dimension"] for r in rows))
+    colors = palette(labels)
+    panels = [(lab, dim) for lab in labels for dim in dims]
+    with plt.rc_context(STYLE):
+        fig, axes = panel_grid(len(panels), ncols=4, size=(3.4, 2.9))
+        for ax, (lab, dim) in zip(axes, panels):
+            mine = [r for r in rows if r["label"] == lab and r["dimension"] == dim]
+            scale, unit = measure_display(dim)
+            placed = [r for r in mine if r["placeable"] and r["measured"] is not None]
+            lost = [r for r in mine if not r["placeable"] and r["measured"] is not None]
+            x = np.array([r["measured"] for r in placed], dtype=float) * scale
+            y = np.array([r["theta_hat"] for r in placed], dtype=float)
+            ax.scatter(x, y, s=14, color=colors[lab], alpha=0.7, label="placed")
+            if lost:
+                bottom = min([*y.tolist(), 0.0]) - 0.1
+                ax.scatter(np.array([r["measured"] for r in lost], dtype=float) * scale, np.full(len(lost), bottom),
+                           marker="x", s=22, color="0.35", label="not placeable")
+            n_runs = len({r["run_id"] for r in mine})
+            ax.set_title(f"{lab}: {n_runs} runs, {len(lost)} not placeable", fontsize=10)
+            ax.set_xlabel(f"measured {dim.replace('_', ' ')}" + (f" ({unit})" if unit else ""))
+            ax.set_ylabel("theta_hat")
+        handles, names = axes[0].get_legend_handles_labels()
+        fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False)
+        fig.tight_layout(rect=(0, 0.07, 1, 1))
+        return png(fig)
+
+
+def style_placement_section(builder) -> Section:
+    """Spearman of theta_hat with the held-out takes' measured style per structure, and the figure."""
+    runs = builder.runs
+    s = Section("style-placement", "Where held-out takes sit on the style axes")
+    if not has_values(runs, metric("heldout_style_not_placeable")):
+        s.add(Paragraph("No run recorded style placements of held-out takes (heldout_style_not_placeable absent): "
+                        "the runs have no held-out takes or predate the record."))
+        return s
+    s.add(Paragraph("Each held-out take placed by StyleHMM.estimate_style, against its measured style value: "
+                    "Spearman's rank correlation over the placeable takes, per style dimension (the plain "
+                    "column is the lowest over the dimensions). A take is not placeable when its log-likelihood "
+                    "varies by less than 1.92 nats (chi2(1, .95)/2) along that axis over the whole search box, "
+                    "as when a state whose style slope is zero absorbs it; it is counted, not ranked."))
+    dims = sorted(c[len(metric("heldout_style_spearman/")):] for c in runs.columns
+                  if c.startswith(metric("heldout_style_spearman/")))
+    cols = [("Spearman (lowest dimension)", metric("heldout_style_spearman"))]
+    cols += [(f"Spearman {d}", metric(f"heldout_style_spearman/{d}")) for d in dims]
+    cols.append(("takes not placeable", metric("heldout_style_not_placeable")))
+    s.add(summary_table(runs, "style-placement-table", "Held-out takes' estimated style against measured", cols))
+    s.add(Figure("style-placement", "theta_hat of each held-out take against its measured style, per structure "
+                 "and dimension (every usable run's takes; crosses on the lower edge: not placeable)",
+                 placement_figure(placement_rows(builder)), alt="estimated against measured style"))
+    return s
