@@ -19,6 +19,7 @@ Every inconsistency raises :class:`~experiments.errors.ConfigError` naming the k
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from experiments.errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 DATA_KINDS = ("walker", "bvh")
 SELECT_MODES = ("all", "extremes", "farthest")
@@ -171,6 +174,19 @@ def _unit(cfg: Mapping):
     return unit if isinstance(unit, str) else float(unit)
 
 
+def style_gap_message(measure: str, span: float, min_gap) -> str:
+    """Why training takes too close on the style axis are refused, in the measure's unit, and what to set."""
+    from sdtg.motion.styles import measure_unit
+
+    unit = measure_unit(measure)
+    shown = f"{span:.3g} {unit}" + (f" ({100 * span:.3g} cm)" if unit == "m" else "")
+    return (f"their measured {measure} spans {shown}, less than data.min_style_gap = {min_gap} {unit}: the takes "
+            "are not distinct on this style axis, so theta = 0..1 would stretch noise. Choose takes farther apart "
+            "(python -m experiments.mocap_styles lists every take's measured values; data.style_measure picks "
+            f"another measure), lower data.min_style_gap (in {unit}), or give the style values yourself with "
+            "data.styles (a list, one value per file, or a mapping {file: value})")
+
+
 def style_measure_names() -> list[str]:
     from sdtg.motion.styles import STYLE_MEASURES
 
@@ -265,11 +281,18 @@ def load_walker(cfg: Mapping, measure: bool = True) -> Dataset:
 
 # -- bvh ----------------------------------------------------------------------------------------
 
-def _label(pattern: re.Pattern, name: str) -> str | None:
-    m = pattern.match(name)
-    if m is None:
-        return None
-    return m.groupdict().get("label", m.group(0))
+def _labels(names: list[str], pattern: re.Pattern, shown) -> dict:
+    """Each file's style label (:func:`experiments.take_labels.take_labels`); says once when the
+    pattern matched some names only, or none, and the labels came from the names themselves."""
+    from experiments.take_labels import take_labels
+
+    labels, fallback = take_labels(names, pattern)
+    if fallback:
+        log.warning("data.label_pattern = %s matches %d of %d file names (not %s); their style labels are read "
+                    "from the names instead (%s); set data.label_pattern to a regular expression with a "
+                    "(?P<label>...) group to choose", shown, len(names) - len(fallback), len(names), _shown(fallback, 2),
+                    _shown([f"{n} -> {labels[n]}" for n in fallback], 2))
+    return labels
 
 
 def _dataset_folder(name) -> Path:
@@ -383,7 +406,9 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         motion, measures = _read_measured(folder / name, unit)
         value = float(measures[measure_name])
         theta = given[name] if given and name in given else value
-        return Take(name, motion, np.array([theta]), value, _label(pattern, name))
+        return Take(name, motion, np.array([theta]), value, labels[name])
+
+    labels = _labels(files + heldout_names, pattern, cfg["label_pattern"])
 
     pool = [take(f) for f in files]
     explicit = cfg.get("files") is not None
@@ -428,11 +453,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         values = np.array([t.theta[0] for t in pool])
         lo, hi = float(values.min()), float(values.max())
         if hi - lo < float(cfg["min_style_gap"]):
-            raise ConfigError(
-                "data.files", [t.name for t in pool],
-                f"their measured {measure_name} spans {hi - lo:.3g}, less than data.min_style_gap = "
-                f"{cfg['min_style_gap']}: not distinct on this style axis; choose takes by measured value "
-                "(docs/experiments.md lists them) or lower data.min_style_gap")
+            raise ConfigError("data.files", _shown([t.name for t in pool], 3),
+                              style_gap_message(measure_name, hi - lo, cfg["min_style_gap"]))
         scale = (lo, hi)
         for t in pool + heldout:
             t.theta = (t.theta - lo) / (hi - lo)

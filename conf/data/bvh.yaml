@@ -16,6 +16,7 @@ anchor: dataset-1_walk_normal_001.bvh   # for select=farthest
 min_frames: 60               # takes shorter than this are skipped (normal_002 has 31 frames)
 min_style_gap: 0.05          # training values must span at least this (measure units) when scale=unit
 label_pattern: '^dataset-1_walk_(?P<label>.+)_\d+\.bvh$'   # how a style label is read from a file name
+                             #   (names it does not match: the name between the shared prefix and take number)
 holdout: null                # a style label: its takes leave training and become the held-out set
 on_error: raise              # a BVH file that cannot be read: raise (one line, exit 2) | skip (left out, logged)
 heldout_files: []            # takes scored as held-out (log-likelihood, DTW error) at their measured style;

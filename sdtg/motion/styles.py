@@ -343,6 +343,24 @@ def _public(name, fn):
     return measure
 
 
+#: Unit of each style measure's value.
+MEASURE_UNITS = {"speed": "m/s", "hand_height_right": "m", "hand_height_left": "m", "stride_length": "m",
+                 "arm_swing_right": "m", "arm_swing_left": "m", "cadence": "steps/min"}
+
+
+def measure_unit(name: str) -> str:
+    """The unit of style measure ``name``'s values (``m``, ``m/s``, ``steps/min``).
+
+    Raises
+    ------
+    KeyError
+        ``name`` is not a style measure.
+    """
+    if name not in MEASURE_UNITS:
+        raise KeyError(f"style measure {name!r} is unknown; known: {sorted(MEASURE_UNITS)}")
+    return MEASURE_UNITS[name]
+
+
 #: Style measure name -> function ``motion -> float``, for configs that name a measure.
 STYLE_MEASURES = {name: _public(name, fn) for name, fn in _MEASURES_ON_BODY.items()}
 
