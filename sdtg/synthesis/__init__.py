@@ -13,9 +13,12 @@ The rooms, in the order a synthesis passes them:
 * :mod:`~sdtg.synthesis.contacts` and :mod:`~sdtg.synthesis.planted_feet` -- which feet the
   states put down, and the penalty that keeps them still in the ML trajectory;
 * :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
-  :func:`sample_motion`, which draws from the model instead.
+  :func:`sample_motion`, which draws from the model instead;
+* :mod:`~sdtg.synthesis.calibration` -- :class:`StyleCalibration`, the monotone map from theta to
+  the synthesised motion's measured style, for requests in physical units.
 """
 from sdtg.motion.rotations import right_jacobian
+from sdtg.synthesis.calibration import StyleCalibration
 from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
@@ -29,7 +32,7 @@ from sdtg.synthesis.state_path import CYCLES, best_path
 
 __all__ = [
     "CYCLES", "ExtrapolationWarning", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
-    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateContacts", "SynthesisResult",
+    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateContacts", "StyleCalibration", "SynthesisResult",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",

@@ -1,0 +1,60 @@
+"""StyleCalibration: a monotone map theta -> synthesised measure, and its inverse for requests in physical units."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sdtg.synthesis.calibration import StyleCalibration
+
+
+def test_the_inverse_of_a_known_smooth_monotone_map():
+    # f(theta) = 0.3 + 0.5 tanh(2 theta): inverse theta = arctanh((m - 0.3) / 0.5) / 2
+    grid = np.linspace(0.0, 1.0, 41)
+    cal = StyleCalibration.fit(grid, 0.3 + 0.5 * np.tanh(2 * grid))
+    for theta_true in (0.1, 0.37, 0.5, 0.83):
+        target = 0.3 + 0.5 * np.tanh(2 * theta_true)
+        theta, reachable = cal.theta_for([target])
+        assert reachable[0]
+        assert theta[0] == pytest.approx(np.arctanh((target - 0.3) / 0.5) / 2, abs=2e-4)
+        assert cal.measure_at(theta)[0] == pytest.approx(target, abs=1e-12)     # exact round trip
+    np.testing.assert_allclose(cal.theta_for([cal.values_[0][7]])[0], [grid[7]], atol=1e-12)
+
+
+def test_a_falling_measure_is_inverted_too():
+    grid = np.linspace(-0.5, 1.5, 21)
+    cal = StyleCalibration.fit(grid[:, None], (1.2 - grid ** 3 / 4)[:, None])
+    assert not cal.increasing_[0]
+    theta, ok = cal.theta_for(1.2 - 0.9 ** 3 / 4)
+    assert ok[0] and theta[0] == pytest.approx(0.9, abs=5e-3)
+
+
+def test_a_violation_is_pooled_and_its_flat_stretch_answers_with_its_middle():
+    # pool adjacent violators: 0.5 and 0.4 at theta 1/3 and 2/3 become their mean 0.45
+    cal = StyleCalibration.fit([0.0, 1 / 3, 2 / 3, 1.0], [0.0, 0.5, 0.4, 1.0])
+    np.testing.assert_allclose(cal.values_[0], [0.0, 0.45, 0.45, 1.0])
+    assert cal.theta_for(0.45)[0][0] == pytest.approx(0.5)
+    assert cal.theta_for(0.2)[0][0] == pytest.approx(0.2 / 0.45 * 0.5)
+    assert cal.theta_for(0.9)[0][0] == pytest.approx(0.5 + (0.9 - 0.45) / 0.55 * 0.5)
+    theta, reachable = cal.theta_for(1.3)
+    assert not reachable[0] and theta[0] == 1.0
+    np.testing.assert_allclose(cal.reach(), [[0.0, 1.0]])
+
+
+def test_each_dimension_is_calibrated_on_its_own_measure():
+    g = np.array([(a, b) for a in np.linspace(0, 1, 5) for b in np.linspace(0, 1, 5)])
+    measured = np.column_stack([1.0 + 0.5 * g[:, 0] ** 2, 0.2 - 0.1 * g[:, 1]])
+    cal = StyleCalibration.fit(g, measured)
+    theta, ok = cal.theta_for([1.0 + 0.5 * 0.75 ** 2, 0.2 - 0.1 * 0.25])
+    assert ok.all()
+    np.testing.assert_allclose(theta, [0.75, 0.25], atol=1e-12)      # both targets on the grid's knots
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="two or more distinct thetas"):
+        StyleCalibration.fit([0.5, 0.5], [1.0, 2.0])
+    with pytest.raises(ValueError, match="one measure per theta"):
+        StyleCalibration.fit([0.0, 1.0], [1.0, 2.0, 3.0])
+    cal = StyleCalibration.fit([0.0, 1.0, np.nan], [1.0, 2.0, 5.0])      # NaN rows left out
+    np.testing.assert_allclose(cal.values_[0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="target must be 1 finite"):
+        cal.theta_for([np.nan])
