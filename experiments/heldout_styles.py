@@ -59,7 +59,7 @@ def measured_matrix(takes, n_styles: int) -> np.ndarray:
                                                                                                    n_styles)
 
 
-def record_placements(model, X_held, data, art: Path, into: dict) -> list[dict]:
+def record_placements(model, X_held, data, art: Path, measure: str, into: dict) -> list[dict]:
     """Place every held-out take, put the metrics into ``into`` and write the artifacts.
 
     Parameters
@@ -71,6 +71,9 @@ def record_placements(model, X_held, data, art: Path, into: dict) -> list[dict]:
     data : experiments.data.Dataset
     art : Path
         The run's artifact folder.
+    measure : str
+        ``metrics.style_measure``: names the dimension of one walker knob
+        (:func:`experiments.calibrated_requests.style_dimensions`).
     into : dict
         The run's metrics.
 
@@ -83,7 +86,9 @@ def record_placements(model, X_held, data, art: Path, into: dict) -> list[dict]:
 
     if not data.heldout:
         return []
-    dims = list(data.style_keys)
+    from experiments.calibrated_requests import style_dimensions
+
+    dims = style_dimensions(data, measure) or list(data.style_keys)
     placements = place_styles(model, X_held, [t.name for t in data.heldout])
     measured = measured_matrix(data.heldout, len(dims))
     thetas = np.stack([np.atleast_1d(t.theta).astype(float) for t in data.heldout])

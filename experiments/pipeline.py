@@ -20,7 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from experiments.data import Dataset, load_dataset
-from experiments.heldout_styles import PER_DIMENSION_PREFIXES, record_placements
+from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
+from experiments.calibrated_requests import run_requests
+from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
+from experiments.heldout_styles import record_placements
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -60,12 +63,14 @@ FINAL_METRICS = (
     "heldout_dtw_mpjpe_cm", "heldout_style_error", "heldout_style_estimate_error",
     # where estimate_style places the held-out takes (experiments.heldout_styles)
     "heldout_style_spearman", "heldout_style_not_placeable",
+    # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
+    "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
 #: Per-style-dimension metrics (``<prefix><measure>``), e.g. ``heldout_style_spearman/speed``.
-PER_DIMENSION_METRIC_PREFIXES = PER_DIMENSION_PREFIXES
+PER_DIMENSION_METRIC_PREFIXES = PLACEMENT_PREFIXES + CALIBRATION_PREFIXES
 
 
 @dataclass
@@ -141,8 +146,15 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     metrics.update(_quality(enc.train_decoded, cfg["metrics"], TRAIN_QUALITY))   # metrics
     if synthesis is not None:
         after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art, into=metrics)
+    if synthesis is not None:
+        def synthesise(theta):
+            return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.contacts).motion
+
+        after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data, cfg["synthesis"],
+                      cfg["metrics"]["style_measure"], art, into=metrics)
     if not fit.outcome.failed:
-        after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art, into=metrics)
+        after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art,
+                      cfg["metrics"]["style_measure"], into=metrics)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -310,6 +322,7 @@ class _Synthesis:
     motions: list           #: the synthesis at each grid theta
     heldout: list           #: the synthesis at each held-out take's theta
     labels: list            #: "theta = <theta>" per grid theta
+    contacts: object = None  #: the states' planted feet (synthesis.planted_feet), for syntheses after the grid
 
 
 def _theta_label(theta) -> str:
@@ -356,7 +369,7 @@ def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
     heldout = [_synthesize(model, t.theta, enc.encoder, scfg, contacts).motion for t in data.heldout]
-    return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid])
+    return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid], contacts)
 
 
 # -- metrics ---------------------------------------------------------------------------------------------

@@ -187,6 +187,9 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
                           "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
     _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
     _int("synthesis.planted_phase_bins", sy.get("planted_phase_bins", 3), 1)
+    from experiments.calibrated_requests import parse_targets
+
+    parse_targets(sy.get("targets"), n_style)
 
 
 def _check_metrics(m: Mapping) -> None:

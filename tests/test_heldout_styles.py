@@ -39,16 +39,16 @@ def test_held_out_walks_are_placed_at_their_knob_and_the_spearman_is_logged(walk
     record = json.loads((res.artifact_dir / "style_estimates.json").read_text())
     rows = record["takes"]
     assert [r["take"] for r in rows] == [f"walker-heldout[{i}]" for i in range(len(KNOBS))]
-    assert all(r["placeable"] and r["status"] == "placed" and r["dimension"] == "arm_raise" for r in rows)
+    assert all(r["placeable"] and r["status"] == "placed" and r["dimension"] == "hand_height_right" for r in rows)
     # walker ground truth: theta is the knob itself
     np.testing.assert_allclose([r["theta"] for r in rows], KNOBS)
     np.testing.assert_allclose([r["theta_hat"] for r in rows], KNOBS, atol=0.1)
     # the logged correlation is scipy's over the recorded estimates and measured hand heights
     expected = spearmanr([r["theta_hat"] for r in rows], [r["measured"] for r in rows]).statistic
-    assert res.metrics["heldout_style_spearman/arm_raise"] == pytest.approx(expected, abs=1e-12)
+    assert res.metrics["heldout_style_spearman/hand_height_right"] == pytest.approx(expected, abs=1e-12)
     assert res.metrics["heldout_style_spearman"] == pytest.approx(expected, abs=1e-12)
     assert res.metrics["heldout_style_not_placeable"] == 0
-    assert record["spearman"]["arm_raise"] == pytest.approx(expected, abs=1e-12)
+    assert record["spearman"]["hand_height_right"] == pytest.approx(expected, abs=1e-12)
     with open(res.artifact_dir / "style_estimates.csv") as f:
         table = list(csv.DictReader(f))
     assert [float(r["theta_hat"]) for r in table] == pytest.approx([r["theta_hat"] for r in rows])
@@ -82,8 +82,63 @@ def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(w
     assert len(rows) == 2 * len(KNOBS) and {r["label"] for r in rows} == {"dtg"}
     section = style_placement_section(builder)
     (table,) = [b for b in section.blocks if getattr(b, "id", "") == "style-placement-table"]
-    spearman = table.header.index("Spearman arm_raise")
-    assert table.rows[0][spearman].value == pytest.approx(res.metrics["heldout_style_spearman/arm_raise"])
+    spearman = table.header.index("Spearman hand_height_right")
+    assert table.rows[0][spearman].value == pytest.approx(res.metrics["heldout_style_spearman/hand_height_right"])
     assert table.rows[0][table.header.index("takes not placeable")].value == 0
     (fig,) = [b for b in section.blocks if getattr(b, "id", "") == "style-placement"]
     assert fig.data[:8] == b"\x89PNG\r\n\x1a\n" and fig.data == placement_figure(rows)
+
+
+@pytest.fixture(scope="module")
+def requests_run(tmp_path_factory):
+    from experiments.pipeline import run
+
+    return run(walker_cfg(["synthesis.targets=interior", "synthesis.thetas=[0,0.25,0.5,0.75,1]"]),
+               tmp_path_factory.mktemp("requests"))
+
+
+@pytest.mark.slow
+def test_requests_in_metres_are_met_through_the_calibration_of_the_synthesis(requests_run):
+    from experiments.data import load_dataset
+    from sdtg.motion.styles import hand_height
+
+    res = requests_run
+    record = json.loads((res.artifact_dir / "calibration.json").read_text())
+    # interior requests: the training walks' measured hand heights at 25, 50, 75 % of their range
+    data = load_dataset(walker_cfg()["data"])
+    lo, hi = sorted(hand_height(t.motion) for t in data.train)
+    np.testing.assert_allclose([r["target"][0] for r in record["requests"]],
+                               [lo + f * (hi - lo) for f in (0.25, 0.5, 0.75)], rtol=1e-12)
+    # the calibration is fitted on the synthesised grid only: its knots are the logged synth_measure/<theta>
+    (knots,) = record["knots"]
+    assert knots["theta"] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    grid_measure = [res.metrics[f"synth_measure/{t:g}"] for t in knots["theta"]]
+    if knots["increasing"] and all(np.diff(grid_measure) >= 0):      # already monotone: the fit is the data
+        np.testing.assert_allclose(knots["measured"], grid_measure, rtol=1e-12)
+    # the logged errors are the recorded misses over the training range
+    for kind, name in (("calibrated", "calibrated_style_error"), ("raw", "uncalibrated_style_error")):
+        miss = [abs(r[f"measured_{kind}"][0] - r["target"][0]) / (hi - lo) for r in record["requests"]]
+        assert res.metrics[name] == pytest.approx(max(miss), rel=1e-9)
+        assert res.metrics[f"{name}/hand_height_right"] == pytest.approx(max(miss), rel=1e-9)
+    assert res.metrics["calibrated_unreachable"] == 0
+    # raw theta control reads theta off the training walks' straight line: theta 0 and 1 at lo and hi
+    np.testing.assert_allclose([r["theta_raw"][0] for r in record["requests"]], [0.25, 0.5, 0.75], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_the_report_shows_calibrated_beside_raw_theta_control(requests_run):
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from reports.collect import derive, metric, param
+    from reports.sections.style_placement import style_placement_section
+
+    res = requests_run
+    runs = derive(pd.DataFrame([{"run_id": "c" * 32, param("structure.name"): "dtg", param("hmm.seed"): "0",
+                                 metric("fit_failed"): 0.0, **{metric(k): v for k, v in res.metrics.items()}}]))
+    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path))
+    (table,) = [b for b in style_placement_section(builder).blocks if getattr(b, "id", "") == "calibrated-requests-table"]
+    row = table.rows[0]
+    assert row[table.header.index("calibrated: worst miss")].value == pytest.approx(res.metrics["calibrated_style_error"])
+    assert row[table.header.index("raw theta: worst miss")].value == pytest.approx(res.metrics["uncalibrated_style_error"])

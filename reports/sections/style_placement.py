@@ -1,4 +1,5 @@
-"""The section on where the model places held-out takes on the style axes (issue 23 item 4).
+"""The section on where the model places held-out takes on the style axes (issue 23 item 4), and on
+requests in physical units met through the calibration (item 3).
 
 Reads the runs' metrics ``heldout_style_spearman[/<measure>]`` and ``heldout_style_not_placeable``
 and their artifact ``style_estimates.json`` (:mod:`experiments.heldout_styles`): a table per
@@ -94,6 +95,15 @@ def style_placement_section(builder) -> Section:
     cols += [(f"Spearman {d}", metric(f"heldout_style_spearman/{d}")) for d in dims]
     cols.append(("takes not placeable", metric("heldout_style_not_placeable")))
     s.add(summary_table(runs, "style-placement-table", "Held-out takes' estimated style against measured", cols))
+    if has_values(runs, metric("calibrated_style_error")):
+        s.add(Paragraph("Requests in the measure's unit (synthesis.targets): the worst miss over the requests as a "
+                        "fraction of the training takes' measured range, with theta from the calibration fitted on "
+                        "the synthesised grid (calibrated) beside theta read off the training takes' straight line "
+                        "(raw theta control)."))
+        s.add(summary_table(runs, "calibrated-requests-table", "Requests in physical units: calibrated against raw "
+                            "theta control", [("calibrated: worst miss", metric("calibrated_style_error")),
+                                              ("raw theta: worst miss", metric("uncalibrated_style_error")),
+                                              ("requests out of reach", metric("calibrated_unreachable"))]))
     s.add(Figure("style-placement", "theta_hat of each held-out take against its measured style, per structure "
                  "and dimension (every usable run's takes; crosses on the lower edge: not placeable)",
                  placement_figure(placement_rows(builder)), alt="estimated against measured style"))

@@ -1,0 +1,178 @@
+"""Requests in the measure's physical unit (``synthesis.targets``), met through a calibration.
+
+Wiring only.  After the fit and the synthesis along ``synthesis.thetas``, a
+:class:`sdtg.synthesis.calibration.StyleCalibration` is fitted on that synthesised motion alone
+(theta -> its measured style; never on held-out captures).  Each request (measure units: m for
+hand height, m/s for speed) becomes a theta by the calibration's inverse; the motion synthesised
+there is measured, and so is the motion at the theta the training takes' straight line would
+give (raw theta control, the paper's claim 4), side by side:
+
+- ``calibrated_style_error``: the worst miss over the requests and dimensions, as a fraction of
+  the training takes' measured range; ``calibrated_style_error/<measure>`` per dimension;
+- ``uncalibrated_style_error`` (and ``/<measure>``): the same for raw theta control;
+- ``calibrated_unreachable``: requests beyond what the synthesis reached along the grid;
+- artifact ``calibration.json``: the knots, every request with both thetas, measures and errors.
+
+``synthesis.targets``: null (no requests), ``interior`` (the training range at 25, 50 and 75 %),
+or a list of values (P = 1) / of P-value lists.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from experiments.errors import ConfigError
+
+#: The fractions of the training range that ``synthesis.targets: interior`` requests.
+INTERIOR_FRACTIONS = (0.25, 0.5, 0.75)
+ARTIFACT = "calibration.json"
+#: Per-dimension metrics: ``<prefix><measure>``.
+PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/")
+
+
+def parse_targets(value, n_style: int, train_range: np.ndarray | None = None) -> np.ndarray | None:
+    """``synthesis.targets`` as an (R, P) array in measure units, or None for no requests.
+
+    Parameters
+    ----------
+    value : None, "interior", or a list
+    n_style : int
+        P.
+    train_range : ndarray (P, 2), optional
+        The training takes' measured (lowest, highest) per dimension; needed for ``interior``.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``synthesis.targets``, what was found and what is expected.
+    """
+    if value is None:
+        return None
+    if isinstance(value, str):
+        if value != "interior":
+            raise ConfigError("synthesis.targets", value, "expected null, interior, or a list of values in the "
+                                                          "style measure's unit (m, m/s, steps/min)")
+        if train_range is None:
+            return np.full((len(INTERIOR_FRACTIONS), n_style), np.nan)     # validated; the values come with the data
+        lo, hi = train_range[:, 0], train_range[:, 1]
+        return np.array([lo + f * (hi - lo) for f in INTERIOR_FRACTIONS])
+    if not isinstance(value, Sequence) or not value:
+        raise ConfigError("synthesis.targets", value, "expected null, interior, or a non-empty list")
+    rows = []
+    for i, entry in enumerate(value):
+        v = np.atleast_1d(np.asarray(entry, dtype=object)).ravel()
+        if v.size != n_style or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                        and np.isfinite(x) for x in v):
+            raise ConfigError(f"synthesis.targets[{i}]", entry,
+                              f"expected {n_style} finite number(s) in the style measure's unit" +
+                              (" (one list per request for P > 1)" if n_style > 1 else ""))
+        rows.append(v.astype(float))
+    return np.array(rows)
+
+
+def _measure_all(measures: Sequence[str], motion) -> np.ndarray:
+    from sdtg.metrics.style_control import style_measure
+
+    return np.array([style_measure(m, motion) for m in measures])
+
+
+def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, train_measured, measures,
+                        targets_cfg, art: Path, into: dict) -> dict | None:
+    """Fit the calibration on the grid's synthesis, meet every request, log the metrics and the artifact.
+
+    Parameters
+    ----------
+    synthesise : callable
+        theta (P,) -> synthesised Motion (the run's own synthesis settings).
+    grid : sequence of ndarray (P,)
+        The thetas the grid was synthesised at.
+    grid_motions : sequence of Motion
+        The synthesis at each grid theta (calibration data: synthesised motion only).
+    train_thetas : ndarray (K, P)
+        The training takes' thetas.
+    train_measured : ndarray (K, P)
+        Their measured values per dimension (measure units): the training range, and raw control's line.
+    measures : sequence of str (P,)
+        The measure of each dimension.
+    targets_cfg
+        ``synthesis.targets``.
+    art : Path
+        The run's artifact folder.
+    into : dict
+        The run's metrics.
+
+    Returns
+    -------
+    dict or None
+        The record written to ``calibration.json``; None without requests.
+    """
+    from sdtg.synthesis.calibration import StyleCalibration
+
+    P = len(measures)
+    train_measured = np.asarray(train_measured, dtype=float).reshape(-1, P)
+    train_thetas = np.asarray(train_thetas, dtype=float).reshape(-1, P)
+    train_range = np.column_stack([np.nanmin(train_measured, axis=0), np.nanmax(train_measured, axis=0)])
+    targets = parse_targets(targets_cfg, P, train_range)
+    if targets is None:
+        return None
+    span = train_range[:, 1] - train_range[:, 0]
+    grid_measured = np.array([_measure_all(measures, m) for m in grid_motions])
+    cal = StyleCalibration.fit(np.array(grid), grid_measured)
+    # raw theta control: theta read off the straight line through the training takes (per dimension)
+    slope = np.array([np.polyfit(train_thetas[:, p], train_measured[:, p], 1) for p in range(P)])   # (P, 2)
+    requests = []
+    for target in targets:
+        theta_cal, reachable = cal.theta_for(target)
+        theta_raw = (target - slope[:, 1]) / np.where(slope[:, 0] != 0, slope[:, 0], np.nan)
+        got_cal = _measure_all(measures, synthesise(theta_cal))
+        got_raw = (_measure_all(measures, synthesise(theta_raw)) if np.isfinite(theta_raw).all()
+                   else np.full(P, np.nan))
+        requests.append({"target": target.tolist(), "theta_calibrated": theta_cal.tolist(),
+                         "reachable": reachable.tolist(), "measured_calibrated": got_cal.tolist(),
+                         "error_calibrated": (np.abs(got_cal - target) / span).tolist(),
+                         "theta_raw": theta_raw.tolist(), "measured_raw": got_raw.tolist(),
+                         "error_raw": (np.abs(got_raw - target) / span).tolist()})
+    for key, name in (("error_calibrated", "calibrated_style_error"), ("error_raw", "uncalibrated_style_error")):
+        errors = np.array([r[key] for r in requests])                # (R, P)
+        for p, m in enumerate(measures):
+            if np.isfinite(errors[:, p]).all():
+                into[f"{name}/{m}"] = float(errors[:, p].max())
+        if np.isfinite(errors).all():
+            into[name] = float(errors.max())
+    into["calibrated_unreachable"] = int(sum(not all(r["reachable"]) for r in requests))
+    record = {"measures": list(measures), "train_range": train_range.tolist(),
+              "knots": [{"theta": k.tolist(), "measured": v.tolist(), "increasing": bool(up)}
+                        for k, v, up in zip(cal.thetas_, cal.values_, cal.increasing_)],
+              "error_unit": "fraction of the training takes' measured range", "requests": requests}
+    (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2, default=float))
+    return record
+
+
+def style_dimensions(data, measure: str) -> list[str] | None:
+    """The measure each style dimension is judged by: the data's measures for BVH (theta is a
+    measured style), ``metrics.style_measure`` for one walker knob; None for several walker knobs
+    (one measure cannot judge them all)."""
+    if data.kind == "bvh":
+        return list(data.style_keys)
+    return [measure] if data.n_styles == 1 else None
+
+
+def train_measured(data, n_style: int) -> np.ndarray:
+    """(K, P) measured values of the training takes."""
+    return np.array([np.atleast_1d(np.asarray(t.measured, dtype=float)) for t in data.train]).reshape(-1, n_style)
+
+
+def run_requests(model_synthesise: Callable, syn, data, scfg: Mapping, measure: str, art: Path,
+                 into: dict) -> dict | None:
+    """:func:`calibrated_requests` for a pipeline run (``syn`` the grid synthesis)."""
+    if scfg.get("targets") is None:
+        return None
+    measures = style_dimensions(data, measure)
+    if measures is None:
+        return None
+    thetas = np.stack([np.atleast_1d(t.theta).astype(float) for t in data.train])
+    return calibrated_requests(model_synthesise, syn.grid, syn.motions, thetas, train_measured(data, data.n_styles),
+                               measures, scfg.get("targets"), art, into)
