@@ -429,6 +429,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         heldout = [t for t in pool if t.label == str(holdout)] + heldout
         pool = [t for t in pool if t.label != str(holdout)]
 
+    if cfg.get("heldout_takes") is not None:
+        pool, heldout = _one_take_per_style(cfg["heldout_takes"], pool, heldout)
     select = cfg["select"]
     if select == "extremes" and len(pool) > 2:
         values = np.array([t.theta[0] for t in pool])
@@ -460,6 +462,26 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
             t.theta = (t.theta - lo) / (hi - lo)
     return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
                    skipped=[t.name for t in short])
+
+
+#: ``data.heldout_takes`` rules.
+HELDOUT_TAKE_RULES = ("one_per_style",)
+
+
+def _one_take_per_style(rule, pool: list, heldout: list) -> tuple[list, list]:
+    """``data.heldout_takes=one_per_style``: of every style label with two or more candidate takes, the
+    take whose name sorts last leaves training and is held out (another take of a style that trains),
+    so every style still trains and each held-out take can be placed on the axis."""
+    if rule not in HELDOUT_TAKE_RULES:
+        raise ConfigError("data.heldout_takes", rule, f"expected null or one of {', '.join(HELDOUT_TAKE_RULES)}")
+    by_label: dict = {}
+    for t in pool:
+        by_label.setdefault(t.label, []).append(t)
+    out = [max(takes, key=lambda t: t.name) for takes in by_label.values() if len(takes) >= 2]
+    if not out:
+        raise ConfigError("data.heldout_takes", rule, "no style label has two candidate takes (labels from "
+                                                      "data.label_pattern); expected a folder with several takes per style")
+    return [t for t in pool if all(t is not o for o in out)], heldout + sorted(out, key=lambda t: t.name)
 
 
 def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:

@@ -18,6 +18,8 @@ min_style_gap: 0.05          # training values must span at least this (measure 
 label_pattern: '^dataset-1_walk_(?P<label>.+)_\d+\.bvh$'   # how a style label is read from a file name
                              #   (names it does not match: the name between the shared prefix and take number)
 holdout: null                # a style label: its takes leave training and become the held-out set
+heldout_takes: null          # one_per_style: of every style with two or more takes, the last-named is held out
+                             #   (every style still trains; the held-out takes are placed on the style axis)
 on_error: raise              # a BVH file that cannot be read: raise (one line, exit 2) | skip (left out, logged)
 heldout_files: []            # takes scored as held-out (log-likelihood, DTW error) at their measured style;
                              #   they never train (with files: null they leave the candidates)

@@ -1,0 +1,39 @@
+# @package _global_
+# Style as a physical control (issue 23) on a real folder: train on every take of the folder with
+# its measured style (data.select=all), one take of each style held out (data.heldout_takes), and
+# judge (a) where estimate_style places the held-out takes against their measured value
+# (heldout_style_spearman), (b) requests in the measure's unit through the calibration fitted on the
+# synthesised grid (calibrated_style_error) beside raw theta control (uncalibrated_style_error).
+#   python -m experiments.run experiment=style_control                                   # 12 jobs
+#   python -m experiments.run experiment=style_control data.folder=/path/to/other/walks    # any folder
+# Table: python -m experiments.style_table --tracking-uri <uri> --experiment style_control
+defaults:
+  - override /data: bvh
+  - override /structure: dtg
+  - override /hydra/launcher: joblib
+
+data:
+  files: null                # every take in the folder (takes under data.min_frames are skipped)
+  select: all
+  heldout_takes: one_per_style
+  style_measure: speed
+  scale: unit
+synthesis:
+  targets: interior          # the training takes' measured range at 25, 50, 75 %
+hmm:
+  n_states: 4
+  n_mix: 2
+artifacts:
+  bvh: false
+tracking:
+  experiment: style_control
+
+hydra:
+  mode: MULTIRUN
+  launcher:
+    n_jobs: 2
+  sweeper:
+    params:
+      structure: dtg,diag
+      data.style_measure: speed,hand_height_right
+      hmm.seed: 0,1,2
