@@ -1,0 +1,88 @@
+"""The style-control table of docs/real_data.md from tracked runs (``experiment=style_control``).
+
+    python -m experiments.style_table --tracking-uri sqlite:////tmp/h-style/mlflow.db --experiment style_control
+
+One row per structure and style measure over the finished runs (seeds): Spearman of the held-out
+takes' estimated style with their measured value (median, lowest and highest over seeds), the
+held-out takes not placeable, and the worst miss of requests in physical units with the calibration
+and with raw theta control (fractions of the training range), and the unidentified components.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import pandas as pd
+
+#: (column header, metric, how it is summarised over seeds).
+COLUMNS = (
+    ("Spearman held-out θ̂ vs measured", "heldout_style_spearman", "range"),
+    ("not placeable (takes, all seeds)", "heldout_style_not_placeable", "sum"),
+    ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
+    ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
+    ("unidentified components", "unidentified_components", "range"),
+)
+
+
+def _range(v: np.ndarray) -> str:
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return "-"
+    return f"{np.median(v):.2f} ({v.min():.2f} to {v.max():.2f})"
+
+
+def summarise(runs: pd.DataFrame) -> pd.DataFrame:
+    """Rows per (structure, measure) of the runs (columns ``structure``, ``measure`` and the metric names)."""
+    rows = []
+    for (structure, measure), g in runs.groupby(["structure", "measure"], sort=True):
+        row = {"structure": structure, "measure": measure, "runs": len(g)}
+        for header, name, how in COLUMNS:
+            v = pd.to_numeric(g[name], errors="coerce").to_numpy(float) if name in g else np.full(len(g), np.nan)
+            row[header] = (_range(v) if how == "range"
+                           else (f"{int(np.nansum(v))}" if np.isfinite(v).any() else "-"))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def markdown(table: pd.DataFrame) -> str:
+    """GitHub Markdown of a :func:`summarise` table."""
+    head = list(table.columns)
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    lines += ["| " + " | ".join(str(r[c]) for c in head) + " |" for _, r in table.iterrows()]
+    return "\n".join(lines)
+
+
+def tracked_runs(uri: str, experiment: str) -> pd.DataFrame:
+    """The experiment's finished runs with ``structure``, ``measure`` and their metrics (names without ``metrics.``)."""
+    import mlflow
+
+    mlflow.set_tracking_uri(uri)
+    df = mlflow.search_runs(experiment_names=[experiment], filter_string="attributes.status = 'FINISHED'")
+    if df.empty:
+        return df
+    df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
+    out = pd.DataFrame({"structure": df["params.structure.name"], "measure": df["params.data.style_measure"]})
+    for c in df.columns:
+        if c.startswith("metrics."):
+            out[c[len("metrics."):]] = df[c]
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--tracking-uri", required=True)
+    p.add_argument("--experiment", default="style_control")
+    args = p.parse_args(argv)
+    runs = tracked_runs(args.tracking_uri, args.experiment)
+    if runs.empty:
+        from experiments.redact import redact
+
+        print(redact(f"no finished runs in experiment {args.experiment!r} of {args.tracking_uri}"), file=sys.stderr)
+        return 1
+    print(markdown(summarise(runs)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
