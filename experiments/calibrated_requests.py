@@ -11,6 +11,8 @@ give (raw theta control, the paper's claim 4), side by side:
   the training takes' measured range; ``calibrated_style_error/<measure>`` per dimension;
 - ``uncalibrated_style_error`` (and ``/<measure>``): the same for raw theta control;
 - ``calibrated_unreachable``: requests beyond what the synthesis reached along the grid;
+- P >= 2: ``style_cross_effect``, the largest ``|S[p, q]| / |S[p, p]|`` of the grid's effect matrix
+  (:mod:`sdtg.metrics.style_axes`: does each dimension move its own measure?);
 - artifact ``calibration.json``: the knots, every request with both thetas, measures and errors.
 
 ``synthesis.targets``: null (no requests), ``interior`` (the training range at 25, 50 and 75 %),
@@ -143,12 +145,29 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         if np.isfinite(errors).all():
             into[name] = float(errors.max())
     into["calibrated_unreachable"] = int(sum(not all(r["reachable"]) for r in requests))
-    record = {"measures": list(measures), "train_range": train_range.tolist(),
+    effects = _effects(np.array(grid), grid_measured, into) if P > 1 else None
+    record = {"measures": list(measures), "train_range": train_range.tolist(), "effects": effects,
               "knots": [{"theta": k.tolist(), "measured": v.tolist(), "increasing": bool(up)}
                         for k, v, up in zip(cal.thetas_, cal.values_, cal.increasing_)],
               "error_unit": "fraction of the training takes' measured range", "requests": requests}
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2, default=float))
     return record
+
+
+def _effects(grid: np.ndarray, grid_measured: np.ndarray, into: dict) -> list | None:
+    """P >= 2: the grid's effect matrix (:func:`sdtg.metrics.style_axes.style_effects`) and the metric
+    ``style_cross_effect``, the largest cross-effect over its direct effect; None when the grid does
+    not span the dimensions."""
+    from sdtg.metrics.style_axes import cross_effect_ratios, style_effects
+
+    try:
+        S = style_effects(grid, grid_measured)
+    except ValueError:
+        return None
+    ratios = cross_effect_ratios(S)
+    if np.isfinite(ratios[~np.eye(len(S), dtype=bool)]).all():
+        into["style_cross_effect"] = float(np.nanmax(ratios))
+    return S.tolist()
 
 
 def style_dimensions(data, measure: str) -> list[str] | None:

@@ -65,6 +65,8 @@ FINAL_METRICS = (
     "heldout_style_spearman", "heldout_style_not_placeable",
     # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
+    # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
+    "style_cross_effect",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).

@@ -1,0 +1,55 @@
+"""Requests in physical units through the calibration, with the procedural walker as the synthesiser
+(its motion at any knob is the ground truth)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments.calibrated_requests import calibrated_requests, parse_targets
+from experiments.errors import ConfigError
+from sdtg.motion.styles import hand_height, walking_speed
+from sdtg.motion.walker import generate_walk
+
+FPS = 30.0
+
+
+def walk(theta):
+    """theta = (speed knob m/s, arm_raise)."""
+    return generate_walk({"speed": float(theta[0]), "arm_raise": float(theta[1])}, n_frames=120, fps=FPS, seed=0,
+                         noise=0.0)
+
+
+@pytest.mark.slow
+def test_walker_requests_in_m_s_and_m_are_met_and_each_knob_moves_its_own_measure(tmp_path):
+    grid = [np.array([v, a]) for v in (0.8, 1.2, 1.6) for a in (0.0, 0.25, 0.5, 0.75, 1.0)]
+    motions = [walk(t) for t in grid]
+    train = np.array([[0.8, 0.0], [1.6, 1.0]])
+    train_measured = np.array([[walking_speed(m), hand_height(m)] for m in (walk(t) for t in train)])
+    into = {}
+    record = calibrated_requests(walk, grid, motions, train, train_measured, ["speed", "hand_height_right"],
+                                 [[1.0, float(hand_height(walk([1.0, 0.3])))]], tmp_path, into)
+    (req,) = record["requests"]
+    # the walker's speed and hand height are each met within 2 % of the training range ...
+    assert into["calibrated_style_error"] < 0.02
+    assert into["calibrated_style_error/speed"] == pytest.approx(req["error_calibrated"][0])
+    # ... at the knobs that produce them (ground truth: speed 1.0 m/s, arm_raise 0.3)
+    np.testing.assert_allclose(req["theta_calibrated"], [1.0, 0.3], atol=0.03)
+    # speed does not move the hand, arm_raise does not move the speed: cross-effects far under a third
+    S = np.array(record["effects"])
+    assert S[0, 0] > 0.5 and S[1, 1] > 0.1
+    assert into["style_cross_effect"] == pytest.approx(max(abs(S[0, 1]) / S[0, 0], abs(S[1, 0]) / S[1, 1]))
+    assert into["style_cross_effect"] < 1 / 3
+    assert json.loads((tmp_path / "calibration.json").read_text())["effects"] == record["effects"]
+
+
+def test_targets_are_checked_and_interior_is_the_training_range():
+    rng = np.array([[0.5, 1.5]])
+    np.testing.assert_allclose(parse_targets("interior", 1, rng), [[0.75], [1.0], [1.25]])
+    np.testing.assert_allclose(parse_targets([1.1, 1.2], 1), [[1.1], [1.2]])
+    assert parse_targets(None, 1) is None
+    with pytest.raises(ConfigError, match=r"^synthesis.targets\[1\] = \[1.0\]: expected 2 finite number"):
+        parse_targets([[1.0, 0.3], [1.0]], 2)
+    with pytest.raises(ConfigError, match="^synthesis.targets = middle: expected null, interior"):
+        parse_targets("middle", 1)
