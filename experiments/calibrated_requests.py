@@ -16,7 +16,9 @@ give (raw theta control, the paper's claim 4), side by side:
 - artifact ``calibration.json``: the knots, every request with both thetas, measures and errors.
 
 ``synthesis.targets``: null (no requests), ``interior`` (the training range at 25, 50 and 75 %),
-or a list of values (P = 1) / of P-value lists.
+or a list of values (P = 1) / of P-value lists.  ``synthesis.calibration_thetas``: the grid the
+calibration is fitted on (null: ``synthesis.thetas``); a wider one reaches requests that the
+synthesis between theta 0 and 1 does not.
 """
 from __future__ import annotations
 
@@ -193,5 +195,10 @@ def run_requests(model_synthesise: Callable, syn, data, scfg: Mapping, measure: 
     if measures is None:
         return None
     thetas = np.stack([np.atleast_1d(t.theta).astype(float) for t in data.train])
-    return calibrated_requests(model_synthesise, syn.grid, syn.motions, thetas, train_measured(data, data.n_styles),
+    grid, motions = syn.grid, syn.motions
+    if scfg.get("calibration_thetas") is not None:      # a grid of its own, e.g. wider to reach the training range
+        grid = [np.atleast_1d(np.asarray(t, dtype=float)).reshape(data.n_styles) for t in scfg["calibration_thetas"]]
+        done = {th.tobytes(): m for th, m in zip(syn.grid, syn.motions)}
+        motions = [done[th.tobytes()] if th.tobytes() in done else model_synthesise(th) for th in grid]
+    return calibrated_requests(model_synthesise, grid, motions, thetas, train_measured(data, data.n_styles),
                                measures, scfg.get("targets"), art, into)

@@ -190,6 +190,16 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
     from experiments.calibrated_requests import parse_targets
 
     parse_targets(sy.get("targets"), n_style)
+    grid = sy.get("calibration_thetas")
+    if grid is not None:
+        if isinstance(grid, str) or not isinstance(grid, Sequence) or len(grid) < 2:
+            raise ConfigError("synthesis.calibration_thetas", grid, "expected null or a list of two or more style values")
+        for i, t in enumerate(grid):
+            values = list(t) if isinstance(t, Sequence) and not isinstance(t, str) else [t]
+            if len(values) != n_style:
+                raise ConfigError(f"synthesis.calibration_thetas[{i}]", t, f"expected {n_style} value(s) (P = {n_style})")
+            for v in values:
+                _real(f"synthesis.calibration_thetas[{i}]", v, lo=float("-inf"))
 
 
 def _check_metrics(m: Mapping) -> None:

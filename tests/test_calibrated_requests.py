@@ -53,3 +53,24 @@ def test_targets_are_checked_and_interior_is_the_training_range():
         parse_targets([[1.0, 0.3], [1.0]], 2)
     with pytest.raises(ConfigError, match="^synthesis.targets = middle: expected null, interior"):
         parse_targets("middle", 1)
+
+
+@pytest.mark.parametrize("override, fragment", [
+    ("synthesis.targets=middle", "synthesis.targets = middle: expected null, interior"),
+    ("synthesis.targets=[[1.0,2.0]]", "synthesis.targets[0] = [1.0, 2.0]: expected 1 finite number"),
+    ("synthesis.calibration_thetas=[0.5]", "synthesis.calibration_thetas = [0.5]: expected null or a list of two"),
+])
+def test_bad_requests_are_refused_before_any_work(override, fragment):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    from experiments.paths import CONF_DIR
+    from experiments.validate import validate_config
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("config", overrides=[override]), resolve=True)
+    with pytest.raises(ConfigError) as err:
+        validate_config(cfg, check_data=False)
+    assert str(err.value).startswith(fragment)

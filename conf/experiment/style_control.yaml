@@ -20,6 +20,9 @@ data:
   scale: unit
 synthesis:
   targets: interior          # the training takes' measured range at 25, 50, 75 %
+  # the calibration's own grid, wider than thetas: the synthesis between theta 0 and 1 need not reach
+  # the training range's ends (hand height: the musical takes' raised hand)
+  calibration_thetas: [-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
 hmm:
   n_states: 4
   n_mix: 2

@@ -3,6 +3,7 @@ thetas: [0.0, 0.25, 0.5, 0.75, 1.0]   # P = 1: numbers; P > 1: lists of P number
 targets: null                # requests in the style measure's unit (m for hand height, m/s for speed), met through
                              #   a calibration theta -> measure fitted on the synthesis at `thetas`: null (none) |
                              #   interior (the training takes' range at 25/50/75 %) | a list of values (P > 1: lists)
+calibration_thetas: null     # the grid the calibration is fitted on (synthesised motion only); null = thetas
 n_cycles: 2                  # repetitions of the gait cycle in the state path
 cycle: mean                  # mean (best mean log-probability per transition) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
 method: keypose              # keypose (paper: Hermite curve through state means) | mlpg (ML trajectory, uses the covariances)
