@@ -181,9 +181,20 @@ def style_dimensions(data, measure: str) -> list[str] | None:
     return [measure] if data.n_styles == 1 else None
 
 
+def first_measure(value) -> str:
+    """``metrics.style_measure``: the measure of the one-dimensional tests (the first of a list)."""
+    return value[0] if isinstance(value, (list, tuple)) else value
+
+
+def take_measures(take) -> np.ndarray:
+    """A take's measured value per style dimension: ``Take.measures`` (P >= 2) or ``Take.measured``."""
+    values = getattr(take, "measures", None)
+    return np.atleast_1d(np.asarray(take.measured if values is None else values, dtype=float))
+
+
 def train_measured(data, n_style: int) -> np.ndarray:
     """(K, P) measured values of the training takes."""
-    return np.array([np.atleast_1d(np.asarray(t.measured, dtype=float)) for t in data.train]).reshape(-1, n_style)
+    return np.array([take_measures(t) for t in data.train]).reshape(-1, n_style)
 
 
 def run_requests(model_synthesise: Callable, syn, data, scfg: Mapping, measure: str, art: Path,

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.errors import ConfigError
+from experiments.style_messages import style_gap_message
 
 log = logging.getLogger(__name__)
 
@@ -51,6 +52,9 @@ class Take:
         ``style_measure`` of the motion itself (measure units, e.g. metres).
     label : str or None
         Style label read from the file name (bvh) or None.
+    measures : ndarray (P,) or None
+        With several style measures (``data.style_measure`` a list): the value of each (measure
+        units; ``measured`` is the first); None for one.
     knobs : dict or None
         The walker's full knob set (walker only), for the exact-truth comparison.
     """
@@ -60,6 +64,7 @@ class Take:
     theta: np.ndarray
     measured: float
     label: str | None = None
+    measures: np.ndarray | None = None
     knobs: dict | None = None
 
 
@@ -172,19 +177,6 @@ def _unit(cfg: Mapping):
                                              f"{', '.join(UNIT_TO_METRES)} or metres per file unit (a "
                                              "positive number, e.g. 0.0564)") from None
     return unit if isinstance(unit, str) else float(unit)
-
-
-def style_gap_message(measure: str, span: float, min_gap) -> str:
-    """Why training takes too close on the style axis are refused, in the measure's unit, and what to set."""
-    from sdtg.motion.styles import measure_unit
-
-    unit = measure_unit(measure)
-    shown = f"{span:.3g} {unit}" + (f" ({100 * span:.3g} cm)" if unit == "m" else "")
-    return (f"their measured {measure} spans {shown}, less than data.min_style_gap = {min_gap} {unit}: the takes "
-            "are not distinct on this style axis, so theta = 0..1 would stretch noise. Choose takes farther apart "
-            "(python -m experiments.mocap_styles lists every take's measured values; data.style_measure picks "
-            f"another measure), lower data.min_style_gap (in {unit}), or give the style values yourself with "
-            "data.styles (a list, one value per file, or a mapping {file: value})")
 
 
 def style_measure_names() -> list[str]:
@@ -490,5 +482,7 @@ def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:
     if kind == "walker":
         return load_walker(cfg, measure=measure)
     if kind == "bvh":
-        return load_bvh(cfg, measure=measure)
+        from experiments.style_dimensions import with_style_dimensions
+
+        return with_style_dimensions(cfg, lambda c: load_bvh(c, measure=measure))
     raise ConfigError("data.kind", kind, f"allowed: {', '.join(DATA_KINDS)}")

@@ -54,7 +54,9 @@ def _no_nan(value):
 
 def measured_matrix(takes, n_styles: int) -> np.ndarray:
     """(H, P) measured values of the takes: ``Take.measured`` per dimension (one value for P = 1)."""
-    rows = [np.atleast_1d(np.asarray(t.measured, dtype=float)) for t in takes]
+    from experiments.calibrated_requests import take_measures
+
+    rows = [take_measures(t) for t in takes]
     return np.array([r if r.size == n_styles else np.full(n_styles, np.nan) for r in rows]).reshape(len(rows),
                                                                                                    n_styles)
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from experiments.data import Dataset, load_dataset
 from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
-from experiments.calibrated_requests import run_requests
+from experiments.calibrated_requests import first_measure, run_requests
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
 from experiments.heldout_styles import record_placements
 from experiments.training_features import FEATURES_ARTIFACT, write_features
@@ -153,10 +153,10 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.contacts).motion
 
         after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data, cfg["synthesis"],
-                      cfg["metrics"]["style_measure"], art, into=metrics)
+                      first_measure(cfg["metrics"]["style_measure"]), art, into=metrics)
     if not fit.outcome.failed:
         after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art,
-                      cfg["metrics"]["style_measure"], into=metrics)
+                      first_measure(cfg["metrics"]["style_measure"]), into=metrics)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -403,7 +403,7 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
     """The metrics of the synthesis (sdtg.metrics) into ``into``, each as soon as it is known (a later
     crash keeps them), and the record ``synthesis.json``."""
     mcfg = cfg["metrics"]
-    measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
+    measure, band, grid, motions = first_measure(mcfg["style_measure"]), mcfg["dtw_band"], syn.grid, syn.motions
     into.update(_quality(motions, mcfg, SYNTH_QUALITY))
     into["synth_frames"] = finite_mean([m.n_frames for m in motions])
     if cfg["synthesis"].get("foot_lock", False):

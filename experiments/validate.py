@@ -213,7 +213,9 @@ def _check_metrics(m: Mapping) -> None:
 def _check_style_measure(m: Mapping) -> None:
     from experiments.data import style_measure_names
 
-    _choice("metrics.style_measure", m.get("style_measure"), style_measure_names())
+    value = m.get("style_measure")
+    for name in (value if isinstance(value, list) else [value]):     # a list: one measure per style dimension
+        _choice("metrics.style_measure", name, style_measure_names())
 
 
 def _check_tracking(t: Mapping) -> None:
