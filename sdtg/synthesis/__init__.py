@@ -14,6 +14,8 @@ The rooms, in the order a synthesis passes them:
   states put down, and the penalty that keeps them still in the ML trajectory;
 * :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
   :func:`sample_motion`, which draws from the model instead;
+* :mod:`~sdtg.synthesis.style_path` -- :func:`synthesize_style_path`, one walk whose theta follows
+  keyframes, and :func:`measure_per_cycle` along it;
 * :mod:`~sdtg.synthesis.calibration` -- :class:`StyleCalibration`, the monotone map from theta to
   the synthesised motion's measured style, for requests in physical units.
 """
@@ -29,6 +31,7 @@ from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, 
 from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
 from sdtg.synthesis.result import ExtrapolationWarning, SynthesisResult, check_style
 from sdtg.synthesis.state_path import CYCLES, best_path
+from sdtg.synthesis.style_path import measure_per_cycle, style_at, synthesize_style_path
 
 __all__ = [
     "CYCLES", "ExtrapolationWarning", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
@@ -37,4 +40,5 @@ __all__ = [
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",
     "structured_precision", "synthesize", "trajectory_log_likelihood", "viterbi_durations",
+    "measure_per_cycle", "style_at", "synthesize_style_path",
 ]

@@ -121,7 +121,26 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
     SynthesisResult
     """
     keys_all = key_poses(model, theta, mode)
-    keys = keys_all[path]
+    poses, centres, held = keys_to_frames(keys_all[path], encoder, path, one_pass, dur, dt, is_cycle, cyclic)
+    motion = encoder.inverse_transform(poses)
+    return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys_all[path])
+
+
+def keys_to_frames(keys: np.ndarray, encoder, path: list[int], one_pass: list[int], dur: np.ndarray, dt: float,
+                   is_cycle: bool, cyclic: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames through one key pose per visit of ``path`` (:func:`synthesize_keypose`'s curve).
+
+    ``keys`` (len(path), D) need not come from one theta: a style path gives each visit the key
+    pose at its own theta (:mod:`sdtg.synthesis.style_path`).
+
+    Returns
+    -------
+    poses : ndarray (T, D)
+    centres : ndarray (len(path),)
+        Time (s) of each key pose.
+    held : ndarray (len(path),)
+        Frames each visit is held.
+    """
     held = dur[path]
     # Key pose j sits at the middle of its hold; holds follow each other.
     centres = np.concatenate([[0.0], np.cumsum(0.5 * (held[:-1] + held[1:]))]) * dt
@@ -145,5 +164,4 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
         poses = poses[:-1]  # the last frame repeats the first: a seamless loop
     if not np.isfinite(poses).all():
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
-    motion = encoder.inverse_transform(poses)
-    return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
+    return poses, centres, held

@@ -1,0 +1,132 @@
+"""Style over time: one walk whose theta follows a keyframed path (e.g. a walk that tires).
+
+The paper synthesises at one theta.  Here the state path is the best cycle repeated
+``n_cycles`` times, as in :func:`sdtg.synthesis.synthesize`, but each visit's key pose is the
+state's mean at the theta the path has at that visit's time (:func:`style_at`, linear between
+keyframes given in cycles), and one Hermite curve runs through all of them
+(:func:`sdtg.synthesis.keypose.keys_to_frames`): the style changes gradually within the walk and
+there is no seam where keyframes change.  :func:`measure_per_cycle` measures a style along the
+walk, one window per cycle, to compare with the requested curve.
+
+Keypose synthesis only (the paper's); the ML trajectory with per-frame means is not offered here.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from sdtg.synthesis.durations import expected_durations
+from sdtg.synthesis.keypose import key_poses, keys_to_frames
+from sdtg.synthesis.result import SynthesisResult, check_style
+from sdtg.synthesis.state_path import best_path
+
+
+def style_at(times, thetas, t) -> np.ndarray:
+    """The style path at times ``t``: linear between keyframes, constant beyond the first and last.
+
+    Parameters
+    ----------
+    times : array_like (K,)
+        Keyframe times (any unit, here cycles), strictly increasing.
+    thetas : array_like (K,) or (K, P)
+        Style at each keyframe.
+    t : array_like (n,)
+
+    Returns
+    -------
+    ndarray (n, P)
+    """
+    times = np.asarray(times, dtype=float)
+    th = np.asarray(thetas, dtype=float)
+    th = th[:, None] if th.ndim == 1 else th
+    if times.ndim != 1 or times.size < 1 or th.shape[0] != times.size:
+        raise ValueError(f"times (K,) and thetas (K, P) must have one style per keyframe; got {times.shape} and "
+                         f"{np.shape(thetas)}")
+    if not (np.isfinite(times).all() and np.isfinite(th).all()) or np.any(np.diff(times) <= 0):
+        raise ValueError(f"keyframe times must be finite and strictly increasing, styles finite; got {times.tolist()}")
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    return np.column_stack([np.interp(t, times, th[:, p]) for p in range(th.shape[1])])
+
+
+def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start: int | None = None,
+                          durations=None, mode: str = "dominant", cycle: str = "probable",
+                          frame_time: float | None = None) -> SynthesisResult:
+    """One walk of ``n_cycles`` gait cycles whose style follows keyframes ``(times[k], thetas[k])``.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted.
+    times : array_like (K,)
+        Keyframe times in cycles from the walk's start (0 .. n_cycles), strictly increasing.
+    thetas : array_like (K,) or (K, P)
+        The style at each keyframe (each checked like :func:`~sdtg.synthesis.synthesize`'s ``style``).
+    encoder : PoseEncoder
+        The fitted encoder of the training features.
+    n_cycles : int
+        Gait cycles (repetitions of the best cycle).
+    start : int, optional
+        Start state (default the most probable first state).
+    durations : ndarray (N,), optional
+        Frames per state (default the expected holds ``1 / (1 - a_jj)``).
+    mode : {"dominant", "weighted"}
+        :func:`~sdtg.synthesis.keypose.key_poses`.
+    cycle : {"probable", "mean"}
+        :func:`~sdtg.synthesis.state_path.best_path`.
+    frame_time : float, optional
+        Output frame time (default the encoder's).
+
+    Returns
+    -------
+    SynthesisResult
+        ``theta`` is the path's mean style; ``key_poses`` one per visit (each at its own theta).
+    """
+    if isinstance(n_cycles, bool) or not isinstance(n_cycles, (int, np.integer)) or n_cycles < 1:
+        raise ValueError(f"n_cycles must be an integer >= 1; got {n_cycles!r}")
+    th = np.asarray(thetas, dtype=float)
+    th = th[:, None] if th.ndim == 1 else th
+    for k in range(th.shape[0]):
+        check_style(model, th[k])
+    if start is None:
+        start = int(np.argmax(model.startprob_))
+    one_pass = best_path(model.transmat_, start, None, cycle=cycle)
+    dur = expected_durations(model.transmat_) if durations is None else np.asarray(durations, dtype=float)
+    if dur.shape != (model.n_states,) or not np.all(np.isfinite(dur)) or np.any(dur <= 0):
+        raise ValueError(f"durations must be {model.n_states} positive finite frame counts; got {dur}")
+    path = one_pass * int(n_cycles)
+    dt = float(frame_time or encoder.frame_time_)
+    # each visit's time in cycles: the middle of its hold over one cycle's frames
+    held = dur[np.asarray(path)]
+    cycle_frames = float(dur[one_pass].sum())
+    mid = (np.cumsum(held) - 0.5 * held) / cycle_frames
+    visit_theta = style_at(times, th, mid)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # each keyframe was checked above; in between is between them
+        keys = np.stack([key_poses(model, visit_theta[v], mode)[j] for v, j in enumerate(path)])
+    poses, centres, held = keys_to_frames(keys, encoder, path, one_pass, dur, dt, is_cycle=True, cyclic=False)
+    return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), centres, held, dt,
+                           visit_theta.mean(axis=0), keys)
+
+
+def cycle_windows(n_frames: int, n_cycles: int) -> list[slice]:
+    """``n_cycles`` equal windows of a walk of ``n_frames`` frames (the last takes the remainder)."""
+    edges = np.round(np.linspace(0, n_frames, n_cycles + 1)).astype(int)
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def measure_per_cycle(motion, measure, n_cycles: int) -> np.ndarray:
+    """A style measure of each cycle of a walk: ``measure(window)`` per :func:`cycle_windows` window.
+
+    Parameters
+    ----------
+    motion : Motion
+    measure : callable
+        ``Motion -> float`` (e.g. a value of :data:`sdtg.motion.styles.STYLE_MEASURES`).
+    n_cycles : int
+
+    Returns
+    -------
+    ndarray (n_cycles,)
+    """
+    return np.array([float(measure(motion.slice(w.start, w.stop))) for w in cycle_windows(motion.n_frames, n_cycles)])

@@ -1,0 +1,69 @@
+"""Style over time: a keyframed theta path synthesised in one piece, measured per cycle."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sdtg.model import StyleHMM
+from sdtg.motion.features import PoseEncoder
+from sdtg.motion.styles import hand_height
+from sdtg.motion.walker import generate_walk
+from sdtg.synthesis import expected_durations, synthesize
+from sdtg.synthesis.style_path import cycle_windows, measure_per_cycle, style_at, synthesize_style_path
+
+FPS = 1000 / 30
+
+
+@pytest.fixture(scope="module")
+def walker_fit():
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    model = StyleHMM(n_states=4, n_mix=1, structure="dtg", n_iter=10, random_state=0).fit(enc.transform(walks),
+                                                                                         [0.0, 1.0])
+    return model, enc
+
+
+def test_style_at_is_linear_between_keyframes_and_held_beyond():
+    got = style_at([0.0, 4.0, 8.0], [0.0, 1.0, 0.5], [-1.0, 0.0, 2.0, 4.0, 6.0, 9.0])
+    np.testing.assert_allclose(got[:, 0], [0.0, 0.0, 0.5, 1.0, 0.75, 0.5])
+    two = style_at([0.0, 1.0], [[0.0, 1.0], [1.0, 0.0]], [0.25])
+    np.testing.assert_allclose(two, [[0.25, 0.75]])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        style_at([0.0, 0.0], [0.0, 1.0], [0.5])
+
+
+def test_cycle_windows_cover_the_walk():
+    w = cycle_windows(101, 4)
+    assert [(s.start, s.stop) for s in w] == [(0, 25), (25, 50), (50, 76), (76, 101)]
+
+
+def test_a_constant_path_is_the_synthesis_at_that_theta(walker_fit):
+    model, enc = walker_fit
+    dur = np.minimum(expected_durations(model.transmat_), 100.0)
+    path = synthesize_style_path(model, [0.0, 3.0], [0.4, 0.4], enc, n_cycles=3, durations=dur)
+    fixed = synthesize(model, [0.4], enc, n_cycles=3, durations=dur, cyclic=False)
+    np.testing.assert_allclose(path.poses, fixed.poses, rtol=0, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_a_ramp_over_eight_cycles_raises_the_hand_cycle_by_cycle_without_a_seam(walker_fit):
+    model, enc = walker_fit
+    dur = np.minimum(expected_durations(model.transmat_), 100.0)
+    n = 8
+    ramp = synthesize_style_path(model, [0.0, float(n)], [0.0, 1.0], enc, n_cycles=n, durations=dur)
+    per_cycle = measure_per_cycle(ramp.motion, hand_height, n)
+    assert np.all(np.diff(per_cycle) > 0)                      # the hand rises cycle by cycle
+    # each cycle against a whole synthesis at that cycle's mean theta on the ramp
+    mid = (np.arange(n) + 0.5) / n
+    const = np.array([measure_per_cycle(synthesize(model, [t], enc, n_cycles=1, durations=dur, cyclic=False).motion,
+                                        hand_height, 1)[0] for t in mid])
+    span = const.max() - const.min()
+    assert np.abs(per_cycle - const).max() < 0.15 * span
+    # no seam: no frame-to-frame jump larger than the constant-style walks' own
+    def max_step(motion):
+        x = motion.world_positions()
+        return np.linalg.norm(np.diff(x, axis=0), axis=-1).max()
+
+    ends = max(max_step(synthesize(model, [t], enc, n_cycles=n, durations=dur, cyclic=False).motion) for t in (0, 1))
+    assert max_step(ramp.motion) <= 1.05 * ends
