@@ -21,9 +21,11 @@ import numpy as np
 
 from experiments.data import Dataset, load_dataset
 from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
-from experiments.calibrated_requests import first_measure, run_requests
+from experiments.calibrated_requests import first_measure, run_requests, style_dimensions, train_measured
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
 from experiments.heldout_styles import record_placements
+from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
+from experiments.style_path_run import run_style_path
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -67,12 +69,14 @@ FINAL_METRICS = (
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
     # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
     "style_cross_effect",
+    # synthesis.style_path: the per-cycle style of a walk whose theta follows keyframes, against the requested curve
+    "style_path_error",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/")
 #: Per-style-dimension metrics (``<prefix><measure>``), e.g. ``heldout_style_spearman/speed``.
-PER_DIMENSION_METRIC_PREFIXES = PLACEMENT_PREFIXES + CALIBRATION_PREFIXES
+PER_DIMENSION_METRIC_PREFIXES = PLACEMENT_PREFIXES + CALIBRATION_PREFIXES + STYLE_PATH_PREFIXES
 
 
 @dataclass
@@ -154,6 +158,9 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
 
         after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data, cfg["synthesis"],
                       first_measure(cfg["metrics"]["style_measure"]), art, into=metrics)
+        after_fit.run("style path", run_style_path, fit.model, enc.encoder, data, cfg["synthesis"],
+                      style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])), art, into=metrics,
+                      plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured)
     if not fit.outcome.failed:
         after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art,
                       first_measure(cfg["metrics"]["style_measure"]), into=metrics)

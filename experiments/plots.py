@@ -134,3 +134,25 @@ def _metres(motion) -> float:
     from sdtg.motion.motion import metres_per_unit
 
     return float(metres_per_unit(motion.unit))
+
+
+def style_path_figure(record: dict, path: Path) -> Path:
+    """Requested against measured style per cycle along a style-path walk (``style_path.json``), one panel per measure."""
+    from sdtg.motion.styles import measure_unit
+
+    measures = record["measures"]
+    requested, measured = np.asarray(record["requested"]), np.asarray(record["measured"])
+    cycles = np.arange(1, record["n_cycles"] + 1)
+    fig, axes = plt.subplots(1, len(measures), figsize=(4.2 * len(measures), 3.0), squeeze=False)
+    for p, (ax, m) in enumerate(zip(axes[0], measures)):
+        unit = measure_unit(m)
+        scale, shown = (100.0, "cm") if unit == "m" else (1.0, unit)
+        ax.plot(cycles, requested[:, p] * scale, "k--", label="requested")
+        ax.plot(cycles, measured[:, p] * scale, "o-", label="measured (per cycle)")
+        ax.set_xlabel("gait cycle")
+        ax.set_ylabel(f"{m.replace('_', ' ')} ({shown})")
+    axes[0, 0].legend(frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    return path

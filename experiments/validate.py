@@ -190,6 +190,9 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
     from experiments.calibrated_requests import parse_targets
 
     parse_targets(sy.get("targets"), n_style)
+    from experiments.style_path_run import parse_style_path
+
+    parse_style_path(sy.get("style_path"), n_style)
     grid = sy.get("calibration_thetas")
     if grid is not None:
         if isinstance(grid, str) or not isinstance(grid, Sequence) or len(grid) < 2:

@@ -1,0 +1,53 @@
+"""A run with synthesis.style_path: the walk's per-cycle style against the requested curve."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+from experiments.errors import ConfigError
+from experiments.paths import CONF_DIR
+from experiments.style_path_run import parse_style_path
+
+
+def cfg(extra=()):
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        c = compose("config", overrides=["data.n_frames=120", "data.noise=0.3", "hmm.n_iter=8", "hmm.n_states=4",
+                                         "hmm.n_mix=1", "artifacts.bvh=false", "artifacts.model=false", *extra])
+    return OmegaConf.to_container(c, resolve=True)
+
+
+def test_the_style_path_config_is_checked():
+    times, thetas, n = parse_style_path({"times": [0, 8], "thetas": [0, 1], "n_cycles": 8}, 1)
+    assert times.tolist() == [0.0, 8.0] and thetas.tolist() == [[0.0], [1.0]] and n == 8
+    with pytest.raises(ConfigError, match="^synthesis.style_path.times = \\[2, 1\\]: expected finite, strictly"):
+        parse_style_path({"times": [2, 1], "thetas": [0, 1], "n_cycles": 3}, 1)
+    with pytest.raises(ConfigError, match="^synthesis.style_path.n_cycles = 0"):
+        parse_style_path({"times": [0], "thetas": [0], "n_cycles": 0}, 1)
+    with pytest.raises(ConfigError, match="as many thetas as times"):
+        parse_style_path({"times": [0, 1], "thetas": [0, 1, 2], "n_cycles": 2}, 1)
+
+
+@pytest.mark.slow
+def test_a_ramp_over_eight_cycles_is_logged_against_the_training_line(tmp_path):
+    from experiments.data import load_dataset
+    from experiments.pipeline import run
+    from sdtg.motion.styles import hand_height
+
+    res = run(cfg(["synthesis.style_path={times:[0,8],thetas:[0,1],n_cycles:8}"]), tmp_path)
+    record = json.loads((res.artifact_dir / "style_path.json").read_text())
+    data = load_dataset(cfg()["data"])
+    h0, h1 = (hand_height(t.motion) for t in sorted(data.train, key=lambda t: t.theta[0]))
+    mid = (np.arange(8) + 0.5) / 8
+    np.testing.assert_allclose(np.array(record["theta"])[:, 0], mid, atol=1e-12)
+    np.testing.assert_allclose(np.array(record["requested"])[:, 0], h0 + mid * (h1 - h0), rtol=1e-9)
+    miss = np.abs(np.array(record["measured"])[:, 0] - np.array(record["requested"])[:, 0]) / abs(h1 - h0)
+    assert res.metrics["style_path_error"] == pytest.approx(miss.max(), rel=1e-9)
+    assert res.metrics["style_path_error/hand_height_right"] == pytest.approx(miss.max(), rel=1e-9)
+    assert np.all(np.diff(np.array(record["measured"])[:, 0]) > 0)          # the hand rises cycle by cycle
+    assert (res.artifact_dir / "style_path.png").read_bytes()[:4] == b"\x89PNG"
