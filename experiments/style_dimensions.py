@@ -54,6 +54,9 @@ def with_style_dimensions(cfg: Mapping, load: Callable):
     data = load({**cfg, "style_measure": measures[0]})
     if len(measures) == 1:
         return data
+    if cfg.get("n_train_takes") is not None:
+        raise ConfigError("data.n_train_takes", cfg["n_train_takes"], "scales theta over every candidate of one "
+                                                                      "measure; with several style measures expected null")
     if cfg.get("styles") is not None:
         raise ConfigError("data.styles", cfg.get("styles"), "gives one value per file: with several style measures "
                                                           "(data.style_measure is a list) the styles are measured")
