@@ -331,13 +331,16 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
         shown = re.search(rf"\[{name}\] EM iter +1 +log-likelihood/frame (\S+)", sweep["out"])
         assert shown and float(shown.group(1)) == pytest.approx(per_frame[1], rel=1e-5)
     # Every logged name is a documented one (docs/experiments.md lists FINAL_METRICS and the histories).
-    from experiments.pipeline import FINAL_METRICS, PER_THETA_PREFIXES
+    from experiments.pipeline import FINAL_METRICS, PER_DIMENSION_METRIC_PREFIXES, PER_THETA_PREFIXES
     doc = (PROJECT_ROOT / "docs" / "experiments.md").read_text()
     logged = set().union(*(r.data.metrics for r in runs.values()))
     history = set(tracking.HISTORY_METRICS)
     per_theta = {k for k in logged if k.startswith(PER_THETA_PREFIXES)}
     assert per_theta == {f"{p}{t}" for p in PER_THETA_PREFIXES for t in ("0", "0.25", "0.5", "0.75", "1")}
-    assert logged - history - per_theta <= set(FINAL_METRICS) and history <= logged
+    # per style dimension: <prefix><measure>, the walker's one measure (held out at five thetas: placed and ranked)
+    per_dimension = {k for k in logged if k.startswith(PER_DIMENSION_METRIC_PREFIXES)}
+    assert per_dimension <= {f"{p}hand_height_right" for p in PER_DIMENSION_METRIC_PREFIXES}
+    assert logged - history - per_theta - per_dimension <= set(FINAL_METRICS) and history <= logged
     assert [m for m in (*FINAL_METRICS, *history) if f"`{m}`" not in doc] == []
     # The summary is printed and logged on the parent, one row per configuration.
     assert re.search(r"sweep \w+: 4 run\(s\) \+ 0 reused", sweep["out"])
