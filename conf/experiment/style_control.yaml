@@ -6,7 +6,8 @@
 # synthesised grid (calibrated_style_error) beside raw theta control (uncalibrated_style_error).
 #   python -m experiments.run experiment=style_control                                   # 12 jobs
 #   python -m experiments.run experiment=style_control data.folder=/path/to/other/walks    # any folder
-# Table: python -m experiments.style_table --tracking-uri <uri> --experiment style_control
+# Two style dimensions: experiment=style_control_2d.  Table (docs/style_control.md):
+#   python -m experiments.style_table --tracking-uri <uri> --experiment style_control
 defaults:
   - override /data: bvh
   - override /structure: dtg
@@ -23,6 +24,7 @@ synthesis:
   # the calibration's own grid, wider than thetas: the synthesis between theta 0 and 1 need not reach
   # the training range's ends (hand height: the musical takes' raised hand)
   calibration_thetas: [-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
+  style_path: {times: [0, 8], thetas: [0, 1], n_cycles: 8}   # a ramp over eight cycles (style_path_error)
 hmm:
   n_states: 4
   n_mix: 2

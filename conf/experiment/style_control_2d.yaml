@@ -1,0 +1,40 @@
+# @package _global_
+# Style as a physical control with two measured dimensions (issue 23 item 2): theta = (speed,
+# right-hand height), each scaled over the training takes; every take of the folder trains but one
+# per style (data.heldout_takes), a 3 x 3 synthesis grid, requests in m/s and m at the training
+# range's interior, a ramp of both over eight cycles, and style_cross_effect.
+#   python -m experiments.run experiment=style_control_2d                                  # 6 jobs
+# Table (docs/style_control.md): python -m experiments.style_table --tracking-uri <uri> --experiment style_control_2d
+defaults:
+  - override /data: bvh
+  - override /structure: dtg
+  - override /hydra/launcher: joblib
+
+data:
+  files: null
+  select: all
+  heldout_takes: one_per_style
+  style_measure: [speed, hand_height_right]
+  scale: unit
+synthesis:
+  thetas: [[0, 0], [0, 0.5], [0, 1], [0.5, 0], [0.5, 0.5], [0.5, 1], [1, 0], [1, 0.5], [1, 1]]
+  targets: interior
+  calibration_thetas: [[-0.25, -0.25], [-0.25, 0.5], [-0.25, 1.25], [0.5, -0.25], [0.5, 0.5], [0.5, 1.25],
+                       [1.25, -0.25], [1.25, 0.5], [1.25, 1.25]]
+  style_path: {times: [0, 8], thetas: [[0, 0], [1, 1]], n_cycles: 8}
+hmm:
+  n_states: 4
+  n_mix: 2
+artifacts:
+  bvh: false
+tracking:
+  experiment: style_control_2d
+
+hydra:
+  mode: MULTIRUN
+  launcher:
+    n_jobs: 2
+  sweeper:
+    params:
+      structure: dtg,diag
+      hmm.seed: 0,1,2
