@@ -19,9 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Unit of each style measure of :data:`sdtg.motion.styles.STYLE_MEASURES`, for messages.
-MEASURE_UNITS = {"speed": "m/s", "hand_height_right": "m", "hand_height_left": "m", "stride_length": "m",
-                 "arm_swing_right": "m", "arm_swing_left": "m", "cadence": "steps/min"}
+from sdtg.motion.styles import MEASURE_UNITS  # noqa: E402 -- one table of units, beside the measures
 
 
 def measure_unit(measure: str) -> str:

@@ -21,8 +21,14 @@ COLUMNS = (
     ("not placeable (takes, all seeds)", "heldout_style_not_placeable", "sum"),
     ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
     ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
+    ("requests out of reach (all seeds)", "calibrated_unreachable", "sum"),
+    ("ramp over 8 cycles: worst cycle miss / range", "style_path_error", "range"),
+    ("cross-effect / direct effect", "style_cross_effect", "range"),
     ("unidentified components", "unidentified_components", "range"),
 )
+#: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
+PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
+                 ("ramp miss", "style_path_error/"))
 
 
 def _range(v: np.ndarray) -> str:
@@ -37,12 +43,19 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (structure, measure), g in runs.groupby(["structure", "measure"], sort=True):
         row = {"structure": structure, "measure": measure, "runs": len(g)}
-        for header, name, how in COLUMNS:
+        columns = list(COLUMNS)
+        for header, prefix in PER_DIMENSION:
+            dims = [c[len(prefix):] for c in g.columns if c.startswith(prefix) and g[c].notna().any()]
+            if len(dims) > 1:
+                columns += [(f"{header} {d}", prefix + d, "range") for d in sorted(dims)]
+        for header, name, how in columns:
             v = pd.to_numeric(g[name], errors="coerce").to_numpy(float) if name in g else np.full(len(g), np.nan)
             row[header] = (_range(v) if how == "range"
                            else (f"{int(np.nansum(v))}" if np.isfinite(v).any() else "-"))
         rows.append(row)
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    # a column no group has a value of says nothing
+    return table[[c for c in table.columns if not (table[c] == "-").all()]]
 
 
 def markdown(table: pd.DataFrame) -> str:

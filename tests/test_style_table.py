@@ -18,7 +18,15 @@ def test_rows_per_structure_and_measure_summarise_the_seeds():
     assert dtg["Spearman held-out θ̂ vs measured"] == "0.80 (0.70 to 0.90)"        # NaN seed left out
     assert dtg["not placeable (takes, all seeds)"] == "3"
     assert dtg["calibrated request: worst miss / range"] == "0.05 (0.02 to 0.08)"
-    assert dtg["unidentified components"] == "-"                                   # not tracked
+    assert "unidentified components" not in table.columns                           # tracked by no run
     assert table.loc["diag", "raw θ request: worst miss / range"] == "0.40 (0.40 to 0.40)"
     md = markdown(summarise(runs)).splitlines()
     assert md[0].startswith("| structure | measure | runs |") and len(md) == 4
+
+
+def test_two_dimensions_get_a_column_each():
+    runs = pd.DataFrame({"structure": ["dtg", "dtg"], "measure": ["[speed, hand]"] * 2,
+                         "heldout_style_spearman": [0.5, 0.7], "heldout_style_spearman/speed": [0.9, 0.8],
+                         "heldout_style_spearman/hand": [0.5, 0.7]})
+    row = summarise(runs).iloc[0]
+    assert row["Spearman speed"] == "0.85 (0.80 to 0.90)" and row["Spearman hand"] == "0.60 (0.50 to 0.70)"
