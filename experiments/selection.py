@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sdtg.motion.styles import MEASURE_UNITS  # noqa: E402 -- one table of units, beside the measures
+from sdtg.motion.styles import MEASURE_UNITS  # one table of units, beside the measures
 
 
 def measure_unit(measure: str) -> str:
