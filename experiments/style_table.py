@@ -10,7 +10,9 @@ and with raw theta control (fractions of the training range), and the unidentifi
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -75,17 +77,34 @@ def tracked_runs(uri: str, experiment: str) -> pd.DataFrame:
     if df.empty:
         return df
     df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
-    out = pd.DataFrame({"structure": df["params.structure.name"], "measure": df["params.data.style_measure"]})
+    out = pd.DataFrame({"run_id": df["run_id"], "structure": df["params.structure.name"],
+                        "measure": df["params.data.style_measure"]})
     for c in df.columns:
         if c.startswith("metrics."):
             out[c[len("metrics."):]] = df[c]
     return out
 
 
+def placement_rows(runs: pd.DataFrame) -> list[dict]:
+    """Every run's per-take rows of ``style_estimates.json``, with ``label`` (structure and measure) and ``run_id``."""
+    import mlflow.artifacts
+
+    rows = []
+    for _, run in runs.iterrows():
+        try:
+            path = mlflow.artifacts.download_artifacts(run_id=run["run_id"], artifact_path="style_estimates.json")
+        except Exception:  # noqa: BLE001 -- a run without held-out takes has none
+            continue
+        for row in json.loads(Path(path).read_text())["takes"]:
+            rows.append({**row, "label": f"{run['structure']}", "run_id": run["run_id"]})
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tracking-uri", required=True)
     p.add_argument("--experiment", default="style_control")
+    p.add_argument("--figure", type=Path, help="also write theta_hat against measured per structure (PNG)")
     args = p.parse_args(argv)
     runs = tracked_runs(args.tracking_uri, args.experiment)
     if runs.empty:
@@ -94,6 +113,10 @@ def main(argv=None) -> int:
         print(redact(f"no finished runs in experiment {args.experiment!r} of {args.tracking_uri}"), file=sys.stderr)
         return 1
     print(markdown(summarise(runs)))
+    if args.figure is not None:
+        from reports.sections.style_placement import placement_figure
+
+        args.figure.write_bytes(placement_figure(placement_rows(runs)))
     return 0
 
 
