@@ -4,8 +4,9 @@ Array-level functions take world positions (T, J, 3) with their frame rate and l
 unit and report physical units (cm, cm/s); the ``motion_*`` wrappers find the joints of a
 :class:`~sdtg.motion.motion.Motion` by role.  Above them, what an experiment reports of a
 synthesis: its physical quality over a set of motions (:mod:`sdtg.metrics.motion_quality`),
-whether the style value steers it (:mod:`sdtg.metrics.style_control`), how it does on held-out
-takes (:mod:`sdtg.metrics.heldout`), and what the fit cost (:mod:`sdtg.metrics.cost`).
+whether the style value steers it (:mod:`sdtg.metrics.style_control`, and per dimension
+:mod:`sdtg.metrics.style_axes`), how it does on held-out takes (:mod:`sdtg.metrics.heldout`) and
+where it places them on the style axes (:mod:`sdtg.metrics.style_placement`), and what the fit cost (:mod:`sdtg.metrics.cost`).
 """
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -34,6 +35,15 @@ from sdtg.metrics.skate import (
     root_jumps,
     window_frames,
 )
+from sdtg.metrics.style_axes import cross_effect_ratios, style_effects
+from sdtg.metrics.style_placement import (
+    MIN_PROFILE_NATS,
+    StylePlacement,
+    place_style,
+    place_styles,
+    placement_rows,
+    placement_spearman,
+)
 from sdtg.metrics.style_control import (
     InterpolationTest,
     SpeedTest,
@@ -58,4 +68,6 @@ __all__ = [
     "InterpolationTest", "SpeedTest", "interpolation_test", "reproduction_test", "speed_test", "style_measure",
     "walker_truth_comparison",
     "heldout_motion_errors", "style_estimate_errors",
+    "MIN_PROFILE_NATS", "StylePlacement", "place_style", "place_styles", "placement_rows", "placement_spearman",
+    "cross_effect_ratios", "style_effects",
 ]
