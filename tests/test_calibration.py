@@ -33,8 +33,10 @@ def test_a_violation_is_pooled_and_its_flat_stretch_answers_with_its_middle():
     cal = StyleCalibration.fit([0.0, 1 / 3, 2 / 3, 1.0], [0.0, 0.5, 0.4, 1.0])
     np.testing.assert_allclose(cal.values_[0], [0.0, 0.45, 0.45, 1.0])
     assert cal.theta_for(0.45)[0][0] == pytest.approx(0.5)
-    assert cal.theta_for(0.2)[0][0] == pytest.approx(0.2 / 0.45 * 0.5)
-    assert cal.theta_for(0.9)[0][0] == pytest.approx(0.5 + (0.9 - 0.45) / 0.55 * 0.5)
+    # between stretches: from the lower one's last knot to the upper one's first
+    assert cal.theta_for(0.2)[0][0] == pytest.approx(0.2 / 0.45 * (1 / 3))
+    assert cal.theta_for(0.9)[0][0] == pytest.approx(2 / 3 + (0.9 - 0.45) / 0.55 * (1 / 3))
+    assert cal.theta_for(-0.5)[0][0] == 0.0
     theta, reachable = cal.theta_for(1.3)
     assert not reachable[0] and theta[0] == 1.0
     np.testing.assert_allclose(cal.reach(), [[0.0, 1.0]])

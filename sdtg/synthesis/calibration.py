@@ -102,8 +102,10 @@ class StyleCalibration:
         """The theta whose calibrated measure is ``target`` (P,), and whether it is within reach.
 
         A target between two knots' values is interpolated linearly; one on a flat stretch of the
-        fit (several thetas, one value) takes the stretch's middle theta; one beyond the values
-        the grid reached is answered with the theta of the nearest end and ``reachable`` False.
+        fit (several thetas, one value: the synthesis did not rise there) takes the stretch's middle
+        theta, and one between a flat stretch and the next value is interpolated from the stretch's
+        last knot (where the measure was seen to rise); one beyond the values the grid reached is
+        answered with the theta of the nearest end and ``reachable`` False.
 
         Returns
         -------
@@ -115,10 +117,20 @@ class StyleCalibration:
         for p, (t, k, v) in enumerate(zip(target, self.thetas_, self.values_)):
             if not self.increasing_[p]:
                 k, v = k[::-1], v[::-1]
-            # flat stretches of the isotonic fit: one knot at the stretch's middle theta
+            # flat stretches of the isotonic fit (where the synthesis' measure did not rise): a target on
+            # one answers with its middle; one between two stretches crosses between the lower's last
+            # knot and the upper's first, where the measure was seen to rise
             levels, start = np.unique(v, return_index=True)
             ends = np.append(start[1:], len(v)) - 1
-            mid = 0.5 * (k[start] + k[ends])
             reachable[p] = bool(levels[0] <= t <= levels[-1])
-            theta[p] = np.interp(t, levels, mid) if levels.size > 1 else mid[0]
+            i = int(np.searchsorted(levels, t))
+            if i < levels.size and levels[i] == t:
+                theta[p] = 0.5 * (k[start[i]] + k[ends[i]])
+            elif i == 0:
+                theta[p] = k[0]
+            elif i == levels.size:
+                theta[p] = k[-1]
+            else:
+                a, b = k[ends[i - 1]], k[start[i]]
+                theta[p] = a + (t - levels[i - 1]) / (levels[i] - levels[i - 1]) * (b - a)
         return theta, reachable
