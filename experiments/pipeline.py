@@ -84,7 +84,7 @@ FINAL_METRICS = (
     # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
     "style_cross_effect",
     # synthesis.style_path: the per-cycle style of a walk whose theta follows keyframes, against the requested curve
-    "style_path_error",
+    "style_path_error", "calibrated_style_path_error",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s).
@@ -179,11 +179,13 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         def synthesise(theta):
             return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.contacts).motion
 
-        after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data, cfg["synthesis"],
-                      first_measure(cfg["metrics"]["style_measure"]), art, into=metrics)
+        calibration = after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data,
+                                    cfg["synthesis"], first_measure(cfg["metrics"]["style_measure"]), art,
+                                    into=metrics)
         after_fit.run("style path", run_style_path, fit.model, enc.encoder, data, cfg["synthesis"],
                       style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])), art, into=metrics,
-                      plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured)
+                      plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured,
+                      calibration=calibration)
     if not fit.outcome.failed:
         after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art,
                       first_measure(cfg["metrics"]["style_measure"]), into=metrics)

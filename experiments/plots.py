@@ -148,7 +148,10 @@ def style_path_figure(record: dict, path: Path) -> Path:
         unit = measure_unit(m)
         scale, shown = (100.0, "cm") if unit == "m" else (1.0, unit)
         ax.plot(cycles, requested[:, p] * scale, "k--", label="requested")
-        ax.plot(cycles, measured[:, p] * scale, "o-", label="measured (per cycle)")
+        ax.plot(cycles, measured[:, p] * scale, "o-", label="measured, theta ramp")
+        if "calibrated_measured" in record:
+            ax.plot(cycles, np.asarray(record["calibrated_measured"])[:, p] * scale, "s-",
+                    label="measured, calibrated request")
         ax.set_xlabel("gait cycle")
         ax.set_ylabel(f"{m.replace('_', ' ')} ({shown})")
     axes[0, 0].legend(frameon=False)

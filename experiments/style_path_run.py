@@ -7,6 +7,8 @@ the training takes (theta 0 and 1 are the training range's ends) -- and
 
 - metrics ``style_path_error`` (worst cycle and dimension, fraction of the training takes' measured
   range) and ``style_path_error/<measure>``;
+- with ``synthesis.targets`` (a calibration exists): ``calibrated_style_path_error[/<measure>]``, the same
+  curve requested in the measure's unit through the calibration (keyframes at every cycle's middle);
 - artifacts ``style_path.json`` (per cycle: theta, requested, measured), ``style_path.png`` (requested
   against measured along the walk) and ``style_path.bvh``.
 
@@ -24,7 +26,7 @@ import numpy as np
 from experiments.errors import ConfigError
 
 ARTIFACT = "style_path.json"
-PER_DIMENSION_PREFIXES = ("style_path_error/",)
+PER_DIMENSION_PREFIXES = ("style_path_error/", "calibrated_style_path_error/")
 
 
 def parse_style_path(value, n_style: int):
@@ -50,9 +52,25 @@ def parse_style_path(value, n_style: int):
     return times, thetas, int(n)
 
 
+def calibration_of(record: dict | None):
+    """The :class:`~sdtg.synthesis.calibration.StyleCalibration` of a ``calibration.json`` record, or None."""
+    if not record:
+        return None
+    from sdtg.synthesis.calibration import StyleCalibration
+
+    knots = record["knots"]
+    return StyleCalibration([np.asarray(k["theta"]) for k in knots], [np.asarray(k["measured"]) for k in knots],
+                            np.array([k["increasing"] for k in knots]))
+
+
 def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, into: dict, plots: bool = True,
-                   bvh: bool = True, train_measured: Callable | None = None) -> dict | None:
-    """Synthesise the configured style path, measure it per cycle, log and write what the module docstring lists."""
+                   bvh: bool = True, train_measured: Callable | None = None, calibration: dict | None = None
+                   ) -> dict | None:
+    """Synthesise the configured style path, measure it per cycle, log and write what the module docstring lists.
+
+    With ``calibration`` (the run's ``calibration.json`` record, :mod:`experiments.calibrated_requests`)
+    a second walk requests the same curve in the measure's unit: keyframes at every cycle's middle at the
+    theta the calibration gives for the requested value (``calibrated_style_path_error``)."""
     from sdtg.motion.styles import STYLE_MEASURES
     from sdtg.synthesis import expected_durations
     from sdtg.synthesis.style_path import measure_per_cycle, style_at, synthesize_style_path
@@ -62,26 +80,42 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
         return None
     times, thetas, n = spec
     durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
-    result = synthesize_style_path(model, times, thetas, encoder, n_cycles=n, durations=durations,
-                                   mode=scfg["mixture"] if scfg["mixture"] in ("dominant", "weighted") else "dominant",
-                                   cycle=scfg.get("cycle", "probable"))
+
+    def walk(key_times, key_thetas):
+        return synthesize_style_path(model, key_times, key_thetas, encoder, n_cycles=n, durations=durations,
+                                     mode=scfg["mixture"] if scfg["mixture"] in ("dominant", "weighted") else "dominant",
+                                     cycle=scfg.get("cycle", "probable"))
+
+    result = walk(times, thetas)
     theta_mid = style_at(times, thetas, np.arange(n) + 0.5)                       # (n, P)
     K = np.stack([np.atleast_1d(t.theta).astype(float) for t in data.train])        # (K, P)
     M = train_measured(data, data.n_styles)                                         # (K, P)
     lines = [np.polyfit(K[:, p], M[:, p], 1) for p in range(data.n_styles)]
     requested = np.column_stack([np.polyval(lines[p], theta_mid[:, p]) for p in range(data.n_styles)])
-    measured = np.column_stack([measure_per_cycle(result.motion, STYLE_MEASURES[m], n) for m in measures])
     span = M.max(axis=0) - M.min(axis=0)
-    error = np.abs(measured - requested) / span
-    for p, m in enumerate(measures):
-        if np.isfinite(error[:, p]).all():
-            into[f"style_path_error/{m}"] = float(error[:, p].max())
-    if np.isfinite(error).all():
-        into["style_path_error"] = float(error.max())
+
+    def per_cycle_error(motion, name):
+        measured = np.column_stack([measure_per_cycle(motion, STYLE_MEASURES[m], n) for m in measures])
+        error = np.abs(measured - requested) / span
+        for p, m in enumerate(measures):
+            if np.isfinite(error[:, p]).all():
+                into[f"{name}/{m}"] = float(error[:, p].max())
+        if np.isfinite(error).all():
+            into[name] = float(error.max())
+        return measured, error
+
+    measured, error = per_cycle_error(result.motion, "style_path_error")
     record = {"measures": list(measures), "keyframes": {"times": times.tolist(), "thetas": thetas.tolist()},
               "n_cycles": n, "theta": theta_mid.tolist(), "requested": requested.tolist(),
               "measured": measured.tolist(), "error": error.tolist(),
               "error_unit": "fraction of the training takes' measured range"}
+    cal = calibration_of(calibration)
+    if cal is not None:
+        cal_theta = np.stack([cal.theta_for(r)[0] for r in requested])             # (n, P)
+        calibrated = walk(np.arange(n) + 0.5, cal_theta)
+        c_measured, c_error = per_cycle_error(calibrated.motion, "calibrated_style_path_error")
+        record.update(calibrated_theta=cal_theta.tolist(), calibrated_measured=c_measured.tolist(),
+                      calibrated_error=c_error.tolist())
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2))
     if bvh:
         from sdtg.motion import write_bvh

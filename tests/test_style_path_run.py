@@ -51,3 +51,17 @@ def test_a_ramp_over_eight_cycles_is_logged_against_the_training_line(tmp_path):
     assert res.metrics["style_path_error/hand_height_right"] == pytest.approx(miss.max(), rel=1e-9)
     assert np.all(np.diff(np.array(record["measured"])[:, 0]) > 0)          # the hand rises cycle by cycle
     assert (res.artifact_dir / "style_path.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_the_ramp_requested_through_the_calibration_meets_the_line_closer(tmp_path):
+    from experiments.pipeline import run
+
+    res = run(cfg(["synthesis.style_path={times:[0,8],thetas:[0,1],n_cycles:8}", "synthesis.targets=interior",
+                   "synthesis.calibration_thetas=[-0.25,0,0.25,0.5,0.75,1,1.25]"]), tmp_path)
+    record = json.loads((res.artifact_dir / "style_path.json").read_text())
+    c_miss = np.array(record["calibrated_error"])[:, 0]
+    assert res.metrics["calibrated_style_path_error"] == pytest.approx(c_miss.max(), rel=1e-9)
+    assert res.metrics["calibrated_style_path_error/hand_height_right"] == pytest.approx(c_miss.max(), rel=1e-9)
+    # the calibration inverts the synthesis' own map: per cycle closer to the line than the raw theta ramp
+    assert res.metrics["calibrated_style_path_error"] < res.metrics["style_path_error"]
