@@ -517,7 +517,8 @@ def _quality(motions, mcfg: Mapping, names: Mapping) -> dict:
 
 
 def _per_theta(prefix: str, grid, values) -> dict:
-    return {f"{prefix}{_theta_label(th)}": float(v) for th, v in zip(grid, values)}
+    # a metric name may not hold a comma (MLflow): P > 1 thetas are joined by '_' there, e.g. synth_measure/0_0.5
+    return {f"{prefix}{_theta_label(th).replace(',', '_')}": float(v) for th, v in zip(grid, values)}
 
 
 def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,

@@ -77,6 +77,11 @@ def test_a_two_dimensional_run_places_held_out_takes_and_meets_requests_per_dime
 
     res = run(cfg(folder, ["synthesis.targets=interior"]), tmp_path)
     assert res.metrics["n_style"] == 2
+    import re
+
+    # every name is one MLflow accepts (no comma: a P = 2 theta is joined by '_')
+    assert [k for k in res.metrics if not re.fullmatch(r"[\w\-. :/]+", k)] == []
+    assert "synth_measure/0.5_1" in res.metrics
     rows = json.loads((res.artifact_dir / "style_estimates.json").read_text())["takes"]
     for dim in ("speed", "hand_height_right"):
         mine = [r for r in rows if r["dimension"] == dim]
