@@ -24,13 +24,14 @@ COLUMNS = (
     ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
     ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
     ("requests out of reach (all seeds)", "calibrated_unreachable", "sum"),
-    ("ramp over 8 cycles: worst cycle miss / range", "style_path_error", "range"),
+    ("θ ramp over 8 cycles: worst cycle miss / range", "style_path_error", "range"),
+    ("calibrated ramp: worst cycle miss / range", "calibrated_style_path_error", "range"),
     ("cross-effect / direct effect", "style_cross_effect", "range"),
     ("unidentified components", "unidentified_components", "range"),
 )
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
 PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
-                 ("ramp miss", "style_path_error/"))
+                 ("calibrated ramp miss", "calibrated_style_path_error/"))
 
 
 def _range(v: np.ndarray) -> str:

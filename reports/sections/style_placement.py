@@ -103,7 +103,11 @@ def style_placement_section(builder) -> Section:
         s.add(summary_table(runs, "calibrated-requests-table", "Requests in physical units: calibrated against raw "
                             "theta control", [("calibrated: worst miss", metric("calibrated_style_error")),
                                               ("raw theta: worst miss", metric("uncalibrated_style_error")),
-                                              ("requests out of reach", metric("calibrated_unreachable"))]))
+                                              ("requests out of reach", metric("calibrated_unreachable"))]
+                            + [(h, metric(c)) for h, c in (("theta ramp: worst cycle miss", "style_path_error"),
+                                                           ("calibrated ramp: worst cycle miss",
+                                                            "calibrated_style_path_error"))
+                               if has_values(runs, metric(c))]))
     s.add(Figure("style-placement", "theta_hat of each held-out take against its measured style, per structure "
                  "and dimension (every usable run's takes; crosses on the lower edge: not placeable)",
                  placement_figure(placement_rows(builder)), alt="estimated against measured style"))
