@@ -91,6 +91,31 @@ def log_sweep_progress(store, parent: str | None, name: str) -> None:
              _fmt_seconds(elapsed), left)
 
 
+def prefetch_tracking():
+    """Import MLflow's client on a thread, while this one validates the configuration and loads the
+    data (the walker's generation and numba's kernels release the GIL for much of it); returns the
+    thread (None when MLflow is already imported), joined before the store opens.
+
+    ``import mlflow`` takes about 3 s (its package imports genai, pandas, SQLAlchemy and more) and
+    every run needs it; nothing here opens the store or touches a file, so an error found meanwhile
+    loses nothing but the thread, which dies with the process (a daemon).
+    """
+    import threading
+
+    if "mlflow" in sys.modules:
+        return None
+
+    def work():
+        try:
+            from mlflow.tracking import MlflowClient  # noqa: F401
+        except Exception:     # noqa: BLE001 -- the main thread imports it again and reports the error
+            pass
+
+    thread = threading.Thread(target=work, name="sdtg-import-mlflow", daemon=True)
+    thread.start()
+    return thread
+
+
 def run_job(cfg: DictConfig) -> dict:
     """The task function body (see the module docstring); returns a small status dict."""
     import shutil
@@ -100,7 +125,11 @@ def run_job(cfg: DictConfig) -> dict:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    import numpy  # noqa: F401  (before the thread below imports MLflow: one importer of numpy)
+
     from experiments.validate import exit_config_error, exit_data_error, load_validated
+
+    importing = prefetch_tracking()
 
     container = OmegaConf.to_container(cfg, resolve=True)
     hc = HydraConfig.get()
@@ -128,6 +157,8 @@ def run_job(cfg: DictConfig) -> dict:
                                       TAG_JOB_NUM, TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash,
                                       flatten, git_commit, result_config, run_name, slurm_tags)
 
+    if importing is not None:
+        importing.join()
     store = Store.from_config(container["tracking"])
     chash = config_hash(container)
     name = run_name(container)
@@ -237,17 +268,38 @@ def print_help(argv: list[str]) -> None:
     """
     from experiments.config_cache import cached
 
-    print(cached("help", list(argv), lambda: _help_text(argv)), end="")
+    print(cached(f"help-{HELP_FORMAT}", list(argv), lambda: _help_text(argv)), end="")
+
+
+#: Bumped when the text of ``--help`` changes, so that a stored answer is not shown again.
+HELP_FORMAT = 2
+
+USAGE = """\
+usage (docs/experiments.md: presets, config keys, metrics, the tracking store, reports):
+  python -m experiments.run                              one run with the defaults (walker data)
+  python -m experiments.run experiment=paper             a preset (listed below)
+  python -m experiments.run experiment=paper hmm.seed=1  change any value: key=value; a group: group=option
+  python -m experiments.run -m hmm.seed=0,1,2            a sweep: one job per combination of the lists
+  ... -m ... hydra/launcher=joblib hydra.launcher.n_jobs=2   a sweep's jobs in parallel on this machine
+  ... -m ... hydra/launcher=submitit_slurm                   a sweep's jobs on a Slurm cluster
+  python -m reports.build                                the report of the newest sweep (reports.build --help)
+Every run is tracked in MLflow (tracking.uri, default sqlite:///<project root>/mlflow.db); a run whose
+configuration already completed is skipped unless force=true.
+"""
 
 
 def _help_text(argv: list[str]) -> str:
     from experiments.config_cache import compose_container
+    from experiments.presets import presets_help
     from experiments.validate import _override_args, config_groups, group_options
 
     groups = "\n".join(f"{g}: {', '.join(group_options(g))}" for g in config_groups())
     cfg = compose_container(_override_args(argv))
     cfg.pop("hydra", None)
-    return (f"run is powered by Hydra.\n\n== Configuration groups ==\nCompose your configuration from those groups "
+    return (f"python -m experiments.run: one run, or with -m a sweep, of the sdtg experiment: data -> StyleHMM "
+            f"fit -> synthesis along the style axis -> metrics -> one MLflow run.\n\n{USAGE}\n"
+            f"== Experiment presets (experiment=NAME; conf/experiment/) ==\n{presets_help()}\n\n"
+            f"== Configuration groups ==\nCompose your configuration from those groups "
             f"(group=option)\n\n{groups}\n\n\n== Config ==\nOverride anything in the config (foo.bar=value)\n\n"
             f"{OmegaConf.to_yaml(cfg)}\n\nPowered by Hydra (https://hydra.cc)\nUse --hydra-help to view Hydra specific "
             f"help\n\n\n")
@@ -256,7 +308,7 @@ def _help_text(argv: list[str]) -> str:
 def main(argv=None) -> None:
     """Check the command line's config-group choices and keys, then hand over to Hydra."""
     from experiments.validate import (check_group_overrides, check_override_keys, check_values_before_run,
-                                      exit_config_error)
+                                      exit_config_error, exit_data_error)
 
     redact_output()
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -274,6 +326,12 @@ def main(argv=None) -> None:
             check_values_before_run(argv, tree)
     except ConfigError as e:
         exit_config_error(e)
+    except ValueError as e:        # a BVH file that cannot be read (check_data_before_run)
+        from sdtg.motion.bvh import BVHError
+
+        if not isinstance(e, BVHError):
+            raise
+        exit_data_error(e)
     sys.argv = [sys.argv[0]] + argv
     app()
 

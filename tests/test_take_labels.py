@@ -54,13 +54,15 @@ def bvh(folder, **kw):
     return cfg
 
 
-def test_a_folder_the_pattern_does_not_fit_still_has_labels_and_says_so(other_folder, caplog):
+def test_names_the_pattern_misses_among_names_it_matches_get_labels_and_a_warning(other_folder, caplog):
+    # the pattern reads the stiff takes; the loose ones fall back to the name between prefix and number
+    pattern = r"^lab-B_(?P<label>stiff)_\d+\.bvh$"
     with caplog.at_level(logging.WARNING, logger="experiments.data"):
-        data = load_dataset(bvh(other_folder, select="all", holdout="loose", min_style_gap=0.0))
+        data = load_dataset(bvh(other_folder, select="all", holdout="loose", min_style_gap=0.0, label_pattern=pattern))
     assert sorted(t.name for t in data.heldout) == ["lab-B_loose_01.bvh", "lab-B_loose_02.bvh"]
     assert {t.label for t in data.train} == {"stiff"}
     (msg,) = [r.getMessage() for r in caplog.records if "data.label_pattern" in r.getMessage()]
-    assert "matches 0 of 4 file names" in msg and "lab-B_loose_01.bvh -> loose" in msg
+    assert "matches 2 of 4 file names" in msg and "lab-B_loose_01.bvh -> loose" in msg
 
 
 def test_the_style_gap_message_has_units_and_names_the_keys_to_set(other_folder):
