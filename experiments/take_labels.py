@@ -26,6 +26,12 @@ def fallback_label(name: str, prefix: str = "") -> str:
     return label or TAKE_NUMBER.sub("", stem).strip(SEPARATORS) or stem
 
 
+def _rest(name: str, prefix: str) -> str:
+    """What is left of ``name`` after ``prefix``, the extension and a trailing take number."""
+    stem = os.path.splitext(name)[0]
+    return TAKE_NUMBER.sub("", stem[len(prefix):]).strip(SEPARATORS)
+
+
 def shared_prefix(names) -> str:
     """The prefix all stems share, cut after its last separator (so no label loses its first letters)."""
     stems = [os.path.splitext(n)[0] for n in names]
@@ -54,6 +60,10 @@ def take_labels(names, pattern: re.Pattern) -> tuple[dict, list]:
         else:
             labels[name] = m.groupdict().get("label", m.group(0))
     prefix = shared_prefix(unmatched)
+    # names of one style share their label too: cut the prefix back to an earlier separator until
+    # every name keeps a label of its own after it (lab-B_loose_01, lab-B_loose_02 -> loose)
+    while prefix and any(not _rest(n, prefix) for n in unmatched):
+        prefix = prefix[:max(prefix[:-1].rfind(c) for c in SEPARATORS) + 1]
     for name in unmatched:
         labels[name] = fallback_label(name, prefix)
     return labels, unmatched

@@ -200,6 +200,22 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
         if len(values) != n_style:
             raise ConfigError(f"synthesis.thetas[{i}]", t,
                               f"expected {n_style} value(s), one per style dimension of the data")
+    from experiments.calibrated_requests import parse_targets
+
+    parse_targets(sy.get("targets"), n_style)
+    from experiments.style_path_run import parse_style_path
+
+    parse_style_path(sy.get("style_path"), n_style)
+    grid = sy.get("calibration_thetas")
+    if grid is not None:
+        if isinstance(grid, str) or not isinstance(grid, Sequence) or len(grid) < 2:
+            raise ConfigError("synthesis.calibration_thetas", grid, "expected null or a list of two or more style values")
+        for i, t in enumerate(grid):
+            values = list(t) if isinstance(t, Sequence) and not isinstance(t, str) else [t]
+            if len(values) != n_style:
+                raise ConfigError(f"synthesis.calibration_thetas[{i}]", t, f"expected {n_style} value(s) (P = {n_style})")
+            for v in values:
+                _real(f"synthesis.calibration_thetas[{i}]", v, lo=float("-inf"))
 
 
 def _check_synthesis_values(sy: Mapping) -> None:
@@ -222,22 +238,6 @@ def _check_synthesis_values(sy: Mapping) -> None:
                           "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
     _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
     _int("synthesis.planted_phase_bins", sy.get("planted_phase_bins", 3), 1)
-    from experiments.calibrated_requests import parse_targets
-
-    parse_targets(sy.get("targets"), n_style)
-    from experiments.style_path_run import parse_style_path
-
-    parse_style_path(sy.get("style_path"), n_style)
-    grid = sy.get("calibration_thetas")
-    if grid is not None:
-        if isinstance(grid, str) or not isinstance(grid, Sequence) or len(grid) < 2:
-            raise ConfigError("synthesis.calibration_thetas", grid, "expected null or a list of two or more style values")
-        for i, t in enumerate(grid):
-            values = list(t) if isinstance(t, Sequence) and not isinstance(t, str) else [t]
-            if len(values) != n_style:
-                raise ConfigError(f"synthesis.calibration_thetas[{i}]", t, f"expected {n_style} value(s) (P = {n_style})")
-            for v in values:
-                _real(f"synthesis.calibration_thetas[{i}]", v, lo=float("-inf"))
 
 
 def _check_metrics(m: Mapping) -> None:

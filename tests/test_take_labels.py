@@ -88,3 +88,8 @@ def test_every_style_measure_has_a_unit():
     assert measure_unit("speed") == "m/s" and measure_unit("cadence") == "steps/min"
     with pytest.raises(KeyError, match="unknown"):
         measure_unit("bogus")
+
+
+def test_a_prefix_that_would_eat_the_label_is_cut_back():
+    labels, _ = take_labels(["lab-B_loose_01.bvh", "lab-B_loose_02.bvh"], re.compile("^$"))
+    assert set(labels.values()) == {"loose"}
