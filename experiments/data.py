@@ -68,6 +68,9 @@ class Take:
         units; ``measured`` is the first); None for one.
     knobs : dict or None
         The walker's full knob set (walker only), for the exact-truth comparison.
+    path : str or None
+        The file read (bvh, absolute); None for the walker.  Tracking records it as the take's
+        source (:mod:`experiments.dataset_inputs`).
     heldout_kind : str or None
         Held-out takes: ``within_style`` (its style trains: another take of a training label,
         or a walk at a training walk's theta) or ``other_style`` (its style does not); None for
@@ -81,6 +84,7 @@ class Take:
     label: str | None = None
     measures: np.ndarray | None = None
     knobs: dict | None = None
+    path: str | None = None
     heldout_kind: str | None = None
 
 
@@ -123,6 +127,7 @@ class Dataset:
     pair: object = None
     pairs: list = field(default_factory=list)
     short_names: dict = field(default_factory=dict)
+    registry: str | None = None   #: ``data.dataset`` when the files are a registered data set's
 
     @property
     def n_styles(self) -> int:
@@ -534,7 +539,7 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         motion, measures = _read_measured(folder / name, unit)
         value = float(measures[measure_name])
         theta = given[name] if given and name in given else value
-        return Take(name, motion, np.array([theta]), value, labels[name])
+        return Take(name, motion, np.array([theta]), value, labels[name], path=str((folder / name).resolve()))
 
     labels = _labels(files + heldout_names, pattern, cfg["label_pattern"])
 
@@ -601,9 +606,10 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         order = spread_order([t.measured for t in pool], [t.name for t in pool])
         pool = [pool[i] for i in sorted(order[:n_take])]
     _mark_heldout_kinds(pool, heldout)
+    registry = str(cfg["dataset"]) if cfg.get("folder") is None and cfg.get("dataset") is not None else None
     return Dataset("bvh", pool, heldout, [measure_name], measure_name, scale=scale,
                    skipped=[t.name for t in short], label=data_label("bvh", cfg.get("dataset"), cfg.get("folder")),
-                   pair=pair, pairs=pairs, short_names=short_take_names(_folder_names(folder)))
+                   pair=pair, pairs=pairs, short_names=short_take_names(_folder_names(folder)), registry=registry)
 
 
 def _folder_names(folder: Path) -> list[str]:

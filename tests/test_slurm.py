@@ -47,9 +47,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 EXPERIMENT = "slurm-sweep"
 N_ITER = 5                                   # hmm.n_iter in TINY
-CONFIGS = {f"{s}-N4-M2-s{seed}" for s in ("diag", "dtg", "pca10") for seed in (0, 1)}
-CANCELLED = "diag-N4-M2-s0"                  # cancelled mid-fit with scancel
-REQUEUED = "diag-N4-M2-s1"                   # requeued mid-fit with scontrol requeue
+CONFIGS = {f"{s}-N4-M2-s{seed}-keypose-walker" for s in ("diag", "dtg", "pca10") for seed in (0, 1)}
+CANCELLED = "diag-N4-M2-s0-keypose-walker"   # cancelled mid-fit with scancel
+REQUEUED = "diag-N4-M2-s1-keypose-walker"    # requeued mid-fit with scontrol requeue
 AT_ITERATION = 1                             # both pause after this EM iteration (diag runs all 5)
 SECONDS = 240                                # a bound for each phase, never a measurement
 
