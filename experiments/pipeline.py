@@ -20,6 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from experiments.data import HELDOUT_KINDS, Dataset, load_dataset
+from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
+from experiments.calibrated_requests import first_measure, run_requests, style_dimensions, train_measured
+from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
+from experiments.heldout_styles import record_placements
+from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
+from experiments.style_path_run import run_style_path
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
@@ -76,12 +82,22 @@ FINAL_METRICS = (
     "contact_height_cm_used", "contact_speed_m_s_used", "skate_speed_cm_s_used",
     # the same per kind of held-out take
     *HELDOUT_KIND_METRICS,
+    # where estimate_style places the held-out takes (experiments.heldout_styles)
+    "heldout_style_spearman", "heldout_style_not_placeable",
+    # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
+    "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
+    # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
+    "style_cross_effect",
+    # synthesis.style_path: the per-cycle style of a walk whose theta follows keyframes, against the requested curve
+    "style_path_error", "calibrated_style_path_error",
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s), and every gait figure
 #: ``<name>/<theta>`` (:data:`sdtg.metrics.gait_reference.GAIT_KEYS`).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/",
                       *(f"{k}/" for k in GAIT_KEYS))
+#: Per-style-dimension metrics (``<prefix><measure>``), e.g. ``heldout_style_spearman/speed``.
+PER_DIMENSION_METRIC_PREFIXES = PLACEMENT_PREFIXES + CALIBRATION_PREFIXES + STYLE_PATH_PREFIXES
 
 
 @dataclass
@@ -168,6 +184,20 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             if synthesis.heldout:
                 after_fit.run("metrics.heldout", _measure_heldout, synthesis, fit.model, enc, data, cfg, art,
                               record, into=metrics, heldout_loglik=held_scores)
+    if synthesis is not None:
+        def synthesise(theta):
+            return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.contacts).motion
+
+        calibration = after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data,
+                                    cfg["synthesis"], first_measure(cfg["metrics"]["style_measure"]), art,
+                                    into=metrics)
+        after_fit.run("style path", run_style_path, fit.model, enc.encoder, data, cfg["synthesis"],
+                      style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])), art, into=metrics,
+                      plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured,
+                      calibration=calibration)
+    if not fit.outcome.failed:
+        after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art,
+                      first_measure(cfg["metrics"]["style_measure"]), into=metrics)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
     if cfg["artifacts"]["plots"]:                                              # figures, for tracking
@@ -525,7 +555,8 @@ def _quality(motions, thresholds, names: Mapping) -> dict:
 
 
 def _per_theta(prefix: str, grid, values) -> dict:
-    return {f"{prefix}{_theta_label(th)}": float(v) for th, v in zip(grid, values)}
+    # a metric name may not hold a comma (MLflow): P > 1 thetas are joined by '_' there, e.g. synth_measure/0_0.5
+    return {f"{prefix}{_theta_label(th).replace(',', '_')}": float(v) for th, v in zip(grid, values)}
 
 
 def _gait_metrics(grid, gait: list, reference) -> dict:
@@ -554,7 +585,7 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
     mcfg = cfg["metrics"]
     thresholds = contact_thresholds(enc.train_decoded, mcfg) if thresholds is None else thresholds
     tags = {} if tags is None else tags
-    measure, band, grid, motions = mcfg["style_measure"], mcfg["dtw_band"], syn.grid, syn.motions
+    measure, band, grid, motions = first_measure(mcfg["style_measure"]), mcfg["dtw_band"], syn.grid, syn.motions
     into.update(_quality(motions, thresholds, SYNTH_QUALITY))
     into["synth_frames"] = finite_mean([m.n_frames for m in motions])
     if cfg["synthesis"].get("foot_lock", False):
@@ -611,7 +642,7 @@ def _measure_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: 
     """(b) held-out takes: synthesised at their style, compared after DTW and by style measure, and the
     model's estimate of their style, into ``into`` and the per-take entries of ``synthesis.json``
     (with ``heldout_loglik``, each held-out take's log-likelihood per frame)."""
-    measure, band = cfg["metrics"]["style_measure"], cfg["metrics"]["dtw_band"]
+    measure, band = first_measure(cfg["metrics"]["style_measure"]), cfg["metrics"]["dtw_band"]
     if data.heldout:
         motion_errors = heldout_motion_errors(syn.heldout, enc.held_decoded, [t.motion for t in data.heldout],
                                               measure, band)

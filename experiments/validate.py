@@ -200,6 +200,22 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
         if len(values) != n_style:
             raise ConfigError(f"synthesis.thetas[{i}]", t,
                               f"expected {n_style} value(s), one per style dimension of the data")
+    from experiments.calibrated_requests import parse_targets
+
+    parse_targets(sy.get("targets"), n_style)
+    from experiments.style_path_run import parse_style_path
+
+    parse_style_path(sy.get("style_path"), n_style)
+    grid = sy.get("calibration_thetas")
+    if grid is not None:
+        if isinstance(grid, str) or not isinstance(grid, Sequence) or len(grid) < 2:
+            raise ConfigError("synthesis.calibration_thetas", grid, "expected null or a list of two or more style values")
+        for i, t in enumerate(grid):
+            values = list(t) if isinstance(t, Sequence) and not isinstance(t, str) else [t]
+            if len(values) != n_style:
+                raise ConfigError(f"synthesis.calibration_thetas[{i}]", t, f"expected {n_style} value(s) (P = {n_style})")
+            for v in values:
+                _real(f"synthesis.calibration_thetas[{i}]", v, lo=float("-inf"))
 
 
 def _check_synthesis_values(sy: Mapping) -> None:
@@ -235,7 +251,9 @@ def _check_metrics(m: Mapping) -> None:
 def _check_style_measure(m: Mapping) -> None:
     from experiments.data import style_measure_names
 
-    _choice("metrics.style_measure", m.get("style_measure"), style_measure_names())
+    value = m.get("style_measure")
+    for name in (value if isinstance(value, list) else [value]):     # a list: one measure per style dimension
+        _choice("metrics.style_measure", name, style_measure_names())
 
 
 def _check_tracking(t: Mapping) -> None:

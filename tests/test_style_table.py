@@ -1,0 +1,32 @@
+"""experiments.style_table: the docs table from tracked runs' metrics."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from experiments.style_table import markdown, summarise
+
+
+def test_rows_per_structure_and_measure_summarise_the_seeds():
+    runs = pd.DataFrame({
+        "structure": ["dtg", "dtg", "dtg", "diag"], "measure": ["speed"] * 4,
+        "heldout_style_spearman": [0.9, 0.7, np.nan, 0.5], "heldout_style_not_placeable": [0, 2, 1, 0],
+        "calibrated_style_error": [0.05, 0.08, 0.02, 0.3], "uncalibrated_style_error": [0.1, 0.2, 0.15, 0.4]})
+    table = summarise(runs).set_index("structure")
+    dtg = table.loc["dtg"]
+    assert dtg["runs"] == 3
+    assert dtg["Spearman held-out θ̂ vs measured"] == "0.80 (0.70 to 0.90)"        # NaN seed left out
+    assert dtg["not placeable (takes, all seeds)"] == "3"
+    assert dtg["calibrated request: worst miss / range"] == "0.05 (0.02 to 0.08)"
+    assert "unidentified components" not in table.columns                           # tracked by no run
+    assert table.loc["diag", "raw θ request: worst miss / range"] == "0.40 (0.40 to 0.40)"
+    md = markdown(summarise(runs)).splitlines()
+    assert md[0].startswith("| structure | measure | runs |") and len(md) == 4
+
+
+def test_two_dimensions_get_a_column_each():
+    runs = pd.DataFrame({"structure": ["dtg", "dtg"], "measure": ["[speed, hand]"] * 2,
+                         "heldout_style_spearman": [0.5, 0.7], "heldout_style_spearman/speed": [0.9, 0.8],
+                         "heldout_style_spearman/hand": [0.5, 0.7]})
+    row = summarise(runs).iloc[0]
+    assert row["Spearman speed"] == "0.85 (0.80 to 0.90)" and row["Spearman hand"] == "0.60 (0.50 to 0.70)"
