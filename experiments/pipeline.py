@@ -185,8 +185,9 @@ class _Encoded:
 def _encode(f: Mapping, data: Dataset) -> _Encoded:
     from sdtg.motion.features import PoseEncoder
 
-    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"],
-                          chart=f.get("chart", "mean")).fit([t.motion for t in data.train])
+    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"], chart=f.get("chart", "mean"),
+                          heading_smoothing=float(f.get("heading_smoothing", 0.0))
+                          ).fit([t.motion for t in data.train])
     X = encoder.transform([t.motion for t in data.train])
     thetas = np.stack([t.theta for t in data.train])
     X_held = encoder.transform([t.motion for t in data.heldout]) if data.heldout else []

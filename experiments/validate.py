@@ -162,6 +162,7 @@ def _check_features(f: Mapping) -> None:
     _choice("features.chart", f.get("chart", "mean"), ("mean", "absolute"))
     if f.get("fps") is not None:
         _real("features.fps", f.get("fps"), 0.0, strict=True)
+    _real("features.heading_smoothing", f.get("heading_smoothing", 0.0), 0.0)
 
 
 def _check_synthesis(sy: Mapping, n_style: int) -> None:

@@ -314,7 +314,7 @@ def test_fps_resamples_before_encoding():
 def test_get_set_params_roundtrip():
     enc = PoseEncoder(joints=None, root="heading", fps=20.0)
     assert enc.get_params() == {"joints": None, "root": "heading", "fps": 20.0, "forward": "auto",
-                                "chart": "mean"}
+                                "chart": "mean", "heading_smoothing": 0.0}
     assert enc.set_params(root="global").root == "global"
     with pytest.raises(ValueError, match="invalid parameter 'depth'"):
         enc.set_params(depth=3)

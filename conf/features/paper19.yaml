@@ -4,3 +4,4 @@ joints: paper19
 root: global                 # global (paper-literal) | heading (height + heading-frame velocity)
 fps: 33.3
 chart: mean                  # exp maps relative to each joint's mean training rotation | absolute (log R)
+heading_smoothing: 0.0       # root=heading only: seconds of Gaussian smoothing of the heading (0: the pelvis' instantaneous yaw)

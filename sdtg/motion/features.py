@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from sdtg.motion import presets
 from sdtg.motion.heading import estimate_forward_axis, heading_angles, heading_root_features, integrate_heading_root
+from sdtg.motion.heading import smoothed_heading
 from sdtg.motion.motion import Motion, canonical_quaternions
 from sdtg.motion.pose_layout import FeatureDim, PoseLayout
 from sdtg.motion.rotations import (body_angular_velocity, mean_rotations, nearest_representative,
@@ -79,6 +80,14 @@ class PoseEncoder(PoseLayout):
         left-minus-right hip vector (roles ``l_upleg``/``r_upleg`` of
         :mod:`sdtg.motion.presets`) and ``up`` the mean world vertical, both in the
         root's frame; skeletons without those roles fall back to local +Z.
+    chart : {"mean", "absolute"}, default "mean"
+        Exp maps relative to each joint's mean training rotation, or of the rotation itself.
+    heading_smoothing : float, default 0.0
+        ``root="heading"`` only: seconds, the standard deviation of a Gaussian filter on the
+        unwrapped heading (:func:`sdtg.motion.heading.smoothed_heading`).  0 is the pelvis'
+        instantaneous heading, whose rate swings within every stride; about half a gait cycle
+        (0.5 s) makes the yaw rate the path's turning, so a long synthesis keeps the
+        captures' heading (issue 21).  Encoding stays exact either way.
 
     Attributes
     ----------
@@ -166,15 +175,17 @@ class PoseEncoder(PoseLayout):
     >>> m = enc.inverse_transform(X)             # Motion on enc.skeleton_ # doctest: +SKIP
     """
 
-    def __init__(self, joints="paper19", root="global", fps=None, forward="auto", chart="mean"):
+    def __init__(self, joints="paper19", root="global", fps=None, forward="auto", chart="mean",
+                 heading_smoothing=0.0):
         self.joints = joints
         self.root = root
         self.fps = fps
         self.forward = forward
         self.chart = chart
+        self.heading_smoothing = heading_smoothing
 
     # -- scikit-learn plumbing ----------------------------------------------------------
-    _PARAMS = ("joints", "root", "fps", "forward", "chart")
+    _PARAMS = ("joints", "root", "fps", "forward", "chart", "heading_smoothing")
 
     def get_params(self, deep: bool = True) -> dict:
         """Constructor parameters as a dict (scikit-learn protocol)."""
@@ -275,6 +286,10 @@ class PoseEncoder(PoseLayout):
             raise ValueError(f"chart must be one of {_CHARTS}; got {self.chart!r}")
         if self.fps is not None and not (np.isfinite(self.fps) and self.fps > 0):
             raise ValueError(f"fps must be a positive number or None; got {self.fps!r}")
+        hs = self.heading_smoothing
+        if isinstance(hs, bool) or not isinstance(hs, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(hs) and hs >= 0):
+            raise ValueError(f"heading_smoothing must be a number of seconds >= 0; got {hs!r}")
         j = self.joints
         if not (j is None or j == "paper19" or (not isinstance(j, str) and all(isinstance(n, str) for n in j))):
             raise ValueError(f'joints must be "paper19", a list of joint names or None; got {j!r}')
@@ -358,7 +373,9 @@ class PoseEncoder(PoseLayout):
         return motion
 
     def _heading(self, root_rot: Rotation) -> np.ndarray:
-        return heading_angles(root_rot, self.forward_)
+        """The heading of a whole take's root rotations (smoothed over ``heading_smoothing`` s)."""
+        h = heading_angles(root_rot, self.forward_)
+        return smoothed_heading(h, float(self.heading_smoothing) / self.frame_time_)
 
     def _local_quaternions(self, m: Motion, heading: np.ndarray | None = None) -> np.ndarray:
         """Unit local quaternions (T, J, 4) as the pose vector sees them (heading mode: the
@@ -435,7 +452,8 @@ class PoseEncoder(PoseLayout):
         if self.root == "global":
             return {}
         m = self._prepare(motion)
-        h = self._heading(Rotation.from_quat(m.rotations[:1, 0]))
+        # the whole take: a smoothed heading at frame 0 depends on the frames after it
+        h = self._heading(Rotation.from_quat(m.rotations[:, 0]))
         return {"initial_position": m.translations[0, 0].copy(), "initial_heading": float(h[0])}
 
     # -- decoding -------------------------------------------------------------------------

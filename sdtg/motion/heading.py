@@ -5,11 +5,13 @@ root's forward axis projected on the floor (XZ), ``h = atan2(f_x, f_z)`` with
 ``f = R_root forward``, and ``H = R_y(h)``.  The root's velocity in that frame and the yaw rate
 do not depend on where on the floor, or facing where, a walk is; decoding integrates them back
 from an initial position and heading.  Used by :class:`~sdtg.motion.features.PoseEncoder`
-with ``root="heading"``.
+with ``root="heading"``; its ``heading_smoothing`` averages the heading over about a gait
+cycle (:func:`smoothed_heading`), so the yaw rate is the path's turning, not the pelvis' swing.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from sdtg.motion import presets
@@ -88,6 +90,40 @@ def heading_angles(root_rot: Rotation, forward: np.ndarray) -> np.ndarray:
             'use root="global" or another forward axis'
         )
     return np.arctan2(f[:, 0], f[:, 2])
+
+
+def smoothed_heading(heading: np.ndarray, sigma_frames: float) -> np.ndarray:
+    """The heading averaged over about a gait cycle: a Gaussian filter on the unwrapped yaw.
+
+    The pelvis' own yaw swings with every stride (by 5-15 degrees on the shared Bandai walks),
+    so its instantaneous rate oscillates within a cycle, and an HMM's state means of that rate
+    need not sum to the walk's net turn over a cycle: a long synthesis then curves (issue 21).
+    Averaged over about a cycle, the heading is the direction of travel, its rate the path's
+    curvature; the stride's swing moves into the root's rotation relative to the heading, a
+    periodic static dimension.  Any heading signal decodes exactly
+    (:func:`integrate_heading_root` and the root's relative rotation undo each other), so the
+    encoding stays exact.
+
+    Parameters
+    ----------
+    heading : ndarray (T,)
+        Radians (:func:`heading_angles`), wrapped or not.
+    sigma_frames : float
+        The Gaussian's standard deviation in frames; 0 returns ``heading`` unchanged.  The
+        ends are extended by their own value (``mode="nearest"``).
+
+    Returns
+    -------
+    ndarray (T,)
+        Unwrapped (continuous) when smoothed.
+    """
+    sigma = float(sigma_frames)
+    if not (np.isfinite(sigma) and sigma >= 0):
+        raise ValueError(f"sigma_frames must be a finite number >= 0; got {sigma_frames!r}")
+    h = np.asarray(heading, dtype=float)
+    if sigma == 0 or h.size < 2:
+        return h
+    return gaussian_filter1d(np.unwrap(h), sigma, mode="nearest")
 
 
 def heading_root_features(pos: np.ndarray, heading: np.ndarray, dt: float) -> list[np.ndarray]:
