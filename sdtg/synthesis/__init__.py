@@ -12,13 +12,19 @@ The rooms, in the order a synthesis passes them:
   (windows, normal equations, solvers, penalties, fixed points);
 * :mod:`~sdtg.synthesis.contacts` and :mod:`~sdtg.synthesis.planted_feet` -- which feet the
   states put down, and the penalty that keeps them still in the ML trajectory;
+* :mod:`~sdtg.synthesis.floor` -- the captures' floor and contact heights, terms that keep the
+  ML trajectory's feet on the floor;
+* :mod:`~sdtg.synthesis.accelerations` -- the states' accelerations, a delta-delta window
+  as a side model of the ML trajectory (smooth swings);
 * :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
   :func:`sample_motion`, which draws from the model instead.
 """
 from sdtg.motion.rotations import right_jacobian
+from sdtg.synthesis.accelerations import AccelerationPrior, StateAccelerations
 from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
+from sdtg.synthesis.floor import FloorContact, FloorLevels
 from sdtg.synthesis.generate import MAX_FRAMES, METHODS, sample_motion, synthesize
 from sdtg.synthesis.keypose import KEY_POSE_MODES, hermite_frames, key_poses
 from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
@@ -28,8 +34,8 @@ from sdtg.synthesis.result import ExtrapolationWarning, SynthesisResult, check_s
 from sdtg.synthesis.state_path import CYCLES, best_path
 
 __all__ = [
-    "CYCLES", "ExtrapolationWarning", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
-    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateContacts", "SynthesisResult",
+    "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
+    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateAccelerations", "StateContacts", "SynthesisResult",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",

@@ -110,13 +110,9 @@ class StateContacts:
         return cls(state_contact_probabilities(paths, masks, model.n_states), tuple(feet),
                    phase_probabilities=phase)
 
-    def frame_weights(self, states, threshold: float = 0.5) -> np.ndarray:
-        """(T - 1, F) weight of each frame pair.
-
-        1 where both frames' states put the foot down (probability >= ``threshold``), else 0;
-        with ``soft``, the smaller of the two frames' probabilities (measured worse: it also
-        holds back swinging feet, docs/mlpg.md).
-        """
+    def frame_probabilities(self, states) -> np.ndarray:
+        """(T, F): each frame's probability that each foot is down (its state's, or its part of the
+        hold's where that part was visited; never-visited states 0)."""
         q = np.asarray(states, dtype=int)
         if q.min() < 0 or q.max() >= len(self.probabilities):
             raise ValueError(f"states must lie in 0..{len(self.probabilities) - 1}; got {q.min()}..{q.max()}")
@@ -124,10 +120,23 @@ class StateContacts:
         if self.phase_probabilities is not None:
             by_phase = self.phase_probabilities[q, hold_bins(q, self.phase_probabilities.shape[1])]
             P = np.where(np.isfinite(by_phase), by_phase, P)
-        P = np.nan_to_num(P, nan=0.0)
+        return np.nan_to_num(P, nan=0.0)
+
+    def frame_contacts(self, states, threshold: float = 0.5) -> np.ndarray:
+        """(T, F) bool: the frames whose states put each foot down (probability >= ``threshold``)."""
+        return self.frame_probabilities(states) >= threshold
+
+    def frame_weights(self, states, threshold: float = 0.5) -> np.ndarray:
+        """(T - 1, F) weight of each frame pair.
+
+        1 where both frames' states put the foot down (probability >= ``threshold``), else 0;
+        with ``soft``, the smaller of the two frames' probabilities (measured worse: it also
+        holds back swinging feet, docs/mlpg.md).
+        """
         if self.soft:
+            P = self.frame_probabilities(states)
             return np.minimum(P[:-1], P[1:])
-        down = P >= threshold
+        down = self.frame_contacts(states, threshold)
         return (down[:-1] & down[1:]).astype(float)
 
     def to_dict(self) -> dict:

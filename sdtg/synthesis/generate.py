@@ -14,7 +14,8 @@ import numpy as np
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.keypose import key_poses, synthesize_keypose
-from sdtg.synthesis.mlpg import MIXTURE_MODES, mlpg_trajectory
+from sdtg.synthesis.floor import FloorContact
+from sdtg.synthesis.mlpg import MIXTURE_MODES, PenaltySum, mlpg_trajectory
 from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
 from sdtg.synthesis.result import SynthesisResult, check_style
 from sdtg.synthesis.state_path import best_path
@@ -32,7 +33,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
-               cycle: str = "probable") -> SynthesisResult:
+               cycle: str = "probable", accelerations=None, floor=None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -82,6 +83,16 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     contact_sigma : float, optional
         Standard deviation (m/s) of a planted foot's speed in that constraint; default
         :data:`~sdtg.synthesis.planted_feet.SIGMA_M_S`.
+    accelerations : StateAccelerations, optional
+        mlpg only: the states' accelerations
+        (:meth:`~sdtg.synthesis.accelerations.StateAccelerations.learn`), a delta-delta window
+        added to the ML trajectory's objective (Tokuda et al.), so swings bend as the captures'
+        do rather than at state boundaries; None: static and first-difference windows only.
+    floor : FloorLevels, optional
+        mlpg only: the captures' floor and contact heights
+        (:meth:`~sdtg.synthesis.floor.FloorLevels.learn`): no foot goes below its floor, and
+        where ``contacts`` put a foot down it stands at the captures' contact height
+        (:class:`~sdtg.synthesis.floor.FloorContact`); None: no floor.
 
     Returns
     -------
@@ -113,9 +124,14 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     dt = float(frame_time or encoder.frame_time_)
     if contacts is not None and method != "mlpg":
         raise ValueError("contacts (planted feet) constrain the ML trajectory: use method='mlpg'")
+    if accelerations is not None and method != "mlpg":
+        raise ValueError("accelerations (a delta-delta window) shape the ML trajectory: use method='mlpg'")
+    if floor is not None and method != "mlpg":
+        raise ValueError("floor (the captures' floor and contact heights) constrains the ML trajectory: "
+                         "use method='mlpg'")
     if method == "mlpg":
         return _synthesize_mlpg(model, theta, encoder, visits, dur, dt, mode, sampled, random_state, contacts,
-                                contact_sigma)
+                                contact_sigma, accelerations, floor)
     # A looped cycle closes on its first key pose again.
     path = visits + [visits[0]] if is_cycle and cyclic else visits
     return synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic)
@@ -150,7 +166,7 @@ def _check_length(one_pass, dur, repeats, max_frames):
 
 
 def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random_state, contacts=None,
-                     contact_sigma=None) -> SynthesisResult:
+                     contact_sigma=None, accelerations=None, floor=None) -> SynthesisResult:
     """``synthesize(method="mlpg")``: the state path expanded to frames, then the ML trajectory."""
     if mode not in MIXTURE_MODES:
         raise ValueError(f"mode must be 'dominant' or 'em' for method='mlpg'; got {mode!r}")
@@ -169,15 +185,40 @@ def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random
             raise ValueError("contacts need the encoder's frame time (frame_time=None)")
         penalty = PlantedFeet(encoder, contacts.frame_weights(states), contacts.feet,
                               SIGMA_M_S if contact_sigma is None else contact_sigma)
+    if floor is not None:
+        penalty = PenaltySum(penalty, FloorContact(encoder, floor, _planted_frames(contacts, states, floor.feet)))
+    prior = None
+    if accelerations is not None:
+        if accelerations.coefficients.shape[0] != model.n_states:
+            raise ValueError(f"accelerations has {accelerations.coefficients.shape[0]} states; the model has "
+                             f"{model.n_states}")
+        if abs(dt - accelerations.frame_time) > 1e-9 * dt:
+            raise ValueError(f"accelerations were learned at {accelerations.frame_time} s per frame; the synthesis "
+                             f"runs at {dt} (frame_time=None gives the encoder's)")
+        prior = accelerations.prior(states, theta)
     poses = mlpg_trajectory(model, theta, states, static_idx, velocity_idx, dt, mixture=mode,
                             free_static=tuple(int(i) for i in drift_static),
-                            exp_maps=encoder_exp_maps(encoder), penalty=penalty)
+                            exp_maps=encoder_exp_maps(encoder), penalty=penalty, prior=prior)
     if not np.isfinite(poses).all():
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     starts = np.concatenate([[0], np.cumsum(np.asarray(held, dtype=float))[:-1]])
     key_times = (starts + 0.5 * np.asarray(held, dtype=float)) * dt
     return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), key_times,
                            np.asarray(held, dtype=float), dt, theta, key_poses(model, theta, "dominant")[path])
+
+
+def _planted_frames(contacts, states, feet):
+    """(T, F) of the frames whose states put each of ``feet`` down (0 for feet ``contacts`` does not
+    know), or None without contacts."""
+    if contacts is None:
+        return None
+    down = contacts.frame_contacts(states)
+    known = {f: k for k, f in enumerate(contacts.feet)}
+    out = np.zeros((len(states), len(feet)))
+    for k, f in enumerate(feet):
+        if f in known:
+            out[:, k] = down[:, known[f]]
+    return out
 
 
 def sample_motion(model, style, encoder, n_frames: int, random_state=None) -> SynthesisResult:

@@ -30,12 +30,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from sdtg.motion.motion import metres_per_unit
+from sdtg.synthesis.foot_kinematics import ancestor_rotation_dims, foot_indices, foot_positions
 
 #: Default sliding speed (m/s) a planted foot is allowed, as a Gaussian's standard deviation:
 #: the shared Bandai walks' own median contact-foot speed is 0.7-5 cm/s (docs/contacts.md).
 SIGMA_M_S = 0.02
-#: Finite-difference step (radians, or the encoder's length unit) of the FK Jacobian.
-_STEP = 1e-6
 
 
 class PlantedFeet:
@@ -63,19 +62,8 @@ class PlantedFeet:
             raise ValueError(f"weights must be (T - 1, {len(self.feet)}); got shape {self.weights.shape}")
         if not np.all(np.isfinite(self.weights)) or self.weights.min(initial=0.0) < 0:
             raise ValueError("weights must be finite and >= 0")
-        sk = encoder.skeleton_
-        names = list(sk.names)
-        missing = [f for f in self.feet if f not in names]
-        if missing:
-            raise ValueError(f"feet {missing} are not joints of the encoder's skeleton {names}")
-        self.foot_idx = np.array([names.index(f) for f in self.feet], dtype=int)
-        # a foot's position depends on the rotations of its proper ancestors only
-        dims = set()
-        for j in self.foot_idx:
-            a = int(sk.parents[j])
-            while a >= 0:
-                dims.update(int(i) for i in encoder._dims("rot", names[a]))
-                a = int(sk.parents[a])
+        self.foot_idx = foot_indices(encoder, self.feet)
+        dims = ancestor_rotation_dims(encoder, self.foot_idx)
         self.heading = encoder.root == "heading"
         if self.heading:
             self.hvel = encoder._dims("hvel")[[0, 2]]
@@ -89,20 +77,8 @@ class PlantedFeet:
 
     def _positions(self, Y, jacobian: bool = True):
         """Foot positions (T, F, 3) and their Jacobian (T, F, 3, K) w.r.t. ``self.dims`` (None
-        without ``jacobian``)."""
-        T, D = Y.shape
-        X = Y.copy()
-        if self.heading:                 # decode at the root: the planar displacement is added back
-            X[:, self.hvel] = 0.0
-            X[:, self.yawrate] = 0.0
-        K = self.dims.size if jacobian else 0
-        stack = np.repeat(X[None], K + 1, axis=0)
-        if jacobian:
-            stack[np.arange(1, K + 1), :, self.dims] += _STEP
-        m = self.encoder.inverse_transform(stack.reshape(-1, D))
-        p = m.world_positions()[:, self.foot_idx].reshape(K + 1, T, len(self.feet), 3)
-        J = np.moveaxis((p[1:] - p[0]) / _STEP, 0, -1) if jacobian else None
-        return p[0], J
+        without ``jacobian``); heading root: at the root (:func:`~sdtg.synthesis.foot_kinematics.foot_positions`)."""
+        return foot_positions(self.encoder, Y, self.foot_idx, self.dims, jacobian)
 
     def displacements(self, Y) -> np.ndarray:
         """Horizontal displacement (T - 1, F, 2) of each foot over each frame pair, encoder unit."""

@@ -20,7 +20,8 @@ is split into its steps, one module each:
 * :mod:`~sdtg.synthesis.mlpg.precisions` -- each component's sparse (marginal) precision;
 * :mod:`~sdtg.synthesis.mlpg.normal_equations` -- W' P W and W' P mu, sparse or banded;
 * :mod:`~sdtg.synthesis.mlpg.solvers` -- their O(T) solve with the frame-0 anchor fixed;
-* :mod:`~sdtg.synthesis.mlpg.penalties` -- the hook for extra costs (planted feet);
+* :mod:`~sdtg.synthesis.mlpg.penalties` -- the hooks for extra costs (planted feet, the floor)
+  and exact quadratic priors (the states' accelerations);
 * :mod:`~sdtg.synthesis.mlpg.fixed_point` -- relinearisation of the Jacobians and penalties,
   and EM over the component sequence;
 * :mod:`~sdtg.synthesis.mlpg.trajectory` -- :func:`mlpg_trajectory`, composing them.
@@ -40,11 +41,11 @@ relation is w_t = J_r(m_t) (r_{t+1} - r_t) / dt, J_r the right Jacobian of SO(3)
 midpoint (0.002 rad/s RMS from the encoder's w there), frozen at the previous solution and
 iterated to a fixed point; each iteration is the same kind of banded solve.
 """
-from sdtg.synthesis.mlpg.penalties import Penalty
+from sdtg.synthesis.mlpg.penalties import Penalty, PenaltySum, Prior
 from sdtg.synthesis.mlpg.precisions import marginal_precision, structured_precision
 from sdtg.synthesis.mlpg.solvers import SOLVERS
 from sdtg.synthesis.mlpg.trajectory import MIXTURE_MODES, mlpg_trajectory, trajectory_log_likelihood
 from sdtg.synthesis.mlpg.windows import DifferenceWindows, difference_velocities
 
-__all__ = ["MIXTURE_MODES", "SOLVERS", "DifferenceWindows", "Penalty", "difference_velocities",
-           "marginal_precision", "mlpg_trajectory", "structured_precision", "trajectory_log_likelihood"]
+__all__ = ["MIXTURE_MODES", "SOLVERS", "DifferenceWindows", "Penalty", "PenaltySum", "Prior",
+           "difference_velocities", "marginal_precision", "mlpg_trajectory", "structured_precision", "trajectory_log_likelihood"]

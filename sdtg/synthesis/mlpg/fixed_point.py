@@ -3,7 +3,8 @@
 *Relinearisation.*  The exp-map joints' velocity window w_t = J_r(m_t) (r_{t+1} - r_t) / dt
 and any penalty (:mod:`~sdtg.synthesis.mlpg.penalties`) depend on the trajectory; they are
 frozen at the previous solution and the normal equations re-solved to a fixed point, each
-solve the same kind of banded system.
+solve the same kind of banded system.  A prior (an exact quadratic, e.g. the states'
+accelerations) enters every solve; the band is as wide as the farthest-reaching term.
 
 *EM over components* (Tokuda et al., ICASSP 2000): alternate the component posteriors
 gamma_t(m) given y = W x with the solve of sum_t sum_m gamma_t(m) (y_t - mu_m)' P_m (y_t - mu_m),
@@ -16,7 +17,7 @@ from scipy.special import logsumexp
 
 from sdtg.synthesis.mlpg.normal_equations import (assemble_banded, assemble_relinearised, assemble_sparse,
                                                   component_frame_weights)
-from sdtg.synthesis.mlpg.penalties import add_penalty
+from sdtg.synthesis.mlpg.penalties import add_penalty, frame_reach
 from sdtg.synthesis.mlpg.solvers import solve_banded, solve_sparse, sparse_to_banded
 
 
@@ -37,19 +38,35 @@ class TrajectorySolver:
     penalty : Penalty or None
     n_exp_iter : int
         Maximum solves of one relinearised fixed point.
+    prior : Prior or None
+        An exact quadratic term added to every solve (:class:`~sdtg.synthesis.mlpg.penalties.Prior`).
 
     Attributes
     ----------
     n_solves : int
         Solves spent on relinearised fixed points so far.
+    half_width : int
+        Half-bandwidth of the normal equations: ``(reach + 1) nF - 1``, ``reach`` the frames apart
+        the farthest-reaching term couples (1 for the difference windows alone, 2 with a second
+        difference).
     """
 
-    def __init__(self, windows, states, blocks, solver, anchor, jacobians=None, penalty=None, n_exp_iter=20):
+    def __init__(self, windows, states, blocks, solver, anchor, jacobians=None, penalty=None, n_exp_iter=20,
+                 prior=None):
         self.windows, self.states, self.blocks = windows, states, blocks
         self.solver, self.anchor = solver, anchor
         self.fixed = windows.fs_pos.astype(int)          # frame 0's unknowns are the first nF
         self.jacobians, self.penalty, self.n_exp_iter = jacobians, penalty, n_exp_iter
         self.n_solves = 0
+        self.half_width = (frame_reach(penalty, prior) + 1) * windows.nF - 1
+        self.prior_terms = None if prior is None else prior.normal_equations(states.size, windows.free)
+
+    def _with_prior(self, A, b):
+        """The sparse system (A, b) with the prior's terms added."""
+        if self.prior_terms is None:
+            return A, b
+        H, g = self.prior_terms
+        return (A + H).tocsc(), b + g
 
     def solve(self, resp: np.ndarray) -> np.ndarray:
         """Pose vectors (T, D) maximising the likelihood weighted by ``resp`` (T, M), the
@@ -59,14 +76,20 @@ class TrajectorySolver:
         return self.solve_linear(resp)
 
     def solve_linear(self, resp: np.ndarray) -> np.ndarray:
-        """One solve with every velocity window a plain forward difference and no penalty."""
+        """One solve with every velocity window a plain forward difference and no penalty (the prior,
+        if any, added)."""
         T, nF = self.states.size, self.windows.nF
         cols = component_frame_weights(self.blocks, self.states, resp)
         if self.solver == "sparse":
-            A, b = assemble_sparse(self.blocks, cols, T, nF)
+            A, b = self._with_prior(*assemble_sparse(self.blocks, cols, T, nF))
             x = solve_sparse(A, b, self.fixed, self.anchor)
         else:
             ab, b = assemble_banded(self.blocks, cols, T, nF)
+            if self.prior_terms is not None:
+                H, g = self.prior_terms
+                ab = np.vstack([ab, np.zeros((self.half_width + 1 - ab.shape[0], ab.shape[1]))])
+                ab += sparse_to_banded(H, self.half_width)
+                b = b + g
             x = solve_banded(ab, b, self.fixed, self.anchor)
         return self.windows.expand(x.reshape(T, nF))
 
@@ -80,13 +103,14 @@ class TrajectorySolver:
         x_prev = None
         for _ in range(max(2 if self.penalty is not None else 1, self.n_exp_iter)):
             self.n_solves += 1
-            A, b = assemble_relinearised(windows, self.states, resp, self.blocks, self.jacobians)
+            A, b = self._with_prior(*assemble_relinearised(windows, self.states, resp, self.blocks,
+                                                            self.jacobians))
             if self.penalty is not None and x_prev is not None:
                 A, b = add_penalty(A, b, self.penalty, windows.expand(x_prev), windows.free)
             if self.solver == "sparse":
                 x = solve_sparse(A, b, self.fixed, self.anchor)
             else:
-                x = solve_banded(sparse_to_banded(A, 2 * nF - 1), b, self.fixed, self.anchor)
+                x = solve_banded(sparse_to_banded(A, self.half_width), b, self.fixed, self.anchor)
             x = x.reshape(T, nF)
             if self.jacobians is not None:
                 self.jacobians = windows.jacobians(x)
@@ -123,7 +147,8 @@ def mixture_log_likelihood(log_densities: np.ndarray) -> float:
     return float(logsumexp(log_densities, axis=1).sum())
 
 
-def em_over_components(solve, log_densities, Y, lc, history: list, n_em_iter: int, tol: float):
+def em_over_components(solve, log_densities, Y, lc, history: list, n_em_iter: int, tol: float,
+                       prior_log_density=None):
     """Refine the trajectory ``Y`` by EM over each frame's component (Tokuda et al.).
 
     Parameters
@@ -140,21 +165,32 @@ def em_over_components(solve, log_densities, Y, lc, history: list, n_em_iter: in
         Maximum EM steps.
     tol : float
         Stop when a step gains less than ``tol * T`` nats.
+    prior_log_density : callable Y -> float, optional
+        A prior's term of the objective (:class:`~sdtg.synthesis.mlpg.penalties.Prior`): EM then climbs
+        the mixture log-likelihood plus it (a MAP trajectory), while ``history`` keeps the model's
+        log-likelihood alone.
 
     Returns
     -------
     Y, lc : the best trajectory and its component log densities.
     """
     T = len(Y)
+
+    def objective(Y_, ll_):
+        return ll_ + (0.0 if prior_log_density is None else prior_log_density(Y_))
+
+    best = objective(Y, history[-1])
     for _ in range(n_em_iter):
         resp = np.exp(lc - logsumexp(lc, axis=1, keepdims=True))
         Y_new = solve(resp)
         lc_new = log_densities(Y_new)
         ll = mixture_log_likelihood(lc_new)
-        if ll < history[-1]:   # round-off only (EM is monotone); keep the better one
+        value = objective(Y_new, ll)
+        if value < best:   # round-off only (EM is monotone); keep the better one
             break
         Y, lc = Y_new, lc_new
         history.append(ll)
-        if ll - history[-2] < tol * T:
+        gain, best = value - best, value
+        if gain < tol * T:
             break
     return Y, lc

@@ -1,4 +1,4 @@
-"""The hook for extra costs on the ML trajectory (e.g. planted feet).
+"""The hooks for extra terms of the ML trajectory: penalties (e.g. planted feet) and priors.
 
 A penalty is a callable ``penalty(Y, free) -> (H, g)``: its quadratic model
 0.5 x' H x - g' x about the current pose vectors ``Y`` (T, D), in the unknowns
@@ -6,7 +6,14 @@ x = ``Y[:, free]`` flattened row-major (H sparse (T n_free, T n_free), coupling 
 t+1 at most, so the system stays banded).  It is added to the normal equations and
 re-linearised after every solve (Gauss-Newton), to the fixed point of
 :class:`~sdtg.synthesis.mlpg.fixed_point.TrajectorySolver`.
-:class:`sdtg.synthesis.planted_feet.PlantedFeet` is one.
+:class:`sdtg.synthesis.planted_feet.PlantedFeet` is one.  A penalty may declare ``reach``, the
+frames apart its terms couple (default 1: frames t and t+1).
+
+A prior is an exact quadratic term, the same at every solve: ``prior.normal_equations(T, free)
+-> (H, g)`` is added to the normal equations from the first solve on, and its ``reach`` (frames
+apart it couples, e.g. 2 for a second difference) widens the band the solvers factor.
+:meth:`sdtg.synthesis.accelerations.StateAccelerations.prior` makes one (Tokuda et al.'s
+delta-delta window as a side model).
 """
 from __future__ import annotations
 
@@ -21,6 +28,51 @@ class Penalty(Protocol):
 
     def __call__(self, Y: np.ndarray, free: np.ndarray) -> tuple[sp.spmatrix, np.ndarray]:
         """(H, g) of the cost 0.5 x' H x - g' x + const about ``Y`` (T, D), x = Y[:, free]."""
+
+
+class Prior(Protocol):
+    """An exact quadratic term of the trajectory's objective, ``-0.5 x' H x + g' x + const``."""
+
+    #: Frames apart the term couples (2 for a second difference).
+    reach: int
+
+    def normal_equations(self, T: int, free: np.ndarray) -> tuple[sp.spmatrix, np.ndarray]:
+        """(H (T nF, T nF) sparse, g (T nF,)) in the unknowns x = Y[:, free] flattened row-major."""
+
+    def log_density(self, Y: np.ndarray) -> float:
+        """The term's value at pose vectors ``Y`` (T, D), up to a constant: the objective EM climbs."""
+
+
+class PenaltySum:
+    """Several penalties as one: their quadratic models summed (None entries are skipped).
+
+    Parameters
+    ----------
+    *penalties : Penalty or None
+    """
+
+    def __init__(self, *penalties):
+        self.penalties = [p for p in penalties if p is not None]
+        if not self.penalties:
+            raise ValueError("PenaltySum needs at least one penalty")
+
+    @property
+    def reach(self) -> int:
+        """Frames apart the farthest-reaching penalty couples."""
+        return max(int(getattr(p, "reach", 1)) for p in self.penalties)
+
+    def __call__(self, Y, free):
+        H, g = self.penalties[0](Y, free)
+        for p in self.penalties[1:]:
+            Hp, gp = p(Y, free)
+            H, g = H + Hp, g + gp
+        return H.tocsc(), g
+
+
+def frame_reach(*terms) -> int:
+    """Frames apart the normal equations couple: 1 (the difference windows), or more for terms
+    that reach further (their ``reach`` attribute; None terms are skipped)."""
+    return max([1] + [int(getattr(t, "reach", 1)) for t in terms if t is not None])
 
 
 def add_penalty(A, b, penalty: Penalty, Y: np.ndarray, free: np.ndarray):

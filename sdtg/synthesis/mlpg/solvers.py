@@ -1,7 +1,8 @@
 """Solving the normal equations with some unknowns fixed (the anchor of free_static dims).
 
-Both solvers are O(T) on the block-tridiagonal system: LAPACK's banded Cholesky
-(``solveh_banded``) on the band of half-width 2 n_free, or SuperLU on the ``scipy.sparse``
+Both solvers are O(T) on the block-banded system: LAPACK's banded Cholesky
+(``solveh_banded``) on the band of half-width 2 n_free (3 n_free when a term couples frames two
+apart, e.g. a second-difference prior), or SuperLU on the ``scipy.sparse``
 matrix in the same (time-major) order.  Unless every precision is diagonal, the band fills in
 during the factorisation and the dense band is the faster; with diagonal precisions nothing
 fills and SuperLU is (benchmarks/bench_mlpg.py).
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 #: The solvers :func:`~sdtg.synthesis.mlpg.mlpg_trajectory` offers.
@@ -76,8 +78,22 @@ def solve_banded(ab, b, fixed, values):
 
 
 def sparse_to_banded(A, u):
-    """Lower banded storage (u + 1, n) of a symmetric sparse matrix of half-bandwidth u."""
-    C = A.tocoo()          # a matrix product: no duplicate entries
+    """Lower banded storage (u + 1, n) of a symmetric sparse matrix of half-bandwidth u.
+
+    Raises
+    ------
+    ValueError
+        A nonzero entry lies farther than ``u`` from the diagonal: the band would drop it.
+    """
+    C = sp.csr_matrix(A)          # a copy; summing duplicates is free when already canonical
+    C.sum_duplicates()
+    C = C.tocoo()
+    outside = (np.abs(C.row - C.col) > u) & (C.data != 0)
+    if outside.any():
+        k = int(np.argmax(outside))
+        raise ValueError(f"the matrix has a nonzero entry at ({C.row[k]}, {C.col[k]}), "
+                         f"{abs(int(C.row[k]) - int(C.col[k]))} from the diagonal, beyond the half-bandwidth "
+                         f"{u}: a term couples frames farther apart than the band was sized for")
     low = (C.row >= C.col) & (C.row - C.col <= u)
     ab = np.zeros((u + 1, A.shape[0]))
     ab[C.row[low] - C.col[low], C.col[low]] = C.data[low]

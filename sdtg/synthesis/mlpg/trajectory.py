@@ -66,7 +66,7 @@ def _frame0_anchor(anchor, mu, q, components, windows) -> np.ndarray:
 def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, *, components=None,
                     mixture: str = "dominant", free_static=(), anchor=None, n_em_iter: int = 10,
                     tol: float = 1e-6, solver: str = "auto", exp_maps=None, n_exp_iter: int = 20,
-                    penalty=None, return_info: bool = False):
+                    penalty=None, prior=None, return_info: bool = False):
     """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
 
     Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
@@ -102,10 +102,11 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         EM stops when the log-likelihood gains less than ``tol * T`` nats.
     solver : {"auto", "banded", "sparse"}
         ``"banded"``: LAPACK's banded Cholesky (``solveh_banded``) on the band of half-width
-        2 n_free; ``"sparse"``: SuperLU on the ``scipy.sparse`` matrix in the same
-        (time-major) order.  Both are O(T).  Unless every precision is diagonal, the band
-        fills in during the factorisation (a DTG's blocks are ~8% dense, its factor's band
-        is full) and the dense band is the faster; with diagonal precisions nothing fills
+        2 n_free (3 n_free with a ``prior`` or ``penalty`` that couples frames two apart);
+        ``"sparse"``: SuperLU on the ``scipy.sparse`` matrix in the same (time-major) order.
+        Both are O(T).  Unless every precision is diagonal, the band fills in during the
+        factorisation (a DTG's blocks are ~8% dense, its factor's band is full) and the dense
+        band is the faster; with diagonal precisions nothing fills
         and SuperLU is.  ``"auto"`` picks accordingly (benchmarks/bench_mlpg.py).
     exp_maps : array of int (n_joints, 3), optional
         Static dims that are exponential maps whose velocity partners hold the encoder's
@@ -126,6 +127,13 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         without it.  E.g. :class:`sdtg.synthesis.PlantedFeet`
         (:mod:`~sdtg.synthesis.mlpg.penalties`).  The returned ``log_likelihood`` is the
         model's alone.
+    prior : Prior, optional
+        An exact quadratic term of the objective, added to every solve:
+        ``prior.normal_equations(T, free) -> (H, g)`` in the same unknowns, ``prior.reach`` the
+        frames apart it couples, ``prior.log_density(Y)`` its value (EM climbs the
+        log-likelihood plus it).  E.g. the states' accelerations,
+        :meth:`sdtg.synthesis.StateAccelerations.prior` (a delta-delta window as a side model).
+        The returned ``log_likelihood`` is the model's alone.
     return_info : bool
         Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
         log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
@@ -157,7 +165,8 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     # Exp-map joints: the Jacobians of the velocity relation, updated after every solve;
     # started at the frames' component means (closer to the solution than the identity).
     jacobians = windows.jacobians(mu[q, components][:, windows.free]) if windows.triples.size else None
-    trajectory_solver = TrajectorySolver(windows, q, blocks, solver, anchor, jacobians, penalty, n_exp_iter)
+    trajectory_solver = TrajectorySolver(windows, q, blocks, solver, anchor, jacobians, penalty, n_exp_iter,
+                                         prior=prior)
 
     def log_densities(Y):
         return component_log_densities(blocks, model.weights_, q, Y)
@@ -168,7 +177,8 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     lc = log_densities(Y)
     history = [mixture_log_likelihood(lc)]
     if mixture == "em" and M > 1 and not given:
-        Y, lc = em_over_components(trajectory_solver.solve, log_densities, Y, lc, history, n_em_iter, tol)
+        Y, lc = em_over_components(trajectory_solver.solve, log_densities, Y, lc, history, n_em_iter, tol,
+                                   prior_log_density=None if prior is None else prior.log_density)
     if not np.isfinite(Y).all():
         raise ValueError("MLPG produced non-finite poses (check the model's covariances)")
     if not return_info:
