@@ -7,7 +7,10 @@ The rooms, in the order a synthesis passes them:
   mean cycle);
 * :mod:`~sdtg.synthesis.durations` -- how long each state is held (expected, Viterbi,
   sampled) and the frame-level state sequence;
-* :mod:`~sdtg.synthesis.keypose` -- the paper's key poses and the Hermite curve through them;
+* :mod:`~sdtg.synthesis.keypose` -- the paper's key poses and the Hermite curve through them
+  (optionally one key pose per part of each state's hold, so feet lift);
+* :mod:`~sdtg.synthesis.phase_statistics` -- per state and part of its hold, a quantity's line
+  in the style along the training takes' Viterbi paths (shared by the side models);
 * :mod:`~sdtg.synthesis.mlpg` -- the maximum-likelihood trajectory that uses the covariances
   (windows, normal equations, solvers, penalties, fixed points);
 * :mod:`~sdtg.synthesis.contacts` and :mod:`~sdtg.synthesis.planted_feet` -- which feet the
@@ -26,7 +29,7 @@ from sdtg.synthesis.durations import expected_durations, sample_durations, state
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.floor import FloorContact, FloorLevels
 from sdtg.synthesis.generate import MAX_FRAMES, METHODS, sample_motion, synthesize
-from sdtg.synthesis.keypose import KEY_POSE_MODES, hermite_frames, key_poses
+from sdtg.synthesis.keypose import KEY_POSE_MODES, PhaseKeyPoses, hermite_frames, key_poses
 from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
                                  mlpg_trajectory, structured_precision, trajectory_log_likelihood)
 from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
@@ -35,7 +38,7 @@ from sdtg.synthesis.state_path import CYCLES, best_path
 
 __all__ = [
     "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
-    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateAccelerations", "StateContacts", "SynthesisResult",
+    "PHASE_BINS", "PhaseKeyPoses", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateAccelerations", "StateContacts", "SynthesisResult",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",

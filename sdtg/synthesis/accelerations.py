@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
+from sdtg.synthesis.phase_statistics import phase_regression
 
 #: Fewest samples a (state, part of hold) needs for its own Gaussian; sparser ones take the state's.
 MIN_SAMPLES = 5
@@ -44,34 +45,6 @@ def second_differences(x: np.ndarray, frame_time: float) -> np.ndarray:
     """(x_{t+1} - 2 x_t + x_{t-1}) / dt^2 for t = 1 .. T-2: (T-2, ...)."""
     x = np.asarray(x, dtype=float)
     return (x[2:] - 2.0 * x[1:-1] + x[:-2]) / frame_time ** 2
-
-
-def _group_statistics(a, z, groups, n_groups):
-    """Per group: least-squares coefficients of ``a`` (n, d) on ``z`` (n, P+1), the residual
-    variances and the sample counts.
-
-    Groups whose regressors do not span their ``z`` (every sample at one style) fall back to
-    the constant column alone, so a style slope is fitted only where styles were seen.
-    """
-    P1, d = z.shape[1], a.shape[1]
-    counts = np.bincount(groups, minlength=n_groups).astype(float)
-    zz = np.zeros((n_groups, P1, P1))
-    np.add.at(zz, groups, z[:, :, None] * z[:, None, :])
-    za = np.zeros((n_groups, P1, d))
-    np.add.at(za, groups, z[:, :, None] * a[:, None, :])
-    aa = np.zeros((n_groups, d))
-    np.add.at(aa, groups, a * a)
-    coef = np.zeros((n_groups, d, P1))
-    full = np.linalg.matrix_rank(zz, hermitian=True) == P1 if P1 > 1 else counts > 0
-    if full.any():
-        coef[full] = np.swapaxes(np.linalg.solve(zz[full], za[full]), 1, 2)
-    const = ~full & (counts > 0)          # the constant column only: the group's mean
-    coef[const, :, -1] = za[const, -1, :] / counts[const, None]
-    # residual sum of squares: sum a^2 - 2 c' sum z a + c' (sum z z') c, per dim
-    rss = aa - 2 * np.einsum("gdp,gpd->gd", coef, za) + np.einsum("gdp,gpq,gdq->gd", coef, zz, coef)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        var = np.where(counts[:, None] > 0, np.maximum(rss, 0.0) / counts[:, None], np.nan)
-    return coef, var, counts
 
 
 @dataclass
@@ -185,19 +158,8 @@ class StateAccelerations:
         if not acc:
             raise ValueError("no sequence has 3 frames: a second difference needs them")
         a, z, g = np.concatenate(acc), np.concatenate(z), np.concatenate(groups)
-        coef, var, counts = _group_statistics(a, z, g, n_states * B)
-        state_coef, state_var, state_counts = _group_statistics(a, z, g // B, n_states)
-        all_coef, all_var, _ = _group_statistics(a, z, np.zeros_like(g), 1)
-        # fall back: a sparse part of a hold takes its state's Gaussian, a sparse state the pooled one
-        sparse_state = state_counts < min_samples
-        state_coef[sparse_state], state_var[sparse_state] = all_coef[0], all_var[0]
-        sparse = counts < min_samples
-        owner = np.arange(n_states * B) // B
-        coef[sparse], var[sparse] = state_coef[owner[sparse]], state_var[owner[sparse]]
-        var = np.maximum(var, variance_floor)
-        d, P1 = dims.size, S.shape[1] + 1
-        return cls(coef.reshape(n_states, B, d, P1), var.reshape(n_states, B, d), dims, float(frame_time),
-                   counts.reshape(n_states, B))
+        coef, var, counts = phase_regression(a, z, g // B, g % B, n_states, B, min_samples)
+        return cls(coef, np.maximum(var, variance_floor), dims, float(frame_time), counts)
 
     def means(self, theta) -> np.ndarray:
         """(N, B, d): the mean accelerations at style ``theta`` (P,)."""

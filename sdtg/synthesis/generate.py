@@ -33,7 +33,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
-               cycle: str = "probable", accelerations=None, floor=None) -> SynthesisResult:
+               cycle: str = "probable", accelerations=None, floor=None, phase_keys=None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -93,6 +93,12 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         (:meth:`~sdtg.synthesis.floor.FloorLevels.learn`): no foot goes below its floor, and
         where ``contacts`` put a foot down it stands at the captures' contact height
         (:class:`~sdtg.synthesis.floor.FloorContact`); None: no floor.
+    phase_keys : PhaseKeyPoses, optional
+        keypose only: one key pose per state and part of its hold
+        (:meth:`~sdtg.synthesis.keypose.PhaseKeyPoses.learn`), so the paper's curve passes through
+        each step's lift and landing instead of the states' averaged poses (``mode`` is then
+        unused; the result's ``key_times``, ``durations`` and ``key_poses`` are per key, B per
+        path entry); None: the state means (the paper).
 
     Returns
     -------
@@ -129,12 +135,14 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     if floor is not None and method != "mlpg":
         raise ValueError("floor (the captures' floor and contact heights) constrains the ML trajectory: "
                          "use method='mlpg'")
+    if phase_keys is not None and method != "keypose":
+        raise ValueError("phase_keys (key poses per part of a hold) are the keypose method's: use method='keypose'")
     if method == "mlpg":
         return _synthesize_mlpg(model, theta, encoder, visits, dur, dt, mode, sampled, random_state, contacts,
                                 contact_sigma, accelerations, floor)
     # A looped cycle closes on its first key pose again.
     path = visits + [visits[0]] if is_cycle and cyclic else visits
-    return synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic)
+    return synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic, phase_keys)
 
 
 def _per_state_durations(model, durations, training, N) -> np.ndarray:

@@ -6,13 +6,24 @@ Its static dimensions (position, rotations) are control points and its dynamic d
 in time at the training frame rate.  A position that drifts over a walk (the paper-literal
 global root on the floor, ``encoder.drifting_pairs()``) is integrated from its velocity
 curve instead, so the synthesised walk advances.
+
+A coarse model's state means average a whole part of the gait cycle: with four states the swing
+foot's key pose sits half-way up and the Hermite curve barely lifts the feet (on the shared Bandai
+walks the ankle rose to 0.2-0.5x the captures' clearance).  :class:`PhaseKeyPoses` keeps the
+paper's curve but gives each state one key pose per part of its hold (the mean training pose of
+that part, linear in the style as the model's means), so the curve passes through the lift, the
+swing and the landing of each step.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
 
+from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
 from sdtg.synthesis.encoder_dims import drifting_pairs
+from sdtg.synthesis.phase_statistics import phase_regression
 from sdtg.synthesis.result import SynthesisResult
 
 #: How a state's mixture gives its key pose: the heaviest component, or the weighted mean.
@@ -49,6 +60,78 @@ def key_poses(model, style: np.ndarray, mode: str = "dominant") -> np.ndarray:
     if project is not None:
         keys = project(keys)
     return keys
+
+
+#: Fewest training frames a part of a hold needs for its own key pose; sparser parts take the state's.
+MIN_KEY_FRAMES = 3
+
+
+@dataclass
+class PhaseKeyPoses:
+    """One key pose per state and part of its hold, for :func:`~sdtg.synthesis.synthesize`'s keypose method.
+
+    Attributes
+    ----------
+    coefficients : ndarray (N, B, D, P + 1)
+        Key pose of state j, part b at style theta: ``coefficients[j, b] @ [theta, 1]``, the least
+        squares line through the training frames of that part (its mean where one style only).
+    counts : ndarray (N, B)
+        Training frames behind each key pose before any fall-back (a part with fewer than
+        :data:`MIN_KEY_FRAMES` takes its state's line over all parts).
+    """
+
+    coefficients: np.ndarray
+    counts: np.ndarray
+
+    def __post_init__(self):
+        self.coefficients = np.asarray(self.coefficients, dtype=float)
+        self.counts = np.asarray(self.counts, dtype=float)
+        if self.coefficients.ndim != 4 or self.counts.shape != self.coefficients.shape[:2]:
+            raise ValueError(f"coefficients must be (N, B, D, P+1) and counts (N, B); got "
+                             f"{self.coefficients.shape}, {self.counts.shape}")
+
+    @property
+    def n_bins(self) -> int:
+        """B, the key poses per state."""
+        return self.coefficients.shape[1]
+
+    @classmethod
+    def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
+              min_frames: int = MIN_KEY_FRAMES) -> "PhaseKeyPoses":
+        """The mean training pose of each state's parts, along the Viterbi paths.
+
+        Parameters
+        ----------
+        model : StyleHMM
+            Fitted on ``sequences`` with ``styles``.
+        sequences : list of ndarray (T_k, D)
+        styles : array-like (K, P) or (K,)
+        phase_bins : int
+            Parts per hold (:func:`~sdtg.synthesis.contacts.hold_bins`); 1 gives one key pose per
+            state, the least-squares line of its frames (close to, but not, the model's means).
+        min_frames : int
+        """
+        if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
+            raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
+        sequences = list(sequences)
+        S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
+        q = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
+        B = int(phase_bins)
+        a = np.concatenate(sequences)
+        z = np.concatenate([np.broadcast_to(np.append(s, 1.0), (len(x), S.shape[1] + 1))
+                            for x, s in zip(sequences, S)])
+        states = np.concatenate(q)
+        bins = np.concatenate([hold_bins(p, B) for p in q])
+        coef, _, counts = phase_regression(a, z, states, bins, model.n_states, B, min_frames)
+        return cls(coef, counts)
+
+    def poses(self, style) -> np.ndarray:
+        """(N, B, D): the key poses at ``style`` (P,)."""
+        theta = np.atleast_1d(np.asarray(style, dtype=float)).ravel()
+        P1 = self.coefficients.shape[-1]
+        if theta.shape != (P1 - 1,):
+            raise ValueError(f"style must have {P1 - 1} value(s); got {theta.size}")
+        return self.coefficients @ np.append(theta, 1.0)
 
 
 def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndarray,
@@ -93,7 +176,7 @@ def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndar
 
 
 def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[int], dur: np.ndarray,
-                       dt: float, mode: str, is_cycle: bool, cyclic: bool) -> SynthesisResult:
+                       dt: float, mode: str, is_cycle: bool, cyclic: bool, phase_keys=None) -> SynthesisResult:
     """``synthesize(method="keypose")``: the key poses of ``path`` held ``dur`` frames, joined by
     :func:`hermite_frames`.
 
@@ -115,14 +198,29 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
         :func:`key_poses`.
     is_cycle, cyclic : bool
         The path is a repeated cycle; it is closed on its first key pose so the motion loops.
+    phase_keys : PhaseKeyPoses, optional
+        B key poses per state, each at the middle of its part of the hold (``mode`` is then
+        unused); None: the state means (the paper).
 
     Returns
     -------
     SynthesisResult
     """
-    keys_all = key_poses(model, theta, mode)
-    keys = keys_all[path]
-    held = dur[path]
+    if phase_keys is None:
+        keys = key_poses(model, theta, mode)[path]
+        held = dur[path]
+    else:
+        # every path entry becomes B parts of its hold, each with its own key pose; a closing entry
+        # (the first state again) contributes only its first part's key
+        B = phase_keys.n_bins
+        if phase_keys.coefficients.shape[0] != model.n_states:
+            raise ValueError(f"phase_keys has {phase_keys.coefficients.shape[0]} states; the model has "
+                             f"{model.n_states}")
+        keys = phase_keys.poses(theta)[path].reshape(len(path) * B, -1)
+        held = np.repeat(dur[path] / B, B)
+        n_keys = (len(path) - 1) * B + 1 if is_cycle and cyclic else len(keys)
+        keys, held = keys[:n_keys], held[:n_keys]
+        path = list(np.repeat(path, B)[:n_keys])          # the result's state path: one entry per key
     # Key pose j sits at the middle of its hold; holds follow each other.
     centres = np.concatenate([[0.0], np.cumsum(0.5 * (held[:-1] + held[1:]))]) * dt
     if is_cycle:

@@ -1,0 +1,138 @@
+"""Key poses per part of a state's hold (sdtg.synthesis.PhaseKeyPoses): the keypose method's feet lift.
+
+Checked against per-group means computed by a loop over the frames, the line through two styles'
+means, the Hermite curve passing through every key at its time, and a real pair whose state-mean
+keypose barely lifts a foot.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sdtg.model import StyleHMM
+from sdtg.motion.features import PoseEncoder
+from sdtg.motion.walker import generate_walk
+from sdtg.synthesis import PhaseKeyPoses, drifting_pairs, hold_bins, synthesize
+
+FPS = 1000 / 30
+
+
+class _FixedPaths:
+    """A stand-in model whose Viterbi paths are given: the statistics are then known by a loop."""
+
+    def __init__(self, paths, n_states):
+        self._paths, self.n_states = {id(x): q for x, q in paths}, n_states
+
+    def predict(self, x, style):
+        return self._paths[id(x)]
+
+
+def test_key_poses_are_the_means_of_each_part_of_each_hold():
+    rng = np.random.default_rng(0)
+    seqs = [rng.normal(size=(60, 4)), rng.normal(size=(45, 4))]
+    paths = [np.repeat(rng.integers(0, 3, size=12), 5)[:60], np.repeat(rng.integers(0, 3, size=9), 5)[:45]]
+    model = _FixedPaths(list(zip(seqs, paths)), 3)
+    keys = PhaseKeyPoses.learn(model, seqs, [[0.0], [0.0]], phase_bins=2, min_frames=1)
+    groups = {}
+    for q, x in zip(paths, seqs):
+        for t, (j, b) in enumerate(zip(q, hold_bins(q, 2))):
+            groups.setdefault((j, b), []).append(x[t])
+    assert len(groups) == 6
+    for (j, b), frames in groups.items():
+        np.testing.assert_allclose(keys.poses([0.7])[j, b], np.mean(frames, axis=0), rtol=1e-9, atol=1e-12)
+        assert keys.counts[j, b] == len(frames)
+
+
+def test_key_poses_are_the_line_through_each_styles_mean():
+    q = np.repeat([0, 1, 0, 1], 9)
+    x0 = np.tile([[1.0, 2.0]], (q.size, 1))
+    x1 = np.tile([[3.0, -2.0]], (q.size, 1))
+    keys = PhaseKeyPoses.learn(_FixedPaths([(x0, q), (x1, q)], 2), [x0, x1], [[0.0], [1.0]], phase_bins=3)
+    np.testing.assert_allclose(keys.poses([0.0]), np.broadcast_to([1.0, 2.0], (2, 3, 2)), atol=1e-9)
+    np.testing.assert_allclose(keys.poses([0.25]), np.broadcast_to([1.5, 1.0], (2, 3, 2)), atol=1e-9)
+    with pytest.raises(ValueError, match="1 value"):
+        keys.poses([0.0, 1.0])
+
+
+def test_a_sparse_part_takes_its_states_key_pose():
+    x = np.arange(20.0)[:, None]
+    q = np.r_[np.zeros(16, int), np.ones(4, int)]          # state 1: 4 frames, 1-2 per third
+    keys = PhaseKeyPoses.learn(_FixedPaths([(x, q)], 2), [x], [[0.0]], phase_bins=3, min_frames=3)
+    np.testing.assert_allclose(keys.poses([0.0])[1, :, 0], 17.5)              # mean of frames 16-19
+    np.testing.assert_allclose(keys.poses([0.0])[0, :, 0], [2.0, 7.5, 13.0], rtol=1e-12)  # frames 0-4, 5-10, 11-15
+
+
+@pytest.fixture(scope="module")
+def walker_fit():
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    X = enc.transform(walks)
+    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=10, random_state=0).fit(X, [0.0, 1.0])
+    return model, enc, X
+
+
+def test_the_curve_passes_through_every_key_at_the_middle_of_its_part(walker_fit):
+    model, enc, X = walker_fit
+    B = 3
+    keys = PhaseKeyPoses.learn(model, X, [0.0, 1.0], phase_bins=B)
+    dur = np.full(model.n_states, 3.0 * 4)                 # 4 frames per part: every key on a frame
+    res = synthesize(model, [0.5], enc, n_cycles=2, durations=dur, phase_keys=keys)
+    static_idx, _ = (np.asarray(a) for a in enc.velocity_pairs())
+    drift, _ = drifting_pairs(enc)
+    dims = static_idx[~np.isin(static_idx, drift)]
+    n_keys = len(res.state_path)                          # B per path entry, the closing entry's first only
+    expected = keys.poses([0.5])[res.state_path, np.arange(n_keys) % B]
+    frames = np.arange(n_keys - 1) * 4                     # key i at frame 4 i (key 0 at 0; parts 4 frames)
+    np.testing.assert_allclose(res.poses[frames][:, dims], expected[:-1][:, dims], atol=1e-9)
+    np.testing.assert_allclose(expected[-1], expected[0])  # the loop closes on the first key
+    assert len(res.poses) == (n_keys - 1) * 4 and (n_keys - 1) % (2 * B) == 0
+    assert len(res.key_times) == len(res.state_path) == len(res.durations) == len(res.key_poses)
+
+
+def test_phase_keys_are_validated(walker_fit):
+    model, enc, X = walker_fit
+    keys = PhaseKeyPoses.learn(model, X, [0.0, 1.0])
+    with pytest.raises(ValueError, match="method='keypose'"):
+        synthesize(model, [0.5], enc, method="mlpg", phase_keys=keys)
+    other = PhaseKeyPoses(keys.coefficients[:3], keys.counts[:3])
+    with pytest.raises(ValueError, match="3 states; the model has 4"):
+        synthesize(model, [0.5], enc, phase_keys=other)
+    with pytest.raises(ValueError, match="phase_bins"):
+        PhaseKeyPoses.learn(model, X, [0.0, 1.0], phase_bins=0)
+    with pytest.raises(ValueError, match=r"\(N, B, D, P\+1\)"):
+        PhaseKeyPoses(keys.coefficients[0], keys.counts)
+
+
+@pytest.fixture(scope="module")
+def pair(bandai_files):
+    from sdtg.motion.bvh import read_bvh
+
+    wanted = ["dataset-1_walk_tired_001.bvh", "dataset-1_walk_happy_002.bvh"]
+    paths = sorted((p for p in bandai_files if p.name in wanted), key=lambda p: wanted.index(p.name))
+    if len(paths) < 2:
+        pytest.skip(f"Bandai takes {wanted} not found")
+    return [read_bvh(p) for p in paths]
+
+
+@pytest.mark.slow
+def test_keypose_feet_lift_as_the_captures_with_phase_keys(pair):
+    """dtg N = 4 on tired_001/happy_002 at theta = 0: with the states' means the right ankle rises
+    3.4 cm over 4 cycles (the captures 13-14 cm); with a key pose per third of each hold, 12.8 cm."""
+    from sdtg.synthesis import expected_durations
+
+    enc = PoseEncoder(joints="paper19", root="heading", fps=FPS, heading_smoothing=0.5).fit(pair)
+    X = enc.transform(pair)
+    th = np.array([[0.0], [1.0]])
+    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", init="phase", random_state=0, tol=1e-3).fit(X, th)
+    feet = [enc.joints_.index(f) for f in ("Foot_L", "Foot_R")]
+    captured = min(np.ptp(enc.inverse_transform(x, **enc.initial_state(m)).world_positions()[:, feet, 1], axis=0).min()
+                   for x, m in zip(X, pair))
+    dur = np.minimum(expected_durations(model.transmat_), 100.0)
+    lift = {}
+    for keys in (None, PhaseKeyPoses.learn(model, X, th)):
+        h = synthesize(model, [0.0], enc, n_cycles=4, durations=dur, cycle="mean",
+                       phase_keys=keys).motion.world_positions()[:, feet, 1]
+        lift[keys is None] = np.ptp(h, axis=0).min() / captured
+    assert lift[True] < 0.3                # the paper's key poses: one foot barely leaves the floor
+    assert lift[False] > 0.8
