@@ -261,7 +261,7 @@ def _deciding(row):
 
 @pytest.mark.slow
 def test_claims_follow_their_rules(doc, tracked):
-    from reports.claims import INTERP_RELATIVE_ERROR
+    from reports.claims.claim_linear_interpolation import INTERP_RELATIVE_ERROR
 
     rows = doc.tables["claims-table"]
     assert [r[0]["text"] for r in rows] == ["1", "2", "3", "4", "5"]
@@ -398,14 +398,15 @@ def test_figure_7b_overlays_the_training_frames_when_the_run_saved_them(built, t
 
 @pytest.mark.slow
 def test_figure_7b_draws_from_the_model_for_a_run_without_training_features(sweep_without_features):
+    from reports.assembly import ReportBuilder
     from reports.collect import collect
-    from reports.content import ReportBuilder
+    from reports.sections.paper_figures import paper_figures_section
 
     uri, sweep_id, rid = sweep_without_features
     with collect(uri, "sdtg", sweep_id) as data:
-        builder = ReportBuilder(data, "Generated <time>", precision_checks=[])
+        builder = ReportBuilder(data, "Generated <time>", float64_checks=[])
         assert builder.training_features(rid) is None
-        (fig,) = [b for b in builder.paper_figures_section().blocks if getattr(b, "id", "") == "fig7b-state-densities"]
+        (fig,) = [b for b in paper_figures_section(builder).blocks if getattr(b, "id", "") == "fig7b-state-densities"]
         # the report says what it could not read instead of silently switching Figure 7b's source
         assert (rid, "features/train.npz") in {(r, p) for r, p, _ in data.artifact_errors}
         last = builder.build().sections[-1].blocks
@@ -478,6 +479,21 @@ def test_cli_reports_a_missing_experiment_in_one_line(sweep, tmp_path, capsys):
     assert len(err) == 1 and err[0] == "reports.build: experiment 'nope' not found in the tracking store; " \
                                       "experiments there: Default, sdtg"
     assert not (tmp_path / "out").exists()
+
+
+def test_the_cli_computes_with_numpys_default_blas_threads():
+    """``python -m reports.build`` loads numpy before the experiments package, which would pin BLAS to
+    one thread: the thread count changes the last digits of claim 5's float64 scores and Figure 7b's
+    pixels (313085.05986982444 against ...415 for a walker model), and the reports built so far used
+    numpy's default."""
+    pytest.importorskip("threadpoolctl")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                            "MKL_NUM_THREADS")}
+    probe = ("import {}, threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info() "
+             "if i['user_api'] == 'blas'))")
+    threads = [subprocess.run([sys.executable, "-c", probe.format(module)], cwd=REPO, env=env, capture_output=True,
+                              text=True, timeout=300, check=True).stdout.strip() for module in ("numpy", "reports.build")]
+    assert threads[1] == threads[0], threads
 
 
 def test_cli_refuses_a_missing_store_without_creating_it(tmp_path, capsys):
