@@ -315,41 +315,82 @@ def _thetas(grid, n_style: int) -> list[np.ndarray]:
     return [np.atleast_1d(np.asarray(t, dtype=float)).reshape(n_style) for t in grid]
 
 
-def _synthesize(model, theta, encoder, scfg: Mapping, contacts=None):
-    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``
-    (and the states' planted feet, ``contacts``, when ``synthesis.planted_feet``)."""
+@dataclass
+class _SideModels:
+    """What synthesis learns beside the HMM from the training takes (each None when not asked for)."""
+
+    contacts: object = None        #: StateContacts (synthesis.planted_feet, mlpg)
+    accelerations: object = None   #: StateAccelerations (synthesis.accelerations, mlpg)
+    floor: object = None           #: FloorLevels (synthesis.floor, mlpg)
+    phase_keys: object = None      #: PhaseKeyPoses (synthesis.keypose_phase_bins > 0, keypose)
+
+    def synthesize_kwargs(self) -> dict:
+        return {"contacts": self.contacts, "accelerations": self.accelerations, "floor": self.floor,
+                "phase_keys": self.phase_keys}
+
+
+def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None = None):
+    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``, and the
+    side models ``side`` learned by :func:`_side_models`."""
     from sdtg.synthesis import ExtrapolationWarning, expected_durations, synthesize
 
     durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
-                          mode=scfg["mixture"], method=scfg.get("method", "keypose"), contacts=contacts,
+                          mode=scfg["mixture"], method=scfg.get("method", "keypose"),
                           contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
-                          cycle=scfg.get("cycle", "probable"))
+                          cycle=scfg.get("cycle", "probable"), **(side or _SideModels()).synthesize_kwargs())
+
+
+def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _SideModels:
+    """The side models the synthesis options ask for, learned on the training takes along their Viterbi
+    paths; the ML trajectory's (planted feet, accelerations, floor) apply to ``method=mlpg`` only, the
+    phase key poses to ``method=keypose`` only (the other method ignores them)."""
+    scfg, mcfg = cfg["synthesis"], cfg["metrics"]
+    method = scfg.get("method", "keypose")
+    side = _SideModels()
+    train_motions = [t.motion for t in data.train]
+    if method == "mlpg" and scfg.get("planted_feet", False):
+        from sdtg.synthesis import StateContacts
+
+        side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
+                                            height_threshold=mcfg["contact_height_cm"] / 100.0,
+                                            speed_threshold=mcfg.get("contact_speed_m_s", 1.5),
+                                            phase_bins=int(scfg.get("planted_phase_bins", 3)))
+        (art / "state_contacts.json").write_text(json.dumps(side.contacts.to_dict(), indent=2))
+    if method == "mlpg" and scfg.get("accelerations", False):
+        from sdtg.synthesis import StateAccelerations
+
+        side.accelerations = StateAccelerations.learn(model, enc.encoder, enc.X, enc.thetas,
+                                                      phase_bins=int(scfg.get("accelerations_phase_bins", 3)))
+    if method == "mlpg" and scfg.get("floor", False):
+        from sdtg.synthesis import FloorLevels
+
+        side.floor = FloorLevels.learn(enc.encoder, train_motions, height_threshold=mcfg["contact_height_cm"] / 100.0,
+                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5))
+        (art / "floor_levels.json").write_text(json.dumps(side.floor.to_dict(), indent=2))
+    if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
+        from sdtg.synthesis import PhaseKeyPoses
+
+        side.phase_keys = PhaseKeyPoses.learn(model, enc.X, enc.thetas,
+                                              phase_bins=int(scfg["keypose_phase_bins"]))
+    return side
 
 
 def _synthesise_all(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _Synthesis:
     """Motion at every grid theta (written as BVH) and at every held-out take's theta."""
     from sdtg.motion import write_bvh
 
-    scfg, mcfg = cfg["synthesis"], cfg["metrics"]
-    contacts = None
-    if scfg.get("planted_feet", False):
-        from sdtg.synthesis import StateContacts
-
-        contacts = StateContacts.learn(model, enc.encoder, [t.motion for t in data.train], enc.thetas,
-                                       height_threshold=mcfg["contact_height_cm"] / 100.0,
-                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5),
-                                       phase_bins=int(scfg.get("planted_phase_bins", 3)))
-        (art / "state_contacts.json").write_text(json.dumps(contacts.to_dict(), indent=2))
+    scfg = cfg["synthesis"]
+    side = _side_models(model, enc, data, cfg, art)
     grid = _thetas(scfg["thetas"], data.n_styles)
-    motions = [_synthesize(model, th, enc.encoder, scfg, contacts).motion for th in grid]
+    motions = [_synthesize(model, th, enc.encoder, scfg, side).motion for th in grid]
     if cfg["artifacts"]["bvh"]:
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
-    heldout = [_synthesize(model, t.theta, enc.encoder, scfg, contacts).motion for t in data.heldout]
+    heldout = [_synthesize(model, t.theta, enc.encoder, scfg, side).motion for t in data.heldout]
     return _Synthesis(grid, motions, heldout, [f"theta = {_theta_label(th)}" for th in grid])
 
 

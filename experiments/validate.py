@@ -188,6 +188,11 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
                           "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
     _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
     _int("synthesis.planted_phase_bins", sy.get("planted_phase_bins", 3), 1)
+    # on by default for the ML trajectory; the keypose method ignores them (and mlpg the phase key poses)
+    _choice("synthesis.accelerations", sy.get("accelerations", False), (True, False))
+    _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
+    _choice("synthesis.floor", sy.get("floor", False), (True, False))
+    _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
 
 
 def _check_metrics(m: Mapping) -> None:

@@ -129,6 +129,10 @@ def test_config_hash_and_flatten():
     (["synthesis.cycle=longest"], "synthesis.cycle", "longest"),
     (["synthesis.method=mlpg", "synthesis.planted_phase_bins=0"], "synthesis.planted_phase_bins", "0"),
     (["synthesis.method=mlpg", "synthesis.planted_sigma_m_s=0"], "synthesis.planted_sigma_m_s", "0"),
+    (["synthesis.accelerations=maybe"], "synthesis.accelerations", "maybe"),
+    (["synthesis.accelerations_phase_bins=0"], "synthesis.accelerations_phase_bins", "0"),
+    (["synthesis.floor=1.5"], "synthesis.floor", "1.5"),
+    (["synthesis.keypose_phase_bins=-1"], "synthesis.keypose_phase_bins", "-1"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:

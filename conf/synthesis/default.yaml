@@ -1,6 +1,6 @@
 # Synthesis (sdtg.synthesis.synthesize) at a grid of style values.
 thetas: [0.0, 0.25, 0.5, 0.75, 1.0]   # P = 1: numbers; P > 1: lists of P numbers
-n_cycles: 2                  # repetitions of the gait cycle in the state path
+n_cycles: 8                  # repetitions of the gait cycle in the state path (>= 8: long enough to see a walk curve, issue 21)
 cycle: mean                  # mean (best mean log-probability per transition) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
 method: keypose              # keypose (paper: Hermite curve through state means) | mlpg (ML trajectory, uses the covariances)
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
@@ -9,3 +9,7 @@ foot_lock: false             # also measure the synthesis after pinning planted 
 planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.synthesis.planted_feet)
 planted_sigma_m_s: 0.02      # the constraint's standard deviation of a planted foot's speed, m/s
 planted_phase_bins: 3        # contact probabilities per third of each state's hold (1: per state)
+accelerations: true          # mlpg only: the states' accelerations as a delta-delta window (sdtg.synthesis.StateAccelerations): swings that do not stomp (docs/long_walks.md)
+accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1: per state)
+floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
+keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
