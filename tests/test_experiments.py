@@ -562,3 +562,36 @@ def test_mlflow_server_serves_the_sweep_over_rest(sweep):
             os.killpg(server.pid, signal.SIGKILL)
             server.wait(timeout=30)
     assert server.returncode is not None
+
+
+# -- synthesis side models from config --------------------------------------------------------------------
+
+@pytest.mark.parametrize("method, extra", [("mlpg", ["synthesis.planted_feet=true"]),
+                                           ("keypose", ["synthesis.keypose_phase_bins=3"])])
+def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method, extra, tmp_path):
+    """Defaults: accelerations and floor for mlpg (each learned once, written beside the contacts), phase key
+    poses for keypose when asked; the pipeline's synthesis is synthesize() with exactly those models."""
+    from experiments.pipeline import _encode, _side_models, _synthesize
+    from sdtg.model import StyleHMM
+    from sdtg.synthesis import expected_durations, synthesize
+
+    cfg = container([f"synthesis.method={method}", "synthesis.n_cycles=2", *extra])
+    data = load_dataset(cfg["data"])
+    enc = _encode(cfg["features"], data)
+    model = StyleHMM(n_states=3, n_mix=1, structure="dtg", n_iter=5, random_state=0).fit(enc.X, enc.thetas)
+    side = _side_models(model, enc, data, cfg, tmp_path)
+    if method == "mlpg":
+        assert side.phase_keys is None and side.accelerations.coefficients.shape[:2] == (3, 3)
+        assert side.floor.feet and (tmp_path / "floor_levels.json").exists()
+        assert (tmp_path / "state_contacts.json").exists()
+    else:
+        assert side.accelerations is side.floor is side.contacts is None
+        assert side.phase_keys.n_bins == 3 and not (tmp_path / "floor_levels.json").exists()
+    got = _synthesize(model, np.array([0.5]), enc.encoder, cfg["synthesis"], side).poses
+    durations = np.minimum(expected_durations(model.transmat_), float(cfg["synthesis"]["max_state_frames"]))
+    want = synthesize(model, [0.5], enc.encoder, n_cycles=2, durations=durations, method=method,
+                      cycle=cfg["synthesis"]["cycle"], contact_sigma=0.02, **side.synthesize_kwargs()).poses
+    np.testing.assert_array_equal(got, want)
+    plain = synthesize(model, [0.5], enc.encoder, n_cycles=2, durations=durations, method=method,
+                       cycle=cfg["synthesis"]["cycle"]).poses
+    assert got.shape != plain.shape or np.abs(got - plain).max() > 1e-3     # the side models change the motion
