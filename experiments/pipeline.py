@@ -347,17 +347,22 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
     """The side models the synthesis options ask for, learned on the training takes along their Viterbi
     paths; the ML trajectory's (planted feet, accelerations, floor) apply to ``method=mlpg`` only, the
     phase key poses to ``method=keypose`` only (the other method ignores them)."""
+    from sdtg.motion.contact import HEIGHT_THRESHOLD_M, SPEED_THRESHOLD_M_S
+
     scfg, mcfg = cfg["synthesis"], cfg["metrics"]
     method = scfg.get("method", "keypose")
     side = _SideModels()
     train_motions = [t.motion for t in data.train]
+    # the contact detector's thresholds as set by hand, else its fixed defaults (a metric calibrated per
+    # run, metrics.contact_height_cm = null, does not change what the synthesis learns)
+    height, speed = mcfg.get("contact_height_cm"), mcfg.get("contact_speed_m_s")
+    detector = {"height_threshold": HEIGHT_THRESHOLD_M if height is None else height / 100.0,
+                "speed_threshold": SPEED_THRESHOLD_M_S if speed is None else speed}
     if method == "mlpg" and scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
         side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
-                                            height_threshold=mcfg["contact_height_cm"] / 100.0,
-                                            speed_threshold=mcfg.get("contact_speed_m_s", 1.5),
-                                            phase_bins=int(scfg.get("planted_phase_bins", 3)))
+                                            phase_bins=int(scfg.get("planted_phase_bins", 3)), **detector)
         (art / "state_contacts.json").write_text(json.dumps(side.contacts.to_dict(), indent=2))
     if method == "mlpg" and scfg.get("accelerations", False):
         from sdtg.synthesis import StateAccelerations
@@ -367,8 +372,7 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
     if method == "mlpg" and scfg.get("floor", False):
         from sdtg.synthesis import FloorLevels
 
-        side.floor = FloorLevels.learn(enc.encoder, train_motions, height_threshold=mcfg["contact_height_cm"] / 100.0,
-                                       speed_threshold=mcfg.get("contact_speed_m_s", 1.5))
+        side.floor = FloorLevels.learn(enc.encoder, train_motions, **detector)
         (art / "floor_levels.json").write_text(json.dumps(side.floor.to_dict(), indent=2))
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
