@@ -372,7 +372,8 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     # The logged model scores the training data at the logged per-frame log-likelihood.
     model = load_model(local / "model" / "model")
     data = load_dataset(cfg["data"])
-    enc = PoseEncoder(joints="paper19", root="heading", fps=33.3).fit([t.motion for t in data.train])
+    enc = PoseEncoder(joints="paper19", root="heading", fps=33.3,
+                      heading_smoothing=cfg["features"]["heading_smoothing"]).fit([t.motion for t in data.train])
     X = enc.transform([t.motion for t in data.train])
     ll = model.score(X, np.stack([t.theta for t in data.train])) / sum(len(x) for x in X)
     assert ll == pytest.approx(metrics["train_loglik_per_frame"], rel=1e-9)
@@ -415,7 +416,8 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
         cfg = OmegaConf.to_container(OmegaConf.load(
             store.client.download_artifacts(run.info.run_id, "config.yaml", str(tmp_path / name))))
         data = load_dataset(cfg["data"])
-        enc = PoseEncoder(joints="paper19", root="heading", fps=33.3).fit([t.motion for t in data.train])
+        enc = PoseEncoder(joints="paper19", root="heading", fps=33.3,
+                          heading_smoothing=cfg["features"]["heading_smoothing"]).fit([t.motion for t in data.train])
         X = enc.transform([t.motion for t in data.train])
         assert f.X.shape == (run.data.metrics["n_train_frames"], run.data.metrics["n_features"]) == (120, 119)
         assert f.X.dtype == np.float64 and list(f.lengths) == [len(x) for x in X] == [60, 60]
