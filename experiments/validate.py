@@ -164,14 +164,19 @@ def _check_hmm(h: Mapping) -> None:
     _int("hmm.seed", h.get("seed"), 0)
 
 
+def _check_model_choices(h: Mapping) -> None:
+    """``hmm.init`` and ``hmm.covariance_tying`` against :mod:`sdtg.choices` (no numpy needed)."""
+    from sdtg.choices import COVARIANCE_TYINGS, INIT_METHODS
+
+    _choice("hmm.init", h.get("init"), INIT_METHODS)
+    _choice("hmm.covariance_tying", h.get("covariance_tying", "none"), COVARIANCE_TYINGS)
+
+
 def _check_library_choices(cfg: Mapping) -> None:
     """The values checked against the library's own tables (imports numpy and scipy, so last)."""
-    from sdtg.model.hmm import COVARIANCE_TYINGS, INIT_METHODS
     from sdtg.structure import STRUCTURES
 
     _choice("structure.name", cfg["structure"].get("name"), sorted(STRUCTURES))
-    _choice("hmm.init", cfg["hmm"].get("init"), INIT_METHODS)
-    _choice("hmm.covariance_tying", cfg["hmm"].get("covariance_tying", "none"), COVARIANCE_TYINGS)
 
 
 def _check_features(f: Mapping) -> None:
@@ -190,15 +195,21 @@ def _check_features(f: Mapping) -> None:
 
 
 def _check_synthesis(sy: Mapping, n_style: int) -> None:
-    grid = sy.get("thetas")
-    if isinstance(grid, str) or not isinstance(grid, Sequence) or not grid:
-        raise ConfigError("synthesis.thetas", grid, "expected a non-empty list of style values")
-    for i, t in enumerate(grid):
+    """The theta grid against the data's number of style dimensions (known once the data is loaded)."""
+    for i, t in enumerate(sy["thetas"]):
         values = t if isinstance(t, Sequence) and not isinstance(t, str) else [t]
         if len(values) != n_style:
             raise ConfigError(f"synthesis.thetas[{i}]", t,
                               f"expected {n_style} value(s), one per style dimension of the data")
-        for v in values:
+
+
+def _check_synthesis_values(sy: Mapping) -> None:
+    """Every synthesis value that does not depend on the data."""
+    grid = sy.get("thetas")
+    if isinstance(grid, str) or not isinstance(grid, Sequence) or not grid:
+        raise ConfigError("synthesis.thetas", grid, "expected a non-empty list of style values")
+    for i, t in enumerate(grid):
+        for v in (t if isinstance(t, Sequence) and not isinstance(t, str) else [t]):
             _real(f"synthesis.thetas[{i}]", v, lo=float("-inf"))
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
     _choice("synthesis.cycle", sy.get("cycle", "probable"), ("mean", "probable"))
@@ -220,9 +231,9 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
 
 
 def _check_metrics(m: Mapping) -> None:
-    _real("metrics.contact_height_cm", m.get("contact_height_cm"), 0.0, strict=True)
-    _real("metrics.skate_speed_m_s", m.get("skate_speed_m_s"), 0.0, strict=True)
-    _real("metrics.contact_speed_m_s", m.get("contact_speed_m_s", 1.5), 0.0, strict=True)
+    for key in ("contact_height_cm", "skate_speed_m_s", "contact_speed_m_s"):    # null: calibrated per run
+        if m.get(key) is not None:
+            _real(f"metrics.{key}", m.get(key), 0.0, strict=True)
     if m.get("dtw_band") is not None:
         _real("metrics.dtw_band", m.get("dtw_band"), 0.5)
 
@@ -283,7 +294,9 @@ def check_plain_values(cfg: Mapping) -> None:
             raise ConfigError(group, cfg.get(group), f"missing config group; options: {', '.join(group_options(group))}")
     _check_structure(cfg["structure"])
     _check_hmm(cfg["hmm"])
+    _check_model_choices(cfg["hmm"])
     _check_features(cfg["features"])
+    _check_synthesis_values(cfg["synthesis"])
     _check_metrics(cfg["metrics"])
     _check_tracking(cfg["tracking"])
     if not isinstance(cfg.get("force"), bool):
@@ -467,6 +480,35 @@ def check_values_before_run(argv: Sequence[str], tree: Mapping) -> None:
     except Exception:            # Hydra and the job will say what is wrong, as before
         return
     check_plain_values(resolved)
+    check_data_before_run(resolved["data"])
+
+
+def check_data_before_run(data: Mapping) -> None:
+    """A single run's data checked before Hydra starts and the library loads: the folder and
+    files of ``data=bvh`` exist and every file reads (:func:`experiments.data.check_bvh_files`;
+    the parsed files are reused by the run, which goes on in this process).
+
+    With ``data.on_error=skip`` only the folder and file names are checked: the run leaves an
+    unreadable file out.
+
+    Raises
+    ------
+    ConfigError
+        A missing folder or file, naming its key.
+    sdtg.motion.BVHError
+        A file that cannot be read, naming the file and line.
+    """
+    if data.get("kind") != "bvh" or data.get("folder") is None:
+        return
+    from experiments.paths import data_folder
+
+    data_folder(data["folder"])          # before numpy: the commonest mistake answers at once
+    from experiments.data import _bvh_files, check_bvh_files
+
+    if data.get("on_error", "raise") == "skip":
+        _bvh_files(data)
+    else:
+        check_bvh_files(data)
 
 
 def exit_config_error(error: ConfigError) -> None:

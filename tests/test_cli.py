@@ -58,11 +58,56 @@ def test_config_error_is_one_line_exit_2_without_heavy_imports(tmp_path):
     assert not (tmp_path / "mlflow.db").exists()  # nothing opened the store
 
 
+@pytest.mark.parametrize("override, line", [
+    ("hmm.init=bogus", "config error: hmm.init = bogus: allowed: kmeans, uniform, phase"),
+    ("hmm.covariance_tying=all", "config error: hmm.covariance_tying = all: allowed: none, state"),
+    ("synthesis.method=spline", "config error: synthesis.method = spline: allowed: keypose, mlpg"),
+    ("synthesis.n_cycles=0", "config error: synthesis.n_cycles = 0: expected an integer >= 1"),
+])
+def test_library_choices_and_synthesis_values_are_refused_before_the_library_loads(override, line, tmp_path):
+    done = _run(["-X", "importtime", "-m", "experiments.run", override, *_store(tmp_path)], tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")] == [line]
+    imported = _imported(done.stderr)
+    assert not imported & set(HEAVY) - {"sdtg"}, sorted(imported & set(HEAVY))   # sdtg.choices only
+    assert not (tmp_path / "mlflow.db").exists()
+
+
 def test_help_imports_no_numpy_mlflow_matplotlib(tmp_path):
     done = _run(["-X", "importtime", "-m", "experiments.run", "--help"], tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "== Configuration groups ==" in done.stdout
     assert not _imported(done.stderr) & set(HEAVY)
+
+
+def test_help_lists_every_preset_with_its_summary_and_job_count_and_points_at_the_docs(tmp_path):
+    import math
+
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    done = _run(["-m", "experiments.run", "--help"], tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = done.stdout
+    assert "docs/experiments.md" in text and " -m " in text and "hydra/launcher=joblib" in text
+    section = text.split("== Experiment presets", 1)[1].split("\n\n", 1)[0].splitlines()[1:]
+    listed = [ln.split()[0] for ln in section]
+    on_disk = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
+    assert listed == on_disk and len(on_disk) >= 4
+    for line, name in zip(section, on_disk):
+        path = ROOT / "conf" / "experiment" / f"{name}.yaml"
+        (summary,) = [ln[len("# Summary:"):].strip() for ln in path.read_text().splitlines()
+                      if ln.startswith("# Summary:")]
+        assert line.endswith(summary), (line, summary)
+        cfg = OmegaConf.load(path)
+        if OmegaConf.select(cfg, "hydra.mode") != "MULTIRUN":
+            assert " one run " in line
+            continue
+        # Hydra's own parser expands each swept list: the product is the number of jobs
+        params = OmegaConf.to_container(cfg.hydra.sweeper.params)
+        parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+        jobs = math.prod(len(list(ov.sweep_string_iterator())) if ov.is_sweep_override() else 1 for ov in parsed)
+        assert f" sweep, {jobs} jobs " in line, (line, jobs)
 
 
 def test_help_asked_again_comes_from_the_cache_unchanged_and_without_hydra(tmp_path):
@@ -205,6 +250,49 @@ def test_corrupt_bvh_one_line_exit_2_or_skipped(tmp_path):
     assert run.info.status == "FINISHED"
     assert run.data.tags["sdtg.data_skipped"].startswith(f"walk_b.bvh: {tmp_path / 'takes' / 'walk_b.bvh'}:")
     assert run.data.params["data.files"] == '["walk_a.bvh", "walk_c.bvh"]'
+
+
+#: What a data error must not wait for: the model (scipy.special), numba, MLflow, matplotlib
+DATA_HEAVY = ("sdtg.model", "numba", "mlflow", "matplotlib", "scipy.special", "scipy.spatial")
+
+
+def test_a_missing_data_folder_is_one_line_before_hydra_and_the_library(tmp_path):
+    done = _run(["-X", "importtime", "-m", "experiments.run", "data=bvh", f"data.folder={tmp_path}/nowhere",
+                 *_store(tmp_path)], tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    other = [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")]
+    assert other == [f"config error: data.folder = {tmp_path}/nowhere: folder does not exist; expected a folder "
+                     "of .bvh files (set data.folder, or $SDTG_MOCAP_DIR for the shared mocap)"]
+    imported = _imported(done.stderr)
+    assert not imported & set(DATA_HEAVY + ("numpy",)), sorted(imported & set(DATA_HEAVY + ("numpy",)))
+    assert not (tmp_path / "mlflow.db").exists()
+
+
+def test_a_truncated_bvh_is_one_line_naming_file_and_line_before_the_model_loads(tmp_path):
+    from sdtg.motion import write_bvh
+    from sdtg.motion.walker import generate_walk
+
+    folder = tmp_path / "takes"
+    folder.mkdir()
+    for i in range(2):
+        write_bvh(generate_walk({"arm_raise": 0.5 * i}, n_frames=40, fps=30, seed=i), folder / f"walk_{i}.bvh")
+    text = (folder / "walk_1.bvh").read_text()
+    lines = text.splitlines()
+    header = next(i for i, ln in enumerate(lines) if ln.startswith("Frame Time")) + 1
+    n_values = len(lines[header].split())
+    cut = header + 20                               # the file ends half-way through frame 21 of 40
+    (folder / "walk_1.bvh").write_text("\n".join(lines[:cut]) + "\n" + " ".join(lines[cut].split()[:7]))
+    done = _run(["-X", "importtime", "-m", "experiments.run", "data=bvh", f"data.folder={folder}", *_store(tmp_path)],
+                tmp_path)
+    assert done.returncode == 2, done.stderr[-2000:]
+    other = [ln for ln in done.stderr.splitlines() if not ln.startswith("import time:")]
+    assert len(other) == 1, other
+    assert other[0].startswith(f"data error: {folder / 'walk_1.bvh'}:{cut + 1}: found 7 values on frame line 21; "
+                               f"expected {n_values} values"), other[0]
+    imported = _imported(done.stderr)
+    assert "sdtg.motion.bvh" in imported
+    assert not imported & set(DATA_HEAVY), sorted(imported & set(DATA_HEAVY))
+    assert not (tmp_path / "mlflow.db").exists()
 
 
 # -- credentials in the tracking URI ------------------------------------------------------------------------
