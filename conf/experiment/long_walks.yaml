@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: issue 21 before/after: three shared pairs, N 4 and 8, seeds 0-2, 10 cycles, mlpg+planted with the accelerations and floor terms (defaults; second command: off)
 # Issue 21's long walks, before/after the ML trajectory's side terms (docs/long_walks.md): DTG, M = 2,
 # N = 4 and 8, on three shared pairs of real takes of two styles, seeds 0-2, synthesised for 10
 # cycles along theta = 0, .25, .5, .75, 1 with the ML trajectory and planted feet, once with the
