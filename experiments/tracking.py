@@ -44,8 +44,9 @@ TAG_ATTEMPT = "sdtg.attempt"            #: times the job's run was opened, when 
 TAG_SLURM_JOB = "sdtg.slurm.job_id"     #: Slurm job that ran it: <array job>_<task> for an array task
 TAG_SLURM_CLUSTER = "sdtg.slurm.cluster"  #: Slurm's ClusterName
 TAG_SLURM_NODE = "sdtg.slurm.node"      #: node that ran it (the last attempt's)
-#: Experiment tag MLflow 3's UI reads to pick an experiment's view; "custom_model_development"
-#: opens it on its training runs instead of the GenAI traces page (values from the UI of mlflow 3.18).
+#: Experiment tag of MLflow 3's experiment type ("custom_model_development": model training), shown
+#: by the UI's experiment-type selector.  MLflow 3.18 does not choose the landing page by it (the
+#: workflow-type toggle decides; :mod:`experiments.dashboard` links open training runs).
 EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
 EXPERIMENT_KIND = "custom_model_development"
 
@@ -112,14 +113,36 @@ def git_commit(root: Path) -> str:
         return "unknown"
 
 
-def run_name(cfg: Mapping) -> str:
-    """``dtg-N4-M2-s0``; PCA carries its k (``pca20-N4-M2-s0``), a hold-out its style (``...-out-sad``)."""
+def run_data_label(cfg: Mapping, data_params: Mapping | None = None) -> str:
+    """What a run learned from, in a few characters: ``data.pair_label`` or ``data.label`` of the
+    Dataset's run params when present, else :func:`experiments.data_label.data_label` of the
+    config (``walker``, the folder's name, or the registered data set's name)."""
+    from experiments.data_label import data_label
+
+    params = data_params or {}
+    for key in ("data.pair_label", "data.label"):
+        if params.get(key):
+            return str(params[key])
+    data = cfg.get("data", {}) or {}
+    return data_label(data.get("kind"), data.get("dataset"), data.get("folder"))
+
+
+def run_name(cfg: Mapping, data_params: Mapping | None = None) -> str:
+    """``dtg-N4-M2-s0-keypose-walker``: structure, N, M, seed, synthesis method (``_planted`` with
+    ``synthesis.planted_feet``) and data
+    (:func:`run_data_label`); PCA carries its k (``pca20-N4-M2-s0-...``), a hold-out its style
+    (``...-out-sad``).  The runs table shows the name first, so a sweep reads without columns."""
     s = cfg["structure"]
     label = s["name"] + (str(s["n_components"]) if s["name"] == "pca" else "")
     if s.get("block", "dim") != "dim":
         label += f"[{s['block']}]"
     h = cfg["hmm"]
     name = f"{label}-N{h['n_states']}-M{h['n_mix']}-s{h['seed']}"
+    synthesis = cfg.get("synthesis") or {}
+    if synthesis.get("method"):
+        # as the synthesis presets name them: keypose, mlpg, mlpg_planted (conf/synthesis/)
+        name += f"-{synthesis['method']}" + ("_planted" if synthesis.get("planted_feet") else "")
+    name += f"-{run_data_label(cfg, data_params)}"
     holdout = cfg.get("data", {}).get("holdout")
     if holdout is not None:
         name += f"-out-{holdout}"
@@ -514,6 +537,11 @@ class JobRun:
 
     def log_text(self, text: str, name: str) -> None:
         self.client.log_text(self.run_id, text, name)
+
+    def log_inputs(self, datasets) -> None:
+        """Log ``mlflow.entities.DatasetInput``s (:func:`experiments.dataset_inputs.dataset_inputs`)."""
+        if datasets:
+            self.client.log_inputs(self.run_id, datasets=list(datasets))
 
     def end(self, status: str) -> None:
         self.flush()
