@@ -186,7 +186,7 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
                               record, into=metrics, heldout_loglik=held_scores)
     if synthesis is not None:
         def synthesise(theta):
-            return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.contacts).motion
+            return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.side).motion
 
         calibration = after_fit.run("calibrated requests", run_requests, synthesise, synthesis, data,
                                     cfg["synthesis"], first_measure(cfg["metrics"]["style_measure"]), art,
@@ -248,8 +248,9 @@ class _Encoded:
 def _encode(f: Mapping, data: Dataset) -> _Encoded:
     from sdtg.motion.features import PoseEncoder
 
-    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"],
-                          chart=f.get("chart", "mean")).fit([t.motion for t in data.train])
+    encoder = PoseEncoder(joints=f["joints"], root=f["root"], fps=f["fps"], chart=f.get("chart", "mean"),
+                          heading_smoothing=float(f.get("heading_smoothing", 0.0))
+                          ).fit([t.motion for t in data.train])
     if f.get("drop_near_constant") is not None or f.get("drop_dependent") is not None:
         from sdtg.motion.reduced_encoder import ReducedPoseEncoder
 
@@ -450,7 +451,7 @@ class _Synthesis:
     motions: list           #: the synthesis at each grid theta
     heldout: list           #: the synthesis at each held-out take's theta
     labels: list            #: "theta = <theta>" per grid theta
-    contacts: object = None  #: the states' planted feet (synthesis.planted_feet), reused for the held-out takes
+    side: object = None      #: the side models (_SideModels: planted feet, ...), reused for the held-out takes
 
 
 def _theta_label(theta) -> str:
@@ -462,46 +463,86 @@ def _thetas(grid, n_style: int) -> list[np.ndarray]:
     return [np.atleast_1d(np.asarray(t, dtype=float)).reshape(n_style) for t in grid]
 
 
-def _synthesize(model, theta, encoder, scfg: Mapping, contacts=None):
-    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``
-    (and the states' planted feet, ``contacts``, when ``synthesis.planted_feet``)."""
+@dataclass
+class _SideModels:
+    """What synthesis learns beside the HMM from the training takes (each None when not asked for)."""
+
+    contacts: object = None        #: StateContacts (synthesis.planted_feet, mlpg)
+    accelerations: object = None   #: StateAccelerations (synthesis.accelerations, mlpg)
+    floor: object = None           #: FloorLevels (synthesis.floor, mlpg)
+    phase_keys: object = None      #: PhaseKeyPoses (synthesis.keypose_phase_bins > 0, keypose)
+
+    def synthesize_kwargs(self) -> dict:
+        return {"contacts": self.contacts, "accelerations": self.accelerations, "floor": self.floor,
+                "phase_keys": self.phase_keys}
+
+
+def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None = None):
+    """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``, and the
+    side models ``side`` learned by :func:`_side_models`."""
     from sdtg.synthesis import ExtrapolationWarning, expected_durations, synthesize
 
     durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
-                          mode=scfg["mixture"], method=scfg.get("method", "keypose"), contacts=contacts,
+                          mode=scfg["mixture"], method=scfg.get("method", "keypose"),
                           contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
-                          cycle=scfg.get("cycle", "probable"))
+                          cycle=scfg.get("cycle", "probable"), **(side or _SideModels()).synthesize_kwargs())
+
+
+def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _SideModels:
+    """The side models the synthesis options ask for, learned on the training takes along their Viterbi
+    paths; the ML trajectory's (planted feet, accelerations, floor) apply to ``method=mlpg`` only, the
+    phase key poses to ``method=keypose`` only (the other method ignores them)."""
+    from sdtg.motion.contact import HEIGHT_THRESHOLD_M, SPEED_THRESHOLD_M_S
+
+    scfg, mcfg = cfg["synthesis"], cfg["metrics"]
+    method = scfg.get("method", "keypose")
+    side = _SideModels()
+    train_motions = [t.motion for t in data.train]
+    # the contact detector's thresholds as set by hand, else its fixed defaults (a metric calibrated per
+    # run, metrics.contact_height_cm = null, does not change what the synthesis learns)
+    height, speed = mcfg.get("contact_height_cm"), mcfg.get("contact_speed_m_s")
+    detector = {"height_threshold": HEIGHT_THRESHOLD_M if height is None else height / 100.0,
+                "speed_threshold": SPEED_THRESHOLD_M_S if speed is None else speed}
+    if method == "mlpg" and scfg.get("planted_feet", False):
+        from sdtg.synthesis import StateContacts
+
+        side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
+                                            phase_bins=int(scfg.get("planted_phase_bins", 3)), **detector)
+        (art / "state_contacts.json").write_text(json.dumps(side.contacts.to_dict(), indent=2))
+    if method == "mlpg" and scfg.get("accelerations", False):
+        from sdtg.synthesis import StateAccelerations
+
+        side.accelerations = StateAccelerations.learn(model, enc.encoder, enc.X, enc.thetas,
+                                                      phase_bins=int(scfg.get("accelerations_phase_bins", 3)))
+    if method == "mlpg" and scfg.get("floor", False):
+        from sdtg.synthesis import FloorLevels
+
+        side.floor = FloorLevels.learn(enc.encoder, train_motions, **detector)
+        (art / "floor_levels.json").write_text(json.dumps(side.floor.to_dict(), indent=2))
+    if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
+        from sdtg.synthesis import PhaseKeyPoses
+
+        side.phase_keys = PhaseKeyPoses.learn(model, enc.X, enc.thetas,
+                                              phase_bins=int(scfg["keypose_phase_bins"]))
+    return side
 
 
 def _synthesise_grid(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _Synthesis:
     """Motion at every grid theta (written as BVH); the held-out takes' come later (:func:`_synthesise_heldout`)."""
     from sdtg.motion import write_bvh
 
-    scfg, mcfg = cfg["synthesis"], cfg["metrics"]
-    contacts = None
-    if scfg.get("planted_feet", False):
-        from sdtg.synthesis import StateContacts
-
-        from sdtg.motion.contact import HEIGHT_THRESHOLD_M, SPEED_THRESHOLD_M_S
-
-        # the states' contacts keep the detector's fixed defaults unless set by hand: the synthesis
-        # does not depend on the metrics' calibration
-        height = mcfg.get("contact_height_cm")
-        contacts = StateContacts.learn(model, enc.encoder, [t.motion for t in data.train], enc.thetas,
-                                       height_threshold=HEIGHT_THRESHOLD_M if height is None else height / 100.0,
-                                       speed_threshold=mcfg.get("contact_speed_m_s") or SPEED_THRESHOLD_M_S,
-                                       phase_bins=int(scfg.get("planted_phase_bins", 3)))
-        (art / "state_contacts.json").write_text(json.dumps(contacts.to_dict(), indent=2))
+    scfg = cfg["synthesis"]
+    side = _side_models(model, enc, data, cfg, art)
     grid = _thetas(scfg["thetas"], data.n_styles)
-    motions = [_synthesize(model, th, enc.encoder, scfg, contacts).motion for th in grid]
+    motions = [_synthesize(model, th, enc.encoder, scfg, side).motion for th in grid]
     if cfg["artifacts"]["bvh"]:
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
-    return _Synthesis(grid, motions, [], [f"theta = {_theta_label(th)}" for th in grid], contacts)
+    return _Synthesis(grid, motions, [], [f"theta = {_theta_label(th)}" for th in grid], side)
 
 
 def _synthesise_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping) -> None:
@@ -513,7 +554,7 @@ def _synthesise_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cf
     for t in data.heldout:
         key = np.asarray(t.theta, dtype=float).reshape(data.n_styles).tobytes()
         if key not in done:
-            done[key] = _synthesize(model, t.theta, enc.encoder, cfg["synthesis"], syn.contacts).motion
+            done[key] = _synthesize(model, t.theta, enc.encoder, cfg["synthesis"], syn.side).motion
         heldout.append(done[key])
     syn.heldout = heldout
 
@@ -713,7 +754,7 @@ def _long_synthesis(model, enc: _Encoded, cfg: Mapping, syn: _Synthesis) -> tupl
     picks = sorted({0, len(syn.grid) // 2, len(syn.grid) - 1})
     long_cfg = {**scfg, "n_cycles": LONG_VIEW_CYCLES}
     return ([syn.labels[i] for i in picks],
-            [_synthesize(model, syn.grid[i], enc.encoder, long_cfg, syn.contacts).motion for i in picks])
+            [_synthesize(model, syn.grid[i], enc.encoder, long_cfg, syn.side).motion for i in picks])
 
 
 def _ankles(motion) -> np.ndarray:

@@ -104,7 +104,7 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")          # each keyframe was checked above; in between is between them
         keys = np.stack([key_poses(model, visit_theta[v], mode)[j] for v, j in enumerate(path)])
-    poses, centres, held = keys_to_frames(keys, encoder, path, one_pass, dur, dt, is_cycle=True, cyclic=False)
+    poses, centres = keys_to_frames(keys, held, encoder, cycle_frames, dt, is_cycle=True, cyclic=False)
     return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), centres, held, dt,
                            visit_theta.mean(axis=0), keys)
 
