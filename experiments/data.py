@@ -26,6 +26,7 @@ Every inconsistency raises :class:`~experiments.errors.ConfigError` naming the k
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -36,6 +37,9 @@ import numpy as np
 from experiments.data_label import data_label, short_take_names
 from experiments.errors import ConfigError
 from experiments.selection import describe_pairs, measure_unit, spread_order, training_pairs
+from experiments.style_messages import style_gap_message
+
+log = logging.getLogger(__name__)
 
 DATA_KINDS = ("walker", "bvh")
 SELECT_MODES = ("all", "extremes", "farthest", "pair")
@@ -59,6 +63,9 @@ class Take:
         ``style_measure`` of the motion itself (measure units, e.g. metres).
     label : str or None
         Style label read from the file name (bvh) or None.
+    measures : ndarray (P,) or None
+        With several style measures (``data.style_measure`` a list): the value of each (measure
+        units; ``measured`` is the first); None for one.
     knobs : dict or None
         The walker's full knob set (walker only), for the exact-truth comparison.
     path : str or None
@@ -75,6 +82,7 @@ class Take:
     theta: np.ndarray
     measured: float
     label: str | None = None
+    measures: np.ndarray | None = None
     knobs: dict | None = None
     path: str | None = None
     heldout_kind: str | None = None
@@ -363,6 +371,21 @@ def _label(pattern: re.Pattern, name: str) -> str | None:
     return m.groupdict().get("label", m.group(0))
 
 
+def _labels(names: list[str], pattern: re.Pattern, shown) -> dict:
+    """Each file's style label (:func:`experiments.take_labels.take_labels`): ``pattern`` matches all
+    of them unless some names follow it and others do not (a pattern matching none was already
+    replaced, :func:`_label_pattern`); those get the fallback label, said once in a warning."""
+    from experiments.take_labels import take_labels
+
+    labels, fallback = take_labels(names, pattern)
+    if fallback:
+        log.warning("data.label_pattern = %s matches %d of %d file names (not %s); their style labels are read "
+                    "from the names instead (%s); set data.label_pattern to a regular expression with a "
+                    "(?P<label>...) group to choose", shown, len(names) - len(fallback), len(names), _shown(fallback, 2),
+                    _shown([f"{n} -> {labels[n]}" for n in fallback], 2))
+    return labels
+
+
 #: Labels when ``data.label_pattern`` matches none of the folder's files: the file name without its
 #: take number and extension (``elderly_03.bvh``, ``elderly-3.bvh`` and ``elderly.bvh`` -> ``elderly``).
 FALLBACK_LABEL_PATTERN = r"^(?P<label>.+?)(?:[_\- ]?\d+)?\.bvh$"
@@ -516,8 +539,9 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         motion, measures = _read_measured(folder / name, unit)
         value = float(measures[measure_name])
         theta = given[name] if given and name in given else value
-        return Take(name, motion, np.array([theta]), value, _label(pattern, name),
-                    path=str((folder / name).resolve()))
+        return Take(name, motion, np.array([theta]), value, labels[name], path=str((folder / name).resolve()))
+
+    labels = _labels(files + heldout_names, pattern, cfg["label_pattern"])
 
     pool = [take(f) for f in files]
     explicit = cfg.get("files") is not None
@@ -539,6 +563,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         heldout = [t for t in pool if t.label == str(holdout)] + heldout
         pool = [t for t in pool if t.label != str(holdout)]
 
+    if cfg.get("heldout_takes") is not None:
+        pool, heldout = _one_take_per_style(cfg["heldout_takes"], pool, heldout)
     select = cfg["select"]
     pair, pairs = None, []
     if select == "pair":
@@ -571,11 +597,8 @@ def load_bvh(cfg: Mapping, measure: bool = True) -> Dataset:
         values = np.array([t.theta[0] for t in pool])
         lo, hi = float(values.min()), float(values.max())
         if hi - lo < float(cfg["min_style_gap"]):
-            raise ConfigError(
-                "data.files", [t.name for t in pool],
-                f"their measured {measure_name} spans {hi - lo:.3g}, less than data.min_style_gap = "
-                f"{cfg['min_style_gap']}: not distinct on this style axis; choose takes by measured value "
-                "(docs/experiments.md lists them) or lower data.min_style_gap")
+            raise ConfigError("data.files", _shown([t.name for t in pool], 3),
+                              style_gap_message(measure_name, hi - lo, cfg["min_style_gap"]))
         scale = (lo, hi)
         for t in pool + heldout:
             t.theta = (t.theta - lo) / (hi - lo)
@@ -679,6 +702,26 @@ def _pair_takes(cfg: Mapping, pool: list, heldout: list, measure: str, short: di
     return train, within + others + heldout, pair, pairs
 
 
+#: ``data.heldout_takes`` rules.
+HELDOUT_TAKE_RULES = ("one_per_style",)
+
+
+def _one_take_per_style(rule, pool: list, heldout: list) -> tuple[list, list]:
+    """``data.heldout_takes=one_per_style``: of every style label with two or more candidate takes, the
+    take whose name sorts last leaves training and is held out (another take of a style that trains),
+    so every style still trains and each held-out take can be placed on the axis."""
+    if rule not in HELDOUT_TAKE_RULES:
+        raise ConfigError("data.heldout_takes", rule, f"expected null or one of {', '.join(HELDOUT_TAKE_RULES)}")
+    by_label: dict = {}
+    for t in pool:
+        by_label.setdefault(t.label, []).append(t)
+    out = [max(takes, key=lambda t: t.name) for takes in by_label.values() if len(takes) >= 2]
+    if not out:
+        raise ConfigError("data.heldout_takes", rule, "no style label has two candidate takes (labels from "
+                                                      "data.label_pattern); expected a folder with several takes per style")
+    return [t for t in pool if all(t is not o for o in out)], heldout + sorted(out, key=lambda t: t.name)
+
+
 def _anchor(anchor, pool: list, folder: Path) -> str:
     """The anchor take of ``select=farthest``: ``data.anchor`` when it is a training candidate;
     null, or a file this folder does not have (the default names a Bandai take), falls back to the
@@ -708,5 +751,7 @@ def load_dataset(cfg: Mapping, measure: bool = True) -> Dataset:
     if kind == "walker":
         return load_walker(cfg, measure=measure)
     if kind == "bvh":
-        return load_bvh(cfg, measure=measure)
+        from experiments.style_dimensions import with_style_dimensions
+
+        return with_style_dimensions(cfg, lambda c: load_bvh(c, measure=measure))
     raise ConfigError("data.kind", kind, f"allowed: {', '.join(DATA_KINDS)}")

@@ -135,6 +135,10 @@ def test_config_hash_and_flatten():
     (["synthesis.cycle=longest"], "synthesis.cycle", "longest"),
     (["synthesis.method=mlpg", "synthesis.planted_phase_bins=0"], "synthesis.planted_phase_bins", "0"),
     (["synthesis.method=mlpg", "synthesis.planted_sigma_m_s=0"], "synthesis.planted_sigma_m_s", "0"),
+    (["synthesis.accelerations=maybe"], "synthesis.accelerations", "maybe"),
+    (["synthesis.accelerations_phase_bins=0"], "synthesis.accelerations_phase_bins", "0"),
+    (["synthesis.floor=1.5"], "synthesis.floor", "1.5"),
+    (["synthesis.keypose_phase_bins=-1"], "synthesis.keypose_phase_bins", "-1"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:
@@ -366,7 +370,7 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
         shown = re.search(rf"\[{name}\] EM iter +1 +log-likelihood/frame (\S+)", sweep["out"])
         assert shown and float(shown.group(1)) == pytest.approx(per_frame[1], rel=1e-5)
     # Every logged name is a documented one (docs/experiments.md lists FINAL_METRICS and the histories).
-    from experiments.pipeline import FINAL_METRICS, PER_THETA_PREFIXES
+    from experiments.pipeline import FINAL_METRICS, PER_DIMENSION_METRIC_PREFIXES, PER_THETA_PREFIXES
     doc = (PROJECT_ROOT / "docs" / "experiments.md").read_text()
     logged = set().union(*(r.data.metrics for r in runs.values()))
     history = set(tracking.HISTORY_METRICS)
@@ -376,7 +380,10 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     # (a gait figure may not: a ratio refused or a heading of a root that stands is NaN, not logged)
     assert per_theta <= {f"{p}{t}" for p in PER_THETA_PREFIXES for t in grid}
     assert {f"{p}{t}" for p in PER_THETA_PREFIXES[:4] for t in grid} <= per_theta
-    assert logged - history - per_theta <= set(FINAL_METRICS) and history <= logged
+    # per style dimension: <prefix><measure>, the walker's one measure (held out at five thetas: placed and ranked)
+    per_dimension = {k for k in logged if k.startswith(PER_DIMENSION_METRIC_PREFIXES)}
+    assert per_dimension <= {f"{p}hand_height_right" for p in PER_DIMENSION_METRIC_PREFIXES}
+    assert logged - history - per_theta - per_dimension <= set(FINAL_METRICS) and history <= logged
     assert [m for m in (*FINAL_METRICS, *history) if f"`{m}`" not in doc] == []
     # The summary is printed and logged on the parent, one row per configuration.
     assert re.search(r"sweep \w+: 4 run\(s\) \+ 0 reused", sweep["out"])
@@ -407,7 +414,8 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     # The logged model scores the training data at the logged per-frame log-likelihood.
     model = load_model(local / "model" / "model")
     data = load_dataset(cfg["data"])
-    enc = PoseEncoder(joints="paper19", root="heading", fps=33.3).fit([t.motion for t in data.train])
+    enc = PoseEncoder(joints="paper19", root="heading", fps=33.3,
+                      heading_smoothing=cfg["features"]["heading_smoothing"]).fit([t.motion for t in data.train])
     X = enc.transform([t.motion for t in data.train])
     ll = model.score(X, np.stack([t.theta for t in data.train])) / sum(len(x) for x in X)
     assert ll == pytest.approx(metrics["train_loglik_per_frame"], rel=1e-9)
@@ -450,7 +458,8 @@ def test_training_features_artifact_is_the_data_the_model_was_fit_to(sweep, tmp_
         cfg = OmegaConf.to_container(OmegaConf.load(
             store.client.download_artifacts(run.info.run_id, "config.yaml", str(tmp_path / name))))
         data = load_dataset(cfg["data"])
-        enc = PoseEncoder(joints="paper19", root="heading", fps=33.3).fit([t.motion for t in data.train])
+        enc = PoseEncoder(joints="paper19", root="heading", fps=33.3,
+                          heading_smoothing=cfg["features"]["heading_smoothing"]).fit([t.motion for t in data.train])
         X = enc.transform([t.motion for t in data.train])
         assert f.X.shape == (run.data.metrics["n_train_frames"], run.data.metrics["n_features"]) == (120, 119)
         assert f.X.dtype == np.float64 and list(f.lengths) == [len(x) for x in X] == [60, 60]
@@ -598,3 +607,36 @@ def test_mlflow_server_serves_the_sweep_over_rest(sweep):
             os.killpg(server.pid, signal.SIGKILL)
             server.wait(timeout=30)
     assert server.returncode is not None
+
+
+# -- synthesis side models from config --------------------------------------------------------------------
+
+@pytest.mark.parametrize("method, extra", [("mlpg", ["synthesis.planted_feet=true"]),
+                                           ("keypose", ["synthesis.keypose_phase_bins=3"])])
+def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method, extra, tmp_path):
+    """Defaults: accelerations and floor for mlpg (each learned once, written beside the contacts), phase key
+    poses for keypose when asked; the pipeline's synthesis is synthesize() with exactly those models."""
+    from experiments.pipeline import _encode, _side_models, _synthesize
+    from sdtg.model import StyleHMM
+    from sdtg.synthesis import expected_durations, synthesize
+
+    cfg = container([f"synthesis.method={method}", "synthesis.n_cycles=2", *extra])
+    data = load_dataset(cfg["data"])
+    enc = _encode(cfg["features"], data)
+    model = StyleHMM(n_states=3, n_mix=1, structure="dtg", n_iter=5, random_state=0).fit(enc.X, enc.thetas)
+    side = _side_models(model, enc, data, cfg, tmp_path)
+    if method == "mlpg":
+        assert side.phase_keys is None and side.accelerations.coefficients.shape[:2] == (3, 3)
+        assert side.floor.feet and (tmp_path / "floor_levels.json").exists()
+        assert (tmp_path / "state_contacts.json").exists()
+    else:
+        assert side.accelerations is side.floor is side.contacts is None
+        assert side.phase_keys.n_bins == 3 and not (tmp_path / "floor_levels.json").exists()
+    got = _synthesize(model, np.array([0.5]), enc.encoder, cfg["synthesis"], side).poses
+    durations = np.minimum(expected_durations(model.transmat_), float(cfg["synthesis"]["max_state_frames"]))
+    want = synthesize(model, [0.5], enc.encoder, n_cycles=2, durations=durations, method=method,
+                      cycle=cfg["synthesis"]["cycle"], contact_sigma=0.02, **side.synthesize_kwargs()).poses
+    np.testing.assert_array_equal(got, want)
+    plain = synthesize(model, [0.5], enc.encoder, n_cycles=2, durations=durations, method=method,
+                       cycle=cfg["synthesis"]["cycle"]).poses
+    assert got.shape != plain.shape or np.abs(got - plain).max() > 1e-3     # the side models change the motion

@@ -4,8 +4,9 @@ Array-level functions take world positions (T, J, 3) with their frame rate and l
 unit and report physical units (cm, cm/s); the ``motion_*`` wrappers find the joints of a
 :class:`~sdtg.motion.motion.Motion` by role.  Above them, what an experiment reports of a
 synthesis: its physical quality over a set of motions (:mod:`sdtg.metrics.motion_quality`),
-whether the style value steers it (:mod:`sdtg.metrics.style_control`), how it does on held-out
-takes (:mod:`sdtg.metrics.heldout`), what the fit cost (:mod:`sdtg.metrics.cost`), and how it walks
+whether the style value steers it (:mod:`sdtg.metrics.style_control`, and per dimension
+:mod:`sdtg.metrics.style_axes`), how it does on held-out takes (:mod:`sdtg.metrics.heldout`) and
+where it places them on the style axes (:mod:`sdtg.metrics.style_placement`), what the fit cost (:mod:`sdtg.metrics.cost`), and how it walks
 over a long look against its captures (:mod:`sdtg.metrics.gait`, :mod:`sdtg.metrics.gait_reference`,
 ratios refused near 0 by :mod:`sdtg.metrics.ratios`).
 """
@@ -41,6 +42,15 @@ from sdtg.metrics.skate import (
     root_jumps,
     window_frames,
 )
+from sdtg.metrics.style_axes import cross_effect_ratios, style_effects
+from sdtg.metrics.style_placement import (
+    MIN_PROFILE_NATS,
+    StylePlacement,
+    place_style,
+    place_styles,
+    placement_rows,
+    placement_spearman,
+)
 from sdtg.metrics.style_control import (
     InterpolationTest,
     SpeedTest,
@@ -69,4 +79,6 @@ __all__ = [
     "InterpolationTest", "SpeedTest", "interpolation_test", "reproduction_test", "speed_test", "style_measure",
     "walker_truth_comparison",
     "heldout_motion_errors", "style_estimate_errors",
+    "MIN_PROFILE_NATS", "StylePlacement", "place_style", "place_styles", "placement_rows", "placement_spearman",
+    "cross_effect_ratios", "style_effects",
 ]

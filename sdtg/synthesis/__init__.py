@@ -7,31 +7,48 @@ The rooms, in the order a synthesis passes them:
   mean cycle);
 * :mod:`~sdtg.synthesis.durations` -- how long each state is held (expected, Viterbi,
   sampled) and the frame-level state sequence;
-* :mod:`~sdtg.synthesis.keypose` -- the paper's key poses and the Hermite curve through them;
+* :mod:`~sdtg.synthesis.keypose` -- the paper's key poses and the Hermite curve through them
+  (optionally one key pose per part of each state's hold, so feet lift);
+* :mod:`~sdtg.synthesis.phase_statistics` -- per state and part of its hold, a quantity's line
+  in the style along the training takes' Viterbi paths (shared by the side models);
 * :mod:`~sdtg.synthesis.mlpg` -- the maximum-likelihood trajectory that uses the covariances
   (windows, normal equations, solvers, penalties, fixed points);
 * :mod:`~sdtg.synthesis.contacts` and :mod:`~sdtg.synthesis.planted_feet` -- which feet the
   states put down, and the penalty that keeps them still in the ML trajectory;
+* :mod:`~sdtg.synthesis.floor` -- the captures' floor and contact heights, terms that keep the
+  ML trajectory's feet on the floor;
+* :mod:`~sdtg.synthesis.accelerations` -- the states' accelerations, a delta-delta window
+  as a side model of the ML trajectory (smooth swings);
 * :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
-  :func:`sample_motion`, which draws from the model instead.
+  :func:`sample_motion`, which draws from the model instead;
+* :mod:`~sdtg.synthesis.style_path` -- :func:`synthesize_style_path`, one walk whose theta follows
+  keyframes, and :func:`measure_per_cycle` along it;
+* :mod:`~sdtg.synthesis.calibration` -- :class:`StyleCalibration`, the monotone map from theta to
+  the synthesised motion's measured style, for requests in physical units.
 """
 from sdtg.motion.rotations import right_jacobian
+from sdtg.synthesis.accelerations import AccelerationPrior, StateAccelerations
+from sdtg.synthesis.calibration import StyleCalibration
 from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
+from sdtg.synthesis.floor import FloorContact, FloorLevels
 from sdtg.synthesis.generate import MAX_FRAMES, METHODS, sample_motion, synthesize
-from sdtg.synthesis.keypose import KEY_POSE_MODES, hermite_frames, key_poses
+from sdtg.synthesis.keypose import KEY_POSE_MODES, PhaseKeyPoses, hermite_frames, key_poses
 from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
                                  mlpg_trajectory, structured_precision, trajectory_log_likelihood)
 from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
 from sdtg.synthesis.result import ExtrapolationWarning, SynthesisResult, check_style
 from sdtg.synthesis.state_path import CYCLES, best_path
+from sdtg.synthesis.style_path import measure_per_cycle, style_at, synthesize_style_path
 
 __all__ = [
-    "CYCLES", "ExtrapolationWarning", "KEY_POSE_MODES", "MAX_FRAMES", "METHODS", "MIXTURE_MODES",
-    "PHASE_BINS", "PlantedFeet", "SIGMA_M_S", "SOLVERS", "StateContacts", "SynthesisResult",
+    "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES",
+    "MAX_FRAMES", "METHODS", "MIXTURE_MODES", "PHASE_BINS", "PhaseKeyPoses", "PlantedFeet", "SIGMA_M_S", "SOLVERS",
+    "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",
     "structured_precision", "synthesize", "trajectory_log_likelihood", "viterbi_durations",
+    "measure_per_cycle", "style_at", "synthesize_style_path",
 ]
