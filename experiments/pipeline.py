@@ -305,7 +305,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     """Build the configured StyleHMM and fit it; a FitFailure is an outcome, not an error."""
     from sdtg.compiled import load_kernels, take_kernel_seconds
     from sdtg.exceptions import FitFailure
-    from sdtg.metrics import classify_fit
+    from sdtg.metrics import classify_fit, em_objective
     from sdtg.model import StyleHMM
 
     s, h = cfg["structure"], cfg["hmm"]
@@ -344,7 +344,7 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     if choice is not None:
         metrics["shrinkage_chosen"] = choice.shrinkage
     history = list(getattr(model, "history_", []))
-    outcome = classify_fit(failure, [r["log_likelihood"] for r in history],
+    outcome = classify_fit(failure, em_objective(history),
                            int(getattr(model, "n_empty_reseeds_", 0)))
     metrics.update(outcome.as_metrics())
     metrics.update({

@@ -261,7 +261,11 @@ def test_pipeline_chooses_kappa_and_attributes_the_heldout_likelihood(tmp_path):
     assert len(group["per_dimension"]) == len(att["feature_names"]) == m["n_features"]
     assert sum(group["per_dimension"]) == pytest.approx(group["emission_per_frame"], rel=1e-5)
     assert {"diag", "dtg", "dtg_oracle_blocks", "dtg_prior_100"} <= set(group["variants"])
-    assert set(m) - {k for k in m if k.startswith(("synth_", "shrinkage_validation"))} <= set(FINAL_METRICS)
+    from experiments.pipeline import PER_DIMENSION_METRIC_PREFIXES, PER_THETA_PREFIXES
+
+    listed = ("shrinkage_validation", *PER_THETA_PREFIXES, *PER_DIMENSION_METRIC_PREFIXES)
+    assert set(m) - {k for k in m if k.startswith(listed)} <= set(FINAL_METRICS)
+    assert m["outcome_code"] == 0          # MAP-EM climbs the log posterior, not the log-likelihood
 
 
 def test_a_dimension_that_never_moves_gets_the_floor_as_its_prior_variance():
@@ -274,3 +278,21 @@ def test_a_dimension_that_never_moves_gets_the_floor_as_its_prior_variance():
     R = X - X.mean(axis=0)
     g = learner.fit(R.T @ R / len(R), n_samples=len(R))
     assert np.diagonal(g.covariance())[2] == pytest.approx(6.0 * 1e-4 / (len(R) + 6.0), rel=1e-9)
+
+
+def test_map_em_is_judged_on_the_log_posterior_not_the_log_likelihood():
+    """With a prior, EM climbs log-likelihood + log prior; the log-likelihood alone may fall (measured on
+    the dtg_generalisation study: 32 of 45 runs with structure.shrinkage=auto were recorded
+    "non-monotone" before the outcome read the posterior)."""
+    from sdtg.metrics import classify_fit, em_objective
+
+    records = [{"log_likelihood": -100.0, "log_prior": -50.0},
+               {"log_likelihood": -90.0, "log_prior": -45.0},
+               {"log_likelihood": -90.5, "log_prior": -44.0}]     # ll falls by 0.5, the posterior rises by 0.5
+    assert em_objective(records) == [-150.0, -135.0, -134.5]
+    assert classify_fit(None, em_objective(records)).status == "ok"
+    assert classify_fit(None, [r["log_likelihood"] for r in records]).status == "non-monotone"
+    # without a prior the objective is the log-likelihood, and a fall is still caught
+    plain = [{"log_likelihood": v} for v in (-100.0, -90.0, -90.5)]
+    assert em_objective(plain) == [-100.0, -90.0, -90.5]
+    assert classify_fit(None, em_objective(plain)).status == "non-monotone"

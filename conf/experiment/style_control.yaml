@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: style as a physical control (issue 23): every shared take trains but one per style, held-out takes placed on the axis, requests in physical units
 # Style as a physical control (issue 23) on a real folder: train on every take of the folder with
 # its measured style (data.select=all), one take of each style held out (data.heldout_takes), and
 # judge (a) where estimate_style places the held-out takes against their measured value

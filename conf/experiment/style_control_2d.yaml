@@ -1,4 +1,5 @@
 # @package _global_
+# Summary: two measured style dimensions (speed, right-hand height): a 3 x 3 grid, calibrated requests in m/s and m, a ramp of both, cross-effects
 # Style as a physical control with two measured dimensions (issue 23 item 2): theta = (speed,
 # right-hand height), each scaled over the training takes; every take of the folder trains but one
 # per style (data.heldout_takes), a 3 x 3 synthesis grid, requests in m/s and m at the training

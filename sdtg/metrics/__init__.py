@@ -20,7 +20,7 @@ from sdtg.metrics.gait_reference import (GAIT_KEYS, GAIT_TARGETS, GaitReference,
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.interpolation import interpolation_accuracy, walker_style_error
 from sdtg.metrics.motion_quality import QUALITY_KEYS, foot_locked, grid_plausibility, motion_quality
-from sdtg.metrics.outcome import OUTCOME_CODES, FitOutcome, check_history, classify_fit
+from sdtg.metrics.outcome import OUTCOME_CODES, FitOutcome, check_history, classify_fit, em_objective
 from sdtg.metrics.penetration import (
     DEFAULT_RADIUS_RATIOS,
     CapsuleModel,
@@ -64,7 +64,7 @@ from sdtg.metrics.style_control import (
 __all__ = [
     "band_mask", "dtw", "dtw_mpjpe", "root_relative",
     "interpolation_accuracy", "walker_style_error",
-    "OUTCOME_CODES", "FitOutcome", "check_history", "classify_fit",
+    "OUTCOME_CODES", "FitOutcome", "check_history", "classify_fit", "em_objective",
     "DEFAULT_RADIUS_RATIOS", "CapsuleModel", "bone_lengths", "default_capsules", "motion_penetration", "penetration",
     "segment_distance",
     "PlausibilityReference", "fit_plausibility", "plausibility", "gait_checks",

@@ -180,6 +180,24 @@ def check_history(history, rtol: float = 1e-8, atol: float = 1e-6) -> FitOutcome
     return None
 
 
+def em_objective(records) -> list[float]:
+    """The quantity EM climbs, per history record: ``log_likelihood``, plus ``log_prior`` when the
+    model has a prior on its parameters (MAP-EM climbs the log posterior; its log-likelihood alone
+    may fall, and is no failure).
+
+    Parameters
+    ----------
+    records : sequence of mapping
+        ``model.history_``: each with ``log_likelihood`` and, with a prior, ``log_prior``.
+
+    Returns
+    -------
+    list of float
+        What :func:`classify_fit` should check for monotonicity.
+    """
+    return [float(r["log_likelihood"]) + float(r.get("log_prior") or 0.0) for r in records]
+
+
 def classify_fit(exception: BaseException | None = None, history=None, n_empty_reseeds: int = 0,
                  rtol: float = 1e-8, atol: float = 1e-6) -> FitOutcome:
     """The outcome of one fit, from the exception it raised and/or its log-likelihoods.
