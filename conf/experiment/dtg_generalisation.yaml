@@ -9,8 +9,7 @@
 #   python -m experiments.run experiment=dtg_generalisation \
 #       tracking.uri=sqlite:////tmp/h-dtg/mlflow.db tracking.artifact_location=/tmp/h-dtg/art
 #   python -m reports.studies --study dtg_generalisation --tracking-uri sqlite:////tmp/h-dtg/mlflow.db   # the view
-#   python -m reports.studies.dtg_generalisation --tracking-uri sqlite:////tmp/h-dtg/mlflow.db \
-#       --insert-into docs/dtg_generalisation.md
+#   python -m reports.studies --docs --tracking-uri sqlite:////tmp/h-dtg/mlflow.db   # docs/dtg_generalisation.md
 # 7 structures x 2 priors x 5 pairs x 3 seeds = 210 runs, 2 in parallel (docs/dtg_generalisation.md
 # gives the measured time).
 defaults:

@@ -8,8 +8,7 @@
 #   python -m experiments.run experiment=singular_control \
 #       tracking.uri=sqlite:////tmp/h-dtg/mlflow.db tracking.artifact_location=/tmp/h-dtg/art
 #   python -m reports.studies --study singular_control --tracking-uri sqlite:////tmp/h-dtg/mlflow.db   # the view
-#   python -m reports.studies.singular_control --tracking-uri sqlite:////tmp/h-dtg/mlflow.db \
-#       --insert-into docs/singular_control.md
+#   python -m reports.studies --docs --tracking-uri sqlite:////tmp/h-dtg/mlflow.db   # docs/singular_control.md
 defaults:
   - override /data: bvh
   - override /structure: full

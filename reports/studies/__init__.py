@@ -19,10 +19,8 @@ printed with the exact commands that made its runs (the recorded overrides of ea
 - :mod:`reports.studies.tables`: a table's cells and its Markdown;
 - :mod:`reports.studies.docs`: the marked blocks of docs pages, replaced;
 - :mod:`reports.studies.dtg_generalisation`, :mod:`reports.studies.singular_control`: two studies'
-  readers that write their own Markdown (views ``dtg_generalisation`` and ``singular_control``),
-  each with its own command too (``python -m reports.studies.<name> --tracking-uri URI
-  --experiment NAME``, runs read by MLflow experiment; ``--insert-into PAGE`` fills a page's
-  ``BEGIN/END GENERATED <name>`` block, :mod:`reports.studies.generated_block`).
+  readers that write their own Markdown (views ``dtg_generalisation`` and ``singular_control``; their
+  blocks are ``study:`` blocks like every other view's).
 """
 from __future__ import annotations
 

@@ -3,8 +3,8 @@
 Reads the runs of ``experiment=dtg_generalisation`` (conf/experiment/dtg_generalisation.yaml) from a
 tracking store and writes the Markdown of ``docs/dtg_generalisation.md``:
 
-    python -m reports.studies.dtg_generalisation --tracking-uri sqlite:////tmp/h-dtg/mlflow.db \\
-        --experiment dtg_generalisation --out docs/dtg_generalisation.md
+    python -m reports.studies --study dtg_generalisation --tracking-uri sqlite:////abs/studies.db
+    python -m reports.studies --docs --tracking-uri sqlite:////abs/studies.db   # docs/dtg_generalisation.md's block
 
 The unit of replication is the training pair: a quantity is averaged over the EM seeds of a pair
 first, then the mean and a Student-t 95 % interval are taken over pairs.  The decomposition reads
@@ -14,10 +14,8 @@ from the fitted DTG in one respect only.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -237,29 +235,3 @@ def build(tracking_uri: str, experiment: str = "dtg_generalisation", sweep_id: s
     or ``sweep_id``)."""
     with collect(tracking_uri, experiment, sweep_id, history_keys=()) as data:
         return markdown_of(data)
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m reports.studies.dtg_generalisation",
-                                     description="Tables of the DTG generalisation study from tracked runs.")
-    parser.add_argument("--tracking-uri", required=True)
-    parser.add_argument("--experiment", default="dtg_generalisation")
-    parser.add_argument("--sweep", default=None, help="sweep parent run id (default: the newest sweep)")
-    parser.add_argument("--out", default=None, help="write the Markdown here (default: print it)")
-    parser.add_argument("--insert-into", default=None,
-                        help="replace the block 'dtg_generalisation' of this docs page (reports.studies.generated_block)")
-    args = parser.parse_args(argv)
-    text = build(args.tracking_uri, args.experiment, args.sweep)
-    if args.insert_into:
-        from reports.studies.generated_block import insert_generated
-
-        insert_generated(args.insert_into, "dtg_generalisation", text)
-    elif args.out:
-        Path(args.out).write_text(text)
-    else:
-        sys.stdout.write(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -8,14 +8,11 @@ configuration: the outcome, which test failed (the rank test or the unit-depende
 bound, :mod:`sdtg.structure.diagnostics`), the block's rank deficiency and condition numbers, and
 whether the failure is singular for lack of data.
 
-    python -m reports.studies.singular_control --tracking-uri sqlite:////tmp/h-dtg/mlflow.db \\
-        --experiment singular_control --out docs/singular_control.md
+    python -m reports.studies --study singular_control --tracking-uri sqlite:////abs/studies.db
+    python -m reports.studies --docs --tracking-uri sqlite:////abs/studies.db   # docs/singular_control.md's block
 """
 from __future__ import annotations
 
-import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -89,29 +86,3 @@ def build(tracking_uri: str, experiment: str = "singular_control", sweep_id: str
     """The control table from the runs of MLflow experiment ``experiment`` (the newest sweep, or ``sweep_id``)."""
     with collect(tracking_uri, experiment, sweep_id, history_keys=()) as data:
         return markdown_of(data)
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m reports.studies.singular_control",
-                                     description="Claim 1's control table from tracked runs.")
-    parser.add_argument("--tracking-uri", required=True)
-    parser.add_argument("--experiment", default="singular_control")
-    parser.add_argument("--sweep", default=None)
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--insert-into", default=None,
-                        help="replace the block 'singular_control' of this docs page (reports.studies.generated_block)")
-    args = parser.parse_args(argv)
-    text = build(args.tracking_uri, args.experiment, args.sweep)
-    if args.insert_into:
-        from reports.studies.generated_block import insert_generated
-
-        insert_generated(args.insert_into, "singular_control", text)
-    elif args.out:
-        Path(args.out).write_text(text)
-    else:
-        sys.stdout.write(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
