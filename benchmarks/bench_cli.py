@@ -19,10 +19,8 @@ medians and minima.  The commands:
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -31,24 +29,20 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_io import child_cpu, save_table
+
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
 TARGET_S = 1.0
 
 
-def _child_cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
 def timed(argv, env, expect) -> tuple[float, float]:
-    cpu0 = _child_cpu()
+    cpu0 = child_cpu()
     t0 = time.perf_counter()
     done = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if done.returncode != expect:
         raise RuntimeError(f"{argv} exited {done.returncode}, expected {expect}: {done.stderr[-2000:]}")
-    return wall, _child_cpu() - cpu0
+    return wall, child_cpu() - cpu0
 
 
 def main(argv=None) -> int:
@@ -105,18 +99,11 @@ def main(argv=None) -> int:
               f"import hydra {med['peer: import hydra']['wall_median_s']:.2f} s, empty interpreter {empty:.2f} s. "
               f"python {platform.python_version()}, {os.cpu_count()} CPUs, 1-min load average {load0:.1f} -> "
               f"{load1:.1f} ({time.strftime('%Y-%m-%d')}).")
-    out = RESULTS / ("cli_quick" if args.quick else "cli")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    out.with_suffix(".meta.txt").write_text(meta + "\n")
-    print("\n" + meta + "\n")
+    written = save_table(("cli_quick" if args.quick else "cli"), rows, meta)
     for r in rows:
         print(f"{r['command']:<32} wall {r['wall_median_s']:6.3f} s (min {r['wall_min_s']:.3f})  "
               f"cpu {r['cpu_median_s']:6.3f} s")
-    print(f"\nwrote {out.with_suffix('.csv')}")
+    print(f"\nwrote {written}")
     return 0
 
 

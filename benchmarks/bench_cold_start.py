@@ -27,11 +27,9 @@ kernel compiled); *warm* is the same folder once filled.  Rows:
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
-import resource
 import sqlite3
 import subprocess
 import sys
@@ -41,28 +39,24 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_io import child_cpu, save_table
+
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
 TARGET_S = 10.0
 LOAD = ("import json; from sdtg.compiled import load_kernels, kernel_seconds; load_kernels(); "
         "print(json.dumps({'kernel_s': kernel_seconds()}))")
 PAPER = ["-m", "experiments.run", "experiment=paper", "hmm.seed=0", "force=true"]
 
 
-def _child_cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
 def timed(argv: list[str], env: dict) -> dict:
     """Run ``argv`` to its exit: wall and CPU seconds and its stdout; raises if it failed."""
-    cpu0 = _child_cpu()
+    cpu0 = child_cpu()
     t0 = time.perf_counter()
     done = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(argv)} exited {done.returncode}: {done.stderr[-3000:]}")
-    return {"wall": wall, "cpu": _child_cpu() - cpu0, "out": done.stdout}
+    return {"wall": wall, "cpu": child_cpu() - cpu0, "out": done.stdout}
 
 
 def last_run_metrics(db: Path, keys=("compile_seconds", "fit_seconds")) -> dict:
@@ -148,20 +142,13 @@ def main(argv=None) -> int:
                  f"{f['wall_median_s']:.1f} s / {w['wall_median_s']:.1f} s)")
     meta += (f". python {platform.python_version()}, {os.cpu_count()} CPUs, 1-min load average {load0:.1f} -> "
              f"{load1:.1f} ({time.strftime('%Y-%m-%d')}).")
-    out = RESULTS / ("cold_start_quick" if args.quick else "cold_start")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    out.with_suffix(".meta.txt").write_text(meta + "\n")
-    print("\n" + meta + "\n")
+    written = save_table(("cold_start_quick" if args.quick else "cold_start"), rows, meta)
     print(f"{'measurement':<36} {'wall s':>7} {'x numpy':>8} {'cpu s':>7} {'kernel s':>9} {'compile s':>10} "
           f"{'fit s':>7}")
     for r in rows:
         print(f"{r['measurement']:<36} {r['wall_median_s']:7.2f} {r['ratio_to_numpy_import']:8.1f} "
               f"{r['cpu_median_s']:7.2f} {r['kernel_s']:9.2f} {r['compile_seconds']:10.2f} {r['fit_seconds']:7.2f}")
-    print(f"\nwrote {out.with_suffix('.csv')}")
+    print(f"\nwrote {written}")
     return 0
 
 

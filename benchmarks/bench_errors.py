@@ -21,10 +21,8 @@ command must exit 2 with one line on stderr.  The mistakes (the newcomer's of is
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -33,26 +31,22 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_io import child_cpu, save_table
+
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
 TARGET_S = 2.0
-
-
-def _child_cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
 
 
 def timed(argv: list[str], env: dict, expect: int) -> tuple[float, float]:
     """Run ``argv``; (wall, CPU) seconds.  Raises unless it exits ``expect`` (with one stderr line if 2)."""
-    cpu0 = _child_cpu()
+    cpu0 = child_cpu()
     t0 = time.perf_counter()
     done = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
     if done.returncode != expect or (expect == 2 and len(lines) != 1):
         raise RuntimeError(f"{' '.join(argv)} exited {done.returncode} (expected {expect}): {done.stderr[-2000:]}")
-    return wall, _child_cpu() - cpu0
+    return wall, child_cpu() - cpu0
 
 
 def truncated_folder(folder: Path) -> Path:
@@ -131,19 +125,12 @@ def main(argv=None) -> int:
             f"({slowest['ratio_to_numpy_import']:.1f}x `import numpy` = {peer:.2f} s); target <= {TARGET_S:g} s for "
             f"every one: {'met' if met else 'NOT met'}. python {platform.python_version()}, {os.cpu_count()} CPUs, "
             f"1-min load average {load0:.1f} -> {load1:.1f} ({time.strftime('%Y-%m-%d')}).")
-    out = RESULTS / ("errors_quick" if args.quick else "errors")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    out.with_suffix(".meta.txt").write_text(meta + "\n")
-    print("\n" + meta + "\n")
+    written = save_table(("errors_quick" if args.quick else "errors"), rows, meta)
     print(f"{'command':<40} {'wall s':>7} {'min s':>7} {'cpu s':>7} {'x numpy':>8}")
     for r in rows:
         print(f"{r['command']:<40} {r['wall_median_s']:7.3f} {r['wall_min_s']:7.3f} {r['cpu_median_s']:7.3f} "
               f"{r['ratio_to_numpy_import']:8.2f}")
-    print(f"\nwrote {out.with_suffix('.csv')}")
+    print(f"\nwrote {written}")
     return 0
 
 
