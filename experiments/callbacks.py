@@ -14,7 +14,10 @@
 ``on_multirun_end`` closes the parent: children still RUNNING (their worker died) become
 KILLED, the summary table (one row per configuration, reused runs included) is printed and
 logged as ``summary.csv`` / ``summary.txt``, and the process exits with status 1 if any job
-crashed or died (fit failures are results, not crashes, and do not count).
+crashed or died (fit failures are results, not crashes, and do not count).  It also stops the
+joblib launcher's idle worker processes (:func:`stop_idle_job_workers`): left alone, the
+interpreter's exit joins a worker that only leaves after joblib's 300 s idle timeout, so a
+finished sweep could sit for minutes after printing its summary.
 
 When the launcher itself raises (joblib stops a sweep whose worker process died), Hydra never
 calls ``on_multirun_end``; an ``atexit`` hook then closes the parent FAILED (tag
@@ -185,6 +188,9 @@ class SweepTracking(Callback):
         if self.store is None or self.sweep_id is None:
             return
         atexit.unregister(self._abandon)
+        stopped = stop_idle_job_workers()     # every job has returned: nothing is lost
+        if stopped:
+            log.debug("stopped %d idle joblib worker(s)", stopped)
         from experiments.redact import redact_file
 
         redact_file(Path(sweep_dir_of(config.hydra)) / "multirun.yaml")
@@ -222,6 +228,10 @@ class SweepTracking(Callback):
         if self.store is None or self.sweep_id is None:
             return
         try:
+            stop_idle_job_workers()
+        except Exception:                  # exiting anyway; the runs below matter more
+            pass
+        try:
             killed = self.store.kill_unfinished(self.sweep_id)
             from experiments.tracking import TAG_ABANDONED
 
@@ -231,6 +241,23 @@ class SweepTracking(Callback):
                   "marked KILLED; rerun the same command to complete what is missing", file=sys.stderr, flush=True)
         except Exception as e:    # exiting anyway: say so, never mask the original error
             print(f"sweep {self.sweep_id}: could not close its runs at exit ({e})", file=sys.stderr)
+
+
+def stop_idle_job_workers() -> int:
+    """Shut down joblib's reusable (loky) executor of this process, if it has one; returns how
+    many worker processes it had.
+
+    joblib keeps its workers for reuse and each leaves by itself only after ``idle_worker_timeout``
+    (300 s); at interpreter exit the parent joins them, so without this a sweep whose summary is
+    printed can wait up to five minutes to exit.  A no-op when joblib was never used here.
+    """
+    executors = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(executors, "_executor", None) if executors is not None else None
+    if executor is None:
+        return 0
+    workers = len(getattr(executor, "_processes", None) or {})
+    executor.shutdown(wait=True)
+    return workers
 
 
 def _metric(key: str, value: float):
