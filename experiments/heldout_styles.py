@@ -7,10 +7,15 @@ measured values from :class:`experiments.data.Dataset`, and
   over the placeable takes, per style dimension), ``heldout_style_spearman`` (the lowest over the
   dimensions: every dimension must rank the takes; for P = 1 the one value) and
   ``heldout_style_not_placeable`` (takes not placeable on some dimension);
+- the same Spearman over the takes of each held-out kind (:data:`experiments.data.HELDOUT_KINDS`):
+  ``heldout_style_spearman/<kind>`` (lowest over the dimensions) and
+  ``heldout_style_spearman/<measure>/<kind>``, where a kind has enough takes to rank;
 - the artifact ``style_estimates.json`` (the per-take rows, the correlations, the rule) and the
   same rows as ``style_estimates.csv``.
 
-A take that is not placeable is logged with its reason and recorded with ``theta_hat`` empty.
+The takes are placed once (:func:`place_heldout`): the same estimates give the held-out style
+estimate error of :mod:`experiments.pipeline` and these placements.  A take that is not placeable
+is logged with its reason and recorded with ``theta_hat`` empty.
 """
 from __future__ import annotations
 
@@ -29,6 +34,26 @@ ESTIMATES_JSON = "style_estimates.json"
 ESTIMATES_CSV = "style_estimates.csv"
 #: Per-dimension metrics: ``heldout_style_spearman/<measure>``.
 PER_DIMENSION_PREFIXES = ("heldout_style_spearman/",)
+
+
+def spearman_parts(name: str, prefix: str = "heldout_style_spearman") -> tuple[str, str] | None:
+    """``(dimension, kind)`` of a Spearman metric's name, each "" when absent, or None for another metric.
+
+    ``heldout_style_spearman`` -> ("", ""); ``.../speed`` -> ("speed", ""); ``.../within_style`` ->
+    ("", "within_style"); ``.../speed/within_style`` -> ("speed", "within_style").  ``prefix`` lets a caller
+    pass names as its table spells them (e.g. ``metrics.heldout_style_spearman``).
+    """
+    from experiments.data import HELDOUT_KINDS
+
+    if name == prefix:
+        return "", ""
+    if not name.startswith(prefix + "/"):
+        return None
+    parts = name[len(prefix) + 1:].split("/")
+    kind = parts.pop() if parts[-1] in HELDOUT_KINDS else ""
+    if len(parts) > 1 or (parts and not parts[0]):
+        return None
+    return (parts[0] if parts else ""), kind
 
 
 def _to_units(data, p: int):
@@ -61,8 +86,9 @@ def measured_matrix(takes, n_styles: int) -> np.ndarray:
                                                                                                    n_styles)
 
 
-def record_placements(model, X_held, data, art: Path, measure: str, into: dict) -> list[dict]:
-    """Place every held-out take, put the metrics into ``into`` and write the artifacts.
+def place_heldout(model, X_held, data) -> list:
+    """Every held-out take's :class:`~sdtg.metrics.style_placement.StylePlacement`, its estimation warnings
+    logged with the take's name (empty without held-out takes).
 
     Parameters
     ----------
@@ -70,6 +96,41 @@ def record_placements(model, X_held, data, art: Path, measure: str, into: dict) 
         Fitted.
     X_held : list of ndarray
         The held-out takes encoded as the model was trained.
+    data : experiments.data.Dataset
+    """
+    from sdtg.metrics.style_placement import place_styles
+
+    if not data.heldout:
+        return []
+    placements = place_styles(model, X_held, [t.name for t in data.heldout])
+    for pl in placements:
+        for message in pl.warnings:
+            log.warning("estimate_style on %s: %s", pl.name, message)
+    return placements
+
+
+def spearman_by_kind(placements, measured, kinds, dims) -> dict:
+    """``{kind: ndarray (P,)}``: :func:`~sdtg.metrics.style_placement.placement_spearman` over each held-out
+    kind's takes (:data:`experiments.data.HELDOUT_KINDS`), for the kinds present."""
+    from experiments.data import HELDOUT_KINDS
+    from sdtg.metrics.style_placement import placement_spearman
+
+    out = {}
+    kinds = np.asarray(kinds, dtype=object)
+    for kind in HELDOUT_KINDS:
+        idx = np.flatnonzero(kinds == kind)
+        if idx.size:
+            out[kind] = placement_spearman([placements[i] for i in idx], np.asarray(measured)[idx])
+    return out
+
+
+def record_placements(placements, data, art: Path, measure: str, into: dict) -> list[dict]:
+    """Put the metrics of the held-out takes' placements into ``into`` and write the artifacts.
+
+    Parameters
+    ----------
+    placements : list of StylePlacement
+        :func:`place_heldout` of the run's model on ``data.heldout``.
     data : experiments.data.Dataset
     art : Path
         The run's artifact folder.
@@ -84,20 +145,23 @@ def record_placements(model, X_held, data, art: Path, measure: str, into: dict) 
     list of dict
         The rows of :func:`sdtg.metrics.style_placement.placement_rows` (empty without held-out takes).
     """
-    from sdtg.metrics.style_placement import MIN_PROFILE_NATS, place_styles, placement_rows, placement_spearman
+    from sdtg.metrics.style_placement import MIN_PROFILE_NATS, placement_rows, placement_spearman
 
     if not data.heldout:
         return []
     from experiments.calibrated_requests import style_dimensions
 
     dims = style_dimensions(data, measure) or list(data.style_keys)
-    placements = place_styles(model, X_held, [t.name for t in data.heldout])
+    if len(placements) != len(data.heldout):
+        raise ValueError(f"placements must hold one placement per held-out take ({len(data.heldout)}); "
+                         f"got {len(placements)}")
     measured = measured_matrix(data.heldout, len(dims))
     thetas = np.stack([np.atleast_1d(t.theta).astype(float) for t in data.heldout])
     converters = [_to_units(data, p) for p in range(len(dims))]
+    kinds = [getattr(t, "heldout_kind", None) for t in data.heldout]
     rows = placement_rows(placements, measured, thetas, dims,
                           to_units=converters if all(c is not None for c in converters) else None,
-                          kinds=[getattr(t, "heldout_kind", None) for t in data.heldout])
+                          kinds=kinds)
     for row in rows:
         if not row["placeable"]:
             log.warning("estimate_style on %s: %s", row["take"], row["status"])
@@ -108,7 +172,16 @@ def record_placements(model, X_held, data, art: Path, measure: str, into: dict) 
     if rho.size and np.isfinite(rho).all():
         into["heldout_style_spearman"] = float(rho.min())
     into["heldout_style_not_placeable"] = int(sum(not pl.placeable.all() for pl in placements))
+    by_kind = spearman_by_kind(placements, measured, kinds, dims)
+    for kind, rho_k in by_kind.items():
+        for dim, r in zip(dims, rho_k):
+            if np.isfinite(r):
+                into[f"heldout_style_spearman/{dim}/{kind}"] = float(r)
+        if rho_k.size and np.isfinite(rho_k).all():
+            into[f"heldout_style_spearman/{kind}"] = float(rho_k.min())
     record = {"dimensions": dims, "spearman": {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho)},
+              "spearman_by_kind": {kind: {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho_k)}
+                                   for kind, rho_k in by_kind.items()},
               "rule": f"placeable when the log-likelihood profile along the axis ranges over at least "
                       f"{MIN_PROFILE_NATS:.2f} nats across the search box; Spearman over placeable takes only",
               "takes": rows}

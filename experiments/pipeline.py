@@ -23,7 +23,7 @@ from experiments.data import HELDOUT_KINDS, Dataset, load_dataset
 from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
 from experiments.calibrated_requests import first_measure, run_requests, style_dimensions, train_measured
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
-from experiments.heldout_styles import record_placements
+from experiments.heldout_styles import place_heldout, record_placements
 from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
 from experiments.style_path_run import run_style_path
 from experiments.training_features import FEATURES_ARTIFACT, write_features
@@ -34,7 +34,6 @@ from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.motion_quality import foot_locked, grid_plausibility, motion_quality
 from sdtg.metrics.style_control import (interpolation_test, reproduction_test, speed_test, style_measure,
                                         walker_truth_comparison)
-from sdtg.model.style_estimation import StyleEstimationWarning
 
 log = logging.getLogger(__name__)
 
@@ -163,11 +162,13 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     _write_fit(fit, enc, data, art, with_features=cfg["artifacts"]["model"])
     metrics, tags = {**enc.metrics, **fit.metrics}, dict(fit.tags)
     after_fit = _StepsAfterFit(tags, art)
-    synthesis = None
+    synthesis, placements = None, None
     if not fit.outcome.failed:
         if cfg["artifacts"]["model"]:
             after_fit.run("model.save", _save_model, fit.model, art)
         held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
+        # each held-out take's style estimated once: the estimate error below and the placements share it
+        placements = after_fit.run("style estimates", place_heldout, fit.model, enc.X_held, data)
         if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
             after_fit.run("attribution", _attribution, fit.model, enc, data, art)
         synthesis = after_fit.run("synthesis", _synthesise_grid, fit.model, enc, data, cfg, art)   # synthesis
@@ -183,7 +184,7 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             after_fit.run("synthesis.heldout", _synthesise_heldout, synthesis, fit.model, enc, data, cfg)
             if synthesis.heldout:
                 after_fit.run("metrics.heldout", _measure_heldout, synthesis, fit.model, enc, data, cfg, art,
-                              record, into=metrics, heldout_loglik=held_scores)
+                              record, into=metrics, heldout_loglik=held_scores, placements=placements)
     if synthesis is not None:
         def synthesise(theta):
             return _synthesize(fit.model, theta, enc.encoder, cfg["synthesis"], synthesis.side).motion
@@ -195,8 +196,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
                       style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])), art, into=metrics,
                       plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured,
                       calibration=calibration)
-    if not fit.outcome.failed:
-        after_fit.run("style placement", record_placements, fit.model, enc.X_held, data, art,
+    if not fit.outcome.failed and placements is not None:
+        after_fit.run("style placement", record_placements, placements, data, art,
                       first_measure(cfg["metrics"]["style_measure"]), into=metrics)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
@@ -679,10 +680,11 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
 
 
 def _measure_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path,
-                     record: dict, into: dict, heldout_loglik=None) -> None:
+                     record: dict, into: dict, placements: list, heldout_loglik=None) -> None:
     """(b) held-out takes: synthesised at their style, compared after DTW and by style measure, and the
     model's estimate of their style, into ``into`` and the per-take entries of ``synthesis.json``
-    (with ``heldout_loglik``, each held-out take's log-likelihood per frame)."""
+    (with ``heldout_loglik``, each held-out take's log-likelihood per frame).  The estimates are those of
+    ``placements`` (:func:`experiments.heldout_styles.place_heldout` of the same takes), not made again."""
     measure, band = first_measure(cfg["metrics"]["style_measure"]), cfg["metrics"]["dtw_band"]
     if data.heldout:
         motion_errors = heldout_motion_errors(syn.heldout, enc.held_decoded, [t.motion for t in data.heldout],
@@ -690,11 +692,9 @@ def _measure_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: 
         into.update({k: motion_errors[k] for k in ("heldout_dtw_mpjpe_cm", "heldout_style_error")})
         into.update(_by_kind(enc.held_kinds, motion_errors["dtw_mpjpe_cm"], "heldout_dtw_mpjpe_cm"))
         into.update(_by_kind(enc.held_kinds, motion_errors["style_error"], "heldout_style_error"))
-        with warnings.catch_warnings(record=True) as caught:     # each names its take
-            warnings.simplefilter("always", StyleEstimationWarning)
-            estimates = style_estimate_errors(model, enc.X_held, enc.held_thetas, [t.name for t in data.heldout])
-        for w in caught:
-            log.warning("%s", w.message)
+        # the placements' estimates (place_heldout logged their warnings, each with its take's name)
+        estimates = style_estimate_errors(model, enc.X_held, enc.held_thetas, [t.name for t in data.heldout],
+                                          theta_hats=[pl.theta_hat for pl in placements])
         into["heldout_style_estimate_error"] = estimates["heldout_style_estimate_error"]
         into.update(_by_kind(enc.held_kinds, estimates["style_estimate_error"], "heldout_style_estimate_error"))
         lls = list(heldout_loglik) if heldout_loglik else [None] * len(data.heldout)

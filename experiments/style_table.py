@@ -32,6 +32,25 @@ COLUMNS = (
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
 PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
                  ("calibrated ramp miss", "calibrated_style_path_error/"))
+#: The held-out Spearman over each kind of held-out take (experiments.heldout_styles), where a run logged it.
+SPEARMAN = "heldout_style_spearman"
+
+
+def _kind_columns(g: pd.DataFrame) -> list:
+    """Columns of the Spearman per held-out kind (``Spearman <kind>``), and per dimension and kind when the
+    group has several dimensions (``Spearman <measure> <kind>``), for the kinds the group's runs logged."""
+    from experiments.data import HELDOUT_KINDS
+    from experiments.heldout_styles import spearman_parts
+
+    parts = {c: spearman_parts(c) for c in g.columns if g[c].notna().any()}
+    dims = sorted({p[0] for p in parts.values() if p and p[0]})
+    out = []
+    for kind in HELDOUT_KINDS:
+        if (("", kind) in parts.values()) or any(p == (d, kind) for p in parts.values() for d in dims):
+            out.append((f"Spearman {kind}", f"{SPEARMAN}/{kind}", "range"))
+            if len(dims) > 1:
+                out += [(f"Spearman {d} {kind}", f"{SPEARMAN}/{d}/{kind}", "range") for d in dims]
+    return out
 
 
 def _range(v: np.ndarray) -> str:
@@ -43,14 +62,19 @@ def _range(v: np.ndarray) -> str:
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     """Rows per (structure, measure) of the runs (columns ``structure``, ``measure`` and the metric names)."""
+    from experiments.heldout_styles import spearman_parts
+
     rows = []
     for (structure, measure), g in runs.groupby(["structure", "measure"], sort=True):
         row = {"structure": structure, "measure": measure, "runs": len(g)}
         columns = list(COLUMNS)
         for header, prefix in PER_DIMENSION:
-            dims = [c[len(prefix):] for c in g.columns if c.startswith(prefix) and g[c].notna().any()]
+            # a per-dimension name has no further "/" (".../speed/within_style" is the kind's, below)
+            dims = [c[len(prefix):] for c in g.columns if c.startswith(prefix) and g[c].notna().any()
+                    and "/" not in c[len(prefix):] and (prefix != SPEARMAN + "/" or spearman_parts(c)[0])]
             if len(dims) > 1:
                 columns += [(f"{header} {d}", prefix + d, "range") for d in sorted(dims)]
+        columns += _kind_columns(g)
         for header, name, how in columns:
             v = pd.to_numeric(g[name], errors="coerce").to_numpy(float) if name in g else np.full(len(g), np.nan)
             row[header] = (_range(v) if how == "range"

@@ -64,3 +64,22 @@ def test_style_estimate_warnings_name_their_take(line_model):
     assert str(w.message).startswith("estimate_style on far: the estimated style [2.0] lies on the search bound")
     with pytest.raises(ValueError, match="names must name every sequence"):
         style_estimate_errors(line_model, [np.zeros((5, 3))], [[0.0]], names=["a", "b"])
+
+
+def test_given_estimates_give_the_same_errors_without_asking_the_model(line_model):
+    """One estimate per take serves both the error and the placements: passing the estimates the
+    model makes gives the same errors as estimating, and the model is not asked again."""
+    at = lambda theta: np.tile([theta, 0.0, 0.0], (40, 1))                      # noqa: E731
+    seqs, thetas = [at(0.3), at(0.8)], [[0.3], [0.5]]
+    estimated = style_estimate_errors(line_model, seqs, thetas)
+    hats = [line_model.estimate_style(x)[0] for x in seqs]
+
+    class Unasked:
+        def estimate_style(self, *a, **k):
+            raise AssertionError("estimate_style called although the estimates were given")
+
+    given = style_estimate_errors(Unasked(), seqs, thetas, theta_hats=hats)
+    assert given == estimated
+    assert given["style_estimate_error"] == pytest.approx([0.0, 0.3], abs=1e-6)
+    with pytest.raises(ValueError, match="one estimate per sequence"):
+        style_estimate_errors(line_model, seqs, thetas, theta_hats=[[0.3]])

@@ -49,6 +49,15 @@ def test_held_out_walks_are_placed_at_their_knob_and_the_spearman_is_logged(walk
     assert res.metrics["heldout_style_spearman"] == pytest.approx(expected, abs=1e-12)
     assert res.metrics["heldout_style_not_placeable"] == 0
     assert record["spearman"]["hand_height_right"] == pytest.approx(expected, abs=1e-12)
+    # every walk held out here is at a knob no training walk has: the one kind's Spearman is the whole one
+    assert {r["kind"] for r in rows} == {"other_style"}
+    assert res.metrics["heldout_style_spearman/hand_height_right/other_style"] == pytest.approx(expected, abs=1e-12)
+    assert res.metrics["heldout_style_spearman/other_style"] == pytest.approx(expected, abs=1e-12)
+    assert "heldout_style_spearman/within_style" not in res.metrics
+    assert record["spearman_by_kind"] == {"other_style": {"hand_height_right": pytest.approx(expected, abs=1e-12)}}
+    # one estimate per take: the held-out estimate error is that of the recorded theta_hat
+    errors = [abs(r["theta_hat_search"] - r["theta"]) for r in rows]
+    assert res.metrics["heldout_style_estimate_error"] == pytest.approx(np.mean(errors), abs=1e-12)
     with open(res.artifact_dir / "style_estimates.csv") as f:
         table = list(csv.DictReader(f))
     assert [float(r["theta_hat"]) for r in table] == pytest.approx([r["theta_hat"] for r in rows])
@@ -142,3 +151,27 @@ def test_the_report_shows_calibrated_beside_raw_theta_control(requests_run):
     row = table.rows[0]
     assert row[table.header.index("calibrated: worst miss")].value == pytest.approx(res.metrics["calibrated_style_error"])
     assert row[table.header.index("raw theta: worst miss")].value == pytest.approx(res.metrics["uncalibrated_style_error"])
+
+
+def test_spearman_per_kind_ranks_each_kinds_takes_alone():
+    """Six takes, three of each kind, theta_hat and measured with known ranks: each kind's correlation
+    is scipy's over its own takes, and a metric name splits into its dimension and kind."""
+    from experiments.heldout_styles import spearman_by_kind, spearman_parts
+    from sdtg.metrics.style_placement import StylePlacement
+
+    theta = np.array([[0.1], [0.2], [0.3], [0.9], [0.5], [0.7]])
+    measured = np.array([[1.0], [2.0], [3.0], [1.0], [2.0], [3.0]])
+    kinds = ["within_style"] * 3 + ["other_style"] * 3
+    pls = [StylePlacement(f"t{h}", theta[h], 0.0, np.ones(1), np.ones(1), np.zeros(1), np.zeros(1, bool),
+                          np.ones(1, bool), []) for h in range(6)]
+    rho = spearman_by_kind(pls, measured, kinds, ["speed"])
+    assert rho["within_style"][0] == pytest.approx(1.0)
+    assert rho["other_style"][0] == pytest.approx(spearmanr(theta[3:, 0], measured[3:, 0]).statistic)   # -0.5
+    assert rho["other_style"][0] == pytest.approx(-0.5)
+    assert spearman_by_kind(pls[:3], measured[:3], kinds[:3], ["speed"]).keys() == {"within_style"}
+    assert spearman_parts("heldout_style_spearman") == ("", "")
+    assert spearman_parts("heldout_style_spearman/speed") == ("speed", "")
+    assert spearman_parts("heldout_style_spearman/within_style") == ("", "within_style")
+    assert spearman_parts("heldout_style_spearman/speed/other_style") == ("speed", "other_style")
+    assert spearman_parts("metrics.heldout_style_spearman/speed", "metrics.heldout_style_spearman") == ("speed", "")
+    assert spearman_parts("heldout_style_spearmanx") is None and spearman_parts("calibrated_style_error") is None

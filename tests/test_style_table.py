@@ -30,3 +30,22 @@ def test_two_dimensions_get_a_column_each():
                          "heldout_style_spearman/hand": [0.5, 0.7]})
     row = summarise(runs).iloc[0]
     assert row["Spearman speed"] == "0.85 (0.80 to 0.90)" and row["Spearman hand"] == "0.60 (0.50 to 0.70)"
+
+
+def test_the_spearman_per_held_out_kind_gets_its_columns_and_is_not_taken_for_a_dimension():
+    runs = pd.DataFrame({"structure": ["dtg", "dtg"], "measure": ["[speed, hand]"] * 2,
+                         "heldout_style_spearman": [0.5, 0.7], "heldout_style_spearman/speed": [0.9, 0.8],
+                         "heldout_style_spearman/hand": [0.5, 0.7],
+                         "heldout_style_spearman/within_style": [0.4, 0.6],
+                         "heldout_style_spearman/speed/within_style": [1.0, 0.8],
+                         "heldout_style_spearman/hand/within_style": [0.4, 0.6]})
+    row = summarise(runs).iloc[0]
+    assert row["Spearman within_style"] == "0.50 (0.40 to 0.60)"
+    assert row["Spearman speed within_style"] == "0.90 (0.80 to 1.00)"
+    assert row["Spearman hand within_style"] == "0.50 (0.40 to 0.60)"
+    # the kinds are not dimensions, and a kind no run logged has no column
+    assert not any(c in row.index for c in ("Spearman speed/within_style", "Spearman other_style"))
+    one = summarise(pd.DataFrame({"structure": ["dtg"], "measure": ["speed"], "heldout_style_spearman": [0.7],
+                                  "heldout_style_spearman/speed": [0.7],
+                                  "heldout_style_spearman/other_style": [0.2]})).iloc[0]
+    assert one["Spearman other_style"] == "0.20 (0.20 to 0.20)" and "Spearman speed other_style" not in one.index

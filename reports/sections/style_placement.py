@@ -89,10 +89,18 @@ def style_placement_section(builder) -> Section:
                     "column is the lowest over the dimensions). A take is not placeable when its log-likelihood "
                     "varies by less than 1.92 nats (chi2(1, .95)/2) along that axis over the whole search box, "
                     "as when a state whose style slope is zero absorbs it; it is counted, not ranked."))
-    dims = sorted(c[len(metric("heldout_style_spearman/")):] for c in runs.columns
-                  if c.startswith(metric("heldout_style_spearman/")))
+    from experiments.data import HELDOUT_KINDS
+    from experiments.heldout_styles import spearman_parts
+
+    parts = [spearman_parts(c, metric("heldout_style_spearman")) for c in runs.columns]
+    dims = sorted({p[0] for p in parts if p and p[0]})
+    kinds = [k for k in HELDOUT_KINDS if any(p and p[1] == k for p in parts)]
     cols = [("Spearman (lowest dimension)", metric("heldout_style_spearman"))]
     cols += [(f"Spearman {d}", metric(f"heldout_style_spearman/{d}")) for d in dims]
+    # the same over each kind of held-out take (another take of a training style, or a style that never trained)
+    cols += [(f"Spearman {k}", metric(f"heldout_style_spearman/{k}")) for k in kinds]
+    if len(dims) > 1:
+        cols += [(f"Spearman {d} {k}", metric(f"heldout_style_spearman/{d}/{k}")) for k in kinds for d in dims]
     cols.append(("takes not placeable", metric("heldout_style_not_placeable")))
     s.add(summary_table(runs, "style-placement-table", "Held-out takes' estimated style against measured", cols))
     if has_values(runs, metric("calibrated_style_error")):

@@ -58,7 +58,7 @@ def heldout_motion_errors(synthesised, decoded, captured, measure: str, band: fl
             "heldout_dtw_mpjpe_cm": finite_mean(errs), "heldout_style_error": finite_mean(style_errs)}
 
 
-def style_estimate_errors(model, sequences, thetas, names=None) -> dict:
+def style_estimate_errors(model, sequences, thetas, names=None, theta_hats=None) -> dict:
     """How far :meth:`~sdtg.model.StyleHMM.estimate_style` places each sequence from its theta.
 
     Parameters
@@ -71,6 +71,10 @@ def style_estimate_errors(model, sequences, thetas, names=None) -> dict:
         Each take's style.
     names : sequence of str, optional
         Take names for the warnings (default ``sequence <h>``).
+    theta_hats : array_like (H, P), optional
+        The estimates already made (e.g. :attr:`sdtg.metrics.style_placement.StylePlacement.theta_hat`
+        of the same takes at the same search box): used as they are, so one estimate serves both
+        this error and the placements; ``model`` is then not asked and nothing is warned.
 
     Returns
     -------
@@ -90,6 +94,14 @@ def style_estimate_errors(model, sequences, thetas, names=None) -> dict:
     names = [f"sequence {h}" for h in range(len(sequences))] if names is None else list(names)
     if len(names) != len(sequences):
         raise ValueError(f"names must name every sequence; got {len(names)} names for {len(sequences)} sequences")
+    if theta_hats is not None:
+        found = np.asarray(theta_hats, dtype=float)
+        found = found.reshape(thetas.shape) if found.size == thetas.size else found
+        if found.shape != thetas.shape:
+            raise ValueError(f"theta_hats must hold one estimate per sequence and dimension {thetas.shape}; got "
+                             f"shape {np.shape(theta_hats)}")
+        errs = [float(np.abs(h - t).mean()) for h, t in zip(found, thetas)]
+        return {"style_estimate_error": errs, "heldout_style_estimate_error": finite_mean(errs)}
     from sdtg.model.style_estimation import StyleEstimationWarning
 
     errs = []
