@@ -195,7 +195,7 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         after_fit.run("style path", run_style_path, fit.model, enc.encoder, data, cfg["synthesis"],
                       style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])), art, into=metrics,
                       plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured,
-                      calibration=calibration)
+                      calibration=calibration, side=(synthesis.side or _SideModels()).synthesize_kwargs())
     if not fit.outcome.failed and placements is not None:
         after_fit.run("style placement", record_placements, placements, data, art,
                       first_measure(cfg["metrics"]["style_measure"]), into=metrics)

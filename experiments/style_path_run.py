@@ -64,10 +64,13 @@ def calibration_of(record: dict | None):
 
 
 def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, into: dict, plots: bool = True,
-                   bvh: bool = True, train_measured: Callable | None = None, calibration: dict | None = None
-                   ) -> dict | None:
+                   bvh: bool = True, train_measured: Callable | None = None, calibration: dict | None = None,
+                   side: Mapping | None = None) -> dict | None:
     """Synthesise the configured style path, measure it per cycle, log and write what the module docstring lists.
 
+    The walk is made as the run's grid is (``synthesis.method``): the paper's key poses, or the ML
+    trajectory with each frame's means at its own theta and the run's side models ``side``
+    (``contacts``, ``accelerations``, ``floor``: :func:`sdtg.synthesis.style_path.synthesize_style_path`).
     With ``calibration`` (the run's ``calibration.json`` record, :mod:`experiments.calibrated_requests`)
     a second walk requests the same curve in the measure's unit: keyframes at every cycle's middle at the
     theta the calibration gives for the requested value (``calibrated_style_path_error``)."""
@@ -81,10 +84,17 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
     times, thetas, n = spec
     durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
 
+    method = scfg.get("method", "keypose")
+    if method == "mlpg":
+        options = {"method": "mlpg", "mode": scfg["mixture"] if scfg["mixture"] in ("dominant", "em") else "dominant",
+                   "contact_sigma": float(scfg.get("planted_sigma_m_s", 0.02)),
+                   **{k: v for k, v in (side or {}).items() if k in ("contacts", "accelerations", "floor")}}
+    else:
+        options = {"mode": scfg["mixture"] if scfg["mixture"] in ("dominant", "weighted") else "dominant"}
+
     def walk(key_times, key_thetas):
         return synthesize_style_path(model, key_times, key_thetas, encoder, n_cycles=n, durations=durations,
-                                     mode=scfg["mixture"] if scfg["mixture"] in ("dominant", "weighted") else "dominant",
-                                     cycle=scfg.get("cycle", "probable"))
+                                     cycle=scfg.get("cycle", "probable"), **options)
 
     result = walk(times, thetas)
     theta_mid = style_at(times, thetas, np.arange(n) + 0.5)                       # (n, P)
@@ -105,7 +115,8 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
         return measured, error
 
     measured, error = per_cycle_error(result.motion, "style_path_error")
-    record = {"measures": list(measures), "keyframes": {"times": times.tolist(), "thetas": thetas.tolist()},
+    record = {"measures": list(measures), "method": method,
+              "keyframes": {"times": times.tolist(), "thetas": thetas.tolist()},
               "n_cycles": n, "theta": theta_mid.tolist(), "requested": requested.tolist(),
               "measured": measured.tolist(), "error": error.tolist(),
               "error_unit": "fraction of the training takes' measured range"}

@@ -189,3 +189,20 @@ def test_the_prior_refuses_other_unknowns_and_lengths():
         prior.normal_equations(T, np.array([0, 1, 2]))
     with pytest.raises(ValueError, match="made for 20 frames"):
         prior.normal_equations(T + 1, FREE)
+
+
+def test_a_prior_at_a_style_per_frame_takes_each_frames_own_mean():
+    """theta (T, P): frame t's mean acceleration is the line of its state and part of hold at theta_t
+    (the ML trajectory of a style path); a constant per-frame theta is the one-style prior."""
+    acc = random_prior(10)
+    q = states_of()
+    theta = np.linspace(-0.5, 1.5, q.size)[:, None]
+    per_frame = acc.prior(q, theta)
+    b = hold_bins(q, acc.n_bins)
+    expected = np.stack([acc.coefficients[q[t], b[t]] @ [theta[t, 0], 1.0] for t in range(1, q.size - 1)])
+    np.testing.assert_allclose(per_frame.mean, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(acc.prior(q, np.full((q.size, 1), 0.6)).mean, acc.prior(q, [0.6]).mean,
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(per_frame.precision, acc.prior(q, [0.6]).precision)
+    with pytest.raises(ValueError, match=r"per-frame theta must be \(T, P\)"):
+        acc.prior(q, theta[:-1])

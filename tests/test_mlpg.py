@@ -60,9 +60,20 @@ def dense_W():
 
 
 def dense_solve(model, theta, q, comps, marginal=(), anchor=None):
-    """argmax of sum_t log N(y_t; mu, Sigma) with dense precisions, by the normal equations."""
+    """argmax of sum_t log N(y_t; mu, Sigma) with dense precisions, by the normal equations; ``theta`` (P,),
+    or (T, P) for a style per frame (frame t's mean Z [theta_t; 1])."""
     W = dense_W()
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim == 2:
+        m = np.concatenate([model.means_[q[t], comps[t]] @ np.append(theta[t], 1.0) for t in range(T)])
+        return _dense_normal_solve(model, W, m, q, comps, marginal, anchor)
     mu = model.means_ @ np.append(theta, 1.0)
+    m = np.concatenate([mu[q[t], comps[t]] for t in range(T)])
+    return _dense_normal_solve(model, W, m, q, comps, marginal, anchor)
+
+
+def _dense_normal_solve(model, W, m, q, comps, marginal=(), anchor=None):
+    """The normal equations (W' P W) x = W' P m for the stacked means ``m`` (T D,), dense."""
     P = np.zeros((T * D, T * D))
     for t in range(T):
         K = model.covariances_[q[t]][comps[t]].precision_
@@ -72,7 +83,6 @@ def dense_solve(model, theta, q, comps, marginal=(), anchor=None):
             Km[np.ix_(keep, keep)] = np.linalg.inv(np.linalg.inv(K)[np.ix_(keep, keep)])
             K = Km
         P[t * D:(t + 1) * D, t * D:(t + 1) * D] = K
-    m = np.concatenate([mu[q[t], comps[t]] for t in range(T)])
     A, b = W.T @ P @ W, W.T @ P @ m
     if anchor is None:
         x = np.linalg.solve(A, b)
@@ -112,6 +122,44 @@ def test_matches_dense_direct_solve(structure, solver):
     comps = np.random.default_rng(5).integers(0, 2, size=T)
     np.testing.assert_allclose(mlpg(model, theta, q, components=comps, solver=solver),
                                dense_solve(model, theta, q, comps), rtol=1e-8, atol=1e-8 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("structure", ["diag", "dtg"])
+@pytest.mark.parametrize("solver", ["banded", "sparse"])
+def test_a_style_per_frame_matches_the_dense_solve_with_per_frame_means(structure, solver):
+    """theta changing along the frames (a ramp of two dimensions): each frame's mean is Z [theta_t; 1],
+    taken as it is; the solve is the dense normal equations' with those means stacked, with the
+    dominant components, given ones, and a free_static anchor."""
+    model = random_model(structure, seed=4)
+    model.means_ = np.concatenate([model.means_, np.random.default_rng(8).normal(size=model.means_[..., :1].shape)],
+                                  axis=-1)                                     # P = 2
+    q = states_of()
+    theta = np.column_stack([np.linspace(-0.5, 1.5, T), np.linspace(1.0, 0.0, T)])    # (T, 2)
+    dominant = np.argmax(model.weights_, axis=1)[q]
+    ref = dense_solve(model, theta, q, dominant)
+    np.testing.assert_allclose(mlpg(model, theta, q, solver=solver), ref, rtol=1e-8, atol=1e-8 * np.abs(ref).max())
+    comps = np.random.default_rng(5).integers(0, 2, size=T)
+    np.testing.assert_allclose(mlpg(model, theta, q, components=comps, solver=solver),
+                               dense_solve(model, theta, q, comps), rtol=1e-8, atol=1e-8 * np.abs(ref).max())
+    anchor = np.array([1.5, -0.5])
+    np.testing.assert_allclose(mlpg(model, theta, q, free_static=[0, 2], anchor=anchor, solver=solver),
+                               dense_solve(model, theta, q, dominant, marginal=np.array([0, 2]), anchor=anchor),
+                               rtol=1e-8, atol=1e-8 * np.abs(ref).max())
+    # the per-frame means differ from any one style's: a constant theta at the ramp's middle is another walk
+    assert np.abs(mlpg(model, theta.mean(axis=0), q, solver=solver) - ref).max() > 1e-3 * np.abs(ref).max()
+    with pytest.raises(ValueError, match=r"one style per frame"):
+        mlpg(model, theta[:-1], q)
+
+
+def test_a_constant_style_per_frame_is_the_one_style_solve_through_em_and_exp_maps():
+    """The per-frame branches (EM's densities, the relinearised assembly of exp-map joints) at a style
+    that does not change give the one-style solve."""
+    model = random_model("dtg", seed=9)
+    q = states_of()
+    each = np.full((T, 1), 0.3)
+    for kw in ({"mixture": "em"}, {"exp_maps": [[0, 1, 2]]}, {"exp_maps": [[0, 1, 2]], "solver": "sparse"}):
+        one = mlpg(model, [0.3], q, **kw)
+        np.testing.assert_allclose(mlpg(model, each, q, **kw), one, rtol=1e-9, atol=1e-9 * np.abs(one).max())
 
 
 @pytest.mark.parametrize("structure", ["full", "dtg"])

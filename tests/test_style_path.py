@@ -67,3 +67,63 @@ def test_a_ramp_over_eight_cycles_raises_the_hand_cycle_by_cycle_without_a_seam(
 
     ends = max(max_step(synthesize(model, [t], enc, n_cycles=n, durations=dur, cyclic=False).motion) for t in (0, 1))
     assert max_step(ramp.motion) <= 1.05 * ends
+
+
+def _walker_accelerations(model, enc):
+    from sdtg.synthesis import StateAccelerations
+
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
+    return StateAccelerations.learn(model, enc, enc.transform(walks), [[0.0], [1.0]])
+
+
+def test_a_constant_path_by_the_ml_trajectory_is_the_ml_synthesis_at_that_theta(walker_fit):
+    """method="mlpg": the path's per-frame means at a constant theta (and the accelerations' per-frame
+    means) give the ML trajectory at that one theta."""
+    model, enc = walker_fit
+    dur = np.minimum(expected_durations(model.transmat_), 100.0)
+    acc = _walker_accelerations(model, enc)
+    for side in ({}, {"accelerations": acc}):
+        path = synthesize_style_path(model, [0.0, 3.0], [0.4, 0.4], enc, n_cycles=3, durations=dur, method="mlpg",
+                                     **side)
+        fixed = synthesize(model, [0.4], enc, n_cycles=3, durations=dur, method="mlpg", **side)
+        np.testing.assert_allclose(path.poses, fixed.poses, rtol=0, atol=1e-8 * np.abs(fixed.poses).max())
+        np.testing.assert_allclose(path.style, [0.4])
+    with pytest.raises(ValueError, match="use method='mlpg'"):
+        synthesize_style_path(model, [0.0, 3.0], [0.4, 0.4], enc, n_cycles=3, durations=dur, accelerations=acc)
+
+
+def _max_steps(motion) -> np.ndarray:
+    """Per frame t, the largest joint displacement between frames t and t+1 (cm)."""
+    x = motion.world_positions()
+    return np.linalg.norm(np.diff(x, axis=0), axis=-1).max(axis=1)
+
+
+@pytest.mark.slow
+def test_an_ml_trajectory_path_follows_the_requested_style_per_cycle_without_a_seam(walker_fit):
+    """Walker ground truth: the hand rises with theta.  A path that rises and turns (keyframes 0 -> 1 ->
+    0.5 at cycles 0, 2, 4) by the ML trajectory moves the hand cycle by cycle as the path does (up, up,
+    down); each cycle's hand height is within 5 % of the span of the constant-theta ML walk at that
+    cycle's mean theta; and there is no seam: the per-frame pose jump at the interior keyframe is no
+    larger than elsewhere, and no jump exceeds the constant-style walks' own."""
+    model, enc = walker_fit
+    dur = np.minimum(expected_durations(model.transmat_), 100.0)
+    n = 4
+    times, thetas = [0.0, 2.0, float(n)], [0.0, 1.0, 0.5]
+    turn = synthesize_style_path(model, times, thetas, enc, n_cycles=n, durations=dur, method="mlpg")
+    per_cycle = measure_per_cycle(turn.motion, hand_height, n)
+    mid = style_at(times, thetas, np.arange(n) + 0.5)[:, 0]                 # 0.25, 0.75, 0.875, 0.625
+    np.testing.assert_array_equal(np.sign(np.diff(per_cycle)), np.sign(np.diff(mid)))
+    const = {t: synthesize(model, [t], enc, n_cycles=1, durations=dur, method="mlpg").motion
+             for t in (0.0, 1.0, *mid)}
+    expected = np.array([hand_height(const[t]) for t in mid])
+    span = hand_height(const[1.0]) - hand_height(const[0.0])
+    assert span > 0.1                                                    # m: the knob moves the hand
+    assert np.abs(per_cycle - expected).max() < 0.05 * span
+    steps = _max_steps(turn.motion)
+    cycle_frames = float(dur[np.asarray(turn.state_path[:len(turn.state_path) // n])].sum())
+    at_key = int(round(2.0 * cycle_frames))
+    near = np.zeros(steps.size, bool)
+    near[max(0, at_key - 2):at_key + 2] = True
+    assert steps[near].max() <= steps[~near].max()
+    assert steps.max() <= 1.05 * max(_max_steps(m).max() for m in const.values())

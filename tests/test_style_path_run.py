@@ -65,3 +65,37 @@ def test_the_ramp_requested_through_the_calibration_meets_the_line_closer(tmp_pa
     assert res.metrics["calibrated_style_path_error/hand_height_right"] == pytest.approx(c_miss.max(), rel=1e-9)
     # the calibration inverts the synthesis' own map: per cycle closer to the line than the raw theta ramp
     assert res.metrics["calibrated_style_path_error"] < res.metrics["style_path_error"]
+
+
+def test_an_mlpg_run_walks_the_path_by_the_ml_trajectory_with_its_side_models(tmp_path):
+    """synthesis.method=mlpg: the style path is the ML trajectory with the run's side models (here the
+    accelerations), measured per cycle as the walk synthesize_style_path makes."""
+    from experiments.calibrated_requests import train_measured
+    from experiments.data import load_dataset
+    from experiments.pipeline import _encode
+    from experiments.style_path_run import run_style_path
+    from sdtg.model import StyleHMM
+    from sdtg.motion.styles import hand_height
+    from sdtg.synthesis import StateAccelerations, expected_durations
+    from sdtg.synthesis.style_path import measure_per_cycle, synthesize_style_path
+
+    c = cfg(["synthesis=mlpg", "synthesis.style_path={times:[0,2],thetas:[0,1],n_cycles:2}"])
+    data = load_dataset(c["data"])
+    enc = _encode(c["features"], data)
+    model = StyleHMM(n_states=4, n_mix=1, structure="dtg", n_iter=8, random_state=0).fit(enc.X, enc.thetas)
+    acc = StateAccelerations.learn(model, enc.encoder, enc.X, enc.thetas)
+    into = {}
+    record = run_style_path(model, enc.encoder, data, c["synthesis"], ["hand_height_right"], tmp_path, into,
+                            plots=False, bvh=False, train_measured=train_measured,
+                            side={"accelerations": acc, "contacts": None, "floor": None, "phase_keys": None})
+    assert record["method"] == "mlpg"
+    dur = np.minimum(expected_durations(model.transmat_), float(c["synthesis"]["max_state_frames"]))
+    walk = synthesize_style_path(model, [0.0, 2.0], [0.0, 1.0], enc.encoder, n_cycles=2, durations=dur,
+                                 method="mlpg", cycle=c["synthesis"]["cycle"], accelerations=acc,
+                                 contact_sigma=c["synthesis"]["planted_sigma_m_s"])
+    np.testing.assert_allclose(np.array(record["measured"])[:, 0], measure_per_cycle(walk.motion, hand_height, 2),
+                               rtol=1e-9)
+    without = synthesize_style_path(model, [0.0, 2.0], [0.0, 1.0], enc.encoder, n_cycles=2, durations=dur,
+                                    method="mlpg", cycle=c["synthesis"]["cycle"])
+    assert np.abs(without.poses - walk.poses).max() > 1e-6        # the accelerations were used
+    assert into["style_path_error"] == pytest.approx(np.max(record["error"]), rel=1e-12)

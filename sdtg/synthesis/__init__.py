@@ -33,7 +33,7 @@ from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.floor import FloorContact, FloorLevels
-from sdtg.synthesis.generate import MAX_FRAMES, METHODS, sample_motion, synthesize
+from sdtg.synthesis.generate import MAX_FRAMES, METHODS, mlpg_along_path, sample_motion, synthesize
 from sdtg.synthesis.keypose import KEY_POSE_MODES, PhaseKeyPoses, hermite_frames, key_poses
 from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
                                  mlpg_trajectory, structured_precision, trajectory_log_likelihood)
@@ -45,7 +45,7 @@ from sdtg.synthesis.style_path import measure_per_cycle, style_at, synthesize_st
 __all__ = [
     "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES",
     "MAX_FRAMES", "METHODS", "MIXTURE_MODES", "PHASE_BINS", "PhaseKeyPoses", "PlantedFeet", "SIGMA_M_S", "SOLVERS",
-    "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult",
+    "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult", "mlpg_along_path",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",

@@ -170,14 +170,23 @@ class StateAccelerations:
         return self.coefficients @ np.append(theta, 1.0)
 
     def prior(self, states, theta) -> "AccelerationPrior":
-        """The term of the MLPG objective along a frame-level state sequence at style ``theta``."""
+        """The term of the MLPG objective along a frame-level state sequence at style ``theta`` (P,), or at
+        each frame's own style ``theta`` (T, P) (a style that changes along the walk)."""
         q = np.asarray(states, dtype=int).ravel()
         N = self.coefficients.shape[0]
         if q.size < 3 or q.min() < 0 or q.max() >= N:
             raise ValueError(f"states must be at least 3 frames of states 0..{N - 1}; got {q.size} frames, "
                              f"values {q.min() if q.size else None}..{q.max() if q.size else None}")
         b = hold_bins(q, self.n_bins)
-        mean = self.means(theta)[q, b][1:-1]
+        th = np.asarray(theta, dtype=float)
+        if th.ndim == 2:
+            P1 = self.coefficients.shape[-1]
+            if th.shape != (q.size, P1 - 1):
+                raise ValueError(f"a per-frame theta must be (T, P) = ({q.size}, {P1 - 1}); got {th.shape}")
+            omega = np.column_stack([th, np.ones(q.size)])
+            mean = np.einsum("tdp,tp->td", self.coefficients[q, b], omega)[1:-1]
+        else:
+            mean = self.means(theta)[q, b][1:-1]
         precision = 1.0 / self.variances[q, b][1:-1]
         return AccelerationPrior(mean, precision, self.dims, self.frame_time)
 

@@ -182,7 +182,50 @@ def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random
         held = sample_durations(model.transmat_, path, np.random.default_rng(random_state))
     else:
         held = dur[np.asarray(path)]
+    return mlpg_along_path(model, theta, encoder, path, held, dt, mode=mode, contacts=contacts,
+                           contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
+
+
+def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str = "dominant", contacts=None,
+                    contact_sigma=None, accelerations=None, floor=None) -> SynthesisResult:
+    """The ML trajectory along a state path with given holds, at one style or at a style per frame.
+
+    The second half of ``synthesize(method="mlpg")`` (which picks the path and holds); with a
+    style per frame (:func:`sdtg.synthesis.style_path.synthesize_style_path`) every frame's means
+    -- the states' components and the accelerations' -- are at that frame's style, as they are
+    (:func:`~sdtg.synthesis.mlpg.mlpg_trajectory`).
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted.
+    style : array-like (P,) or (T, P)
+        One style, or one per frame of ``state_sequence(path, held)`` (T frames).
+    encoder : PoseEncoder
+        The fitted encoder of the training features.
+    path : sequence of int (K,)
+        The states visited, in order.
+    held : array (K,)
+        Frames each path entry is held for.
+    frame_time : float
+        Seconds per frame.
+    mode, contacts, contact_sigma, accelerations, floor
+        As :func:`synthesize` (``method="mlpg"``).
+
+    Returns
+    -------
+    SynthesisResult
+        ``style`` is the style, or the per-frame styles' mean; ``key_poses`` each path entry's state
+        mean at the style of its hold's middle frame.
+    """
+    if mode not in MIXTURE_MODES:
+        raise ValueError(f"mode must be 'dominant' or 'em' for method='mlpg'; got {mode!r}")
+    dt = float(frame_time)
+    theta = np.asarray(style, dtype=float)
     states = state_sequence(path, held)
+    if theta.ndim == 2 and theta.shape[0] != states.size:
+        raise ValueError(f"a per-frame style must have one row per frame of the path's {states.size} frames; got "
+                         f"{theta.shape[0]}")
     static_idx, velocity_idx = (np.asarray(a) for a in encoder.velocity_pairs())
     drift_static, _ = drifting_pairs(encoder)
     penalty = None
@@ -211,6 +254,11 @@ def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     starts = np.concatenate([[0], np.cumsum(np.asarray(held, dtype=float))[:-1]])
     key_times = (starts + 0.5 * np.asarray(held, dtype=float)) * dt
+    if theta.ndim == 2:
+        middle = np.minimum((starts + 0.5 * np.asarray(held, dtype=float)).astype(int), states.size - 1)
+        keys = np.stack([key_poses(model, theta[t], "dominant")[j] for t, j in zip(middle, path)])
+        return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), key_times,
+                               np.asarray(held, dtype=float), dt, theta.mean(axis=0), keys)
     return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), key_times,
                            np.asarray(held, dtype=float), dt, theta, key_poses(model, theta, "dominant")[path])
 

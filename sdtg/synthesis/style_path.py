@@ -1,14 +1,19 @@
 """Style over time: one walk whose theta follows a keyframed path (e.g. a walk that tires).
 
 The paper synthesises at one theta.  Here the state path is the best cycle repeated
-``n_cycles`` times, as in :func:`sdtg.synthesis.synthesize`, but each visit's key pose is the
-state's mean at the theta the path has at that visit's time (:func:`style_at`, linear between
-keyframes given in cycles), and one Hermite curve runs through all of them
-(:func:`sdtg.synthesis.keypose.keys_to_frames`): the style changes gradually within the walk and
-there is no seam where keyframes change.  :func:`measure_per_cycle` measures a style along the
-walk, one window per cycle, to compare with the requested curve.
+``n_cycles`` times, as in :func:`sdtg.synthesis.synthesize`, and the style follows the path's
+keyframes (:func:`style_at`, linear between keyframes given in cycles) in one piece, so the style
+changes gradually within the walk and there is no seam where keyframes change:
 
-Keypose synthesis only (the paper's); the ML trajectory with per-frame means is not offered here.
+- ``method="keypose"`` (the paper's): each visit's key pose is the state's mean at the theta the
+  path has at that visit's time, and one Hermite curve runs through all of them
+  (:func:`sdtg.synthesis.keypose.keys_to_frames`);
+- ``method="mlpg"``: the maximum-likelihood trajectory with every frame's means at that frame's
+  theta, as they are (:func:`sdtg.synthesis.generate.mlpg_along_path`), with the run's side models
+  (planted feet, accelerations, floor).
+
+:func:`measure_per_cycle` measures a style along the walk, one window per cycle, to compare with
+the requested curve.
 """
 from __future__ import annotations
 
@@ -16,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from sdtg.synthesis.durations import expected_durations
+from sdtg.synthesis.durations import expected_durations, state_sequence
 from sdtg.synthesis.keypose import key_poses, keys_to_frames
 from sdtg.synthesis.result import SynthesisResult, check_style
 from sdtg.synthesis.state_path import best_path
@@ -51,7 +56,9 @@ def style_at(times, thetas, t) -> np.ndarray:
 
 def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start: int | None = None,
                           durations=None, mode: str = "dominant", cycle: str = "probable",
-                          frame_time: float | None = None) -> SynthesisResult:
+                          frame_time: float | None = None, method: str = "keypose", contacts=None,
+                          contact_sigma: float | None = None, accelerations=None,
+                          floor=None) -> SynthesisResult:
     """One walk of ``n_cycles`` gait cycles whose style follows keyframes ``(times[k], thetas[k])``.
 
     Parameters
@@ -70,18 +77,30 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         Start state (default the most probable first state).
     durations : ndarray (N,), optional
         Frames per state (default the expected holds ``1 / (1 - a_jj)``).
-    mode : {"dominant", "weighted"}
-        :func:`~sdtg.synthesis.keypose.key_poses`.
+    mode : {"dominant", "weighted"} (keypose) or {"dominant", "em"} (mlpg)
+        keypose: :func:`~sdtg.synthesis.keypose.key_poses`; mlpg: the heaviest component or EM
+        over the components.
     cycle : {"probable", "mean"}
         :func:`~sdtg.synthesis.state_path.best_path`.
     frame_time : float, optional
         Output frame time (default the encoder's).
+    method : {"keypose", "mlpg"}
+        The paper's key poses and Hermite curve, each visit at its own theta; or the ML trajectory
+        with each frame's means at the theta of that frame's time (its middle, in cycles).
+    contacts, contact_sigma, accelerations, floor
+        mlpg only: the side models of :func:`~sdtg.synthesis.synthesize`.
 
     Returns
     -------
     SynthesisResult
         ``theta`` is the path's mean style; ``key_poses`` one per visit (each at its own theta).
     """
+    from sdtg.synthesis.generate import METHODS, mlpg_along_path
+
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+    if method == "keypose" and any(x is not None for x in (contacts, accelerations, floor)):
+        raise ValueError("contacts, accelerations and floor shape the ML trajectory: use method='mlpg'")
     if isinstance(n_cycles, bool) or not isinstance(n_cycles, (int, np.integer)) or n_cycles < 1:
         raise ValueError(f"n_cycles must be an integer >= 1; got {n_cycles!r}")
     th = np.asarray(thetas, dtype=float)
@@ -96,9 +115,15 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         raise ValueError(f"durations must be {model.n_states} positive finite frame counts; got {dur}")
     path = one_pass * int(n_cycles)
     dt = float(frame_time or encoder.frame_time_)
-    # each visit's time in cycles: the middle of its hold over one cycle's frames
     held = dur[np.asarray(path)]
     cycle_frames = float(dur[one_pass].sum())
+    if method == "mlpg":
+        # each frame's time in cycles: its middle over one cycle's frames
+        n_frames = state_sequence(path, held).size
+        frame_theta = style_at(times, th, (np.arange(n_frames) + 0.5) / cycle_frames)
+        return mlpg_along_path(model, frame_theta, encoder, path, held, dt, mode=mode, contacts=contacts,
+                               contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
+    # each visit's time in cycles: the middle of its hold over one cycle's frames
     mid = (np.cumsum(held) - 0.5 * held) / cycle_frames
     visit_theta = style_at(times, th, mid)
     with warnings.catch_warnings():

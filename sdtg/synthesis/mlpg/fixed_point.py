@@ -138,7 +138,7 @@ def component_log_densities(blocks, weights, states, Y) -> np.ndarray:
         logw = np.log(weights)
     for (j, m), comp in blocks.items():
         idx = np.flatnonzero(states == j)
-        out[idx, m] = logw[j, m] + comp.logpdf(Y[idx])
+        out[idx, m] = logw[j, m] + comp.logpdf(Y[idx], idx)
     return out
 
 

@@ -25,8 +25,9 @@ class ComponentBlocks:
     ----------
     g : StructuredGaussian
         The component's covariance.
-    mu : ndarray (D,)
-        Its mean at the requested style.
+    mu : ndarray (D,) or (T, D)
+        Its mean at the requested style, or at each frame's style (a style that changes along the
+        trajectory: the per-frame means Z_jm [theta_t; 1], used as they are).
     windows : DifferenceWindows
 
     Attributes
@@ -35,8 +36,9 @@ class ComponentBlocks:
         Precision of the marginal over all but ``windows.free_static``.
     logdet : float
         log det of that marginal covariance.
-    Q, h : sparse (2 nF, 2 nF), ndarray (2 nF,)
-        A frame t < T-1's contribution op' K op and op' K mu to the system on [x_t, x_{t+1}].
+    Q, h : sparse (2 nF, 2 nF), ndarray (2 nF,) or (T, 2 nF)
+        A frame t < T-1's contribution op' K op and op' K mu to the system on [x_t, x_{t+1}]
+        (``h`` per frame for per-frame means).
     Q_last, h_last
         The same for the last frame (on [x_{T-2}, x_{T-1}]).
     """
@@ -48,13 +50,34 @@ class ComponentBlocks:
         self.n_obs = windows.D - windows.free_static.size
         self.mu = mu
         self.Q = (windows.op.T @ self.K @ windows.op).tocsr()            # (2nF, 2nF)
-        self.h = windows.op.T @ (self.K @ mu)                           # (2nF,)
         self.Q_last = (windows.op_last.T @ self.K @ windows.op_last).tocsr()
-        self.h_last = windows.op_last.T @ (self.K @ mu)
+        if mu.ndim == 1:
+            self.h = windows.op.T @ (self.K @ mu)                           # (2nF,)
+            self.h_last = windows.op_last.T @ (self.K @ mu)
+        else:
+            Kmu = (self.K @ mu.T).T                                          # (T, D)
+            self.h = (windows.op.T @ Kmu.T).T                                # (T, 2nF)
+            self.h_last = (windows.op_last.T @ Kmu.T).T
 
-    def logpdf(self, Y):
-        """log N(y_t; mu, Sigma) of each row of ``Y`` (T, D), free_static marginalised."""
-        R = Y - self.mu
+    @property
+    def per_frame(self) -> bool:
+        """Whether the mean differs per frame (``mu`` (T, D))."""
+        return self.mu.ndim == 2
+
+    def rows(self, a, frames):
+        """``a``'s rows at ``frames`` when it is per frame, else ``a`` as one row (broadcasts)."""
+        return a[frames] if self.per_frame else a[None, :]
+
+    def kmu(self, frames):
+        """K mu at ``frames`` (n, D), or as one row (1, D) for a mean constant in time."""
+        if self.per_frame:
+            return (self.K @ self.mu[frames].T).T
+        return (self.K @ self.mu)[None, :]
+
+    def logpdf(self, Y, frames=None):
+        """log N(y_t; mu, Sigma) of each row of ``Y`` (n, D), free_static marginalised; ``frames`` (n,) are
+        the rows' frames (needed for per-frame means; default every frame)."""
+        R = Y - (self.mu if not self.per_frame else self.mu[slice(None) if frames is None else frames])
         quad = np.einsum("nd,nd->n", R, (self.K @ R.T).T)
         return -0.5 * (self.n_obs * LOG_2PI + self.logdet + quad)
 
@@ -79,13 +102,14 @@ def component_frame_weights(blocks, states, resp) -> dict:
 
 def _weighted_blocks(blocks, resp_cols, T):
     """(weights, Q, h, frames) per component and frame kind: every frame but the last uses the
-    component's pair block (Q, h), the last frame its own (Q_last, h_last); empty sets skipped."""
+    component's pair block (Q, h), the last frame its own (Q_last, h_last); empty sets skipped.
+    ``h`` is (len(frames), 2 nF) for per-frame means, else one row (1, 2 nF) that broadcasts."""
     for c, w in resp_cols.items():
         comp = blocks[c]
         for Q, h, frames in ((comp.Q, comp.h, np.flatnonzero(w[:-1])),
                              (comp.Q_last, comp.h_last, np.flatnonzero(w[-1:]) + T - 1)):
             if frames.size:
-                yield w, Q, h, frames
+                yield w, Q, comp.rows(h, frames), frames
 
 
 def assemble_sparse(blocks, resp_cols, T, nF):
@@ -99,7 +123,7 @@ def assemble_sparse(blocks, resp_cols, T, nF):
         rows.append((Qc.row[None, :] + off[:, None]).ravel())
         cols.append((Qc.col[None, :] + off[:, None]).ravel())
         vals.append((w[frames][:, None] * Qc.data[None, :]).ravel())
-        contrib = w[frames][:, None] * h[None, :]
+        contrib = w[frames][:, None] * h
         np.add.at(b, p[frames], contrib[:, :nF])
         np.add.at(b, p[frames] + 1, contrib[:, nF:])
     A = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
@@ -130,7 +154,7 @@ def assemble_banded(blocks, resp_cols, T, nF):
         # Frames are distinct within one call, so p[frames] has no repeats (plain +=).
         ab[:, p[frames], :] += ww[None, :, None] * left[:, None, :]
         ab[:, p[frames] + 1, :] += ww[None, :, None] * right[:, None, :]
-        contrib = ww[:, None] * h[None, :]
+        contrib = ww[:, None] * h
         b[p[frames]] += contrib[:, :nF]
         b[p[frames] + 1] += contrib[:, nF:]
     return ab.reshape(2 * nF, T * nF), b.ravel()
@@ -179,7 +203,7 @@ def assemble_relinearised(windows, q, resp, blocks, jac):
         prow.append((Kc.row[None, :] + frames[:, None] * D).ravel())
         pcol.append((Kc.col[None, :] + frames[:, None] * D).ravel())
         pval.append((w[:, None] * Kc.data[None, :]).ravel())
-        kmu[frames] += w[:, None] * (comp.K @ comp.mu)[None, :]
+        kmu[frames] += w[:, None] * comp.kmu(frames)
     P = sp.csr_matrix((np.concatenate(pval), (np.concatenate(prow), np.concatenate(pcol))),
                       shape=(T * D, T * D))
     A = (W.T @ P @ W).tocsc()

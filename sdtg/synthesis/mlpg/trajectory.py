@@ -33,15 +33,21 @@ def check_trajectory_inputs(model, theta, states, components):
     if not hasattr(model, "covariances_"):
         raise ValueError("model is not fitted: it has no covariances_")
     N, M, D, P1 = model.means_.shape
-    theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
-    if theta.shape != (P1 - 1,):
-        raise ValueError(f"theta must have {P1 - 1} value(s) (the model's style dimension); got {theta.size}")
-    if not np.isfinite(theta).all():
-        raise ValueError(f"theta must be finite; got {theta.tolist()}")
     q = np.asarray(states)
     if q.ndim != 1 or q.size < 2 or not np.issubdtype(q.dtype, np.integer):
         raise ValueError(f"states must be a 1-D integer sequence of at least 2 frames; got shape "
                          f"{q.shape}, dtype {q.dtype}")
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim == 2:                 # a style per frame
+        if theta.shape != (q.size, P1 - 1):
+            raise ValueError(f"a per-frame theta must be (T, P) = ({q.size}, {P1 - 1}), one style per frame of "
+                             f"states; got shape {theta.shape}")
+    else:
+        theta = np.atleast_1d(theta).ravel()
+        if theta.shape != (P1 - 1,):
+            raise ValueError(f"theta must have {P1 - 1} value(s) (the model's style dimension); got {theta.size}")
+    if not np.isfinite(theta).all():
+        raise ValueError(f"theta must be finite; got {theta.tolist()}")
     if q.min() < 0 or q.max() >= N:
         raise ValueError(f"states must lie in 0..{N - 1}; got values {q.min()}..{q.max()}")
     if components is not None:
@@ -52,10 +58,10 @@ def check_trajectory_inputs(model, theta, states, components):
     return theta, q.astype(int), components
 
 
-def _frame0_anchor(anchor, mu, q, components, windows) -> np.ndarray:
+def _frame0_anchor(anchor, frame0_mean, windows) -> np.ndarray:
     """The free_static dims' values at frame 0: ``anchor``, or the frame-0 component mean."""
     if anchor is None:
-        anchor = mu[q[0], components[0]][windows.free_static]
+        anchor = frame0_mean[windows.free_static]
     anchor = np.asarray(anchor, dtype=float).ravel()
     if anchor.shape != windows.free_static.shape:
         raise ValueError(f"anchor must have one value per free_static dim ({windows.free_static.size}); "
@@ -77,8 +83,11 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     ----------
     model : StyleHMM
         Fitted (``means_`` (N, M, D, P+1), ``weights_``, ``covariances_``).
-    theta : array-like (P,)
-        Style.
+    theta : array-like (P,) or (T, P)
+        Style; or one per frame (a style that changes along the walk): each frame's component
+        mean is then Z_jm [theta_t; 1] at its own theta, taken as it is (the objective is the
+        same sum over frames, the means differ per frame), so the trajectory follows the style
+        smoothly with no seam where it changes.
     states : array of int (T,), T >= 2
         Frame-level state sequence (e.g. :func:`~sdtg.synthesis.state_sequence`).
     static_idx, velocity_idx : array of int
@@ -152,19 +161,27 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         raise ValueError(f"solver must be one of {list(SOLVERS)}; got {solver!r}")
     N, M, D, _ = model.means_.shape
     windows = DifferenceWindows(D, static_idx, velocity_idx, frame_time, free_static, exp_maps)
-    mu = model.means_ @ np.append(theta, 1.0)          # (N, M, D)
-    blocks = {(j, m): ComponentBlocks(model.covariances_[j][m], mu[j, m], windows)
-              for j in np.unique(q) for m in range(M)}
-    if solver == "auto":
-        diagonal = all(model.covariances_[j][m].is_diagonal for (j, m) in blocks)
-        solver = "sparse" if diagonal else "banded"
     given = components is not None
     if not given:
         components = np.argmax(model.weights_, axis=1)[q]
-    anchor = _frame0_anchor(anchor, mu, q, components, windows)
+    if theta.ndim == 2:
+        omega = np.column_stack([theta, np.ones(q.size)])                  # (T, P+1)
+        # every component of a state on the path at every frame's style (only its state's frames are used)
+        blocks = {(j, m): ComponentBlocks(model.covariances_[j][m], omega @ model.means_[j, m].T, windows)
+                  for j in np.unique(q) for m in range(M)}
+        frame_means = np.einsum("tdp,tp->td", model.means_[q, components], omega)      # (T, D)
+    else:
+        mu = model.means_ @ np.append(theta, 1.0)          # (N, M, D)
+        blocks = {(j, m): ComponentBlocks(model.covariances_[j][m], mu[j, m], windows)
+                  for j in np.unique(q) for m in range(M)}
+        frame_means = mu[q, components]
+    if solver == "auto":
+        diagonal = all(model.covariances_[j][m].is_diagonal for (j, m) in blocks)
+        solver = "sparse" if diagonal else "banded"
+    anchor = _frame0_anchor(anchor, frame_means[0], windows)
     # Exp-map joints: the Jacobians of the velocity relation, updated after every solve;
     # started at the frames' component means (closer to the solution than the identity).
-    jacobians = windows.jacobians(mu[q, components][:, windows.free]) if windows.triples.size else None
+    jacobians = windows.jacobians(frame_means[:, windows.free]) if windows.triples.size else None
     trajectory_solver = TrajectorySolver(windows, q, blocks, solver, anchor, jacobians, penalty, n_exp_iter,
                                          prior=prior)
 
