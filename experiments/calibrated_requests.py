@@ -11,6 +11,11 @@ give (raw theta control, the paper's claim 4), side by side:
   the training takes' measured range; ``calibrated_style_error/<measure>`` per dimension;
 - ``uncalibrated_style_error`` (and ``/<measure>``): the same for raw theta control;
 - ``calibrated_unreachable``: requests beyond what the synthesis reached along the grid;
+- with ``synthesis.joint_calibration`` (a kind or a list of kinds: ``grid``, ``linear``,
+  ``quadratic``): the same requests met through maps fitted jointly over every dimension on the same
+  grid (:func:`sdtg.synthesis.calibration.fit_joint_calibration`: a cross-effect or an interaction
+  of the dimensions is in the map, not pooled away): ``calibrated_style_error_<kind>[/<measure>]``,
+  ``calibrated_unreachable_<kind>``;
 - P >= 2: ``style_cross_effect``, the largest ``|S[p, q]| / |S[p, p]|`` of the grid's effect matrix
   (:mod:`sdtg.metrics.style_axes`: does each dimension move its own measure?);
 - artifact ``calibration.json``: the knots, every request with both thetas, measures and errors.
@@ -34,7 +39,22 @@ from experiments.errors import ConfigError
 INTERIOR_FRACTIONS = (0.25, 0.5, 0.75)
 ARTIFACT = "calibration.json"
 #: Per-dimension metrics: ``<prefix><measure>``.
-PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/")
+#: ``synthesis.joint_calibration`` kinds (:data:`sdtg.synthesis.calibration.JOINT_KINDS`).
+JOINT_KINDS = ("grid", "linear", "quadratic")
+PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/",
+                          *(f"calibrated_style_error_{k}/" for k in JOINT_KINDS))
+#: The metrics of the joint calibrations, one pair per kind.
+JOINT_METRICS = tuple(f"{name}_{k}" for k in JOINT_KINDS for name in ("calibrated_style_error",
+                                                                      "calibrated_unreachable"))
+
+
+def parse_joint_calibration(value) -> list[str]:
+    """``synthesis.joint_calibration``: null (none), one kind, or a list of kinds (:data:`JOINT_KINDS`)."""
+    kinds = [] if value is None else [value] if isinstance(value, str) else value
+    if not isinstance(kinds, Sequence) or any(k not in JOINT_KINDS for k in kinds) or len(set(kinds)) < len(kinds):
+        raise ConfigError("synthesis.joint_calibration", value, f"expected null, one of {list(JOINT_KINDS)} or a list "
+                                                                "of them (maps fitted jointly over the style dimensions)")
+    return list(kinds)
 
 
 def parse_targets(value, n_style: int, train_range: np.ndarray | None = None) -> np.ndarray | None:
@@ -84,7 +104,7 @@ def _measure_all(measures: Sequence[str], motion) -> np.ndarray:
 
 
 def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, train_measured, measures,
-                        targets_cfg, art: Path, into: dict) -> dict | None:
+                        targets_cfg, art: Path, into: dict, joint=None) -> dict | None:
     """Fit the calibration on the grid's synthesis, meet every request, log the metrics and the artifact.
 
     Parameters
@@ -107,13 +127,16 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         The run's artifact folder.
     into : dict
         The run's metrics.
+    joint : None, str or list of str
+        Also meet the requests through the joint calibrations of these kinds (:data:`JOINT_KINDS`),
+        fitted on the same grid (:func:`~sdtg.synthesis.calibration.fit_joint_calibration`).
 
     Returns
     -------
     dict or None
         The record written to ``calibration.json``; None without requests.
     """
-    from sdtg.synthesis.calibration import StyleCalibration
+    from sdtg.synthesis.calibration import StyleCalibration, fit_joint_calibration
 
     P = len(measures)
     train_measured = np.asarray(train_measured, dtype=float).reshape(-1, P)
@@ -125,6 +148,8 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
     span = train_range[:, 1] - train_range[:, 0]
     grid_measured = np.array([_measure_all(measures, m) for m in grid_motions])
     cal = StyleCalibration.fit(np.array(grid), grid_measured)
+    joint_cals = {kind: fit_joint_calibration(np.array(grid).reshape(-1, P), grid_measured.reshape(-1, P), kind)
+                  for kind in parse_joint_calibration(joint)}
     # raw theta control: theta read off the straight line through the training takes (per dimension)
     slope = np.array([np.polyfit(train_thetas[:, p], train_measured[:, p], 1) for p in range(P)])   # (P, 2)
     requests = []
@@ -139,7 +164,17 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
                          "error_calibrated": (np.abs(got_cal - target) / span).tolist(),
                          "theta_raw": theta_raw.tolist(), "measured_raw": got_raw.tolist(),
                          "error_raw": (np.abs(got_raw - target) / span).tolist()})
-    for key, name in (("error_calibrated", "calibrated_style_error"), ("error_raw", "uncalibrated_style_error")):
+        for kind, jc in joint_cals.items():
+            theta_joint, joint_reachable = jc.theta_for(target)
+            got_joint = _measure_all(measures, synthesise(theta_joint))
+            requests[-1].update({f"theta_{kind}": theta_joint.tolist(), f"reachable_{kind}": joint_reachable.tolist(),
+                                 f"measured_{kind}": got_joint.tolist(),
+                                 f"error_{kind}": (np.abs(got_joint - target) / span).tolist()})
+    errors_of = [("error_calibrated", "calibrated_style_error"), ("error_raw", "uncalibrated_style_error")]
+    for kind in joint_cals:
+        errors_of.append((f"error_{kind}", f"calibrated_style_error_{kind}"))
+        into[f"calibrated_unreachable_{kind}"] = int(sum(not all(r[f"reachable_{kind}"]) for r in requests))
+    for key, name in errors_of:
         errors = np.array([r[key] for r in requests])                # (R, P)
         for p, m in enumerate(measures):
             if np.isfinite(errors[:, p]).all():
@@ -152,8 +187,19 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
               "knots": [{"theta": k.tolist(), "measured": v.tolist(), "increasing": bool(up)}
                         for k, v, up in zip(cal.thetas_, cal.values_, cal.increasing_)],
               "error_unit": "fraction of the training takes' measured range", "requests": requests}
+    if joint_cals:
+        record["joint"] = {kind: _joint_record(jc) for kind, jc in joint_cals.items()}
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2, default=float))
     return record
+
+
+def _joint_record(jc) -> dict:
+    """What ``calibration.json`` keeps of a joint calibration: its fitted map and whether it is monotone."""
+    if hasattr(jc, "coef_"):           # a polynomial
+        return {"coefficients": jc.coef_.tolist(), "box": [jc.lower_.tolist(), jc.upper_.tolist()],
+                "monotone": jc.monotone_.tolist()}
+    return {"axes": [a.tolist() for a in jc.axes_], "values": jc.values_.tolist(),
+            "increasing": jc.increasing_.tolist(), "monotone": [True] * jc.n_style}
 
 
 def _effects(grid: np.ndarray, grid_measured: np.ndarray, into: dict) -> list | None:
@@ -212,4 +258,4 @@ def run_requests(model_synthesise: Callable, syn, data, scfg: Mapping, measure: 
         done = {th.tobytes(): m for th, m in zip(syn.grid, syn.motions)}
         motions = [done[th.tobytes()] if th.tobytes() in done else model_synthesise(th) for th in grid]
     return calibrated_requests(model_synthesise, grid, motions, thetas, train_measured(data, data.n_styles),
-                               measures, scfg.get("targets"), art, into)
+                               measures, scfg.get("targets"), art, into, joint=scfg.get("joint_calibration"))

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.data import HELDOUT_KINDS, Dataset, load_dataset
+from experiments.calibrated_requests import JOINT_METRICS as JOINT_CALIBRATION_METRICS
 from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
 from experiments.calibrated_requests import first_measure, run_requests, style_dimensions, train_measured
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
@@ -85,6 +86,8 @@ FINAL_METRICS = (
     "heldout_style_spearman", "heldout_style_not_placeable",
     # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
+    # the same requests through maps fitted jointly over the dimensions (synthesis.joint_calibration)
+    *JOINT_CALIBRATION_METRICS,
     # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
     "style_cross_effect",
     # synthesis.style_path: the per-cycle style of a walk whose theta follows keyframes, against the requested curve

@@ -204,6 +204,9 @@ def _check_synthesis(sy: Mapping, n_style: int) -> None:
     from experiments.calibrated_requests import parse_targets
 
     parse_targets(sy.get("targets"), n_style)
+    from experiments.calibrated_requests import parse_joint_calibration
+
+    parse_joint_calibration(sy.get("joint_calibration"))
     from experiments.style_path_run import parse_style_path
 
     parse_style_path(sy.get("style_path"), n_style)

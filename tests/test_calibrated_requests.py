@@ -29,7 +29,8 @@ def test_walker_requests_in_m_s_and_m_are_met_and_each_knob_moves_its_own_measur
     train_measured = np.array([[walking_speed(m), hand_height(m)] for m in (walk(t) for t in train)])
     into = {}
     record = calibrated_requests(walk, grid, motions, train, train_measured, ["speed", "hand_height_right"],
-                                 [[1.0, float(hand_height(walk([1.0, 0.3])))]], tmp_path, into)
+                                 [[1.0, float(hand_height(walk([1.0, 0.3])))]], tmp_path, into,
+                                 joint=["grid", "quadratic"])
     (req,) = record["requests"]
     # the walker's speed and hand height are each met within 2 % of the training range ...
     assert into["calibrated_style_error"] < 0.02
@@ -42,6 +43,17 @@ def test_walker_requests_in_m_s_and_m_are_met_and_each_knob_moves_its_own_measur
     assert into["style_cross_effect"] == pytest.approx(max(abs(S[0, 1]) / S[0, 0], abs(S[1, 0]) / S[1, 1]))
     assert into["style_cross_effect"] < 1 / 3
     assert json.loads((tmp_path / "calibration.json").read_text())["effects"] == record["effects"]
+    # the joint grid map meets the same request at the same knobs, and its metrics are the request's misses
+    np.testing.assert_allclose(req["theta_grid"], [1.0, 0.3], atol=0.03)
+    assert into["calibrated_style_error_grid"] == pytest.approx(max(req["error_grid"]))
+    assert into["calibrated_style_error_grid/hand_height_right"] == pytest.approx(req["error_grid"][1])
+    assert into["calibrated_style_error_grid"] < 0.02 and into["calibrated_unreachable_grid"] == 0
+    # the quadric assumes a shape the walker's arm (forward kinematics of a raised angle) does not have
+    assert 0.02 < into["calibrated_style_error_quadratic"] == pytest.approx(max(req["error_quadratic"]))
+    assert record["joint"]["quadratic"]["monotone"] == [True, True]
+    with pytest.raises(ConfigError, match="synthesis.joint_calibration"):
+        calibrated_requests(walk, grid, motions, train, train_measured, ["speed", "hand_height_right"],
+                            [[1.0, 0.1]], tmp_path, {}, joint="cubic")
 
 
 def test_targets_are_checked_and_interior_is_the_training_range():

@@ -60,3 +60,54 @@ def test_bad_input_is_refused():
     np.testing.assert_allclose(cal.values_[0], [1.0, 2.0])
     with pytest.raises(ValueError, match="target must be 1 finite"):
         cal.theta_for([np.nan])
+
+
+def _grid(values=(-0.25, 0.5, 1.25)):
+    return np.array([[a, b] for a in values for b in values])
+
+
+def test_a_joint_quadric_is_recovered_and_inverted_where_the_pooled_calibration_misses():
+    """Measures exactly quadratic in theta with an interaction (measure 1 rises with theta_1 more at
+    high theta_0): the joint fit recovers the coefficients, meets any interior request exactly, and
+    the per-dimension calibration, pooling theta_0, misses it."""
+    from sdtg.synthesis.calibration import JointStyleCalibration, StyleCalibration
+
+    def truth(th):
+        th = np.atleast_2d(th)
+        return np.column_stack([0.5 + 1.2 * th[:, 0] + 0.1 * th[:, 1],
+                                0.1 - 0.05 * th[:, 0] + 0.2 * th[:, 1] + 0.15 * th[:, 0] * th[:, 1]
+                                + 0.05 * th[:, 1] ** 2])
+
+    grid = _grid()
+    joint = JointStyleCalibration.fit(grid, truth(grid), "quadratic")
+    # features 1, t0, t1, t0^2, t0 t1, t1^2
+    np.testing.assert_allclose(joint.coef_[:, 1], [0.1, -0.05, 0.2, 0.0, 0.15, 0.05], atol=1e-12)
+    assert joint.monotone_.all()
+    wanted = np.array([0.3, 0.9])
+    theta, reachable = joint.theta_for(truth(wanted)[0])
+    np.testing.assert_allclose(theta, wanted, atol=1e-8)
+    assert reachable.all()
+    pooled = StyleCalibration.fit(grid, truth(grid))
+    theta_pooled, _ = pooled.theta_for(truth(wanted)[0])
+    assert np.abs(truth(theta_pooled)[0, 1] - truth(wanted)[0, 1]) > 0.01       # the pooled map is off
+    # a request beyond what the box reaches is answered on the box's edge, not met
+    far, ok = joint.theta_for([truth([[2.0, 0.5]])[0, 0], 0.2])
+    assert far[0] == pytest.approx(1.25) and not ok[0]
+
+
+def test_a_plane_is_the_least_squares_plane_and_a_turning_quadric_is_not_monotone():
+    from sdtg.metrics.style_axes import style_effects
+    from sdtg.synthesis.calibration import JointStyleCalibration
+
+    rng = np.random.default_rng(0)
+    grid = _grid()
+    measured = rng.normal(size=grid.shape)
+    plane = JointStyleCalibration.fit(grid, measured, "linear")
+    np.testing.assert_allclose(plane.coef_[1:].T, style_effects(grid, measured), atol=1e-12)   # the same slopes
+    bowl = np.column_stack([(grid[:, 0] - 0.5) ** 2, grid[:, 1]])              # measure 0 turns at theta_0 0.5
+    turning = JointStyleCalibration.fit(grid, bowl, "quadratic")
+    assert turning.monotone_.tolist() == [False, True]
+    with pytest.raises(ValueError, match="do not determine them"):
+        JointStyleCalibration.fit(grid[:4], measured[:4], "quadratic")
+    with pytest.raises(ValueError, match="kind must be one of"):
+        JointStyleCalibration.fit(grid, measured, "cubic")

@@ -23,6 +23,9 @@ synthesis:
   calibration_thetas: [[-0.25, -0.25], [-0.25, 0.5], [-0.25, 1.25], [0.5, -0.25], [0.5, 0.5], [0.5, 1.25],
                        [1.25, -0.25], [1.25, 0.5], [1.25, 1.25]]
   style_path: {times: [0, 8], thetas: [[0, 0], [1, 1]], n_cycles: 8}
+  # the same requests also through maps fitted jointly over both dimensions on the calibration grid
+  # (calibrated_style_error_grid, _quadratic): the pooled per-dimension map misses the hand (docs/style_control.md)
+  joint_calibration: [grid, quadratic]
 hmm:
   n_states: 4
   n_mix: 2

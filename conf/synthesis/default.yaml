@@ -4,6 +4,7 @@ targets: null                # requests in the style measure's unit (m for hand 
                              #   a calibration theta -> measure fitted on the synthesis at `thetas`: null (none) |
                              #   interior (the training takes' range at 25/50/75 %) | a list of values (P > 1: lists)
 calibration_thetas: null     # the grid the calibration is fitted on (synthesised motion only); null = thetas
+joint_calibration: null      # also meet targets through maps fitted jointly over the dimensions (P >= 2: cross-effects): null | grid | linear | quadratic | a list of them
 style_path: null             # a walk whose theta follows keyframes (cycles), e.g. {times: [0, 8], thetas: [0, 1], n_cycles: 8}
 n_cycles: 8                  # repetitions of the gait cycle in the state path (>= 8: long enough to see a walk curve, issue 21)
 cycle: mean                  # mean (best mean log-probability per transition) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)

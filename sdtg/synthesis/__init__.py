@@ -28,7 +28,7 @@ The rooms, in the order a synthesis passes them:
 """
 from sdtg.motion.rotations import right_jacobian
 from sdtg.synthesis.accelerations import AccelerationPrior, StateAccelerations
-from sdtg.synthesis.calibration import StyleCalibration
+from sdtg.synthesis.calibration import JointStyleCalibration, StyleCalibration
 from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
@@ -45,7 +45,8 @@ from sdtg.synthesis.style_path import measure_per_cycle, style_at, synthesize_st
 __all__ = [
     "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES",
     "MAX_FRAMES", "METHODS", "MIXTURE_MODES", "PHASE_BINS", "PhaseKeyPoses", "PlantedFeet", "SIGMA_M_S", "SOLVERS",
-    "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult", "mlpg_along_path",
+    "JointStyleCalibration", "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult",
+    "mlpg_along_path",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",
