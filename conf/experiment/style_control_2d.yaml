@@ -30,7 +30,7 @@ hmm:
   n_states: 4
   n_mix: 2
 artifacts:
-  bvh: false
+  bvh: true                  # the grid's walks (synth/theta_<a>,<b>.bvh): the report's stick figures over the theta plane
 tracking:
   experiment: style_control_2d
 
