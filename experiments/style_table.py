@@ -1,4 +1,4 @@
-"""The style-control table of docs/real_data.md from tracked runs (``experiment=style_control``).
+"""The style-control tables of docs/style_control.md from tracked runs (``experiment=style_control``, ``_2d``).
 
     python -m experiments.style_table --tracking-uri sqlite:////tmp/h-style/mlflow.db --experiment style_control
 
@@ -24,6 +24,11 @@ COLUMNS = (
     ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
     ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
     ("requests out of reach (all seeds)", "calibrated_unreachable", "sum"),
+    # synthesis.joint_calibration: the same requests through maps fitted over every dimension at once
+    ("joint grid calibration: worst miss / range", "calibrated_style_error_grid", "range"),
+    ("out of its reach (all seeds)", "calibrated_unreachable_grid", "sum"),
+    ("joint quadric calibration: worst miss / range", "calibrated_style_error_quadratic", "range"),
+    ("out of the quadric's reach (all seeds)", "calibrated_unreachable_quadratic", "sum"),
     ("θ ramp over 8 cycles: worst cycle miss / range", "style_path_error", "range"),
     ("calibrated ramp: worst cycle miss / range", "calibrated_style_path_error", "range"),
     ("cross-effect / direct effect", "style_cross_effect", "range"),
@@ -31,6 +36,8 @@ COLUMNS = (
 )
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
 PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
+                 ("grid-calibrated miss", "calibrated_style_error_grid/"),
+                 ("quadric-calibrated miss", "calibrated_style_error_quadratic/"),
                  ("calibrated ramp miss", "calibrated_style_path_error/"))
 #: The held-out Spearman over each kind of held-out take (experiments.heldout_styles), where a run logged it.
 SPEARMAN = "heldout_style_spearman"
@@ -65,8 +72,12 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     from experiments.heldout_styles import spearman_parts
 
     rows = []
-    for (structure, measure), g in runs.groupby(["structure", "measure"], sort=True):
-        row = {"structure": structure, "measure": measure, "runs": len(g)}
+    # runs with and without the covariance prior (structure.shrinkage) are kept apart where both are tracked
+    prior = "shrinkage" in runs and runs["shrinkage"].astype(str).nunique() > 1
+    keys = ["structure", "shrinkage", "measure"] if prior else ["structure", "measure"]
+    for values, g in runs.groupby(keys, sort=True):
+        row = dict(zip(keys, values))
+        row["runs"] = len(g)
         columns = list(COLUMNS)
         for header, prefix in PER_DIMENSION:
             # a per-dimension name has no further "/" (".../speed/within_style" is the kind's, below)
@@ -80,7 +91,7 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
             row[header] = (_range(v) if how == "range"
                            else (f"{int(np.nansum(v))}" if np.isfinite(v).any() else "-"))
         rows.append(row)
-    table = pd.DataFrame(rows)
+    table = pd.DataFrame(rows).fillna("-")          # a column another group has and this one has not
     # a column no group has a value of says nothing
     return table[[c for c in table.columns if not (table[c] == "-").all()]]
 
@@ -93,16 +104,19 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def tracked_runs(uri: str, experiment: str) -> pd.DataFrame:
-    """The experiment's finished runs with ``structure``, ``measure`` and their metrics (names without ``metrics.``)."""
+def tracked_runs(uri: str, experiment) -> pd.DataFrame:
+    """The finished runs of an experiment (or of a list of them) with ``structure``, ``shrinkage``, ``measure``
+    and their metrics (names without ``metrics.``)."""
     import mlflow
 
     mlflow.set_tracking_uri(uri)
-    df = mlflow.search_runs(experiment_names=[experiment], filter_string="attributes.status = 'FINISHED'")
+    names = [experiment] if isinstance(experiment, str) else list(experiment)
+    df = mlflow.search_runs(experiment_names=names, filter_string="attributes.status = 'FINISHED'")
     if df.empty:
         return df
     df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
     out = pd.DataFrame({"run_id": df["run_id"], "structure": df["params.structure.name"],
+                        "shrinkage": df.get("params.structure.shrinkage", pd.Series("0.0", index=df.index)),
                         "measure": df["params.data.style_measure"]})
     for c in df.columns:
         if c.startswith("metrics."):
@@ -128,8 +142,12 @@ def placement_rows(runs: pd.DataFrame) -> list[dict]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tracking-uri", required=True)
-    p.add_argument("--experiment", default="style_control")
+    p.add_argument("--experiment", nargs="+", default=["style_control"],
+                   help="one or more experiments whose runs make the table together")
     p.add_argument("--figure", type=Path, help="also write theta_hat against measured per structure (PNG)")
+    p.add_argument("--columns", nargs="+", metavar="WORD",
+                   help="only the columns whose header contains one of these words (besides structure, prior, "
+                        "measure and runs), e.g. --columns calibrat for the calibrations alone")
     args = p.parse_args(argv)
     runs = tracked_runs(args.tracking_uri, args.experiment)
     if runs.empty:
@@ -137,7 +155,12 @@ def main(argv=None) -> int:
 
         print(redact(f"no finished runs in experiment {args.experiment!r} of {args.tracking_uri}"), file=sys.stderr)
         return 1
-    print(markdown(summarise(runs)))
+    table = summarise(runs)
+    if args.columns:
+        keep = [c for c in table.columns if c in ("structure", "shrinkage", "measure", "runs")
+                or any(w in c for w in args.columns)]
+        table = table[keep]
+    print(markdown(table))
     if args.figure is not None:
         from reports.sections.style_placement import placement_figure
 

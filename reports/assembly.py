@@ -89,6 +89,23 @@ class ReportBuilder:
         found.sort()
         return [t for t, _ in found], [read_bvh(p) for _, p in found]
 
+    def synthesised_plane(self, run_id: str):
+        """(thetas (P,) each, motions) of a run's ``synth/theta_<a>,<b>,...bvh`` artifacts (P >= 2 grids),
+        sorted by theta; empty for a run without them."""
+        from sdtg.motion import read_bvh
+
+        folder = self.data.artifact(run_id, "synth")
+        if folder is None:
+            return [], []
+        found = []
+        for path in Path(folder).glob("theta_*,*.bvh"):
+            try:
+                found.append((tuple(float(v) for v in path.stem[len("theta_"):].split(",")), path))
+            except ValueError:
+                continue
+        found.sort()
+        return [np.array(t) for t, _ in found], [read_bvh(p) for _, p in found]
+
     def training_features(self, run_id: str):
         """The run's ``features/train.npz`` (:func:`experiments.training_features.read_features`), or None
         for runs logged before the pipeline saved it."""

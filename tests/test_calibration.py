@@ -111,3 +111,37 @@ def test_a_plane_is_the_least_squares_plane_and_a_turning_quadric_is_not_monoton
         JointStyleCalibration.fit(grid[:4], measured[:4], "quadratic")
     with pytest.raises(ValueError, match="kind must be one of"):
         JointStyleCalibration.fit(grid, measured, "cubic")
+
+
+def test_a_grid_calibration_reads_each_measure_at_the_requested_other_dimension():
+    """On a tensor grid with an interaction (the hand's rise with theta_1 grows with theta_0) and a
+    bilinear truth, the grid map is exact: it meets an interior request at its theta, where the
+    pooled per-dimension map misses; a non-monotone line is made monotone; a missing grid point refuses."""
+    from sdtg.synthesis.calibration import GridStyleCalibration, StyleCalibration, fit_joint_calibration
+
+    def truth(th):
+        th = np.atleast_2d(th)
+        return np.column_stack([0.5 + 1.2 * th[:, 0] + 0.1 * th[:, 1],
+                                0.1 - 0.05 * th[:, 0] + 0.2 * th[:, 1] + 0.3 * th[:, 0] * th[:, 1]])
+
+    grid = _grid()
+    cal = GridStyleCalibration.fit(grid, truth(grid))
+    assert [a.tolist() for a in cal.axes_] == [[-0.25, 0.5, 1.25]] * 2
+    wanted = np.array([0.3, 0.9])
+    np.testing.assert_allclose(cal.measure_at(wanted), truth(wanted)[0], atol=1e-12)      # bilinear: exact
+    theta, ok = cal.theta_for(truth(wanted)[0])
+    np.testing.assert_allclose(theta, wanted, atol=1e-6)
+    assert ok.all()
+    pooled, _ = StyleCalibration.fit(grid, truth(grid)).theta_for(truth(wanted)[0])
+    assert abs(truth(pooled)[0, 1] - truth(wanted)[0, 1]) > 0.01
+    # a spike along measure 0's own dimension (theta = (0.5, 0.5) at 2.5, above the 2.05 of (1.25, 0.5)) is
+    # pooled with its neighbour into one level, their mean: the line is monotone
+    spike = truth(grid)
+    spike[(grid[:, 0] == 0.5) & (grid[:, 1] == 0.5), 0] = 2.5
+    line = GridStyleCalibration.fit(grid, spike).values_[:, 1, 0]
+    np.testing.assert_allclose(line, [0.25, 2.275, 2.275], atol=1e-12)
+    with pytest.raises(ValueError, match="every combination"):
+        GridStyleCalibration.fit(grid[1:], truth(grid[1:]))
+    assert isinstance(fit_joint_calibration(grid, truth(grid), "grid"), GridStyleCalibration)
+    with pytest.raises(ValueError, match="kind must be one of"):
+        fit_joint_calibration(grid, truth(grid), "spline")

@@ -86,7 +86,8 @@ def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(w
         asked.append((run_id, path))
         return res.artifact_dir / path
 
-    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=artifact))
+    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=artifact),
+                              synthesised_plane=lambda run_id: ([], []))     # a P = 1 run: no theta plane
     rows = placement_rows(builder)
     assert len(rows) == 2 * len(KNOBS) and {r["label"] for r in rows} == {"dtg"}
     section = style_placement_section(builder)
@@ -94,6 +95,9 @@ def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(w
     spearman = table.header.index("Spearman hand_height_right")
     assert table.rows[0][spearman].value == pytest.approx(res.metrics["heldout_style_spearman/hand_height_right"])
     assert table.rows[0][table.header.index("takes not placeable")].value == 0
+    kind = table.header.index("Spearman other_style")              # the walks held out are all of one kind
+    assert table.rows[0][kind].value == pytest.approx(res.metrics["heldout_style_spearman/other_style"])
+    assert "Spearman within_style" not in table.header and "Spearman other_style/hand_height_right" not in table.header
     (fig,) = [b for b in section.blocks if getattr(b, "id", "") == "style-placement"]
     assert fig.data[:8] == b"\x89PNG\r\n\x1a\n" and fig.data == placement_figure(rows)
 
@@ -146,7 +150,8 @@ def test_the_report_shows_calibrated_beside_raw_theta_control(requests_run):
     res = requests_run
     runs = derive(pd.DataFrame([{"run_id": "c" * 32, param("structure.name"): "dtg", param("hmm.seed"): "0",
                                  metric("fit_failed"): 0.0, **{metric(k): v for k, v in res.metrics.items()}}]))
-    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path))
+    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path),
+                              synthesised_plane=lambda run_id: ([], []))
     (table,) = [b for b in style_placement_section(builder).blocks if getattr(b, "id", "") == "calibrated-requests-table"]
     row = table.rows[0]
     assert row[table.header.index("calibrated: worst miss")].value == pytest.approx(res.metrics["calibrated_style_error"])

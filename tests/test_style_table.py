@@ -49,3 +49,20 @@ def test_the_spearman_per_held_out_kind_gets_its_columns_and_is_not_taken_for_a_
                                   "heldout_style_spearman/speed": [0.7],
                                   "heldout_style_spearman/other_style": [0.2]})).iloc[0]
     assert one["Spearman other_style"] == "0.20 (0.20 to 0.20)" and "Spearman speed other_style" not in one.index
+
+
+def test_runs_with_and_without_the_prior_are_kept_apart_and_the_joint_calibrations_get_columns():
+    runs = pd.DataFrame({"structure": ["dtg"] * 4, "shrinkage": ["0.0", "0.0", "auto", "auto"],
+                         "measure": ["[speed, hand]"] * 4, "heldout_style_spearman": [0.7, 0.8, 0.3, 0.5],
+                         "calibrated_style_error_grid": [0.1, 0.2, 0.3, 0.3],
+                         "calibrated_style_error_grid/speed": [0.1, 0.2, 0.3, 0.3],
+                         "calibrated_style_error_grid/hand": [0.05, 0.1, 0.2, 0.2],
+                         "calibrated_unreachable_grid": [1, 0, 2, 0]})
+    table = summarise(runs).set_index("shrinkage")
+    assert table.loc["0.0", "Spearman held-out θ̂ vs measured"] == "0.75 (0.70 to 0.80)"
+    assert table.loc["auto", "runs"] == 2
+    assert table.loc["0.0", "joint grid calibration: worst miss / range"] == "0.15 (0.10 to 0.20)"
+    assert table.loc["auto", "out of its reach (all seeds)"] == "2"
+    assert table.loc["0.0", "grid-calibrated miss hand"] == "0.08 (0.05 to 0.10)"      # median 0.075
+    # one prior setting only: no shrinkage column
+    assert "shrinkage" not in summarise(runs[runs["shrinkage"] == "auto"]).columns

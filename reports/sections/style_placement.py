@@ -1,10 +1,13 @@
 """The section on where the model places held-out takes on the style axes (issue 23 item 4), and on
 requests in physical units met through the calibration (item 3).
 
-Reads the runs' metrics ``heldout_style_spearman[/<measure>]`` and ``heldout_style_not_placeable``
+Reads the runs' metrics ``heldout_style_spearman[/<measure>][/<kind>]`` and ``heldout_style_not_placeable``
 and their artifact ``style_estimates.json`` (:mod:`experiments.heldout_styles`): a table per
 structure, and a figure of theta_hat against the measured value per structure, takes that are
-not placeable drawn apart on the axis's edge (never as a value).
+not placeable drawn apart on the axis's edge (never as a value).  Where the runs have them, also
+the style-path walks (``style_path.json``: requested against measured along the walk) and, for a
+two-dimensional grid with BVH artifacts, stick figures over the theta plane
+(:mod:`reports.style_figures`).
 """
 from __future__ import annotations
 
@@ -20,10 +23,12 @@ import pandas as pd  # noqa: E402
 from reports.collect import metric  # noqa: E402
 from reports.document import Figure, Paragraph, Section  # noqa: E402
 from reports.figure_style import STYLE, empty_figure, palette, panel_grid, png  # noqa: E402
+from reports.style_figures import style_path_figure, theta_plane_figure  # noqa: E402
 from reports.tables import has_values, summary_table  # noqa: E402
 from reports.units import measure_display  # noqa: E402
 
 ARTIFACT = "style_estimates.json"
+STYLE_PATH_ARTIFACT = "style_path.json"
 
 
 def placement_rows(builder) -> list[dict]:
@@ -119,4 +124,48 @@ def style_placement_section(builder) -> Section:
     s.add(Figure("style-placement", "theta_hat of each held-out take against its measured style, per structure "
                  "and dimension (every usable run's takes; crosses on the lower edge: not placeable)",
                  placement_figure(placement_rows(builder)), alt="estimated against measured style"))
+    records = style_path_records(builder)
+    if records:
+        s.add(Figure("style-path", "Style over time (synthesis.style_path): the measured style of each gait cycle "
+                     "along one walk whose theta follows the keyframes, against the requested curve (dashed: the "
+                     "training takes' straight line at each cycle's theta), per structure and measure, one line "
+                     "per run; dotted: the same curve requested in the measure's unit through the calibration",
+                     style_path_figure(records), alt="requested against measured style along the walk"))
+    plane = theta_plane(builder)
+    if plane is not None:
+        (lab, run_name), thetas, motions, names = plane
+        s.add(Figure("theta-plane", f"Stick figures over the theta plane: the walk synthesised at each theta of the "
+                     f"two-dimensional grid ({names[0]}, {names[1]}), three poses of its middle second, side view, "
+                     f"right arm in red; run {run_name} ({lab}, lowest seed)",
+                     theta_plane_figure(thetas, motions, names), alt="stick figures over the theta plane"))
     return s
+
+
+def style_path_records(builder) -> list[dict]:
+    """Every usable run's ``style_path.json``, each with its run's ``label`` and ``run_id``."""
+    records = []
+    runs = builder.runs[builder.runs["ok"]]
+    if metric("style_path_error") not in runs:
+        return records
+    walked = runs[pd.to_numeric(runs[metric("style_path_error")], errors="coerce").notna()]
+    for _, run in walked.sort_values(["label", "seed", "run_id"]).iterrows():
+        path = builder.data.artifact(run["run_id"], STYLE_PATH_ARTIFACT)
+        if path is not None and path.is_file():
+            records.append({**json.loads(path.read_text()), "label": run["label"], "run_id": run["run_id"]})
+    return records
+
+
+def theta_plane(builder):
+    """((label, run name), thetas, motions, dimension names) of the lowest-seed usable run of the first
+    structure whose synthesis has a two-dimensional grid of BVH artifacts, or None."""
+    runs = builder.runs[builder.runs["ok"]]
+    for _, run in runs.sort_values(["label", "seed", "run_id"]).iterrows():
+        thetas, motions = builder.synthesised_plane(run["run_id"])
+        if motions and len(thetas[0]) == 2:
+            names = ("theta 1", "theta 2")
+            estimates = builder.data.artifact(run["run_id"], ARTIFACT)
+            if estimates is not None and estimates.is_file():
+                dims = json.loads(estimates.read_text()).get("dimensions") or []
+                names = tuple(dims) if len(dims) == 2 else names
+            return (run["label"], run["run_name"]), thetas, motions, names
+    return None
