@@ -33,6 +33,8 @@ COLUMNS = (
     ("calibrated ramp: worst cycle miss / range", "calibrated_style_path_error", "range"),
     ("cross-effect / direct effect", "style_cross_effect", "range"),
     ("unidentified components", "unidentified_components", "range"),
+    # structure.shrinkage=auto: the covariance prior's strength picked on held-back training frames
+    ("prior strength chosen (pseudo-frames)", "shrinkage_chosen", "range"),
 )
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
 PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),

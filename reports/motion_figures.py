@@ -77,9 +77,12 @@ def state_density_figure(model, thetas=(0.0, 1.0), frames=None, n_samples: int =
     (``fig.axes[j].collections``), so callers can check which frames were drawn where.
     """
     N, M = model.weights_.shape
+    # P >= 2: a scalar theta stands for that value on every dimension; colours follow the first dimension
+    P = model.means_.shape[-1] - 1
+    thetas = [np.full(P, float(t)) if np.ndim(t) == 0 else np.asarray(t, dtype=float).ravel() for t in thetas]
     proj = _projection(model, thetas)
     colors = plt.get_cmap("coolwarm")(np.linspace(0.05, 0.95, len(thetas)))
-    lo, hi = float(np.min(thetas)), float(np.max(thetas))
+    lo, hi = min(float(t[0]) for t in thetas), max(float(t[0]) for t in thetas)
     if frames is not None:
         # Each frame coloured by its style on the same colour scale as the contours.
         points = []
@@ -127,7 +130,8 @@ def state_density_figure(model, thetas=(0.0, 1.0), frames=None, n_samples: int =
             ax.autoscale_view()
         from matplotlib.lines import Line2D
 
-        handles = [Line2D([], [], color=colors[i], label=f"theta = {th:g}") for i, th in enumerate(thetas)]
+        handles = [Line2D([], [], color=colors[i], label="theta = " + ", ".join(f"{v:g}" for v in th))
+                   for i, th in enumerate(thetas)]
         handles += [Line2D([], [], color="0.3", ls=ls[m % 4], label=f"component {m + 1}") for m in range(M)]
         handles.append(Line2D([], [], ls="", marker=".", color="0.4",
                               label="training frames" if frames is not None else "model draws"))
