@@ -109,18 +109,24 @@ def _refuse_constant(name):
     raise ValueError(f"the literal {name} (save_model writes no NaN or infinity)")
 
 
-def read_meta(json_path: Path) -> dict:
-    """The parsed json, refused before parsing when larger or more deeply built than a model's."""
-    size = json_path.stat().st_size
-    if size > MAX_JSON_BYTES:
-        raise ModelFileError(json_path, "", f"is {size} bytes; a model description is at most "
-                             f"{MAX_JSON_BYTES} bytes (MAX_JSON_BYTES)")
-    with open(json_path, "rb") as f:
+def read_bounded(path: Path, max_bytes: int, limit_name: str, what: str) -> bytes:
+    """The file's bytes, refused before reading when larger than ``max_bytes`` (the message names
+    ``limit_name``; ``what`` is its subject, e.g. "a model description is"), and refused if the
+    file changed size while being read."""
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise ModelFileError(path, "", f"is {size} bytes; {what} at most {max_bytes} bytes ({limit_name})")
+    with open(path, "rb") as f:
         # (read(n) allocates n bytes up front: ask for what stat reported, plus one to see growth)
         raw = f.read(size + 1)
     if len(raw) != size:
-        raise ModelFileError(json_path, "", f"changed size while being read ({size} bytes "
-                             f"by stat, {len(raw)} read)")
+        raise ModelFileError(path, "", f"changed size while being read ({size} bytes by stat, {len(raw)} read)")
+    return raw
+
+
+def read_meta(json_path: Path) -> dict:
+    """The parsed json, refused before parsing when larger or more deeply built than a model's."""
+    raw = read_bounded(json_path, MAX_JSON_BYTES, "MAX_JSON_BYTES", "a model description is")
     containers = raw.count(b"[") + raw.count(b"{")
     if containers > MAX_JSON_CONTAINERS:
         raise ModelFileError(json_path, "", f"has {containers} '[' or '{{' characters; a model "

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.lib import format as npy
 
-from sdtg.model.file_schema import ModelFileError, shown
+from sdtg.model.file_schema import ModelFileError, read_bounded, shown
 
 #: Largest npz accepted (a 64-state x 8-component full-covariance model of D = 1000 is ~1 GB).
 MAX_NPZ_BYTES = 4 * 2 ** 30
@@ -33,16 +33,7 @@ DTYPES = {"f": (np.dtype(np.float64),), "i": (np.dtype(np.int64), np.dtype(np.in
 
 def read_payload(npz_path: Path, expected_sha256: str, json_name: str) -> bytes:
     """The npz's bytes, refused if larger than :data:`MAX_NPZ_BYTES` or not the recorded digest."""
-    size = npz_path.stat().st_size
-    if size > MAX_NPZ_BYTES:
-        raise ModelFileError(npz_path, "", f"is {size} bytes; a model's arrays are at most "
-                             f"{MAX_NPZ_BYTES} bytes (MAX_NPZ_BYTES)")
-    with open(npz_path, "rb") as f:
-        # (read(n) allocates n bytes up front: ask for what stat reported, plus one to see growth)
-        payload = f.read(size + 1)
-    if len(payload) != size:
-        raise ModelFileError(npz_path, "", f"changed size while being read ({size} bytes "
-                             f"by stat, {len(payload)} read)")
+    payload = read_bounded(npz_path, MAX_NPZ_BYTES, "MAX_NPZ_BYTES", "a model's arrays are")
     digest = hashlib.sha256(payload).hexdigest()
     if digest != expected_sha256:
         raise ModelFileError(npz_path, "",
