@@ -15,7 +15,7 @@ from scipy import stats
 
 from reports.claims.claim_dtg_learns import FLOOR_SHARE_BOUND, claim_dtg_learns
 from reports.claims.claim_linear_interpolation import claim_linear_interpolation
-from reports.collect import SweepData, derive
+from support.sweep_tables import sweep_data as _data, t_interval as _t
 from reports.stats import rate_difference, rate_estimate, seed_estimate
 from reports.verdicts import NOT_MEASURABLE, REFUTED, SUPPORTED, unmeasurable
 
@@ -40,17 +40,6 @@ def _run(i, structure, seed, pair=None, N=4, k=None, outcome="ok", data_seed=Non
         row["params.data.seed"] = str(data_seed)
     row.update({f"metrics.{key}": v for key, v in metrics.items()})
     return row
-
-
-def _data(rows) -> SweepData:
-    df = derive(pd.DataFrame(rows))
-    return SweepData("sqlite://", "1", "test", None, df, df.iloc[0:0],
-                     pd.DataFrame(columns=["run_id", "key", "step", "value"]))
-
-
-def _t(values):
-    v = np.asarray(values, dtype=float)
-    return stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
 
 
 def _nested(values: dict) -> list:

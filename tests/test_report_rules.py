@@ -16,7 +16,8 @@ from reports.claims.claim_float64 import FLOAT64_RELATIVE_ERROR, claim_float64
 from reports.claims.claim_full_singular import claim_full_singular, effective_frames
 from reports.claims.claim_linear_interpolation import claim_linear_interpolation
 from reports.claims.claim_pca_tradeoff import claim_pca_tradeoff
-from reports.collect import SweepData, derive
+from reports.collect import derive
+from support.sweep_tables import sweep_data as _data, t_interval as _t
 from reports.selection import IMPLAUSIBLE_EVIDENCE
 from reports.float64_vs_mpmath import Float64Check
 from reports.stats import (bootstrap_interval, format_estimate, kind_of, newcombe_difference, seed_estimate,
@@ -145,17 +146,6 @@ def _run(i, structure, N, M, seed, outcome, k=None, detail="", method=None, **me
         row["params.synthesis.method"] = method
     row.update({f"metrics.{key}": v for key, v in metrics.items()})
     return row
-
-
-def _data(rows) -> SweepData:
-    df = derive(pd.DataFrame(rows))
-    return SweepData("sqlite://", "1", "test", None, df, df.iloc[0:0],
-                     pd.DataFrame(columns=["run_id", "key", "step", "value"]))
-
-
-def _t(values):
-    v = np.asarray(values, dtype=float)
-    return stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
 
 
 def _claim1_rows(control_outcome):

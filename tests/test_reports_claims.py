@@ -16,7 +16,7 @@ from scipy import stats
 from scipy.special import logsumexp
 
 from reports.claims.claim_linear_interpolation import claim_linear_interpolation, interior_relative_error
-from reports.collect import SweepData, derive
+from support.sweep_tables import sweep_data as _data
 from reports.float64_vs_mpmath import check_float64
 from reports.selection import representative
 from reports.stats import Estimate, format_estimate, paired_difference, per_seed, seed_estimate, t_interval
@@ -95,12 +95,6 @@ def _run(i, structure, N, M, seed, outcome, k=None, **metrics):
            "metrics.fit_failed": float(failed), "metrics.n_features": 120.0, "metrics.n_train_frames": 400.0}
     row.update({f"metrics.{key}": v for key, v in metrics.items()})
     return row
-
-
-def _data(rows) -> SweepData:
-    df = derive(pd.DataFrame(rows))
-    return SweepData("sqlite://", "1", "test", None, df, df.iloc[0:0], pd.DataFrame(
-        columns=["run_id", "key", "step", "value"]))
 
 
 # Claims 1-3 under today's rules (Newcombe/Wilson contrasts, held-out likelihood against the
