@@ -158,7 +158,7 @@ def pairs_table(df) -> str:
 
 
 #: The artifacts a docs page shows of one run: (artifact, file written, what it shows).
-FIGURES = (("root_top_view.png", "gait_root_top_view.png", "the root's path on the floor over ten cycles"),
+FIGURES = (("root_top_view.png", "gait_root_top_view.png", "the root's path on the floor over the run's long synthesis (at least eight cycles)"),
            ("ankle_heights.png", "gait_ankle_heights.png", "each ankle's height above the takes' floor"))
 
 

@@ -721,7 +721,7 @@ def _plots(cfg: Mapping, fit: _Fit, enc: _Encoded, data: Dataset, synthesis: _Sy
         from experiments.plots import ankle_heights, root_top_view, stick_figures
 
         stick_figures(synthesis.motions, synthesis.labels, art / "stick_figures.png", title=title)
-        # the long look: ten cycles (the run's own synthesis when it has enough) against the training
+        # the long look: the run's own synthesis when it has LONG_ENOUGH_CYCLES, else ten cycles, against the training
         # takes as the model saw them (kept joints, its root), each set off from the origin along +Z
         long_labels, long_motions = _long_synthesis(fit.model, enc, cfg, synthesis)
         names = [t.name for t in data.train]

@@ -1,4 +1,4 @@
-"""The motion over a long look, under claim 3: each structure's root path over ten cycles against its
+"""The motion over a long look, under claim 3: each structure's root path over eight or more cycles against its
 training takes, and its ankle heights against theirs (issue 21 item 5).
 
 A claim-3 reader compares structures by skate and penetration; these are the pictures behind the
@@ -28,8 +28,9 @@ from reports.tables import INTERVAL_NOTE, numeric_column, run_groups
 from sdtg.metrics.gait_reference import GAIT_TARGETS
 
 #: The artifacts shown, as (artifact, figure id suffix, what it shows).
-ARTIFACTS = (("root_top_view.png", "top-view", "root path on the floor over ten cycles (top view, m), the synthesis "
-              "at the grid's ends and middle (solid) against the training takes (dashed), every path set off "
+ARTIFACTS = (("root_top_view.png", "top-view", "root path on the floor over the run's long synthesis (top view, m; at least "
+              "eight cycles, the figure's title gives the count), the synthesis at each theta drawn (solid) against the "
+              "training takes (dashed), every path set off "
               "from the origin along +Z; the legend gives net speed and heading change per 10 m"),
              ("ankle_heights.png", "ankles", "each ankle's height above the training takes' floor over the first "
               "4 s, the takes then the synthesis; contacts shaded, the dotted line 1 cm below the floor"))
