@@ -140,6 +140,11 @@ def run_name(cfg: Mapping, data_params: Mapping | None = None) -> str:
     label = s["name"] + (str(s["n_components"]) if s["name"] == "pca" else "")
     if s.get("block", "dim") != "dim":
         label += f"[{s['block']}]"
+    shrinkage = s.get("shrinkage", 0)
+    if shrinkage == "auto":
+        label += "+prior_auto"
+    elif shrinkage not in (None, 0, 0.0):
+        label += f"+prior{float(shrinkage):g}"
     h = cfg["hmm"]
     name = f"{label}-N{h['n_states']}-M{h['n_mix']}-s{h['seed']}"
     synthesis = cfg.get("synthesis") or {}

@@ -112,6 +112,9 @@ def test_config_hash_and_flatten():
     assert flat == {"hmm.n_states": "4", "hmm.tol": "0.001", "synthesis.thetas": "[0.0, 0.5]", "x": "null"}
     assert tracking.run_name(container(["structure=pca10", "hmm.seed=2"])) == "pca10-N4-M2-s2-keypose-walker"
     assert tracking.run_name(base) == "dtg-N4-M1-s0-keypose-walker"
+    # a covariance prior is part of what was fitted: two sweeps over it must not share names
+    assert tracking.run_name(container(["structure.shrinkage=auto"])).startswith("dtg+prior_auto-N4-")
+    assert tracking.run_name(container(["structure.shrinkage=2.5"])).startswith("dtg+prior2.5-N4-")
     # the data said by the Dataset's params when present (interface.md), else by the config
     assert tracking.run_name(base, {"data.label": "bandai1"}) == "dtg-N4-M1-s0-keypose-bandai1"
     assert tracking.run_name(base, {"data.label": "bandai1", "data.pair_label": "normal_001+musical_002"}) == (
