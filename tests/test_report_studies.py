@@ -330,3 +330,29 @@ def test_docs_tables_are_regenerated_from_the_tracked_runs_with_their_command(pl
 
     _, sweeps, n_runs = study_tables(uri, tiny_view.name)
     assert [s.run_id for s in sweeps] == [newest.info.run_id] and n_runs == len(before)
+
+
+def test_walker_prior_rows_count_plausible_runs_and_average_each_prior_apart():
+    from support.sweep_tables import sweep_data
+    from reports.studies import views
+
+    rows = []
+    for i, (prior, seed, implausible, ll) in enumerate([("0.0", 0, 5.0, 230.0), ("0.0", 1, 5.0, 232.0),
+                                                        ("0.0", 2, 0.0, 228.0), ("auto", 0, 0.0, 180.0),
+                                                        ("auto", 1, 0.0, 186.0), ("auto", 2, 1.0, 183.0)]):
+        rows.append({"run_id": f"r{i}", "status": "FINISHED", "start_time": pd.Timestamp("2026-01-01", tz="UTC"),
+                     "params.structure.name": "dtg", "params.structure.shrinkage": prior, "params.hmm.n_states": "4",
+                     "params.hmm.n_mix": "2", "params.hmm.seed": str(seed), "params.data.seed": str(seed),
+                     "params.synthesis.method": "keypose", "tags.sdtg.outcome": "ok", "metrics.fit_failed": 0.0,
+                     "metrics.n_features": 100.0, "metrics.n_train_frames": 400.0, "metrics.n_iter": 9.0,
+                     "metrics.floor_uses": 0.0 if prior == "auto" else 4000.0, "metrics.implausible_thetas": implausible,
+                     "metrics.heldout_loglik_per_frame": ll,
+                     **({"metrics.shrinkage_chosen": 10.0 if seed else 3.0} if prior == "auto" else {})})
+    table = views.study("walker_prior").tables(sweep_data(rows))[0]
+    by_prior = {r[0]: r for r in table.rows}
+    assert set(by_prior) == {"0.0", "auto"}
+    assert by_prior["0.0"][5] == "1 / 3" and by_prior["auto"][5] == "2 / 3"   # plausible at every theta
+    assert by_prior["auto"][1] == "3 to 10"                                   # the kappa auto chose
+    assert by_prior["0.0"][6].startswith("230 [") and by_prior["auto"][6].startswith("183 [")
+    # floor share: 4000 uses of (9 + 1) x 4 x 2 x 100 updates = 0.5 with no prior, 0 with it
+    assert by_prior["0.0"][7].startswith("0.5") and by_prior["auto"][7].startswith("0 ")

@@ -33,6 +33,7 @@ import pandas as pd
 
 from reports.claims import claim_modules
 from reports.claims.claim_linear_interpolation import interior_relative_error
+from reports.claims.claim_dtg_learns import floor_share
 from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
 from reports.replication import UNIT_COLUMN, replication_line
@@ -257,6 +258,47 @@ def training_size_tables(data: SweepData) -> list[StudyTable]:
     return [claims_table(data), control]
 
 
+# -- walker_prior -----------------------------------------------------------------------------------
+
+#: (header, metric, interval kind) of the walker_prior table: the held-out likelihood beside the motion.
+WALKER_PRIOR_COLUMNS = (
+    ("held-out log-lik / frame", "heldout_loglik_per_frame", "real"),
+    ("variance-floor share", "_floor_share", "fraction"),
+    ("thetas implausible (of 5)", "implausible_thetas", "positive"),
+    ("frames 1 cm under the floor", "floor_penetration_share", "positive"),
+    ("ankle accel peak / takes'", "ankle_accel_peak_ratio", "positive"),
+    ("swing clearance / takes'", "swing_clearance_ratio", "positive"),
+    ("hand height error against the walker's truth (cm)", "walker_style_mae", "positive"),
+)
+
+
+def walker_prior_tables(data: SweepData) -> list[StudyTable]:
+    """The DTG with and without its prior on the walker: per (prior, N, synthesis) the held-out
+    likelihood and what the synthesis does (the gait checks that make it implausible)."""
+    runs = data.runs[~data.runs["crashed"]]
+    shrink = param("structure.shrinkage")
+    runs = runs.assign(_prior=runs[shrink].astype(str) if shrink in runs else "0.0", _floor_share=floor_share(runs))
+    rows, estimates = [], []
+    for (prior, N, method), g in run_groups(runs.sort_values(["_prior", "N", "method", "seed"]),
+                                            ["_prior", "N", "method"]):
+        u = g[g["ok"]]
+        cols = [m if m.startswith("_") else metric(m) for _, m, _ in WALKER_PRIOR_COLUMNS]
+        estimates += first_estimates(u, cols)
+        plausible = (numbers(u, metric("implausible_thetas")) == 0).where(numbers(u, metric("implausible_thetas")).notna())
+        chosen = range_cell(u, metric("shrinkage_chosen")) if prior == "auto" else prior
+        rows.append([prior, chosen, str(int(N)), method, _usable(g), count_cell(u, plausible)]
+                    + [estimate_cell(u, c, kind) for c, (_, _, kind) in zip(cols, WALKER_PRIOR_COLUMNS)])
+    table = StudyTable(
+        "tables", "The DTG on the walker, fitted as the paper does (prior 0) and with its prior (auto)",
+        ["prior", "kappa (chosen)", "N", "synthesis", "usable / runs", "runs plausible at every theta"]
+        + [h for h, _, _ in WALKER_PRIOR_COLUMNS], rows,
+        over_note(estimates) + " A run is plausible when no theta of its grid fails the gait checks "
+        "(sdtg.metrics.plausibility: a pose outside the takes' ranges, no steps, stomping, sinking, curving); "
+        "the variance-floor share is the report's (claim 2: floored variances over all); the hand height error is "
+        "the mean over the theta grid of |synthesised - the walker's exact truth at that theta| (claim 4's yardstick).")
+    return [table, claims_table(data)]
+
+
 STUDIES = {s.name: s for s in (
     Study("real_pairs", "training pairs x structures x seeds x synthesis (issue 20): the claims over pairs",
           real_pairs_tables),
@@ -270,6 +312,8 @@ STUDIES = {s.name: s for s in (
           "deficit decomposed", dtg_generalisation.tables),
     Study("singular_control", "full covariances from below D to far above it, as encoded and reduced: rank test "
           "and condition bound apart", singular_control.tables),
+    Study("walker_prior", "the DTG on the walker with and without its covariance prior: held-out likelihood "
+          "against what its synthesis does", walker_prior_tables),
 )}
 
 
