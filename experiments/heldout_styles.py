@@ -32,8 +32,11 @@ log = logging.getLogger(__name__)
 #: The run artifacts this module writes.
 ESTIMATES_JSON = "style_estimates.json"
 ESTIMATES_CSV = "style_estimates.csv"
-#: Per-dimension metrics: ``heldout_style_spearman/<measure>``.
+#: Per-dimension metrics: ``heldout_style_spearman/<measure>`` (and ``.../<measure>/<kind>``).
 PER_DIMENSION_PREFIXES = ("heldout_style_spearman/",)
+#: The Spearman over each held-out kind's takes (lowest over the dimensions), as
+#: :data:`experiments.data.HELDOUT_KINDS` names them.
+KIND_METRICS = ("heldout_style_spearman/within_style", "heldout_style_spearman/other_style")
 
 
 def spearman_parts(name: str, prefix: str = "heldout_style_spearman") -> tuple[str, str] | None:

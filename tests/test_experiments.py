@@ -385,7 +385,10 @@ def test_sweep_runs_are_nested_tracked_and_failures_recorded(sweep):
     assert {f"{p}{t}" for p in PER_THETA_PREFIXES[:4] for t in grid} <= per_theta
     # per style dimension: <prefix><measure>, the walker's one measure (held out at five thetas: placed and ranked)
     per_dimension = {k for k in logged if k.startswith(PER_DIMENSION_METRIC_PREFIXES)}
-    assert per_dimension <= {f"{p}hand_height_right" for p in PER_DIMENSION_METRIC_PREFIXES}
+    # and the held-out Spearman per kind of held-out take, over the dimensions and per dimension
+    kinds = ("within_style", "other_style")
+    assert per_dimension <= ({f"{p}hand_height_right" for p in PER_DIMENSION_METRIC_PREFIXES}
+                             | {f"heldout_style_spearman/{d}{k}" for d in ("", "hand_height_right/") for k in kinds})
     assert logged - history - per_theta - per_dimension <= set(FINAL_METRICS) and history <= logged
     assert [m for m in (*FINAL_METRICS, *history) if f"`{m}`" not in doc] == []
     # The summary is printed and logged on the parent, one row per configuration.

@@ -17,6 +17,7 @@ import pytest
 
 from experiments import pipeline
 from experiments.data import load_dataset
+from experiments.heldout_styles import place_heldout
 from tests.test_experiments import container
 
 
@@ -39,7 +40,8 @@ def heldout(model, walker_fixture, name):
     syn = pipeline._synthesise_grid(model, enc, data, cfg, art)
     record = pipeline._measure_synthesis(syn, model, enc, data, cfg, art, metrics)
     pipeline._synthesise_heldout(syn, model, enc, data, cfg)
-    pipeline._measure_heldout(syn, model, enc, data, cfg, art, record, metrics, heldout_loglik=per_take)
+    placements = place_heldout(model, enc.X_held, data)          # the run's one estimate per held-out take
+    pipeline._measure_heldout(syn, model, enc, data, cfg, art, record, metrics, placements, heldout_loglik=per_take)
     record = json.loads((art / "synthesis.json").read_text())
     return metrics, {round(h["theta"][0], 3): h for h in record["heldout"]}
 
