@@ -77,6 +77,7 @@ def _walker_accelerations(model, enc):
     return StateAccelerations.learn(model, enc, enc.transform(walks), [[0.0], [1.0]])
 
 
+@pytest.mark.slow
 def test_a_constant_path_by_the_ml_trajectory_is_the_ml_synthesis_at_that_theta(walker_fit):
     """method="mlpg": the path's per-frame means at a constant theta (and the accelerations' per-frame
     means) give the ML trajectory at that one theta."""

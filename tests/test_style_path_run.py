@@ -67,6 +67,7 @@ def test_the_ramp_requested_through_the_calibration_meets_the_line_closer(tmp_pa
     assert res.metrics["calibrated_style_path_error"] < res.metrics["style_path_error"]
 
 
+@pytest.mark.slow
 def test_an_mlpg_run_walks_the_path_by_the_ml_trajectory_with_its_side_models(tmp_path):
     """synthesis.method=mlpg: the style path is the ML trajectory with the run's side models (here the
     accelerations), measured per cycle as the walk synthesize_style_path makes."""
