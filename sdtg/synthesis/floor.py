@@ -23,9 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from sdtg.motion.motion import metres_per_unit
+from sdtg.synthesis.mlpg.band import FrameBlocks
 from sdtg.synthesis.foot_kinematics import ancestor_rotation_dims, foot_indices, foot_positions
 
 #: Percentile of a foot joint's heights over the training takes taken as its floor (as
@@ -184,7 +184,14 @@ class FloorContact:
         return w, target
 
     def __call__(self, Y, free):
-        """Quadratic model (H, g) on the unknowns x = Y[:, free] (row-major) about ``Y``."""
+        """Quadratic model (H, g) on the unknowns x = Y[:, free] (row-major) about ``Y``: H is
+        :meth:`frame_blocks`' as ``scipy.sparse``."""
+        (blocks,), g = self.frame_blocks(Y, free)
+        return blocks.to_sparse(g.size), g
+
+    def frame_blocks(self, Y, free):
+        """The quadratic model of :meth:`__call__` as ([FrameBlocks], g): one dense block per
+        frame, sum_f w_tf J_tf' J_tf on the dims that move the feet's heights."""
         Y = np.asarray(Y, dtype=float)
         free = np.asarray(free, dtype=int)
         T, nF = Y.shape[0], free.size
@@ -195,15 +202,12 @@ class FloorContact:
         p, J = foot_positions(self.encoder, Y, self.foot_idx, self.dims)
         h, Jh = p[..., 1], J[:, :, 1, :]                                   # (T, F), (T, F, K)
         w, target = self._weights_and_targets(h)
-        F = h.shape[1]
-        rows = np.broadcast_to((np.arange(T)[:, None] * F + np.arange(F)[None, :])[..., None], Jh.shape)
-        cols = np.broadcast_to((np.arange(T) * nF)[:, None, None] + pos[self.dims][None, None, :], Jh.shape)
-        Jm = sp.csr_matrix((Jh.ravel(), (rows.ravel(), cols.ravel())), shape=(T * F, T * nF))
-        C = sp.diags(w.ravel())
-        x0 = Y[:, free].ravel()
-        H = (Jm.T @ C @ Jm).tocsc()
-        g = Jm.T @ (C @ (Jm @ x0 - (h - target).ravel()))
-        return H, g
+        positions = pos[self.dims]
+        blocks = np.einsum("tfk,tf,tfl->tkl", Jh, w, Jh)
+        at = np.arange(T)[:, None] * nF + positions[None, :]
+        residual = np.einsum("tfk,tk->tf", Jh, Y[:, free].ravel()[at]) - (h - target)   # J x0 - (h - target)
+        g = np.bincount(at.ravel(), weights=np.einsum("tfk,tf->tk", Jh, w * residual).ravel(), minlength=T * nF)
+        return [FrameBlocks(np.arange(T), positions, blocks, nF)], g
 
     def cost(self, Y) -> float:
         """The terms' value at ``Y``: sum w (h - target)^2 / 2 over the active ones."""

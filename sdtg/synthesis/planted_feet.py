@@ -27,9 +27,9 @@ skate metric (:mod:`sdtg.metrics.skate`) is horizontal slide too.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from sdtg.motion.motion import metres_per_unit
+from sdtg.synthesis.mlpg.band import FrameBlocks
 from sdtg.synthesis.foot_kinematics import ancestor_rotation_dims, foot_indices, foot_positions
 
 #: Default sliding speed (m/s) a planted foot is allowed, as a Gaussian's standard deviation:
@@ -117,8 +117,15 @@ class PlantedFeet:
         """Quadratic model (H, g) of the penalty on the unknowns x = Y[:, free] (row-major).
 
         The penalty is 0.5 x' H x - g' x + const to first order in x about Y, i.e. H = J' C J,
-        g = J' C (J x0 - d0), C the weights over (sigma dt)^2.
+        g = J' C (J x0 - d0), C the weights over (sigma dt)^2.  H is :meth:`frame_blocks`' as
+        ``scipy.sparse``.
         """
+        (blocks,), g = self.frame_blocks(Y, free)
+        return blocks.to_sparse(g.size), g
+
+    def frame_blocks(self, Y, free):
+        """The quadratic model of :meth:`__call__` as ([FrameBlocks], g): one dense block
+        J_t' C_t J_t per frame pair (t, t+1), on the unknowns that move the feet over that pair."""
         Y = np.asarray(Y, dtype=float)
         free = np.asarray(free, dtype=int)
         T = Y.shape[0]
@@ -129,31 +136,22 @@ class PlantedFeet:
             raise ValueError("the planted-feet penalty needs its dims among the unknowns (static dims)")
         d, J_this, J_next, dyaw = self._linearise(Y)
         n_pairs, F = d.shape[:2]
-        t = np.arange(n_pairs)
         w = self.weights[:n_pairs] / self.sigma_disp ** 2                 # (T-1, F)
-        row = (t[:, None, None] * F + np.arange(F)[None, :, None]) * 2 + np.arange(2)[None, None, :]
-        rows, cols, vals = [], [], []
-        for frame_shift, Jac in ((0, J_this), (1, J_next)):
-            rows.append(np.broadcast_to(row[..., None], Jac.shape))
-            cols.append(np.broadcast_to(((t + frame_shift) * nF)[:, None, None, None] + pos[self.dims], Jac.shape))
-            vals.append(Jac)
+        # Each pair's unknowns: the feet's dims at t (and the heading root's step), then at t+1.
         if self.heading:
-            eye = np.broadcast_to(np.eye(2) * self.dt, (n_pairs, F, 2, 2))
-            rows.append(np.broadcast_to(row[..., None], eye.shape))
-            cols.append(np.broadcast_to((t * nF)[:, None, None, None] + pos[self.hvel], eye.shape))
-            vals.append(eye)
-            rows.append(row)
-            cols.append(np.broadcast_to((t * nF)[:, None, None] + pos[self.yawrate], row.shape))
-            vals.append(dyaw)
-        n_rows = n_pairs * F * 2
-        Jm = sp.csr_matrix((np.concatenate([v.ravel() for v in vals]),
-                            (np.concatenate([r.ravel() for r in rows]), np.concatenate([c.ravel() for c in cols]))),
-                           shape=(n_rows, T * nF))
-        C = sp.diags(np.repeat(w.ravel(), 2))
+            step = np.broadcast_to(np.eye(2) * self.dt, (n_pairs, F, 2, 2))
+            local = np.concatenate([J_this, step, dyaw[..., None], J_next], axis=-1)
+            positions = np.r_[pos[self.dims], pos[self.hvel], pos[self.yawrate], nF + pos[self.dims]]
+        else:
+            local = np.concatenate([J_this, J_next], axis=-1)
+            positions = np.r_[pos[self.dims], nF + pos[self.dims]]
+        blocks = np.einsum("tfck,tf,tfcl->tkl", local, w, local)
         x0 = Y[:, free].ravel()
-        H = (Jm.T @ C @ Jm).tocsc()
-        g = Jm.T @ (C @ (Jm @ x0 - d.ravel()))
-        return H, g
+        at = np.arange(n_pairs)[:, None] * nF + positions[None, :]           # (T-1, k) global unknowns
+        residual = np.einsum("tfck,tk->tfc", local, x0[at]) - d             # J x0 - d0
+        g = np.bincount(at.ravel(), weights=np.einsum("tfck,tf,tfc->tk", local, w, residual).ravel(),
+                        minlength=T * nF)
+        return [FrameBlocks(np.arange(n_pairs), positions, blocks, nF)], g
 
     def cost(self, Y) -> float:
         """The penalty's value sum c |d|^2 / (2 (sigma dt)^2) at ``Y``."""

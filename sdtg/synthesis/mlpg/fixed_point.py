@@ -15,9 +15,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import logsumexp
 
-from sdtg.synthesis.mlpg.normal_equations import (assemble_banded, assemble_relinearised, assemble_sparse,
-                                                  component_frame_weights)
-from sdtg.synthesis.mlpg.penalties import add_penalty, frame_reach
+from sdtg.synthesis.mlpg.band import banded_to_sparse, half_bandwidth
+from sdtg.synthesis.mlpg.normal_equations import (FramePrecisions, assemble_banded, assemble_relinearised,
+                                                  assemble_sparse, component_frame_weights)
+from sdtg.synthesis.mlpg.penalties import add_penalty_to_band, frame_reach
 from sdtg.synthesis.mlpg.solvers import solve_banded, solve_sparse, sparse_to_banded
 
 
@@ -46,9 +47,10 @@ class TrajectorySolver:
     n_solves : int
         Solves spent on relinearised fixed points so far.
     half_width : int
-        Half-bandwidth of the normal equations: ``(reach + 1) nF - 1``, ``reach`` the frames apart
-        the farthest-reaching term couples (1 for the difference windows alone, 2 with a second
-        difference).
+        Half-bandwidth of the normal equations: ``2 nF - 1`` for the difference windows (frames t
+        and t+1), ``(reach + 1) nF - 1`` for a penalty that couples frames ``reach`` apart, and the
+        prior's own (a second difference on each unknown alone, the accelerations', reaches 2 nF:
+        a band of 2 nF + 1 rows, not 3 nF, is 2.2 times less Cholesky work).
     """
 
     def __init__(self, windows, states, blocks, solver, anchor, jacobians=None, penalty=None, n_exp_iter=20,
@@ -58,8 +60,10 @@ class TrajectorySolver:
         self.fixed = windows.fs_pos.astype(int)          # frame 0's unknowns are the first nF
         self.jacobians, self.penalty, self.n_exp_iter = jacobians, penalty, n_exp_iter
         self.n_solves = 0
-        self.half_width = (frame_reach(penalty, prior) + 1) * windows.nF - 1
         self.prior_terms = None if prior is None else prior.normal_equations(states.size, windows.free)
+        self.half_width = max((frame_reach(penalty) + 1) * windows.nF - 1,
+                              0 if prior is None else half_bandwidth(self.prior_terms[0]))
+        self._prior_band_cache = None
 
     def _with_prior(self, A, b):
         """The sparse system (A, b) with the prior's terms added."""
@@ -86,31 +90,42 @@ class TrajectorySolver:
         else:
             ab, b = assemble_banded(self.blocks, cols, T, nF)
             if self.prior_terms is not None:
-                H, g = self.prior_terms
+                g = self.prior_terms[1]
                 ab = np.vstack([ab, np.zeros((self.half_width + 1 - ab.shape[0], ab.shape[1]))])
-                ab += sparse_to_banded(H, self.half_width)
+                ab += self._prior_band()
                 b = b + g
             x = solve_banded(ab, b, self.fixed, self.anchor)
         return self.windows.expand(x.reshape(T, nF))
+
+    def _prior_band(self):
+        """The prior's H in the band (the same at every solve: converted once)."""
+        if self._prior_band_cache is None:
+            self._prior_band_cache = sparse_to_banded(self.prior_terms[0], self.half_width)
+        return self._prior_band_cache
 
     def solve_relinearised(self, resp: np.ndarray) -> np.ndarray:
         """Solves with the Jacobians and the penalty frozen at the previous solution, to a fixed point.
 
         At least two solves with a penalty (the first is without it), at most ``n_exp_iter``;
-        the Jacobians are kept for the next call (EM's next step starts from them).
+        the Jacobians are kept for the next call (EM's next step starts from them).  Each solve's
+        system is assembled in the band (:func:`assemble_relinearised`, the penalty's
+        :meth:`~sdtg.synthesis.mlpg.band.FrameBlocks.add_to_band`); the sparse solver gets it converted.
         """
         windows, T, nF = self.windows, self.states.size, self.windows.nF
+        precisions = FramePrecisions(windows, self.states, resp, self.blocks)   # fixed over the iterations
         x_prev = None
         for _ in range(max(2 if self.penalty is not None else 1, self.n_exp_iter)):
             self.n_solves += 1
-            A, b = self._with_prior(*assemble_relinearised(windows, self.states, resp, self.blocks,
-                                                            self.jacobians))
+            ab, b = assemble_relinearised(windows, precisions, self.jacobians, self.half_width)
+            if self.prior_terms is not None:
+                ab += self._prior_band()
+                b = b + self.prior_terms[1]
             if self.penalty is not None and x_prev is not None:
-                A, b = add_penalty(A, b, self.penalty, windows.expand(x_prev), windows.free)
+                b = add_penalty_to_band(ab, b, self.penalty, windows.expand(x_prev), windows.free)
             if self.solver == "sparse":
-                x = solve_sparse(A, b, self.fixed, self.anchor)
+                x = solve_sparse(banded_to_sparse(ab), b, self.fixed, self.anchor)
             else:
-                x = solve_banded(sparse_to_banded(A, self.half_width), b, self.fixed, self.anchor)
+                x = solve_banded(ab, b, self.fixed, self.anchor)
             x = x.reshape(T, nF)
             if self.jacobians is not None:
                 self.jacobians = windows.jacobians(x)

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from sdtg.structure.gaussian import LOG_2PI
+from sdtg.synthesis.mlpg.band import block_tridiagonal_band
 from sdtg.synthesis.mlpg.precisions import marginal_precision, structured_precision
 
 
@@ -136,51 +137,120 @@ def assemble_banded(blocks, resp_cols, T, nF):
     return ab.reshape(2 * nF, T * nF), b.ravel()
 
 
-def assemble_relinearised(windows, q, resp, blocks, jac):
-    """W' P W (sparse CSC) and W' P mu with per-frame velocity operators.
+class FramePrecisions:
+    """Each frame's precision P_t = sum_m resp_tm K_(q_t, m) and P_t mu_t, in the order the
+    relinearised assembly works in.
 
-    Frame t's velocity dims are G_t (x_{t'+1} - x_{t'}) / dt, t' = min(t, T-2) (the last frame
-    repeats), where G_t is the identity on plain pairs and ``jac[t']`` (nJ, 3, 3) on the
-    exp-map triples (body-frame angular velocity w = J_r dr/dt); ``jac`` None: no triples.
+    The unknowns are reordered as [the pairs' static unknowns, exp-map triples first; the unpaired
+    unknowns] and the velocity dims as their pairs, so that every exp-map joint's dims are three
+    adjacent columns and its Jacobian applies to a slice.  They change with the responsibilities
+    only, not with the relinearisation: built once per :meth:`TrajectorySolver.solve_relinearised`.
+
+    Parameters
+    ----------
+    windows : DifferenceWindows
+    q : ndarray of int (T,)
+        States.
+    resp : ndarray (T, M)
+        Responsibilities of each frame's state's components.
+    blocks : dict (j, m) -> ComponentBlocks
+
+    Attributes
+    ----------
+    pairs : ndarray of int (nV,)
+        The pair order: ``windows.triples`` flattened, then ``windows.plain_pairs``.
+    unknowns : ndarray of int (nF,)
+        The unknowns' order, as positions among ``windows.free``: the pairs' static partners, then the rest.
+    free_free : ndarray (T, nF, nF)
+    free_vel : ndarray (T, nF, nV)
+    vel_vel : ndarray (T, nV, nV)
+    k_free, k_vel : ndarray (T, nF), (T, nV)
+        P_t mu_t on the unknowns and on the velocity dims.
     """
-    T, D, nF, dt = q.size, windows.D, windows.nF, windows.dt
-    tt = np.arange(T)
-    tp = np.minimum(tt, T - 2)
-    rows = [tt[:, None] * D + windows.free[None, :]]
-    cols = [tt[:, None] * nF + np.arange(nF)[None, :]]
-    vals = [np.ones((T, nF))]
-    plain = windows.plain_pairs
-    if plain.size:
-        r = tt[:, None] * D + windows.velocity_idx[plain][None, :]
-        for shift, sign in ((1, 1.0), (0, -1.0)):
-            rows.append(r)
-            cols.append((tp[:, None] + shift) * nF + windows.s_pos[plain][None, :])
-            vals.append(np.full(r.shape, sign / dt))
-    if windows.triples.size:
-        tv = windows.velocity_idx[windows.triples]            # (nJ, 3) velocity dims
-        ts = windows.s_pos[windows.triples]                   # (nJ, 3) unknown positions
-        Jt = jac[tp]                                        # (T, nJ, 3, 3)
-        r = np.broadcast_to(tt[:, None, None, None] * D + tv[None, :, :, None], Jt.shape)
-        for shift, sign in ((1, 1.0), (0, -1.0)):
-            rows.append(r)
-            cols.append(np.broadcast_to((tp[:, None, None, None] + shift) * nF + ts[None, :, None, :], Jt.shape))
-            vals.append(sign * Jt / dt)
-    W = sp.csr_matrix((np.concatenate([v.ravel() for v in vals]),
-                       (np.concatenate([v.ravel() for v in rows]), np.concatenate([v.ravel() for v in cols]))),
-                      shape=(T * D, T * nF))
-    prow, pcol, pval = [], [], []
-    kmu = np.zeros((T, D))
-    for (j, m), comp in blocks.items():
-        frames = np.flatnonzero((q == j) & (resp[:, m] != 0))
-        if frames.size == 0:
-            continue
-        Kc = comp.K.tocoo()
-        w = resp[frames, m]
-        prow.append((Kc.row[None, :] + frames[:, None] * D).ravel())
-        pcol.append((Kc.col[None, :] + frames[:, None] * D).ravel())
-        pval.append((w[:, None] * Kc.data[None, :]).ravel())
-        kmu[frames] += w[:, None] * (comp.K @ comp.mu)[None, :]
-    P = sp.csr_matrix((np.concatenate(pval), (np.concatenate(prow), np.concatenate(pcol))),
-                      shape=(T * D, T * D))
-    A = (W.T @ P @ W).tocsc()
-    return A, W.T @ kmu.ravel()
+
+    def __init__(self, windows, q, resp, blocks):
+        self.pairs = np.concatenate([windows.triples.ravel(), windows.plain_pairs]).astype(int)
+        paired = windows.s_pos[self.pairs]
+        self.unknowns = np.concatenate([paired, np.setdiff1d(np.arange(windows.nF), paired)])
+        order = np.concatenate([windows.free[self.unknowns], windows.velocity_idx[self.pairs]])
+        T, D, nF = q.size, windows.D, windows.nF
+        P = np.zeros((T, D, D))
+        kmu = np.zeros((T, D))
+        for (j, m), comp in blocks.items():
+            frames = np.flatnonzero((q == j) & (resp[:, m] != 0))
+            if frames.size == 0:
+                continue
+            K = comp.K.toarray()[np.ix_(order, order)]
+            w = resp[frames, m]
+            P[frames] += w[:, None, None] * K[None]
+            kmu[frames] += w[:, None] * (comp.K @ comp.mu)[order][None, :]
+        self.free_free, self.free_vel, self.vel_vel = P[:, :nF, :nF], P[:, :nF, nF:], P[:, nF:, nF:]
+        self.k_free, self.k_vel = kmu[:, :nF], kmu[:, nF:]
+
+
+def _times_jacobians(A, Jt):
+    """A (T, m, 3 nJ) with each joint's three columns times its Jacobian: A_j J_j, (T, m, 3 nJ)."""
+    T, m = A.shape[:2]
+    nJ = Jt.shape[1]
+    return np.matmul(A.reshape(T, m, nJ, 3).transpose(0, 2, 1, 3), Jt).transpose(0, 2, 1, 3).reshape(T, m, 3 * nJ)
+
+
+def assemble_relinearised(windows, precisions: FramePrecisions, jac, half_width: int):
+    """W' P W in LAPACK lower banded storage (half_width + 1, T nF) and W' P mu, with per-frame
+    velocity operators.
+
+    Frame t's pose is y_t = E f_t + V' v_t: its unknowns f_t = x_t' (x_(T-1) for the last frame) and
+    its velocities v_t = G_t S (x_(t'+1) - x_t') / dt, t' = min(t, T-2), where S picks each pair's
+    static unknown and G_t is the identity on plain pairs and ``jac[t']`` (nJ, 3, 3) on the exp-map
+    triples (body-frame angular velocity w = J_r dr/dt); ``jac`` None: no triples.  With
+    X_t = P_FV G_t S / dt and Z_t = S' G_t' P_VV G_t S / dt^2, frame t's quadratic form on
+    (x_t', x_(t'+1)) is
+
+        [[P_FF - X - X' + Z,  X - Z], [X' - Z, Z]]              (t < T-1; f = x_t')
+        [[Z,  -X' - Z], [-X - Z, P_FF + X + X' + Z]]           (t = T-1; f = x_(T-1))
+
+    summed per frame pair into block-tridiagonal form and written straight into the band.  In
+    :class:`FramePrecisions`' order S = [I, 0], so X and Z are slices, and G_t acts on adjacent
+    column triples.
+    """
+    T, nF, dt = precisions.free_free.shape[0], windows.nF, windows.dt
+    nV, nT = precisions.vel_vel.shape[1], windows.triples.size
+    free_vel, vel_vel, k_vel = precisions.free_vel, precisions.vel_vel, precisions.k_vel
+    if nT:
+        Jt = jac[np.minimum(np.arange(T), T - 2)]                       # (T, nJ, 3, 3)
+        free_vel, vel_vel, k_vel = free_vel.copy(), vel_vel.copy(), k_vel.copy()
+        free_vel[:, :, :nT] = _times_jacobians(free_vel[:, :, :nT], Jt)
+        vel_vel[:, :, :nT] = _times_jacobians(vel_vel[:, :, :nT], Jt)
+        vel_vel[:, :nT, :] = np.swapaxes(_times_jacobians(np.swapaxes(vel_vel[:, :nT, :], 1, 2), Jt), 1, 2)
+        k_vel[:, :nT] = _times_jacobians(k_vel[:, None, :nT], Jt)[:, 0]
+    X = free_vel / dt                                   # X_t's first nV columns (the rest are 0)
+    Z = vel_vel / dt ** 2                               # Z_t's leading nV x nV block (the rest is 0)
+    Xt = np.swapaxes(X, 1, 2)
+    diagonal = precisions.free_free.copy()
+    diagonal[:-1, :, :nV] -= X[:-1]                     # frames t < T-1 on x_t: P_FF - X - X' + Z
+    diagonal[:-1, :nV, :] -= Xt[:-1]
+    diagonal[-1, :, :nV] += X[-1]                       # the last frame on x_(T-1): P_FF + X + X' + Z
+    diagonal[-1, :nV, :] += Xt[-1]
+    dz = diagonal[:, :nV, :nV]
+    dz[:-1] += Z[:-1]                                   # frame t < T-1 on x_t ...
+    dz[1:] += Z[:-1]                                    # ... and on x_(t+1)
+    dz[-2:] += Z[-1]                                    # the last frame on x_(T-2) and x_(T-1)
+    lower = np.zeros((T - 1, nF, nF))                   # row x_(t+1), column x_t: X' - Z
+    lower[:, :nV, :] = Xt[:-1]
+    lower[-1, :, :nV] -= X[-1]                          # the last frame: -X - Z
+    lz = lower[:, :nV, :nV]
+    lz -= Z[:-1]
+    lz[-1] -= Z[-1]
+    Lk = k_vel / dt                                     # L' P_V mu, first nV unknowns
+    b = np.zeros((T, nF))
+    b[:-1] += precisions.k_free[:-1]
+    b[:-1, :nV] -= Lk[:-1]
+    b[1:, :nV] += Lk[:-1]
+    b[-2, :nV] -= Lk[-1]
+    b[-1] += precisions.k_free[-1]
+    b[-1, :nV] += Lk[-1]
+    # Back to the unknowns' own order.
+    back = np.argsort(precisions.unknowns)
+    diagonal = diagonal[:, back[:, None], back[None, :]]
+    lower = lower[:, back[:, None], back[None, :]]
+    return block_tridiagonal_band(diagonal, lower, half_width), b[:, back].ravel()

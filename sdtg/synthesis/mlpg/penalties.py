@@ -7,11 +7,15 @@ t+1 at most, so the system stays banded).  It is added to the normal equations a
 re-linearised after every solve (Gauss-Newton), to the fixed point of
 :class:`~sdtg.synthesis.mlpg.fixed_point.TrajectorySolver`.
 :class:`sdtg.synthesis.planted_feet.PlantedFeet` is one.  A penalty may declare ``reach``, the
-frames apart its terms couple (default 1: frames t and t+1).
+frames apart its terms couple (default 1: frames t and t+1).  A penalty may also offer
+``frame_blocks(Y, free) -> (terms, g)``, the same H as a list of
+:class:`~sdtg.synthesis.mlpg.band.FrameBlocks` (its dense per-frame blocks), which the banded
+solve adds straight into the band (no ``scipy.sparse`` product or conversion).
 
 A prior is an exact quadratic term, the same at every solve: ``prior.normal_equations(T, free)
--> (H, g)`` is added to the normal equations from the first solve on, and its ``reach`` (frames
-apart it couples, e.g. 2 for a second difference) widens the band the solvers factor.
+-> (H, g)`` is added to the normal equations from the first solve on, and its H's farthest nonzero
+from the diagonal widens the band the solvers factor (``reach``, the frames apart it couples, e.g.
+2 for a second difference, says so to the sparse solver's callers).
 :meth:`sdtg.synthesis.accelerations.StateAccelerations.prior` makes one (Tokuda et al.'s
 delta-delta window as a side model).
 """
@@ -21,6 +25,9 @@ from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
+
+from sdtg.synthesis.mlpg.band import FrameBlocks
+from sdtg.synthesis.mlpg.solvers import sparse_to_banded
 
 
 class Penalty(Protocol):
@@ -68,6 +75,15 @@ class PenaltySum:
             H, g = H + Hp, g + gp
         return H.tocsc(), g
 
+    def frame_blocks(self, Y, free):
+        """(terms, g): every penalty's terms (its FrameBlocks, or its sparse H when it offers no
+        ``frame_blocks``) and the summed g."""
+        terms, g = penalty_terms(self.penalties[0], Y, free)
+        for p in self.penalties[1:]:
+            tp, gp = penalty_terms(p, Y, free)
+            terms, g = terms + tp, g + gp
+        return terms, g
+
 
 def frame_reach(*terms) -> int:
     """Frames apart the normal equations couple: 1 (the difference windows), or more for terms
@@ -75,12 +91,21 @@ def frame_reach(*terms) -> int:
     return max([1] + [int(getattr(t, "reach", 1)) for t in terms if t is not None])
 
 
-def add_penalty(A, b, penalty: Penalty, Y: np.ndarray, free: np.ndarray):
-    """The normal equations (A, b) with ``penalty``'s quadratic model about ``Y`` added.
+def penalty_terms(penalty: Penalty, Y: np.ndarray, free: np.ndarray) -> tuple[list, np.ndarray]:
+    """(terms, g) of ``penalty`` about ``Y``: its ``frame_blocks`` where it has them, else [its sparse H]."""
+    if hasattr(penalty, "frame_blocks"):
+        return penalty.frame_blocks(Y, free)
+    H, g = penalty(Y, free)
+    return [H], g
+
+
+def add_penalty_to_band(ab: np.ndarray, b: np.ndarray, penalty: Penalty, Y: np.ndarray, free: np.ndarray):
+    """Add ``penalty``'s quadratic model about ``Y`` to the banded normal equations (ab, b).
 
     Parameters
     ----------
-    A : sparse (T nF, T nF)
+    ab : ndarray (u + 1, T nF)
+        W' P W in lower banded storage; H is added in place.
     b : ndarray (T nF,)
     penalty : Penalty
     Y : ndarray (T, D)
@@ -90,7 +115,17 @@ def add_penalty(A, b, penalty: Penalty, Y: np.ndarray, free: np.ndarray):
 
     Returns
     -------
-    A + H (CSC), b + g
+    b + g
+
+    Raises
+    ------
+    ValueError
+        A term reaches farther from the diagonal than the band.
     """
-    H, g = penalty(Y, free)
-    return (A + H).tocsc(), b + g
+    terms, g = penalty_terms(penalty, Y, free)
+    for term in terms:
+        if isinstance(term, FrameBlocks):
+            term.add_to_band(ab)
+        else:
+            ab += sparse_to_banded(term, ab.shape[0] - 1)
+    return b + g

@@ -1,8 +1,8 @@
 """Solving the normal equations with some unknowns fixed (the anchor of free_static dims).
 
 Both solvers are O(T) on the block-banded system: LAPACK's banded Cholesky
-(``solveh_banded``) on the band of half-width 2 n_free (3 n_free when a term couples frames two
-apart, e.g. a second-difference prior), or SuperLU on the ``scipy.sparse``
+(``solveh_banded``) on the band of half-width 2 n_free - 1 (wider when a term couples frames
+farther apart: 2 n_free for a second-difference prior on each unknown), or SuperLU on the ``scipy.sparse``
 matrix in the same (time-major) order.  Unless every precision is diagonal, the band fills in
 during the factorisation and the dense band is the faster; with diagonal precisions nothing
 fills and SuperLU is (benchmarks/bench_mlpg.py).

@@ -102,7 +102,8 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         EM stops when the log-likelihood gains less than ``tol * T`` nats.
     solver : {"auto", "banded", "sparse"}
         ``"banded"``: LAPACK's banded Cholesky (``solveh_banded``) on the band of half-width
-        2 n_free (3 n_free with a ``prior`` or ``penalty`` that couples frames two apart);
+        2 n_free - 1 (wider with a ``prior`` or ``penalty`` that couples frames two apart: as far as
+        its farthest nonzero);
         ``"sparse"``: SuperLU on the ``scipy.sparse`` matrix in the same (time-major) order.
         Both are O(T).  Unless every precision is diagonal, the band fills in during the
         factorisation (a DTG's blocks are ~8% dense, its factor's band is full) and the dense
