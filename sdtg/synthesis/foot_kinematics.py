@@ -41,12 +41,33 @@ def ancestor_rotation_dims(encoder, foot_idx) -> set[int]:
     return dims
 
 
+def kinematic_chain(encoder, foot_idx) -> tuple[np.ndarray, np.ndarray]:
+    """The joints ``foot_idx`` and all their ancestors, in skeleton order, and each one's parent
+    as an index into that list (-1 for the root): the only joints that place the feet."""
+    parents = np.asarray(encoder.skeleton_.parents, dtype=int)
+    keep: set[int] = set()
+    for j in np.asarray(foot_idx, dtype=int):
+        a = int(j)
+        while a >= 0 and a not in keep:
+            keep.add(a)
+            a = int(parents[a])
+    chain = np.array(sorted(keep), dtype=int)        # parents come before children in a skeleton
+    where = {int(j): i for i, j in enumerate(chain)}
+    return chain, np.array([where.get(int(parents[j]), -1) for j in chain], dtype=int)
+
+
 def foot_positions(encoder, Y, foot_idx, dims, jacobian: bool = True):
     """Positions (T, F, 3) of the joints ``foot_idx`` and their Jacobian (T, F, 3, K) w.r.t. ``dims``.
 
     With the heading root the frames are decoded at the root (``hvel`` and ``yawrate`` set to
     0): the positions are relative to the root's planar position in its heading frame, with the
     root's height and the world's vertical (the planar motion is the callers' to add back).
+
+    The decode is :meth:`PoseEncoder.inverse_transform`'s, step for step, on the feet's kinematic
+    chain alone (:func:`kinematic_chain`), and each perturbed copy of the frames recomputes only the
+    quaternion of the joint whose dim it moves: the same floating-point operations on the same
+    numbers for every joint that places a foot, several times cheaper than decoding every joint
+    of every copy.
 
     Parameters
     ----------
@@ -60,10 +81,17 @@ def foot_positions(encoder, Y, foot_idx, dims, jacobian: bool = True):
     jacobian : bool
         False: positions only (the second value is None).
     """
+    from scipy.spatial.transform import Rotation
+
+    from sdtg.motion.heading import integrate_heading_root
+    from sdtg.motion.motion import forward_kinematics
+    from sdtg.motion.rotations import quat_multiply
+
     Y = np.asarray(Y, dtype=float)
     T, D = Y.shape
     X = Y.copy()
-    if encoder.root == "heading":
+    heading = encoder.root == "heading"
+    if heading:
         X[:, encoder._dims("hvel")[[0, 2]]] = 0.0      # hvel.y never moves the decoded root
         X[:, encoder._dims("yawrate")] = 0.0
     dims = np.asarray(dims, dtype=int)
@@ -71,7 +99,34 @@ def foot_positions(encoder, Y, foot_idx, dims, jacobian: bool = True):
     stack = np.repeat(X[None], K + 1, axis=0)
     if jacobian:
         stack[np.arange(1, K + 1), :, dims] += STEP
-    m = encoder.inverse_transform(stack.reshape(-1, D))
-    p = m.world_positions()[:, foot_idx].reshape(K + 1, T, len(foot_idx), 3)
+    chain, chain_parents = kinematic_chain(encoder, foot_idx)
+    rot_dims = encoder._dims("rot").reshape(-1, 3)[chain]          # (S, 3)
+    S = chain.size
+    # Local quaternions of the chain: every copy shares the unperturbed frames' but for the joint
+    # its dim rotates (a dim that rotates no chain joint moves the root's translation only).
+    q = np.broadcast_to(Rotation.from_rotvec(X[:, rot_dims].reshape(-1, 3)).as_quat().reshape(T, S, 4),
+                        (K + 1, T, S, 4)).copy()
+    joint_of_dim = {int(d): (s, c) for s, row in enumerate(rot_dims) for c, d in enumerate(row)}
+    moved = [(k, joint_of_dim[int(d)][0]) for k, d in enumerate(dims[:K]) if int(d) in joint_of_dim]
+    if moved:
+        ks, js = (np.array(v) for v in zip(*moved))
+        rv = stack[(ks + 1)[:, None, None], np.arange(T)[None, :, None], rot_dims[js][:, None, :]]   # (n, T, 3)
+        q[ks + 1, :, js] = Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(ks.size, T, 4)
+    if encoder.chart == "mean":
+        q = quat_multiply(encoder.reference_rotations_[chain], q)
+    q = q.reshape((K + 1) * T, S, 4)
+    flat = stack.reshape(-1, D)
+    trans = np.broadcast_to(encoder.bone_offsets_[chain], ((K + 1) * T, S, 3)).copy()
+    if heading:
+        H, planar = integrate_heading_root(flat[:, encoder._dims("hvel")], flat[:, encoder._dims("yawrate")[0]],
+                                           np.zeros(3), 0.0, encoder.frame_time_)
+        trans[:, 0, 0] = planar[:, 0]
+        trans[:, 0, 1] = flat[:, encoder._dims("height")[0]]
+        trans[:, 0, 2] = planar[:, 2]
+        q[:, 0] = (H * Rotation.from_quat(q[:, 0])).as_quat()
+    else:
+        trans[:, 0] = flat[:, encoder._dims("pos")]
+    where = np.searchsorted(chain, np.asarray(foot_idx, dtype=int))
+    p = forward_kinematics(chain_parents, q, trans)[0][:, where].reshape(K + 1, T, len(foot_idx), 3)
     J = np.moveaxis((p[1:] - p[0]) / STEP, 0, -1) if jacobian else None
     return p[0], J
