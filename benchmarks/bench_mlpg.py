@@ -18,7 +18,8 @@ Old against new:  .venv/bin/python benchmarks/bench_mlpg.py --compare [--baselin
       The relinearised fixed point (exp-map Jacobians, planted feet, the floor, the accelerations
       prior) of the tree at ``REV`` (default :data:`BASELINE`, the sparse assembly) and of this tree,
       each in its own child process on the same problems: the walker's planted-feet synthesis
-      (8 cycles, as ``synthesis=mlpg_planted``) and the dtg model above with exp maps.  Median wall
+      (8 cycles, as ``synthesis=mlpg_planted``; pca10 as the README main job's runs, and dtg) and
+      the dtg model above with exp maps.  Median wall
       and CPU seconds of ``repeats`` runs, old / new, and the largest difference of the two
       trajectories relative to their scale; ``--job`` also times the walker job
       ``experiments.run experiment=paper synthesis=mlpg_planted structure=pca10 hmm.seed=0`` with
@@ -112,9 +113,10 @@ def run(t_values, repeats):
     return pd.DataFrame(rows)
 
 
-def walker_planted_problem():
-    """A walker model as ``experiment=paper`` fits it (N = 4, M = 2, DTG, heading root) with the
-    planted-feet, floor and accelerations side models: the call of ``synthesis=mlpg_planted``."""
+def walker_planted_problem(structure: str = "pca10"):
+    """A walker model as ``experiment=paper`` fits it (N = 4, M = 2, heading root; ``structure``
+    dtg, or pca10 as the README main job's mlpg_planted runs) with the planted-feet, floor and
+    accelerations side models: the call of ``synthesis=mlpg_planted``."""
     from sdtg.model import StyleHMM
     from sdtg.motion.features import PoseEncoder
     from sdtg.motion.walker import generate_walk
@@ -124,7 +126,9 @@ def walker_planted_problem():
              for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
     enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
     X = enc.transform(walks)
-    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=10, random_state=0).fit(X, [0.0, 1.0])
+    kind, options = ("pca", {"n_components": 10}) if structure == "pca10" else (structure, None)
+    model = StyleHMM(n_states=4, n_mix=2, structure=kind, structure_options=options, n_iter=10,
+                     random_state=0).fit(X, [0.0, 1.0])
     side = {"contacts": StateContacts.learn(model, enc, walks, [0.0, 1.0]),
             "accelerations": StateAccelerations.learn(model, enc, X, [0.0, 1.0]),
             "floor": FloorLevels.learn(enc, walks)}
@@ -137,9 +141,11 @@ def worker(case: str, repeats: int, save: str):
 
     import numpy as np
 
-    if case == "walker_planted":
+    import sdtg
+
+    if case.startswith("walker_planted"):                 # walker_planted_<structure>
         from sdtg.synthesis import synthesize
-        model, enc, side = walker_planted_problem()
+        model, enc, side = walker_planted_problem(case.rsplit("_", 1)[1])
 
         def job():
             return synthesize(model, [0.5], enc, n_cycles=8, method="mlpg", cycle="mean", **side).poses
@@ -160,7 +166,7 @@ def worker(case: str, repeats: int, save: str):
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
     np.save(save, Y)
-    print(json.dumps({"wall": wall, "cpu": cpu, "T": int(len(Y))}))
+    print(json.dumps({"wall": wall, "cpu": cpu, "T": int(len(Y)), "sdtg": str(Path(sdtg.__file__).parents[1])}))
 
 
 def export_tree(rev: str, into: Path) -> Path:
@@ -194,7 +200,7 @@ def compare(baseline: str, repeats: int, threads: int, with_job: bool, new: str 
     tmp = Path(tempfile.mkdtemp(prefix="sdtg-bench-mlpg-"))
     trees = {"old": export_tree(baseline, tmp / "old"), "new": ROOT if new is None else export_tree(new, tmp / "new")}
     rows = []
-    for case in ("walker_planted", "dtg_exp_maps_T300", "dtg_exp_maps_T1000"):
+    for case in ("walker_planted_pca10", "walker_planted_dtg", "dtg_exp_maps_T300", "dtg_exp_maps_T1000"):
         res = {}
         for name, tree in trees.items():
             out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", case, "--repeats",
@@ -204,6 +210,8 @@ def compare(baseline: str, repeats: int, threads: int, with_job: bool, new: str 
                 sys.stderr.write(out.stderr[-3000:])
                 raise SystemExit(f"the {name} tree's worker failed on {case}")
             res[name] = json.loads(out.stdout.strip().splitlines()[-1])
+            if Path(res[name]["sdtg"]).resolve() != tree.resolve():
+                raise SystemExit(f"the {name} worker imported sdtg from {res[name]['sdtg']}, not {tree}")
             print(f"{case:20s} {name}: wall {np.median(res[name]['wall']):.3f} s, cpu {np.median(res[name]['cpu']):.3f} s",
                   file=sys.stderr, flush=True)
         Y_old, Y_new = (np.load(tmp / f"{case}_{n}.npy") for n in ("old", "new"))

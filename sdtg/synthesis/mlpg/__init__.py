@@ -19,6 +19,8 @@ is split into its steps, one module each:
   static/velocity layout; the exp-map joints' right Jacobians);
 * :mod:`~sdtg.synthesis.mlpg.precisions` -- each component's sparse (marginal) precision;
 * :mod:`~sdtg.synthesis.mlpg.normal_equations` -- W' P W and W' P mu, sparse or banded;
+* :mod:`~sdtg.synthesis.mlpg.band` -- LAPACK's lower banded storage filled from dense per-frame
+  blocks (the relinearised system and the penalties' Gauss-Newton blocks, no ``scipy.sparse``);
 * :mod:`~sdtg.synthesis.mlpg.solvers` -- their O(T) solve with the frame-0 anchor fixed;
 * :mod:`~sdtg.synthesis.mlpg.penalties` -- the hooks for extra costs (planted feet, the floor)
   and exact quadratic priors (the states' accelerations);

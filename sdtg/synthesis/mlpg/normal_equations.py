@@ -4,10 +4,11 @@ P is block-diagonal in time, frame t's block the (marginal) precision of its com
 weighted by the component's responsibility; W maps the unknowns to full pose vectors
 (:class:`~sdtg.synthesis.mlpg.windows.DifferenceWindows`).  W couples only frames t and t+1,
 so W' P W is block-tridiagonal: it is assembled as a ``scipy.sparse`` matrix, or straight
-into LAPACK's lower banded storage of half-width 2 n_free (terms reaching farther, such as a
+into LAPACK's lower banded storage of half-width 2 n_free - 1 (terms reaching farther, such as a
 second-difference prior, widen it: :class:`~sdtg.synthesis.mlpg.fixed_point.TrajectorySolver`).  With exp-map Jacobians the
-velocity windows differ per frame and the system is assembled from W itself
-(:func:`assemble_relinearised`).
+velocity windows differ per frame: :func:`assemble_relinearised` forms each frame's block
+W_t' P_t W_t from the frame's precision (:class:`FramePrecisions`, built once per fixed point) and
+its Jacobians, and writes the block-tridiagonal sum into the band.
 """
 from __future__ import annotations
 
