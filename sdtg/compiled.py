@@ -17,7 +17,8 @@ import sys
 import time
 
 #: The kernel modules, in the order a fit first needs them (forward kinematics reads the data).
-KERNEL_MODULES = ("sdtg.motion._fk_kernel", "sdtg.model._fb_kernels", "sdtg.structure._numba_kernels")
+KERNEL_MODULES = ("sdtg.motion._fk_kernel", "sdtg.model._fb_kernels", "sdtg.structure._numba_kernels",
+                  "sdtg.synthesis.mlpg._band_kernel")
 
 _seconds: dict[str, float] = {}
 _taken: set[str] = set()     #: modules whose seconds :func:`take_kernel_seconds` has handed out

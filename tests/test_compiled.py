@@ -26,7 +26,7 @@ def _kernel_dispatchers():
 
 def test_every_kernel_has_exactly_one_compiled_signature():
     kernels = _kernel_dispatchers()
-    assert len(kernels) == 17        # 6 forward-backward, 1 forward kinematics, 10 structure
+    assert len(kernels) == 18        # 6 forward-backward, 1 forward kinematics, 10 structure, 1 MLPG band
     assert {k: len(d.signatures) for k, d in kernels.items()} == {k: 1 for k in kernels}
     # calls with other types are refused, not compiled again
     assert {k: d._can_compile for k, d in kernels.items()} == {k: False for k in kernels}

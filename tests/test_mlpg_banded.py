@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from sdtg.synthesis.mlpg.band import FrameBlocks, banded_to_sparse, block_tridiagonal_band
+from sdtg.synthesis.mlpg.band import FrameBlocks, banded_to_sparse
 from sdtg.synthesis.mlpg.normal_equations import ComponentBlocks, FramePrecisions, assemble_relinearised
 from sdtg.synthesis.mlpg.windows import DifferenceWindows
 from sdtg.motion.rotations import right_jacobian
@@ -91,11 +91,14 @@ def dense_reference(windows, q, resp, blocks, jac):
     return W.T @ P @ W, W.T @ kmu
 
 
+@pytest.mark.parametrize("n_frames", [9, 2])
 @pytest.mark.parametrize("with_jacobians", [True, False])
-def test_banded_assembly_equals_the_dense_normal_equations(problem, with_jacobians):
+def test_banded_assembly_equals_the_dense_normal_equations(problem, with_jacobians, n_frames):
     """assemble_relinearised's band is W' P W, and its right-hand side W' P mu, of W built frame by
-    frame (exp-map triples through J_r, plain pairs as differences, the last frame repeating)."""
+    frame (exp-map triples through J_r, plain pairs as differences, the last frame repeating);
+    also for two frames, where the last frame's pair is the first."""
     gaussians, q, resp, jac = problem
+    q, resp, jac = q[:n_frames], resp[:n_frames], jac[:n_frames - 1]
     windows = DifferenceWindows(D, STATIC, VELOCITY, DT, free_static=(0,),
                                 exp_maps=EXP_MAPS if with_jacobians else None)
     blocks = {c: ComponentBlocks(g, mu, windows) for c, (g, mu) in gaussians.items()}
@@ -108,6 +111,8 @@ def test_banded_assembly_equals_the_dense_normal_equations(problem, with_jacobia
     np.testing.assert_allclose(dense_of_band(ab), A_ref, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(b, b_ref, rtol=0, atol=1e-12 * np.abs(b_ref).max())
     assert np.all(ab[2 * windows.nF:] == 0)
+    with pytest.raises(ValueError, match="at least 2 nF - 1"):
+        assemble_relinearised(windows, FramePrecisions(windows, q, resp, blocks), jac, windows.nF)
 
 
 def test_frame_blocks_in_the_band_and_as_sparse_are_the_summed_blocks():
@@ -132,22 +137,6 @@ def test_frame_blocks_in_the_band_and_as_sparse_are_the_summed_blocks():
         fb.add_to_band(np.zeros((nF, T * nF)))
     with pytest.raises(ValueError, match="distinct"):
         FrameBlocks(starts, [0, 0], np.zeros((starts.size, 2, 2)), nF)
-
-
-def test_block_tridiagonal_band_is_the_dense_block_matrix():
-    rng = np.random.default_rng(1)
-    T, nF = 5, 3
-    diag = np.stack([random_spd(rng, nF) for _ in range(T)])
-    low = rng.normal(size=(T - 1, nF, nF))
-    dense = np.zeros((T * nF, T * nF))
-    for t in range(T):
-        dense[t * nF:(t + 1) * nF, t * nF:(t + 1) * nF] = diag[t]
-    for t in range(T - 1):
-        dense[(t + 1) * nF:(t + 2) * nF, t * nF:(t + 1) * nF] = low[t]
-        dense[t * nF:(t + 1) * nF, (t + 1) * nF:(t + 2) * nF] = low[t].T
-    np.testing.assert_array_equal(dense_of_band(block_tridiagonal_band(diag, low, 3 * nF - 1)), dense)
-    with pytest.raises(ValueError, match="u >= 2 nF - 1"):
-        block_tridiagonal_band(diag, low, nF)
 
 
 # -- the walker's planted-feet trajectory against a sparse reference of the same fixed point ------

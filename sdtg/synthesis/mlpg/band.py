@@ -90,28 +90,6 @@ class FrameBlocks:
         return sp.csc_matrix((self.blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n))
 
 
-def block_tridiagonal_band(diagonal: np.ndarray, lower: np.ndarray, u: int) -> np.ndarray:
-    """Lower banded storage (u + 1, T nF) of the symmetric block-tridiagonal matrix with diagonal
-    blocks ``diagonal`` (T, nF, nF) and sub-diagonal blocks ``lower`` (T - 1, nF, nF) (block
-    row t + 1, column t); ``u >= 2 nF - 1``.
-    """
-    T, nF = diagonal.shape[:2]
-    if u < 2 * nF - 1:
-        raise ValueError(f"a block-tridiagonal band needs u >= 2 nF - 1 = {2 * nF - 1}; got {u}")
-    # Column c of block column t holds rows c.. of [diagonal_t; lower_t]: band row i is stacked row
-    # c + i, a diagonal of the stacked block, read through strides (the nF rows of zeros below
-    # each stack are what the band holds past the block's end).
-    stacked = np.zeros((T, 3 * nF, nF))
-    stacked[:, :nF] = diagonal
-    stacked[:-1, nF:2 * nF] = lower
-    s0, s1, s2 = stacked.strides
-    diagonals = np.lib.stride_tricks.as_strided(stacked, shape=(2 * nF, T, nF), strides=(s1, s0, s1 + s2),
-                                                writeable=False)
-    ab = np.zeros((u + 1, T, nF))
-    ab[:2 * nF] = diagonals
-    return ab.reshape(u + 1, T * nF)
-
-
 def banded_to_sparse(ab: np.ndarray) -> sp.csc_matrix:
     """The symmetric matrix (n, n) of lower banded storage ``ab`` (u + 1, n), as ``scipy.sparse`` CSC."""
     u, n = ab.shape[0] - 1, ab.shape[1]

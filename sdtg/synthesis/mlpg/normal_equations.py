@@ -16,7 +16,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from sdtg.structure.gaussian import LOG_2PI
-from sdtg.synthesis.mlpg.band import block_tridiagonal_band
 from sdtg.synthesis.mlpg.precisions import marginal_precision, structured_precision
 
 
@@ -185,15 +184,10 @@ class FramePrecisions:
             w = resp[frames, m]
             P[frames] += w[:, None, None] * K[None]
             kmu[frames] += w[:, None] * (comp.K @ comp.mu)[order][None, :]
-        self.free_free, self.free_vel, self.vel_vel = P[:, :nF, :nF], P[:, :nF, nF:], P[:, nF:, nF:]
-        self.k_free, self.k_vel = kmu[:, :nF], kmu[:, nF:]
-
-
-def _times_jacobians(A, Jt):
-    """A (T, m, 3 nJ) with each joint's three columns times its Jacobian: A_j J_j, (T, m, 3 nJ)."""
-    T, m = A.shape[:2]
-    nJ = Jt.shape[1]
-    return np.matmul(A.reshape(T, m, nJ, 3).transpose(0, 2, 1, 3), Jt).transpose(0, 2, 1, 3).reshape(T, m, 3 * nJ)
+        # Contiguous copies: the kernel of assemble_relinearised takes C-contiguous arrays only.
+        self.free_free, self.free_vel, self.vel_vel = (np.ascontiguousarray(B) for B in
+                                                       (P[:, :nF, :nF], P[:, :nF, nF:], P[:, nF:, nF:]))
+        self.k_free, self.k_vel = np.ascontiguousarray(kmu[:, :nF]), np.ascontiguousarray(kmu[:, nF:])
 
 
 def assemble_relinearised(windows, precisions: FramePrecisions, jac, half_width: int):
@@ -210,48 +204,27 @@ def assemble_relinearised(windows, precisions: FramePrecisions, jac, half_width:
         [[P_FF - X - X' + Z,  X - Z], [X' - Z, Z]]              (t < T-1; f = x_t')
         [[Z,  -X' - Z], [-X - Z, P_FF + X + X' + Z]]           (t = T-1; f = x_(T-1))
 
-    summed per frame pair into block-tridiagonal form and written straight into the band.  In
-    :class:`FramePrecisions`' order S = [I, 0], so X and Z are slices, and G_t acts on adjacent
-    column triples.
+    summed per frame pair into block-tridiagonal form and written straight into the band, frame by
+    frame in one compiled loop (:mod:`sdtg.synthesis.mlpg._band_kernel`).  In :class:`FramePrecisions`'
+    order S = [I, 0] and G_t acts on adjacent column triples.
+
+    Raises
+    ------
+    ValueError
+        ``half_width`` is below 2 nF - 1, the reach of the frame pairs.
     """
-    T, nF, dt = precisions.free_free.shape[0], windows.nF, windows.dt
-    nV, nT = precisions.vel_vel.shape[1], windows.triples.size
-    free_vel, vel_vel, k_vel = precisions.free_vel, precisions.vel_vel, precisions.k_vel
-    if nT:
-        Jt = jac[np.minimum(np.arange(T), T - 2)]                       # (T, nJ, 3, 3)
-        free_vel, vel_vel, k_vel = free_vel.copy(), vel_vel.copy(), k_vel.copy()
-        free_vel[:, :, :nT] = _times_jacobians(free_vel[:, :, :nT], Jt)
-        vel_vel[:, :, :nT] = _times_jacobians(vel_vel[:, :, :nT], Jt)
-        vel_vel[:, :nT, :] = np.swapaxes(_times_jacobians(np.swapaxes(vel_vel[:, :nT, :], 1, 2), Jt), 1, 2)
-        k_vel[:, :nT] = _times_jacobians(k_vel[:, None, :nT], Jt)[:, 0]
-    X = free_vel / dt                                   # X_t's first nV columns (the rest are 0)
-    Z = vel_vel / dt ** 2                               # Z_t's leading nV x nV block (the rest is 0)
-    Xt = np.swapaxes(X, 1, 2)
-    diagonal = precisions.free_free.copy()
-    diagonal[:-1, :, :nV] -= X[:-1]                     # frames t < T-1 on x_t: P_FF - X - X' + Z
-    diagonal[:-1, :nV, :] -= Xt[:-1]
-    diagonal[-1, :, :nV] += X[-1]                       # the last frame on x_(T-1): P_FF + X + X' + Z
-    diagonal[-1, :nV, :] += Xt[-1]
-    dz = diagonal[:, :nV, :nV]
-    dz[:-1] += Z[:-1]                                   # frame t < T-1 on x_t ...
-    dz[1:] += Z[:-1]                                    # ... and on x_(t+1)
-    dz[-2:] += Z[-1]                                    # the last frame on x_(T-2) and x_(T-1)
-    lower = np.zeros((T - 1, nF, nF))                   # row x_(t+1), column x_t: X' - Z
-    lower[:, :nV, :] = Xt[:-1]
-    lower[-1, :, :nV] -= X[-1]                          # the last frame: -X - Z
-    lz = lower[:, :nV, :nV]
-    lz -= Z[:-1]
-    lz[-1] -= Z[-1]
-    Lk = k_vel / dt                                     # L' P_V mu, first nV unknowns
-    b = np.zeros((T, nF))
-    b[:-1] += precisions.k_free[:-1]
-    b[:-1, :nV] -= Lk[:-1]
-    b[1:, :nV] += Lk[:-1]
-    b[-2, :nV] -= Lk[-1]
-    b[-1] += precisions.k_free[-1]
-    b[-1, :nV] += Lk[-1]
-    # Back to the unknowns' own order.
-    back = np.argsort(precisions.unknowns)
-    diagonal = diagonal[:, back[:, None], back[None, :]]
-    lower = lower[:, back[:, None], back[None, :]]
-    return block_tridiagonal_band(diagonal, lower, half_width), b[:, back].ravel()
+    from sdtg.synthesis.mlpg._band_kernel import relinearised_band_into
+
+    T, nF = precisions.free_free.shape[:2]
+    if half_width < 2 * nF - 1:
+        raise ValueError(f"the relinearised system needs a half-bandwidth of at least 2 nF - 1 = {2 * nF - 1}; "
+                         f"got {half_width}")
+    n_triples = windows.triples.size
+    jac = (np.zeros((max(T - 1, 1), 0, 3, 3)) if jac is None or n_triples == 0
+           else np.ascontiguousarray(jac, dtype=float))
+    ab = np.zeros((half_width + 1, T * nF))
+    b = np.zeros(T * nF)
+    relinearised_band_into(precisions.free_free, precisions.free_vel, precisions.vel_vel, precisions.k_free,
+                           precisions.k_vel, jac, precisions.unknowns.astype(np.int64), n_triples,
+                           float(windows.dt), ab, b)
+    return ab, b
