@@ -18,9 +18,8 @@ Old against new:  .venv/bin/python benchmarks/bench_mlpg.py --compare [--baselin
       The relinearised fixed point (exp-map Jacobians, planted feet, the floor, the accelerations
       prior) of the tree at ``REV`` (default :data:`BASELINE`, the sparse assembly) and of this tree,
       each in its own child process on the same problems: the walker's planted-feet synthesis
-      (8 cycles, as ``synthesis=mlpg_planted``; pca10 as the README main job's runs, and dtg) and
-      the dtg model above with exp maps.  Median wall
-      and CPU seconds of ``repeats`` runs, old / new, and the largest difference of the two
+      (8 cycles, as ``synthesis=mlpg_planted``; pca10 as the README main job's runs, dtg, and diag
+      with the sparse solver) and the dtg model above with exp maps.  Median wall and CPU seconds of ``repeats`` runs, old / new, and the largest difference of the two
       trajectories relative to their scale; ``--job`` also times the walker job
       ``experiments.run experiment=paper synthesis=mlpg_planted structure=pca10 hmm.seed=0`` with
       each tree (wall and the child's CPU).  Writes benchmarks/results/mlpg_compare.csv (and
@@ -200,7 +199,8 @@ def compare(baseline: str, repeats: int, threads: int, with_job: bool, new: str 
     tmp = Path(tempfile.mkdtemp(prefix="sdtg-bench-mlpg-"))
     trees = {"old": export_tree(baseline, tmp / "old"), "new": ROOT if new is None else export_tree(new, tmp / "new")}
     rows = []
-    for case in ("walker_planted_pca10", "walker_planted_dtg", "dtg_exp_maps_T300", "dtg_exp_maps_T1000"):
+    for case in ("walker_planted_pca10", "walker_planted_dtg", "walker_planted_diag", "dtg_exp_maps_T300",
+                 "dtg_exp_maps_T1000"):
         res = {}
         for name, tree in trees.items():
             out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", case, "--repeats",
