@@ -21,33 +21,43 @@ def encoded(request):
     return enc, enc.transform(walks[0])
 
 
-def full_decode_feet(enc, X, foot_idx):
-    """World positions of the feet by inverse_transform of every joint (heading root: at the root)."""
+def full_decode_feet(enc, X, foot_idx, dims):
+    """The feet by inverse_transform of every joint of every copy of the frames, the copies (one per
+    dim, that dim moved by STEP) decoded as one motion, as the decoder would (heading root: at the
+    root, hvel and yaw rate zeroed first); and the forward differences."""
     X = X.copy()
     if enc.root == "heading":
         X[:, enc._dims("hvel")[[0, 2]]] = 0.0
         X[:, enc._dims("yawrate")] = 0.0
-    return enc.inverse_transform(X).world_positions()[:, foot_idx]
+    stack = np.repeat(X[None], len(dims) + 1, axis=0)
+    for k, d in enumerate(dims):
+        stack[k + 1, :, d] += STEP
+    p = enc.inverse_transform(stack.reshape(-1, X.shape[1])).world_positions()[:, foot_idx]
+    p = p.reshape(len(dims) + 1, len(X), len(foot_idx), 3)
+    return p[0], np.moveaxis((p[1:] - p[0]) / STEP, 0, -1)
 
 
 def test_chain_decode_equals_the_full_decode_bit_for_bit(encoded):
-    """Positions and the forward-difference Jacobian equal those of inverse_transform on every joint,
-    perturbed dim by dim, exactly (the dims: the feet's ancestors' rotations plus a root translation)."""
+    """Positions and the forward-difference Jacobian equal those of inverse_transform on every joint
+    of every perturbed copy, exactly (the dims: the feet's ancestors' rotations and a root
+    translation; for the heading root also with its yaw rate, which turns every copy's root)."""
     enc, X = encoded
     foot_idx = foot_indices(enc, FEET)
-    extra = enc._dims("height") if enc.root == "heading" else enc._dims("pos")
-    dims = np.array(sorted(ancestor_rotation_dims(enc, foot_idx) | {int(d) for d in extra}))
-    p, J = foot_positions(enc, X, foot_idx, dims)
-    p_ref = full_decode_feet(enc, X, foot_idx)
-    np.testing.assert_array_equal(p, p_ref)
-    for k, d in enumerate(dims):
-        Xp = X.copy()
-        Xp[:, d] += STEP
-        np.testing.assert_array_equal(J[..., k], (full_decode_feet(enc, Xp, foot_idx) - p_ref) / STEP)
-    assert np.abs(J).max() > 1.0                       # cm per radian: the legs do move the feet
-    p_only, none = foot_positions(enc, X, foot_idx, dims, jacobian=False)
-    assert none is None
-    np.testing.assert_array_equal(p_only, p_ref)
+    legs = ancestor_rotation_dims(enc, foot_idx)
+    if enc.root == "heading":
+        dim_sets = [legs | set(enc._dims("height")), legs | set(enc._dims("height")) | set(enc._dims("yawrate"))]
+    else:
+        dim_sets = [legs | set(enc._dims("pos"))]
+    for dims in dim_sets:
+        dims = np.array(sorted(int(d) for d in dims))
+        p, J = foot_positions(enc, X, foot_idx, dims)
+        p_ref, J_ref = full_decode_feet(enc, X, foot_idx, dims)
+        np.testing.assert_array_equal(p, p_ref)
+        np.testing.assert_array_equal(J, J_ref)
+        assert np.abs(J).max() > 1.0                   # cm per radian: the legs do move the feet
+        p_only, none = foot_positions(enc, X, foot_idx, dims, jacobian=False)
+        assert none is None
+        np.testing.assert_array_equal(p_only, p_ref)
 
 
 def test_kinematic_chain_is_the_feet_and_their_ancestors(encoded):

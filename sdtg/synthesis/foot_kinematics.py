@@ -103,29 +103,43 @@ def foot_positions(encoder, Y, foot_idx, dims, jacobian: bool = True):
     rot_dims = encoder._dims("rot").reshape(-1, 3)[chain]          # (S, 3)
     S = chain.size
     # Local quaternions of the chain: every copy shares the unperturbed frames' but for the joint
-    # its dim rotates (a dim that rotates no chain joint moves the root's translation only).
-    q = np.broadcast_to(Rotation.from_rotvec(X[:, rot_dims].reshape(-1, 3)).as_quat().reshape(T, S, 4),
-                        (K + 1, T, S, 4)).copy()
-    joint_of_dim = {int(d): (s, c) for s, row in enumerate(rot_dims) for c, d in enumerate(row)}
-    moved = [(k, joint_of_dim[int(d)][0]) for k, d in enumerate(dims[:K]) if int(d) in joint_of_dim]
-    if moved:
-        ks, js = (np.array(v) for v in zip(*moved))
-        rv = stack[(ks + 1)[:, None, None], np.arange(T)[None, :, None], rot_dims[js][:, None, :]]   # (n, T, 3)
-        q[ks + 1, :, js] = Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(ks.size, T, 4)
+    # its dim rotates (a dim that rotates no chain joint moves the root's translation only), so
+    # each step of the decode runs on those distinct ones.
+    base = Rotation.from_rotvec(X[:, rot_dims].reshape(-1, 3)).as_quat().reshape(T, S, 4)
+    joint_of_dim = {int(d): s for s, row in enumerate(rot_dims) for d in row}
+    moved = [(k, joint_of_dim[int(d)]) for k, d in enumerate(dims[:K]) if int(d) in joint_of_dim]
+    ks, js = (np.array(v, dtype=int) for v in zip(*moved)) if moved else (np.zeros(0, int), np.zeros(0, int))
+    rv = stack[(ks + 1)[:, None, None], np.arange(T)[None, :, None], rot_dims[js][:, None, :]]   # (n, T, 3)
+    turned = Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(ks.size, T, 4)
     if encoder.chart == "mean":
-        q = quat_multiply(encoder.reference_rotations_[chain], q)
-    q = q.reshape((K + 1) * T, S, 4)
+        reference = encoder.reference_rotations_[chain]
+        base = quat_multiply(reference, base)
+        turned = quat_multiply(reference[js][:, None, :], turned)
     flat = stack.reshape(-1, D)
     trans = np.broadcast_to(encoder.bone_offsets_[chain], ((K + 1) * T, S, 3)).copy()
+    heading_per_copy = False
     if heading:
         H, planar = integrate_heading_root(flat[:, encoder._dims("hvel")], flat[:, encoder._dims("yawrate")[0]],
                                            np.zeros(3), 0.0, encoder.frame_time_)
         trans[:, 0, 0] = planar[:, 0]
         trans[:, 0, 1] = flat[:, encoder._dims("height")[0]]
         trans[:, 0, 2] = planar[:, 2]
-        q[:, 0] = (H * Rotation.from_quat(q[:, 0])).as_quat()
+        # The yaw rate is 0 in every copy unless a dim perturbs it: then every frame's heading is the
+        # same, and only the distinct root quaternions need turning.
+        heading_per_copy = int(encoder._dims("yawrate")[0]) in set(dims[:K].tolist())
+        if not heading_per_copy:
+            base[:, 0] = (H[:T] * Rotation.from_quat(base[:, 0])).as_quat()
+            root = js == 0
+            if root.any():
+                at = ((ks[root] + 1)[:, None] * T + np.arange(T)[None, :]).ravel()
+                turned[root] = (H[at] * Rotation.from_quat(turned[root].reshape(-1, 4))).as_quat().reshape(-1, T, 4)
     else:
         trans[:, 0] = flat[:, encoder._dims("pos")]
+    q = np.broadcast_to(base, (K + 1, T, S, 4)).copy()
+    q[ks + 1, :, js] = turned
+    q = q.reshape((K + 1) * T, S, 4)
+    if heading_per_copy:
+        q[:, 0] = (H * Rotation.from_quat(q[:, 0])).as_quat()
     where = np.searchsorted(chain, np.asarray(foot_idx, dtype=int))
     p = forward_kinematics(chain_parents, q, trans)[0][:, where].reshape(K + 1, T, len(foot_idx), 3)
     J = np.moveaxis((p[1:] - p[0]) / STEP, 0, -1) if jacobian else None

@@ -13,9 +13,9 @@ frames apart its terms couple (default 1: frames t and t+1).  A penalty may also
 solve adds straight into the band (no ``scipy.sparse`` product or conversion).
 
 A prior is an exact quadratic term, the same at every solve: ``prior.normal_equations(T, free)
--> (H, g)`` is added to the normal equations from the first solve on, and its H's farthest nonzero
-from the diagonal widens the band the solvers factor (``reach``, the frames apart it couples, e.g.
-2 for a second difference, says so to the sparse solver's callers).
+-> (H, g)`` is added to the normal equations from the first solve on; its ``reach`` is the frames
+apart it couples (e.g. 2 for a second difference), and its H's farthest nonzero from the diagonal
+sets how wide a band the solvers factor.
 :meth:`sdtg.synthesis.accelerations.StateAccelerations.prior` makes one (Tokuda et al.'s
 delta-delta window as a side model).
 """
