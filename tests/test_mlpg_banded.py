@@ -201,8 +201,7 @@ def reference_planted_trajectory(model, theta, q, static_idx, velocity_idx, dt, 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("solver", ["banded", "sparse"])
-def test_walker_planted_feet_trajectory_matches_the_sparse_reference(solver, monkeypatch):
+def test_walker_planted_feet_trajectory_matches_the_sparse_reference(monkeypatch):
     """synthesize(method="mlpg") with planted feet, the floor and the accelerations prior on a
     walker model: mlpg_trajectory's banded fixed point gives the sparse reference's trajectory to
     1e-8 of the pose scale, with both solvers."""
@@ -222,16 +221,19 @@ def test_walker_planted_feet_trajectory_matches_the_sparse_reference(solver, mon
             "floor": FloorLevels.learn(enc, walks)}
     calls = []
     original = generate.mlpg_trajectory
+    solver = {}
 
     def recorded(*args, **kwargs):
-        kwargs["solver"] = solver
-        calls.append((args, kwargs, original(*args, **kwargs, return_info=True)))
+        calls.append((args, kwargs, original(*args, **kwargs, solver=solver["name"], return_info=True)))
         return calls[-1][2][0]
 
     monkeypatch.setattr(generate, "mlpg_trajectory", recorded)
-    synthesize(model, [0.5], enc, n_cycles=2, method="mlpg", cycle="mean", **side)
-    (args, kwargs, (Y, info)), = calls
+    for name in ("banded", "sparse"):
+        solver["name"] = name
+        synthesize(model, [0.5], enc, n_cycles=2, method="mlpg", cycle="mean", **side)
+    (args, kwargs, (Y_banded, info)), (_, _, (Y_sparse, _)) = calls
     assert info["n_exp_solves"] >= 3                    # the penalties' fixed point did relinearise
     ref = reference_planted_trajectory(*args, kwargs["free_static"], kwargs["exp_maps"], kwargs["penalty"],
                                        kwargs["prior"])
-    np.testing.assert_allclose(Y, ref, rtol=0, atol=1e-8 * np.abs(ref).max())
+    for Y in (Y_banded, Y_sparse):
+        np.testing.assert_allclose(Y, ref, rtol=0, atol=1e-8 * np.abs(ref).max())
