@@ -150,19 +150,58 @@ def state_densities(model, thetas=(0.0, 1.0), frames=None, n_samples: int = 300,
     return png(state_density_figure(model, thetas, frames, n_samples, seed))
 
 
-def _side_view(motion):
-    """World positions (T, J, 3) -> (forward, up) coordinates: forward = main horizontal travel direction."""
+def _hips_roles(motion):
+    """Indices of the (hips, left hip, right hip) joints, or None for a skeleton without those roles."""
+    from sdtg.motion.presets import role_map
+
+    try:
+        roles = role_map(motion.joint_names)
+    except KeyError:
+        return None
+    return tuple(motion.joint_names.index(roles[r]) for r in ("hips", "l_upleg", "r_upleg"))
+
+
+def _floor_axes(motion):
+    """World positions (T, J, 3) and the walker's forward and left unit vectors in the floor plane (x, z).
+
+    Forward is the hips' main horizontal travel direction (the root joint's when the skeleton's roles
+    are unknown; a raw Bandai take's root is a joint on the floor that never moves); for a walk in
+    place, the way the hips face (left hip minus right hip is the body's left), else the horizontal
+    axis the body spreads least along. Left is forward turned a quarter turn about the up axis (Y),
+    ``(f_z, -f_x)``: with Y up, a body facing +Z has its left at +X.
+    """
     pos = motion.world_positions()
-    root = pos[:, 0, [0, 2]]
+    hips = _hips_roles(motion)
+    root = pos[:, 0 if hips is None else hips[0], [0, 2]]
     travel = root[-1] - root[0]
+    f = None
     if np.linalg.norm(travel) > 1e-6 * max(1.0, float(np.abs(root).max())):
         f = travel / np.linalg.norm(travel)
-    else:   # walking in place: the horizontal axis the body spreads least along is the side axis
+    elif hips is not None:
+        # in place: the least-spread axis can be the forward one (arms held out sideways spread the
+        # body widest across), so the hips say which way the body faces
+        left = (pos[:, hips[1]] - pos[:, hips[2]])[:, [0, 2]].mean(axis=0)
+        if np.linalg.norm(left) > 0:
+            f = np.array([-left[1], left[0]]) / np.linalg.norm(left)
+    if f is None:
         spread = pos[..., [0, 2]].reshape(-1, 2)
         vals, vecs = np.linalg.eigh(np.cov(spread.T))
         f = vecs[:, 0]
-    fwd = pos[..., 0] * f[0] + pos[..., 2] * f[1]
-    return fwd, pos[..., 1]
+    return pos, f, np.array([f[1], -f[0]])
+
+
+def _side_view(motion):
+    """World positions (T, J, 3) -> (forward, up) coordinates: forward = main horizontal travel direction."""
+    pos, f, _ = _floor_axes(motion)
+    return pos[..., 0] * f[0] + pos[..., 2] * f[1], pos[..., 1]
+
+
+def _front_view(motion):
+    """World positions (T, J, 3) -> (across, up) coordinates as seen from ahead of the walker, facing it:
+    ``across`` grows toward the walker's left, which the viewer sees on the right, so the walker's
+    right arm is drawn on the left of the picture (as in a photograph taken from the front)."""
+    pos, _, left = _floor_axes(motion)
+    return pos[..., 0] * left[0] + pos[..., 2] * left[1], pos[..., 1]
 
 
 def _arm_segments(motion) -> set:
@@ -177,45 +216,85 @@ def _arm_segments(motion) -> set:
     return {motion.joint_names.index(n) for n in names}
 
 
-def filmstrips(motions, labels, n_poses: int = 6) -> bytes:
-    """Figure 7c: stick figures of each motion (one row per style value), seen from the side.
+def _draw_poses(ax, motion, across, up, frames, spacing: float, floor: float, height: float, n_slots: int) -> None:
+    """Stick figures of ``frames`` side by side (slot ``i`` centred at ``i * spacing``, each on its own
+    hips, else its root joint)."""
+    parents = motion.skeleton.parents
+    arm = _arm_segments(motion)
+    hips = _hips_roles(motion)
+    centre = 0 if hips is None else hips[0]
+    body = _subtree(parents, centre)     # not the bone to a root joint left on the floor (raw Bandai takes)
+    for i, t in enumerate(frames):
+        x = across[t] - across[t, centre] + i * spacing
+        for j, p in enumerate(parents):
+            if p >= 0 and p in body:
+                ax.plot([x[p], x[j]], [up[t, p], up[t, j]], color="tab:red" if j in arm else "tab:blue",
+                        lw=1.8 if j in arm else 1.3, solid_capstyle="round")
+    ax.axhline(floor, color="0.75", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.5 * spacing, (n_slots - 0.5) * spacing)
+    ax.set_ylim(floor - 0.05 * height, floor + 1.15 * height)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for sp in ax.spines.values():
+        sp.set_visible(False)
 
-    Poses are evenly spaced over the motion and laid side by side, each centred on its own
-    root; the right arm (the paper's style) is drawn in red, the floor as a grey line.
+
+def _subtree(parents, top: int) -> set:
+    """Joint ``top`` and every joint below it (``parents[j]`` is ``j``'s parent, -1 for a root)."""
+    inside = {top}
+    for j in range(len(parents)):          # parents precede their children in a BVH skeleton
+        if parents[j] in inside:
+            inside.add(j)
+    return inside
+
+
+#: Poses the front view of :func:`filmstrips` shows per row (the style holds along the walk; a few suffice).
+FRONT_POSES = 3
+#: Body heights between the front view's poses: arms held out sideways span about one.
+FRONT_SPACING = 0.8
+
+
+def filmstrip_figure(motions, labels, n_poses: int = 6, n_front: int = FRONT_POSES):
+    """Figure 7c as a matplotlib figure (see :func:`filmstrips`): per motion, ``axes[2 * i]`` is the
+    side view and ``axes[2 * i + 1]`` the front view."""
+    with plt.rc_context(STYLE):
+        height = max(float(np.ptp(_side_view(m)[1])) or 1.0 for m in motions)
+        floor = min(float(_side_view(m)[1].min()) for m in motions)
+        side_w, front_w = 0.85 * n_poses, FRONT_SPACING * n_front     # the panels' widths, in body heights
+        row_in = 1.9                                               # inches per row; a panel is 1.2 heights tall
+        width_in = row_in * (side_w + front_w) / 1.2 * 1.04
+        fig, axes = plt.subplots(len(motions), 2, figsize=(width_in, row_in * len(motions)), squeeze=False,
+                                 gridspec_kw={"width_ratios": [side_w, front_w]})
+        # equal-aspect panels sized to their data (tight_layout cannot place them): margins for the titles only
+        fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=1 - 0.22 / len(motions), wspace=0.03,
+                            hspace=0.18)
+        for (side, front), motion, label in zip(axes, motions, labels):
+            fwd, up = _side_view(motion)
+            _draw_poses(side, motion, fwd, up, np.linspace(0, len(fwd) - 1, n_poses).round().astype(int),
+                        0.85 * height, floor, height, n_poses)
+            # above the row, flush left: a label left of an equal-aspect axes was clipped ("heta = 0.25")
+            side.set_title(f"{label}: side", loc="left", fontsize=9, pad=2)
+            across, up = _front_view(motion)
+            # a raised or swung-out arm is a foreshortened stub from the side: the front view shows it
+            _draw_poses(front, motion, across, up, np.linspace(0, len(across) - 1, n_front).round().astype(int),
+                        FRONT_SPACING * height, floor, height, n_front)
+            front.set_title("front", loc="left", fontsize=9, pad=2)
+    return fig
+
+
+def filmstrips(motions, labels, n_poses: int = 6, n_front: int = FRONT_POSES) -> bytes:
+    """Figure 7c: stick figures of each motion (one row per style value), seen from the side and from the front.
+
+    Side view: ``n_poses`` poses evenly spaced over the motion, laid side by side, each centred on
+    its own root. Front view (beside it, seen from ahead of the walker, so its right arm is on the
+    picture's left): ``n_front`` poses the same way -- a style that moves a limb sideways or up
+    (a raised hand, a wide arm swing, sway) reads there, where the side view foreshortens it. The right
+    arm (the paper's style) is drawn in red, the floor as a grey line.
     """
     if not motions:
         return empty_figure("no synthesised motion")
-    with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(len(motions), 1, figsize=(1.5 * n_poses, 1.9 * len(motions)), squeeze=False)
-        heights = []
-        for motion in motions:
-            _, up = _side_view(motion)
-            heights.append(float(np.ptp(up)) or 1.0)
-        height = max(heights)
-        floor = min(float(_side_view(m)[1].min()) for m in motions)
-        for ax, motion, label in zip(axes[:, 0], motions, labels):
-            fwd, up = _side_view(motion)
-            parents = motion.skeleton.parents
-            arm = _arm_segments(motion)
-            frames = np.linspace(0, len(fwd) - 1, n_poses).round().astype(int)
-            for i, t in enumerate(frames):
-                x = fwd[t] - fwd[t, 0] + i * 0.85 * height
-                for j, p in enumerate(parents):
-                    if p >= 0:
-                        ax.plot([x[p], x[j]], [up[t, p], up[t, j]], color="tab:red" if j in arm else "tab:blue",
-                                lw=1.8 if j in arm else 1.3, solid_capstyle="round")
-            ax.axhline(floor, color="0.75", lw=0.8)
-            ax.set_aspect("equal")
-            ax.set_xlim(-0.45 * height, (n_poses - 0.45) * 0.85 * height)
-            ax.set_ylim(floor - 0.05 * height, floor + 1.15 * height)
-            ax.set_xticks([])
-            ax.set_yticks([])
-            for s in ax.spines.values():
-                s.set_visible(False)
-            # above the row, flush left: a label left of an equal-aspect axes was clipped ("heta = 0.25")
-            ax.set_title(label, loc="left", fontsize=9, pad=2)
-        fig.tight_layout()
-        return png(fig)
+    return png(filmstrip_figure(motions, labels, n_poses, n_front))
 
 
 def walk_animation(motions, labels, n_frames: int = 40, fps: float = 10.0, dpi: int = 60) -> bytes:

@@ -40,8 +40,9 @@ def paper_figures_section(builder) -> Section:
     thetas, motions = builder.synthesised(row["run_id"])
     if motions:
         labels = [f"theta = {t:g}" for t in thetas]
-        s.add(Figure("fig7c-filmstrips", "Figure 7c: stick figures synthesised at each theta of the grid (side "
-                     "view, right arm in red)", motion_figures.filmstrips(motions, labels), alt="filmstrips"))
+        s.add(Figure("fig7c-filmstrips", "Figure 7c: stick figures synthesised at each theta of the grid, from "
+                     "the side and from the front (where a raised or swung-out arm shows; right arm in red, "
+                     "on the picture's left)", motion_figures.filmstrips(motions, labels), alt="filmstrips"))
         s.add(Figure("walk-animation", "Synthesised walks, animated (GIF)",
                      motion_figures.walk_animation(motions, labels), mime="image/gif", alt="animated walks"))
     else:
