@@ -4,8 +4,8 @@
     python benchmarks/bench_paper_run.py --quick    # 2 timed runs
     python benchmarks/bench_paper_run.py --no-cold  # without the cold-compile pair
 
-Issue 15's target: the single paper run (one seed, warm store) under 4 s wall.  Not a timed
-test: prints a table and saves ``benchmarks/results/paper_run.csv`` (+ ``paper_run.meta.txt``),
+Issue 25's target: the single paper run (one seed, warm store, warm numba cache) at most 6 s
+wall (issue 15 had asked for 4 s).  Not a timed test: prints a table and saves ``benchmarks/results/paper_run.csv`` (+ ``paper_run.meta.txt``),
 which ``benchmarks/update_readme.py`` copies into the README (block ``bench:paper_run``).
 
 Method.  A fresh temporary tracking store is warmed by one untimed run (its tables created,
@@ -20,7 +20,10 @@ system of the child, from ``getrusage``), each process timed from its start to i
   (the run's ``fit_seconds`` metric, read from the store's SQLite file), *rest of the job*
   (synthesis, metrics, figures, artifacts) and *exit*;
 * imports alone, the peers that say where the startup goes: ``python -c "import X"`` for
-  mlflow, scipy.stats, matplotlib.pyplot, numba and Hydra, and an empty interpreter.
+  mlflow (and its client with the SQLAlchemy store a sqlite URI opens), scipy.stats,
+  matplotlib.pyplot, numba (with the run's kernels loaded from the cache) and Hydra, an empty
+  interpreter, and *every import of the run* in one process (the floor no code of ours can
+  go below without dropping a package: the run minus it is what the job itself costs).
 
 Then one more pair (unless ``--no-cold``): the same run with ``NUMBA_CACHE_DIR`` pointing at an empty
 folder (a fresh machine: every kernel compiled, *cold*), then again with that folder filled
@@ -47,15 +50,25 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 RUN = ["-m", "experiments.run", "experiment=paper", "hmm.seed=0", "force=true"]
+#: What a paper run imports, in one process: MLflow's client and SQLite store, Hydra, the library
+#: with its numba kernels (from the cache), the pipeline and matplotlib.
+RUN_IMPORTS = ("from mlflow.tracking import MlflowClient; import mlflow.store.tracking.sqlalchemy_store; "
+               "import hydra, omegaconf; from hydra import compose; import experiments.pipeline; "
+               "from sdtg.compiled import load_kernels; load_kernels(); "
+               "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot")
 IMPORTS = {
     "python (empty interpreter)": "pass",
+    "every import of the run": RUN_IMPORTS,
     "import mlflow": "import mlflow",
+    "mlflow client + sqlite store": "from mlflow.tracking import MlflowClient; "
+                                    "import mlflow.store.tracking.sqlalchemy_store",
     "import scipy.stats": "import scipy.stats",
     "import matplotlib.pyplot": "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot",
     "import numba": "import numba",
+    "numba + kernels (cached)": "from sdtg.compiled import load_kernels; load_kernels()",
     "import hydra (+ compose)": "import hydra, omegaconf; from hydra import compose",
 }
-TARGET_S = 4.0
+TARGET_S = 6.0
 _LOG_TIME = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3})\]")
 
 
@@ -150,16 +163,23 @@ def main(argv=None) -> int:
 
     rows = [row(name, runs) for name, runs in jobs.items()] + [row(name, [run]) for name, run in cold]
     main_row = rows[0]
-    ok = main_row["wall_median_s"] < TARGET_S
+    ok = main_row["wall_median_s"] <= TARGET_S
     imp = {r["measurement"]: r["wall_median_s"] for r in rows}
+    cpu = {r["measurement"]: r["cpu_median_s"] for r in rows}
     meta = (f"{'quick mode: ' if args.quick else ''}`python -m experiments.run experiment=paper hmm.seed=0` "
             f"(warm store, force=true), medians of {repeats} interleaved runs: {main_row['wall_median_s']:.1f} s wall "
-            f"(target < {TARGET_S:g} s: {'met' if ok else 'NOT met'}), {main_row['cpu_median_s']:.1f} s CPU; "
+            f"(target <= {TARGET_S:g} s: {'met' if ok else 'NOT met'}), {main_row['cpu_median_s']:.1f} s CPU, "
+            f"{main_row['wall_median_s'] / imp['every import of the run']:.1f}x the wall of every import of the run "
+            f"in one process ({imp['every import of the run']:.1f} s wall, {cpu['every import of the run']:.1f} s CPU; "
+            f"the run's CPU is {main_row['cpu_median_s'] / cpu['every import of the run']:.1f}x theirs) and "
+            f"{main_row['wall_median_s'] / imp['import mlflow']:.1f}x `import mlflow`; "
             f"the fit is {main_row['fit_s']:.2f} s ({100 * main_row['fit_share']:.0f}%), startup (imports, "
             f"composition, data, store) {main_row['startup_s']:.1f} s, the rest of the job {main_row['rest_s']:.1f} s; "
-            f"imports alone in the same run: mlflow {imp['import mlflow']:.1f} s, scipy.stats "
+            f"imports alone in the same run: mlflow {imp['import mlflow']:.1f} s (its client and sqlite store "
+            f"{imp['mlflow client + sqlite store']:.1f} s), scipy.stats "
             f"{imp['import scipy.stats']:.1f} s, matplotlib {imp['import matplotlib.pyplot']:.1f} s, numba "
-            f"{imp['import numba']:.1f} s, hydra {imp['import hydra (+ compose)']:.1f} s, empty interpreter "
+            f"{imp['import numba']:.1f} s (with the kernels {imp['numba + kernels (cached)']:.1f} s), hydra "
+            f"{imp['import hydra (+ compose)']:.1f} s, empty interpreter "
             f"{imp['python (empty interpreter)']:.2f} s (warm-up run {warm['wall']:.1f} s)"
             + (f"; cold numba compile (empty NUMBA_CACHE_DIR) {cold[0][1]['wall']:.1f} s, the same with that cache "
                f"filled {cold[1][1]['wall']:.1f} s" if cold else "")

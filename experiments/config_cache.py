@@ -12,7 +12,9 @@ cache lives in ``$SDTG_CACHE_DIR``, else ``$XDG_CACHE_HOME/sdtg``, else ``~/.cac
 (folder ``cli/``); when it cannot be written the answers are composed every time, as before.
 
 Only the quick answers use it (``--help`` and the checks of the command line before Hydra
-runs); a job is always composed by Hydra itself.
+runs), and the run mode (``hydra.mode``) a single run's command line composes to, which spares
+Hydra the first of its two compositions (:func:`hydra_mode`); a job is always composed by Hydra
+itself.
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from pathlib import Path
 from experiments.paths import CONF_DIR
 
 #: Bumped whenever what is stored changes shape.
-FORMAT = 1
+FORMAT = 2
 CACHE_ENV = "SDTG_CACHE_DIR"
 
 
@@ -93,8 +95,9 @@ def cached(kind: str, args: Sequence[str], make: Callable[[], str]) -> str:
     return text
 
 
-def compose_container(overrides: Sequence[str]) -> dict:
-    """``OmegaConf.to_container(compose("config", overrides), resolve=False)``, through Hydra."""
+def compose_container(overrides: Sequence[str], with_hydra: bool = False) -> dict:
+    """``OmegaConf.to_container(compose("config", overrides), resolve=False)``, through Hydra;
+    with ``with_hydra`` the ``hydra`` node as well (``return_hydra_config``)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
@@ -102,15 +105,33 @@ def compose_container(overrides: Sequence[str]) -> dict:
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose(config_name="config", overrides=list(overrides))
+            cfg = compose(config_name="config", overrides=list(overrides), return_hydra_config=with_hydra)
     finally:
         GlobalHydra.instance().clear()
     return OmegaConf.to_container(cfg, resolve=False)
 
 
+def _composed_entry(group_overrides: Sequence[str]) -> dict:
+    """``{"config": <the configuration without hydra>, "hydra_mode": "RUN" | "MULTIRUN" | None}``."""
+    def make() -> str:
+        tree = compose_container(group_overrides, with_hydra=True)
+        mode = tree.pop("hydra").get("mode")
+        return json.dumps({"config": tree, "hydra_mode": None if mode is None else getattr(mode, "name", str(mode))})
+
+    return json.loads(cached("composed", group_overrides, make))
+
+
 def composed(group_overrides: Sequence[str]) -> dict:
-    """The unresolved configuration (plain containers) for ``group=option`` overrides, cached.
+    """The unresolved configuration (plain containers, no ``hydra`` node) for ``group=option``
+    overrides, cached.
 
     Raises what Hydra raises for a choice it cannot compose (nothing is stored then).
     """
-    return json.loads(cached("composed", group_overrides, lambda: json.dumps(compose_container(group_overrides))))
+    return _composed_entry(group_overrides)["config"]
+
+
+def hydra_mode(group_overrides: Sequence[str]) -> str | None:
+    """``hydra.mode`` (``"RUN"``, ``"MULTIRUN"`` or None: not set) of the composition of
+    ``group=option`` overrides, cached with :func:`composed`; what Hydra's ``get_mode`` composes
+    the whole configuration to find out (the presets of sweeps set ``MULTIRUN``)."""
+    return _composed_entry(group_overrides)["hydra_mode"]

@@ -91,23 +91,39 @@ def log_sweep_progress(store, parent: str | None, name: str) -> None:
              _fmt_seconds(elapsed), left)
 
 
-def prefetch_tracking():
+#: Tracking URI schemes MLflow serves with its SQLAlchemy store (imported on the thread as well).
+_DATABASE_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql")
+
+
+def opens_database(uri: str | None) -> bool:
+    """Whether MLflow serves tracking URI ``uri`` from its SQLAlchemy store (``sqlite:///...``,
+    ``postgresql+psycopg2://...``: a database URL), not over HTTP or from files."""
+    return str(uri or "").split(":", 1)[0].split("+", 1)[0].lower() in _DATABASE_SCHEMES
+
+
+def prefetch_tracking(uri: str | None = None):
     """Import MLflow's client on a thread, while this one validates the configuration and loads the
     data (the walker's generation and numba's kernels release the GIL for much of it); returns the
     thread (None when MLflow is already imported), joined before the store opens.
 
     ``import mlflow`` takes about 3 s (its package imports genai, pandas, SQLAlchemy and more) and
-    every run needs it; nothing here opens the store or touches a file, so an error found meanwhile
-    loses nothing but the thread, which dies with the process (a daemon).
+    every run needs it; for a database ``uri`` (``sqlite:///...``, the default, or another
+    SQLAlchemy URL) the thread also imports MLflow's SQLAlchemy store (about 1 s more, which the
+    client otherwise imports on this thread when it opens the store). Nothing here opens the store
+    or touches a file, so an error found meanwhile loses nothing but the thread, which dies with
+    the process (a daemon).
     """
     import threading
 
     if "mlflow" in sys.modules:
         return None
+    database = opens_database(uri)
 
     def work():
         try:
             from mlflow.tracking import MlflowClient  # noqa: F401
+            if database:
+                import mlflow.store.tracking.sqlalchemy_store  # noqa: F401
         except Exception:     # noqa: BLE001 -- the main thread imports it again and reports the error
             pass
 
@@ -129,9 +145,8 @@ def run_job(cfg: DictConfig) -> dict:
 
     from experiments.validate import exit_config_error, exit_data_error, load_validated
 
-    importing = prefetch_tracking()
-
     container = OmegaConf.to_container(cfg, resolve=True)
+    importing = prefetch_tracking(container["tracking"]["uri"])
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     redact_hydra_files(hc)
@@ -253,10 +268,61 @@ def app() -> dict:
     the command-line checks before a run do not pay for it.  An absolute config path: the app
     finds conf/ whether it runs as ``python -m experiments.run`` (file-based lookup) or is
     imported (module-based lookup would look for a package "conf").
+
+    Hydra composes the whole configuration twice before a job: once only to read ``hydra.mode``
+    (``Hydra.get_mode``: does a preset make this a sweep?), once for the job.  When the command
+    line's ``hydra.mode`` is already known from the stored composition of its group choices
+    (:func:`stored_hydra_mode`), the first composition is skipped: ``get_mode`` answers that value.
     """
     import hydra
 
-    return hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
+    mode = stored_hydra_mode(sys.argv[1:])
+    if mode is _UNKNOWN:
+        return hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
+    from hydra._internal.hydra import Hydra
+    from hydra.types import RunMode
+
+    known = None if mode is None else RunMode[mode]
+    composing = Hydra.get_mode
+    Hydra.get_mode = lambda self, config_name, overrides: known
+    try:
+        return hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
+    finally:
+        Hydra.get_mode = composing
+
+
+#: :func:`stored_hydra_mode`'s answer when the command line's run mode is not known without Hydra.
+_UNKNOWN = object()
+
+
+def stored_hydra_mode(argv: list[str]):
+    """``hydra.mode`` ("RUN", "MULTIRUN" or None) the command line composes to, from the stored
+    composition of its group choices (:func:`experiments.config_cache.hydra_mode`), or ``_UNKNOWN``.
+
+    Known only for command lines whose run mode depends on nothing but plain group choices
+    (``experiment=paper``): any ``hydra*`` override, ``+``/``~`` override, comma sweep of a group
+    or option other than ``-m`` (a config name or folder, ``--cfg`` ...) leaves it to Hydra, as
+    does a composition that fails (Hydra then reports the error itself).
+    """
+    from experiments.config_cache import hydra_mode
+    from experiments.validate import _PLAIN_VALUE, config_groups
+
+    groups = set(config_groups())
+    group_args = []
+    for a in argv:
+        if a in ("-m", "--multirun"):
+            continue
+        key, eq, value = a.partition("=")
+        if a.startswith(("-", "+", "~")) or not eq or key.startswith("hydra") or "/" in key:
+            return _UNKNOWN
+        if key in groups:
+            if _PLAIN_VALUE.fullmatch(value) is None:
+                return _UNKNOWN
+            group_args.append(a)
+    try:
+        return hydra_mode(group_args)
+    except Exception:       # noqa: BLE001 -- Hydra composes it again and reports what is wrong
+        return _UNKNOWN
 
 
 def print_help(argv: list[str]) -> None:

@@ -169,6 +169,50 @@ def test_a_bad_value_is_refused_from_one_composition_as_the_job_would(tmp_path, 
         check_values_before_run(argv, tree)
 
 
+def test_the_stored_run_mode_is_the_one_hydra_composes_and_odd_command_lines_are_left_to_hydra(tmp_path, monkeypatch):
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from experiments.paths import CONF_DIR
+    from experiments.run import _UNKNOWN, stored_hydra_mode
+
+    monkeypatch.setenv("SDTG_CACHE_DIR", str(tmp_path / "cache"))
+    lines = [[], ["experiment=paper", "hmm.seed=1"], ["experiment=main"], ["experiment=takes", "structure=dtg"]]
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            hydra_says = [GlobalHydra.instance().hydra.get_mode(config_name="config", overrides=list(a)) for a in lines]
+    finally:
+        GlobalHydra.instance().clear()
+    assert [None if m is None else m.name for m in hydra_says] == [None, None, "MULTIRUN", "MULTIRUN"]
+    assert [stored_hydra_mode(a) for a in lines] == [None, None, "MULTIRUN", "MULTIRUN"]
+    assert stored_hydra_mode(["-m", "experiment=paper"]) is None      # -m is Hydra's to combine with it
+    for odd in (["hydra.mode=MULTIRUN"], ["hydra/launcher=joblib"], ["+hmm.extra=1"], ["structure=full,dtg"],
+                ["--cfg", "job"], ["-cn", "other"], ["structure=bogus"]):
+        assert stored_hydra_mode(odd) is _UNKNOWN, odd
+
+
+@pytest.mark.parametrize("uri, database", [("sqlite:////tmp/x/mlflow.db", True), ("SQLite:///rel.db", True),
+                                           ("postgresql+psycopg2://u@host/db", True), ("http://127.0.0.1:5000", False),
+                                           ("https://host/", False), ("file:///tmp/mlruns", False), (None, False)])
+def test_database_tracking_uris_are_told_from_http_and_files(uri, database):
+    from experiments.run import opens_database
+
+    assert opens_database(uri) is database
+
+
+@pytest.mark.slow
+def test_the_tracking_thread_imports_the_sqlite_store_and_opens_nothing(tmp_path):
+    code = ("import sys; from experiments.run import prefetch_tracking; "
+            f"t = prefetch_tracking('sqlite:///{tmp_path}/mlflow.db'); t.join(); "
+            "print('mlflow.store.tracking.sqlalchemy_store' in sys.modules, 'mlflow.tracking' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=_env(), capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "True"]
+    assert not (tmp_path / "mlflow.db").exists()        # imported, not opened
+
+
 # -- unknown keys --------------------------------------------------------------------------------------------
 
 def test_unknown_key_gets_the_nearest_key_and_exit_2(tmp_path):
