@@ -405,6 +405,47 @@ def test_a_local_folder_or_file_url_is_a_mirror_in_any_of_three_layouts(tmp_path
         fetch(spec, dest=tmp_path / "cache9", base_url=str(tmp_path / "served" / "flat"), quiet=True)
 
 
+def test_a_flat_folder_mirror_offline_names_every_missing_and_wrong_file_and_keeps_the_good_ones(tmp_path,
+                                                                                                 monkeypatch):
+    from sdtg.datasets import transfer
+
+    def no_network(*a, **k):
+        raise AssertionError("a folder mirror made a network request")
+
+    monkeypatch.setattr(transfer, "from_http", no_network)
+    files = {f"takes/v1/walk_{i}.bvh": os.urandom(500 + 100 * i) for i in range(4)}
+    spec = read_spec(register(tmp_path, "walks", files, sizes=True))
+    flat = tmp_path / "served" / "my walks"               # one folder, by file name, a space in its path
+    flat.mkdir(parents=True)
+    data = {Path(p).name: b for p, b in files.items()}
+    for name, b in data.items():
+        (flat / name).write_bytes(b)
+    (flat / "walk_1.bvh").unlink()                                    # missing
+    (flat / "walk_2.bvh").write_bytes(bytes(len(data["walk_2.bvh"])))  # same size, another checksum
+    (flat / "walk_3.bvh").write_bytes(data["walk_3.bvh"] + b"\n")      # one byte more
+    monkeypatch.setenv("SDTG_DATA_MIRROR", flat.as_uri())           # file:///.../my%20walks
+    dest = tmp_path / "cache"
+    with pytest.raises(DatasetError) as err:
+        fetch(spec, dest=dest, quiet=True)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith("cannot fetch data set walks: 1 file is not in the mirror folder "
+                                               f"{flat} (looked for each as takes/v1/<file>, walks/<file>, <file>): "
+                                               "walk_1.bvh; 2 files have another size or checksum")
+    assert f"{flat / 'walk_2.bvh'} (sha256 {sha(bytes(len(data['walk_2.bvh'])))[:12]}..., not " \
+           f"{sha(data['walk_2.bvh'])[:12]}...)" in msg
+    assert f"{flat / 'walk_3.bvh'} ({len(data['walk_3.bvh']) + 1} bytes, not {len(data['walk_3.bvh'])})" in msg
+    assert f"3 of 4 files not in {dest / 'walks'} (the other 1 verified and stored)" in msg
+    # the good file is stored (verified), the wrong ones are not, no temporary file is left
+    assert sorted(p.name for p in (dest / "walks").iterdir() if not p.name.startswith(".")) == ["walk_0.bvh"]
+    assert (dest / "walks" / "walk_0.bvh").read_bytes() == data["walk_0.bvh"]
+    # put the right files there: the next fetch copies only the three, offline, and verifies every one
+    for name in ("walk_1.bvh", "walk_2.bvh", "walk_3.bvh"):
+        (flat / name).write_bytes(data[name])
+    folder = fetch(spec, dest=dest, quiet=True)
+    assert {n: (folder / n).read_bytes() for n in spec.files} == data
+    assert f"fetched from {flat}" in (folder / "LICENSE.txt").read_text()
+
+
 @pytest.mark.parametrize("url", ["ftp://127.0.0.1/pub/", "s3://bucket/data/", "file://otherhost/data/"])
 def test_an_unsupported_mirror_is_refused_in_one_line_naming_the_variable(tmp_path, monkeypatch, url):
     spec = read_spec(register(tmp_path, "scheme", DATA))

@@ -130,6 +130,18 @@ def _say(quiet: bool, message: str) -> None:
 class _Missing(Exception):
     """A folder source lacks a file (not a network error: no retry)."""
 
+    def __init__(self, message: str, local: str, tried: list[str]):
+        super().__init__(message)
+        self.local, self.tried = local, tried
+
+
+class _Refused(DatasetError):
+    """A file whose size or checksum is not the registry's: refused, not stored, never retried."""
+
+    def __init__(self, message: str, local: str, where: str, found: str):
+        super().__init__(message)
+        self.local, self.where, self.found = local, where, found
+
 
 def _copy_one(spec: DatasetSpec, local: str, source: Source, out, deadline: float,
               stall_timeout: float, min_rate: float) -> tuple[str, int, str]:
@@ -146,14 +158,15 @@ def _copy_one(spec: DatasetSpec, local: str, source: Source, out, deadline: floa
         if candidate.is_file():
             n, digest = transfer.from_file(candidate, out, limit=limit, deadline=deadline)
             return str(candidate), n, digest
-    raise _Missing(f"{local} is not in the mirror folder {source.location} (looked for "
-                   f"{', '.join(str(p.relative_to(source.location)) for p in tried)})")
+    shown = [str(p.relative_to(source.location)) for p in tried]
+    raise _Missing(f"{local} is not in the mirror folder {source.location} (looked for {', '.join(shown)})",
+                   local, shown)
 
 
 def _download(spec: DatasetSpec, local: str, source: Source, folder: DataFolder, *, deadline: float,
               stall_timeout: float, min_rate: float, retries: int) -> int:
     """Fetch, check and store one file; its size. Raises ``transfer.TransferError``, ``_Missing``
-    or DatasetError (a size or checksum refusal)."""
+    or ``_Refused`` (a size or checksum refusal, a DatasetError)."""
     expected_size = spec.sizes.get(local)
     digest = spec.files[local][1]
     for attempt in range(retries + 1):
@@ -172,13 +185,14 @@ def _download(spec: DatasetSpec, local: str, source: Source, folder: DataFolder,
             raise
         if expected_size is not None and n != expected_size:
             folder.discard(name)
-            raise DatasetError(f"{spec.name}: {where} has {n} bytes, the registry ({spec.source}) expects "
-                               f"{expected_size}: refused, not stored (truncated, a wrong mirror, or the file "
-                               "changed upstream)")
+            raise _Refused(f"{spec.name}: {where} has {n} bytes, the registry ({spec.source}) expects "
+                           f"{expected_size}: refused, not stored (truncated, a wrong mirror, or the file "
+                           "changed upstream)", local, where, f"{n} bytes, not {expected_size}")
         if got != digest:
             folder.discard(name)
-            raise DatasetError(f"{spec.name}: {where} has sha256 {got}, the registry ({spec.source}) expects "
-                               f"{digest}: refused, not stored (a wrong mirror, or the file changed upstream)")
+            raise _Refused(f"{spec.name}: {where} has sha256 {got}, the registry ({spec.source}) expects "
+                           f"{digest}: refused, not stored (a wrong mirror, or the file changed upstream)", local,
+                           where, f"sha256 {got[:12]}..., not {digest[:12]}...")
         folder.commit(name, local)
         return n
     raise AssertionError("unreachable")      # pragma: no cover (the loop returns or raises)
@@ -194,6 +208,34 @@ def _hint(error: Exception, time_limit: float) -> str:
     if isinstance(error, (transfer.Stalled, transfer.Truncated, transfer.TooSlow)):
         return f"try again, or {mirror}"
     return f"connect to the network, or {mirror}"
+
+
+def _named(items: list[str], most: int = 6) -> str:
+    return ", ".join(items[:most]) + (f" and {len(items) - most} more" if len(items) > most else "")
+
+
+def _folder_report(spec: DatasetSpec, source: Source, unusable: list[Exception], n_todo: int, path: Path) -> str:
+    """One line: which files a mirror folder lacks or holds with another size or checksum, what was stored,
+    and what to do."""
+    missing = [e for e in unusable if isinstance(e, _Missing)]
+    wrong = [e for e in unusable if isinstance(e, _Refused)]
+    parts = []
+    if len(missing) == 1 and not wrong:
+        parts.append(str(missing[0]))
+    elif missing:
+        first = missing[0]
+        layouts = ", ".join(dict.fromkeys(t.replace(first.local, "<file>") for t in first.tried))
+        parts.append(f"{len(missing)} {'file is' if len(missing) == 1 else 'files are'} not in the mirror folder "
+                     f"{source.location} (looked for each as {layouts}): {_named([e.local for e in missing])}")
+    if wrong:
+        parts.append(f"{len(wrong)} {'file has' if len(wrong) == 1 else 'files have'} another size or checksum "
+                     f"than the registry's ({spec.source}), refused, not stored: "
+                     + _named([f"{e.where} ({e.found})" for e in wrong], 3))
+    stored = n_todo - len(unusable)
+    return (f"cannot fetch data set {spec.name}: {'; '.join(parts)}; {len(unusable)} of {len(spec.files)} files "
+            f"not in {path}" + (f" (the other {stored} verified and stored)" if stored else "")
+            + f"; put the registered files into {source.location} (flat, by file name, is enough), or leave the "
+              f"mirror out (no --base-url or ${MIRROR_ENV}) to download them")
 
 
 def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: int = 2, extra=(),
@@ -239,7 +281,9 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
         One line: the data set is unknown, the base URL is not supported, the server is
         unreachable, answers with an error, stalls, trickles, truncates a body or passes the time limit
         (naming the URL without credentials and how many files are missing), or a download has
-        the wrong size or checksum (refused, nothing stored).
+        the wrong size or checksum (refused, nothing stored). From a mirror folder (offline), every
+        file it lacks and every file it holds with another size or checksum are named at once,
+        with the folder; the files that were right are stored.
     """
     spec = _spec(name, extra)
     root = Path(dest).expanduser() if dest is not None else data_dir()
@@ -257,13 +301,20 @@ def fetch(name, dest=None, base_url: str | None = None, *, search=(), retries: i
             t0 = time.perf_counter()
             _say(quiet, f"fetching {spec.name}: {len(todo)} of {len(spec.files)} files from {source.shown} "
                         f"into {path}")
+            unusable: list[Exception] = []      # a mirror folder's missing and mismatching files, all named at once
             for i, local in enumerate(sorted(todo)):
                 try:
                     size += _download(spec, local, source, folder, deadline=deadline,
                                       stall_timeout=stall_timeout, min_rate=min_rate, retries=retries)
-                except (transfer.TransferError, _Missing) as e:
+                except (_Missing, _Refused) as e:
+                    if source.kind != "folder":
+                        raise       # a server's wrong file: refused at once, no further request
+                    unusable.append(e)
+                except transfer.TransferError as e:
                     raise DatasetError(f"cannot fetch data set {spec.name}: {e}; {len(todo) - i} of "
                                        f"{len(spec.files)} files not in {path}; {_hint(e, time_limit)}") from None
+            if unusable:
+                raise DatasetError(_folder_report(spec, source, unusable, len(todo), path))
             _say(quiet, f"fetched {spec.name}: {len(todo)} files, {size / 1e6:.1f} MB in "
                         f"{time.perf_counter() - t0:.1f} s")
             _say(quiet, spec.license.text())
