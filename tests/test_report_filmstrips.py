@@ -71,3 +71,21 @@ def test_every_row_has_a_side_and_a_front_panel_with_the_right_arm_in_red():
         assert first_red < first_blue - 10.0          # cm: the elbow of the arm raised sideways-forward
     finally:
         matplotlib.pyplot.close(fig)
+
+
+def test_a_walk_in_place_is_seen_from_the_side_the_hips_face():
+    """The walker on a treadmill (its root's horizontal travel removed): no travel to take the direction
+    from, so the hips say it faces +Z; the body's widest horizontal spread (the legs' stride, along Z,
+    against the shoulders' width) must not be taken for the side axis."""
+    import dataclasses
+
+    m = walk(TWO_CYCLES)
+    t = m.translations.copy()
+    t[:, 0, 0] = t[:, 0, 0].mean()
+    t[:, 0, 2] = 0.0
+    in_place = dataclasses.replace(m, translations=t)
+    pos, forward, left = mf._floor_axes(in_place)
+    np.testing.assert_allclose(forward, [0.0, 1.0], atol=0.01)
+    np.testing.assert_allclose(left, [1.0, 0.0], atol=0.01)
+    fwd, _ = mf._side_view(in_place)
+    np.testing.assert_allclose(fwd, pos[..., 2], atol=0.01 * np.abs(pos[..., [0, 2]]).max())
