@@ -42,6 +42,7 @@ from reports.stats import format_estimate
 from reports.studies.tables import (StudyTable, count_cell, estimate_cell, first_estimates, numbers, over_note,
                                     range_cell, worst_cell)
 from reports.tables import run_groups
+from reports.units import measure_display
 from reports.verdicts import ClaimSources, no_models
 
 #: The bound of issue 12 the planted-feet study reads: contact-foot speed at most this times the captures'.
@@ -268,7 +269,7 @@ WALKER_PRIOR_COLUMNS = (
     ("frames 1 cm under the floor", "floor_penetration_share", "positive"),
     ("ankle accel peak / takes'", "ankle_accel_peak_ratio", "positive"),
     ("swing clearance / takes'", "swing_clearance_ratio", "positive"),
-    ("hand height error against the walker's truth (cm)", "walker_style_mae", "positive"),
+    ("style error against the walker's truth (hand height: cm)", "_walker_style_cm", "positive"),
 )
 
 
@@ -277,7 +278,10 @@ def walker_prior_tables(data: SweepData) -> list[StudyTable]:
     likelihood and what the synthesis does (the gait checks that make it implausible)."""
     runs = data.runs[~data.runs["crashed"]]
     shrink = param("structure.shrinkage")
-    runs = runs.assign(_prior=runs[shrink].astype(str) if shrink in runs else "0.0", _floor_share=floor_share(runs))
+    measure = param("data.style_measure")     # tracked in SI units (m); shown as the report shows it (cm)
+    scale = runs[measure].map(lambda m: measure_display(m)[0]) if measure in runs else 1.0
+    runs = runs.assign(_prior=runs[shrink].astype(str) if shrink in runs else "0.0", _floor_share=floor_share(runs),
+                       _walker_style_cm=numbers(runs, metric("walker_style_mae")) * scale)
     rows, estimates = [], []
     for (prior, N, method), g in run_groups(runs.sort_values(["_prior", "N", "method", "seed"]),
                                             ["_prior", "N", "method"]):
