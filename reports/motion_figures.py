@@ -251,8 +251,8 @@ def _subtree(parents, top: int) -> set:
 
 #: Poses the front view of :func:`filmstrips` shows per row (the style holds along the walk; a few suffice).
 FRONT_POSES = 3
-#: Body heights between the front view's poses: arms held out sideways span about one.
-FRONT_SPACING = 0.8
+#: Body heights between the front view's poses: arms held out sideways span about one (the musical walk's do).
+FRONT_SPACING = 1.0
 
 
 def filmstrip_figure(motions, labels, n_poses: int = 6, n_front: int = FRONT_POSES):
