@@ -218,6 +218,8 @@ def planted_sweep(tmp_path_factory):
     uri = f"sqlite:///{tmp / 'mlflow.db'}"
     overrides = ["experiment=paper", "hmm.n_states=2", "hmm.n_mix=1", "hmm.n_iter=3", "data.n_frames=60",
                  f"synthesis={METHODS}", "synthesis.foot_lock=true", "hmm.seed=" + ",".join(map(str, SEEDS)),
+                 # the view reads metrics only: no figures, and two cycles (not the default eight) to measure on
+                 "artifacts.plots=false", "synthesis.n_cycles=2",
                  f"tracking.uri={uri}", f"tracking.artifact_location={tmp / 'artifacts'}",
                  f"hydra.sweep.dir={tmp / 'multirun'}"]
     proc = subprocess.run([sys.executable, "-m", "experiments.run", "-m", *overrides], cwd=REPO,

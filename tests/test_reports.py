@@ -411,7 +411,8 @@ def sweep_without_features(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report-old-run")
     uri = f"sqlite:///{tmp / 'mlflow.db'}"
     cmd = [sys.executable, "-m", "experiments.run", "-m", "structure=dtg", "hmm.n_states=2", "hmm.n_mix=1",
-           "hmm.seed=0", "hmm.n_iter=3", "data.n_frames=60", f"tracking.uri={uri}",
+           "hmm.seed=0", "hmm.n_iter=3", "data.n_frames=60", "artifacts.plots=false", "synthesis.n_cycles=2",
+           f"tracking.uri={uri}",
            f"tracking.artifact_location={tmp / 'artifacts'}", f"hydra.sweep.dir={tmp / 'multirun'}"]
     proc = subprocess.run(cmd, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True,
                           text=True, timeout=600)
