@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 #: The README's main job (keep in step with the README's first code block).
-SWEEP = ["experiment=main"]      # conf/experiment/main.yaml: 7 structures x keypose, mlpg_planted x 3 seeds
+SWEEP = ["experiment=main"]      # conf/experiment/main.yaml: 6 structures x keypose, mlpg_planted x 3 seeds
 QUICK = ["experiment=main", "structure=dtg", "hmm.seed=0"]
 #: The experiment the main job's runs land in (the walker's data label).
 EXPERIMENT = "walker"

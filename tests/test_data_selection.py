@@ -118,7 +118,7 @@ def test_presets_expand_to_the_documented_grids():
     assert (planted["method"], planted["planted_feet"]) == ("mlpg", True)
     assert container(["experiment=real_pairs", "synthesis=keypose"])["synthesis"]["method"] == "keypose"
     jobs = expand_sweep(composed(["experiment=main"], hydra=True))
-    assert len(jobs) == 7 * 2 * 3
+    assert len(jobs) == 6 * 2 * 3
     assert container(["experiment=main"])["data"]["kind"] == "walker"
     jobs = expand_sweep(composed(["experiment=training_size"], hydra=True))
     assert len(jobs) == 6 * 4 * 2 * 2
