@@ -1,16 +1,18 @@
 # @package _global_
-# Summary: issue 21 before/after: three shared pairs, N 4 and 8, seeds 0-2, 10 cycles, mlpg+planted with the accelerations and floor terms (defaults; second command: off)
-# Issue 21's long walks, before/after the ML trajectory's side terms (docs/long_walks.md): DTG, M = 2,
-# N = 4 and 8, on three shared pairs of real takes of two styles, seeds 0-2, synthesised for 10
-# cycles along theta = 0, .25, .5, .75, 1 with the ML trajectory and planted feet, once with the
-# states' accelerations and the floor (the defaults) and once without (18 jobs each, ~70 s a job on a loaded 2-core machine); the paper's
-# keypose with and without phase key poses is the third and fourth command.
-#   python -m experiments.run experiment=long_walks tracking.uri=sqlite:////abs/long.db
-#   python -m experiments.run experiment=long_walks tracking.uri=sqlite:////abs/long.db \
-#       synthesis.accelerations=false synthesis.floor=false
-#   python -m experiments.run experiment=long_walks tracking.uri=sqlite:////abs/long.db \
-#       synthesis.method=keypose synthesis.planted_feet=false synthesis.keypose_phase_bins=0,3
-#   python -m experiments.long_walks_table --tracking-uri sqlite:////abs/long.db --experiment long_walks
+# Summary: issue 21's judging grid: three shared pairs x DTG, diag, PCA-10 x N 4, 8, 16 x seeds 0-2, 10 cycles, mlpg+planted with the accelerations and floor terms (defaults); keypose and a CMU-like skeleton by override
+# Issue 21's long walks as it judges them (docs/long_walks.md): M = 2 on three shared pairs of real
+# takes of two styles, DTG, diag and PCA-10 x N = 4, 8, 16 x seeds 0-2 (81 jobs, ~40-90 s each on a
+# shared 2-core machine), synthesised for 10 cycles along theta = 0, .25, .5, .75, 1 with the ML
+# trajectory, planted feet and the states' accelerations and floor terms (the defaults).  Every run
+# logs the gait figures per theta (sdtg.metrics.gait_reference); the study view long_walks
+# (python -m reports.studies --study long_walks) tables them against issue 21's bounds.
+#   python -m experiments.run experiment=long_walks tracking.uri=sqlite:////abs/long.db      # the grid
+#   python -m experiments.run experiment=long_walks tracking.uri=... structure=diag,pca10 hmm.n_states=4,8  # a slice
+#   python -m experiments.run experiment=long_walks tracking.uri=... structure=dtg hmm.n_states=4,8 \
+#       synthesis.method=keypose synthesis.planted_feet=false                                 # the paper's keypose
+#   python -m experiments.run experiment=long_walks tracking.uri=... data.folder=/abs/cmu_like \
+#       data.unit=0.0564444                   # the second skeleton: python -m tools.cmu_like SRC /abs/cmu_like
+#   python -m reports.studies --study long_walks --tracking-uri sqlite:////abs/long.db
 defaults:
   - paper
   - override /data: bvh
@@ -36,5 +38,6 @@ hydra:
         [dataset-1_walk_normal_001.bvh,dataset-1_walk_musical_002.bvh],
         [dataset-1_walk_tired_001.bvh,dataset-1_walk_happy_002.bvh],
         [dataset-1_walk_sad_001.bvh,dataset-1_walk_proud_002.bvh]
-      hmm.n_states: 4,8
+      structure: dtg,diag,pca10
+      hmm.n_states: 16,8,4      # longest first
       hmm.seed: 0,1,2
