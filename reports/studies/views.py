@@ -18,7 +18,9 @@ pipeline logged, aggregated by the report's rules (:mod:`reports.stats`).
   without the covariance prior, its deficit decomposed (:mod:`reports.studies.dtg_generalisation`);
 - ``singular_control`` -- full covariances along a training-size axis, as encoded and without
   near-constant or dependent dimensions, the rank test and the condition bound apart
-  (:mod:`reports.studies.singular_control`).
+  (:mod:`reports.studies.singular_control`);
+- ``long_walks`` -- issue 21's judging grid: the gait figures logged per (run, theta) against the
+  issue's bounds, per data, structure, N and synthesis (:mod:`reports.studies.long_walks`).
 
 A reader that writes its own Markdown (the last two) gives its view a
 :class:`~reports.studies.tables.StudyText`; it keeps its own command
@@ -36,7 +38,7 @@ from reports.claims.claim_linear_interpolation import interior_relative_error
 from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
 from reports.replication import UNIT_COLUMN, replication_line
-from reports.studies import dtg_generalisation, singular_control
+from reports.studies import dtg_generalisation, long_walks, singular_control
 from reports.stats import format_estimate
 from reports.studies.tables import (StudyTable, count_cell, estimate_cell, first_estimates, numbers, over_note,
                                     range_cell, worst_cell)
@@ -270,6 +272,8 @@ STUDIES = {s.name: s for s in (
           "deficit decomposed", dtg_generalisation.tables),
     Study("singular_control", "full covariances from below D to far above it, as encoded and reduced: rank test "
           "and condition bound apart", singular_control.tables),
+    Study("long_walks", "issue 21's judging grid: pairs x DTG / diag / PCA-10 x N x seeds, 10 cycles: gait figures "
+          "per (run, theta) against the issue's bounds", long_walks.tables),
 )}
 
 
