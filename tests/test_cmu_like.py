@@ -50,7 +50,7 @@ def test_hierarchy_names_unit_and_rate_are_cmu(walk):
     assert all(ch == ("Zrotation", "Yrotation", "Xrotation") for ch in c.skeleton.channels[1:])
 
 
-@pytest.mark.parametrize("rest", ["first_frame", "source"])
+@pytest.mark.parametrize("rest", ["tpose", "source"])
 def test_mapped_joints_keep_their_world_positions_at_the_source_frames(walk, rest):
     c = cmu_like(walk, rest=rest)
     got = _mapped_positions_m(c)[::4]
@@ -83,17 +83,38 @@ def test_joints_the_source_has_not_never_rotate(walk):
         assert np.array_equal(c.skeleton.offsets[c.joint_names.index(name)], [0.0, 0.0, 0.0])
 
 
-def test_first_frame_rest_has_zero_rotations_and_world_bone_offsets(walk):
-    c = cmu_like(walk, rest="first_frame")
-    q0 = c.rotations[0]
-    # every joint's local rotation in the first frame is the identity (up to the quaternion's sign)
-    assert np.abs(np.abs(q0[:, 3]) - 1.0).max() < 1e-12
-    # each mapped bone's OFFSET is its world vector in that frame, in CMU units
-    p = walk.world_positions()[0] * metres_per_unit(walk.unit) / CMU_UNIT_M
-    for child, parent in (("LowerLeg_L", "UpperLeg_L"), ("LowerArm_R", "UpperArm_R"), ("Head", "Neck")):
-        cmu_child = SKELETON_ROLE_MAPS["cmu"][{v: k for k, v in SKELETON_ROLE_MAPS["bandai"].items()}[child]]
-        want = p[walk.joint_names.index(child)] - p[walk.joint_names.index(parent)]
-        assert np.abs(c.skeleton.offsets[c.joint_names.index(cmu_child)] - want).max() < 1e-10
+def _bone_cm(walk, child, parent):
+    p = walk.world_positions()[0]
+    return float(np.linalg.norm(p[walk.joint_names.index(child)] - p[walk.joint_names.index(parent)]))
+
+
+def test_tpose_rest_puts_every_mapped_bone_along_cmus_axes(walk):
+    c = cmu_like(walk, rest="tpose")
+    to_cmu = 0.01 / CMU_UNIT_M                          # the walker is in cm
+    off = {n: c.skeleton.offsets[j] for j, n in enumerate(c.joint_names)}
+    # (CMU joint, its Bandai joint and that joint's parent, direction at rest): legs down, spine up,
+    # left arm along +X, right arm along -X (CMU's T-pose, facing +Z)
+    for cmu, child, parent, direction in (("LeftLeg", "LowerLeg_L", "UpperLeg_L", (0, -1, 0)),
+                                          ("RightFoot", "Foot_R", "LowerLeg_R", (0, -1, 0)),
+                                          ("Spine1", "Chest", "Spine", (0, 1, 0)),
+                                          ("Head", "Head", "Neck", (0, 1, 0)),
+                                          ("LeftForeArm", "LowerArm_L", "UpperArm_L", (1, 0, 0)),
+                                          ("RightHand", "Hand_R", "LowerArm_R", (-1, 0, 0))):
+        want = _bone_cm(walk, child, parent) * to_cmu * np.asarray(direction, dtype=float)
+        assert np.abs(off[cmu] - want).max() < 1e-9, cmu
+    # the hips' bone to the spine is split between LowerBack and Spine, both straight up
+    spine = _bone_cm(walk, "Spine", "Hips") * to_cmu
+    assert np.abs(off["LowerBack"] - [0, 0.5 * spine, 0]).max() < 1e-9
+    assert np.abs(off["Spine"] - [0, 0.5 * spine, 0]).max() < 1e-9
+
+
+def test_takes_of_one_source_skeleton_get_one_cmu_skeleton(walk):
+    # another take of the walker's skeleton, in other poses: the CMU skeleton (OFFSETs below the
+    # root) must not depend on the pose, or a model fitted on both takes decodes on neither's bones
+    other = generate_walk(n_frames=31, fps=30.0, seed=11, style={"arm_raise": 0.8})
+    a, b = cmu_like(walk), cmu_like(other)
+    assert np.abs(walk.rotations[0] - other.rotations[0]).max() > 1e-3      # the poses differ
+    assert np.abs(a.skeleton.offsets[1:] - b.skeleton.offsets[1:]).max() < 1e-12
 
 
 def test_source_rest_keeps_the_source_local_rotations(walk):
@@ -118,7 +139,7 @@ def test_bvh_round_trip_and_folder_cli(walk, tmp_path):
 
 def test_bad_input_is_refused_with_its_name(walk, tmp_path):
     with pytest.raises(ValueError, match="rest must be one of"):
-        cmu_like(walk, rest="tpose")
+        cmu_like(walk, rest="first_frame")
     with pytest.raises(ValueError, match="is the source folder"):
         convert_folder(tmp_path, tmp_path)
     with pytest.raises(FileNotFoundError, match="no such BVH"):
@@ -139,3 +160,7 @@ def test_a_shared_take_keeps_its_positions(mocap_dir):
     # frame from the source's, i.e. at most ~0.03 mm over this take at walking speed
     assert np.abs(got[:n] - want[:n]).max() < 1e-4
     assert len(got) >= len(want) - 1
+    # another actor's take of the same skeleton, wrists and all in other poses: the same CMU bones
+    other = cmu_like(read_bvh(mocap_dir / "bandai_dataset1_walk" / "dataset-1_walk_sad_001.bvh"))
+    assert np.abs(other.skeleton.offsets[1:] - c.skeleton.offsets[1:]).max() < 1e-9
+    assert all(np.abs(other.skeleton.end_sites[j] - v).max() < 1e-9 for j, v in c.skeleton.end_sites.items())

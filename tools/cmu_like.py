@@ -24,11 +24,15 @@ What is preserved, and how (:func:`cmu_like`):
   child below one lands where it did: a joint inserted into a source bone takes a share of that
   bone (:data:`INSERTED_SHARE`) and its child the rest; a leaf added below a joint continues
   that joint's own bone direction (:data:`LEAF_SHARE`).
-* **Rest pose.** ``rest="first_frame"`` (default): ``C`` is each joint's world rotation in the
-  first frame, so the first frame is the rest pose with every rotation zero and every OFFSET a
-  world-frame bone vector, as a CMU file's OFFSETs are (its local rotations are then nothing
-  like the source's: a real test of a second skeleton). ``rest="source"``: ``C`` is identity and
-  the local rotations are the source's (the root's re-expressed from world transforms).
+* **Rest pose.** ``rest="tpose"`` (default): ``C`` turns each joint's bone to its first mapped
+  child (legs, spine, arms, foot to toe) from its direction in the source joint's frame to the
+  direction it has in CMU's T-pose (:data:`TPOSE_DIRECTIONS`: Y up, left along +X, facing +Z), a
+  joint without such a bone taking its parent's ``C``; so every rotation zero is a T-pose and the
+  OFFSETs are bones along the axes, as in a CMU file, and the local rotations the encoder reads are
+  nothing like the source's.  ``C`` depends on the source skeleton only, never on a take's pose:
+  takes of one source skeleton get one CMU skeleton (the pipeline decodes every take on the mean
+  of their bones, and a CMU subject's takes share its ASF).  ``rest="source"``: ``C`` is identity
+  and the local rotations are the source's (the root's re-expressed from world transforms).
 """
 from __future__ import annotations
 
@@ -97,7 +101,28 @@ LEAF_SHARE = {"LeftFingerBase": 0.25, "LeftHandIndex1": 0.15, "LThumb": 0.15,
 #: A source bone whose length changes by more than this (in the source's unit) over the frames
 #: cannot become a CMU OFFSET (CMU joints below the root have no position channels).
 BONE_TOLERANCE = 1e-6
-REST_POSES = ("first_frame", "source")
+REST_POSES = ("tpose", "source")
+_X, _Y, _Z = np.eye(3)
+#: CMU's T-pose: role -> (the role at the far end of its bone, the bone's direction at rest).
+TPOSE_DIRECTIONS = {
+    "hips": ("spine", _Y), "spine": ("chest", _Y), "chest": ("neck", _Y), "neck": ("head", _Y),
+    "l_upleg": ("l_leg", -_Y), "l_leg": ("l_foot", -_Y), "l_foot": ("l_toe", _Z),
+    "r_upleg": ("r_leg", -_Y), "r_leg": ("r_foot", -_Y), "r_foot": ("r_toe", _Z),
+    "l_shoulder": ("l_upperarm", _X), "l_upperarm": ("l_forearm", _X), "l_forearm": ("l_hand", _X),
+    "r_shoulder": ("r_upperarm", -_X), "r_upperarm": ("r_forearm", -_X), "r_forearm": ("r_hand", -_X),
+}
+
+
+def _turning(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3, 3) taking direction ``a`` to direction ``b`` (Rodrigues)."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    v, c = np.cross(a, b), float(a @ b)
+    if c < -1.0 + 1e-12:                                # opposite: half a turn about any normal of a
+        n = np.cross(a, _X if abs(a[0]) < 0.9 else _Y)
+        n /= np.linalg.norm(n)
+        return 2.0 * np.outer(n, n) - np.eye(3)
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
 
 
 def _from_matrix(R: np.ndarray) -> np.ndarray:
@@ -106,7 +131,7 @@ def _from_matrix(R: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(R.shape[:-2] + (4,))
 
 
-def cmu_like(motion: Motion, fps: float = CMU_FPS, rest: str = "first_frame") -> Motion:
+def cmu_like(motion: Motion, fps: float = CMU_FPS, rest: str = "tpose") -> Motion:
     """``motion`` re-expressed on the CMU 31-joint hierarchy, in CMU's unit, at ``fps``.
 
     Parameters
@@ -115,7 +140,7 @@ def cmu_like(motion: Motion, fps: float = CMU_FPS, rest: str = "first_frame") ->
         A take whose skeleton :func:`sdtg.motion.presets.role_map` knows (all 19 paper roles;
         toes optional), at least one frame, bones of constant length below its hips.
     fps : float, default :data:`CMU_FPS`
-    rest : {"first_frame", "source"}
+    rest : {"tpose", "source"}
         The rest pose of the CMU skeleton (module docstring).
 
     Returns
@@ -153,13 +178,23 @@ def cmu_like(motion: Motion, fps: float = CMU_FPS, rest: str = "first_frame") ->
               for _, _, r in CMU_HIERARCHY]
     children = {i: [c for c in range(len(names)) if parents[c] == i] for i in range(len(names))}
 
+    rest_change = np.empty((len(names), 3, 3))          # C: source joint frame -> CMU joint frame
+    for i, (_, _, role) in enumerate(CMU_HIERARCHY):
+        far = TPOSE_DIRECTIONS.get(role, (None, None))[0]
+        if rest == "tpose" and source[i] is not None and far in roles:
+            s, c = source[i], motion.skeleton.index(roles[far])
+            bone = R[0, s].T @ (p[0, c] - p[0, s])      # in s's frame: the skeleton's, whatever the pose
+            rest_change[i] = _turning(bone, TPOSE_DIRECTIONS[role][1])
+        elif rest == "tpose" and parents[i] >= 0:
+            rest_change[i] = rest_change[parents[i]]
+        else:
+            rest_change[i] = np.eye(3)
     world = np.empty((T, len(names), 3, 3))             # each CMU joint's world rotation
     for i, s in enumerate(source):
         if s is None:                                   # never rotates: its parent's frame
             world[:, i] = world[:, parents[i]]
         else:
-            rest_change = R[0, s] if rest == "first_frame" else np.eye(3)
-            world[:, i] = R[:, s] @ rest_change.T
+            world[:, i] = R[:, s] @ rest_change[i].T
 
     def mapped_below(i):
         """The mapped joints reached from ``i`` through unmapped joints (a chain's mapped end)."""
@@ -194,16 +229,11 @@ def cmu_like(motion: Motion, fps: float = CMU_FPS, rest: str = "first_frame") ->
         offsets[i] = left
 
     def own_bone(i):
-        """Joint ``i``'s own bone (from its parent) in its frame, in the first frame, CMU unit."""
-        k = i
-        while source[k] is None:
-            k = parents[k]
-        a = parents[k]
-        while a >= 0 and source[a] is None:
-            a = parents[a]
-        if a < 0:
-            return np.array([0.0, 1.0, 0.0])
-        return world[0, k].T @ (p[0, source[k]] - p[0, source[a]]) * scale
+        """The OFFSET of ``i``'s nearest mapped joint (itself or an ancestor): the direction a leaf
+        continues in (the skeleton's, never a pose's, so every take gets the same leaves)."""
+        while source[i] is None:
+            i = parents[i]
+        return offsets[i] if parents[i] >= 0 else np.array([0.0, 1.0, 0.0])
 
     for i, s in enumerate(source):                      # leaves the source has not: along the bone
         if s is None and not mapped_below(i) and parents[i] >= 0:
@@ -227,7 +257,7 @@ def cmu_like(motion: Motion, fps: float = CMU_FPS, rest: str = "first_frame") ->
 
 
 def convert_folder(src: Path, dst: Path, files: list[str] | None = None, fps: float = CMU_FPS,
-                   rest: str = "first_frame") -> list[Path]:
+                   rest: str = "tpose") -> list[Path]:
     """Convert ``files`` (default every ``*.bvh``) of folder ``src`` into ``dst``, same names.
 
     Returns the written paths.  Raises FileNotFoundError naming a missing folder or file, and
@@ -260,7 +290,7 @@ def main(argv=None) -> int:
     ap.add_argument("dst", type=Path, help="folder to write the CMU-like takes into (created; same file names)")
     ap.add_argument("--files", nargs="+", help="file names in SRC (default: every *.bvh)")
     ap.add_argument("--fps", type=float, default=CMU_FPS)
-    ap.add_argument("--rest", choices=REST_POSES, default="first_frame")
+    ap.add_argument("--rest", choices=REST_POSES, default="tpose")
     args = ap.parse_args(argv)
     try:
         written = convert_folder(args.src, args.dst, args.files, args.fps, args.rest)
