@@ -164,3 +164,23 @@ def test_a_shared_take_keeps_its_positions(mocap_dir):
     other = cmu_like(read_bvh(mocap_dir / "bandai_dataset1_walk" / "dataset-1_walk_sad_001.bvh"))
     assert np.abs(other.skeleton.offsets[1:] - c.skeleton.offsets[1:]).max() < 1e-9
     assert all(np.abs(other.skeleton.end_sites[j] - v).max() < 1e-9 for j, v in c.skeleton.end_sites.items())
+
+
+def test_a_model_of_two_subjects_takes_decodes_onto_their_mean_bones_and_writes(walk, tmp_path):
+    from sdtg.motion.features import PoseEncoder
+
+    a = cmu_like(walk)
+    b = cmu_like(generate_walk(n_frames=31, fps=30.0, seed=5))
+    k = b.joint_names.index("LeftLeg")
+    b.skeleton.offsets[k] *= 1.05                        # a second subject: a longer thigh
+    b.translations[:, k] *= 1.05
+    enc = PoseEncoder(joints="paper19", root="heading", fps=30.0)
+    with pytest.warns(UserWarning, match="bone vectors vary"):
+        enc.fit([a, b])
+    decoded = enc.inverse_transform(enc.transform(a), **enc.initial_state(a))
+    j = decoded.joint_names.index("LeftLeg")
+    n_a, n_b = len(resample(a, 30.0)), len(resample(b, 30.0))
+    want = (n_a * a.skeleton.offsets[k] + n_b * b.skeleton.offsets[k]) / (n_a + n_b)   # frame-weighted mean
+    assert np.abs(decoded.skeleton.offsets[j] - want).max() < 1e-9
+    write_bvh(decoded, tmp_path / "decoded.bvh")         # OFFSETs agree with the bones: it writes
+    assert read_bvh(tmp_path / "decoded.bvh", unit=CMU_UNIT_M).n_frames == decoded.n_frames

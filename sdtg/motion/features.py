@@ -525,7 +525,11 @@ class PoseEncoder(PoseLayout):
             trans[:, 0, 2] = planar[:, 2]
             q[:, 0] = (H * Rotation.from_quat(q[:, 0])).as_quat()
         q = canonical_quaternions(q)
-        return Motion(self.skeleton_.copy(), dt, q, trans, self.unit_)
+        skeleton = self.skeleton_.copy()
+        # the decoded bones are the fitted takes' mean (bone_offsets_), so the OFFSETs say the same: takes
+        # of two skeletons (two CMU subjects) differ, and a joint without position channels writes its OFFSET
+        skeleton.offsets[1:] = self.bone_offsets_[1:]
+        return Motion(skeleton, dt, q, trans, self.unit_)
 
 
 def _without_static_roots(joints: list[str], motions: list[Motion]) -> list[str]:
