@@ -2,7 +2,7 @@
 
     python -m experiments.long_walks_figures --tracking-uri sqlite:////abs/long.db --experiment long_walks \\
         --pair tired_001 --n-states 4 --seed 0 --theta 0.5 --out docs/figures
-    python -m experiments.long_walks_figures ... --structure pca10 --data cmu_like --prefix long_walks_cmu_pca10
+    python -m experiments.long_walks_figures ... --structure pca10 --data cmu_tpose --prefix long_walks_cmu_pca10
 
 For one pair, structure, N and seed of the preset ``experiment=long_walks`` (on one data set,
 ``data.label``), draws every synthesis the store holds (each method with and without its side
@@ -97,8 +97,11 @@ def _runs(uri, experiment, pair, n_states, seed, structure="dtg", data=None):
         if (pair in {_short(f) for f in files} and p.get("hmm.n_states") == str(n_states)
                 and p.get("hmm.seed") == str(seed) and _structure(p) == structure
                 and (data is None or p.get("data.label") == data)):
-            out.setdefault(synthesis_label(p), run)
-    return out
+            out.setdefault(p.get("data.label"), {}).setdefault(synthesis_label(p), run)
+    if len(out) > 1:                # one data set per figure: two skeletons' units and floors do not mix
+        raise SystemExit(f"runs of pair {pair!r} {structure} N={n_states} seed={seed} on {len(out)} data sets "
+                         f"({', '.join(sorted(map(str, out)))}); pick one with --data")
+    return next(iter(out.values()), {})
 
 
 def main(argv=None) -> int:
@@ -112,8 +115,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n-states", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--structure", default="dtg", help="dtg, diag, pca10, ... (pca + its n_components)")
-    ap.add_argument("--data", default=None, help="the runs' data.label (the data folder's name, e.g. cmu_like); "
-                    "default any")
+    ap.add_argument("--data", default=None, help="the runs' data.label (the data folder's name, e.g. "
+                    "bandai_dataset1_walk, cmu_tpose); needed when the store has the pair on several")
     ap.add_argument("--theta", default="0.5", help="as in the artifact's name theta_<theta>.bvh")
     ap.add_argument("--out", type=Path, default=Path("."))
     ap.add_argument("--prefix", default="long_walks", help="file names <prefix>_root_top_view.png, ...")
