@@ -4,10 +4,11 @@ P is block-diagonal in time, frame t's block the (marginal) precision of its com
 weighted by the component's responsibility; W maps the unknowns to full pose vectors
 (:class:`~sdtg.synthesis.mlpg.windows.DifferenceWindows`).  W couples only frames t and t+1,
 so W' P W is block-tridiagonal: it is assembled as a ``scipy.sparse`` matrix, or straight
-into LAPACK's lower banded storage of half-width 2 n_free (terms reaching farther, such as a
+into LAPACK's lower banded storage of half-width 2 n_free - 1 (terms reaching farther, such as a
 second-difference prior, widen it: :class:`~sdtg.synthesis.mlpg.fixed_point.TrajectorySolver`).  With exp-map Jacobians the
-velocity windows differ per frame and the system is assembled from W itself
-(:func:`assemble_relinearised`).
+velocity windows differ per frame: :func:`assemble_relinearised` forms each frame's block
+W_t' P_t W_t from the frame's precision (:class:`FramePrecisions`, built once per fixed point) and
+its Jacobians, and writes the block-tridiagonal sum into the band.
 """
 from __future__ import annotations
 
@@ -136,51 +137,94 @@ def assemble_banded(blocks, resp_cols, T, nF):
     return ab.reshape(2 * nF, T * nF), b.ravel()
 
 
-def assemble_relinearised(windows, q, resp, blocks, jac):
-    """W' P W (sparse CSC) and W' P mu with per-frame velocity operators.
+class FramePrecisions:
+    """Each frame's precision P_t = sum_m resp_tm K_(q_t, m) and P_t mu_t, in the order the
+    relinearised assembly works in.
 
-    Frame t's velocity dims are G_t (x_{t'+1} - x_{t'}) / dt, t' = min(t, T-2) (the last frame
-    repeats), where G_t is the identity on plain pairs and ``jac[t']`` (nJ, 3, 3) on the
-    exp-map triples (body-frame angular velocity w = J_r dr/dt); ``jac`` None: no triples.
+    The unknowns are reordered as [the pairs' static unknowns, exp-map triples first; the unpaired
+    unknowns] and the velocity dims as their pairs, so that every exp-map joint's dims are three
+    adjacent columns and its Jacobian applies to a slice.  They change with the responsibilities
+    only, not with the relinearisation: built once per :meth:`TrajectorySolver.solve_relinearised`.
+
+    Parameters
+    ----------
+    windows : DifferenceWindows
+    q : ndarray of int (T,)
+        States.
+    resp : ndarray (T, M)
+        Responsibilities of each frame's state's components.
+    blocks : dict (j, m) -> ComponentBlocks
+
+    Attributes
+    ----------
+    pairs : ndarray of int (nV,)
+        The pair order: ``windows.triples`` flattened, then ``windows.plain_pairs``.
+    unknowns : ndarray of int (nF,)
+        The unknowns' order, as positions among ``windows.free``: the pairs' static partners, then the rest.
+    free_free : ndarray (T, nF, nF)
+    free_vel : ndarray (T, nF, nV)
+    vel_vel : ndarray (T, nV, nV)
+    k_free, k_vel : ndarray (T, nF), (T, nV)
+        P_t mu_t on the unknowns and on the velocity dims.
     """
-    T, D, nF, dt = q.size, windows.D, windows.nF, windows.dt
-    tt = np.arange(T)
-    tp = np.minimum(tt, T - 2)
-    rows = [tt[:, None] * D + windows.free[None, :]]
-    cols = [tt[:, None] * nF + np.arange(nF)[None, :]]
-    vals = [np.ones((T, nF))]
-    plain = windows.plain_pairs
-    if plain.size:
-        r = tt[:, None] * D + windows.velocity_idx[plain][None, :]
-        for shift, sign in ((1, 1.0), (0, -1.0)):
-            rows.append(r)
-            cols.append((tp[:, None] + shift) * nF + windows.s_pos[plain][None, :])
-            vals.append(np.full(r.shape, sign / dt))
-    if windows.triples.size:
-        tv = windows.velocity_idx[windows.triples]            # (nJ, 3) velocity dims
-        ts = windows.s_pos[windows.triples]                   # (nJ, 3) unknown positions
-        Jt = jac[tp]                                        # (T, nJ, 3, 3)
-        r = np.broadcast_to(tt[:, None, None, None] * D + tv[None, :, :, None], Jt.shape)
-        for shift, sign in ((1, 1.0), (0, -1.0)):
-            rows.append(r)
-            cols.append(np.broadcast_to((tp[:, None, None, None] + shift) * nF + ts[None, :, None, :], Jt.shape))
-            vals.append(sign * Jt / dt)
-    W = sp.csr_matrix((np.concatenate([v.ravel() for v in vals]),
-                       (np.concatenate([v.ravel() for v in rows]), np.concatenate([v.ravel() for v in cols]))),
-                      shape=(T * D, T * nF))
-    prow, pcol, pval = [], [], []
-    kmu = np.zeros((T, D))
-    for (j, m), comp in blocks.items():
-        frames = np.flatnonzero((q == j) & (resp[:, m] != 0))
-        if frames.size == 0:
-            continue
-        Kc = comp.K.tocoo()
-        w = resp[frames, m]
-        prow.append((Kc.row[None, :] + frames[:, None] * D).ravel())
-        pcol.append((Kc.col[None, :] + frames[:, None] * D).ravel())
-        pval.append((w[:, None] * Kc.data[None, :]).ravel())
-        kmu[frames] += w[:, None] * (comp.K @ comp.mu)[None, :]
-    P = sp.csr_matrix((np.concatenate(pval), (np.concatenate(prow), np.concatenate(pcol))),
-                      shape=(T * D, T * D))
-    A = (W.T @ P @ W).tocsc()
-    return A, W.T @ kmu.ravel()
+
+    def __init__(self, windows, q, resp, blocks):
+        self.pairs = np.concatenate([windows.triples.ravel(), windows.plain_pairs]).astype(int)
+        paired = windows.s_pos[self.pairs]
+        self.unknowns = np.concatenate([paired, np.setdiff1d(np.arange(windows.nF), paired)])
+        order = np.concatenate([windows.free[self.unknowns], windows.velocity_idx[self.pairs]])
+        T, D, nF = q.size, windows.D, windows.nF
+        P = np.zeros((T, D, D))
+        kmu = np.zeros((T, D))
+        for (j, m), comp in blocks.items():
+            frames = np.flatnonzero((q == j) & (resp[:, m] != 0))
+            if frames.size == 0:
+                continue
+            K = comp.K.toarray()[np.ix_(order, order)]
+            w = resp[frames, m]
+            P[frames] += w[:, None, None] * K[None]
+            kmu[frames] += w[:, None] * (comp.K @ comp.mu)[order][None, :]
+        # Contiguous copies: the kernel of assemble_relinearised takes C-contiguous arrays only.
+        self.free_free, self.free_vel, self.vel_vel = (np.ascontiguousarray(B) for B in
+                                                       (P[:, :nF, :nF], P[:, :nF, nF:], P[:, nF:, nF:]))
+        self.k_free, self.k_vel = np.ascontiguousarray(kmu[:, :nF]), np.ascontiguousarray(kmu[:, nF:])
+
+
+def assemble_relinearised(windows, precisions: FramePrecisions, jac, half_width: int):
+    """W' P W in LAPACK lower banded storage (half_width + 1, T nF) and W' P mu, with per-frame
+    velocity operators.
+
+    Frame t's pose is y_t = E f_t + V' v_t: its unknowns f_t = x_t' (x_(T-1) for the last frame) and
+    its velocities v_t = G_t S (x_(t'+1) - x_t') / dt, t' = min(t, T-2), where S picks each pair's
+    static unknown and G_t is the identity on plain pairs and ``jac[t']`` (nJ, 3, 3) on the exp-map
+    triples (body-frame angular velocity w = J_r dr/dt); ``jac`` None: no triples.  With
+    X_t = P_FV G_t S / dt and Z_t = S' G_t' P_VV G_t S / dt^2, frame t's quadratic form on
+    (x_t', x_(t'+1)) is
+
+        [[P_FF - X - X' + Z,  X - Z], [X' - Z, Z]]              (t < T-1; f = x_t')
+        [[Z,  -X' - Z], [-X - Z, P_FF + X + X' + Z]]           (t = T-1; f = x_(T-1))
+
+    summed per frame pair into block-tridiagonal form and written straight into the band, frame by
+    frame in one compiled loop (:mod:`sdtg.synthesis.mlpg._band_kernel`).  In :class:`FramePrecisions`'
+    order S = [I, 0] and G_t acts on adjacent column triples.
+
+    Raises
+    ------
+    ValueError
+        ``half_width`` is below 2 nF - 1, the reach of the frame pairs.
+    """
+    from sdtg.synthesis.mlpg._band_kernel import relinearised_band_into
+
+    T, nF = precisions.free_free.shape[:2]
+    if half_width < 2 * nF - 1:
+        raise ValueError(f"the relinearised system needs a half-bandwidth of at least 2 nF - 1 = {2 * nF - 1}; "
+                         f"got {half_width}")
+    n_triples = windows.triples.size
+    jac = (np.zeros((max(T - 1, 1), 0, 3, 3)) if jac is None or n_triples == 0
+           else np.ascontiguousarray(jac, dtype=float))
+    ab = np.zeros((half_width + 1, T * nF))
+    b = np.zeros(T * nF)
+    relinearised_band_into(precisions.free_free, precisions.free_vel, precisions.vel_vel, precisions.k_free,
+                           precisions.k_vel, jac, precisions.unknowns.astype(np.int64), n_triples,
+                           float(windows.dt), ab, b)
+    return ab, b
