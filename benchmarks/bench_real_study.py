@@ -3,12 +3,17 @@
     python benchmarks/bench_real_study.py              # seed 0 of every pair, structure and method (1/3), x 3
     python benchmarks/bench_real_study.py --full       # the whole preset (210 jobs)
     python benchmarks/bench_real_study.py --quick      # one pair, one structure, one seed (checks the script)
+    python benchmarks/bench_real_study.py --from-store sqlite:////tmp/h-ev20/mlflow.db --load-log /tmp/h-ev20/load.log
+                                                       # the whole preset's tracked wall time, no rerun
 
-The whole study is 210 jobs (5 pairs x 7 structures x 3 seeds x 2 synthesis methods); on a
-shared 2-core machine that is hours, so by default one EM seed of every pair, structure and
-method is run (70 jobs: seeds change only the EM start, so a seed costs what another does) and
-the sweep's time is extrapolated by the job count; the table says which rows are measured and
-which extrapolated.  Each command runs in a fresh temporary tracking store, timed from process
+The whole study is :data:`FULL_JOBS` jobs (5 pairs x 4 structures x 3 seeds x 2 synthesis methods);
+by default one EM seed of every pair, structure and method is run (a third: seeds change only
+the EM start, so a seed costs what another does) and the sweep's time is extrapolated by the job
+count; the table says which rows are measured and which extrapolated.  ``--from-store`` reruns
+nothing: it reads the newest whole sweep of the preset already tracked in a store (its parent
+run's ``sweep_seconds``, the sweep's own clock from launch to its last job) and times only the
+report built on it; ``--load-log`` (lines ``<unix seconds> <1-min load>``, e.g. sampled every
+30 s while the sweep ran) adds the machine's load over the sweep's span to the meta line.  Each command runs in a fresh temporary tracking store, timed from process
 start to exit, with ``hydra/launcher=joblib hydra.launcher.n_jobs=2`` as the preset sets it.
 Saves ``benchmarks/results/real_study.csv`` (+ ``real_study.meta.txt``);
 ``benchmarks/update_readme.py`` copies it into the README.  The machine's load is recorded
@@ -31,9 +36,11 @@ RESULTS = ROOT / "benchmarks" / "results"
 #: The README's real study (keep in step with the README's command).
 STUDY = ["experiment=real_pairs"]
 #: Jobs of the whole preset, and of each subset run here.
-FULL_JOBS = 5 * 7 * 3 * 2
+FULL_JOBS = 5 * 4 * 3 * 2
 SUBSETS = {"full": ([], FULL_JOBS), "seed0": (["hmm.seed=0"], FULL_JOBS // 3),
            "quick": (["data.pair=0", "structure=dtg", "hmm.seed=0"], 2)}
+#: Command-line options naming where a sweep was stored, left out of the command the README shows.
+STORE_OPTIONS = ("tracking.", "hydra.sweep.dir=")
 #: The experiment the study's runs land in (the data set's label).
 EXPERIMENT = "bandai_dataset1_walk"
 
@@ -48,12 +55,98 @@ def timed(argv: list[str], env: dict, log: Path) -> tuple[float, int]:
     return seconds, done.returncode
 
 
+def tracked_sweep(uri: str) -> dict:
+    """The newest sweep of the study in ``uri`` that ran every job of the preset: its id, its tracked
+    ``sweep_seconds``, jobs run and reused, and its start and end (unix seconds).
+
+    Raises
+    ------
+    SystemExit
+        No such sweep (the message names the store and what was found).
+    """
+    from mlflow.tracking import MlflowClient
+
+    from reports.studies.runs import study_sweeps
+
+    client = MlflowClient(tracking_uri=uri)
+    found = []
+    for s in study_sweeps(uri, STUDY[0].split("=", 1)[1]):
+        run = client.get_run(s.run_id)
+        m = run.data.metrics
+        jobs = int(m.get("n_runs", 0) + m.get("n_reused", 0))
+        found.append(f"{s.run_id}: {jobs} jobs")
+        if jobs == FULL_JOBS and "sweep_seconds" in m:
+            return {"sweep_id": s.run_id, "seconds": float(m["sweep_seconds"]), "n_runs": int(m.get("n_runs", 0)),
+                    "n_reused": int(m.get("n_reused", 0)), "start": run.info.start_time / 1000.0,
+                    "end": run.info.start_time / 1000.0 + float(m["sweep_seconds"]),
+                    "command": " ".join(w for w in s.command.split() if not w.startswith(STORE_OPTIONS))}
+    raise SystemExit(f"no whole sweep of {' '.join(STUDY)} ({FULL_JOBS} jobs, with sweep_seconds) in {uri}; "
+                     f"found: {'; '.join(found) or 'none'}")
+
+
+def load_over(log: Path, start: float, end: float) -> str:
+    """``load 9.1-16.2 (mean 13.0, 57 samples)`` of a load log's samples within [start, end]."""
+    samples = []
+    for line in log.read_text().splitlines():
+        parts = line.split()
+        if len(parts) == 2:
+            t, v = float(parts[0]), float(parts[1])
+            if start <= t <= end:
+                samples.append(v)
+    if not samples:
+        return f"no load samples of {log} within the sweep's span"
+    return (f"1-min load average {min(samples):.1f}-{max(samples):.1f} over the sweep (mean "
+            f"{sum(samples) / len(samples):.1f}, {len(samples)} samples of {log.name})")
+
+
+def from_store(uri: str, load_log: Path | None) -> int:
+    """The README's table from the tracked whole sweep in ``uri`` (see the module docstring)."""
+    sweep = tracked_sweep(uri)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("SDTG_TRACKING_URI", None)
+    tmp = Path(tempfile.mkdtemp(prefix="sdtg-realstudy-"))
+    r, rc = timed([sys.executable, "-m", "reports.build", "--tracking-uri", uri, "--experiment", EXPERIMENT,
+                   "--sweep-id", sweep["sweep_id"], "--no-log", "--out", str(tmp / "report")], env,
+                  tmp / "report.log")
+    rows = [{"step": f"sweep {' '.join(STUDY)} ({FULL_JOBS} jobs; tracked sweep_seconds of sweep "
+                     f"{sweep['sweep_id'][:8]}, {sweep['n_reused']} reused)", "wall_s": round(sweep["seconds"], 1),
+             "measured": "yes", "exit": 0},
+            {"step": f"reports.build --experiment {EXPERIMENT} (on its {FULL_JOBS} runs)", "wall_s": round(r, 1),
+             "measured": "yes", "exit": rc},
+            {"step": "total", "wall_s": round(sweep["seconds"] + r, 1), "measured": "yes", "exit": rc}]
+    load = load_over(load_log, sweep["start"], sweep["end"]) if load_log else "load during the sweep not recorded"
+    meta = (f"python {platform.python_version()}, {os.cpu_count()} CPUs visible, 2 jobs in parallel; {load}; the "
+            f"sweep ran {time.strftime('%Y-%m-%d %H:%M', time.gmtime(sweep['start']))} UTC: "
+            f"`{sweep['command']}`")
+    return write(rows, meta, "real_study")
+
+
+def write(rows: list[dict], meta: str, name: str) -> int:
+    """Save ``rows`` as ``benchmarks/results/<name>.csv`` with ``meta`` beside, and print them."""
+    out = RESULTS / name
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["step", "wall_s", "measured", "exit"])
+        w.writeheader()
+        w.writerows(rows)
+    out.with_suffix(".meta.txt").write_text(meta + "\n")
+    print(meta)
+    for row in rows:
+        print(f"{row['step']:<90} {row['wall_s']:>9.1f} s  measured {row['measured']:<3}  exit {row['exit']}")
+    return max(int(row["exit"]) for row in rows)
+
+
 def main(argv=None) -> int:
     args = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     group = args.add_mutually_exclusive_group()
-    group.add_argument("--full", action="store_true", help="run all 210 jobs")
+    group.add_argument("--full", action="store_true", help=f"run all {FULL_JOBS} jobs")
     group.add_argument("--quick", action="store_true", help="2 jobs: checks the script")
+    group.add_argument("--from-store", metavar="URI", help="read the tracked whole sweep of the study in this "
+                       "tracking store (no rerun) and time its report")
+    args.add_argument("--load-log", type=Path, help="with --from-store: '<unix s> <load>' samples taken while it ran")
     opts = args.parse_args(argv)
+    if opts.from_store:
+        return from_store(opts.from_store, opts.load_log)
     subset = "full" if opts.full else "quick" if opts.quick else "seed0"
     overrides, n_jobs = SUBSETS[subset]
     tmp = Path(tempfile.mkdtemp(prefix="sdtg-realstudy-"))
@@ -77,17 +170,7 @@ def main(argv=None) -> int:
     meta = (f"{'' if subset == 'full' else subset + ' subset: '}python {platform.python_version()}, "
             f"{os.cpu_count()} CPUs visible, 2 jobs in parallel, 1-min load average {load:.1f} at the end "
             f"of the run ({time.strftime('%Y-%m-%d')}); store and logs in {tmp}")
-    out = RESULTS / ("real_study" if subset != "quick" else "real_study_quick")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["step", "wall_s", "measured", "exit"])
-        w.writeheader()
-        w.writerows(rows)
-    out.with_suffix(".meta.txt").write_text(meta + "\n")
-    print(meta)
-    for row in rows:
-        print(f"{row['step']:<90} {row['wall_s']:>9.1f} s  measured {row['measured']:<3}  exit {row['exit']}")
-    return max(rc, rc2)
+    return max(write(rows, meta, "real_study" if subset != "quick" else "real_study_quick"), rc, rc2)
 
 
 if __name__ == "__main__":

@@ -45,9 +45,11 @@ class ReportBuilder:
     float64_checks : list of Float64Check, optional
         Claim 5's build-time comparison (:mod:`reports.float64_vs_mpmath`); computed from the
         representative models when None.
+    control : pandas.DataFrame, optional
+        Claim 1's control runs (:func:`reports.control.collect_control`).
     """
 
-    def __init__(self, data: SweepData, generated: str, float64_checks=None):
+    def __init__(self, data: SweepData, generated: str, float64_checks=None, control=None):
         self.data = data
         self.runs = data.runs
         self.generated = generated
@@ -59,7 +61,7 @@ class ReportBuilder:
         self.one_note = (f" ({self.judged} synthesis runs only: each fit once, one synthesis method; claim 3 "
                          "compares the methods)" if several_methods(self.runs) else "")
         self._models = {}
-        self.claims = all_claims(ClaimSources(data, self.model, float64_checks))
+        self.claims = all_claims(ClaimSources(data, self.model, float64_checks, control))
 
     # artifacts -------------------------------------------------------------------------------
     def model(self, run_id: str):
@@ -127,7 +129,7 @@ class ReportBuilder:
         return report
 
 
-def build_report(data: SweepData, generated: str, float64_checks=None) -> tuple[Report, list]:
-    """The :class:`Report` of ``data`` and its claims."""
-    builder = ReportBuilder(data, generated, float64_checks)
+def build_report(data: SweepData, generated: str, float64_checks=None, control=None) -> tuple[Report, list]:
+    """The :class:`Report` of ``data`` and its claims (``control``: claim 1's control runs, :class:`ReportBuilder`)."""
+    builder = ReportBuilder(data, generated, float64_checks, control)
     return builder.build(), builder.claims

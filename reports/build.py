@@ -314,6 +314,7 @@ def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
     from reports import html, markdown
     from reports.assembly import build_report
     from reports.collect import collect
+    from reports.control import CONTROL_PRESETS, collect_control
 
     say(f"opening the tracking store {tracking_uri}")
     if run_id is not None:
@@ -333,7 +334,11 @@ def _build(tracking_uri, experiment, sweep_id, out, log, float64_checks, run_id,
         say(f"{len(data.runs)} run(s) of experiment {data.experiment_name!r}"
             + (f", sweep {data.sweep_id}" if data.sweep_id else "")
             + "; checking the claims, drawing the figures (reads each run's artifacts)")
-        report, claims = build_report(data, timestamp_line(), float64_checks)
+        control = collect_control(tracking_uri, data) if run_id is None else None
+        if control is not None:
+            say(f"claim 1's control: {len(control)} full-covariance run(s) of the store's training-size studies "
+                f"({', '.join(CONTROL_PRESETS)}) on the same data set")
+        report, claims = build_report(data, timestamp_line(), float64_checks, control)
         folder = Path(out) if out is not None else PROJECT_ROOT / "outputs" / f"report-{name}"
         say(f"writing {folder / 'report.html'} and report.md")
         html_path = html.write(report, folder / "report.html")

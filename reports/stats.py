@@ -295,7 +295,10 @@ def _rates_per_unit(df: pd.DataFrame, column: str) -> tuple[pd.Series, pd.Series
 
 def _unit_kind(df: pd.DataFrame) -> str:
     kinds = sorted(set(df[UNIT_KIND_COLUMN].astype(str)) - {""}) if UNIT_KIND_COLUMN in df else []
-    return kinds[0] if len(kinds) == 1 else "data set"
+    if len(kinds) == 1:
+        return kinds[0]
+    # pairs among larger take sets (claim 1's training-size control) are all training sets of one data set
+    return "training set" if kinds and set(kinds) <= {"pair", "training set"} else "data set"
 
 
 def rate_estimate(df: pd.DataFrame, column: str, level: float = LEVEL) -> Estimate:
@@ -339,7 +342,10 @@ def rate_difference(a: pd.DataFrame, b: pd.DataFrame, column: str, column_b: str
         e = t_interval(d, level)
         if e.has_interval:
             e = replace(e, lo=max(-1.0, e.lo), hi=min(1.0, e.hi))
-        return e.replicated(Replication(_unit_kind(pd.concat([a, b])), e.n, counts, member="run"))
+        # named by the units it is over: those on both sides (a unit on one side only drops out)
+        paired = pd.concat([a.loc[ua.index[ua.isin(common)]], b.loc[ub.index[ub.isin(common)]]])
+        return e.replicated(Replication(_unit_kind(paired if len(paired) else pd.concat([a, b])), e.n, counts,
+                                        member="run"))
     est = newcombe_difference(int(va.sum()), len(va), int(vb.sum()), len(vb), level)
     both = pd.concat([a, b])
     return est.replicated(Replication("run", len(va) + len(vb), data_from_seed=seeds_draw_data(both),

@@ -97,11 +97,15 @@ class ClaimSources:
     float64_checks : list or None
         Claim 5's :class:`reports.float64_vs_mpmath.Float64Check` results when the caller computed
         them already; None: claim 5 computes them from :attr:`model`.
+    control : pandas.DataFrame or None
+        Claim 1's control runs (:func:`reports.control.collect_control`: the full-covariance runs of
+        the store's training-size studies on the same data set), or None without any.
     """
 
     data: SweepData
     model: Callable = no_models
     float64_checks: list | None = None
+    control: pd.DataFrame | None = None
 
 
 def threshold_verdict(est: Estimate | None, threshold: float, side: str) -> tuple[str, str]:

@@ -228,6 +228,84 @@ def test_claim1_reads_the_logged_training_size_and_which_test_failed():
                      "rank); rank deficiency 0")
 
 
+def _control_case(many_outcomes, other_encoding=False):
+    """Claim 1 on 5 judged pairs (full at 0.5 D, singular for lack of data; dtg fits) with a training-size
+    control of three training sets (two full runs at 0.5 D each, and two at the sizes of ``many_outcomes``:
+    {set: [(frames per component / D, outcome)]}); with ``other_encoding`` also the same axis with
+    dependent dimensions dropped (fits from 2 D), which must be shown beside and never pooled."""
+    rows, i = [], 0
+
+    def full(fpd, outcome, unit, pair=True, drop="null"):
+        nonlocal i
+        lack, by_condition = (float(fpd < 1), float(fpd >= 1)) if outcome == "singular" else (math.nan, math.nan)
+        r = _run(i, "full", 4, 2, 0, outcome, frames_per_component_per_dim=fpd, singular_for_lack_of_data=lack,
+                 singular_by_condition=by_condition, singular_by_rank=1.0 - by_condition)
+        r["params.features.drop_dependent"] = drop
+        r["params.data.label"] = "bandai"
+        if pair:
+            r["params.data.pair_label"] = unit
+        else:
+            for j, name in enumerate(unit):
+                r[f"params.data.train.{j}.name"] = name
+        rows.append(r)
+        i += 1
+
+    for p in range(5):
+        full(0.5, "singular", f"P{p}")
+        rows.append(_run(i, "dtg", 4, 2, 0, "ok")); rows[-1]["params.data.pair_label"] = f"P{p}"; i += 1
+    judged = list(rows)
+    control, drop = [], ["null"] + (["0.001"] if other_encoding else [])
+    for d in drop:
+        for unit, sizes in many_outcomes.items():
+            start = len(rows)
+            takes = [f"take_{c}" for c in unit]
+            for fpd, outcome in [(0.5, "singular"), (0.5, "singular")] + sizes:
+                full(fpd, "ok" if d != "null" and fpd >= 1 else outcome, takes, pair=False, drop=d)
+            control += rows[start:]
+    return _data(judged), derive(pd.DataFrame(control))
+
+
+def test_claim1_is_judged_with_its_control_and_says_whether_singularity_is_for_lack_of_data():
+    # enough data stops it: per training set the few-frame rate minus the enough-frames rate is 1, 0.5, 1
+    judged, control = _control_case({"abc": [(2.0, "ok"), (10.0, "ok")], "ab": [(1.5, "singular"), (3.0, "ok")],
+                                     "abcd": [(2.0, "ok"), (10.0, "ok")]})
+    c = claim_full_singular(judged, control)
+    ev = dict(c.evidence)
+    lo, hi = _t([1.0, 0.5, 1.0])
+    est = ev["(b) singular rate, few frames minus enough frames (full)"]
+    assert est == format_estimate(claim_full_singular(judged, control).estimate) or est.startswith("0.8333")
+    assert est.startswith(f"0.8333 [{lo:.4g}, 1]") and lo > 0 and hi > 1      # clipped to a rate difference
+    assert c.verdict == SUPPORTED and "over 3 training sets" in c.reason       # the control's units, counted
+    assert ev["singular / runs, full with frames per component >= D (the control)"].startswith("1 / 6")
+    assert ev["singular for lack of data: few frames; at least D frames per component"] == (
+        "11 of 11 for lack of data; 0 by the condition bound (full rank); 0 rank-deficient with enough effective "
+        "frames; 0 of 1 for lack of data; 1 by the condition bound (full rank); 0 rank-deficient with enough "
+        "effective frames")
+    # singular up to 1.5 D, every fit from 2 D up: 5 of the 5 + 12 pooled runs lie at or above it
+    assert ev["where enough data stops it (as encoded)"] == (
+        "every full run fits from 2 D frames per component (5 of 17 runs, up to 10 D); singular up to 1.5 D")
+    assert "5 in the sweep, 12 from its control" in ev["full runs judged: encoding; from the sweep, from the control"]
+
+
+def test_claim1_refuted_when_enough_data_does_not_stop_it_and_other_encodings_stay_apart():
+    # as encoded every size is singular by the condition bound: the features', not the data's
+    sizes = [(2.0, "singular"), (10.0, "singular")]
+    judged, control = _control_case({"abc": sizes, "ab": sizes, "abcd": sizes}, other_encoding=True)
+    c = claim_full_singular(judged, control)
+    ev = dict(c.evidence)
+    assert c.verdict == REFUTED and "(b) few frames minus enough frames: refuted" in c.reason
+    assert ev["(b) singular rate, few frames minus enough frames (full)"].startswith("0 [0, 0]")
+    # the dropped-dependent runs (fitting from 2 D) are not pooled: 6 of 6 enough-frames runs singular
+    assert ev["singular / runs, full with frames per component >= D (the control)"].startswith("6 / 6")
+    assert ev["where enough data stops it (as encoded)"] == "never: singular up to 10 D, the largest size run (17 runs)"
+    assert ev["where enough data stops it (dropped: dependent std < 0.001; shown, not pooled)"] == (
+        "every full run fits from 2 D frames per component (6 of 12 runs, up to 10 D); singular up to 0.5 D")
+    assert "0 of 6 for lack of data; 6 by the condition bound" in c.reason
+    # without the control, (b) names what is missing
+    c = claim_full_singular(judged)
+    assert c.verdict == INCONCLUSIVE and "no control" in c.reason
+
+
 def _claim2_rows(dtg_ll, diag_ll, pca_ll, tree_ll=None, dtg_floor=10.0, diag_floor=10.0):
     rows, i = [], 0
     for seed in range(3):

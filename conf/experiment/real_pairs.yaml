@@ -7,9 +7,14 @@
 # trajectory with planted feet, which uses the covariances). Each run holds out the other take
 # of each training style (metrics .../within_style) and takes of the other styles
 # (.../other_style); runs land in the data set's experiment (bandai_dataset1_walk).
-#   python -m experiments.run experiment=real_pairs     # 5 x 7 x 3 x 2 = 210 jobs, 2 in parallel
+#   python -m experiments.run experiment=real_pairs     # 5 x 4 x 3 x 2 = 120 jobs, 2 in parallel
 #   python -m experiments.run experiment=real_pairs data.pair=0 synthesis=keypose   # a slice
 #   python -m reports.studies --study real_pairs     # its tables, from the tracked runs (--docs: into docs/)
+# Cut to run here (issue 20): the first version (7 structures, 6 other-style takes, 8 cycles, plots)
+# was 210 jobs of ~30 s (keypose) to ~4-10 min (mlpg with a PCA covariance) on 2 cores shared at load
+# ~15, about 5 h; this one keeps what the claims read (below) and is measured in README / docs/real_data.md.
+# Everything cut comes back from the command line, e.g. structure=full,diag,tree,dtg,pca5,pca10,pca20
+# data.other_style_heldout=6 synthesis.n_cycles=8 artifacts.plots=true.
 # The data set is fetched on first use (8.6 MB, verified) unless a verified copy is found in the
 # shared mocap folder; data=bvh uses a folder instead (the same experiment when it holds these takes).
 defaults:
@@ -21,8 +26,18 @@ defaults:
 data:
   select: pair
   min_pair_span: 0.05        # metres of right-hand height: 6 pairs on the shared takes, 0..4 swept
-  other_style_heldout: 6     # of the ~25 takes of untrained styles, 6 spread over the measured range
-                             #   (null: all; each held-out take costs a synthesis, a DTW and a style estimate)
+  other_style_heldout: 2     # of the ~25 takes of untrained styles, 2 spread over the measured range
+                             #   (null: all; each held-out take costs a synthesis, a DTW and a style estimate;
+                             #   extrapolation is shown beside, claim 2 reads the within-style takes)
+metrics:
+  heldout_attribution: true  # where the held-out log-likelihood is lost (heldout_attribution.json): claim 2
+                             #   shows it when the DTG loses (a few refits per component: seconds per run)
+synthesis:
+  n_cycles: 4                # not the main job's 8: the claims read per-frame skate, hand height and speed,
+                             #   and mlpg's cost grows with the cycles (the long look is the main job's)
+artifacts:
+  plots: false               # the run's PNGs (stick figures, long root view) cost a 10-cycle synthesis each
+                             #   at n_cycles < 8; the report draws its own figures from the metrics and BVH
 
 hydra:
   mode: MULTIRUN
@@ -31,6 +46,11 @@ hydra:
   sweeper:
     params:
       data.pair: 0,1,2,3,4
-      structure: diag,tree,dtg,pca5,pca10,pca20,full
+      # what the claims read (reports/claims): full (claim 1), diag and dtg (claim 1's contrast, claim 2's
+      # DTG and baseline), pca10 (claim 2's best baseline on these takes: PCA-5 and PCA-10 within a few
+      # nats of each other, PCA-20 far behind). Left out: tree (a rival claim 2 only shows beside) and
+      # pca5 / pca20 -- a PCA run's mlpg synthesis is the dearest job (~3x a DTG's), so claim 3, which
+      # needs two k, is inconclusive on this preset (structure=full,diag,dtg,pca5,pca10 judges it).
+      structure: full,diag,dtg,pca10
       synthesis: keypose,mlpg_planted
       hmm.seed: 0,1,2

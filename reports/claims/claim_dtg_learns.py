@@ -212,3 +212,11 @@ def check(sources: ClaimSources) -> Claim:
 def blocks(claim: Claim) -> list:
     """The claim's subsection of the Claims section."""
     return claim_subsection(claim)
+
+
+def run_blocks(claim: Claim, builder) -> list:
+    """When the DTG loses held-out likelihood, why: its deficit decomposed from the runs' artifacts
+    (:func:`reports.heldout_deficit.deficit_blocks`)."""
+    from reports.heldout_deficit import deficit_blocks
+
+    return deficit_blocks(claim, builder, NUMBER)

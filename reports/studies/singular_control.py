@@ -18,18 +18,9 @@ import numpy as np
 import pandas as pd
 
 from reports.collect import collect, metric, param
+from reports.control import encodings
 from reports.stats import format_number
 from reports.studies.tables import StudyText
-
-
-def _encoding(row) -> str:
-    parts = []
-    for key, text in (("features.drop_near_constant", "near-constant std <"),
-                      ("features.drop_dependent", "dependent std <")):
-        v = row.get(param(key))
-        if v is not None and str(v) not in ("None", "null", "nan"):
-            parts.append(f"{text} {v}")
-    return "as encoded" if not parts else "dropped: " + ", ".join(parts)
 
 
 def control_frame(runs: pd.DataFrame) -> pd.DataFrame:
@@ -37,7 +28,7 @@ def control_frame(runs: pd.DataFrame) -> pd.DataFrame:
         return pd.to_numeric(runs[metric(name)], errors="coerce") if metric(name) in runs else np.nan
 
     df = pd.DataFrame({
-        "encoding": runs.apply(_encoding, axis=1), "takes": num("n_train_takes") if metric("n_train_takes") in runs
+        "encoding": encodings(runs), "takes": num("n_train_takes") if metric("n_train_takes") in runs
         else pd.to_numeric(runs.get(param("data.n_train")), errors="coerce"),
         "N": runs["N"], "M": runs["M"], "frames": num("n_train_frames"), "D": num("n_features"),
         "outcome": runs["outcome"], "rank_deficiency": num("rank_deficiency"),

@@ -35,6 +35,7 @@ from reports.claims import claim_modules
 from reports.claims.claim_linear_interpolation import interior_relative_error
 from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
+from reports.control import collect_control
 from reports.replication import UNIT_COLUMN, replication_line
 from reports.studies import dtg_generalisation, singular_control
 from reports.stats import format_estimate
@@ -95,10 +96,12 @@ def with_derived(runs: pd.DataFrame) -> pd.DataFrame:
 
 def claims_table(data: SweepData, name: str = "claims") -> StudyTable:
     """The report's claims judged on the study's runs (those decided from tracked runs alone: a claim
-    computed at build time from the models, claim 5, is the report's)."""
+    computed at build time from the models, claim 5, is the report's); claim 1 with its control runs
+    from the same store (:func:`reports.control.collect_control`)."""
+    control = collect_control(data.tracking_uri, data)
     rows = []
     for module in claim_modules():
-        claim = module.check(ClaimSources(data, no_models, []))
+        claim = module.check(ClaimSources(data, no_models, [], control))
         if claim.source != "tracked runs":
             continue
         number = format_estimate(claim.estimate) if claim.estimate is not None else "-"
