@@ -10,9 +10,10 @@ The whole study is :data:`FULL_JOBS` jobs (5 pairs x 4 structures x 3 seeds x 2 
 by default one EM seed of every pair, structure and method is run (a third: seeds change only
 the EM start, so a seed costs what another does) and the sweep's time is extrapolated by the job
 count; the table says which rows are measured and which extrapolated.  ``--from-store`` reruns
-nothing: it reads the newest whole sweep of the preset already tracked in a store (its parent
-run's ``sweep_seconds``, the sweep's own clock from launch to its last job) and times only the
-report built on it; ``--load-log`` (lines ``<unix seconds> <1-min load>``, e.g. sampled every
+nothing: it reads the newest sweep of the preset already tracked in a store (a whole one: its
+parent run's ``sweep_seconds``, the sweep's own clock from launch to its last job; one still
+running or stopped: launch to its newest job's end, extrapolated by the job count, said so) and
+times only the report built on it; ``--load-log`` (lines ``<unix seconds> <1-min load>``, e.g. sampled every
 30 s while the sweep ran) adds the machine's load over the sweep's span to the meta line.  Each command runs in a fresh temporary tracking store, timed from process
 start to exit, with ``hydra/launcher=joblib hydra.launcher.n_jobs=2`` as the preset sets it.
 Saves ``benchmarks/results/real_study.csv`` (+ ``real_study.meta.txt``);
@@ -56,32 +57,43 @@ def timed(argv: list[str], env: dict, log: Path) -> tuple[float, int]:
 
 
 def tracked_sweep(uri: str) -> dict:
-    """The newest sweep of the study in ``uri`` that ran every job of the preset: its id, its tracked
-    ``sweep_seconds``, jobs run and reused, and its start and end (unix seconds).
+    """The newest sweep of the study in ``uri``: its id, its wall time so far, jobs done of the preset's.
+
+    A finished sweep of every job gives its tracked ``sweep_seconds`` (the sweep's own clock from
+    launch to its last job; ``complete`` True).  One still running (or stopped) gives the time from its
+    parent run's start to its newest job's end and the jobs that ended by then (``complete`` False),
+    for the caller to extrapolate: the preset varies the seed outermost, so finished jobs are whole
+    seeds of every pair, structure and method first.
 
     Raises
     ------
     SystemExit
-        No such sweep (the message names the store and what was found).
+        No sweep of the study in the store, or none of its jobs has ended.
     """
     from mlflow.tracking import MlflowClient
 
-    from reports.studies.runs import study_sweeps
+    from reports.studies.runs import _search, study_sweeps
 
     client = MlflowClient(tracking_uri=uri)
-    found = []
-    for s in study_sweeps(uri, STUDY[0].split("=", 1)[1]):
-        run = client.get_run(s.run_id)
-        m = run.data.metrics
-        jobs = int(m.get("n_runs", 0) + m.get("n_reused", 0))
-        found.append(f"{s.run_id}: {jobs} jobs")
-        if jobs == FULL_JOBS and "sweep_seconds" in m:
-            return {"sweep_id": s.run_id, "seconds": float(m["sweep_seconds"]), "n_runs": int(m.get("n_runs", 0)),
-                    "n_reused": int(m.get("n_reused", 0)), "start": run.info.start_time / 1000.0,
-                    "end": run.info.start_time / 1000.0 + float(m["sweep_seconds"]),
-                    "command": " ".join(w for w in s.command.split() if not w.startswith(STORE_OPTIONS))}
-    raise SystemExit(f"no whole sweep of {' '.join(STUDY)} ({FULL_JOBS} jobs, with sweep_seconds) in {uri}; "
-                     f"found: {'; '.join(found) or 'none'}")
+    sweeps = study_sweeps(uri, STUDY[0].split("=", 1)[1])
+    if not sweeps:
+        raise SystemExit(f"no sweep of {' '.join(STUDY)} in {uri}")
+    s = sweeps[0]
+    run = client.get_run(s.run_id)
+    m, start = run.data.metrics, run.info.start_time / 1000.0
+    command = " ".join(w for w in s.command.split() if not w.startswith(STORE_OPTIONS))
+    jobs = int(m.get("n_runs", 0) + m.get("n_reused", 0))
+    if "sweep_seconds" in m and jobs == FULL_JOBS:
+        return {"sweep_id": s.run_id, "seconds": float(m["sweep_seconds"]), "done": jobs,
+                "n_reused": int(m.get("n_reused", 0)), "start": start, "end": start + float(m["sweep_seconds"]),
+                "command": command, "complete": True}
+    done = _search(uri, s.experiment_id, f"tags.`sdtg.sweep_id` = '{s.run_id}' AND tags.`sdtg.role` = 'job'")
+    done = done[done["status"].isin(["FINISHED", "FAILED"])] if not done.empty else done
+    if done.empty:
+        raise SystemExit(f"sweep {s.run_id} of {' '.join(STUDY)} in {uri} has no finished job yet")
+    end = done["end_time"].max().timestamp()
+    return {"sweep_id": s.run_id, "seconds": end - start, "done": len(done), "n_reused": 0, "start": start,
+            "end": end, "command": command, "complete": False}
 
 
 def load_over(log: Path, start: float, end: float) -> str:
@@ -100,7 +112,8 @@ def load_over(log: Path, start: float, end: float) -> str:
 
 
 def from_store(uri: str, load_log: Path | None) -> int:
-    """The README's table from the tracked whole sweep in ``uri`` (see the module docstring)."""
+    """The README's table from the newest tracked sweep of the study in ``uri`` (see the module docstring);
+    the report it builds is kept (its folder is printed)."""
     sweep = tracked_sweep(uri)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop("SDTG_TRACKING_URI", None)
@@ -108,16 +121,29 @@ def from_store(uri: str, load_log: Path | None) -> int:
     r, rc = timed([sys.executable, "-m", "reports.build", "--tracking-uri", uri, "--experiment", EXPERIMENT,
                    "--sweep-id", sweep["sweep_id"], "--no-log", "--out", str(tmp / "report")], env,
                   tmp / "report.log")
-    rows = [{"step": f"sweep {' '.join(STUDY)} ({FULL_JOBS} jobs; tracked sweep_seconds of sweep "
-                     f"{sweep['sweep_id'][:8]}, {sweep['n_reused']} reused)", "wall_s": round(sweep["seconds"], 1),
-             "measured": "yes", "exit": 0},
-            {"step": f"reports.build --experiment {EXPERIMENT} (on its {FULL_JOBS} runs)", "wall_s": round(r, 1),
-             "measured": "yes", "exit": rc},
-            {"step": "total", "wall_s": round(sweep["seconds"] + r, 1), "measured": "yes", "exit": rc}]
+    short = sweep["sweep_id"][:8]
+    if sweep["complete"]:
+        rows = [{"step": f"sweep {' '.join(STUDY)} ({FULL_JOBS} jobs; tracked sweep_seconds of sweep {short}, "
+                         f"{sweep['n_reused']} reused)", "wall_s": round(sweep["seconds"], 1), "measured": "yes",
+                 "exit": 0}]
+        total = sweep["seconds"]
+    else:
+        scale = FULL_JOBS / sweep["done"]
+        rows = [{"step": f"sweep {' '.join(STUDY)}: its first {sweep['done']} of {FULL_JOBS} jobs (sweep {short}, "
+                         "launch to the newest job's end, tracked run times)", "wall_s": round(sweep["seconds"], 1),
+                 "measured": "yes", "exit": 0},
+                {"step": f"sweep {' '.join(STUDY)} ({FULL_JOBS} jobs), extrapolated x {scale:.3g}",
+                 "wall_s": round(sweep["seconds"] * scale, 1), "measured": "no", "exit": 0}]
+        total = sweep["seconds"] * scale
+    rows += [{"step": f"reports.build --experiment {EXPERIMENT} (on its {sweep['done']} runs)", "wall_s": round(r, 1),
+              "measured": "yes", "exit": rc},
+             {"step": "total" + ("" if sweep["complete"] else " (extrapolated)"), "wall_s": round(total + r, 1),
+              "measured": "yes" if sweep["complete"] else "no", "exit": rc}]
     load = load_over(load_log, sweep["start"], sweep["end"]) if load_log else "load during the sweep not recorded"
     meta = (f"python {platform.python_version()}, {os.cpu_count()} CPUs visible, 2 jobs in parallel; {load}; the "
             f"sweep ran {time.strftime('%Y-%m-%d %H:%M', time.gmtime(sweep['start']))} UTC: "
             f"`{sweep['command']}`")
+    print(f"report built in {tmp / 'report'}")
     return write(rows, meta, "real_study")
 
 

@@ -12,7 +12,8 @@
 #   python -m reports.studies --study real_pairs     # its tables, from the tracked runs (--docs: into docs/)
 # Cut to run here (issue 20): the first version (7 structures, 6 other-style takes, 8 cycles, plots)
 # was 210 jobs of ~30 s (keypose) to ~4-10 min (mlpg with a PCA covariance) on 2 cores shared at load
-# ~15, about 5 h; this one keeps what the claims read (below) and is measured in README / docs/real_data.md.
+# ~15, about 5 h (4 cycles and 2 other-style takes still ~3 min per mlpg diag job, ~2 h in all); this
+# one keeps what the claims read (below) and is measured in README / docs/real_data.md.
 # Everything cut comes back from the command line, e.g. structure=full,diag,tree,dtg,pca5,pca10,pca20
 # data.other_style_heldout=6 synthesis.n_cycles=8 artifacts.plots=true.
 # The data set is fetched on first use (8.6 MB, verified) unless a verified copy is found in the
@@ -26,14 +27,15 @@ defaults:
 data:
   select: pair
   min_pair_span: 0.05        # metres of right-hand height: 6 pairs on the shared takes, 0..4 swept
-  other_style_heldout: 2     # of the ~25 takes of untrained styles, 2 spread over the measured range
+  other_style_heldout: 1     # of the ~25 takes of untrained styles, the one of lowest measured hand height
+                             #   (k takes: lowest, highest, then the middles; experiments.data.spread_order)
                              #   (null: all; each held-out take costs a synthesis, a DTW and a style estimate;
                              #   extrapolation is shown beside, claim 2 reads the within-style takes)
 metrics:
   heldout_attribution: true  # where the held-out log-likelihood is lost (heldout_attribution.json): claim 2
                              #   shows it when the DTG loses (a few refits per component: seconds per run)
 synthesis:
-  n_cycles: 4                # not the main job's 8: the claims read per-frame skate, hand height and speed,
+  n_cycles: 2                # not the main job's 8: the claims read per-frame skate, hand height and speed,
                              #   and mlpg's cost grows with the cycles (the long look is the main job's)
 artifacts:
   plots: false               # the run's PNGs (stick figures, long root view) cost a 10-cycle synthesis each
@@ -45,12 +47,14 @@ hydra:
     n_jobs: 2
   sweeper:
     params:
-      data.pair: 0,1,2,3,4
+      # the last key varies fastest: seeds outermost, pairs innermost, so a sweep stopped early has
+      # every pair at the seeds it reached
+      hmm.seed: 0,1,2
+      synthesis: keypose,mlpg_planted
       # what the claims read (reports/claims): full (claim 1), diag and dtg (claim 1's contrast, claim 2's
       # DTG and baseline), pca10 (claim 2's best baseline on these takes: PCA-5 and PCA-10 within a few
       # nats of each other, PCA-20 far behind). Left out: tree (a rival claim 2 only shows beside) and
       # pca5 / pca20 -- a PCA run's mlpg synthesis is the dearest job (~3x a DTG's), so claim 3, which
       # needs two k, is inconclusive on this preset (structure=full,diag,dtg,pca5,pca10 judges it).
       structure: full,diag,dtg,pca10
-      synthesis: keypose,mlpg_planted
-      hmm.seed: 0,1,2
+      data.pair: 0,1,2,3,4

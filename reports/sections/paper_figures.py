@@ -3,8 +3,9 @@ from __future__ import annotations
 
 from reports import motion_figures
 from reports.document import Figure, Heading, Paragraph, Section
+from reports.replication import UNIT_COLUMN
 from reports.selection import PAPER_CONFIG
-from reports.tables import run_groups
+from reports.tables import run_groups, several_methods
 
 
 def paper_figures_section(builder) -> Section:
@@ -56,18 +57,31 @@ def paper_figures_section(builder) -> Section:
 def root_top_views(builder):
     """One panel per structure: the root's path on the floor of one usable run's synthesised
     motions (one line per theta), from its synth/ BVH artifacts; a walk that shuttles in place
-    shows as a scribble.  The run's own root_top_view.png (with the training takes) is named."""
+    shows as a scribble.  Every panel is the same synthesis method (the judged one) and the same
+    data unit (the one with usable runs of the most structures), so the panels differ in the
+    structure alone; the lowest seed of each.  The run's own root_top_view.png (with the training
+    takes) is named."""
+    ok = builder.one[builder.one["ok"]]
+    unit_note = ""
+    if UNIT_COLUMN in ok and ok[UNIT_COLUMN].nunique() > 1:
+        # a pair with every structure beats the first pair in name order: panels of one training set
+        counts = ok.groupby(UNIT_COLUMN)["label"].nunique()
+        unit = sorted(counts.index, key=lambda u: (-counts[u], str(u)))[0]
+        ok = ok[ok[UNIT_COLUMN] == unit]
+        unit_note = f", all trained on {unit}"
+    method = builder.judged if several_methods(builder.runs) else None
     panels = []
-    for (lab,), g in run_groups(builder.runs[builder.runs["ok"]], ["label"]):
+    for (lab,), g in run_groups(ok, ["label"]):
         r = g.sort_values(["seed", "run_id"]).iloc[0]
         thetas, motions = builder.synthesised(r["run_id"])
         if motions:
-            panels.append((f"{lab} ({r['run_name']})", thetas, motions))
+            panels.append((f"{lab} (seed {int(r['seed'])})", thetas, motions))
     if not panels:
         return Paragraph("Figure omitted: no usable run has synthesised BVH artifacts (synth/theta_*.bvh).",
                          css="omitted")
     return Figure("root-top-view", "Root path on the floor (top view, m) of the synthesised motion at each theta, "
-                  "one usable run per structure (lowest seed), each path starting at the origin; the legend "
+                  f"one usable run per structure (lowest seed{unit_note}"
+                  + (f"; {method} synthesis" if method else "") + "), each path starting at the origin; the legend "
                   "gives the net forward speed. Each run's artifact root_top_view.png adds its training takes.",
                   motion_figures.root_paths(panels), alt="root top views")
 

@@ -27,9 +27,11 @@ ARTIFACT = "style_estimates.json"
 
 
 def placement_rows(builder) -> list[dict]:
-    """Every usable run's per-take rows of ``style_estimates.json``, each with its run's ``label`` and ``run_id``."""
+    """Every usable run's per-take rows of ``style_estimates.json``, each with its run's ``label`` and ``run_id``;
+    one synthesis method's runs (``builder.one``): the placement depends on the fit alone, so a sweep over
+    methods would draw each fit's takes once per method and count its runs twice."""
     rows = []
-    runs = builder.runs[builder.runs["ok"]]
+    runs = builder.one[builder.one["ok"]]
     if metric("heldout_style_not_placeable") not in runs:
         return rows
     # only the runs that recorded placements: an older run's missing artifact is no error
@@ -109,6 +111,6 @@ def style_placement_section(builder) -> Section:
                                                             "calibrated_style_path_error"))
                                if has_values(runs, metric(c))]))
     s.add(Figure("style-placement", "theta_hat of each held-out take against its measured style, per structure "
-                 "and dimension (every usable run's takes; crosses on the lower edge: not placeable)",
+                 "and dimension (every usable run's takes; crosses on the lower edge: not placeable)" + builder.one_note,
                  placement_figure(placement_rows(builder)), alt="estimated against measured style"))
     return s
