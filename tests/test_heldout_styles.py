@@ -77,7 +77,8 @@ def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(w
         asked.append((run_id, path))
         return res.artifact_dir / path
 
-    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=artifact))
+    # one synthesis method's runs (``one``) are the figure's: the placement depends on the fit alone
+    builder = SimpleNamespace(runs=runs, one=runs, one_note="", data=SimpleNamespace(artifact=artifact))
     rows = placement_rows(builder)
     assert len(rows) == 2 * len(KNOBS) and {r["label"] for r in rows} == {"dtg"}
     section = style_placement_section(builder)
@@ -137,7 +138,8 @@ def test_the_report_shows_calibrated_beside_raw_theta_control(requests_run):
     res = requests_run
     runs = derive(pd.DataFrame([{"run_id": "c" * 32, param("structure.name"): "dtg", param("hmm.seed"): "0",
                                  metric("fit_failed"): 0.0, **{metric(k): v for k, v in res.metrics.items()}}]))
-    builder = SimpleNamespace(runs=runs, data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path))
+    builder = SimpleNamespace(runs=runs, one=runs, one_note="",
+                              data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path))
     (table,) = [b for b in style_placement_section(builder).blocks if getattr(b, "id", "") == "calibrated-requests-table"]
     row = table.rows[0]
     assert row[table.header.index("calibrated: worst miss")].value == pytest.approx(res.metrics["calibrated_style_error"])
