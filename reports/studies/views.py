@@ -39,8 +39,9 @@ from reports.control import collect_control
 from reports.replication import UNIT_COLUMN, replication_line
 from reports.studies import dtg_generalisation, singular_control
 from reports.stats import format_estimate
-from reports.studies.tables import (StudyTable, count_cell, estimate_cell, first_estimates, numbers, over_note,
-                                    range_cell, worst_cell)
+from reports.selection import judged_method, one_method
+from reports.studies.tables import (StudyTable, StudyText, count_cell, estimate_cell, first_estimates, numbers,
+                                    over_note, range_cell, worst_cell)
 from reports.tables import run_groups
 from reports.verdicts import ClaimSources, no_models
 
@@ -153,7 +154,25 @@ def real_pairs_tables(data: SweepData) -> list[StudyTable]:
                        ["pair", "synthesis", "seeds"] + header, rows,
                        "Each pair's own figures: intervals over its EM seeds, which measure the optimiser, not the "
                        "data.")
-    return [claims_table(data), structures, pairs]
+    return [claims_table(data), structures, pairs, deficit_text(data)]
+
+
+def deficit_text(data: SweepData) -> StudyText:
+    """The DTG's held-out deficit on the within-style takes, decomposed from its runs'
+    ``heldout_attribution.json`` (:mod:`reports.studies.dtg_generalisation`'s tables; one synthesis
+    method's runs, since the fit, and so the attribution, does not depend on it)."""
+    judged = one_method(data, judged_method(data.runs))
+    df = dtg_generalisation.study_frame(judged.runs[~judged.runs["crashed"]])
+    per, dim = dtg_generalisation.decomposition(judged, df, prior="0")
+    if per is None:
+        return StudyText("deficit", "The DTG's held-out deficit decomposed",
+                         "No usable DTG run wrote heldout_attribution.json (metrics.heldout_attribution=true).")
+    lines = [f"Over {len(per)} pairs (each pair's seeds averaged first), DTG runs without a prior:", "",
+             *dtg_generalisation.decomposition_table(per)]
+    if dim is not None:
+        lines += ["", "Per body part, the fitted DTG minus the diagonal at the same responsibilities:", "",
+                  *dtg_generalisation.body_part_table(dim)]
+    return StudyText("deficit", "The DTG's held-out deficit decomposed", "\n".join(lines))
 
 
 # -- planted_feet -----------------------------------------------------------------------------------
