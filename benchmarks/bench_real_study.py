@@ -40,6 +40,9 @@ STUDY = ["experiment=real_pairs"]
 FULL_JOBS = 5 * 4 * 3 * 2
 SUBSETS = {"full": ([], FULL_JOBS), "seed0": (["hmm.seed=0"], FULL_JOBS // 3),
            "quick": (["data.pair=0", "structure=dtg", "hmm.seed=0"], 2)}
+#: The sweeps of the README's command read by --from-store, in its order: (preset, jobs of the whole preset).
+#: Claim 1's control (the training-size axis) first: the report judges claim 1 with it.
+README_SWEEPS = (("training_size", 6 * 4 * 2 * 2), ("real_pairs", FULL_JOBS))
 #: Command-line options naming where a sweep was stored, left out of the command the README shows.
 STORE_OPTIONS = ("tracking.", "hydra.sweep.dir=")
 #: The experiment the study's runs land in (the data set's label).
@@ -56,7 +59,7 @@ def timed(argv: list[str], env: dict, log: Path) -> tuple[float, int]:
     return seconds, done.returncode
 
 
-def tracked_sweep(uri: str) -> dict:
+def tracked_sweep(uri: str, preset: str = "real_pairs", full_jobs: int = FULL_JOBS) -> dict:
     """The newest sweep of the study in ``uri``: its id, its wall time so far, jobs done of the preset's.
 
     A finished sweep of every job gives its tracked ``sweep_seconds`` (the sweep's own clock from
@@ -75,25 +78,26 @@ def tracked_sweep(uri: str) -> dict:
     from reports.studies.runs import _search, study_sweeps
 
     client = MlflowClient(tracking_uri=uri)
-    sweeps = study_sweeps(uri, STUDY[0].split("=", 1)[1])
+    sweeps = study_sweeps(uri, preset)
     if not sweeps:
-        raise SystemExit(f"no sweep of {' '.join(STUDY)} in {uri}")
+        raise SystemExit(f"no sweep of experiment={preset} in {uri}")
     s = sweeps[0]
     run = client.get_run(s.run_id)
     m, start = run.data.metrics, run.info.start_time / 1000.0
     command = " ".join(w for w in s.command.split() if not w.startswith(STORE_OPTIONS))
     jobs = int(m.get("n_runs", 0) + m.get("n_reused", 0))
-    if "sweep_seconds" in m and jobs == FULL_JOBS:
+    parallel = run.data.tags.get("sdtg.n_jobs", "?")
+    if "sweep_seconds" in m and jobs == full_jobs:
         return {"sweep_id": s.run_id, "seconds": float(m["sweep_seconds"]), "done": jobs,
                 "n_reused": int(m.get("n_reused", 0)), "start": start, "end": start + float(m["sweep_seconds"]),
-                "command": command, "complete": True}
+                "command": command, "complete": True, "n_jobs": parallel}
     done = _search(uri, s.experiment_id, f"tags.`sdtg.sweep_id` = '{s.run_id}' AND tags.`sdtg.role` = 'job'")
     done = done[done["status"].isin(["FINISHED", "FAILED"])] if not done.empty else done
     if done.empty:
-        raise SystemExit(f"sweep {s.run_id} of {' '.join(STUDY)} in {uri} has no finished job yet")
+        raise SystemExit(f"sweep {s.run_id} of experiment={preset} in {uri} has no finished job yet")
     end = done["end_time"].max().timestamp()
     return {"sweep_id": s.run_id, "seconds": end - start, "done": len(done), "n_reused": 0, "start": start,
-            "end": end, "command": command, "complete": False}
+            "end": end, "command": command, "complete": False, "n_jobs": parallel}
 
 
 def load_over(log: Path, start: float, end: float) -> str:
@@ -111,38 +115,53 @@ def load_over(log: Path, start: float, end: float) -> str:
             f"{sum(samples) / len(samples):.1f}, {len(samples)} samples of {log.name})")
 
 
+def sweep_rows(preset: str, full_jobs: int, sweep: dict) -> tuple[list[dict], float]:
+    """The table rows of one tracked sweep (:func:`tracked_sweep`) and its (extrapolated) seconds."""
+    short = sweep["sweep_id"][:8]
+    if sweep["complete"]:
+        return [{"step": f"sweep experiment={preset} ({full_jobs} jobs; tracked sweep_seconds of sweep {short}, "
+                         f"{sweep['n_reused']} reused)", "wall_s": round(sweep["seconds"], 1), "measured": "yes",
+                 "exit": 0}], sweep["seconds"]
+    scale = full_jobs / sweep["done"]
+    return [{"step": f"sweep experiment={preset}: its first {sweep['done']} of {full_jobs} jobs (sweep {short}, "
+                     "launch to the newest job's end, tracked run times)", "wall_s": round(sweep["seconds"], 1),
+             "measured": "yes", "exit": 0},
+            {"step": f"sweep experiment={preset} ({full_jobs} jobs), extrapolated x {scale:.3g}",
+             "wall_s": round(sweep["seconds"] * scale, 1), "measured": "no", "exit": 0}], sweep["seconds"] * scale
+
+
 def from_store(uri: str, load_log: Path | None) -> int:
-    """The README's table from the newest tracked sweep of the study in ``uri`` (see the module docstring);
-    the report it builds is kept (its folder is printed)."""
-    sweep = tracked_sweep(uri)
+    """The README's table from the newest tracked sweeps of :data:`README_SWEEPS` in ``uri`` (see the module
+    docstring); the report it builds on the study's sweep is kept (its folder is printed)."""
+    sweeps = [(preset, jobs, tracked_sweep(uri, preset, jobs)) for preset, jobs in README_SWEEPS]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop("SDTG_TRACKING_URI", None)
     tmp = Path(tempfile.mkdtemp(prefix="sdtg-realstudy-"))
+    study = sweeps[-1][2]
     r, rc = timed([sys.executable, "-m", "reports.build", "--tracking-uri", uri, "--experiment", EXPERIMENT,
-                   "--sweep-id", sweep["sweep_id"], "--no-log", "--out", str(tmp / "report")], env,
+                   "--sweep-id", study["sweep_id"], "--no-log", "--out", str(tmp / "report")], env,
                   tmp / "report.log")
-    short = sweep["sweep_id"][:8]
-    if sweep["complete"]:
-        rows = [{"step": f"sweep {' '.join(STUDY)} ({FULL_JOBS} jobs; tracked sweep_seconds of sweep {short}, "
-                         f"{sweep['n_reused']} reused)", "wall_s": round(sweep["seconds"], 1), "measured": "yes",
-                 "exit": 0}]
-        total = sweep["seconds"]
-    else:
-        scale = FULL_JOBS / sweep["done"]
-        rows = [{"step": f"sweep {' '.join(STUDY)}: its first {sweep['done']} of {FULL_JOBS} jobs (sweep {short}, "
-                         "launch to the newest job's end, tracked run times)", "wall_s": round(sweep["seconds"], 1),
-                 "measured": "yes", "exit": 0},
-                {"step": f"sweep {' '.join(STUDY)} ({FULL_JOBS} jobs), extrapolated x {scale:.3g}",
-                 "wall_s": round(sweep["seconds"] * scale, 1), "measured": "no", "exit": 0}]
-        total = sweep["seconds"] * scale
-    rows += [{"step": f"reports.build --experiment {EXPERIMENT} (on its {sweep['done']} runs)", "wall_s": round(r, 1),
-              "measured": "yes", "exit": rc},
-             {"step": "total" + ("" if sweep["complete"] else " (extrapolated)"), "wall_s": round(total + r, 1),
-              "measured": "yes" if sweep["complete"] else "no", "exit": rc}]
-    load = load_over(load_log, sweep["start"], sweep["end"]) if load_log else "load during the sweep not recorded"
-    meta = (f"python {platform.python_version()}, {os.cpu_count()} CPUs visible, 2 jobs in parallel; {load}; the "
-            f"sweep ran {time.strftime('%Y-%m-%d %H:%M', time.gmtime(sweep['start']))} UTC: "
-            f"`{sweep['command']}`")
+    rows, total, loads = [], 0.0, []
+    for preset, jobs, sweep in sweeps:
+        more, seconds = sweep_rows(preset, jobs, sweep)
+        rows += more
+        total += seconds
+        if load_log:
+            loads.append(f"{preset}: {load_over(load_log, sweep['start'], sweep['end'])}")
+    complete = all(s["complete"] for _, _, s in sweeps)
+    rows += [{"step": f"reports.build --experiment {EXPERIMENT} --sweep-id <the real_pairs sweep> (on its "
+                      f"{study['done']} runs)", "wall_s": round(r, 1), "measured": "yes", "exit": rc},
+             {"step": "total" + ("" if complete else " (extrapolated)"), "wall_s": round(total + r, 1),
+              "measured": "yes" if complete else "no", "exit": rc}]
+    load = "; ".join(loads) if loads else "load during the sweeps not recorded"
+    (_, _, first), (_, _, last) = sweeps[0], sweeps[-1]
+    overlap = max(0.0, min(first["end"], last["end"]) - max(first["start"], last["start"]))
+    parallel = ", ".join(f"{p} {s['n_jobs']} jobs in parallel" for p, _, s in sweeps)
+    meta = (f"python {platform.python_version()}, {os.cpu_count()} CPUs visible; {parallel}"
+            + (f", the two sweeps overlapping for {overlap / 60:.0f} min" if overlap > 0 else ", one after the other")
+            + f"; {load}; sweeps of "
+            f"{time.strftime('%Y-%m-%d', time.gmtime(study['start']))}: "
+            + "; ".join(f"`{s['command']}`" for _, _, s in sweeps))
     print(f"report built in {tmp / 'report'}")
     return write(rows, meta, "real_study")
 
