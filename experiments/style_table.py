@@ -1,4 +1,4 @@
-"""The style-control table of docs/real_data.md from tracked runs (``experiment=style_control``).
+"""The style-control tables of docs/style_control.md from tracked runs (``experiment=style_control``, ``_2d``).
 
     python -m experiments.style_table --tracking-uri sqlite:////tmp/h-style/mlflow.db --experiment style_control
 
@@ -24,14 +24,42 @@ COLUMNS = (
     ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
     ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
     ("requests out of reach (all seeds)", "calibrated_unreachable", "sum"),
+    # synthesis.joint_calibration: the same requests through maps fitted over every dimension at once
+    ("joint grid calibration: worst miss / range", "calibrated_style_error_grid", "range"),
+    ("out of its reach (all seeds)", "calibrated_unreachable_grid", "sum"),
+    ("joint quadric calibration: worst miss / range", "calibrated_style_error_quadratic", "range"),
+    ("out of the quadric's reach (all seeds)", "calibrated_unreachable_quadratic", "sum"),
     ("θ ramp over 8 cycles: worst cycle miss / range", "style_path_error", "range"),
     ("calibrated ramp: worst cycle miss / range", "calibrated_style_path_error", "range"),
     ("cross-effect / direct effect", "style_cross_effect", "range"),
     ("unidentified components", "unidentified_components", "range"),
+    # structure.shrinkage=auto: the covariance prior's strength picked on held-back training frames
+    ("prior strength chosen (pseudo-frames)", "shrinkage_chosen", "range"),
 )
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
 PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
+                 ("grid-calibrated miss", "calibrated_style_error_grid/"),
+                 ("quadric-calibrated miss", "calibrated_style_error_quadratic/"),
                  ("calibrated ramp miss", "calibrated_style_path_error/"))
+#: The held-out Spearman over each kind of held-out take (experiments.heldout_styles), where a run logged it.
+SPEARMAN = "heldout_style_spearman"
+
+
+def _kind_columns(g: pd.DataFrame) -> list:
+    """Columns of the Spearman per held-out kind (``Spearman <kind>``), and per dimension and kind when the
+    group has several dimensions (``Spearman <measure> <kind>``), for the kinds the group's runs logged."""
+    from experiments.data import HELDOUT_KINDS
+    from experiments.heldout_styles import spearman_parts
+
+    parts = {c: spearman_parts(c) for c in g.columns if g[c].notna().any()}
+    dims = sorted({p[0] for p in parts.values() if p and p[0]})
+    out = []
+    for kind in HELDOUT_KINDS:
+        if (("", kind) in parts.values()) or any(p == (d, kind) for p in parts.values() for d in dims):
+            out.append((f"Spearman {kind}", f"{SPEARMAN}/{kind}", "range"))
+            if len(dims) > 1:
+                out += [(f"Spearman {d} {kind}", f"{SPEARMAN}/{d}/{kind}", "range") for d in dims]
+    return out
 
 
 def _range(v: np.ndarray) -> str:
@@ -43,20 +71,29 @@ def _range(v: np.ndarray) -> str:
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     """Rows per (structure, measure) of the runs (columns ``structure``, ``measure`` and the metric names)."""
+    from experiments.heldout_styles import spearman_parts
+
     rows = []
-    for (structure, measure), g in runs.groupby(["structure", "measure"], sort=True):
-        row = {"structure": structure, "measure": measure, "runs": len(g)}
+    # runs with and without the covariance prior (structure.shrinkage) are kept apart where both are tracked
+    prior = "shrinkage" in runs and runs["shrinkage"].astype(str).nunique() > 1
+    keys = ["structure", "shrinkage", "measure"] if prior else ["structure", "measure"]
+    for values, g in runs.groupby(keys, sort=True):
+        row = dict(zip(keys, values))
+        row["runs"] = len(g)
         columns = list(COLUMNS)
         for header, prefix in PER_DIMENSION:
-            dims = [c[len(prefix):] for c in g.columns if c.startswith(prefix) and g[c].notna().any()]
+            # a per-dimension name has no further "/" (".../speed/within_style" is the kind's, below)
+            dims = [c[len(prefix):] for c in g.columns if c.startswith(prefix) and g[c].notna().any()
+                    and "/" not in c[len(prefix):] and (prefix != SPEARMAN + "/" or spearman_parts(c)[0])]
             if len(dims) > 1:
                 columns += [(f"{header} {d}", prefix + d, "range") for d in sorted(dims)]
+        columns += _kind_columns(g)
         for header, name, how in columns:
             v = pd.to_numeric(g[name], errors="coerce").to_numpy(float) if name in g else np.full(len(g), np.nan)
             row[header] = (_range(v) if how == "range"
                            else (f"{int(np.nansum(v))}" if np.isfinite(v).any() else "-"))
         rows.append(row)
-    table = pd.DataFrame(rows)
+    table = pd.DataFrame(rows).fillna("-")          # a column another group has and this one has not
     # a column no group has a value of says nothing
     return table[[c for c in table.columns if not (table[c] == "-").all()]]
 
@@ -69,16 +106,19 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def tracked_runs(uri: str, experiment: str) -> pd.DataFrame:
-    """The experiment's finished runs with ``structure``, ``measure`` and their metrics (names without ``metrics.``)."""
+def tracked_runs(uri: str, experiment) -> pd.DataFrame:
+    """The finished runs of an experiment (or of a list of them) with ``structure``, ``shrinkage``, ``measure``
+    and their metrics (names without ``metrics.``)."""
     import mlflow
 
     mlflow.set_tracking_uri(uri)
-    df = mlflow.search_runs(experiment_names=[experiment], filter_string="attributes.status = 'FINISHED'")
+    names = [experiment] if isinstance(experiment, str) else list(experiment)
+    df = mlflow.search_runs(experiment_names=names, filter_string="attributes.status = 'FINISHED'")
     if df.empty:
         return df
     df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
     out = pd.DataFrame({"run_id": df["run_id"], "structure": df["params.structure.name"],
+                        "shrinkage": df.get("params.structure.shrinkage", pd.Series("0.0", index=df.index)),
                         "measure": df["params.data.style_measure"]})
     for c in df.columns:
         if c.startswith("metrics."):
@@ -104,8 +144,12 @@ def placement_rows(runs: pd.DataFrame) -> list[dict]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tracking-uri", required=True)
-    p.add_argument("--experiment", default="style_control")
+    p.add_argument("--experiment", nargs="+", default=["style_control"],
+                   help="one or more experiments whose runs make the table together")
     p.add_argument("--figure", type=Path, help="also write theta_hat against measured per structure (PNG)")
+    p.add_argument("--columns", nargs="+", metavar="WORD",
+                   help="only the columns whose header contains one of these words (besides structure, prior, "
+                        "measure and runs), e.g. --columns calibrat for the calibrations alone")
     args = p.parse_args(argv)
     runs = tracked_runs(args.tracking_uri, args.experiment)
     if runs.empty:
@@ -113,7 +157,12 @@ def main(argv=None) -> int:
 
         print(redact(f"no finished runs in experiment {args.experiment!r} of {args.tracking_uri}"), file=sys.stderr)
         return 1
-    print(markdown(summarise(runs)))
+    table = summarise(runs)
+    if args.columns:
+        keep = [c for c in table.columns if c in ("structure", "shrinkage", "measure", "runs")
+                or any(w in c for w in args.columns)]
+        table = table[keep]
+    print(markdown(table))
     if args.figure is not None:
         from reports.sections.style_placement import placement_figure
 

@@ -60,3 +60,88 @@ def test_bad_input_is_refused():
     np.testing.assert_allclose(cal.values_[0], [1.0, 2.0])
     with pytest.raises(ValueError, match="target must be 1 finite"):
         cal.theta_for([np.nan])
+
+
+def _grid(values=(-0.25, 0.5, 1.25)):
+    return np.array([[a, b] for a in values for b in values])
+
+
+def test_a_joint_quadric_is_recovered_and_inverted_where_the_pooled_calibration_misses():
+    """Measures exactly quadratic in theta with an interaction (measure 1 rises with theta_1 more at
+    high theta_0): the joint fit recovers the coefficients, meets any interior request exactly, and
+    the per-dimension calibration, pooling theta_0, misses it."""
+    from sdtg.synthesis.calibration import JointStyleCalibration, StyleCalibration
+
+    def truth(th):
+        th = np.atleast_2d(th)
+        return np.column_stack([0.5 + 1.2 * th[:, 0] + 0.1 * th[:, 1],
+                                0.1 - 0.05 * th[:, 0] + 0.2 * th[:, 1] + 0.15 * th[:, 0] * th[:, 1]
+                                + 0.05 * th[:, 1] ** 2])
+
+    grid = _grid()
+    joint = JointStyleCalibration.fit(grid, truth(grid), "quadratic")
+    # features 1, t0, t1, t0^2, t0 t1, t1^2
+    np.testing.assert_allclose(joint.coef_[:, 1], [0.1, -0.05, 0.2, 0.0, 0.15, 0.05], atol=1e-12)
+    assert joint.monotone_.all()
+    wanted = np.array([0.3, 0.9])
+    theta, reachable = joint.theta_for(truth(wanted)[0])
+    np.testing.assert_allclose(theta, wanted, atol=1e-8)
+    assert reachable.all()
+    pooled = StyleCalibration.fit(grid, truth(grid))
+    theta_pooled, _ = pooled.theta_for(truth(wanted)[0])
+    assert np.abs(truth(theta_pooled)[0, 1] - truth(wanted)[0, 1]) > 0.01       # the pooled map is off
+    # a request beyond what the box reaches is answered on the box's edge, not met
+    far, ok = joint.theta_for([truth([[2.0, 0.5]])[0, 0], 0.2])
+    assert far[0] == pytest.approx(1.25) and not ok[0]
+
+
+def test_a_plane_is_the_least_squares_plane_and_a_turning_quadric_is_not_monotone():
+    from sdtg.metrics.style_axes import style_effects
+    from sdtg.synthesis.calibration import JointStyleCalibration
+
+    rng = np.random.default_rng(0)
+    grid = _grid()
+    measured = rng.normal(size=grid.shape)
+    plane = JointStyleCalibration.fit(grid, measured, "linear")
+    np.testing.assert_allclose(plane.coef_[1:].T, style_effects(grid, measured), atol=1e-12)   # the same slopes
+    bowl = np.column_stack([(grid[:, 0] - 0.5) ** 2, grid[:, 1]])              # measure 0 turns at theta_0 0.5
+    turning = JointStyleCalibration.fit(grid, bowl, "quadratic")
+    assert turning.monotone_.tolist() == [False, True]
+    with pytest.raises(ValueError, match="do not determine them"):
+        JointStyleCalibration.fit(grid[:4], measured[:4], "quadratic")
+    with pytest.raises(ValueError, match="kind must be one of"):
+        JointStyleCalibration.fit(grid, measured, "cubic")
+
+
+def test_a_grid_calibration_reads_each_measure_at_the_requested_other_dimension():
+    """On a tensor grid with an interaction (the hand's rise with theta_1 grows with theta_0) and a
+    bilinear truth, the grid map is exact: it meets an interior request at its theta, where the
+    pooled per-dimension map misses; a non-monotone line is made monotone; a missing grid point refuses."""
+    from sdtg.synthesis.calibration import GridStyleCalibration, StyleCalibration, fit_joint_calibration
+
+    def truth(th):
+        th = np.atleast_2d(th)
+        return np.column_stack([0.5 + 1.2 * th[:, 0] + 0.1 * th[:, 1],
+                                0.1 - 0.05 * th[:, 0] + 0.2 * th[:, 1] + 0.3 * th[:, 0] * th[:, 1]])
+
+    grid = _grid()
+    cal = GridStyleCalibration.fit(grid, truth(grid))
+    assert [a.tolist() for a in cal.axes_] == [[-0.25, 0.5, 1.25]] * 2
+    wanted = np.array([0.3, 0.9])
+    np.testing.assert_allclose(cal.measure_at(wanted), truth(wanted)[0], atol=1e-12)      # bilinear: exact
+    theta, ok = cal.theta_for(truth(wanted)[0])
+    np.testing.assert_allclose(theta, wanted, atol=1e-6)
+    assert ok.all()
+    pooled, _ = StyleCalibration.fit(grid, truth(grid)).theta_for(truth(wanted)[0])
+    assert abs(truth(pooled)[0, 1] - truth(wanted)[0, 1]) > 0.01
+    # a spike along measure 0's own dimension (theta = (0.5, 0.5) at 2.5, above the 2.05 of (1.25, 0.5)) is
+    # pooled with its neighbour into one level, their mean: the line is monotone
+    spike = truth(grid)
+    spike[(grid[:, 0] == 0.5) & (grid[:, 1] == 0.5), 0] = 2.5
+    line = GridStyleCalibration.fit(grid, spike).values_[:, 1, 0]
+    np.testing.assert_allclose(line, [0.25, 2.275, 2.275], atol=1e-12)
+    with pytest.raises(ValueError, match="every combination"):
+        GridStyleCalibration.fit(grid[1:], truth(grid[1:]))
+    assert isinstance(fit_joint_calibration(grid, truth(grid), "grid"), GridStyleCalibration)
+    with pytest.raises(ValueError, match="kind must be one of"):
+        fit_joint_calibration(grid, truth(grid), "spline")

@@ -49,6 +49,15 @@ def test_held_out_walks_are_placed_at_their_knob_and_the_spearman_is_logged(walk
     assert res.metrics["heldout_style_spearman"] == pytest.approx(expected, abs=1e-12)
     assert res.metrics["heldout_style_not_placeable"] == 0
     assert record["spearman"]["hand_height_right"] == pytest.approx(expected, abs=1e-12)
+    # every walk held out here is at a knob no training walk has: the one kind's Spearman is the whole one
+    assert {r["kind"] for r in rows} == {"other_style"}
+    assert res.metrics["heldout_style_spearman/hand_height_right/other_style"] == pytest.approx(expected, abs=1e-12)
+    assert res.metrics["heldout_style_spearman/other_style"] == pytest.approx(expected, abs=1e-12)
+    assert "heldout_style_spearman/within_style" not in res.metrics
+    assert record["spearman_by_kind"] == {"other_style": {"hand_height_right": pytest.approx(expected, abs=1e-12)}}
+    # one estimate per take: the held-out estimate error is that of the recorded theta_hat
+    errors = [abs(r["theta_hat_search"] - r["theta"]) for r in rows]
+    assert res.metrics["heldout_style_estimate_error"] == pytest.approx(np.mean(errors), abs=1e-12)
     with open(res.artifact_dir / "style_estimates.csv") as f:
         table = list(csv.DictReader(f))
     assert [float(r["theta_hat"]) for r in table] == pytest.approx([r["theta_hat"] for r in rows])
@@ -78,7 +87,8 @@ def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(w
         return res.artifact_dir / path
 
     # one synthesis method's runs (``one``) are the figure's: the placement depends on the fit alone
-    builder = SimpleNamespace(runs=runs, one=runs, one_note="", data=SimpleNamespace(artifact=artifact))
+    builder = SimpleNamespace(runs=runs, one=runs, one_note="", data=SimpleNamespace(artifact=artifact),
+                              synthesised_plane=lambda run_id: ([], []))     # a P = 1 run: no theta plane
     rows = placement_rows(builder)
     assert len(rows) == 2 * len(KNOBS) and {r["label"] for r in rows} == {"dtg"}
     section = style_placement_section(builder)
@@ -86,6 +96,9 @@ def test_the_report_section_tabulates_the_logged_spearman_and_draws_every_take(w
     spearman = table.header.index("Spearman hand_height_right")
     assert table.rows[0][spearman].value == pytest.approx(res.metrics["heldout_style_spearman/hand_height_right"])
     assert table.rows[0][table.header.index("takes not placeable")].value == 0
+    kind = table.header.index("Spearman other_style")              # the walks held out are all of one kind
+    assert table.rows[0][kind].value == pytest.approx(res.metrics["heldout_style_spearman/other_style"])
+    assert "Spearman within_style" not in table.header and "Spearman other_style/hand_height_right" not in table.header
     (fig,) = [b for b in section.blocks if getattr(b, "id", "") == "style-placement"]
     assert fig.data[:8] == b"\x89PNG\r\n\x1a\n" and fig.data == placement_figure(rows)
 
@@ -139,8 +152,33 @@ def test_the_report_shows_calibrated_beside_raw_theta_control(requests_run):
     runs = derive(pd.DataFrame([{"run_id": "c" * 32, param("structure.name"): "dtg", param("hmm.seed"): "0",
                                  metric("fit_failed"): 0.0, **{metric(k): v for k, v in res.metrics.items()}}]))
     builder = SimpleNamespace(runs=runs, one=runs, one_note="",
-                              data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path))
+                              data=SimpleNamespace(artifact=lambda rid, path: res.artifact_dir / path),
+                              synthesised_plane=lambda run_id: ([], []))
     (table,) = [b for b in style_placement_section(builder).blocks if getattr(b, "id", "") == "calibrated-requests-table"]
     row = table.rows[0]
     assert row[table.header.index("calibrated: worst miss")].value == pytest.approx(res.metrics["calibrated_style_error"])
     assert row[table.header.index("raw theta: worst miss")].value == pytest.approx(res.metrics["uncalibrated_style_error"])
+
+
+def test_spearman_per_kind_ranks_each_kinds_takes_alone():
+    """Six takes, three of each kind, theta_hat and measured with known ranks: each kind's correlation
+    is scipy's over its own takes, and a metric name splits into its dimension and kind."""
+    from experiments.heldout_styles import spearman_by_kind, spearman_parts
+    from sdtg.metrics.style_placement import StylePlacement
+
+    theta = np.array([[0.1], [0.2], [0.3], [0.9], [0.5], [0.7]])
+    measured = np.array([[1.0], [2.0], [3.0], [1.0], [2.0], [3.0]])
+    kinds = ["within_style"] * 3 + ["other_style"] * 3
+    pls = [StylePlacement(f"t{h}", theta[h], 0.0, np.ones(1), np.ones(1), np.zeros(1), np.zeros(1, bool),
+                          np.ones(1, bool), []) for h in range(6)]
+    rho = spearman_by_kind(pls, measured, kinds, ["speed"])
+    assert rho["within_style"][0] == pytest.approx(1.0)
+    assert rho["other_style"][0] == pytest.approx(spearmanr(theta[3:, 0], measured[3:, 0]).statistic)   # -0.5
+    assert rho["other_style"][0] == pytest.approx(-0.5)
+    assert spearman_by_kind(pls[:3], measured[:3], kinds[:3], ["speed"]).keys() == {"within_style"}
+    assert spearman_parts("heldout_style_spearman") == ("", "")
+    assert spearman_parts("heldout_style_spearman/speed") == ("speed", "")
+    assert spearman_parts("heldout_style_spearman/within_style") == ("", "within_style")
+    assert spearman_parts("heldout_style_spearman/speed/other_style") == ("speed", "other_style")
+    assert spearman_parts("metrics.heldout_style_spearman/speed", "metrics.heldout_style_spearman") == ("speed", "")
+    assert spearman_parts("heldout_style_spearmanx") is None and spearman_parts("calibrated_style_error") is None

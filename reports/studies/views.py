@@ -18,7 +18,9 @@ pipeline logged, aggregated by the report's rules (:mod:`reports.stats`).
   without the covariance prior, its deficit decomposed (:mod:`reports.studies.dtg_generalisation`);
 - ``singular_control`` -- full covariances along a training-size axis, as encoded and without
   near-constant or dependent dimensions, the rank test and the condition bound apart
-  (:mod:`reports.studies.singular_control`).
+  (:mod:`reports.studies.singular_control`);
+- ``long_walks`` -- issue 21's judging grid: the gait figures logged per (run, theta) against the
+  issue's bounds, per data, structure, N and synthesis (:mod:`reports.studies.long_walks`).
 
 A reader that writes its own Markdown (the last two) gives its view a
 :class:`~reports.studies.tables.StudyText`; it keeps its own command
@@ -38,12 +40,13 @@ from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
 from reports.control import collect_control
 from reports.replication import UNIT_COLUMN, replication_line
-from reports.studies import dtg_generalisation, singular_control
+from reports.studies import dtg_generalisation, long_walks, singular_control
 from reports.stats import format_estimate
 from reports.selection import judged_method, one_method
 from reports.studies.tables import (StudyTable, StudyText, count_cell, estimate_cell, first_estimates, numbers,
                                     over_note, range_cell, worst_cell)
 from reports.tables import run_groups
+from reports.units import measure_display
 from reports.verdicts import ClaimSources, no_models
 
 #: The bound of issue 12 the planted-feet study reads: contact-foot speed at most this times the captures'.
@@ -290,7 +293,7 @@ WALKER_PRIOR_COLUMNS = (
     ("frames 1 cm under the floor", "floor_penetration_share", "positive"),
     ("ankle accel peak / takes'", "ankle_accel_peak_ratio", "positive"),
     ("swing clearance / takes'", "swing_clearance_ratio", "positive"),
-    ("hand height error against the walker's truth (cm)", "walker_style_mae", "positive"),
+    ("style error against the walker's truth (hand height: cm)", "_walker_style_cm", "positive"),
 )
 
 
@@ -299,7 +302,10 @@ def walker_prior_tables(data: SweepData) -> list[StudyTable]:
     likelihood and what the synthesis does (the gait checks that make it implausible)."""
     runs = data.runs[~data.runs["crashed"]]
     shrink = param("structure.shrinkage")
-    runs = runs.assign(_prior=runs[shrink].astype(str) if shrink in runs else "0.0", _floor_share=floor_share(runs))
+    measure = param("data.style_measure")     # tracked in SI units (m); shown as the report shows it (cm)
+    scale = runs[measure].map(lambda m: measure_display(m)[0]) if measure in runs else 1.0
+    runs = runs.assign(_prior=runs[shrink].astype(str) if shrink in runs else "0.0", _floor_share=floor_share(runs),
+                       _walker_style_cm=numbers(runs, metric("walker_style_mae")) * scale)
     rows, estimates = [], []
     for (prior, N, method), g in run_groups(runs.sort_values(["_prior", "N", "method", "seed"]),
                                             ["_prior", "N", "method"]):
@@ -334,6 +340,8 @@ STUDIES = {s.name: s for s in (
           "deficit decomposed", dtg_generalisation.tables),
     Study("singular_control", "full covariances from below D to far above it, as encoded and reduced: rank test "
           "and condition bound apart", singular_control.tables),
+    Study("long_walks", "issue 21's judging grid: pairs x DTG / diag / PCA-10 x N x seeds, 10 cycles: gait figures "
+          "per (run, theta) against the issue's bounds", long_walks.tables),
     Study("walker_prior", "the DTG on the walker with and without its covariance prior: held-out likelihood "
           "against what its synthesis does", walker_prior_tables),
 )}
