@@ -86,7 +86,7 @@ def tracked_sweep(uri: str, preset: str = "real_pairs", full_jobs: int = FULL_JO
     m, start = run.data.metrics, run.info.start_time / 1000.0
     command = " ".join(w for w in s.command.split() if not w.startswith(STORE_OPTIONS))
     jobs = int(m.get("n_runs", 0) + m.get("n_reused", 0))
-    parallel = run.data.tags.get("sdtg.n_jobs", "?")
+    parallel = launcher_jobs(run.data.tags.get("sdtg.sweep_dir", ""))
     if "sweep_seconds" in m and jobs == full_jobs:
         return {"sweep_id": s.run_id, "seconds": float(m["sweep_seconds"]), "done": jobs,
                 "n_reused": int(m.get("n_reused", 0)), "start": start, "end": start + float(m["sweep_seconds"]),
@@ -98,6 +98,18 @@ def tracked_sweep(uri: str, preset: str = "real_pairs", full_jobs: int = FULL_JO
     end = done["end_time"].max().timestamp()
     return {"sweep_id": s.run_id, "seconds": end - start, "done": len(done), "n_reused": 0, "start": start,
             "end": end, "command": command, "complete": False, "n_jobs": parallel}
+
+
+def launcher_jobs(sweep_dir: str) -> str:
+    """Jobs the sweep ran in parallel (``hydra.launcher.n_jobs`` of its ``multirun.yaml``), "?" when unreadable
+    (the tag ``sdtg.n_jobs`` counts the sweep's jobs, not its parallelism)."""
+    import yaml
+
+    try:
+        cfg = yaml.safe_load((Path(sweep_dir) / "multirun.yaml").read_text())
+        return str(cfg["hydra"]["launcher"]["n_jobs"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return "?"
 
 
 def load_over(log: Path, start: float, end: float) -> str:
@@ -151,7 +163,8 @@ def from_store(uri: str, load_log: Path | None) -> int:
     complete = all(s["complete"] for _, _, s in sweeps)
     rows += [{"step": f"reports.build --experiment {EXPERIMENT} --sweep-id <the real_pairs sweep> (on its "
                       f"{study['done']} runs)", "wall_s": round(r, 1), "measured": "yes", "exit": rc},
-             {"step": "total" + ("" if complete else " (extrapolated)"), "wall_s": round(total + r, 1),
+             {"step": "total: the sweeps' wall times added (the command runs them one after the other)"
+                      + ("" if complete else ", extrapolated"), "wall_s": round(total + r, 1),
               "measured": "yes" if complete else "no", "exit": rc}]
     load = "; ".join(loads) if loads else "load during the sweeps not recorded"
     (_, _, first), (_, _, last) = sweeps[0], sweeps[-1]
