@@ -38,11 +38,13 @@ from reports.claims.claim_linear_interpolation import interior_relative_error
 from reports.claims.claim_dtg_learns import floor_share
 from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
+from reports.control import collect_control
 from reports.replication import UNIT_COLUMN, replication_line
 from reports.studies import dtg_generalisation, long_walks, singular_control
 from reports.stats import format_estimate
-from reports.studies.tables import (StudyTable, count_cell, estimate_cell, first_estimates, numbers, over_note,
-                                    range_cell, worst_cell)
+from reports.selection import judged_method, one_method
+from reports.studies.tables import (StudyTable, StudyText, count_cell, estimate_cell, first_estimates, numbers,
+                                    over_note, range_cell, worst_cell)
 from reports.tables import run_groups
 from reports.units import measure_display
 from reports.verdicts import ClaimSources, no_models
@@ -99,10 +101,12 @@ def with_derived(runs: pd.DataFrame) -> pd.DataFrame:
 
 def claims_table(data: SweepData, name: str = "claims") -> StudyTable:
     """The report's claims judged on the study's runs (those decided from tracked runs alone: a claim
-    computed at build time from the models, claim 5, is the report's)."""
+    computed at build time from the models, claim 5, is the report's); claim 1 with its control runs
+    from the same store (:func:`reports.control.collect_control`)."""
+    control = collect_control(data.tracking_uri, data)
     rows = []
     for module in claim_modules():
-        claim = module.check(ClaimSources(data, no_models, []))
+        claim = module.check(ClaimSources(data, no_models, [], control))
         if claim.source != "tracked runs":
             continue
         number = format_estimate(claim.estimate) if claim.estimate is not None else "-"
@@ -154,7 +158,25 @@ def real_pairs_tables(data: SweepData) -> list[StudyTable]:
                        ["pair", "synthesis", "seeds"] + header, rows,
                        "Each pair's own figures: intervals over its EM seeds, which measure the optimiser, not the "
                        "data.")
-    return [claims_table(data), structures, pairs]
+    return [claims_table(data), structures, pairs, deficit_text(data)]
+
+
+def deficit_text(data: SweepData) -> StudyText:
+    """The DTG's held-out deficit on the within-style takes, decomposed from its runs'
+    ``heldout_attribution.json`` (:mod:`reports.studies.dtg_generalisation`'s tables; one synthesis
+    method's runs, since the fit, and so the attribution, does not depend on it)."""
+    judged = one_method(data, judged_method(data.runs))
+    df = dtg_generalisation.study_frame(judged.runs[~judged.runs["crashed"]])
+    per, dim = dtg_generalisation.decomposition(judged, df, prior="0")
+    if per is None:
+        return StudyText("deficit", "The DTG's held-out deficit decomposed",
+                         "No usable DTG run wrote heldout_attribution.json (metrics.heldout_attribution=true).")
+    lines = [f"Over {len(per)} pairs (each pair's seeds averaged first), DTG runs without a prior:", "",
+             *dtg_generalisation.decomposition_table(per)]
+    if dim is not None:
+        lines += ["", "Per body part, the fitted DTG minus the diagonal at the same responsibilities:", "",
+                  *dtg_generalisation.body_part_table(dim)]
+    return StudyText("deficit", "The DTG's held-out deficit decomposed", "\n".join(lines))
 
 
 # -- planted_feet -----------------------------------------------------------------------------------
