@@ -1,12 +1,12 @@
 """Wall time of the README's real-data study: ``experiment=real_pairs``, then its report.
 
     python benchmarks/bench_real_study.py              # seed 0 of every pair, structure and method (1/3), x 3
-    python benchmarks/bench_real_study.py --full       # the whole preset (210 jobs)
+    python benchmarks/bench_real_study.py --full       # the whole preset (its job count: experiments.run --help)
     python benchmarks/bench_real_study.py --quick      # one pair, one structure, one seed (checks the script)
     python benchmarks/bench_real_study.py --from-store sqlite:////tmp/h-ev20/mlflow.db --load-log /tmp/h-ev20/load.log
                                                        # the whole preset's tracked wall time, no rerun
 
-The whole study is :data:`FULL_JOBS` jobs (5 pairs x 4 structures x 3 seeds x 2 synthesis methods);
+The whole study is :data:`FULL_JOBS` jobs (5 pairs x 5 structures x 3 seeds x 2 synthesis methods, read from the preset);
 by default one EM seed of every pair, structure and method is run (a third: seeds change only
 the EM start, so a seed costs what another does) and the sweep's time is extrapolated by the job
 count; the table says which rows are measured and which extrapolated.  ``--from-store`` reruns
@@ -37,12 +37,20 @@ RESULTS = ROOT / "benchmarks" / "results"
 #: The README's real study (keep in step with the README's command).
 STUDY = ["experiment=real_pairs"]
 #: Jobs of the whole preset, and of each subset run here.
-FULL_JOBS = 5 * 4 * 3 * 2
+def preset_jobs(name: str) -> int:
+    """Jobs of the sweep preset ``conf/experiment/<name>.yaml`` (as ``--help`` counts them)."""
+    from experiments.presets import experiment_presets
+
+    (preset,) = [p for p in experiment_presets() if p.name == name]
+    return preset.jobs
+
+
+FULL_JOBS = preset_jobs("real_pairs")
 SUBSETS = {"full": ([], FULL_JOBS), "seed0": (["hmm.seed=0"], FULL_JOBS // 3),
            "quick": (["data.pair=0", "structure=dtg", "hmm.seed=0"], 2)}
 #: The sweeps of the README's command read by --from-store, in its order: (preset, jobs of the whole preset).
 #: Claim 1's control (the training-size axis) first: the report judges claim 1 with it.
-README_SWEEPS = (("training_size", 6 * 4 * 2 * 2), ("real_pairs", FULL_JOBS))
+README_SWEEPS = (("training_size", preset_jobs("training_size")), ("real_pairs", FULL_JOBS))
 #: Command-line options naming where a sweep was stored, left out of the command the README shows.
 STORE_OPTIONS = ("tracking.", "hydra.sweep.dir=")
 #: The experiment the study's runs land in (the data set's label).

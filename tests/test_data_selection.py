@@ -112,10 +112,10 @@ def test_presets_expand_to_the_documented_grids():
     from tests.test_experiments import composed
 
     jobs = expand_sweep(composed(["experiment=real_pairs"], hydra=True))
-    assert len(jobs) == 3 * 2 * 4 * 5          # seeds x synthesis x the structures the claims read x pairs
+    assert len(jobs) == 3 * 2 * 5 * 5          # seeds x synthesis x the structures the claims read x pairs
     assert {j[1] for j in jobs} == {"synthesis=keypose", "synthesis=mlpg_planted"}
     # seeds outermost, pairs innermost: a sweep stopped early has every pair at the seeds it reached
-    assert [j[0] for j in jobs[:40]] == ["hmm.seed=0"] * 40 and [j[3] for j in jobs[:5]] == [
+    assert [j[0] for j in jobs[:50]] == ["hmm.seed=0"] * 50 and [j[3] for j in jobs[:5]] == [
         f"data.pair={p}" for p in range(5)]
     planted = container(["experiment=real_pairs", "synthesis=mlpg_planted"])["synthesis"]
     assert (planted["method"], planted["planted_feet"]) == ("mlpg", True)

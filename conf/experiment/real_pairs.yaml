@@ -7,7 +7,7 @@
 # trajectory with planted feet, which uses the covariances). Each run holds out the other take
 # of each training style (metrics .../within_style) and takes of the other styles
 # (.../other_style); runs land in the data set's experiment (bandai_dataset1_walk).
-#   python -m experiments.run experiment=real_pairs     # 5 x 4 x 3 x 2 = 120 jobs, 2 in parallel
+#   python -m experiments.run experiment=real_pairs     # 5 x 5 x 3 x 2 = 150 jobs, 2 in parallel
 #   python -m experiments.run experiment=real_pairs data.pair=0 synthesis=keypose   # a slice
 #   python -m reports.studies --study real_pairs     # its tables, from the tracked runs (--docs: into docs/)
 # Cut to run here (issue 20): the first version (7 structures, 6 other-style takes, 8 cycles, plots)
@@ -52,9 +52,9 @@ hydra:
       hmm.seed: 0,1,2
       synthesis: keypose,mlpg_planted
       # what the claims read (reports/claims): full (claim 1), diag and dtg (claim 1's contrast, claim 2's
-      # DTG and baseline), pca10 (claim 2's best baseline on these takes: PCA-5 and PCA-10 within a few
-      # nats of each other, PCA-20 far behind). Left out: tree (a rival claim 2 only shows beside) and
-      # pca5 / pca20 -- a PCA run's mlpg synthesis is the dearest job (~3x a DTG's), so claim 3, which
-      # needs two k, is inconclusive on this preset (structure=full,diag,dtg,pca5,pca10 judges it).
-      structure: full,diag,dtg,pca10
+      # DTG and baseline), pca5 and pca10 (claim 2's best baseline on these takes, within a few nats of
+      # each other; claim 3's two k). Left out: tree (a rival claim 2 only shows beside) and pca20 (far
+      # behind on these takes). The banded ML trajectory made a PCA run's mlpg synthesis cheap enough
+      # (5x, docs/mlpg.md) to carry the second k.
+      structure: full,diag,dtg,pca5,pca10
       data.pair: 0,1,2,3,4
