@@ -16,9 +16,10 @@ A *fresh* cache is a new empty ``NUMBA_CACHE_DIR`` for every repeat (a fresh ins
 kernel compiled); *warm* is the same folder once filled.  Rows:
 
 * ``import numpy`` (the peer);
-* ``load kernels``: ``sdtg.compiled.load_kernels()`` alone (numba's import and every kernel's
-  compilation, or its load from the cache); ``kernel_s`` is what :func:`sdtg.compiled.kernel_seconds`
-  says the process spent on them;
+* ``load kernels``: ``sdtg.compiled.load_kernels(kernels_for("keypose"))`` alone -- the kernels a
+  first run (the paper's keypose synthesis) compiles: numba's import and each kernel's compilation,
+  or its load from the cache; ``kernel_s`` is what :func:`sdtg.compiled.kernel_seconds` says the
+  process spent on them (the ML trajectory's banded kernel compiles on the first mlpg run, ~3 s more);
 * ``paper run`` (unless ``--quick``): ``python -m experiments.run experiment=paper hmm.seed=0
   force=true`` on a temporary store, with the run's own ``compile_seconds`` and ``fit_seconds``
   metrics read from the store: the compile lands in the first, and ``fit_seconds`` is the same
@@ -43,7 +44,8 @@ from bench_io import child_cpu, save_table
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 10.0
-LOAD = ("import json; from sdtg.compiled import load_kernels, kernel_seconds; load_kernels(); "
+LOAD = ("import json; from sdtg.compiled import kernels_for, load_kernels, kernel_seconds; "
+        "load_kernels(kernels_for('keypose')); "
         "print(json.dumps({'kernel_s': kernel_seconds()}))")
 PAPER = ["-m", "experiments.run", "experiment=paper", "hmm.seed=0", "force=true"]
 
@@ -129,7 +131,8 @@ def main(argv=None) -> int:
     by = {r["measurement"]: r for r in rows}
     cold = by[names[1]]["kernel_s"]
     cpu = by[names[1]]["cpu_median_s"]       # the whole process's CPU: what the compile costs at any load
-    meta = (f"Cold start, medians of {repeats} interleaved repeats: the kernels compile in {cold:.1f} s wall, "
+    meta = (f"Cold start, medians of {repeats} interleaved repeats: the kernels a first (keypose) run uses "
+            f"compile in {cold:.1f} s wall, "
             f"{cpu:.1f} s CPU for the whole process, on a fresh numba cache (target <= {TARGET_S:g} s: "
             f"{'met' if cold <= TARGET_S else 'NOT met'} on wall, {'met' if cpu <= TARGET_S else 'NOT met'} on "
             f"CPU; wall is CPU only on an idle machine); process wall "

@@ -308,7 +308,7 @@ def _fit_model(model, s: Mapping, X, thetas):
 
 def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
     """Build the configured StyleHMM and fit it; a FitFailure is an outcome, not an error."""
-    from sdtg.compiled import load_kernels, take_kernel_seconds
+    from sdtg.compiled import kernels_for, load_kernels, take_kernel_seconds
     from sdtg.exceptions import FitFailure
     from sdtg.metrics import classify_fit, em_objective
     from sdtg.model import StyleHMM
@@ -327,8 +327,9 @@ def _fit(cfg: Mapping, enc: _Encoded, on_iteration: Callable | None) -> _Fit:
         groups=enc.encoder.joint_blocks() if s["block"] == "joint" else None, callback=callback,
         covariance_tying=h.get("covariance_tying", "none"))
     # the numba kernels compile (first run of an install) or load from numba's cache here, not
-    # inside the first EM iteration: compile_seconds, apart from fit_seconds
-    load_kernels()
+    # inside the first EM iteration: compile_seconds, apart from fit_seconds (the kernels this run's
+    # fit and synthesis use: a keypose run does not compile the ML trajectory's)
+    load_kernels(kernels_for((cfg.get("synthesis") or {}).get("method")))
     compile_seconds = take_kernel_seconds()
     if compile_seconds > 1.0:
         log.info("compiled the numba kernels in %.1f s (once per install: numba caches them on disk); "

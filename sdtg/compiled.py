@@ -19,6 +19,16 @@ import time
 #: The kernel modules, in the order a fit first needs them (forward kinematics reads the data).
 KERNEL_MODULES = ("sdtg.motion._fk_kernel", "sdtg.model._fb_kernels", "sdtg.structure._numba_kernels",
                   "sdtg.synthesis.mlpg._band_kernel")
+#: The kernel modules every fit needs.
+FIT_KERNEL_MODULES = KERNEL_MODULES[:3]
+#: The kernel modules a synthesis method needs beyond them: the ML trajectory's banded assembly
+#: (about a quarter of a fresh install's compile, which a keypose run need not pay).
+SYNTHESIS_KERNEL_MODULES = {"mlpg": ("sdtg.synthesis.mlpg._band_kernel",)}
+
+
+def kernels_for(synthesis_method: str | None = None) -> tuple[str, ...]:
+    """The kernel modules a fit followed by ``synthesis_method`` (None: no synthesis) uses."""
+    return FIT_KERNEL_MODULES + SYNTHESIS_KERNEL_MODULES.get(str(synthesis_method), ())
 
 _seconds: dict[str, float] = {}
 _taken: set[str] = set()     #: modules whose seconds :func:`take_kernel_seconds` has handed out
@@ -71,5 +81,5 @@ def load_kernels(modules=KERNEL_MODULES) -> float:
     return time.perf_counter() - t0
 
 
-__all__ = ["KERNEL_MODULES", "kernel_import_seconds", "kernel_seconds", "load_kernels", "record_import",
-           "take_kernel_seconds"]
+__all__ = ["FIT_KERNEL_MODULES", "KERNEL_MODULES", "SYNTHESIS_KERNEL_MODULES", "kernel_import_seconds",
+           "kernel_seconds", "kernels_for", "load_kernels", "record_import", "take_kernel_seconds"]

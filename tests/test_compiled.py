@@ -132,3 +132,22 @@ def test_forward_kinematics_accepts_int32_parents_and_equals_the_chain_rule():
     # joint 1 = root + Rz90 (1,0,0) = root + (0,1,0); joint 2 = joint 1 + Rz180 (1,0,0) = joint 1 + (-1,0,0)
     expected = np.array([[[2, 0, 0], [2, 1, 0], [1, 1, 0]], [[0, 3, 0], [0, 4, 0], [-1, 4, 0]]], dtype=float)
     np.testing.assert_allclose(pos, expected, atol=1e-12)
+
+
+def test_a_keypose_run_loads_the_fit_kernels_only_and_an_mlpg_run_the_banded_one_too():
+    import subprocess
+    import sys
+
+    from sdtg import compiled
+
+    assert set(compiled.FIT_KERNEL_MODULES) | {m for ms in compiled.SYNTHESIS_KERNEL_MODULES.values() for m in ms} \
+        == set(compiled.KERNEL_MODULES), "every kernel module is a fit's or a synthesis method's"
+    assert compiled.kernels_for("keypose") == compiled.kernels_for(None) == compiled.FIT_KERNEL_MODULES
+    assert "sdtg.synthesis.mlpg._band_kernel" in compiled.kernels_for("mlpg")
+    # in a fresh process (this one may hold every module already): the banded kernel is not compiled
+    # or loaded for a keypose run -- a quarter of a fresh install's compile
+    code = ("import sys; from sdtg.compiled import kernels_for, load_kernels, kernel_import_seconds; "
+            "load_kernels(kernels_for('keypose')); print(sorted(kernel_import_seconds())); "
+            "print('sdtg.synthesis.mlpg._band_kernel' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == str(sorted(compiled.FIT_KERNEL_MODULES)) and out[1] == "False"
