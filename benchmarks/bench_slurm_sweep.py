@@ -20,7 +20,6 @@ from its start to its end:
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import statistics
@@ -32,7 +31,8 @@ from datetime import datetime
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_io import save_table  # noqa: E402  (benchmarks/ is not a package)
 sys.path.insert(0, str(ROOT / "tests"))
 
 from support.slurm import cluster as cluster_mod  # noqa: E402
@@ -127,17 +127,10 @@ def main(argv=None) -> int:
             f"{cluster.node['cpus']} CPUs), measured by `benchmarks/bench_slurm_sweep.py`: python "
             f"{platform.python_version()}, 1-min load average {load0:.1f} -> {load1:.1f} "
             f"({time.strftime('%Y-%m-%d')}).")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / "slurm_sweep"
-    with open(out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    out.with_suffix(".meta.txt").write_text(meta + "\n")
-    print("\n" + meta + "\n")
+    written = save_table("slurm_sweep", rows, meta)
     for r in rows:
         print(f"{r['phase']:<52} {r['wall_s']:7.1f} s  {r['detail']}")
-    print(f"\nwrote {out.with_suffix('.csv')}")
+    print(f"\nwrote {written}")
     if args.update_docs:
         sys.path.insert(0, str(ROOT / "benchmarks"))
         import update_readme
