@@ -477,10 +477,11 @@ class _SideModels:
     accelerations: object = None   #: StateAccelerations (synthesis.accelerations, mlpg)
     floor: object = None           #: FloorLevels (synthesis.floor, mlpg)
     phase_keys: object = None      #: PhaseKeyPoses (synthesis.keypose_phase_bins > 0, keypose)
+    phase_means: object = None     #: PhaseMeans (synthesis.mean_phase_bins > 0, mlpg)
 
     def synthesize_kwargs(self) -> dict:
         return {"contacts": self.contacts, "accelerations": self.accelerations, "floor": self.floor,
-                "phase_keys": self.phase_keys}
+                "phase_keys": self.phase_keys, "phase_means": self.phase_means}
 
 
 def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None = None):
@@ -528,6 +529,10 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
 
         side.floor = FloorLevels.learn(enc.encoder, train_motions, **detector)
         (art / "floor_levels.json").write_text(json.dumps(side.floor.to_dict(), indent=2))
+    if method == "mlpg" and int(scfg.get("mean_phase_bins", 0)) > 0:
+        from sdtg.synthesis import PhaseMeans
+
+        side.phase_means = PhaseMeans.learn(model, enc.X, enc.thetas, phase_bins=int(scfg["mean_phase_bins"]))
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
 

@@ -88,7 +88,7 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
     if method == "mlpg":
         options = {"method": "mlpg", "mode": scfg["mixture"] if scfg["mixture"] in ("dominant", "em") else "dominant",
                    "contact_sigma": float(scfg.get("planted_sigma_m_s", 0.02)),
-                   **{k: v for k, v in (side or {}).items() if k in ("contacts", "accelerations", "floor")}}
+                   **{k: v for k, v in (side or {}).items() if k in ("contacts", "accelerations", "floor", "phase_means")}}
     else:
         options = {"mode": scfg["mixture"] if scfg["mixture"] in ("dominant", "weighted") else "dominant"}
 

@@ -19,6 +19,8 @@ The rooms, in the order a synthesis passes them:
   ML trajectory's feet on the floor;
 * :mod:`~sdtg.synthesis.accelerations` -- the states' accelerations, a delta-delta window
   as a side model of the ML trajectory (smooth swings);
+* :mod:`~sdtg.synthesis.phase_means` -- the states' means per part of their hold, so the ML
+  trajectory of a state that spans a swing rises and falls;
 * :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
   :func:`sample_motion`, which draws from the model instead;
 * :mod:`~sdtg.synthesis.style_path` -- :func:`synthesize_style_path`, one walk whose theta follows
@@ -37,6 +39,7 @@ from sdtg.synthesis.generate import MAX_FRAMES, METHODS, mlpg_along_path, sample
 from sdtg.synthesis.keypose import KEY_POSE_MODES, PhaseKeyPoses, hermite_frames, key_poses
 from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
                                  mlpg_trajectory, structured_precision, trajectory_log_likelihood)
+from sdtg.synthesis.phase_means import PhaseMeans
 from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
 from sdtg.synthesis.result import ExtrapolationWarning, SynthesisResult, check_style
 from sdtg.synthesis.state_path import CYCLES, best_path
@@ -44,7 +47,7 @@ from sdtg.synthesis.style_path import measure_per_cycle, style_at, synthesize_st
 
 __all__ = [
     "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES",
-    "MAX_FRAMES", "METHODS", "MIXTURE_MODES", "PHASE_BINS", "PhaseKeyPoses", "PlantedFeet", "SIGMA_M_S", "SOLVERS",
+    "MAX_FRAMES", "METHODS", "MIXTURE_MODES", "PHASE_BINS", "PhaseKeyPoses", "PhaseMeans", "PlantedFeet", "SIGMA_M_S", "SOLVERS",
     "JointStyleCalibration", "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult",
     "mlpg_along_path",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",

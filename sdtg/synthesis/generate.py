@@ -33,7 +33,8 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
-               cycle: str = "probable", accelerations=None, floor=None, phase_keys=None) -> SynthesisResult:
+               cycle: str = "probable", accelerations=None, floor=None, phase_keys=None,
+               phase_means=None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -99,6 +100,11 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         each step's lift and landing instead of the states' averaged poses (``mode`` is then
         unused; the result's ``key_times``, ``durations`` and ``key_poses`` are per key, B per
         path entry); None: the state means (the paper).
+    phase_means : PhaseMeans, optional
+        mlpg only: the states' mean residuals per part of their hold
+        (:meth:`~sdtg.synthesis.phase_means.PhaseMeans.learn`), added to each frame's means so a
+        state that spans a swing observes its rise and fall; None: each state's means on every
+        frame of its hold.
 
     Returns
     -------
@@ -135,11 +141,14 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     if floor is not None and method != "mlpg":
         raise ValueError("floor (the captures' floor and contact heights) constrains the ML trajectory: "
                          "use method='mlpg'")
+    if phase_means is not None and method != "mlpg":
+        raise ValueError("phase_means (the states' means per part of a hold) shape the ML trajectory: use "
+                         "method='mlpg' (keypose's analogue is phase_keys)")
     if phase_keys is not None and method != "keypose":
         raise ValueError("phase_keys (key poses per part of a hold) are the keypose method's: use method='keypose'")
     if method == "mlpg":
         return _synthesize_mlpg(model, theta, encoder, visits, dur, dt, mode, sampled, random_state, contacts,
-                                contact_sigma, accelerations, floor)
+                                contact_sigma, accelerations, floor, phase_means)
     # A looped cycle closes on its first key pose again.
     path = visits + [visits[0]] if is_cycle and cyclic else visits
     return synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic, phase_keys)
@@ -174,7 +183,7 @@ def _check_length(one_pass, dur, repeats, max_frames):
 
 
 def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random_state, contacts=None,
-                     contact_sigma=None, accelerations=None, floor=None) -> SynthesisResult:
+                     contact_sigma=None, accelerations=None, floor=None, phase_means=None) -> SynthesisResult:
     """``synthesize(method="mlpg")``: the state path expanded to frames, then the ML trajectory."""
     if mode not in MIXTURE_MODES:
         raise ValueError(f"mode must be 'dominant' or 'em' for method='mlpg'; got {mode!r}")
@@ -183,16 +192,17 @@ def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random
     else:
         held = dur[np.asarray(path)]
     return mlpg_along_path(model, theta, encoder, path, held, dt, mode=mode, contacts=contacts,
-                           contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
+                           contact_sigma=contact_sigma, accelerations=accelerations, floor=floor,
+                           phase_means=phase_means)
 
 
 def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str = "dominant", contacts=None,
-                    contact_sigma=None, accelerations=None, floor=None) -> SynthesisResult:
+                    contact_sigma=None, accelerations=None, floor=None, phase_means=None) -> SynthesisResult:
     """The ML trajectory along a state path with given holds, at one style or at a style per frame.
 
     The second half of ``synthesize(method="mlpg")`` (which picks the path and holds); with a
     style per frame (:func:`sdtg.synthesis.style_path.synthesize_style_path`) every frame's means
-    -- the states' components and the accelerations' -- are at that frame's style, as they are
+    -- the states' components, the accelerations' and the phase means' -- are at that frame's style, as they are
     (:func:`~sdtg.synthesis.mlpg.mlpg_trajectory`).
 
     Parameters
@@ -209,7 +219,7 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
         Frames each path entry is held for.
     frame_time : float
         Seconds per frame.
-    mode, contacts, contact_sigma, accelerations, floor
+    mode, contacts, contact_sigma, accelerations, floor, phase_means
         As :func:`synthesize` (``method="mlpg"``).
 
     Returns
@@ -247,9 +257,16 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
             raise ValueError(f"accelerations were learned at {accelerations.frame_time} s per frame; the synthesis "
                              f"runs at {dt} (frame_time=None gives the encoder's)")
         prior = accelerations.prior(states, theta)
+    offsets = None
+    if phase_means is not None:
+        if phase_means.coefficients.shape[0] != model.n_states:
+            raise ValueError(f"phase_means has {phase_means.coefficients.shape[0]} states; the model has "
+                             f"{model.n_states}")
+        offsets = phase_means.frame_offsets(states, theta)
     poses = mlpg_trajectory(model, theta, states, static_idx, velocity_idx, dt, mixture=mode,
                             free_static=tuple(int(i) for i in drift_static),
-                            exp_maps=encoder_exp_maps(encoder), penalty=penalty, prior=prior)
+                            exp_maps=encoder_exp_maps(encoder), penalty=penalty, prior=prior,
+                            mean_offsets=offsets)
     if not np.isfinite(poses).all():
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     starts = np.concatenate([[0], np.cumsum(np.asarray(held, dtype=float))[:-1]])

@@ -58,7 +58,7 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
                           durations=None, mode: str = "dominant", cycle: str = "probable",
                           frame_time: float | None = None, method: str = "keypose", contacts=None,
                           contact_sigma: float | None = None, accelerations=None,
-                          floor=None) -> SynthesisResult:
+                          floor=None, phase_means=None) -> SynthesisResult:
     """One walk of ``n_cycles`` gait cycles whose style follows keyframes ``(times[k], thetas[k])``.
 
     Parameters
@@ -87,7 +87,7 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
     method : {"keypose", "mlpg"}
         The paper's key poses and Hermite curve, each visit at its own theta; or the ML trajectory
         with each frame's means at the theta of that frame's time (its middle, in cycles).
-    contacts, contact_sigma, accelerations, floor
+    contacts, contact_sigma, accelerations, floor, phase_means
         mlpg only: the side models of :func:`~sdtg.synthesis.synthesize`.
 
     Returns
@@ -99,8 +99,8 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
 
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {method!r}")
-    if method == "keypose" and any(x is not None for x in (contacts, accelerations, floor)):
-        raise ValueError("contacts, accelerations and floor shape the ML trajectory: use method='mlpg'")
+    if method == "keypose" and any(x is not None for x in (contacts, accelerations, floor, phase_means)):
+        raise ValueError("contacts, accelerations, floor and phase_means shape the ML trajectory: use method='mlpg'")
     if isinstance(n_cycles, bool) or not isinstance(n_cycles, (int, np.integer)) or n_cycles < 1:
         raise ValueError(f"n_cycles must be an integer >= 1; got {n_cycles!r}")
     th = np.asarray(thetas, dtype=float)
@@ -122,7 +122,8 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         n_frames = state_sequence(path, held).size
         frame_theta = style_at(times, th, (np.arange(n_frames) + 0.5) / cycle_frames)
         return mlpg_along_path(model, frame_theta, encoder, path, held, dt, mode=mode, contacts=contacts,
-                               contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
+                               contact_sigma=contact_sigma, accelerations=accelerations, floor=floor,
+                               phase_means=phase_means)
     # each visit's time in cycles: the middle of its hold over one cycle's frames
     mid = (np.cumsum(held) - 0.5 * held) / cycle_frames
     visit_theta = style_at(times, th, mid)

@@ -72,7 +72,7 @@ def _frame0_anchor(anchor, frame0_mean, windows) -> np.ndarray:
 def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, *, components=None,
                     mixture: str = "dominant", free_static=(), anchor=None, n_em_iter: int = 10,
                     tol: float = 1e-6, solver: str = "auto", exp_maps=None, n_exp_iter: int = 20,
-                    penalty=None, prior=None, return_info: bool = False):
+                    penalty=None, prior=None, mean_offsets=None, return_info: bool = False):
     """Maximum-likelihood pose trajectory of a StyleHMM along a state sequence.
 
     Maximises sum_t log N(y_t; Z_q(t) Omega, Sigma_q(t)) over the non-velocity dims, the
@@ -144,6 +144,11 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
         log-likelihood plus it).  E.g. the states' accelerations,
         :meth:`sdtg.synthesis.StateAccelerations.prior` (a delta-delta window as a side model).
         The returned ``log_likelihood`` is the model's alone.
+    mean_offsets : ndarray (T, D), optional
+        Added to every component's mean at each frame (the precisions unchanged): e.g. the states'
+        means per part of their hold, :meth:`sdtg.synthesis.PhaseMeans.frame_offsets`, so a state
+        that spans a swing observes its rise and fall.  The returned ``log_likelihood`` is then
+        under the shifted means.
     return_info : bool
         Also return a dict: ``log_likelihood`` (mixture, sum over frames), ``history`` (one
         log-likelihood per solve), ``solver``, ``components`` (T,) of the most responsible
@@ -165,12 +170,18 @@ def mlpg_trajectory(model, theta, states, static_idx, velocity_idx, frame_time, 
     given = components is not None
     if not given:
         components = np.argmax(model.weights_, axis=1)[q]
-    if theta.ndim == 2:
-        omega = np.column_stack([theta, np.ones(q.size)])                  # (T, P+1)
+    if mean_offsets is not None:
+        mean_offsets = np.asarray(mean_offsets, dtype=float)
+        if mean_offsets.shape != (q.size, D) or not np.isfinite(mean_offsets).all():
+            raise ValueError(f"mean_offsets must be finite, (T, D) = ({q.size}, {D}); got shape {mean_offsets.shape}")
+    if theta.ndim == 2 or mean_offsets is not None:
+        omega = (np.column_stack([theta, np.ones(q.size)]) if theta.ndim == 2
+                 else np.broadcast_to(np.append(theta, 1.0), (q.size, theta.size + 1)))       # (T, P+1)
+        shift = 0.0 if mean_offsets is None else mean_offsets
         # every component of a state on the path at every frame's style (only its state's frames are used)
-        blocks = {(j, m): ComponentBlocks(model.covariances_[j][m], omega @ model.means_[j, m].T, windows)
+        blocks = {(j, m): ComponentBlocks(model.covariances_[j][m], omega @ model.means_[j, m].T + shift, windows)
                   for j in np.unique(q) for m in range(M)}
-        frame_means = np.einsum("tdp,tp->td", model.means_[q, components], omega)      # (T, D)
+        frame_means = np.einsum("tdp,tp->td", model.means_[q, components], omega) + shift      # (T, D)
     else:
         mu = model.means_ @ np.append(theta, 1.0)          # (N, M, D)
         blocks = {(j, m): ComponentBlocks(model.covariances_[j][m], mu[j, m], windows)

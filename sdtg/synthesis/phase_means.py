@@ -1,0 +1,152 @@
+"""The states' means per part of their hold: a static-window mean that rises and falls (issue 21).
+
+With four states per gait cycle one state spans a whole swing of a foot.  The ML trajectory
+observes that state's one mean pose, half-way up the swing, on every frame of its hold, and
+only the (first-difference) velocity means say that the foot goes up and comes down again: the
+trajectory flattens the swing (on the shared Bandai walks, DTG N = 4, the ankle rose to a median
+0.50x the captures' clearance; diag 0.28x).  :class:`~sdtg.synthesis.keypose.PhaseKeyPoses`
+fixed the same for the keypose method by a key pose per part of each hold.
+
+:class:`PhaseMeans` is its analogue for the ML trajectory, beside the delta-delta side model of
+:class:`~sdtg.synthesis.accelerations.StateAccelerations`: per state j and part b of its hold
+(:func:`~sdtg.synthesis.contacts.hold_bins`) the mean residual of the training frames from the
+state's dominant component mean, linear in the style as the model's means are,
+
+    r_(j, b)(theta) = mean over frames t of (j, b) of  y_t - Z_(j, m*) [theta; 1],
+
+learned along the training takes' Viterbi paths (:func:`~sdtg.synthesis.phase_statistics.phase_regression`).
+Frame t of a synthesis then observes every component of its state at the mean shifted by its
+part's residual, with the component's own covariance:
+
+    sum_t log N(y_t; Z_(q_t, m) Omega + r_(q_t, b_t)(theta), Sigma_(q_t, m)),
+
+so with the dominant component each frame's mean is the mean training pose of its part of the
+hold, and the swing a state spans gets its rise, its peak and its fall.  The objective stays
+exactly quadratic (the means move, the precisions do not): :func:`~sdtg.synthesis.mlpg.mlpg_trajectory`
+takes the residuals as ``mean_offsets``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
+from sdtg.synthesis.phase_statistics import phase_regression
+
+#: Fewest training frames a part of a hold needs for its own mean; sparser parts take the state's.
+MIN_FRAMES = 3
+
+
+@dataclass
+class PhaseMeans:
+    """Mean residuals from the states' dominant component means, per state and part of hold.
+
+    Attributes
+    ----------
+    coefficients : ndarray (N, B, D, P + 1)
+        The residual of state j, part b at style theta is ``coefficients[j, b] @ [theta, 1]``
+        (feature units): the least-squares line through the residuals of that part's training
+        frames (their mean where only one style was seen).
+    counts : ndarray (N, B)
+        Training frames behind each line before any fall-back (a part with fewer than
+        ``min_frames`` takes its state's line over all its parts; 0: never visited).
+    """
+
+    coefficients: np.ndarray
+    counts: np.ndarray
+
+    def __post_init__(self):
+        self.coefficients = np.asarray(self.coefficients, dtype=float)
+        self.counts = np.asarray(self.counts, dtype=float)
+        if self.coefficients.ndim != 4 or self.counts.shape != self.coefficients.shape[:2]:
+            raise ValueError(f"PhaseMeans: coefficients must be (N, B, D, P+1) and counts (N, B); got "
+                             f"{self.coefficients.shape}, {self.counts.shape}")
+        if not np.isfinite(self.coefficients).all():
+            raise ValueError("PhaseMeans: coefficients must be finite")
+
+    @property
+    def n_bins(self) -> int:
+        """B, the parts of each state's hold with their own mean."""
+        return self.coefficients.shape[1]
+
+    @classmethod
+    def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
+              min_frames: int = MIN_FRAMES) -> "PhaseMeans":
+        """The mean residual of each state's parts of hold, along the training takes' Viterbi paths.
+
+        Parameters
+        ----------
+        model : StyleHMM
+            Fitted on ``sequences`` with ``styles``.
+        sequences : list of ndarray (T_k, D)
+            The training pose vectors (``encoder.transform`` of the takes).
+        styles : array-like (K, P) or (K,)
+        phase_bins : int
+            Parts per hold (:func:`~sdtg.synthesis.contacts.hold_bins`); 1: one residual per state
+            (its line over all its frames, against its dominant component's).
+        min_frames : int
+            A part with fewer training frames takes its state's residual (a state with fewer, the
+            pooled one of all states).
+
+        Returns
+        -------
+        PhaseMeans
+        """
+        sequences = list(sequences)
+        S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
+        paths = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
+        return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames)
+
+    @classmethod
+    def from_paths(cls, model, paths, sequences, styles, *, phase_bins: int = PHASE_BINS,
+                   min_frames: int = MIN_FRAMES) -> "PhaseMeans":
+        """:meth:`learn` along given state paths (one per sequence)."""
+        if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
+            raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
+        B = int(phase_bins)
+        S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
+        dominant = model.means_[np.arange(model.n_states), np.argmax(model.weights_, axis=1)]   # (N, D, P+1)
+        if S.shape[1] + 1 != dominant.shape[-1]:
+            raise ValueError(f"styles have {S.shape[1]} value(s) each; the model's means take {dominant.shape[-1] - 1}")
+        residuals, z, states, bins = [], [], [], []
+        for q, x, s in zip(paths, sequences, S):
+            q, x = np.asarray(q, dtype=int), np.asarray(x, dtype=float)
+            if len(q) != len(x):
+                raise ValueError(f"a path has {len(q)} frames, its sequence {len(x)}")
+            omega = np.append(s, 1.0)
+            residuals.append(x - dominant[q] @ omega)
+            z.append(np.broadcast_to(omega, (len(x), omega.size)))
+            states.append(q)
+            bins.append(hold_bins(q, B))
+        coef, _, counts = phase_regression(np.concatenate(residuals), np.concatenate(z), np.concatenate(states),
+                                           np.concatenate(bins), model.n_states, B, min_frames)
+        return cls(coef, counts)
+
+    def residuals(self, theta) -> np.ndarray:
+        """(N, B, D): the residuals at style ``theta`` (P,)."""
+        theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+        P1 = self.coefficients.shape[-1]
+        if theta.shape != (P1 - 1,):
+            raise ValueError(f"theta must have {P1 - 1} value(s); got {theta.size}")
+        return self.coefficients @ np.append(theta, 1.0)
+
+    def frame_offsets(self, states, theta) -> np.ndarray:
+        """(T, D): each frame's residual, its state's at its part of the hold, at style ``theta`` (P,)
+        or at each frame's own style ``theta`` (T, P)."""
+        q = np.asarray(states, dtype=int).ravel()
+        N = self.coefficients.shape[0]
+        if q.size == 0 or q.min() < 0 or q.max() >= N:
+            raise ValueError(f"states must be frames of states 0..{N - 1}; got {q.size} frames")
+        b = hold_bins(q, self.n_bins)
+        th = np.asarray(theta, dtype=float)
+        if th.ndim == 2:
+            P1 = self.coefficients.shape[-1]
+            if th.shape != (q.size, P1 - 1):
+                raise ValueError(f"a per-frame theta must be (T, P) = ({q.size}, {P1 - 1}); got {th.shape}")
+            return np.einsum("tdp,tp->td", self.coefficients[q, b], np.column_stack([th, np.ones(q.size)]))
+        return self.residuals(theta)[q, b]
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (nested lists)."""
+        return {"counts": self.counts.tolist(), "coefficients": self.coefficients.tolist()}
