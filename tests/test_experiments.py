@@ -142,6 +142,7 @@ def test_config_hash_and_flatten():
     (["synthesis.accelerations_phase_bins=0"], "synthesis.accelerations_phase_bins", "0"),
     (["synthesis.floor=1.5"], "synthesis.floor", "1.5"),
     (["synthesis.keypose_phase_bins=-1"], "synthesis.keypose_phase_bins", "-1"),
+    (["synthesis.mean_phase_bins=-1"], "synthesis.mean_phase_bins", "-1"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:
@@ -620,8 +621,8 @@ def test_mlflow_server_serves_the_sweep_over_rest(sweep):
 @pytest.mark.parametrize("method, extra", [("mlpg", ["synthesis.planted_feet=true"]),
                                            ("keypose", ["synthesis.keypose_phase_bins=3"])])
 def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method, extra, tmp_path):
-    """Defaults: accelerations and floor for mlpg (each learned once, written beside the contacts), phase key
-    poses for keypose when asked; the pipeline's synthesis is synthesize() with exactly those models."""
+    """Defaults: accelerations, floor and phase means (thirds) for mlpg (each learned once, written beside the
+    contacts), phase key poses for keypose when asked; the pipeline's synthesis is synthesize() with exactly those models."""
     from experiments.pipeline import _encode, _side_models, _synthesize
     from sdtg.model import StyleHMM
     from sdtg.synthesis import expected_durations, synthesize
@@ -633,10 +634,11 @@ def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method
     side = _side_models(model, enc, data, cfg, tmp_path)
     if method == "mlpg":
         assert side.phase_keys is None and side.accelerations.coefficients.shape[:2] == (3, 3)
+        assert side.phase_means.coefficients.shape[:2] == (3, 3)
         assert side.floor.feet and (tmp_path / "floor_levels.json").exists()
         assert (tmp_path / "state_contacts.json").exists()
     else:
-        assert side.accelerations is side.floor is side.contacts is None
+        assert side.accelerations is side.floor is side.contacts is side.phase_means is None
         assert side.phase_keys.n_bins == 3 and not (tmp_path / "floor_levels.json").exists()
     got = _synthesize(model, np.array([0.5]), enc.encoder, cfg["synthesis"], side).poses
     durations = np.minimum(expected_durations(model.transmat_), float(cfg["synthesis"]["max_state_frames"]))

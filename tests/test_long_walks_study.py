@@ -97,3 +97,6 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True",
                             "synthesis.accelerations": "False", "synthesis.floor": "False"}) == \
         "mlpg + planted (no side terms)"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.accelerations": "True",
+                            "synthesis.floor": "True", "synthesis.mean_phase_bins": "3"}) == \
+        "mlpg + planted + accelerations + floor + 3 means per state"
