@@ -248,6 +248,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _choice("synthesis.floor", sy.get("floor", False), (True, False))
     _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
     _int("synthesis.mean_phase_bins", sy.get("mean_phase_bins", 0), 0)
+    _choice("synthesis.mean_phase_interpolate", sy.get("mean_phase_interpolate", False), (True, False))
 
 
 def _check_metrics(m: Mapping) -> None:

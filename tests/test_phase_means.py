@@ -141,6 +141,43 @@ def test_a_swing_one_state_spans_rises_to_its_middle_thirds_mean():
     assert phased[first[0], 0] < 0.7 and phased[first[-1], 0] < 0.7
 
 
+def test_interpolated_means_are_the_lines_between_each_parts_mean_at_its_middle_frame():
+    """With interpolate, base + offsets is np.interp (per dim) through each part's mean (base + its residual)
+    at the part's middle frame, flat outside the first and last; without, the steps."""
+    rng = np.random.default_rng(6)
+    N, B, d = 3, 3, 4
+    pm = PhaseMeans(rng.normal(size=(N, B, d, 2)), np.ones((N, B)), interpolate=True)
+    q = np.repeat([0, 1, 2, 0, 2], [9, 6, 7, 9, 4])
+    base = rng.normal(size=(N, d))[q]
+    steps = PhaseMeans(pm.coefficients, pm.counts).frame_offsets(q, [0.4])
+    part = q * B + hold_bins(q, B)
+    starts = np.r_[0, np.flatnonzero(np.diff(part)) + 1]
+    ends = np.r_[starts[1:], q.size]
+    centres = [(a + e - 1) / 2 for a, e in zip(starts, ends)]
+    line = np.column_stack([np.interp(np.arange(q.size), centres, [(base + steps)[a:e, k].mean() for a, e in
+                                                                      zip(starts, ends)]) for k in range(d)])
+    np.testing.assert_allclose(base + pm.frame_offsets(q, [0.4], base), line, rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="needs base"):
+        pm.frame_offsets(q, [0.4])
+
+
+def test_interpolated_means_lift_the_swing_as_high_with_a_smaller_bend():
+    """The bump of the test above with the parts' means joined by lines: the peak is still near 3/pi and the
+    trajectory's largest second difference smaller than with the steps."""
+    hold = 30
+    model, x, q = _bump_model(hold, 4)
+    path = q[: 4 * hold]
+    base = model.means_[path, 0, :, 1]
+    curves = {}
+    for interpolate in (False, True):
+        pm = PhaseMeans.from_paths(model, [q], [x], [[0.0]], phase_bins=3, interpolate=interpolate)
+        curves[interpolate] = mlpg_trajectory(model, [0.0], path, [0], [1], DT,
+                                              mean_offsets=pm.frame_offsets(path, [0.0], base))[:, 0]
+    assert abs(curves[True][path == 0].max() - 3 / np.pi) < 0.1
+    bend = {k: np.abs(np.diff(c, 2)).max() for k, c in curves.items()}
+    assert bend[True] < 0.5 * bend[False]        # 0.029 against 0.17
+
+
 def test_phase_means_are_validated():
     model = random_model("diag", seed=2)
     pm = PhaseMeans(np.zeros((2, 3, D, 2)), np.ones((2, 3)))

@@ -52,7 +52,8 @@ def synthesis_label(params: dict) -> str:
     label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
     bins = int(float(params.get("synthesis.mean_phase_bins") or 0))
-    terms += [f"{bins} means per state"] if bins else []
+    smooth = " (lines)" if str(params.get("synthesis.mean_phase_interpolate")) == "True" else ""
+    terms += [f"{bins} means per state{smooth}"] if bins else []
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)")
 
 

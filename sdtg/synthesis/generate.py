@@ -262,7 +262,13 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
         if phase_means.coefficients.shape[0] != model.n_states:
             raise ValueError(f"phase_means has {phase_means.coefficients.shape[0]} states; the model has "
                              f"{model.n_states}")
-        offsets = phase_means.frame_offsets(states, theta)
+        base = None
+        if phase_means.interpolate:     # the frames' own (dominant component) means, at their styles
+            dominant = model.means_[np.arange(model.n_states), np.argmax(model.weights_, axis=1)][states]
+            omega = (np.column_stack([theta, np.ones(states.size)]) if theta.ndim == 2
+                     else np.broadcast_to(np.append(theta, 1.0), (states.size, theta.size + 1)))
+            base = np.einsum("tdp,tp->td", dominant, omega)
+        offsets = phase_means.frame_offsets(states, theta, base)
     poses = mlpg_trajectory(model, theta, states, static_idx, velocity_idx, dt, mixture=mode,
                             free_static=tuple(int(i) for i in drift_static),
                             exp_maps=encoder_exp_maps(encoder), penalty=penalty, prior=prior,

@@ -21,7 +21,10 @@ part's residual, with the component's own covariance:
     sum_t log N(y_t; Z_(q_t, m) Omega + r_(q_t, b_t)(theta), Sigma_(q_t, m)),
 
 so with the dominant component each frame's mean is the mean training pose of its part of the
-hold, and the swing a state spans gets its rise, its peak and its fall.  The objective stays
+hold, and the swing a state spans gets its rise, its peak and its fall.  Those means are steps, one
+per part; with ``interpolate`` each frame's mean is instead the straight line between the parts'
+means placed at their parts' middle frames (across state boundaries too), so the means the
+trajectory follows have no steps where one part gives way to the next.  The objective stays
 exactly quadratic (the means move, the precisions do not): :func:`~sdtg.synthesis.mlpg.mlpg_trajectory`
 takes the residuals as ``mean_offsets``.
 """
@@ -51,14 +54,19 @@ class PhaseMeans:
     counts : ndarray (N, B)
         Training frames behind each line before any fall-back (a part with fewer than
         ``min_frames`` takes its state's line over all its parts; 0: never visited).
+    interpolate : bool
+        :meth:`frame_offsets` makes the frames' means (their state's mean plus its part's residual) a
+        straight line between the parts' middle frames instead of one step per part.
     """
 
     coefficients: np.ndarray
     counts: np.ndarray
+    interpolate: bool = False
 
     def __post_init__(self):
         self.coefficients = np.asarray(self.coefficients, dtype=float)
         self.counts = np.asarray(self.counts, dtype=float)
+        self.interpolate = bool(self.interpolate)
         if self.coefficients.ndim != 4 or self.counts.shape != self.coefficients.shape[:2]:
             raise ValueError(f"PhaseMeans: coefficients must be (N, B, D, P+1) and counts (N, B); got "
                              f"{self.coefficients.shape}, {self.counts.shape}")
@@ -72,7 +80,7 @@ class PhaseMeans:
 
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
-              min_frames: int = MIN_FRAMES) -> "PhaseMeans":
+              min_frames: int = MIN_FRAMES, interpolate: bool = False) -> "PhaseMeans":
         """The mean residual of each state's parts of hold, along the training takes' Viterbi paths.
 
         Parameters
@@ -88,6 +96,8 @@ class PhaseMeans:
         min_frames : int
             A part with fewer training frames takes its state's residual (a state with fewer, the
             pooled one of all states).
+        interpolate : bool
+            The attribute.
 
         Returns
         -------
@@ -96,11 +106,12 @@ class PhaseMeans:
         sequences = list(sequences)
         S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
         paths = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
-        return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames)
+        return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames,
+                              interpolate=interpolate)
 
     @classmethod
     def from_paths(cls, model, paths, sequences, styles, *, phase_bins: int = PHASE_BINS,
-                   min_frames: int = MIN_FRAMES) -> "PhaseMeans":
+                   min_frames: int = MIN_FRAMES, interpolate: bool = False) -> "PhaseMeans":
         """:meth:`learn` along given state paths (one per sequence)."""
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -121,7 +132,7 @@ class PhaseMeans:
             bins.append(hold_bins(q, B))
         coef, _, counts = phase_regression(np.concatenate(residuals), np.concatenate(z), np.concatenate(states),
                                            np.concatenate(bins), model.n_states, B, min_frames)
-        return cls(coef, counts)
+        return cls(coef, counts, interpolate)
 
     def residuals(self, theta) -> np.ndarray:
         """(N, B, D): the residuals at style ``theta`` (P,)."""
@@ -131,9 +142,33 @@ class PhaseMeans:
             raise ValueError(f"theta must have {P1 - 1} value(s); got {theta.size}")
         return self.coefficients @ np.append(theta, 1.0)
 
-    def frame_offsets(self, states, theta) -> np.ndarray:
+    def frame_offsets(self, states, theta, base=None) -> np.ndarray:
         """(T, D): each frame's residual, its state's at its part of the hold, at style ``theta`` (P,)
-        or at each frame's own style ``theta`` (T, P)."""
+        or at each frame's own style ``theta`` (T, P).
+
+        With ``interpolate``, ``base`` (T, D), the frames' own means (their state's dominant component
+        mean), is needed: the offsets are then those that put each frame's mean on the straight line
+        between the parts' means (``base + residual`` averaged over each part's frames, placed at the
+        part's middle frame), held flat before the first part's middle and after the last's.
+        """
+        steps = self._steps(states, theta)
+        if not self.interpolate:
+            return steps
+        if base is None:
+            raise ValueError("PhaseMeans(interpolate=True).frame_offsets needs base, the frames' own means (T, D)")
+        base = np.asarray(base, dtype=float)
+        if base.shape != steps.shape:
+            raise ValueError(f"base must be (T, D) = {steps.shape}; got {base.shape}")
+        q = np.asarray(states, dtype=int).ravel()
+        part = q * self.n_bins + hold_bins(q, self.n_bins)
+        starts = np.r_[0, np.flatnonzero(np.diff(part)) + 1]
+        ends = np.r_[starts[1:], q.size]
+        centres = 0.5 * (starts + ends - 1)
+        means = np.add.reduceat(base + steps, starts, axis=0) / (ends - starts)[:, None]
+        return _piecewise_linear(centres, means, np.arange(q.size)) - base
+
+    def _steps(self, states, theta) -> np.ndarray:
+        """(T, D): each frame's own part's residual (the means as steps)."""
         q = np.asarray(states, dtype=int).ravel()
         N = self.coefficients.shape[0]
         if q.size == 0 or q.min() < 0 or q.max() >= N:
@@ -149,4 +184,15 @@ class PhaseMeans:
 
     def to_dict(self) -> dict:
         """JSON-ready form (nested lists)."""
-        return {"counts": self.counts.tolist(), "coefficients": self.coefficients.tolist()}
+        return {"counts": self.counts.tolist(), "coefficients": self.coefficients.tolist(),
+                "interpolate": self.interpolate}
+
+
+def _piecewise_linear(knots: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(len(at), D): the straight lines through ``values`` (K, D) at increasing ``knots`` (K,), flat
+    outside them (np.interp, every column at once)."""
+    if knots.size == 1:
+        return np.repeat(values, at.size, axis=0)
+    k = np.clip(np.searchsorted(knots, at, side="right") - 1, 0, knots.size - 2)
+    w = np.clip((at - knots[k]) / (knots[k + 1] - knots[k]), 0.0, 1.0)[:, None]
+    return (1.0 - w) * values[k] + w * values[k + 1]
