@@ -89,7 +89,35 @@ def measured_matrix(takes, n_styles: int) -> np.ndarray:
                                                                                                    n_styles)
 
 
-def place_heldout(model, X_held, data) -> list:
+#: ``metrics.style_estimator``: the HMM likelihood's maximum, or the between-take estimate.
+STYLE_ESTIMATORS = ("likelihood", "between_takes")
+
+
+def take_spread(model, X, thetas, mcfg) -> object | None:
+    """The training takes' :class:`~sdtg.model.between_takes.TakeSpread` when ``metrics.style_estimator`` is
+    ``between_takes`` (shrinkage ``metrics.between_takes_shrinkage``), else None.
+
+    Too few training takes for a spread (fewer than P + 2) fall back to the likelihood, with a warning
+    that names the key: the walker's two-take runs keep their estimates.
+    """
+    from experiments.errors import ConfigError
+    from sdtg.model.between_takes import DEFAULT_SHRINKAGE, TakeSpread
+
+    estimator = mcfg.get("style_estimator", "likelihood")
+    if estimator not in STYLE_ESTIMATORS:
+        raise ConfigError("metrics.style_estimator", estimator, f"one of {', '.join(STYLE_ESTIMATORS)}")
+    if estimator == "likelihood":
+        return None
+    P = np.asarray(thetas).reshape(len(X), -1).shape[1]
+    if len(X) < P + 2:
+        log.warning("metrics.style_estimator=between_takes needs at least %d training takes (P + 2); this run has "
+                    "%d: the held-out takes are placed by the HMM likelihood", P + 2, len(X))
+        return None
+    shrinkage = mcfg.get("between_takes_shrinkage", DEFAULT_SHRINKAGE)
+    return TakeSpread.learn(model, X, thetas, shrinkage=float(shrinkage))
+
+
+def place_heldout(model, X_held, data, spread=None) -> list:
     """Every held-out take's :class:`~sdtg.metrics.style_placement.StylePlacement`, its estimation warnings
     logged with the take's name (empty without held-out takes).
 
@@ -100,12 +128,14 @@ def place_heldout(model, X_held, data) -> list:
     X_held : list of ndarray
         The held-out takes encoded as the model was trained.
     data : experiments.data.Dataset
+    spread : TakeSpread, optional
+        :func:`take_spread`: place by the between-take estimate.
     """
     from sdtg.metrics.style_placement import place_styles
 
     if not data.heldout:
         return []
-    placements = place_styles(model, X_held, [t.name for t in data.heldout])
+    placements = place_styles(model, X_held, [t.name for t in data.heldout], spread=spread)
     for pl in placements:
         for message in pl.warnings:
             log.warning("estimate_style on %s: %s", pl.name, message)

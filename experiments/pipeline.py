@@ -25,7 +25,7 @@ from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATIO
 from experiments.calibrated_requests import first_measure, run_requests, style_dimensions, train_measured
 from experiments.heldout_styles import KIND_METRICS as PLACEMENT_KIND_METRICS
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
-from experiments.heldout_styles import place_heldout, record_placements
+from experiments.heldout_styles import place_heldout, record_placements, take_spread
 from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
 from experiments.style_path_run import run_style_path
 from experiments.training_features import FEATURES_ARTIFACT, write_features
@@ -172,7 +172,9 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             after_fit.run("model.save", _save_model, fit.model, art)
         held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
         # each held-out take's style estimated once: the estimate error below and the placements share it
-        placements = after_fit.run("style estimates", place_heldout, fit.model, enc.X_held, data)
+        spread = (after_fit.run("take spread", take_spread, fit.model, enc.X, enc.thetas, cfg["metrics"])
+                  if enc.X_held else None)
+        placements = after_fit.run("style estimates", place_heldout, fit.model, enc.X_held, data, spread)
         if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
             after_fit.run("attribution", _attribution, fit.model, enc, data, art)
         synthesis = after_fit.run("synthesis", _synthesise_grid, fit.model, enc, data, cfg, art)   # synthesis

@@ -255,6 +255,12 @@ def _check_metrics(m: Mapping) -> None:
             _real(f"metrics.{key}", m.get(key), 0.0, strict=True)
     if m.get("dtw_band") is not None:
         _real("metrics.dtw_band", m.get("dtw_band"), 0.5)
+    # experiments.heldout_styles.STYLE_ESTIMATORS (checked here without importing numpy)
+    _choice("metrics.style_estimator", m.get("style_estimator", "likelihood"), ("likelihood", "between_takes"))
+    _real("metrics.between_takes_shrinkage", m.get("between_takes_shrinkage", 0.2), 0.0)
+    if float(m.get("between_takes_shrinkage", 0.2)) > 1.0:
+        raise ConfigError("metrics.between_takes_shrinkage", m.get("between_takes_shrinkage"),
+                          "expected a number in [0, 1] (the identity's weight in the take deviations' correlation)")
 
 
 def _check_style_measure(m: Mapping) -> None:

@@ -26,6 +26,10 @@ synthesis:
   # the training range's ends (hand height: the musical takes' raised hand)
   calibration_thetas: [-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
   style_path: {times: [0, 8], thetas: [0, 1], n_cycles: 8}   # a ramp over eight cycles (style_path_error)
+metrics:
+  # held-out takes placed by their component means against the training takes' spread about the line:
+  # the HMM likelihood counts a take's own pose offset once per frame (docs/style_control.md)
+  style_estimator: between_takes
 hmm:
   n_states: 4
   n_mix: 2

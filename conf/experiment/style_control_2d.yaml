@@ -26,6 +26,10 @@ synthesis:
   # the same requests also through maps fitted jointly over both dimensions on the calibration grid
   # (calibrated_style_error_grid, _quadratic): the pooled per-dimension map misses the hand (docs/style_control.md)
   joint_calibration: [grid, quadratic]
+metrics:
+  # held-out takes placed by their component means against the training takes' spread about the line:
+  # the HMM likelihood counts a take's own pose offset once per frame (docs/style_control.md)
+  style_estimator: between_takes
 hmm:
   n_states: 4
   n_mix: 2

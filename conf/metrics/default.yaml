@@ -8,3 +8,8 @@ dtw_band: null               # Sakoe-Chiba band (frames) for DTW errors; null = 
 style_measure: ${data.style_measure}   # measure compared against the linear interpolation target
 heldout_attribution: false   # held-out log-likelihood split per dimension and per covariance variant
                              #   (sdtg.metrics.density_attribution) into heldout_attribution.json
+style_estimator: likelihood  # how held-out takes are placed on the style axes (heldout_style_spearman):
+                             #   likelihood (estimate_style: the HMM likelihood's maximum, every frame counted) |
+                             #   between_takes (sdtg.model.between_takes: the take's component means against the
+                             #   training takes' spread about the line; needs P + 2 training takes, else likelihood)
+between_takes_shrinkage: 0.2 # between_takes: the identity's weight in the take deviations' pooled correlation

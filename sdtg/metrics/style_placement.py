@@ -82,8 +82,14 @@ class StylePlacement:
 
 
 def place_style(model, X, name: str = "sequence", bound: float = 1.0, n_points: int = 21,
-                min_profile_nats: float = MIN_PROFILE_NATS) -> StylePlacement:
+                min_profile_nats: float = MIN_PROFILE_NATS, spread=None) -> StylePlacement:
     """Estimate one sequence's style and judge whether its likelihood determines it.
+
+    With ``spread`` (a :class:`~sdtg.model.between_takes.TakeSpread` of the training takes) the style is
+    the between-take estimate (:func:`~sdtg.model.between_takes.estimate_style_between_takes`: the take's
+    component means against the training takes' spread about the line, so a take's own pose offset counts
+    once, not once per frame) and the profile is that estimate's log-likelihood, a quadratic in theta;
+    without it, the maximum of the HMM likelihood and its profile.
 
     Parameters
     ----------
@@ -99,6 +105,8 @@ def place_style(model, X, name: str = "sequence", bound: float = 1.0, n_points: 
         Values per axis of the likelihood profile.
     min_profile_nats : float
         A dimension is placeable when the profile's range reaches this many nats.
+    spread : TakeSpread, optional
+        Learnt on the model's training takes: estimate between takes (above).
 
     Returns
     -------
@@ -106,6 +114,8 @@ def place_style(model, X, name: str = "sequence", bound: float = 1.0, n_points: 
     """
     from sdtg.model.style_estimation import StyleEstimationWarning, style_box, style_profile, zero_slope_share
 
+    if spread is not None:
+        return _place_between_takes(model, X, name, bound, min_profile_nats, spread)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", StyleEstimationWarning)
         theta_hat, ll = model.estimate_style(X, bound=bound)
@@ -119,6 +129,25 @@ def place_style(model, X, name: str = "sequence", bound: float = 1.0, n_points: 
     span = hi - lo
     at_bound = (np.abs(theta_hat - lo) <= 1e-9 * span) | (np.abs(theta_hat - hi) <= 1e-9 * span)
     ranges = np.where(np.isfinite(ranges), ranges, 0.0)
+    return StylePlacement(name, theta_hat, float(ll), ranges, ranges / len(X), zero_slope_share(model, X, theta_hat),
+                          at_bound, ranges >= min_profile_nats, [str(w.message) for w in caught])
+
+
+def _place_between_takes(model, X, name, bound, min_profile_nats, spread) -> StylePlacement:
+    """:func:`place_style` with a between-take spread: the estimate, its quadratic profile's range."""
+    from sdtg.model.between_takes import estimate_style_between_takes
+    from sdtg.model.style_estimation import StyleEstimationWarning, _posteriors, style_box, zero_slope_share
+
+    X = model._check_sequence(X)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", StyleEstimationWarning)
+        est = estimate_style_between_takes(model, X, spread, bound=bound)
+    theta_hat = est.theta
+    lo, hi = style_box(model, bound)
+    span = hi - lo
+    at_bound = (np.abs(theta_hat - lo) <= 1e-9 * span) | (np.abs(theta_hat - hi) <= 1e-9 * span)
+    ranges = np.where(np.isfinite(est.profile_range_nats), est.profile_range_nats, 0.0)
+    ll = _posteriors(model, X, theta_hat)[0]
     return StylePlacement(name, theta_hat, float(ll), ranges, ranges / len(X), zero_slope_share(model, X, theta_hat),
                           at_bound, ranges >= min_profile_nats, [str(w.message) for w in caught])
 

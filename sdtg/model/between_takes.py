@@ -1,0 +1,284 @@
+"""Style estimation that counts a take once: a between-take spread of the component means (beyond the paper).
+
+:func:`sdtg.model.style_estimation.estimate_style` maximises the HMM likelihood of a take over theta.
+That likelihood treats every frame as an independent draw about ``Z_jm [theta; 1]``, so a take's own
+way of walking -- a bent spine, a hand held higher, none of which theta explains -- is counted once per
+frame: over a few hundred frames a pose offset in the many dimensions that carry no style outweighs the
+few that do (on the shared Bandai walks the spine and arm rotations pull the held-out takes' speed
+estimates away from their forward velocity's, docs/style_control.md).
+
+Here a take's deviation from the linear means is a take-level effect: for the frames of component
+(j, m),
+
+    xbar_jm = W_jm theta + mu_jm + b_jm + e_jm,   b_jm ~ N(0, Psi_jm),   e_jm ~ N(0, Sigma_jm / G_jm),
+
+with ``G_jm`` the take's expected frames in the component and ``xbar_jm`` their posterior-weighted
+mean.  ``Psi_jm`` is the spread of the training takes' own component means about their fitted line
+(:class:`TakeSpread`, learnt from the training takes at their known theta).  The take's evidence about
+theta is then the generalised least squares of its component means,
+
+    theta = [sum_jm W^T C_jm^-1 W]^-1 sum_jm W^T C_jm^-1 (xbar_jm - mu_jm),   C_jm = Psi_jm + Sigma_jm / G_jm,
+
+with the posteriors of the HMM at the current theta (a fixed point: posteriors, then the closed form,
+until theta settles).  A dimension in which training takes stray far from their line relative to its
+style slope gets little weight; one that follows theta closely (the forward velocity for speed) decides.
+The log-likelihood of the component means, ``-1/2 (theta - theta_hat)^T A (theta - theta_hat)`` +
+const with ``A = sum W^T C^-1 W``, is the profile whose range says whether a take is placeable.
+"""
+from __future__ import annotations
+
+import numbers
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from sdtg.model.style_estimation import StyleEstimationWarning, _posteriors, style_box
+
+#: A take counts towards a component's spread when it spends at least this many expected frames there.
+MIN_COMPONENT_FRAMES = 5.0
+#: Default weight of the identity in the pooled correlation of the take deviations (0: as measured).
+DEFAULT_SHRINKAGE = 0.2
+
+
+def component_statistics(model, X, theta) -> tuple[np.ndarray, np.ndarray]:
+    """The take's expected frames ``G`` (N, M) and posterior-weighted mean ``xbar`` (N, M, D) per component.
+
+    The posteriors are the HMM's at style ``theta``; a component the take never visits has ``G = 0``
+    and ``xbar = 0``.
+
+    Raises
+    ------
+    ValueError
+        When ``X`` has zero likelihood at ``theta``.
+    """
+    ll, resp = _posteriors(model, X, np.atleast_1d(np.asarray(theta, dtype=float)))
+    if resp is None:
+        raise ValueError(f"the sequence has zero likelihood under the model at theta = "
+                         f"{np.atleast_1d(theta).tolist()}")
+    G = resp.sum(axis=0)
+    S = np.einsum("tnm,td->nmd", resp, X)
+    xbar = np.divide(S, G[..., None], out=np.zeros_like(S), where=G[..., None] > 0)
+    return G, xbar
+
+
+@dataclass(frozen=True)
+class TakeSpread:
+    """How far takes' component means stray from the model's line ``Z_jm [theta; 1]``: Psi_jm of the module.
+
+    ``Psi_jm = diag(s_jm) R diag(s_jm)``: per component and dimension the standard deviation ``s_jm``
+    of the training takes' component means about the line, and one correlation ``R`` of those
+    deviations pooled over every component and take, shrunk towards the identity (fifteen takes do not
+    determine a D x D correlation).
+
+    Attributes
+    ----------
+    scales : ndarray (N, M, D)
+        ``s_jm``, the model's units.
+    correlation : ndarray (D, D)
+        ``R``, unit diagonal.
+    shrinkage : float
+        The identity's weight in ``R``.
+    n_takes : int
+        Training takes it was learnt from.
+    """
+
+    scales: np.ndarray
+    correlation: np.ndarray
+    shrinkage: float
+    n_takes: int
+
+    def covariance(self, j: int, m: int) -> np.ndarray:
+        """``Psi_jm`` (D, D)."""
+        s = self.scales[j, m]
+        return self.correlation * np.outer(s, s)
+
+    @classmethod
+    def learn(cls, model, X, thetas, shrinkage: float = DEFAULT_SHRINKAGE,
+              min_frames: float = MIN_COMPONENT_FRAMES) -> "TakeSpread":
+        """The spread of the training takes' component means about the fitted line.
+
+        Each training take's posteriors at its own theta give its component means; their deviation
+        from ``Z_jm [theta_k; 1]`` is one draw of ``b_jm`` (plus the mean's own noise).  The variance
+        per component and dimension is the takes' mean square deviation times ``K / (K - P - 1)``
+        (the line's P + 1 coefficients were fitted to the same takes); a component fewer than
+        P + 2 takes visit takes every component's median variance of that dimension.
+
+        Parameters
+        ----------
+        model : StyleHMM
+            Fitted on ``X``.
+        X : list of ndarray (T_k, D)
+            The training takes, encoded as the model was trained.
+        thetas : array-like (K, P)
+            Their styles.
+        shrinkage : float
+            In [0, 1]: the identity's weight in the pooled correlation.
+        min_frames : float
+            A take counts for a component when it spends at least this many expected frames there.
+
+        Raises
+        ------
+        ValueError
+            Fewer than P + 2 takes (the spread about a line of P + 1 coefficients needs at least one
+            degree of freedom), or bad arguments.
+        """
+        model._check_fitted()
+        P = model.n_style_
+        X = [model._check_sequence(x) for x in X]
+        thetas = np.asarray(thetas, dtype=float).reshape(len(X), -1) if len(X) else np.zeros((0, P))
+        if thetas.shape != (len(X), P):
+            raise ValueError(f"thetas must be one style of {P} value(s) per take ({len(X)}, {P}); "
+                             f"got shape {np.shape(thetas)}")
+        if len(X) < P + 2:
+            raise ValueError(f"the between-take spread needs at least P + 2 = {P + 2} training takes "
+                             f"(a line of P + 1 coefficients per dimension is fitted to them); got {len(X)}")
+        if not isinstance(shrinkage, numbers.Real) or not 0.0 <= float(shrinkage) <= 1.0:
+            raise ValueError(f"shrinkage must be a number in [0, 1]; got {shrinkage!r}")
+        if not isinstance(min_frames, numbers.Real) or not np.isfinite(min_frames) or min_frames < 0:
+            raise ValueError(f"min_frames must be a finite number >= 0; got {min_frames!r}")
+        deviations, counted = [], []
+        for x, theta in zip(X, thetas):
+            G, xbar = component_statistics(model, x, theta)
+            line = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
+            deviations.append(xbar - line)
+            counted.append(G >= min_frames)
+        dev = np.stack(deviations)                          # (K, N, M, D)
+        ok = np.stack(counted)                              # (K, N, M)
+        n = ok.sum(axis=0)                                  # (N, M)
+        dof = np.maximum(n - P - 1, 1)
+        var = np.einsum("knm,knmd->nmd", ok.astype(float), dev ** 2) / dof[..., None]
+        enough = n >= P + 2
+        if not enough.any():
+            raise ValueError(f"no component is visited by {P + 2} or more training takes for "
+                             f"{min_frames:g} expected frames: the between-take spread is not determined")
+        fallback = np.median(var[enough], axis=0)          # (D,)
+        var = np.where(enough[..., None], var, fallback)
+        # a dimension no take strays in (a constant one) would get infinite weight: floor it far below the rest
+        floor = 1e-9 * max(float(np.mean(var)), np.finfo(float).tiny)
+        scales = np.sqrt(np.maximum(var, floor))
+        z = (dev / scales)[ok & enough[None]]              # (rows, D): standardised deviations
+        R = z.T @ z / max(len(z), 1)
+        d = np.sqrt(np.maximum(np.diag(R), np.finfo(float).tiny))
+        R = R / np.outer(d, d)
+        R = (1.0 - float(shrinkage)) * R + float(shrinkage) * np.eye(len(R))
+        return cls(scales, R, float(shrinkage), len(X))
+
+
+def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, np.ndarray]:
+    """``A = sum_jm W^T C^-1 W`` and ``b = sum_jm W^T C^-1 (xbar - mu)`` over the components visited."""
+    P = model.n_style_
+    N, M = model.weights_.shape
+    A, b = np.zeros((P, P)), np.zeros(P)
+    for j in range(N):
+        for m in range(M):
+            if G[j, m] < 1.0:        # under a frame: its mean says nothing (and Sigma / G would overflow)
+                continue
+            sigma = np.linalg.inv(model.covariances_[j][m].precision_)
+            C = spread.covariance(j, m) + sigma / G[j, m]
+            W = model.means_[j, m, :, :P]
+            CiW = np.linalg.solve(C, W)
+            A += W.T @ CiW
+            b += CiW.T @ (xbar[j, m] - model.means_[j, m, :, P])
+    return A, b
+
+
+@dataclass
+class BetweenTakeEstimate:
+    """A take's style by :func:`estimate_style_between_takes`.
+
+    Attributes
+    ----------
+    theta : ndarray (P,)
+    information : ndarray (P, P)
+        ``A``: the curvature of the component means' log-likelihood in theta (its inverse is the
+        estimate's covariance).
+    profile_range_nats : ndarray (P,)
+        Range of that log-likelihood along each axis through theta over the search box.
+    n_iter : int
+        Fixed-point iterations made.
+    converged : bool
+    """
+
+    theta: np.ndarray
+    information: np.ndarray
+    profile_range_nats: np.ndarray
+    n_iter: int
+    converged: bool
+
+
+def estimate_style_between_takes(model, X, spread: TakeSpread, init=None, n_iter: int = 100, tol: float = 1e-4,
+                                 bound: float = 1.0) -> BetweenTakeEstimate:
+    """The style of ``X`` from its component means, with the training takes' spread about the line.
+
+    See the module docstring.  The posteriors start at ``init`` (default the centre of the training
+    range); each step solves the generalised least squares at the current posteriors and clips the
+    answer to the search box (``bound`` training spans beyond the training range, as
+    :func:`~sdtg.model.style_estimation.estimate_style`), until theta moves less than ``tol`` training
+    spans.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted, P >= 1.
+    X : ndarray (T, D)
+    spread : TakeSpread
+        Learnt on the model's training takes.
+    init : array-like (P,), optional
+    n_iter : int
+        Most fixed-point steps (>= 1).
+    tol : float
+        Convergence, in training spans.
+    bound : float
+        Half-width of the box beyond the training range, in training spans (>= 0).
+
+    Returns
+    -------
+    BetweenTakeEstimate
+
+    Warns
+    -----
+    StyleEstimationWarning
+        When the steps do not settle within ``n_iter`` or theta lies on the box's edge.
+    """
+    model._check_fitted()
+    X = model._check_sequence(X)
+    P = model.n_style_
+    if spread.scales.shape[:2] != model.weights_.shape or spread.scales.shape[2] != X.shape[1]:
+        raise ValueError(f"spread was learnt for {spread.scales.shape} components x dimensions; the model has "
+                         f"{model.weights_.shape} x {X.shape[1]}")
+    if isinstance(n_iter, bool) or not isinstance(n_iter, numbers.Integral) or n_iter < 1:
+        raise ValueError(f"n_iter must be an integer >= 1; got {n_iter!r}")
+    if not isinstance(bound, numbers.Real) or not np.isfinite(bound) or bound < 0:
+        raise ValueError(f"bound must be a finite number >= 0 (training spans); got {bound!r}")
+    lo, hi = style_box(model, float(bound))
+    span = (hi - lo) / (1.0 + 2.0 * float(bound))          # the training span per dimension
+    theta = 0.5 * (lo + hi) if init is None else np.clip(np.atleast_1d(np.asarray(init, dtype=float)), lo, hi)
+    if theta.shape != (P,) or not np.isfinite(theta).all():
+        raise ValueError(f"init must be {P} finite value(s); got {init!r}")
+    converged, steps, A, damping, last = False, 0, np.zeros((P, P)), 1.0, np.inf
+    for steps in range(1, int(n_iter) + 1):
+        G, xbar = component_statistics(model, X, theta)
+        A, b = _normal_equations(model, G, xbar, spread)
+        ridge = 1e-12 * max(np.trace(A) / P, np.finfo(float).tiny)   # a flat direction stays where it is
+        target = np.clip(np.linalg.solve(A + ridge * np.eye(P), b + ridge * theta), lo, hi)
+        moved = np.max(np.abs(target - theta) / span)
+        # two posteriors can send theta back and forth between them (no fixed point between): a move that
+        # does not shrink halves the steps after it, so theta settles at the boundary of the two
+        if moved >= last:
+            damping *= 0.5
+        last = moved
+        theta = theta + damping * (target - theta)
+        if damping * moved < tol:
+            converged = True
+            break
+    if not converged:
+        warnings.warn(f"the between-take style estimate did not settle in {n_iter} steps (last move "
+                      f"{moved:.3g} training spans); kept {theta.tolist()}", StyleEstimationWarning, stacklevel=2)
+    if np.any(np.abs(theta - lo) <= 1e-9 * span) or np.any(np.abs(theta - hi) <= 1e-9 * span):
+        warnings.warn(f"the between-take style estimate {theta.tolist()} lies on the search bound "
+                      f"[{lo.tolist()}, {hi.tolist()}]", StyleEstimationWarning, stacklevel=2)
+    # the quadratic's range along axis p through theta over [lo_p, hi_p]: its farthest end
+    far = np.maximum(theta - lo, hi - theta)
+    ranges = 0.5 * np.diag(A) * far ** 2
+    return BetweenTakeEstimate(theta, A, ranges, steps, converged)
