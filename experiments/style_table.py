@@ -77,6 +77,9 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     # runs with and without the covariance prior (structure.shrinkage) are kept apart where both are tracked
     prior = "shrinkage" in runs and runs["shrinkage"].astype(str).nunique() > 1
     keys = ["structure", "shrinkage", "measure"] if prior else ["structure", "measure"]
+    # and runs placed by different estimators (metrics.style_estimator)
+    if "estimator" in runs and runs["estimator"].astype(str).nunique() > 1:
+        keys.insert(1, "estimator")
     for values, g in runs.groupby(keys, sort=True):
         row = dict(zip(keys, values))
         row["runs"] = len(g)
@@ -98,6 +101,15 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     return table[[c for c in table.columns if not (table[c] == "-").all()]]
 
 
+def select_columns(table: pd.DataFrame, words=None) -> pd.DataFrame:
+    """The columns whose header contains one of ``words``, besides structure, prior, measure and runs
+    (all of them without ``words``)."""
+    if not words:
+        return table
+    return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "measure", "runs")
+                  or any(w in c for w in words)]]
+
+
 def markdown(table: pd.DataFrame) -> str:
     """GitHub Markdown of a :func:`summarise` table."""
     head = list(table.columns)
@@ -116,14 +128,20 @@ def tracked_runs(uri: str, experiment) -> pd.DataFrame:
     df = mlflow.search_runs(experiment_names=names, filter_string="attributes.status = 'FINISHED'")
     if df.empty:
         return df
+    return runs_frame(df)
+
+
+def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """``mlflow.search_runs`` rows (job runs; a sweep's parent is dropped) as :func:`summarise` reads them."""
     df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
     out = pd.DataFrame({"run_id": df["run_id"], "structure": df["params.structure.name"],
                         "shrinkage": df.get("params.structure.shrinkage", pd.Series("0.0", index=df.index)),
-                        "measure": df["params.data.style_measure"]})
-    for c in df.columns:
-        if c.startswith("metrics."):
-            out[c[len("metrics."):]] = df[c]
-    return out
+                        "measure": df["params.data.style_measure"],
+                        # runs made before metrics.style_estimator existed placed takes by the likelihood
+                        "estimator": df.get("params.metrics.style_estimator",
+                                            pd.Series("likelihood", index=df.index)).fillna("likelihood")})
+    metrics = df[[c for c in df.columns if c.startswith("metrics.")]]
+    return pd.concat([out, metrics.rename(columns=lambda c: c[len("metrics."):])], axis=1)
 
 
 def placement_rows(runs: pd.DataFrame) -> list[dict]:
@@ -157,11 +175,7 @@ def main(argv=None) -> int:
 
         print(redact(f"no finished runs in experiment {args.experiment!r} of {args.tracking_uri}"), file=sys.stderr)
         return 1
-    table = summarise(runs)
-    if args.columns:
-        keep = [c for c in table.columns if c in ("structure", "shrinkage", "measure", "runs")
-                or any(w in c for w in args.columns)]
-        table = table[keep]
+    table = select_columns(summarise(runs), args.columns)
     print(markdown(table))
     if args.figure is not None:
         from reports.sections.style_placement import placement_figure

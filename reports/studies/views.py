@@ -40,7 +40,7 @@ from reports.claims.claim_full_singular import frames_per_dim
 from reports.collect import SweepData, metric, param
 from reports.control import collect_control
 from reports.replication import UNIT_COLUMN, replication_line
-from reports.studies import dtg_generalisation, long_walks, singular_control
+from reports.studies import dtg_generalisation, long_walks, singular_control, style_control
 from reports.stats import format_estimate
 from reports.selection import judged_method, one_method
 from reports.studies.tables import (StudyTable, StudyText, count_cell, estimate_cell, first_estimates, numbers,
@@ -342,6 +342,10 @@ STUDIES = {s.name: s for s in (
           "and condition bound apart", singular_control.tables),
     Study("long_walks", "issue 21's judging grid: pairs x DTG / diag / PCA-10 x N x seeds, 10 cycles: gait figures "
           "per (run, theta) against the issue's bounds", long_walks.tables),
+    Study("style_control", "issue 23, P = 1: held-out takes placed on the speed / hand-height axis, requests in "
+          "physical units, the ramps", style_control.tables),
+    Study("style_control_2d", "issue 23, P = 2 (speed, hand height): placement, cross-effects, requests",
+          style_control.tables_2d),
     Study("walker_prior", "the DTG on the walker with and without its covariance prior: held-out likelihood "
           "against what its synthesis does", walker_prior_tables),
 )}

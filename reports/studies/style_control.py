@@ -1,0 +1,41 @@
+"""Style as a physical control (issue 23): the tables of docs/style_control.md as study views.
+
+Reads the runs of ``experiment=style_control`` (P = 1: speed or right-hand height) and
+``experiment=style_control_2d`` (P = 2) through :mod:`experiments.style_table`: per structure and
+measure, the held-out takes' placement (Spearman of theta_hat with the measured value) and the
+requests in physical units (calibrated, raw theta, the ramps).
+
+    python -m reports.studies --study style_control --tracking-uri sqlite:////abs/mlflow.db
+    python -m reports.studies --docs --tracking-uri sqlite:////abs/mlflow.db   # docs/style_control.md's blocks
+"""
+from __future__ import annotations
+
+from reports.studies.tables import StudyText
+
+#: Each block's columns (words of their headers, as ``python -m experiments.style_table --columns``).
+PLACEMENT_1D = ("Spearman", "not placeable")
+REQUESTS_1D = ("calibrat", "raw", "ramp", "reach", "unidentified")
+PLACEMENT_2D = ("Spearman", "cross", "not placeable")
+REQUESTS_2D = ("miss hand", "miss speed", "reach", "raw")
+
+
+def _block(data, words) -> str:
+    from experiments.style_table import markdown, runs_frame, select_columns, summarise
+
+    runs = runs_frame(data.runs[data.runs["status"] == "FINISHED"] if "status" in data.runs else data.runs)
+    return markdown(select_columns(summarise(runs), words))
+
+
+def tables(data) -> list:
+    """View ``style_control`` (docs blocks ``<!-- study:style_control/placement -->``, ``.../requests``)."""
+    return [StudyText("placement", "Where held-out takes sit on one style axis (P = 1)", _block(data, PLACEMENT_1D)),
+            StudyText("requests", "Requests in physical units, raw theta control and the ramps (P = 1)",
+                      _block(data, REQUESTS_1D))]
+
+
+def tables_2d(data) -> list:
+    """View ``style_control_2d`` (docs blocks ``<!-- study:style_control_2d/placement -->``, ``.../requests``)."""
+    return [StudyText("placement", "Placement and cross-effects with two style dimensions (P = 2)",
+                      _block(data, PLACEMENT_2D)),
+            StudyText("requests", "Requests in physical units with two style dimensions (P = 2)",
+                      _block(data, REQUESTS_2D))]

@@ -1,0 +1,128 @@
+"""Between-take style estimation (sdtg.model.between_takes): the spread, the closed form, and why it is needed."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sdtg.metrics.style_placement import MIN_PROFILE_NATS, place_style
+from sdtg.model import StyleHMM
+from sdtg.model.between_takes import TakeSpread, component_statistics, estimate_style_between_takes
+
+SIGMA = 0.5                    # frames' standard deviation about the take's mean, both dimensions
+SLOPES = np.array([2.0, 1.0])  # dimension 0 carries the style cleanly; dimension 1 also slopes...
+OFFSETS = np.array([5.0, -3.0])
+TAKE_SD = np.array([0.02, 1.5])  # ...but each take strays from the line in dimension 1 by ~1.5 (its own pose)
+
+
+def one_component_model():
+    """One state, one component: x_t ~ N(OFFSETS + SLOPES theta, SIGMA^2 I); training range [0, 1]."""
+    means = np.zeros((1, 1, 2, 2))                         # (N, M, D, P + 1)
+    means[0, 0, :, 0] = SLOPES
+    means[0, 0, :, 1] = OFFSETS
+    model = StyleHMM.from_params(np.ones(1), np.ones((1, 1)), np.ones((1, 1)), means,
+                                 np.full((1, 1, 2), SIGMA ** 2), structure="diag")
+    model.style_min_, model.style_max_ = np.zeros(1), np.ones(1)
+    return model
+
+
+def take(theta, offset, T, rng):
+    """A take at ``theta`` whose mean strays from the line by ``offset`` (its own way of walking)."""
+    return OFFSETS + SLOPES * theta + offset + SIGMA * rng.standard_normal((T, 2))
+
+
+def training_takes(rng, K=12, T=200):
+    thetas = np.linspace(0.0, 1.0, K)[:, None]
+    X = [take(th[0], TAKE_SD * rng.standard_normal(2), T, rng) for th in thetas]
+    return X, thetas
+
+
+def test_the_spread_is_the_takes_mean_square_deviation_from_the_line_with_the_lines_degrees_of_freedom():
+    rng = np.random.default_rng(0)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas, shrinkage=0.0)
+    # one component: every frame is its own, the take's component mean is its plain mean
+    dev = np.array([x.mean(axis=0) - (OFFSETS + SLOPES * th[0]) for x, th in zip(X, thetas)])
+    K, P = len(X), 1
+    assert spread.scales[0, 0] == pytest.approx(np.sqrt((dev ** 2).sum(axis=0) / (K - P - 1)), rel=1e-9)
+    # the pooled correlation of the standardised deviations (about zero, not about their mean)
+    z = dev / spread.scales[0, 0]
+    r = (z[:, 0] @ z[:, 1]) / np.sqrt((z[:, 0] @ z[:, 0]) * (z[:, 1] @ z[:, 1]))
+    assert spread.correlation == pytest.approx(np.array([[1.0, r], [r, 1.0]]), abs=1e-12)
+    half = TakeSpread.learn(model, X, thetas, shrinkage=0.5)
+    assert half.correlation[0, 1] == pytest.approx(0.5 * r, abs=1e-12)
+    assert spread.n_takes == K
+
+
+def test_the_estimate_is_the_generalised_least_squares_of_the_component_mean():
+    rng = np.random.default_rng(1)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas, shrinkage=1.0)     # R = I: C is diagonal
+    x = take(0.4, np.array([0.0, 2.0]), 150, rng)
+    est = estimate_style_between_takes(model, x, spread)
+    c = spread.scales[0, 0] ** 2 + SIGMA ** 2 / len(x)
+    expected = np.sum(SLOPES / c * (x.mean(axis=0) - OFFSETS)) / np.sum(SLOPES ** 2 / c)
+    assert est.converged
+    assert est.theta[0] == pytest.approx(expected, abs=1e-9)
+    assert est.information[0, 0] == pytest.approx(np.sum(SLOPES ** 2 / c), rel=1e-9)
+    # the quadratic profile's range over the box [-1, 2]: from theta_hat to its farthest end
+    far = max(expected + 1.0, 2.0 - expected)
+    assert est.profile_range_nats[0] == pytest.approx(0.5 * np.sum(SLOPES ** 2 / c) * far ** 2, rel=1e-9)
+
+
+def test_a_takes_own_pose_offset_moves_the_likelihood_estimate_but_not_the_between_take_one():
+    rng = np.random.default_rng(2)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas)
+    theta_true, pose = 0.3, np.array([0.0, 2.0])            # the take holds dimension 1 two units high
+    x = take(theta_true, pose, 300, rng)
+    ml, _ = model.estimate_style(x)
+    # the likelihood counts both dimensions at SIGMA per frame: theta moves by sum(s d) / sum(s^2) = 2 / 5
+    assert ml[0] - theta_true == pytest.approx(SLOPES @ pose / (SLOPES @ SLOPES), abs=0.02)
+    between = estimate_style_between_takes(model, x, spread).theta
+    # dimension 1's spread (~1.5) gives it a weight ~1/100 of dimension 0's: the offset moves theta by < 0.02
+    assert abs(between[0] - theta_true) < 0.02
+
+
+def test_placement_with_a_spread_reports_the_between_take_estimate_and_its_profile():
+    rng = np.random.default_rng(3)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas)
+    x = take(0.7, np.array([0.0, -2.0]), 120, rng)
+    pl = place_style(model, x, "offset", spread=spread)
+    est = estimate_style_between_takes(model, x, spread)
+    assert pl.theta_hat == pytest.approx(est.theta)
+    assert pl.profile_range_nats == pytest.approx(est.profile_range_nats)
+    assert pl.placeable[0] and pl.profile_range_nats[0] > MIN_PROFILE_NATS
+    G, xbar = component_statistics(model, x, pl.theta_hat)
+    assert G[0, 0] == pytest.approx(len(x)) and xbar[0, 0] == pytest.approx(x.mean(axis=0))
+
+
+def test_a_spread_needs_more_takes_than_the_lines_coefficients():
+    model = one_component_model()
+    rng = np.random.default_rng(4)
+    X, thetas = training_takes(rng, K=2)
+    with pytest.raises(ValueError, match="at least P \\+ 2 = 3 training takes"):
+        TakeSpread.learn(model, X, thetas)
+    X, thetas = training_takes(rng, K=4)
+    with pytest.raises(ValueError, match="shrinkage must be a number in \\[0, 1\\]"):
+        TakeSpread.learn(model, X, thetas, shrinkage=1.5)
+
+
+def test_the_run_falls_back_to_the_likelihood_with_too_few_takes_and_refuses_an_unknown_estimator():
+    from experiments.errors import ConfigError
+    from experiments.heldout_styles import take_spread
+
+    model = one_component_model()
+    rng = np.random.default_rng(5)
+    X, thetas = training_takes(rng, K=2)
+    assert take_spread(model, X, thetas, {"style_estimator": "between_takes"}) is None
+    assert take_spread(model, X, thetas, {"style_estimator": "likelihood"}) is None
+    X, thetas = training_takes(rng, K=5)
+    spread = take_spread(model, X, thetas, {"style_estimator": "between_takes", "between_takes_shrinkage": 0.5})
+    assert spread is not None and spread.shrinkage == 0.5
+    with pytest.raises(ConfigError, match="metrics.style_estimator"):
+        take_spread(model, X, thetas, {"style_estimator": "bayes"})
