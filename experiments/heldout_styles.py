@@ -32,8 +32,11 @@ log = logging.getLogger(__name__)
 #: The run artifacts this module writes.
 ESTIMATES_JSON = "style_estimates.json"
 ESTIMATES_CSV = "style_estimates.csv"
-#: Per-dimension metrics: ``heldout_style_spearman/<measure>`` (and ``.../<measure>/<kind>``).
-PER_DIMENSION_PREFIXES = ("heldout_style_spearman/",)
+#: Per-dimension metrics: ``heldout_style_spearman/<measure>`` (and ``.../<measure>/<kind>``), and the
+#: reference the style label alone reaches (:func:`label_spearman`).
+PER_DIMENSION_PREFIXES = ("heldout_style_spearman/", "heldout_style_spearman_by_label/")
+#: :func:`label_spearman`'s lowest over the dimensions.
+LABEL_METRIC = "heldout_style_spearman_by_label"
 #: The Spearman over each held-out kind's takes (lowest over the dimensions), as
 #: :data:`experiments.data.HELDOUT_KINDS` names them.
 KIND_METRICS = ("heldout_style_spearman/within_style", "heldout_style_spearman/other_style")
@@ -157,6 +160,34 @@ def spearman_by_kind(placements, measured, kinds, dims) -> dict:
     return out
 
 
+def label_spearman(data, n_styles: int) -> np.ndarray:
+    """What the style label alone ranks: Spearman (per dimension) of the held-out takes' measured values with
+    the mean measured value of their style's training takes, over the held-out takes whose label trains.
+
+    No estimator sees this: it says how far a style's takes agree with one another on the measure.  When two
+    takes of one style differ as much as two styles do (hand height on the shared walks), no placement by
+    style can rank the held-out takes much better than this.  NaN per dimension with fewer than three such takes.
+    """
+    from sdtg.metrics.interpolation import spearman
+    from sdtg.metrics.style_placement import MIN_RANKED_TAKES
+
+    by_label = {}
+    for t in data.train:
+        if t.label is not None:
+            by_label.setdefault(t.label, []).append(measured_matrix([t], n_styles)[0])
+    held = [t for t in data.heldout if t.label in by_label]
+    rho = np.full(n_styles, np.nan)
+    if len(held) < MIN_RANKED_TAKES:
+        return rho
+    y = measured_matrix(held, n_styles)
+    ref = np.stack([np.mean(by_label[t.label], axis=0) for t in held])
+    for p in range(n_styles):
+        ok = np.isfinite(y[:, p]) & np.isfinite(ref[:, p])
+        if ok.sum() >= MIN_RANKED_TAKES and np.ptp(y[ok, p]) > 0 and np.ptp(ref[ok, p]) > 0:
+            rho[p] = spearman(ref[ok, p], y[ok, p])
+    return rho
+
+
 def record_placements(placements, data, art: Path, measure: str, into: dict) -> list[dict]:
     """Put the metrics of the held-out takes' placements into ``into`` and write the artifacts.
 
@@ -205,6 +236,12 @@ def record_placements(placements, data, art: Path, measure: str, into: dict) -> 
     if rho.size and np.isfinite(rho).all():
         into["heldout_style_spearman"] = float(rho.min())
     into["heldout_style_not_placeable"] = int(sum(not pl.placeable.all() for pl in placements))
+    by_label = label_spearman(data, len(dims))
+    for dim, r in zip(dims, by_label):
+        if np.isfinite(r):
+            into[f"{LABEL_METRIC}/{dim}"] = float(r)
+    if by_label.size and np.isfinite(by_label).all():
+        into[LABEL_METRIC] = float(by_label.min())
     by_kind = spearman_by_kind(placements, measured, kinds, dims)
     for kind, rho_k in by_kind.items():
         for dim, r in zip(dims, rho_k):
@@ -213,6 +250,7 @@ def record_placements(placements, data, art: Path, measure: str, into: dict) -> 
         if rho_k.size and np.isfinite(rho_k).all():
             into[f"heldout_style_spearman/{kind}"] = float(rho_k.min())
     record = {"dimensions": dims, "spearman": {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho)},
+              "spearman_by_label": {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, by_label)},
               "spearman_by_kind": {kind: {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho_k)}
                                    for kind, rho_k in by_kind.items()},
               "rule": f"placeable when the log-likelihood profile along the axis ranges over at least "

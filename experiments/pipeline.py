@@ -24,6 +24,7 @@ from experiments.calibrated_requests import JOINT_METRICS as JOINT_CALIBRATION_M
 from experiments.calibrated_requests import PER_DIMENSION_PREFIXES as CALIBRATION_PREFIXES
 from experiments.calibrated_requests import first_measure, run_requests, style_dimensions, train_measured
 from experiments.heldout_styles import KIND_METRICS as PLACEMENT_KIND_METRICS
+from experiments.heldout_styles import LABEL_METRIC as PLACEMENT_LABEL_METRIC
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
 from experiments.heldout_styles import place_heldout, record_placements, take_spread
 from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
@@ -84,7 +85,7 @@ FINAL_METRICS = (
     # the same per kind of held-out take
     *HELDOUT_KIND_METRICS,
     # where estimate_style places the held-out takes (experiments.heldout_styles)
-    "heldout_style_spearman", "heldout_style_not_placeable", *PLACEMENT_KIND_METRICS,
+    "heldout_style_spearman", "heldout_style_not_placeable", *PLACEMENT_KIND_METRICS, PLACEMENT_LABEL_METRIC,
     # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
     # the same requests through maps fitted jointly over the dimensions (synthesis.joint_calibration)

@@ -21,6 +21,8 @@ import pandas as pd
 COLUMNS = (
     ("Spearman held-out θ̂ vs measured", "heldout_style_spearman", "range"),
     ("not placeable (takes, all seeds)", "heldout_style_not_placeable", "sum"),
+    # no estimator: the held-out takes ranked by their style's training take (what the label alone gives)
+    ("Spearman by the style label alone", "heldout_style_spearman_by_label", "range"),
     ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
     ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
     ("requests out of reach (all seeds)", "calibrated_unreachable", "sum"),
@@ -37,7 +39,7 @@ COLUMNS = (
     ("prior strength chosen (pseudo-frames)", "shrinkage_chosen", "range"),
 )
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
-PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
+PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("Spearman by label", "heldout_style_spearman_by_label/"), ("calibrated miss", "calibrated_style_error/"),
                  ("grid-calibrated miss", "calibrated_style_error_grid/"),
                  ("quadric-calibrated miss", "calibrated_style_error_quadratic/"),
                  ("calibrated ramp miss", "calibrated_style_path_error/"))

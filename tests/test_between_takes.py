@@ -126,3 +126,18 @@ def test_the_run_falls_back_to_the_likelihood_with_too_few_takes_and_refuses_an_
     assert spread is not None and spread.shrinkage == 0.5
     with pytest.raises(ConfigError, match="metrics.style_estimator"):
         take_spread(model, X, thetas, {"style_estimator": "bayes"})
+
+
+def test_the_label_reference_ranks_held_out_takes_by_their_styles_training_take():
+    from types import SimpleNamespace
+
+    from experiments.heldout_styles import label_spearman
+
+    def t(label, value):
+        return SimpleNamespace(label=label, measured=value, measures=None, name=f"{label}_{value}")
+
+    train = [t("a", 1.0), t("b", 2.0), t("c", 3.0), t("d", 4.0)]
+    # the held-out takes of a, b, c, d measure 1.5, 3.5, 2.5, 4.5: ranks 1, 3, 2, 4 against the labels' 1, 2, 3, 4
+    held = [t("a", 1.5), t("b", 3.5), t("c", 2.5), t("d", 4.5), t("unseen", 9.0)]
+    rho = label_spearman(SimpleNamespace(train=train, heldout=held), 1)
+    assert rho[0] == pytest.approx(1 - 6 * (0 + 1 + 1 + 0) / (4 * (16 - 1)))      # Spearman's closed form: 0.8
