@@ -82,6 +82,9 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     # and runs placed by different estimators (metrics.style_estimator)
     if "estimator" in runs and runs["estimator"].astype(str).nunique() > 1:
         keys.insert(1, "estimator")
+    # and calibrations fitted on grids of different sizes (synthesis.calibration_thetas)
+    if "calibration grid" in runs and runs["calibration grid"].astype(str).nunique() > 1:
+        keys.insert(len(keys) - 1, "calibration grid")
     for values, g in runs.groupby(keys, sort=True):
         row = dict(zip(keys, values))
         row["runs"] = len(g)
@@ -108,7 +111,8 @@ def select_columns(table: pd.DataFrame, words=None) -> pd.DataFrame:
     (all of them without ``words``)."""
     if not words:
         return table
-    return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "measure", "runs")
+    return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "calibration grid",
+                                                    "measure", "runs")
                   or any(w in c for w in words)]]
 
 
@@ -133,6 +137,15 @@ def tracked_runs(uri: str, experiment) -> pd.DataFrame:
     return runs_frame(df)
 
 
+def _grid_points(value) -> str:
+    """``synthesis.calibration_thetas`` as logged (a list's text) -> its number of points ("-" for none)."""
+    try:
+        grid = json.loads(str(value))
+    except (TypeError, ValueError):
+        return "-"
+    return f"{len(grid)} points" if isinstance(grid, list) else "-"
+
+
 def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
     """``mlflow.search_runs`` rows (job runs; a sweep's parent is dropped) as :func:`summarise` reads them."""
     df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
@@ -141,7 +154,9 @@ def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
                         "measure": df["params.data.style_measure"],
                         # runs made before metrics.style_estimator existed placed takes by the likelihood
                         "estimator": df.get("params.metrics.style_estimator",
-                                            pd.Series("likelihood", index=df.index)).fillna("likelihood")})
+                                            pd.Series("likelihood", index=df.index)).fillna("likelihood"),
+                        "calibration grid": df.get("params.synthesis.calibration_thetas",
+                                                   pd.Series("", index=df.index)).map(_grid_points)})
     metrics = df[[c for c in df.columns if c.startswith("metrics.")]]
     return pd.concat([out, metrics.rename(columns=lambda c: c[len("metrics."):])], axis=1)
 

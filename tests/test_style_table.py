@@ -66,3 +66,21 @@ def test_runs_with_and_without_the_prior_are_kept_apart_and_the_joint_calibratio
     assert table.loc["0.0", "grid-calibrated miss hand"] == "0.08 (0.05 to 0.10)"      # median 0.075
     # one prior setting only: no shrinkage column
     assert "shrinkage" not in summarise(runs[runs["shrinkage"] == "auto"]).columns
+
+
+def test_runs_of_two_estimators_and_two_calibration_grids_are_kept_apart():
+    from experiments.style_table import runs_frame
+
+    searched = pd.DataFrame({
+        "run_id": ["a", "b", "c", "d"], "tags.sdtg.role": ["job"] * 4,
+        "params.structure.name": ["dtg"] * 4, "params.data.style_measure": ["speed"] * 4,
+        # the oldest run predates metrics.style_estimator: it placed its takes by the likelihood
+        "params.metrics.style_estimator": [None, "likelihood", "between_takes", "between_takes"],
+        "params.synthesis.calibration_thetas": ["[0, 1]", "[0, 1]", "[0, 1]", "[0, 0.5, 1]"],
+        "metrics.heldout_style_spearman": [0.3, 0.5, 0.9, 0.8],
+        "metrics.heldout_style_spearman_by_label": [0.4, 0.4, 0.4, 0.4]})
+    table = summarise(runs_frame(searched))
+    rows = {(r["estimator"], r["calibration grid"]): r for _, r in table.iterrows()}
+    assert set(rows) == {("likelihood", "2 points"), ("between_takes", "2 points"), ("between_takes", "3 points")}
+    assert rows[("likelihood", "2 points")]["Spearman held-out θ̂ vs measured"] == "0.40 (0.30 to 0.50)"
+    assert rows[("between_takes", "3 points")]["Spearman by the style label alone"] == "0.40 (0.40 to 0.40)"
