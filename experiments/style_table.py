@@ -138,12 +138,16 @@ def tracked_runs(uri: str, experiment) -> pd.DataFrame:
 
 
 def _grid_points(value) -> str:
-    """``synthesis.calibration_thetas`` as logged (a list's text) -> its number of points ("-" for none)."""
+    """``synthesis.calibration_thetas`` as logged (a list's text) -> its number of points and its box, e.g.
+    ``25 points, -0.5..1.5`` ("-" for none)."""
     try:
         grid = json.loads(str(value))
     except (TypeError, ValueError):
         return "-"
-    return f"{len(grid)} points" if isinstance(grid, list) else "-"
+    if not isinstance(grid, list) or not grid:
+        return "-"
+    values = np.asarray(grid, dtype=float)
+    return f"{len(grid)} points, {values.min():g}..{values.max():g}"
 
 
 def runs_frame(df: pd.DataFrame) -> pd.DataFrame:

@@ -81,6 +81,7 @@ def test_runs_of_two_estimators_and_two_calibration_grids_are_kept_apart():
         "metrics.heldout_style_spearman_by_label": [0.4, 0.4, 0.4, 0.4]})
     table = summarise(runs_frame(searched))
     rows = {(r["estimator"], r["calibration grid"]): r for _, r in table.iterrows()}
-    assert set(rows) == {("likelihood", "2 points"), ("between_takes", "2 points"), ("between_takes", "3 points")}
-    assert rows[("likelihood", "2 points")]["Spearman held-out θ̂ vs measured"] == "0.40 (0.30 to 0.50)"
-    assert rows[("between_takes", "3 points")]["Spearman by the style label alone"] == "0.40 (0.40 to 0.40)"
+    assert set(rows) == {("likelihood", "2 points, 0..1"), ("between_takes", "2 points, 0..1"),
+                         ("between_takes", "3 points, 0..1")}
+    assert rows[("likelihood", "2 points, 0..1")]["Spearman held-out θ̂ vs measured"] == "0.40 (0.30 to 0.50)"
+    assert rows[("between_takes", "3 points, 0..1")]["Spearman by the style label alone"] == "0.40 (0.40 to 0.40)"
