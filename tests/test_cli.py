@@ -8,13 +8,13 @@ from __future__ import annotations
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from support.mlflow_server import running_mlflow_server
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -341,43 +341,11 @@ def test_a_truncated_bvh_is_one_line_naming_file_and_line_before_the_model_loads
 
 # -- credentials in the tracking URI ------------------------------------------------------------------------
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def mlflow_server(tmp_path):
     """A local ``mlflow server`` (SQLite behind it) on a free port; stopped by its own process group."""
-    port = _free_port()
-    log = open(tmp_path / "server.log", "w")
-    proc = subprocess.Popen([PY, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{tmp_path}/server.db",
-                             "--artifacts-destination", str(tmp_path / "server-art"), "--host", "127.0.0.1",
-                             "--port", str(port), "--workers", "1"], cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
-                            env=dict(_env(), MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false"), start_new_session=True)
-    deadline = time.monotonic() + 240
-    import urllib.request
-
-    while True:
-        try:
-            urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2)
-            break
-        except OSError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                os.killpg(proc.pid, signal.SIGKILL)
-                pytest.fail(f"mlflow server did not start: {(tmp_path / 'server.log').read_text()[-2000:]}")
-            time.sleep(1)
-    try:
+    with running_mlflow_server(tmp_path, env=_env(), artifacts="server-art") as port:
         yield port
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
 
 
 @pytest.mark.slow

@@ -14,11 +14,8 @@ from __future__ import annotations
 import logging
 import os
 import re
-import signal
-import socket
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from urllib.parse import quote, unquote
@@ -26,6 +23,7 @@ from urllib.parse import quote, unquote
 import pytest
 
 from experiments import redact as R
+from support.mlflow_server import running_mlflow_server
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -178,45 +176,12 @@ def test_a_file_store_is_refused_in_one_line(tmp_path, uri):
 
 # -- end to end: real jobs, every sink ---------------------------------------------------------------------------
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def mlflow_server(tmp_path_factory):
     """A local ``mlflow server`` (SQLite behind it); its folder holds its database and artifacts."""
     folder = tmp_path_factory.mktemp("server")
-    port = _free_port()
-    log = open(folder / "server.log", "w")
-    env = dict(os.environ, MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
-    proc = subprocess.Popen([PY, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{folder}/server.db",
-                             "--artifacts-destination", str(folder / "art"), "--host", "127.0.0.1",
-                             "--port", str(port), "--workers", "1"], cwd=folder, stdout=log,
-                            stderr=subprocess.STDOUT, env=env, start_new_session=True)
-    import urllib.request
-
-    deadline = time.monotonic() + 240
-    while True:
-        try:
-            urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2)
-            break
-        except OSError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                os.killpg(proc.pid, signal.SIGKILL)
-                pytest.fail(f"mlflow server did not start: {(folder / 'server.log').read_text()[-2000:]}")
-            time.sleep(1)
-    try:
+    with running_mlflow_server(folder) as port:
         yield port, folder
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
 
 
 #: name -> (the tracking.uri override as typed, the secrets in it, whether MLflow can use it, from env).
