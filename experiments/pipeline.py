@@ -80,6 +80,8 @@ FINAL_METRICS = (
     # gait over a long look (sdtg.metrics.gait_reference; mean over the theta grid), the captures' own
     # figures, and the contact thresholds the skate and gait figures used (calibrated or given)
     *GAIT_KEYS, *(f"{k}_train" for k in TRAIN_KEYS),
+    # synthesis.heading_hold: the turning per 10 m the model made before the hold corrected it
+    "heading_unheld_deg_per_10m",
     "contact_height_cm_used", "contact_speed_m_s_used", "skate_speed_cm_s_used",
     # the same per kind of held-out take
     *HELDOUT_KIND_METRICS,
@@ -98,7 +100,7 @@ FINAL_METRICS = (
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s), and every gait figure
 #: ``<name>/<theta>`` (:data:`sdtg.metrics.gait_reference.GAIT_KEYS`).
 PER_THETA_PREFIXES = ("synth_measure/", "synth_target/", "synth_speed/", "synth_speed_target/",
-                      *(f"{k}/" for k in GAIT_KEYS))
+                      *(f"{k}/" for k in GAIT_KEYS), "heading_unheld_deg_per_10m/")
 #: Per-style-dimension metrics (``<prefix><measure>``), e.g. ``heldout_style_spearman/speed``.
 PER_DIMENSION_METRIC_PREFIXES = PLACEMENT_PREFIXES + CALIBRATION_PREFIXES + STYLE_PATH_PREFIXES
 
@@ -458,6 +460,7 @@ class _Synthesis:
     heldout: list           #: the synthesis at each held-out take's theta
     labels: list            #: "theta = <theta>" per grid theta
     side: object = None      #: the side models (_SideModels: planted feet, ...), reused for the held-out takes
+    headings: list = field(default_factory=list)   #: per grid theta, the heading hold's record (or None)
 
 
 def _theta_label(theta) -> str:
@@ -477,10 +480,11 @@ class _SideModels:
     accelerations: object = None   #: StateAccelerations (synthesis.accelerations, mlpg)
     floor: object = None           #: FloorLevels (synthesis.floor, mlpg)
     phase_keys: object = None      #: PhaseKeyPoses (synthesis.keypose_phase_bins > 0, keypose)
+    heading: object = None         #: TurningTarget (synthesis.heading_hold, heading root)
 
     def synthesize_kwargs(self) -> dict:
         return {"contacts": self.contacts, "accelerations": self.accelerations, "floor": self.floor,
-                "phase_keys": self.phase_keys}
+                "phase_keys": self.phase_keys, "heading": self.heading}
 
 
 def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None = None):
@@ -533,6 +537,13 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
 
         side.phase_keys = PhaseKeyPoses.learn(model, enc.X, enc.thetas,
                                               phase_bins=int(scfg["keypose_phase_bins"]))
+    if scfg.get("heading_hold", False):
+        from sdtg.synthesis.heading_hold import TurningTarget, heading_dims
+
+        # a global root has no yaw rate to integrate (its heading is absolute): nothing to hold
+        if heading_dims(enc.encoder) is not None:
+            side.heading = TurningTarget.learn(enc.encoder, enc.X, enc.thetas)
+            (art / "turning_target.json").write_text(json.dumps(side.heading.to_dict(), indent=2))
     return side
 
 
@@ -543,12 +554,14 @@ def _synthesise_grid(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Pat
     scfg = cfg["synthesis"]
     side = _side_models(model, enc, data, cfg, art)
     grid = _thetas(scfg["thetas"], data.n_styles)
-    motions = [_synthesize(model, th, enc.encoder, scfg, side).motion for th in grid]
+    results = [_synthesize(model, th, enc.encoder, scfg, side) for th in grid]
+    motions = [r.motion for r in results]
     if cfg["artifacts"]["bvh"]:
         (art / "synth").mkdir(exist_ok=True)
         for th, m in zip(grid, motions):
             write_bvh(m, art / "synth" / f"theta_{_theta_label(th)}.bvh")
-    return _Synthesis(grid, motions, [], [f"theta = {_theta_label(th)}" for th in grid], side)
+    return _Synthesis(grid, motions, [], [f"theta = {_theta_label(th)}" for th in grid], side,
+                      [r.heading for r in results])
 
 
 def _synthesise_heldout(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg: Mapping) -> None:
@@ -664,11 +677,16 @@ def _measure_synthesis(syn: _Synthesis, model, enc: _Encoded, data: Dataset, cfg
     # reasons of every refused ratio (gait.json; tag refused_ratios)
     gait, reference = grid_gait(motions, enc.train_decoded, None if speed is None else speed.target, thresholds)
     into.update(_gait_metrics(grid, gait, reference))
+    if any(h is not None for h in syn.headings):
+        unheld = [abs(h["turning_deg_per_10m_model"]) for h in syn.headings]
+        into.update(_per_theta("heading_unheld_deg_per_10m/", grid, unheld))
+        into["heading_unheld_deg_per_10m"] = finite_mean(unheld)
     refused = sorted({why for g in gait for why in g["refused"]})
     if refused:
         tags["refused_ratios"] = "; ".join(refused)[:500]
     (art / "gait.json").write_text(json.dumps({"thetas": [th.tolist() for th in grid], "motions": gait,
-                                               "captures": reference.to_dict()}, indent=2, default=_plain))
+                                               "captures": reference.to_dict(), "heading_hold": syn.headings},
+                                              indent=2, default=_plain))
     plausible, checks = grid_plausibility(motions, enc.train_decoded, gait)
     into.update(plausible)
     record["plausibility"] = checks

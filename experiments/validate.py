@@ -247,6 +247,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
     _choice("synthesis.floor", sy.get("floor", False), (True, False))
     _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
+    _choice("synthesis.heading_hold", sy.get("heading_hold", False), (True, False))   # a global root ignores it
 
 
 def _check_metrics(m: Mapping) -> None:

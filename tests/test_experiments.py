@@ -430,9 +430,13 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     assert read_bvh(bvh[0]).n_frames == metrics["synth_frames"]
     # the logged motion is the saved model's synthesis: re-synthesised from model.npz at theta = 0.5
     # it matches the BVH artifact joint for joint (BVH keeps 1e-6 of the numbers)
-    from experiments.pipeline import _synthesize
+    from experiments.pipeline import _SideModels, _synthesize
+    from sdtg.synthesis import TurningTarget
 
-    again = _synthesize(model, np.array([0.5]), enc, cfg["synthesis"]).motion
+    # with the heading hold (on by default) learned again from the training takes
+    assert cfg["synthesis"]["heading_hold"] is True
+    side = _SideModels(heading=TurningTarget.learn(enc, X, np.stack([t.theta for t in data.train])))
+    again = _synthesize(model, np.array([0.5]), enc, cfg["synthesis"], side).motion
     logged = read_bvh(local / "synth" / "theta_0.5.bvh")
     np.testing.assert_allclose(logged.world_positions(), again.world_positions(), atol=1e-3)
     assert metrics["synth_speed/0.5"] == pytest.approx(

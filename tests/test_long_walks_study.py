@@ -97,3 +97,7 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True",
                             "synthesis.accelerations": "False", "synthesis.floor": "False"}) == \
         "mlpg + planted (no side terms)"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.floor": "True",
+                            "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
+        "keypose (state means) + heading hold"

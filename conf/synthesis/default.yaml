@@ -19,3 +19,4 @@ accelerations: true          # mlpg only: the states' accelerations as a delta-d
 accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1: per state)
 floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
+heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m

@@ -39,19 +39,22 @@ JUDGED = (
 )
 #: Shown beside them without a bound.
 EXTRA = (("deepest cm", "floor_penetration_depth_cm", True), ("ankle jerk p95 / captures'", "ankle_jerk_p95_ratio",
-                                                              True))
+                                                              True),
+         # what the model turned before synthesis.heading_hold corrected it (runs with the hold only)
+         ("heading before the hold deg/10 m", "heading_unheld_deg_per_10m", True))
 
 
 def synthesis_label(params: dict) -> str:
     """How a run synthesised, from its params (keys without the ``params.`` prefix): the method,
     planted feet and the side terms it used, or the keypose key poses."""
     method = str(params.get("synthesis.method") or "keypose")
+    held = " + heading hold" if str(params.get("synthesis.heading_hold")) == "True" else ""
     if method == "keypose":
         bins = int(float(params.get("synthesis.keypose_phase_bins") or 0))
-        return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)")
+        return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)") + held
     label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)")
+    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:

@@ -19,6 +19,8 @@ The rooms, in the order a synthesis passes them:
   ML trajectory's feet on the floor;
 * :mod:`~sdtg.synthesis.accelerations` -- the states' accelerations, a delta-delta window
   as a side model of the ML trajectory (smooth swings);
+* :mod:`~sdtg.synthesis.heading_hold` -- the training takes' turning per metre, and the yaw-rate
+  correction that keeps a long walk's heading (heading-relative root);
 * :mod:`~sdtg.synthesis.generate` -- :func:`synthesize`, composing them, and
   :func:`sample_motion`, which draws from the model instead;
 * :mod:`~sdtg.synthesis.style_path` -- :func:`synthesize_style_path`, one walk whose theta follows
@@ -33,6 +35,7 @@ from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.floor import FloorContact, FloorLevels
+from sdtg.synthesis.heading_hold import TurningTarget, hold_heading
 from sdtg.synthesis.generate import MAX_FRAMES, METHODS, mlpg_along_path, sample_motion, synthesize
 from sdtg.synthesis.keypose import KEY_POSE_MODES, PhaseKeyPoses, hermite_frames, key_poses
 from sdtg.synthesis.mlpg import (MIXTURE_MODES, SOLVERS, difference_velocities, marginal_precision,
@@ -46,6 +49,7 @@ __all__ = [
     "AccelerationPrior", "CYCLES", "ExtrapolationWarning", "FloorContact", "FloorLevels", "KEY_POSE_MODES",
     "MAX_FRAMES", "METHODS", "MIXTURE_MODES", "PHASE_BINS", "PhaseKeyPoses", "PlantedFeet", "SIGMA_M_S", "SOLVERS",
     "JointStyleCalibration", "StateAccelerations", "StateContacts", "StyleCalibration", "SynthesisResult",
+    "TurningTarget", "hold_heading",
     "mlpg_along_path",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
     "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",

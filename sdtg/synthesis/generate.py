@@ -9,12 +9,15 @@ model instead.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.keypose import key_poses, synthesize_keypose
 from sdtg.synthesis.floor import FloorContact
+from sdtg.synthesis.heading_hold import heading_dims, hold_heading
 from sdtg.synthesis.mlpg import MIXTURE_MODES, PenaltySum, mlpg_trajectory
 from sdtg.synthesis.planted_feet import SIGMA_M_S, PlantedFeet
 from sdtg.synthesis.result import SynthesisResult, check_style
@@ -33,7 +36,8 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
-               cycle: str = "probable", accelerations=None, floor=None, phase_keys=None) -> SynthesisResult:
+               cycle: str = "probable", accelerations=None, floor=None, phase_keys=None,
+               heading=None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -99,6 +103,11 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         each step's lift and landing instead of the states' averaged poses (``mode`` is then
         unused; the result's ``key_times``, ``durations`` and ``key_poses`` are per key, B per
         path entry); None: the state means (the paper).
+    heading : TurningTarget, optional
+        The training takes' turning per metre (:meth:`~sdtg.synthesis.heading_hold.TurningTarget.learn`):
+        the heading root's yaw rate is corrected so the walk turns by it over its path
+        (:func:`~sdtg.synthesis.heading_hold.hold_heading`; the uncorrected turning is in the
+        result's ``heading``); None: the yaw rates as synthesised.
 
     Returns
     -------
@@ -137,12 +146,21 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                          "use method='mlpg'")
     if phase_keys is not None and method != "keypose":
         raise ValueError("phase_keys (key poses per part of a hold) are the keypose method's: use method='keypose'")
+    if heading is not None and heading_dims(encoder) is None:
+        raise ValueError("heading (a turning target) needs the heading-relative root's yaw rate and planar velocity "
+                         "in the encoder's vector (PoseEncoder(root='heading'))")
     if method == "mlpg":
-        return _synthesize_mlpg(model, theta, encoder, visits, dur, dt, mode, sampled, random_state, contacts,
-                                contact_sigma, accelerations, floor)
-    # A looped cycle closes on its first key pose again.
-    path = visits + [visits[0]] if is_cycle and cyclic else visits
-    return synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic, phase_keys)
+        result = _synthesize_mlpg(model, theta, encoder, visits, dur, dt, mode, sampled, random_state, contacts,
+                                  contact_sigma, accelerations, floor)
+    else:
+        # A looped cycle closes on its first key pose again.
+        path = visits + [visits[0]] if is_cycle and cyclic else visits
+        result = synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic,
+                                    phase_keys)
+    if heading is None:
+        return result
+    poses, info = hold_heading(result.poses, encoder, heading, theta, result.frame_time)
+    return dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
 
 
 def _per_state_durations(model, durations, training, N) -> np.ndarray:

@@ -34,6 +34,9 @@ class SynthesisResult:
     style : ndarray (P,)
     key_poses : ndarray (K, D) or None
         The key pose of each path entry.
+    heading : dict or None
+        With ``synthesize(heading=...)``: the turning the model made and the correction
+        (:func:`~sdtg.synthesis.heading_hold.hold_heading`'s info).
     """
 
     poses: np.ndarray
@@ -44,6 +47,7 @@ class SynthesisResult:
     frame_time: float
     style: np.ndarray
     key_poses: np.ndarray = field(repr=False, default=None)
+    heading: dict | None = None
 
 
 def check_style(model, style) -> np.ndarray:
