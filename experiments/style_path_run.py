@@ -91,6 +91,8 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
                    **{k: v for k, v in (side or {}).items() if k in ("contacts", "accelerations", "floor")}}
     else:
         options = {"mode": scfg["mixture"] if scfg["mixture"] in ("dominant", "weighted") else "dominant"}
+    if (side or {}).get("heading") is not None:
+        options["heading"] = side["heading"]
 
     def walk(key_times, key_thetas):
         return synthesize_style_path(model, key_times, key_thetas, encoder, n_cycles=n, durations=durations,

@@ -128,3 +128,31 @@ def test_an_ml_trajectory_path_follows_the_requested_style_per_cycle_without_a_s
     near[max(0, at_key - 2):at_key + 2] = True
     assert steps[near].max() <= steps[~near].max()
     assert steps.max() <= 1.05 * max(_max_steps(m).max() for m in const.values())
+
+
+@pytest.mark.parametrize("method", ["keypose", "mlpg"])
+def test_heading_hold_along_a_path_turns_as_the_target_at_each_frames_style(walker_fit, method):
+    from sdtg.metrics.gait import path_turning
+    from sdtg.synthesis import TurningTarget
+
+    model, enc = walker_fit
+    dur = np.minimum(expected_durations(model.transmat_), 100.0)
+    # a target of 0 deg per 10 m at theta 0 and 60 at theta 1 (rad per cm): on a ramp 0 -> 1 the walk turns
+    # 30 deg per 10 m on the whole, and more in its second half than its first
+    per_cm = np.radians(60.0) / 1000.0
+    target = TurningTarget(np.array([per_cm, 0.0]), np.array([0.0, per_cm]), enc.unit_)
+    walk = synthesize_style_path(model, [0.0, 8.0], [0.0, 1.0], enc, n_cycles=8, durations=dur, method=method,
+                                 heading=target)
+    root = walk.motion.world_positions()[:, 0]
+    fps = 1.0 / walk.frame_time
+    half = len(root) // 2
+    whole, first, second = (path_turning(r, fps, walk.motion.unit)["heading_change_deg_per_10m"]
+                            for r in (root, root[:half], root[half:]))
+    assert whole == pytest.approx(30.0, abs=3.0)
+    assert first == pytest.approx(15.0, abs=4.0) and second == pytest.approx(45.0, abs=4.0)
+    assert walk.heading["turning_deg_per_10m_target"] == pytest.approx(30.0, abs=1.5)
+    # a constant style gives the synthesis' own hold: the same correction as synthesize(heading=...)
+    fixed = synthesize(model, [0.4], enc, n_cycles=3, durations=dur, cyclic=False, method=method, heading=target)
+    path = synthesize_style_path(model, [0.0, 3.0], [0.4, 0.4], enc, n_cycles=3, durations=dur, method=method,
+                                 heading=target)
+    np.testing.assert_allclose(path.poses, fixed.poses, rtol=0, atol=1e-9)

@@ -17,11 +17,13 @@ the requested curve.
 """
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
 
 from sdtg.synthesis.durations import expected_durations, state_sequence
+from sdtg.synthesis.heading_hold import hold_heading
 from sdtg.synthesis.keypose import key_poses, keys_to_frames
 from sdtg.synthesis.result import SynthesisResult, check_style
 from sdtg.synthesis.state_path import best_path
@@ -58,7 +60,7 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
                           durations=None, mode: str = "dominant", cycle: str = "probable",
                           frame_time: float | None = None, method: str = "keypose", contacts=None,
                           contact_sigma: float | None = None, accelerations=None,
-                          floor=None) -> SynthesisResult:
+                          floor=None, heading=None) -> SynthesisResult:
     """One walk of ``n_cycles`` gait cycles whose style follows keyframes ``(times[k], thetas[k])``.
 
     Parameters
@@ -89,6 +91,9 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         with each frame's means at the theta of that frame's time (its middle, in cycles).
     contacts, contact_sigma, accelerations, floor
         mlpg only: the side models of :func:`~sdtg.synthesis.synthesize`.
+    heading : TurningTarget, optional
+        Either method: the heading hold of :func:`~sdtg.synthesis.synthesize`, with the target
+        at each frame's style.
 
     Returns
     -------
@@ -121,17 +126,25 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         # each frame's time in cycles: its middle over one cycle's frames
         n_frames = state_sequence(path, held).size
         frame_theta = style_at(times, th, (np.arange(n_frames) + 0.5) / cycle_frames)
-        return mlpg_along_path(model, frame_theta, encoder, path, held, dt, mode=mode, contacts=contacts,
-                               contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
-    # each visit's time in cycles: the middle of its hold over one cycle's frames
-    mid = (np.cumsum(held) - 0.5 * held) / cycle_frames
-    visit_theta = style_at(times, th, mid)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")          # each keyframe was checked above; in between is between them
-        keys = np.stack([key_poses(model, visit_theta[v], mode)[j] for v, j in enumerate(path)])
-    poses, centres = keys_to_frames(keys, held, encoder, cycle_frames, dt, is_cycle=True, cyclic=False)
-    return SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), centres, held, dt,
-                           visit_theta.mean(axis=0), keys)
+        result = mlpg_along_path(model, frame_theta, encoder, path, held, dt, mode=mode, contacts=contacts,
+                                 contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
+    else:
+        # each visit's time in cycles: the middle of its hold over one cycle's frames
+        mid = (np.cumsum(held) - 0.5 * held) / cycle_frames
+        visit_theta = style_at(times, th, mid)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # each keyframe was checked above; in between is between them
+            keys = np.stack([key_poses(model, visit_theta[v], mode)[j] for v, j in enumerate(path)])
+        poses, centres = keys_to_frames(keys, held, encoder, cycle_frames, dt, is_cycle=True, cyclic=False)
+        result = SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), centres, held, dt,
+                                 visit_theta.mean(axis=0), keys)
+    if heading is None:
+        return result
+    # the target at each output frame's style (its time in cycles: the walk is n_cycles long)
+    per_cycle = len(result.poses) / int(n_cycles)
+    frame_theta = style_at(times, th, (np.arange(len(result.poses)) + 0.5) / per_cycle)
+    poses, info = hold_heading(result.poses, encoder, heading, frame_theta, dt)
+    return dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
 
 
 def cycle_windows(n_frames: int, n_cycles: int) -> list[slice]:
