@@ -141,3 +141,23 @@ def test_the_label_reference_ranks_held_out_takes_by_their_styles_training_take(
     held = [t("a", 1.5), t("b", 3.5), t("c", 2.5), t("d", 4.5), t("unseen", 9.0)]
     rho = label_spearman(SimpleNamespace(train=train, heldout=held), 1)
     assert rho[0] == pytest.approx(1 - 6 * (0 + 1 + 1 + 0) / (4 * (16 - 1)))      # Spearman's closed form: 0.8
+
+
+@pytest.mark.parametrize("override, fragment", [("metrics.style_estimator=bayes", "metrics.style_estimator = bayes"),
+                                                ("metrics.between_takes_shrinkage=1.5",
+                                                 "metrics.between_takes_shrinkage = 1.5")])
+def test_a_bad_estimator_setting_is_refused_before_any_work(override, fragment):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    from experiments.errors import ConfigError
+    from experiments.paths import CONF_DIR
+    from experiments.validate import validate_config
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("config", overrides=[override]), resolve=True)
+    with pytest.raises(ConfigError) as err:
+        validate_config(cfg, check_data=False)
+    assert str(err.value).startswith(fragment)
