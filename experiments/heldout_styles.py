@@ -32,8 +32,11 @@ log = logging.getLogger(__name__)
 #: The run artifacts this module writes.
 ESTIMATES_JSON = "style_estimates.json"
 ESTIMATES_CSV = "style_estimates.csv"
-#: Per-dimension metrics: ``heldout_style_spearman/<measure>`` (and ``.../<measure>/<kind>``).
-PER_DIMENSION_PREFIXES = ("heldout_style_spearman/",)
+#: Per-dimension metrics: ``heldout_style_spearman/<measure>`` (and ``.../<measure>/<kind>``), and the
+#: reference the style label alone reaches (:func:`label_spearman`).
+PER_DIMENSION_PREFIXES = ("heldout_style_spearman/", "heldout_style_spearman_by_label/")
+#: :func:`label_spearman`'s lowest over the dimensions.
+LABEL_METRIC = "heldout_style_spearman_by_label"
 #: The Spearman over each held-out kind's takes (lowest over the dimensions), as
 #: :data:`experiments.data.HELDOUT_KINDS` names them.
 KIND_METRICS = ("heldout_style_spearman/within_style", "heldout_style_spearman/other_style")
@@ -89,7 +92,35 @@ def measured_matrix(takes, n_styles: int) -> np.ndarray:
                                                                                                    n_styles)
 
 
-def place_heldout(model, X_held, data) -> list:
+#: ``metrics.style_estimator``: the HMM likelihood's maximum, or the between-take estimate.
+STYLE_ESTIMATORS = ("likelihood", "between_takes")
+
+
+def take_spread(model, X, thetas, mcfg) -> object | None:
+    """The training takes' :class:`~sdtg.model.between_takes.TakeSpread` when ``metrics.style_estimator`` is
+    ``between_takes`` (shrinkage ``metrics.between_takes_shrinkage``), else None.
+
+    Too few training takes for a spread (fewer than P + 2) fall back to the likelihood, with a warning
+    that names the key: the walker's two-take runs keep their estimates.
+    """
+    from experiments.errors import ConfigError
+    from sdtg.model.between_takes import DEFAULT_SHRINKAGE, TakeSpread
+
+    estimator = mcfg.get("style_estimator", "likelihood")
+    if estimator not in STYLE_ESTIMATORS:
+        raise ConfigError("metrics.style_estimator", estimator, f"one of {', '.join(STYLE_ESTIMATORS)}")
+    if estimator == "likelihood":
+        return None
+    P = np.asarray(thetas).reshape(len(X), -1).shape[1]
+    if len(X) < P + 2:
+        log.warning("metrics.style_estimator=between_takes needs at least %d training takes (P + 2); this run has "
+                    "%d: the held-out takes are placed by the HMM likelihood", P + 2, len(X))
+        return None
+    shrinkage = mcfg.get("between_takes_shrinkage", DEFAULT_SHRINKAGE)
+    return TakeSpread.learn(model, X, thetas, shrinkage=float(shrinkage))
+
+
+def place_heldout(model, X_held, data, spread=None) -> list:
     """Every held-out take's :class:`~sdtg.metrics.style_placement.StylePlacement`, its estimation warnings
     logged with the take's name (empty without held-out takes).
 
@@ -100,12 +131,14 @@ def place_heldout(model, X_held, data) -> list:
     X_held : list of ndarray
         The held-out takes encoded as the model was trained.
     data : experiments.data.Dataset
+    spread : TakeSpread, optional
+        :func:`take_spread`: place by the between-take estimate.
     """
     from sdtg.metrics.style_placement import place_styles
 
     if not data.heldout:
         return []
-    placements = place_styles(model, X_held, [t.name for t in data.heldout])
+    placements = place_styles(model, X_held, [t.name for t in data.heldout], spread=spread)
     for pl in placements:
         for message in pl.warnings:
             log.warning("estimate_style on %s: %s", pl.name, message)
@@ -125,6 +158,34 @@ def spearman_by_kind(placements, measured, kinds, dims) -> dict:
         if idx.size:
             out[kind] = placement_spearman([placements[i] for i in idx], np.asarray(measured)[idx])
     return out
+
+
+def label_spearman(data, n_styles: int) -> np.ndarray:
+    """What the style label alone ranks: Spearman (per dimension) of the held-out takes' measured values with
+    the mean measured value of their style's training takes, over the held-out takes whose label trains.
+
+    No estimator sees this: it says how far a style's takes agree with one another on the measure.  When two
+    takes of one style differ as much as two styles do (hand height on the shared walks), no placement by
+    style can rank the held-out takes much better than this.  NaN per dimension with fewer than three such takes.
+    """
+    from sdtg.metrics.interpolation import spearman
+    from sdtg.metrics.style_placement import MIN_RANKED_TAKES
+
+    by_label = {}
+    for t in data.train:
+        if t.label is not None:
+            by_label.setdefault(t.label, []).append(measured_matrix([t], n_styles)[0])
+    held = [t for t in data.heldout if t.label in by_label]
+    rho = np.full(n_styles, np.nan)
+    if len(held) < MIN_RANKED_TAKES:
+        return rho
+    y = measured_matrix(held, n_styles)
+    ref = np.stack([np.mean(by_label[t.label], axis=0) for t in held])
+    for p in range(n_styles):
+        ok = np.isfinite(y[:, p]) & np.isfinite(ref[:, p])
+        if ok.sum() >= MIN_RANKED_TAKES and np.ptp(y[ok, p]) > 0 and np.ptp(ref[ok, p]) > 0:
+            rho[p] = spearman(ref[ok, p], y[ok, p])
+    return rho
 
 
 def record_placements(placements, data, art: Path, measure: str, into: dict) -> list[dict]:
@@ -175,6 +236,12 @@ def record_placements(placements, data, art: Path, measure: str, into: dict) -> 
     if rho.size and np.isfinite(rho).all():
         into["heldout_style_spearman"] = float(rho.min())
     into["heldout_style_not_placeable"] = int(sum(not pl.placeable.all() for pl in placements))
+    by_label = label_spearman(data, len(dims))
+    for dim, r in zip(dims, by_label):
+        if np.isfinite(r):
+            into[f"{LABEL_METRIC}/{dim}"] = float(r)
+    if by_label.size and np.isfinite(by_label).all():
+        into[LABEL_METRIC] = float(by_label.min())
     by_kind = spearman_by_kind(placements, measured, kinds, dims)
     for kind, rho_k in by_kind.items():
         for dim, r in zip(dims, rho_k):
@@ -183,6 +250,7 @@ def record_placements(placements, data, art: Path, measure: str, into: dict) -> 
         if rho_k.size and np.isfinite(rho_k).all():
             into[f"heldout_style_spearman/{kind}"] = float(rho_k.min())
     record = {"dimensions": dims, "spearman": {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho)},
+              "spearman_by_label": {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, by_label)},
               "spearman_by_kind": {kind: {d: (float(r) if np.isfinite(r) else None) for d, r in zip(dims, rho_k)}
                                    for kind, rho_k in by_kind.items()},
               "rule": f"placeable when the log-likelihood profile along the axis ranges over at least "

@@ -21,6 +21,8 @@ import pandas as pd
 COLUMNS = (
     ("Spearman held-out θ̂ vs measured", "heldout_style_spearman", "range"),
     ("not placeable (takes, all seeds)", "heldout_style_not_placeable", "sum"),
+    # no estimator: the held-out takes ranked by their style's training take (what the label alone gives)
+    ("Spearman by the style label alone", "heldout_style_spearman_by_label", "range"),
     ("calibrated request: worst miss / range", "calibrated_style_error", "range"),
     ("raw θ request: worst miss / range", "uncalibrated_style_error", "range"),
     ("requests out of reach (all seeds)", "calibrated_unreachable", "sum"),
@@ -37,7 +39,7 @@ COLUMNS = (
     ("prior strength chosen (pseudo-frames)", "shrinkage_chosen", "range"),
 )
 #: Per-dimension metrics shown as ``<header> <measure>`` columns when a group has several dimensions.
-PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("calibrated miss", "calibrated_style_error/"),
+PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("Spearman by label", "heldout_style_spearman_by_label/"), ("calibrated miss", "calibrated_style_error/"),
                  ("grid-calibrated miss", "calibrated_style_error_grid/"),
                  ("quadric-calibrated miss", "calibrated_style_error_quadratic/"),
                  ("calibrated ramp miss", "calibrated_style_path_error/"))
@@ -77,6 +79,12 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     # runs with and without the covariance prior (structure.shrinkage) are kept apart where both are tracked
     prior = "shrinkage" in runs and runs["shrinkage"].astype(str).nunique() > 1
     keys = ["structure", "shrinkage", "measure"] if prior else ["structure", "measure"]
+    # and runs placed by different estimators (metrics.style_estimator)
+    if "estimator" in runs and runs["estimator"].astype(str).nunique() > 1:
+        keys.insert(1, "estimator")
+    # and calibrations fitted on grids of different sizes (synthesis.calibration_thetas)
+    if "calibration grid" in runs and runs["calibration grid"].astype(str).nunique() > 1:
+        keys.insert(len(keys) - 1, "calibration grid")
     for values, g in runs.groupby(keys, sort=True):
         row = dict(zip(keys, values))
         row["runs"] = len(g)
@@ -98,6 +106,16 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     return table[[c for c in table.columns if not (table[c] == "-").all()]]
 
 
+def select_columns(table: pd.DataFrame, words=None) -> pd.DataFrame:
+    """The columns whose header contains one of ``words``, besides structure, prior, measure and runs
+    (all of them without ``words``)."""
+    if not words:
+        return table
+    return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "calibration grid",
+                                                    "measure", "runs")
+                  or any(w in c for w in words)]]
+
+
 def markdown(table: pd.DataFrame) -> str:
     """GitHub Markdown of a :func:`summarise` table."""
     head = list(table.columns)
@@ -116,14 +134,35 @@ def tracked_runs(uri: str, experiment) -> pd.DataFrame:
     df = mlflow.search_runs(experiment_names=names, filter_string="attributes.status = 'FINISHED'")
     if df.empty:
         return df
+    return runs_frame(df)
+
+
+def _grid_points(value) -> str:
+    """``synthesis.calibration_thetas`` as logged (a list's text) -> its number of points and its box, e.g.
+    ``25 points, -0.5..1.5`` ("-" for none)."""
+    try:
+        grid = json.loads(str(value))
+    except (TypeError, ValueError):
+        return "-"
+    if not isinstance(grid, list) or not grid:
+        return "-"
+    values = np.asarray(grid, dtype=float)
+    return f"{len(grid)} points, {values.min():g}..{values.max():g}"
+
+
+def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """``mlflow.search_runs`` rows (job runs; a sweep's parent is dropped) as :func:`summarise` reads them."""
     df = df[df.get("tags.sdtg.role", pd.Series("job", index=df.index)) != "sweep"]
     out = pd.DataFrame({"run_id": df["run_id"], "structure": df["params.structure.name"],
                         "shrinkage": df.get("params.structure.shrinkage", pd.Series("0.0", index=df.index)),
-                        "measure": df["params.data.style_measure"]})
-    for c in df.columns:
-        if c.startswith("metrics."):
-            out[c[len("metrics."):]] = df[c]
-    return out
+                        "measure": df["params.data.style_measure"],
+                        # runs made before metrics.style_estimator existed placed takes by the likelihood
+                        "estimator": df.get("params.metrics.style_estimator",
+                                            pd.Series("likelihood", index=df.index)).fillna("likelihood"),
+                        "calibration grid": df.get("params.synthesis.calibration_thetas",
+                                                   pd.Series("", index=df.index)).map(_grid_points)})
+    metrics = df[[c for c in df.columns if c.startswith("metrics.")]]
+    return pd.concat([out, metrics.rename(columns=lambda c: c[len("metrics."):])], axis=1)
 
 
 def placement_rows(runs: pd.DataFrame) -> list[dict]:
@@ -157,11 +196,7 @@ def main(argv=None) -> int:
 
         print(redact(f"no finished runs in experiment {args.experiment!r} of {args.tracking_uri}"), file=sys.stderr)
         return 1
-    table = summarise(runs)
-    if args.columns:
-        keep = [c for c in table.columns if c in ("structure", "shrinkage", "measure", "runs")
-                or any(w in c for w in args.columns)]
-        table = table[keep]
+    table = select_columns(summarise(runs), args.columns)
     print(markdown(table))
     if args.figure is not None:
         from reports.sections.style_placement import placement_figure
