@@ -100,3 +100,7 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.accelerations": "True",
                             "synthesis.floor": "True", "synthesis.mean_phase_bins": "3"}) == \
         "mlpg + planted + accelerations + floor + 3 means per state"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.floor": "True",
+                            "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
+        "keypose (state means) + heading hold"
