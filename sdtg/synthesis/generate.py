@@ -37,7 +37,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
                cycle: str = "probable", accelerations=None, floor=None, phase_keys=None,
-               heading=None) -> SynthesisResult:
+               phase_means=None, heading=None) -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -103,6 +103,11 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         each step's lift and landing instead of the states' averaged poses (``mode`` is then
         unused; the result's ``key_times``, ``durations`` and ``key_poses`` are per key, B per
         path entry); None: the state means (the paper).
+    phase_means : PhaseMeans, optional
+        mlpg only: the states' mean residuals per part of their hold
+        (:meth:`~sdtg.synthesis.phase_means.PhaseMeans.learn`), added to each frame's means so a
+        state that spans a swing observes its rise and fall; None: each state's means on every
+        frame of its hold.
     heading : TurningTarget, optional
         The training takes' turning per metre (:meth:`~sdtg.synthesis.heading_hold.TurningTarget.learn`):
         the heading root's yaw rate is corrected so the walk turns by it over its path
@@ -144,6 +149,9 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     if floor is not None and method != "mlpg":
         raise ValueError("floor (the captures' floor and contact heights) constrains the ML trajectory: "
                          "use method='mlpg'")
+    if phase_means is not None and method != "mlpg":
+        raise ValueError("phase_means (the states' means per part of a hold) shape the ML trajectory: use "
+                         "method='mlpg' (keypose's analogue is phase_keys)")
     if phase_keys is not None and method != "keypose":
         raise ValueError("phase_keys (key poses per part of a hold) are the keypose method's: use method='keypose'")
     if heading is not None and heading_dims(encoder) is None:
@@ -151,7 +159,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                          "in the encoder's vector (PoseEncoder(root='heading'))")
     if method == "mlpg":
         result = _synthesize_mlpg(model, theta, encoder, visits, dur, dt, mode, sampled, random_state, contacts,
-                                  contact_sigma, accelerations, floor)
+                                  contact_sigma, accelerations, floor, phase_means)
     else:
         # A looped cycle closes on its first key pose again.
         path = visits + [visits[0]] if is_cycle and cyclic else visits
@@ -192,7 +200,7 @@ def _check_length(one_pass, dur, repeats, max_frames):
 
 
 def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random_state, contacts=None,
-                     contact_sigma=None, accelerations=None, floor=None) -> SynthesisResult:
+                     contact_sigma=None, accelerations=None, floor=None, phase_means=None) -> SynthesisResult:
     """``synthesize(method="mlpg")``: the state path expanded to frames, then the ML trajectory."""
     if mode not in MIXTURE_MODES:
         raise ValueError(f"mode must be 'dominant' or 'em' for method='mlpg'; got {mode!r}")
@@ -201,16 +209,17 @@ def _synthesize_mlpg(model, theta, encoder, path, dur, dt, mode, sampled, random
     else:
         held = dur[np.asarray(path)]
     return mlpg_along_path(model, theta, encoder, path, held, dt, mode=mode, contacts=contacts,
-                           contact_sigma=contact_sigma, accelerations=accelerations, floor=floor)
+                           contact_sigma=contact_sigma, accelerations=accelerations, floor=floor,
+                           phase_means=phase_means)
 
 
 def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str = "dominant", contacts=None,
-                    contact_sigma=None, accelerations=None, floor=None) -> SynthesisResult:
+                    contact_sigma=None, accelerations=None, floor=None, phase_means=None) -> SynthesisResult:
     """The ML trajectory along a state path with given holds, at one style or at a style per frame.
 
     The second half of ``synthesize(method="mlpg")`` (which picks the path and holds); with a
     style per frame (:func:`sdtg.synthesis.style_path.synthesize_style_path`) every frame's means
-    -- the states' components and the accelerations' -- are at that frame's style, as they are
+    -- the states' components, the accelerations' and the phase means' -- are at that frame's style, as they are
     (:func:`~sdtg.synthesis.mlpg.mlpg_trajectory`).
 
     Parameters
@@ -227,7 +236,7 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
         Frames each path entry is held for.
     frame_time : float
         Seconds per frame.
-    mode, contacts, contact_sigma, accelerations, floor
+    mode, contacts, contact_sigma, accelerations, floor, phase_means
         As :func:`synthesize` (``method="mlpg"``).
 
     Returns
@@ -265,9 +274,22 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
             raise ValueError(f"accelerations were learned at {accelerations.frame_time} s per frame; the synthesis "
                              f"runs at {dt} (frame_time=None gives the encoder's)")
         prior = accelerations.prior(states, theta)
+    offsets = None
+    if phase_means is not None:
+        if phase_means.coefficients.shape[0] != model.n_states:
+            raise ValueError(f"phase_means has {phase_means.coefficients.shape[0]} states; the model has "
+                             f"{model.n_states}")
+        base = None
+        if phase_means.interpolate:     # the frames' own (dominant component) means, at their styles
+            dominant = model.means_[np.arange(model.n_states), np.argmax(model.weights_, axis=1)][states]
+            omega = (np.column_stack([theta, np.ones(states.size)]) if theta.ndim == 2
+                     else np.broadcast_to(np.append(theta, 1.0), (states.size, theta.size + 1)))
+            base = np.einsum("tdp,tp->td", dominant, omega)
+        offsets = phase_means.frame_offsets(states, theta, base)
     poses = mlpg_trajectory(model, theta, states, static_idx, velocity_idx, dt, mixture=mode,
                             free_static=tuple(int(i) for i in drift_static),
-                            exp_maps=encoder_exp_maps(encoder), penalty=penalty, prior=prior)
+                            exp_maps=encoder_exp_maps(encoder), penalty=penalty, prior=prior,
+                            mean_offsets=offsets)
     if not np.isfinite(poses).all():
         raise ValueError("synthesis produced non-finite poses (check the model parameters)")
     starts = np.concatenate([[0], np.cumsum(np.asarray(held, dtype=float))[:-1]])
