@@ -67,8 +67,10 @@ def _theta(take):
     return float(v[0]) if v.size == 1 else [float(x) for x in v]
 
 
-def take_dataset(take, registry: str | None = None):
-    """The :class:`mlflow.entities.Dataset` of one :class:`experiments.data.Take` (see the module docstring).
+def take_dataset_fields(take, registry: str | None = None) -> dict:
+    """The fields of one take's :class:`mlflow.entities.Dataset` as plain JSON values (see the module
+    docstring): ``name``, ``digest``, ``source_type``, ``source``, ``profile``.  No MLflow import:
+    the tracking process (:mod:`experiments.tracking_sidecar`) builds the entity from them.
 
     Parameters
     ----------
@@ -82,10 +84,6 @@ def take_dataset(take, registry: str | None = None):
     ValueError
         A take with neither a file nor a generated motion: nothing to fingerprint.
     """
-    from mlflow.data.code_dataset_source import CodeDatasetSource
-    from mlflow.data.http_dataset_source import HTTPDatasetSource
-    from mlflow.entities import Dataset
-
     profile: dict = {"theta": _theta(take)}
     motion = take.motion
     if motion is not None:
@@ -98,27 +96,48 @@ def take_dataset(take, registry: str | None = None):
     files, spec = _registry_files(registry)
     if take.path is not None and take.name in files:
         sha = files[take.name][1]                    # verified against the file by the fetch
-        source_type, source = HTTPDatasetSource._get_source_type(), HTTPDatasetSource(spec.url(take.name)).to_json()
+        # mlflow.data.http_dataset_source.HTTPDatasetSource(url): type "http", to_json() {"url": url}
+        source_type, source = "http", json.dumps({"url": spec.url(take.name)})
         profile["registry"] = registry
     elif take.path is not None:
         sha = file_sha256(take.path)
         source_type, source = "local", json.dumps({"uri": str(take.path)})   # LocalArtifactDatasetSource's form
     elif motion is not None:
         sha = motion_sha256(motion)
-        code = CodeDatasetSource({"generator": WALKER_GENERATOR, "knobs": json.dumps(take.knobs or {}, sort_keys=True)})
-        source_type, source = code._get_source_type(), code.to_json()
+        # mlflow.data.code_dataset_source.CodeDatasetSource(tags): type "code", to_json() {"tags": tags}
+        tags = {"generator": WALKER_GENERATOR, "knobs": json.dumps(take.knobs or {}, sort_keys=True)}
+        source_type, source = "code", json.dumps({"tags": tags})
     else:
         raise ValueError(f"take {take.name!r}: neither a file path nor a generated motion; expected one to "
                          "fingerprint the take")
     profile["sha256"] = sha
-    return Dataset(name=take.name, digest=sha[:DIGEST_CHARS], source_type=source_type, source=source,
-                   profile=json.dumps(profile, sort_keys=True))
+    return {"name": take.name, "digest": sha[:DIGEST_CHARS], "source_type": source_type, "source": source,
+            "profile": json.dumps(profile, sort_keys=True)}
+
+
+def take_dataset(take, registry: str | None = None):
+    """The :class:`mlflow.entities.Dataset` of one :class:`experiments.data.Take`
+    (:func:`take_dataset_fields`)."""
+    from mlflow.entities import Dataset
+
+    return Dataset(**take_dataset_fields(take, registry))
+
+
+def dataset_input_fields(dataset) -> list[dict]:
+    """:func:`dataset_inputs` as plain JSON values: ``{"dataset": fields, "context": ...}`` per take,
+    the training takes (context :data:`TRAINING`) then the held-out ones (:data:`HELD_OUT`)."""
+    return [{"dataset": take_dataset_fields(t, dataset.registry), "context": context}
+            for context, takes in ((TRAINING, dataset.train), (HELD_OUT, dataset.heldout)) for t in takes]
+
+
+def inputs_from_fields(fields: list[dict]) -> list:
+    """The :class:`mlflow.entities.DatasetInput` list of :func:`dataset_input_fields`' answer."""
+    from mlflow.entities import Dataset, DatasetInput, InputTag
+
+    return [DatasetInput(Dataset(**f["dataset"]), tags=[InputTag(CONTEXT_TAG, f["context"])]) for f in fields]
 
 
 def dataset_inputs(dataset) -> list:
     """The :class:`mlflow.entities.DatasetInput` list of a :class:`experiments.data.Dataset`:
     its training takes (context :data:`TRAINING`), then its held-out takes (:data:`HELD_OUT`)."""
-    from mlflow.entities import DatasetInput, InputTag
-
-    return [DatasetInput(take_dataset(t, dataset.registry), tags=[InputTag(CONTEXT_TAG, context)])
-            for context, takes in ((TRAINING, dataset.train), (HELD_OUT, dataset.heldout)) for t in takes]
+    return inputs_from_fields(dataset_input_fields(dataset))

@@ -145,10 +145,15 @@ def run_job(cfg: DictConfig) -> dict:
 
     from experiments.validate import exit_config_error, exit_data_error, load_validated
 
+    from experiments.tracking_process import SidecarTracking, uses_sidecar
+
     container = OmegaConf.to_container(cfg, resolve=True)
-    importing = prefetch_tracking(container["tracking"]["uri"])
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
+    # MLflow's import starts now, beside validation and data loading: in a second process for a
+    # single run (experiments.tracking_process), else on a thread of this one
+    sidecar = SidecarTracking() if uses_sidecar(container["tracking"], multirun) else None
+    importing = None if sidecar is not None else prefetch_tracking(container["tracking"]["uri"])
     redact_hydra_files(hc)
     if multirun:
         stop_with_parent()
@@ -166,11 +171,12 @@ def run_job(cfg: DictConfig) -> dict:
         if multirun or not isinstance(e, BVHError):
             raise
         exit_data_error(e)
+    if sidecar is not None:
+        return run_single_with_sidecar(cfg, container, dataset, skipped, sidecar)
     # a valid configuration: now the pipeline (numpy, the library) and MLflow are worth loading
     from experiments import pipeline
-    from experiments.tracking import (ERROR_OUTCOME, TAG_CONFIG_HASH, TAG_DATA_SKIPPED, TAG_ERROR, TAG_GIT_COMMIT,
-                                      TAG_JOB_NUM, TAG_OUTCOME, TAG_OVERRIDES, TAG_REUSED_PREFIX, Store, config_hash,
-                                      flatten, git_commit, result_config, run_name, slurm_tags)
+    from experiments.tracking import (ERROR_OUTCOME, TAG_ERROR, TAG_JOB_NUM, TAG_OUTCOME, TAG_REUSED_PREFIX, Store,
+                                      config_hash, flatten, result_config, run_name)
 
     if importing is not None:
         importing.join()
@@ -197,14 +203,7 @@ def run_job(cfg: DictConfig) -> dict:
                 log_sweep_progress(store, parent, name)
             return {"run_id": done.info.run_id, "status": "skipped", "config_hash": chash}
 
-    commit = git_commit(PROJECT_ROOT)
-    tags = {TAG_CONFIG_HASH: chash, TAG_GIT_COMMIT: commit,
-            TAG_OVERRIDES: redact(" ".join(OmegaConf.to_container(hc.overrides.task, resolve=False)))}
-    if skipped:
-        tags[TAG_DATA_SKIPPED] = "; ".join(skipped)
-    if commit != "unknown":
-        tags["mlflow.source.git.commit"] = commit.replace("+dirty", "")
-    tags.update(slurm_tags())
+    tags = job_tags(hc, chash, skipped)
     earlier = None
     if parent:
         tags[TAG_JOB_NUM] = str(int(hc.job.num))
@@ -248,6 +247,90 @@ def run_job(cfg: DictConfig) -> dict:
     if result.outcome.failed:
         log.info("[%s] reason: %s", name, result.outcome.detail)
     log_sweep_progress(store, parent, name)
+    return {"run_id": job.run_id, "status": status, "config_hash": chash}
+
+
+def job_tags(hc, chash: str, skipped: list[str]) -> dict[str, str]:
+    """The tags a job's run opens with: config hash, commit, overrides, skipped files, Slurm job."""
+    from experiments.tracking import (TAG_CONFIG_HASH, TAG_DATA_SKIPPED, TAG_GIT_COMMIT, TAG_OVERRIDES, git_commit,
+                                      slurm_tags)
+
+    commit = git_commit(PROJECT_ROOT)
+    tags = {TAG_CONFIG_HASH: chash, TAG_GIT_COMMIT: commit,
+            TAG_OVERRIDES: redact(" ".join(OmegaConf.to_container(hc.overrides.task, resolve=False)))}
+    if skipped:
+        tags[TAG_DATA_SKIPPED] = "; ".join(skipped)
+    if commit != "unknown":
+        tags["mlflow.source.git.commit"] = commit.replace("+dirty", "")
+    tags.update(slurm_tags())
+    return tags
+
+
+def run_single_with_sidecar(cfg: DictConfig, container: dict, dataset, skipped: list[str], sidecar) -> dict:
+    """:func:`run_job` for a single run tracked by a second process (:mod:`experiments.tracking_process`).
+
+    The same run as in-process tracking (same calls, applied there), but the fit does not wait
+    for the store: the run opens meanwhile, and its id is logged when the store has it.  Unless
+    ``force=true`` the opening asks first whether the configuration already completed; a yes
+    stops the fit at its next EM iteration and the job is skipped.
+    """
+    import shutil
+    import tempfile
+    import traceback
+
+    from hydra.core.hydra_config import HydraConfig
+
+    from experiments import pipeline
+    from experiments.dataset_inputs import dataset_input_fields
+    from experiments.tracking import ERROR_OUTCOME, TAG_ERROR, TAG_OUTCOME, config_hash, flatten, result_config, run_name
+    from experiments.tracking_process import AlreadyCompleted, SidecarJob
+
+    sidecar.open_store(container["tracking"])
+    chash = config_hash(container)
+    name = run_name(container, dataset.run_params())
+    sidecar.send({"op": "open", "chash": chash, "force": bool(container["force"]), "name": name,
+                  "params": flatten(result_config(container)), "tags": job_tags(HydraConfig.get(), chash, skipped),
+                  "config_yaml": redact(OmegaConf.to_yaml(cfg, resolve=True)), "inputs": dataset_input_fields(dataset),
+                  "pid": os.getpid()})
+    job = SidecarJob(sidecar, on_open=lambda run_id: log.info("[%s] run %s (config %s)", name, run_id, chash))
+    log.info("[%s] run starting (config %s); its MLflow run opens meanwhile in tracking process %s", name, chash,
+             sidecar.pid)
+
+    def skip(done: AlreadyCompleted) -> dict:
+        a = done.answer
+        log.info("[%s] skipped: configuration %s already completed as run %s (%s, outcome %s); force=true reruns it",
+                 name, chash, a["run_id"], a["status"], a["outcome"])
+        job.end("FINISHED")             # closes the tracking process; the skipped run is not touched
+        return {"run_id": a["run_id"], "status": "skipped", "config_hash": chash}
+
+    workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))
+    t0 = time.perf_counter()
+    try:
+        result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset)
+        job.log_result(result)
+    except AlreadyCompleted as done:
+        return skip(done)
+    except Exception as exc:   # a crash, not a fit outcome: record it, then re-raise (a single run)
+        try:
+            job.wait_open()
+        except AlreadyCompleted as done:     # a completed configuration: skipped, as in-process tracking does
+            return skip(done)
+        job.flush()
+        job.set_tags({TAG_OUTCOME: ERROR_OUTCOME, TAG_ERROR: redact(f"{type(exc).__name__}: {exc}")})
+        job.log_text(redact(traceback.format_exc()), "error.txt")
+        job.end("FAILED")
+        log.error("[%s] crashed: %s: %s (recorded in run %s)", name, type(exc).__name__, exc, job.run_id)
+        raise
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    status = "FAILED" if result.outcome.failed else "FINISHED"
+    job.end(status)
+    m = result.metrics
+    log.info("[%s] %s  outcome %s  train ll/frame %s  held-out ll/frame %s  skate %s  %.1f s", name, status,
+             result.outcome.status, _fmt(m.get("train_loglik_per_frame")), _fmt(m.get("heldout_loglik_per_frame")),
+             _fmt(m.get("skate_ratio_synth")), time.perf_counter() - t0)
+    if result.outcome.failed:
+        log.info("[%s] reason: %s", name, result.outcome.detail)
     return {"run_id": job.run_id, "status": status, "config_hash": chash}
 
 

@@ -409,13 +409,17 @@ class Store:
 
     # job runs -------------------------------------------------------------------------------------------------
     def start_job(self, name: str, params: Mapping[str, str], tags: Mapping[str, str],
-                  parent_id: str | None) -> "JobRun":
-        """Create a job's run with its parameters and tags; returns a :class:`JobRun` logger."""
+                  parent_id: str | None, pid: int | None = None) -> "JobRun":
+        """Create a job's run with its parameters and tags; returns a :class:`JobRun` logger.
+
+        ``pid`` is the job's process (:data:`TAG_PID`), this one unless the run is opened for it
+        by its tracking process (:mod:`experiments.tracking_process`).
+        """
         from mlflow.entities import Param, RunTag
 
         tags = dict(tags)
         tags.update({TAG_ROLE: "job" if parent_id else "single", TAG_HOST: socket.gethostname(),
-                     TAG_PID: str(os.getpid())})
+                     TAG_PID: str(os.getpid() if pid is None else int(pid))})
         if parent_id:
             tags[TAG_PARENT] = parent_id
             tags[TAG_SWEEP_ID] = parent_id

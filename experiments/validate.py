@@ -287,6 +287,9 @@ def _check_tracking(t: Mapping) -> None:
     exp = t.get("experiment")
     if not isinstance(exp, str) or not exp.strip():
         raise ConfigError("tracking.experiment", exp, "expected a non-empty experiment name")
+    from experiments.tracking_process import PROCESS_MODES
+
+    _choice("tracking.process", t.get("process", "auto"), PROCESS_MODES)
 
 
 def validate_config(cfg: Mapping, check_data: bool = True):

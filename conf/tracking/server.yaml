@@ -10,3 +10,7 @@ uri: ${oc.env:SDTG_TRACKING_URI,http://127.0.0.1:5000}
 # set's name (data.dataset) or the BVH folder's name (experiments/data_label.py).
 experiment: ${sdtg.data_label:${data.kind},${oc.select:data.dataset,null},${oc.select:data.folder,null}}
 artifact_location: null   # the server decides (mlflow-artifacts:/...): uploads go through it
+# Where this run's MLflow calls happen: inline (this process), sidecar (a second process that imports
+# MLflow and opens the store while the job fits) or auto: sidecar for a single run, inline in a sweep
+# (docs/experiments.md, "Tracking in a second process").
+process: auto

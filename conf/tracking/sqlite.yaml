@@ -5,3 +5,7 @@ uri: sqlite:///${sdtg.root:}/mlflow.db
 # set's name (data.dataset) or the BVH folder's name (experiments/data_label.py).
 experiment: ${sdtg.data_label:${data.kind},${oc.select:data.dataset,null},${oc.select:data.folder,null}}
 artifact_location: ${sdtg.root:}/mlartifacts   # used when the experiment is created
+# Where this run's MLflow calls happen: inline (this process), sidecar (a second process that imports
+# MLflow and opens the store while the job fits) or auto: sidecar for a single run, inline in a sweep
+# (docs/experiments.md, "Tracking in a second process").
+process: auto
