@@ -1,8 +1,9 @@
 """Wall time of one paper run (``experiment=paper hmm.seed=0``), how much of it is the fit, and where the rest goes.
 
-    python benchmarks/bench_paper_run.py            # 3 timed runs of each job
+    python benchmarks/bench_paper_run.py            # 5 timed runs of each job
     python benchmarks/bench_paper_run.py --quick    # 2 timed runs
     python benchmarks/bench_paper_run.py --no-cold  # without the cold-compile pair
+    python benchmarks/bench_paper_run.py --baseline /tmp/main-tree   # also time another checkout's run
 
 Issue 25's target: the single paper run (one seed, warm store, warm numba cache) at most 6 s
 wall (issue 15 had asked for 4 s).  Not a timed test: prints a table and saves ``benchmarks/results/paper_run.csv`` (+ ``paper_run.meta.txt``),
@@ -14,11 +15,18 @@ that background load hits all alike; medians (minimum alongside) of wall and CPU
 system of the child, from ``getrusage``), each process timed from its start to its exit:
 
 * ``paper run (warm store)``: ``python -m experiments.run experiment=paper hmm.seed=0
-  force=true`` (``force`` so the finished configuration is not skipped), split into its
-  phases from the run's own records: *startup* (process start to the job's "run ... (config"
-  log line: imports, Hydra's composition, validation and data, opening the store), *fit*
+  force=true`` (``force`` so the finished configuration is not skipped; ``tracking.process``
+  at its default, ``auto``: MLflow in a second process, :mod:`experiments.tracking_process`), split into its
+  phases from the run's own records: *startup* (process start to the job's first "run ... (config"
+  log line: imports, Hydra's composition, validation and data; with in-process tracking also
+  opening the store, which the tracking process does during the fit), *fit*
   (the run's ``fit_seconds`` metric, read from the store's SQLite file), *rest of the job*
-  (synthesis, metrics, figures, artifacts) and *exit*;
+  (synthesis, metrics, figures, artifacts; with the tracking process, waiting for it too) and *exit*;
+* ``paper run (warm store), tracking.process=inline``: the same with MLflow in the job's process
+  (what a sweep's job does), the figure the tracking process is judged against;
+* with ``--baseline PATH``: the same paper run from another checkout of the project (e.g. the
+  commit before a change, ``git archive <commit> | tar -x -C PATH``), run from that folder with
+  its own store and numba cache, interleaved with the others;
 * imports alone, the peers that say where the startup goes: ``python -c "import X"`` for
   mlflow (and its client with the SQLAlchemy store a sqlite URI opens), scipy.stats,
   matplotlib.pyplot, numba (with the run's kernels loaded from the cache) and Hydra, an empty
@@ -69,6 +77,9 @@ IMPORTS = {
     "import hydra (+ compose)": "import hydra, omegaconf; from hydra import compose",
 }
 TARGET_S = 6.0
+MAIN = "paper run (warm store)"
+INLINE = "paper run (warm store), tracking.process=inline"
+BASELINE = "paper run (warm store), baseline checkout"
 _LOG_TIME = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3})\]")
 
 
@@ -77,11 +88,12 @@ def _child_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def timed(argv: list[str], env: dict) -> dict:
-    """Run ``argv``; wall and CPU seconds, start time, output and exit code."""
+def timed(argv: list[str], env: dict, cwd: Path = ROOT) -> dict:
+    """Run ``argv``; wall and CPU seconds (its children's included: the tracking process), start
+    time, output and exit code."""
     cpu0, start = _child_cpu(), time.time()
     t0 = time.perf_counter()
-    done = subprocess.run(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    done = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wall = time.perf_counter() - t0
     if done.returncode != 0:
         sys.stderr.write(done.stdout[-3000:])
@@ -118,36 +130,46 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="2 timed runs of each job")
     p.add_argument("--no-cold", action="store_true", help="leave out the cold-compile pair")
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--baseline", type=Path, default=None,
+                   help="another checkout of the project whose paper run is timed alongside (before/after)")
     args = p.parse_args(argv)
     repeats = min(args.repeats, 2) if args.quick else args.repeats
     tmp = Path(tempfile.mkdtemp(prefix="sdtg-paperrun-"))
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
     env.pop("SDTG_TRACKING_URI", None)
-    db = tmp / "mlflow.db"
-    store = [f"tracking.uri=sqlite:///{db}", f"tracking.artifact_location={tmp}/art"]
+    #: the paper runs timed: label -> (project folder, extra overrides); each its own store
+    variants = {MAIN: (ROOT, []), INLINE: (ROOT, ["tracking.process=inline"])}
+    if args.baseline is not None:
+        variants[BASELINE] = (args.baseline.resolve(), [])
 
-    def paper(tag: str, extra_env: dict | None = None) -> dict:
-        run = timed([sys.executable, *RUN, *store, f"hydra.run.dir={tmp}/out-{tag}"], {**env, **(extra_env or {})})
+    def paper(tag: str, variant: str = MAIN, extra_env: dict | None = None) -> dict:
+        tree, extra = variants[variant]
+        db = tmp / f"{list(variants).index(variant)}" / "mlflow.db"
+        store = [f"tracking.uri=sqlite:///{db}", f"tracking.artifact_location={db.parent}/art"]
+        run = timed([sys.executable, *RUN, *store, *extra, f"hydra.run.dir={tmp}/out-{tag}"],
+                    {**env, "PYTHONPATH": str(tree), **(extra_env or {})}, cwd=tree)
         run.update(phases(run, db))
         return run
 
     load0 = os.getloadavg()[0]
-    print("warm-up run (store tables, numba cache) ...", flush=True)
-    warm = paper("warmup")
-    jobs: dict[str, list[dict]] = {"paper run (warm store)": []}
+    print("warm-up runs (store tables, numba cache) ...", flush=True)
+    warm = {v: paper(f"warmup{i}", v) for i, v in enumerate(variants)}[MAIN]
+    jobs: dict[str, list[dict]] = {v: [] for v in variants}
     jobs.update({name: [] for name in IMPORTS})
     for r in range(repeats):
-        jobs["paper run (warm store)"].append(paper(f"r{r}"))
+        for i, v in enumerate(variants):
+            jobs[v].append(paper(f"r{r}-{i}", v))
         for name, code in IMPORTS.items():
             jobs[name].append(timed([sys.executable, "-c", code], env))
-        print(f"  repeat {r + 1}/{repeats}: paper run {jobs['paper run (warm store)'][-1]['wall']:.2f} s", flush=True)
+        print(f"  repeat {r + 1}/{repeats}: " + ", ".join(f"{v} {jobs[v][-1]['wall']:.2f} s" for v in variants),
+              flush=True)
     cold = []
     if not args.no_cold:
         cache = tmp / "numba-cache"
         cache.mkdir()
-        cold = [("paper run, numba cache empty (cold compile)", paper("cold", {"NUMBA_CACHE_DIR": str(cache)})),
-                ("paper run, numba cache filled (same folder)", paper("cached", {"NUMBA_CACHE_DIR": str(cache)}))]
+        cold = [("paper run, numba cache empty (cold compile)", paper("cold", MAIN, {"NUMBA_CACHE_DIR": str(cache)})),
+                ("paper run, numba cache filled (same folder)", paper("cached", MAIN, {"NUMBA_CACHE_DIR": str(cache)}))]
     load1 = os.getloadavg()[0]
 
     def row(name, runs):
@@ -166,9 +188,14 @@ def main(argv=None) -> int:
     ok = main_row["wall_median_s"] <= TARGET_S
     imp = {r["measurement"]: r["wall_median_s"] for r in rows}
     cpu = {r["measurement"]: r["cpu_median_s"] for r in rows}
+    inline = imp[INLINE]
+    before = (f"; from the baseline checkout {args.baseline}: {imp[BASELINE]:.1f} s wall, {cpu[BASELINE]:.1f} s CPU "
+              f"(after/before {main_row['wall_median_s'] / imp[BASELINE]:.2f})" if args.baseline is not None else "")
     meta = (f"{'quick mode: ' if args.quick else ''}`python -m experiments.run experiment=paper hmm.seed=0` "
             f"(warm store, force=true), medians of {repeats} interleaved runs: {main_row['wall_median_s']:.1f} s wall "
-            f"(target <= {TARGET_S:g} s: {'met' if ok else 'NOT met'}), {main_row['cpu_median_s']:.1f} s CPU, "
+            f"(target <= {TARGET_S:g} s: {'met' if ok else 'NOT met'}), {main_row['cpu_median_s']:.1f} s CPU "
+            f"(job and tracking process); with tracking.process=inline {inline:.1f} s wall, {cpu[INLINE]:.1f} s CPU "
+            f"(sidecar/inline {main_row['wall_median_s'] / inline:.2f}){before}; "
             f"{main_row['wall_median_s'] / imp['every import of the run']:.1f}x the wall of every import of the run "
             f"in one process ({imp['every import of the run']:.1f} s wall, {cpu['every import of the run']:.1f} s CPU; "
             f"the run's CPU is {main_row['cpu_median_s'] / cpu['every import of the run']:.1f}x theirs) and "

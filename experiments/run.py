@@ -26,6 +26,7 @@ from experiments.errors import ConfigError
 from experiments.paths import CONF_DIR, PROJECT_ROOT
 from experiments.redact import install_log_redaction, install_stream_redaction, redact, redact_file
 from experiments.sweep_parent import stop_with_parent, sweep_dir_of
+from experiments.tracking_uri import opens_database
 
 log = logging.getLogger("experiments.run")
 
@@ -91,16 +92,6 @@ def log_sweep_progress(store, parent: str | None, name: str) -> None:
              _fmt_seconds(elapsed), left)
 
 
-#: Tracking URI schemes MLflow serves with its SQLAlchemy store (imported on the thread as well).
-_DATABASE_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql")
-
-
-def opens_database(uri: str | None) -> bool:
-    """Whether MLflow serves tracking URI ``uri`` from its SQLAlchemy store (``sqlite:///...``,
-    ``postgresql+psycopg2://...``: a database URL), not over HTTP or from files."""
-    return str(uri or "").split(":", 1)[0].split("+", 1)[0].lower() in _DATABASE_SCHEMES
-
-
 def prefetch_tracking(uri: str | None = None):
     """Import MLflow's client on a thread, while this one validates the configuration and loads the
     data (the walker's generation and numba's kernels release the GIL for much of it); returns the
@@ -145,14 +136,14 @@ def run_job(cfg: DictConfig) -> dict:
 
     from experiments.validate import exit_config_error, exit_data_error, load_validated
 
-    from experiments.tracking_process import SidecarTracking, uses_sidecar
+    from experiments.tracking_process import take_sidecar
 
     container = OmegaConf.to_container(cfg, resolve=True)
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
-    # MLflow's import starts now, beside validation and data loading: in a second process for a
-    # single run (experiments.tracking_process), else on a thread of this one
-    sidecar = SidecarTracking() if uses_sidecar(container["tracking"], multirun) else None
+    # MLflow's import runs beside validation and data loading: in a second process for a single run
+    # (experiments.tracking_process; started by app() before the composition), else on a thread here
+    sidecar = take_sidecar(container["tracking"], multirun)
     importing = None if sidecar is not None else prefetch_tracking(container["tracking"]["uri"])
     redact_hydra_files(hc)
     if multirun:
@@ -355,11 +346,16 @@ def app() -> dict:
     Hydra composes the whole configuration twice before a job: once only to read ``hydra.mode``
     (``Hydra.get_mode``: does a preset make this a sweep?), once for the job.  When the command
     line's ``hydra.mode`` is already known from the stored composition of its group choices
-    (:func:`stored_hydra_mode`), the first composition is skipped: ``get_mode`` answers that value.
+    (:func:`stored_hydra_mode`), the first composition is skipped: ``get_mode`` answers that value;
+    a single run then starts its tracking process first (:func:`experiments.tracking_process.start_early`).
     """
+    mode = stored_hydra_mode(sys.argv[1:])
+    if mode is not _UNKNOWN and mode != "MULTIRUN" and not {"-m", "--multirun"} & set(sys.argv[1:]):
+        from experiments.tracking_process import start_early
+
+        start_early()       # a single run: its tracking process imports MLflow while Hydra composes
     import hydra
 
-    mode = stored_hydra_mode(sys.argv[1:])
     if mode is _UNKNOWN:
         return hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
     from hydra._internal.hydra import Hydra

@@ -59,6 +59,32 @@ def uses_sidecar(tracking: Mapping, multirun: bool) -> bool:
     return mode == "sidecar" or "mlflow" not in sys.modules
 
 
+#: The tracking process :func:`start_early` started for this process's single run, until taken.
+_early: "SidecarTracking | None" = None
+
+
+def start_early() -> None:
+    """Start the tracking process now, before Hydra composes the job's configuration, when the
+    command line is a single run (:func:`experiments.run.app` knows that before composing); the
+    job takes it (:func:`take_sidecar`).  MLflow's import is the longest path of a single run:
+    each second earlier is a second off its wall time."""
+    global _early
+    if _early is None and "mlflow" not in sys.modules:
+        _early = SidecarTracking()
+
+
+def take_sidecar(tracking: Mapping, multirun: bool) -> "SidecarTracking | None":
+    """The job's tracking process (:func:`uses_sidecar`): the one :func:`start_early` started, or a
+    new one; None for in-process tracking (a process started early is then let go: it exits)."""
+    global _early
+    early, _early = _early, None
+    if uses_sidecar(tracking, multirun):
+        return early or SidecarTracking()
+    if early is not None:
+        early.discard()
+    return None
+
+
 class AlreadyCompleted(Exception):
     """Raised from the fit's progress callback: the store answered that this configuration
     already completed (``run_id``, ``status``, ``outcome``), so the job is skipped."""
@@ -221,6 +247,14 @@ class SidecarTracking:
             self._note(reply)
             self._local_answers[reply["op"]] = reply
         return reply
+
+    def discard(self) -> None:
+        """Let the process go unused: its stdin closed before any command, it exits at once."""
+        if self.proc is not None:
+            try:
+                self.proc.stdin.close()
+            except OSError:
+                pass
 
     # -- the end -------------------------------------------------------------------------------------------
     def close(self) -> None:

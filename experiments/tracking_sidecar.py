@@ -22,7 +22,7 @@ Answers go to stdout, one JSON object per line: the answers above, ``{"ack": seq
 command's effects are all in the store (what a fallback in the job's process need not apply
 again), and ``{"op": "error", ...}`` before the process exits 1 on an error (its traceback on
 stderr).  Anything else the libraries print goes to stderr.  Stdin closed without an ``end``
-(the job's process died): the run is closed KILLED.
+(the job's process died, or was interrupted: this process ignores SIGINT): the run is closed KILLED.
 """
 from __future__ import annotations
 
@@ -112,16 +112,34 @@ class Applier:
         return {"op": "opened", "run_id": self.job.run_id}
 
 
+#: The URI of the ``store`` command, once read (by the reader thread).
+_store_uri: list[str] = []
+
+
 def _read_commands(stream, commands: queue.Queue) -> None:
     """Reader thread: every line of ``stream`` into ``commands`` (None at the end), read from the
-    start, while MLflow imports, so the job's process never waits on a full pipe."""
+    start, while MLflow imports, so the job's process never waits on a full pipe.  Stdin closed
+    before any command (the job did not need this process: a sweep, ``tracking.process=inline``,
+    a configuration error): exit at once, mid-import."""
+    received = False
     for line in stream:
         if line.strip():
-            commands.put(json.loads(line))
+            cmd = json.loads(line)
+            if cmd.get("op") == "store":
+                _store_uri.append(str(cmd.get("uri")))
+            received = True
+            commands.put(cmd)
+    if not received:
+        os._exit(0)
     commands.put(None)
 
 
 def main() -> int:
+    import signal
+
+    # Ctrl-C reaches the whole process group: the job's process handles it; this one closes the
+    # run when the job's process is gone (its stdin ends), instead of dying with the run open
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # the answers get their own descriptor; whatever MLflow or a library prints goes to stderr
     answers = os.fdopen(os.dup(sys.stdout.fileno()), "w", buffering=1)
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
@@ -136,6 +154,13 @@ def main() -> int:
     install_log_redaction()
     install_stream_redaction()
     from mlflow.tracking import MlflowClient  # noqa: F401  (the reason this process exists: its import)
+
+    from experiments.tracking_uri import opens_database
+
+    if not _store_uri or opens_database(_store_uri[0]):
+        # the store a database URI opens (a sqlite: file by default), imported before its URI has
+        # arrived if need be: this process would otherwise wait for it idle
+        import mlflow.store.tracking.sqlalchemy_store  # noqa: F401
 
     applier = Applier()
     while True:
