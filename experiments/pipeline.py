@@ -134,7 +134,7 @@ class RunResult:
 # -- the run: config -> data -> encoder -> model -> synthesis -> metrics -> (tracking) ---------------------
 
 def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
-        dataset: Dataset | None = None) -> RunResult:
+        dataset: Dataset | None = None, figures_beside: bool = False) -> RunResult:
     """Execute one configured run; fit failures are results, other errors propagate.
 
     Every step after a successful fit may crash on real data; a crash never discards what was
@@ -151,6 +151,12 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         ``on_iteration(record, n_frames)`` after every EM history record.
     dataset : Dataset, optional
         Already loaded data (else loaded from ``cfg["data"]``).
+    figures_beside : bool
+        Draw the figures (``artifacts.plots``) in a forked copy of this process while this one
+        measures the synthesis (:class:`experiments.forked.Forked`; Linux), rather than last: a
+        single run's wall time, on a free core.  The figures read only the fit and the synthesis,
+        which the measurements do not change; the files are the same.  A sweep's job leaves it
+        off: its launcher already keeps the cores busy.
 
     Returns
     -------
@@ -176,6 +182,12 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
             after_fit.run("attribution", _attribution, fit.model, enc, data, art)
         synthesis = after_fit.run("synthesis", _synthesise_grid, fit.model, enc, data, cfg, art)   # synthesis
+    figures = None
+    if cfg["artifacts"]["plots"] and figures_beside:
+        import experiments.plots  # noqa: F401  (matplotlib once, before the fork: the copy and the style path share it)
+        from experiments.forked import Forked
+
+        figures = Forked(lambda: _plots(cfg, fit, enc, data, synthesis, art))
 
     thresholds = contact_thresholds(enc.train_decoded, cfg["metrics"])          # metrics
     metrics.update(thresholds_metrics(thresholds))
@@ -205,7 +217,9 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
                       first_measure(cfg["metrics"]["style_measure"]), into=metrics)
     metrics["peak_memory_mb"] = peak_rss_mb()
 
-    if cfg["artifacts"]["plots"]:                                              # figures, for tracking
+    if figures is not None:                                                    # figures, for tracking
+        figures.wait()
+    elif cfg["artifacts"]["plots"]:
         _plots(cfg, fit, enc, data, synthesis, art)
     return RunResult(metrics, tags, fit.outcome, fit.history, art, data.run_params())
 

@@ -215,7 +215,8 @@ def run_job(cfg: DictConfig) -> dict:
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))
     t0 = time.perf_counter()
     try:
-        result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset)
+        result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset,
+                              figures_beside=not multirun)     # a sweep keeps the cores busy already
         job.log_result(result)
     except Exception as exc:   # a crash, not a fit outcome: record it, keep the sweep going
         job.flush()
@@ -297,7 +298,8 @@ def run_single_with_sidecar(cfg: DictConfig, container: dict, dataset, skipped: 
     workdir = Path(tempfile.mkdtemp(prefix="sdtg-run-"))
     t0 = time.perf_counter()
     try:
-        result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset)
+        result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset,
+                              figures_beside=True)
         job.log_result(result)
     except AlreadyCompleted as done:
         return skip(done)
