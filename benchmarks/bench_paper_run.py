@@ -3,7 +3,7 @@
     python benchmarks/bench_paper_run.py            # 5 timed runs of each job
     python benchmarks/bench_paper_run.py --quick    # 2 timed runs
     python benchmarks/bench_paper_run.py --no-cold  # without the cold-compile pair
-    python benchmarks/bench_paper_run.py --baseline /tmp/main-tree   # also time another checkout's run
+    python benchmarks/bench_paper_run.py --baseline /tmp/main-tree   # also time another checkout's run (repeatable)
 
 Issue 25's target: the single paper run (one seed, warm store, warm numba cache) at most 6 s
 wall (issue 15 had asked for 4 s).  Not a timed test: prints a table and saves ``benchmarks/results/paper_run.csv`` (+ ``paper_run.meta.txt``),
@@ -16,14 +16,15 @@ system of the child, from ``getrusage``), each process timed from its start to i
 
 * ``paper run (warm store)``: ``python -m experiments.run experiment=paper hmm.seed=0
   force=true`` (``force`` so the finished configuration is not skipped; ``tracking.process``
-  at its default, ``auto``: MLflow in a second process, :mod:`experiments.tracking_process`), split into its
+  at its default, ``auto``: MLflow in a second process and the figures in a forked copy when a core
+  is free, :mod:`experiments.tracking_process`, else in the job's process), split into its
   phases from the run's own records: *startup* (process start to the job's first "run ... (config"
   log line: imports, Hydra's composition, validation and data; with in-process tracking also
   opening the store, which the tracking process does during the fit), *fit*
   (the run's ``fit_seconds`` metric, read from the store's SQLite file), *rest of the job*
   (synthesis, metrics, figures, artifacts; with the tracking process, waiting for it too) and *exit*;
-* ``paper run (warm store), tracking.process=inline``: the same with MLflow in the job's process
-  (what a sweep's job does), the figure the tracking process is judged against;
+* ``paper run (warm store), tracking.process=sidecar`` / ``=inline``: the same with MLflow always in a
+  second process / always in the job's process (what a sweep's job does), whatever the load;
 * with ``--baseline PATH``: the same paper run from another checkout of the project (e.g. the
   commit before a change, ``git archive <commit> | tar -x -C PATH``), run from that folder with
   its own store and numba cache, interleaved with the others;
@@ -78,6 +79,7 @@ IMPORTS = {
 }
 TARGET_S = 6.0
 MAIN = "paper run (warm store)"
+SIDECAR = "paper run (warm store), tracking.process=sidecar"
 INLINE = "paper run (warm store), tracking.process=inline"
 BASELINE = "paper run (warm store), baseline checkout"
 _LOG_TIME = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3})\]")
@@ -131,17 +133,19 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="2 timed runs of each job")
     p.add_argument("--no-cold", action="store_true", help="leave out the cold-compile pair")
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--baseline", type=Path, default=None,
-                   help="another checkout of the project whose paper run is timed alongside (before/after)")
+    p.add_argument("--baseline", type=Path, action="append", default=[],
+                   help="another checkout of the project whose paper run is timed alongside (before/after); "
+                        "repeat for several, the first is the one the meta line compares against")
     args = p.parse_args(argv)
     repeats = min(args.repeats, 2) if args.quick else args.repeats
     tmp = Path(tempfile.mkdtemp(prefix="sdtg-paperrun-"))
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
     env.pop("SDTG_TRACKING_URI", None)
     #: the paper runs timed: label -> (project folder, extra overrides); each its own store
-    variants = {MAIN: (ROOT, []), INLINE: (ROOT, ["tracking.process=inline"])}
-    if args.baseline is not None:
-        variants[BASELINE] = (args.baseline.resolve(), [])
+    variants = {MAIN: (ROOT, []), SIDECAR: (ROOT, ["tracking.process=sidecar"]),
+                INLINE: (ROOT, ["tracking.process=inline"])}
+    for tree in args.baseline:
+        variants[f"{BASELINE} {tree.name}"] = (tree.resolve(), [])
 
     def paper(tag: str, variant: str = MAIN, extra_env: dict | None = None) -> dict:
         tree, extra = variants[variant]
@@ -189,13 +193,15 @@ def main(argv=None) -> int:
     imp = {r["measurement"]: r["wall_median_s"] for r in rows}
     cpu = {r["measurement"]: r["cpu_median_s"] for r in rows}
     inline = imp[INLINE]
-    before = (f"; from the baseline checkout {args.baseline}: {imp[BASELINE]:.1f} s wall, {cpu[BASELINE]:.1f} s CPU "
-              f"(after/before {main_row['wall_median_s'] / imp[BASELINE]:.2f})" if args.baseline is not None else "")
+    before = "".join(f"; from the baseline checkout {t.name}: {imp[f'{BASELINE} {t.name}']:.1f} s wall, "
+                     f"{cpu[f'{BASELINE} {t.name}']:.1f} s CPU (after/before "
+                     f"{main_row['wall_median_s'] / imp[f'{BASELINE} {t.name}']:.2f})" for t in args.baseline)
     meta = (f"{'quick mode: ' if args.quick else ''}`python -m experiments.run experiment=paper hmm.seed=0` "
             f"(warm store, force=true), medians of {repeats} interleaved runs: {main_row['wall_median_s']:.1f} s wall "
             f"(target <= {TARGET_S:g} s: {'met' if ok else 'NOT met'}), {main_row['cpu_median_s']:.1f} s CPU "
-            f"(job and tracking process); with tracking.process=inline {inline:.1f} s wall, {cpu[INLINE]:.1f} s CPU "
-            f"(sidecar/inline {main_row['wall_median_s'] / inline:.2f}){before}; "
+            f"(its processes together); with tracking.process=sidecar {imp[SIDECAR]:.1f} s wall, {cpu[SIDECAR]:.1f} s "
+            f"CPU, with tracking.process=inline {inline:.1f} s wall, {cpu[INLINE]:.1f} s CPU (sidecar/inline "
+            f"{imp[SIDECAR] / inline:.2f}){before}; "
             f"{main_row['wall_median_s'] / imp['every import of the run']:.1f}x the wall of every import of the run "
             f"in one process ({imp['every import of the run']:.1f} s wall, {cpu['every import of the run']:.1f} s CPU; "
             f"the run's CPU is {main_row['cpu_median_s'] / cpu['every import of the run']:.1f}x theirs) and "

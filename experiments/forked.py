@@ -14,6 +14,24 @@ import traceback
 from collections.abc import Callable
 
 
+def spare_core(load: float | None = None, cpus: int | None = None) -> bool:
+    """Whether a second process of this job would find a core to itself: the 1-minute load
+    average (``load``, else the system's) is below the CPU count (``cpus``) less one half.
+
+    A second process (the tracking process, a forked copy drawing figures) shortens a single run
+    only on a free core; on a saturated machine it is extra work -- another interpreter, numpy
+    and pandas imported twice -- that slows every process alike (measured:
+    ``benchmarks/bench_paper_run.py``, docs/experiments.md).
+    """
+    if load is None:
+        try:
+            load = os.getloadavg()[0]
+        except OSError:          # no load average (some platforms): assume the machine is ours
+            return True
+    cpus = (os.cpu_count() or 1) if cpus is None else cpus
+    return load < cpus - 0.5
+
+
 def can_fork() -> bool:
     """Linux only: macOS's system libraries are not safe in a forked copy, Windows has no fork."""
     return hasattr(os, "fork") and sys.platform.startswith("linux")

@@ -166,6 +166,7 @@ def run_job(cfg: DictConfig) -> dict:
         return run_single_with_sidecar(cfg, container, dataset, skipped, sidecar)
     # a valid configuration: now the pipeline (numpy, the library) and MLflow are worth loading
     from experiments import pipeline
+    from experiments.forked import spare_core
     from experiments.tracking import (ERROR_OUTCOME, TAG_ERROR, TAG_JOB_NUM, TAG_OUTCOME, TAG_REUSED_PREFIX, Store,
                                       config_hash, flatten, result_config, run_name)
 
@@ -216,7 +217,7 @@ def run_job(cfg: DictConfig) -> dict:
     t0 = time.perf_counter()
     try:
         result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset,
-                              figures_beside=not multirun)     # a sweep keeps the cores busy already
+                              figures_beside=not multirun and spare_core())   # a sweep keeps the cores busy
         job.log_result(result)
     except Exception as exc:   # a crash, not a fit outcome: record it, keep the sweep going
         job.flush()
@@ -274,6 +275,7 @@ def run_single_with_sidecar(cfg: DictConfig, container: dict, dataset, skipped: 
 
     from experiments import pipeline
     from experiments.dataset_inputs import dataset_input_fields
+    from experiments.forked import spare_core
     from experiments.tracking import ERROR_OUTCOME, TAG_ERROR, TAG_OUTCOME, config_hash, flatten, result_config, run_name
     from experiments.tracking_process import AlreadyCompleted, SidecarJob
 
@@ -299,7 +301,7 @@ def run_single_with_sidecar(cfg: DictConfig, container: dict, dataset, skipped: 
     t0 = time.perf_counter()
     try:
         result = pipeline.run(container, workdir, on_iteration=Progress(name, job), dataset=dataset,
-                              figures_beside=True)
+                              figures_beside=spare_core())
         job.log_result(result)
     except AlreadyCompleted as done:
         return skip(done)

@@ -2,7 +2,7 @@
 
 ``import mlflow`` and opening its SQLAlchemy store cost a single run 4-5 s of CPU, under the
 GIL (a thread cannot hide it).  With ``tracking.process=sidecar`` (or ``auto``, the default, for
-a single run in a process that has not imported MLflow) the job starts
+a single run in a process that has not imported MLflow, on a machine with a free core) the job starts
 ``python -m experiments.tracking_sidecar`` at once and sends it every tracking call as a JSON
 line (:mod:`experiments.tracking_sidecar` applies them through the same
 :class:`~experiments.tracking.Store` calls as an in-process run); the job's process never
@@ -36,7 +36,8 @@ from experiments.redact import redact
 log = logging.getLogger("experiments.run")
 
 #: ``tracking.process`` values: ``inline`` (MLflow in the job's process), ``sidecar`` (a second
-#: process for a single run) or ``auto`` (sidecar for a single run when MLflow is not imported yet).
+#: process for a single run) or ``auto`` (sidecar for a single run when MLflow is not imported yet
+#: and a core is free).
 PROCESS_MODES = ("inline", "sidecar", "auto")
 #: The module the tracking process runs (``python -m``).
 SIDECAR_MODULE = "experiments.tracking_sidecar"
@@ -49,14 +50,20 @@ def sidecar_argv() -> list[str]:
     return [sys.executable, "-m", SIDECAR_MODULE]
 
 
-def uses_sidecar(tracking: Mapping, multirun: bool) -> bool:
+def uses_sidecar(tracking: Mapping, multirun: bool, spare: bool | None = None) -> bool:
     """Whether a job tracks through a second process: never in a sweep (its jobs share worker
     processes, parents and resume logic, :mod:`experiments.callbacks`); for a single run with
-    ``tracking.process`` ``sidecar``, or ``auto`` (the default) when MLflow is not yet imported."""
+    ``tracking.process`` ``sidecar``, or ``auto`` (the default) when MLflow is not yet imported
+    and a core is free (``spare``, else :func:`experiments.forked.spare_core`: on a saturated
+    machine the second process is only more work)."""
     mode = str(tracking.get("process", "auto"))
     if multirun or mode == "inline":
         return False
-    return mode == "sidecar" or "mlflow" not in sys.modules
+    if mode == "sidecar":
+        return True
+    from experiments.forked import spare_core
+
+    return "mlflow" not in sys.modules and (spare_core() if spare is None else spare)
 
 
 #: The tracking process :func:`start_early` started for this process's single run, until taken.
@@ -68,8 +75,10 @@ def start_early() -> None:
     command line is a single run (:func:`experiments.run.app` knows that before composing); the
     job takes it (:func:`take_sidecar`).  MLflow's import is the longest path of a single run:
     each second earlier is a second off its wall time."""
+    from experiments.forked import spare_core
+
     global _early
-    if _early is None and "mlflow" not in sys.modules:
+    if _early is None and "mlflow" not in sys.modules and spare_core():
         _early = SidecarTracking()
 
 
@@ -78,7 +87,8 @@ def take_sidecar(tracking: Mapping, multirun: bool) -> "SidecarTracking | None":
     new one; None for in-process tracking (a process started early is then let go: it exits)."""
     global _early
     early, _early = _early, None
-    if uses_sidecar(tracking, multirun):
+    # a process started early was started because a core was free: the same answer now
+    if uses_sidecar(tracking, multirun, spare=True if early is not None else None):
         return early or SidecarTracking()
     if early is not None:
         early.discard()

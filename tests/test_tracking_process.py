@@ -101,13 +101,26 @@ def test_sidecar_stores_the_run_in_process_tracking_stores(reference, tmp_path, 
     assert r.data.tags["sdtg.pid"] == str(os.getpid())        # the job's process owns the run, as inline
 
 
-def test_auto_uses_the_sidecar_only_for_a_single_run_without_mlflow_loaded():
-    assert tracking_process.uses_sidecar({"process": "sidecar"}, multirun=False)
-    assert not tracking_process.uses_sidecar({"process": "sidecar"}, multirun=True)      # sweeps: inline
-    assert not tracking_process.uses_sidecar({"process": "inline"}, multirun=False)
+def test_auto_uses_the_sidecar_only_for_a_single_run_without_mlflow_loaded_and_a_free_core(monkeypatch):
+    uses = tracking_process.uses_sidecar
+    assert uses({"process": "sidecar"}, multirun=False, spare=False)             # asked for: always
+    assert not uses({"process": "sidecar"}, multirun=True, spare=True)           # sweeps: inline
+    assert not uses({"process": "inline"}, multirun=False, spare=True)
     assert "mlflow" in sys.modules                       # this test process has imported it: nothing to hide
-    assert not tracking_process.uses_sidecar({"process": "auto"}, multirun=False)
-    assert not tracking_process.uses_sidecar({}, multirun=True)
+    assert not uses({"process": "auto"}, multirun=False, spare=True)
+    monkeypatch.delitem(sys.modules, "mlflow")
+    assert uses({"process": "auto"}, multirun=False, spare=True)
+    assert uses({}, multirun=False, spare=True)                                  # auto is the default
+    assert not uses({"process": "auto"}, multirun=False, spare=False)            # a saturated machine
+    assert not uses({}, multirun=True, spare=True)
+
+
+def test_a_spare_core_is_a_load_below_the_cpus_less_one_half():
+    from experiments.forked import spare_core
+
+    assert spare_core(load=0.0, cpus=2) and spare_core(load=1.49, cpus=2)
+    assert not spare_core(load=1.5, cpus=2) and not spare_core(load=6.2, cpus=2)
+    assert spare_core(load=0.4, cpus=1) and not spare_core(load=0.5, cpus=1)
 
 
 def test_a_crash_is_recorded_failed_with_its_error_through_the_sidecar(tmp_path, monkeypatch):
