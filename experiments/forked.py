@@ -12,24 +12,46 @@ import pickle
 import sys
 import traceback
 from collections.abc import Callable
+from pathlib import Path
 
 
-def spare_core(load: float | None = None, cpus: int | None = None) -> bool:
+def runnable_others(loadavg: str | None = None) -> int | None:
+    """Processes runnable right now besides this one, from ``/proc/loadavg``'s ``running/total``
+    field (``loadavg``: that file's text); None where there is no such file."""
+    if loadavg is None:
+        try:
+            loadavg = Path("/proc/loadavg").read_text()
+        except OSError:
+            return None
+    try:
+        return max(int(loadavg.split()[3].split("/")[0]) - 1, 0)
+    except (IndexError, ValueError):
+        return None
+
+
+def spare_core(load: float | None = None, cpus: int | None = None, others: int | None = None) -> bool:
     """Whether a second process of this job would find a core to itself: the 1-minute load
-    average (``load``, else the system's) is below the CPU count (``cpus``) less one half.
+    average (``load``, else the system's) or the processes runnable right now besides this one
+    (``others``, else :func:`runnable_others`), whichever is lower, is below the CPU count
+    (``cpus``) less one half.
 
     A second process (the tracking process, a forked copy drawing figures) shortens a single run
     only on a free core; on a saturated machine it is extra work -- another interpreter, numpy
     and pandas imported twice -- that slows every process alike (measured:
-    ``benchmarks/bench_paper_run.py``, docs/experiments.md).
+    ``benchmarks/bench_paper_run.py``, docs/experiments.md).  The load average alone remembers
+    the last minute (runs just finished, as in a benchmark's back-to-back runs); the runnable
+    count alone is one instant: either one saying "free" is taken.
     """
     if load is None:
         try:
             load = os.getloadavg()[0]
         except OSError:          # no load average (some platforms): assume the machine is ours
             return True
+    if others is None:
+        others = runnable_others()
     cpus = (os.cpu_count() or 1) if cpus is None else cpus
-    return load < cpus - 0.5
+    busy = load if others is None else min(load, others)
+    return busy < cpus - 0.5
 
 
 def can_fork() -> bool:

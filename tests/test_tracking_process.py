@@ -12,6 +12,7 @@ import os
 import re
 import signal
 import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -106,8 +107,8 @@ def test_auto_uses_the_sidecar_only_for_a_single_run_without_mlflow_loaded_and_a
     assert uses({"process": "sidecar"}, multirun=False, spare=False)             # asked for: always
     assert not uses({"process": "sidecar"}, multirun=True, spare=True)           # sweeps: inline
     assert not uses({"process": "inline"}, multirun=False, spare=True)
-    assert "mlflow" in sys.modules                       # this test process has imported it: nothing to hide
-    assert not uses({"process": "auto"}, multirun=False, spare=True)
+    monkeypatch.setitem(sys.modules, "mlflow", types.ModuleType("mlflow"))
+    assert not uses({"process": "auto"}, multirun=False, spare=True)   # imported already: nothing to hide
     monkeypatch.delitem(sys.modules, "mlflow")
     assert uses({"process": "auto"}, multirun=False, spare=True)
     assert uses({}, multirun=False, spare=True)                                  # auto is the default
@@ -116,11 +117,16 @@ def test_auto_uses_the_sidecar_only_for_a_single_run_without_mlflow_loaded_and_a
 
 
 def test_a_spare_core_is_a_load_below_the_cpus_less_one_half():
-    from experiments.forked import spare_core
+    from experiments.forked import runnable_others, spare_core
 
-    assert spare_core(load=0.0, cpus=2) and spare_core(load=1.49, cpus=2)
-    assert not spare_core(load=1.5, cpus=2) and not spare_core(load=6.2, cpus=2)
-    assert spare_core(load=0.4, cpus=1) and not spare_core(load=0.5, cpus=1)
+    assert spare_core(load=0.0, cpus=2, others=9) and spare_core(load=1.49, cpus=2, others=9)
+    assert not spare_core(load=1.5, cpus=2, others=2) and not spare_core(load=6.2, cpus=2, others=5)
+    assert spare_core(load=0.4, cpus=1, others=3) and not spare_core(load=0.5, cpus=1, others=1)
+    # a minute of back-to-back runs keeps the average up; nothing else runnable now: a core is free
+    assert spare_core(load=1.8, cpus=2, others=0) and spare_core(load=1.8, cpus=2, others=1)
+    assert not spare_core(load=1.8, cpus=2, others=2)
+    assert runnable_others("4.10 7.02 7.67 5/151 22382\n") == 4 and runnable_others("0.0 0.0 0.0 1/80 7") == 0
+    assert runnable_others("garbage") is None
 
 
 def test_a_crash_is_recorded_failed_with_its_error_through_the_sidecar(tmp_path, monkeypatch):
