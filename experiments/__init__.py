@@ -10,6 +10,10 @@ keep one job each:
 - :mod:`experiments.pipeline`: one run, config -> data -> encoder -> model -> synthesis -> metrics;
 - :mod:`experiments.training_features`: the artifact of the encoded data a model was fit to;
 - :mod:`experiments.tracking`: everything that talks to MLflow;
+- :mod:`experiments.tracking_process` / :mod:`experiments.tracking_sidecar`: a single run's tracking
+  in a second process (``tracking.process``), the job's end and the process's;
+- :mod:`experiments.tracking_uri`: what a tracking URI opens, before MLflow loads;
+- :mod:`experiments.forked`: one call in a forked copy of the process (a single run's figures);
 - :mod:`experiments.callbacks`: the Hydra callback that owns a sweep's parent run;
 - :mod:`experiments.sweep_parent`: how a sweep's jobs find and follow its main process;
 - :mod:`experiments.redact`: credentials out of everything written or printed;
