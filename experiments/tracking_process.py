@@ -278,6 +278,14 @@ class SidecarTracking:
         code = self.proc.wait()
         if code != 0:
             log.warning("the tracking process exited with code %s:\n%s", code, redact(self.stderr_text()))
+            return
+        # what MLflow printed there ("View run ... at: <server>/#/...", its warnings) reaches the terminal as it
+        # would have from the job's own process (already redacted there; redacted again here)
+        self._stderr.seek(0)
+        printed = self._stderr.read().decode(errors="replace")
+        if printed:
+            sys.stdout.write(redact(printed))
+            sys.stdout.flush()
 
 
 class SidecarJob:

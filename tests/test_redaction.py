@@ -201,7 +201,8 @@ FORMS = {
 
 
 def _job(name: str, multirun: bool, port: int, tmp: Path) -> subprocess.CompletedProcess:
-    """One sweep of one job (``-m``), or one single run, with form ``name`` as the tracking URI."""
+    """One sweep of one job (``-m``), or one single run (tracking through the second process), with form
+    ``name`` as the tracking URI."""
     override, secrets, _, from_env = FORMS[name]
     host = f"127.0.0.1:{port}"
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
@@ -211,7 +212,9 @@ def _job(name: str, multirun: bool, port: int, tmp: Path) -> subprocess.Complete
     args = [*TINY, "tracking=server", f"tracking.experiment=e2e-{list(FORMS).index(name)}",
             f"hydra.sweep.dir={tmp}/sweep", f"hydra.run.dir={tmp}/single",
             *([override.format(host=host)] if override else [])]
-    args = ["-m", *args, "hmm.seed=1"] if multirun else args
+    # a single run tracks through the second process (forced: `auto` takes it only on a free core), a sweep's
+    # jobs in their own process: both paths to every sink
+    args = ["-m", *args, "hmm.seed=1"] if multirun else [*args, "tracking.process=sidecar"]
     return subprocess.run([PY, "-m", "experiments.run", *args], cwd=tmp, env=env, capture_output=True, text=True,
                           timeout=600)
 
