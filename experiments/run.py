@@ -231,14 +231,7 @@ def run_job(cfg: DictConfig) -> dict:
         return {"run_id": job.run_id, "status": "error", "config_hash": chash}
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    status = "FAILED" if result.outcome.failed else "FINISHED"
-    job.end(status)
-    m = result.metrics
-    log.info("[%s] %s  outcome %s  train ll/frame %s  held-out ll/frame %s  skate %s  %.1f s", name, status,
-             result.outcome.status, _fmt(m.get("train_loglik_per_frame")), _fmt(m.get("heldout_loglik_per_frame")),
-             _fmt(m.get("skate_ratio_synth")), time.perf_counter() - t0)
-    if result.outcome.failed:
-        log.info("[%s] reason: %s", name, result.outcome.detail)
+    status = _end_job(job, result, name, t0)
     log_sweep_progress(store, parent, name)
     return {"run_id": job.run_id, "status": status, "config_hash": chash}
 
@@ -318,6 +311,12 @@ def run_single_with_sidecar(cfg: DictConfig, container: dict, dataset, skipped: 
         raise
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
+    status = _end_job(job, result, name, t0)
+    return {"run_id": job.run_id, "status": status, "config_hash": chash}
+
+
+def _end_job(job, result, name: str, t0: float) -> str:
+    """Close a finished job's run (FINISHED, or FAILED for a failed fit) and log its summary line; its status."""
     status = "FAILED" if result.outcome.failed else "FINISHED"
     job.end(status)
     m = result.metrics
@@ -326,7 +325,7 @@ def run_single_with_sidecar(cfg: DictConfig, container: dict, dataset, skipped: 
              _fmt(m.get("skate_ratio_synth")), time.perf_counter() - t0)
     if result.outcome.failed:
         log.info("[%s] reason: %s", name, result.outcome.detail)
-    return {"run_id": job.run_id, "status": status, "config_hash": chash}
+    return status
 
 
 def _fmt(v) -> str:

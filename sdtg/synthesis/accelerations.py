@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
-from sdtg.synthesis.phase_statistics import phase_regression
+from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 
 #: Fewest samples a (state, part of hold) needs for its own Gaussian; sparser ones take the state's.
 MIN_SAMPLES = 5
@@ -163,11 +163,7 @@ class StateAccelerations:
 
     def means(self, theta) -> np.ndarray:
         """(N, B, d): the mean accelerations at style ``theta`` (P,)."""
-        theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
-        P1 = self.coefficients.shape[-1]
-        if theta.shape != (P1 - 1,):
-            raise ValueError(f"theta must have {P1 - 1} value(s); got {theta.size}")
-        return self.coefficients @ np.append(theta, 1.0)
+        return lines_at(self.coefficients, theta)
 
     def prior(self, states, theta) -> "AccelerationPrior":
         """The term of the MLPG objective along a frame-level state sequence at style ``theta`` (P,), or at

@@ -23,7 +23,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
 
 from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
 from sdtg.synthesis.encoder_dims import drifting_pairs
-from sdtg.synthesis.phase_statistics import phase_regression
+from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 from sdtg.synthesis.result import SynthesisResult
 
 #: How a state's mixture gives its key pose: the heaviest component, or the weighted mean.
@@ -127,11 +127,7 @@ class PhaseKeyPoses:
 
     def poses(self, style) -> np.ndarray:
         """(N, B, D): the key poses at ``style`` (P,)."""
-        theta = np.atleast_1d(np.asarray(style, dtype=float)).ravel()
-        P1 = self.coefficients.shape[-1]
-        if theta.shape != (P1 - 1,):
-            raise ValueError(f"style must have {P1 - 1} value(s); got {theta.size}")
-        return self.coefficients @ np.append(theta, 1.0)
+        return lines_at(self.coefficients, style, "style")
 
 
 def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndarray,

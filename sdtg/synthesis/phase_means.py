@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
-from sdtg.synthesis.phase_statistics import phase_regression
+from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 
 #: Fewest training frames a part of a hold needs for its own mean; sparser parts take the state's.
 MIN_FRAMES = 3
@@ -136,11 +136,7 @@ class PhaseMeans:
 
     def residuals(self, theta) -> np.ndarray:
         """(N, B, D): the residuals at style ``theta`` (P,)."""
-        theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
-        P1 = self.coefficients.shape[-1]
-        if theta.shape != (P1 - 1,):
-            raise ValueError(f"theta must have {P1 - 1} value(s); got {theta.size}")
-        return self.coefficients @ np.append(theta, 1.0)
+        return lines_at(self.coefficients, theta)
 
     def frame_offsets(self, states, theta, base=None) -> np.ndarray:
         """(T, D): each frame's residual, its state's at its part of the hold, at style ``theta`` (P,)

@@ -88,3 +88,18 @@ def phase_regression(a: np.ndarray, z: np.ndarray, states: np.ndarray, bins: np.
     d, P1 = a.shape[1], z.shape[1]
     return (coef.reshape(n_states, n_bins, d, P1), var.reshape(n_states, n_bins, d),
             counts.reshape(n_states, n_bins))
+
+
+def lines_at(coefficients: np.ndarray, style, name: str = "theta") -> np.ndarray:
+    """The lines :func:`phase_regression` fitted, ``coefficients`` (..., P + 1), evaluated at ``style`` (P,).
+
+    Raises
+    ------
+    ValueError
+        ``style`` has not P values (the message names it ``name``).
+    """
+    theta = np.atleast_1d(np.asarray(style, dtype=float)).ravel()
+    P1 = coefficients.shape[-1]
+    if theta.shape != (P1 - 1,):
+        raise ValueError(f"{name} must have {P1 - 1} value(s); got {theta.size}")
+    return coefficients @ np.append(theta, 1.0)
