@@ -538,7 +538,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
         from sdtg.synthesis import StateContacts
 
         side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
-                                            phase_bins=int(scfg.get("planted_phase_bins", 3)), **detector)
+                                            phase_bins=int(scfg.get("planted_phase_bins", 3)),
+                                            by_style=bool(scfg.get("planted_by_style", False)), **detector)
         (art / "state_contacts.json").write_text(json.dumps(side.contacts.to_dict(), indent=2))
     if method == "mlpg" and scfg.get("accelerations", False):
         from sdtg.synthesis import StateAccelerations
@@ -554,7 +555,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
         from sdtg.synthesis import PhaseMeans
 
         side.phase_means = PhaseMeans.learn(model, enc.X, enc.thetas, phase_bins=int(scfg["mean_phase_bins"]),
-                                            interpolate=bool(scfg.get("mean_phase_interpolate", False)))
+                                            interpolate=bool(scfg.get("mean_phase_interpolate", False)),
+                                            passes_only=bool(scfg.get("mean_phase_passes", False)))
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
 

@@ -242,6 +242,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
                           "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
     _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
     _int("synthesis.planted_phase_bins", sy.get("planted_phase_bins", 3), 1)
+    _choice("synthesis.planted_by_style", sy.get("planted_by_style", False), (True, False))
     # on by default for the ML trajectory; the keypose method ignores them (and mlpg the phase key poses)
     _choice("synthesis.accelerations", sy.get("accelerations", False), (True, False))
     _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
@@ -249,6 +250,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
     _int("synthesis.mean_phase_bins", sy.get("mean_phase_bins", 0), 0)
     _choice("synthesis.mean_phase_interpolate", sy.get("mean_phase_interpolate", False), (True, False))
+    _choice("synthesis.mean_phase_passes", sy.get("mean_phase_passes", False), (True, False))
     _choice("synthesis.heading_hold", sy.get("heading_hold", False), (True, False))   # a global root ignores it
 
 

@@ -15,10 +15,12 @@ foot_lock: false             # also measure the synthesis after pinning planted 
 planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.synthesis.planted_feet)
 planted_sigma_m_s: 0.02      # the constraint's standard deviation of a planted foot's speed, m/s
 planted_phase_bins: 3        # contact probabilities per third of each state's hold (1: per state)
+planted_by_style: true       # those probabilities as lines in theta, so a foot is planted where the style lands it (StateContacts.phase_lines; docs/long_walks.md); false = pooled over the styles
 accelerations: true          # mlpg only: the states' accelerations as a delta-delta window (sdtg.synthesis.StateAccelerations): swings that do not stomp (docs/long_walks.md)
 accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1: per state)
 floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
 mean_phase_bins: 3           # mlpg only: B >= 1 = each frame's means shifted by the mean residual of its part (of B) of its state's hold, so a state that spans a swing rises and falls (sdtg.synthesis.PhaseMeans; docs/long_walks.md); 0 = the states' means on every frame of their hold
 mean_phase_interpolate: true   # mlpg only: the frames' means a straight line between the parts' middle frames instead of one step per part
+mean_phase_passes: true      # mlpg only: learn the parts' means from whole passes through a state only (sdtg.synthesis.passing_frames: no take-end runs, no returns j-k-j); false = every run
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
 heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m

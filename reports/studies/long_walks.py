@@ -52,11 +52,14 @@ def synthesis_label(params: dict) -> str:
     if method == "keypose":
         bins = int(float(params.get("synthesis.keypose_phase_bins") or 0))
         return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)") + held
-    label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
+    planted = str(params.get("synthesis.planted_feet")) == "True"
+    label = "mlpg" + (" + planted" if planted else "")
+    label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
     bins = int(float(params.get("synthesis.mean_phase_bins") or 0))
-    smooth = " (lines)" if str(params.get("synthesis.mean_phase_interpolate")) == "True" else ""
-    terms += [f"{bins} means per state{smooth}"] if bins else []
+    smooth = [w for w, key in (("lines", "mean_phase_interpolate"), ("passes", "mean_phase_passes"))
+              if str(params.get(f"synthesis.{key}")) == "True"]
+    terms += [f"{bins} means per state" + (f" ({', '.join(smooth)})" if smooth else "")] if bins else []
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held
 
 

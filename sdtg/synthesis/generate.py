@@ -261,10 +261,10 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
             raise ValueError(f"contacts has {len(contacts.probabilities)} states; the model has {model.n_states}")
         if abs(dt - float(encoder.frame_time_)) > 1e-9 * dt:
             raise ValueError("contacts need the encoder's frame time (frame_time=None)")
-        penalty = PlantedFeet(encoder, contacts.frame_weights(states), contacts.feet,
+        penalty = PlantedFeet(encoder, contacts.frame_weights(states, style=theta), contacts.feet,
                               SIGMA_M_S if contact_sigma is None else contact_sigma)
     if floor is not None:
-        penalty = PenaltySum(penalty, FloorContact(encoder, floor, _planted_frames(contacts, states, floor.feet)))
+        penalty = PenaltySum(penalty, FloorContact(encoder, floor, _planted_frames(contacts, states, floor.feet, theta)))
     prior = None
     if accelerations is not None:
         if accelerations.coefficients.shape[0] != model.n_states:
@@ -303,12 +303,12 @@ def mlpg_along_path(model, style, encoder, path, held, frame_time, *, mode: str 
                            np.asarray(held, dtype=float), dt, theta, key_poses(model, theta, "dominant")[path])
 
 
-def _planted_frames(contacts, states, feet):
-    """(T, F) of the frames whose states put each of ``feet`` down (0 for feet ``contacts`` does not
-    know), or None without contacts."""
+def _planted_frames(contacts, states, feet, style=None):
+    """(T, F) of the frames whose states put each of ``feet`` down at ``style`` (0 for feet ``contacts``
+    does not know), or None without contacts."""
     if contacts is None:
         return None
-    down = contacts.frame_contacts(states)
+    down = contacts.frame_contacts(states, style=style)
     known = {f: k for k, f in enumerate(contacts.feet)}
     out = np.zeros((len(states), len(feet)))
     for k, f in enumerate(feet):

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
+from sdtg.synthesis.contacts import PHASE_BINS, hold_bins, passing_frames
 from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 
 #: Fewest training frames a part of a hold needs for its own mean; sparser parts take the state's.
@@ -80,7 +80,7 @@ class PhaseMeans:
 
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
-              min_frames: int = MIN_FRAMES, interpolate: bool = False) -> "PhaseMeans":
+              min_frames: int = MIN_FRAMES, interpolate: bool = False, passes_only: bool = True) -> "PhaseMeans":
         """The mean residual of each state's parts of hold, along the training takes' Viterbi paths.
 
         Parameters
@@ -98,6 +98,13 @@ class PhaseMeans:
             pooled one of all states).
         interpolate : bool
             The attribute.
+        passes_only : bool
+            Learn each part's residual from the frames of whole passes through the state only
+            (:func:`~sdtg.synthesis.contacts.passing_frames`): a take's first and last run and a
+            path's returns into the state it came from lie at another phase of the gait than their
+            part of the hold says, and their average blurred a swing's peak into its fall (a
+            falling foot drops in 2-3 frames where the next state's first part mixes passes and
+            returns).  False: every frame of every run (as before).
 
         Returns
         -------
@@ -107,11 +114,11 @@ class PhaseMeans:
         S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
         paths = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
         return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames,
-                              interpolate=interpolate)
+                              interpolate=interpolate, passes_only=passes_only)
 
     @classmethod
     def from_paths(cls, model, paths, sequences, styles, *, phase_bins: int = PHASE_BINS,
-                   min_frames: int = MIN_FRAMES, interpolate: bool = False) -> "PhaseMeans":
+                   min_frames: int = MIN_FRAMES, interpolate: bool = False, passes_only: bool = True) -> "PhaseMeans":
         """:meth:`learn` along given state paths (one per sequence)."""
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -120,7 +127,7 @@ class PhaseMeans:
         dominant = model.means_[np.arange(model.n_states), np.argmax(model.weights_, axis=1)]   # (N, D, P+1)
         if S.shape[1] + 1 != dominant.shape[-1]:
             raise ValueError(f"styles have {S.shape[1]} value(s) each; the model's means take {dominant.shape[-1] - 1}")
-        residuals, z, states, bins = [], [], [], []
+        residuals, z, states, bins, passes = [], [], [], [], []
         for q, x, s in zip(paths, sequences, S):
             q, x = np.asarray(q, dtype=int), np.asarray(x, dtype=float)
             if len(q) != len(x):
@@ -130,8 +137,10 @@ class PhaseMeans:
             z.append(np.broadcast_to(omega, (len(x), omega.size)))
             states.append(q)
             bins.append(hold_bins(q, B))
+            passes.append(passing_frames(q) if passes_only else np.ones(q.size, dtype=bool))
         coef, _, counts = phase_regression(np.concatenate(residuals), np.concatenate(z), np.concatenate(states),
-                                           np.concatenate(bins), model.n_states, B, min_frames)
+                                           np.concatenate(bins), model.n_states, B, min_frames,
+                                           binned=np.concatenate(passes))
         return cls(coef, counts, interpolate)
 
     def residuals(self, theta) -> np.ndarray:

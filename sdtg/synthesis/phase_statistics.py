@@ -57,11 +57,13 @@ def group_regression(a: np.ndarray, z: np.ndarray, groups: np.ndarray, n_groups:
 
 
 def phase_regression(a: np.ndarray, z: np.ndarray, states: np.ndarray, bins: np.ndarray, n_states: int,
-                     n_bins: int, min_samples: int):
+                     n_bins: int, min_samples: int, binned: np.ndarray | None = None):
     """:func:`group_regression` per (state, part of hold), with fall-backs for sparse groups.
 
     A (state, part) group with fewer than ``min_samples`` samples takes its state's regression
-    over all parts; a state with fewer, the regression over every sample.
+    over all parts; a state with fewer, the regression over every sample.  With ``binned``, only
+    the samples it marks enter the (state, part) groups (e.g. :func:`~sdtg.synthesis.contacts.passing_frames`:
+    frames whose part of the hold is their phase); every sample enters its state's and the pooled one.
 
     Parameters
     ----------
@@ -69,6 +71,8 @@ def phase_regression(a: np.ndarray, z: np.ndarray, states: np.ndarray, bins: np.
     states, bins : ndarray of int (n,)
         Each sample's state and part of its hold.
     n_states, n_bins, min_samples : int
+    binned : ndarray of bool (n,), optional
+        The samples of the per-part groups; None: all.
 
     Returns
     -------
@@ -77,7 +81,14 @@ def phase_regression(a: np.ndarray, z: np.ndarray, states: np.ndarray, bins: np.
     counts : ndarray (n_states, n_bins)
         Samples of each group before any fall-back.
     """
-    coef, var, counts = group_regression(a, z, states * n_bins + bins, n_states * n_bins)
+    if binned is None:
+        coef, var, counts = group_regression(a, z, states * n_bins + bins, n_states * n_bins)
+    else:
+        binned = np.asarray(binned, dtype=bool)
+        if binned.shape != states.shape:
+            raise ValueError(f"binned must mark each of the {states.size} samples; got shape {binned.shape}")
+        coef, var, counts = group_regression(a[binned], z[binned], (states * n_bins + bins)[binned],
+                                             n_states * n_bins)
     state_coef, state_var, state_counts = group_regression(a, z, states, n_states)
     all_coef, all_var, _ = group_regression(a, z, np.zeros_like(states), 1)
     sparse_state = state_counts < min_samples
