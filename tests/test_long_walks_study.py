@@ -104,3 +104,11 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
                             "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
         "keypose (state means) + heading hold"
+    # issue 21's landings: contacts by style, phase means from whole passes, the jump chain's cycle
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.planted_by_style": "True",
+                            "synthesis.floor": "True", "synthesis.mean_phase_bins": "3",
+                            "synthesis.mean_phase_interpolate": "True", "synthesis.mean_phase_passes": "True",
+                            "synthesis.heading_hold": "True", "synthesis.cycle": "jump"}) == \
+        "mlpg + planted by style + floor + 3 means per state (lines, passes) + heading hold + jump cycle"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "False",
+                            "synthesis.planted_by_style": "True", "synthesis.cycle": "mean"}) == "mlpg (no side terms)"

@@ -7,7 +7,7 @@ calibration_thetas: null     # the grid the calibration is fitted on (synthesise
 joint_calibration: null      # also meet targets through maps fitted jointly over the dimensions (P >= 2: cross-effects): null | grid | linear | quadratic | a list of them
 style_path: null             # a walk whose theta follows keyframes (cycles), e.g. {times: [0, 8], thetas: [0, 1], n_cycles: 8}
 n_cycles: 8                  # repetitions of the gait cycle in the state path (>= 8: long enough to see a walk curve, issue 21)
-cycle: mean                  # mean (best mean log-probability per transition) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
+cycle: jump                  # jump (best mean log-probability per transition of the jump chain, self-loops removed: keeps a long-held state, docs/long_walks.md) | mean (of the chain itself: skipped the landing state at N = 16) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
 method: keypose              # keypose (paper: Hermite curve through state means) | mlpg (ML trajectory, uses the covariances)
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
 max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a one-state model has a_jj = 1

@@ -60,7 +60,8 @@ def synthesis_label(params: dict) -> str:
     smooth = [w for w, key in (("lines", "mean_phase_interpolate"), ("passes", "mean_phase_passes"))
               if str(params.get(f"synthesis.{key}")) == "True"]
     terms += [f"{bins} means per state" + (f" ({', '.join(smooth)})" if smooth else "")] if bins else []
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held
+    jump = " + jump cycle" if str(params.get("synthesis.cycle")) == "jump" else ""
+    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:

@@ -2,16 +2,19 @@
 
 The path maximises the product of transition probabilities -- a shortest path on
 ``-log a_ij`` -- from a start state to an end state, or is the best cycle from the start
-state back to itself (a gait cycle): the paper's most probable one, or the one of the best
-mean log-probability per transition (the maximum cycle mean, Karp 1978).
+state back to itself (a gait cycle): the paper's most probable one, the one of the best
+mean log-probability per transition (the maximum cycle mean, Karp 1978), or that of the jump
+chain (the transitions between distinct states, each row's self-loop removed).
 """
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.csgraph import shortest_path
 
-#: How a cycle is chosen: the paper's most probable one, or the best mean log-probability per transition.
-CYCLES = ("probable", "mean")
+#: How a cycle is chosen: the paper's most probable one, the best mean log-probability per transition, or
+#: the best mean of the jump chain's (self-loops removed, each row renormalised).
+CYCLES = ("probable", "mean", "jump")
 
 
 def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: str = "probable") -> list[int]:
@@ -29,6 +32,13 @@ def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: s
       (the maximum cycle mean, Karp 1978, exact in O(N^3)): the cycle the chain follows most
       readily per step, whatever its length.  It begins at ``start`` when ``start`` lies on
       it, else at its state nearest to ``start`` (least -log probability path).
+    * ``"jump"``: the same maximum cycle mean on the jump chain, a_jk / (1 - a_jj) for k != j:
+      the probability that state j, once it is left, is left for k.  A state's self-loop sets
+      how long it is held, not where the walk goes next, but it scales every exit of the state
+      by 1 - a_jj: ``"mean"`` then skips a state held long (its entry and exit both cheap only
+      relative to a short-held neighbour), e.g. the landing state of a 16-state walk, whose
+      8 -> 9 -> 10 (0.21, 0.09) lost to the 8 -> 10 shortcut (0.09) and left the foot to drop
+      3 cm in a frame (docs/long_walks.md).  The jump chain's 0.62 and 0.50 beat its 0.25.
 
     Parameters
     ----------
@@ -38,7 +48,7 @@ def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: s
         First state of the path.
     end : int, optional
         Last state; None: a cycle back to ``start``.
-    cycle : {"probable", "mean"}
+    cycle : {"probable", "mean", "jump"}
         Which cycle, without ``end``.
 
     Returns
@@ -61,10 +71,7 @@ def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: s
     with np.errstate(divide="ignore"):
         cost = -np.log(A)
     np.fill_diagonal(cost, np.inf)
-    # csgraph takes 0 as "no edge": shift costs by a constant per edge is wrong for
-    # shortest paths, so give exact-probability-1 edges a tiny positive cost instead.
-    graph = np.where(np.isfinite(cost), np.maximum(cost, 1e-300), 0.0)
-    dist, pred = shortest_path(graph, method="D", directed=True, return_predecessors=True)
+    dist, pred = shortest_path(_graph(cost), method="D", directed=True, return_predecessors=True)
 
     if end is not None:
         if start == end:
@@ -85,7 +92,36 @@ def best_path(transmat: np.ndarray, start: int, end: int | None = None, cycle: s
     probable = _walk_predecessors(pred, start, k)
     if cycle == "mean":
         return _mean_cycle(cost, dist[start], start, probable)
+    if cycle == "jump":
+        # the whole choice on the jump chain: its cycle, and the state it begins at when start is off it
+        with np.errstate(divide="ignore"):
+            jump_cost = -np.log(jump_chain(A))
+        np.fill_diagonal(jump_cost, np.inf)
+        jump_dist = shortest_path(_graph(jump_cost), method="D", directed=True)
+        return _mean_cycle(jump_cost, jump_dist[start], start, probable)
     return probable
+
+
+def _graph(cost: np.ndarray) -> sp.csr_matrix:
+    """The finite costs as a sparse csgraph, each an edge even at cost 0 (a transition of probability 1).
+
+    A dense csgraph reads values within 1e-8 of 0 as "no edge" (``np.ma.masked_values``), which
+    dropped every certain transition -- the jump chain of a ring is all of them -- and a constant
+    shift of the costs would change which paths are shortest; a sparse matrix's explicit zeros are edges.
+    """
+    rows, cols = np.nonzero(np.isfinite(cost))
+    return sp.csr_matrix((np.maximum(cost[rows, cols], 0.0), (rows, cols)), shape=cost.shape)
+
+
+def jump_chain(transmat: np.ndarray) -> np.ndarray:
+    """The jump chain of a Markov chain: a_jk / (1 - a_jj) for k != j, 0 on the diagonal (a row of a
+    state that is never left is 0): where the chain goes when it leaves each state."""
+    A = np.asarray(transmat, dtype=float)
+    leave = 1.0 - np.diag(A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        J = np.where(leave[:, None] > 0, A / np.where(leave > 0, leave, 1.0)[:, None], 0.0)
+    np.fill_diagonal(J, 0.0)
+    return J
 
 
 def _walk_predecessors(pred: np.ndarray, a: int, b: int) -> list[int] | None:
