@@ -78,6 +78,8 @@ def test_passing_frames_drop_take_ends_and_returns():
     q = np.array([0, 0, 1, 1, 1, 2, 1, 1, 3, 3, 0])
     np.testing.assert_array_equal(passing_frames(q), [0, 0, 1, 1, 1, 0, 1, 1, 1, 1, 0])
     assert not passing_frames(np.array([4, 4, 5, 5])).any()        # two runs: both cut by the ends
+    # a two-state cycle goes j, k, j on every pass: only the cut ends are left out
+    np.testing.assert_array_equal(passing_frames(np.array([0, 1, 1, 0, 0, 1, 0])), [0, 1, 1, 1, 1, 1, 0])
     assert passing_frames(np.array([], dtype=int)).shape == (0,)
 
 

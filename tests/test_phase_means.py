@@ -33,20 +33,27 @@ def test_residuals_are_the_mean_of_each_part_of_each_hold_less_the_dominant_mean
     N, M, d = 3, 2, 4
     means = rng.normal(size=(N, M, d, 2))
     weights = rng.dirichlet(np.ones(M), size=N)
-    seqs = [rng.normal(size=(60, d)), rng.normal(size=(45, d))]
-    paths = [np.repeat(rng.integers(0, N, size=12), 5)[:60], np.repeat(rng.integers(0, N, size=9), 5)[:45]]
+    # rings 0 -> 1 -> 2 with returns (1 2 1, 0 1 0, 2 0 2) among the passes, runs of 2-7 frames
+    rings = [[0, 1, 2, 1, 2, 0, 1, 2, 0, 1, 0, 1, 2], [2, 0, 1, 2, 0, 2, 0, 1, 2, 0]]
+    paths = [np.repeat(r, rng.integers(2, 8, size=len(r))) for r in rings]
+    seqs = [rng.normal(size=(len(q), d)) for q in paths]
     model = _FixedPaths(list(zip(seqs, paths)), means, weights)
-    pm = PhaseMeans.learn(model, seqs, [[0.0], [0.0]], phase_bins=2, min_frames=1)
     dominant = means[np.arange(N), np.argmax(weights, axis=1), :, 1]        # at theta = 0: the constant column
-    groups = {}
-    for q, x in zip(paths, seqs):
-        for t, (j, b) in enumerate(zip(q, hold_bins(q, 2))):
-            groups.setdefault((j, b), []).append(x[t] - dominant[j])
-    assert len(groups) == 6
-    for (j, b), r in groups.items():
-        # one style seen: the residual is the group's mean at any theta
-        np.testing.assert_allclose(pm.residuals([0.7])[j, b], np.mean(r, axis=0), rtol=1e-9, atol=1e-12)
-        assert pm.counts[j, b] == len(r)
+    for passes_only in (False, True):       # every run (as before), or whole passes only (the default)
+        pm = PhaseMeans.learn(model, seqs, [[0.0], [0.0]], phase_bins=2, min_frames=1, passes_only=passes_only)
+        groups = {}
+        for q, x in zip(paths, seqs):
+            runs = np.r_[0, np.flatnonzero(np.diff(q)) + 1, q.size]
+            for k, (a, e) in enumerate(zip(runs[:-1], runs[1:])):
+                if passes_only and (k == 0 or e == q.size or q[runs[k - 1]] == q[e]):
+                    continue                # a cut end, or a return j, k, j (three states are visited)
+                for t, (j, b) in zip(range(a, e), zip(q[a:e], hold_bins(q, 2)[a:e])):
+                    groups.setdefault((j, b), []).append(x[t] - dominant[j])
+        assert len(groups) == 6
+        for (j, b), r in groups.items():
+            # one style seen: the residual is the group's mean at any theta
+            np.testing.assert_allclose(pm.residuals([0.7])[j, b], np.mean(r, axis=0), rtol=1e-9, atol=1e-12)
+            assert pm.counts[j, b] == len(r)
 
 
 def test_residuals_are_the_line_through_each_styles_part_means():

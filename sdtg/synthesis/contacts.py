@@ -221,7 +221,9 @@ def passing_frames(states) -> np.ndarray:
     a pass: the first and last run (cut by the sequence's ends, so their frames' positions in the
     hold are not their phase) and a return (j, k, j: a Viterbi path that falls back into the state it
     came from for a few frames, e.g. a 2-3-2-3 shuffle at a state boundary), whose frames lie at
-    another phase of the gait than the pass's.  :func:`hold_bins` of such frames mixes phases.
+    another phase of the gait than the pass's.  :func:`hold_bins` of such frames mixes phases.  A
+    sequence of two states only (a two-state cycle) goes j, k, j on every pass: there every run but
+    the first and last is one.
     """
     q = np.asarray(states)
     T = q.size
@@ -230,5 +232,5 @@ def passing_frames(states) -> np.ndarray:
     labels = q[starts]
     ok = np.zeros(starts.size, dtype=bool)
     if starts.size >= 3:
-        ok[1:-1] = labels[:-2] != labels[2:]
+        ok[1:-1] = (labels[:-2] != labels[2:]) | (np.unique(labels).size <= 2)
     return np.repeat(ok, lengths)
