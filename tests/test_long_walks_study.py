@@ -104,3 +104,12 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
                             "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
         "keypose (state means) + heading hold"
+
+
+def test_a_run_of_older_code_without_the_phase_params_is_labelled_without_them():
+    # a store's frame holds NaN where an older run never logged a param (issue 21's stores mix code versions)
+    nan = float("nan")
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.floor": "True",
+                            "synthesis.mean_phase_bins": nan}) == "mlpg + planted + floor"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": nan}) == \
+        "keypose (state means)"

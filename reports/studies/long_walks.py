@@ -44,17 +44,23 @@ EXTRA = (("deepest cm", "floor_penetration_depth_cm", True), ("ankle jerk p95 / 
          ("heading before the hold deg/10 m", "heading_unheld_deg_per_10m", True))
 
 
+def _count_param(params: dict, key: str) -> int:
+    """An integer param, 0 where the run did not log it (a run of older code: NaN in the frame)."""
+    value = pd.to_numeric(params.get(key), errors="coerce")
+    return int(value) if np.isfinite(value) else 0
+
+
 def synthesis_label(params: dict) -> str:
     """How a run synthesised, from its params (keys without the ``params.`` prefix): the method,
     planted feet and the side terms it used, or the keypose key poses."""
     method = str(params.get("synthesis.method") or "keypose")
     held = " + heading hold" if str(params.get("synthesis.heading_hold")) == "True" else ""
     if method == "keypose":
-        bins = int(float(params.get("synthesis.keypose_phase_bins") or 0))
+        bins = _count_param(params, "synthesis.keypose_phase_bins")
         return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)") + held
     label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
-    bins = int(float(params.get("synthesis.mean_phase_bins") or 0))
+    bins = _count_param(params, "synthesis.mean_phase_bins")
     smooth = " (lines)" if str(params.get("synthesis.mean_phase_interpolate")) == "True" else ""
     terms += [f"{bins} means per state{smooth}"] if bins else []
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held
