@@ -554,7 +554,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
         from sdtg.synthesis import PhaseMeans
 
         side.phase_means = PhaseMeans.learn(model, enc.X, enc.thetas, phase_bins=int(scfg["mean_phase_bins"]),
-                                            interpolate=bool(scfg.get("mean_phase_interpolate", False)))
+                                            interpolate=bool(scfg.get("mean_phase_interpolate", False)),
+                                            context=bool(scfg.get("mean_phase_context", False)))
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
 

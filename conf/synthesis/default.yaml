@@ -20,5 +20,6 @@ accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1
 floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
 mean_phase_bins: 3           # mlpg only: B >= 1 = each frame's means shifted by the mean residual of its part (of B) of its state's hold, so a state that spans a swing rises and falls (sdtg.synthesis.PhaseMeans; docs/long_walks.md); 0 = the states' means on every frame of their hold
 mean_phase_interpolate: true   # mlpg only: the frames' means a straight line between the parts' middle frames instead of one step per part
+mean_phase_context: false    # mlpg only: the phase means per visit context too (the states before and after the run, sdtg.synthesis.visit_context), so a state the training takes visit in two parts of their cycle is not their blend (docs/long_walks.md, PCA-10)
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
 heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m

@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
-from sdtg.synthesis.phase_statistics import lines_at, phase_regression
+from sdtg.synthesis.phase_statistics import group_regression, lines_at, phase_regression
+from sdtg.synthesis.visit_context import context_lookup_keys, pooled_contexts, run_contexts
 
 #: Fewest training frames a part of a hold needs for its own mean; sparser parts take the state's.
 MIN_FRAMES = 3
@@ -57,11 +58,27 @@ class PhaseMeans:
     interpolate : bool
         :meth:`frame_offsets` makes the frames' means (their state's mean plus its part's residual) a
         straight line between the parts' middle frames instead of one step per part.
+    context_keys : ndarray of int (G, 3), optional
+        With ``learn(context=True)``: the visit contexts (state before the run, state, state after;
+        :data:`~sdtg.synthesis.visit_context.UNKNOWN` = any) seen in training, sorted.  A frame of a
+        synthesis takes the line of the most specific context of its run seen in at least
+        ``min_frames`` training frames of its part (:func:`~sdtg.synthesis.visit_context.context_lookup_keys`),
+        else its state's.  None: the states' lines only.
+    context_coefficients : ndarray (G, B, D, P + 1), optional
+        The lines per context and part (where that part had any training frame).
+    context_counts : ndarray (G, B), optional
+        Training frames behind each context's part.
+    min_frames : int
+        Fewest training frames a context's part needs to be used.
     """
 
     coefficients: np.ndarray
     counts: np.ndarray
     interpolate: bool = False
+    context_keys: np.ndarray | None = None
+    context_coefficients: np.ndarray | None = None
+    context_counts: np.ndarray | None = None
+    min_frames: int = MIN_FRAMES
 
     def __post_init__(self):
         self.coefficients = np.asarray(self.coefficients, dtype=float)
@@ -72,6 +89,18 @@ class PhaseMeans:
                              f"{self.coefficients.shape}, {self.counts.shape}")
         if not np.isfinite(self.coefficients).all():
             raise ValueError("PhaseMeans: coefficients must be finite")
+        if self.context_keys is not None:
+            self.context_keys = np.asarray(self.context_keys, dtype=int).reshape(-1, 3)
+            self.context_coefficients = np.asarray(self.context_coefficients, dtype=float)
+            self.context_counts = np.asarray(self.context_counts, dtype=float)
+            G = len(self.context_keys)
+            if (self.context_coefficients.shape != (G, *self.coefficients.shape[1:])
+                    or self.context_counts.shape != (G, self.coefficients.shape[1])):
+                raise ValueError(f"PhaseMeans: context_coefficients must be (G, B, D, P+1) = "
+                                 f"({G}, {', '.join(map(str, self.coefficients.shape[1:]))}) and context_counts "
+                                 f"(G, B); got {self.context_coefficients.shape}, {self.context_counts.shape}")
+            if not np.isfinite(self.context_coefficients).all():
+                raise ValueError("PhaseMeans: context_coefficients must be finite")
 
     @property
     def n_bins(self) -> int:
@@ -80,7 +109,7 @@ class PhaseMeans:
 
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
-              min_frames: int = MIN_FRAMES, interpolate: bool = False) -> "PhaseMeans":
+              min_frames: int = MIN_FRAMES, interpolate: bool = False, context: bool = False) -> "PhaseMeans":
         """The mean residual of each state's parts of hold, along the training takes' Viterbi paths.
 
         Parameters
@@ -98,6 +127,10 @@ class PhaseMeans:
             pooled one of all states).
         interpolate : bool
             The attribute.
+        context : bool
+            Also learn the lines per visit context (the states before and after the run,
+            :mod:`~sdtg.synthesis.visit_context`), so a state the training takes visit in two parts
+            of their cycle gives each visit its own means rather than their blend.
 
         Returns
         -------
@@ -107,11 +140,11 @@ class PhaseMeans:
         S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
         paths = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
         return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames,
-                              interpolate=interpolate)
+                              interpolate=interpolate, context=context)
 
     @classmethod
     def from_paths(cls, model, paths, sequences, styles, *, phase_bins: int = PHASE_BINS,
-                   min_frames: int = MIN_FRAMES, interpolate: bool = False) -> "PhaseMeans":
+                   min_frames: int = MIN_FRAMES, interpolate: bool = False, context: bool = False) -> "PhaseMeans":
         """:meth:`learn` along given state paths (one per sequence)."""
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -120,7 +153,7 @@ class PhaseMeans:
         dominant = model.means_[np.arange(model.n_states), np.argmax(model.weights_, axis=1)]   # (N, D, P+1)
         if S.shape[1] + 1 != dominant.shape[-1]:
             raise ValueError(f"styles have {S.shape[1]} value(s) each; the model's means take {dominant.shape[-1] - 1}")
-        residuals, z, states, bins = [], [], [], []
+        residuals, z, states, bins, contexts = [], [], [], [], []
         for q, x, s in zip(paths, sequences, S):
             q, x = np.asarray(q, dtype=int), np.asarray(x, dtype=float)
             if len(q) != len(x):
@@ -130,9 +163,20 @@ class PhaseMeans:
             z.append(np.broadcast_to(omega, (len(x), omega.size)))
             states.append(q)
             bins.append(hold_bins(q, B))
-        coef, _, counts = phase_regression(np.concatenate(residuals), np.concatenate(z), np.concatenate(states),
-                                           np.concatenate(bins), model.n_states, B, min_frames)
-        return cls(coef, counts, interpolate)
+            contexts.append(run_contexts(q))       # per take: a take's first run has no predecessor
+        r, zz, b = np.concatenate(residuals), np.concatenate(z), np.concatenate(bins)
+        coef, _, counts = phase_regression(r, zz, np.concatenate(states), b, model.n_states, B, min_frames)
+        if not context:
+            return cls(coef, counts, interpolate, min_frames=min_frames)
+        frames, keys = pooled_contexts(np.concatenate(contexts))
+        if frames.size == 0:
+            return cls(coef, counts, interpolate, np.zeros((0, 3), dtype=int), np.zeros((0, *coef.shape[1:])),
+                       np.zeros((0, B)), min_frames)
+        unique, group = np.unique(keys, axis=0, return_inverse=True)
+        group = group.ravel()
+        ccoef, _, ccounts = group_regression(r[frames], zz[frames], group * B + b[frames], len(unique) * B)
+        return cls(coef, counts, interpolate, unique, ccoef.reshape(len(unique), B, *ccoef.shape[1:]),
+                   ccounts.reshape(len(unique), B), min_frames)
 
     def residuals(self, theta) -> np.ndarray:
         """(N, B, D): the residuals at style ``theta`` (P,)."""
@@ -171,17 +215,50 @@ class PhaseMeans:
             raise ValueError(f"states must be frames of states 0..{N - 1}; got {q.size} frames")
         b = hold_bins(q, self.n_bins)
         th = np.asarray(theta, dtype=float)
+        P1 = self.coefficients.shape[-1]
+        if th.ndim == 2 and th.shape != (q.size, P1 - 1):
+            raise ValueError(f"a per-frame theta must be (T, P) = ({q.size}, {P1 - 1}); got {th.shape}")
+        group = self._context_groups(q, b)
         if th.ndim == 2:
-            P1 = self.coefficients.shape[-1]
-            if th.shape != (q.size, P1 - 1):
-                raise ValueError(f"a per-frame theta must be (T, P) = ({q.size}, {P1 - 1}); got {th.shape}")
-            return np.einsum("tdp,tp->td", self.coefficients[q, b], np.column_stack([th, np.ones(q.size)]))
-        return self.residuals(theta)[q, b]
+            lines = self.coefficients[q, b]
+            if group is not None:
+                use = group >= 0
+                lines = np.where(use[:, None, None], self.context_coefficients[np.maximum(group, 0), b], lines)
+            return np.einsum("tdp,tp->td", lines, np.column_stack([th, np.ones(q.size)]))
+        out = self.residuals(theta)[q, b]
+        if group is not None and (group >= 0).any():
+            use = group >= 0
+            out[use] = lines_at(self.context_coefficients[group[use], b[use]], theta)
+        return out
+
+    def _context_groups(self, q: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+        """(T,) index into ``context_keys`` of each frame's most specific context seen in at least
+        ``min_frames`` training frames of its part, -1 where none is; None without contexts."""
+        if self.context_keys is None or len(self.context_keys) == 0:
+            return None
+        N = self.coefficients.shape[0]
+
+        def code(keys):      # one integer per (before, state, after), UNKNOWN = -1 shifted to 0
+            keys = np.asarray(keys, dtype=np.int64) + 1
+            return (keys[..., 0] * (N + 1) + keys[..., 1]) * (N + 1) + keys[..., 2]
+
+        known = code(self.context_keys)
+        order = np.argsort(known)
+        wanted = code(context_lookup_keys(run_contexts(q)))                  # (T, 3), most specific first
+        at = np.clip(np.searchsorted(known[order], wanted), 0, known.size - 1)
+        found = order[at]
+        ok = (known[found] == wanted) & (self.context_counts[found, b[:, None]] >= self.min_frames)
+        first = np.argmax(ok, axis=1)
+        return np.where(ok.any(axis=1), found[np.arange(q.size), first], -1)
 
     def to_dict(self) -> dict:
         """JSON-ready form (nested lists)."""
-        return {"counts": self.counts.tolist(), "coefficients": self.coefficients.tolist(),
-                "interpolate": self.interpolate}
+        out = {"counts": self.counts.tolist(), "coefficients": self.coefficients.tolist(),
+               "interpolate": self.interpolate, "min_frames": self.min_frames}
+        if self.context_keys is not None:
+            out.update(context_keys=self.context_keys.tolist(), context_counts=self.context_counts.tolist(),
+                       context_coefficients=self.context_coefficients.tolist())
+        return out
 
 
 def _piecewise_linear(knots: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
