@@ -33,6 +33,7 @@ from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
 from sdtg.metrics.gait_reference import GAIT_KEYS, TRAIN_KEYS, grid_gait
+from sdtg.metrics.subspace_ceiling import SUBSPACE_KEYS
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.motion_quality import foot_locked, grid_plausibility, motion_quality
 from sdtg.metrics.style_control import (interpolation_test, reproduction_test, speed_test, style_measure,
@@ -83,6 +84,8 @@ FINAL_METRICS = (
     *GAIT_KEYS, *(f"{k}_train" for k in TRAIN_KEYS),
     # synthesis.heading_hold: the turning per 10 m the model made before the hold corrected it
     "heading_unheld_deg_per_10m",
+    # PCA structures: the training takes projected to the subspace, measured against themselves
+    *(f"subspace_{k}" for k in SUBSPACE_KEYS),
     "contact_height_cm_used", "contact_speed_m_s_used", "skate_speed_cm_s_used",
     # the same per kind of held-out take
     *HELDOUT_KIND_METRICS,
@@ -197,6 +200,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     thresholds = contact_thresholds(enc.train_decoded, cfg["metrics"])          # metrics
     metrics.update(thresholds_metrics(thresholds))
     metrics.update(_quality(enc.train_decoded, thresholds, TRAIN_QUALITY))
+    if not fit.outcome.failed and hasattr(getattr(fit.model, "learner_", None), "project"):
+        after_fit.run("subspace ceiling", _subspace_ceiling, fit.model, enc, thresholds, into=metrics)
     if synthesis is not None:
         # the grid is measured before the held-out takes are synthesised: a crash there keeps the grid's metrics
         record = after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art,
@@ -614,6 +619,14 @@ SYNTH_QUALITY = {"skate_ratio": "skate_ratio_synth", "slide_speed_cm_s": "slide_
                  "penetration_ratio": "penetration_ratio"}
 LOCKED_QUALITY = {"skate_ratio": "skate_ratio_synth_locked",
                   "median_contact_speed_cm_s": "median_contact_speed_cm_s_synth_locked"}
+
+
+def _subspace_ceiling(model, enc: _Encoded, thresholds, into: dict) -> None:
+    """The training takes projected to a PCA model's subspace, decoded and measured against themselves
+    (``subspace_*``, :func:`sdtg.metrics.subspace_ceiling.subspace_gait`): the foot detail the subspace keeps."""
+    from sdtg.metrics.subspace_ceiling import subspace_gait
+
+    into.update(subspace_gait(model.learner_, enc.encoder, enc.X, enc.train_decoded, thresholds))
 
 
 def contact_thresholds(captures, mcfg: Mapping):

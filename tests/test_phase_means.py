@@ -224,3 +224,52 @@ def test_ml_trajectory_feet_lift_as_the_captures_with_phase_means(pair):
         lift[pm is None] = np.ptp(h, axis=0).min() / captured
     assert lift[True] < 0.4
     assert lift[False] > 0.6
+
+
+def test_run_contexts_are_each_runs_neighbour_states():
+    from sdtg.synthesis.visit_context import UNKNOWN, run_contexts
+
+    q = np.array([2, 2, 0, 1, 1, 1, 0, 0])
+    expected = [[UNKNOWN, 2, 0]] * 2 + [[2, 0, 1]] + [[0, 1, 0]] * 3 + [[1, 0, UNKNOWN]] * 2
+    np.testing.assert_array_equal(run_contexts(q), expected)
+    assert run_contexts([]).shape == (0, 3)
+
+
+def _two_visit_takes():
+    """State 1 of a 3-state cycle 0 1 2 1 0 1 2 1 ...: its pose is +5 on the way up (0 -> 1 -> 2), -5 on
+    the way down (2 -> 1 -> 0); states 0 and 2 sit at their means (0).  The blend of its two visits is 0."""
+    runs = [0, 1, 2, 1] * 6
+    q = np.repeat(runs, 4)
+    contexts = np.repeat(np.arange(len(runs)) % 4, 4)          # 1: up, 3: down
+    x = np.where(contexts == 1, 5.0, np.where(contexts == 3, -5.0, 0.0))[:, None]
+    means = np.zeros((3, 1, 1, 2))
+    return _FixedPaths([(x, q)], means, np.ones((3, 1))), x, q
+
+
+def test_phase_means_per_visit_context_give_each_visit_its_own_mean_and_the_state_the_blend():
+    model, x, q = _two_visit_takes()
+    plain = PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1)
+    ctx = PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True)
+    np.testing.assert_allclose(plain.residuals([0.0])[1, 0], [0.0], atol=1e-12)      # the blend of +5 and -5
+    up, down = np.repeat([0, 1, 2], 4), np.repeat([2, 1, 0], 4)
+    np.testing.assert_allclose(plain.frame_offsets(up, [0.0])[4:8, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ctx.frame_offsets(up, [0.0])[4:8, 0], 5.0, atol=1e-12)
+    np.testing.assert_allclose(ctx.frame_offsets(down, [0.0])[4:8, 0], -5.0, atol=1e-12)
+    np.testing.assert_allclose(ctx.frame_offsets(down, np.full((12, 1), 0.3)), ctx.frame_offsets(down, [0.3]))
+    # a first run knows only its successor: (?, 1, 2) pools the up visits alone
+    np.testing.assert_allclose(ctx.frame_offsets(np.repeat([1, 2], 4), [0.0])[:4, 0], 5.0, atol=1e-12)
+    # 0 -> 1 -> 0 was never seen, but (0, 1, ?) was, on the way up only; 2 -> 1 -> 2 likewise on the way down
+    np.testing.assert_allclose(ctx.frame_offsets(np.repeat([0, 1, 0], 4), [0.0])[4:8, 0], 5.0, atol=1e-12)
+    np.testing.assert_allclose(ctx.frame_offsets(np.repeat([2, 1, 2], 4), [0.0])[4:8, 0], -5.0, atol=1e-12)
+    # a run with no neighbour has no context: its state's blend; states 0 and 2 give their own mean (0) either way
+    np.testing.assert_allclose(ctx.frame_offsets(np.repeat([1], 4), [0.0])[:, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ctx.frame_offsets(up, [0.0])[[0, 1, 2, 3, 8, 9, 10, 11], 0], 0.0, atol=1e-12)
+
+
+def test_a_context_seen_in_fewer_than_min_frames_falls_back_on_its_state():
+    model, x, q = _two_visit_takes()
+    # the 'up' visits of state 1 each last 4 frames, 24 in all at 6 cycles: with min_frames above that, none is used
+    assert PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, min_frames=25) \
+        .frame_offsets(np.repeat([0, 1, 2], 4), [0.0])[5, 0] == pytest.approx(0.0, abs=1e-12)
+    assert PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, min_frames=24) \
+        .frame_offsets(np.repeat([0, 1, 2], 4), [0.0])[5, 0] == pytest.approx(5.0)
