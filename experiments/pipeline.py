@@ -521,7 +521,8 @@ def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None =
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
                           mode=scfg["mixture"], method=scfg.get("method", "keypose"),
                           contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
-                          cycle=scfg.get("cycle", "probable"), **(side or _SideModels()).synthesize_kwargs())
+                          cycle=scfg.get("cycle", "probable"), keypose_tangents=scfg.get("keypose_tangents", "velocity"),
+                          **(side or _SideModels()).synthesize_kwargs())
 
 
 def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _SideModels:

@@ -247,6 +247,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
     _choice("synthesis.floor", sy.get("floor", False), (True, False))
     _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
+    _choice("synthesis.keypose_tangents", sy.get("keypose_tangents", "velocity"), ("velocity", "limited", "spline"))
     _int("synthesis.mean_phase_bins", sy.get("mean_phase_bins", 0), 0)
     _choice("synthesis.mean_phase_interpolate", sy.get("mean_phase_interpolate", False), (True, False))
     _choice("synthesis.mean_phase_context", sy.get("mean_phase_context", False), (True, False))

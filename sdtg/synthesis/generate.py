@@ -37,7 +37,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
                cycle: str = "probable", accelerations=None, floor=None, phase_keys=None,
-               phase_means=None, heading=None) -> SynthesisResult:
+               phase_means=None, heading=None, keypose_tangents: str = "velocity") -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -113,6 +113,10 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         the heading root's yaw rate is corrected so the walk turns by it over its path
         (:func:`~sdtg.synthesis.heading_hold.hold_heading`; the uncorrected turning is in the
         result's ``heading``); None: the yaw rates as synthesised.
+    keypose_tangents : {"velocity", "limited", "spline"}
+        keypose only: the Hermite curve's slopes at the key poses (:mod:`~sdtg.synthesis.tangents`):
+        the keys' velocity dims (the paper), those limited so no interval overshoots its keys, or a
+        C2 spline through the keys' static dims.
 
     Returns
     -------
@@ -164,7 +168,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         # A looped cycle closes on its first key pose again.
         path = visits + [visits[0]] if is_cycle and cyclic else visits
         result = synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic,
-                                    phase_keys)
+                                    phase_keys, keypose_tangents)
     if heading is None:
         return result
     poses, info = hold_heading(result.poses, encoder, heading, theta, result.frame_time)

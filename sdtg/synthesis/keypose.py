@@ -25,6 +25,7 @@ from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
 from sdtg.synthesis.encoder_dims import drifting_pairs
 from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 from sdtg.synthesis.result import SynthesisResult
+from sdtg.synthesis.tangents import TANGENTS, limited_tangents
 
 #: How a state's mixture gives its key pose: the heaviest component, or the weighted mean.
 KEY_POSE_MODES = ("dominant", "weighted")
@@ -131,7 +132,8 @@ class PhaseKeyPoses:
 
 
 def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndarray,
-                   static_idx: np.ndarray, velocity_idx: np.ndarray, periodic: bool = False) -> np.ndarray:
+                   static_idx: np.ndarray, velocity_idx: np.ndarray, periodic: bool = False,
+                   tangents: str = "velocity") -> np.ndarray:
     """Frames through the key poses: cubic Hermite on static dims, derivatives from velocities.
 
     Static dimension ``static_idx[i]`` passes through its key values with slope equal to the
@@ -149,16 +151,29 @@ def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndar
         Seconds at which to sample the curve.
     static_idx, velocity_idx : ndarray of int, equal length
     periodic : bool
+    tangents : {"velocity", "limited", "spline"}
+        The static dims' slopes at the keys (:mod:`~sdtg.synthesis.tangents`): the keys' velocity
+        dims (the paper), those limited so no interval overshoots its keys, or a C2 cubic spline
+        through the static keys alone (periodic when ``periodic``).
 
     Returns
     -------
     ndarray (T, D)
     """
+    if tangents not in TANGENTS:
+        raise ValueError(f"tangents must be one of {TANGENTS}; got {tangents!r}")
     out = np.empty((len(frame_times), keys.shape[1]))
     if len(key_times) == 1:
         out[:] = keys[0]
         return out
-    spline = CubicHermiteSpline(key_times, keys[:, static_idx], keys[:, velocity_idx], axis=0)
+    static, slopes = keys[:, static_idx], keys[:, velocity_idx]
+    if tangents == "spline" and len(key_times) > 2:
+        spline = CubicSpline(key_times, static, axis=0,
+                             bc_type="periodic" if periodic and np.allclose(static[0], static[-1]) else "not-a-knot")
+    else:
+        if tangents == "limited":
+            slopes = limited_tangents(key_times, static, slopes)
+        spline = CubicHermiteSpline(key_times, static, slopes, axis=0)
     out[:, static_idx] = spline(frame_times)
     out[:, velocity_idx] = spline.derivative()(frame_times)
     rest = np.setdiff1d(np.arange(keys.shape[1]), np.concatenate([static_idx, velocity_idx]))
@@ -172,7 +187,8 @@ def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndar
 
 
 def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[int], dur: np.ndarray,
-                       dt: float, mode: str, is_cycle: bool, cyclic: bool, phase_keys=None) -> SynthesisResult:
+                       dt: float, mode: str, is_cycle: bool, cyclic: bool, phase_keys=None,
+                       tangents: str = "velocity") -> SynthesisResult:
     """``synthesize(method="keypose")``: the key poses of ``path`` held ``dur`` frames, joined by
     :func:`hermite_frames`.
 
@@ -197,6 +213,8 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
     phase_keys : PhaseKeyPoses, optional
         B key poses per state, each at the middle of its part of the hold (``mode`` is then
         unused); None: the state means (the paper).
+    tangents : {"velocity", "limited", "spline"}
+        :func:`hermite_frames`.
 
     Returns
     -------
@@ -217,13 +235,13 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
         n_keys = (len(path) - 1) * B + 1 if is_cycle and cyclic else len(keys)
         keys, held = keys[:n_keys], held[:n_keys]
         path = list(np.repeat(path, B)[:n_keys])          # the result's state path: one entry per key
-    poses, centres = keys_to_frames(keys, held, encoder, float(dur[one_pass].sum()), dt, is_cycle, cyclic)
+    poses, centres = keys_to_frames(keys, held, encoder, float(dur[one_pass].sum()), dt, is_cycle, cyclic, tangents)
     motion = encoder.inverse_transform(poses)
     return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
 
 
 def keys_to_frames(keys: np.ndarray, held: np.ndarray, encoder, cycle_frames: float, dt: float,
-                   is_cycle: bool, cyclic: bool) -> tuple[np.ndarray, np.ndarray]:
+                   is_cycle: bool, cyclic: bool, tangents: str = "velocity") -> tuple[np.ndarray, np.ndarray]:
     """Frames through key poses held ``held`` frames each (:func:`synthesize_keypose`'s curve).
 
     ``keys`` (K, D) need not come from one theta (a style path gives each visit the key pose at
@@ -242,6 +260,8 @@ def keys_to_frames(keys: np.ndarray, held: np.ndarray, encoder, cycle_frames: fl
         Output frame time (s).
     is_cycle, cyclic : bool
         As :func:`synthesize_keypose`.
+    tangents : {"velocity", "limited", "spline"}
+        :func:`hermite_frames`.
 
     Returns
     -------
@@ -261,7 +281,7 @@ def keys_to_frames(keys: np.ndarray, held: np.ndarray, encoder, cycle_frames: fl
     drift_static, drift_velocity = drifting_pairs(encoder)
     keep = ~np.isin(static_idx, drift_static)
     poses = hermite_frames(keys, centres, frame_times, static_idx[keep], velocity_idx[keep],
-                           periodic=is_cycle and cyclic)
+                           periodic=is_cycle and cyclic, tangents=tangents)
     if len(drift_static):
         # A drifting position (global root on the floor) follows its velocity, not its means.
         poses[:, drift_static] = keys[0, drift_static] + np.concatenate(
