@@ -104,3 +104,8 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
                             "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
         "keypose (state means) + heading hold"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": "3",
+                            "synthesis.keypose_tangents": "spline"}) == "keypose + 3 key poses per state + spline tangents"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.mean_phase_bins": "3",
+                            "synthesis.mean_phase_interpolate": "True", "synthesis.mean_phase_context": "True"}) == \
+        "mlpg + 3 means per state (lines) per visit"

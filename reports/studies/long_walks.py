@@ -51,12 +51,15 @@ def synthesis_label(params: dict) -> str:
     held = " + heading hold" if str(params.get("synthesis.heading_hold")) == "True" else ""
     if method == "keypose":
         bins = int(float(params.get("synthesis.keypose_phase_bins") or 0))
-        return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)") + held
+        tangents = str(params.get("synthesis.keypose_tangents") or "velocity")
+        slopes = "" if tangents in ("velocity", "None", "nan") else f" + {tangents} tangents"
+        return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)") + slopes + held
     label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
     bins = int(float(params.get("synthesis.mean_phase_bins") or 0))
     smooth = " (lines)" if str(params.get("synthesis.mean_phase_interpolate")) == "True" else ""
-    terms += [f"{bins} means per state{smooth}"] if bins else []
+    visits = " per visit" if str(params.get("synthesis.mean_phase_context")) == "True" else ""
+    terms += [f"{bins} means per state{smooth}{visits}"] if bins else []
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held
 
 
