@@ -566,7 +566,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
         from sdtg.synthesis import PhaseKeyPoses
 
         side.phase_keys = PhaseKeyPoses.learn(model, enc.X, enc.thetas,
-                                              phase_bins=int(scfg["keypose_phase_bins"]))
+                                              phase_bins=int(scfg["keypose_phase_bins"]),
+                                              context=bool(scfg.get("keypose_phase_context", False)))
     if scfg.get("heading_hold", False):
         from sdtg.synthesis.heading_hold import TurningTarget, heading_dims
 

@@ -136,3 +136,19 @@ def test_keypose_feet_lift_as_the_captures_with_phase_keys(pair):
         lift[keys is None] = np.ptp(h, axis=0).min() / captured
     assert lift[True] < 0.3                # the paper's key poses: one foot barely leaves the floor
     assert lift[False] > 0.8
+
+
+def test_phase_key_poses_per_visit_context_give_each_visit_its_own_key():
+    """State 1 of the cycle 0 1 2 1 is +5 on the way up and -5 on the way down (test_phase_means'
+    takes): per state its key is their blend (0); per visit context each visit's, also for the first
+    entry of a cyclic path, whose predecessor is the cycle's last visit."""
+    from test_phase_means import _two_visit_takes
+
+    model, x, _ = _two_visit_takes()
+    plain = PhaseKeyPoses.learn(model, [x], [[0.0]], phase_bins=1)
+    ctx = PhaseKeyPoses.learn(model, [x], [[0.0]], phase_bins=1, context=True)
+    path = [1, 2, 1, 0, 1]                       # closed: up, then down, then up again
+    np.testing.assert_allclose(plain.poses_along(path, [0.0])[:, 0, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ctx.poses_along(path, [0.0], cyclic=True)[:, 0, 0], [5, 0, -5, 0, 5], atol=1e-12)
+    # not cyclic, the first entry knows only its successor (0): the down visits
+    np.testing.assert_allclose(ctx.poses_along([1, 0], [0.0])[:, 0, 0], [-5, 0], atol=1e-12)

@@ -23,4 +23,5 @@ mean_phase_interpolate: true   # mlpg only: the frames' means a straight line be
 mean_phase_context: false    # mlpg only: the phase means per visit context too (the states before and after the run, sdtg.synthesis.visit_context), so a state the training takes visit in two parts of their cycle is not their blend (docs/long_walks.md, PCA-10)
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
 keypose_tangents: velocity   # keypose only: the Hermite curve's slopes at the key poses: velocity (the paper: the keys' velocity dims) | limited (those limited so no interval overshoots its keys, Fritsch-Carlson) | spline (a C2 cubic spline through the keys) (sdtg.synthesis.tangents)
+keypose_phase_context: false  # keypose only: the phase key poses per visit context too (as mean_phase_context for mlpg)
 heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m

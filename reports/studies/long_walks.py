@@ -53,7 +53,9 @@ def synthesis_label(params: dict) -> str:
         bins = int(float(params.get("synthesis.keypose_phase_bins") or 0))
         tangents = str(params.get("synthesis.keypose_tangents") or "velocity")
         slopes = "" if tangents in ("velocity", "None", "nan") else f" + {tangents} tangents"
-        return "keypose" + (f" + {bins} key poses per state" if bins else " (state means)") + slopes + held
+        visits = " per visit" if bins and str(params.get("synthesis.keypose_phase_context")) == "True" else ""
+        return ("keypose" + (f" + {bins} key poses per state{visits}" if bins else " (state means)") + slopes
+                + held)
     label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
     bins = int(float(params.get("synthesis.mean_phase_bins") or 0))

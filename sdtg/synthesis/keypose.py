@@ -26,6 +26,7 @@ from sdtg.synthesis.encoder_dims import drifting_pairs
 from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 from sdtg.synthesis.result import SynthesisResult
 from sdtg.synthesis.tangents import TANGENTS, limited_tangents
+from sdtg.synthesis.visit_context import context_groups, context_lines, run_contexts
 
 #: How a state's mixture gives its key pose: the heaviest component, or the weighted mean.
 KEY_POSE_MODES = ("dominant", "weighted")
@@ -79,10 +80,20 @@ class PhaseKeyPoses:
     counts : ndarray (N, B)
         Training frames behind each key pose before any fall-back (a part with fewer than
         :data:`MIN_KEY_FRAMES` takes its state's line over all parts).
+    context_keys, context_coefficients, context_counts : ndarray, optional
+        With ``learn(context=True)``: the key poses per visit context too (the states before and after
+        the run, :mod:`~sdtg.synthesis.visit_context`), as
+        :class:`~sdtg.synthesis.phase_means.PhaseMeans` has them; None: per state only.
+    min_frames : int
+        Fewest training frames a context's part needs to be used.
     """
 
     coefficients: np.ndarray
     counts: np.ndarray
+    context_keys: np.ndarray | None = None
+    context_coefficients: np.ndarray | None = None
+    context_counts: np.ndarray | None = None
+    min_frames: int = MIN_KEY_FRAMES
 
     def __post_init__(self):
         self.coefficients = np.asarray(self.coefficients, dtype=float)
@@ -98,7 +109,7 @@ class PhaseKeyPoses:
 
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
-              min_frames: int = MIN_KEY_FRAMES) -> "PhaseKeyPoses":
+              min_frames: int = MIN_KEY_FRAMES, context: bool = False) -> "PhaseKeyPoses":
         """The mean training pose of each state's parts, along the Viterbi paths.
 
         Parameters
@@ -111,6 +122,9 @@ class PhaseKeyPoses:
             Parts per hold (:func:`~sdtg.synthesis.contacts.hold_bins`); 1 gives one key pose per
             state, the least-squares line of its frames (close to, but not, the model's means).
         min_frames : int
+        context : bool
+            Also per visit context: a state the training takes visit in two parts of their cycle
+            gets each visit's key poses rather than their blend (:meth:`poses_along`).
         """
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -124,11 +138,41 @@ class PhaseKeyPoses:
         states = np.concatenate(q)
         bins = np.concatenate([hold_bins(p, B) for p in q])
         coef, _, counts = phase_regression(a, z, states, bins, model.n_states, B, min_frames)
-        return cls(coef, counts)
+        if not context:
+            return cls(coef, counts, min_frames=min_frames)
+        keys, ccoef, ccounts = context_lines(a, z, np.concatenate([run_contexts(p) for p in q]), bins, B)
+        return cls(coef, counts, keys, ccoef, ccounts, min_frames)
 
     def poses(self, style) -> np.ndarray:
         """(N, B, D): the key poses at ``style`` (P,)."""
         return lines_at(self.coefficients, style, "style")
+
+    def poses_along(self, path, style, cyclic: bool = False) -> np.ndarray:
+        """(K, B, D): the key poses of each entry of a state path ``path`` (K,) at ``style``: its visit
+        context's where learned and seen often enough, else its state's.
+
+        ``cyclic``: the path is a repeated cycle (closed on its first state again when its last entry
+        is its first), so its first entry follows its last visit and its last precedes the first.
+        """
+        path = np.asarray(path, dtype=int).ravel()
+        out = self.poses(style)[path]
+        if self.context_keys is None or len(self.context_keys) == 0 or path.size == 0:
+            return out
+        B = self.n_bins
+        query = path
+        if cyclic and path.size > 1:
+            closed = path[-1] == path[0] and path.size > 2
+            query = np.r_[path[-2] if closed else path[-1], path, path[1] if closed else path[0]]
+        q, b = np.repeat(query, B), np.tile(np.arange(B), query.size)
+        group = context_groups(self.context_keys, self.context_counts, self.min_frames, self.coefficients.shape[0],
+                               q, b).reshape(query.size, B)
+        if query is not path:
+            group = group[1:-1]
+        use = group >= 0
+        if use.any():
+            bins = np.broadcast_to(np.arange(B), group.shape)
+            out[use] = lines_at(self.context_coefficients[group[use], bins[use]], style, "style")
+        return out
 
 
 def hermite_frames(keys: np.ndarray, key_times: np.ndarray, frame_times: np.ndarray,
@@ -230,7 +274,7 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
         if phase_keys.coefficients.shape[0] != model.n_states:
             raise ValueError(f"phase_keys has {phase_keys.coefficients.shape[0]} states; the model has "
                              f"{model.n_states}")
-        keys = phase_keys.poses(theta)[path].reshape(len(path) * B, -1)
+        keys = phase_keys.poses_along(path, theta, cyclic=is_cycle).reshape(len(path) * B, -1)
         held = np.repeat(dur[path] / B, B)
         n_keys = (len(path) - 1) * B + 1 if is_cycle and cyclic else len(keys)
         keys, held = keys[:n_keys], held[:n_keys]

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
-from sdtg.synthesis.phase_statistics import group_regression, lines_at, phase_regression
-from sdtg.synthesis.visit_context import context_lookup_keys, pooled_contexts, run_contexts
+from sdtg.synthesis.phase_statistics import lines_at, phase_regression
+from sdtg.synthesis.visit_context import context_groups, context_lines, run_contexts
 
 #: Fewest training frames a part of a hold needs for its own mean; sparser parts take the state's.
 MIN_FRAMES = 3
@@ -168,15 +168,8 @@ class PhaseMeans:
         coef, _, counts = phase_regression(r, zz, np.concatenate(states), b, model.n_states, B, min_frames)
         if not context:
             return cls(coef, counts, interpolate, min_frames=min_frames)
-        frames, keys = pooled_contexts(np.concatenate(contexts))
-        if frames.size == 0:
-            return cls(coef, counts, interpolate, np.zeros((0, 3), dtype=int), np.zeros((0, *coef.shape[1:])),
-                       np.zeros((0, B)), min_frames)
-        unique, group = np.unique(keys, axis=0, return_inverse=True)
-        group = group.ravel()
-        ccoef, _, ccounts = group_regression(r[frames], zz[frames], group * B + b[frames], len(unique) * B)
-        return cls(coef, counts, interpolate, unique, ccoef.reshape(len(unique), B, *ccoef.shape[1:]),
-                   ccounts.reshape(len(unique), B), min_frames)
+        keys, ccoef, ccounts = context_lines(r, zz, np.concatenate(contexts), b, B)
+        return cls(coef, counts, interpolate, keys, ccoef, ccounts, min_frames)
 
     def residuals(self, theta) -> np.ndarray:
         """(N, B, D): the residuals at style ``theta`` (P,)."""
@@ -232,24 +225,11 @@ class PhaseMeans:
         return out
 
     def _context_groups(self, q: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-        """(T,) index into ``context_keys`` of each frame's most specific context seen in at least
-        ``min_frames`` training frames of its part, -1 where none is; None without contexts."""
+        """(T,) index into ``context_keys`` of each frame's context line (-1: its state's); None without."""
         if self.context_keys is None or len(self.context_keys) == 0:
             return None
-        N = self.coefficients.shape[0]
-
-        def code(keys):      # one integer per (before, state, after), UNKNOWN = -1 shifted to 0
-            keys = np.asarray(keys, dtype=np.int64) + 1
-            return (keys[..., 0] * (N + 1) + keys[..., 1]) * (N + 1) + keys[..., 2]
-
-        known = code(self.context_keys)
-        order = np.argsort(known)
-        wanted = code(context_lookup_keys(run_contexts(q)))                  # (T, 3), most specific first
-        at = np.clip(np.searchsorted(known[order], wanted), 0, known.size - 1)
-        found = order[at]
-        ok = (known[found] == wanted) & (self.context_counts[found, b[:, None]] >= self.min_frames)
-        first = np.argmax(ok, axis=1)
-        return np.where(ok.any(axis=1), found[np.arange(q.size), first], -1)
+        return context_groups(self.context_keys, self.context_counts, self.min_frames,
+                              self.coefficients.shape[0], q, b)
 
     def to_dict(self) -> dict:
         """JSON-ready form (nested lists)."""

@@ -82,3 +82,73 @@ def pooled_contexts(contexts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     valid = np.column_stack([known_before & known_after, known_before, known_after])   # (T, 3)
     frames, which = np.nonzero(valid)
     return frames, keys[frames, which]
+
+
+def context_lines(a: np.ndarray, z: np.ndarray, contexts: np.ndarray, bins: np.ndarray, n_bins: int):
+    """Least-squares lines of ``a`` on ``z`` per context key (:func:`pooled_contexts`) and part of hold.
+
+    Parameters
+    ----------
+    a, z : ndarray (T, d), (T, P + 1)
+        Training samples and regressors (the last column 1).
+    contexts : ndarray (T, 3)
+        :func:`run_contexts` of each sample's take (computed per take, so a take's ends are unknown).
+    bins : ndarray of int (T,)
+        Each sample's part of its hold.
+    n_bins : int
+
+    Returns
+    -------
+    keys : ndarray of int (G, 3)
+        The keys seen, sorted.
+    coefficients : ndarray (G, n_bins, d, P + 1)
+    counts : ndarray (G, n_bins)
+        Samples behind each key's part.
+    """
+    from sdtg.synthesis.phase_statistics import group_regression
+
+    frames, keys = pooled_contexts(contexts)
+    B, d, P1 = int(n_bins), a.shape[1], z.shape[1]
+    if frames.size == 0:
+        return np.zeros((0, 3), dtype=int), np.zeros((0, B, d, P1)), np.zeros((0, B))
+    unique, group = np.unique(keys, axis=0, return_inverse=True)
+    group = group.ravel()
+    coef, _, counts = group_regression(a[frames], z[frames], group * B + bins[frames], len(unique) * B)
+    return unique, coef.reshape(len(unique), B, d, P1), counts.reshape(len(unique), B)
+
+
+def context_groups(keys: np.ndarray, counts: np.ndarray, min_frames: float, n_states: int, states,
+                   bins) -> np.ndarray:
+    """(T,) index into ``keys`` of each frame's most specific context (:func:`context_lookup_keys` of its
+    run) seen in at least ``min_frames`` training samples of its part, -1 where none is.
+
+    Parameters
+    ----------
+    keys : ndarray of int (G, 3)
+        :func:`context_lines`' keys.
+    counts : ndarray (G, B)
+        Their samples per part.
+    min_frames : float
+    n_states : int
+    states : array-like of int (T,)
+        The path whose frames are looked up (its runs' neighbours are its contexts).
+    bins : array-like of int (T,)
+        Each frame's part of its hold.
+    """
+    q, b = np.asarray(states, dtype=int).ravel(), np.asarray(bins, dtype=int).ravel()
+    keys = np.asarray(keys, dtype=int).reshape(-1, 3)
+    if len(keys) == 0 or q.size == 0:
+        return np.full(q.size, -1)
+    N = int(n_states)
+
+    def code(k):      # one integer per (before, state, after), UNKNOWN = -1 shifted to 0
+        k = np.asarray(k, dtype=np.int64) + 1
+        return (k[..., 0] * (N + 1) + k[..., 1]) * (N + 1) + k[..., 2]
+
+    known = code(keys)
+    order = np.argsort(known)
+    wanted = code(context_lookup_keys(run_contexts(q)))                  # (T, 3), most specific first
+    found = order[np.clip(np.searchsorted(known[order], wanted), 0, known.size - 1)]
+    ok = (known[found] == wanted) & (np.asarray(counts)[found, b[:, None]] >= min_frames)
+    first = np.argmax(ok, axis=1)
+    return np.where(ok.any(axis=1), found[np.arange(q.size), first], -1)
