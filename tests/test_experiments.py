@@ -143,6 +143,9 @@ def test_config_hash_and_flatten():
     (["synthesis.floor=1.5"], "synthesis.floor", "1.5"),
     (["synthesis.keypose_phase_bins=-1"], "synthesis.keypose_phase_bins", "-1"),
     (["synthesis.mean_phase_bins=-1"], "synthesis.mean_phase_bins", "-1"),
+    (["synthesis.mean_phase_context=maybe"], "synthesis.mean_phase_context", "maybe"),
+    (["synthesis.keypose_phase_context=2"], "synthesis.keypose_phase_context", "2"),
+    (["synthesis.keypose_tangents=catmull"], "synthesis.keypose_tangents", "catmull"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:
