@@ -567,7 +567,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
 
         side.phase_keys = PhaseKeyPoses.learn(model, enc.X, enc.thetas,
                                               phase_bins=int(scfg["keypose_phase_bins"]),
-                                              context=bool(scfg.get("keypose_phase_context", False)))
+                                              context=bool(scfg.get("keypose_phase_context", False)),
+                                              min_key_frames=float(scfg.get("keypose_min_key_frames", 0)))
     if scfg.get("heading_hold", False):
         from sdtg.synthesis.heading_hold import TurningTarget, heading_dims
 

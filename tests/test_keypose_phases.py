@@ -152,3 +152,21 @@ def test_phase_key_poses_per_visit_context_give_each_visit_its_own_key():
     np.testing.assert_allclose(ctx.poses_along(path, [0.0], cyclic=True)[:, 0, 0], [5, 0, -5, 0, 5], atol=1e-12)
     # not cyclic, the first entry knows only its successor (0): the down visits
     np.testing.assert_allclose(ctx.poses_along([1, 0], [0.0])[:, 0, 0], [-5, 0], atol=1e-12)
+
+
+def test_key_spacing_merges_a_short_holds_parts_into_fewer_keys():
+    """B = 3 keys 0, 3, 6 (state 0) and 9, 12, 15 (state 1): with keys at least 2 frames apart a 6-frame hold
+    keeps its three keys (2 frames each), a 4-frame hold gets 2 (parts [0, 1] and [2] of np.array_split:
+    (9 + 12) / 2 and 15, 2 frames each) and a 1-frame hold one key, the mean of its three (1 frame)."""
+    coef = np.zeros((2, 3, 1, 2))
+    coef[:, :, 0, 1] = np.arange(6.0).reshape(2, 3) * 3.0
+    pk = PhaseKeyPoses(coef, np.ones((2, 3)), min_key_frames=2.0)
+    keys, held, entry = pk.keys_along([0, 1, 0], [6.0, 4.0, 1.0], [0.5])
+    np.testing.assert_allclose(keys[:, 0], [0.0, 3.0, 6.0, 10.5, 15.0, 3.0])
+    np.testing.assert_allclose(held, [2.0, 2.0, 2.0, 2.0, 2.0, 1.0])
+    np.testing.assert_array_equal(entry, [0, 0, 0, 1, 1, 2])
+    # no spacing: every hold keeps its B keys
+    keys, held, entry = PhaseKeyPoses(coef, np.ones((2, 3))).keys_along([0, 1, 0], [6.0, 4.0, 1.0], [0.5])
+    assert len(keys) == 9 and held[3] == pytest.approx(4.0 / 3)
+    with pytest.raises(ValueError, match="min_key_frames"):
+        PhaseKeyPoses(coef, np.ones((2, 3)), min_key_frames=-1.0)

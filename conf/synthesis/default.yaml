@@ -24,4 +24,5 @@ mean_phase_context: false    # mlpg only: the phase means per visit context too 
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
 keypose_tangents: velocity   # keypose only: the Hermite curve's slopes at the key poses: velocity (the paper: the keys' velocity dims) | limited (those limited so no interval overshoots its keys, Fritsch-Carlson) | spline (a C2 cubic spline through the keys) (sdtg.synthesis.tangents)
 keypose_phase_context: false  # keypose only: the phase key poses per visit context too (as mean_phase_context for mlpg)
+keypose_min_key_frames: 0    # keypose only: no two key poses of a hold closer than this many frames (a short hold's parts merged into fewer keys); 0 = B keys per hold
 heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m

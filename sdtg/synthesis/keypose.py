@@ -86,6 +86,10 @@ class PhaseKeyPoses:
         :class:`~sdtg.synthesis.phase_means.PhaseMeans` has them; None: per state only.
     min_frames : int
         Fewest training frames a context's part needs to be used.
+    min_key_frames : float
+        Key spacing (:meth:`keys_along`): a hold of h frames gets ``clip(floor(h / min_key_frames), 1, B)``
+        key poses, its parts merged (their keys averaged) into that many equal groups, so no two keys
+        of a hold sit closer than ``min_key_frames``; 0: always B.
     """
 
     coefficients: np.ndarray
@@ -94,6 +98,7 @@ class PhaseKeyPoses:
     context_coefficients: np.ndarray | None = None
     context_counts: np.ndarray | None = None
     min_frames: int = MIN_KEY_FRAMES
+    min_key_frames: float = 0.0
 
     def __post_init__(self):
         self.coefficients = np.asarray(self.coefficients, dtype=float)
@@ -101,6 +106,8 @@ class PhaseKeyPoses:
         if self.coefficients.ndim != 4 or self.counts.shape != self.coefficients.shape[:2]:
             raise ValueError(f"coefficients must be (N, B, D, P+1) and counts (N, B); got "
                              f"{self.coefficients.shape}, {self.counts.shape}")
+        if not (np.isfinite(self.min_key_frames) and self.min_key_frames >= 0):
+            raise ValueError(f"min_key_frames must be a number of frames >= 0; got {self.min_key_frames!r}")
 
     @property
     def n_bins(self) -> int:
@@ -109,7 +116,8 @@ class PhaseKeyPoses:
 
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
-              min_frames: int = MIN_KEY_FRAMES, context: bool = False) -> "PhaseKeyPoses":
+              min_frames: int = MIN_KEY_FRAMES, context: bool = False,
+              min_key_frames: float = 0.0) -> "PhaseKeyPoses":
         """The mean training pose of each state's parts, along the Viterbi paths.
 
         Parameters
@@ -125,6 +133,8 @@ class PhaseKeyPoses:
         context : bool
             Also per visit context: a state the training takes visit in two parts of their cycle
             gets each visit's key poses rather than their blend (:meth:`poses_along`).
+        min_key_frames : float
+            The attribute (key spacing; 0: B keys per hold).
         """
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -139,13 +149,51 @@ class PhaseKeyPoses:
         bins = np.concatenate([hold_bins(p, B) for p in q])
         coef, _, counts = phase_regression(a, z, states, bins, model.n_states, B, min_frames)
         if not context:
-            return cls(coef, counts, min_frames=min_frames)
+            return cls(coef, counts, min_frames=min_frames, min_key_frames=float(min_key_frames))
         keys, ccoef, ccounts = context_lines(a, z, np.concatenate([run_contexts(p) for p in q]), bins, B)
-        return cls(coef, counts, keys, ccoef, ccounts, min_frames)
+        return cls(coef, counts, keys, ccoef, ccounts, min_frames, float(min_key_frames))
 
     def poses(self, style) -> np.ndarray:
         """(N, B, D): the key poses at ``style`` (P,)."""
         return lines_at(self.coefficients, style, "style")
+
+    def keys_along(self, path, holds, style, cyclic: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The key poses of a state path with their holds, spaced by ``min_key_frames``.
+
+        Parameters
+        ----------
+        path : array-like of int (K,)
+        holds : array-like (K,)
+            Frames each entry is held.
+        style : array-like (P,)
+        cyclic : bool
+            As :meth:`poses_along`.
+
+        Returns
+        -------
+        keys : ndarray (n, D)
+            Each entry's keys in order: its B parts' (:meth:`poses_along`), or their averages over
+            equal groups of consecutive parts where its hold is short.
+        held : ndarray (n,)
+            Frames each key is held (its entry's hold over its number of keys).
+        entry : ndarray of int (n,)
+            The path entry of each key.
+        """
+        path = np.asarray(path, dtype=int).ravel()
+        holds = np.asarray(holds, dtype=float).ravel()
+        B = self.n_bins
+        parts = self.poses_along(path, style, cyclic)                              # (K, B, D)
+        n = np.full(path.size, B)
+        if self.min_key_frames > 0:
+            n = np.clip(np.floor(holds / self.min_key_frames), 1, B).astype(int)
+        merged = np.zeros_like(parts)
+        for count in np.unique(n):                   # at most B distinct counts, each a few groups
+            rows = n == count
+            for g, members in enumerate(np.array_split(np.arange(B), count)):
+                merged[rows, g] = parts[rows][:, members].mean(axis=1)
+        valid = np.arange(B)[None, :] < n[:, None]
+        entry = np.broadcast_to(np.arange(path.size)[:, None], valid.shape)[valid]
+        return merged[valid], (holds / n)[entry], entry
 
     def poses_along(self, path, style, cyclic: bool = False) -> np.ndarray:
         """(K, B, D): the key poses of each entry of a state path ``path`` (K,) at ``style``: its visit
@@ -268,17 +316,15 @@ def synthesize_keypose(model, theta, encoder, path: list[int], one_pass: list[in
         keys = key_poses(model, theta, mode)[path]
         held = dur[path]
     else:
-        # every path entry becomes B parts of its hold, each with its own key pose; a closing entry
-        # (the first state again) contributes only its first part's key
-        B = phase_keys.n_bins
+        # every path entry becomes B parts of its hold (fewer where phase_keys.min_key_frames merges a short
+        # hold's), each with its own key pose; a closing entry (the first state again) contributes only its first
         if phase_keys.coefficients.shape[0] != model.n_states:
             raise ValueError(f"phase_keys has {phase_keys.coefficients.shape[0]} states; the model has "
                              f"{model.n_states}")
-        keys = phase_keys.poses_along(path, theta, cyclic=is_cycle).reshape(len(path) * B, -1)
-        held = np.repeat(dur[path] / B, B)
-        n_keys = (len(path) - 1) * B + 1 if is_cycle and cyclic else len(keys)
+        keys, held, entry = phase_keys.keys_along(path, dur[path], theta, cyclic=is_cycle)
+        n_keys = int(np.searchsorted(entry, len(path) - 1)) + 1 if is_cycle and cyclic else len(keys)
         keys, held = keys[:n_keys], held[:n_keys]
-        path = list(np.repeat(path, B)[:n_keys])          # the result's state path: one entry per key
+        path = list(np.asarray(path)[entry[:n_keys]])     # the result's state path: one entry per key
     poses, centres = keys_to_frames(keys, held, encoder, float(dur[one_pass].sum()), dt, is_cycle, cyclic, tangents)
     motion = encoder.inverse_transform(poses)
     return SynthesisResult(poses, motion, np.asarray(path), centres, held, dt, theta, keys)
