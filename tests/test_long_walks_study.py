@@ -106,6 +106,9 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
         "keypose (state means) + heading hold"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": "3",
                             "synthesis.keypose_tangents": "spline"}) == "keypose + 3 key poses per state + spline tangents"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": "3",
+                            "synthesis.keypose_phase_context": "True", "synthesis.keypose_min_key_frames": "2.5"}) == \
+        "keypose + 3 key poses per state per visit >= 2.5 frames apart"
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.mean_phase_bins": "3",
                             "synthesis.mean_phase_interpolate": "True", "synthesis.mean_phase_context": "True"}) == \
         "mlpg + 3 means per state (lines) per visit"

@@ -60,8 +60,8 @@ def synthesis_label(params: dict) -> str:
         tangents = str(params.get("synthesis.keypose_tangents") or "velocity")
         slopes = "" if tangents in ("velocity", "None", "nan") else f" + {tangents} tangents"
         visits = " per visit" if bins and str(params.get("synthesis.keypose_phase_context")) == "True" else ""
-        spacing = _count_param(params, "synthesis.keypose_min_key_frames")
-        spaced = f" >= {spacing} frames apart" if bins and spacing else ""
+        spacing = pd.to_numeric(params.get("synthesis.keypose_min_key_frames"), errors="coerce")
+        spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
                 + held)
     label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
