@@ -11,6 +11,11 @@ give (raw theta control, the paper's claim 4), side by side:
   the training takes' measured range; ``calibrated_style_error/<measure>`` per dimension;
 - ``uncalibrated_style_error`` (and ``/<measure>``): the same for raw theta control;
 - ``calibrated_unreachable``: requests beyond what the synthesis reached along the grid;
+- why a request is out of reach (``/<measure>`` per dimension, fractions of the training range):
+  ``calibration_reach`` -- the share of the training range the calibration grid's synthesis covers --
+  and ``calibration_turnover`` -- how far the measure falls back along its own dimension where the
+  map turns over (:func:`sdtg.synthesis.calibration.measure_turnover`; 0 for a monotone map): a low
+  reach with no turnover asks for a wider grid, a turnover caps the reach whatever the grid's box;
 - with ``synthesis.joint_calibration`` (a kind or a list of kinds: ``grid``, ``linear``,
   ``quadratic``): the same requests met through maps fitted jointly over every dimension on the same
   grid (:func:`sdtg.synthesis.calibration.fit_joint_calibration`: a cross-effect or an interaction
@@ -41,7 +46,8 @@ ARTIFACT = "calibration.json"
 #: Per-dimension metrics: ``<prefix><measure>``.
 #: ``synthesis.joint_calibration`` kinds (:data:`sdtg.synthesis.calibration.JOINT_KINDS`).
 JOINT_KINDS = ("grid", "linear", "quadratic")
-PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/",
+PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/", "calibration_reach/",
+                          "calibration_turnover/",
                           *(f"calibrated_style_error_{k}/" for k in JOINT_KINDS))
 #: The metrics of the joint calibrations, one pair per kind.
 JOINT_METRICS = tuple(f"{name}_{k}" for k in JOINT_KINDS for name in ("calibrated_style_error",
@@ -136,7 +142,7 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
     dict or None
         The record written to ``calibration.json``; None without requests.
     """
-    from sdtg.synthesis.calibration import StyleCalibration, fit_joint_calibration
+    from sdtg.synthesis.calibration import StyleCalibration, fit_joint_calibration, measure_turnover
 
     P = len(measures)
     train_measured = np.asarray(train_measured, dtype=float).reshape(-1, P)
@@ -182,15 +188,35 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         if np.isfinite(errors).all():
             into[name] = float(errors.max())
     into["calibrated_unreachable"] = int(sum(not all(r["reachable"]) for r in requests))
+    reach, turnover = _reach_and_turnover(np.array(grid).reshape(-1, P), grid_measured.reshape(-1, P), train_range,
+                                          measure_turnover)
+    for name, values in (("calibration_reach", reach), ("calibration_turnover", turnover)):
+        for p, m in enumerate(measures):
+            into[f"{name}/{m}"] = float(values[p])
+    into["calibration_reach"], into["calibration_turnover"] = float(reach.min()), float(turnover.max())
     effects = _effects(np.array(grid), grid_measured, into) if P > 1 else None
     record = {"measures": list(measures), "train_range": train_range.tolist(), "effects": effects,
               "knots": [{"theta": k.tolist(), "measured": v.tolist(), "increasing": bool(up)}
                         for k, v, up in zip(cal.thetas_, cal.values_, cal.increasing_)],
-              "error_unit": "fraction of the training takes' measured range", "requests": requests}
+              "error_unit": "fraction of the training takes' measured range", "requests": requests,
+              # the synthesis' own measures at every calibration theta, before any monotone fit
+              "grid": {"thetas": np.array(grid).reshape(-1, P).tolist(),
+                       "measured": grid_measured.reshape(-1, P).tolist()},
+              "reach": reach.tolist(), "turnover": turnover.tolist()}
     if joint_cals:
         record["joint"] = {kind: _joint_record(jc) for kind, jc in joint_cals.items()}
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2, default=float))
     return record
+
+
+def _reach_and_turnover(grid: np.ndarray, measured: np.ndarray, train_range: np.ndarray,
+                        turnover_of: Callable) -> tuple[np.ndarray, np.ndarray]:
+    """Per dimension, the share of the training range that the grid's synthesised measures cover, and the
+    measure's turnover along its own dimension, as a fraction of the training range."""
+    span = train_range[:, 1] - train_range[:, 0]
+    lo, hi = np.nanmin(measured, axis=0), np.nanmax(measured, axis=0)
+    covered = np.clip(np.minimum(hi, train_range[:, 1]) - np.maximum(lo, train_range[:, 0]), 0.0, None)
+    return covered / span, turnover_of(grid, measured) / span
 
 
 def _joint_record(jc) -> dict:

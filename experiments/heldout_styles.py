@@ -98,7 +98,8 @@ STYLE_ESTIMATORS = ("likelihood", "between_takes")
 
 def take_spread(model, X, thetas, mcfg) -> object | None:
     """The training takes' :class:`~sdtg.model.between_takes.TakeSpread` when ``metrics.style_estimator`` is
-    ``between_takes`` (shrinkage ``metrics.between_takes_shrinkage``), else None.
+    ``between_takes`` (shrinkage ``metrics.between_takes_shrinkage``, deviations
+    ``metrics.between_takes_residuals``), else None.
 
     Too few training takes for a spread (fewer than P + 2) fall back to the likelihood, with a warning
     that names the key: the walker's two-take runs keep their estimates.
@@ -117,7 +118,8 @@ def take_spread(model, X, thetas, mcfg) -> object | None:
                     "%d: the held-out takes are placed by the HMM likelihood", P + 2, len(X))
         return None
     shrinkage = mcfg.get("between_takes_shrinkage", DEFAULT_SHRINKAGE)
-    return TakeSpread.learn(model, X, thetas, shrinkage=float(shrinkage))
+    return TakeSpread.learn(model, X, thetas, shrinkage=float(shrinkage),
+                            residuals=mcfg.get("between_takes_residuals", "in_sample"))
 
 
 def place_heldout(model, X_held, data, spread=None) -> list:

@@ -27,6 +27,7 @@ from experiments.heldout_styles import KIND_METRICS as PLACEMENT_KIND_METRICS
 from experiments.heldout_styles import LABEL_METRIC as PLACEMENT_LABEL_METRIC
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
 from experiments.heldout_styles import place_heldout, record_placements, take_spread
+from experiments.style_path_run import METRICS as STYLE_PATH_METRICS
 from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
 from experiments.style_path_run import run_style_path
 from experiments.training_features import FEATURES_ARTIFACT, write_features
@@ -90,12 +91,14 @@ FINAL_METRICS = (
     "heldout_style_spearman", "heldout_style_not_placeable", *PLACEMENT_KIND_METRICS, PLACEMENT_LABEL_METRIC,
     # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
+    # why a request is out of reach: the share of the training range the calibration grid covers, the map's turnover
+    "calibration_reach", "calibration_turnover",
     # the same requests through maps fitted jointly over the dimensions (synthesis.joint_calibration)
     *JOINT_CALIBRATION_METRICS,
     # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
     "style_cross_effect",
     # synthesis.style_path: the per-cycle style of a walk whose theta follows keyframes, against the requested curve
-    "style_path_error", "calibrated_style_path_error",
+    *STYLE_PATH_METRICS,
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s), and every gait figure

@@ -9,6 +9,18 @@ the training takes (theta 0 and 1 are the training range's ends) -- and
   range) and ``style_path_error/<measure>``;
 - with ``synthesis.targets`` (a calibration exists): ``calibrated_style_path_error[/<measure>]``, the same
   curve requested in the measure's unit through the calibration (keyframes at every cycle's middle);
+  and, to tell a walk that lags or blends away from its keyframes from one asked beyond the synthesis'
+  reach (the ramp's end cycles request 6 % and 94 % of the training range, the constant requests only
+  25-75 %):
+
+  - ``calibrated_style_path_unreachable``: cycles whose request lies beyond the calibration's reach;
+  - ``calibrated_style_path_error_reachable[/<measure>]``: the worst cycle among the others;
+  - ``style_path_tracking_error[/<measure>]`` and ``calibrated_style_path_tracking_error[/<measure>]``:
+    each cycle's measure against what the calibration (constant-theta synthesis on its grid) gives at
+    that cycle's theta: near 0 when the walk follows its path as constant-theta walks would;
+  - P >= 2 with the joint grid map (``synthesis.joint_calibration`` has ``grid``):
+    ``calibrated_style_path_error_grid[/<measure>]``, the same curve through that map (the pooled
+    per-dimension map reads hand height at the grid's average speed);
 - artifacts ``style_path.json`` (per cycle: theta, requested, measured), ``style_path.png`` (requested
   against measured along the walk) and ``style_path.bvh``.
 
@@ -26,7 +38,13 @@ import numpy as np
 from experiments.errors import ConfigError
 
 ARTIFACT = "style_path.json"
-PER_DIMENSION_PREFIXES = ("style_path_error/", "calibrated_style_path_error/")
+PER_DIMENSION_PREFIXES = ("style_path_error/", "calibrated_style_path_error/",
+                          "calibrated_style_path_error_reachable/", "style_path_tracking_error/",
+                          "calibrated_style_path_tracking_error/", "calibrated_style_path_error_grid/")
+#: Run metrics beside the per-dimension ones (experiments.pipeline's list of metric names).
+METRICS = ("style_path_error", "calibrated_style_path_error", "calibrated_style_path_unreachable",
+           "calibrated_style_path_error_reachable", "style_path_tracking_error",
+           "calibrated_style_path_tracking_error", "calibrated_style_path_error_grid")
 
 
 def parse_style_path(value, n_style: int):
@@ -52,6 +70,15 @@ def parse_style_path(value, n_style: int):
     return times, thetas, int(n)
 
 
+def _log_worst(error: np.ndarray, measures, name: str, into: dict) -> None:
+    """``<name>/<measure>`` (the worst cycle per dimension) and ``<name>`` (over every dimension) of ``error`` (n, P)."""
+    for p, m in enumerate(measures):
+        if np.isfinite(error[:, p]).all():
+            into[f"{name}/{m}"] = float(error[:, p].max())
+    if np.isfinite(error).all():
+        into[name] = float(error.max())
+
+
 def calibration_of(record: dict | None):
     """The :class:`~sdtg.synthesis.calibration.StyleCalibration` of a ``calibration.json`` record, or None."""
     if not record:
@@ -61,6 +88,20 @@ def calibration_of(record: dict | None):
     knots = record["knots"]
     return StyleCalibration([np.asarray(k["theta"]) for k in knots], [np.asarray(k["measured"]) for k in knots],
                             np.array([k["increasing"] for k in knots]))
+
+
+def grid_calibration_of(record: dict | None):
+    """The joint :class:`~sdtg.synthesis.calibration.GridStyleCalibration` of a ``calibration.json`` record
+    (``synthesis.joint_calibration`` with ``grid``), or None."""
+    grid = ((record or {}).get("joint") or {}).get("grid")
+    if not grid:
+        return None
+    from sdtg.synthesis.calibration import GridStyleCalibration
+
+    values = np.asarray(grid["values"], dtype=float)
+    flat = values.reshape(-1, values.shape[-1])
+    return GridStyleCalibration([np.asarray(a, dtype=float) for a in grid["axes"]], values,
+                                np.asarray(grid["increasing"], dtype=bool), flat.max(axis=0) - flat.min(axis=0))
 
 
 def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, into: dict, plots: bool = True,
@@ -109,11 +150,7 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
     def per_cycle_error(motion, name):
         measured = np.column_stack([measure_per_cycle(motion, STYLE_MEASURES[m], n) for m in measures])
         error = np.abs(measured - requested) / span
-        for p, m in enumerate(measures):
-            if np.isfinite(error[:, p]).all():
-                into[f"{name}/{m}"] = float(error[:, p].max())
-        if np.isfinite(error).all():
-            into[name] = float(error.max())
+        _log_worst(error, measures, name, into)
         return measured, error
 
     measured, error = per_cycle_error(result.motion, "style_path_error")
@@ -124,11 +161,32 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
               "error_unit": "fraction of the training takes' measured range"}
     cal = calibration_of(calibration)
     if cal is not None:
-        cal_theta = np.stack([cal.theta_for(r)[0] for r in requested])             # (n, P)
+        # the map's own figure at each cycle's theta: does the walk follow its path as constant-theta walks do?
+        joint = grid_calibration_of(calibration) if data.n_styles > 1 else None
+        expected_of = joint.measure_at if joint is not None else cal.measure_at
+        record["expected"] = np.stack([expected_of(t) for t in theta_mid]).tolist()
+        _log_worst(np.abs(measured - np.asarray(record["expected"])) / span, measures, "style_path_tracking_error",
+                   into)
+        solved = [cal.theta_for(r) for r in requested]
+        cal_theta = np.stack([t for t, _ in solved])                                # (n, P)
+        reachable = np.stack([ok for _, ok in solved]).all(axis=1)                  # (n,)
         calibrated = walk(np.arange(n) + 0.5, cal_theta)
         c_measured, c_error = per_cycle_error(calibrated.motion, "calibrated_style_path_error")
+        c_expected = np.stack([expected_of(t) for t in cal_theta])
+        _log_worst(np.abs(c_measured - c_expected) / span, measures, "calibrated_style_path_tracking_error", into)
+        into["calibrated_style_path_unreachable"] = int((~reachable).sum())
+        if reachable.any():
+            _log_worst(c_error[reachable], measures, "calibrated_style_path_error_reachable", into)
         record.update(calibrated_theta=cal_theta.tolist(), calibrated_measured=c_measured.tolist(),
-                      calibrated_error=c_error.tolist())
+                      calibrated_error=c_error.tolist(), calibrated_reachable=reachable.tolist(),
+                      calibrated_expected=c_expected.tolist())
+        if joint is not None:
+            g_theta = np.stack([joint.theta_for(r)[0] for r in requested])
+            g_measured = np.column_stack([measure_per_cycle(walk(np.arange(n) + 0.5, g_theta).motion,
+                                                            STYLE_MEASURES[m], n) for m in measures])
+            g_error = np.abs(g_measured - requested) / span
+            _log_worst(g_error, measures, "calibrated_style_path_error_grid", into)
+            record.update(grid_theta=g_theta.tolist(), grid_measured=g_measured.tolist(), grid_error=g_error.tolist())
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2))
     if bvh:
         from sdtg.motion import write_bvh

@@ -264,6 +264,9 @@ def _check_metrics(m: Mapping) -> None:
     if float(m.get("between_takes_shrinkage", 0.2)) > 1.0:
         raise ConfigError("metrics.between_takes_shrinkage", m.get("between_takes_shrinkage"),
                           "expected a number in [0, 1] (the identity's weight in the take deviations' correlation)")
+    # sdtg.model.between_takes.RESIDUALS (checked here without importing numpy)
+    _choice("metrics.between_takes_residuals", m.get("between_takes_residuals", "in_sample"),
+            ("in_sample", "leave_one_out"))
 
 
 def _check_style_measure(m: Mapping) -> None:

@@ -54,6 +54,34 @@ def test_the_spread_is_the_takes_mean_square_deviation_from_the_line_with_the_li
     assert spread.n_takes == K
 
 
+def test_leave_one_out_deviations_are_those_from_the_line_refitted_without_the_take():
+    rng = np.random.default_rng(6)
+    K = 9
+    thetas = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0])[:, None]    # one take alone at the top
+    frames = rng.integers(80, 300, K)
+    X = [take(th[0], TAKE_SD * rng.standard_normal(2), T, rng) for th, T in zip(thetas, frames)]
+    means = np.array([x.mean(axis=0) for x in X])
+    Z = np.column_stack([thetas[:, 0], np.ones(K)])
+
+    def frame_weighted_line(rows):
+        w = np.sqrt(frames[rows].astype(float))[:, None]
+        return np.linalg.lstsq(Z[rows] * w, means[rows] * w, rcond=None)[0]           # (2, D): slope, offset
+
+    # the model's line is the EM's M-step of one component: the frame-weighted least squares of the take means
+    model = one_component_model()
+    model.means_[0, 0] = frame_weighted_line(np.arange(K)).T
+    spread = TakeSpread.learn(model, X, thetas, shrinkage=0.0, residuals="leave_one_out")
+    # the reference: each take's deviation from the line refitted on the other takes
+    loo = np.array([means[k] - Z[k] @ frame_weighted_line(np.delete(np.arange(K), k)) for k in range(K)])
+    assert spread.residuals == "leave_one_out"
+    assert spread.scales[0, 0] == pytest.approx(np.sqrt((loo ** 2).mean(axis=0)), rel=1e-9)
+    in_sample = TakeSpread.learn(model, X, thetas, shrinkage=0.0)
+    dev = means - Z @ frame_weighted_line(np.arange(K))
+    assert in_sample.scales[0, 0] == pytest.approx(np.sqrt((dev ** 2).sum(axis=0) / (K - 2)), rel=1e-9)
+    with pytest.raises(ValueError, match="residuals must be one of"):
+        TakeSpread.learn(model, X, thetas, residuals="jackknife")
+
+
 def test_the_estimate_is_the_generalised_least_squares_of_the_component_mean():
     rng = np.random.default_rng(1)
     model = one_component_model()
@@ -145,7 +173,9 @@ def test_the_label_reference_ranks_held_out_takes_by_their_styles_training_take(
 
 @pytest.mark.parametrize("override, fragment", [("metrics.style_estimator=bayes", "metrics.style_estimator = bayes"),
                                                 ("metrics.between_takes_shrinkage=1.5",
-                                                 "metrics.between_takes_shrinkage = 1.5")])
+                                                 "metrics.between_takes_shrinkage = 1.5"),
+                                                ("metrics.between_takes_residuals=jackknife",
+                                                 "metrics.between_takes_residuals = jackknife")])
 def test_a_bad_estimator_setting_is_refused_before_any_work(override, fragment):
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra

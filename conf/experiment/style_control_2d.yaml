@@ -2,8 +2,8 @@
 # Summary: two measured style dimensions (speed, right-hand height): a 3 x 3 grid, calibrated requests in m/s and m, a ramp of both, cross-effects
 # Style as a physical control with two measured dimensions (issue 23 item 2): theta = (speed,
 # right-hand height), each scaled over the training takes; every take of the folder trains but one
-# per style (data.heldout_takes), a 3 x 3 synthesis grid, requests in m/s and m at the training
-# range's interior, a ramp of both over eight cycles, and style_cross_effect.
+# per style (data.heldout_takes), a 3 x 3 synthesis grid, a 5 x 5 calibration grid, requests in m/s and m
+# at the training range's interior, a ramp of both over eight cycles, and style_cross_effect.
 #   python -m experiments.run experiment=style_control_2d                                  # 6 jobs
 # Table (docs/style_control.md): python -m experiments.style_table --tracking-uri <uri> --experiment style_control_2d
 defaults:
@@ -20,8 +20,13 @@ data:
 synthesis:
   thetas: [[0, 0], [0, 0.5], [0, 1], [0.5, 0], [0.5, 0.5], [0.5, 1], [1, 0], [1, 0.5], [1, 1]]
   targets: interior
-  calibration_thetas: [[-0.25, -0.25], [-0.25, 0.5], [-0.25, 1.25], [0.5, -0.25], [0.5, 0.5], [0.5, 1.25],
-                       [1.25, -0.25], [1.25, 0.5], [1.25, 1.25]]
+  # the calibration's own 5 x 5 tensor grid over -0.25..1.25 (the joint grid map misses the hand by 0.08 at the
+  # median against 0.13 with 3 x 3; a wider box at 5 x 5 spaces the points too far apart: docs/style_control.md)
+  calibration_thetas: [[-0.25, -0.25], [-0.25, 0.125], [-0.25, 0.5], [-0.25, 0.875], [-0.25, 1.25],
+                       [0.125, -0.25], [0.125, 0.125], [0.125, 0.5], [0.125, 0.875], [0.125, 1.25],
+                       [0.5, -0.25], [0.5, 0.125], [0.5, 0.5], [0.5, 0.875], [0.5, 1.25],
+                       [0.875, -0.25], [0.875, 0.125], [0.875, 0.5], [0.875, 0.875], [0.875, 1.25],
+                       [1.25, -0.25], [1.25, 0.125], [1.25, 0.5], [1.25, 0.875], [1.25, 1.25]]
   style_path: {times: [0, 8], thetas: [[0, 0], [1, 1]], n_cycles: 8}
   # the same requests also through maps fitted jointly over both dimensions on the calibration grid
   # (calibrated_style_error_grid, _quadratic): the pooled per-dimension map misses the hand (docs/style_control.md)

@@ -13,3 +13,6 @@ style_estimator: likelihood  # how held-out takes are placed on the style axes (
                              #   between_takes (sdtg.model.between_takes: the take's component means against the
                              #   training takes' spread about the line; needs P + 2 training takes, else likelihood)
 between_takes_shrinkage: 0.2 # between_takes: the identity's weight in the take deviations' pooled correlation
+between_takes_residuals: in_sample  # between_takes: a training take's deviation from the line through every take
+                             #   (in_sample, with the line's degrees of freedom) or from the line without it
+                             #   (leave_one_out: the closed form e_k / (1 - h_k), as a held-out take's)

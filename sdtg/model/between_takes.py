@@ -39,6 +39,9 @@ from sdtg.model.style_estimation import StyleEstimationWarning, _posteriors, sty
 MIN_COMPONENT_FRAMES = 5.0
 #: Default weight of the identity in the pooled correlation of the take deviations (0: as measured).
 DEFAULT_SHRINKAGE = 0.2
+#: How a training take's deviation from the line is taken (:meth:`TakeSpread.learn`): from the line fitted to
+#: every take, itself included, with the line's degrees of freedom; or from the line fitted without it.
+RESIDUALS = ("in_sample", "leave_one_out")
 
 
 def component_statistics(model, X, theta) -> tuple[np.ndarray, np.ndarray]:
@@ -81,12 +84,15 @@ class TakeSpread:
         The identity's weight in ``R``.
     n_takes : int
         Training takes it was learnt from.
+    residuals : str
+        How the deviations were taken (:data:`RESIDUALS`).
     """
 
     scales: np.ndarray
     correlation: np.ndarray
     shrinkage: float
     n_takes: int
+    residuals: str = "in_sample"
 
     def covariance(self, j: int, m: int) -> np.ndarray:
         """``Psi_jm`` (D, D)."""
@@ -95,7 +101,7 @@ class TakeSpread:
 
     @classmethod
     def learn(cls, model, X, thetas, shrinkage: float = DEFAULT_SHRINKAGE,
-              min_frames: float = MIN_COMPONENT_FRAMES) -> "TakeSpread":
+              min_frames: float = MIN_COMPONENT_FRAMES, residuals: str = "in_sample") -> "TakeSpread":
         """The spread of the training takes' component means about the fitted line.
 
         Each training take's posteriors at its own theta give its component means; their deviation
@@ -103,6 +109,15 @@ class TakeSpread:
         per component and dimension is the takes' mean square deviation times ``K / (K - P - 1)``
         (the line's P + 1 coefficients were fitted to the same takes); a component fewer than
         P + 2 takes visit takes every component's median variance of that dimension.
+
+        With ``residuals="leave_one_out"`` each take's deviation is from the line fitted without it,
+        as a held-out take's is: the EM's line of a component is the least squares of the takes'
+        component means on ``[theta_k; 1]`` weighted by their frames ``G_k`` (its M-step, the frames of
+        a take sharing one theta), so the take's deviation without it is the closed form
+        ``e_k / (1 - h_k)``, ``h_k = G_k z_k^T (sum_i G_i z_i z_i^T)^-1 z_k``, and the variance is the
+        plain mean of their squares (no degrees of freedom are spent on the take's own line).  A take
+        at the training range's end (the one raised hand that sets the top of hand height) pulls the
+        line towards itself; in sample its deviation looks small, left out it does not.
 
         Parameters
         ----------
@@ -116,6 +131,8 @@ class TakeSpread:
             In [0, 1]: the identity's weight in the pooled correlation.
         min_frames : float
             A take counts for a component when it spends at least this many expected frames there.
+        residuals : {"in_sample", "leave_one_out"}
+            The deviation from the line through every take, or from the line without the take.
 
         Raises
         ------
@@ -137,16 +154,23 @@ class TakeSpread:
             raise ValueError(f"shrinkage must be a number in [0, 1]; got {shrinkage!r}")
         if not isinstance(min_frames, numbers.Real) or not np.isfinite(min_frames) or min_frames < 0:
             raise ValueError(f"min_frames must be a finite number >= 0; got {min_frames!r}")
-        deviations, counted = [], []
+        if residuals not in RESIDUALS:
+            raise ValueError(f"residuals must be one of {RESIDUALS}; got {residuals!r}")
+        deviations, counted, frames = [], [], []
         for x, theta in zip(X, thetas):
             G, xbar = component_statistics(model, x, theta)
             line = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
             deviations.append(xbar - line)
             counted.append(G >= min_frames)
+            frames.append(G)
         dev = np.stack(deviations)                          # (K, N, M, D)
         ok = np.stack(counted)                              # (K, N, M)
         n = ok.sum(axis=0)                                  # (N, M)
-        dof = np.maximum(n - P - 1, 1)
+        if residuals == "leave_one_out":
+            dev = dev / (1.0 - _leverages(np.stack(frames), thetas))[..., None]
+            dof = np.maximum(n, 1)
+        else:
+            dof = np.maximum(n - P - 1, 1)
         var = np.einsum("knm,knmd->nmd", ok.astype(float), dev ** 2) / dof[..., None]
         enough = n >= P + 2
         if not enough.any():
@@ -162,7 +186,22 @@ class TakeSpread:
         d = np.sqrt(np.maximum(np.diag(R), np.finfo(float).tiny))
         R = R / np.outer(d, d)
         R = (1.0 - float(shrinkage)) * R + float(shrinkage) * np.eye(len(R))
-        return cls(scales, R, float(shrinkage), len(X))
+        return cls(scales, R, float(shrinkage), len(X), residuals)
+
+
+def _leverages(G: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+    """(K, N, M): each take's leverage ``h_k = G_k z_k^T (sum_i G_i z_i z_i^T)^-1 z_k`` in each component's
+    frame-weighted line, ``z_k = [theta_k; 1]``; a component whose takes do not determine its line (fewer
+    distinct thetas than coefficients with frames) gets 0 (its in-sample deviation is kept)."""
+    Z = np.column_stack([thetas, np.ones(len(thetas))])                 # (K, P + 1)
+    H = np.einsum("knm,kp,kq->nmpq", G, Z, Z)                          # (N, M, P + 1, P + 1)
+    cond = np.linalg.cond(H)
+    solvable = np.isfinite(cond) & (cond < 1e12)
+    Hi = np.zeros_like(H)
+    Hi[solvable] = np.linalg.inv(H[solvable])
+    out = G * np.einsum("kp,nmpq,kq->knm", Z, Hi, Z)
+    # a take that alone determines the line (h = 1) has no out-of-sample deviation: keep its own
+    return np.where(out < 1.0 - 1e-9, out, 0.0)
 
 
 def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, np.ndarray]:

@@ -137,6 +137,60 @@ class StyleCalibration:
         return theta, reachable
 
 
+def measure_turnover(thetas, measured) -> np.ndarray:
+    """How far each measure falls back along its own dimension on the grid: the non-monotone part of the map.
+
+    Per dimension ``p``, the grid's points are grouped into lines along ``p`` (the points sharing every
+    other dimension's theta; one line for P = 1), repeated thetas averaged, each line ordered by
+    ``theta_p`` in the direction of measure ``p``'s least-squares slope over the grid.  The turnover is
+    the largest fall below the line's running maximum, ``max_i (max_{k <= i} y_k - y_i)``, over all the
+    lines: 0 for a map that never turns back, and the height a request loses when the synthesis turns
+    over (a raised hand that sinks again as theta rises further).  The isotonic fits of
+    :class:`StyleCalibration` and :class:`GridStyleCalibration` flatten such a stretch: the reach above
+    it is then capped by the peak, not by the grid's box.
+
+    Parameters
+    ----------
+    thetas : array_like (G,) or (G, P)
+    measured : array_like (G,) or (G, P)
+        Rows with a NaN are left out.
+
+    Returns
+    -------
+    ndarray (P,)
+        In the measures' units, >= 0.
+
+    Raises
+    ------
+    ValueError
+        Shapes disagree.
+    """
+    th = np.asarray(thetas, dtype=float)
+    th = th[:, None] if th.ndim == 1 else th
+    y = np.asarray(measured, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    if th.ndim != 2 or th.shape != y.shape:
+        raise ValueError(f"thetas and measured must both be (G,) or (G, P) with one measure per theta; got "
+                         f"{np.shape(thetas)} and {np.shape(measured)}")
+    ok = np.isfinite(th).all(axis=1) & np.isfinite(y).all(axis=1)
+    th, y = th[ok], y[ok]
+    P = th.shape[1]
+    out = np.zeros(P)
+    for p in range(P):
+        if np.unique(th[:, p]).size < 2:
+            continue
+        rising = np.polyfit(th[:, p], y[:, p], 1)[0] >= 0
+        others = np.delete(th, p, axis=1)
+        line_of = np.unique(others, axis=0, return_inverse=True)[1].ravel() if P > 1 else np.zeros(len(th), int)
+        for line in np.unique(line_of):
+            x, v = th[line_of == line, p], y[line_of == line, p]
+            knots, inverse = np.unique(x, return_inverse=True)
+            means = np.bincount(inverse, weights=v) / np.bincount(inverse)
+            means = means if rising else means[::-1]
+            out[p] = max(out[p], float(np.max(np.maximum.accumulate(means) - means)))
+    return out
+
+
 #: Degrees of the joint calibration's polynomial: a plane, or a quadric with the dimensions' products.
 JOINT_DEGREES = {"linear": 1, "quadratic": 2}
 
