@@ -11,6 +11,11 @@ give (raw theta control, the paper's claim 4), side by side:
   the training takes' measured range; ``calibrated_style_error/<measure>`` per dimension;
 - ``uncalibrated_style_error`` (and ``/<measure>``): the same for raw theta control;
 - ``calibrated_unreachable``: requests beyond what the synthesis reached along the grid;
+- P >= 2: ``calibrated_outside_training_hull``, requests outside the convex hull of the training takes'
+  measured styles (interior on every dimension alone, yet a combination no training take comes near:
+  on the shared walks only one take raises the hand above the middle of its range, at a middling
+  speed, so "fast with a raised hand" is an extrapolation of the fit); each request's
+  ``inside_training_hull`` in the artifact;
 - why a request is out of reach (``/<measure>`` per dimension, fractions of the training range):
   ``calibration_reach`` -- the share of the training range the calibration grid's synthesis covers --
   and ``calibration_turnover`` -- how far the measure falls back along its own dimension where the
@@ -159,7 +164,8 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
     # raw theta control: theta read off the straight line through the training takes (per dimension)
     slope = np.array([np.polyfit(train_thetas[:, p], train_measured[:, p], 1) for p in range(P)])   # (P, 2)
     requests = []
-    for target in targets:
+    inside = _inside_hull(train_measured, targets, span)
+    for target, in_hull in zip(targets, inside):
         theta_cal, reachable = cal.theta_for(target)
         theta_raw = (target - slope[:, 1]) / np.where(slope[:, 0] != 0, slope[:, 0], np.nan)
         got_cal = _measure_all(measures, synthesise(theta_cal))
@@ -169,7 +175,8 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
                          "reachable": reachable.tolist(), "measured_calibrated": got_cal.tolist(),
                          "error_calibrated": (np.abs(got_cal - target) / span).tolist(),
                          "theta_raw": theta_raw.tolist(), "measured_raw": got_raw.tolist(),
-                         "error_raw": (np.abs(got_raw - target) / span).tolist()})
+                         "error_raw": (np.abs(got_raw - target) / span).tolist(),
+                         "inside_training_hull": bool(in_hull)})
         for kind, jc in joint_cals.items():
             theta_joint, joint_reachable = jc.theta_for(target)
             got_joint = _measure_all(measures, synthesise(theta_joint))
@@ -188,6 +195,8 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         if np.isfinite(errors).all():
             into[name] = float(errors.max())
     into["calibrated_unreachable"] = int(sum(not all(r["reachable"]) for r in requests))
+    if P > 1:
+        into["calibrated_outside_training_hull"] = int((~inside).sum())
     reach, turnover = _reach_and_turnover(np.array(grid).reshape(-1, P), grid_measured.reshape(-1, P), train_range,
                                           measure_turnover)
     for name, values in (("calibration_reach", reach), ("calibration_turnover", turnover)):
@@ -207,6 +216,24 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         record["joint"] = {kind: _joint_record(jc) for kind, jc in joint_cals.items()}
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2, default=float))
     return record
+
+
+def _inside_hull(train_measured: np.ndarray, targets: np.ndarray, span: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """(R,) whether each request lies in the convex hull of the training takes' measured styles (each
+    dimension scaled by its training range): a convex combination of the takes meets it (non-negative
+    least squares of the takes' styles with a row for the weights' sum), which also holds for too few
+    takes to span the plane (a segment between two takes)."""
+    from scipy.optimize import nnls
+
+    lo = train_measured.min(axis=0)
+    scaled = (train_measured - lo) / span                           # (K, P)
+    weight = 1e3                                                    # the weights' sum held at 1 far more firmly
+    A = np.vstack([scaled.T, np.full(len(scaled), weight)])
+    inside = []
+    for t in (targets - lo) / span:
+        residual = nnls(A, np.append(t, weight))[1]
+        inside.append(residual <= tol)
+    return np.array(inside, dtype=bool)
 
 
 def _reach_and_turnover(grid: np.ndarray, measured: np.ndarray, train_range: np.ndarray,
