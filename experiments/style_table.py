@@ -33,6 +33,16 @@ COLUMNS = (
     ("out of the quadric's reach (all seeds)", "calibrated_unreachable_quadratic", "sum"),
     ("θ ramp over 8 cycles: worst cycle miss / range", "style_path_error", "range"),
     ("calibrated ramp: worst cycle miss / range", "calibrated_style_path_error", "range"),
+    # why a request or a ramp cycle misses (experiments.calibrated_requests, experiments.style_path_run)
+    ("requests outside the takes' hull (all seeds)", "calibrated_outside_training_hull", "sum"),
+    ("calibration grid covers / range", "calibration_reach", "range"),
+    ("calibration turnover / range", "calibration_turnover", "range"),
+    ("calibrated ramp: cycles out of reach (all seeds)", "calibrated_style_path_unreachable", "sum"),
+    ("calibrated ramp, cycles in reach: worst miss / range", "calibrated_style_path_error_reachable", "range"),
+    ("θ ramp against constant-θ walks: worst cycle / range", "style_path_tracking_error", "range"),
+    ("calibrated ramp against constant-θ walks: worst cycle / range", "calibrated_style_path_tracking_error",
+     "range"),
+    ("grid-calibrated ramp: worst cycle miss / range", "calibrated_style_path_error_grid", "range"),
     ("cross-effect / direct effect", "style_cross_effect", "range"),
     ("unidentified components", "unidentified_components", "range"),
     # structure.shrinkage=auto: the covariance prior's strength picked on held-back training frames
@@ -42,7 +52,11 @@ COLUMNS = (
 PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("Spearman by label", "heldout_style_spearman_by_label/"), ("calibrated miss", "calibrated_style_error/"),
                  ("grid-calibrated miss", "calibrated_style_error_grid/"),
                  ("quadric-calibrated miss", "calibrated_style_error_quadratic/"),
-                 ("calibrated ramp miss", "calibrated_style_path_error/"))
+                 ("calibrated ramp miss", "calibrated_style_path_error/"),
+                 ("grid-calibrated ramp miss", "calibrated_style_path_error_grid/"),
+                 ("calibrated ramp miss in reach", "calibrated_style_path_error_reachable/"),
+                 ("calibrated ramp against constant-θ", "calibrated_style_path_tracking_error/"),
+                 ("grid covers", "calibration_reach/"), ("turnover", "calibration_turnover/"))
 #: The held-out Spearman over each kind of held-out take (experiments.heldout_styles), where a run logged it.
 SPEARMAN = "heldout_style_spearman"
 
@@ -82,6 +96,10 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     # and runs placed by different estimators (metrics.style_estimator)
     if "estimator" in runs and runs["estimator"].astype(str).nunique() > 1:
         keys.insert(1, "estimator")
+    # and runs synthesised by different methods (synthesis.method) or spreads (metrics.between_takes_residuals)
+    for key in ("synthesis", "residuals"):
+        if key in runs and runs[key].astype(str).nunique() > 1:
+            keys.insert(len(keys) - 1, key)
     # and calibrations fitted on grids of different sizes (synthesis.calibration_thetas)
     if "calibration grid" in runs and runs["calibration grid"].astype(str).nunique() > 1:
         keys.insert(len(keys) - 1, "calibration grid")
@@ -112,7 +130,7 @@ def select_columns(table: pd.DataFrame, words=None) -> pd.DataFrame:
     if not words:
         return table
     return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "calibration grid",
-                                                    "measure", "runs")
+                                                    "synthesis", "residuals", "measure", "runs")
                   or any(w in c for w in words)]]
 
 
@@ -160,7 +178,12 @@ def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
                         "estimator": df.get("params.metrics.style_estimator",
                                             pd.Series("likelihood", index=df.index)).fillna("likelihood"),
                         "calibration grid": df.get("params.synthesis.calibration_thetas",
-                                                   pd.Series("", index=df.index)).map(_grid_points)})
+                                                   pd.Series("", index=df.index)).map(_grid_points),
+                        "synthesis": df.get("params.synthesis.method",
+                                            pd.Series("keypose", index=df.index)).fillna("keypose"),
+                        # runs made before metrics.between_takes_residuals existed took them in sample
+                        "residuals": df.get("params.metrics.between_takes_residuals",
+                                            pd.Series("in_sample", index=df.index)).fillna("in_sample")})
     metrics = df[[c for c in df.columns if c.startswith("metrics.")]]
     return pd.concat([out, metrics.rename(columns=lambda c: c[len("metrics."):])], axis=1)
 

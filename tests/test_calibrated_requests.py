@@ -51,6 +51,13 @@ def test_walker_requests_in_m_s_and_m_are_met_and_each_knob_moves_its_own_measur
     # the quadric assumes a shape the walker's arm (forward kinematics of a raised angle) does not have
     assert 0.02 < into["calibrated_style_error_quadratic"] == pytest.approx(max(req["error_quadratic"]))
     assert record["joint"]["quadratic"]["monotone"] == [True, True]
+    # the grid spans both training takes' knobs and the walker's map never turns back: full reach, no turnover
+    assert into["calibration_reach/speed"] == pytest.approx(1.0, abs=1e-9)
+    assert into["calibration_reach/hand_height_right"] == pytest.approx(1.0, abs=1e-9)
+    assert into["calibration_turnover"] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(record["grid"]["measured"][3], [walking_speed(motions[3]), hand_height(motions[3])])
+    # two takes span a segment of the plane: a request at a knob pair off it is outside their hull
+    assert req["inside_training_hull"] is False and into["calibrated_outside_training_hull"] == 1
     with pytest.raises(ConfigError, match="synthesis.joint_calibration"):
         calibrated_requests(walk, grid, motions, train, train_measured, ["speed", "hand_height_right"],
                             [[1.0, 0.1]], tmp_path, {}, joint="cubic")
@@ -86,3 +93,20 @@ def test_bad_requests_are_refused_before_any_work(override, fragment):
     with pytest.raises(ConfigError) as err:
         validate_config(cfg, check_data=False)
     assert str(err.value).startswith(fragment)
+
+
+def test_a_request_is_inside_the_training_hull_as_qhull_says():
+    from scipy.spatial import Delaunay
+
+    from experiments.calibrated_requests import _inside_hull
+
+    rng = np.random.default_rng(3)
+    takes = rng.uniform([0.4, -0.1], [1.9, 0.3], size=(15, 2))        # m/s, m: the shared walks' ranges
+    span = np.ptp(takes, axis=0)
+    requests = rng.uniform([0.3, -0.2], [2.0, 0.4], size=(200, 2))
+    reference = Delaunay((takes - takes.min(axis=0)) / span).find_simplex((requests - takes.min(axis=0)) / span) >= 0
+    assert 20 < reference.sum() < 180                                  # both answers occur
+    np.testing.assert_array_equal(_inside_hull(takes, requests, span), reference)
+    # one dimension: the training range itself
+    np.testing.assert_array_equal(_inside_hull(takes[:, :1], np.array([[0.3], [1.0], [2.0]]), span[:1]),
+                                  [False, True, False])

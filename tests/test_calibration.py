@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdtg.synthesis.calibration import StyleCalibration
+from sdtg.synthesis.calibration import StyleCalibration, measure_turnover
 
 
 def test_the_inverse_of_a_known_smooth_monotone_map():
@@ -145,3 +145,21 @@ def test_a_grid_calibration_reads_each_measure_at_the_requested_other_dimension(
     assert isinstance(fit_joint_calibration(grid, truth(grid), "grid"), GridStyleCalibration)
     with pytest.raises(ValueError, match="kind must be one of"):
         fit_joint_calibration(grid, truth(grid), "spline")
+
+
+def test_the_turnover_is_the_largest_fall_below_the_running_peak_along_each_dimension():
+    # one dimension: 0, 2, 1.5, 0.5, 3 rises to 2, falls to 0.5 (1.5 below the peak), then rises past it
+    assert measure_turnover([0, 1, 2, 3, 4], [0.0, 2.0, 1.5, 0.5, 3.0])[0] == pytest.approx(1.5)
+    # a falling measure turns over where it rises again: 3, 1, 2 in its own (falling) direction
+    assert measure_turnover([0, 1, 2, 3], [4.0, 3.0, 1.0, 2.0])[0] == pytest.approx(1.0)
+    assert measure_turnover(np.linspace(0, 1, 9), np.tanh(np.linspace(0, 1, 9)))[0] == 0.0
+    # a tensor grid: measure 1 (hand) rises along theta_1 everywhere but at theta_0 = 1, where it falls by 0.4
+    # after a peak of 0.6; measure 0 (speed) rises with theta_0 on every line; repeated points are averaged
+    t0, t1 = np.meshgrid([0.0, 0.5, 1.0], [0.0, 0.5, 1.0], indexing="ij")
+    hand = np.where(t0 == 1.0, np.array([0.0, 0.6, 0.2])[None, :].repeat(3, 0), t1)
+    grid = np.column_stack([t0.ravel(), t1.ravel()])
+    measured = np.column_stack([t0.ravel() + 0.1 * t1.ravel(), hand.ravel()])
+    twice = np.vstack([grid, grid]), np.vstack([measured, measured])
+    np.testing.assert_allclose(measure_turnover(*twice), [0.0, 0.4], atol=1e-12)
+    with pytest.raises(ValueError, match="one measure per theta"):
+        measure_turnover([0, 1, 2], [0.0, 1.0])

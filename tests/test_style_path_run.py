@@ -65,6 +65,22 @@ def test_the_ramp_requested_through_the_calibration_meets_the_line_closer(tmp_pa
     assert res.metrics["calibrated_style_path_error/hand_height_right"] == pytest.approx(c_miss.max(), rel=1e-9)
     # the calibration inverts the synthesis' own map: per cycle closer to the line than the raw theta ramp
     assert res.metrics["calibrated_style_path_error"] < res.metrics["style_path_error"]
+    # a cycle is out of reach when its request lies beyond the calibration's values; the others' worst miss
+    cal = json.loads((res.artifact_dir / "calibration.json").read_text())
+    knots = np.array(cal["knots"][0]["measured"])
+    requested = np.array(record["requested"])[:, 0]
+    beyond = (requested < knots.min()) | (requested > knots.max())
+    assert record["calibrated_reachable"] == (~beyond).tolist()
+    assert res.metrics["calibrated_style_path_unreachable"] == beyond.sum()
+    assert res.metrics["calibrated_style_path_error_reachable"] == pytest.approx(c_miss[~beyond].max(), rel=1e-9)
+    # each cycle against the calibration's own figure at that cycle's theta (constant-theta walks on its grid)
+    expected = np.interp(np.array(record["calibrated_theta"])[:, 0], cal["knots"][0]["theta"], knots)
+    span = cal["train_range"][0][1] - cal["train_range"][0][0]
+    tracking = np.abs(np.array(record["calibrated_measured"])[:, 0] - expected) / span
+    assert res.metrics["calibrated_style_path_tracking_error"] == pytest.approx(tracking.max(), rel=1e-9)
+    # the walker's ramp follows what constant-theta walks give within a tenth of its span: no lag at the keyframes
+    assert res.metrics["calibrated_style_path_tracking_error"] < 0.1
+    assert res.metrics["style_path_tracking_error"] < 0.1
 
 
 @pytest.mark.slow

@@ -14,9 +14,14 @@ from reports.studies.tables import StudyText
 
 #: Each block's columns (words of their headers, as ``python -m experiments.style_table --columns``).
 PLACEMENT_1D = ("Spearman", "not placeable")
-REQUESTS_1D = ("calibrat", "raw", "ramp", "reach", "unidentified")
+REQUESTS_1D = ("calibrated request", "raw", "requests out of reach", "θ ramp over", "calibrated ramp: worst",
+               "unidentified")
 PLACEMENT_2D = ("Spearman", "cross", "not placeable")
-REQUESTS_2D = ("miss hand", "miss speed", "reach", "raw")
+REQUESTS_2D = ("miss hand", "miss speed", "requests out of reach", "out of its reach", "quadric's reach", "raw",
+               "hull", "grid-calibrated ramp")
+#: Why a request or a ramp cycle misses: the grid's reach and turnover, ramp cycles beyond it, and the ramp
+#: against what constant-theta walks give at each cycle's theta (a lag or a blend would show there).
+DIAGNOSIS = ("covers", "turnover", "cycles out of reach", "in reach", "against constant")
 
 
 def _block(data, words) -> str:
@@ -30,7 +35,9 @@ def tables(data) -> list:
     """View ``style_control`` (docs blocks ``<!-- study:style_control/placement -->``, ``.../requests``)."""
     return [StudyText("placement", "Where held-out takes sit on one style axis (P = 1)", _block(data, PLACEMENT_1D)),
             StudyText("requests", "Requests in physical units, raw theta control and the ramps (P = 1)",
-                      _block(data, REQUESTS_1D))]
+                      _block(data, REQUESTS_1D)),
+            StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 1)",
+                      _block(data, DIAGNOSIS))]
 
 
 def tables_2d(data) -> list:
@@ -38,4 +45,6 @@ def tables_2d(data) -> list:
     return [StudyText("placement", "Placement and cross-effects with two style dimensions (P = 2)",
                       _block(data, PLACEMENT_2D)),
             StudyText("requests", "Requests in physical units with two style dimensions (P = 2)",
-                      _block(data, REQUESTS_2D))]
+                      _block(data, REQUESTS_2D)),
+            StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 2)",
+                      _block(data, DIAGNOSIS))]
