@@ -15,7 +15,8 @@ give (raw theta control, the paper's claim 4), side by side:
   measured styles (interior on every dimension alone, yet a combination no training take comes near:
   on the shared walks only one take raises the hand above the middle of its range, at a middling
   speed, so "fast with a raised hand" is an extrapolation of the fit); each request's
-  ``inside_training_hull`` in the artifact;
+  ``inside_training_hull`` in the artifact, and the worst miss over the requests inside it,
+  ``calibrated_style_error_in_hull`` and ``calibrated_style_error_<kind>_in_hull`` (``/<measure>`` too);
 - why a request is out of reach (``/<measure>`` per dimension, fractions of the training range):
   ``calibration_reach`` -- the share of the training range the calibration grid's synthesis covers --
   and ``calibration_turnover`` -- how far the measure falls back along its own dimension where the
@@ -52,11 +53,13 @@ ARTIFACT = "calibration.json"
 #: ``synthesis.joint_calibration`` kinds (:data:`sdtg.synthesis.calibration.JOINT_KINDS`).
 JOINT_KINDS = ("grid", "linear", "quadratic")
 PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/", "calibration_reach/",
-                          "calibration_turnover/",
-                          *(f"calibrated_style_error_{k}/" for k in JOINT_KINDS))
+                          "calibration_turnover/", "calibrated_style_error_in_hull/",
+                          *(f"calibrated_style_error_{k}/" for k in JOINT_KINDS),
+                          *(f"calibrated_style_error_{k}_in_hull/" for k in JOINT_KINDS))
 #: The metrics of the joint calibrations, one pair per kind.
 JOINT_METRICS = tuple(f"{name}_{k}" for k in JOINT_KINDS for name in ("calibrated_style_error",
-                                                                      "calibrated_unreachable"))
+                                                                      "calibrated_unreachable")) + \
+    tuple(f"calibrated_style_error_{k}_in_hull" for k in JOINT_KINDS)
 
 
 def parse_joint_calibration(value) -> list[str]:
@@ -189,11 +192,15 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         into[f"calibrated_unreachable_{kind}"] = int(sum(not all(r[f"reachable_{kind}"]) for r in requests))
     for key, name in errors_of:
         errors = np.array([r[key] for r in requests])                # (R, P)
-        for p, m in enumerate(measures):
-            if np.isfinite(errors[:, p]).all():
-                into[f"{name}/{m}"] = float(errors[:, p].max())
-        if np.isfinite(errors).all():
-            into[name] = float(errors.max())
+        parts = [(name, errors)]
+        if P > 1 and key != "error_raw" and inside.any():
+            parts.append((f"{name}_in_hull", errors[inside]))
+        for metric, rows in parts:
+            for p, m in enumerate(measures):
+                if np.isfinite(rows[:, p]).all():
+                    into[f"{metric}/{m}"] = float(rows[:, p].max())
+            if np.isfinite(rows).all():
+                into[metric] = float(rows.max())
     into["calibrated_unreachable"] = int(sum(not all(r["reachable"]) for r in requests))
     if P > 1:
         into["calibrated_outside_training_hull"] = int((~inside).sum())

@@ -92,7 +92,7 @@ FINAL_METRICS = (
     # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
     # why a request is out of reach: the share of the training range the calibration grid covers, the map's turnover
-    "calibration_reach", "calibration_turnover", "calibrated_outside_training_hull",
+    "calibration_reach", "calibration_turnover", "calibrated_outside_training_hull", "calibrated_style_error_in_hull",
     # the same requests through maps fitted jointly over the dimensions (synthesis.joint_calibration)
     *JOINT_CALIBRATION_METRICS,
     # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect

@@ -20,7 +20,8 @@ the training takes (theta 0 and 1 are the training range's ends) -- and
     that cycle's theta: near 0 when the walk follows its path as constant-theta walks would;
   - P >= 2 with the joint grid map (``synthesis.joint_calibration`` has ``grid``):
     ``calibrated_style_path_error_grid[/<measure>]``, the same curve through that map (the pooled
-    per-dimension map reads hand height at the grid's average speed);
+    per-dimension map reads hand height at the grid's average speed), with
+    ``calibrated_style_path_unreachable_grid`` and ``calibrated_style_path_error_grid_reachable[/<measure>]``;
 - artifacts ``style_path.json`` (per cycle: theta, requested, measured), ``style_path.png`` (requested
   against measured along the walk) and ``style_path.bvh``.
 
@@ -40,11 +41,13 @@ from experiments.errors import ConfigError
 ARTIFACT = "style_path.json"
 PER_DIMENSION_PREFIXES = ("style_path_error/", "calibrated_style_path_error/",
                           "calibrated_style_path_error_reachable/", "style_path_tracking_error/",
-                          "calibrated_style_path_tracking_error/", "calibrated_style_path_error_grid/")
+                          "calibrated_style_path_tracking_error/", "calibrated_style_path_error_grid/",
+                          "calibrated_style_path_error_grid_reachable/")
 #: Run metrics beside the per-dimension ones (experiments.pipeline's list of metric names).
 METRICS = ("style_path_error", "calibrated_style_path_error", "calibrated_style_path_unreachable",
            "calibrated_style_path_error_reachable", "style_path_tracking_error",
-           "calibrated_style_path_tracking_error", "calibrated_style_path_error_grid")
+           "calibrated_style_path_tracking_error", "calibrated_style_path_error_grid",
+           "calibrated_style_path_unreachable_grid", "calibrated_style_path_error_grid_reachable")
 
 
 def parse_style_path(value, n_style: int):
@@ -181,12 +184,18 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
                       calibrated_error=c_error.tolist(), calibrated_reachable=reachable.tolist(),
                       calibrated_expected=c_expected.tolist())
         if joint is not None:
-            g_theta = np.stack([joint.theta_for(r)[0] for r in requested])
+            g_solved = [joint.theta_for(r) for r in requested]
+            g_theta = np.stack([t for t, _ in g_solved])
+            g_reachable = np.stack([ok for _, ok in g_solved]).all(axis=1)
             g_measured = np.column_stack([measure_per_cycle(walk(np.arange(n) + 0.5, g_theta).motion,
                                                             STYLE_MEASURES[m], n) for m in measures])
             g_error = np.abs(g_measured - requested) / span
             _log_worst(g_error, measures, "calibrated_style_path_error_grid", into)
-            record.update(grid_theta=g_theta.tolist(), grid_measured=g_measured.tolist(), grid_error=g_error.tolist())
+            into["calibrated_style_path_unreachable_grid"] = int((~g_reachable).sum())
+            if g_reachable.any():
+                _log_worst(g_error[g_reachable], measures, "calibrated_style_path_error_grid_reachable", into)
+            record.update(grid_theta=g_theta.tolist(), grid_measured=g_measured.tolist(), grid_error=g_error.tolist(),
+                          grid_reachable=g_reachable.tolist())
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2))
     if bvh:
         from sdtg.motion import write_bvh

@@ -35,6 +35,10 @@ COLUMNS = (
     ("calibrated ramp: worst cycle miss / range", "calibrated_style_path_error", "range"),
     # why a request or a ramp cycle misses (experiments.calibrated_requests, experiments.style_path_run)
     ("requests outside the takes' hull (all seeds)", "calibrated_outside_training_hull", "sum"),
+    ("grid-calibrated, requests in the hull: worst miss / range", "calibrated_style_error_grid_in_hull", "range"),
+    ("grid-calibrated ramp: cycles out of reach (all seeds)", "calibrated_style_path_unreachable_grid", "sum"),
+    ("grid-calibrated ramp, cycles in reach: worst miss / range", "calibrated_style_path_error_grid_reachable",
+     "range"),
     ("calibration grid covers / range", "calibration_reach", "range"),
     ("calibration turnover / range", "calibration_turnover", "range"),
     ("calibrated ramp: cycles out of reach (all seeds)", "calibrated_style_path_unreachable", "sum"),
@@ -55,6 +59,7 @@ PER_DIMENSION = (("Spearman", "heldout_style_spearman/"), ("Spearman by label", 
                  ("calibrated ramp miss", "calibrated_style_path_error/"),
                  ("grid-calibrated ramp miss", "calibrated_style_path_error_grid/"),
                  ("calibrated ramp miss in reach", "calibrated_style_path_error_reachable/"),
+                 ("grid-calibrated miss in the hull", "calibrated_style_error_grid_in_hull/"),
                  ("calibrated ramp against constant-θ", "calibrated_style_path_tracking_error/"),
                  ("grid covers", "calibration_reach/"), ("turnover", "calibration_turnover/"))
 #: The held-out Spearman over each kind of held-out take (experiments.heldout_styles), where a run logged it.

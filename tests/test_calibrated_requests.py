@@ -58,6 +58,15 @@ def test_walker_requests_in_m_s_and_m_are_met_and_each_knob_moves_its_own_measur
     np.testing.assert_allclose(record["grid"]["measured"][3], [walking_speed(motions[3]), hand_height(motions[3])])
     # two takes span a segment of the plane: a request at a knob pair off it is outside their hull
     assert req["inside_training_hull"] is False and into["calibrated_outside_training_hull"] == 1
+    assert "calibrated_style_error_grid_in_hull" not in into            # no request inside: no worst among them
+    # the training takes' midpoint lies on their segment: the worst miss inside the hull is that request's alone
+    both = {}
+    mid_then_off = [train_measured.mean(axis=0).tolist(), req["target"]]
+    two = calibrated_requests(walk, grid, motions, train, train_measured, ["speed", "hand_height_right"],
+                              mid_then_off, tmp_path, both, joint=["grid"])["requests"]
+    assert [r["inside_training_hull"] for r in two] == [True, False] and both["calibrated_outside_training_hull"] == 1
+    assert both["calibrated_style_error_grid_in_hull"] == pytest.approx(max(two[0]["error_grid"]))
+    assert both["calibrated_style_error_in_hull/speed"] == pytest.approx(two[0]["error_calibrated"][0])
     with pytest.raises(ConfigError, match="synthesis.joint_calibration"):
         calibrated_requests(walk, grid, motions, train, train_measured, ["speed", "hand_height_right"],
                             [[1.0, 0.1]], tmp_path, {}, joint="cubic")
