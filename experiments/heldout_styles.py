@@ -96,10 +96,19 @@ def measured_matrix(takes, n_styles: int) -> np.ndarray:
 STYLE_ESTIMATORS = ("likelihood", "between_takes")
 
 
-def take_spread(model, X, thetas, mcfg) -> object | None:
+#: ``metrics.between_takes_directions``: every dimension of a component's mean, or only the directions the
+#: style measures depend on (their gradients through the encoder, sdtg.model.between_takes.measure_directions).
+DIRECTIONS = ("all", "measures")
+#: Finite-difference step of the measures' gradients, in training standard deviations of each dimension.
+GRADIENT_STEP = 1e-3
+
+
+def take_spread(model, X, thetas, mcfg, encoder=None, measures=None) -> object | None:
     """The training takes' :class:`~sdtg.model.between_takes.TakeSpread` when ``metrics.style_estimator`` is
     ``between_takes`` (shrinkage ``metrics.between_takes_shrinkage``, deviations
-    ``metrics.between_takes_residuals``), else None.
+    ``metrics.between_takes_residuals``), else None.  With ``metrics.between_takes_directions: measures``
+    the estimate reads only the gradients of the style measures ``measures`` (one per dimension) through
+    ``encoder`` at each component's pose (:meth:`~sdtg.model.between_takes.TakeSpread.reading`).
 
     Too few training takes for a spread (fewer than P + 2) fall back to the likelihood, with a warning
     that names the key: the walker's two-take runs keep their estimates.
@@ -118,8 +127,20 @@ def take_spread(model, X, thetas, mcfg) -> object | None:
                     "%d: the held-out takes are placed by the HMM likelihood", P + 2, len(X))
         return None
     shrinkage = mcfg.get("between_takes_shrinkage", DEFAULT_SHRINKAGE)
-    return TakeSpread.learn(model, X, thetas, shrinkage=float(shrinkage),
-                            residuals=mcfg.get("between_takes_residuals", "in_sample"))
+    spread = TakeSpread.learn(model, X, thetas, shrinkage=float(shrinkage),
+                              residuals=mcfg.get("between_takes_residuals", "in_sample"))
+    directions = mcfg.get("between_takes_directions", "all")
+    if directions not in DIRECTIONS:
+        raise ConfigError("metrics.between_takes_directions", directions, f"one of {', '.join(DIRECTIONS)}")
+    if directions == "all":
+        return spread
+    if encoder is None or not measures:
+        raise ConfigError("metrics.between_takes_directions", directions,
+                          "all for a run whose style dimensions have no measure (the walker's knobs)")
+    from sdtg.model.between_takes import held_pose_measures, measure_directions
+
+    steps = GRADIENT_STEP * np.maximum(np.concatenate(X).std(axis=0), 1e-9)
+    return spread.reading(measure_directions(model, held_pose_measures(encoder, measures), steps))
 
 
 def place_heldout(model, X_held, data, spread=None) -> list:

@@ -184,7 +184,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             after_fit.run("model.save", _save_model, fit.model, art)
         held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
         # each held-out take's style estimated once: the estimate error below and the placements share it
-        spread = (after_fit.run("take spread", take_spread, fit.model, enc.X, enc.thetas, cfg["metrics"])
+        spread = (after_fit.run("take spread", take_spread, fit.model, enc.X, enc.thetas, cfg["metrics"],
+                                enc.encoder, style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])))
                   if enc.X_held else None)
         placements = after_fit.run("style estimates", place_heldout, fit.model, enc.X_held, data, spread)
         if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:

@@ -101,8 +101,9 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     # and runs placed by different estimators (metrics.style_estimator)
     if "estimator" in runs and runs["estimator"].astype(str).nunique() > 1:
         keys.insert(1, "estimator")
-    # and runs synthesised by different methods (synthesis.method) or spreads (metrics.between_takes_residuals)
-    for key in ("synthesis", "residuals"):
+    # and runs synthesised by different methods (synthesis.method), spreads (metrics.between_takes_residuals)
+    # or readings of the component means (metrics.between_takes_directions)
+    for key in ("synthesis", "residuals", "directions"):
         if key in runs and runs[key].astype(str).nunique() > 1:
             keys.insert(len(keys) - 1, key)
     # and calibrations fitted on grids of different sizes (synthesis.calibration_thetas)
@@ -135,7 +136,7 @@ def select_columns(table: pd.DataFrame, words=None) -> pd.DataFrame:
     if not words:
         return table
     return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "calibration grid",
-                                                    "synthesis", "residuals", "measure", "runs")
+                                                    "synthesis", "residuals", "directions", "measure", "runs")
                   or any(w in c for w in words)]]
 
 
@@ -188,7 +189,10 @@ def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
                                             pd.Series("keypose", index=df.index)).fillna("keypose"),
                         # runs made before metrics.between_takes_residuals existed took them in sample
                         "residuals": df.get("params.metrics.between_takes_residuals",
-                                            pd.Series("in_sample", index=df.index)).fillna("in_sample")})
+                                            pd.Series("in_sample", index=df.index)).fillna("in_sample"),
+                        # and before metrics.between_takes_directions, read every dimension
+                        "directions": df.get("params.metrics.between_takes_directions",
+                                             pd.Series("all", index=df.index)).fillna("all")})
     metrics = df[[c for c in df.columns if c.startswith("metrics.")]]
     return pd.concat([out, metrics.rename(columns=lambda c: c[len("metrics."):])], axis=1)
 

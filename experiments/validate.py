@@ -267,6 +267,8 @@ def _check_metrics(m: Mapping) -> None:
     # sdtg.model.between_takes.RESIDUALS (checked here without importing numpy)
     _choice("metrics.between_takes_residuals", m.get("between_takes_residuals", "in_sample"),
             ("in_sample", "leave_one_out"))
+    # experiments.heldout_styles.DIRECTIONS
+    _choice("metrics.between_takes_directions", m.get("between_takes_directions", "all"), ("all", "measures"))
 
 
 def _check_style_measure(m: Mapping) -> None:

@@ -6,7 +6,8 @@ import pytest
 
 from sdtg.metrics.style_placement import MIN_PROFILE_NATS, place_style
 from sdtg.model import StyleHMM
-from sdtg.model.between_takes import TakeSpread, component_statistics, estimate_style_between_takes
+from sdtg.model.between_takes import (TakeSpread, component_statistics, estimate_style_between_takes,
+                                      held_pose_measures, measure_directions)
 
 SIGMA = 0.5                    # frames' standard deviation about the take's mean, both dimensions
 SLOPES = np.array([2.0, 1.0])  # dimension 0 carries the style cleanly; dimension 1 also slopes...
@@ -80,6 +81,62 @@ def test_leave_one_out_deviations_are_those_from_the_line_refitted_without_the_t
     assert in_sample.scales[0, 0] == pytest.approx(np.sqrt((dev ** 2).sum(axis=0) / (K - 2)), rel=1e-9)
     with pytest.raises(ValueError, match="residuals must be one of"):
         TakeSpread.learn(model, X, thetas, residuals="jackknife")
+
+
+def test_the_measures_gradient_is_taken_at_the_components_pose_on_the_line():
+    model = one_component_model()
+    a, c = np.array([0.3, -1.2]), np.array([0.5, 2.0])
+
+    def quadratic(X):           # (n, 2) -> (n, 2): a linear and a quadratic measure of each pose
+        return np.column_stack([X @ a, 0.5 * (X ** 2) @ c])
+
+    U = measure_directions(model, quadratic, steps=np.array([1e-3, 1e-3]), theta=[0.25])
+    x0 = OFFSETS + SLOPES * 0.25
+    assert U.shape == (1, 1, 2, 2)
+    np.testing.assert_allclose(U[0, 0, 0], a, rtol=1e-9)          # central differences are exact for quadratics
+    np.testing.assert_allclose(U[0, 0, 1], c * x0, rtol=1e-9)
+    centre = measure_directions(model, quadratic, steps=np.array([1e-3, 1e-3]))
+    np.testing.assert_allclose(centre[0, 0, 1], c * (OFFSETS + SLOPES * 0.5), rtol=1e-9)
+    with pytest.raises(ValueError, match="steps must be 2 positive"):
+        measure_directions(model, quadratic, steps=np.array([1e-3, 0.0]))
+
+
+def test_reading_only_a_measures_direction_ignores_the_offsets_it_does_not_see():
+    rng = np.random.default_rng(7)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas, shrinkage=0.5)
+    x = take(0.4, np.array([0.0, 2.0]), 150, rng)                   # a large offset in dimension 1 only
+    full = estimate_style_between_takes(model, x, spread).theta[0]
+    # every direction, mixed by any invertible matrix: the same estimate (only the rows' span matters)
+    mix = rng.standard_normal((2, 2)) + 2 * np.eye(2)
+    mixed = estimate_style_between_takes(model, x, spread.reading(mix[None, None])).theta[0]
+    assert mixed == pytest.approx(full, abs=1e-9)
+    # reading dimension 0 alone: theta is its own line's inverse, (xbar_0 - mu_0) / w_0, whatever dimension 1 does
+    first = estimate_style_between_takes(model, x, spread.reading(np.array([[[[1.0, 0.0]]]]))).theta[0]
+    assert first == pytest.approx((x[:, 0].mean() - OFFSETS[0]) / SLOPES[0], abs=1e-9)
+    with pytest.raises(ValueError, match="directions must be finite"):
+        spread.reading(np.ones((1, 1, 1, 3)))
+
+
+def test_a_held_poses_hand_height_is_that_frames_through_forward_kinematics():
+    from sdtg.motion.features import PoseEncoder
+    from sdtg.motion.styles import walking_speed
+    from sdtg.motion.walker import generate_walk
+
+    motion = generate_walk({"speed": 1.2, "arm_raise": 0.6}, n_frames=60, fps=30.0, seed=0, noise=0.0)
+    encoder = PoseEncoder(root="heading").fit([motion])
+    X = encoder.transform([motion])[0]
+    decoded = encoder.inverse_transform(X)
+    hips, hand = (decoded.joint_names.index(n) for n in ("Hips", "Hand_R"))
+    p = decoded.world_positions() / 100.0                           # cm -> m
+    frames = [5, 30, 47]
+    values = held_pose_measures(encoder, ["hand_height_right", "speed"])(X[frames])
+    np.testing.assert_allclose(values[:, 0], p[frames, hand, 1] - p[frames, hips, 1], atol=1e-9)
+    # the held pose walks at its own root velocity: about the take's speed (the walker's is steady)
+    np.testing.assert_allclose(values[:, 1], walking_speed(motion), rtol=0.15)
+    with pytest.raises(ValueError, match="STYLE_MEASURES"):
+        held_pose_measures(encoder, ["tallness"])
 
 
 def test_the_estimate_is_the_generalised_least_squares_of_the_component_mean():
@@ -175,7 +232,9 @@ def test_the_label_reference_ranks_held_out_takes_by_their_styles_training_take(
                                                 ("metrics.between_takes_shrinkage=1.5",
                                                  "metrics.between_takes_shrinkage = 1.5"),
                                                 ("metrics.between_takes_residuals=jackknife",
-                                                 "metrics.between_takes_residuals = jackknife")])
+                                                 "metrics.between_takes_residuals = jackknife"),
+                                                ("metrics.between_takes_directions=arms",
+                                                 "metrics.between_takes_directions = arms")])
 def test_a_bad_estimator_setting_is_refused_before_any_work(override, fragment):
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra

@@ -35,6 +35,9 @@ metrics:
   # held-out takes placed by their component means against the training takes' spread about the line:
   # the HMM likelihood counts a take's own pose offset once per frame (docs/style_control.md)
   style_estimator: between_takes
+  # ... reading only the directions the style measures depend on: their gradients through the encoder at each
+  # component's pose (hand height through the arm's forward kinematics; docs/style_control.md)
+  between_takes_directions: measures
 hmm:
   n_states: 4
   n_mix: 2

@@ -16,3 +16,6 @@ between_takes_shrinkage: 0.2 # between_takes: the identity's weight in the take 
 between_takes_residuals: in_sample  # between_takes: a training take's deviation from the line through every take
                              #   (in_sample, with the line's degrees of freedom) or from the line without it
                              #   (leave_one_out: the closed form e_k / (1 - h_k), as a held-out take's)
+between_takes_directions: all  # between_takes: read every dimension of a take's component means (all) or only
+                             #   the gradients of the style measures through the encoder at each component's
+                             #   pose (measures: hand height through the arm's forward kinematics)

@@ -27,8 +27,10 @@ const with ``A = sum W^T C^-1 W``, is the profile whose range says whether a tak
 """
 from __future__ import annotations
 
+import dataclasses
 import numbers
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +88,9 @@ class TakeSpread:
         Training takes it was learnt from.
     residuals : str
         How the deviations were taken (:data:`RESIDUALS`).
+    directions : ndarray (N, M, Q, D), optional
+        Per component, the Q directions of feature space the estimate reads (:meth:`reading`,
+        :func:`measure_directions`); None: every dimension.
     """
 
     scales: np.ndarray
@@ -93,11 +98,33 @@ class TakeSpread:
     shrinkage: float
     n_takes: int
     residuals: str = "in_sample"
+    directions: np.ndarray | None = None
 
     def covariance(self, j: int, m: int) -> np.ndarray:
         """``Psi_jm`` (D, D)."""
         s = self.scales[j, m]
         return self.correlation * np.outer(s, s)
+
+    def reading(self, directions) -> "TakeSpread":
+        """The same spread, the estimate reading only ``directions`` (N, M, Q, D) of each component's mean.
+
+        With directions ``U_jm`` the take's evidence is ``U_jm xbar_jm ~ N(U_jm (W_jm theta + mu_jm),
+        U_jm C_jm U_jm^T)``: the generalised least squares of the projections.  With the gradients of
+        the style measures (:func:`measure_directions`), a pose offset the measures do not see (a bent
+        spine for hand height) carries no weight at all, where the full estimate weighs it by how far
+        the training takes stray in it.  Only the rows' span matters (any invertible mix of the rows
+        gives the same estimate), so the gradients' units do not.
+
+        Raises
+        ------
+        ValueError
+            ``directions`` is not (N, M, Q, D) for this spread's components and dimensions, or not finite.
+        """
+        U = np.asarray(directions, dtype=float)
+        N, M, D = self.scales.shape
+        if U.ndim != 4 or U.shape[:2] != (N, M) or U.shape[3] != D or U.shape[2] < 1 or not np.isfinite(U).all():
+            raise ValueError(f"directions must be finite, (N, M, Q, D) = ({N}, {M}, Q >= 1, {D}); got {U.shape}")
+        return dataclasses.replace(self, directions=U)
 
     @classmethod
     def learn(cls, model, X, thetas, shrinkage: float = DEFAULT_SHRINKAGE,
@@ -216,10 +243,65 @@ def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, n
             sigma = np.linalg.inv(model.covariances_[j][m].precision_)
             C = spread.covariance(j, m) + sigma / G[j, m]
             W = model.means_[j, m, :, :P]
+            r = xbar[j, m] - model.means_[j, m, :, P]
+            if spread.directions is not None:          # read only what the measures see (TakeSpread.reading)
+                U = spread.directions[j, m]
+                W, r, C = U @ W, U @ r, U @ C @ U.T
             CiW = np.linalg.solve(C, W)
             A += W.T @ CiW
-            b += CiW.T @ (xbar[j, m] - model.means_[j, m, :, P])
+            b += CiW.T @ r
     return A, b
+
+
+def measure_directions(model, pose_measures: Callable, steps, theta=None) -> np.ndarray:
+    """Per component, the gradient of each style measure at the component's pose on the line.
+
+    ``pose_measures`` maps poses (n, D) to their measures (n, Q), each row on its own (e.g. the
+    style measure of a walk that holds the pose: its hand height, its speed).  The gradient is
+    taken by central differences at ``Z_jm [theta; 1]`` (default the training range's centre), one
+    step ``steps[d]`` per dimension: through the encoder's forward kinematics for hand height, so
+    the estimate reads a take's arm pose as the model's means do, not the take's measured height.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted.
+    pose_measures : callable
+        (n, D) -> (n, Q).
+    steps : array_like (D,)
+        Positive finite difference steps (the model's units).
+    theta : array_like (P,), optional
+
+    Returns
+    -------
+    ndarray (N, M, Q, D)
+
+    Raises
+    ------
+    ValueError
+        Bad steps or theta, or ``pose_measures`` does not return (n, Q) finite values.
+    """
+    model._check_fitted()
+    P = model.n_style_
+    D = model.means_.shape[2]
+    h = np.asarray(steps, dtype=float)
+    if h.shape != (D,) or not np.isfinite(h).all() or np.any(h <= 0):
+        raise ValueError(f"steps must be {D} positive finite values; got shape {h.shape}")
+    theta = 0.5 * (model.style_min_ + model.style_max_) if theta is None else np.atleast_1d(
+        np.asarray(theta, dtype=float))
+    if theta.shape != (P,) or not np.isfinite(theta).all():
+        raise ValueError(f"theta must be {P} finite value(s); got {np.asarray(theta).tolist()}")
+    N, M = model.weights_.shape
+    centres = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0)).reshape(N * M, D)
+    # every component's 2 D perturbed poses in one call: (N M, 2, D, D) -> (2 N M D, D)
+    poses = centres[:, None, None, :] + np.array([1.0, -1.0])[None, :, None, None] * np.diag(h)[None, None]
+    values = np.asarray(pose_measures(poses.reshape(-1, D)), dtype=float)
+    if values.ndim != 2 or values.shape[0] != poses.reshape(-1, D).shape[0] or not np.isfinite(values).all():
+        raise ValueError(f"pose_measures must return finite (n, Q) values for n = {poses.reshape(-1, D).shape[0]} "
+                         f"poses; got shape {values.shape}")
+    values = values.reshape(N * M, 2, D, -1)
+    grad = (values[:, 0] - values[:, 1]) / (2.0 * h[None, :, None])       # (N M, D, Q)
+    return np.moveaxis(grad, 1, 2).reshape(N, M, -1, D)
 
 
 @dataclass
@@ -321,3 +403,45 @@ def estimate_style_between_takes(model, X, spread: TakeSpread, init=None, n_iter
     far = np.maximum(theta - lo, hi - theta)
     ranges = 0.5 * np.diag(A) * far ** 2
     return BetweenTakeEstimate(theta, A, ranges, steps, converged)
+
+
+#: Frames of the walk that holds one pose (:func:`held_pose_measures`): a speed needs two frames' travel.
+HOLD_FRAMES = 3
+
+
+def held_pose_measures(encoder, measures, n_frames: int = HOLD_FRAMES) -> Callable:
+    """``pose_measures`` of :func:`measure_directions`: each pose's style measures on a walk that holds it.
+
+    Each pose (a row of ``X``) is decoded by the encoder as ``n_frames`` identical frames (the root
+    moving at the pose's velocity), and measured by :data:`sdtg.motion.styles.STYLE_MEASURES`: its
+    hand height above the hips through forward kinematics, its speed from the root's travel.
+
+    Parameters
+    ----------
+    encoder : PoseEncoder
+        Fitted (the encoder the model was trained through).
+    measures : sequence of str
+        Names in :data:`~sdtg.motion.styles.STYLE_MEASURES`, one per style dimension.
+    n_frames : int
+        Frames of each held walk (>= 2).
+
+    Raises
+    ------
+    ValueError
+        An unknown measure name or ``n_frames`` below 2.
+    """
+    from sdtg.motion.styles import STYLE_MEASURES
+
+    unknown = [m for m in measures if m not in STYLE_MEASURES]
+    if unknown or not measures:
+        raise ValueError(f"measures must be names in STYLE_MEASURES {sorted(STYLE_MEASURES)}; got {list(measures)}")
+    if isinstance(n_frames, bool) or not isinstance(n_frames, numbers.Integral) or n_frames < 2:
+        raise ValueError(f"n_frames must be an integer >= 2; got {n_frames!r}")
+    functions = [STYLE_MEASURES[m] for m in measures]
+
+    def pose_measures(X):
+        X = np.asarray(X, dtype=float)
+        walks = encoder.inverse_transform([np.repeat(x[None, :], n_frames, axis=0) for x in X])
+        return np.array([[f(w) for f in functions] for w in walks])
+
+    return pose_measures
