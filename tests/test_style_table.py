@@ -85,3 +85,20 @@ def test_runs_of_two_estimators_and_two_calibration_grids_are_kept_apart():
                          ("between_takes", "3 points, 0..1")}
     assert rows[("likelihood", "2 points, 0..1")]["Spearman held-out θ̂ vs measured"] == "0.40 (0.30 to 0.50)"
     assert rows[("between_takes", "3 points, 0..1")]["Spearman by the style label alone"] == "0.40 (0.40 to 0.40)"
+
+
+def test_request_blocks_count_each_fit_once_and_skip_placement_only_sweeps():
+    """Requests, calibrations and ramps are the fit's: two sweeps placing the same fits differently give one row
+    per fit and seed (the newest), and a sweep without requests gives none."""
+    from reports.studies.style_control import _fits_once
+
+    runs = pd.DataFrame({
+        "params.structure.name": ["dtg"] * 4, "params.data.style_measure": ["speed"] * 4,
+        "params.synthesis.method": ["keypose"] * 4, "params.synthesis.calibration_thetas": ["[0, 1]"] * 4,
+        "params.hmm.seed": ["0", "0", "1", "1"],
+        "start_time": pd.to_datetime(["2026-12-17 23:00", "2026-12-17 23:30", "2026-12-17 23:10",
+                                      "2026-12-17 23:40"]),
+        "metrics.calibrated_style_error": [0.1, 0.2, 0.3, np.nan],     # the last: a placement-only sweep's run
+    })
+    kept = _fits_once(runs)
+    assert sorted(kept["metrics.calibrated_style_error"].tolist()) == [0.2, 0.3]

@@ -24,10 +24,30 @@ REQUESTS_2D = ("miss hand", "miss speed", "requests out of reach", "out of its r
 DIAGNOSIS = ("covers", "turnover", "cycles out of reach", "in reach", "against constant")
 
 
-def _block(data, words) -> str:
+#: What makes a fit and its synthesis (requests, calibrations and ramps do not depend on how held-out takes are
+#: placed): one run per such configuration and seed in the request blocks.
+FIT_PARAMS = ("params.structure.name", "params.data.style_measure", "params.synthesis.method",
+              "params.synthesis.calibration_thetas", "params.hmm.seed")
+#: Placement settings: they split the placement blocks' rows, not the request blocks'.
+PLACEMENT_KEYS = ("estimator", "residuals", "directions")
+
+
+def _fits_once(df):
+    """The runs that synthesised requests (a placement-only sweep has none), the newest per fit and seed."""
+    if "metrics.calibrated_style_error" not in df:
+        return df
+    df = df[df["metrics.calibrated_style_error"].notna()]
+    keys = [k for k in FIT_PARAMS if k in df]
+    return df.sort_values("start_time", ascending=False).drop_duplicates(keys) if keys and "start_time" in df else df
+
+
+def _block(data, words, requests: bool = False) -> str:
     from experiments.style_table import markdown, runs_frame, select_columns, summarise
 
-    runs = runs_frame(data.runs[data.runs["status"] == "FINISHED"] if "status" in data.runs else data.runs)
+    df = data.runs[data.runs["status"] == "FINISHED"] if "status" in data.runs else data.runs
+    runs = runs_frame(_fits_once(df) if requests else df)
+    if requests:
+        runs = runs.assign(**{k: "-" for k in PLACEMENT_KEYS if k in runs})
     return markdown(select_columns(summarise(runs), words))
 
 
@@ -35,9 +55,9 @@ def tables(data) -> list:
     """View ``style_control`` (docs blocks ``<!-- study:style_control/placement -->``, ``.../requests``)."""
     return [StudyText("placement", "Where held-out takes sit on one style axis (P = 1)", _block(data, PLACEMENT_1D)),
             StudyText("requests", "Requests in physical units, raw theta control and the ramps (P = 1)",
-                      _block(data, REQUESTS_1D)),
+                      _block(data, REQUESTS_1D, requests=True)),
             StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 1)",
-                      _block(data, DIAGNOSIS))]
+                      _block(data, DIAGNOSIS, requests=True))]
 
 
 def tables_2d(data) -> list:
@@ -45,6 +65,6 @@ def tables_2d(data) -> list:
     return [StudyText("placement", "Placement and cross-effects with two style dimensions (P = 2)",
                       _block(data, PLACEMENT_2D)),
             StudyText("requests", "Requests in physical units with two style dimensions (P = 2)",
-                      _block(data, REQUESTS_2D)),
+                      _block(data, REQUESTS_2D, requests=True)),
             StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 2)",
-                      _block(data, DIAGNOSIS))]
+                      _block(data, DIAGNOSIS, requests=True))]
