@@ -441,6 +441,8 @@ def held_pose_measures(encoder, measures, n_frames: int = HOLD_FRAMES) -> Callab
 
     def pose_measures(X):
         X = np.asarray(X, dtype=float)
+        # one short walk per pose: the encoder integrates the root (and smooths the heading) over a walk's
+        # frames, so poses sharing one sequence would move one another's speed
         walks = encoder.inverse_transform([np.repeat(x[None, :], n_frames, axis=0) for x in X])
         return np.array([[f(w) for f in functions] for w in walks])
 
