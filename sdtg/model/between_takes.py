@@ -27,8 +27,10 @@ const with ``A = sum W^T C^-1 W``, is the profile whose range says whether a tak
 """
 from __future__ import annotations
 
+import dataclasses
 import numbers
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +41,9 @@ from sdtg.model.style_estimation import StyleEstimationWarning, _posteriors, sty
 MIN_COMPONENT_FRAMES = 5.0
 #: Default weight of the identity in the pooled correlation of the take deviations (0: as measured).
 DEFAULT_SHRINKAGE = 0.2
+#: How a training take's deviation from the line is taken (:meth:`TakeSpread.learn`): from the line fitted to
+#: every take, itself included, with the line's degrees of freedom; or from the line fitted without it.
+RESIDUALS = ("in_sample", "leave_one_out")
 
 
 def component_statistics(model, X, theta) -> tuple[np.ndarray, np.ndarray]:
@@ -81,21 +86,49 @@ class TakeSpread:
         The identity's weight in ``R``.
     n_takes : int
         Training takes it was learnt from.
+    residuals : str
+        How the deviations were taken (:data:`RESIDUALS`).
+    directions : ndarray (N, M, Q, D), optional
+        Per component, the Q directions of feature space the estimate reads (:meth:`reading`,
+        :func:`measure_directions`); None: every dimension.
     """
 
     scales: np.ndarray
     correlation: np.ndarray
     shrinkage: float
     n_takes: int
+    residuals: str = "in_sample"
+    directions: np.ndarray | None = None
 
     def covariance(self, j: int, m: int) -> np.ndarray:
         """``Psi_jm`` (D, D)."""
         s = self.scales[j, m]
         return self.correlation * np.outer(s, s)
 
+    def reading(self, directions) -> "TakeSpread":
+        """The same spread, the estimate reading only ``directions`` (N, M, Q, D) of each component's mean.
+
+        With directions ``U_jm`` the take's evidence is ``U_jm xbar_jm ~ N(U_jm (W_jm theta + mu_jm),
+        U_jm C_jm U_jm^T)``: the generalised least squares of the projections.  With the gradients of
+        the style measures (:func:`measure_directions`), a pose offset the measures do not see (a bent
+        spine for hand height) carries no weight at all, where the full estimate weighs it by how far
+        the training takes stray in it.  Only the rows' span matters (any invertible mix of the rows
+        gives the same estimate), so the gradients' units do not.
+
+        Raises
+        ------
+        ValueError
+            ``directions`` is not (N, M, Q, D) for this spread's components and dimensions, or not finite.
+        """
+        U = np.asarray(directions, dtype=float)
+        N, M, D = self.scales.shape
+        if U.ndim != 4 or U.shape[:2] != (N, M) or U.shape[3] != D or U.shape[2] < 1 or not np.isfinite(U).all():
+            raise ValueError(f"directions must be finite, (N, M, Q, D) = ({N}, {M}, Q >= 1, {D}); got {U.shape}")
+        return dataclasses.replace(self, directions=U)
+
     @classmethod
     def learn(cls, model, X, thetas, shrinkage: float = DEFAULT_SHRINKAGE,
-              min_frames: float = MIN_COMPONENT_FRAMES) -> "TakeSpread":
+              min_frames: float = MIN_COMPONENT_FRAMES, residuals: str = "in_sample") -> "TakeSpread":
         """The spread of the training takes' component means about the fitted line.
 
         Each training take's posteriors at its own theta give its component means; their deviation
@@ -103,6 +136,15 @@ class TakeSpread:
         per component and dimension is the takes' mean square deviation times ``K / (K - P - 1)``
         (the line's P + 1 coefficients were fitted to the same takes); a component fewer than
         P + 2 takes visit takes every component's median variance of that dimension.
+
+        With ``residuals="leave_one_out"`` each take's deviation is from the line fitted without it,
+        as a held-out take's is: the EM's line of a component is the least squares of the takes'
+        component means on ``[theta_k; 1]`` weighted by their frames ``G_k`` (its M-step, the frames of
+        a take sharing one theta), so the take's deviation without it is the closed form
+        ``e_k / (1 - h_k)``, ``h_k = G_k z_k^T (sum_i G_i z_i z_i^T)^-1 z_k``, and the variance is the
+        plain mean of their squares (no degrees of freedom are spent on the take's own line).  A take
+        at the training range's end (the one raised hand that sets the top of hand height) pulls the
+        line towards itself; in sample its deviation looks small, left out it does not.
 
         Parameters
         ----------
@@ -116,6 +158,8 @@ class TakeSpread:
             In [0, 1]: the identity's weight in the pooled correlation.
         min_frames : float
             A take counts for a component when it spends at least this many expected frames there.
+        residuals : {"in_sample", "leave_one_out"}
+            The deviation from the line through every take, or from the line without the take.
 
         Raises
         ------
@@ -137,16 +181,23 @@ class TakeSpread:
             raise ValueError(f"shrinkage must be a number in [0, 1]; got {shrinkage!r}")
         if not isinstance(min_frames, numbers.Real) or not np.isfinite(min_frames) or min_frames < 0:
             raise ValueError(f"min_frames must be a finite number >= 0; got {min_frames!r}")
-        deviations, counted = [], []
+        if residuals not in RESIDUALS:
+            raise ValueError(f"residuals must be one of {RESIDUALS}; got {residuals!r}")
+        deviations, counted, frames = [], [], []
         for x, theta in zip(X, thetas):
             G, xbar = component_statistics(model, x, theta)
             line = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
             deviations.append(xbar - line)
             counted.append(G >= min_frames)
+            frames.append(G)
         dev = np.stack(deviations)                          # (K, N, M, D)
         ok = np.stack(counted)                              # (K, N, M)
         n = ok.sum(axis=0)                                  # (N, M)
-        dof = np.maximum(n - P - 1, 1)
+        if residuals == "leave_one_out":
+            dev = dev / (1.0 - _leverages(np.stack(frames), thetas))[..., None]
+            dof = np.maximum(n, 1)
+        else:
+            dof = np.maximum(n - P - 1, 1)
         var = np.einsum("knm,knmd->nmd", ok.astype(float), dev ** 2) / dof[..., None]
         enough = n >= P + 2
         if not enough.any():
@@ -162,7 +213,22 @@ class TakeSpread:
         d = np.sqrt(np.maximum(np.diag(R), np.finfo(float).tiny))
         R = R / np.outer(d, d)
         R = (1.0 - float(shrinkage)) * R + float(shrinkage) * np.eye(len(R))
-        return cls(scales, R, float(shrinkage), len(X))
+        return cls(scales, R, float(shrinkage), len(X), residuals)
+
+
+def _leverages(G: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+    """(K, N, M): each take's leverage ``h_k = G_k z_k^T (sum_i G_i z_i z_i^T)^-1 z_k`` in each component's
+    frame-weighted line, ``z_k = [theta_k; 1]``; a component whose takes do not determine its line (fewer
+    distinct thetas than coefficients with frames) gets 0 (its in-sample deviation is kept)."""
+    Z = np.column_stack([thetas, np.ones(len(thetas))])                 # (K, P + 1)
+    H = np.einsum("knm,kp,kq->nmpq", G, Z, Z)                          # (N, M, P + 1, P + 1)
+    cond = np.linalg.cond(H)
+    solvable = np.isfinite(cond) & (cond < 1e12)
+    Hi = np.zeros_like(H)
+    Hi[solvable] = np.linalg.inv(H[solvable])
+    out = G * np.einsum("kp,nmpq,kq->knm", Z, Hi, Z)
+    # a take that alone determines the line (h = 1) has no out-of-sample deviation: keep its own
+    return np.where(out < 1.0 - 1e-9, out, 0.0)
 
 
 def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, np.ndarray]:
@@ -177,10 +243,65 @@ def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, n
             sigma = np.linalg.inv(model.covariances_[j][m].precision_)
             C = spread.covariance(j, m) + sigma / G[j, m]
             W = model.means_[j, m, :, :P]
+            r = xbar[j, m] - model.means_[j, m, :, P]
+            if spread.directions is not None:          # read only what the measures see (TakeSpread.reading)
+                U = spread.directions[j, m]
+                W, r, C = U @ W, U @ r, U @ C @ U.T
             CiW = np.linalg.solve(C, W)
             A += W.T @ CiW
-            b += CiW.T @ (xbar[j, m] - model.means_[j, m, :, P])
+            b += CiW.T @ r
     return A, b
+
+
+def measure_directions(model, pose_measures: Callable, steps, theta=None) -> np.ndarray:
+    """Per component, the gradient of each style measure at the component's pose on the line.
+
+    ``pose_measures`` maps poses (n, D) to their measures (n, Q), each row on its own (e.g. the
+    style measure of a walk that holds the pose: its hand height, its speed).  The gradient is
+    taken by central differences at ``Z_jm [theta; 1]`` (default the training range's centre), one
+    step ``steps[d]`` per dimension: through the encoder's forward kinematics for hand height, so
+    the estimate reads a take's arm pose as the model's means do, not the take's measured height.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted.
+    pose_measures : callable
+        (n, D) -> (n, Q).
+    steps : array_like (D,)
+        Positive finite difference steps (the model's units).
+    theta : array_like (P,), optional
+
+    Returns
+    -------
+    ndarray (N, M, Q, D)
+
+    Raises
+    ------
+    ValueError
+        Bad steps or theta, or ``pose_measures`` does not return (n, Q) finite values.
+    """
+    model._check_fitted()
+    P = model.n_style_
+    D = model.means_.shape[2]
+    h = np.asarray(steps, dtype=float)
+    if h.shape != (D,) or not np.isfinite(h).all() or np.any(h <= 0):
+        raise ValueError(f"steps must be {D} positive finite values; got shape {h.shape}")
+    theta = 0.5 * (model.style_min_ + model.style_max_) if theta is None else np.atleast_1d(
+        np.asarray(theta, dtype=float))
+    if theta.shape != (P,) or not np.isfinite(theta).all():
+        raise ValueError(f"theta must be {P} finite value(s); got {np.asarray(theta).tolist()}")
+    N, M = model.weights_.shape
+    centres = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0)).reshape(N * M, D)
+    # every component's 2 D perturbed poses in one call: (N M, 2, D, D) -> (2 N M D, D)
+    poses = centres[:, None, None, :] + np.array([1.0, -1.0])[None, :, None, None] * np.diag(h)[None, None]
+    values = np.asarray(pose_measures(poses.reshape(-1, D)), dtype=float)
+    if values.ndim != 2 or values.shape[0] != poses.reshape(-1, D).shape[0] or not np.isfinite(values).all():
+        raise ValueError(f"pose_measures must return finite (n, Q) values for n = {poses.reshape(-1, D).shape[0]} "
+                         f"poses; got shape {values.shape}")
+    values = values.reshape(N * M, 2, D, -1)
+    grad = (values[:, 0] - values[:, 1]) / (2.0 * h[None, :, None])       # (N M, D, Q)
+    return np.moveaxis(grad, 1, 2).reshape(N, M, -1, D)
 
 
 @dataclass
@@ -282,3 +403,47 @@ def estimate_style_between_takes(model, X, spread: TakeSpread, init=None, n_iter
     far = np.maximum(theta - lo, hi - theta)
     ranges = 0.5 * np.diag(A) * far ** 2
     return BetweenTakeEstimate(theta, A, ranges, steps, converged)
+
+
+#: Frames of the walk that holds one pose (:func:`held_pose_measures`): a speed needs two frames' travel.
+HOLD_FRAMES = 3
+
+
+def held_pose_measures(encoder, measures, n_frames: int = HOLD_FRAMES) -> Callable:
+    """``pose_measures`` of :func:`measure_directions`: each pose's style measures on a walk that holds it.
+
+    Each pose (a row of ``X``) is decoded by the encoder as ``n_frames`` identical frames (the root
+    moving at the pose's velocity), and measured by :data:`sdtg.motion.styles.STYLE_MEASURES`: its
+    hand height above the hips through forward kinematics, its speed from the root's travel.
+
+    Parameters
+    ----------
+    encoder : PoseEncoder
+        Fitted (the encoder the model was trained through).
+    measures : sequence of str
+        Names in :data:`~sdtg.motion.styles.STYLE_MEASURES`, one per style dimension.
+    n_frames : int
+        Frames of each held walk (>= 2).
+
+    Raises
+    ------
+    ValueError
+        An unknown measure name or ``n_frames`` below 2.
+    """
+    from sdtg.motion.styles import STYLE_MEASURES
+
+    unknown = [m for m in measures if m not in STYLE_MEASURES]
+    if unknown or not measures:
+        raise ValueError(f"measures must be names in STYLE_MEASURES {sorted(STYLE_MEASURES)}; got {list(measures)}")
+    if isinstance(n_frames, bool) or not isinstance(n_frames, numbers.Integral) or n_frames < 2:
+        raise ValueError(f"n_frames must be an integer >= 2; got {n_frames!r}")
+    functions = [STYLE_MEASURES[m] for m in measures]
+
+    def pose_measures(X):
+        X = np.asarray(X, dtype=float)
+        # one short walk per pose: the encoder integrates the root (and smooths the heading) over a walk's
+        # frames, so poses sharing one sequence would move one another's speed
+        walks = encoder.inverse_transform([np.repeat(x[None, :], n_frames, axis=0) for x in X])
+        return np.array([[f(w) for f in functions] for w in walks])
+
+    return pose_measures
