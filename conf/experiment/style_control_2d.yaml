@@ -1,5 +1,5 @@
 # @package _global_
-# Summary: two measured style dimensions (speed, right-hand height): a 3 x 3 grid, calibrated requests in m/s and m, a ramp of both, cross-effects
+# Summary: two measured style dimensions (speed, right-hand height), by the ML trajectory: a 3 x 3 grid, calibrated requests in m/s and m, a ramp of both, cross-effects
 # Style as a physical control with two measured dimensions (issue 23 item 2): theta = (speed,
 # right-hand height), each scaled over the training takes; every take of the folder trains but one
 # per style (data.heldout_takes), a 3 x 3 synthesis grid, a 5 x 5 calibration grid, requests in m/s and m
@@ -9,6 +9,9 @@
 defaults:
   - override /data: bvh
   - override /structure: dtg
+  # the ML trajectory meets the requests and the ramp of both on every seed; the key poses' grid does not
+  # reach the training range's raised hands (docs/style_control.md); synthesis=keypose for the paper's
+  - override /synthesis: mlpg
   - override /hydra/launcher: joblib
 
 data:
