@@ -11,6 +11,17 @@ give (raw theta control, the paper's claim 4), side by side:
   the training takes' measured range; ``calibrated_style_error/<measure>`` per dimension;
 - ``uncalibrated_style_error`` (and ``/<measure>``): the same for raw theta control;
 - ``calibrated_unreachable``: requests beyond what the synthesis reached along the grid;
+- P >= 2: ``calibrated_outside_training_hull``, requests outside the convex hull of the training takes'
+  measured styles (interior on every dimension alone, yet a combination no training take comes near:
+  on the shared walks only one take raises the hand above the middle of its range, at a middling
+  speed, so "fast with a raised hand" is an extrapolation of the fit); each request's
+  ``inside_training_hull`` in the artifact, and the worst miss over the requests inside it,
+  ``calibrated_style_error_in_hull`` and ``calibrated_style_error_<kind>_in_hull`` (``/<measure>`` too);
+- why a request is out of reach (``/<measure>`` per dimension, fractions of the training range):
+  ``calibration_reach`` -- the share of the training range the calibration grid's synthesis covers --
+  and ``calibration_turnover`` -- how far the measure falls back along its own dimension where the
+  map turns over (:func:`sdtg.synthesis.calibration.measure_turnover`; 0 for a monotone map): a low
+  reach with no turnover asks for a wider grid, a turnover caps the reach whatever the grid's box;
 - with ``synthesis.joint_calibration`` (a kind or a list of kinds: ``grid``, ``linear``,
   ``quadratic``): the same requests met through maps fitted jointly over every dimension on the same
   grid (:func:`sdtg.synthesis.calibration.fit_joint_calibration`: a cross-effect or an interaction
@@ -41,11 +52,14 @@ ARTIFACT = "calibration.json"
 #: Per-dimension metrics: ``<prefix><measure>``.
 #: ``synthesis.joint_calibration`` kinds (:data:`sdtg.synthesis.calibration.JOINT_KINDS`).
 JOINT_KINDS = ("grid", "linear", "quadratic")
-PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/",
-                          *(f"calibrated_style_error_{k}/" for k in JOINT_KINDS))
+PER_DIMENSION_PREFIXES = ("calibrated_style_error/", "uncalibrated_style_error/", "calibration_reach/",
+                          "calibration_turnover/", "calibrated_style_error_in_hull/",
+                          *(f"calibrated_style_error_{k}/" for k in JOINT_KINDS),
+                          *(f"calibrated_style_error_{k}_in_hull/" for k in JOINT_KINDS))
 #: The metrics of the joint calibrations, one pair per kind.
 JOINT_METRICS = tuple(f"{name}_{k}" for k in JOINT_KINDS for name in ("calibrated_style_error",
-                                                                      "calibrated_unreachable"))
+                                                                      "calibrated_unreachable")) + \
+    tuple(f"calibrated_style_error_{k}_in_hull" for k in JOINT_KINDS)
 
 
 def parse_joint_calibration(value) -> list[str]:
@@ -136,7 +150,7 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
     dict or None
         The record written to ``calibration.json``; None without requests.
     """
-    from sdtg.synthesis.calibration import StyleCalibration, fit_joint_calibration
+    from sdtg.synthesis.calibration import StyleCalibration, fit_joint_calibration, measure_turnover
 
     P = len(measures)
     train_measured = np.asarray(train_measured, dtype=float).reshape(-1, P)
@@ -153,7 +167,8 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
     # raw theta control: theta read off the straight line through the training takes (per dimension)
     slope = np.array([np.polyfit(train_thetas[:, p], train_measured[:, p], 1) for p in range(P)])   # (P, 2)
     requests = []
-    for target in targets:
+    inside = _inside_hull(train_measured, targets, span)
+    for target, in_hull in zip(targets, inside):
         theta_cal, reachable = cal.theta_for(target)
         theta_raw = (target - slope[:, 1]) / np.where(slope[:, 0] != 0, slope[:, 0], np.nan)
         got_cal = _measure_all(measures, synthesise(theta_cal))
@@ -163,7 +178,8 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
                          "reachable": reachable.tolist(), "measured_calibrated": got_cal.tolist(),
                          "error_calibrated": (np.abs(got_cal - target) / span).tolist(),
                          "theta_raw": theta_raw.tolist(), "measured_raw": got_raw.tolist(),
-                         "error_raw": (np.abs(got_raw - target) / span).tolist()})
+                         "error_raw": (np.abs(got_raw - target) / span).tolist(),
+                         "inside_training_hull": bool(in_hull)})
         for kind, jc in joint_cals.items():
             theta_joint, joint_reachable = jc.theta_for(target)
             got_joint = _measure_all(measures, synthesise(theta_joint))
@@ -176,21 +192,65 @@ def calibrated_requests(synthesise: Callable, grid, grid_motions, train_thetas, 
         into[f"calibrated_unreachable_{kind}"] = int(sum(not all(r[f"reachable_{kind}"]) for r in requests))
     for key, name in errors_of:
         errors = np.array([r[key] for r in requests])                # (R, P)
-        for p, m in enumerate(measures):
-            if np.isfinite(errors[:, p]).all():
-                into[f"{name}/{m}"] = float(errors[:, p].max())
-        if np.isfinite(errors).all():
-            into[name] = float(errors.max())
+        parts = [(name, errors)]
+        if P > 1 and key != "error_raw" and inside.any():
+            parts.append((f"{name}_in_hull", errors[inside]))
+        for metric, rows in parts:
+            for p, m in enumerate(measures):
+                if np.isfinite(rows[:, p]).all():
+                    into[f"{metric}/{m}"] = float(rows[:, p].max())
+            if np.isfinite(rows).all():
+                into[metric] = float(rows.max())
     into["calibrated_unreachable"] = int(sum(not all(r["reachable"]) for r in requests))
+    if P > 1:
+        into["calibrated_outside_training_hull"] = int((~inside).sum())
+    reach, turnover = _reach_and_turnover(np.array(grid).reshape(-1, P), grid_measured.reshape(-1, P), train_range,
+                                          measure_turnover)
+    for name, values in (("calibration_reach", reach), ("calibration_turnover", turnover)):
+        for p, m in enumerate(measures):
+            into[f"{name}/{m}"] = float(values[p])
+    into["calibration_reach"], into["calibration_turnover"] = float(reach.min()), float(turnover.max())
     effects = _effects(np.array(grid), grid_measured, into) if P > 1 else None
     record = {"measures": list(measures), "train_range": train_range.tolist(), "effects": effects,
               "knots": [{"theta": k.tolist(), "measured": v.tolist(), "increasing": bool(up)}
                         for k, v, up in zip(cal.thetas_, cal.values_, cal.increasing_)],
-              "error_unit": "fraction of the training takes' measured range", "requests": requests}
+              "error_unit": "fraction of the training takes' measured range", "requests": requests,
+              # the synthesis' own measures at every calibration theta, before any monotone fit
+              "grid": {"thetas": np.array(grid).reshape(-1, P).tolist(),
+                       "measured": grid_measured.reshape(-1, P).tolist()},
+              "reach": reach.tolist(), "turnover": turnover.tolist()}
     if joint_cals:
         record["joint"] = {kind: _joint_record(jc) for kind, jc in joint_cals.items()}
     (Path(art) / ARTIFACT).write_text(json.dumps(record, indent=2, default=float))
     return record
+
+
+def _inside_hull(train_measured: np.ndarray, targets: np.ndarray, span: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """(R,) whether each request lies in the convex hull of the training takes' measured styles (each
+    dimension scaled by its training range): a convex combination of the takes meets it (non-negative
+    least squares of the takes' styles with a row for the weights' sum), which also holds for too few
+    takes to span the plane (a segment between two takes)."""
+    from scipy.optimize import nnls
+
+    lo = train_measured.min(axis=0)
+    scaled = (train_measured - lo) / span                           # (K, P)
+    weight = 1e3                                                    # the weights' sum held at 1 far more firmly
+    A = np.vstack([scaled.T, np.full(len(scaled), weight)])
+    inside = []
+    for t in (targets - lo) / span:
+        residual = nnls(A, np.append(t, weight))[1]
+        inside.append(residual <= tol)
+    return np.array(inside, dtype=bool)
+
+
+def _reach_and_turnover(grid: np.ndarray, measured: np.ndarray, train_range: np.ndarray,
+                        turnover_of: Callable) -> tuple[np.ndarray, np.ndarray]:
+    """Per dimension, the share of the training range that the grid's synthesised measures cover, and the
+    measure's turnover along its own dimension, as a fraction of the training range."""
+    span = train_range[:, 1] - train_range[:, 0]
+    lo, hi = np.nanmin(measured, axis=0), np.nanmax(measured, axis=0)
+    covered = np.clip(np.minimum(hi, train_range[:, 1]) - np.maximum(lo, train_range[:, 0]), 0.0, None)
+    return covered / span, turnover_of(grid, measured) / span
 
 
 def _joint_record(jc) -> dict:
