@@ -247,8 +247,12 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
     _choice("synthesis.floor", sy.get("floor", False), (True, False))
     _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
+    _choice("synthesis.keypose_tangents", sy.get("keypose_tangents", "velocity"), ("velocity", "limited", "spline"))
     _int("synthesis.mean_phase_bins", sy.get("mean_phase_bins", 0), 0)
     _choice("synthesis.mean_phase_interpolate", sy.get("mean_phase_interpolate", False), (True, False))
+    _choice("synthesis.mean_phase_context", sy.get("mean_phase_context", False), (True, False))
+    _choice("synthesis.keypose_phase_context", sy.get("keypose_phase_context", False), (True, False))
+    _real("synthesis.keypose_min_key_frames", sy.get("keypose_min_key_frames", 0), 0.0)
     _choice("synthesis.heading_hold", sy.get("heading_hold", False), (True, False))   # a global root ignores it
 
 
