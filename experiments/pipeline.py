@@ -27,12 +27,14 @@ from experiments.heldout_styles import KIND_METRICS as PLACEMENT_KIND_METRICS
 from experiments.heldout_styles import LABEL_METRIC as PLACEMENT_LABEL_METRIC
 from experiments.heldout_styles import PER_DIMENSION_PREFIXES as PLACEMENT_PREFIXES
 from experiments.heldout_styles import place_heldout, record_placements, take_spread
+from experiments.style_path_run import METRICS as STYLE_PATH_METRICS
 from experiments.style_path_run import PER_DIMENSION_PREFIXES as STYLE_PATH_PREFIXES
 from experiments.style_path_run import run_style_path
 from experiments.training_features import FEATURES_ARTIFACT, write_features
 from sdtg.metrics.aggregate import finite_mean
 from sdtg.metrics.cost import peak_rss_mb, reset_peak_rss
 from sdtg.metrics.gait_reference import GAIT_KEYS, TRAIN_KEYS, grid_gait
+from sdtg.metrics.subspace_ceiling import SUBSPACE_KEYS
 from sdtg.metrics.heldout import heldout_motion_errors, style_estimate_errors
 from sdtg.metrics.motion_quality import foot_locked, grid_plausibility, motion_quality
 from sdtg.metrics.style_control import (interpolation_test, reproduction_test, speed_test, style_measure,
@@ -83,6 +85,8 @@ FINAL_METRICS = (
     *GAIT_KEYS, *(f"{k}_train" for k in TRAIN_KEYS),
     # synthesis.heading_hold: the turning per 10 m the model made before the hold corrected it
     "heading_unheld_deg_per_10m",
+    # PCA structures: the training takes projected to the subspace, measured against themselves
+    *(f"subspace_{k}" for k in SUBSPACE_KEYS),
     "contact_height_cm_used", "contact_speed_m_s_used", "skate_speed_cm_s_used",
     # the same per kind of held-out take
     *HELDOUT_KIND_METRICS,
@@ -90,12 +94,14 @@ FINAL_METRICS = (
     "heldout_style_spearman", "heldout_style_not_placeable", *PLACEMENT_KIND_METRICS, PLACEMENT_LABEL_METRIC,
     # requests in the measure's unit (synthesis.targets) through the calibration, beside raw theta control
     "calibrated_style_error", "uncalibrated_style_error", "calibrated_unreachable",
+    # why a request is out of reach: the share of the training range the calibration grid covers, the map's turnover
+    "calibration_reach", "calibration_turnover", "calibrated_outside_training_hull", "calibrated_style_error_in_hull",
     # the same requests through maps fitted jointly over the dimensions (synthesis.joint_calibration)
     *JOINT_CALIBRATION_METRICS,
     # P >= 2: the largest cross-effect of a style dimension on another's measure over its direct effect
     "style_cross_effect",
     # synthesis.style_path: the per-cycle style of a walk whose theta follows keyframes, against the requested curve
-    "style_path_error", "calibrated_style_path_error",
+    *STYLE_PATH_METRICS,
 )
 #: Per-theta metrics: ``synth_measure/<theta>`` and ``synth_target/<theta>`` (measure units),
 #: ``synth_speed/<theta>`` and ``synth_speed_target/<theta>`` (m/s), and every gait figure
@@ -181,7 +187,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
             after_fit.run("model.save", _save_model, fit.model, art)
         held_scores = after_fit.run("score", _score, fit.model, enc, into=metrics)
         # each held-out take's style estimated once: the estimate error below and the placements share it
-        spread = (after_fit.run("take spread", take_spread, fit.model, enc.X, enc.thetas, cfg["metrics"])
+        spread = (after_fit.run("take spread", take_spread, fit.model, enc.X, enc.thetas, cfg["metrics"],
+                                enc.encoder, style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])))
                   if enc.X_held else None)
         placements = after_fit.run("style estimates", place_heldout, fit.model, enc.X_held, data, spread)
         if cfg["metrics"].get("heldout_attribution", False) and enc.X_held:
@@ -197,6 +204,8 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
     thresholds = contact_thresholds(enc.train_decoded, cfg["metrics"])          # metrics
     metrics.update(thresholds_metrics(thresholds))
     metrics.update(_quality(enc.train_decoded, thresholds, TRAIN_QUALITY))
+    if not fit.outcome.failed and hasattr(getattr(fit.model, "learner_", None), "project"):
+        after_fit.run("subspace ceiling", _subspace_ceiling, fit.model, enc, thresholds, into=metrics)
     if synthesis is not None:
         # the grid is measured before the held-out takes are synthesised: a crash there keeps the grid's metrics
         record = after_fit.run("metrics", _measure_synthesis, synthesis, fit.model, enc, data, cfg, art,
@@ -516,7 +525,8 @@ def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None =
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
                           mode=scfg["mixture"], method=scfg.get("method", "keypose"),
                           contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
-                          cycle=scfg.get("cycle", "probable"), **(side or _SideModels()).synthesize_kwargs())
+                          cycle=scfg.get("cycle", "probable"), keypose_tangents=scfg.get("keypose_tangents", "velocity"),
+                          **(side or _SideModels()).synthesize_kwargs())
 
 
 def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _SideModels:
@@ -556,12 +566,15 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
 
         side.phase_means = PhaseMeans.learn(model, enc.X, enc.thetas, phase_bins=int(scfg["mean_phase_bins"]),
                                             interpolate=bool(scfg.get("mean_phase_interpolate", False)),
-                                            passes_only=bool(scfg.get("mean_phase_passes", False)))
+                                            passes_only=bool(scfg.get("mean_phase_passes", False)),
+                                            context=bool(scfg.get("mean_phase_context", False)))
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
 
         side.phase_keys = PhaseKeyPoses.learn(model, enc.X, enc.thetas,
-                                              phase_bins=int(scfg["keypose_phase_bins"]))
+                                              phase_bins=int(scfg["keypose_phase_bins"]),
+                                              context=bool(scfg.get("keypose_phase_context", False)),
+                                              min_key_frames=float(scfg.get("keypose_min_key_frames", 0)))
     if scfg.get("heading_hold", False):
         from sdtg.synthesis.heading_hold import TurningTarget, heading_dims
 
@@ -615,6 +628,14 @@ SYNTH_QUALITY = {"skate_ratio": "skate_ratio_synth", "slide_speed_cm_s": "slide_
                  "penetration_ratio": "penetration_ratio"}
 LOCKED_QUALITY = {"skate_ratio": "skate_ratio_synth_locked",
                   "median_contact_speed_cm_s": "median_contact_speed_cm_s_synth_locked"}
+
+
+def _subspace_ceiling(model, enc: _Encoded, thresholds, into: dict) -> None:
+    """The training takes projected to a PCA model's subspace, decoded and measured against themselves
+    (``subspace_*``, :func:`sdtg.metrics.subspace_ceiling.subspace_gait`): the foot detail the subspace keeps."""
+    from sdtg.metrics.subspace_ceiling import subspace_gait
+
+    into.update(subspace_gait(model.learner_, enc.encoder, enc.X, enc.train_decoded, thresholds))
 
 
 def contact_thresholds(captures, mcfg: Mapping):

@@ -248,9 +248,13 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
     _choice("synthesis.floor", sy.get("floor", False), (True, False))
     _int("synthesis.keypose_phase_bins", sy.get("keypose_phase_bins", 0), 0)
+    _choice("synthesis.keypose_tangents", sy.get("keypose_tangents", "velocity"), ("velocity", "limited", "spline"))
     _int("synthesis.mean_phase_bins", sy.get("mean_phase_bins", 0), 0)
     _choice("synthesis.mean_phase_interpolate", sy.get("mean_phase_interpolate", False), (True, False))
     _choice("synthesis.mean_phase_passes", sy.get("mean_phase_passes", False), (True, False))
+    _choice("synthesis.mean_phase_context", sy.get("mean_phase_context", False), (True, False))
+    _choice("synthesis.keypose_phase_context", sy.get("keypose_phase_context", False), (True, False))
+    _real("synthesis.keypose_min_key_frames", sy.get("keypose_min_key_frames", 0), 0.0)
     _choice("synthesis.heading_hold", sy.get("heading_hold", False), (True, False))   # a global root ignores it
 
 
@@ -266,6 +270,11 @@ def _check_metrics(m: Mapping) -> None:
     if float(m.get("between_takes_shrinkage", 0.2)) > 1.0:
         raise ConfigError("metrics.between_takes_shrinkage", m.get("between_takes_shrinkage"),
                           "expected a number in [0, 1] (the identity's weight in the take deviations' correlation)")
+    # sdtg.model.between_takes.RESIDUALS (checked here without importing numpy)
+    _choice("metrics.between_takes_residuals", m.get("between_takes_residuals", "in_sample"),
+            ("in_sample", "leave_one_out"))
+    # experiments.heldout_styles.DIRECTIONS
+    _choice("metrics.between_takes_directions", m.get("between_takes_directions", "all"), ("all", "measures"))
 
 
 def _check_style_measure(m: Mapping) -> None:

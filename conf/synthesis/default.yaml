@@ -22,5 +22,9 @@ floor: true                  # mlpg only: no foot under the captures' floor, pla
 mean_phase_bins: 3           # mlpg only: B >= 1 = each frame's means shifted by the mean residual of its part (of B) of its state's hold, so a state that spans a swing rises and falls (sdtg.synthesis.PhaseMeans; docs/long_walks.md); 0 = the states' means on every frame of their hold
 mean_phase_interpolate: true   # mlpg only: the frames' means a straight line between the parts' middle frames instead of one step per part
 mean_phase_passes: true      # mlpg only: learn the parts' means from whole passes through a state only (sdtg.synthesis.passing_frames: no take-end runs, no returns j-k-j); false = every run
+mean_phase_context: false    # mlpg only: the phase means per visit context too (the states before and after the run, sdtg.synthesis.visit_context), so a state the training takes visit in two parts of their cycle is not their blend (docs/long_walks.md, PCA-10)
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
+keypose_tangents: velocity   # keypose only: the Hermite curve's slopes at the key poses: velocity (the paper: the keys' velocity dims) | limited (those limited so no interval overshoots its keys, Fritsch-Carlson) | spline (a C2 cubic spline through the keys) (sdtg.synthesis.tangents)
+keypose_phase_context: false  # keypose only: the phase key poses per visit context too (as mean_phase_context for mlpg)
+keypose_min_key_frames: 0    # keypose only: no two key poses of a hold closer than this many frames (a short hold's parts merged into fewer keys); 0 = B keys per hold
 heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m
