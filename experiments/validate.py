@@ -231,7 +231,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
         for v in (t if isinstance(t, Sequence) and not isinstance(t, str) else [t]):
             _real(f"synthesis.thetas[{i}]", v, lo=float("-inf"))
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
-    _choice("synthesis.cycle", sy.get("cycle", "probable"), ("mean", "probable"))
+    _choice("synthesis.cycle", sy.get("cycle", "probable"), ("mean", "probable", "jump"))
     method = _choice("synthesis.method", sy.get("method", "keypose"), ("keypose", "mlpg"))
     _choice("synthesis.mixture", sy.get("mixture"),
             ("dominant", "weighted") if method == "keypose" else ("dominant", "em"))
@@ -242,6 +242,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
                           "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
     _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
     _int("synthesis.planted_phase_bins", sy.get("planted_phase_bins", 3), 1)
+    _choice("synthesis.planted_by_style", sy.get("planted_by_style", False), (True, False))
     # on by default for the ML trajectory; the keypose method ignores them (and mlpg the phase key poses)
     _choice("synthesis.accelerations", sy.get("accelerations", False), (True, False))
     _int("synthesis.accelerations_phase_bins", sy.get("accelerations_phase_bins", 3), 1)
@@ -250,6 +251,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _choice("synthesis.keypose_tangents", sy.get("keypose_tangents", "velocity"), ("velocity", "limited", "spline"))
     _int("synthesis.mean_phase_bins", sy.get("mean_phase_bins", 0), 0)
     _choice("synthesis.mean_phase_interpolate", sy.get("mean_phase_interpolate", False), (True, False))
+    _choice("synthesis.mean_phase_passes", sy.get("mean_phase_passes", False), (True, False))
     _choice("synthesis.mean_phase_context", sy.get("mean_phase_context", False), (True, False))
     _choice("synthesis.keypose_phase_context", sy.get("keypose_phase_context", False), (True, False))
     _real("synthesis.keypose_min_key_frames", sy.get("keypose_min_key_frames", 0), 0.0)

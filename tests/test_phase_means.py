@@ -33,20 +33,27 @@ def test_residuals_are_the_mean_of_each_part_of_each_hold_less_the_dominant_mean
     N, M, d = 3, 2, 4
     means = rng.normal(size=(N, M, d, 2))
     weights = rng.dirichlet(np.ones(M), size=N)
-    seqs = [rng.normal(size=(60, d)), rng.normal(size=(45, d))]
-    paths = [np.repeat(rng.integers(0, N, size=12), 5)[:60], np.repeat(rng.integers(0, N, size=9), 5)[:45]]
+    # rings 0 -> 1 -> 2 with returns (1 2 1, 0 1 0, 2 0 2) among the passes, runs of 2-7 frames
+    rings = [[0, 1, 2, 1, 2, 0, 1, 2, 0, 1, 0, 1, 2], [2, 0, 1, 2, 0, 2, 0, 1, 2, 0]]
+    paths = [np.repeat(r, rng.integers(2, 8, size=len(r))) for r in rings]
+    seqs = [rng.normal(size=(len(q), d)) for q in paths]
     model = _FixedPaths(list(zip(seqs, paths)), means, weights)
-    pm = PhaseMeans.learn(model, seqs, [[0.0], [0.0]], phase_bins=2, min_frames=1)
     dominant = means[np.arange(N), np.argmax(weights, axis=1), :, 1]        # at theta = 0: the constant column
-    groups = {}
-    for q, x in zip(paths, seqs):
-        for t, (j, b) in enumerate(zip(q, hold_bins(q, 2))):
-            groups.setdefault((j, b), []).append(x[t] - dominant[j])
-    assert len(groups) == 6
-    for (j, b), r in groups.items():
-        # one style seen: the residual is the group's mean at any theta
-        np.testing.assert_allclose(pm.residuals([0.7])[j, b], np.mean(r, axis=0), rtol=1e-9, atol=1e-12)
-        assert pm.counts[j, b] == len(r)
+    for passes_only in (False, True):       # every run (as before), or whole passes only (the default)
+        pm = PhaseMeans.learn(model, seqs, [[0.0], [0.0]], phase_bins=2, min_frames=1, passes_only=passes_only)
+        groups = {}
+        for q, x in zip(paths, seqs):
+            runs = np.r_[0, np.flatnonzero(np.diff(q)) + 1, q.size]
+            for k, (a, e) in enumerate(zip(runs[:-1], runs[1:])):
+                if passes_only and (k == 0 or e == q.size or q[runs[k - 1]] == q[e]):
+                    continue                # a cut end, or a return j, k, j (three states are visited)
+                for t, (j, b) in zip(range(a, e), zip(q[a:e], hold_bins(q, 2)[a:e])):
+                    groups.setdefault((j, b), []).append(x[t] - dominant[j])
+        assert len(groups) == 6
+        for (j, b), r in groups.items():
+            # one style seen: the residual is the group's mean at any theta
+            np.testing.assert_allclose(pm.residuals([0.7])[j, b], np.mean(r, axis=0), rtol=1e-9, atol=1e-12)
+            assert pm.counts[j, b] == len(r)
 
 
 def test_residuals_are_the_line_through_each_styles_part_means():
@@ -248,8 +255,9 @@ def _two_visit_takes():
 
 def test_phase_means_per_visit_context_give_each_visit_its_own_mean_and_the_state_the_blend():
     model, x, q = _two_visit_takes()
-    plain = PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1)
-    ctx = PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True)
+    # every run (passes_only=False): the state's blend is then exactly the two visits' (the takes' cut ends too)
+    plain = PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, passes_only=False)
+    ctx = PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, passes_only=False)
     np.testing.assert_allclose(plain.residuals([0.0])[1, 0], [0.0], atol=1e-12)      # the blend of +5 and -5
     up, down = np.repeat([0, 1, 2], 4), np.repeat([2, 1, 0], 4)
     np.testing.assert_allclose(plain.frame_offsets(up, [0.0])[4:8, 0], 0.0, atol=1e-12)
@@ -269,7 +277,7 @@ def test_phase_means_per_visit_context_give_each_visit_its_own_mean_and_the_stat
 def test_a_context_seen_in_fewer_than_min_frames_falls_back_on_its_state():
     model, x, q = _two_visit_takes()
     # the 'up' visits of state 1 each last 4 frames, 24 in all at 6 cycles: with min_frames above that, none is used
-    assert PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, min_frames=25) \
+    assert PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, min_frames=25, passes_only=False) \
         .frame_offsets(np.repeat([0, 1, 2], 4), [0.0])[5, 0] == pytest.approx(0.0, abs=1e-12)
-    assert PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, min_frames=24) \
+    assert PhaseMeans.learn(model, [x], [[0.0]], phase_bins=1, context=True, min_frames=24, passes_only=False) \
         .frame_offsets(np.repeat([0, 1, 2], 4), [0.0])[5, 0] == pytest.approx(5.0)

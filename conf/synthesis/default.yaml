@@ -7,7 +7,7 @@ calibration_thetas: null     # the grid the calibration is fitted on (synthesise
 joint_calibration: null      # also meet targets through maps fitted jointly over the dimensions (P >= 2: cross-effects): null | grid | linear | quadratic | a list of them
 style_path: null             # a walk whose theta follows keyframes (cycles), e.g. {times: [0, 8], thetas: [0, 1], n_cycles: 8}
 n_cycles: 8                  # repetitions of the gait cycle in the state path (>= 8: long enough to see a walk curve, issue 21)
-cycle: mean                  # mean (best mean log-probability per transition) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
+cycle: jump                  # jump (best mean log-probability per transition of the jump chain, self-loops removed: keeps a long-held state, docs/long_walks.md) | mean (of the chain itself: skipped the landing state at N = 16) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
 method: keypose              # keypose (paper: Hermite curve through state means) | mlpg (ML trajectory, uses the covariances)
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
 max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a one-state model has a_jj = 1
@@ -15,11 +15,13 @@ foot_lock: false             # also measure the synthesis after pinning planted 
 planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.synthesis.planted_feet)
 planted_sigma_m_s: 0.02      # the constraint's standard deviation of a planted foot's speed, m/s
 planted_phase_bins: 3        # contact probabilities per third of each state's hold (1: per state)
+planted_by_style: true       # those probabilities as lines in theta, so a foot is planted where the style lands it (StateContacts.phase_lines; docs/long_walks.md); false = pooled over the styles
 accelerations: true          # mlpg only: the states' accelerations as a delta-delta window (sdtg.synthesis.StateAccelerations): swings that do not stomp (docs/long_walks.md)
 accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1: per state)
 floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
 mean_phase_bins: 3           # mlpg only: B >= 1 = each frame's means shifted by the mean residual of its part (of B) of its state's hold, so a state that spans a swing rises and falls (sdtg.synthesis.PhaseMeans; docs/long_walks.md); 0 = the states' means on every frame of their hold
 mean_phase_interpolate: true   # mlpg only: the frames' means a straight line between the parts' middle frames instead of one step per part
+mean_phase_passes: true      # mlpg only: learn the parts' means from whole passes through a state only (sdtg.synthesis.passing_frames: no take-end runs, no returns j-k-j); false = every run
 mean_phase_context: false    # mlpg only: the phase means per visit context too (the states before and after the run, sdtg.synthesis.visit_context), so a state the training takes visit in two parts of their cycle is not their blend (docs/long_walks.md, PCA-10)
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
 keypose_tangents: velocity   # keypose only: the Hermite curve's slopes at the key poses: velocity (the paper: the keys' velocity dims) | limited (those limited so no interval overshoots its keys, Fritsch-Carlson) | spline (a C2 cubic spline through the keys) (sdtg.synthesis.tangents)

@@ -64,13 +64,17 @@ def synthesis_label(params: dict) -> str:
         spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
                 + held)
-    label = "mlpg" + (" + planted" if str(params.get("synthesis.planted_feet")) == "True" else "")
+    planted = str(params.get("synthesis.planted_feet")) == "True"
+    label = "mlpg" + (" + planted" if planted else "")
+    label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
     terms = [t for t in ("accelerations", "floor") if str(params.get(f"synthesis.{t}")) == "True"]
     bins = _count_param(params, "synthesis.mean_phase_bins")
-    smooth = " (lines)" if str(params.get("synthesis.mean_phase_interpolate")) == "True" else ""
+    smooth = [w for w, key in (("lines", "mean_phase_interpolate"), ("passes", "mean_phase_passes"))
+              if str(params.get(f"synthesis.{key}")) == "True"]
     visits = " per visit" if str(params.get("synthesis.mean_phase_context")) == "True" else ""
-    terms += [f"{bins} means per state{smooth}{visits}"] if bins else []
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held
+    terms += [f"{bins} means per state" + (f" ({', '.join(smooth)})" if smooth else "") + visits] if bins else []
+    jump = " + jump cycle" if str(params.get("synthesis.cycle")) == "jump" else ""
+    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sdtg.synthesis.contacts import PHASE_BINS, hold_bins
+from sdtg.synthesis.contacts import PHASE_BINS, hold_bins, passing_frames
 from sdtg.synthesis.phase_statistics import lines_at, phase_regression
 from sdtg.synthesis.visit_context import context_groups, context_lines, run_contexts
 
@@ -109,7 +109,8 @@ class PhaseMeans:
 
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
-              min_frames: int = MIN_FRAMES, interpolate: bool = False, context: bool = False) -> "PhaseMeans":
+              min_frames: int = MIN_FRAMES, interpolate: bool = False, passes_only: bool = True,
+              context: bool = False) -> "PhaseMeans":
         """The mean residual of each state's parts of hold, along the training takes' Viterbi paths.
 
         Parameters
@@ -127,6 +128,13 @@ class PhaseMeans:
             pooled one of all states).
         interpolate : bool
             The attribute.
+        passes_only : bool
+            Learn each part's residual from the frames of whole passes through the state only
+            (:func:`~sdtg.synthesis.contacts.passing_frames`): a take's first and last run and a
+            path's returns into the state it came from lie at another phase of the gait than their
+            part of the hold says, and their average blurred a swing's peak into its fall (a
+            falling foot drops in 2-3 frames where the next state's first part mixes passes and
+            returns).  False: every frame of every run (as before).
         context : bool
             Also learn the lines per visit context (the states before and after the run,
             :mod:`~sdtg.synthesis.visit_context`), so a state the training takes visit in two parts
@@ -140,11 +148,12 @@ class PhaseMeans:
         S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
         paths = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
         return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames,
-                              interpolate=interpolate, context=context)
+                              interpolate=interpolate, passes_only=passes_only, context=context)
 
     @classmethod
     def from_paths(cls, model, paths, sequences, styles, *, phase_bins: int = PHASE_BINS,
-                   min_frames: int = MIN_FRAMES, interpolate: bool = False, context: bool = False) -> "PhaseMeans":
+                   min_frames: int = MIN_FRAMES, interpolate: bool = False, passes_only: bool = True,
+                   context: bool = False) -> "PhaseMeans":
         """:meth:`learn` along given state paths (one per sequence)."""
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -153,7 +162,7 @@ class PhaseMeans:
         dominant = model.means_[np.arange(model.n_states), np.argmax(model.weights_, axis=1)]   # (N, D, P+1)
         if S.shape[1] + 1 != dominant.shape[-1]:
             raise ValueError(f"styles have {S.shape[1]} value(s) each; the model's means take {dominant.shape[-1] - 1}")
-        residuals, z, states, bins, contexts = [], [], [], [], []
+        residuals, z, states, bins, passes, contexts = [], [], [], [], [], []
         for q, x, s in zip(paths, sequences, S):
             q, x = np.asarray(q, dtype=int), np.asarray(x, dtype=float)
             if len(q) != len(x):
@@ -163,9 +172,11 @@ class PhaseMeans:
             z.append(np.broadcast_to(omega, (len(x), omega.size)))
             states.append(q)
             bins.append(hold_bins(q, B))
+            passes.append(passing_frames(q) if passes_only else np.ones(q.size, dtype=bool))
             contexts.append(run_contexts(q))       # per take: a take's first run has no predecessor
         r, zz, b = np.concatenate(residuals), np.concatenate(z), np.concatenate(bins)
-        coef, _, counts = phase_regression(r, zz, np.concatenate(states), b, model.n_states, B, min_frames)
+        coef, _, counts = phase_regression(r, zz, np.concatenate(states), b, model.n_states, B, min_frames,
+                                           binned=np.concatenate(passes))
         if not context:
             return cls(coef, counts, interpolate, min_frames=min_frames)
         keys, ccoef, ccounts = context_lines(r, zz, np.concatenate(contexts), b, B)
