@@ -104,6 +104,20 @@ def _runs(uri, experiment, pair, n_states, seed, structure="dtg", data=None):
     return next(iter(out.values()), {})
 
 
+def _synth_file(artifacts: Path, theta: str) -> Path:
+    """The run's ``synth/theta_<t>.bvh`` whose t equals ``theta`` as a number (``1`` and ``1.0`` alike)."""
+    files = sorted((artifacts / "synth").glob("theta_*.bvh"))
+    for f in files:
+        try:
+            if float(f.stem[len("theta_"):]) == float(theta):
+                return f
+        except ValueError:  # a P >= 2 grid's "theta_a,b": compared as text
+            if f.stem[len("theta_"):] == theta:
+                return f
+    have = ", ".join(f.stem[len("theta_"):] for f in files) or "none"
+    raise SystemExit(f"--theta {theta}: no synthesis {artifacts / 'synth'}/theta_{theta}.bvh (the run has: {have})")
+
+
 def main(argv=None) -> int:
     from experiments.plots import root_top_view, stick_figures
     from sdtg.motion.bvh import read_bvh
@@ -131,8 +145,8 @@ def main(argv=None) -> int:
     files = tuple(json.loads(p["data.files"]))
     features = tuple(sorted((k.split(".", 1)[1], v) for k, v in p.items() if k.startswith("features.")))
     captures, floor = _captures(p["data.folder"], files, features, str(p.get("data.unit", "")))
-    motions = [read_bvh(_artifact_dir(runs[k].info.artifact_uri) / "synth" / f"theta_{args.theta}.bvh",
-                        unit=captures[0].unit) for k in labels]
+    motions = [read_bvh(_synth_file(_artifact_dir(runs[k].info.artifact_uri), args.theta), unit=captures[0].unit)
+               for k in labels]
     title = (f"{p.get('data.label', '')}: {' / '.join(_short(f) for f in files)}, {args.structure} N={args.n_states} "
              f"seed {args.seed}, theta={args.theta}")
     args.out.mkdir(parents=True, exist_ok=True)
