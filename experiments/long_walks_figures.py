@@ -114,7 +114,8 @@ def _synth_file(artifacts: Path, theta: str) -> Path:
         except ValueError:  # a P >= 2 grid's "theta_a,b": compared as text
             if f.stem[len("theta_"):] == theta:
                 return f
-    have = ", ".join(f.stem[len("theta_"):] for f in files) or "none"
+    names = [f.stem[len("theta_"):] for f in files]
+    have = ", ".join(sorted(names, key=lambda t: (0, float(t), "") if t.replace(".", "", 1).isdigit() else (1, 0.0, t)))
     raise SystemExit(f"--theta {theta}: no synthesis {artifacts / 'synth'}/theta_{theta}.bvh (the run has: {have})")
 
 
