@@ -544,18 +544,22 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
     height, speed = mcfg.get("contact_height_cm"), mcfg.get("contact_speed_m_s")
     detector = {"height_threshold": HEIGHT_THRESHOLD_M if height is None else height / 100.0,
                 "speed_threshold": SPEED_THRESHOLD_M_S if speed is None else speed}
+    # the least frames per part of a state's hold, alike for the three side models' parts (0: B parts always)
+    min_part_frames = float(scfg.get("min_part_frames", 0))
     if method == "mlpg" and scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
         side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
                                             phase_bins=int(scfg.get("planted_phase_bins", 3)),
-                                            by_style=bool(scfg.get("planted_by_style", False)), **detector)
+                                            by_style=bool(scfg.get("planted_by_style", False)),
+                                            min_part_frames=min_part_frames, **detector)
         (art / "state_contacts.json").write_text(json.dumps(side.contacts.to_dict(), indent=2))
     if method == "mlpg" and scfg.get("accelerations", False):
         from sdtg.synthesis import StateAccelerations
 
         side.accelerations = StateAccelerations.learn(model, enc.encoder, enc.X, enc.thetas,
-                                                      phase_bins=int(scfg.get("accelerations_phase_bins", 3)))
+                                                      phase_bins=int(scfg.get("accelerations_phase_bins", 3)),
+                                                      min_part_frames=min_part_frames)
     if method == "mlpg" and scfg.get("floor", False):
         from sdtg.synthesis import FloorLevels
 
@@ -567,7 +571,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
         side.phase_means = PhaseMeans.learn(model, enc.X, enc.thetas, phase_bins=int(scfg["mean_phase_bins"]),
                                             interpolate=bool(scfg.get("mean_phase_interpolate", False)),
                                             passes_only=bool(scfg.get("mean_phase_passes", False)),
-                                            context=bool(scfg.get("mean_phase_context", False)))
+                                            context=bool(scfg.get("mean_phase_context", False)),
+                                            min_part_frames=min_part_frames)
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
 

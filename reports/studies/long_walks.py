@@ -74,7 +74,9 @@ def synthesis_label(params: dict) -> str:
     visits = " per visit" if str(params.get("synthesis.mean_phase_context")) == "True" else ""
     terms += [f"{bins} means per state" + (f" ({', '.join(smooth)})" if smooth else "") + visits] if bins else []
     jump = " + jump cycle" if str(params.get("synthesis.cycle")) == "jump" else ""
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump
+    part = pd.to_numeric(params.get("synthesis.min_part_frames"), errors="coerce")
+    parts = f" + parts >= {part:g} frames" if np.isfinite(part) and part > 0 else ""
+    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:

@@ -64,6 +64,9 @@ class StateAccelerations:
         Seconds per frame of the sequences it was learned on (synthesis must use the same).
     counts : ndarray (N, B)
         Training samples behind each Gaussian before any fall-back (0: never visited).
+    min_part_frames : float
+        The least frames per part of a hold (:func:`hold_bins`), in learning and in :meth:`prior`
+        alike; 0: always B parts.
     """
 
     coefficients: np.ndarray
@@ -71,6 +74,7 @@ class StateAccelerations:
     dims: np.ndarray
     frame_time: float
     counts: np.ndarray
+    min_part_frames: float = 0.0
 
     def __post_init__(self):
         self.coefficients = np.asarray(self.coefficients, dtype=float)
@@ -95,7 +99,7 @@ class StateAccelerations:
     @classmethod
     def learn(cls, model, encoder, sequences, styles, *, phase_bins: int = PHASE_BINS,
               style_dependent: bool = False, variance_floor: float = VARIANCE_FLOOR,
-              min_samples: int = MIN_SAMPLES) -> "StateAccelerations":
+              min_samples: int = MIN_SAMPLES, min_part_frames: float = 0.0) -> "StateAccelerations":
         """Learn them from training sequences along their Viterbi paths.
 
         Parameters
@@ -116,6 +120,8 @@ class StateAccelerations:
         min_samples : int
             A part of a hold with fewer samples takes its state's Gaussian (a state with fewer,
             the pooled one of all states).
+        min_part_frames : float
+            The least frames per part of a hold (:func:`hold_bins`); 0: B parts on every hold.
 
         Returns
         -------
@@ -128,12 +134,14 @@ class StateAccelerations:
         dims = np.setdiff1d(np.arange(sequences[0].shape[1]), np.asarray(velocity_idx, dtype=int))
         return cls.from_paths(paths, sequences, S, dims, float(encoder.frame_time_), model.n_states,
                               phase_bins=phase_bins, style_dependent=style_dependent,
-                              variance_floor=variance_floor, min_samples=min_samples)
+                              variance_floor=variance_floor, min_samples=min_samples,
+                              min_part_frames=min_part_frames)
 
     @classmethod
     def from_paths(cls, paths, sequences, styles, dims, frame_time: float, n_states: int, *,
                    phase_bins: int = PHASE_BINS, style_dependent: bool = False,
-                   variance_floor: float = VARIANCE_FLOOR, min_samples: int = MIN_SAMPLES) -> "StateAccelerations":
+                   variance_floor: float = VARIANCE_FLOOR, min_samples: int = MIN_SAMPLES,
+                   min_part_frames: float = 0.0) -> "StateAccelerations":
         """Learn them from given state paths (one per sequence); :meth:`learn`'s parameters.
 
         Frame t's second difference (t = 1 .. T-2) belongs to its state ``paths[k][t]`` and its part
@@ -153,13 +161,13 @@ class StateAccelerations:
             if len(x) < 3:
                 continue
             acc.append(second_differences(x[:, dims], frame_time))
-            groups.append((q * B + hold_bins(q, B))[1:-1])
+            groups.append((q * B + hold_bins(q, B, min_part_frames))[1:-1])
             z.append(np.broadcast_to(np.append(s if style_dependent else 0.0 * s, 1.0), (len(x) - 2, S.shape[1] + 1)))
         if not acc:
             raise ValueError("no sequence has 3 frames: a second difference needs them")
         a, z, g = np.concatenate(acc), np.concatenate(z), np.concatenate(groups)
         coef, var, counts = phase_regression(a, z, g // B, g % B, n_states, B, min_samples)
-        return cls(coef, np.maximum(var, variance_floor), dims, float(frame_time), counts)
+        return cls(coef, np.maximum(var, variance_floor), dims, float(frame_time), counts, float(min_part_frames))
 
     def means(self, theta) -> np.ndarray:
         """(N, B, d): the mean accelerations at style ``theta`` (P,)."""
@@ -173,7 +181,7 @@ class StateAccelerations:
         if q.size < 3 or q.min() < 0 or q.max() >= N:
             raise ValueError(f"states must be at least 3 frames of states 0..{N - 1}; got {q.size} frames, "
                              f"values {q.min() if q.size else None}..{q.max() if q.size else None}")
-        b = hold_bins(q, self.n_bins)
+        b = hold_bins(q, self.n_bins, self.min_part_frames)
         th = np.asarray(theta, dtype=float)
         if th.ndim == 2:
             P1 = self.coefficients.shape[-1]
@@ -189,7 +197,8 @@ class StateAccelerations:
     def to_dict(self) -> dict:
         """JSON-ready form (nested lists)."""
         return {"dims": self.dims.tolist(), "frame_time": self.frame_time, "counts": self.counts.tolist(),
-                "coefficients": self.coefficients.tolist(), "variances": self.variances.tolist()}
+                "coefficients": self.coefficients.tolist(), "variances": self.variances.tolist(),
+                "min_part_frames": self.min_part_frames}
 
 
 class AccelerationPrior:

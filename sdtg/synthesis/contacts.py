@@ -48,6 +48,9 @@ class StateContacts:
         different parts of one state's hold (a foot down in the first third of a state at one
         style, still falling at the other) then plant it where the style does, not where their
         pool does.  Used where :meth:`frame_probabilities` is given a style; None: the pool.
+    min_part_frames : float
+        The least frames per part of a hold (:func:`hold_bins`), in learning and lookup alike;
+        0: always B parts.
     """
 
     probabilities: np.ndarray
@@ -55,6 +58,7 @@ class StateContacts:
     soft: bool = False
     phase_probabilities: np.ndarray | None = None
     phase_lines: np.ndarray | None = None
+    min_part_frames: float = 0.0
 
     def __post_init__(self):
         P = np.asarray(self.probabilities, dtype=float)
@@ -82,7 +86,7 @@ class StateContacts:
 
     @classmethod
     def learn(cls, model, encoder, motions, styles, *, use_toes: bool = True, phase_bins: int = PHASE_BINS,
-              by_style: bool = True, **detector) -> "StateContacts":
+              by_style: bool = True, min_part_frames: float = 0.0, **detector) -> "StateContacts":
         """Estimate them from training motions (their Viterbi paths and detected contacts).
 
         Parameters
@@ -102,6 +106,8 @@ class StateContacts:
         by_style : bool
             Also learn ``phase_lines`` (the parts' probabilities as lines in the style; with B = 1
             one line per state).  False: the pool over the styles only (as before).
+        min_part_frames : float
+            The least frames per part of a hold (:func:`hold_bins`); 0: B parts on every hold.
         **detector
             Passed to :func:`sdtg.motion.contact.foot_contacts` (``height_threshold``, ...).
         """
@@ -127,19 +133,19 @@ class StateContacts:
             z = np.concatenate([np.broadcast_to(np.append(s, 1.0), (len(q), S.shape[1] + 1)) for q, s in zip(paths, S)])
             q_all = np.concatenate(paths).astype(int)
             lines, _, _ = phase_regression(np.concatenate(masks).astype(float), z, q_all,
-                                           np.concatenate([hold_bins(q, B) for q in paths]), model.n_states, B,
+                                           np.concatenate([hold_bins(q, B, min_part_frames) for q in paths]), model.n_states, B,
                                            MIN_LINE_FRAMES)
         if phase_bins > 1:
             N, B = model.n_states, int(phase_bins)
             counts, hits = np.zeros((N, B)), np.zeros((N, B, len(feet)))
             for q, c in zip(paths, masks):
-                b = hold_bins(q, B)
+                b = hold_bins(q, B, min_part_frames)
                 np.add.at(counts, (q, b), 1.0)
                 np.add.at(hits, (q, b), c.astype(float))
             with np.errstate(invalid="ignore", divide="ignore"):
                 phase = np.where(counts[..., None] > 0, hits / counts[..., None], np.nan)
         return cls(state_contact_probabilities(paths, masks, model.n_states), tuple(feet),
-                   phase_probabilities=phase, phase_lines=lines)
+                   phase_probabilities=phase, phase_lines=lines, min_part_frames=float(min_part_frames))
 
     def frame_probabilities(self, states, style=None) -> np.ndarray:
         """(T, F): each frame's probability that each foot is down (its state's, or its part of the
@@ -154,7 +160,7 @@ class StateContacts:
             return self._style_probabilities(q, style)
         P = self.probabilities[q]
         if self.phase_probabilities is not None:
-            by_phase = self.phase_probabilities[q, hold_bins(q, self.phase_probabilities.shape[1])]
+            by_phase = self.phase_probabilities[q, hold_bins(q, self.phase_probabilities.shape[1], self.min_part_frames)]
             P = np.where(np.isfinite(by_phase), by_phase, P)
         return np.nan_to_num(P, nan=0.0)
 
@@ -168,7 +174,7 @@ class StateContacts:
         if omega.shape != (q.size, P1):
             raise ValueError(f"style must be {P1 - 1} value(s), or one row of them per frame ({q.size}); "
                              f"got shape {th.shape}")
-        lines = L[q, hold_bins(q, L.shape[1])]                              # (T, F, P + 1)
+        lines = L[q, hold_bins(q, L.shape[1], self.min_part_frames)]                              # (T, F, P + 1)
         P = np.clip(np.einsum("tfp,tp->tf", lines, omega), 0.0, 1.0)
         visited = np.isfinite(self.probabilities[q])
         return np.where(visited, P, 0.0)
@@ -198,19 +204,31 @@ class StateContacts:
             return None if a is None else np.where(np.isfinite(a), a, None).tolist()
 
         return {"feet": list(self.feet), "probabilities": listed(self.probabilities),
-                "phase_probabilities": listed(self.phase_probabilities), "phase_lines": listed(self.phase_lines)}
+                "phase_probabilities": listed(self.phase_probabilities), "phase_lines": listed(self.phase_lines),
+                "min_part_frames": self.min_part_frames}
 
 
-def hold_bins(states, n_bins: int) -> np.ndarray:
+def hold_bins(states, n_bins: int, min_part_frames: float = 0.0) -> np.ndarray:
     """Part of its hold each frame is in: run (consecutive frames of one state) position
-    (i + 0.5) / run length, binned into ``n_bins`` equal parts, (T,) of int."""
+    (i + 0.5) / run length, binned into ``n_bins`` equal parts, (T,) of int.
+
+    With ``min_part_frames`` s > 0, a run of h frames has only ``n = clip(floor(h / s), 1, n_bins)``
+    parts, so no part is shorter than s frames where the run allows: a state held 1-2 frames
+    (N = 16 at 30 fps) would otherwise get a different "third" on every frame, and the side
+    models a frame-to-frame wiggle.  Part g of n is reported as the bin at its middle,
+    ``floor((g + 0.5) n_bins / n)`` (n = 1: the middle bin; n = n_bins: bin g as without s).
+    """
     q = np.asarray(states)
     T = q.size
     starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
     lengths = np.diff(np.r_[starts, T])
     run = np.repeat(np.arange(starts.size), lengths)
     u = (np.arange(T) - starts[run] + 0.5) / lengths[run]
-    return np.minimum((u * n_bins).astype(int), n_bins - 1)
+    if not min_part_frames or min_part_frames <= 0:
+        return np.minimum((u * n_bins).astype(int), n_bins - 1)
+    parts = np.clip(np.floor(lengths / float(min_part_frames)), 1, n_bins).astype(int)[run]
+    part = np.minimum((u * parts).astype(int), parts - 1)
+    return np.minimum(((part + 0.5) * n_bins / parts).astype(int), n_bins - 1)
 
 
 def passing_frames(states) -> np.ndarray:

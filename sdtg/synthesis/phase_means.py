@@ -70,6 +70,10 @@ class PhaseMeans:
         Training frames behind each context's part.
     min_frames : int
         Fewest training frames a context's part needs to be used.
+    min_part_frames : float
+        The least frames per part of a hold (:func:`~sdtg.synthesis.contacts.hold_bins`), in
+        learning and lookup alike: a hold too short for B parts of that many frames has fewer
+        (a state held 1-2 frames one mean, not a different "third" on every frame); 0: always B.
     """
 
     coefficients: np.ndarray
@@ -79,6 +83,7 @@ class PhaseMeans:
     context_coefficients: np.ndarray | None = None
     context_counts: np.ndarray | None = None
     min_frames: int = MIN_FRAMES
+    min_part_frames: float = 0.0
 
     def __post_init__(self):
         self.coefficients = np.asarray(self.coefficients, dtype=float)
@@ -110,7 +115,7 @@ class PhaseMeans:
     @classmethod
     def learn(cls, model, sequences, styles, *, phase_bins: int = PHASE_BINS,
               min_frames: int = MIN_FRAMES, interpolate: bool = False, passes_only: bool = True,
-              context: bool = False) -> "PhaseMeans":
+              context: bool = False, min_part_frames: float = 0.0) -> "PhaseMeans":
         """The mean residual of each state's parts of hold, along the training takes' Viterbi paths.
 
         Parameters
@@ -139,6 +144,8 @@ class PhaseMeans:
             Also learn the lines per visit context (the states before and after the run,
             :mod:`~sdtg.synthesis.visit_context`), so a state the training takes visit in two parts
             of their cycle gives each visit its own means rather than their blend.
+        min_part_frames : float
+            The attribute.
 
         Returns
         -------
@@ -148,12 +155,13 @@ class PhaseMeans:
         S = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
         paths = [np.asarray(model.predict(x, s), dtype=int) for x, s in zip(sequences, S)]
         return cls.from_paths(model, paths, sequences, S, phase_bins=phase_bins, min_frames=min_frames,
-                              interpolate=interpolate, passes_only=passes_only, context=context)
+                              interpolate=interpolate, passes_only=passes_only, context=context,
+                              min_part_frames=min_part_frames)
 
     @classmethod
     def from_paths(cls, model, paths, sequences, styles, *, phase_bins: int = PHASE_BINS,
                    min_frames: int = MIN_FRAMES, interpolate: bool = False, passes_only: bool = True,
-                   context: bool = False) -> "PhaseMeans":
+                   context: bool = False, min_part_frames: float = 0.0) -> "PhaseMeans":
         """:meth:`learn` along given state paths (one per sequence)."""
         if isinstance(phase_bins, bool) or int(phase_bins) != phase_bins or phase_bins < 1:
             raise ValueError(f"phase_bins must be an integer >= 1; got {phase_bins!r}")
@@ -171,16 +179,16 @@ class PhaseMeans:
             residuals.append(x - dominant[q] @ omega)
             z.append(np.broadcast_to(omega, (len(x), omega.size)))
             states.append(q)
-            bins.append(hold_bins(q, B))
+            bins.append(hold_bins(q, B, min_part_frames))
             passes.append(passing_frames(q) if passes_only else np.ones(q.size, dtype=bool))
             contexts.append(run_contexts(q))       # per take: a take's first run has no predecessor
         r, zz, b = np.concatenate(residuals), np.concatenate(z), np.concatenate(bins)
         coef, _, counts = phase_regression(r, zz, np.concatenate(states), b, model.n_states, B, min_frames,
                                            binned=np.concatenate(passes))
         if not context:
-            return cls(coef, counts, interpolate, min_frames=min_frames)
+            return cls(coef, counts, interpolate, min_frames=min_frames, min_part_frames=float(min_part_frames))
         keys, ccoef, ccounts = context_lines(r, zz, np.concatenate(contexts), b, B)
-        return cls(coef, counts, interpolate, keys, ccoef, ccounts, min_frames)
+        return cls(coef, counts, interpolate, keys, ccoef, ccounts, min_frames, float(min_part_frames))
 
     def residuals(self, theta) -> np.ndarray:
         """(N, B, D): the residuals at style ``theta`` (P,)."""
@@ -204,7 +212,7 @@ class PhaseMeans:
         if base.shape != steps.shape:
             raise ValueError(f"base must be (T, D) = {steps.shape}; got {base.shape}")
         q = np.asarray(states, dtype=int).ravel()
-        part = q * self.n_bins + hold_bins(q, self.n_bins)
+        part = q * self.n_bins + hold_bins(q, self.n_bins, self.min_part_frames)
         starts = np.r_[0, np.flatnonzero(np.diff(part)) + 1]
         ends = np.r_[starts[1:], q.size]
         centres = 0.5 * (starts + ends - 1)
@@ -217,7 +225,7 @@ class PhaseMeans:
         N = self.coefficients.shape[0]
         if q.size == 0 or q.min() < 0 or q.max() >= N:
             raise ValueError(f"states must be frames of states 0..{N - 1}; got {q.size} frames")
-        b = hold_bins(q, self.n_bins)
+        b = hold_bins(q, self.n_bins, self.min_part_frames)
         th = np.asarray(theta, dtype=float)
         P1 = self.coefficients.shape[-1]
         if th.ndim == 2 and th.shape != (q.size, P1 - 1):
@@ -245,7 +253,8 @@ class PhaseMeans:
     def to_dict(self) -> dict:
         """JSON-ready form (nested lists)."""
         out = {"counts": self.counts.tolist(), "coefficients": self.coefficients.tolist(),
-               "interpolate": self.interpolate, "min_frames": self.min_frames}
+               "interpolate": self.interpolate, "min_frames": self.min_frames,
+               "min_part_frames": self.min_part_frames}
         if self.context_keys is not None:
             out.update(context_keys=self.context_keys.tolist(), context_counts=self.context_counts.tolist(),
                        context_coefficients=self.context_coefficients.tolist())
