@@ -146,6 +146,8 @@ def test_config_hash_and_flatten():
     (["synthesis.mean_phase_context=maybe"], "synthesis.mean_phase_context", "maybe"),
     (["synthesis.keypose_phase_context=2"], "synthesis.keypose_phase_context", "2"),
     (["synthesis.keypose_tangents=catmull"], "synthesis.keypose_tangents", "catmull"),
+    (["synthesis.min_part_frames=-1"], "synthesis.min_part_frames", "-1"),
+    (["synthesis.min_part_frames=two"], "synthesis.min_part_frames", "two"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:

@@ -120,6 +120,12 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.mean_phase_bins": "3",
                             "synthesis.mean_phase_interpolate": "True", "synthesis.mean_phase_context": "True"}) == \
         "mlpg + 3 means per state (lines) per visit"
+    # issue 21 at N = 16: the least frames per part of a hold; 0 (the old behaviour) is not named
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.floor": "True",
+                            "synthesis.cycle": "jump", "synthesis.min_part_frames": "2"}) == \
+        "mlpg + planted + floor + jump cycle + parts >= 2 frames"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.floor": "True",
+                            "synthesis.min_part_frames": "0"}) == "mlpg + floor"
 
 
 def test_a_run_of_older_code_without_the_phase_params_is_labelled_without_them():
