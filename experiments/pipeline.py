@@ -546,16 +546,13 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
                 "speed_threshold": SPEED_THRESHOLD_M_S if speed is None else speed}
     # the least frames per part of a state's hold, alike for the three side models' parts (0: B parts always)
     min_part_frames = float(scfg.get("min_part_frames", 0))
-    # the contacts may keep their own (null: the same): merged parts pool a hold's contacts
-    planted_part = scfg.get("planted_min_part_frames")
-    planted_part = min_part_frames if planted_part is None else float(planted_part)
     if method == "mlpg" and scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
         side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
                                             phase_bins=int(scfg.get("planted_phase_bins", 3)),
                                             by_style=bool(scfg.get("planted_by_style", False)),
-                                            min_part_frames=planted_part, **detector)
+                                            min_part_frames=min_part_frames, **detector)
         (art / "state_contacts.json").write_text(json.dumps(side.contacts.to_dict(), indent=2))
     if method == "mlpg" and scfg.get("accelerations", False):
         from sdtg.synthesis import StateAccelerations

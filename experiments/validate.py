@@ -256,8 +256,6 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _choice("synthesis.keypose_phase_context", sy.get("keypose_phase_context", False), (True, False))
     _real("synthesis.keypose_min_key_frames", sy.get("keypose_min_key_frames", 0), 0.0)
     _real("synthesis.min_part_frames", sy.get("min_part_frames", 0), 0.0)
-    if sy.get("planted_min_part_frames") is not None:
-        _real("synthesis.planted_min_part_frames", sy.get("planted_min_part_frames"), 0.0)
     _choice("synthesis.heading_hold", sy.get("heading_hold", False), (True, False))   # a global root ignores it
 
 
