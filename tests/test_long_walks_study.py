@@ -124,6 +124,8 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.floor": "True",
                             "synthesis.cycle": "jump", "synthesis.min_part_frames": "2"}) == \
         "mlpg + planted + floor + jump cycle + parts >= 2 frames"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.min_part_frames": "3",
+                            "synthesis.planted_min_part_frames": "0"}) == "mlpg (no side terms) + parts >= 3 frames (contacts 0)"
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.floor": "True",
                             "synthesis.min_part_frames": "0"}) == "mlpg + floor"
 

@@ -76,6 +76,10 @@ def synthesis_label(params: dict) -> str:
     jump = " + jump cycle" if str(params.get("synthesis.cycle")) == "jump" else ""
     part = pd.to_numeric(params.get("synthesis.min_part_frames"), errors="coerce")
     parts = f" + parts >= {part:g} frames" if np.isfinite(part) and part > 0 else ""
+    # runs of a tried, reverted key (the contacts' own spacing; /tmp/h-short/after.db) kept apart
+    planted_part = pd.to_numeric(params.get("synthesis.planted_min_part_frames"), errors="coerce")
+    if parts and np.isfinite(planted_part) and planted_part != part:
+        parts += f" (contacts {planted_part:g})"
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
 
 
