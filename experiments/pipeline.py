@@ -546,6 +546,9 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
                 "speed_threshold": SPEED_THRESHOLD_M_S if speed is None else speed}
     # the least frames per part of a state's hold, alike for the three side models' parts (0: B parts always)
     min_part_frames = float(scfg.get("min_part_frames", 0))
+    # one side model's own spacing (null: min_part_frames), to tell which model a short hold's parts hurt
+    own_part = {k: min_part_frames if scfg.get(f"{k}_min_part_frames") is None else float(scfg[f"{k}_min_part_frames"])
+                for k in ("mean_phase", "accelerations")}
     if method == "mlpg" and scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
@@ -559,7 +562,7 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
 
         side.accelerations = StateAccelerations.learn(model, enc.encoder, enc.X, enc.thetas,
                                                       phase_bins=int(scfg.get("accelerations_phase_bins", 3)),
-                                                      min_part_frames=min_part_frames)
+                                                      min_part_frames=own_part["accelerations"])
     if method == "mlpg" and scfg.get("floor", False):
         from sdtg.synthesis import FloorLevels
 
@@ -572,7 +575,7 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
                                             interpolate=bool(scfg.get("mean_phase_interpolate", False)),
                                             passes_only=bool(scfg.get("mean_phase_passes", False)),
                                             context=bool(scfg.get("mean_phase_context", False)),
-                                            min_part_frames=min_part_frames)
+                                            min_part_frames=own_part["mean_phase"])
     if method == "keypose" and int(scfg.get("keypose_phase_bins", 0)) > 0:
         from sdtg.synthesis import PhaseKeyPoses
 

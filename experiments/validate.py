@@ -256,6 +256,9 @@ def _check_synthesis_values(sy: Mapping) -> None:
     _choice("synthesis.keypose_phase_context", sy.get("keypose_phase_context", False), (True, False))
     _real("synthesis.keypose_min_key_frames", sy.get("keypose_min_key_frames", 0), 0.0)
     _real("synthesis.min_part_frames", sy.get("min_part_frames", 0), 0.0)
+    for own in ("mean_phase_min_part_frames", "accelerations_min_part_frames"):
+        if sy.get(own) is not None:
+            _real(f"synthesis.{own}", sy.get(own), 0.0)
     _choice("synthesis.heading_hold", sy.get("heading_hold", False), (True, False))   # a global root ignores it
 
 

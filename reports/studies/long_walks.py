@@ -80,6 +80,10 @@ def synthesis_label(params: dict) -> str:
     planted_part = pd.to_numeric(params.get("synthesis.planted_min_part_frames"), errors="coerce")
     if parts and np.isfinite(planted_part) and planted_part != part:
         parts += f" (contacts {planted_part:g})"
+    for own, name in (("mean_phase", "means"), ("accelerations", "accelerations")):
+        value = pd.to_numeric(params.get(f"synthesis.{own}_min_part_frames"), errors="coerce")
+        if np.isfinite(value) and value != (part if np.isfinite(part) else 0):
+            parts += f" + {name}' parts >= {value:g} frames"
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
 
 
