@@ -148,6 +148,7 @@ def test_config_hash_and_flatten():
     (["synthesis.keypose_tangents=catmull"], "synthesis.keypose_tangents", "catmull"),
     (["synthesis.min_part_frames=-1"], "synthesis.min_part_frames", "-1"),
     (["synthesis.min_part_frames=two"], "synthesis.min_part_frames", "two"),
+    (["synthesis.accelerations_min_part_frames=-3"], "synthesis.accelerations_min_part_frames", "-3"),
 ])
 def test_bad_values_name_key_value_and_allowed(overrides, key, value):
     with pytest.raises(ConfigError) as err:
