@@ -74,7 +74,17 @@ def synthesis_label(params: dict) -> str:
     visits = " per visit" if str(params.get("synthesis.mean_phase_context")) == "True" else ""
     terms += [f"{bins} means per state" + (f" ({', '.join(smooth)})" if smooth else "") + visits] if bins else []
     jump = " + jump cycle" if str(params.get("synthesis.cycle")) == "jump" else ""
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump
+    part = pd.to_numeric(params.get("synthesis.min_part_frames"), errors="coerce")
+    parts = f" + parts >= {part:g} frames" if np.isfinite(part) and part > 0 else ""
+    # runs of a tried, reverted key (the contacts' own spacing; /tmp/h-short/after.db) kept apart
+    planted_part = pd.to_numeric(params.get("synthesis.planted_min_part_frames"), errors="coerce")
+    if parts and np.isfinite(planted_part) and planted_part != part:
+        parts += f" (contacts {planted_part:g})"
+    for own, name in (("mean_phase", "means"), ("accelerations", "accelerations")):
+        value = pd.to_numeric(params.get(f"synthesis.{own}_min_part_frames"), errors="coerce")
+        if np.isfinite(value) and value != (part if np.isfinite(part) else 0):
+            parts += f" + {name}' parts >= {value:g} frames"
+    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:
