@@ -21,7 +21,7 @@ accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1
 floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
 min_part_frames: 0           # mlpg only (3 for N = 16 fits: every bound 73 -> 89 %, but N = 8 93 -> 84 %): no part of a state's hold shorter than this many frames in the phase means, accelerations and contacts (a hold of h frames has clip(floor(h / s), 1, B) parts; docs/long_walks.md); 0 = B parts on every hold
 mean_phase_min_part_frames: null     # the phase means' own spacing; null = min_part_frames
-accelerations_min_part_frames: 3     # the accelerations' own spacing (3: a hold of h < 9 frames has floor(h / 3) parts, at least 1: N = 16 every bound 73 -> 82 %, N = 8 93 -> 96 %, N = 4 as before; docs/long_walks.md); null = min_part_frames, 0 = the thirds on every hold (before)
+accelerations_min_part_frames: null  # the accelerations' own spacing; null = min_part_frames (3 alone: DTG N = 16 every bound 73 -> 82 %, N = 8 93 -> 96 %, but diag N = 8 98 -> 78 %: off by default; docs/long_walks.md)
 mean_phase_bins: 3           # mlpg only: B >= 1 = each frame's means shifted by the mean residual of its part (of B) of its state's hold, so a state that spans a swing rises and falls (sdtg.synthesis.PhaseMeans; docs/long_walks.md); 0 = the states' means on every frame of their hold
 mean_phase_interpolate: true   # mlpg only: the frames' means a straight line between the parts' middle frames instead of one step per part
 mean_phase_passes: true      # mlpg only: learn the parts' means from whole passes through a state only (sdtg.synthesis.passing_frames: no take-end runs, no returns j-k-j); false = every run
