@@ -116,3 +116,13 @@ def mocap_manifest(mocap_dir) -> Path:
     if not path.is_file():
         pytest.skip(f"{path} not found: the measured manifest comes with the shared folder only")
     return path
+
+
+@pytest.fixture(scope="session")
+def tired_happy_pair(bandai):
+    """The shared pair tired_001 (theta 0) / happy_002 (theta 1) the side models' real-take tests fit."""
+    wanted = ["dataset-1_walk_tired_001.bvh", "dataset-1_walk_happy_002.bvh"]
+    missing = [w for w in wanted if w not in bandai]
+    if missing:
+        pytest.skip(f"Bandai takes {missing} not found")
+    return [bandai[w] for w in wanted]

@@ -96,42 +96,31 @@ def test_floor_terms_are_validated():
         FloorLevels(("a", "b"), [1.0], [1.0, 2.0], "cm")
 
 
-@pytest.fixture(scope="module")
-def pair(bandai_files):
-    from sdtg.motion.bvh import read_bvh
-
-    wanted = ["dataset-1_walk_tired_001.bvh", "dataset-1_walk_happy_002.bvh"]
-    paths = sorted((p for p in bandai_files if p.name in wanted), key=lambda p: wanted.index(p.name))
-    if len(paths) < 2:
-        pytest.skip(f"Bandai takes {wanted} not found")
-    return [read_bvh(p) for p in paths]
-
-
-def test_the_captures_levels(pair):
+def test_the_captures_levels(tired_happy_pair):
     """Bandai's ankles rest 11.7 cm up (the takes are cleaned); in contact they sit at most a few mm higher
     (tired_001's left heel rises while its foot is still down: median 12.45 cm)."""
-    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30, heading_smoothing=0.5).fit(pair)
-    levels = FloorLevels.learn(enc, pair)
+    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30, heading_smoothing=0.5).fit(tired_happy_pair)
+    levels = FloorLevels.learn(enc, tired_happy_pair)
     assert levels.feet == ("Foot_L", "Foot_R")
     heights = np.concatenate([enc.inverse_transform(enc.transform(m), **enc.initial_state(m)).world_positions()
-                              [:, [enc.joints_.index("Foot_L"), enc.joints_.index("Foot_R")], 1] for m in pair])
+                              [:, [enc.joints_.index("Foot_L"), enc.joints_.index("Foot_R")], 1] for m in tired_happy_pair])
     np.testing.assert_allclose(levels.floor, np.percentile(heights, 5, axis=0), rtol=1e-12)
     np.testing.assert_allclose(levels.floor, 11.7, atol=0.1)
     assert np.all(levels.contact >= levels.floor) and np.all(levels.contact - levels.floor < 1.0)
 
 
 @pytest.mark.slow
-def test_a_real_fit_keeps_its_feet_on_the_floor(pair):
+def test_a_real_fit_keeps_its_feet_on_the_floor(tired_happy_pair):
     """diag N = 4 puts an ankle more than 1 cm under the captures' floor in many frames; the floor term
     brings that to none (and at most 3 mm under)."""
     from sdtg.synthesis import StateContacts, expected_durations, synthesize
 
-    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30, heading_smoothing=0.5).fit(pair)
-    X = enc.transform(pair)
+    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30, heading_smoothing=0.5).fit(tired_happy_pair)
+    X = enc.transform(tired_happy_pair)
     th = np.array([[0.0], [1.0]])
     model = StyleHMM(n_states=4, n_mix=2, structure="diag", init="phase", random_state=0, tol=1e-3).fit(X, th)
-    contacts = StateContacts.learn(model, enc, pair, th)
-    levels = FloorLevels.learn(enc, pair)
+    contacts = StateContacts.learn(model, enc, tired_happy_pair, th)
+    levels = FloorLevels.learn(enc, tired_happy_pair)
     feet = [enc.joints_.index(f) for f in levels.feet]
     dur = np.minimum(expected_durations(model.transmat_), 100.0)
     under = {}

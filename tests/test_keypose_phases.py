@@ -104,30 +104,19 @@ def test_phase_keys_are_validated(walker_fit):
         PhaseKeyPoses(keys.coefficients[0], keys.counts)
 
 
-@pytest.fixture(scope="module")
-def pair(bandai_files):
-    from sdtg.motion.bvh import read_bvh
-
-    wanted = ["dataset-1_walk_tired_001.bvh", "dataset-1_walk_happy_002.bvh"]
-    paths = sorted((p for p in bandai_files if p.name in wanted), key=lambda p: wanted.index(p.name))
-    if len(paths) < 2:
-        pytest.skip(f"Bandai takes {wanted} not found")
-    return [read_bvh(p) for p in paths]
-
-
 @pytest.mark.slow
-def test_keypose_feet_lift_as_the_captures_with_phase_keys(pair):
+def test_keypose_feet_lift_as_the_captures_with_phase_keys(tired_happy_pair):
     """dtg N = 4 on tired_001/happy_002 at theta = 0: with the states' means the right ankle rises
     3.4 cm over 4 cycles (the captures 13-14 cm); with a key pose per third of each hold, 12.8 cm."""
     from sdtg.synthesis import expected_durations
 
-    enc = PoseEncoder(joints="paper19", root="heading", fps=FPS, heading_smoothing=0.5).fit(pair)
-    X = enc.transform(pair)
+    enc = PoseEncoder(joints="paper19", root="heading", fps=FPS, heading_smoothing=0.5).fit(tired_happy_pair)
+    X = enc.transform(tired_happy_pair)
     th = np.array([[0.0], [1.0]])
     model = StyleHMM(n_states=4, n_mix=2, structure="dtg", init="phase", random_state=0, tol=1e-3).fit(X, th)
     feet = [enc.joints_.index(f) for f in ("Foot_L", "Foot_R")]
     captured = min(np.ptp(enc.inverse_transform(x, **enc.initial_state(m)).world_positions()[:, feet, 1], axis=0).min()
-                   for x, m in zip(X, pair))
+                   for x, m in zip(X, tired_happy_pair))
     dur = np.minimum(expected_durations(model.transmat_), 100.0)
     lift = {}
     for keys in (None, PhaseKeyPoses.learn(model, X, th)):

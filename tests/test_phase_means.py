@@ -196,32 +196,21 @@ def test_phase_means_are_validated():
         pm.frame_offsets(states_of(), [0.0])
 
 
-@pytest.fixture(scope="module")
-def pair(bandai_files):
-    from sdtg.motion.bvh import read_bvh
-
-    wanted = ["dataset-1_walk_tired_001.bvh", "dataset-1_walk_happy_002.bvh"]
-    paths = sorted((p for p in bandai_files if p.name in wanted), key=lambda p: wanted.index(p.name))
-    if len(paths) < 2:
-        pytest.skip(f"Bandai takes {wanted} not found")
-    return [read_bvh(p) for p in paths]
-
-
 @pytest.mark.slow
-def test_ml_trajectory_feet_lift_as_the_captures_with_phase_means(pair):
+def test_ml_trajectory_feet_lift_as_the_captures_with_phase_means(tired_happy_pair):
     """diag N = 4 on tired_001/happy_002 at theta = 0.5 (ML trajectory with the states' accelerations): with
     the states' means one ankle's height ranges over 0.25x the captures' lift (a shuffle); with the means
     per third of each hold, 0.72x (both feet)."""
     from sdtg.motion.features import PoseEncoder
     from sdtg.synthesis import StateAccelerations, expected_durations, synthesize
 
-    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30, heading_smoothing=0.5).fit(pair)
-    X = enc.transform(pair)
+    enc = PoseEncoder(joints="paper19", root="heading", fps=1000 / 30, heading_smoothing=0.5).fit(tired_happy_pair)
+    X = enc.transform(tired_happy_pair)
     th = np.array([[0.0], [1.0]])
     model = StyleHMM(n_states=4, n_mix=2, structure="diag", init="phase", random_state=0, tol=1e-3).fit(X, th)
     feet = [enc.joints_.index(f) for f in ("Foot_L", "Foot_R")]
     captured = min(np.ptp(enc.inverse_transform(x, **enc.initial_state(m)).world_positions()[:, feet, 1], axis=0).min()
-                   for x, m in zip(X, pair))
+                   for x, m in zip(X, tired_happy_pair))
     dur = np.minimum(expected_durations(model.transmat_), 100.0)
     acc = StateAccelerations.learn(model, enc, X, th)
     lift = {}

@@ -21,6 +21,18 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def _grid_columns(thetas, measured) -> tuple[np.ndarray, np.ndarray]:
+    """``thetas`` and ``measured`` as (G, P) float arrays (a (G,) pair as P = 1), checked to agree in shape."""
+    th = np.asarray(thetas, dtype=float)
+    th = th[:, None] if th.ndim == 1 else th
+    y = np.asarray(measured, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    if th.ndim != 2 or th.shape != y.shape:
+        raise ValueError(f"thetas and measured must both be (G,) or (G, P) with one measure per theta; got "
+                         f"{np.shape(thetas)} and {np.shape(measured)}")
+    return th, y
+
+
 @dataclass
 class StyleCalibration:
     """A fitted monotone map theta -> measured style, per dimension.
@@ -60,13 +72,7 @@ class StyleCalibration:
         """
         from scipy.optimize import isotonic_regression
 
-        th = np.asarray(thetas, dtype=float)
-        th = th[:, None] if th.ndim == 1 else th
-        y = np.asarray(measured, dtype=float)
-        y = y[:, None] if y.ndim == 1 else y
-        if th.ndim != 2 or th.shape != y.shape:
-            raise ValueError(f"thetas and measured must both be (G,) or (G, P) with one measure per theta; got "
-                             f"{np.shape(thetas)} and {np.shape(measured)}")
+        th, y = _grid_columns(thetas, measured)
         knots, values, rising = [], [], []
         for p in range(th.shape[1]):
             ok = np.isfinite(th[:, p]) & np.isfinite(y[:, p])
@@ -165,13 +171,7 @@ def measure_turnover(thetas, measured) -> np.ndarray:
     ValueError
         Shapes disagree.
     """
-    th = np.asarray(thetas, dtype=float)
-    th = th[:, None] if th.ndim == 1 else th
-    y = np.asarray(measured, dtype=float)
-    y = y[:, None] if y.ndim == 1 else y
-    if th.ndim != 2 or th.shape != y.shape:
-        raise ValueError(f"thetas and measured must both be (G,) or (G, P) with one measure per theta; got "
-                         f"{np.shape(thetas)} and {np.shape(measured)}")
+    th, y = _grid_columns(thetas, measured)
     ok = np.isfinite(th).all(axis=1) & np.isfinite(y).all(axis=1)
     th, y = th[ok], y[ok]
     P = th.shape[1]
