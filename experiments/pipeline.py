@@ -225,7 +225,9 @@ def run(cfg: Mapping, workdir: Path, on_iteration: Callable | None = None,
         after_fit.run("style path", run_style_path, fit.model, enc.encoder, data, cfg["synthesis"],
                       style_dimensions(data, first_measure(cfg["metrics"]["style_measure"])), art, into=metrics,
                       plots=cfg["artifacts"]["plots"], bvh=cfg["artifacts"]["bvh"], train_measured=train_measured,
-                      calibration=calibration, side=(synthesis.side or _SideModels()).synthesize_kwargs())
+                      calibration=calibration,
+                      side={**(synthesis.side or _SideModels()).synthesize_kwargs(),
+                            "durations": state_holds(fit.model, cfg["synthesis"], synthesis.side)})
     if not fit.outcome.failed and placements is not None:
         after_fit.run("style placement", record_placements, placements, data, art,
                       first_measure(cfg["metrics"]["style_measure"]), into=metrics)
@@ -508,6 +510,7 @@ class _SideModels:
     phase_keys: object = None      #: PhaseKeyPoses (synthesis.keypose_phase_bins > 0, keypose)
     phase_means: object = None     #: PhaseMeans (synthesis.mean_phase_bins > 0, mlpg)
     heading: object = None         #: TurningTarget (synthesis.heading_hold, heading root)
+    durations: object = None       #: StateDurations (synthesis.durations training | by_style), capped
 
     def synthesize_kwargs(self) -> dict:
         return {"contacts": self.contacts, "accelerations": self.accelerations, "floor": self.floor,
@@ -517,9 +520,9 @@ class _SideModels:
 def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None = None):
     """:func:`sdtg.synthesis.synthesize` with state holds capped at ``max_state_frames``, and the
     side models ``side`` learned by :func:`_side_models`."""
-    from sdtg.synthesis import ExtrapolationWarning, expected_durations, synthesize
+    from sdtg.synthesis import ExtrapolationWarning, synthesize
 
-    durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
+    durations = state_holds(model, scfg, side)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)   # held-out styles may lie outside
         return synthesize(model, theta, encoder, n_cycles=int(scfg["n_cycles"]), durations=durations,
@@ -527,6 +530,16 @@ def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None =
                           contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
                           cycle=scfg.get("cycle", "probable"), keypose_tangents=scfg.get("keypose_tangents", "velocity"),
                           **(side or _SideModels()).synthesize_kwargs())
+
+
+def state_holds(model, scfg: Mapping, side: _SideModels | None = None):
+    """What ``synthesize(durations=)`` gets for ``synthesis.durations``: the expected holds 1 / (1 - a_jj)
+    (an (N,) array) or the side models' StateDurations (training | by_style), capped at ``max_state_frames``."""
+    from sdtg.synthesis import expected_durations
+
+    if side is not None and side.durations is not None:
+        return side.durations
+    return np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
 
 
 def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _SideModels:
@@ -583,6 +596,14 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
                                               phase_bins=int(scfg["keypose_phase_bins"]),
                                               context=bool(scfg.get("keypose_phase_context", False)),
                                               min_key_frames=float(scfg.get("keypose_min_key_frames", 0)))
+    holds = scfg.get("durations", "expected")
+    if holds != "expected":
+        from sdtg.synthesis import StateDurations
+
+        # the training paths' whole passes, pooled or as lines in theta (either method: they only time the path)
+        side.durations = StateDurations.learn(model, enc.X, enc.thetas, by_style=holds == "by_style",
+                                              max_frames=float(scfg["max_state_frames"]))
+        (art / "state_durations.json").write_text(json.dumps(side.durations.to_dict(), indent=2))
     if scfg.get("heading_hold", False):
         from sdtg.synthesis.heading_hold import TurningTarget, heading_dims
 

@@ -114,7 +114,9 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
 
     The walk is made as the run's grid is (``synthesis.method``): the paper's key poses, or the ML
     trajectory with each frame's means at its own theta and the run's side models ``side``
-    (``contacts``, ``accelerations``, ``floor``: :func:`sdtg.synthesis.style_path.synthesize_style_path`).
+    (``contacts``, ``accelerations``, ``floor``: :func:`sdtg.synthesis.style_path.synthesize_style_path`);
+    ``side["durations"]`` (the run's holds: an (N,) array, or a StateDurations whose holds follow theta(t)
+    per visit) times the path, else the expected holds capped at ``max_state_frames``.
     With ``calibration`` (the run's ``calibration.json`` record, :mod:`experiments.calibrated_requests`)
     a second walk requests the same curve in the measure's unit: keyframes at every cycle's middle at the
     theta the calibration gives for the requested value (``calibrated_style_path_error``)."""
@@ -126,7 +128,10 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
     if spec is None or measures is None:
         return None
     times, thetas, n = spec
-    durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
+    # the run's holds (synthesis.durations: by_style follows theta(t) per visit), else the expected ones, capped
+    durations = (side or {}).get("durations")
+    if durations is None:
+        durations = np.minimum(expected_durations(model.transmat_), float(scfg["max_state_frames"]))
 
     method = scfg.get("method", "keypose")
     if method == "mlpg":

@@ -232,6 +232,7 @@ def _check_synthesis_values(sy: Mapping) -> None:
             _real(f"synthesis.thetas[{i}]", v, lo=float("-inf"))
     _int("synthesis.n_cycles", sy.get("n_cycles"), 1)
     _choice("synthesis.cycle", sy.get("cycle", "probable"), ("mean", "probable", "jump"))
+    _choice("synthesis.durations", sy.get("durations", "expected"), ("expected", "training", "by_style"))
     method = _choice("synthesis.method", sy.get("method", "keypose"), ("keypose", "mlpg"))
     _choice("synthesis.mixture", sy.get("mixture"),
             ("dominant", "weighted") if method == "keypose" else ("dominant", "em"))

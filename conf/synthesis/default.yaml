@@ -10,6 +10,7 @@ n_cycles: 8                  # repetitions of the gait cycle in the state path (
 cycle: jump                  # jump (best mean log-probability per transition of the jump chain, self-loops removed: keeps a long-held state, docs/long_walks.md) | mean (of the chain itself: skipped the landing state at N = 16) | probable (paper: most probable; favours 2-state shuffles on real takes, docs/mlpg.md)
 method: keypose              # keypose (paper: Hermite curve through state means) | mlpg (ML trajectory, uses the covariances)
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
+durations: expected          # each state's hold: expected (1/(1 - a_jj), every style alike) | training (the mean whole pass through it on the training takes' Viterbi paths) | by_style (those as a line in theta, so a style that lingers in a state lingers in the synthesis; sdtg.synthesis.StateDurations; docs/long_walks.md)
 max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a one-state model has a_jj = 1
 foot_lock: false             # also measure the synthesis after pinning planted feet (two-bone IK); raw skate is kept
 planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.synthesis.planted_feet)

@@ -6,7 +6,7 @@ The rooms, in the order a synthesis passes them:
   to an end state, or the best cycle (the paper's most probable one, or Karp's maximum
   mean cycle);
 * :mod:`~sdtg.synthesis.durations` -- how long each state is held (expected, Viterbi,
-  sampled) and the frame-level state sequence;
+  sampled, or the training passes as lines in the style) and the frame-level state sequence;
 * :mod:`~sdtg.synthesis.keypose` -- the paper's key poses and the Hermite curve through them
   (optionally one key pose per part of each state's hold, so feet lift);
 * :mod:`~sdtg.synthesis.phase_statistics` -- per state and part of its hold, a quantity's line
@@ -34,7 +34,8 @@ from sdtg.motion.rotations import right_jacobian
 from sdtg.synthesis.accelerations import AccelerationPrior, StateAccelerations
 from sdtg.synthesis.calibration import JointStyleCalibration, StyleCalibration
 from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
-from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
+from sdtg.synthesis.durations import (StateDurations, expected_durations, pass_runs, sample_durations,
+                                     state_sequence, viterbi_durations)
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.floor import FloorContact, FloorLevels
 from sdtg.synthesis.heading_hold import TurningTarget, hold_heading
@@ -55,7 +56,7 @@ __all__ = [
     "TurningTarget", "hold_heading",
     "mlpg_along_path",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
-    "expected_durations", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
+    "StateDurations", "expected_durations", "pass_runs", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",
     "structured_precision", "synthesize", "trajectory_log_likelihood", "viterbi_durations",
     "measure_per_cycle", "style_at", "synthesize_style_path",

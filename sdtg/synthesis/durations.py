@@ -2,9 +2,14 @@
 
 A state is held for its expected duration ``1 / (1 - a_jj)`` frames, for the mean duration
 seen in training (Viterbi segments), or for a duration drawn from its geometric law
-(DESIGN section 4); :func:`state_sequence` expands the path and its holds to frames.
+(DESIGN section 4); :class:`StateDurations` holds each state for the mean length of the
+training paths' whole passes through it, pooled or as a line in the style (a style that
+lingers in its landing state lingers there in the synthesis too); :func:`state_sequence`
+expands the path and its holds to frames.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -117,3 +122,156 @@ def state_sequence(path, durations) -> np.ndarray:
     ends = np.maximum.accumulate(np.maximum(ends - k, 1)) + k
     counts = np.diff(np.concatenate([[0], ends]))
     return np.repeat(path, counts)
+
+
+def pass_runs(states) -> tuple[np.ndarray, np.ndarray]:
+    """The whole passes of a state sequence: each pass's state and length (frames).
+
+    A pass is a run (consecutive frames of one state) with a run of another state before it and
+    one of a third state after it (:func:`~sdtg.synthesis.contacts.passing_frames`): the first and
+    last run are cut by the sequence's ends and a return j, k, j is a Viterbi path falling back
+    for a few frames, so neither is how long the gait holds the state.  In a two-state sequence
+    every inner run counts.
+
+    Parameters
+    ----------
+    states : array-like of int (T,)
+
+    Returns
+    -------
+    labels : ndarray of int (R,)
+    lengths : ndarray of int (R,)
+    """
+    q = np.asarray(states).ravel()
+    if q.size == 0:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
+    lengths = np.diff(np.r_[starts, q.size])
+    labels = q[starts]
+    ok = np.zeros(starts.size, dtype=bool)
+    if starts.size >= 3:
+        ok[1:-1] = (labels[:-2] != labels[2:]) | (np.unique(labels).size <= 2)
+    return labels[ok].astype(int), lengths[ok].astype(int)
+
+
+#: Allowed ``synthesis.durations`` (experiments): the expected holds, the training paths' pooled
+#: mean passes, or those as lines in the style.
+HOLDS = ("expected", "training", "by_style")
+
+
+@dataclass(frozen=True)
+class StateDurations:
+    """Each state's hold (frames) as a line in the style: ``d_j(theta) = c_j + s_j . theta``.
+
+    Learned (:meth:`learn`) by least squares of the training paths' whole passes (:func:`pass_runs`)
+    against their takes' styles, every pass one observation, so with two styles the line goes
+    through the two styles' mean pass lengths; pooled (``by_style=False``), the slopes are zero and
+    ``c_j`` is the mean pass.  A state no pass went through keeps its expected hold
+    ``1 / (1 - a_jj)``.  :meth:`at` clips the line to ``[min_frames, max_frames]``.
+
+    Attributes
+    ----------
+    intercepts : ndarray (N,)
+    slopes : ndarray (N, P)
+    n_passes : ndarray of int (N,)
+        Passes each state's line was fitted on (0: the expected hold).
+    min_frames, max_frames : float
+        Bounds of a hold (a line may go negative outside the training styles; a state with
+        ``a_jj = 1`` would never leave).
+    """
+
+    intercepts: np.ndarray
+    slopes: np.ndarray
+    n_passes: np.ndarray
+    min_frames: float = 1.0
+    max_frames: float = np.inf
+
+    @classmethod
+    def learn(cls, model, sequences, styles, *, by_style: bool = True, min_frames: float = 1.0,
+              max_frames: float = np.inf) -> "StateDurations":
+        """Lines (or pooled means) of the whole passes of the training takes' Viterbi paths.
+
+        Parameters
+        ----------
+        model : StyleHMM
+            Fitted (``predict(X, style)``, ``transmat_``, ``n_states``).
+        sequences : list of ndarray (T_i, D)
+            The training takes' features.
+        styles : array-like (n_sequences, P)
+        by_style : bool
+            Lines in the style (True) or one pooled mean pass per state (False).
+        min_frames, max_frames : float
+            See the class.
+
+        Returns
+        -------
+        StateDurations
+        """
+        styles = np.asarray(styles, dtype=float).reshape(len(sequences), -1)
+        paths = [np.asarray(model.predict(X, th)) for X, th in zip(sequences, styles)]
+        return cls.from_paths(paths, styles, model.transmat_, by_style=by_style, min_frames=min_frames,
+                              max_frames=max_frames)
+
+    @classmethod
+    def from_paths(cls, paths, styles, transmat, *, by_style: bool = True, min_frames: float = 1.0,
+                   max_frames: float = np.inf) -> "StateDurations":
+        """:meth:`learn` on given state paths (one per take, with its style)."""
+        A = np.asarray(transmat, dtype=float)
+        N = A.shape[0]
+        styles = np.asarray(styles, dtype=float).reshape(len(paths), -1)
+        P = styles.shape[1]
+        runs = [pass_runs(q) for q in paths]
+        labels = np.concatenate([r[0] for r in runs]) if runs else np.zeros(0, dtype=int)
+        lengths = np.concatenate([r[1] for r in runs]).astype(float) if runs else np.zeros(0)
+        theta = np.concatenate([np.repeat(styles[i:i + 1], r[0].size, axis=0) for i, r in enumerate(runs)]) \
+            if runs else np.zeros((0, P))
+        count = np.bincount(labels, minlength=N)
+        safe = np.maximum(count, 1)
+        mean_len = np.bincount(labels, weights=lengths, minlength=N) / safe
+        mean_th = np.stack([np.bincount(labels, weights=theta[:, p], minlength=N) for p in range(P)], axis=1) \
+            / safe[:, None]                                                                   # (N, P)
+        slopes = np.zeros((N, P))
+        if by_style and labels.size:
+            # per state: least squares on the centred styles; the pseudo-inverse gives no slope along a
+            # style direction its passes do not vary in (one style only: the pooled mean)
+            dth = theta - mean_th[labels]                                                      # (R, P)
+            dlen = lengths - mean_len[labels]
+            S = np.zeros((N, P, P))
+            np.add.at(S, labels, dth[:, :, None] * dth[:, None, :])
+            b = np.zeros((N, P))
+            np.add.at(b, labels, dth * dlen[:, None])
+            slopes = np.einsum("npq,nq->np", np.linalg.pinv(S, rcond=1e-10, hermitian=True), b)
+        intercepts = mean_len - np.einsum("np,np->n", slopes, mean_th)
+        unseen = count == 0
+        intercepts = np.where(unseen, expected_durations(A), intercepts)
+        slopes[unseen] = 0.0
+        return cls(intercepts, slopes, count, float(min_frames), float(max_frames))
+
+    @property
+    def n_states(self) -> int:
+        return self.intercepts.size
+
+    def at(self, style) -> np.ndarray:
+        """Holds at ``style``: (P,) -> (N,); (K, P) -> (K, N) (one row per style, e.g. per visit)."""
+        th = np.asarray(style, dtype=float)
+        P = self.slopes.shape[1]
+        rows = th.reshape(-1, P) if th.ndim <= 1 else th
+        if rows.shape[-1] != P:
+            raise ValueError(f"style must have {P} value(s) per row; got shape {th.shape}")
+        d = np.clip(self.intercepts + rows @ self.slopes.T, self.min_frames, self.max_frames)
+        return d[0] if th.ndim <= 1 else d
+
+    def along(self, path, visit_styles) -> np.ndarray:
+        """Hold of each path entry at its own style: ``path`` (K,), ``visit_styles`` (K, P) -> (K,)."""
+        path = np.asarray(path, dtype=int).ravel()
+        return self.at(np.asarray(visit_styles, dtype=float).reshape(path.size, -1))[np.arange(path.size), path]
+
+    def capped(self, max_frames: float) -> "StateDurations":
+        """The same lines with holds capped at ``max_frames``."""
+        return StateDurations(self.intercepts, self.slopes, self.n_passes, self.min_frames,
+                              min(self.max_frames, float(max_frames)))
+
+    def to_dict(self) -> dict:
+        return {"intercepts": self.intercepts.tolist(), "slopes": self.slopes.tolist(),
+                "n_passes": self.n_passes.tolist(), "min_frames": self.min_frames,
+                "max_frames": None if not np.isfinite(self.max_frames) else self.max_frames}

@@ -13,7 +13,8 @@ import dataclasses
 
 import numpy as np
 
-from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
+from sdtg.synthesis.durations import (StateDurations, expected_durations, sample_durations, state_sequence,
+                                     viterbi_durations)
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.keypose import key_poses, synthesize_keypose
 from sdtg.synthesis.floor import FloorContact
@@ -32,7 +33,7 @@ METHODS = ("keypose", "mlpg")
 
 
 def synthesize(model, style, encoder, *, start: int | None = None, end: int | None = None,
-               n_cycles: int = 2, durations: str | np.ndarray = "expected", training=None,
+               n_cycles: int = 2, durations="expected", training=None,
                mode: str = "dominant", frame_time: float | None = None,
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
@@ -60,10 +61,11 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         Which cycle (without ``end``): the paper's most probable one, or the one of the best
         mean log-probability per transition, which does not favour short back-and-forth
         cycles (:func:`best_path`; it may then begin at another state than ``start``).
-    durations : {"expected", "training", "sampled"} or ndarray (N,)
+    durations : {"expected", "training", "sampled"}, ndarray (N,) or StateDurations
         Frames per state: ``1 / (1 - a_jj)``, the mean Viterbi run length on
         ``training=(sequences, styles)``, drawn per visit from the geometric duration of
-        each state (``random_state``), or given explicitly.
+        each state (``random_state``), given explicitly, or the holds of a
+        :class:`~sdtg.synthesis.durations.StateDurations` at ``style`` (lines in theta).
     mode : {"dominant", "weighted"} (keypose) or {"dominant", "em"} (mlpg)
         keypose: how a state's mixture gives its key pose (see :func:`key_poses`).
         mlpg: the heaviest component per state, or EM over the component sequence.
@@ -141,7 +143,7 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     one_pass = best_path(model.transmat_, start, end, cycle=cycle)
     is_cycle = end is None
     sampled = isinstance(durations, str) and durations == "sampled"
-    dur = _per_state_durations(model, durations, training, N)
+    dur = _per_state_durations(model, durations, training, N, theta)
     _check_length(one_pass, dur, n_cycles if is_cycle else 1, max_frames)
     visits = one_pass * n_cycles if is_cycle else one_pass
 
@@ -175,9 +177,13 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     return dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
 
 
-def _per_state_durations(model, durations, training, N) -> np.ndarray:
+def _per_state_durations(model, durations, training, N, theta=None) -> np.ndarray:
     """Frames per state (N,) as ``synthesize(durations=...)`` asks ("sampled": the expected ones,
-    the holds are drawn later per visit)."""
+    the holds are drawn later per visit; a StateDurations: its holds at ``theta``)."""
+    if isinstance(durations, StateDurations):
+        if durations.n_states != N:
+            raise ValueError(f"durations (StateDurations) has {durations.n_states} states; the model {N}")
+        return durations.at(theta)
     if isinstance(durations, str):
         if durations in ("expected", "sampled"):
             return expected_durations(model.transmat_)

@@ -22,7 +22,7 @@ import warnings
 
 import numpy as np
 
-from sdtg.synthesis.durations import expected_durations, state_sequence
+from sdtg.synthesis.durations import StateDurations, expected_durations, state_sequence
 from sdtg.synthesis.heading_hold import hold_heading
 from sdtg.synthesis.keypose import key_poses, keys_to_frames
 from sdtg.synthesis.result import SynthesisResult, check_style
@@ -77,8 +77,11 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         Gait cycles (repetitions of the best cycle).
     start : int, optional
         Start state (default the most probable first state).
-    durations : ndarray (N,), optional
-        Frames per state (default the expected holds ``1 / (1 - a_jj)``).
+    durations : ndarray (N,) or StateDurations, optional
+        Frames per state (default the expected holds ``1 / (1 - a_jj)``); a
+        :class:`~sdtg.synthesis.durations.StateDurations` holds each visit for its state's hold
+        at the visit's own style (the style at the middle of its hold, found by a fixed point of
+        two passes, since the holds move the visits in time).
     mode : {"dominant", "weighted"} (keypose) or {"dominant", "em"} (mlpg)
         keypose: :func:`~sdtg.synthesis.keypose.key_poses`; mlpg: the heaviest component or EM
         over the components.
@@ -115,23 +118,32 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
     if start is None:
         start = int(np.argmax(model.startprob_))
     one_pass = best_path(model.transmat_, start, None, cycle=cycle)
-    dur = expected_durations(model.transmat_) if durations is None else np.asarray(durations, dtype=float)
-    if dur.shape != (model.n_states,) or not np.all(np.isfinite(dur)) or np.any(dur <= 0):
-        raise ValueError(f"durations must be {model.n_states} positive finite frame counts; got {dur}")
     path = one_pass * int(n_cycles)
     dt = float(frame_time or encoder.frame_time_)
-    held = dur[np.asarray(path)]
-    cycle_frames = float(dur[one_pass].sum())
+    if isinstance(durations, StateDurations):
+        if durations.n_states != model.n_states:
+            raise ValueError(f"durations (StateDurations) has {durations.n_states} states; the model {model.n_states}")
+        held = durations.along(path, np.repeat(th.mean(axis=0, keepdims=True), len(path), axis=0))
+        for _ in range(2):       # the visits' styles at their times, their holds at those styles
+            held = durations.along(path, style_at(times, th, _cycle_times(np.cumsum(held) - 0.5 * held, held,
+                                                                        len(one_pass))))
+    else:
+        dur = expected_durations(model.transmat_) if durations is None else np.asarray(durations, dtype=float)
+        if dur.shape != (model.n_states,) or not np.all(np.isfinite(dur)) or np.any(dur <= 0):
+            raise ValueError(f"durations must be {model.n_states} positive finite frame counts; got {dur}")
+        held = dur[np.asarray(path)]
+    # one cycle's frames (each cycle's own when the holds follow the style; their mean for keypose's curve)
+    cycle_frames = float(held.sum()) / int(n_cycles)
     if method == "mlpg":
-        # each frame's time in cycles: its middle over one cycle's frames
+        # each frame's time in cycles: its middle within its cycle's frames
         n_frames = state_sequence(path, held).size
-        frame_theta = style_at(times, th, (np.arange(n_frames) + 0.5) / cycle_frames)
+        frame_theta = style_at(times, th, _cycle_times(np.arange(n_frames) + 0.5, held, len(one_pass)))
         result = mlpg_along_path(model, frame_theta, encoder, path, held, dt, mode=mode, contacts=contacts,
                                  contact_sigma=contact_sigma, accelerations=accelerations, floor=floor,
                                  phase_means=phase_means)
     else:
-        # each visit's time in cycles: the middle of its hold over one cycle's frames
-        mid = (np.cumsum(held) - 0.5 * held) / cycle_frames
+        # each visit's time in cycles: the middle of its hold within its cycle's frames
+        mid = _cycle_times(np.cumsum(held) - 0.5 * held, held, len(one_pass))
         visit_theta = style_at(times, th, mid)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # each keyframe was checked above; in between is between them
@@ -146,6 +158,14 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
     frame_theta = style_at(times, th, (np.arange(len(result.poses)) + 0.5) / per_cycle)
     poses, info = hold_heading(result.poses, encoder, heading, frame_theta, dt)
     return dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
+
+
+def _cycle_times(frames, held, per_cycle: int) -> np.ndarray:
+    """Times in cycles of frame positions ``frames`` on a path whose entries are held ``held`` frames,
+    ``per_cycle`` entries a cycle: linear within each cycle's frames (one cycle's frames / their
+    count when every cycle is as long)."""
+    bounds = np.r_[0.0, np.cumsum(held)[per_cycle - 1::per_cycle]]
+    return np.interp(frames, bounds, np.arange(bounds.size, dtype=float))
 
 
 def cycle_windows(n_frames: int, n_cycles: int) -> list[slice]:
