@@ -34,7 +34,7 @@ from sdtg.motion.rotations import right_jacobian
 from sdtg.synthesis.accelerations import AccelerationPrior, StateAccelerations
 from sdtg.synthesis.calibration import JointStyleCalibration, StyleCalibration
 from sdtg.synthesis.contacts import PHASE_BINS, StateContacts, hold_bins
-from sdtg.synthesis.durations import (StateDurations, expected_durations, pass_runs, sample_durations,
+from sdtg.synthesis.durations import (StateDurations, expected_durations, pass_holds, pass_runs, sample_durations,
                                      state_sequence, viterbi_durations)
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.floor import FloorContact, FloorLevels
@@ -56,7 +56,7 @@ __all__ = [
     "TurningTarget", "hold_heading",
     "mlpg_along_path",
     "best_path", "check_style", "difference_velocities", "drifting_pairs", "encoder_exp_maps",
-    "StateDurations", "expected_durations", "pass_runs", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
+    "StateDurations", "expected_durations", "pass_holds", "pass_runs", "hermite_frames", "hold_bins", "key_poses", "marginal_precision",
     "mlpg_trajectory", "right_jacobian", "sample_durations", "sample_motion", "state_sequence",
     "structured_precision", "synthesize", "trajectory_log_likelihood", "viterbi_durations",
     "measure_per_cycle", "style_at", "synthesize_style_path",

@@ -3,8 +3,8 @@
 A state is held for its expected duration ``1 / (1 - a_jj)`` frames, for the mean duration
 seen in training (Viterbi segments), or for a duration drawn from its geometric law
 (DESIGN section 4); :class:`StateDurations` holds each state for the mean length of the
-training paths' whole passes through it, pooled or as a line in the style (a style that
-lingers in its landing state lingers there in the synthesis too); :func:`state_sequence`
+training paths' frames in it per pass through it, pooled or as a line in the style (a style that
+lingers in its landing state lingers there in the synthesis too; :func:`pass_holds`); :func:`state_sequence`
 expands the path and its holds to frames.
 """
 from __future__ import annotations
@@ -154,8 +154,37 @@ def pass_runs(states) -> tuple[np.ndarray, np.ndarray]:
     return labels[ok].astype(int), lengths[ok].astype(int)
 
 
+def pass_holds(states, n_states: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frames a sequence spends in each state per pass through it, and its passes.
+
+    The frames of every run of state j but the sequence's first and last (cut by its ends) over
+    j's whole passes (:func:`pass_runs`).  A Viterbi path that shuffles at a state boundary
+    (2 3 2 3) makes one pass through each state plus returns; the synthesis visits each state
+    once per cycle, so the returns' frames belong to its hold: without them the holds of a
+    shuffling take sum to less than its gait cycle (sad_001, DTG N = 4: 44 frames a cycle from
+    the passes alone, 56 with the returns, the take's cycle 55).
+
+    Parameters
+    ----------
+    states : array-like of int (T,)
+    n_states : int
+
+    Returns
+    -------
+    holds : ndarray (N,)
+        Frames per pass (0 where the sequence never passes through the state).
+    passes : ndarray of int (N,)
+    """
+    q = np.asarray(states).ravel()
+    starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1] if q.size else np.zeros(0, dtype=int)
+    lengths = np.diff(np.r_[starts, q.size])
+    inner = np.bincount(q[starts][1:-1], weights=lengths[1:-1], minlength=n_states)
+    passes = np.bincount(pass_runs(q)[0], minlength=n_states)
+    return np.where(passes > 0, inner / np.maximum(passes, 1), 0.0), passes
+
+
 #: Allowed ``synthesis.durations`` (experiments): the expected holds, the training paths' pooled
-#: mean passes, or those as lines in the style.
+#: holds per pass, or those as lines in the style.
 HOLDS = ("expected", "training", "by_style")
 
 
@@ -163,11 +192,18 @@ HOLDS = ("expected", "training", "by_style")
 class StateDurations:
     """Each state's hold (frames) as a line in the style: ``d_j(theta) = c_j + s_j . theta``.
 
-    Learned (:meth:`learn`) by least squares of the training paths' whole passes (:func:`pass_runs`)
-    against their takes' styles, every pass one observation, so with two styles the line goes
-    through the two styles' mean pass lengths; pooled (``by_style=False``), the slopes are zero and
-    ``c_j`` is the mean pass.  A state no pass went through keeps its expected hold
-    ``1 / (1 - a_jj)``.  :meth:`at` clips the line to ``[min_frames, max_frames]``.
+    Learned (:meth:`learn`) from the training takes' Viterbi paths: each take's frames in the state
+    per pass through it (:func:`pass_holds`: the take-end runs left out, the returns of a shuffle
+    kept), fitted against the takes' styles by least squares weighted by the takes' passes, so with
+    two styles the line goes through the two takes' holds; pooled (``by_style=False``), the slopes
+    are zero and ``c_j`` is all takes' frames over all their passes.  A state no take passes through
+    keeps its expected hold ``1 / (1 - a_jj)``.  :meth:`at` clips the line to
+    ``[min_frames, max_frames]``.
+
+    Why: ``1 / (1 - a_jj)`` is one hold for every style, and shorter than the Viterbi paths' (the
+    DTG N = 4 fit of sad_001/proud_002 cycles in 45 frames where both takes cycle in 55-56), so the
+    synthesis' swings are pressed into less time than the captures' (an acceleration grows as
+    1 / time squared).
 
     Attributes
     ----------
@@ -189,7 +225,7 @@ class StateDurations:
     @classmethod
     def learn(cls, model, sequences, styles, *, by_style: bool = True, min_frames: float = 1.0,
               max_frames: float = np.inf) -> "StateDurations":
-        """Lines (or pooled means) of the whole passes of the training takes' Viterbi paths.
+        """Lines (or pooled holds) of the training takes' Viterbi paths.
 
         Parameters
         ----------
@@ -199,7 +235,7 @@ class StateDurations:
             The training takes' features.
         styles : array-like (n_sequences, P)
         by_style : bool
-            Lines in the style (True) or one pooled mean pass per state (False).
+            Lines in the style (True) or one pooled hold per state (False).
         min_frames, max_frames : float
             See the class.
 
@@ -220,32 +256,26 @@ class StateDurations:
         N = A.shape[0]
         styles = np.asarray(styles, dtype=float).reshape(len(paths), -1)
         P = styles.shape[1]
-        runs = [pass_runs(q) for q in paths]
-        labels = np.concatenate([r[0] for r in runs]) if runs else np.zeros(0, dtype=int)
-        lengths = np.concatenate([r[1] for r in runs]).astype(float) if runs else np.zeros(0)
-        theta = np.concatenate([np.repeat(styles[i:i + 1], r[0].size, axis=0) for i, r in enumerate(runs)]) \
-            if runs else np.zeros((0, P))
-        count = np.bincount(labels, minlength=N)
-        safe = np.maximum(count, 1)
-        mean_len = np.bincount(labels, weights=lengths, minlength=N) / safe
-        mean_th = np.stack([np.bincount(labels, weights=theta[:, p], minlength=N) for p in range(P)], axis=1) \
-            / safe[:, None]                                                                   # (N, P)
+        per_take = [pass_holds(q, N) for q in paths]
+        y = np.array([h for h, _ in per_take]).reshape(len(paths), N)                  # (K, N) holds
+        w = np.array([n for _, n in per_take], dtype=float).reshape(len(paths), N)     # (K, N) passes
+        count = w.sum(axis=0)
+        safe = np.maximum(count, 1.0)
+        mean_y = (w * y).sum(axis=0) / safe                                               # (N,)
+        mean_th = w.T @ styles / safe[:, None]                                            # (N, P)
         slopes = np.zeros((N, P))
-        if by_style and labels.size:
-            # per state: least squares on the centred styles; the pseudo-inverse gives no slope along a
-            # style direction its passes do not vary in (one style only: the pooled mean)
-            dth = theta - mean_th[labels]                                                      # (R, P)
-            dlen = lengths - mean_len[labels]
-            S = np.zeros((N, P, P))
-            np.add.at(S, labels, dth[:, :, None] * dth[:, None, :])
-            b = np.zeros((N, P))
-            np.add.at(b, labels, dth * dlen[:, None])
+        if by_style and len(paths):
+            # per state, weighted least squares on the centred styles; the pseudo-inverse gives no slope
+            # along a style direction its takes do not vary in (one style only: the pooled hold)
+            dth = styles[:, None, :] - mean_th[None]                                      # (K, N, P)
+            S = np.einsum("kn,knp,knq->npq", w, dth, dth)
+            b = np.einsum("kn,knp,kn->np", w, dth, y - mean_y)
             slopes = np.einsum("npq,nq->np", np.linalg.pinv(S, rcond=1e-10, hermitian=True), b)
-        intercepts = mean_len - np.einsum("np,np->n", slopes, mean_th)
+        intercepts = mean_y - np.einsum("np,np->n", slopes, mean_th)
         unseen = count == 0
         intercepts = np.where(unseen, expected_durations(A), intercepts)
         slopes[unseen] = 0.0
-        return cls(intercepts, slopes, count, float(min_frames), float(max_frames))
+        return cls(intercepts, slopes, count.astype(int), float(min_frames), float(max_frames))
 
     @property
     def n_states(self) -> int:
