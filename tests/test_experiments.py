@@ -136,6 +136,7 @@ def test_config_hash_and_flatten():
     (["tracking.uri=sqlite:///relative.db"], "tracking.uri", "sqlite:///relative.db"),
     (["synthesis.planted_feet=true"], "synthesis.planted_feet", "True"),     # keypose has no ML trajectory
     (["synthesis.cycle=longest"], "synthesis.cycle", "longest"),
+    (["synthesis.durations=viterbi"], "synthesis.durations", "viterbi"),
     (["synthesis.method=mlpg", "synthesis.planted_phase_bins=0"], "synthesis.planted_phase_bins", "0"),
     (["synthesis.method=mlpg", "synthesis.planted_sigma_m_s=0"], "synthesis.planted_sigma_m_s", "0"),
     (["synthesis.accelerations=maybe"], "synthesis.accelerations", "maybe"),

@@ -116,3 +116,33 @@ def test_an_mlpg_run_walks_the_path_by_the_ml_trajectory_with_its_side_models(tm
                                     method="mlpg", cycle=c["synthesis"]["cycle"])
     assert np.abs(without.poses - walk.poses).max() > 1e-6        # the accelerations were used
     assert into["style_path_error"] == pytest.approx(np.max(record["error"]), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_a_run_with_holds_by_style_learns_them_on_its_takes_and_holds_each_grid_theta_by_them(tmp_path):
+    """synthesis.durations=by_style: the run writes the StateDurations its training paths give, and each grid
+    synthesis is the state path held by them at its theta (frame count = the path expanded by those holds)."""
+    from experiments.pipeline import run
+    from sdtg.model import load_model
+    from sdtg.motion import read_bvh
+    from sdtg.synthesis import StateDurations, best_path, expected_durations, state_sequence
+
+    c = cfg(["synthesis=mlpg", "synthesis.durations=by_style", "synthesis.n_cycles=2", "artifacts.model=true",
+             "artifacts.bvh=true", "synthesis.thetas=[0.0,1.0]"])
+    res = run(c, tmp_path)
+    art = res.artifact_dir
+    model = load_model(art / "model" / "model.json")
+    z = np.load(art / "features" / "train.npz", allow_pickle=True)
+    X = np.split(z["X"], np.cumsum(z["lengths"])[:-1])
+    d = StateDurations.learn(model, X, z["theta"], max_frames=float(c["synthesis"]["max_state_frames"]))
+    record = json.loads((art / "state_durations.json").read_text())
+    np.testing.assert_allclose(record["intercepts"], d.intercepts, rtol=1e-12)
+    np.testing.assert_allclose(record["slopes"], d.slopes, rtol=1e-12)
+    cycle = best_path(model.transmat_, int(np.argmax(model.startprob_)), None, cycle=c["synthesis"]["cycle"])
+    expected = np.minimum(expected_durations(model.transmat_), float(c["synthesis"]["max_state_frames"]))
+    unheld = state_sequence(cycle * 2, expected[cycle * 2]).size
+    counts = []
+    for theta in (0.0, 1.0):
+        counts.append(read_bvh(art / "synth" / f"theta_{theta:g}.bvh").n_frames)
+        assert counts[-1] == state_sequence(cycle * 2, d.at([theta])[cycle * 2]).size
+    assert counts != [unheld, unheld]          # the walker's Viterbi holds are not its expected ones

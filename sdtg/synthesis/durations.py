@@ -285,8 +285,8 @@ class StateDurations:
         """Holds at ``style``: (P,) -> (N,); (K, P) -> (K, N) (one row per style, e.g. per visit)."""
         th = np.asarray(style, dtype=float)
         P = self.slopes.shape[1]
-        rows = th.reshape(-1, P) if th.ndim <= 1 else th
-        if rows.shape[-1] != P:
+        rows = th.reshape(1, -1) if th.ndim <= 1 else th
+        if rows.ndim != 2 or rows.shape[1] != P:
             raise ValueError(f"style must have {P} value(s) per row; got shape {th.shape}")
         d = np.clip(self.intercepts + rows @ self.slopes.T, self.min_frames, self.max_frames)
         return d[0] if th.ndim <= 1 else d
