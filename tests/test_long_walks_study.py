@@ -104,6 +104,13 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
                             "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
         "keypose (state means) + heading hold"
+    # the states' holds: named where not the expected 1 / (1 - a_jj)
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.floor": "True", "synthesis.durations": "by_style"}) == \
+        "mlpg + floor + holds by style"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.durations": "training"}) == \
+        "keypose (state means) + holds training"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.floor": "True", "synthesis.durations": "expected"}) == \
+        "mlpg + floor"
     # issue 21's landings: contacts by style, phase means from whole passes, the jump chain's cycle
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.planted_by_style": "True",
                             "synthesis.floor": "True", "synthesis.mean_phase_bins": "3",

@@ -63,7 +63,7 @@ def synthesis_label(params: dict) -> str:
         spacing = pd.to_numeric(params.get("synthesis.keypose_min_key_frames"), errors="coerce")
         spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
-                + held)
+                + held + _holds_label(params))
     planted = str(params.get("synthesis.planted_feet")) == "True"
     label = "mlpg" + (" + planted" if planted else "")
     label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
@@ -84,7 +84,14 @@ def synthesis_label(params: dict) -> str:
         value = pd.to_numeric(params.get(f"synthesis.{own}_min_part_frames"), errors="coerce")
         if np.isfinite(value) and value != (part if np.isfinite(part) else 0):
             parts += f" + {name}' parts >= {value:g} frames"
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
+    return (label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
+            + _holds_label(params))
+
+
+def _holds_label(params: dict) -> str:
+    """The states' holds (synthesis.durations), where not the expected 1 / (1 - a_jj) (nor a run of older code)."""
+    holds = str(params.get("synthesis.durations") or "expected")
+    return "" if holds in ("expected", "None", "nan") else f" + holds {holds.replace('_', ' ')}"
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:
