@@ -144,3 +144,14 @@ def test_a_run_of_older_code_without_the_phase_params_is_labelled_without_them()
                             "synthesis.mean_phase_bins": nan}) == "mlpg + planted + floor"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": nan}) == \
         "keypose (state means)"
+
+
+def test_runs_with_holds_from_the_training_paths_get_their_own_table_and_only_then(runs):
+    held = pd.DataFrame([{**_run("h", {"0.0": {"ankle_accel_peak_ratio": 1.6}, "1.0": {}}, implausible=0),
+                          "params.synthesis.durations": "by_style"}])
+    summary, holds = views.study("long_walks").tables(types.SimpleNamespace(runs=pd.concat([runs, held])))
+    assert holds.name == "holds" and len(summary.rows) == 2
+    (row,) = holds.rows
+    row = dict(zip(holds.header, row))
+    assert row["synthesis"] == "mlpg + planted + accelerations + floor + holds by style" and row["runs"] == "1"
+    assert row["ankle accel peak / captures'"] == "1.3 [1.6] 50%" and row["every bound"] == "50%"

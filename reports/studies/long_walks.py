@@ -170,7 +170,8 @@ def summary_rows(df: pd.DataFrame) -> list[list[str]]:
 
 def tables(data) -> list:
     """The study's view for :mod:`reports.studies` (``python -m reports.studies --study long_walks``;
-    docs block ``<!-- study:long_walks/summary -->``)."""
+    docs blocks ``<!-- study:long_walks/summary -->`` and, where the store has runs with
+    ``synthesis.durations`` training or by_style, ``<!-- study:long_walks/holds -->``)."""
     df = theta_frame(data.runs)
     bounds = ", ".join(f"{k} {op} {b:g}" for k, (op, b) in GAIT_TARGETS.items())
     header = (["data", "structure", "N", "synthesis", "runs"] + [h for h, _, _ in JUDGED]
@@ -184,8 +185,15 @@ def tables(data) -> list:
             f"own, refused below {SLIDE_SCALE_CM_S:g} cm/s). Gliding: (run, theta) that do not step (steps 0); "
             "unflagged: those the run's implausible_thetas does not cover. Figures as logged per run and theta "
             "(docs/gait.md).")
-    return [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
-                       summary_rows(df), note)]
+    out = [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
+                      summary_rows(df), note)]
+    # the states' holds from the training paths (synthesis.durations), where the store has such runs: their
+    # cells alone, for the docs section that compares them with the block's expected holds
+    held = df[df["synthesis"].str.contains(" + holds ", regex=False)]
+    if len(held):
+        out.append(StudyTable("holds", "The states' holds from the training paths (synthesis.durations): per data, "
+                              "structure, N and synthesis", header, summary_rows(held), note))
+    return out
 
 
 __all__ = ["JUDGED", "SLIDE_FACTOR", "figure_cell", "summary_rows", "synthesis_label", "tables", "theta_frame",
