@@ -78,6 +78,7 @@ def collect(uri: str, experiment: str):
         structure = p.get("structure.name", "?")
         if structure == "pca":
             structure += str(p.get("structure.n_components", ""))
+            structure += "z" if p.get("structure.standardize") == "True" else ""
         base = {"run_id": run.info.run_id, "pair": f"{_short(p.get('data.train.0.name'))} / "
                 f"{_short(p.get('data.train.1.name'))}", "method": method, "structure": structure,
                 "N": p.get("hmm.n_states"), "seed": p.get("hmm.seed"),

@@ -84,7 +84,9 @@ def _captures(folder: str, files: tuple, features: tuple, unit: str):
 
 def _structure(p: dict) -> str:
     s = p.get("structure.name", "?")
-    return s + str(p.get("structure.n_components", "")) if s == "pca" else s
+    if s != "pca":
+        return s
+    return s + str(p.get("structure.n_components", "")) + ("z" if p.get("structure.standardize") == "True" else "")
 
 
 def _runs(uri, experiment, pair, n_states, seed, structure="dtg", data=None):
@@ -129,7 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--pair", default="tired_001", help="a take of the pair, short name (e.g. tired_001)")
     ap.add_argument("--n-states", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--structure", default="dtg", help="dtg, diag, pca10, ... (pca + its n_components)")
+    ap.add_argument("--structure", default="dtg", help="dtg, diag, pca10, ... (pca + its n_components; "
+                    "+ 'z' with structure.standardize, e.g. pca10z)")
     ap.add_argument("--data", default=None, help="the runs' data.label (the data folder's name, e.g. "
                     "bandai_dataset1_walk, cmu_tpose); needed when the store has the pair on several")
     ap.add_argument("--theta", default="0.5", help="as in the artifact's name theta_<theta>.bvh")

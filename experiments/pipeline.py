@@ -315,6 +315,8 @@ def _structure_options(s: Mapping) -> dict:
     opts = {"variance_floor": float(s["variance_floor"]), "regularization": float(s["regularization"])}
     if s["name"] == "pca":
         opts["n_components"] = s["n_components"]
+        if s.get("standardize", False):     # false leaves the options (and saved models) as before
+            opts["standardize"] = True
     shrinkage = s.get("shrinkage", 0.0)
     if shrinkage != "auto" and float(shrinkage):     # 0 leaves the options (and saved models) as before
         opts["shrinkage"] = float(shrinkage)

@@ -137,7 +137,7 @@ def run_name(cfg: Mapping, data_params: Mapping | None = None) -> str:
     (:func:`run_data_label`); PCA carries its k (``pca20-N4-M2-s0-...``), a hold-out its style
     (``...-out-sad``).  The runs table shows the name first, so a sweep reads without columns."""
     s = cfg["structure"]
-    label = s["name"] + (str(s["n_components"]) if s["name"] == "pca" else "")
+    label = s["name"] + (str(s["n_components"]) + ("z" if s.get("standardize") else "") if s["name"] == "pca" else "")
     if s.get("block", "dim") != "dim":
         label += f"[{s['block']}]"
     shrinkage = s.get("shrinkage", 0)

@@ -134,6 +134,9 @@ def _check_structure(s: Mapping) -> None:
                 (isinstance(k, numbers.Integral) and k >= 1) or (0 < k < 1)):
             raise ConfigError("structure.n_components", k,
                               "expected an integer k >= 1 or an explained-variance fraction in (0, 1)")
+        if not isinstance(s.get("standardize", False), bool):
+            raise ConfigError("structure.standardize", s.get("standardize"),
+                              "expected true (the subspace of the z-scored features) or false (the paper's PCA)")
 
 
 def _check_shrinkage(s: Mapping) -> None:

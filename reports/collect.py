@@ -218,11 +218,15 @@ def derive(df: pd.DataFrame, reused: set | frozenset = frozenset()) -> pd.DataFr
     df["k"] = k.where(df["structure"] == "pca")
     block = _col(df, param("structure.block")).fillna("dim").astype(str)
     df["block"] = block
+    # PCA on z-scored features (structure.standardize; absent in older runs: the paper's PCA)
+    standardized = _col(df, param("structure.standardize")).astype(str) == "True"
 
     def label(row):
         text = row["structure"]
         if text == "pca" and math.isfinite(row["k"]):
             text += f"{row['k']:g}"
+        if text.startswith("pca") and standardized[row.name]:
+            text += "z"
         if row["block"] != "dim":
             text += f"[{row['block']}]"
         return text

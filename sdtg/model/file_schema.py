@@ -57,6 +57,8 @@ HISTORY_NUMBERS = ("log_likelihood", "seconds", "delta", "log_prior")
 COVARIANCE_KEYS = ("dim", "clique_sizes", "clique_index", "clique_values", "sep_sizes", "sep_index",
                    "sep_values", "max_condition", "precision", "logdet")
 PCA_LEARNER_KEYS = ("center", "basis", "explained_variance", "n_components")
+#: Of a PCA learner's state, only with ``standardize`` (the features' scale).
+PCA_LEARNER_OPTIONAL_KEYS = ("scale",)
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 
 
@@ -330,6 +332,7 @@ def predicted_members(desc: ModelDescription, json_path: Path) -> None:
     learner = {f"learner__{k}" for k in PCA_LEARNER_KEYS}
     if desc.hyperparameters["structure"] == "pca" and listed & learner:
         required |= learner
+        optional |= {f"learner__{k}" for k in PCA_LEARNER_OPTIONAL_KEYS}
     missing = sorted(required - listed)
     if missing:
         raise ModelFileError(json_path, "arrays", f"the shapes {desc.N} states x {desc.M} components "

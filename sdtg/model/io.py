@@ -232,6 +232,8 @@ def load_model(path) -> StyleHMM:
             learner_state = {key: archive.read(f"learner__{key}", shape, kind) for key, shape, kind in
                              (("center", (D,), "f"), ("basis", (D, D), "f"),
                               ("explained_variance", (D,), "f"), ("n_components", (), "i"))}
+            if "learner__scale" in archive:          # standardised PCA only
+                learner_state["scale"] = archive.read("learner__scale", (D,), "f")
     del payload
     try:
         if learner_state:

@@ -25,6 +25,21 @@ lie inside the subspace) it is raised to ``variance_floor`` and counted once in
 ``floor_uses_`` (one shared parameter, one use).  With ``variance_floor=0`` a zero
 residual variance raises instead.  With a prior (``shrinkage > 0``) the scatter is the
 posterior one and no floor is applied (see :mod:`sdtg.structure.prior`).
+
+Standardised features (``standardize=True``, not the paper's).  The paper's PCA is on the
+features as they are, whose units differ (the heading root's velocities in cm/s hold 96 % of the
+shared walks' variance, so "99.6 % of the variance" at k = 10 is mostly root speed).  With
+``standardize`` the subspace is that of the z-scored frames, z = (x - c) / s with s the training
+frames' standard deviations (1 for a constant feature): U are the eigenvectors of their
+correlation matrix, and each state's Gaussian is the same model in z, a full block on the top k
+directions and one isotropic variance on the rest, mapped back to x:
+
+    Sigma_x = S U diag(C_k, sigma^2 I) U^T S,  S = diag(s),
+
+so the residual variance of feature i is sigma^2 s_i^2 (a share of its own spread, not a share of
+the root speed's).  That covariance has no shared orthonormal basis, so each state's Gaussian is
+stored in its own eigenbasis (D singleton cliques, the eigenvalues of Sigma_x): exact, and the
+k-dim block is checked for conditioning in z as in the unscaled model.
 """
 from __future__ import annotations
 
@@ -44,6 +59,11 @@ class PCACovariance(CovarianceLearner):
     n_components : int or float
         An int k >= 1: keep the top k principal directions.  A float in (0, 1): keep the
         fewest directions whose explained-variance ratios sum to at least that fraction.
+    standardize : bool
+        False (the paper's PCA): the subspace of the features as they are.  True: the
+        subspace of the z-scored features (module docstring); the fraction and the explained
+        variances are then of the z-scored frames' total variance (the count of non-constant
+        features).
     **options
         ``variance_floor``, ``regularization``, ``max_condition``, ``groups`` of
         :class:`~sdtg.structure.base.CovarianceLearner`.  Vertex groups do not apply to a
@@ -53,11 +73,15 @@ class PCACovariance(CovarianceLearner):
     ----------
     center_ : ndarray (D,)
         Mean training frame.
+    scale_ : ndarray (D,)
+        The features' scale s: ones, or with ``standardize`` the training frames' standard
+        deviations (1 where a feature is constant).
     basis_ : ndarray (D, D)
-        Orthonormal principal directions as columns, by decreasing variance; each column's
-        largest-magnitude entry is positive (a deterministic sign).
+        Orthonormal principal directions (of ``(x - center_) / scale_``) as columns, by
+        decreasing variance; each column's largest-magnitude entry is positive (a
+        deterministic sign).
     explained_variance_ : ndarray (D,)
-        Frame-covariance eigenvalues (descending, clipped at 0).
+        Eigenvalues of the (scaled) frames' covariance (descending, clipped at 0).
     explained_variance_ratio_ : ndarray (D,)
         ``explained_variance_ / explained_variance_.sum()``.
     n_components_ : int
@@ -67,9 +91,12 @@ class PCACovariance(CovarianceLearner):
     name = "pca"
     floored = False  # the subspace block; the residual variance is floored in _fit
 
-    def __init__(self, n_components=0.95, **options):
+    def __init__(self, n_components=0.95, standardize: bool = False, **options):
         super().__init__(**options)
         self.n_components = self._check_n_components(n_components)
+        if not isinstance(standardize, (bool, np.bool_)):
+            raise ValueError(f"standardize must be a bool; got {standardize!r}")
+        self.standardize = bool(standardize)
 
     @staticmethod
     def _check_n_components(n):
@@ -104,7 +131,8 @@ class PCACovariance(CovarianceLearner):
         super().prepare(X)
         D = X.shape[1]
         center = X.mean(axis=0)
-        Xc = X - center
+        scale = feature_scale(X) if self.standardize else np.ones(D)
+        Xc = (X - center) / scale
         w, U = np.linalg.eigh(Xc.T @ Xc / len(X))
         order = np.argsort(w)[::-1]
         w, U = np.maximum(w[order], 0.0), U[:, order]
@@ -126,7 +154,7 @@ class PCACovariance(CovarianceLearner):
             # the round-off of the cumulative sum, so an exact fraction is not missed).
             cum = np.cumsum(ratio)
             k = int(min(np.searchsorted(cum, self.n_components * (1 - 1e-12)) + 1, D))
-        self.center_, self.basis_ = center, U
+        self.center_, self.scale_, self.basis_ = center, scale, U
         self.explained_variance_, self.explained_variance_ratio_ = w, ratio
         self.n_components_ = k
 
@@ -136,14 +164,17 @@ class PCACovariance(CovarianceLearner):
                                "load_state_arrays) before fit/project")
 
     def project(self, X: np.ndarray) -> np.ndarray:
-        """Rows of ``X`` (n, D) reconstructed through the subspace: c + U_k U_k^T (x - c)."""
+        """Rows of ``X`` (n, D) reconstructed through the subspace: c + S U_k U_k^T S^-1 (x - c).
+
+        ``S = diag(scale_)`` (the identity for the paper's PCA).
+        """
         self._check_prepared()
         X = np.asarray(X, dtype=float)
         if X.shape[-1] != len(self.center_):
             raise ValueError(f"X has {X.shape[-1]} columns; the subspace was prepared on "
                              f"{len(self.center_)}")
         Uk = self.basis_[:, :self.n_components_]
-        return self.center_ + ((X - self.center_) @ Uk) @ Uk.T
+        return self.center_ + (((X - self.center_) / self.scale_) @ Uk) @ Uk.T * self.scale_
 
     # -- the fit -----------------------------------------------------------
     def _fit(self, S, vertices) -> StructuredGaussian:
@@ -153,6 +184,8 @@ class PCACovariance(CovarianceLearner):
             raise ValueError(f"scatter is {D} x {D}; the subspace was prepared on "
                              f"{len(self.basis_)} dimensions")
         U = self.basis_
+        if self.standardize:
+            S = S / np.outer(self.scale_, self.scale_)     # the scatter of z = (x - c) / s
         S_rot = U.T @ S @ U
         S_rot = 0.5 * (S_rot + S_rot.T)
         cliques, covs = [np.arange(k)], [S_rot[:k, :k]]
@@ -166,19 +199,29 @@ class PCACovariance(CovarianceLearner):
             covs += [np.array([[sigma2]])] * (D - k)
         else:
             self.residual_variance_ = 0.0
-        return StructuredGaussian(self.name, D, cliques, [], covs, [], U, self.max_condition)
+        # (in z for standardize: a singular k-dim block raises here, as for the paper's PCA)
+        g = StructuredGaussian(self.name, D, cliques, [], covs, [], U, self.max_condition)
+        return in_own_eigenbasis(g, self.scale_) if self.standardize else g
 
     # -- persistence -------------------------------------------------------
     def get_params(self) -> dict:
-        """Constructor arguments, including ``n_components``."""
-        return {**super().get_params(), "n_components": self.n_components}
+        """Constructor arguments, including ``n_components`` (and ``standardize`` when set, so
+        the paper's PCA saves as before)."""
+        params = {**super().get_params(), "n_components": self.n_components}
+        if self.standardize:
+            params["standardize"] = True
+        return params
 
     def state_arrays(self) -> dict[str, np.ndarray]:
-        """The fitted subspace as npz-friendly arrays (for :meth:`load_state_arrays`)."""
+        """The fitted subspace as npz-friendly arrays (for :meth:`load_state_arrays`); ``scale``
+        only with ``standardize``."""
         self._check_prepared()
-        return {"center": self.center_, "basis": self.basis_,
-                "explained_variance": self.explained_variance_,
-                "n_components": np.array(self.n_components_)}
+        arrays = {"center": self.center_, "basis": self.basis_,
+                  "explained_variance": self.explained_variance_,
+                  "n_components": np.array(self.n_components_)}
+        if self.standardize:
+            arrays["scale"] = self.scale_
+        return arrays
 
     def load_state_arrays(self, arrays: dict) -> None:
         """Restore a subspace saved by :meth:`state_arrays` (no data needed)."""
@@ -196,7 +239,53 @@ class PCACovariance(CovarianceLearner):
                              f"explained_variance {ev.shape}, n_components {k}")
         if not np.allclose(basis.T @ basis, np.eye(D), atol=1e-8):
             raise ValueError("PCA state basis is not orthonormal")
+        if self.standardize != ("scale" in arrays):
+            raise ValueError(f"PCA state {'lacks' if self.standardize else 'has'} array 'scale', but the "
+                             f"learner has standardize={self.standardize}")
+        scale = np.asarray(arrays["scale"], dtype=float) if self.standardize else np.ones(D)
+        if scale.shape != (D,) or not (np.isfinite(scale).all() and (scale > 0).all()):
+            raise ValueError(f"PCA state scale must be ({D},) positive finite values; got shape {scale.shape}")
         total = ev.sum()
-        self.center_, self.basis_, self.explained_variance_ = center, basis, ev
+        self.center_, self.scale_, self.basis_, self.explained_variance_ = center, scale, basis, ev
         self.explained_variance_ratio_ = ev / total if total > 0 else np.full(D, np.nan)
         self.n_components_ = k
+
+
+def feature_scale(X: np.ndarray) -> np.ndarray:
+    """Each column's standard deviation (1/n), 1 where a column is constant (its z-score is 0).
+
+    A column counts as constant when its deviation is under 1e-12 of its largest magnitude
+    (round-off of a constant, not a small but real spread).
+    """
+    X = np.asarray(X, dtype=float)
+    sd = X.std(axis=0)
+    tiny = sd <= 1e-12 * np.maximum(np.abs(X).max(axis=0), 1e-300)
+    return np.where(tiny, 1.0, sd)
+
+
+def in_own_eigenbasis(g_z: StructuredGaussian, scale: np.ndarray) -> StructuredGaussian:
+    """The Gaussian of x = S z for z ~ ``g_z``, as D singleton cliques in Sigma_x's eigenbasis.
+
+    Parameters
+    ----------
+    g_z : StructuredGaussian
+        A Gaussian of the scaled residuals z (any structure or basis).
+    scale : ndarray (D,)
+        The positive scale s, S = diag(s).
+
+    Returns
+    -------
+    StructuredGaussian
+        Covariance ``S Sigma_z S`` (``Sigma_z = inv(g_z.precision_)``) with the orthonormal
+        eigenvectors of it as ``basis`` and its eigenvalues as 1 x 1 clique covariances, so its
+        log-determinant is ``g_z.logdet_ + 2 sum(log s)``.
+    """
+    s = np.asarray(scale, dtype=float)
+    K_x = g_z.precision_ / np.outer(s, s)          # (S Sigma_z S)^-1 = S^-1 K_z S^-1
+    k, V = np.linalg.eigh(0.5 * (K_x + K_x.T))
+    lam = 1.0 / k[::-1]                            # covariance eigenvalues, descending
+    V = V[:, ::-1]
+    V = V * np.where(np.sign(V[np.argmax(np.abs(V), axis=0), np.arange(len(s))]) < 0, -1.0, 1.0)
+    D = len(s)
+    return StructuredGaussian(g_z.structure, D, [np.array([i]) for i in range(D)], [],
+                              [np.array([[v]]) for v in lam], [], V, g_z.max_condition)
