@@ -245,12 +245,12 @@ def _hyperparameters(hyper, json_path, N, M) -> dict:
               "number?": value is None or is_number(value),
               "seed": value is None or (is_int(value) and value >= 0),
               "options": value is None or (isinstance(value, dict) and all(
-                  isinstance(k, str) and is_number(v) for k, v in value.items()))}[kind]
+                  isinstance(k, str) and (is_number(v) or isinstance(v, bool)) for k, v in value.items()))}[kind]
         if not ok:
             expected = {"int": "an integer", "str": f"a string of at most {MAX_NAME_LENGTH} characters",
                         "bool": "true or false", "number": "a number", "number?": "a number or null",
                         "seed": "an integer >= 0 or null",
-                        "options": "null or an object of numbers"}[kind]
+                        "options": "null or an object of numbers and booleans"}[kind]
             _fail(json_path, name, value, expected)
         out[key] = value
     for key, value in (("n_states", N), ("n_mix", M)):
