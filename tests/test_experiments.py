@@ -111,6 +111,7 @@ def test_config_hash_and_flatten():
     flat = tracking.flatten({"hmm": {"n_states": 4, "tol": 1e-3}, "synthesis": {"thetas": [0.0, 0.5]}, "x": None})
     assert flat == {"hmm.n_states": "4", "hmm.tol": "0.001", "synthesis.thetas": "[0.0, 0.5]", "x": "null"}
     assert tracking.run_name(container(["structure=pca10", "hmm.seed=2"])) == "pca10-N4-M2-s2-keypose-walker"
+    assert tracking.run_name(container(["structure=pca10", "structure.standardize=true"])).startswith("pca10z-N4-")
     assert tracking.run_name(base) == "dtg-N4-M1-s0-keypose-walker"
     # a covariance prior is part of what was fitted: two sweeps over it must not share names
     assert tracking.run_name(container(["structure.shrinkage=auto"])).startswith("dtg+prior_auto-N4-")
@@ -130,6 +131,7 @@ def test_config_hash_and_flatten():
     (["hmm.n_mix=-1"], "hmm.n_mix", "-1"),
     (["structure.name=bogus"], "structure.name", "bogus"),
     (["structure=pca", "structure.n_components=0"], "structure.n_components", "0"),
+    (["structure=pca10", "structure.standardize=1"], "structure.standardize", "1"),
     (["data.train=[{arm_raise: 2.0}]"], "data.train[0].arm_raise", "2.0"),
     (["data.style_keys=[wings]"], "data.style_keys", "wings"),
     (["synthesis.thetas=[[0,1]]"], "synthesis.thetas[0]", "[0, 1]"),

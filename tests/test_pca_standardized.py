@@ -140,3 +140,18 @@ def test_a_standardized_pca_model_saves_and_loads_exactly(tmp_path):
     np.testing.assert_allclose(loaded.learner_.scale_, np.concatenate(seqs).std(axis=0), rtol=1e-12)
     np.testing.assert_array_equal(loaded.learner_.project(seqs[0]), model.learner_.project(seqs[0]))
     assert loaded.score(seqs[1][:50], 1.0) == model.score(seqs[1][:50], 1.0)
+
+
+def test_reports_label_a_standardized_pca_run_apart_from_the_papers():
+    """``reports.collect.derive``: pca10 (no key, or false: the paper's) and pca10z (structure.standardize = True)."""
+    import pandas as pd
+
+    from reports.collect import derive
+
+    rows = [{"run_id": r, "status": "FINISHED", "start_time": pd.Timestamp("2026-01-01", tz="UTC"),
+             "params.structure.name": name, "params.structure.n_components": k, **extra}
+            for r, name, k, extra in [("a", "pca", "10", {}), ("b", "pca", "10", {"params.structure.standardize": "False"}),
+                                      ("c", "pca", "10", {"params.structure.standardize": "True"}),
+                                      ("d", "dtg", None, {"params.structure.standardize": "True"})]]
+    labels = dict(zip(*derive(pd.DataFrame(rows))[["run_id", "label"]].to_numpy().T))
+    assert labels == {"a": "pca10", "b": "pca10", "c": "pca10z", "d": "dtg"}
