@@ -155,3 +155,14 @@ def test_reports_label_a_standardized_pca_run_apart_from_the_papers():
                                       ("d", "dtg", None, {"params.structure.standardize": "True"})]]
     labels = dict(zip(*derive(pd.DataFrame(rows))[["run_id", "label"]].to_numpy().T))
     assert labels == {"a": "pca10", "b": "pca10", "c": "pca10z", "d": "dtg"}
+
+
+def test_the_pipeline_passes_standardize_only_when_set():
+    """``structure.standardize`` reaches the learner; false leaves the options (and a saved model) as the paper's."""
+    from experiments.pipeline import _structure_options
+
+    base = {"name": "pca", "n_components": 10, "variance_floor": 1e-6, "regularization": 0.0, "shrinkage": 0.0}
+    assert _structure_options({**base, "standardize": True}) == {"variance_floor": 1e-6, "regularization": 0.0,
+                                                                 "n_components": 10, "standardize": True}
+    assert "standardize" not in _structure_options({**base, "standardize": False})
+    assert make_covariance("pca", **{k: v for k, v in _structure_options({**base, "standardize": True}).items()}).standardize
