@@ -502,9 +502,9 @@ def _thetas(grid, n_style: int) -> list[np.ndarray]:
 class _SideModels:
     """What synthesis learns beside the HMM from the training takes (each None when not asked for)."""
 
-    contacts: object = None        #: StateContacts (synthesis.planted_feet, mlpg)
+    contacts: object = None        #: StateContacts (synthesis.planted_feet, mlpg and keypose)
     accelerations: object = None   #: StateAccelerations (synthesis.accelerations, mlpg)
-    floor: object = None           #: FloorLevels (synthesis.floor, mlpg)
+    floor: object = None           #: FloorLevels (synthesis.floor: mlpg; keypose with planted feet)
     phase_keys: object = None      #: PhaseKeyPoses (synthesis.keypose_phase_bins > 0, keypose)
     phase_means: object = None     #: PhaseMeans (synthesis.mean_phase_bins > 0, mlpg)
     heading: object = None         #: TurningTarget (synthesis.heading_hold, heading root)
@@ -526,13 +526,17 @@ def _synthesize(model, theta, encoder, scfg: Mapping, side: _SideModels | None =
                           mode=scfg["mixture"], method=scfg.get("method", "keypose"),
                           contact_sigma=float(scfg.get("planted_sigma_m_s", 0.02)),
                           cycle=scfg.get("cycle", "probable"), keypose_tangents=scfg.get("keypose_tangents", "velocity"),
+                          planted_blend=scfg.get("keypose_planted_blend", "swing"),
+                          planted_blend_frames=int(scfg.get("keypose_planted_blend_frames", 4)),
+                          planted_anchor=scfg.get("keypose_planted_anchor", "landing"),
                           **(side or _SideModels()).synthesize_kwargs())
 
 
 def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -> _SideModels:
     """The side models the synthesis options ask for, learned on the training takes along their Viterbi
-    paths; the ML trajectory's (planted feet, accelerations, floor) apply to ``method=mlpg`` only, the
-    phase key poses to ``method=keypose`` only (the other method ignores them)."""
+    paths; the ML trajectory's (accelerations, phase means) apply to ``method=mlpg`` only, the phase key
+    poses to ``method=keypose`` only (the other method ignores them); planted feet to both (keypose: pinned
+    by IK after the curve, at the floor levels' contact height with ``synthesis.floor``)."""
     from sdtg.motion.contact import HEIGHT_THRESHOLD_M, SPEED_THRESHOLD_M_S
 
     scfg, mcfg = cfg["synthesis"], cfg["metrics"]
@@ -549,7 +553,7 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
     # one side model's own spacing (null: min_part_frames), to tell which model a short hold's parts hurt
     own_part = {k: min_part_frames if scfg.get(f"{k}_min_part_frames") is None else float(scfg[f"{k}_min_part_frames"])
                 for k in ("mean_phase", "accelerations")}
-    if method == "mlpg" and scfg.get("planted_feet", False):
+    if scfg.get("planted_feet", False):
         from sdtg.synthesis import StateContacts
 
         side.contacts = StateContacts.learn(model, enc.encoder, train_motions, enc.thetas,
@@ -563,7 +567,8 @@ def _side_models(model, enc: _Encoded, data: Dataset, cfg: Mapping, art: Path) -
         side.accelerations = StateAccelerations.learn(model, enc.encoder, enc.X, enc.thetas,
                                                       phase_bins=int(scfg.get("accelerations_phase_bins", 3)),
                                                       min_part_frames=own_part["accelerations"])
-    if method == "mlpg" and scfg.get("floor", False):
+    # keypose: the floor levels give the planted ankles' height, so only with planted feet
+    if scfg.get("floor", False) and (method == "mlpg" or scfg.get("planted_feet", False)):
         from sdtg.synthesis import FloorLevels
 
         side.floor = FloorLevels.learn(enc.encoder, train_motions, **detector)

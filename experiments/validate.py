@@ -237,9 +237,14 @@ def _check_synthesis_values(sy: Mapping) -> None:
             ("dominant", "weighted") if method == "keypose" else ("dominant", "em"))
     _real("synthesis.max_state_frames", sy.get("max_state_frames"), 1.0)
     _choice("synthesis.foot_lock", sy.get("foot_lock", False), (True, False))
-    if _choice("synthesis.planted_feet", sy.get("planted_feet", False), (True, False)) and method != "mlpg":
-        raise ConfigError("synthesis.planted_feet", True,
-                          "expected synthesis.method=mlpg: planted feet constrain the ML trajectory")
+    planted = _choice("synthesis.planted_feet", sy.get("planted_feet", False), (True, False))
+    if planted and method == "keypose" and sy.get("style_path") is not None:
+        raise ConfigError("synthesis.planted_feet", True, "expected synthesis.method=mlpg with synthesis.style_path: "
+                          "the keypose method's planted feet are pinned on a synthesis at one style only")
+    # keypose with planted feet: the pins' fade and anchor (sdtg.synthesis.keypose_planting)
+    _choice("synthesis.keypose_planted_blend", sy.get("keypose_planted_blend", "swing"), ("swing", "fade"))
+    _int("synthesis.keypose_planted_blend_frames", sy.get("keypose_planted_blend_frames", 4), 0)
+    _choice("synthesis.keypose_planted_anchor", sy.get("keypose_planted_anchor", "landing"), ("landing", "mean"))
     _real("synthesis.planted_sigma_m_s", sy.get("planted_sigma_m_s", 0.02), 0.0, strict=True)
     _int("synthesis.planted_phase_bins", sy.get("planted_phase_bins", 3), 1)
     _choice("synthesis.planted_by_style", sy.get("planted_by_style", False), (True, False))

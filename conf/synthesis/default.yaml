@@ -12,13 +12,13 @@ method: keypose              # keypose (paper: Hermite curve through state means
 mixture: dominant            # dominant (heaviest component) | weighted (keypose: weight-averaged mean) | em (mlpg: EM over components)
 max_state_frames: 100        # cap on a state's expected hold 1/(1 - a_jj): a one-state model has a_jj = 1
 foot_lock: false             # also measure the synthesis after pinning planted feet (two-bone IK); raw skate is kept
-planted_feet: false          # mlpg only: keep the feet the states put down still (soft constraint of the ML trajectory, sdtg.synthesis.planted_feet)
+planted_feet: false          # keep the feet the states put down still: mlpg a soft constraint of the ML trajectory (sdtg.synthesis.planted_feet); keypose the ankles pinned where they land by two-bone IK after the curve (sdtg.synthesis.keypose_planting; docs/long_walks.md)
 planted_sigma_m_s: 0.02      # the constraint's standard deviation of a planted foot's speed, m/s
 planted_phase_bins: 3        # contact probabilities per third of each state's hold (1: per state)
 planted_by_style: true       # those probabilities as lines in theta, so a foot is planted where the style lands it (StateContacts.phase_lines; docs/long_walks.md); false = pooled over the styles
 accelerations: true          # mlpg only: the states' accelerations as a delta-delta window (sdtg.synthesis.StateAccelerations): swings that do not stomp (docs/long_walks.md)
 accelerations_phase_bins: 3  # their Gaussians per third of each state's hold (1: per state)
-floor: true                  # mlpg only: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels)
+floor: true                  # mlpg: no foot under the captures' floor, planted feet at their contact height (sdtg.synthesis.FloorLevels); keypose with planted_feet: the pinned ankles at the captures' contact height (false: the curve's heights)
 min_part_frames: 0           # mlpg only (3 for N = 16 fits: every bound 73 -> 89 %, but N = 8 93 -> 84 %): no part of a state's hold shorter than this many frames in the phase means, accelerations and contacts (a hold of h frames has clip(floor(h / s), 1, B) parts; docs/long_walks.md); 0 = B parts on every hold
 mean_phase_min_part_frames: null     # the phase means' own spacing; null = min_part_frames
 accelerations_min_part_frames: null  # the accelerations' own spacing; null = min_part_frames (3 alone: DTG N = 16 every bound 73 -> 82 %, N = 8 93 -> 96 %, but diag N = 8 98 -> 78 %: off by default; docs/long_walks.md)
@@ -29,5 +29,8 @@ mean_phase_context: false    # mlpg only: the phase means per visit context too 
 keypose_phase_bins: 0        # keypose only: 0 = the paper's key poses (state means); B >= 1 = B key poses per state, one per part of its hold, so the feet lift (sdtg.synthesis.PhaseKeyPoses)
 keypose_tangents: velocity   # keypose only: the Hermite curve's slopes at the key poses: velocity (the paper: the keys' velocity dims) | limited (those limited so no interval overshoots its keys, Fritsch-Carlson) | spline (a C2 cubic spline through the keys) (sdtg.synthesis.tangents)
 keypose_phase_context: false  # keypose only: the phase key poses per visit context too (as mean_phase_context for mlpg)
+keypose_planted_blend: swing      # keypose with planted_feet: a pin's correction carried across each swing to the next landing (smoothstep) | fade (faded out over keypose_planted_blend_frames, as synthesis.foot_lock)
+keypose_planted_blend_frames: 4   # keypose with planted_feet: frames over which a pin fades in before its contact run and out after it (fade only; both: the smoothing of the root's lowering)
+keypose_planted_anchor: landing   # keypose with planted_feet: each contact run pinned where the foot lands (its first frame) | mean (its mean position)
 keypose_min_key_frames: 0    # keypose only: no two key poses of a hold closer than this many frames (a short hold's parts merged into fewer keys); 0 = B keys per hold
 heading_hold: true           # heading root: correct the yaw rate so the walk turns per metre as the training takes do (a line in theta, sdtg.synthesis.TurningTarget); the model's own turning is logged as heading_unheld_deg_per_10m

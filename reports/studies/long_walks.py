@@ -63,7 +63,7 @@ def synthesis_label(params: dict) -> str:
         spacing = pd.to_numeric(params.get("synthesis.keypose_min_key_frames"), errors="coerce")
         spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
-                + held)
+                + _keypose_planting(params) + held)
     planted = str(params.get("synthesis.planted_feet")) == "True"
     label = "mlpg" + (" + planted" if planted else "")
     label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
@@ -85,6 +85,20 @@ def synthesis_label(params: dict) -> str:
         if np.isfinite(value) and value != (part if np.isfinite(part) else 0):
             parts += f" + {name}' parts >= {value:g} frames"
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
+
+
+def _keypose_planting(params: dict) -> str:
+    """" + planted (IK ...)" for a keypose run with planted feet (sdtg.synthesis.keypose_planting), else ""."""
+    if str(params.get("synthesis.planted_feet")) != "True":
+        return ""
+    how = ["at the contact height" if str(params.get("synthesis.floor")) == "True" else "own heights"]
+    if str(params.get("synthesis.keypose_planted_blend")) == "fade":
+        frames = pd.to_numeric(params.get("synthesis.keypose_planted_blend_frames"), errors="coerce")
+        how.append(f"faded over {frames:g} frames")
+    anchor = str(params.get("synthesis.keypose_planted_anchor"))
+    if anchor not in ("landing", "None", "nan"):
+        how.append(f"{anchor} anchor")
+    return f" + planted by IK ({', '.join(how)})"
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:

@@ -103,8 +103,16 @@ def _smoothstep(x):
 ANCHORS = ("start", "mean")
 
 
-def _pin_targets(ankle, mask, blend_frames, pin_height, anchor):
-    """Correction (T, 3) added to the ankle and its weight (T,) in [0, 1]."""
+def pin_corrections(ankle, mask, blend_frames, pin_height, anchor, height=None):
+    """Correction (T, 3) added to an ankle's positions ``ankle`` (T, 3) to pin its contact runs, and its
+    weight (T,) in [0, 1].
+
+    Each run of ``mask`` is pinned at the ankle's position at the run's first frame (``anchor="start"``)
+    or its mean over the run (``"mean"``); vertically at ``height`` where given, else at that anchor's
+    height with ``pin_height``, else not at all.  The run's boundary corrections fade out over
+    ``blend_frames`` frames after it and in before it (smoothstep); where two fades meet the larger
+    weight wins.
+    """
     T = len(ankle)
     corr = np.zeros((T, 3))
     weight = np.zeros(T)
@@ -114,8 +122,10 @@ def _pin_targets(ankle, mask, blend_frames, pin_height, anchor):
     for a, b in zip(starts, stops):                          # pinned frames first ...
         pin = ankle[a] if anchor == "start" else ankle[a:b].mean(axis=0)
         corr[a:b] = pin - ankle[a:b]
+        if height is not None:
+            corr[a:b, 1] = height - ankle[a:b, 1]
         weight[a:b] = 1.0
-    if not pin_height:
+    if not pin_height and height is None:
         corr[:, 1] = 0.0                                     # the input's own heel rise and settle
     for a, b in zip(starts, stops):                          # ... then the fades around them
         for step in range(1, blend_frames + 1):
@@ -200,19 +210,61 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
         if np.shape(m) != (T,):
             raise ValueError(f"contact mask of {name!r} must have shape ({T},); got {np.shape(m)}")
     legs = _legs(motion, contacts)
-    R, p = motion.global_transforms()
-    sk = motion.skeleton
-
+    _, p = motion.global_transforms()
     targets = {}
     for name, hip, knee, ankle in legs:
-        corr, w = _pin_targets(p[:, ankle], np.asarray(contacts[name], dtype=bool), int(blend_frames),
+        corr, w = pin_corrections(p[:, ankle], np.asarray(contacts[name], dtype=bool), int(blend_frames),
                                pin_height, anchor)
         targets[name] = (p[:, ankle] + corr, w > 0)
+    return reach_ankle_targets(motion, targets, blend_frames=blend_frames, max_extension=max_extension,
+                               max_root_drop=max_root_drop)
+
+
+def reach_ankle_targets(motion: Motion, targets, *, blend_frames: int = 4, max_extension: float = 0.999,
+                        max_root_drop: float | None = None) -> Motion:
+    """Move each ankle to its target world position by two-bone IK of its leg, lowering the root where needed.
+
+    :func:`foot_lock`'s second half, for callers that choose the targets themselves (e.g. the keypose
+    synthesis' planted feet, :mod:`sdtg.synthesis.keypose_planting`).
+
+    Parameters
+    ----------
+    motion : Motion
+        Y up; the root's translation is its world position.
+    targets : dict
+        Ankle joint name -> (target (T, 3) world positions in ``motion.unit``, active (T,) bool): the
+        frames where the ankle is moved to its target; elsewhere the leg is left as it is.
+    blend_frames : int
+        Half-width of the smoothing of the root's lowering (``2 * blend_frames + 1`` frames).
+    max_extension, max_root_drop
+        As :func:`foot_lock`.
+
+    Returns
+    -------
+    Motion
+        Local rotations of the hips, knees and ankles changed on active frames (ankles keep their world
+        orientation), the root's height lowered where needed; bone lengths unchanged.
+    """
+    if int(blend_frames) != blend_frames or blend_frames < 0:
+        raise ValueError(f"blend_frames must be a non-negative integer; got {blend_frames!r}")
+    if not 0 < max_extension <= 1:
+        raise ValueError(f"max_extension must be in (0, 1]; got {max_extension!r}")
+    if max_root_drop is not None and not (np.isfinite(max_root_drop) and max_root_drop >= 0):
+        raise ValueError(f"max_root_drop must be None or a non-negative length in {motion.unit}; got {max_root_drop!r}")
+    T = motion.n_frames
+    for name, (target, active) in targets.items():
+        if np.shape(target) != (T, 3) or np.shape(active) != (T,):
+            raise ValueError(f"target of {name!r} must be ({T}, 3) and its active mask ({T},); got "
+                             f"{np.shape(target)}, {np.shape(active)}")
+    legs = _legs(motion, targets)
+    R, p = motion.global_transforms()
+    sk = motion.skeleton
 
     # lower the root where a pinned ankle is out of reach: |rel + dy * UP| <= L for the least dy >= 0
     drop = np.zeros(T)
     for name, hip, knee, ankle in legs:
         target, active = targets[name]
+        active = np.asarray(active, dtype=bool)
         reach = max_extension * (np.linalg.norm(p[:, knee] - p[:, hip], axis=1)
                                  + np.linalg.norm(p[:, ankle] - p[:, knee], axis=1))
         rel = target - p[:, hip]
@@ -233,6 +285,7 @@ def foot_lock(motion: Motion, contacts, *, blend_frames: int = 4, max_extension:
     translations[:, 0] += shift
     for name, hip, knee, ankle in legs:
         target, active = targets[name]
+        active = np.asarray(active, dtype=bool)
         f = np.flatnonzero(active)
         if f.size == 0:
             continue

@@ -16,6 +16,7 @@ import numpy as np
 from sdtg.synthesis.durations import expected_durations, sample_durations, state_sequence, viterbi_durations
 from sdtg.synthesis.encoder_dims import drifting_pairs, encoder_exp_maps
 from sdtg.synthesis.keypose import key_poses, synthesize_keypose
+from sdtg.synthesis.keypose_planting import BLEND_FRAMES as PLANTED_BLEND_FRAMES, plant_keypose_feet
 from sdtg.synthesis.floor import FloorContact
 from sdtg.synthesis.heading_hold import heading_dims, hold_heading
 from sdtg.synthesis.mlpg import MIXTURE_MODES, PenaltySum, mlpg_trajectory
@@ -37,7 +38,9 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
                cyclic: bool = True, method: str = "keypose", random_state=None,
                max_frames: int = MAX_FRAMES, contacts=None, contact_sigma: float | None = None,
                cycle: str = "probable", accelerations=None, floor=None, phase_keys=None,
-               phase_means=None, heading=None, keypose_tangents: str = "velocity") -> SynthesisResult:
+               phase_means=None, heading=None, keypose_tangents: str = "velocity",
+               planted_blend: str = "swing", planted_blend_frames: int = PLANTED_BLEND_FRAMES,
+               planted_anchor: str = "landing") -> SynthesisResult:
     """Synthesise motion of style ``style`` from a fitted StyleHMM (paper section II.D).
 
     Parameters
@@ -80,10 +83,13 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         Refuse (ValueError, before any allocation) a synthesis longer than this many frames
         (:data:`MAX_FRAMES` by default).
     contacts : StateContacts, optional
-        mlpg only: the states' foot contact probabilities
-        (:meth:`~sdtg.synthesis.contacts.StateContacts.learn` on the training motions).  Feet the
+        The states' foot contact probabilities
+        (:meth:`~sdtg.synthesis.contacts.StateContacts.learn` on the training motions).  mlpg: feet the
         states put down are kept still by a soft constraint of the ML trajectory
-        (:class:`~sdtg.synthesis.planted_feet.PlantedFeet`); None: the model alone.
+        (:class:`~sdtg.synthesis.planted_feet.PlantedFeet`).  keypose: after the Hermite curve (and the
+        heading hold) the ankles the states put down are pinned where they land by two-bone IK, blended
+        in and out (:func:`~sdtg.synthesis.keypose_planting.plant_keypose_feet`); elsewhere the curve is
+        the paper's.  None: the model alone.
     contact_sigma : float, optional
         Standard deviation (m/s) of a planted foot's speed in that constraint; default
         :data:`~sdtg.synthesis.planted_feet.SIGMA_M_S`.
@@ -93,7 +99,9 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         added to the ML trajectory's objective (Tokuda et al.), so swings bend as the captures'
         do rather than at state boundaries; None: static and first-difference windows only.
     floor : FloorLevels, optional
-        mlpg only: the captures' floor and contact heights
+        keypose (with ``contacts``): the height the pinned ankles are held at (the captures' contact
+        height); without it they keep the curve's heights.
+        mlpg: the captures' floor and contact heights
         (:meth:`~sdtg.synthesis.floor.FloorLevels.learn`): no foot goes below its floor, and
         where ``contacts`` put a foot down it stands at the captures' contact height
         (:class:`~sdtg.synthesis.floor.FloorContact`); None: no floor.
@@ -117,6 +125,15 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         keypose only: the Hermite curve's slopes at the key poses (:mod:`~sdtg.synthesis.tangents`):
         the keys' velocity dims (the paper), those limited so no interval overshoots its keys, or a
         C2 spline through the keys' static dims.
+    planted_blend : {"swing", "fade"}
+        keypose with ``contacts``: a pin's correction carried across each swing to the next landing, or
+        faded out over ``planted_blend_frames`` (:func:`~sdtg.synthesis.keypose_planting.planted_targets`).
+    planted_blend_frames : int
+        keypose with ``contacts`` and ``planted_blend="fade"``: frames over which a pin fades in before its
+        contact run and out after it; both blends: the half-width of the smoothing of the root's lowering.
+    planted_anchor : {"landing", "mean"}
+        keypose with ``contacts``: a contact run pinned where the foot lands (its first frame) or at its
+        mean position.
 
     Returns
     -------
@@ -146,13 +163,11 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
     visits = one_pass * n_cycles if is_cycle else one_pass
 
     dt = float(frame_time or encoder.frame_time_)
-    if contacts is not None and method != "mlpg":
-        raise ValueError("contacts (planted feet) constrain the ML trajectory: use method='mlpg'")
     if accelerations is not None and method != "mlpg":
         raise ValueError("accelerations (a delta-delta window) shape the ML trajectory: use method='mlpg'")
-    if floor is not None and method != "mlpg":
-        raise ValueError("floor (the captures' floor and contact heights) constrains the ML trajectory: "
-                         "use method='mlpg'")
+    if floor is not None and method != "mlpg" and contacts is None:
+        raise ValueError("floor (the captures' floor and contact heights) constrains the ML trajectory, and the "
+                         "keypose method's planted feet (contacts=) only: use method='mlpg' or pass contacts")
     if phase_means is not None and method != "mlpg":
         raise ValueError("phase_means (the states' means per part of a hold) shape the ML trajectory: use "
                          "method='mlpg' (keypose's analogue is phase_keys)")
@@ -169,10 +184,16 @@ def synthesize(model, style, encoder, *, start: int | None = None, end: int | No
         path = visits + [visits[0]] if is_cycle and cyclic else visits
         result = synthesize_keypose(model, theta, encoder, path, one_pass, dur, dt, mode, is_cycle, cyclic,
                                     phase_keys, keypose_tangents)
-    if heading is None:
-        return result
-    poses, info = hold_heading(result.poses, encoder, heading, theta, result.frame_time)
-    return dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
+    if heading is not None:
+        poses, info = hold_heading(result.poses, encoder, heading, theta, result.frame_time)
+        result = dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
+    if method == "keypose" and contacts is not None:
+        # after the heading hold: the pins are where the feet land on the walk's final path
+        if abs(dt - float(encoder.frame_time_)) > 1e-9 * dt:
+            raise ValueError("contacts need the encoder's frame time (frame_time=None)")
+        result = plant_keypose_feet(result, encoder, contacts, floor, blend=planted_blend,
+                                    blend_frames=planted_blend_frames, anchor=planted_anchor)
+    return result
 
 
 def _per_state_durations(model, durations, training, N) -> np.ndarray:
