@@ -134,7 +134,13 @@ def test_config_hash_and_flatten():
     (["data.style_keys=[wings]"], "data.style_keys", "wings"),
     (["synthesis.thetas=[[0,1]]"], "synthesis.thetas[0]", "[0, 1]"),
     (["tracking.uri=sqlite:///relative.db"], "tracking.uri", "sqlite:///relative.db"),
-    (["synthesis.planted_feet=true"], "synthesis.planted_feet", "True"),     # keypose has no ML trajectory
+    # keypose pins planted feet on a synthesis at one style, not along a style path
+    (["synthesis.planted_feet=true", "synthesis.style_path={times: [0, 8], thetas: [0, 1], n_cycles: 8}"],
+     "synthesis.planted_feet", "True"),
+    (["synthesis.planted_feet=true", "synthesis.keypose_planted_blend=linear"], "synthesis.keypose_planted_blend",
+     "linear"),
+    (["synthesis.keypose_planted_anchor=start"], "synthesis.keypose_planted_anchor", "start"),
+    (["synthesis.keypose_planted_blend_frames=-1"], "synthesis.keypose_planted_blend_frames", "-1"),
     (["synthesis.cycle=longest"], "synthesis.cycle", "longest"),
     (["synthesis.method=mlpg", "synthesis.planted_phase_bins=0"], "synthesis.planted_phase_bins", "0"),
     (["synthesis.method=mlpg", "synthesis.planted_sigma_m_s=0"], "synthesis.planted_sigma_m_s", "0"),
@@ -658,3 +664,10 @@ def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method
     plain = synthesize(model, [0.5], enc.encoder, n_cycles=2, durations=durations, method=method,
                        cycle=cfg["synthesis"]["cycle"]).poses
     assert got.shape != plain.shape or np.abs(got - plain).max() > 1e-3     # the side models change the motion
+
+
+def test_keypose_with_planted_feet_is_a_valid_config():
+    """No longer refused: keypose pins the planted feet by IK after its curve (sdtg.synthesis.keypose_planting)."""
+    validate_config(container(["synthesis.method=keypose", "synthesis.planted_feet=true",
+                               "synthesis.keypose_planted_blend=fade", "synthesis.keypose_planted_anchor=mean"]),
+                    check_data=False)

@@ -117,6 +117,15 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": "3",
                             "synthesis.keypose_phase_context": "True", "synthesis.keypose_min_key_frames": "2.5"}) == \
         "keypose + 3 key poses per state per visit >= 2.5 frames apart"
+    # keypose with planted feet (pinned by IK after the curve), its height and blend named
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": "3",
+                            "synthesis.planted_feet": "True", "synthesis.floor": "True",
+                            "synthesis.keypose_planted_blend": "swing", "synthesis.heading_hold": "True"}) == \
+        "keypose + 3 key poses per state + planted by IK (at the contact height) + heading hold"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.planted_feet": "True", "synthesis.floor": "False",
+                            "synthesis.keypose_planted_blend": "fade", "synthesis.keypose_planted_blend_frames": "4",
+                            "synthesis.keypose_planted_anchor": "mean"}) == \
+        "keypose (state means) + planted by IK (own heights, faded over 4 frames, mean anchor)"
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.mean_phase_bins": "3",
                             "synthesis.mean_phase_interpolate": "True", "synthesis.mean_phase_context": "True"}) == \
         "mlpg + 3 means per state (lines) per visit"
