@@ -46,8 +46,8 @@ def runs():
 
 
 def _row(runs):
-    (table,) = views.study("long_walks").tables(types.SimpleNamespace(runs=runs))
-    assert table.name == "summary"
+    table, keypose = views.study("long_walks").tables(types.SimpleNamespace(runs=runs))
+    assert table.name == "summary" and keypose.name == "keypose" and keypose.rows == []   # mlpg runs only
     (row,) = table.rows
     return dict(zip(table.header, row))
 
@@ -84,7 +84,7 @@ def test_rows_split_by_data_and_n_and_refused_ratios_are_not_counted_as_met(runs
                                label="cmu_like")])
     df = theta_frame(pd.concat([runs, other], ignore_index=True))
     assert sorted(set(zip(df["data"], df["N"]))) == [("bandai", 4), ("cmu_like", 8)]
-    (table,) = views.study("long_walks").tables(types.SimpleNamespace(runs=pd.concat([runs, other])))
+    table, _ = views.study("long_walks").tables(types.SimpleNamespace(runs=pd.concat([runs, other])))
     cmu = dict(zip(table.header, next(r for r in table.rows if r[0] == "cmu_like")))
     assert cmu["ankle accel p95 / captures'"] == "-" and cmu["every bound"] == "0%"
 
@@ -146,3 +146,13 @@ def test_a_run_of_older_code_without_the_phase_params_is_labelled_without_them()
                             "synthesis.mean_phase_bins": nan}) == "mlpg + planted + floor"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": nan}) == \
         "keypose (state means)"
+
+
+def test_the_keypose_table_holds_the_keypose_rows_alone(runs):
+    kp = _run("k", {"0.0": {}}, implausible=0)
+    kp.update({"params.synthesis.method": "keypose", "params.synthesis.keypose_phase_bins": "3",
+               "params.synthesis.planted_feet": "True", "params.synthesis.floor": "True"})
+    summary, keypose = views.study("long_walks").tables(types.SimpleNamespace(runs=pd.concat([runs, pd.DataFrame([kp])])))
+    assert len(summary.rows) == 2 and summary.header == keypose.header
+    (row,) = keypose.rows
+    assert row[3] == "keypose + 3 key poses per state + planted by IK (at the contact height)" and row[4] == "1"

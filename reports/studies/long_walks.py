@@ -177,7 +177,8 @@ def summary_rows(df: pd.DataFrame) -> list[list[str]]:
 
 def tables(data) -> list:
     """The study's view for :mod:`reports.studies` (``python -m reports.studies --study long_walks``;
-    docs block ``<!-- study:long_walks/summary -->``)."""
+    docs blocks ``<!-- study:long_walks/summary -->`` and ``<!-- study:long_walks/keypose -->``, its keypose
+    rows alone)."""
     df = theta_frame(data.runs)
     bounds = ", ".join(f"{k} {op} {b:g}" for k, (op, b) in GAIT_TARGETS.items())
     header = (["data", "structure", "N", "synthesis", "runs"] + [h for h, _, _ in JUDGED]
@@ -191,8 +192,12 @@ def tables(data) -> list:
             f"own, refused below {SLIDE_SCALE_CM_S:g} cm/s). Gliding: (run, theta) that do not step (steps 0); "
             "unflagged: those the run's implausible_thetas does not cover. Figures as logged per run and theta "
             "(docs/gait.md).")
+    keypose = df[df["synthesis"].str.startswith("keypose")]
     return [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
-                       summary_rows(df), note)]
+                       summary_rows(df), note),
+            # the keypose rows alone (docs block long_walks/keypose: the paper's curve with planted feet)
+            StudyTable("keypose", "Issue 21's judging grid, the keypose rows: per data, structure, N and synthesis",
+                       header, summary_rows(keypose), note)]
 
 
 __all__ = ["JUDGED", "SLIDE_FACTOR", "figure_cell", "summary_rows", "synthesis_label", "tables", "theta_frame",
