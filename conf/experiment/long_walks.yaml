@@ -10,6 +10,8 @@
 #   python -m experiments.run experiment=long_walks tracking.uri=... structure=diag,pca10 hmm.n_states=4,8  # a slice
 #   python -m experiments.run experiment=long_walks tracking.uri=... structure=dtg hmm.n_states=4,8 \
 #       synthesis.method=keypose synthesis.planted_feet=false                                 # the paper's keypose
+#   python -m experiments.run experiment=long_walks tracking.uri=... structure=dtg hmm.n_states=4,8 \
+#       synthesis.method=keypose synthesis.keypose_phase_bins=3      # keypose with its planted feet pinned by IK
 #   python -m experiments.run experiment=long_walks tracking.uri=... data.folder=/abs/cmu_like \
 #       data.unit=0.0564444                   # the second skeleton: python -m tools.cmu_like SRC /abs/cmu_like
 #   python -m reports.studies --study long_walks --tracking-uri sqlite:////abs/long.db
