@@ -57,6 +57,8 @@ HISTORY_NUMBERS = ("log_likelihood", "seconds", "delta", "log_prior")
 COVARIANCE_KEYS = ("dim", "clique_sizes", "clique_index", "clique_values", "sep_sizes", "sep_index",
                    "sep_values", "max_condition", "precision", "logdet")
 PCA_LEARNER_KEYS = ("center", "basis", "explained_variance", "n_components")
+#: Of a PCA learner's state, only with ``standardize`` (the features' scale).
+PCA_LEARNER_OPTIONAL_KEYS = ("scale",)
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 
 
@@ -243,12 +245,12 @@ def _hyperparameters(hyper, json_path, N, M) -> dict:
               "number?": value is None or is_number(value),
               "seed": value is None or (is_int(value) and value >= 0),
               "options": value is None or (isinstance(value, dict) and all(
-                  isinstance(k, str) and is_number(v) for k, v in value.items()))}[kind]
+                  isinstance(k, str) and (is_number(v) or isinstance(v, bool)) for k, v in value.items()))}[kind]
         if not ok:
             expected = {"int": "an integer", "str": f"a string of at most {MAX_NAME_LENGTH} characters",
                         "bool": "true or false", "number": "a number", "number?": "a number or null",
                         "seed": "an integer >= 0 or null",
-                        "options": "null or an object of numbers"}[kind]
+                        "options": "null or an object of numbers and booleans"}[kind]
             _fail(json_path, name, value, expected)
         out[key] = value
     for key, value in (("n_states", N), ("n_mix", M)):
@@ -330,6 +332,7 @@ def predicted_members(desc: ModelDescription, json_path: Path) -> None:
     learner = {f"learner__{k}" for k in PCA_LEARNER_KEYS}
     if desc.hyperparameters["structure"] == "pca" and listed & learner:
         required |= learner
+        optional |= {f"learner__{k}" for k in PCA_LEARNER_OPTIONAL_KEYS}
     missing = sorted(required - listed)
     if missing:
         raise ModelFileError(json_path, "arrays", f"the shapes {desc.N} states x {desc.M} components "
