@@ -63,7 +63,7 @@ def synthesis_label(params: dict) -> str:
         spacing = pd.to_numeric(params.get("synthesis.keypose_min_key_frames"), errors="coerce")
         spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
-                + held)
+                + _keypose_planting(params) + held)
     planted = str(params.get("synthesis.planted_feet")) == "True"
     label = "mlpg" + (" + planted" if planted else "")
     label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
@@ -85,6 +85,20 @@ def synthesis_label(params: dict) -> str:
         if np.isfinite(value) and value != (part if np.isfinite(part) else 0):
             parts += f" + {name}' parts >= {value:g} frames"
     return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
+
+
+def _keypose_planting(params: dict) -> str:
+    """" + planted (IK ...)" for a keypose run with planted feet (sdtg.synthesis.keypose_planting), else ""."""
+    if str(params.get("synthesis.planted_feet")) != "True":
+        return ""
+    how = ["at the contact height" if str(params.get("synthesis.floor")) == "True" else "own heights"]
+    if str(params.get("synthesis.keypose_planted_blend")) == "fade":
+        frames = pd.to_numeric(params.get("synthesis.keypose_planted_blend_frames"), errors="coerce")
+        how.append(f"faded over {frames:g} frames")
+    anchor = str(params.get("synthesis.keypose_planted_anchor"))
+    if anchor not in ("landing", "None", "nan"):
+        how.append(f"{anchor} anchor")
+    return f" + planted by IK ({', '.join(how)})"
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:
@@ -163,7 +177,8 @@ def summary_rows(df: pd.DataFrame) -> list[list[str]]:
 
 def tables(data) -> list:
     """The study's view for :mod:`reports.studies` (``python -m reports.studies --study long_walks``;
-    docs block ``<!-- study:long_walks/summary -->``)."""
+    docs blocks ``<!-- study:long_walks/summary -->`` and ``<!-- study:long_walks/keypose -->``, its keypose
+    rows alone)."""
     df = theta_frame(data.runs)
     bounds = ", ".join(f"{k} {op} {b:g}" for k, (op, b) in GAIT_TARGETS.items())
     header = (["data", "structure", "N", "synthesis", "runs"] + [h for h, _, _ in JUDGED]
@@ -177,8 +192,12 @@ def tables(data) -> list:
             f"own, refused below {SLIDE_SCALE_CM_S:g} cm/s). Gliding: (run, theta) that do not step (steps 0); "
             "unflagged: those the run's implausible_thetas does not cover. Figures as logged per run and theta "
             "(docs/gait.md).")
+    keypose = df[df["synthesis"].str.startswith("keypose")]
     return [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
-                       summary_rows(df), note)]
+                       summary_rows(df), note),
+            # the keypose rows alone (docs block long_walks/keypose: the paper's curve with planted feet)
+            StudyTable("keypose", "Issue 21's judging grid, the keypose rows: per data, structure, N and synthesis",
+                       header, summary_rows(keypose), note)]
 
 
 __all__ = ["JUDGED", "SLIDE_FACTOR", "figure_cell", "summary_rows", "synthesis_label", "tables", "theta_frame",
