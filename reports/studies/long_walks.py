@@ -63,7 +63,7 @@ def synthesis_label(params: dict) -> str:
         spacing = pd.to_numeric(params.get("synthesis.keypose_min_key_frames"), errors="coerce")
         spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
-                + held + _holds_label(params))
+                + _keypose_planting(params) + held + _holds_label(params))
     planted = str(params.get("synthesis.planted_feet")) == "True"
     label = "mlpg" + (" + planted" if planted else "")
     label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
@@ -92,6 +92,20 @@ def _holds_label(params: dict) -> str:
     """The states' holds (synthesis.durations), where not the expected 1 / (1 - a_jj) (nor a run of older code)."""
     holds = str(params.get("synthesis.durations") or "expected")
     return "" if holds in ("expected", "None", "nan") else f" + holds {holds.replace('_', ' ')}"
+
+
+def _keypose_planting(params: dict) -> str:
+    """" + planted (IK ...)" for a keypose run with planted feet (sdtg.synthesis.keypose_planting), else ""."""
+    if str(params.get("synthesis.planted_feet")) != "True":
+        return ""
+    how = ["at the contact height" if str(params.get("synthesis.floor")) == "True" else "own heights"]
+    if str(params.get("synthesis.keypose_planted_blend")) == "fade":
+        frames = pd.to_numeric(params.get("synthesis.keypose_planted_blend_frames"), errors="coerce")
+        how.append(f"faded over {frames:g} frames")
+    anchor = str(params.get("synthesis.keypose_planted_anchor"))
+    if anchor not in ("landing", "None", "nan"):
+        how.append(f"{anchor} anchor")
+    return f" + planted by IK ({', '.join(how)})"
 
 
 def _thetas(runs: pd.DataFrame) -> list[str]:
@@ -170,8 +184,9 @@ def summary_rows(df: pd.DataFrame) -> list[list[str]]:
 
 def tables(data) -> list:
     """The study's view for :mod:`reports.studies` (``python -m reports.studies --study long_walks``;
-    docs blocks ``<!-- study:long_walks/summary -->`` and, where the store has runs with
-    ``synthesis.durations`` training or by_style, ``<!-- study:long_walks/holds -->``)."""
+    docs blocks ``<!-- study:long_walks/summary -->``, ``<!-- study:long_walks/keypose -->`` (its keypose rows
+    alone) and, where the store has runs with ``synthesis.durations`` training or by_style,
+    ``<!-- study:long_walks/holds -->``)."""
     df = theta_frame(data.runs)
     bounds = ", ".join(f"{k} {op} {b:g}" for k, (op, b) in GAIT_TARGETS.items())
     header = (["data", "structure", "N", "synthesis", "runs"] + [h for h, _, _ in JUDGED]
@@ -185,8 +200,12 @@ def tables(data) -> list:
             f"own, refused below {SLIDE_SCALE_CM_S:g} cm/s). Gliding: (run, theta) that do not step (steps 0); "
             "unflagged: those the run's implausible_thetas does not cover. Figures as logged per run and theta "
             "(docs/gait.md).")
+    keypose = df[df["synthesis"].str.startswith("keypose")]
     out = [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
-                      summary_rows(df), note)]
+                      summary_rows(df), note),
+           # the keypose rows alone (docs block long_walks/keypose: the paper's curve with planted feet)
+           StudyTable("keypose", "Issue 21's judging grid, the keypose rows: per data, structure, N and synthesis",
+                      header, summary_rows(keypose), note)]
     # the states' holds from the training paths (synthesis.durations), where the store has such runs: their
     # cells alone, for the docs section that compares them with the block's expected holds
     held = df[df["synthesis"].str.contains(" + holds ", regex=False)]
