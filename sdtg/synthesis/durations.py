@@ -183,11 +183,6 @@ def pass_holds(states, n_states: int) -> tuple[np.ndarray, np.ndarray]:
     return np.where(passes > 0, inner / np.maximum(passes, 1), 0.0), passes
 
 
-#: Allowed ``synthesis.durations`` (experiments): the expected holds, the training paths' pooled
-#: holds per pass, or those as lines in the style.
-HOLDS = ("expected", "training", "by_style")
-
-
 @dataclass(frozen=True)
 class StateDurations:
     """Each state's hold (frames) as a line in the style: ``d_j(theta) = c_j + s_j . theta``.
