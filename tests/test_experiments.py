@@ -144,6 +144,7 @@ def test_config_hash_and_flatten():
     (["synthesis.keypose_planted_anchor=start"], "synthesis.keypose_planted_anchor", "start"),
     (["synthesis.keypose_planted_blend_frames=-1"], "synthesis.keypose_planted_blend_frames", "-1"),
     (["synthesis.cycle=longest"], "synthesis.cycle", "longest"),
+    (["synthesis.durations=viterbi"], "synthesis.durations", "viterbi"),
     (["synthesis.method=mlpg", "synthesis.planted_phase_bins=0"], "synthesis.planted_phase_bins", "0"),
     (["synthesis.method=mlpg", "synthesis.planted_sigma_m_s=0"], "synthesis.planted_sigma_m_s", "0"),
     (["synthesis.accelerations=maybe"], "synthesis.accelerations", "maybe"),

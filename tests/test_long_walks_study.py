@@ -104,6 +104,13 @@ def test_synthesis_labels_name_the_method_and_its_side_terms():
                             "synthesis.heading_hold": "True"}) == "mlpg + planted + floor + heading hold"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.heading_hold": "True"}) == \
         "keypose (state means) + heading hold"
+    # the states' holds: named where not the expected 1 / (1 - a_jj)
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.floor": "True", "synthesis.durations": "by_style"}) == \
+        "mlpg + floor + holds by style"
+    assert synthesis_label({"synthesis.method": "keypose", "synthesis.durations": "training"}) == \
+        "keypose (state means) + holds training"
+    assert synthesis_label({"synthesis.method": "mlpg", "synthesis.floor": "True", "synthesis.durations": "expected"}) == \
+        "mlpg + floor"
     # issue 21's landings: contacts by style, phase means from whole passes, the jump chain's cycle
     assert synthesis_label({"synthesis.method": "mlpg", "synthesis.planted_feet": "True", "synthesis.planted_by_style": "True",
                             "synthesis.floor": "True", "synthesis.mean_phase_bins": "3",
@@ -146,6 +153,17 @@ def test_a_run_of_older_code_without_the_phase_params_is_labelled_without_them()
                             "synthesis.mean_phase_bins": nan}) == "mlpg + planted + floor"
     assert synthesis_label({"synthesis.method": "keypose", "synthesis.keypose_phase_bins": nan}) == \
         "keypose (state means)"
+
+
+def test_runs_with_holds_from_the_training_paths_get_their_own_table_and_only_then(runs):
+    held = pd.DataFrame([{**_run("h", {"0.0": {"ankle_accel_peak_ratio": 1.6}, "1.0": {}}, implausible=0),
+                          "params.synthesis.durations": "by_style"}])
+    summary, _, holds = views.study("long_walks").tables(types.SimpleNamespace(runs=pd.concat([runs, held])))
+    assert holds.name == "holds" and len(summary.rows) == 2
+    (row,) = holds.rows
+    row = dict(zip(holds.header, row))
+    assert row["synthesis"] == "mlpg + planted + accelerations + floor + holds by style" and row["runs"] == "1"
+    assert row["ankle accel peak / captures'"] == "1.3 [1.6] 50%" and row["every bound"] == "50%"
 
 
 def test_the_keypose_table_holds_the_keypose_rows_alone(runs):

@@ -63,7 +63,7 @@ def synthesis_label(params: dict) -> str:
         spacing = pd.to_numeric(params.get("synthesis.keypose_min_key_frames"), errors="coerce")
         spaced = f" >= {spacing:g} frames apart" if bins and np.isfinite(spacing) and spacing > 0 else ""
         return ("keypose" + (f" + {bins} key poses per state{visits}{spaced}" if bins else " (state means)") + slopes
-                + _keypose_planting(params) + held)
+                + _keypose_planting(params) + held + _holds_label(params))
     planted = str(params.get("synthesis.planted_feet")) == "True"
     label = "mlpg" + (" + planted" if planted else "")
     label += " by style" if planted and str(params.get("synthesis.planted_by_style")) == "True" else ""
@@ -84,7 +84,14 @@ def synthesis_label(params: dict) -> str:
         value = pd.to_numeric(params.get(f"synthesis.{own}_min_part_frames"), errors="coerce")
         if np.isfinite(value) and value != (part if np.isfinite(part) else 0):
             parts += f" + {name}' parts >= {value:g} frames"
-    return label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
+    return (label + (" + " + " + ".join(terms) if terms else " (no side terms)") + held + jump + parts
+            + _holds_label(params))
+
+
+def _holds_label(params: dict) -> str:
+    """The states' holds (synthesis.durations), where not the expected 1 / (1 - a_jj) (nor a run of older code)."""
+    holds = str(params.get("synthesis.durations") or "expected")
+    return "" if holds in ("expected", "None", "nan") else f" + holds {holds.replace('_', ' ')}"
 
 
 def _keypose_planting(params: dict) -> str:
@@ -177,8 +184,9 @@ def summary_rows(df: pd.DataFrame) -> list[list[str]]:
 
 def tables(data) -> list:
     """The study's view for :mod:`reports.studies` (``python -m reports.studies --study long_walks``;
-    docs blocks ``<!-- study:long_walks/summary -->`` and ``<!-- study:long_walks/keypose -->``, its keypose
-    rows alone)."""
+    docs blocks ``<!-- study:long_walks/summary -->``, ``<!-- study:long_walks/keypose -->`` (its keypose rows
+    alone) and, where the store has runs with ``synthesis.durations`` training or by_style,
+    ``<!-- study:long_walks/holds -->``)."""
     df = theta_frame(data.runs)
     bounds = ", ".join(f"{k} {op} {b:g}" for k, (op, b) in GAIT_TARGETS.items())
     header = (["data", "structure", "N", "synthesis", "runs"] + [h for h, _, _ in JUDGED]
@@ -193,11 +201,18 @@ def tables(data) -> list:
             "unflagged: those the run's implausible_thetas does not cover. Figures as logged per run and theta "
             "(docs/gait.md).")
     keypose = df[df["synthesis"].str.startswith("keypose")]
-    return [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
-                       summary_rows(df), note),
-            # the keypose rows alone (docs block long_walks/keypose: the paper's curve with planted feet)
-            StudyTable("keypose", "Issue 21's judging grid, the keypose rows: per data, structure, N and synthesis",
-                       header, summary_rows(keypose), note)]
+    out = [StudyTable("summary", "Issue 21's judging grid: per data, structure, N and synthesis", header,
+                      summary_rows(df), note),
+           # the keypose rows alone (docs block long_walks/keypose: the paper's curve with planted feet)
+           StudyTable("keypose", "Issue 21's judging grid, the keypose rows: per data, structure, N and synthesis",
+                      header, summary_rows(keypose), note)]
+    # the states' holds from the training paths (synthesis.durations), where the store has such runs: their
+    # cells alone, for the docs section that compares them with the block's expected holds
+    held = df[df["synthesis"].str.contains(" + holds ", regex=False)]
+    if len(held):
+        out.append(StudyTable("holds", "The states' holds from the training paths (synthesis.durations): per data, "
+                              "structure, N and synthesis", header, summary_rows(held), note))
+    return out
 
 
 __all__ = ["JUDGED", "SLIDE_FACTOR", "figure_cell", "summary_rows", "synthesis_label", "tables", "theta_frame",
