@@ -447,11 +447,14 @@ def test_artifacts_are_the_fitted_model_and_its_synthesis(sweep, tmp_path):
     # the logged motion is the saved model's synthesis: re-synthesised from model.npz at theta = 0.5
     # it matches the BVH artifact joint for joint (BVH keeps 1e-6 of the numbers)
     from experiments.pipeline import _SideModels, _synthesize
-    from sdtg.synthesis import TurningTarget
+    from sdtg.synthesis import StateDurations, TurningTarget
 
-    # with the heading hold (on by default) learned again from the training takes
-    assert cfg["synthesis"]["heading_hold"] is True
-    side = _SideModels(heading=TurningTarget.learn(enc, X, np.stack([t.theta for t in data.train])))
+    # with the heading hold and the holds by style (the defaults) learned again from the training takes
+    assert cfg["synthesis"]["heading_hold"] is True and cfg["synthesis"]["durations"] == "by_style"
+    thetas = np.stack([t.theta for t in data.train])
+    side = _SideModels(heading=TurningTarget.learn(enc, X, thetas),
+                       durations=StateDurations.learn(model, X, thetas, by_style=True,
+                                                      max_frames=float(cfg["synthesis"]["max_state_frames"])))
     again = _synthesize(model, np.array([0.5]), enc, cfg["synthesis"], side).motion
     logged = read_bvh(local / "synth" / "theta_0.5.bvh")
     np.testing.assert_allclose(logged.world_positions(), again.world_positions(), atol=1e-3)
@@ -644,7 +647,7 @@ def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method
     contacts), phase key poses for keypose when asked; the pipeline's synthesis is synthesize() with exactly those models."""
     from experiments.pipeline import _encode, _side_models, _synthesize
     from sdtg.model import StyleHMM
-    from sdtg.synthesis import expected_durations, synthesize
+    from sdtg.synthesis import StateDurations, synthesize
 
     cfg = container([f"synthesis.method={method}", "synthesis.n_cycles=2", *extra])
     data = load_dataset(cfg["data"])
@@ -660,7 +663,9 @@ def test_the_synthesis_options_learn_the_side_models_every_synthesis_uses(method
         assert side.accelerations is side.floor is side.contacts is side.phase_means is None
         assert side.phase_keys.n_bins == 3 and not (tmp_path / "floor_levels.json").exists()
     got = _synthesize(model, np.array([0.5]), enc.encoder, cfg["synthesis"], side).poses
-    durations = np.minimum(expected_durations(model.transmat_), float(cfg["synthesis"]["max_state_frames"]))
+    # the holds by style (the default), learned as a side model, are what both syntheses hold the states for
+    durations = side.durations
+    assert isinstance(durations, StateDurations) and (tmp_path / "state_durations.json").exists()
     want = synthesize(model, [0.5], enc.encoder, n_cycles=2, durations=durations, method=method,
                       cycle=cfg["synthesis"]["cycle"], contact_sigma=0.02, **side.synthesize_kwargs()).poses
     np.testing.assert_array_equal(got, want)
