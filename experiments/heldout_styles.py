@@ -101,6 +101,10 @@ STYLE_ESTIMATORS = ("likelihood", "between_takes")
 DIRECTIONS = ("all", "measures")
 #: Finite-difference step of the measures' gradients, in training standard deviations of each dimension.
 GRADIENT_STEP = 1e-3
+#: ``metrics.between_takes_reading`` (with ``between_takes_directions: measures``): the measures read along their
+#: gradients at each component's pose (linear), or to second order about the model's pose at theta (quadratic,
+#: sdtg.model.between_takes.TakeSpread.reading_curved).
+READINGS = ("linear", "quadratic")
 
 
 def take_spread(model, X, thetas, mcfg, encoder=None, measures=None) -> object | None:
@@ -108,7 +112,9 @@ def take_spread(model, X, thetas, mcfg, encoder=None, measures=None) -> object |
     ``between_takes`` (shrinkage ``metrics.between_takes_shrinkage``, deviations
     ``metrics.between_takes_residuals``), else None.  With ``metrics.between_takes_directions: measures``
     the estimate reads only the gradients of the style measures ``measures`` (one per dimension) through
-    ``encoder`` at each component's pose (:meth:`~sdtg.model.between_takes.TakeSpread.reading`).
+    ``encoder`` at each component's pose (:meth:`~sdtg.model.between_takes.TakeSpread.reading`), and with
+    ``metrics.between_takes_reading: quadratic`` to second order about the model's pose at theta
+    (:meth:`~sdtg.model.between_takes.TakeSpread.reading_curved`).
 
     Too few training takes for a spread (fewer than P + 2) fall back to the likelihood, with a warning
     that names the key: the walker's two-take runs keep their estimates.
@@ -133,14 +139,24 @@ def take_spread(model, X, thetas, mcfg, encoder=None, measures=None) -> object |
     if directions not in DIRECTIONS:
         raise ConfigError("metrics.between_takes_directions", directions, f"one of {', '.join(DIRECTIONS)}")
     if directions == "all":
+        if mcfg.get("between_takes_reading", "linear") != "linear":
+            raise ConfigError("metrics.between_takes_reading", mcfg.get("between_takes_reading"),
+                              "linear unless metrics.between_takes_directions=measures (a second-order reading is "
+                              "of the style measures)")
         return spread
     if encoder is None or not measures:
         raise ConfigError("metrics.between_takes_directions", directions,
                           "all for a run whose style dimensions have no measure (the walker's knobs)")
-    from sdtg.model.between_takes import held_pose_measures, measure_directions
+    reading = mcfg.get("between_takes_reading", "linear")
+    if reading not in READINGS:
+        raise ConfigError("metrics.between_takes_reading", reading, f"one of {', '.join(READINGS)}")
+    from sdtg.model.between_takes import held_pose_measures, measure_curvatures, measure_directions
 
     steps = GRADIENT_STEP * np.maximum(np.concatenate(X).std(axis=0), 1e-9)
-    return spread.reading(measure_directions(model, held_pose_measures(encoder, measures), steps))
+    pose_measures = held_pose_measures(encoder, measures)
+    if reading == "quadratic":
+        return spread.reading_curved(measure_curvatures(model, pose_measures, steps))
+    return spread.reading(measure_directions(model, pose_measures, steps))
 
 
 def place_heldout(model, X_held, data, spread=None) -> list:

@@ -103,7 +103,7 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
         keys.insert(1, "estimator")
     # and runs synthesised by different methods (synthesis.method), spreads (metrics.between_takes_residuals)
     # or readings of the component means (metrics.between_takes_directions)
-    for key in ("synthesis", "residuals", "directions"):
+    for key in ("synthesis", "residuals", "directions", "reading"):
         if key in runs and runs[key].astype(str).nunique() > 1:
             keys.insert(len(keys) - 1, key)
     # and calibrations fitted on grids of different sizes (synthesis.calibration_thetas)
@@ -192,7 +192,10 @@ def runs_frame(df: pd.DataFrame) -> pd.DataFrame:
                                             pd.Series("in_sample", index=df.index)).fillna("in_sample"),
                         # and before metrics.between_takes_directions, read every dimension
                         "directions": df.get("params.metrics.between_takes_directions",
-                                             pd.Series("all", index=df.index)).fillna("all")})
+                                             pd.Series("all", index=df.index)).fillna("all"),
+                        # and before metrics.between_takes_reading, read the measures linearly
+                        "reading": df.get("params.metrics.between_takes_reading",
+                                          pd.Series("linear", index=df.index)).fillna("linear")})
     metrics = df[[c for c in df.columns if c.startswith("metrics.")]]
     return pd.concat([out, metrics.rename(columns=lambda c: c[len("metrics."):])], axis=1)
 

@@ -279,6 +279,13 @@ def _check_metrics(m: Mapping) -> None:
             ("in_sample", "leave_one_out"))
     # experiments.heldout_styles.DIRECTIONS
     _choice("metrics.between_takes_directions", m.get("between_takes_directions", "all"), ("all", "measures"))
+    # experiments.heldout_styles.READINGS: the curvature-aware reading needs the measures' directions
+    _choice("metrics.between_takes_reading", m.get("between_takes_reading", "linear"), ("linear", "quadratic"))
+    if m.get("between_takes_reading", "linear") == "quadratic" and m.get("between_takes_directions", "all") != "measures":
+        raise ConfigError("metrics.between_takes_reading", "quadratic",
+                          "metrics.between_takes_directions=measures with it (the second-order reading is of the style "
+                          f"measures through the encoder; got metrics.between_takes_directions="
+                          f"{m.get('between_takes_directions', 'all')})")
 
 
 def _check_style_measure(m: Mapping) -> None:

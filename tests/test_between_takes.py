@@ -6,8 +6,9 @@ import pytest
 
 from sdtg.metrics.style_placement import MIN_PROFILE_NATS, place_style
 from sdtg.model import StyleHMM
-from sdtg.model.between_takes import (TakeSpread, component_statistics, estimate_style_between_takes,
-                                      held_pose_measures, measure_directions)
+from sdtg.model.between_takes import (QuadraticMeasures, TakeSpread, component_statistics,
+                                      estimate_style_between_takes, held_pose_measures, measure_curvatures,
+                                      measure_directions)
 
 SIGMA = 0.5                    # frames' standard deviation about the take's mean, both dimensions
 SLOPES = np.array([2.0, 1.0])  # dimension 0 carries the style cleanly; dimension 1 also slopes...
@@ -117,6 +118,73 @@ def test_reading_only_a_measures_direction_ignores_the_offsets_it_does_not_see()
     assert first == pytest.approx((x[:, 0].mean() - OFFSETS[0]) / SLOPES[0], abs=1e-9)
     with pytest.raises(ValueError, match="directions must be finite"):
         spread.reading(np.ones((1, 1, 1, 3)))
+
+
+#: A closed-form quadratic measure of a 2-D pose, with a cross term: f(x) = a . x + 1/2 x^T H x.
+LINEAR_PART = np.array([1.0, 0.0])
+HESSIAN = np.array([[0.2, 0.3], [0.3, 1.0]])
+
+
+def quadratic_measure(X):
+    """(n, 2) -> (n, 1)."""
+    X = np.asarray(X, dtype=float)
+    return (X @ LINEAR_PART + 0.5 * np.einsum("nd,de,ne->n", X, HESSIAN, X))[:, None]
+
+
+def test_the_measures_curvature_is_their_hessian_at_the_components_pose_and_zero_where_none_depends():
+    model = one_component_model()
+
+    def with_constant_dimension(X):      # a third dimension no measure depends on
+        return quadratic_measure(X[:, :2])
+
+    means = np.zeros((1, 1, 3, 2))
+    means[0, 0, :2, 0], means[0, 0, :2, 1], means[0, 0, 2, 1] = SLOPES, OFFSETS, 7.0
+    three = StyleHMM.from_params(np.ones(1), np.ones((1, 1)), np.ones((1, 1)), means, np.full((1, 1, 3), 0.25),
+                                 structure="diag")
+    three.style_min_, three.style_max_ = np.zeros(1), np.ones(1)
+    q = measure_curvatures(three, with_constant_dimension, steps=np.full(3, 1e-3), theta=[0.25])
+    c = OFFSETS + SLOPES * 0.25
+    assert isinstance(q, QuadraticMeasures)
+    np.testing.assert_allclose(q.centres[0, 0], [*c, 7.0])
+    np.testing.assert_allclose(q.values[0, 0, 0], quadratic_measure(c[None])[0, 0], rtol=1e-12)
+    np.testing.assert_allclose(q.gradients[0, 0, 0, :2], LINEAR_PART + HESSIAN @ c, rtol=1e-8)
+    # second central differences are exact for a quadratic (to rounding at steps of 1e-2)
+    np.testing.assert_allclose(q.hessians[0, 0, 0, :2, :2], HESSIAN, atol=1e-5)
+    assert np.all(q.hessians[0, 0, 0, 2] == 0) and np.all(q.hessians[0, 0, 0, :, 2] == 0)
+    # the quadratic model is the measure itself anywhere, and its gradient the measure's
+    x = np.array([[[3.0, 1.0, -2.0]]])
+    np.testing.assert_allclose(q.value(x)[0, 0, 0], quadratic_measure(x[0, :, :2])[0, 0], atol=1e-4)
+    np.testing.assert_allclose(q.gradient(x)[0, 0, 0, :2], LINEAR_PART + HESSIAN @ x[0, 0, :2], atol=1e-4)
+    with pytest.raises(ValueError, match="quadratic must be QuadraticMeasures"):
+        TakeSpread.learn(model, *training_takes(np.random.default_rng(0))).reading_curved(q)
+
+
+def test_the_curvature_aware_reading_is_exact_for_a_quadratic_measure_where_the_linear_one_is_off():
+    rng = np.random.default_rng(8)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas)
+    # a take at theta 0.8 that holds dimension 1 two units above the line: its frames' mean is exactly xbar
+    xbar = OFFSETS + SLOPES * 0.8 + np.array([0.0, 2.0])
+    x = xbar + np.array([[0.3, -0.2], [-0.3, 0.2]]).repeat(50, axis=0)
+    steps = np.array([1e-3, 1e-3])
+    linear = estimate_style_between_takes(model, x, spread.reading(measure_directions(model, quadratic_measure,
+                                                                                       steps))).theta[0]
+    curved = estimate_style_between_takes(model, x, spread.reading_curved(
+        measure_curvatures(model, quadratic_measure, steps)), tol=1e-9).theta[0]
+    # one component, one measure: the curvature-aware theta is where the model's pose measures as the take's
+    # mean does, f(mu + W theta) = f(xbar), a quadratic in theta (its root inside the box [-1, 2])
+    target = quadratic_measure(xbar[None])[0, 0]
+    roots = np.roots([0.5 * SLOPES @ HESSIAN @ SLOPES, SLOPES @ (LINEAR_PART + HESSIAN @ OFFSETS),
+                      quadratic_measure(OFFSETS[None])[0, 0] - target])
+    root = float(np.real(roots[(np.abs(np.imag(roots)) < 1e-12) & (roots.real > -1) & (roots.real < 2)][0]))
+    assert curved == pytest.approx(root, abs=1e-6)
+    # the linear reading: along the gradient at the centre's pose c0, theta = 0.5 + g0 . (xbar - c0) / (g0 . W)
+    c0 = OFFSETS + SLOPES * 0.5
+    g0 = LINEAR_PART + HESSIAN @ c0
+    assert linear == pytest.approx(0.5 + g0 @ (xbar - c0) / (g0 @ SLOPES), abs=1e-6)
+    # ... off by the curvature: here 1.05 training spans (0.16 against 1.22)
+    assert root == pytest.approx(1.2185, abs=1e-4) and linear == pytest.approx(0.16364, abs=1e-4)
 
 
 def test_a_held_poses_hand_height_is_that_frames_through_forward_kinematics():
@@ -234,7 +302,11 @@ def test_the_label_reference_ranks_held_out_takes_by_their_styles_training_take(
                                                 ("metrics.between_takes_residuals=jackknife",
                                                  "metrics.between_takes_residuals = jackknife"),
                                                 ("metrics.between_takes_directions=arms",
-                                                 "metrics.between_takes_directions = arms")])
+                                                 "metrics.between_takes_directions = arms"),
+                                                ("metrics.between_takes_reading=cubic",
+                                                 "metrics.between_takes_reading = cubic"),
+                                                ("metrics.between_takes_reading=quadratic",
+                                                 "metrics.between_takes_reading = quadratic")])
 def test_a_bad_estimator_setting_is_refused_before_any_work(override, fragment):
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra

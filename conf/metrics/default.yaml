@@ -19,3 +19,6 @@ between_takes_residuals: in_sample  # between_takes: a training take's deviation
 between_takes_directions: all  # between_takes: read every dimension of a take's component means (all) or only
                              #   the gradients of the style measures through the encoder at each component's
                              #   pose (measures: hand height through the arm's forward kinematics)
+between_takes_reading: linear  # between_takes with directions measures: each component mean read along the measures'
+                             #   gradients at the component's pose (linear) or by the measures' second-order model
+                             #   about the model's pose at theta (quadratic; docs/style_control.md: it does not help)

@@ -29,7 +29,7 @@ DIAGNOSIS = ("covers", "turnover", "cycles out of reach", "in reach", "against c
 FIT_PARAMS = ("params.structure.name", "params.data.style_measure", "params.synthesis.method",
               "params.synthesis.calibration_thetas", "params.hmm.seed")
 #: Placement settings: they split the placement blocks' rows, not the request blocks'.
-PLACEMENT_KEYS = ("estimator", "residuals", "directions")
+PLACEMENT_KEYS = ("estimator", "residuals", "directions", "reading")
 
 
 def _fits_once(df):

@@ -91,6 +91,10 @@ class TakeSpread:
     directions : ndarray (N, M, Q, D), optional
         Per component, the Q directions of feature space the estimate reads (:meth:`reading`,
         :func:`measure_directions`); None: every dimension.
+    quadratic : QuadraticMeasures, optional
+        The style measures to second order about each component's pose on the line
+        (:meth:`reading_curved`, :func:`measure_curvatures`): the estimate reads a component mean by
+        the measures' difference from the model's pose at theta, not along fixed directions.
     """
 
     scales: np.ndarray
@@ -99,6 +103,7 @@ class TakeSpread:
     n_takes: int
     residuals: str = "in_sample"
     directions: np.ndarray | None = None
+    quadratic: "QuadraticMeasures | None" = None
 
     def covariance(self, j: int, m: int) -> np.ndarray:
         """``Psi_jm`` (D, D)."""
@@ -124,7 +129,34 @@ class TakeSpread:
         N, M, D = self.scales.shape
         if U.ndim != 4 or U.shape[:2] != (N, M) or U.shape[3] != D or U.shape[2] < 1 or not np.isfinite(U).all():
             raise ValueError(f"directions must be finite, (N, M, Q, D) = ({N}, {M}, Q >= 1, {D}); got {U.shape}")
-        return dataclasses.replace(self, directions=U)
+        return dataclasses.replace(self, directions=U, quadratic=None)
+
+    def reading_curved(self, quadratic: "QuadraticMeasures") -> "TakeSpread":
+        """The same spread, the estimate reading each component's mean through ``quadratic`` (curvature-aware).
+
+        With ``q_jm`` the measures' second-order model about the component's pose on the line
+        (:func:`measure_curvatures`) and ``c_jm(theta) = W_jm theta + mu_jm`` the model's mean pose at
+        theta, the take's evidence is the measures' difference between its component mean and the
+        model's pose,
+
+            q_jm(xbar_jm) - q_jm(c_jm(theta)) ~ N(0, J_jm C_jm J_jm^T),   J_jm = grad q_jm(c_jm(theta)),
+
+        solved for theta by Gauss-Newton (each step inside the posteriors' fixed point).  For a
+        quadratic ``q`` the difference is exactly ``grad q((xbar + c) / 2) . (xbar - c)``: the linear
+        reading with the gradient taken half-way between the take's component mean and the model's
+        pose, where :meth:`reading` takes it at the training range's centre.  A hand raised far from
+        the centre pose is read where the arm is, not along a tangent that has turned away.
+
+        Raises
+        ------
+        ValueError
+            ``quadratic`` is not for this spread's components and dimensions.
+        """
+        N, M, D = self.scales.shape
+        if not isinstance(quadratic, QuadraticMeasures) or quadratic.centres.shape != (N, M, D):
+            raise ValueError(f"quadratic must be QuadraticMeasures of (N, M, D) = ({N}, {M}, {D}) components x "
+                             f"dimensions; got {getattr(getattr(quadratic, 'centres', None), 'shape', quadratic)}")
+        return dataclasses.replace(self, directions=quadratic.gradients, quadratic=quadratic)
 
     @classmethod
     def learn(cls, model, X, thetas, shrinkage: float = DEFAULT_SHRINKAGE,
@@ -231,11 +263,21 @@ def _leverages(G: np.ndarray, thetas: np.ndarray) -> np.ndarray:
     return np.where(out < 1.0 - 1e-9, out, 0.0)
 
 
-def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, np.ndarray]:
-    """``A = sum_jm W^T C^-1 W`` and ``b = sum_jm W^T C^-1 (xbar - mu)`` over the components visited."""
+def _normal_equations(model, G, xbar, spread: TakeSpread, theta) -> tuple[np.ndarray, np.ndarray]:
+    """``A = sum_jm W^T C^-1 W`` and ``b = sum_jm W^T C^-1 (xbar - mu)`` over the components visited.
+
+    With a curvature-aware reading (``spread.quadratic``) the same sums of the Gauss-Newton step at
+    ``theta``: ``W`` becomes ``J W`` and ``xbar - mu`` becomes ``q(xbar) - q(c(theta)) + J W theta``, so that
+    ``A^-1 b`` is the step's new theta (:meth:`TakeSpread.reading_curved`).
+    """
     P = model.n_style_
     N, M = model.weights_.shape
     A, b = np.zeros((P, P)), np.zeros(P)
+    quadratic = spread.quadratic
+    if quadratic is not None:
+        pose = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))      # the model's c_jm(theta)
+        difference = quadratic.value(xbar) - quadratic.value(pose)               # (N, M, Q)
+        jacobian = quadratic.gradient(pose)                                      # (N, M, Q, D)
     for j in range(N):
         for m in range(M):
             if G[j, m] < 1.0:        # under a frame: its mean says nothing (and Sigma / G would overflow)
@@ -244,7 +286,11 @@ def _normal_equations(model, G, xbar, spread: TakeSpread) -> tuple[np.ndarray, n
             C = spread.covariance(j, m) + sigma / G[j, m]
             W = model.means_[j, m, :, :P]
             r = xbar[j, m] - model.means_[j, m, :, P]
-            if spread.directions is not None:          # read only what the measures see (TakeSpread.reading)
+            if quadratic is not None:                  # the measures' difference, to second order
+                J = jacobian[j, m]
+                W, C = J @ W, J @ C @ J.T
+                r = difference[j, m] + W @ theta
+            elif spread.directions is not None:        # read only what the measures see (TakeSpread.reading)
                 U = spread.directions[j, m]
                 W, r, C = U @ W, U @ r, U @ C @ U.T
             CiW = np.linalg.solve(C, W)
@@ -302,6 +348,110 @@ def measure_directions(model, pose_measures: Callable, steps, theta=None) -> np.
     values = values.reshape(N * M, 2, D, -1)
     grad = (values[:, 0] - values[:, 1]) / (2.0 * h[None, :, None])       # (N M, D, Q)
     return np.moveaxis(grad, 1, 2).reshape(N, M, -1, D)
+
+
+@dataclass(frozen=True)
+class QuadraticMeasures:
+    """The style measures to second order about each component's pose on the line (:func:`measure_curvatures`).
+
+    ``q_jm(x) = f_jm + g_jm . (x - c_jm) + 1/2 (x - c_jm)^T H_jm (x - c_jm)`` per measure, ``c_jm`` the
+    component's pose ``Z_jm [theta_0; 1]`` at the theta the model was expanded at.
+
+    Attributes
+    ----------
+    centres : ndarray (N, M, D)
+        ``c_jm``.
+    values : ndarray (N, M, Q)
+        ``f_jm``: the measures at ``c_jm``.
+    gradients : ndarray (N, M, Q, D)
+        ``g_jm``.
+    hessians : ndarray (N, M, Q, D, D)
+        ``H_jm``, symmetric; zero outside the dimensions some measure's gradient depends on.
+    """
+
+    centres: np.ndarray
+    values: np.ndarray
+    gradients: np.ndarray
+    hessians: np.ndarray
+
+    def value(self, x) -> np.ndarray:
+        """``q_jm(x_jm)`` (N, M, Q) of one pose ``x_jm`` (N, M, D) per component."""
+        d = np.asarray(x, dtype=float) - self.centres
+        return (self.values + np.einsum("nmqd,nmd->nmq", self.gradients, d)
+                + 0.5 * np.einsum("nmd,nmqde,nme->nmq", d, self.hessians, d))
+
+    def gradient(self, x) -> np.ndarray:
+        """``grad q_jm(x_jm)`` (N, M, Q, D)."""
+        d = np.asarray(x, dtype=float) - self.centres
+        return self.gradients + np.einsum("nmqde,nme->nmqd", self.hessians, d)
+
+
+#: Second differences step, in multiples of the gradient's steps: second differences lose twice the digits.
+CURVATURE_STEP_FACTOR = 10.0
+
+
+def measure_curvatures(model, pose_measures: Callable, steps, theta=None) -> QuadraticMeasures:
+    """Per component, the style measures' value, gradient and Hessian at the component's pose on the line.
+
+    As :func:`measure_directions` (central differences at ``Z_jm [theta; 1]``, default the training
+    range's centre), and the Hessian by second central differences with steps
+    ``CURVATURE_STEP_FACTOR * steps``, over the dimensions some measure's gradient depends on (for hand
+    height the rotations of the joints from the hips to the hand: the other dimensions' curvature is
+    zero and costs nothing).  Every perturbed pose of every component goes to ``pose_measures`` in one call.
+
+    Parameters
+    ----------
+    model : StyleHMM
+        Fitted.
+    pose_measures : callable
+        (n, D) -> (n, Q).
+    steps : array_like (D,)
+        Positive finite difference steps of the gradient (the model's units).
+    theta : array_like (P,), optional
+
+    Returns
+    -------
+    QuadraticMeasures
+
+    Raises
+    ------
+    ValueError
+        As :func:`measure_directions`.
+    """
+    gradients = measure_directions(model, pose_measures, steps, theta)      # (N, M, Q, D), checks the arguments
+    P = model.n_style_
+    N, M, Q, D = gradients.shape
+    theta = 0.5 * (model.style_min_ + model.style_max_) if theta is None else np.atleast_1d(
+        np.asarray(theta, dtype=float))
+    centres = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
+    scale = np.abs(gradients).max()
+    support = np.flatnonzero(np.abs(gradients).max(axis=(0, 1, 2)) > 1e-9 * max(scale, np.finfo(float).tiny))
+    h = CURVATURE_STEP_FACTOR * np.asarray(steps, dtype=float)[support]
+    K = support.size
+    a, b = np.triu_indices(K, k=1)
+    E = np.zeros((K, D))
+    E[np.arange(K), support] = h
+    # per component: the pose, its K single steps each way, and its K (K - 1) / 2 pairs' four corners
+    offsets = np.concatenate([np.zeros((1, D)), E, -E,
+                              E[a] + E[b], E[a] - E[b], -E[a] + E[b], -E[a] - E[b]])       # (S, D)
+    poses = (centres.reshape(N * M, 1, D) + offsets[None]).reshape(-1, D)
+    values = np.asarray(pose_measures(poses), dtype=float)
+    if values.shape != (poses.shape[0], Q) or not np.isfinite(values).all():
+        raise ValueError(f"pose_measures must return finite ({poses.shape[0]}, {Q}) values; got {values.shape}")
+    values = values.reshape(N * M, -1, Q)
+    f0 = values[:, 0]
+    plus, minus = values[:, 1:1 + K], values[:, 1 + K:1 + 2 * K]                         # (NM, K, Q)
+    n_pairs = a.size
+    corners = values[:, 1 + 2 * K:].reshape(N * M, 4, n_pairs, Q)
+    Hs = np.zeros((N * M, Q, K, K))
+    Hs[:, :, np.arange(K), np.arange(K)] = np.moveaxis((plus - 2.0 * f0[:, None] + minus) / (h ** 2)[None, :, None],
+                                                       1, 2)
+    cross = (corners[:, 0] - corners[:, 1] - corners[:, 2] + corners[:, 3]) / (4.0 * h[a] * h[b])[None, :, None]
+    Hs[:, :, a, b] = np.moveaxis(cross, 1, 2)
+    Hs[:, :, b, a] = Hs[:, :, a, b]
+    hessians = np.zeros((N * M, Q, D, D))
+    hessians[:, :, support[:, None], support[None, :]] = Hs
+    return QuadraticMeasures(centres, f0.reshape(N, M, Q), gradients, hessians.reshape(N, M, Q, D, D))
 
 
 @dataclass
@@ -380,7 +530,7 @@ def estimate_style_between_takes(model, X, spread: TakeSpread, init=None, n_iter
     converged, steps, A, damping, last = False, 0, np.zeros((P, P)), 1.0, np.inf
     for steps in range(1, int(n_iter) + 1):
         G, xbar = component_statistics(model, X, theta)
-        A, b = _normal_equations(model, G, xbar, spread)
+        A, b = _normal_equations(model, G, xbar, spread, theta)
         ridge = 1e-12 * max(np.trace(A) / P, np.finfo(float).tiny)   # a flat direction stays where it is
         target = np.clip(np.linalg.solve(A + ridge * np.eye(P), b + ridge * theta), lo, hi)
         moved = np.max(np.abs(target - theta) / span)
