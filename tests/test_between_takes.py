@@ -8,7 +8,7 @@ from sdtg.metrics.style_placement import MIN_PROFILE_NATS, place_style
 from sdtg.model import StyleHMM
 from sdtg.model.between_takes import (QuadraticMeasures, TakeSpread, component_statistics,
                                       estimate_style_between_takes, held_pose_measures, measure_curvatures,
-                                      measure_directions)
+                                      measure_directions, spread_distance)
 
 SIGMA = 0.5                    # frames' standard deviation about the take's mean, both dimensions
 SLOPES = np.array([2.0, 1.0])  # dimension 0 carries the style cleanly; dimension 1 also slopes...
@@ -185,6 +185,28 @@ def test_the_curvature_aware_reading_is_exact_for_a_quadratic_measure_where_the_
     assert linear == pytest.approx(0.5 + g0 @ (xbar - c0) / (g0 @ SLOPES), abs=1e-6)
     # ... off by the curvature: here 1.05 training spans (0.16 against 1.22)
     assert root == pytest.approx(1.2185, abs=1e-4) and linear == pytest.approx(0.16364, abs=1e-4)
+
+
+def test_the_spread_distance_is_the_takes_standardised_deviation_in_the_dimensions_the_estimate_reads():
+    rng = np.random.default_rng(9)
+    model = one_component_model()
+    X, thetas = training_takes(rng)
+    spread = TakeSpread.learn(model, X, thetas, shrinkage=1.0)          # R = I: C is diagonal
+    x = take(0.4, np.array([0.1, 6.0]), 150, rng)                       # four times the takes' spread in dim 1
+    d = x.mean(axis=0) - (OFFSETS + SLOPES * 0.4)
+    c = spread.scales[0, 0] ** 2 + SIGMA ** 2 / len(x)
+    np.testing.assert_allclose(spread_distance(model, x, spread, [0.4]), [np.mean(d ** 2 / c)], rtol=1e-9)
+    # reading dimension 0 alone: only its deviation counts (dimension 1's large offset is not read)
+    first = spread.reading(np.array([[[[1.0, 0.0]]]]))
+    np.testing.assert_allclose(spread_distance(model, x, first, [0.4]), [d[0] ** 2 / c[0]], rtol=1e-9)
+    # the training takes stray as the spread says: their squared deviations sum to (K - 2) s^2 per dimension,
+    # read against s^2 + Sigma / T (every training take has T = 200 frames)
+    inside = np.mean([spread_distance(model, xk, spread, th)[0] for xk, th in zip(X, thetas)])
+    K, s2 = len(X), spread.scales[0, 0] ** 2
+    assert inside == pytest.approx(np.mean((K - 2) / K * s2 / (s2 + SIGMA ** 2 / 200)), rel=1e-9)
+    pl = place_style(model, x, "far", spread=spread)
+    assert pl.spread_distance == pytest.approx(spread_distance(model, x, spread, pl.theta_hat), rel=1e-12)
+    assert pl.spread_distance[0] > 4 * inside          # far beyond the training takes
 
 
 def test_a_held_poses_hand_height_is_that_frames_through_forward_kinematics():

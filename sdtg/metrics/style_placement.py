@@ -57,6 +57,10 @@ class StylePlacement:
         ``profile_range_nats >= min_profile_nats``.
     warnings : list of str
         What :func:`~sdtg.model.style_estimation.estimate_style` warned about this take.
+    spread_distance : ndarray (P,), optional
+        Between-take estimates: how far the take's component means stray from the model's line in the
+        dimensions each measure depends on, in units of the training takes' spread (about 1 for a take
+        like them; :func:`sdtg.model.between_takes.spread_distance`); None for the likelihood's.
     """
 
     name: str
@@ -68,6 +72,7 @@ class StylePlacement:
     at_bound: np.ndarray
     placeable: np.ndarray
     warnings: list
+    spread_distance: np.ndarray | None = None
 
     def reason(self, p: int, dimension: str = "") -> str:
         """Empty when dimension ``p`` is placeable; else why not, in words."""
@@ -135,7 +140,7 @@ def place_style(model, X, name: str = "sequence", bound: float = 1.0, n_points: 
 
 def _place_between_takes(model, X, name, bound, min_profile_nats, spread) -> StylePlacement:
     """:func:`place_style` with a between-take spread: the estimate, its quadratic profile's range."""
-    from sdtg.model.between_takes import estimate_style_between_takes
+    from sdtg.model.between_takes import estimate_style_between_takes, spread_distance
     from sdtg.model.style_estimation import StyleEstimationWarning, _posteriors, style_box, zero_slope_share
 
     X = model._check_sequence(X)
@@ -148,8 +153,10 @@ def _place_between_takes(model, X, name, bound, min_profile_nats, spread) -> Sty
     at_bound = (np.abs(theta_hat - lo) <= 1e-9 * span) | (np.abs(theta_hat - hi) <= 1e-9 * span)
     ranges = np.where(np.isfinite(est.profile_range_nats), est.profile_range_nats, 0.0)
     ll = _posteriors(model, X, theta_hat)[0]
+    distance = spread_distance(model, X, spread, theta_hat)
     return StylePlacement(name, theta_hat, float(ll), ranges, ranges / len(X), zero_slope_share(model, X, theta_hat),
-                          at_bound, ranges >= min_profile_nats, [str(w.message) for w in caught])
+                          at_bound, ranges >= min_profile_nats, [str(w.message) for w in caught],
+                          distance if distance.size == theta_hat.size else None)
 
 
 def place_styles(model, sequences, names=None, **options) -> list[StylePlacement]:
@@ -220,7 +227,8 @@ def placement_rows(placements, measured, thetas, dimensions, to_units=None, kind
         ``take``, ``kind``, ``dimension``, ``theta``, ``theta_hat`` (None when not placeable),
         ``theta_hat_search`` (where the search stopped, always), ``theta_hat_measured``,
         ``measured``, ``profile_range_nats``, ``profile_range_per_frame``, ``zero_slope_share``,
-        ``at_bound``, ``placeable``, ``status`` ("placed", or the reason it is not).
+        ``at_bound``, ``placeable``, ``status`` ("placed", or the reason it is not), ``spread_distance``
+        (between-take estimates; else None).
     """
     placements = list(placements)
     y = np.asarray(measured, dtype=float).reshape(len(placements), -1)
@@ -238,5 +246,7 @@ def placement_rows(placements, measured, thetas, dimensions, to_units=None, kind
                          "profile_range_nats": float(pl.profile_range_nats[p]),
                          "profile_range_per_frame": float(pl.profile_range_per_frame[p]),
                          "zero_slope_share": float(pl.zero_slope_share[p]), "at_bound": bool(pl.at_bound[p]),
-                         "placeable": placed, "status": "placed" if placed else pl.reason(p, dim)})
+                         "placeable": placed, "status": "placed" if placed else pl.reason(p, dim),
+                         "spread_distance": (float(pl.spread_distance[p]) if pl.spread_distance is not None
+                                             else None)})
     return rows

@@ -555,6 +555,59 @@ def estimate_style_between_takes(model, X, spread: TakeSpread, init=None, n_iter
     return BetweenTakeEstimate(theta, A, ranges, steps, converged)
 
 
+def spread_distance(model, X, spread: TakeSpread, theta) -> np.ndarray:
+    """How far a take's component means stray from the line, in units of the training takes' spread: (Q,).
+
+    Per direction q the estimate reads (every dimension when ``spread.directions`` is None; else
+    the dimensions the q-th measure's gradient depends on, e.g. the rotations from the hips to the
+    right hand), the frame-weighted mean over the components the take visits of
+
+        d_jm^T C_jm^-1 d_jm / K_q,   d_jm = (xbar_jm - W_jm theta - mu_jm) on those K_q dimensions,
+
+    with ``C_jm = Psi_jm + Sigma_jm / G_jm`` the estimate's own covariance.  A take that strays as
+    the training takes do scores about 1; a take holding a pose no training take holds (an arm
+    behind the back where the training takes raise it forwards) scores far above: there the
+    estimate extrapolates the model's line, whatever reading it uses.  It is a check of the
+    estimate's own assumption, read through the model, not a measurement of the take's style.
+
+    Parameters
+    ----------
+    model : StyleHMM
+    X : ndarray (T, D)
+    spread : TakeSpread
+    theta : array-like (P,)
+        Where the posteriors are taken (the take's estimate).
+
+    Returns
+    -------
+    ndarray (Q,)
+        NaN when the take visits no component for a frame.
+    """
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    G, xbar = component_statistics(model, model._check_sequence(X), theta)
+    N, M, D = xbar.shape
+    if spread.directions is None:
+        supports = [np.arange(D)]
+    else:
+        U = np.abs(spread.directions)                                        # (N, M, Q, D)
+        scale = max(float(U.max()), np.finfo(float).tiny)
+        supports = [np.flatnonzero(U[:, :, q].max(axis=(0, 1)) > 1e-9 * scale) for q in range(U.shape[2])]
+    line = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
+    out = np.full(len(supports), np.nan)
+    visited = [(j, m) for j in range(N) for m in range(M) if G[j, m] >= 1.0]
+    if not visited:
+        return out
+    for q, dims in enumerate(supports):
+        total = 0.0
+        for j, m in visited:
+            sigma = np.linalg.inv(model.covariances_[j][m].precision_)
+            C = (spread.covariance(j, m) + sigma / G[j, m])[np.ix_(dims, dims)]
+            d = (xbar[j, m] - line[j, m])[dims]
+            total += G[j, m] * float(d @ np.linalg.solve(C, d)) / max(dims.size, 1)
+        out[q] = total / sum(G[j, m] for j, m in visited)
+    return out
+
+
 #: Frames of the walk that holds one pose (:func:`held_pose_measures`): a speed needs two frames' travel.
 HOLD_FRAMES = 3
 
