@@ -42,6 +42,23 @@ def test_a_violation_is_pooled_and_its_flat_stretch_answers_with_its_middle():
     np.testing.assert_allclose(cal.reach(), [[0.0, 1.0]])
 
 
+def test_a_request_beyond_a_turnover_is_answered_at_the_peak_not_where_the_synthesis_sank():
+    # DTG seed 1's hand by the ML trajectory (h-hand store, calibration.json): the synthesis rises to 0.193 m
+    # at theta 1 and sinks to 0.184 and 0.143 at 1.25 and 1.5; the isotonic fit pools the three to 0.173
+    grid = np.array([-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5])
+    measured = np.array([-0.019, -0.061, -0.066, -0.016, 0.073, 0.155, 0.193, 0.184, 0.143])
+    cal = StyleCalibration.fit(grid, measured)
+    np.testing.assert_allclose(cal.values_[0][6:], (0.193 + 0.184 + 0.143) / 3)
+    theta, reachable = cal.theta_for(0.212)              # 75 % of the training range: beyond the reach
+    assert not reachable[0] and theta[0] == 1.0          # the peak (0.193 m: 0.05 of the range short), not 1.5
+    # below the reach the same: the bottom stretch (-0.5 .. 0 pooled, the synthesis lowest at 0) answers with 0
+    theta, reachable = cal.theta_for(-0.09)
+    assert not reachable[0] and theta[0] == 0.0
+    # falling measures mirror it: their fit's top stretch is at the low thetas
+    falling = StyleCalibration.fit(grid, -measured)
+    assert falling.theta_for(-0.212)[0][0] == 1.0 and falling.theta_for(0.09)[0][0] == 0.0
+
+
 def test_each_dimension_is_calibrated_on_its_own_measure():
     g = np.array([(a, b) for a in np.linspace(0, 1, 5) for b in np.linspace(0, 1, 5)])
     measured = np.column_stack([1.0 + 0.5 * g[:, 0] ** 2, 0.2 - 0.1 * g[:, 1]])

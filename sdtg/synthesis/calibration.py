@@ -112,7 +112,11 @@ class StyleCalibration:
         fit (several thetas, one value: the synthesis did not rise there) takes the stretch's middle
         theta, and one between a flat stretch and the next value is interpolated from the stretch's
         last knot (where the measure was seen to rise); one beyond the values the grid reached is
-        answered with the theta of the nearest end and ``reachable`` False.
+        answered, with ``reachable`` False, by the theta where the fit first reaches its nearest end
+        level: the end stretch's knot next to where the measure rose, not its far end.  A synthesis that
+        turns over (the hand rising to its peak at theta 1 and sinking again at 1.25 and 1.5) is pooled
+        into one flat stretch from its peak on; the stretch's far end is where the synthesis has sunk
+        furthest, its first knot the peak that comes closest to the request.
 
         Returns
         -------
@@ -133,10 +137,10 @@ class StyleCalibration:
             i = int(np.searchsorted(levels, t))
             if i < levels.size and levels[i] == t:
                 theta[p] = 0.5 * (k[start[i]] + k[ends[i]])
-            elif i == 0:
-                theta[p] = k[0]
-            elif i == levels.size:
-                theta[p] = k[-1]
+            elif i == 0:                  # below the lowest level: the bottom stretch's knot next to the rise
+                theta[p] = k[ends[0]]
+            elif i == levels.size:        # above the highest: where the fit first reaches it
+                theta[p] = k[start[-1]]
             else:
                 a, b = k[ends[i - 1]], k[start[i]]
                 theta[p] = a + (t - levels[i - 1]) / (levels[i] - levels[i - 1]) * (b - a)
