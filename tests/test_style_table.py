@@ -102,3 +102,33 @@ def test_request_blocks_count_each_fit_once_and_skip_placement_only_sweeps():
     })
     kept = _fits_once(runs)
     assert sorted(kept["metrics.calibrated_style_error"].tolist()) == [0.2, 0.3]
+
+
+def test_the_per_take_block_gives_each_takes_residual_and_spread_distance_over_seeds(tmp_path):
+    import json
+    from types import SimpleNamespace
+
+    from reports.studies.style_control import takes_block
+
+    def estimates(run, hats, distances):
+        rows = [{"take": f"walk_{name}_002.bvh", "dimension": "hand_height_right", "theta": theta,
+                 "theta_hat": hat, "spread_distance": d}
+                for (name, theta), hat, d in zip([("old", 0.34), ("tired", -0.01)], hats, distances)]
+        rows.append({"take": "walk_old_002.bvh", "dimension": "speed", "theta": 0.1, "theta_hat": 0.9,
+                     "spread_distance": 99.0})                       # another dimension: not this block's
+        path = tmp_path / run / "style_estimates.json"
+        path.parent.mkdir()
+        path.write_text(json.dumps({"takes": rows}))
+
+    estimates("a", [-0.66, 0.0], [5.0, 0.5])
+    estimates("b", [-0.16, None], [13.0, 0.3])                       # tired not placeable on run b
+    estimates("c", [0.5, 0.5], [1.0, 1.0])                           # read every dimension: left out
+    runs = pd.DataFrame({"run_id": ["a", "b", "c"], "status": "FINISHED", "params.structure.name": "dtg",
+                         "params.metrics.between_takes_directions": ["measures", "measures", "all"],
+                         "params.metrics.between_takes_reading": ["linear", "linear", None]})
+    data = SimpleNamespace(runs=runs, artifact=lambda run_id, path: tmp_path / run_id / path)
+    lines = takes_block(data).splitlines()
+    assert lines[0] == "| take | θ (measured) | θ̂ − θ dtg linear | spread distance dtg linear |"
+    # sorted by measured theta; old: residuals -1.00 and -0.50 (median -0.75), distances 5 and 13
+    assert lines[2] == "| tired_002 | -0.01 | 0.01 (0.01 to 0.01) | 0.40 (0.30 to 0.50) |"
+    assert lines[3] == "| old_002 | 0.34 | -0.75 (-1.00 to -0.50) | 9.00 (5.00 to 13.00) |"

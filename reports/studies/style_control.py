@@ -51,13 +51,69 @@ def _block(data, words, requests: bool = False) -> str:
     return markdown(select_columns(summarise(runs), words))
 
 
+#: The per-take block: the dimension whose residuals it shows.
+TAKES_DIMENSION = "hand_height_right"
+
+
+def takes_block(data, dimension: str = TAKES_DIMENSION) -> str:
+    """Per held-out take, its theta_hat - theta on ``dimension`` and its spread distance, over seeds.
+
+    Reads each finished run's ``style_estimates.json`` (runs placed by the between-take estimate reading the
+    measures' directions, ``metrics.between_takes_directions=measures``); one column pair per structure and
+    reading (``metrics.between_takes_reading``), median (lowest to highest) over the runs.  The spread distance
+    (:func:`sdtg.model.between_takes.spread_distance`) is about 1 for a take that strays from the model's line
+    as the training takes do.  "-" where a run does not place the take (not placeable) or predates the record.
+    """
+    import json
+
+    import numpy as np
+    import pandas as pd
+
+    from experiments.data_label import short_take_names
+    from experiments.style_table import _range
+
+    df = data.runs[data.runs["status"] == "FINISHED"] if "status" in data.runs else data.runs
+    directions = df.get("params.metrics.between_takes_directions", pd.Series("all", index=df.index))
+    df = df[directions.fillna("all") == "measures"]
+    records = []
+    for _, run in df.iterrows():
+        path = data.artifact(run["run_id"], "style_estimates.json")
+        if path is None:
+            continue
+        reading = run.get("params.metrics.between_takes_reading")
+        group = f"{run['params.structure.name']} {reading if isinstance(reading, str) else 'linear'}"
+        for row in json.loads(path.read_text())["takes"]:
+            if row["dimension"] != dimension:
+                continue
+            hat, distance = row.get("theta_hat"), row.get("spread_distance")
+            records.append({"take": row["take"], "theta": row["theta"], "group": group,
+                            "residual": np.nan if hat is None else hat - row["theta"],
+                            "distance": np.nan if distance is None else distance})
+    if not records:
+        return "(no run placed by the measures' directions with per-take records)"
+    frame = pd.DataFrame(records)
+    groups = sorted(frame["group"].unique())
+    lines = ["| take | θ (measured) | " + " | ".join(f"θ̂ − θ {g} | spread distance {g}" for g in groups) + " |",
+             "|" + "---|" * (2 + 2 * len(groups))]
+    takes = frame.groupby("take")["theta"].median().sort_values()
+    short = short_take_names(list(takes.index))
+    for take, theta in takes.items():
+        cells = []
+        for g in groups:
+            part = frame[(frame["take"] == take) & (frame["group"] == g)]
+            cells += [_range(part["residual"].to_numpy(float)), _range(part["distance"].to_numpy(float))]
+        lines.append(f"| {short[take]} | {theta:.2f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def tables(data) -> list:
     """View ``style_control`` (docs blocks ``<!-- study:style_control/placement -->``, ``.../requests``)."""
     return [StudyText("placement", "Where held-out takes sit on one style axis (P = 1)", _block(data, PLACEMENT_1D)),
             StudyText("requests", "Requests in physical units, raw theta control and the ramps (P = 1)",
                       _block(data, REQUESTS_1D, requests=True)),
             StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 1)",
-                      _block(data, DIAGNOSIS, requests=True))]
+                      _block(data, DIAGNOSIS, requests=True)),
+            StudyText("takes", "Each held-out take's hand-height residual and spread distance (P = 1)", takes_block(data))]
 
 
 def tables_2d(data) -> list:
@@ -67,4 +123,5 @@ def tables_2d(data) -> list:
             StudyText("requests", "Requests in physical units with two style dimensions (P = 2)",
                       _block(data, REQUESTS_2D, requests=True)),
             StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 2)",
-                      _block(data, DIAGNOSIS, requests=True))]
+                      _block(data, DIAGNOSIS, requests=True)),
+            StudyText("takes", "Each held-out take's hand-height residual and spread distance (P = 2)", takes_block(data))]
