@@ -136,7 +136,7 @@ def select_columns(table: pd.DataFrame, words=None) -> pd.DataFrame:
     if not words:
         return table
     return table[[c for c in table.columns if c in ("structure", "estimator", "shrinkage", "calibration grid",
-                                                    "synthesis", "residuals", "directions", "measure", "runs")
+                                                    "synthesis", "residuals", "directions", "reading", "measure", "runs")
                   or any(w in c for w in words)]]
 
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from experiments.style_table import markdown, summarise
 
@@ -132,3 +133,18 @@ def test_the_per_take_block_gives_each_takes_residual_and_spread_distance_over_s
     # sorted by measured theta; old: residuals -1.00 and -0.50 (median -0.75), distances 5 and 13
     assert lines[2] == "| tired_002 | -0.01 | 0.01 (0.01 to 0.01) | 0.40 (0.30 to 0.50) |"
     assert lines[3] == "| old_002 | 0.34 | -0.75 (-1.00 to -0.50) | 9.00 (5.00 to 13.00) |"
+
+
+def test_the_reading_views_take_only_runs_that_record_a_reading_and_refuse_a_store_without_any():
+    from types import SimpleNamespace
+
+    from reports.collect import CollectError
+    from reports.studies.style_control import _with_reading
+
+    runs = pd.DataFrame({"run_id": ["old", "new"], "params.metrics.between_takes_reading": [None, "quadratic"]})
+    kept = _with_reading(SimpleNamespace(runs=runs, artifact=None))
+    assert list(kept.runs["run_id"]) == ["new"]
+    with pytest.raises(CollectError, match="metrics.between_takes_reading"):
+        _with_reading(SimpleNamespace(runs=runs.iloc[:1], artifact=None))
+    with pytest.raises(CollectError):
+        _with_reading(SimpleNamespace(runs=pd.DataFrame({"run_id": ["x"]}), artifact=None))

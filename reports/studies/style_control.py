@@ -22,6 +22,9 @@ REQUESTS_2D = ("miss hand", "miss speed", "requests out of reach", "out of its r
 #: Why a request or a ramp cycle misses: the grid's reach and turnover, ramp cycles beyond it, and the ramp
 #: against what constant-theta walks give at each cycle's theta (a lag or a blend would show there).
 DIAGNOSIS = ("covers", "turnover", "cycles out of reach", "in reach", "against constant")
+#: The readings' placement blocks (views style_reading, style_reading_2d): the Spearman per dimension, no kinds.
+READING_1D = ("Spearman held-out", "not placeable", "label alone")
+READING_2D = ("Spearman hand_height_right", "Spearman speed", "not placeable")
 
 
 #: What makes a fit and its synthesis (requests, calibrations and ramps do not depend on how held-out takes are
@@ -112,8 +115,7 @@ def tables(data) -> list:
             StudyText("requests", "Requests in physical units, raw theta control and the ramps (P = 1)",
                       _block(data, REQUESTS_1D, requests=True)),
             StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 1)",
-                      _block(data, DIAGNOSIS, requests=True)),
-            StudyText("takes", "Each held-out take's hand-height residual and spread distance (P = 1)", takes_block(data))]
+                      _block(data, DIAGNOSIS, requests=True))]
 
 
 def tables_2d(data) -> list:
@@ -123,5 +125,36 @@ def tables_2d(data) -> list:
             StudyText("requests", "Requests in physical units with two style dimensions (P = 2)",
                       _block(data, REQUESTS_2D, requests=True)),
             StudyText("diagnosis", "Why requests and ramp cycles miss: reach, turnover, tracking (P = 2)",
-                      _block(data, DIAGNOSIS, requests=True)),
+                      _block(data, DIAGNOSIS, requests=True))]
+
+
+def _with_reading(data):
+    """``data`` with only the runs that record ``metrics.between_takes_reading`` (made since the readings were
+    a setting: each records its held-out takes' spread distances); a CollectError without any, so that a
+    store of earlier runs leaves these views' docs blocks as they are."""
+    from types import SimpleNamespace
+
+    from reports.collect import CollectError
+
+    column = "params.metrics.between_takes_reading"
+    runs = data.runs[data.runs[column].notna()] if column in data.runs else data.runs.iloc[:0]
+    if runs.empty:
+        raise CollectError("no tracked run of the preset records metrics.between_takes_reading (the readings "
+                           "of docs/style_control.md's section on hand height)")
+    return SimpleNamespace(runs=runs, artifact=data.artifact)
+
+
+def reading_tables(data) -> list:
+    """View ``style_reading`` (P = 1): placement per reading of the measures, and each held-out take's residual."""
+    data = _with_reading(data)
+    return [StudyText("placement", "Placement by the measures' linear or curvature-aware reading (P = 1)",
+                      _block(data, READING_1D)),
+            StudyText("takes", "Each held-out take's hand-height residual and spread distance (P = 1)", takes_block(data))]
+
+
+def reading_tables_2d(data) -> list:
+    """View ``style_reading_2d`` (P = 2): as :func:`reading_tables`."""
+    data = _with_reading(data)
+    return [StudyText("placement", "Placement by the measures' linear or curvature-aware reading (P = 2)",
+                      _block(data, READING_2D)),
             StudyText("takes", "Each held-out take's hand-height residual and spread distance (P = 2)", takes_block(data))]

@@ -346,6 +346,10 @@ STUDIES = {s.name: s for s in (
           "physical units, the ramps", style_control.tables),
     Study("style_control_2d", "issue 23, P = 2 (speed, hand height): placement, cross-effects, requests",
           style_control.tables_2d),
+    Study("style_reading", "issue 23, P = 1: held-out takes' hand height by the measures' linear or curvature-aware "
+          "reading, each take's residual and spread distance", style_control.reading_tables, preset="style_control"),
+    Study("style_reading_2d", "issue 23, P = 2: as style_reading with speed and hand height",
+          style_control.reading_tables_2d, preset="style_control_2d"),
     Study("walker_prior", "the DTG on the walker with and without its covariance prior: held-out likelihood "
           "against what its synthesis does", walker_prior_tables),
 )}
