@@ -141,9 +141,12 @@ def test_the_reading_views_take_only_runs_that_record_a_reading_and_refuse_a_sto
     from reports.collect import CollectError
     from reports.studies.style_control import _with_reading
 
-    runs = pd.DataFrame({"run_id": ["old", "new"], "params.metrics.between_takes_reading": [None, "quadratic"]})
+    runs = pd.DataFrame({"run_id": ["old", "new", "full"],
+                         "params.metrics.between_takes_reading": [None, "quadratic", "linear"],
+                         "metrics.calibrated_style_error": [0.1, None, 0.02]})
     kept = _with_reading(SimpleNamespace(runs=runs, artifact=None))
-    assert list(kept.runs["run_id"]) == ["new"]
+    assert list(kept.runs["run_id"]) == ["new"]                        # placement-only: no requests met
+    assert list(_with_reading(SimpleNamespace(runs=runs, artifact=None), synthesised=True).runs["run_id"]) == ["full"]
     with pytest.raises(CollectError, match="metrics.between_takes_reading"):
         _with_reading(SimpleNamespace(runs=runs.iloc[:1], artifact=None))
     with pytest.raises(CollectError):

@@ -128,19 +128,25 @@ def tables_2d(data) -> list:
                       _block(data, DIAGNOSIS, requests=True))]
 
 
-def _with_reading(data):
+def _with_reading(data, synthesised: bool = False):
     """``data`` with only the runs that record ``metrics.between_takes_reading`` (made since the readings were
-    a setting: each records its held-out takes' spread distances); a CollectError without any, so that a
-    store of earlier runs leaves these views' docs blocks as they are."""
+    a setting: each records its held-out takes' spread distances, and its calibration answers a request beyond
+    its reach where the fit first reaches its end level), and among them the placement-only sweeps' runs
+    (``synthesis.targets=null``) or, with ``synthesised``, the runs that met requests.  A CollectError
+    without any, so that a store of other runs leaves these views' docs blocks as they are."""
     from types import SimpleNamespace
 
     from reports.collect import CollectError
 
     column = "params.metrics.between_takes_reading"
     runs = data.runs[data.runs[column].notna()] if column in data.runs else data.runs.iloc[:0]
+    requested = (runs["metrics.calibrated_style_error"].notna() if "metrics.calibrated_style_error" in runs
+                 else runs["run_id"].isna())
+    runs = runs[requested] if synthesised else runs[~requested]
     if runs.empty:
-        raise CollectError("no tracked run of the preset records metrics.between_takes_reading (the readings "
-                           "of docs/style_control.md's section on hand height)")
+        raise CollectError("no tracked run of the preset records metrics.between_takes_reading "
+                           f"{'and met requests' if synthesised else 'in a placement-only sweep'} (the runs of "
+                           "docs/style_control.md's section on hand height)")
     return SimpleNamespace(runs=runs, artifact=data.artifact)
 
 
@@ -150,6 +156,15 @@ def reading_tables(data) -> list:
     return [StudyText("placement", "Placement by the measures' linear or curvature-aware reading (P = 1)",
                       _block(data, READING_1D)),
             StudyText("takes", "Each held-out take's hand-height residual and spread distance (P = 1)", takes_block(data))]
+
+
+def synthesis_tables(data) -> list:
+    """View ``style_synthesis`` (P = 1): requests and their diagnosis, by the runs that record a reading."""
+    data = _with_reading(data, synthesised=True)
+    return [StudyText("requests", "Requests in physical units and the ramps, keypose and mlpg (P = 1)",
+                      _block(data, REQUESTS_1D, requests=True)),
+            StudyText("diagnosis", "Why requests and ramp cycles miss, keypose and mlpg (P = 1)",
+                      _block(data, DIAGNOSIS, requests=True))]
 
 
 def reading_tables_2d(data) -> list:

@@ -350,6 +350,9 @@ STUDIES = {s.name: s for s in (
           "reading, each take's residual and spread distance", style_control.reading_tables, preset="style_control"),
     Study("style_reading_2d", "issue 23, P = 2: as style_reading with speed and hand height",
           style_control.reading_tables_2d, preset="style_control_2d"),
+    Study("style_synthesis", "issue 23, P = 1: requests, ramps and why they miss, keypose against mlpg, the "
+          "calibration answering beyond its reach at the fit's peak", style_control.synthesis_tables,
+          preset="style_control"),
     Study("walker_prior", "the DTG on the walker with and without its covariance prior: held-out likelihood "
           "against what its synthesis does", walker_prior_tables),
 )}
