@@ -21,4 +21,5 @@ between_takes_directions: all  # between_takes: read every dimension of a take's
                              #   pose (measures: hand height through the arm's forward kinematics)
 between_takes_reading: linear  # between_takes with directions measures: each component mean read along the measures'
                              #   gradients at the component's pose (linear) or by the measures' second-order model
-                             #   about the model's pose at theta (quadratic; docs/style_control.md: it does not help)
+                             #   about the model's pose at theta (quadratic: P = 2 hand 0.55 -> 0.65, P = 1 DTG
+                             #   lower over all takes; docs/style_control.md)
