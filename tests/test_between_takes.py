@@ -209,6 +209,32 @@ def test_the_spread_distance_is_the_takes_standardised_deviation_in_the_dimensio
     assert pl.spread_distance[0] > 4 * inside          # far beyond the training takes
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("reading", ["linear", "quadratic"])
+def test_on_the_walker_both_readings_place_held_out_arm_raises_at_their_knob(reading):
+    from sdtg.motion.features import PoseEncoder
+    from sdtg.motion.walker import generate_walk
+
+    def walk(knob, seed):
+        return generate_walk({"arm_raise": knob}, n_frames=120, fps=33.3, seed=seed, noise=0.3)
+
+    knobs = [0.0, 0.25, 0.5, 0.75, 1.0]
+    train = [walk(k, i) for i, k in enumerate(knobs)]
+    encoder = PoseEncoder(root="heading").fit(train)
+    X = encoder.transform(train)
+    thetas = np.array(knobs)[:, None]                       # theta is the knob: the walker's ground truth
+    model = StyleHMM(n_states=4, n_mix=1, structure="dtg", n_iter=8, random_state=0).fit(X, thetas)
+    spread = TakeSpread.learn(model, X, thetas)
+    pose_measures = held_pose_measures(encoder, ["hand_height_right"])
+    steps = 1e-3 * np.maximum(np.concatenate(X).std(axis=0), 1e-9)
+    spread = (spread.reading(measure_directions(model, pose_measures, steps)) if reading == "linear"
+              else spread.reading_curved(measure_curvatures(model, pose_measures, steps)))
+    held = [0.2, 0.5, 0.8, 0.35]
+    estimates = [estimate_style_between_takes(model, x, spread).theta[0]
+                 for x in encoder.transform([walk(k, 100 + i) for i, k in enumerate(held)])]
+    np.testing.assert_allclose(estimates, held, atol=0.03)
+
+
 def test_a_held_poses_hand_height_is_that_frames_through_forward_kinematics():
     from sdtg.motion.features import PoseEncoder
     from sdtg.motion.styles import walking_speed
