@@ -1,5 +1,5 @@
 # @package _global_
-# Summary: style as a physical control (issue 23): every shared take trains but one per style, held-out takes placed on the axis, requests in physical units
+# Summary: style as a physical control (issue 23): every shared take trains but one per style, held-out takes placed on the axis, requests in physical units, by the ML trajectory
 # Style as a physical control (issue 23) on a real folder: train on every take of the folder with
 # its measured style (data.select=all), one take of each style held out (data.heldout_takes), and
 # judge (a) where estimate_style places the held-out takes against their measured value
@@ -12,6 +12,9 @@
 defaults:
   - override /data: bvh
   - override /structure: dtg
+  # the ML trajectory meets the requests and the calibrated ramps better than the key poses on every cell the
+  # preset sweeps (DTG and diag, speed and hand, seeds 0-2; docs/style_control.md); synthesis=keypose for the paper's
+  - override /synthesis: mlpg
   - override /hydra/launcher: joblib
 
 data:
