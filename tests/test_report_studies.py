@@ -27,7 +27,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from reports.studies.docs import blocks_in, regenerate, replace_blocks
+from reports.studies.docs import blocks_in, only_blocks, regenerate, replace_blocks
 from reports.studies.runs import names_preset
 
 REPO = Path(__file__).resolve().parents[1]
@@ -70,6 +70,19 @@ def test_docs_regeneration_replaces_exactly_the_marked_block():
     assert new == want
     # idempotent: rendering again changes nothing
     assert replace_blocks(new, render)[0] == new
+
+
+def test_docs_regeneration_limited_to_named_blocks_keeps_the_others_byte_for_byte():
+    # both studies render, but only beta/summary is asked for: alpha's old table stays as it was
+    def render(study, table):
+        return f"| {study} new |\n|---|"
+
+    new, replaced, kept = replace_blocks(PAGE, only_blocks(render, ["beta/summary"]))
+    assert replaced == [("beta", "summary")] and kept == [("alpha", "summary")]
+    assert "| 3 | 4 |" in new and "kept as it is" not in new and "| beta new |" in new
+    assert new.replace("| beta new |\n|---|", "kept as it is") == PAGE
+    with pytest.raises(ValueError, match="STUDY/TABLE.*'long_walks'"):
+        only_blocks(render, ["long_walks"])
 
 
 def test_docs_regeneration_writes_only_pages_that_change(tmp_path):

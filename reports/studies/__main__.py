@@ -2,7 +2,7 @@
 
     python -m reports.studies --list
     python -m reports.studies --study NAME [--sweep-id ID] [--out FILE]
-    python -m reports.studies --docs [--check] [--docs-dir DIR]
+    python -m reports.studies --docs [--check] [--docs-dir DIR] [--block STUDY/TABLE ...]
 
 ``--tracking-uri`` (default ``$MLFLOW_TRACKING_URI``, else the project's ``mlflow.db``) names the
 store.  Exit status: 0; 2 when a study has no tracked runs (``--study``), or, with ``--docs
@@ -19,6 +19,7 @@ from reports.redaction import redacted, register_store
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 EXIT_NO_RUNS = 2
 EXIT_STALE = 1
+EXIT_USAGE = 64          # a malformed argument (sysexits' EX_USAGE)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -34,6 +35,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", default=None, help="with --study: write the Markdown here (default: print it)")
     p.add_argument("--check", action="store_true", help="with --docs: change nothing, exit 1 if a table is stale")
     p.add_argument("--docs-dir", default=str(PROJECT_ROOT / "docs"), help="with --docs: the pages' folder")
+    p.add_argument("--block", action="append", default=None, metavar="STUDY/TABLE",
+                   help="with --docs: regenerate only this block (repeatable; the others are kept), so blocks "
+                        "measured in different stores each come from their own")
     return p.parse_args(argv)
 
 
@@ -68,7 +72,7 @@ def main(argv=None) -> int:
     from reports.build import default_tracking_uri
     from reports.collect import CollectError
     from reports.studies import STUDIES, render_study
-    from reports.studies.docs import regenerate
+    from reports.studies.docs import only_blocks, regenerate
 
     from experiments.redact import install_log_redaction
 
@@ -98,7 +102,14 @@ def main(argv=None) -> int:
             sys.stdout.write(text)
         return 0
     pages = sorted(Path(args.docs_dir).glob("*.md"))
-    result = regenerate(pages, docs_renderer(uri, say), check=args.check)
+    render = docs_renderer(uri, say)
+    if args.block:
+        try:
+            render = only_blocks(render, args.block)
+        except ValueError as e:
+            say(f"reports.studies: --block: {e}")
+            return EXIT_USAGE
+    result = regenerate(pages, render, check=args.check)
     stale = False
     for page, (replaced, kept, changed) in result.items():
         shown = ", ".join(f"{s}/{t}" for s, t in replaced) or "none"

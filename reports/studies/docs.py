@@ -58,6 +58,28 @@ def replace_blocks(text: str, render: Callable[[str, str], str | None]) -> tuple
     return BLOCK.sub(one, text), replaced, kept
 
 
+def only_blocks(render: Callable[[str, str], str | None], selected) -> Callable[[str, str], str | None]:
+    """``render`` limited to the blocks named in ``selected`` (``"STUDY/TABLE"`` strings); every other
+    block is kept as it is (a page's blocks may come from different stores, each regenerated with its own).
+
+    Raises
+    ------
+    ValueError
+        A name is not of the form ``STUDY/TABLE``.
+    """
+    keys = set()
+    for name in selected:
+        study, _, table = str(name).partition("/")
+        if not study or not table or "/" in table:
+            raise ValueError(f"a block is named STUDY/TABLE (e.g. long_walks/summary); got {name!r}")
+        keys.add((study, table))
+
+    def render_selected(study: str, table: str):
+        return render(study, table) if (study, table) in keys else None
+
+    return render_selected
+
+
 def regenerate(pages: list[Path], render: Callable[[str, str], str | None], check: bool = False) -> dict:
     """Replace the blocks of every page in ``pages`` (written back unless ``check``).
 
