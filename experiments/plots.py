@@ -11,6 +11,7 @@
 """
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -136,18 +137,19 @@ def root_top_view(motions, labels, path: Path, title: str = "", training=None, t
             turn = path_turning(p, motion.fps, motion.unit, period_s=period_s)
             speed = turn["net_speed_m_s"]
             heading = turn["heading_change_deg_per_10m"]
+            # long synthesis labels wrapped, so the legend (below the axes) is not cut at the figure's edge
             ax.plot(xz[:, 0], xz[:, 1], style, lw=1.4,
-                    label=f"{label} ({speed:.2f} m/s, {heading:.0f} deg/10 m)")
+                    label=textwrap.fill(f"{label} ({speed:.2f} m/s, {heading:.0f} deg/10 m)", 70))
             ax.plot(xz[-1, 0], xz[-1, 1], "o", ms=3, color=ax.lines[-1].get_color())
     ax.set_xlabel("x (m), across the first cycle's direction")
     ax.set_ylabel("z (m), along it")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, lw=0.4, alpha=0.5)
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title(title or "root path, top view")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1))
+    ax.set_title(textwrap.fill(title or "root path, top view", 70), fontsize=9)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, bbox_inches="tight")
     plt.close(fig)
     return path
 
