@@ -27,7 +27,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from reports.studies.docs import blocks_in, only_blocks, regenerate, replace_blocks
+from reports.studies.docs import block_table, blocks_in, only_blocks, regenerate, replace_blocks
 from reports.studies.runs import names_preset
 
 REPO = Path(__file__).resolve().parents[1]
@@ -83,6 +83,24 @@ def test_docs_regeneration_limited_to_named_blocks_keeps_the_others_byte_for_byt
     assert new.replace("| beta new |\n|---|", "kept as it is") == PAGE
     with pytest.raises(ValueError, match="STUDY/TABLE.*'long_walks'"):
         only_blocks(render, ["long_walks"])
+
+
+def test_a_tagged_block_is_a_second_block_of_the_same_table_selected_apart():
+    page = ("<!-- study:alpha/summary -->\nfirst\n<!-- /study:alpha/summary -->\n"
+            "<!-- study:alpha/summary@other -->\nsecond\n<!-- /study:alpha/summary@other -->\n")
+    assert blocks_in(page) == [("alpha", "summary"), ("alpha", "summary@other")]
+    assert block_table("summary@other") == "summary" and block_table("summary") == "summary"
+    seen = []
+
+    def render(study, table):
+        seen.append(table)
+        return f"| {block_table(table)} from the other store |"
+
+    new, replaced, kept = replace_blocks(page, only_blocks(render, ["alpha/summary@other"]))
+    assert replaced == [("alpha", "summary@other")] and kept == [("alpha", "summary")] and seen == ["summary@other"]
+    assert new == page.replace("second", "| summary from the other store |")
+    with pytest.raises(ValueError, match="STUDY/TABLE@TAG"):
+        only_blocks(render, ["alpha/summary@"])
 
 
 def test_docs_regeneration_writes_only_pages_that_change(tmp_path):

@@ -46,10 +46,12 @@ def docs_renderer(tracking_uri: str, say):
     None (block kept) when the study has no tracked runs or no such table."""
     from reports.collect import CollectError
     from reports.studies import provenance, study_tables
+    from reports.studies.docs import block_table
 
     cache: dict = {}
 
     def render(name: str, table: str):
+        table = block_table(table)            # a tagged block shows its table's rendering
         if name not in cache:
             try:
                 cache[name] = study_tables(tracking_uri, name)

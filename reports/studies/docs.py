@@ -19,8 +19,15 @@ from pathlib import Path
 from typing import Callable
 
 #: A block: ``<!-- study:STUDY/TABLE -->`` ... ``<!-- /study:STUDY/TABLE -->`` (the same STUDY/TABLE).
-BLOCK = re.compile(r"(<!-- study:(?P<study>[\w-]+)/(?P<table>[\w-]+) -->\n)(?P<body>.*?)"
+#: ``TABLE@TAG`` names a second block of the same table (e.g. measured in another store, rebuilt with
+#: ``--block STUDY/TABLE@TAG``); the tag only tells the blocks apart, the table rendered is TABLE's.
+BLOCK = re.compile(r"(<!-- study:(?P<study>[\w-]+)/(?P<table>[\w-]+(?:@[\w-]+)?) -->\n)(?P<body>.*?)"
                    r"(\n?<!-- /study:(?P=study)/(?P=table) -->)", re.S)
+
+
+def block_table(table: str) -> str:
+    """The study table a block's ``TABLE`` or ``TABLE@TAG`` shows (the tag removed)."""
+    return table.split("@", 1)[0]
 
 
 def blocks_in(text: str) -> list[tuple[str, str]]:
@@ -59,8 +66,8 @@ def replace_blocks(text: str, render: Callable[[str, str], str | None]) -> tuple
 
 
 def only_blocks(render: Callable[[str, str], str | None], selected) -> Callable[[str, str], str | None]:
-    """``render`` limited to the blocks named in ``selected`` (``"STUDY/TABLE"`` strings); every other
-    block is kept as it is (a page's blocks may come from different stores, each regenerated with its own).
+    """``render`` limited to the blocks named in ``selected`` (``"STUDY/TABLE"`` or ``"STUDY/TABLE@TAG"``
+    strings, matched exactly: an untagged name selects the untagged block only); every other block is kept as it is (a page's blocks may come from different stores, each regenerated with its own).
 
     Raises
     ------
@@ -70,8 +77,9 @@ def only_blocks(render: Callable[[str, str], str | None], selected) -> Callable[
     keys = set()
     for name in selected:
         study, _, table = str(name).partition("/")
-        if not study or not table or "/" in table:
-            raise ValueError(f"a block is named STUDY/TABLE (e.g. long_walks/summary); got {name!r}")
+        if not study or not table or "/" in table or table.startswith("@") or table.endswith("@"):
+            raise ValueError(f"a block is named STUDY/TABLE or STUDY/TABLE@TAG (e.g. long_walks/summary); "
+                             f"got {name!r}")
         keys.add((study, table))
 
     def render_selected(study: str, table: str):
