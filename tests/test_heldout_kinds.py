@@ -23,7 +23,10 @@ from tests.test_experiments import container
 
 @pytest.fixture(scope="module")
 def walker(tmp_path_factory):
-    cfg = container(["experiment=paper", "structure=diag", "hmm.n_iter=10", "artifacts.bvh=false"])
+    # the expected holds 1 / (1 - a_jj): the holds by style (the default) are learned along each model's own
+    # Viterbi paths, so the theta-ignoring model would time its walk differently; this compares emissions alone
+    cfg = container(["experiment=paper", "structure=diag", "hmm.n_iter=10", "artifacts.bvh=false",
+                     "synthesis.durations=expected"])
     data = load_dataset(cfg["data"])
     enc = pipeline._encode(cfg["features"], data)
     fit = pipeline._fit(cfg, enc, None)
