@@ -155,13 +155,15 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
     requested = np.column_stack([np.polyval(lines[p], theta_mid[:, p]) for p in range(data.n_styles)])
     span = M.max(axis=0) - M.min(axis=0)
 
-    def per_cycle_error(motion, name):
-        measured = np.column_stack([measure_per_cycle(motion, STYLE_MEASURES[m], n) for m in measures])
+    def per_cycle_error(walked, name):
+        # windowed on the walk's own cycles (unequal when the holds follow theta(t))
+        measured = np.column_stack([measure_per_cycle(walked.motion, STYLE_MEASURES[m], n, walked.cycle_edges)
+                                    for m in measures])
         error = np.abs(measured - requested) / span
         _log_worst(error, measures, name, into)
         return measured, error
 
-    measured, error = per_cycle_error(result.motion, "style_path_error")
+    measured, error = per_cycle_error(result, "style_path_error")
     record = {"measures": list(measures), "method": method,
               "keyframes": {"times": times.tolist(), "thetas": thetas.tolist()},
               "n_cycles": n, "theta": theta_mid.tolist(), "requested": requested.tolist(),
@@ -179,7 +181,7 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
         cal_theta = np.stack([t for t, _ in solved])                                # (n, P)
         reachable = np.stack([ok for _, ok in solved]).all(axis=1)                  # (n,)
         calibrated = walk(np.arange(n) + 0.5, cal_theta)
-        c_measured, c_error = per_cycle_error(calibrated.motion, "calibrated_style_path_error")
+        c_measured, c_error = per_cycle_error(calibrated, "calibrated_style_path_error")
         c_expected = np.stack([expected_of(t) for t in cal_theta])
         _log_worst(np.abs(c_measured - c_expected) / span, measures, "calibrated_style_path_tracking_error", into)
         into["calibrated_style_path_unreachable"] = int((~reachable).sum())
@@ -192,8 +194,9 @@ def run_style_path(model, encoder, data, scfg: Mapping, measures, art: Path, int
             g_solved = [joint.theta_for(r) for r in requested]
             g_theta = np.stack([t for t, _ in g_solved])
             g_reachable = np.stack([ok for _, ok in g_solved]).all(axis=1)
-            g_measured = np.column_stack([measure_per_cycle(walk(np.arange(n) + 0.5, g_theta).motion,
-                                                            STYLE_MEASURES[m], n) for m in measures])
+            g_walk = walk(np.arange(n) + 0.5, g_theta)
+            g_measured = np.column_stack([measure_per_cycle(g_walk.motion, STYLE_MEASURES[m], n, g_walk.cycle_edges)
+                                          for m in measures])
             g_error = np.abs(g_measured - requested) / span
             _log_worst(g_error, measures, "calibrated_style_path_error_grid", into)
             into["calibrated_style_path_unreachable_grid"] = int((~g_reachable).sum())

@@ -38,6 +38,35 @@ def test_cycle_windows_cover_the_walk():
     assert [(s.start, s.stop) for s in w] == [(0, 25), (25, 50), (50, 76), (76, 101)]
 
 
+def test_cycle_windows_follow_given_edges_and_refuse_bad_ones():
+    w = cycle_windows(100, 3, edges=[0, 20, 55, 100])
+    assert [(s.start, s.stop) for s in w] == [(0, 20), (20, 55), (55, 100)]
+    with pytest.raises(ValueError, match="4 increasing frames from 0 to 100"):
+        cycle_windows(100, 3, edges=[0, 20, 55, 90])
+
+
+def test_holds_that_follow_the_ramp_make_unequal_cycles_and_the_walk_says_where_each_starts(walker_fit):
+    from sdtg.synthesis import StateDurations
+
+    model, enc = walker_fit
+    N = model.n_states
+    # every state held 3 frames at theta = 0 and 9 at theta = 1 (a line): cycles lengthen along the ramp
+    holds = StateDurations(intercepts=np.full(N, 3.0), slopes=np.full((N, 1), 6.0), n_passes=np.ones(N, int))
+    n = 4
+    ramp = synthesize_style_path(model, [0.0, float(n)], [0.0, 1.0], enc, n_cycles=n, durations=holds)
+    edges = ramp.cycle_edges
+    per = len(ramp.state_path) // n
+    want = np.r_[0, np.round(np.cumsum(ramp.durations)[per - 1::per] * len(ramp.poses) / ramp.durations.sum())]
+    np.testing.assert_array_equal(edges, want.astype(int))
+    assert edges[-1] == len(ramp.poses) and np.all(np.diff(np.diff(edges)) > 0)     # each cycle longer than the last
+    # a cycle's holds are those of the style at its visits' times: the last cycle's states near theta = 7/8
+    last = ramp.durations[-per:]
+    assert np.all((last > 3.0 + 6.0 * 0.75) & (last < 9.0 + 1e-9))
+    # equal windows would cut the first cycles late and the last early; the cycles' own edges do not
+    assert [w.stop for w in cycle_windows(len(ramp.poses), n, edges)] == list(edges[1:])
+    assert cycle_windows(len(ramp.poses), n)[0].stop > edges[1]
+
+
 def test_a_constant_path_is_the_synthesis_at_that_theta(walker_fit):
     model, enc = walker_fit
     dur = np.minimum(expected_durations(model.transmat_), 100.0)

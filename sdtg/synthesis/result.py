@@ -37,6 +37,10 @@ class SynthesisResult:
     heading : dict or None
         With ``synthesize(heading=...)``: the turning the model made and the correction
         (:func:`~sdtg.synthesis.heading_hold.hold_heading`'s info).
+    cycle_edges : ndarray of int (n_cycles + 1,) or None
+        :func:`~sdtg.synthesis.synthesize_style_path`: the frame where each gait cycle starts (and the
+        walk's end), so a style is measured per cycle on the cycles themselves when holds that follow the
+        style make them unequal.
     """
 
     poses: np.ndarray
@@ -48,6 +52,7 @@ class SynthesisResult:
     style: np.ndarray
     key_poses: np.ndarray = field(repr=False, default=None)
     heading: dict | None = None
+    cycle_edges: np.ndarray | None = field(repr=False, default=None)
 
 
 def check_style(model, style) -> np.ndarray:

@@ -151,12 +151,17 @@ def synthesize_style_path(model, times, thetas, encoder, *, n_cycles: int, start
         poses, centres = keys_to_frames(keys, held, encoder, cycle_frames, dt, is_cycle=True, cyclic=False)
         result = SynthesisResult(poses, encoder.inverse_transform(poses), np.asarray(path), centres, held, dt,
                                  visit_theta.mean(axis=0), keys)
+    # each cycle's first frame: its own length when the holds follow the style (scaled to the frames made)
+    n_out = len(result.poses)
+    ends = np.cumsum(held)[len(one_pass) - 1::len(one_pass)] * (n_out / float(held.sum()))
+    edges = np.r_[0, np.round(ends).astype(int)]
+    edges[-1] = n_out
+    result = dataclasses.replace(result, cycle_edges=edges)
     if heading is None:
         return result
-    # the target at each output frame's style (its time in cycles: the walk is n_cycles long)
-    per_cycle = len(result.poses) / int(n_cycles)
-    frame_theta = style_at(times, th, (np.arange(len(result.poses)) + 0.5) / per_cycle)
-    poses, info = hold_heading(result.poses, encoder, heading, frame_theta, dt)
+    # the target at each output frame's style (its time in cycles, linear within each cycle's own frames)
+    frame_cycles = np.interp(np.arange(n_out) + 0.5, edges.astype(float), np.arange(edges.size, dtype=float))
+    poses, info = hold_heading(result.poses, encoder, heading, style_at(times, th, frame_cycles), dt)
     return dataclasses.replace(result, poses=poses, motion=encoder.inverse_transform(poses), heading=info)
 
 
@@ -168,13 +173,20 @@ def _cycle_times(frames, held, per_cycle: int) -> np.ndarray:
     return np.interp(frames, bounds, np.arange(bounds.size, dtype=float))
 
 
-def cycle_windows(n_frames: int, n_cycles: int) -> list[slice]:
-    """``n_cycles`` equal windows of a walk of ``n_frames`` frames (the last takes the remainder)."""
-    edges = np.round(np.linspace(0, n_frames, n_cycles + 1)).astype(int)
+def cycle_windows(n_frames: int, n_cycles: int, edges=None) -> list[slice]:
+    """``n_cycles`` windows of a walk of ``n_frames`` frames: equal (the last takes the remainder), or
+    the cycles' own between ``edges`` (n_cycles + 1 increasing frames from 0 to ``n_frames``, e.g. a
+    style path's :attr:`~sdtg.synthesis.SynthesisResult.cycle_edges`)."""
+    if edges is None:
+        edges = np.round(np.linspace(0, n_frames, n_cycles + 1)).astype(int)
+    else:
+        edges = np.asarray(edges, dtype=int)
+        if edges.shape != (n_cycles + 1,) or edges[0] != 0 or edges[-1] != n_frames or np.any(np.diff(edges) <= 0):
+            raise ValueError(f"edges must be {n_cycles + 1} increasing frames from 0 to {n_frames}; got {edges}")
     return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
-def measure_per_cycle(motion, measure, n_cycles: int) -> np.ndarray:
+def measure_per_cycle(motion, measure, n_cycles: int, edges=None) -> np.ndarray:
     """A style measure of each cycle of a walk: ``measure(window)`` per :func:`cycle_windows` window.
 
     Parameters
@@ -183,9 +195,13 @@ def measure_per_cycle(motion, measure, n_cycles: int) -> np.ndarray:
     measure : callable
         ``Motion -> float`` (e.g. a value of :data:`sdtg.motion.styles.STYLE_MEASURES`).
     n_cycles : int
+    edges : array_like of int (n_cycles + 1,), optional
+        The cycles' first frames and the walk's end (a style path's ``cycle_edges``: cycles of
+        unequal length when the holds follow the style); None = equal windows.
 
     Returns
     -------
     ndarray (n_cycles,)
     """
-    return np.array([float(measure(motion.slice(w.start, w.stop))) for w in cycle_windows(motion.n_frames, n_cycles)])
+    windows = cycle_windows(motion.n_frames, n_cycles, edges)
+    return np.array([float(measure(motion.slice(w.start, w.stop))) for w in windows])
