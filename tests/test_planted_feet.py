@@ -127,8 +127,11 @@ def test_real_pair_planted_feet_slide_no_faster_than_the_captures(bandai):
     q = state_sequence(planted.state_path, planted.durations)
     ll = [trajectory_log_likelihood(model, [0.5], q, r.poses) / len(q) for r in (raw, planted)]
     assert ll[0] - 10.0 < ll[1] <= ll[0] + 1e-6      # MLPG alone is the likelihood's maximum
-    with pytest.raises(ValueError, match="method='mlpg'"):
-        synthesize(model, [0.5], enc, durations=dur, contacts=contacts)
+    # keypose takes the same contacts as a pin after its curve (sdtg.synthesis.keypose_planting): its feet
+    # slide several times the captures' without it and within the same bound with it
+    kp_raw, kp = (synthesize(model, [0.5], enc, durations=dur, contacts=c) for c in (None, contacts))
+    kp_slide = [motion_foot_skate(r.motion)["median_contact_speed_cm_s"] for r in (kp_raw, kp)]
+    assert kp_slide[1] <= 1.5 * captures < kp_slide[0] / 2
 
 
 def test_hold_bins_and_phase_probabilities_split_a_double_support_state():
