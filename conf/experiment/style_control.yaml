@@ -25,6 +25,11 @@ data:
   scale: unit
 synthesis:
   targets: interior          # the training takes' measured range at 25, 50, 75 %
+  # the expected holds 1 / (1 - a_jj), not the holds by style (the default): with 15 training takes the holds'
+  # lines shorten the raised-hand states at the grid's ends, so the hand's reach fell (DTG, mlpg, seeds 0-2: the
+  # calibration grid covers 0.55-0.91 of the range against 0.75-0.93, worst calibrated request 0.13 against 0.04,
+  # calibrated ramp 0.07-0.25 against 0.10-0.14; stores /tmp/final4 and /tmp/final3, docs/style_control.md)
+  durations: expected
   # the calibration's own grid, wider than thetas: the synthesis between theta 0 and 1 need not reach
   # the training range's ends (hand height: the musical takes' raised hand)
   calibration_thetas: [-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]

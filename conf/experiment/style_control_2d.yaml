@@ -23,6 +23,11 @@ data:
 synthesis:
   thetas: [[0, 0], [0, 0.5], [0, 1], [0.5, 0], [0.5, 0.5], [0.5, 1], [1, 0], [1, 0.5], [1, 1]]
   targets: interior
+  # the expected holds 1 / (1 - a_jj), not the holds by style (the default): with 15 training takes the holds'
+  # lines shorten the raised-hand states at the grid's ends, so the hand's reach fell (DTG, mlpg, seeds 0-2: the
+  # calibration grid covers 0.55-0.91 of the range against 0.75-0.93, worst calibrated request 0.13 against 0.04,
+  # calibrated ramp 0.07-0.25 against 0.10-0.14; stores /tmp/final4 and /tmp/final3, docs/style_control.md)
+  durations: expected
   # the calibration's own 5 x 5 tensor grid over -0.25..1.25 (the joint grid map misses the hand by 0.08 at the
   # median against 0.13 with 3 x 3; a wider box at 5 x 5 spaces the points too far apart: docs/style_control.md)
   calibration_thetas: [[-0.25, -0.25], [-0.25, 0.125], [-0.25, 0.5], [-0.25, 0.875], [-0.25, 1.25],
