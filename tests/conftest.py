@@ -126,3 +126,45 @@ def tired_happy_pair(bandai):
     if missing:
         pytest.skip(f"Bandai takes {missing} not found")
     return [bandai[w] for w in wanted]
+
+
+@pytest.fixture(scope="session")
+def slid_take(bandai):
+    """normal_001 with the whole body gliding forward at an extra 30 cm/s, and its detected contacts: its
+    planted feet slide (the foot lock's and the keypose pin's real-take tests)."""
+    import numpy as np
+
+    from sdtg.motion.contact import foot_contacts
+
+    m = bandai["dataset-1_walk_normal_001.bvh"]
+    contacts = foot_contacts(m, use_toes=False)
+    out = m.slice()
+    P = m.world_positions()
+    hips = m.skeleton.index("Hips")
+    fwd = P[-1, hips, [0, 2]] - P[0, hips, [0, 2]]
+    fwd /= np.linalg.norm(fwd)
+    t = np.arange(m.n_frames) / m.fps
+    out.translations[:, 0, 0] += fwd[0] * 30.0 * t
+    out.translations[:, 0, 2] += fwd[1] * 30.0 * t
+    return out, contacts
+
+
+@pytest.fixture(scope="session")
+def arm_raise_walks():
+    """Two walker walks with arm_raise 0 and 1 at the paper's 33.3 fps, their encoder and encoded frames."""
+    from sdtg.motion.features import PoseEncoder
+    from sdtg.motion.walker import generate_walk
+
+    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=1000 / 30, seed=s, noise=0.3)
+             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
+    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
+    return walks, enc, enc.transform(walks)
+
+
+@pytest.fixture(scope="session")
+def arm_raise_dtg(arm_raise_walks):
+    """A paper-sized model (N = 4, M = 2, DTG, 10 EM iterations) on :func:`arm_raise_walks` (read only)."""
+    from sdtg.model import StyleHMM
+
+    walks, enc, X = arm_raise_walks
+    return StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=10, random_state=0).fit(X, [0.0, 1.0])

@@ -107,20 +107,6 @@ def test_foot_lock_leaves_the_planted_walker_unchanged():
     np.testing.assert_allclose(dots, 1.0, atol=1e-12)
 
 
-@pytest.fixture(scope="module")
-def slid_take(bandai):
-    """normal_001 with the whole body gliding forward at an extra 30 cm/s: its planted feet slide."""
-    m = bandai["dataset-1_walk_normal_001.bvh"]
-    contacts = foot_contacts(m, use_toes=False)
-    out = m.slice()
-    P = m.world_positions()
-    hips = m.skeleton.index("Hips")
-    fwd = P[-1, hips, [0, 2]] - P[0, hips, [0, 2]]
-    fwd /= np.linalg.norm(fwd)
-    t = np.arange(m.n_frames) / m.fps
-    out.translations[:, 0, 0] += fwd[0] * 30.0 * t
-    out.translations[:, 0, 2] += fwd[1] * 30.0 * t
-    return out, contacts
 
 
 def test_foot_lock_stops_injected_slide_on_a_real_take(slid_take):

@@ -11,7 +11,6 @@ import pytest
 
 from sdtg.model import StyleHMM
 from sdtg.motion.features import PoseEncoder
-from sdtg.motion.walker import generate_walk
 from sdtg.synthesis import PhaseKeyPoses, drifting_pairs, hold_bins, synthesize
 
 FPS = 1000 / 30
@@ -63,13 +62,9 @@ def test_a_sparse_part_takes_its_states_key_pose():
 
 
 @pytest.fixture(scope="module")
-def walker_fit():
-    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
-             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
-    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
-    X = enc.transform(walks)
-    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=10, random_state=0).fit(X, [0.0, 1.0])
-    return model, enc, X
+def walker_fit(arm_raise_walks, arm_raise_dtg):
+    _, enc, X = arm_raise_walks
+    return arm_raise_dtg, enc, X
 
 
 def test_the_curve_passes_through_every_key_at_the_middle_of_its_part(walker_fit):

@@ -10,17 +10,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdtg.model import StyleHMM
-from sdtg.motion.contact import contact_runs, foot_contacts
-from sdtg.motion.features import PoseEncoder
+from sdtg.motion.contact import contact_runs
 from sdtg.motion.footlock import reach_ankle_targets
 from sdtg.motion.motion import metres_per_unit
-from sdtg.motion.walker import generate_walk
 from sdtg.synthesis import FloorLevels, StateContacts, SynthesisResult, synthesize
 from sdtg.synthesis.keypose_planting import (clean_contact_runs, keypose_frame_states, plant_keypose_feet,
                                              planted_targets)
-
-FPS = 1000 / 30
 
 
 def _smoothstep(u):
@@ -123,23 +118,6 @@ def _bone_lengths(m):
     return np.linalg.norm(P[:, 1:] - P[:, par[1:]], axis=-1)
 
 
-@pytest.fixture(scope="module")
-def slid_take(bandai):
-    """normal_001 with the whole body gliding forward at an extra 30 cm/s: its planted feet slide
-    (as tests/test_footlock.py's fixture)."""
-    m = bandai["dataset-1_walk_normal_001.bvh"]
-    contacts = foot_contacts(m, use_toes=False)
-    out = m.slice()
-    P = m.world_positions()
-    hips = m.skeleton.index("Hips")
-    fwd = P[-1, hips, [0, 2]] - P[0, hips, [0, 2]]
-    fwd /= np.linalg.norm(fwd)
-    t = np.arange(m.n_frames) / m.fps
-    out.translations[:, 0, 0] += fwd[0] * 30.0 * t
-    out.translations[:, 0, 2] += fwd[1] * 30.0 * t
-    return out, contacts
-
-
 @pytest.mark.parametrize("blend", ["swing", "fade"])
 def test_the_ik_stops_the_slide_keeps_the_bones_and_reaches_every_target(slid_take, blend):
     slid, contacts = slid_take
@@ -170,14 +148,10 @@ def test_the_ik_stops_the_slide_keeps_the_bones_and_reaches_every_target(slid_ta
 
 
 @pytest.fixture(scope="module")
-def walker_fit():
-    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
-             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
-    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
-    X = enc.transform(walks)
-    model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=10, random_state=0).fit(X, [0.0, 1.0])
-    contacts = StateContacts.learn(model, enc, walks, [0.0, 1.0])
-    return model, enc, walks, contacts, FloorLevels.learn(enc, walks)
+def walker_fit(arm_raise_walks, arm_raise_dtg):
+    walks, enc, _ = arm_raise_walks
+    contacts = StateContacts.learn(arm_raise_dtg, enc, walks, [0.0, 1.0])
+    return arm_raise_dtg, enc, walks, contacts, FloorLevels.learn(enc, walks)
 
 
 def test_keypose_with_planted_feet_stands_still_at_the_contact_height(walker_fit):

@@ -19,12 +19,9 @@ FPS = 1000 / 30  # the paper's 33.3 fps
 
 
 @pytest.fixture(scope="module")
-def walker_fit():
-    """A paper-sized model (N=4, M=2, DTG) on two walker walks with arm_raise 0 and 1."""
-    walks = [generate_walk({"arm_raise": a}, n_frames=n, fps=FPS, seed=s, noise=0.3)
-             for a, n, s in [(0.0, 180, 0), (1.0, 160, 1)]]
-    enc = PoseEncoder(joints="paper19", root="heading").fit(walks)
-    X = enc.transform(walks)
+def walker_fit(arm_raise_walks):
+    """A paper-sized model (N=4, M=2, DTG, 15 EM iterations) on two walker walks with arm_raise 0 and 1."""
+    walks, enc, X = arm_raise_walks
     model = StyleHMM(n_states=4, n_mix=2, structure="dtg", n_iter=15, random_state=0).fit(X, [0.0, 1.0])
     return model, enc, walks
 

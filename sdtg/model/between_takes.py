@@ -299,6 +299,16 @@ def _normal_equations(model, G, xbar, spread: TakeSpread, theta) -> tuple[np.nda
     return A, b
 
 
+def _poses_on_line(model, theta=None) -> np.ndarray:
+    """Each component's pose ``Z_jm [theta; 1]`` (N, M, D); theta defaults to the training range's centre."""
+    P = model.n_style_
+    theta = 0.5 * (model.style_min_ + model.style_max_) if theta is None else np.atleast_1d(
+        np.asarray(theta, dtype=float))
+    if theta.shape != (P,) or not np.isfinite(theta).all():
+        raise ValueError(f"theta must be {P} finite value(s); got {np.asarray(theta).tolist()}")
+    return np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
+
+
 def measure_directions(model, pose_measures: Callable, steps, theta=None) -> np.ndarray:
     """Per component, the gradient of each style measure at the component's pose on the line.
 
@@ -328,17 +338,12 @@ def measure_directions(model, pose_measures: Callable, steps, theta=None) -> np.
         Bad steps or theta, or ``pose_measures`` does not return (n, Q) finite values.
     """
     model._check_fitted()
-    P = model.n_style_
     D = model.means_.shape[2]
     h = np.asarray(steps, dtype=float)
     if h.shape != (D,) or not np.isfinite(h).all() or np.any(h <= 0):
         raise ValueError(f"steps must be {D} positive finite values; got shape {h.shape}")
-    theta = 0.5 * (model.style_min_ + model.style_max_) if theta is None else np.atleast_1d(
-        np.asarray(theta, dtype=float))
-    if theta.shape != (P,) or not np.isfinite(theta).all():
-        raise ValueError(f"theta must be {P} finite value(s); got {np.asarray(theta).tolist()}")
     N, M = model.weights_.shape
-    centres = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0)).reshape(N * M, D)
+    centres = _poses_on_line(model, theta).reshape(N * M, D)
     # every component's 2 D perturbed poses in one call: (N M, 2, D, D) -> (2 N M D, D)
     poses = centres[:, None, None, :] + np.array([1.0, -1.0])[None, :, None, None] * np.diag(h)[None, None]
     values = np.asarray(pose_measures(poses.reshape(-1, D)), dtype=float)
@@ -419,11 +424,8 @@ def measure_curvatures(model, pose_measures: Callable, steps, theta=None) -> Qua
         As :func:`measure_directions`.
     """
     gradients = measure_directions(model, pose_measures, steps, theta)      # (N, M, Q, D), checks the arguments
-    P = model.n_style_
     N, M, Q, D = gradients.shape
-    theta = 0.5 * (model.style_min_ + model.style_max_) if theta is None else np.atleast_1d(
-        np.asarray(theta, dtype=float))
-    centres = np.einsum("nmdp,p->nmd", model.means_, np.append(theta, 1.0))
+    centres = _poses_on_line(model, theta)
     scale = np.abs(gradients).max()
     support = np.flatnonzero(np.abs(gradients).max(axis=(0, 1, 2)) > 1e-9 * max(scale, np.finfo(float).tiny))
     h = CURVATURE_STEP_FACTOR * np.asarray(steps, dtype=float)[support]
